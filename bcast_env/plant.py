@@ -1,0 +1,283 @@
+"""The plant: a frozen, validated SISO LTI model and its exact zero-order-hold discretisation.
+
+The plant of the paper is eq. (1)::
+
+    dx_p/dt = A x_p + b u_p,     y_p = c x_p + d u_p
+
+with ``x_p`` in R^n and scalar ``u_p``, ``y_p``. Time is in seconds throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+__all__ = ["Plant", "Discretization"]
+
+
+def _as_finite(name: str, value: Any, ndim: int) -> np.ndarray:
+    """Convert ``value`` to a float64 array of ``ndim`` dims, rejecting NaN/inf and bad types."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"Plant: {name} must be numeric, got {value!r}") from exc
+    if ndim == 2 and arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    if ndim == 1 and arr.ndim == 0:
+        arr = arr.reshape(1)
+    if ndim == 1 and arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    if arr.ndim != ndim:
+        raise ValueError(f"Plant: {name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"Plant: {name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Discretization:
+    """Exact zero-order-hold discretisation of a :class:`Plant` for a step ``dt`` (s).
+
+    For an input ``u`` held constant over ``[t_k, t_k + dt)``::
+
+        x_{k+1} = Ad x_k + Bd u
+        int_{t_k}^{t_k+dt} y dt = Iy_x . x_k + Iy_u u        (exact, Van Loan)
+
+    All arrays are float64: ``Ad`` (n, n), ``Bd`` (n,), ``Iy_x`` (n,), ``Iy_u`` scalar.
+    """
+
+    dt: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Iy_x: np.ndarray
+    Iy_u: float
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """A frozen single-input single-output LTI plant ``(A, b, c, d)``, eq. (1).
+
+    Parameters
+    ----------
+    A : array (n, n)
+        State matrix (1/s).
+    b : array (n,)
+        Input vector.
+    c : array (n,)
+        Output vector (a row vector in the paper; stored flat).
+    d : float
+        Direct feedthrough.
+
+    Every entry must be finite. Instances are immutable; the ZOH discretisation for each
+    ``dt`` is computed once (one matrix exponential) and cached on the instance.
+
+    Examples
+    --------
+    >>> p = Plant.paper()
+    >>> round(p.dc_gain, 12)
+    1.0
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: float = 0.0
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        A = _as_finite("A", self.A, 2)
+        b = _as_finite("b", self.b, 1)
+        c = _as_finite("c", self.c, 1)
+        d = _as_finite("d", self.d, 1)
+        if d.size != 1:
+            raise ValueError(f"Plant: d must be a scalar (SISO), got shape {d.shape}")
+        n = A.shape[0]
+        if A.shape != (n, n) or n < 1:
+            raise ValueError(f"Plant: A must be square (n, n) with n >= 1, got shape {A.shape}")
+        if b.shape != (n,):
+            raise ValueError(
+                f"Plant: b must have shape ({n},) to match A (SISO: one input), got shape {b.shape}"
+            )
+        if c.shape != (n,):
+            raise ValueError(
+                f"Plant: c must have shape ({n},) to match A (SISO: one output), got shape {c.shape}"
+            )
+        for name, arr in (("A", A), ("b", b), ("c", c)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "d", float(d[0]))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_tf(cls, num: Sequence[float], den: Sequence[float]) -> "Plant":
+        """Build a plant from transfer-function coefficients (highest power of ``s`` first).
+
+        The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`.
+        ``den`` must be nonzero in its leading coefficient and the transfer function proper.
+        """
+        num_a = _as_finite("num", num, 1)
+        den_a = _as_finite("den", den, 1)
+        den_a = np.trim_zeros(den_a, "f")
+        num_a = np.trim_zeros(num_a, "f")
+        if den_a.size < 2:
+            raise ValueError(
+                f"Plant.from_tf: den must have degree >= 1 (a dynamic plant), got {list(den)}"
+            )
+        if num_a.size == 0:
+            raise ValueError("Plant.from_tf: num is identically zero")
+        if num_a.size > den_a.size:
+            raise ValueError(
+                f"Plant.from_tf: improper transfer function (deg num {num_a.size - 1} > "
+                f"deg den {den_a.size - 1})"
+            )
+        A, B, C, D = scipy.signal.tf2ss(num_a, den_a)
+        return cls(A, B[:, 0], C[0], float(D[0, 0]))
+
+    @classmethod
+    def paper(
+        cls,
+        alpha1: float = 98.0,
+        alpha0: float = 4900.0,
+        beta1: float = 75.0,
+        beta0: float = 4900.0,
+    ) -> "Plant":
+        """The paper's second-order plant, eq. (12), in the realisation of eq. (13).
+
+        ``G(s) = (beta1 s + beta0) / (s^2 + alpha1 s + alpha0)`` with the paper's values
+        ``alpha1 = 98, alpha0 = 4900, beta1 = 75, beta0 = 4900`` (DC gain 1).
+        """
+        A = [[-alpha1, -alpha0], [1.0, 0.0]]  # eq. (13)
+        return cls(A, [1.0, 0.0], [beta1, beta0], 0.0)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def n_states(self) -> int:
+        """State dimension ``n``."""
+        return self.A.shape[0]
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0) = d - c A^-1 b`` (output units per input unit). Raises if A is singular."""
+        return float(self.d + self.c @ self._equilibrium_direction())
+
+    def _equilibrium_direction(self) -> np.ndarray:
+        key = "x_eq_dir"
+        if key not in self._cache:
+            try:
+                lu = scipy.linalg.lu_factor(self.A, check_finite=False)
+            except (ValueError, scipy.linalg.LinAlgError) as exc:  # pragma: no cover - singular
+                raise ValueError(f"Plant: A is singular, no DC gain: {exc}") from exc
+            if np.any(np.abs(np.diag(lu[0])) < 1e-14 * max(1.0, np.abs(self.A).max())):
+                raise ValueError(
+                    "Plant: A is singular (an integrator or a pole at s = 0), so the plant has no "
+                    "DC gain and no equilibrium for a constant input"
+                )
+            self._cache[key] = -scipy.linalg.lu_solve(lu, self.b)  # x_eq = -A^-1 b u
+        return self._cache[key]
+
+    def equilibrium(self, u: float | np.ndarray) -> np.ndarray:
+        """Equilibrium state for a constant input ``u``: ``x = -A^-1 b u`` (cf. eq. 14).
+
+        ``u`` may be a scalar (returns shape (n,)) or an array (returns shape ``u.shape + (n,)``).
+        """
+        u_arr = np.asarray(u, dtype=np.float64)
+        return u_arr[..., None] * self._equilibrium_direction()
+
+    def input_for_output(self, y: float | np.ndarray) -> np.ndarray | float:
+        """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``."""
+        g0 = self.dc_gain
+        if abs(g0) < 1e-12:
+            raise ValueError("Plant: DC gain is 0, so no constant input produces a nonzero output")
+        return np.asarray(y, dtype=np.float64) / g0
+
+    def transfer(self, s: complex | np.ndarray) -> np.ndarray:
+        """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array)."""
+        s_arr = np.atleast_1d(np.asarray(s, dtype=np.complex128))
+        w, V = np.linalg.eig(self.A)
+        # G(s) = c V (sI - L)^-1 V^-1 b + d when A is diagonalisable; fall back to solves otherwise.
+        if np.linalg.cond(V) < 1e8:
+            cv = self.c @ V
+            vb = np.linalg.solve(V, self.b.astype(np.complex128))
+            g = (cv * vb) @ (1.0 / (s_arr[None, :] - w[:, None])) + self.d
+        else:
+            n = self.n_states
+            g = np.array(
+                [self.c @ np.linalg.solve(si * np.eye(n) - self.A, self.b) + self.d for si in s_arr]
+            )
+        return g.reshape(np.shape(s))
+
+    # ------------------------------------------------------------------ discretisation
+    def discretize(self, dt: float) -> Discretization:
+        """Exact ZOH discretisation for step ``dt`` (s), with the exact output integral.
+
+        One matrix exponential of the Van Loan block matrix::
+
+            M = [[A, b, I, 0],        expm(M dt) = [[Ad, Bd, F_x, F_u], ...]
+                 [0, 0, 0, 1],
+                 [0, 0, 0, 0], ...]
+
+        where ``F = int_0^dt expm([[A, b], [0, 0]] tau) d tau`` gives the state integral.
+        The result is cached per ``dt``.
+        """
+        dt_f = float(dt)
+        if not np.isfinite(dt_f) or dt_f <= 0.0:
+            raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
+        key = ("zoh", dt_f)
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        n = self.n_states
+        F = np.zeros((n + 1, n + 1))
+        F[:n, :n] = self.A
+        F[:n, n] = self.b
+        M = np.zeros((2 * (n + 1), 2 * (n + 1)))
+        M[: n + 1, : n + 1] = F
+        M[: n + 1, n + 1 :] = np.eye(n + 1)
+        E = scipy.linalg.expm(M * dt_f)
+        Phi = E[: n + 1, : n + 1]
+        Gam = E[: n + 1, n + 1 :]  # int_0^dt expm(F tau) d tau
+        Ad = Phi[:n, :n].copy()
+        Bd = Phi[:n, n].copy()
+        Ix = Gam[:n, :n]  # int x = Ix x0 + Iu u
+        Iu = Gam[:n, n]
+        Iy_x = self.c @ Ix
+        Iy_u = float(self.c @ Iu + self.d * dt_f)
+        for arr in (Ad, Bd, Iy_x):
+            arr.setflags(write=False)
+        disc = Discretization(dt=dt_f, Ad=Ad, Bd=Bd, Iy_x=Iy_x, Iy_u=Iy_u)
+        self._cache[key] = disc
+        return disc
+
+    # ------------------------------------------------------------------ misc
+    def __repr__(self) -> str:
+        return (
+            f"Plant(A={self.A.tolist()}, b={self.b.tolist()}, c={self.c.tolist()}, d={self.d})"
+        )
+
+    def __getstate__(self) -> dict:
+        state = {k: getattr(self, k) for k in ("A", "b", "c", "d")}
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        for k, v in state.items():
+            if isinstance(v, np.ndarray):
+                v = v.copy()
+                v.setflags(write=False)
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "_cache", {})
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Plant):
+            return NotImplemented
+        return (
+            np.array_equal(self.A, other.A)
+            and np.array_equal(self.b, other.b)
+            and np.array_equal(self.c, other.c)
+            and self.d == other.d
+        )
+
+    __hash__ = None  # type: ignore[assignment]
