@@ -1,4 +1,74 @@
-"""bcast_env: broadcast-signal multi-agent tracking control environments."""
-from bcast_env.plant import Discretization, Plant
+"""bcast_env: broadcast-signal multi-agent tracking control as PettingZoo/Gymnasium envs.
 
-__all__ = ["Plant", "Discretization"]
+The setting is Amano, Jimbo and Fujimoto, "Tracking Control for Multi-Agent Systems Using
+Broadcast Signals Based on Positive Realness": ``m`` agents see only the tracking error
+``e = y_r - y_p`` of a strictly positive real plant and their inputs add up to drive it.
+"""
+
+from bcast_env import policies, scenarios
+from bcast_env.assumptions import AssumptionError, AssumptionWarning
+from bcast_env.env.central import CentralEnv
+from bcast_env.env.tracking import (
+    ActionBoundsWarning,
+    BroadcastTrackingEnv,
+    env,
+    parallel_env,
+    raw_env,
+)
+from bcast_env.faults import Fault
+from bcast_env.plant import Discretization, Plant
+from bcast_env.references import Levels, PlantGenerated, Reference, Signal
+from bcast_env.rollout import Trajectory, rollout
+from bcast_env.spr import SPRCertificate, SPRReport, check_spr
+
+__version__ = "0.1.0"
+
+#: Registered id, for ``gymnasium.make`` (central view) and ``pettingzoo.make`` (where available).
+ENV_ID = "bcast_env/BroadcastTracking-v0"
+
+
+def _register() -> None:
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="bcast_env.env.central:CentralEnv")
+    try:
+        import pettingzoo
+    except ImportError:  # pragma: no cover
+        return
+    register = getattr(pettingzoo, "register", None)
+    if register is None:  # PettingZoo < 1.26 has no registry
+        return
+    if ENV_ID not in pettingzoo.parallel_registry:
+        register("parallel", ENV_ID, entry_point="bcast_env.env.tracking:parallel_env")
+    if ENV_ID not in pettingzoo.aec_registry:
+        register("aec", ENV_ID, entry_point="bcast_env.env.tracking:env")
+
+
+_register()
+
+__all__ = [
+    "ENV_ID",
+    "ActionBoundsWarning",
+    "AssumptionError",
+    "AssumptionWarning",
+    "BroadcastTrackingEnv",
+    "CentralEnv",
+    "Discretization",
+    "Fault",
+    "Levels",
+    "Plant",
+    "PlantGenerated",
+    "Reference",
+    "SPRCertificate",
+    "SPRReport",
+    "Signal",
+    "Trajectory",
+    "check_spr",
+    "env",
+    "parallel_env",
+    "policies",
+    "raw_env",
+    "rollout",
+    "scenarios",
+]

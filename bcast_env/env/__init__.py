@@ -1,0 +1,1 @@
+"""Env layer: the PettingZoo parallel/AEC env, the Gymnasium central view, rendering."""

@@ -1,0 +1,77 @@
+"""A Gymnasium single-agent "central" view of the broadcast tracking env.
+
+One controller commands all agents at once: the action is a ``Box(u_min, u_max, (m,))``
+vector of the agents' inputs, the observation is still only the broadcast error ``e``.
+The dynamics, faults and assumption checks are those of :class:`BroadcastTrackingEnv`.
+
+| Space             | Shape   | Values              |
+|-------------------|---------|---------------------|
+| Action            | ``(m,)``| ``[u_min, u_max]``  |
+| Observation       | ``(1,)``| ``e`` in (-inf, inf)|
+
+Reward ``-|e(t_{k+1})|``; truncation at ``t_final``; never terminates. ``info`` holds ``t``,
+``y``, ``y_ref``, ``u_r`` and, after a step, ``u_applied`` (m,) (after faults).
+Registered as ``gymnasium.make("bcast_env/BroadcastTracking-v0", **config)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from bcast_env.env.tracking import BroadcastTrackingEnv
+
+__all__ = ["CentralEnv"]
+
+
+class CentralEnv(gymnasium.Env):
+    """Single-agent view: one action vector for all ``m`` agents (keywords as the parallel env)."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+        self.par = BroadcastTrackingEnv(render_mode=render_mode, **config)
+        self.render_mode = render_mode
+        m = self.par.n_agents
+        self.action_space = gymnasium.spaces.Box(
+            self.par.u_min.astype(np.float32), self.par.u_max.astype(np.float32), (m,), np.float32
+        )
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs, infos = self.par.reset(seed=seed, options=options)
+        return obs[self.par.possible_agents[0]], infos[self.par.possible_agents[0]]
+
+    def step(self, action: Any):
+        if not self.par.agents:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        try:
+            u = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be numeric, got {action!r}") from exc
+        m = self.par.n_agents
+        if u.shape not in ((m,), (1, m)) and not (m == 1 and u.shape == ()):
+            raise ValueError(f"action must have shape ({m},) (one input per agent), got {u.shape}")
+        u = u.reshape(m)
+        if not np.all(np.isfinite(u)):
+            raise ValueError(f"action must be finite, got {u.tolist()[:10]}")
+        u_applied, reward, done = self.par._step_array(self.par._clip(u))
+        if done:
+            self.par.agents = []
+        info = self.par._info()
+        info["u_applied"] = u_applied
+        obs = np.array([self.par.e], dtype=np.float32)
+        return obs, reward, False, done, info
+
+    def state(self) -> np.ndarray:
+        """Plant and reference state, as :meth:`BroadcastTrackingEnv.state`."""
+        return self.par.state()
+
+    def render(self):
+        return self.par.render()
+
+    def close(self) -> None:
+        self.par.close()

@@ -1,0 +1,131 @@
+"""Actuator faults declared as data: which agent, from when, what happens to its input.
+
+A faulty agent stays in the env: it still observes ``e`` and acts, but the plant receives the
+faulted input. The paper's Condition 2 is ``[Fault(i, 0.2) for i in range(5)]`` (agents 1-5 of
+the paper produce 0 from t = 0.2 s on).
+
+==========  =================================================  ============================
+kind        applied input from ``t_start`` on                   ``value``
+==========  =================================================  ============================
+``zero``    0 (Condition 2)                                     unused
+``stuck``   the constant ``value``                              stuck input level
+``scale``   ``value * u_pi`` (a weakened/strengthened actuator) scale factor (>= 0)
+==========  =================================================  ============================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Literal
+
+import numpy as np
+
+__all__ = ["Fault", "FaultSchedule", "make_faults"]
+
+FaultKind = Literal["zero", "stuck", "scale"]
+_KINDS = ("zero", "stuck", "scale")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """Agent ``agent`` (0-based index) has fault ``kind`` from ``t_start`` (s) on."""
+
+    agent: int
+    t_start: float
+    kind: FaultKind = "zero"
+    value: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.agent, bool) or not isinstance(self.agent, (int, np.integer)):
+            raise ValueError(f"Fault: agent must be an integer index, got {self.agent!r}")
+        if self.kind not in _KINDS:
+            raise ValueError(f"Fault: kind must be one of {_KINDS}, got {self.kind!r}")
+        t = float(self.t_start)
+        v = float(self.value)
+        if not np.isfinite(t) or t < 0:
+            raise ValueError(f"Fault: t_start must be a finite time >= 0 s, got {self.t_start!r}")
+        if not np.isfinite(v):
+            raise ValueError(f"Fault: value must be finite, got {self.value!r}")
+        if self.kind == "scale" and v < 0:
+            raise ValueError(f"Fault: a scale factor must be >= 0, got {v}")
+        object.__setattr__(self, "agent", int(self.agent))
+        object.__setattr__(self, "t_start", t)
+        object.__setattr__(self, "value", v)
+
+    def input_range(self, lo: float, hi: float) -> tuple[float, float]:
+        """Range of applied inputs this fault leaves when the agent commands ``[lo, hi]``."""
+        if self.kind == "zero":
+            return (0.0, 0.0)
+        if self.kind == "stuck":
+            return (self.value, self.value)
+        return (self.value * lo, self.value * hi)
+
+
+def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
+    """Accept None, or an iterable of :class:`Fault`, dicts of its fields, or tuples
+    ``(agent, t_start[, kind[, value]])``; check agent indices against ``n_agents``."""
+    if faults is None:
+        return ()
+    if isinstance(faults, (Fault, dict)):
+        faults = [faults]
+    out = []
+    try:
+        items: Iterable[Any] = list(faults)
+    except TypeError as exc:
+        raise ValueError(f"faults must be a list of Fault, dict or tuple, got {faults!r}") from exc
+    for f in items:
+        if isinstance(f, Fault):
+            fault = f
+        elif isinstance(f, dict):
+            fault = Fault(**f)
+        elif isinstance(f, (tuple, list)):
+            fault = Fault(*f)
+        else:
+            raise ValueError(f"faults: each fault must be a Fault, dict or tuple, got {f!r}")
+        if not 0 <= fault.agent < n_agents:
+            raise ValueError(
+                f"faults: agent index {fault.agent} is out of range for n_agents = {n_agents}"
+            )
+        out.append(fault)
+    return tuple(sorted(out, key=lambda f: f.t_start))
+
+
+@dataclass(frozen=True)
+class FaultSchedule:
+    """Faults compiled onto a step grid; :meth:`apply` maps commanded to applied inputs."""
+
+    faults: tuple[Fault, ...]
+    start_steps: np.ndarray
+
+    @classmethod
+    def compile(cls, faults: tuple[Fault, ...], dt: float) -> "FaultSchedule":
+        steps = np.array([int(np.ceil(f.t_start / dt - 1e-9)) for f in faults], dtype=np.int64)
+        return cls(faults=faults, start_steps=steps)
+
+    def apply(self, u: np.ndarray, k: int) -> np.ndarray:
+        """Applied inputs at step ``k`` for commanded ``u`` of shape ``(..., m)``.
+
+        Faults are applied in order of start time, so a later fault on an agent overrides an
+        earlier one. Returns ``u`` itself when no fault is active.
+        """
+        out = u
+        for fault, start in zip(self.faults, self.start_steps):
+            if k < start:
+                break  # sorted by start time
+            if out is u:
+                out = u.copy()
+            if fault.kind == "zero":
+                out[..., fault.agent] = 0.0
+            elif fault.kind == "stuck":
+                out[..., fault.agent] = fault.value
+            else:
+                out[..., fault.agent] = fault.value * u[..., fault.agent]
+        return out
+
+    def active(self, t: float, n_agents: int) -> dict[int, Fault]:
+        """The fault in effect for each agent at time ``t`` (s)."""
+        act: dict[int, Fault] = {}
+        for f in self.faults:
+            if f.t_start <= t and f.agent < n_agents:
+                act[f.agent] = f
+        return act

@@ -1,0 +1,146 @@
+"""The policy protocol: array-in / array-out controllers with their own phase state.
+
+A broadcast policy sees only the tracking error ``e`` (Specification 1 of the paper): never the
+plant's state. Policies hold their integrator state ``phi`` with a leading batch axis, shape
+``(N, m)`` for ``N`` environments and ``m`` agents; the single env is ``N = 1``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["BroadcastPolicy", "agent_name", "per_agent"]
+
+
+def agent_name(i: int) -> str:
+    """Name of agent ``i`` (0-based; ``agent_0`` is the paper's agent 1)."""
+    return f"agent_{i}"
+
+
+def per_agent(name: str, value: Any, n_agents: int, *, positive: bool = False,
+              nonnegative: bool = False) -> np.ndarray:
+    """Broadcast a scalar or length-``n_agents`` parameter to a float64 array, validated."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numeric, got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = np.full(n_agents, float(arr))
+    if arr.shape != (n_agents,):
+        raise ValueError(
+            f"{name} must be a scalar or have shape ({n_agents},) (one per agent), got shape "
+            f"{arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if positive and np.any(arr <= 0):
+        raise ValueError(f"{name} must be > 0 for every agent, got {arr.tolist()}")
+    if nonnegative and np.any(arr < 0):
+        raise ValueError(f"{name} must be >= 0 for every agent, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+class BroadcastPolicy(ABC):
+    """Base class: ``reset(n_envs, dt)``, ``act_array(e) -> u`` and ``act(obs_dict) -> action_dict``.
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of agents ``m``.
+    dt : float, optional
+        Step (s) of the env the policy acts in, used to integrate ``phi`` (forward Euler). If
+        None it must be given to :meth:`reset`; :func:`bcast_env.rollout` passes the env's.
+    """
+
+    def __init__(self, n_agents: int, dt: float | None = None) -> None:
+        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
+            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+        self.n_agents = int(n_agents)
+        self.dt = None if dt is None else self._check_dt(dt)
+        self._phi: np.ndarray | None = None
+
+    @staticmethod
+    def _check_dt(dt: Any) -> float:
+        dt_f = float(dt)
+        if not np.isfinite(dt_f) or dt_f <= 0:
+            raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
+        return dt_f
+
+    # ----------------------------------------------------------------- state
+    @property
+    def phi(self) -> np.ndarray | None:
+        """Phase / integrator state, shape ``(N, m)``, or None before :meth:`reset`."""
+        return None if self._phi is None else self._phi.copy()
+
+    def initial_phi(self) -> np.ndarray:
+        """Initial phase of each agent, shape ``(m,)``. Default 0 (the paper's ``phi_i(0) = 0``)."""
+        return np.zeros(self.n_agents)
+
+    def reset(self, n_envs: int = 1, dt: float | None = None) -> None:
+        """Start a new episode for ``n_envs`` environments (and set ``dt`` if given)."""
+        if dt is not None:
+            self.dt = self._check_dt(dt)
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+        self._phi = np.tile(self.initial_phi(), (int(n_envs), 1))
+
+    # ----------------------------------------------------------------- acting
+    def _broadcast_e(self, e: Any) -> np.ndarray:
+        if self._phi is None:
+            raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
+        if self.dt is None:
+            raise RuntimeError(
+                f"{type(self).__name__}: dt is not set; pass dt to the constructor or to reset()"
+            )
+        e_arr = np.asarray(e, dtype=np.float64)
+        n_envs, m = self._phi.shape
+        if e_arr.ndim == 0:
+            e_arr = e_arr.reshape(1)
+        if e_arr.shape == (n_envs,):
+            e_arr = e_arr[:, None]
+        elif e_arr.shape != (n_envs, m) and e_arr.shape != (n_envs, 1):
+            raise ValueError(
+                f"e must have shape ({n_envs},) or ({n_envs}, {m}), got {e_arr.shape}"
+            )
+        if not np.all(np.isfinite(e_arr)):
+            raise ValueError(f"e must be finite, got {e_arr.tolist()}")
+        return np.broadcast_to(e_arr, (n_envs, m))
+
+    def act_array(self, e: Any) -> np.ndarray:
+        """Inputs ``u`` (N, m) at this step from the broadcast error ``e`` (N,) or (N, m).
+
+        The input is computed from the current phase, then the phase advances with ``e``
+        (forward Euler over ``dt``), so ``u(t_k)`` depends on ``e`` up to ``t_{k-1}``, as in
+        the continuous-time law where ``u = sigma(phi)`` and ``phi`` integrates ``e``.
+        """
+        e_b = self._broadcast_e(e)
+        u = self._output(self._phi)
+        self._phi = self._advance(self._phi, e_b)
+        return u
+
+    def act(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """PettingZoo adapter: ``{"agent_i": obs}`` -> ``{"agent_i": float32 array (1,)}`` (N = 1)."""
+        e = np.empty((1, self.n_agents))
+        missing = []
+        for i in range(self.n_agents):
+            o = obs.get(agent_name(i))
+            if o is None:
+                missing.append(agent_name(i))
+                continue
+            e[0, i] = np.asarray(o, dtype=np.float64).reshape(-1)[0]
+        if missing:
+            raise KeyError(f"{type(self).__name__}.act: observations missing for {missing}")
+        u = self.act_array(e)[0].astype(np.float32)
+        return {agent_name(i): u[i : i + 1] for i in range(self.n_agents)}
+
+    @abstractmethod
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        """Inputs from phases, shape (N, m)."""
+
+    @abstractmethod
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Phases after one step ``dt`` with error ``e`` (N, m)."""

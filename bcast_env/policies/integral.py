@@ -1,0 +1,99 @@
+"""The decentralised integral controller of the paper, eq. (11), saturated to ``[U_n, U_p]``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from bcast_env.policies.base import BroadcastPolicy, per_agent
+
+__all__ = ["Integral", "paper_spread"]
+
+
+def paper_spread(n_agents: int) -> np.ndarray:
+    """``s_i = (i - 1) / (m - 1) * 9`` for agents ``i = 1..m`` (0 for ``m = 1``).
+
+    The paper's gains (16) for ``m = 10`` are ``5 (2 - 0.2 s_i)`` and ``1 + 0.2 s_i`` with
+    ``s_i = i - 1``; spreading ``s_i`` over ``[0, 9]`` keeps them positive and keeps the same
+    tendency range for any ``m``, and equals the paper's values exactly for ``m = 10``.
+    """
+    if n_agents == 1:
+        return np.zeros(1)
+    return np.arange(n_agents) * (9.0 / (n_agents - 1))
+
+
+class Integral(BroadcastPolicy):
+    """Decentralised integral control (a simplified AGC), eq. (11)::
+
+        dphi_i/dt = K_i e,     u_pi = sat_[U_n, U_p](phi_i)
+
+    ==================  ===========================================================
+    Observation         ``e`` (broadcast error), per agent
+    Action              ``u_pi`` in ``[U_n, U_p]``
+    State               ``phi`` (N, m), the integrator of each agent, ``phi_i(0)``
+    Parameters          ``gains`` K_i > 0 (1/s per unit of e), ``u_min`` U_n,
+                        ``u_max`` U_p, ``anti_windup``, ``phi0``
+    Preset              :meth:`paper`: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``,
+                        ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.B)
+    ==================  ===========================================================
+
+    **Anti-windup.** The paper imposes input limits on (11) without saying how the integrator
+    behaves at them. With ``anti_windup=True`` (default) the integrator state is clamped to
+    ``[U_n, U_p]`` after every step (conditional integration), so ``u_pi = phi_i`` and an agent
+    leaves saturation as soon as ``e`` changes sign. With ``anti_windup=False`` ``phi_i``
+    integrates freely and only the output is clipped; after a long saturation the agent then
+    stays saturated until the integral of ``e`` has unwound.
+    """
+
+    def __init__(
+        self,
+        gains: Any,
+        n_agents: int | None = None,
+        u_min: Any = 0.0,
+        u_max: Any = 3.0,
+        *,
+        anti_windup: bool = True,
+        phi0: Any = 0.0,
+        dt: float | None = None,
+    ) -> None:
+        m = int(np.size(gains)) if n_agents is None else n_agents
+        super().__init__(m, dt)
+        self.gains = per_agent("gains", gains, self.n_agents, positive=True)
+        self.u_min = per_agent("u_min", u_min, self.n_agents)
+        self.u_max = per_agent("u_max", u_max, self.n_agents)
+        if np.any(self.u_min > self.u_max):
+            raise ValueError(
+                f"u_min must be <= u_max for every agent, got u_min={self.u_min.tolist()}, "
+                f"u_max={self.u_max.tolist()}"
+            )
+        self.anti_windup = bool(anti_windup)
+        self.phi0 = per_agent("phi0", phi0, self.n_agents)
+
+    @classmethod
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "Integral":
+        """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``.
+
+        For ``n_agents != 10`` the gains are spread the same way over the agents
+        (:func:`paper_spread`).
+        """
+        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
+            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+        kw: dict[str, Any] = dict(
+            gains=5.0 * (2.0 - 0.2 * paper_spread(n_agents)), n_agents=n_agents, u_min=0.0,
+            u_max=3.0, dt=dt,
+        )
+        kw.update(overrides)
+        return cls(**kw)
+
+    def initial_phi(self) -> np.ndarray:
+        return np.array(self.phi0, dtype=np.float64)
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        return np.clip(phi, self.u_min, self.u_max)  # (11) with the input limits
+
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        nxt = phi + self.dt * self.gains * e  # (11): dphi/dt = K_i e
+        if self.anti_windup:
+            nxt = np.clip(nxt, self.u_min, self.u_max)
+        return nxt

@@ -1,0 +1,171 @@
+"""The paper's autonomous switching controllers: ASC, eqs. (8)+(9), and ASSC, eqs. (10)+(17).
+
+Both integrate the broadcast error into a phase with a variable gain, eq. (9)::
+
+    dphi_i/dt = K_i(phi_i, e) e,   K_i = k_upper_i  if phi_i e < 0   (phase moving toward 0)
+                                   K_i = k_lower_i  if phi_i e >= 0  (phase moving away from 0)
+
+with ``0 < k_lower_i <= k_upper_i``. The paper's gains (16) make ``k_upper`` depend on which
+side of 0 the phase is: ``k_upper_on`` when ``phi_i > 0, e < 0`` (an active agent being pushed
+off) and ``k_upper_off`` when ``phi_i <= 0, e >= 0`` (an inactive agent being pushed on). They
+differ only in the switching function ``sigma_i``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from bcast_env.policies.base import BroadcastPolicy, per_agent
+from bcast_env.policies.integral import paper_spread
+
+__all__ = ["ASC", "ASSC"]
+
+
+class _PhaseSwitching(BroadcastPolicy):
+    """Phase dynamics (8)/(10) with the variable gain (9); subclasses define ``sigma``."""
+
+    def __init__(
+        self,
+        k_lower: Any,
+        k_upper_on: Any = None,
+        k_upper_off: Any = None,
+        *,
+        n_agents: int | None = None,
+        u_min: Any = 0.0,
+        u_max: Any = 3.0,
+        phi0: Any = 0.0,
+        dt: float | None = None,
+    ) -> None:
+        m = int(np.size(k_lower)) if n_agents is None else n_agents
+        super().__init__(m, dt)
+        self.k_lower = per_agent("k_lower", k_lower, self.n_agents, positive=True)
+        self.k_upper_on = per_agent(
+            "k_upper_on", self.k_lower if k_upper_on is None else k_upper_on, self.n_agents,
+            positive=True,
+        )
+        self.k_upper_off = per_agent(
+            "k_upper_off", self.k_lower if k_upper_off is None else k_upper_off, self.n_agents,
+            positive=True,
+        )
+        for name, ku in (("k_upper_on", self.k_upper_on), ("k_upper_off", self.k_upper_off)):
+            if np.any(ku < self.k_lower):  # (9): 0 < k_lower <= k_upper
+                bad = np.flatnonzero(ku < self.k_lower).tolist()
+                raise ValueError(
+                    f"{name} must be >= k_lower for every agent (eq. 9), violated for agents {bad}"
+                )
+        self.u_min = per_agent("u_min", u_min, self.n_agents)
+        self.u_max = per_agent("u_max", u_max, self.n_agents)
+        if np.any(self.u_min > self.u_max):
+            raise ValueError(
+                f"u_min must be <= u_max for every agent, got u_min={self.u_min.tolist()}, "
+                f"u_max={self.u_max.tolist()}"
+            )
+        self.phi0 = per_agent("phi0", phi0, self.n_agents)
+
+    @classmethod
+    def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
+        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
+            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+        s = paper_spread(n_agents)
+        k_lower = 5.0 * (2.0 - 0.2 * s)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
+        return dict(
+            k_lower=k_lower,
+            k_upper_on=k_lower * (1.0 + 0.2 * s),  # (16): phi_i > 0 and e < 0
+            k_upper_off=k_lower,  # (16): phi_i <= 0 and e >= 0
+            n_agents=n_agents,
+            u_min=0.0,
+            u_max=3.0,
+            phi0=0.0,
+        )
+
+    def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m)."""
+        upper = np.where(phi > 0, self.k_upper_on, self.k_upper_off)
+        return np.where(phi * e < 0, upper, self.k_lower)
+
+    def initial_phi(self) -> np.ndarray:
+        return np.array(self.phi0, dtype=np.float64)
+
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return phi + self.dt * self.gain(phi, e) * e  # (8)/(10): dphi/dt = K_i(phi_i, e) e
+
+
+class ASC(_PhaseSwitching):
+    """Autonomous Switching Controller, eqs. (8)+(9): each agent is fully on or fully off.
+
+    ::
+
+        u_pi = sigma_i(phi_i) = U_p if phi_i > 0 else U_n        (8)
+
+    ==================  ================================================================
+    Observation         ``e`` (broadcast error), per agent
+    Action              ``u_pi`` in ``{U_n, U_p}``
+    State               ``phi`` (N, m): the phase of each agent
+    Parameters          ``k_lower`` (1/s per unit e, > 0), ``k_upper_on``, ``k_upper_off``
+                        (>= ``k_lower``), ``u_min`` U_n, ``u_max`` U_p, ``phi0``
+    Preset              :meth:`paper`: gains (16), ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``
+    ==================  ================================================================
+
+    The phase is integrated by forward Euler with the env's ``dt``; the switching frequency is
+    therefore bounded by ``1 / dt`` and the output chatters at that scale.
+    """
+
+    @classmethod
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "ASC":
+        """Section IV.C: gains (16) (spread over ``n_agents``, exact for 10), U_p = 3, U_n = 0."""
+        kw = cls._paper_kwargs(n_agents)
+        kw["dt"] = dt
+        kw.update(overrides)
+        return cls(**kw)
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        return np.where(phi > 0, self.u_max, self.u_min)  # (8)
+
+
+class ASSC(_PhaseSwitching):
+    """Autonomous Smooth Switching Controller, eqs. (10)+(17): a ramp between the two levels.
+
+    ::
+
+        u_pi = U_p                      if phi_i >= phi_p_i
+               sigma_c(phi_i)           if phi_n_i < phi_i < phi_p_i          (10)
+               U_n                      if phi_i <= phi_n_i
+        sigma_c(phi) = U_n + (U_p - U_n) (phi - phi_n) / (phi_p - phi_n)     (17)
+
+    (17) is printed for ``U_n = 0`` as ``U_p (phi - phi_n) / (phi_p - phi_n)``; the form above is
+    the same line through ``(phi_n, U_n)`` and ``(phi_p, U_p)`` for any ``U_n``.
+
+    ==================  ================================================================
+    Observation         ``e`` (broadcast error), per agent
+    Action              ``u_pi`` in ``[U_n, U_p]``
+    State               ``phi`` (N, m): the phase of each agent
+    Parameters          as :class:`ASC`, plus ``phi_n``, ``phi_p`` (``phi_n < phi_p``)
+    Preset              :meth:`paper`: gains (16), ``phi_n = 0``, ``phi_p = 0.06``,
+                        ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.D)
+    ==================  ================================================================
+    """
+
+    def __init__(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None, *,
+                 phi_n: Any = 0.0, phi_p: Any = 0.06, **kwargs: Any) -> None:
+        super().__init__(k_lower, k_upper_on, k_upper_off, **kwargs)
+        self.phi_n = per_agent("phi_n", phi_n, self.n_agents)
+        self.phi_p = per_agent("phi_p", phi_p, self.n_agents)
+        if np.any(self.phi_p <= self.phi_n):
+            raise ValueError(
+                f"phi_p must be > phi_n for every agent, got phi_n={self.phi_n.tolist()}, "
+                f"phi_p={self.phi_p.tolist()}"
+            )
+
+    @classmethod
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "ASSC":
+        """Section IV.D: gains (16), ``phi_n = 0``, ``phi_p = 0.06``, U_p = 3, U_n = 0."""
+        kw = cls._paper_kwargs(n_agents)
+        kw.update(dt=dt, phi_n=0.0, phi_p=0.06)  # (17)
+        kw.update(overrides)
+        return cls(**kw)
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        frac = np.clip((phi - self.phi_n) / (self.phi_p - self.phi_n), 0.0, 1.0)
+        return self.u_min + (self.u_max - self.u_min) * frac  # (10), (17)

@@ -1,0 +1,200 @@
+"""Reference signals ``y_r(t)`` as components.
+
+Assumption 2 of the paper: ``y_r`` is the output of the plant itself, eq. (5), driven by a
+piecewise-constant ``u_r``. Three components cover the paper and beyond:
+
+===================  ==========================================================================
+``Levels``           piecewise-constant levels; at each switch the reference state jumps to the
+                     new equilibrium ``x_r = -A^-1 b u_r`` (eq. 14), so ``y_r`` is a staircase.
+                     The paper's Condition 1 is ``Levels([(0, 28), (0.2, 10)])``.
+``PlantGenerated``   the plant's own response to piecewise-constant ``u_r``, started at the first
+                     level's equilibrium: ``y_r`` moves smoothly from level to level (Assumption 2).
+``Signal``           an arbitrary function ``y_r(t)``; tracking is not guaranteed (warns).
+===================  ==========================================================================
+
+Levels may be given as outputs (``kind="y_r"``, converted through the DC gain ``G(0)``) or as
+inputs (``kind="u_r"``). Times are in seconds; a switch at ``t`` takes effect at the first step
+``t_k >= t`` of the env's grid.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, Sequence
+
+import numpy as np
+
+from bcast_env.plant import Plant
+
+__all__ = [
+    "Reference",
+    "Levels",
+    "PlantGenerated",
+    "Signal",
+    "ReferenceSchedule",
+    "make_reference",
+]
+
+
+@dataclass(frozen=True)
+class ReferenceSchedule:
+    """A reference compiled onto a step grid ``dt`` (s).
+
+    ``start_steps[j]`` is the first step index of piece ``j``, ``u_r[j]`` its input level;
+    ``jump`` says whether the reference state jumps to the new equilibrium at a switch;
+    ``signal`` (if not None) overrides ``y_r`` with an arbitrary function of time (s).
+    """
+
+    start_steps: np.ndarray
+    u_r: np.ndarray
+    jump: bool
+    signal: Callable[[float], float] | None = None
+
+    def piece(self, k: int) -> int:
+        """Index of the piece active at step ``k``."""
+        return int(np.searchsorted(self.start_steps, k, side="right") - 1)
+
+    def switches_at(self, k: int) -> bool:
+        """True if a new piece starts exactly at step ``k > 0``."""
+        if k <= 0:
+            return False
+        j = self.piece(k)
+        return bool(self.start_steps[j] == k)
+
+
+def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
+    try:
+        items = [tuple(p) for p in pieces]
+    except TypeError as exc:
+        raise ValueError(
+            f"{name}: pieces must be a sequence of (t_start, level) pairs, got {pieces!r}"
+        ) from exc
+    if not items:
+        raise ValueError(f"{name}: pieces must not be empty")
+    out = []
+    for p in items:
+        if len(p) != 2:
+            raise ValueError(f"{name}: each piece must be a (t_start, level) pair, got {p!r}")
+        try:
+            t, v = float(p[0]), float(p[1])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name}: piece {p!r} is not numeric") from exc
+        if not (np.isfinite(t) and np.isfinite(v)):
+            raise ValueError(f"{name}: piece {p!r} must be finite")
+        out.append((t, v))
+    if out[0][0] != 0.0:
+        raise ValueError(f"{name}: the first piece must start at t = 0, got t = {out[0][0]}")
+    times = [t for t, _ in out]
+    if any(t1 <= t0 for t0, t1 in zip(times, times[1:])):
+        raise ValueError(f"{name}: piece start times must be strictly increasing, got {times}")
+    return tuple(out)
+
+
+def _start_steps(times: Sequence[float], dt: float) -> np.ndarray:
+    # A switch at t takes effect at the first grid point t_k = k dt >= t.
+    return np.array([int(np.ceil(t / dt - 1e-9)) for t in times], dtype=np.int64)
+
+
+class Reference:
+    """Base class of reference components (see module docstring)."""
+
+    def u_pieces(self, plant: Plant) -> list[tuple[float, float]] | None:
+        """``(t_start s, u_r)`` per piece, or None for an arbitrary signal."""
+        raise NotImplementedError
+
+    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
+        """Compile onto the step grid ``dt`` (s)."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True, init=False)
+class Levels(Reference):
+    """Piecewise-constant levels; the state jumps to each new equilibrium (Condition 1).
+
+    Parameters
+    ----------
+    pieces : sequence of (t_start, level)
+        Start time (s, the first must be 0, strictly increasing) and level of each piece.
+        A single number means one constant level from t = 0.
+    kind : "y_r" or "u_r"
+        Whether levels are outputs (converted by ``u_r = y_r / G(0)``) or plant inputs.
+    """
+
+    pieces: tuple[tuple[float, float], ...]
+    kind: Literal["y_r", "u_r"]
+
+    _jump = True
+
+    def __init__(self, pieces: Any, kind: Literal["y_r", "u_r"] = "y_r") -> None:
+        if isinstance(pieces, numbers.Real) and not isinstance(pieces, bool):
+            pieces = [(0.0, float(pieces))]
+        if kind not in ("y_r", "u_r"):
+            raise ValueError(f"{type(self).__name__}: kind must be 'y_r' or 'u_r', got {kind!r}")
+        object.__setattr__(self, "pieces", _validate_pieces(type(self).__name__, pieces))
+        object.__setattr__(self, "kind", kind)
+
+    def u_pieces(self, plant: Plant) -> list[tuple[float, float]]:
+        if self.kind == "u_r":
+            return list(self.pieces)
+        return [(t, float(plant.input_for_output(v))) for t, v in self.pieces]
+
+    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
+        up = self.u_pieces(plant)
+        return ReferenceSchedule(
+            start_steps=_start_steps([t for t, _ in up], dt),
+            u_r=np.array([u for _, u in up], dtype=np.float64),
+            jump=self._jump,
+        )
+
+
+class PlantGenerated(Levels):
+    """Assumption-2 generator: the plant's own response, eq. (5), to piecewise-constant ``u_r``.
+
+    Starts at the equilibrium of the first level; afterwards the reference state evolves with
+    the plant's dynamics, so ``y_r`` moves smoothly between levels. Parameters as :class:`Levels`
+    (``kind="y_r"`` levels are the steady-state outputs each piece heads for).
+    """
+
+    _jump = False
+
+
+@dataclass(frozen=True)
+class Signal(Reference):
+    """An arbitrary reference ``y_r = fn(t)`` (t in s). Violates Assumption 2 in general.
+
+    The reference state reported by ``state()`` is the quasi-static equilibrium
+    ``x_r = -A^-1 b y_r(t) / G(0)``.
+    """
+
+    fn: Callable[[float], float]
+
+    def u_pieces(self, plant: Plant) -> None:
+        return None
+
+    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
+        y0 = float(self.fn(0.0))
+        return ReferenceSchedule(
+            start_steps=np.zeros(1, dtype=np.int64),
+            u_r=np.array([float(plant.input_for_output(y0))]),
+            jump=False,
+            signal=self.fn,
+        )
+
+
+def make_reference(reference: Any) -> Reference:
+    """Accept a number (constant ``y_r``), a list of ``(t_start, y_r)`` pairs, a
+    :class:`Reference`, or a callable ``y_r(t)`` (a :class:`Signal`; the env's Assumption 2
+    check warns about it)."""
+    if isinstance(reference, Reference):
+        return reference
+    if isinstance(reference, numbers.Real) and not isinstance(reference, bool):
+        return Levels(float(reference))
+    if callable(reference):
+        return Signal(reference)
+    if isinstance(reference, (list, tuple)):
+        return Levels(reference)
+    raise ValueError(
+        "reference must be a number (constant y_r), a list of (t_start, y_r) pairs, a "
+        f"bcast_env.references.Reference or a callable y_r(t); got {reference!r}"
+    )
