@@ -167,15 +167,12 @@ class Plant:
     def _equilibrium_direction(self) -> np.ndarray:
         key = "x_eq_dir"
         if key not in self._cache:
-            try:
-                lu = scipy.linalg.lu_factor(self.A, check_finite=False)
-            except (ValueError, scipy.linalg.LinAlgError) as exc:  # pragma: no cover - singular
-                raise ValueError(f"Plant: A is singular, no DC gain: {exc}") from exc
-            if np.any(np.abs(np.diag(lu[0])) < 1e-14 * max(1.0, np.abs(self.A).max())):
+            if np.linalg.cond(self.A) > 1e14:
                 raise ValueError(
                     "Plant: A is singular (an integrator or a pole at s = 0), so the plant has no "
                     "DC gain and no equilibrium for a constant input"
                 )
+            lu = scipy.linalg.lu_factor(self.A, check_finite=False)
             self._cache[key] = -scipy.linalg.lu_solve(lu, self.b)  # x_eq = -A^-1 b u
         return self._cache[key]
 

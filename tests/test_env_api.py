@@ -1,0 +1,197 @@
+"""Standard citizenship: PettingZoo / Gymnasium / SB3 conformance, seeding, pickling, registry."""
+
+import copy
+import pickle
+import warnings
+
+import gymnasium
+import numpy as np
+import pettingzoo
+import pytest
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
+
+import bcast_env
+from bcast_env import broadcast_tracking_v0
+from bcast_env.policies import ASC
+
+SHORT = dict(t_final=0.01)  # 100 steps: enough for the API checks
+
+
+def test_parallel_api():
+    parallel_api_test(bcast_env.parallel_env(**SHORT), num_cycles=200)
+
+
+def test_parallel_seed():
+    parallel_seed_test(lambda: bcast_env.parallel_env(**SHORT), num_cycles=50)
+
+
+def test_aec_api():
+    api_test(bcast_env.env(**SHORT), num_cycles=50)
+
+
+def test_render_rgb_array():
+    pytest.importorskip("matplotlib")
+
+    def make(render_mode=None):
+        return broadcast_tracking_v0.env(render_mode=render_mode, t_final=0.005)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # human mode on a headless Agg backend
+        render_test(make)
+    env = bcast_env.parallel_env(render_mode="rgb_array", **SHORT)
+    env.reset()
+    for _ in range(20):
+        env.step({a: np.array([3.0], np.float32) for a in env.agents})
+    img = env.render()
+    assert img.shape == (480, 640, 3) and img.dtype == np.uint8
+    assert img.std() > 10.0  # something was drawn
+    env.close()
+
+
+def test_spaces_are_cached_and_match_spec():
+    env = bcast_env.parallel_env(n_agents=4, u_min=[0, 0, 0.5, 0], u_max=3.0, reference=5.0)
+    assert env.observation_space("agent_0") is env.observation_space("agent_0")
+    assert env.action_space("agent_2") is env.action_space("agent_2")
+    assert env.observation_space("agent_0").shape == (1,)
+    assert env.observation_space("agent_0").dtype == np.float32
+    a2 = env.action_space("agent_2")
+    assert a2.shape == (1,) and a2.dtype == np.float32
+    assert float(a2.low[0]) == 0.5 and float(a2.high[0]) == 3.0
+    assert env.possible_agents == ["agent_0", "agent_1", "agent_2", "agent_3"]
+    assert env.metadata["name"] == "broadcast_tracking_v0"
+
+
+def test_reset_observation_is_initial_error_and_state():
+    env = bcast_env.parallel_env()
+    obs, infos = env.reset(seed=3)
+    # plant at rest, reference at its first level 28 (y_r(0) = 28, y_p(0) = 0)
+    assert obs["agent_0"].dtype == np.float32 and obs["agent_0"].shape == (1,)
+    assert float(obs["agent_0"][0]) == pytest.approx(28.0, abs=1e-5)
+    np.testing.assert_allclose(env.state(), [0.0, 0.0, 0.0, 28.0 / 4900.0], atol=1e-15)
+    assert infos["agent_3"]["y_ref"] == pytest.approx(28.0)
+
+
+def test_truncation_at_t_final_empties_agents():
+    env = bcast_env.parallel_env(t_final=0.001)  # 10 steps of 1e-4 s
+    env.reset()
+    for k in range(10):
+        assert len(env.agents) == 10
+        obs, rew, term, trunc, infos = env.step({a: np.array([1.0]) for a in env.agents})
+    assert all(trunc.values()) and not any(term.values())
+    assert env.agents == []
+    assert all(infos[a]["TimeLimit.truncated"] for a in infos)
+    assert infos["agent_0"]["t"] == pytest.approx(0.001)
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step({})
+
+
+def test_team_reward_is_negative_absolute_error():
+    env = bcast_env.parallel_env(t_final=0.01)
+    env.reset()
+    obs, rew, *_ = env.step({a: np.array([2.0]) for a in env.agents})
+    e = float(obs["agent_0"][0])
+    assert set(rew.values()) == {rew["agent_0"]}
+    assert rew["agent_0"] == pytest.approx(-abs(e), rel=1e-6)
+
+
+def test_infos_carry_applied_input_after_faults():
+    env = bcast_env.parallel_env(
+        n_agents=3, reference=1.0, faults=[(0, 0.0, "zero"), (1, 0.0, "stuck", 0.5),
+                                           (2, 0.0, "scale", 0.5)], t_final=0.001,
+    )
+    env.reset()
+    _, _, _, _, infos = env.step({a: np.array([2.0]) for a in env.agents})
+    assert [infos[a]["u_applied"] for a in env.possible_agents] == [0.0, 0.5, 1.0]
+    assert [infos[a]["u_commanded"] for a in env.possible_agents] == [2.0, 2.0, 2.0]
+    assert all(infos[a]["faulted"] for a in env.possible_agents)
+
+
+def test_pickled_copy_continues_exactly():
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2())
+    policy = ASC.paper()
+    obs, _ = env.reset(seed=1)
+    policy.reset(dt=env.dt)
+    for _ in range(2500):  # past the faults at 0.2 s
+        obs, *_ = env.step(policy.act(obs))
+    env2 = pickle.loads(pickle.dumps(env))
+    env3 = copy.deepcopy(env)
+    pol2 = copy.deepcopy(policy)
+    pol3 = copy.deepcopy(policy)
+    for _ in range(300):
+        o1, r1, *_ = env.step(policy.act(obs))
+        o2, r2, *_ = env2.step(pol2.act(obs))
+        o3, r3, *_ = env3.step(pol3.act(obs))
+        obs = o1
+        assert o1["agent_0"][0] == o2["agent_0"][0] == o3["agent_0"][0]
+        assert r1 == r2 == r3
+    np.testing.assert_array_equal(env.state(), env2.state())
+
+
+def test_pickle_with_renderer_attached():
+    pytest.importorskip("matplotlib")
+    env = bcast_env.parallel_env(render_mode="rgb_array", t_final=0.002)
+    env.reset()
+    env.step({a: np.array([1.0]) for a in env.agents})
+    env.render()
+    env2 = pickle.loads(pickle.dumps(env))
+    assert env2.render().shape == (480, 640, 3)
+
+
+def test_seeded_resets_are_reproducible():
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset(seed=5)
+    a = env.np_random.random()
+    env.reset(seed=5)
+    assert env.np_random.random() == a
+
+
+def test_gymnasium_make_and_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(bcast_env.ENV_ID, t_final=0.01)
+    assert env.action_space.shape == (10,)
+    assert env.observation_space.shape == (1,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # asymmetric Box warnings
+        check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    steps = 0
+    truncated = False
+    while not truncated:
+        obs, r, terminated, truncated, info = env.step(np.full(10, 1.0, np.float32))
+        steps += 1
+        assert not terminated
+    assert steps == 100
+    assert info["u_applied"].shape == (10,)
+
+
+def test_sb3_check_env():
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = bcast_env.CentralEnv(t_final=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        sb3_checker.check_env(env, warn=False)
+
+
+@pytest.mark.skipif(not hasattr(pettingzoo, "make"), reason="PettingZoo without a registry")
+def test_pettingzoo_make():
+    par = pettingzoo.make("parallel", bcast_env.ENV_ID, n_agents=3, t_final=0.01, reference=5.0)
+    assert isinstance(par, bcast_env.BroadcastTrackingEnv) and par.num_agents == 0
+    par.reset()
+    assert par.num_agents == 3
+    aec = pettingzoo.make("aec", bcast_env.ENV_ID, n_agents=3, t_final=0.01, reference=5.0)
+    aec.reset()
+    assert aec.agent_selection == "agent_0"
+
+
+def test_aec_steps_plant_after_all_agents_acted():
+    aec = bcast_env.env(n_agents=2, t_final=0.01, reference=5.0)
+    aec.reset()
+    obs0, *_ = aec.last()
+    aec.step(np.array([3.0], np.float32))
+    aec.step(np.array([3.0], np.float32))
+    obs1, *_ = aec.last()
+    par = bcast_env.parallel_env(n_agents=2, t_final=0.01, reference=5.0)
+    par.reset()
+    o, *_ = par.step({a: np.array([3.0], np.float32) for a in par.agents})
+    assert obs1[0] == o["agent_0"][0] and obs1[0] != obs0[0]

@@ -1,0 +1,126 @@
+"""Plant: validation, constructors, DC gain, equilibrium, exact discretisation."""
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+
+from bcast_env import Plant
+from bcast_env.dynamics import output, output_integral, zoh_step
+
+
+def test_paper_plant_is_eq_12():
+    p = Plant.paper()
+    # G(s) = (75 s + 4900) / (s^2 + 98 s + 4900), eq. (12)
+    s = np.array([0.0, 1j, 10j, 100j, 2.0 + 3j])
+    expected = (75 * s + 4900) / (s**2 + 98 * s + 4900)
+    np.testing.assert_allclose(p.transfer(s), expected, rtol=1e-12)
+    assert p.dc_gain == pytest.approx(1.0, rel=1e-12)
+
+
+def test_from_tf_matches_transfer_function():
+    p = Plant.from_tf([2.0, 3.0, 1.0], [1.0, 4.0, 5.0, 2.0])
+    s = np.array([0.0, 0.5j, 3j, 1.0 + 1j])
+    expected = (2 * s**2 + 3 * s + 1) / (s**3 + 4 * s**2 + 5 * s + 2)
+    np.testing.assert_allclose(p.transfer(s), expected, rtol=1e-10)
+    biproper = Plant.from_tf([1.0, 2.0], [1.0, 1.0])
+    assert biproper.d == pytest.approx(1.0)
+    assert biproper.dc_gain == pytest.approx(2.0)
+
+
+def test_equilibrium_is_derived_not_printed():
+    # The paper prints x_r(0) = -[0, 1]^T u_r (eq. 14) and y_r = -beta0 u_r (eq. 15); the
+    # correct values for the realisation (13) are x = [0, u_r / alpha0] and y_r = G(0) u_r.
+    p = Plant.paper()
+    x = p.equilibrium(10.0)
+    np.testing.assert_allclose(x, [0.0, 10.0 / 4900.0], atol=1e-15)
+    np.testing.assert_allclose(p.A @ x + p.b * 10.0, 0.0, atol=1e-12)
+    assert float(output(p, x, 10.0)) == pytest.approx(10.0, rel=1e-12)
+    assert p.input_for_output(28.0) == pytest.approx(28.0, rel=1e-12)
+
+
+def test_zoh_matches_matrix_exponential_and_is_cached():
+    p = Plant.paper()
+    dt = 1e-3
+    d = p.discretize(dt)
+    assert p.discretize(dt) is d
+    np.testing.assert_allclose(d.Ad, scipy.linalg.expm(p.A * dt), rtol=1e-12, atol=1e-14)
+    # Bd = int_0^dt expm(A s) ds b = A^-1 (Ad - I) b
+    np.testing.assert_allclose(d.Bd, np.linalg.solve(p.A, (d.Ad - np.eye(2)) @ p.b), rtol=1e-9)
+
+
+def test_zoh_step_and_output_integral_match_ode_solution():
+    p = Plant.from_tf([1.0, 3.0, 2.0], [1.0, 2.0, 3.0, 1.0])
+    dt = 0.05
+    d = p.discretize(dt)
+    x0 = np.array([0.3, -0.2, 0.1])
+    u = 1.7
+
+    def rhs(t, z):
+        x = z[:3]
+        return np.concatenate([p.A @ x + p.b * u, [p.c @ x + p.d * u]])
+
+    sol = scipy.integrate.solve_ivp(rhs, (0, dt), np.concatenate([x0, [0.0]]), rtol=1e-12,
+                                    atol=1e-14)
+    np.testing.assert_allclose(zoh_step(d, x0, u), sol.y[:3, -1], rtol=1e-9, atol=1e-12)
+    assert float(output_integral(d, x0, u)) == pytest.approx(sol.y[3, -1], rel=1e-9, abs=1e-12)
+
+
+def test_zoh_step_is_batched():
+    p = Plant.paper()
+    d = p.discretize(1e-4)
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(5, 4, 2))
+    u = rng.normal(size=(5, 4))
+    out = zoh_step(d, x, u)
+    assert out.shape == (5, 4, 2)
+    np.testing.assert_allclose(out[3, 2], d.Ad @ x[3, 2] + d.Bd * u[3, 2], rtol=1e-13)
+
+
+def test_plant_is_frozen_and_picklable():
+    import pickle
+
+    p = Plant.paper()
+    with pytest.raises(AttributeError):
+        p.d = 1.0  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        p.A[0, 0] = 1.0
+    q = pickle.loads(pickle.dumps(p))
+    assert q == p
+    np.testing.assert_array_equal(q.discretize(1e-4).Ad, p.discretize(1e-4).Ad)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(A=[[np.nan]], b=[1], c=[1]), "A must be finite"),
+        (dict(A=[[-1.0]], b=[np.inf], c=[1]), "b must be finite"),
+        (dict(A=[[-1.0, 0.0]], b=[1], c=[1]), "A must be square"),
+        (dict(A=np.eye(2) * -1, b=[1, 0, 0], c=[1, 0]), r"b must have shape \(2,\)"),
+        (dict(A=np.eye(2) * -1, b=[1, 0], c=[[1, 0], [0, 1]]), "c must be 1-dimensional"),
+        (dict(A=[[-1.0]], b=[1], c=[1], d=[1.0, 2.0]), "d must be a scalar"),
+        (dict(A=[["x"]], b=[1], c=[1]), "A must be numeric"),
+    ],
+)
+def test_plant_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Plant(**kwargs)
+
+
+def test_from_tf_rejects_improper_and_static():
+    with pytest.raises(ValueError, match="improper"):
+        Plant.from_tf([1.0, 0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="degree >= 1"):
+        Plant.from_tf([1.0], [2.0])
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan, np.inf])
+def test_discretize_rejects_bad_dt(dt):
+    with pytest.raises(ValueError, match="dt must be a finite positive"):
+        Plant.paper().discretize(dt)
+
+
+def test_singular_A_has_no_dc_gain():
+    p = Plant([[0.0]], [1.0], [1.0])
+    with pytest.raises(ValueError, match="singular"):
+        p.dc_gain
