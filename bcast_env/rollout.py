@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pettingzoo import ParallelEnv
 
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.policies.base import BroadcastPolicy
@@ -44,7 +45,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     agents differs from the env's.
     """
     par = getattr(env, "unwrapped", env)
-    if not isinstance(par, BroadcastTrackingEnv):
+    if not isinstance(env, ParallelEnv) or not isinstance(par, BroadcastTrackingEnv):
         raise TypeError(
             "rollout needs the parallel env (bcast_env.parallel_env(...)), got "
             f"{type(env).__name__}"

@@ -1,0 +1,227 @@
+"""Bad input on every public path gets a clear exception or a documented warning."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import ActionBoundsWarning, AssumptionError, AssumptionWarning, Fault, Plant
+from bcast_env.policies import ASC, ASSC, Integral
+
+SHORT = dict(t_final=0.01)
+
+
+def _acts(env, value):
+    return {a: np.array([value], np.float32) for a in env.agents}
+
+
+# ---------------------------------------------------------------- construction
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        (dict(dt=0.0), ValueError, "dt must be a finite positive"),
+        (dict(dt=-1e-4), ValueError, "dt must be a finite positive"),
+        (dict(dt=float("nan")), ValueError, "dt must be a finite positive"),
+        (dict(t_final=0.0), ValueError, "t_final must be a finite positive"),
+        (dict(t_final=1e-5), ValueError, r"t_final \(1e-05\) must be >= dt"),
+        (dict(n_agents=0), ValueError, "n_agents must be an integer >= 1"),
+        (dict(n_agents=2.5), ValueError, "n_agents must be an integer >= 1"),
+        (dict(u_min=3.0, u_max=0.0), ValueError, "u_min must be <= u_max"),
+        (dict(u_min=[0.0] * 3), ValueError, r"u_min must be a scalar or have shape \(10,\)"),
+        (dict(u_max=float("inf")), ValueError, "u_max must be finite"),
+        (dict(render_mode="ansi"), ValueError, "render_mode must be None or one of"),
+        (dict(plant="paper"), ValueError, "plant must be a bcast_env.Plant"),
+        (dict(x0=[0.0]), ValueError, "x0 must be 2 finite numbers"),
+        (dict(x0=[0.0, float("nan")]), ValueError, "x0 must be 2 finite numbers"),
+        (dict(reference="high"), ValueError, "reference must be a number"),
+        (dict(reference=[(0.1, 10.0)]), ValueError, "first piece must start at t = 0"),
+        (dict(reference=[(0.0, 10.0), (0.0, 5.0)]), ValueError, "strictly increasing"),
+        (dict(reference=[(0.0, float("nan"))]), ValueError, "must be finite"),
+        (dict(faults=[(10, 0.1)]), ValueError, "agent index 10 is out of range"),
+        (dict(faults=[(0, 0.1, "melted")]), ValueError, "kind must be one of"),
+        (dict(faults=[(0, -1.0)]), ValueError, "t_start must be a finite time >= 0"),
+        (dict(faults=[(0, 0.1, "scale", -2.0)]), ValueError, "scale factor must be >= 0"),
+        (dict(faults=["agent_0"]), ValueError, "each fault must be a Fault"),
+    ],
+)
+def test_constructor_rejects(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        bcast_env.parallel_env(**{**SHORT, **kwargs})
+
+
+def test_non_spr_plant_raises_assumption_1():
+    with pytest.raises(AssumptionError, match="Assumption 1") as info:
+        bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, 2.0, 1.0]), reference=1.0)
+    assert isinstance(info.value, ValueError)
+    assert "relative degree" in str(info.value)
+
+
+def test_nan_plant_is_rejected_at_the_plant():
+    with pytest.raises(ValueError, match="A must be finite"):
+        Plant([[float("nan"), 0.0], [1.0, 0.0]], [1.0, 0.0], [1.0, 1.0])
+
+
+def test_unreachable_reference_raises_assumption_3_with_numbers():
+    with pytest.raises(AssumptionError, match=r"Assumption 3.*u_r = 40.*\[0, 30\]"):
+        bcast_env.parallel_env(reference=40.0)
+    with pytest.raises(AssumptionError, match="Assumption 3"):
+        bcast_env.parallel_env(reference=-1.0)
+
+
+def test_check_assumptions_false_turns_errors_into_warnings():
+    with pytest.warns(AssumptionWarning) as record:
+        env = bcast_env.parallel_env(reference=40.0, check_assumptions=False, **SHORT)
+    messages = [str(w.message) for w in record]
+    assert any("check_assumptions=False" in m for m in messages)
+    assert any("Assumption 3 violated" in m and "u_r = 40" in m for m in messages)
+    env.reset()
+    for _ in range(5):
+        obs, *_ = env.step(_acts(env, 3.0))
+    assert np.isfinite(obs["agent_0"][0])
+
+
+def test_faults_that_leave_u_r_unreachable_warn():
+    with pytest.warns(AssumptionWarning, match=r"under faults: from t = 0.2 s .* \[0, 9\]"):
+        bcast_env.parallel_env(reference=10.0, faults=[Fault(i, 0.2) for i in range(7)])
+
+
+def test_arbitrary_signal_reference_warns_assumption_2():
+    with pytest.warns(AssumptionWarning, match="Assumption 2"):
+        env = bcast_env.parallel_env(reference=lambda t: 10.0 + np.sin(50 * t), **SHORT)
+    obs, infos = env.reset()
+    assert infos["agent_0"]["y_ref"] == pytest.approx(10.0)
+
+
+# ---------------------------------------------------------------- step
+def test_step_before_reset():
+    env = bcast_env.parallel_env(**SHORT)
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(_acts(bcast_env.parallel_env(**SHORT), 1.0))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action(bad):
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    acts = _acts(env, 1.0)
+    acts["agent_3"] = np.array([bad])
+    with pytest.raises(ValueError, match=r"finite; got NaN/inf for \['agent_3'\]"):
+        env.step(acts)
+
+
+def test_wrong_action_shape_and_type():
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    acts = _acts(env, 1.0)
+    acts["agent_1"] = np.array([1.0, 2.0])
+    with pytest.raises(ValueError, match=r"agent_1 must have shape \(1,\).*\(2,\)"):
+        env.step(acts)
+    acts["agent_1"] = "one"
+    with pytest.raises(ValueError, match="agent_1 must be numeric"):
+        env.step(acts)
+    with pytest.raises(ValueError, match="actions must be a dict"):
+        env.step([1.0] * 10)
+
+
+def test_scalar_actions_are_accepted():
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    o1, *_ = env.step({a: 1.5 for a in env.agents})
+    env2 = bcast_env.parallel_env(**SHORT)
+    env2.reset()
+    o2, *_ = env2.step(_acts(env2, 1.5))
+    assert o1["agent_0"][0] == o2["agent_0"][0]
+
+
+def test_missing_and_unknown_agent_keys():
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    acts = _acts(env, 1.0)
+    del acts["agent_9"]
+    with pytest.raises(KeyError, match="missing for agent.*agent_9"):
+        env.step(acts)
+    acts = _acts(env, 1.0)
+    acts["agent_10"] = np.array([1.0])
+    with pytest.raises(KeyError, match="unknown agent.*agent_10"):
+        env.step(acts)
+
+
+def test_out_of_bounds_action_is_clipped_with_warning():
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    acts = _acts(env, 1.0)
+    acts["agent_2"] = np.array([5.0])
+    acts["agent_4"] = np.array([-1.0])
+    with pytest.warns(ActionBoundsWarning, match=r"clipped for 2 agent\(s\), e.g. agent_2: 5"):
+        _, _, _, _, infos = env.step(acts)
+    assert infos["agent_2"]["u_applied"] == 3.0
+    assert infos["agent_4"]["u_applied"] == 0.0
+    # within float32 rounding of the bounds: no warning
+    env.reset()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ActionBoundsWarning)
+        env.step(_acts(env, np.float32(3.0)))
+
+
+def test_central_view_bad_actions():
+    env = bcast_env.CentralEnv(**SHORT)
+    env.reset()
+    with pytest.raises(ValueError, match=r"shape \(10,\)"):
+        env.step(np.ones(3))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full(10, np.nan))
+    with pytest.warns(ActionBoundsWarning):
+        env.step(np.full(10, 4.0))
+
+
+def test_no_silent_nan_on_a_long_saturated_run():
+    env = bcast_env.parallel_env(reference=30.0, t_final=0.2)
+    env.reset()
+    while env.agents:
+        obs, *_ = env.step(_acts(env, 3.0))
+    assert np.isfinite(obs["agent_0"][0]) if obs else True
+    assert np.all(np.isfinite(env.state()))
+
+
+# ---------------------------------------------------------------- policies
+@pytest.mark.parametrize(
+    "factory, match",
+    [
+        (lambda: ASC(k_lower=[1.0, -1.0]), "k_lower must be > 0"),
+        (lambda: ASC(k_lower=[1.0, 1.0], k_upper_on=[0.5, 1.0]), "k_upper_on must be >= k_lower"),
+        (lambda: ASC(k_lower=[1.0, np.nan]), "k_lower must be finite"),
+        (lambda: ASSC(k_lower=[1.0], phi_n=0.1, phi_p=0.1), "phi_p must be > phi_n"),
+        (lambda: Integral(gains=[1.0, 0.0]), "gains must be > 0"),
+        (lambda: Integral(gains=[1.0], u_min=2.0, u_max=1.0), "u_min must be <= u_max"),
+        (lambda: ASC.paper(n_agents=0), "n_agents must be an integer >= 1"),
+        (lambda: ASC.paper(dt=-1.0), "dt must be a finite positive"),
+    ],
+)
+def test_policy_parameters_are_validated(factory, match):
+    with pytest.raises(ValueError, match=match):
+        factory()
+
+
+def test_policy_act_errors():
+    pol = ASC.paper()
+    with pytest.raises(RuntimeError, match="call reset"):
+        pol.act_array(np.zeros(1))
+    pol.reset()
+    with pytest.raises(RuntimeError, match="dt is not set"):
+        pol.act_array(np.zeros(1))
+    pol.reset(dt=1e-4)
+    with pytest.raises(ValueError, match=r"e must have shape \(1,\) or \(1, 10\)"):
+        pol.act_array(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="e must be finite"):
+        pol.act_array(np.array([np.nan]))
+    with pytest.raises(KeyError, match="missing for"):
+        pol.act({"agent_0": np.zeros(1, np.float32)})
+
+
+def test_rollout_rejects_mismatched_policy_and_wrong_env():
+    env = bcast_env.parallel_env(**SHORT)
+    with pytest.raises(ValueError, match="policy has 5 agents but the env has 10"):
+        bcast_env.rollout(env, ASC.paper(n_agents=5))
+    with pytest.raises(TypeError, match="parallel env"):
+        bcast_env.rollout(bcast_env.env(**SHORT), ASC.paper())
