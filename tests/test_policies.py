@@ -1,0 +1,108 @@
+"""The paper's controllers: presets, gain regions (9)/(16), switching functions, anti-windup."""
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env.policies import ASC, ASSC, Integral, paper_spread
+
+
+def test_paper_presets_are_section_iv_values():
+    i = np.arange(1, 11)
+    k_lower = 5 * (2 - 0.2 * (i - 1))  # (16)
+    asc = ASC.paper()
+    np.testing.assert_allclose(asc.k_lower, k_lower, rtol=1e-15)
+    np.testing.assert_allclose(asc.k_upper_on, k_lower * (1 + 0.2 * (i - 1)), rtol=1e-15)
+    np.testing.assert_allclose(asc.k_upper_off, k_lower, rtol=1e-15)
+    assert asc.u_max.tolist() == [3.0] * 10 and asc.u_min.tolist() == [0.0] * 10
+    assert asc.phi0.tolist() == [0.0] * 10
+    assssc = ASSC.paper()
+    assert assssc.phi_n.tolist() == [0.0] * 10 and assssc.phi_p.tolist() == [0.06] * 10  # (17)
+    np.testing.assert_allclose(Integral.paper().gains, k_lower, rtol=1e-15)  # Section IV.B
+    np.testing.assert_allclose(paper_spread(10), i - 1, rtol=1e-15)
+
+
+def test_paper_presets_spread_over_many_agents():
+    asc = ASC.paper(n_agents=100)
+    assert asc.k_lower[0] == pytest.approx(10.0) and asc.k_lower[-1] == pytest.approx(1.0)
+    assert np.all(np.diff(asc.k_lower) < 0) and np.all(asc.k_lower > 0)
+    assert ASC.paper(n_agents=1).k_lower.tolist() == [10.0]
+
+
+def test_asc_gain_regions_of_eq_9_and_16():
+    asc = ASC.paper(n_agents=10)
+    phi = np.array([[0.1, -0.1, 0.1, -0.1, 0.0, 0.0, 0.1, -0.1, 0.0, 0.0]])
+    e = np.array([[-1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0]])
+    K = asc.gain(phi, e)[0]
+    kl, kon = asc.k_lower, asc.k_upper_on
+    assert K[0] == kon[0]  # phi > 0, e < 0: k_upper (16, second case)
+    assert K[1] == kl[1]  # phi < 0, e > 0: k_upper = k_lower (16, first case)
+    assert K[2] == kl[2] and K[3] == kl[3]  # phi e > 0: k_lower
+    assert np.all(K[4:] == kl[4:])  # phi e = 0: k_lower (9)
+
+
+def test_switching_functions():
+    asc = ASC.paper(n_agents=4)
+    phi = np.array([[-0.5, 0.0, 1e-9, 0.5]])
+    np.testing.assert_array_equal(asc._output(phi), [[0.0, 0.0, 3.0, 3.0]])  # (8)
+    assc = ASSC.paper(n_agents=5)
+    phi = np.array([[-0.1, 0.0, 0.015, 0.06, 0.2]])
+    np.testing.assert_allclose(assc._output(phi), [[0.0, 0.0, 0.75, 3.0, 3.0]], rtol=1e-12)  # (17)
+    shifted = ASSC(k_lower=[1.0], u_min=-1.0, u_max=1.0, phi_n=-0.1, phi_p=0.1)
+    np.testing.assert_allclose(shifted._output(np.array([[0.0]])), [[0.0]], atol=1e-15)
+
+
+def test_phase_is_forward_euler_and_input_lags_one_step():
+    pol = ASC.paper(n_agents=2, dt=1e-3)
+    pol.reset()
+    u0 = pol.act_array(np.array([2.0]))
+    np.testing.assert_array_equal(u0, [[0.0, 0.0]])  # phi(0) = 0 -> U_n
+    np.testing.assert_allclose(pol.phi, [[1e-3 * 10 * 2.0, 1e-3 * 1.0 * 2.0]], rtol=1e-12)
+    u1 = pol.act_array(np.array([-5.0]))
+    np.testing.assert_array_equal(u1, [[3.0, 3.0]])
+    # phi > 0, e < 0: k_upper_on = k_lower (1 + 0.2 * 9) = 1 * 2.8 for the second agent
+    np.testing.assert_allclose(pol.phi[0, 1], 2e-3 - 1e-3 * 2.8 * 5.0, rtol=1e-12)
+
+
+def test_integral_anti_windup_clamps_the_integrator():
+    clamp = Integral(gains=[100.0], u_min=0.0, u_max=3.0, dt=1e-3)
+    free = Integral(gains=[100.0], u_min=0.0, u_max=3.0, dt=1e-3, anti_windup=False)
+    for pol in (clamp, free):
+        pol.reset()
+        for _ in range(1000):  # 1 s of e = 1: the integral reaches 100
+            pol.act_array(np.array([1.0]))
+    assert clamp.phi[0, 0] == 3.0 and free.phi[0, 0] == pytest.approx(100.0)
+    # e turns negative: the clamped agent leaves saturation at once, the free one stays
+    u_clamp = [clamp.act_array(np.array([-1.0]))[0, 0] for _ in range(3)]
+    u_free = [free.act_array(np.array([-1.0]))[0, 0] for _ in range(3)]
+    np.testing.assert_allclose(u_clamp, [3.0, 2.9, 2.8], rtol=1e-12)
+    assert u_free == [3.0, 3.0, 3.0]
+
+
+def test_array_and_dict_interfaces_agree_and_batching_is_independent():
+    a, b = ASSC.paper(dt=1e-4), ASSC.paper(dt=1e-4)
+    a.reset(n_envs=1)
+    b.reset(n_envs=3)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        e = rng.normal(size=3) * 5
+        ua = a.act({f"agent_{i}": np.array([e[1]], np.float32) for i in range(10)})
+        ub = b.act_array(e.astype(np.float32))
+        np.testing.assert_allclose([ua[f"agent_{i}"][0] for i in range(10)], ub[1], rtol=1e-6)
+        assert ua["agent_0"].dtype == np.float32 and ua["agent_0"].shape == (1,)
+    per_agent = ASC.paper(dt=1e-4)
+    per_agent.reset(n_envs=2)
+    per_agent.act_array(np.tile(np.linspace(-1, 1, 10), (2, 1)))  # (N, m): one e per agent
+    assert np.all(np.sign(per_agent.phi[0]) == np.sign(np.linspace(-1, 1, 10)))
+
+
+def test_rollout_records_phases_and_applied_inputs():
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(t_final=0.3))
+    traj = bcast_env.rollout(env, ASC.paper())
+    assert traj.t.shape == (3000,) and traj.u.shape == (3000, 10) and traj.phi.shape == (3000, 10)
+    np.testing.assert_allclose(traj.t, np.arange(3000) * 1e-4, atol=1e-12)
+    np.testing.assert_allclose(traj.e, traj.y_ref - traj.y, atol=0)
+    assert traj.phi[0].tolist() == [0.0] * 10
+    # ASC inputs are the switching function of the recorded phases (8), before faults
+    np.testing.assert_array_equal(traj.u_commanded, np.where(traj.phi > 0, 3.0, 0.0))
+    assert np.all(traj.u[2000:, :5] == 0.0) and np.any(traj.u_commanded[2000:, :5] > 0)

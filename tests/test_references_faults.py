@@ -1,0 +1,81 @@
+"""Reference components, fault schedules and the Assumption 1-3 checks."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import AssumptionWarning, Fault, Levels, Plant, PlantGenerated
+from bcast_env.faults import FaultSchedule, make_faults
+from bcast_env.references import make_reference
+
+
+def test_levels_in_y_r_convert_through_dc_gain():
+    plant = Plant.from_tf([2.0], [1.0, 1.0])  # G(0) = 2
+    ref = Levels([(0.0, 4.0), (0.5, 1.0)])
+    assert ref.u_pieces(plant) == [(0.0, 2.0), (0.5, 0.5)]
+    assert Levels([(0.0, 4.0)], kind="u_r").u_pieces(plant) == [(0.0, 4.0)]
+    sched = ref.compile(plant, 0.1)
+    assert sched.start_steps.tolist() == [0, 5] and sched.jump
+    assert [sched.piece(k) for k in (0, 4, 5, 9)] == [0, 0, 1, 1]
+    assert sched.switches_at(5) and not sched.switches_at(4) and not sched.switches_at(0)
+
+
+def test_switch_between_grid_points_takes_effect_at_next_step():
+    sched = Levels([(0.0, 1.0), (0.00025, 2.0)]).compile(Plant.paper(), 1e-4)
+    assert sched.start_steps.tolist() == [0, 3]
+
+
+def test_make_reference_accepts_documented_forms():
+    assert make_reference(28) == Levels(28.0)
+    assert make_reference([(0, 28), (0.2, 10)]).pieces == ((0.0, 28.0), (0.2, 10.0))
+    gen = PlantGenerated([(0, 5.0)])
+    assert make_reference(gen) is gen and not gen.compile(Plant.paper(), 1e-4).jump
+
+
+def test_u_r_reference_levels_in_env():
+    env = bcast_env.parallel_env(reference=Levels([(0.0, 12.0)], kind="u_r"), t_final=0.01)
+    _, infos = env.reset()
+    assert infos["agent_0"]["u_r"] == 12.0 and infos["agent_0"]["y_ref"] == pytest.approx(12.0)
+
+
+def test_fault_schedule_applies_in_time_order():
+    faults = make_faults([(1, 0.2, "stuck", 3.0), Fault(0, 0.1, "scale", 0.5),
+                          dict(agent=1, t_start=0.3, kind="zero")], n_agents=3)
+    assert [f.t_start for f in faults] == [0.1, 0.2, 0.3]
+    sched = FaultSchedule.compile(faults, 0.01)
+    u = np.array([2.0, 1.0, 1.0])
+    assert sched.apply(u, 9) is u  # nothing active yet
+    np.testing.assert_array_equal(sched.apply(u, 10), [1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(sched.apply(u, 20), [1.0, 3.0, 1.0])
+    np.testing.assert_array_equal(sched.apply(u, 30), [1.0, 0.0, 1.0])  # later fault wins
+    np.testing.assert_array_equal(u, [2.0, 1.0, 1.0])  # input untouched
+    batched = sched.apply(np.ones((4, 3)), 30)
+    assert batched.shape == (4, 3) and np.all(batched[:, 1] == 0.0)
+    assert sorted(sched.active(0.25, 3)) == [0, 1]
+
+
+def test_assumption_3_with_per_agent_bounds():
+    # capacities 1 + 2 + 3 = 6 >= u_r = 5.5: fine; 6.5 is not
+    bcast_env.parallel_env(n_agents=3, u_max=[1.0, 2.0, 3.0], reference=5.5, t_final=0.01)
+    with pytest.raises(bcast_env.AssumptionError, match=r"u_r = 6.5.*\[0, 6\]"):
+        bcast_env.parallel_env(n_agents=3, u_max=[1.0, 2.0, 3.0], reference=6.5, t_final=0.01)
+
+
+def test_levels_after_the_episode_are_not_checked():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bcast_env.parallel_env(reference=[(0.0, 10.0), (1.0, 100.0)], t_final=0.5)
+
+
+def test_condition_2_faults_leave_enough_capacity_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AssumptionWarning)
+        bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2())
+
+
+def test_stuck_at_u_p_fault_counts_toward_capacity():
+    # 9 agents stuck at U_p = 3 apply 27 > u_r = 10 even with the last agent at 0: warn
+    with pytest.warns(AssumptionWarning, match=r"\[27, 30\]"):
+        bcast_env.parallel_env(reference=10.0, faults=[Fault(i, 0.1, "stuck", 3.0) for i in range(9)])
