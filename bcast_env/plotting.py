@@ -1,0 +1,230 @@
+"""Figures in the layout of the paper's Section IV (Figs. 6-9) from a :class:`~bcast_env.Trajectory`.
+
+Needs matplotlib (``pip install 'bcast-env[plot]'``). Figures are drawn on an Agg canvas, off
+screen, without touching pyplot's global state::
+
+    >>> import bcast_env
+    >>> from bcast_env.plotting import plot_paper_figure, save_figure
+    >>> env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1())
+    >>> traj = bcast_env.rollout(env, bcast_env.policies.ASC.paper())
+    >>> fig = plot_paper_figure(traj, title="ASC, Condition 1")   # doctest: +SKIP
+    >>> save_figure(fig, "figures/fig7.png")                       # doctest: +SKIP
+
+Panels, top to bottom, as in the paper: (a) output ``y_p`` and reference ``y_r``; (b) phase
+``phi_i`` of every agent (when the trajectory has phases and ``show_phase`` allows it); then the
+applied inputs ``u_pi`` of the first group of agents (solid lines) and of the rest (dotted
+lines). Agents are numbered as in the paper: agent 1 is index 0 (``agent_0``). Each agent keeps
+one colour in every panel.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from bcast_env.rollout import Trajectory
+
+__all__ = ["plot_paper_figure", "save_figure", "agent_colors", "split_agents"]
+
+_INSTALL_HINT = "plotting needs matplotlib: pip install 'bcast-env[plot]'"
+
+#: Panel height and figure width in inches; the dpi :func:`save_figure` uses by default.
+_PANEL_HEIGHT_IN = 1.9
+_FIG_WIDTH_IN = 9.0
+DEFAULT_DPI = 120
+
+
+def _require_matplotlib() -> Any:
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise ImportError(_INSTALL_HINT) from exc
+    return matplotlib
+
+
+def split_agents(n_agents: int, agents_split: int | None = 5) -> int:
+    """Number of agents in the first input panel.
+
+    The paper's layout (``m = 10``) puts agents 1-5 in one panel and 6-10 in the next, so for
+    ``m = 10`` this is ``agents_split`` (5 by default). For any other ``m`` (or when
+    ``agents_split`` is None) the agents are split into the first half, ``ceil(m / 2)``, and
+    the rest. Raises ``ValueError`` if the split leaves the first panel empty or is larger
+    than ``m``.
+    """
+    m = int(n_agents)
+    if m < 1:
+        raise ValueError(f"n_agents must be >= 1, got {n_agents!r}")
+    if agents_split is None or m != 10:
+        return (m + 1) // 2
+    k = int(agents_split)
+    if not 1 <= k <= m:
+        raise ValueError(f"agents_split must be in [1, {m}] for {m} agents, got {agents_split!r}")
+    return k
+
+
+def agent_colors(n_agents: int) -> list[Any]:
+    """One colour per agent, the same in every panel: ``tab10`` for up to 10 agents, else
+    evenly spaced samples of ``viridis``."""
+    mpl = _require_matplotlib()
+    if n_agents <= 10:
+        cmap = mpl.colormaps["tab10"]
+        return [cmap(i) for i in range(n_agents)]
+    cmap = mpl.colormaps["viridis"]
+    return [cmap(x) for x in np.linspace(0.0, 0.95, n_agents)]
+
+
+def _agent_range_label(first: int, last: int) -> str:
+    """Paper-style 1-based label for 0-based indices ``first..last`` inclusive."""
+    return f"agent {first + 1}" if first == last else f"agents {first + 1}\u2013{last + 1}"
+
+
+def _nested_widths(n: int, thin: float = 1.0, thick: float = 2.8) -> np.ndarray:
+    """Line widths decreasing from ``thick`` (first agent) to ``thin`` (last): agents sitting
+    on the same input level (e.g. all at ``U_p``) then show as nested coloured bands instead
+    of hiding one another."""
+    if n <= 1:
+        return np.full(max(n, 0), thin)
+    return np.linspace(thick, thin, n)
+
+
+def _legend_right(ax: Any, ncol: int = 1) -> None:
+    """Legend outside the axes, on the right, so it never covers the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7.5,
+              ncol=ncol, frameon=False, handlelength=2.2)
+
+
+def plot_paper_figure(
+    traj: "Trajectory",
+    title: str | None = None,
+    agents_split: int | None = 5,
+    *,
+    show_phase: bool | None = None,
+) -> "Figure":
+    """Draw ``traj`` in the panel layout of the paper's Figs. 6-9 and return the Figure.
+
+    Parameters
+    ----------
+    traj : bcast_env.Trajectory
+        An episode from :func:`bcast_env.rollout`.
+    title : str, optional
+        Figure title (drawn above panel (a)).
+    agents_split : int or None
+        Number of agents in the first input panel (solid lines); the rest are drawn dotted in
+        the next panel. Used as given for the paper's ``m = 10`` (default 5: agents 1-5 and
+        6-10); for any other ``m``, or when None, the agents are split into the first half and
+        the rest (see :func:`split_agents`). With one agent there is a single input panel.
+    show_phase : bool or None
+        Whether to draw the phase panel ``phi_i``. None (default) draws it whenever
+        ``traj.phi`` is not None. The paper's Fig. 6 (integral controller) has no phase panel;
+        pass ``show_phase=False`` to reproduce it. ``True`` with ``traj.phi is None`` raises
+        ``ValueError``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        With an Agg canvas attached. Axes, top to bottom: (a) ``y_p`` (the first line, label
+        ``"$y_p$"``, holds exactly ``traj.y``) and ``y_r`` over ``t``; (b) phases if drawn;
+        then one or two input panels of the applied inputs ``traj.u`` (after faults). Agent
+        ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel.
+    """
+    _require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    t = np.asarray(traj.t, dtype=float)
+    u = np.asarray(traj.u, dtype=float)
+    if u.ndim != 2 or u.shape[0] != t.shape[0]:
+        raise ValueError(f"traj.u must have shape (T, m) with T = len(traj.t) = {t.shape[0]}, "
+                         f"got {u.shape}")
+    m = u.shape[1]
+    if show_phase is None:
+        show_phase = traj.phi is not None
+    elif show_phase and traj.phi is None:
+        raise ValueError("show_phase=True but the trajectory has no phases (traj.phi is None)")
+    k = split_agents(m, agents_split)
+    groups = [range(0, k)] + ([range(k, m)] if k < m else [])
+
+    n_panels = 1 + int(bool(show_phase)) + len(groups)
+    fig = Figure(figsize=(_FIG_WIDTH_IN, 0.5 + _PANEL_HEIGHT_IN * n_panels), dpi=DEFAULT_DPI,
+                 layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
+    if title:
+        fig.suptitle(title, fontsize=11)
+    colors = agent_colors(m)
+    styles = ["-"] * k + [":"] * (m - k)
+    letters = iter("abcdefghijklmnopqrstuvwxyz")
+
+    # (a) output and reference
+    ax = axes[0]
+    ax.plot(t, traj.y, color="C0", lw=1.2, label="$y_p$")
+    ax.plot(t, traj.y_ref, color="k", ls="--", lw=1.0, label="$y_r$")
+    ax.set_ylabel("output")
+    ax.set_title(f"({next(letters)}) output $y_p$ and reference $y_r$", loc="left", fontsize=9.5)
+    _legend_right(ax)
+
+    # (b) phases
+    idx = 1
+    if show_phase:
+        ax = axes[idx]
+        idx += 1
+        phi = np.asarray(traj.phi, dtype=float)
+        for i in range(m):
+            ax.plot(t, phi[:, i], color=colors[i], ls=styles[i], lw=1.0,
+                    label=f"agent {i + 1}")
+        ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
+        ax.set_ylabel(r"$\varphi_i$")
+        ax.set_title(f"({next(letters)}) phase $\\varphi_i$ of each agent", loc="left",
+                     fontsize=9.5)
+        _legend_right(ax, ncol=1 if m <= 10 else 2)
+
+    # input panels; step drawing: u[k] is applied over [t_k, t_k + dt)
+    lo, hi = float(np.min(u)), float(np.max(u))
+    pad = 0.06 * (hi - lo) if hi > lo else 0.5
+    for g, rng in enumerate(groups):
+        ax = axes[idx]
+        idx += 1
+        # solid lines of decreasing width nest on a shared level; dotted lines keep one width
+        # (dots of different widths drift apart along the path and read worse than plain dots)
+        solid = g == 0
+        widths = _nested_widths(len(rng)) if solid else np.full(len(rng), 1.3)
+        for j, i in enumerate(rng):
+            ls = "-" if solid else ":"
+            ax.step(t, u[:, i], where="post", color=colors[i], ls=ls, lw=widths[j],
+                    label=f"agent {i + 1}")
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.set_ylabel("$u_{pi}$")
+        who = _agent_range_label(rng[0], rng[-1])
+        ax.set_title(f"({next(letters)}) control input $u_{{pi}}$ generated by {who}"
+                     + (" (solid)" if g == 0 and len(groups) > 1 else "")
+                     + (" (dotted)" if g == 1 else ""), loc="left", fontsize=9.5)
+        _legend_right(ax, ncol=1 if len(rng) <= 10 else 2)
+
+    for ax in axes:
+        ax.grid(True, lw=0.4, alpha=0.5)
+        ax.margins(x=0.0)
+    if t.size:
+        axes[-1].set_xlim(float(t[0]), float(t[-1] + traj.dt))
+    axes[-1].set_xlabel("time $t$ [s]")
+    return fig
+
+
+def save_figure(fig: "Figure", path: str | os.PathLike[str], dpi: int = DEFAULT_DPI) -> str:
+    """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
+    the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box)."""
+    _require_matplotlib()
+    path_s = os.fspath(path)
+    parent = os.path.dirname(path_s)
+    if parent:
+        os.makedirs(parent, exist_ok=True)
+    if fig.canvas is None or type(fig.canvas).__name__ == "FigureCanvasBase":
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(fig)
+    fig.savefig(path_s, format="png", dpi=dpi)
+    return path_s

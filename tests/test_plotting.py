@@ -1,0 +1,151 @@
+"""Figures in the paper's layout (bcast_env.plotting) and the example scripts."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+import bcast_env  # noqa: E402
+from bcast_env import policies, scenarios  # noqa: E402
+from bcast_env.plotting import plot_paper_figure, save_figure, split_agents  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "examples"
+
+
+def _short_traj(policy=None, **overrides) -> bcast_env.Trajectory:
+    env = bcast_env.parallel_env(**scenarios.paper_condition_1(t_final=0.02, **overrides))
+    return bcast_env.rollout(env, policy if policy is not None else policies.ASC.paper())
+
+
+@pytest.fixture(scope="module")
+def asc_traj() -> bcast_env.Trajectory:
+    return _short_traj()
+
+
+def _line(ax, label):
+    lines = [ln for ln in ax.get_lines() if ln.get_label() == label]
+    assert len(lines) == 1, [ln.get_label() for ln in ax.get_lines()]
+    return lines[0]
+
+
+def test_layout_with_phases(asc_traj):
+    from matplotlib.figure import Figure
+
+    fig = plot_paper_figure(asc_traj, title="ASC")
+    assert isinstance(fig, Figure)
+    axes = fig.get_axes()
+    assert len(axes) == 4
+    y_line = _line(axes[0], "$y_p$")
+    np.testing.assert_allclose(y_line.get_xdata(), asc_traj.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(y_line.get_ydata(), asc_traj.y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_line(axes[0], "$y_r$").get_ydata(), asc_traj.y_ref, atol=1e-12)
+    # panel letters in order, agents labelled as in the paper (agent 1 = index 0)
+    titles = [ax.get_title(loc="left") for ax in axes]
+    assert [s[:3] for s in titles] == ["(a)", "(b)", "(c)", "(d)"]
+    assert "1\u20135" in titles[2] and "6\u201310" in titles[3]
+    np.testing.assert_allclose(_line(axes[1], "agent 1").get_ydata(), asc_traj.phi[:, 0],
+                               atol=1e-12)
+    assert {ln.get_label() for ln in axes[2].get_lines()} == {f"agent {i}" for i in range(1, 6)}
+    assert {ln.get_label() for ln in axes[3].get_lines()} == {f"agent {i}" for i in range(6, 11)}
+    np.testing.assert_allclose(_line(axes[3], "agent 10").get_ydata(), asc_traj.u[:, 9],
+                               atol=1e-12)
+    # agents 1-5 solid, 6-10 dotted, and each agent one colour in every panel
+    assert _line(axes[2], "agent 3").get_linestyle() == "-"
+    assert _line(axes[3], "agent 8").get_linestyle() == ":"
+    for i, ax in [(3, axes[2]), (8, axes[3])]:
+        assert _line(axes[1], f"agent {i}").get_color() == _line(ax, f"agent {i}").get_color()
+    assert "[s]" in axes[-1].get_xlabel()
+
+
+def test_layout_without_phases():
+    traj = _short_traj(policies.Integral.paper())
+    assert traj.phi is not None  # the integral controller has states; the paper omits them
+    fig = plot_paper_figure(traj, show_phase=False)
+    assert len(fig.get_axes()) == 3
+    stripped = bcast_env.Trajectory(**{**traj.__dict__, "phi": None})
+    axes = plot_paper_figure(stripped).get_axes()
+    assert len(axes) == 3
+    assert [ax.get_title(loc="left")[:3] for ax in axes] == ["(a)", "(b)", "(c)"]
+    np.testing.assert_array_equal(_line(axes[0], "$y_p$").get_ydata(), traj.y)
+    with pytest.raises(ValueError, match="phi"):
+        plot_paper_figure(stripped, show_phase=True)
+
+
+def test_split_for_other_agent_counts():
+    assert split_agents(10) == 5
+    assert split_agents(10, 3) == 3
+    assert split_agents(7) == 4
+    assert split_agents(1) == 1
+    with pytest.raises(ValueError):
+        split_agents(10, 11)
+    traj = _short_traj(policies.ASC.paper(n_agents=4), n_agents=4, reference=10.0)
+    axes = plot_paper_figure(traj).get_axes()
+    assert len(axes) == 4
+    assert {ln.get_label() for ln in axes[3].get_lines()} == {"agent 3", "agent 4"}
+
+
+def test_save_figure_png(asc_traj, tmp_path):
+    import matplotlib.image as mpimg
+
+    fig = plot_paper_figure(asc_traj)
+    path = tmp_path / "nested" / "dir" / "fig.png"
+    out = save_figure(fig, path, dpi=60)
+    assert Path(out) == path
+    assert path.stat().st_size > 0
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    h, w = mpimg.imread(path).shape[:2]
+    fw, fh = fig.get_size_inches()
+    assert (w, h) == (round(fw * 60), round(fh * 60))
+
+
+def _load_example(name: str):
+    spec = importlib.util.spec_from_file_location(f"_example_{name}", EXAMPLES / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses in the script look their module up here
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.modules.pop(spec.name, None)
+    return mod
+
+
+def test_paper_figures_main_writes_fig7(tmp_path, capsys):
+    mod = _load_example("paper_figures")
+    assert mod.main(["--which", "fig7", "--out", str(tmp_path)]) == 0
+    png = tmp_path / "fig7_asc_condition1.png"
+    assert png.is_file() and png.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig7_asc_condition1.png"]
+    out = capsys.readouterr().out
+    assert "fig7_asc_condition1.png" in out and "IAE" in out
+
+
+def test_segment_tail_errors():
+    mod = _load_example("paper_figures")
+    traj = _short_traj(reference=[(0.0, 28.0), (0.01, 10.0)])
+    tails = mod.segment_tail_errors(traj, tail_s=0.002)
+    assert len(tails) == 2
+    n = 20
+    k = int(np.flatnonzero(np.diff(traj.u_r))[0]) + 1
+    assert tails[0] == pytest.approx(np.max(np.abs(traj.e[k - n:k])))
+    assert tails[1] == pytest.approx(np.max(np.abs(traj.e[-n:])))
+
+
+def test_quickstart_runs_from_repo_root():
+    res = subprocess.run([sys.executable, str(EXAMPLES / "quickstart.py")], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "final output" in res.stdout and "switching" in res.stdout
+
+
+def test_missing_matplotlib_message(monkeypatch, asc_traj):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # makes `import matplotlib` fail
+    with pytest.raises(ImportError, match=r"pip install 'bcast-env\[plot\]'"):
+        plot_paper_figure(asc_traj)
