@@ -1,0 +1,20 @@
+"""Every Python block in the README runs as written, in order (later blocks reuse names)."""
+
+import pathlib
+import re
+
+import pytest
+
+README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_python_blocks_run():
+    pytest.importorskip("supersuit")
+    assert len(BLOCKS) >= 4
+    namespace: dict = {}
+    for i, block in enumerate(BLOCKS):
+        exec(compile(block, f"README python block {i}", "exec"), namespace)
+    traj = namespace["traj"]  # the fault example's trajectory
+    assert traj.u.shape == (10000, 20)
+    assert abs(traj.e[-1000:]).mean() < 0.3  # measured 0.12 with the faults
