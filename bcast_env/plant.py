@@ -193,18 +193,14 @@ class Plant:
 
     def transfer(self, s: complex | np.ndarray) -> np.ndarray:
         """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array)."""
-        s_arr = np.atleast_1d(np.asarray(s, dtype=np.complex128))
-        w, V = np.linalg.eig(self.A)
-        # G(s) = c V (sI - L)^-1 V^-1 b + d when A is diagonalisable; fall back to solves otherwise.
-        if np.linalg.cond(V) < 1e8:
-            cv = self.c @ V
-            vb = np.linalg.solve(V, self.b.astype(np.complex128))
-            g = (cv * vb) @ (1.0 / (s_arr[None, :] - w[:, None])) + self.d
-        else:
-            n = self.n_states
-            g = np.array(
-                [self.c @ np.linalg.solve(si * np.eye(n) - self.A, self.b) + self.d for si in s_arr]
-            )
+        s_arr = np.atleast_1d(np.asarray(s, dtype=np.complex128)).reshape(-1)
+        n = self.n_states
+        # one batched solve (s I - A) x = b per frequency: accurate for repeated poles and at
+        # high frequency, where an eigen-decomposition formula loses the small real part
+        M = s_arr[:, None, None] * np.eye(n) - self.A
+        rhs = np.broadcast_to(self.b.astype(np.complex128), (s_arr.size, n))[..., None]
+        x = np.linalg.solve(M, rhs)
+        g = x[..., 0] @ self.c + self.d
         return g.reshape(np.shape(s))
 
     # ------------------------------------------------------------------ discretisation
