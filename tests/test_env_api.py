@@ -25,6 +25,9 @@ def test_parallel_seed():
     parallel_seed_test(lambda: bcast_env.parallel_env(**SHORT), num_cycles=50)
 
 
+# api_test's advisories for a scalar error signal with unbounded range: expected here
+@pytest.mark.filterwarnings("ignore:Observation is a single number")
+@pytest.mark.filterwarnings("ignore:Agent's m.* observation space value is")
 def test_aec_api():
     api_test(bcast_env.env(**SHORT), num_cycles=50)
 
