@@ -44,7 +44,8 @@ from bcast_env.assumptions import check_all
 from bcast_env.dynamics import output, zoh_step
 from bcast_env.faults import FaultSchedule, make_faults
 from bcast_env.plant import Plant
-from bcast_env.policies.base import agent_name, per_agent
+from bcast_env.policies.base import agent_name
+from bcast_env.validation import check_count, check_seconds, per_agent_bounds
 from bcast_env.references import Reference, make_reference
 
 __all__ = [
@@ -62,16 +63,6 @@ PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
 
 class ActionBoundsWarning(UserWarning):
     """A finite action outside ``[u_min, u_max]`` was clipped to the bounds."""
-
-
-def _check_positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number of seconds, got {value!r}") from exc
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a finite positive number of seconds, got {value!r}")
-    return v
 
 
 class BroadcastTrackingEnv(ParallelEnv):
@@ -173,20 +164,11 @@ class BroadcastTrackingEnv(ParallelEnv):
             plant = Plant.paper()
         if not isinstance(plant, Plant):
             raise ValueError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
-        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
         self.plant = plant
-        self.n_agents = int(n_agents)
-        self.u_min = per_agent("u_min", u_min, self.n_agents)
-        self.u_max = per_agent("u_max", u_max, self.n_agents)
-        if np.any(self.u_min > self.u_max):
-            bad = np.flatnonzero(self.u_min > self.u_max).tolist()
-            raise ValueError(
-                f"u_min must be <= u_max, violated for agents {bad}: u_min={self.u_min[bad].tolist()}"
-                f", u_max={self.u_max[bad].tolist()}"
-            )
-        self.dt = _check_positive("dt", dt)
-        self.t_final = _check_positive("t_final", t_final)
+        self.n_agents = check_count("n_agents", n_agents)
+        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
+        self.dt = check_seconds("dt", dt)
+        self.t_final = check_seconds("t_final", t_final)
         if self.t_final < self.dt:
             raise ValueError(f"t_final ({t_final}) must be >= dt ({dt})")
         self.n_steps = int(np.ceil(self.t_final / self.dt - 1e-9))

@@ -12,36 +12,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["BroadcastPolicy", "agent_name", "per_agent"]
+from bcast_env.validation import check_count, check_seconds
+
+__all__ = ["BroadcastPolicy", "agent_name"]
 
 
 def agent_name(i: int) -> str:
     """Name of agent ``i`` (0-based; ``agent_0`` is the paper's agent 1)."""
     return f"agent_{i}"
-
-
-def per_agent(name: str, value: Any, n_agents: int, *, positive: bool = False,
-              nonnegative: bool = False) -> np.ndarray:
-    """Broadcast a scalar or length-``n_agents`` parameter to a float64 array, validated."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be numeric, got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = np.full(n_agents, float(arr))
-    if arr.shape != (n_agents,):
-        raise ValueError(
-            f"{name} must be a scalar or have shape ({n_agents},) (one per agent), got shape "
-            f"{arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    if positive and np.any(arr <= 0):
-        raise ValueError(f"{name} must be > 0 for every agent, got {arr.tolist()}")
-    if nonnegative and np.any(arr < 0):
-        raise ValueError(f"{name} must be >= 0 for every agent, got {arr.tolist()}")
-    arr.setflags(write=False)
-    return arr
 
 
 class BroadcastPolicy(ABC):
@@ -57,18 +35,13 @@ class BroadcastPolicy(ABC):
     """
 
     def __init__(self, n_agents: int, dt: float | None = None) -> None:
-        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
-        self.n_agents = int(n_agents)
+        self.n_agents = check_count("n_agents", n_agents)
         self.dt = None if dt is None else self._check_dt(dt)
         self._phi: np.ndarray | None = None
 
     @staticmethod
     def _check_dt(dt: Any) -> float:
-        dt_f = float(dt)
-        if not np.isfinite(dt_f) or dt_f <= 0:
-            raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
-        return dt_f
+        return check_seconds("dt", dt)
 
     # ----------------------------------------------------------------- state
     @property
@@ -84,9 +57,7 @@ class BroadcastPolicy(ABC):
         """Start a new episode for ``n_envs`` environments (and set ``dt`` if given)."""
         if dt is not None:
             self.dt = self._check_dt(dt)
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-        self._phi = np.tile(self.initial_phi(), (int(n_envs), 1))
+        self._phi = np.tile(self.initial_phi(), (check_count("n_envs", n_envs), 1))
 
     # ----------------------------------------------------------------- acting
     def _broadcast_e(self, e: Any) -> np.ndarray:

@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from bcast_env.policies.base import BroadcastPolicy, per_agent
+from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.validation import check_count, per_agent, per_agent_bounds
 
 __all__ = ["Integral", "paper_spread"]
 
@@ -60,13 +61,7 @@ class Integral(BroadcastPolicy):
         m = int(np.size(gains)) if n_agents is None else n_agents
         super().__init__(m, dt)
         self.gains = per_agent("gains", gains, self.n_agents, positive=True)
-        self.u_min = per_agent("u_min", u_min, self.n_agents)
-        self.u_max = per_agent("u_max", u_max, self.n_agents)
-        if np.any(self.u_min > self.u_max):
-            raise ValueError(
-                f"u_min must be <= u_max for every agent, got u_min={self.u_min.tolist()}, "
-                f"u_max={self.u_max.tolist()}"
-            )
+        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.anti_windup = bool(anti_windup)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
 
@@ -77,8 +72,7 @@ class Integral(BroadcastPolicy):
         For ``n_agents != 10`` the gains are spread the same way over the agents
         (:func:`paper_spread`).
         """
-        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+        n_agents = check_count("n_agents", n_agents)
         kw: dict[str, Any] = dict(
             gains=5.0 * (2.0 - 0.2 * paper_spread(n_agents)), n_agents=n_agents, u_min=0.0,
             u_max=3.0, dt=dt,

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from bcast_env.policies.base import BroadcastPolicy, per_agent
+from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.validation import check_count, per_agent, per_agent_bounds
 from bcast_env.policies.integral import paper_spread
 
 __all__ = ["ASC", "ASSC"]
@@ -55,19 +56,12 @@ class _PhaseSwitching(BroadcastPolicy):
                 raise ValueError(
                     f"{name} must be >= k_lower for every agent (eq. 9), violated for agents {bad}"
                 )
-        self.u_min = per_agent("u_min", u_min, self.n_agents)
-        self.u_max = per_agent("u_max", u_max, self.n_agents)
-        if np.any(self.u_min > self.u_max):
-            raise ValueError(
-                f"u_min must be <= u_max for every agent, got u_min={self.u_min.tolist()}, "
-                f"u_max={self.u_max.tolist()}"
-            )
+        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
 
     @classmethod
     def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
-        if isinstance(n_agents, bool) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
-            raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+        n_agents = check_count("n_agents", n_agents)
         s = paper_spread(n_agents)
         k_lower = 5.0 * (2.0 - 0.2 * s)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
         return dict(
