@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pettingzoo import ParallelEnv
 
 from bcast_env.env.tracking import BroadcastTrackingEnv
+from bcast_env.faults import Fault
 from bcast_env.policies.base import BroadcastPolicy
 
 __all__ = ["Trajectory", "rollout"]
@@ -21,6 +22,8 @@ class Trajectory:
     ``u`` (T, m) holds the inputs actually applied over ``[t_k, t_k + dt)`` (after faults),
     ``u_commanded`` (T, m) the agents' commands, ``phi`` (T, m) the policy's phases at ``t_k``
     (None for a policy without phases). ``u_r`` (T,) is the reference input of the active level.
+    ``u_min``/``u_max`` (m,) are the agents' bounds and ``faults`` the env's faults, so that
+    metrics need nothing but the trajectory.
     """
 
     t: np.ndarray
@@ -32,17 +35,28 @@ class Trajectory:
     phi: np.ndarray | None
     u_r: np.ndarray
     dt: float
+    u_min: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    u_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    faults: tuple[Fault, ...] = ()
 
     @property
     def n_agents(self) -> int:
         return self.u.shape[1]
 
+    @property
+    def t_final(self) -> float:
+        return len(self.t) * self.dt
+
 
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
     """Run ``policy`` in the parallel ``env`` from ``reset(seed=seed)`` to truncation.
 
-    The policy is reset with the env's ``dt``. Raises ``ValueError`` if the policy's number of
-    agents differs from the env's.
+    The policy is reset with the env's ``dt`` and with ``seed`` (for stochastic policies).
+    When ``env`` is the env itself (not wrapped), the episode runs on its array path, which
+    skips packing observation and action dicts but goes through the same step, input checks
+    and float32 observations/actions, so the trajectory is identical to stepping with dicts.
+    A wrapped parallel env is stepped through its public ``step``. Raises ``ValueError`` if the
+    policy's number of agents differs from the env's.
     """
     par = getattr(env, "unwrapped", env)
     if not isinstance(env, ParallelEnv) or not isinstance(par, BroadcastTrackingEnv):
@@ -55,7 +69,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
             f"policy has {policy.n_agents} agents but the env has {par.n_agents}"
         )
     obs, infos = env.reset(seed=seed)
-    policy.reset(n_envs=1, dt=par.dt)
+    policy.reset(n_envs=1, dt=par.dt, seed=seed)
     T, m = par.n_steps, par.n_agents
     t = np.empty(T)
     y = np.empty(T)
@@ -63,20 +77,28 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     u_r = np.empty(T)
     u = np.empty((T, m))
     u_cmd = np.empty((T, m))
-    phi = None
+    phi = np.empty((T, m)) if policy.phi is not None else None
+    fast = env is par
     names = par.possible_agents
     for k in range(T):
-        info0 = infos[names[0]]
-        t[k], y[k], y_ref[k], u_r[k] = info0["t"], info0["y"], info0["y_ref"], info0["u_r"]
-        p = policy.phi
-        if p is not None:
-            if phi is None:
-                phi = np.empty((T, m))
-            phi[k] = p[0]
-        actions = policy.act(obs)
-        obs, _, _, _, infos = env.step(actions)
-        for i, a in enumerate(names):
-            u[k, i] = infos[a]["u_applied"]
-            u_cmd[k, i] = infos[a]["u_commanded"]
+        t[k], y[k], y_ref[k], u_r[k] = par.t, par._y, par._y_r, par._u_r
+        if phi is not None:
+            phi[k] = policy._phi[0]
+        if fast:
+            e_obs = par._obs.astype(np.float32).astype(np.float64)
+            cmd = policy.act_array(e_obs[None, :])[0].astype(np.float32).astype(np.float64)
+            if not np.all(np.isfinite(cmd)):
+                raise ValueError(f"policy returned non-finite actions: {cmd.tolist()[:10]}")
+            cmd = par._clip(cmd)
+            u[k], _, _ = par._step_array(cmd)
+            u_cmd[k] = cmd
+            if k == T - 1:
+                par.agents = []
+        else:
+            obs, _, _, _, infos = env.step(policy.act(obs))
+            for i, a in enumerate(names):
+                u[k, i] = infos[a]["u_applied"]
+                u_cmd[k, i] = infos[a]["u_commanded"]
     return Trajectory(t=t, y=y, y_ref=y_ref, e=y_ref - y, u=u, u_commanded=u_cmd, phi=phi,
-                      u_r=u_r, dt=par.dt)
+                      u_r=u_r, dt=par.dt, u_min=par.u_min.copy(), u_max=par.u_max.copy(),
+                      faults=par.faults)

@@ -225,3 +225,13 @@ def test_rollout_rejects_mismatched_policy_and_wrong_env():
         bcast_env.rollout(env, ASC.paper(n_agents=5))
     with pytest.raises(TypeError, match="parallel env"):
         bcast_env.rollout(bcast_env.env(**SHORT), ASC.paper())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(obs_noise_std=-1.0), "obs_noise_std must be a finite number >= 0"),
+    (dict(obs_noise_std=float("nan")), "obs_noise_std must be a finite number >= 0"),
+    (dict(obs_delay=-1e-3), "obs_delay must be a finite time >= 0"),
+])
+def test_observation_channel_parameters_are_validated(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        bcast_env.parallel_env(**{**SHORT, **kwargs})

@@ -198,3 +198,47 @@ def test_aec_steps_plant_after_all_agents_acted():
     par.reset()
     o, *_ = par.step({a: np.array([3.0], np.float32) for a in par.agents})
     assert obs1[0] == o["agent_0"][0] and obs1[0] != obs0[0]
+
+
+def test_broadcast_delay_shows_the_error_of_d_steps_ago():
+    cfg = dict(t_final=0.01, dt=1e-4)
+    ref = bcast_env.parallel_env(**cfg)
+    delayed = bcast_env.parallel_env(obs_delay=5e-4, **cfg)  # 5 steps
+    o_ref, _ = ref.reset()
+    o_del, _ = delayed.reset()
+    history = [float(o_ref["agent_0"][0])]
+    for k in range(20):
+        acts = {a: np.array([2.0], np.float32) for a in ref.agents}
+        o_ref, r_ref, *_ = ref.step(acts)
+        o_del, r_del, *_ = delayed.step(acts)
+        history.append(float(o_ref["agent_0"][0]))
+        assert r_ref == r_del  # the reward is the true error
+        expected = history[max(0, k + 1 - 5)]
+        assert float(o_del["agent_3"][0]) == pytest.approx(expected, abs=1e-6)
+
+
+def test_observation_noise_is_seeded_shared_or_per_agent():
+    def first_obs(seed, shared):
+        env = bcast_env.parallel_env(t_final=0.01, obs_noise_std=0.5, obs_noise_shared=shared)
+        obs, _ = env.reset(seed=seed)
+        obs, rew, *_ = env.step({a: np.array([1.0], np.float32) for a in env.agents})
+        return np.array([obs[a][0] for a in env.possible_agents]), rew["agent_0"], env
+
+    shared, r, env = first_obs(0, True)
+    assert np.all(shared == shared[0])
+    assert r == pytest.approx(-abs(env.e), rel=1e-12)  # reward without noise
+    per_agent, _, _ = first_obs(0, False)
+    assert np.unique(per_agent).size == 10
+    again, _, _ = first_obs(0, False)
+    np.testing.assert_array_equal(per_agent, again)
+    other, _, _ = first_obs(1, False)
+    assert not np.array_equal(per_agent, other)
+    # the noise has the configured scale: 10 agents x 200 steps of per-agent noise
+    env = bcast_env.parallel_env(t_final=0.02, obs_noise_std=0.5, obs_noise_shared=False)
+    env.reset(seed=3)
+    dev = []
+    while env.agents:
+        obs, *_ = env.step({a: np.array([1.0], np.float32) for a in env.agents})
+        if obs:
+            dev.extend(float(obs[a][0]) - env.e for a in obs)
+    assert np.std(dev) == pytest.approx(0.5, rel=0.1)

@@ -106,3 +106,15 @@ def test_rollout_records_phases_and_applied_inputs():
     # ASC inputs are the switching function of the recorded phases (8), before faults
     np.testing.assert_array_equal(traj.u_commanded, np.where(traj.phi > 0, 3.0, 0.0))
     assert np.all(traj.u[2000:, :5] == 0.0) and np.any(traj.u_commanded[2000:, :5] > 0)
+
+
+def test_rollout_array_path_equals_dict_path():
+    from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+    cfg = bcast_env.scenarios.paper_condition_2(t_final=0.25, obs_noise_std=0.2)
+    fast = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASSC.paper(), seed=7)
+    wrapped = BaseParallelWrapper(bcast_env.parallel_env(**cfg))  # forces the dict path
+    slow = bcast_env.rollout(wrapped, ASSC.paper(), seed=7)
+    for name in ("y", "y_ref", "e", "u", "u_commanded", "phi", "u_r", "t"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert fast.faults == slow.faults and fast.u_max.tolist() == [3.0] * 10

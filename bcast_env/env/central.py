@@ -1,7 +1,8 @@
 """A Gymnasium single-agent "central" view of the broadcast tracking env.
 
 One controller commands all agents at once: the action is a ``Box(u_min, u_max, (m,))``
-vector of the agents' inputs, the observation is still only the broadcast error ``e``.
+vector of the agents' inputs, the observation is still only the broadcast error ``e`` (with
+``obs_noise_shared=False`` it is what ``agent_0`` receives).
 The dynamics, faults and assumption checks are those of :class:`BroadcastTrackingEnv`.
 
 | Space             | Shape   | Values              |
@@ -63,7 +64,7 @@ class CentralEnv(gymnasium.Env):
             self.par.agents = []
         info = self.par._info()
         info["u_applied"] = u_applied
-        obs = np.array([self.par.e], dtype=np.float32)
+        obs = self.par._obs[:1].astype(np.float32)
         return obs, reward, False, done, info
 
     def state(self) -> np.ndarray:

@@ -92,11 +92,16 @@ class BroadcastTrackingEnv(ParallelEnv):
     | 0   | broadcast error ``e(t_{k+1})`` | -Inf | Inf |
 
     The observation after a step is ``e`` at the end of the step; after ``reset`` it is ``e(0)``.
-    With ``d != 0`` the plant output at ``t_{k+1}`` uses the input held over the step.
+    With ``d != 0`` the plant output at ``t_{k+1}`` uses the input held over the step. A
+    broadcast delay ``obs_delay`` (s, rounded to steps) shows ``e(t_{k+1} - obs_delay)``
+    (``e(0)`` before that); ``obs_noise_std`` adds Gaussian noise drawn from the env's
+    ``np_random`` (seeded by ``reset(seed=...)``), one draw for all agents when
+    ``obs_noise_shared`` (a noisy broadcast), one per agent otherwise (noisy receivers).
 
     ## Rewards
 
-    A shared team reward, the same for every agent: ``r_k = -|e(t_{k+1})|`` (output units).
+    A shared team reward, the same for every agent: ``r_k = -|e(t_{k+1})|`` (output units),
+    from the true error (without observation noise or delay).
     The episode return is ``-IAE / dt`` (rectangle rule); divide by the number of steps for the
     mean absolute error. Per-agent running costs can be added by wrappers.
 
@@ -131,6 +136,9 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``faults``          | None                    | list of ``Fault`` / dicts / tuples                |
     | ``x0``              | zeros                   | initial plant state                               |
     | ``check_assumptions``| True                   | raise ``AssumptionError`` on Assumptions 1, 3     |
+    | ``obs_noise_std``   | 0.0                     | std of Gaussian noise on the observed ``e``       |
+    | ``obs_noise_shared``| True                    | one noise draw for all agents (else one each)     |
+    | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``         |
     | ``render_mode``     | None                    | ``"rgb_array"`` or ``"human"``                    |
 
     ## Version History
@@ -159,6 +167,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         *,
         x0: Any = None,
         check_assumptions: bool = True,
+        obs_noise_std: float = 0.0,
+        obs_noise_shared: bool = True,
+        obs_delay: float = 0.0,
     ) -> None:
         if plant is None:
             plant = Plant.paper()
@@ -188,6 +199,14 @@ class BroadcastTrackingEnv(ParallelEnv):
             if self.x0.shape != (n,) or not np.all(np.isfinite(self.x0)):
                 raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}")
         self.check_assumptions = bool(check_assumptions)
+        self.obs_noise_std = float(obs_noise_std)
+        if not np.isfinite(self.obs_noise_std) or self.obs_noise_std < 0:
+            raise ValueError(f"obs_noise_std must be a finite number >= 0, got {obs_noise_std!r}")
+        self.obs_noise_shared = bool(obs_noise_shared)
+        self.obs_delay = float(obs_delay)
+        if not np.isfinite(self.obs_delay) or self.obs_delay < 0:
+            raise ValueError(f"obs_delay must be a finite time >= 0 s, got {obs_delay!r}")
+        self._delay_steps = int(round(self.obs_delay / self.dt))
         check_all(plant, self.reference, self.u_min, self.u_max, self.faults, self.t_final,
                   strict=self.check_assumptions)
 
@@ -241,6 +260,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         self._history: list[tuple[float, float, float, np.ndarray]] | None = (
             [] if self.render_mode is not None else None
         )
+        # errors e(t_{k-d}) .. e(t_k) for a broadcast delay of d steps (e(0) before t = d dt)
+        self._e_hist = np.full(self._delay_steps + 1, self.e)
+        self._obs = self._observe()
 
     @property
     def t(self) -> float:
@@ -272,7 +294,26 @@ class BroadcastTrackingEnv(ParallelEnv):
         e = self._y_r - self._y
         if not np.isfinite(e):  # pragma: no cover - guarded by input validation
             raise FloatingPointError(f"non-finite error e = {e} at t = {self.t} s")
+        if self._delay_steps:
+            self._e_hist[:-1] = self._e_hist[1:]
+            self._e_hist[-1] = e
+        self._obs = self._observe()
         return u_applied, -abs(e), self._k >= self.n_steps
+
+    def _observe(self) -> np.ndarray:
+        """What each agent receives now, shape (m,): ``e`` delayed by ``obs_delay`` and with
+        Gaussian noise of std ``obs_noise_std`` (one draw for all agents if shared)."""
+        e_obs = self._e_hist[0] if self._delay_steps else self.e
+        obs = np.full(self.n_agents, e_obs)
+        if self.obs_noise_std > 0:
+            size = 1 if self.obs_noise_shared else self.n_agents
+            obs = obs + self.obs_noise_std * self.np_random.standard_normal(size)
+        return obs
+
+    @property
+    def observed(self) -> np.ndarray:
+        """The agents' current observations as an array, shape (m,), float64."""
+        return self._obs.copy()
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -326,9 +367,12 @@ class BroadcastTrackingEnv(ParallelEnv):
         self._reset_state()
         self._started = True
         self.agents = self.possible_agents[:]
-        obs = np.array([self.e], dtype=np.float32)
         info = self._info()
-        return {a: obs.copy() for a in self.agents}, {a: dict(info) for a in self.agents}
+        return self._obs_dict(), {a: dict(info) for a in self.agents}
+
+    def _obs_dict(self) -> dict[str, np.ndarray]:
+        obs32 = self._obs.astype(np.float32)
+        return {a: obs32[self._index[a] : self._index[a] + 1] for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self._started:
@@ -337,7 +381,7 @@ class BroadcastTrackingEnv(ParallelEnv):
             raise RuntimeError("step() called after the episode ended (t = t_final); call reset()")
         u = self._validate_actions(actions)
         u_applied, reward, done = self._step_array(u)
-        obs = np.array([self.e], dtype=np.float32)
+        observations = self._obs_dict()
         base = self._info()
         if done:
             base["TimeLimit.truncated"] = True
@@ -350,7 +394,6 @@ class BroadcastTrackingEnv(ParallelEnv):
             info["u_applied"] = float(u_applied[i])
             info["faulted"] = bool(faulted[i])
             infos[a] = info
-        observations = {a: obs.copy() for a in self.agents}
         rewards = {a: reward for a in self.agents}
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}

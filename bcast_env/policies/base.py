@@ -53,10 +53,15 @@ class BroadcastPolicy(ABC):
         """Initial phase of each agent, shape ``(m,)``. Default 0 (the paper's ``phi_i(0) = 0``)."""
         return np.zeros(self.n_agents)
 
-    def reset(self, n_envs: int = 1, dt: float | None = None) -> None:
-        """Start a new episode for ``n_envs`` environments (and set ``dt`` if given)."""
+    def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
+        """Start a new episode for ``n_envs`` environments (and set ``dt`` if given).
+
+        ``seed`` seeds the policy's own generator ``np_random`` (used by stochastic policies;
+        deterministic ones ignore it). ``None`` draws fresh entropy.
+        """
         if dt is not None:
             self.dt = self._check_dt(dt)
+        self.np_random = np.random.default_rng(seed)
         self._phi = np.tile(self.initial_phi(), (check_count("n_envs", n_envs), 1))
 
     # ----------------------------------------------------------------- acting
