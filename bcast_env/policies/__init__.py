@@ -8,6 +8,8 @@ class          equations           behaviour
                                    of its phase
 ``ASSC``       (10) + (9), (17)    a linear ramp from ``U_n`` to ``U_p`` over
                                    ``phi_n < phi < phi_p``
+``Stochastic`` (reconstruction)    identical ON/OFF units switching at random with rates
+``OnOff``                          proportional to ``e`` (Ueda et al. [23], for contrast)
 =============  ==================  ===========================================================
 
 Each has a ``.paper(n_agents=10)`` preset with Section IV's values; ``agent_0`` is the
@@ -17,6 +19,9 @@ paper's agent 1. All act on arrays (``act_array(e) -> u``) and on PettingZoo obs
 
 from bcast_env.policies.base import BroadcastPolicy, agent_name
 from bcast_env.policies.integral import Integral, paper_spread
+from bcast_env.policies.stochastic import StochasticOnOff
 from bcast_env.policies.switching import ASC, ASSC
 
-__all__ = ["BroadcastPolicy", "Integral", "ASC", "ASSC", "agent_name", "paper_spread"]
+__all__ = [
+    "BroadcastPolicy", "Integral", "ASC", "ASSC", "StochasticOnOff", "agent_name", "paper_spread",
+]

@@ -1,0 +1,1 @@
+"""Baselines on top of :mod:`bcast_env`: the scripted-policy benchmark (``bcast-bench``)."""

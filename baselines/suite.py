@@ -1,0 +1,236 @@
+"""The benchmark suite: which scenarios run with which policies, and how one run is measured.
+
+Everything here is plain functions over :mod:`bcast_env`; ``baselines.bench`` adds the
+command line, the process pool, the tables and the figures.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+import bcast_env
+from bcast_env import metrics
+from bcast_env.costs import CostModel, oracle_split, running_cost
+from bcast_env.policies import ASC, ASSC, BroadcastPolicy, Integral, StochasticOnOff
+from bcast_env.rollout import Trajectory
+
+__all__ = [
+    "POLICIES",
+    "SCENARIOS",
+    "PAPER_FIGURES",
+    "STEP_SIZE_STUDY",
+    "STEP_SIZES",
+    "make_policy",
+    "run_scenario",
+    "evaluate",
+    "step_size_study",
+]
+
+#: Policy name -> preset factory ``f(n_agents, u_min, u_max) -> BroadcastPolicy``.
+POLICIES: dict[str, Callable[..., BroadcastPolicy]] = {
+    "integral": Integral.paper,
+    "asc": ASC.paper,
+    "assc": ASSC.paper,
+    "stochastic": StochasticOnOff.paper,
+}
+
+
+@dataclass(frozen=True)
+class BenchScenario:
+    """A named env configuration and a one-line description for the tables."""
+
+    name: str
+    config: Callable[[], dict[str, Any]]
+    description: str
+
+
+def _scenario(name: str, description: str) -> BenchScenario:
+    return BenchScenario(name, bcast_env.scenarios.SCENARIOS[name], description)
+
+
+#: The default suite, in table order.
+SCENARIOS: dict[str, BenchScenario] = {
+    s.name: s
+    for s in [
+        _scenario("paper_condition_1", "Section IV Condition 1: y_r 28 -> 10 at 0.2 s (0.4 s)"),
+        _scenario("paper_condition_2", "Section IV Condition 2: agents 1-5 fail at 0.2 s"),
+        _scenario("long_condition_1", "Condition 1 over 2 s: steady states"),
+        _scenario("long_condition_2", "Condition 2 over 2 s: faults at 1 s"),
+        _scenario("smooth_reference", "Assumption-2 generator, u_r 20 -> 8 -> 25"),
+        _scenario("noisy_broadcast", "Condition 1 (1 s), noise std 0.3 on the broadcast e"),
+        _scenario("delayed_broadcast", "Condition 1 (1 s), broadcast delayed by 1 ms"),
+        _scenario("first_order_plant", "G = 50/(s+50)"),
+        _scenario("third_order_plant", "third-order SPR plant, poles 40, 70, 120"),
+        _scenario("perturbed_plant", "eq. (12) with parameters perturbed 10-20 %"),
+        _scenario("many_agents_100", "Condition 1 (1 s), 100 agents of U_p = 0.3"),
+        _scenario("many_agents_1000", "Condition 1 (1 s), 1000 agents of U_p = 0.03"),
+        _scenario("multiple_faults", "zero at 0.4 s, stuck at U_p at 0.7 s, x0.5 at 1.0 s"),
+        _scenario("assumption_3_violated", "y_r = 35 > m U_p = 30: must warn and saturate"),
+    ]
+}
+
+#: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title).
+PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
+    ("paper_condition_1", "integral"): ("fig6_integral_condition1.png",
+                                        "Fig. 6: integral controller, Condition 1"),
+    ("paper_condition_1", "asc"): ("fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1"),
+    ("paper_condition_2", "asc"): ("fig8_asc_condition2.png", "Fig. 8: ASC, Condition 2"),
+    ("paper_condition_1", "assc"): ("fig9_assc_condition1.png", "Fig. 9: ASSC, Condition 1"),
+}
+
+#: Name of the step-size study in ``--scenario`` / ``--list``.
+STEP_SIZE_STUDY = "step_size_study"
+#: Step sizes (s) of the study.
+STEP_SIZES = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
+
+
+def make_policy(name: str, env: bcast_env.BroadcastTrackingEnv, **overrides: Any) -> BroadcastPolicy:
+    """The preset ``name`` sized to ``env`` (its agents and input bounds)."""
+    return POLICIES[name](n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max, **overrides)
+
+
+def _nan_to_none(x: float) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+_ORACLE_CACHE: dict[tuple, Any] = {}
+
+
+def _oracle(u_r: float, traj: Trajectory, model: CostModel, t: float, time_sharing: bool):
+    """:func:`oracle_split`, memoised: every policy of a scenario shares its oracle."""
+    active = tuple(f for f in traj.faults if f.t_start <= t)
+    key = (u_r, traj.u_min.tobytes(), traj.u_max.tobytes(), active, model.fixed.tobytes(),
+           model.per_unit.tobytes(), time_sharing)
+    if key not in _ORACLE_CACHE:
+        _ORACLE_CACHE[key] = oracle_split(u_r, traj.u_min, traj.u_max, model, active, t=t,
+                                          time_sharing=time_sharing)
+    return _ORACLE_CACHE[key]
+
+
+def _gap(cost: float, oracle) -> float | None:
+    if not oracle.feasible or not oracle.cost > 0:
+        return None
+    return (cost - oracle.cost) / oracle.cost
+
+
+def evaluate(traj: Trajectory, cost_model: CostModel) -> dict[str, Any]:
+    """All metrics of one run as a JSON-ready dict (nan becomes None)."""
+    segs = metrics.segments(traj)
+    seg_records = []
+    for seg in segs:
+        steady = seg.steady()
+        u_r = float(traj.u_r[seg.k1 - 1])
+        oracle = _oracle(u_r, traj, cost_model, seg.t1 - traj.dt, time_sharing=False)
+        shared = _oracle(u_r, traj, cost_model, seg.t1 - traj.dt, time_sharing=True)
+        cost = running_cost(traj, cost_model, steady)
+        rec = {
+            "t0": seg.t0,
+            "t1": seg.t1,
+            "cause": seg.cause,
+            "y_target": seg.y_target,
+            "u_r": u_r,
+            "overshoot_pct": _nan_to_none(metrics.overshoot(traj, seg)),
+            "settling_time_s": _nan_to_none(metrics.settling_time(traj, seg)),
+            "ripple": metrics.ripple(traj, seg),
+            "mean_abs_error_steady": float(np.abs(traj.e[steady]).mean()),
+            "roles": metrics.roles(traj, seg),
+            "mean_input_steady": metrics.mean_input(traj, steady).round(6).tolist(),
+            "running_cost": cost,
+            "oracle_cost": _nan_to_none(oracle.cost),
+            "oracle_gap": _gap(cost, oracle),
+            "oracle_active": np.flatnonzero(oracle.active).tolist(),
+            "oracle_optimal": oracle.optimal,
+            "oracle_lower_bound": _nan_to_none(oracle.lower_bound),
+            "time_sharing_cost": _nan_to_none(shared.cost),
+            "time_sharing_gap": _gap(cost, shared),
+        }
+        if seg.cause == "fault":
+            rec["recovery_time_s"] = _nan_to_none(metrics.recovery_time(traj, seg.t0))
+            rec["max_abs_error_after_fault"] = float(np.abs(traj.e[seg.k0 : seg.k1]).max())
+        seg_records.append(rec)
+    return {
+        "iae": metrics.iae(traj),
+        "ise": metrics.ise(traj),
+        "max_abs_error": float(np.abs(traj.e).max()),
+        "final_abs_error": float(abs(traj.e[-1])),
+        "segments": seg_records,
+        "agents": {
+            "mean_input": metrics.mean_input(traj).round(6).tolist(),
+            "active_fraction": metrics.active_fraction(traj).round(6).tolist(),
+            "starts_stops": metrics.starts_stops(traj).tolist(),
+        },
+    }
+
+
+def run_scenario(scenario: str, policy: str, seed: int = 0,
+                 keep_trajectory: bool = False) -> dict[str, Any]:
+    """Run one (scenario, policy) pair; return its JSON record (and ``"trajectory"`` if asked).
+
+    Warnings raised while building the env (e.g. the Assumption-3 scenario's) are recorded in
+    the record's ``"warnings"`` list.
+    """
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = bcast_env.parallel_env(**SCENARIOS[scenario].config())
+    pol = make_policy(policy, env)
+    traj = bcast_env.rollout(env, pol, seed=seed)
+    record: dict[str, Any] = {
+        "scenario": scenario,
+        "policy": policy,
+        "n_agents": env.n_agents,
+        "dt": env.dt,
+        "t_final": env.t_final,
+        "seed": seed,
+        "warnings": sorted({str(w.message) for w in caught}),
+        "metrics": evaluate(traj, CostModel.paper_tendencies(env.n_agents)),
+    }
+    record["wall_time_s"] = time.perf_counter() - start
+    if keep_trajectory:
+        record["trajectory"] = traj
+    return record
+
+
+def step_size_study(policy: str, seed: int = 0,
+                    step_sizes: tuple[float, ...] = STEP_SIZES) -> list[dict[str, Any]]:
+    """Steady-state output ripple against ``dt`` for one policy.
+
+    Each ``dt`` starts from the same steady state (plant state and phases at the end of
+    ``long_condition_1`` run at ``dt = 1e-4``, ``y_r = 10``), runs ``max(0.06 s, 400 dt)``
+    and measures the ripple (peak-to-peak of ``y``) over the last third, after the
+    transient from the change of step size has died out (the plant's time constant is 20 ms).
+    """
+    warm_env = bcast_env.parallel_env(**bcast_env.scenarios.long_condition_1())
+    warm = make_policy(policy, warm_env)
+    bcast_env.rollout(warm_env, warm, seed=seed)
+    x_end = warm_env.state()[: warm_env.plant.n_states]
+    phi_end = None if warm.phi is None else warm.phi[0]
+    records = []
+    for dt in step_sizes:
+        start = time.perf_counter()
+        t_final = max(0.06, 400 * dt)
+        env = bcast_env.parallel_env(reference=10.0, x0=x_end, dt=dt, t_final=t_final)
+        pol = make_policy(policy, env, **({} if phi_end is None else {"phi0": phi_end}))
+        traj = bcast_env.rollout(env, pol, seed=seed)
+        tail = slice(len(traj.y) - len(traj.y) // 3, len(traj.y))
+        records.append({
+            "scenario": STEP_SIZE_STUDY,
+            "policy": policy,
+            "n_agents": env.n_agents,
+            "dt": dt,
+            "t_final": t_final,
+            "seed": seed,
+            "warnings": [],
+            "metrics": {
+                "ripple": float(np.ptp(traj.y[tail])),
+                "mean_abs_error_steady": float(np.abs(traj.e[tail]).mean()),
+                "starts_stops_steady": metrics.starts_stops(traj, tail).tolist(),
+            },
+            "wall_time_s": time.perf_counter() - start,
+        })
+    return records

@@ -1,0 +1,177 @@
+"""Running costs of the agents and the cheapest possible split of the demand (the oracle).
+
+The paper's motive is efficiency: stop the inefficient sources when demand is low. An agent
+``i`` costs, per second,
+
+    c_i(u) = fixed_i * [u > U_n^i]  +  per_unit_i * u
+
+(a fixed running cost while active plus a cost per unit of input; units: cost / s). The
+default :meth:`CostModel.paper_tendencies` makes agent 1 (``agent_0``) the cheapest and agent
+``m`` the dearest, matching the tendencies the paper gives its gains (16): low-index agents
+prone to stay active, high-index agents prone to stop.
+
+The oracle solves, for a steady demand ``u_r`` and the agents' input ranges after faults, the
+unit-commitment problem
+
+    min  sum_i fixed_i z_i + per_unit_i u_i
+    s.t. sum_i u_i = u_r,   u_i = U_n^i + v_i,   0 <= v_i <= (U_p^i - U_n^i) z_i,   z_i in {0, 1}
+
+exactly, with :func:`scipy.optimize.milp`. Faulted agents enter with their applied range:
+``zero`` fixes ``u_i = 0`` at no cost, ``stuck`` fixes ``u_i`` at its value (and pays for it),
+``scale`` by ``a`` maps the range to ``a [U_n, U_p]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import scipy.optimize
+from scipy.sparse import csr_array
+
+from bcast_env.faults import Fault
+from bcast_env.metrics import ROLE_TOL
+from bcast_env.policies.integral import paper_spread
+from bcast_env.rollout import Trajectory
+from bcast_env.validation import per_agent
+
+__all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
+
+
+@dataclass(frozen=True, init=False)
+class CostModel:
+    """Per-agent cost rates: ``fixed`` (cost/s while active) and ``per_unit`` (cost/s per unit
+    of input), both arrays of shape (m,) with entries >= 0."""
+
+    fixed: np.ndarray
+    per_unit: np.ndarray
+
+    def __init__(self, fixed: Any, per_unit: Any, n_agents: int | None = None) -> None:
+        m = int(np.size(fixed)) if n_agents is None else n_agents
+        object.__setattr__(self, "fixed", per_agent("fixed", fixed, m, nonnegative=True))
+        object.__setattr__(self, "per_unit", per_agent("per_unit", per_unit, m, nonnegative=True))
+
+    @property
+    def n_agents(self) -> int:
+        return self.fixed.size
+
+    @classmethod
+    def paper_tendencies(cls, n_agents: int = 10) -> "CostModel":
+        """Agent 1 cheapest: ``fixed_i = 1 + s_i / 9`` and ``per_unit_i = 1 + 0.1 s_i`` with the
+        paper's spread ``s_i = i - 1`` for 10 agents (see :func:`paper_spread`)."""
+        s = paper_spread(n_agents)
+        return cls(fixed=1.0 + s / 9.0, per_unit=1.0 + 0.1 * s)
+
+    def rate(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:
+        """Cost rate (cost/s) of applied inputs ``u`` (..., m): ``sum_i c_i(u_i)``."""
+        active = u > u_min + ROLE_TOL
+        return (active * self.fixed + u * self.per_unit).sum(axis=-1)
+
+
+@dataclass(frozen=True)
+class OracleSplit:
+    """The cheapest split: ``cost`` (cost/s), ``u`` (m,), ``active`` (m,) bool; ``feasible``
+    is False (and ``cost`` nan) when no split reaches ``u_r`` within the ranges.
+    ``optimal`` is True when the MILP was solved to optimality; otherwise (time limit, large
+    ``m``) ``cost`` is the best split found and ``lower_bound`` the solver's proven bound."""
+
+    cost: float
+    u: np.ndarray
+    active: np.ndarray
+    feasible: bool
+    optimal: bool = True
+    lower_bound: float = float("nan")
+
+
+def _ranges(u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault], t: float):
+    """Applied input when off, and on-range [lo, hi], per agent; fixed[i] True if not free."""
+    off = u_min.astype(float).copy()
+    lo, hi = u_min.astype(float).copy(), u_max.astype(float).copy()
+    pinned = np.zeros(u_min.size, dtype=bool)
+    for f in faults:  # in time order; a later fault overrides an earlier one
+        if f.t_start > t:
+            continue
+        i = f.agent
+        if f.kind == "zero":
+            off[i], lo[i], hi[i], pinned[i] = 0.0, 0.0, 0.0, True
+        elif f.kind == "stuck":
+            off[i], lo[i], hi[i], pinned[i] = f.value, f.value, f.value, True
+        else:
+            off[i], lo[i], hi[i] = f.value * u_min[i], f.value * u_min[i], f.value * u_max[i]
+            pinned[i] = False
+    return off, lo, hi, pinned
+
+
+def oracle_split(
+    u_r: float,
+    u_min: Any,
+    u_max: Any,
+    model: CostModel,
+    faults: Sequence[Fault] = (),
+    t: float = np.inf,
+    time_limit: float = 2.0,
+    time_sharing: bool = False,
+) -> OracleSplit:
+    """Cheapest split of ``u_r`` among the agents under their bounds and the faults in
+    effect at time ``t`` (s): the exact unit-commitment MILP of the module docstring.
+
+    Solved with HiGHS through :func:`scipy.optimize.milp` to a relative gap of 1e-9 or until
+    ``time_limit`` (s); for hundreds of agents with nearly equal costs the limit can be hit,
+    and the result says so (``optimal`` False, ``lower_bound`` the proven bound).
+
+    With ``time_sharing=True`` the commitments ``z_i`` relax to duty fractions in ``[0, 1]``
+    (the LP relaxation): the cheapest *time-average* cost when agents may switch on and off,
+    paying ``fixed_i`` only for the fraction of time they are on. An ON/OFF switching
+    controller can beat the static split and at best reach this bound; ``active`` then marks
+    agents with a nonzero duty.
+    """
+    m = model.n_agents
+    u_min = np.broadcast_to(np.asarray(u_min, float), (m,))
+    u_max = np.broadcast_to(np.asarray(u_max, float), (m,))
+    off, lo, hi, pinned = _ranges(u_min, u_max, faults, t)
+    # variables x = [v_0..v_{m-1}, z_0..z_{m-1}], u_i = off_i + v_i
+    span = hi - off
+    c = np.concatenate([model.per_unit, model.fixed])
+    const = float(model.per_unit @ off)
+    A_sum = np.concatenate([np.ones(m), np.zeros(m)])[None, :]
+    rows = np.hstack([np.eye(m), -np.diag(span)])  # v_i - span_i z_i <= 0
+    A = csr_array(np.vstack([A_sum, rows]))
+    lb_con = np.concatenate([[u_r - off.sum()], np.full(m, -np.inf)])
+    ub_con = np.concatenate([[u_r - off.sum()], np.zeros(m)])
+    z_lo = np.zeros(m)
+    z_hi = np.ones(m)
+    # a stuck agent pays the fixed cost if its stuck value is above U_n; a zeroed one never
+    stuck_on = pinned & (off > u_min + ROLE_TOL)
+    z_lo[stuck_on] = 1.0
+    z_hi[pinned & ~stuck_on] = 0.0
+    bounds = scipy.optimize.Bounds(
+        np.concatenate([np.zeros(m), z_lo]),
+        np.concatenate([np.where(pinned, 0.0, span), z_hi]),
+    )
+    integrality = np.concatenate([np.zeros(m), np.zeros(m) if time_sharing else np.ones(m)])
+    res = scipy.optimize.milp(
+        c, constraints=scipy.optimize.LinearConstraint(A, lb_con, ub_con),
+        integrality=integrality, bounds=bounds,
+        options={"time_limit": float(time_limit), "mip_rel_gap": 1e-9},
+    )
+    if res.x is None:
+        return OracleSplit(cost=float("nan"), u=np.full(m, np.nan), active=np.zeros(m, bool),
+                           feasible=False, optimal=res.status == 2)
+    v, z = res.x[:m], (res.x[m:] if time_sharing else np.round(res.x[m:]))
+    u = off + v
+    bound = getattr(res, "mip_dual_bound", None)
+    return OracleSplit(cost=float(res.fun + const), u=u, active=z > (1e-9 if time_sharing else 0.5),
+                       feasible=True,
+                       optimal=res.status == 0,
+                       lower_bound=float(bound + const) if bound is not None else float(res.fun + const))
+
+
+def running_cost(traj: Trajectory, model: CostModel, window: slice | None = None) -> float:
+    """Time-average cost rate (cost/s) of the applied inputs over ``window`` (default all)."""
+    if model.n_agents != traj.n_agents:
+        raise ValueError(
+            f"cost model has {model.n_agents} agents but the trajectory has {traj.n_agents}"
+        )
+    u = traj.u if window is None else traj.u[window]
+    return float(model.rate(u, traj.u_min).mean())

@@ -1,0 +1,192 @@
+"""Performance metrics of a :class:`~bcast_env.Trajectory`, one documented function each.
+
+Used by the benchmark (``bcast-bench``) and by the RL evaluation. Times are in seconds, errors
+in output units. A *segment* is an interval between events: the start, a reference switch
+(a change of ``u_r``) or the start of a fault; its *steady part* is its last quarter.
+
+=======================  ==================================================================
+function                 definition
+=======================  ==================================================================
+``iae``                  ``sum_k |e_k| dt``
+``ise``                  ``sum_k e_k^2 dt``
+``segments``             the event intervals, with their target ``y_r`` and cause
+``overshoot``            peak excursion past the target in the direction of the step,
+                         in % of the step ``|y_target - y(segment start)|``
+``settling_time``        time from the segment start after which ``|y - y_target|`` stays
+                         within 2 % of the step (of ``|y_target|`` for a fault segment)
+``ripple``               peak-to-peak of ``y`` over the steady part
+``mean_input``           time-average of each agent's applied input
+``active_fraction``      fraction of time each agent's applied input is above ``U_n``
+``starts_stops``         number of switches between inactive and active, per agent
+``recovery_time``        time from a fault until the 5 ms moving average of ``e`` stays within
+                         2 % of ``|y_r|`` for the rest of the segment
+``roles``                per agent in the steady part: ``on`` (at ``U_p`` throughout),
+                         ``off`` (at ``U_n`` throughout) or ``modulating``
+=======================  ==================================================================
+
+A value that does not exist (no settling within the segment, a step of zero) is ``nan``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bcast_env.rollout import Trajectory
+
+__all__ = [
+    "Segment",
+    "iae",
+    "ise",
+    "segments",
+    "overshoot",
+    "settling_time",
+    "ripple",
+    "mean_input",
+    "active_fraction",
+    "starts_stops",
+    "recovery_time",
+    "roles",
+    "ROLE_TOL",
+]
+
+#: Inputs within this distance (input units) of ``U_n`` / ``U_p`` count as at the bound.
+ROLE_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Samples ``[k0, k1)`` of a trajectory between two events."""
+
+    k0: int
+    k1: int
+    t0: float
+    t1: float
+    cause: str  # "start", "reference" or "fault"
+    y_target: float  # y_r at the end of the segment
+
+    def steady(self, tail: float = 0.25) -> slice:
+        """The last ``tail`` fraction of the segment (at least one sample)."""
+        n = self.k1 - self.k0
+        return slice(self.k1 - max(1, int(round(tail * n))), self.k1)
+
+
+def iae(traj: Trajectory) -> float:
+    """Integral of the absolute error, ``sum_k |e_k| dt`` (output units x s)."""
+    return float(np.sum(np.abs(traj.e)) * traj.dt)
+
+
+def ise(traj: Trajectory) -> float:
+    """Integral of the squared error, ``sum_k e_k^2 dt`` (output units^2 x s)."""
+    return float(np.sum(traj.e**2) * traj.dt)
+
+
+def segments(traj: Trajectory) -> list[Segment]:
+    """Event intervals: split at every change of ``u_r`` and at every fault start."""
+    T = len(traj.t)
+    cuts = {0: "start"}
+    for k in (np.flatnonzero(np.diff(traj.u_r) != 0) + 1).tolist():
+        cuts[k] = "reference"
+    for f in traj.faults:
+        k = int(np.ceil(f.t_start / traj.dt - 1e-9))
+        if 0 < k < T:
+            cuts.setdefault(k, "fault")
+    ks = sorted(cuts)
+    out = []
+    for k0, k1 in zip(ks, ks[1:] + [T]):
+        out.append(Segment(k0=k0, k1=k1, t0=k0 * traj.dt, t1=k1 * traj.dt, cause=cuts[k0],
+                           y_target=float(traj.y_ref[k1 - 1])))
+    return out
+
+
+def _step_size(traj: Trajectory, seg: Segment) -> float:
+    return seg.y_target - float(traj.y[seg.k0])
+
+
+def overshoot(traj: Trajectory, seg: Segment) -> float:
+    """Overshoot in % of the step from ``y`` at the segment start to the target (nan if the
+    step is below 1e-9 of the target's scale, e.g. a fault segment)."""
+    step = _step_size(traj, seg)
+    if abs(step) <= 1e-9 * max(1.0, abs(seg.y_target)):
+        return float("nan")
+    excess = (traj.y[seg.k0 : seg.k1] - seg.y_target) * np.sign(step)
+    return float(max(0.0, excess.max()) / abs(step) * 100.0)
+
+
+def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
+    """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
+    the step (times ``|y_target|`` for a fault segment); nan if not settled by the end."""
+    step = abs(_step_size(traj, seg))
+    scale = step if seg.cause != "fault" and step > 1e-9 else abs(seg.y_target)
+    err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
+    outside = np.flatnonzero(err > band * scale)
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == len(err) - 1:
+        return float("nan")
+    return float((outside[-1] + 1) * traj.dt)
+
+
+def ripple(traj: Trajectory, seg: Segment, tail: float = 0.25) -> float:
+    """Peak-to-peak of ``y`` over the segment's last ``tail`` fraction (output units)."""
+    return float(np.ptp(traj.y[seg.steady(tail)]))
+
+
+def mean_input(traj: Trajectory, window: slice | None = None) -> np.ndarray:
+    """Time-average of each agent's applied input over ``window`` (default: all), shape (m,)."""
+    u = traj.u if window is None else traj.u[window]
+    return u.mean(axis=0)
+
+
+def _active(traj: Trajectory, window: slice | None = None) -> np.ndarray:
+    u = traj.u if window is None else traj.u[window]
+    return u > traj.u_min + ROLE_TOL
+
+
+def active_fraction(traj: Trajectory, window: slice | None = None) -> np.ndarray:
+    """Fraction of samples where each agent's applied input exceeds ``U_n``, shape (m,)."""
+    return _active(traj, window).mean(axis=0)
+
+
+def starts_stops(traj: Trajectory, window: slice | None = None) -> np.ndarray:
+    """Number of transitions between inactive (``u = U_n``) and active, per agent (m,)."""
+    act = _active(traj, window)
+    return np.sum(act[1:] != act[:-1], axis=0)
+
+
+def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02,
+                  window: float = 0.005) -> float:
+    """Time (s) from ``t_fault`` until the moving average of ``e`` over ``window`` s stays
+    within ``band * |y_r|`` until the end of the fault's segment; nan if it never does.
+
+    The moving average makes the measure one of tracking, not of switching chatter.
+    """
+    k_f = int(np.ceil(t_fault / traj.dt - 1e-9))
+    seg = next((s for s in segments(traj) if s.k0 <= k_f < s.k1), None)
+    if seg is None:
+        raise ValueError(f"t_fault = {t_fault} s is outside the trajectory [0, {traj.t_final}) s")
+    w = max(1, int(round(window / traj.dt)))
+    e = traj.e[k_f : seg.k1]
+    if e.size < w:
+        return float("nan")
+    avg = np.convolve(e, np.ones(w) / w, mode="valid")  # avg[j] = mean(e[j : j + w])
+    outside = np.flatnonzero(np.abs(avg) > band * abs(seg.y_target))
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == avg.size - 1:
+        return float("nan")
+    return float((outside[-1] + w) * traj.dt)
+
+
+def roles(traj: Trajectory, seg: Segment, tail: float = 0.25) -> dict[str, list[int]]:
+    """Agents (0-based) ``on`` (at ``U_p`` throughout the steady part), ``off`` (at ``U_n``
+    throughout) and ``modulating`` (anything else)."""
+    u = traj.u[seg.steady(tail)]
+    on = np.all(u >= traj.u_max - ROLE_TOL, axis=0)
+    off = np.all(u <= traj.u_min + ROLE_TOL, axis=0)
+    return {
+        "on": np.flatnonzero(on).tolist(),
+        "off": np.flatnonzero(off & ~on).tolist(),
+        "modulating": np.flatnonzero(~on & ~off).tolist(),
+    }
