@@ -1,0 +1,115 @@
+"""The cost model and the unit-commitment oracle against brute-force enumeration."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import Fault
+from bcast_env.costs import CostModel, oracle_split, running_cost
+from bcast_env.policies import ASC
+
+
+def brute_force(u_r, u_min, u_max, fixed, per_unit):
+    """Enumerate every set of active agents; fill each set greedily by per-unit cost (the
+    exact LP for a fixed set: inactive agents sit at U_n)."""
+    m = len(fixed)
+    best = np.inf
+    for active in itertools.product([0, 1], repeat=m):
+        act = np.array(active, bool)
+        u = u_min.copy()
+        need = u_r - u.sum()
+        if need < -1e-12 or need > (u_max - u_min)[act].sum() + 1e-12:
+            continue
+        for i in sorted(np.flatnonzero(act), key=lambda i: per_unit[i]):
+            take = min(need, u_max[i] - u_min[i])
+            u[i] += take
+            need -= take
+        cost = fixed[act].sum() + per_unit @ u
+        best = min(best, cost)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_oracle_matches_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 7))
+    u_min = np.zeros(m)
+    u_max = rng.uniform(0.5, 3.0, m)
+    fixed = rng.uniform(0.0, 2.0, m)
+    per_unit = rng.uniform(0.5, 2.0, m)
+    u_r = float(rng.uniform(0.1, 0.95) * u_max.sum())
+    got = oracle_split(u_r, u_min, u_max, CostModel(fixed, per_unit))
+    assert got.feasible and got.optimal
+    assert got.cost == pytest.approx(brute_force(u_r, u_min, u_max, fixed, per_unit), rel=1e-9)
+    assert got.u.sum() == pytest.approx(u_r, rel=1e-9)
+    assert np.all(got.u >= -1e-9) and np.all(got.u <= u_max + 1e-9)
+
+
+def test_oracle_with_nonzero_lower_bounds_matches_brute_force():
+    u_min = np.array([0.5, 0.2, 0.0, 1.0])
+    u_max = np.array([2.0, 3.0, 1.0, 2.5])
+    fixed = np.array([1.0, 0.3, 2.0, 0.1])
+    per_unit = np.array([1.0, 1.5, 0.2, 1.1])
+    model = CostModel(fixed, per_unit)
+    for u_r in (1.7, 3.0, 5.5, 8.0):
+        got = oracle_split(u_r, u_min, u_max, model)
+        assert got.cost == pytest.approx(brute_force(u_r, u_min, u_max, fixed, per_unit), rel=1e-9)
+
+
+def test_paper_tendencies_oracle_is_the_papers_division_of_roles():
+    model = CostModel.paper_tendencies(10)
+    np.testing.assert_allclose(model.fixed[[0, -1]], [1.0, 2.0])
+    np.testing.assert_allclose(model.per_unit[[0, -1]], [1.0, 1.9])
+    got = oracle_split(10.0, 0.0, 3.0, model)
+    # agents 1-3 at U_p and agent 4 at 1: 3 + 3 + 3 + 1 = 10
+    np.testing.assert_allclose(got.u, [3, 3, 3, 1, 0, 0, 0, 0, 0, 0], atol=1e-9)
+    fixed = 1 + np.arange(4) / 9
+    assert got.cost == pytest.approx(fixed.sum() + 3 * 1.0 + 3 * 1.1 + 3 * 1.2 + 1 * 1.3)
+
+
+def test_oracle_respects_faults():
+    model = CostModel.paper_tendencies(4)
+    faults = [Fault(0, 0.1, "zero"), Fault(1, 0.1, "stuck", 3.0), Fault(2, 0.1, "scale", 0.5)]
+    got = oracle_split(5.0, 0.0, 3.0, model, faults, t=0.2)
+    # agent 1 produces 0 (free), agent 2 pays for a stuck 3, agent 3 reaches only 1.5
+    assert got.u[0] == 0.0 and got.u[1] == pytest.approx(3.0) and got.u[2] <= 1.5 + 1e-9
+    assert got.u.sum() == pytest.approx(5.0)
+    brute = brute_force(2.0, np.zeros(2), np.array([1.5, 3.0]), model.fixed[2:], model.per_unit[2:])
+    assert got.cost == pytest.approx(model.fixed[1] + 3.0 * model.per_unit[1] + brute, rel=1e-9)
+    before = oracle_split(5.0, 0.0, 3.0, model, faults, t=0.05)  # faults not yet active
+    assert before.cost < got.cost
+    assert not oracle_split(9.5, 0.0, 3.0, model, faults, t=0.2).feasible
+
+
+def test_time_sharing_oracle_is_the_lp_relaxation():
+    # with time sharing each agent costs fixed/U_p + per_unit per unit of input on average:
+    # 1 + 1/3, 1.1 + 1.111/3, ... -> agents fill in that order; 10 = 3 + 3 + 3 + 1/3 of agent 4
+    model = CostModel.paper_tendencies(10)
+    shared = oracle_split(10.0, 0.0, 3.0, model, time_sharing=True)
+    static = oracle_split(10.0, 0.0, 3.0, model)
+    eff = model.fixed / 3.0 + model.per_unit
+    assert shared.cost == pytest.approx(3 * eff[:3].sum() + 1.0 * eff[3], rel=1e-9)
+    assert shared.cost < static.cost
+
+
+def test_asc_reaches_the_time_sharing_optimum_in_steady_state():
+    env = bcast_env.parallel_env(**bcast_env.scenarios.long_condition_1())
+    traj = bcast_env.rollout(env, ASC.paper())
+    model = CostModel.paper_tendencies(10)
+    tail = slice(15000, 20000)
+    cost = running_cost(traj, model, tail)
+    shared = oracle_split(10.0, 0.0, 3.0, model, time_sharing=True)
+    assert cost == pytest.approx(shared.cost, rel=0.01)  # measured within 0.1 %
+
+
+def test_cost_model_validation():
+    with pytest.raises(ValueError, match="fixed must be >= 0"):
+        CostModel([-1.0, 1.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"per_unit must be a scalar or have shape \(2,\)"):
+        CostModel([1.0, 1.0], [1.0, 1.0, 1.0])
+    env = bcast_env.parallel_env(t_final=0.01)
+    traj = bcast_env.rollout(env, ASC.paper())
+    with pytest.raises(ValueError, match="cost model has 3 agents but the trajectory has 10"):
+        running_cost(traj, CostModel.paper_tendencies(3))

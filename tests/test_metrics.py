@@ -1,0 +1,105 @@
+"""Each metric against values computed by hand on small synthetic trajectories."""
+
+import numpy as np
+import pytest
+
+from bcast_env import Fault, Trajectory
+from bcast_env import metrics as M
+
+
+def synthetic(y, y_ref, u, u_r=None, dt=0.1, faults=(), u_min=0.0, u_max=3.0):
+    y, y_ref, u = np.asarray(y, float), np.asarray(y_ref, float), np.asarray(u, float)
+    T, m = u.shape
+    return Trajectory(
+        t=np.arange(T) * dt, y=y, y_ref=y_ref, e=y_ref - y, u=u, u_commanded=u, phi=None,
+        u_r=np.asarray(u_r if u_r is not None else y_ref, float), dt=dt,
+        u_min=np.full(m, u_min), u_max=np.full(m, u_max), faults=tuple(faults),
+    )
+
+
+# y rises 0 -> 12 (overshoot) -> 10 on y_r = 10; then y_r = 4 from k = 6
+Y = [0.0, 6.0, 12.0, 10.5, 10.1, 10.0, 9.0, 4.5, 3.95, 4.0, 4.05, 4.0]
+R = [10.0] * 6 + [4.0] * 6
+U = np.array([[3, 0], [3, 3], [3, 3], [3, 0], [3, 0], [3, 3],
+              [0, 0], [3, 0], [3, 0], [0, 0], [3, 0], [3, 0]], float)
+
+
+def test_iae_and_ise():
+    tr = synthetic(Y, R, U)
+    e = np.array(R) - np.array(Y)
+    assert M.iae(tr) == pytest.approx(0.1 * np.abs(e).sum(), rel=1e-12)
+    # by hand: |e| = 10, 4, 2, .5, .1, 0, 5, .5, .05, 0, .05, 0 -> sum 22.2
+    assert M.iae(tr) == pytest.approx(2.22, rel=1e-12)
+    assert M.ise(tr) == pytest.approx(
+        0.1 * (100 + 16 + 4 + .25 + .01 + 25 + .25 + .0025 + .0025), rel=1e-12)
+
+
+def test_segments_split_at_reference_switches_and_faults():
+    tr = synthetic(Y, R, U, faults=[Fault(1, 0.9)])
+    segs = M.segments(tr)
+    assert [(s.k0, s.k1, s.cause) for s in segs] == [(0, 6, "start"), (6, 9, "reference"),
+                                                    (9, 12, "fault")]
+    assert [s.y_target for s in segs] == [10.0, 4.0, 4.0]
+    assert segs[1].t0 == pytest.approx(0.6) and segs[1].t1 == pytest.approx(0.9)
+
+
+def test_overshoot_settling_ripple_by_hand():
+    tr = synthetic(Y, R, U)
+    first, second = M.segments(tr)
+    # step 0 -> 10, peak 12: 20 %; step 9 -> 4 (y at the switch is 9), undershoot to 3.95: 1 %
+    assert M.overshoot(tr, first) == pytest.approx(20.0)
+    assert M.overshoot(tr, second) == pytest.approx(100 * 0.05 / 5.0)
+    # 2 % of the step 10 = 0.2: last sample outside is k = 3 (10.5) -> settled from t = 0.4 s
+    assert M.settling_time(tr, first) == pytest.approx(0.4)
+    # 2 % of the step 5 = 0.1: |e| = 5, .5, .05, 0, .05, 0 -> last outside k = 7 -> 0.2 s
+    assert M.settling_time(tr, second) == pytest.approx(0.2)
+    # last quarter of 6 samples = 2 samples: y = 10.1, 10.0 -> 0.1; of the second: 4.05, 4.0
+    assert M.ripple(tr, first) == pytest.approx(0.1)
+    assert M.ripple(tr, second) == pytest.approx(0.05)
+
+
+def test_settling_is_nan_when_still_outside_at_the_end():
+    tr = synthetic([0, 5, 8, 9], [10] * 4, np.zeros((4, 1)))
+    assert np.isnan(M.settling_time(tr, M.segments(tr)[0]))
+    flat = synthetic([10, 10, 10], [10] * 3, np.zeros((3, 1)))
+    assert np.isnan(M.overshoot(flat, M.segments(flat)[0]))  # no step
+    assert M.settling_time(flat, M.segments(flat)[0]) == 0.0
+
+
+def test_per_agent_input_metrics_by_hand():
+    tr = synthetic(Y, R, U)
+    # agent 1: on x6, off, on x2, off, on x2 (10 of 12 on); agent 2: on at k = 1, 2, 5
+    np.testing.assert_allclose(M.mean_input(tr), [3 * 10 / 12, 3 * 3 / 12])
+    np.testing.assert_allclose(M.active_fraction(tr), [10 / 12, 3 / 12])
+    # agent 1: off at 6 and 9 -> 4 transitions; agent 2: 0 3 3 0 0 3 0 ... -> 4
+    assert M.starts_stops(tr).tolist() == [4, 4]
+    assert M.starts_stops(tr, slice(0, 3)).tolist() == [0, 1]
+
+
+def test_roles_in_the_steady_part():
+    u = np.array([[3, 0, 1.5, 0]] * 6 + [[3, 0, 0.0, 3]] * 2, float)  # last quarter: 2 rows
+    tr = synthetic([10] * 8, [10] * 8, u)
+    seg = M.segments(tr)[0]
+    assert M.roles(tr, seg) == {"on": [0, 3], "off": [1, 2], "modulating": []}
+    assert M.roles(tr, seg, tail=0.5) == {"on": [0], "off": [1], "modulating": [2, 3]}
+
+
+def test_recovery_time_uses_the_moving_average():
+    dt = 0.001
+    T = 200
+    e = np.zeros(T)
+    e[100:130] = 1.5  # 30 ms dip of 1.5 after a fault at 0.1 s, on y_r = 10 (band 0.2)
+    y_ref = np.full(T, 10.0)
+    tr = synthetic(y_ref - e, y_ref, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
+    # 5-sample mean leaves the band while >= 1 of the 5 samples is in the dip; the last window
+    # touching the dip starts at sample 129, so it is back for good at 129 - 100 + 5 = 34 ms
+    assert M.recovery_time(tr, 0.1) == pytest.approx(0.034)
+    # a chatter of +-0.5 around zero averages out in a 5-sample window: recovered at once
+    chatter = np.where(np.arange(T) % 2 == 0, 0.5, -0.5)
+    tr2 = synthetic(y_ref - chatter, y_ref, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
+    assert M.recovery_time(tr2, 0.1, window=0.004) == 0.0
+    never = np.concatenate([np.zeros(100), np.ones(100)])
+    tr3 = synthetic(y_ref - never, y_ref, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
+    assert np.isnan(M.recovery_time(tr3, 0.1))
+    with pytest.raises(ValueError, match="outside the trajectory"):
+        M.recovery_time(tr, 5.0)
