@@ -1,0 +1,176 @@
+"""Gain-scheduled switching agents: ASC/ASSC whose gains come from actions (or a network).
+
+:class:`ScheduledGains` is the one implementation of a gain-action agent (and
+:class:`HeldInputs` of the unstructured baseline's): the env
+(:class:`~baselines.gains.env.GainActionEnv`) sets their actions every decision period, and
+:class:`NetworkPolicy` (a trained or random network) sets them from its own observations, so a
+learned policy runs under :func:`bcast_env.rollout` and in ``bcast-bench`` like the paper's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from bcast_env.costs import CostModel
+from bcast_env.policies import ASC, ASSC, BroadcastPolicy
+from bcast_env.validation import check_count
+
+from baselines.gains.structure import ACTION_DIM, GainStructure
+
+__all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", "OBS_DIM"]
+
+#: Per-agent observation: (e / e_scale, phi_i, fixed cost_i, per-unit cost_i).
+OBS_DIM = 4
+
+
+def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel,
+                     e_scale: float) -> np.ndarray:
+    """Observations (N, m, 4) float32 from the error each agent sees (N, m) and its phase
+    (N, m): only the agent's own quantities and the broadcast error."""
+    N, m = phi.shape
+    obs = np.empty((N, m, OBS_DIM), dtype=np.float32)
+    obs[..., 0] = np.broadcast_to(e, (N, m)) / e_scale
+    obs[..., 1] = phi
+    obs[..., 2] = cost_model.fixed
+    obs[..., 3] = cost_model.per_unit
+    return obs
+
+
+class ScheduledGains(BroadcastPolicy):
+    """ASC (``switching="asc"``) or ASSC (``"assc"``) whose gains are
+    ``structure.gains(action)`` for the last action given to :meth:`set_action`.
+
+    Gains are per environment and agent, shape (N, m); before the first action they are
+    ``l_ref`` (the structure's reference gains) on every branch.
+    """
+
+    action_dim = ACTION_DIM
+
+    def __init__(self, structure: GainStructure, switching: str = "asc", u_min: Any = 0.0,
+                 u_max: Any = 3.0, phi_n: Any = 0.0, phi_p: Any = 0.06,
+                 dt: float | None = None) -> None:
+        super().__init__(structure.n_agents, dt)
+        if switching not in ("asc", "assc"):
+            raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
+        self.structure = structure
+        self.switching = switching
+        kw: dict[str, Any] = dict(k_lower=structure.l_ref, n_agents=self.n_agents, u_min=u_min,
+                                  u_max=u_max)
+        self.switch = ASC(**kw) if switching == "asc" else ASSC(**kw, phi_n=phi_n, phi_p=phi_p)
+        self.u_min, self.u_max = self.switch.u_min, self.switch.u_max
+
+    def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
+        super().reset(n_envs, dt, seed)
+        self.switch.dt = self.dt
+        ref = np.broadcast_to(self.structure.l_ref, (n_envs, self.n_agents)).copy()
+        self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off = ref, ref, ref
+
+    def set_action(self, action: Any) -> None:
+        """Set the gains from actions of shape (N, m, 3)."""
+        kl, kon, koff = self.structure.gains(action)
+        self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off = kl, kon, koff
+
+    def own_state(self) -> np.ndarray:
+        """What each agent observes of itself: its phase (N, m)."""
+        return self._phi
+
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Current ``(k_lower, k_upper_on, k_upper_off)``, each (N, m)."""
+        return self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        return self.switch._output(phi)
+
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return self.switch._advance(phi, e)
+
+
+class HeldInputs(BroadcastPolicy):
+    """The unstructured baseline's agents: the action ``a in [-1, 1]`` (clipped) sets the input
+    ``u = U_n + (a + 1) / 2 (U_p - U_n)`` directly, held until the next action. No phase and no
+    stability guarantee; what an agent observes of itself is its current input."""
+
+    action_dim = 1
+
+    def __init__(self, n_agents: int, u_min: Any = 0.0, u_max: Any = 3.0,
+                 dt: float | None = None) -> None:
+        super().__init__(n_agents, dt)
+        from bcast_env.validation import per_agent_bounds
+
+        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
+
+    @property
+    def phi(self) -> None:
+        return None
+
+    def set_action(self, action: Any) -> None:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape[-2:] != (self.n_agents, 1) or not np.all(np.isfinite(a)):
+            raise ValueError(f"input actions must be finite with shape (..., {self.n_agents}, 1)")
+        s = (np.clip(a[..., 0], -1.0, 1.0) + 1.0) / 2.0
+        self._phi = self.u_min + s * (self.u_max - self.u_min)  # the held input
+
+    def own_state(self) -> np.ndarray:
+        return self._phi
+
+    def initial_phi(self) -> np.ndarray:
+        return np.array(self.u_min, dtype=np.float64)
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:
+        return phi.copy()
+
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return phi
+
+
+class NetworkPolicy(BroadcastPolicy):
+    """Agents driven by ``actor``: every ``decision_period`` steps each agent's observation
+    (:func:`gain_observation`) goes through ``actor`` (B, 4) -> (B, action_dim), shared by all
+    agents (parameter sharing), and sets the ``inner`` agents' actions (gains for
+    :class:`ScheduledGains`, inputs for :class:`HeldInputs`).
+
+    With :class:`ScheduledGains` the gains satisfy (A.6) whatever ``actor`` returns.
+    """
+
+    def __init__(self, actor: Callable[[np.ndarray], np.ndarray],
+                 inner: ScheduledGains | HeldInputs, cost_model: CostModel,
+                 decision_period: int = 20, e_scale: float = 10.0, dt: float | None = None,
+                 ) -> None:
+        super().__init__(inner.n_agents, dt)
+        if cost_model.n_agents != self.n_agents:
+            raise ValueError(f"cost model has {cost_model.n_agents} agents, the policy "
+                             f"{self.n_agents}")
+        self.actor = actor
+        self.inner = inner
+        self.cost_model = cost_model
+        self.decision_period = check_count("decision_period", decision_period)
+        self.e_scale = float(e_scale)
+        self._step = 0
+
+    @property
+    def phi(self) -> np.ndarray | None:
+        return self.inner.phi
+
+    def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
+        super().reset(n_envs, dt, seed)
+        self.inner.reset(n_envs, self.dt, seed)
+        self._step = 0
+
+    def act_array(self, e: Any) -> np.ndarray:
+        e_b = self._broadcast_e(e)
+        if self._step % self.decision_period == 0:
+            obs = gain_observation(e_b, self.inner.own_state(), self.cost_model, self.e_scale)
+            N, m = e_b.shape
+            act = np.asarray(self.actor(obs.reshape(N * m, OBS_DIM)), dtype=np.float64)
+            self.inner.set_action(act.reshape(N, m, self.inner.action_dim))
+        self._step += 1
+        return self.inner.act_array(e_b)
+
+    def _output(self, phi: np.ndarray) -> np.ndarray:  # pragma: no cover - act_array delegates
+        raise NotImplementedError
+
+    def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError

@@ -1,0 +1,205 @@
+"""The gain-action view of the broadcast tracking env (PettingZoo parallel API).
+
+Each agent chooses the gains of its own switching controller instead of its input; the
+gains are held for ``decision_period`` physics steps, and every physics step the wrapper
+integrates each agent's phase with the branch of (9) picked by the sign of ``phi_i e`` and
+applies the ASC (8) or ASSC (10) switching function. Whatever the actions, the gains satisfy
+(A.6) (:mod:`baselines.gains.structure`), so Theorem 1's stability argument holds for every
+policy, trained or not.
+
+==================  ===========================================================================
+Agents              ``agent_0 .. agent_{m-1}`` of the underlying env
+Action (each)       ``Box(-1, 1, (3,), float32)``: ``(s0, s1, s2)`` -> ``(k_lower, k_upper_on,
+                    k_upper_off)``; values outside [-1, 1] are clipped
+Observation (each)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, the agent's own phase
+                    ``phi_i``, its fixed cost and its per-unit cost (nothing from other agents)
+Reward (shared)     ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate / cost_scale +
+                    w_switch * starts/stops per agent)`` over the decision period
+Episode end         truncation with the underlying env (``infos[a]["TimeLimit.truncated"]``)
+Scenarios           ``scenarios``: names of :data:`bcast_env.scenarios.SCENARIOS`, one drawn
+                    with the env's ``np_random`` at every ``reset`` (same ``n_agents``)
+==================  ===========================================================================
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from pettingzoo import ParallelEnv
+
+import bcast_env
+from bcast_env.costs import CostModel
+from bcast_env.metrics import ROLE_TOL
+from bcast_env.validation import check_count
+
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
+from baselines.gains.structure import GainStructure
+
+__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS"]
+
+#: Scenarios a training episode is drawn from by default (evaluation holds out the others).
+DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
+
+
+class GainActionEnv(ParallelEnv):
+    """Agents act with gains; see the module docstring for the spec.
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+        Scenario names drawn per episode (default :data:`DEFAULT_TRAIN_SCENARIOS`).
+    decision_period : int
+        Physics steps a gain action is held (default 20, i.e. 2 ms at dt = 1e-4 s).
+    switching : "asc" or "assc"
+    action : "gains" or "inputs"
+        ``"inputs"`` is the unstructured baseline: each agent's action ``(1,)`` in [-1, 1] is its
+        input (:class:`~baselines.gains.controller.HeldInputs`), the observation's second entry
+        its current input; no stability guarantee.
+    structure : GainStructure, optional
+        Default :meth:`GainStructure.paper` for the scenarios' number of agents.
+    cost_model : CostModel, optional
+        Default :meth:`CostModel.paper_tendencies`.
+    w_track, w_cost, w_switch : float
+        Reward weights (defaults 1.0, 0.05, 0.01).
+    e_scale : float
+        Error scale for the observation and the reward (output units, default 10).
+    env_overrides : dict
+        Keywords passed to every scenario (e.g. ``{"t_final": 0.2}``).
+    """
+
+    metadata = {"name": "broadcast_gains_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(
+        self,
+        scenarios: Sequence[str] = DEFAULT_TRAIN_SCENARIOS,
+        decision_period: int = 20,
+        switching: str = "asc",
+        action: str = "gains",
+        structure: GainStructure | None = None,
+        cost_model: CostModel | None = None,
+        w_track: float = 1.0,
+        w_cost: float = 0.05,
+        w_switch: float = 0.01,
+        e_scale: float = 10.0,
+        env_overrides: dict[str, Any] | None = None,
+    ) -> None:
+        unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
+        if not scenarios or unknown:
+            raise ValueError(f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
+                             f"got unknown {unknown or list(scenarios)}")
+        self.scenarios = tuple(scenarios)
+        self.render_mode = None
+        self.env_overrides = dict(env_overrides or {})
+        self.decision_period = check_count("decision_period", decision_period)
+        self.switching = switching
+        for name, w in (("w_track", w_track), ("w_cost", w_cost), ("w_switch", w_switch),
+                        ("e_scale", e_scale)):
+            if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
+                raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
+        self.w_track, self.w_cost, self.w_switch = float(w_track), float(w_cost), float(w_switch)
+        self.e_scale = float(e_scale)
+        self.np_random, _ = gymnasium.utils.seeding.np_random(None)
+        self.base = self._make_base(self.scenarios[0])
+        m = self.base.n_agents
+        self.structure = structure or GainStructure.paper(m)
+        self.cost_model = cost_model or CostModel.paper_tendencies(m)
+        if self.structure.n_agents != m or self.cost_model.n_agents != m:
+            raise ValueError(f"structure and cost model must have the env's {m} agents")
+        self.cost_scale = float(np.sum(self.cost_model.fixed + self.cost_model.per_unit
+                                       * self.base.u_max))
+        if action not in ("gains", "inputs"):
+            raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
+        self.action = action
+        self.controller = (ScheduledGains(self.structure, switching, self.base.u_min,
+                                          self.base.u_max) if action == "gains"
+                           else HeldInputs(m, self.base.u_min, self.base.u_max))
+        adim = self.controller.action_dim
+        self.possible_agents = list(self.base.possible_agents)
+        self.agents: list[str] = []
+        self._obs_space = {a: gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+                           for a in self.possible_agents}
+        self._act_space = {a: gymnasium.spaces.Box(-1.0, 1.0, (adim,), np.float32)
+                           for a in self.possible_agents}
+
+    def _make_base(self, name: str) -> bcast_env.BroadcastTrackingEnv:
+        cfg = bcast_env.scenarios.SCENARIOS[name](**self.env_overrides)
+        base = bcast_env.BroadcastTrackingEnv(**cfg)
+        if hasattr(self, "base") and base.n_agents != self.base.n_agents:
+            raise ValueError(f"scenario {name} has {base.n_agents} agents, not "
+                             f"{self.base.n_agents}")
+        return base
+
+    @functools.lru_cache(maxsize=None)  # noqa: B019 - one env, a handful of agents
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._obs_space[agent]
+
+    @functools.lru_cache(maxsize=None)  # noqa: B019
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._act_space[agent]
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        obs = gain_observation(self.base.observed[None], self.controller.own_state(),
+                               self.cost_model, self.e_scale)[0]
+        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.np_random, _ = gymnasium.utils.seeding.np_random(seed)
+        name = self.scenarios[int(self.np_random.integers(len(self.scenarios)))]
+        self.base = self._make_base(name)
+        self.base.reset(seed=None if seed is None else int(self.np_random.integers(2**31)))
+        self.controller.reset(n_envs=1, dt=self.base.dt)
+        self._prev_active = None
+        self.scenario = name
+        self.agents = self.possible_agents[:]
+        return self._observations(), {a: {"scenario": name} for a in self.agents}
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise KeyError(f"actions missing for agent(s) {missing[:10]}")
+        adim = self.controller.action_dim
+        act = np.stack([np.asarray(actions[a], dtype=np.float64).reshape(adim)
+                        for a in self.possible_agents])
+        self.controller.set_action(act[None])
+        base = self.base
+        abs_e = cost = 0.0
+        switches = 0
+        n = 0
+        done = False
+        for _ in range(self.decision_period):
+            e_obs = base._obs.astype(np.float32).astype(np.float64)
+            u = self.controller.act_array(e_obs[None])[0]
+            u_applied, _, done = base._step_array(u)
+            active = u_applied > base.u_min + ROLE_TOL
+            if self._prev_active is not None:
+                switches += int(np.sum(active != self._prev_active))
+            self._prev_active = active
+            abs_e += abs(base.e)
+            cost += float(self.cost_model.rate(u_applied, base.u_min))
+            n += 1
+            if done:
+                break
+        mean_abs_e, mean_cost = abs_e / n, cost / n
+        reward = -(self.w_track * mean_abs_e / self.e_scale
+                   + self.w_cost * mean_cost / self.cost_scale
+                   + self.w_switch * switches / base.n_agents)
+        obs = self._observations()
+        info = {"mean_abs_error": mean_abs_e, "mean_cost": mean_cost, "starts_stops": switches,
+                "t": base.t}
+        if done:
+            info["TimeLimit.truncated"] = True
+        agents = self.agents
+        if done:
+            self.agents = []
+        return (obs, {a: reward for a in agents}, {a: False for a in agents},
+                {a: done for a in agents}, {a: dict(info) for a in agents})
+
+    def state(self) -> np.ndarray:
+        """Underlying env state (plant, reference) then every agent's phase (or input)."""
+        return np.concatenate([self.base.state(), self.controller.own_state()[0]])
