@@ -162,8 +162,8 @@ def run_suite(
     bar.close()
     order = {name: k for k, name in enumerate(list(suite.SCENARIOS) + [suite.STEP_SIZE_STUDY])}
     records = [r for i in sorted(results) for r in results[i]]
-    records.sort(key=lambda r: (order[r["scenario"]], list(suite.POLICIES).index(r["policy"]),
-                                -r["dt"]))
+    names = list(suite.POLICIES) + list(policies)
+    records.sort(key=lambda r: (order[r["scenario"]], names.index(r["policy"]), -r["dt"]))
     return records
 
 
@@ -216,6 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="run only this policy (repeatable; default: all)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of every random component: env noise, stochastic policy")
+    parser.add_argument("--model", action="append", metavar="RUN_DIR",
+                        help="also run a policy trained by bcast-train (repeatable)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                         help="worker processes (default: 2 or the number of CPUs if fewer)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -231,8 +233,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {name:24s} {fn.__qualname__.split('.')[0]}.paper()")
         return 0
     scenarios = args.scenario or all_scen
-    policies = args.policy or list(suite.POLICIES)
+    policies = list(args.policy or suite.POLICIES)
     bad = [s for s in scenarios if s not in all_scen] + [p for p in policies if p not in suite.POLICIES]
+    for run in args.model or []:
+        if not os.path.isfile(os.path.join(run, "model.zip")):
+            parser.error(f"--model {run!r} is not a bcast-train run directory (no model.zip)")
+        policies.append(suite.MODEL_PREFIX + run)
     if bad:
         parser.error(f"unknown scenario or policy {bad}; see --list")
     if args.jobs < 1:

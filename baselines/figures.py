@@ -55,7 +55,7 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
 def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
     """Mean applied input of each agent in the steady part of each segment: one row of
     panels per scenario, one panel per policy, one group of bars per segment."""
-    policies = [p for p in POLICY_COLORS if any(r["policy"] == p for r in records)]
+    policies = list(dict.fromkeys(r["policy"] for r in records))
     fig = _figure(3.2 * len(policies), 2.4 * len(scenarios))
     axes = np.atleast_2d(fig.subplots(len(scenarios), len(policies), squeeze=False))
     for row, scen in enumerate(scenarios):
@@ -116,7 +116,7 @@ def plot_oracle_gap(records: Sequence[dict[str, Any]]):
     scen = [s for s in dict.fromkeys(r["scenario"] for r in records)
             if any(r["metrics"]["segments"][-1].get("oracle_gap") is not None
                    for r in records if r["scenario"] == s)]
-    policies = [p for p in POLICY_COLORS if any(r["policy"] == p for r in records)]
+    policies = list(dict.fromkeys(r["policy"] for r in records))
     fig = _figure(max(7.5, 0.75 * len(scen) + 2), 4.2)
     ax = fig.subplots()
     width = 0.8 / max(1, len(policies))

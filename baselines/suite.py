@@ -89,8 +89,17 @@ STEP_SIZE_STUDY = "step_size_study"
 STEP_SIZES = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
 
 
+#: Prefix of a policy name that loads a ``bcast-train`` run directory: ``"model:runs/gains"``.
+MODEL_PREFIX = "model:"
+
+
 def make_policy(name: str, env: bcast_env.BroadcastTrackingEnv, **overrides: Any) -> BroadcastPolicy:
-    """The preset ``name`` sized to ``env`` (its agents and input bounds)."""
+    """The preset ``name`` sized to ``env`` (its agents and input bounds), or a trained
+    policy for ``"model:<run directory>"``."""
+    if name.startswith(MODEL_PREFIX):
+        from baselines.gains.models import load_policy
+
+        return load_policy(name[len(MODEL_PREFIX):], env.n_agents, env.u_min, env.u_max)
     return POLICIES[name](n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max, **overrides)
 
 

@@ -63,7 +63,7 @@ class GainActionEnv(ParallelEnv):
     cost_model : CostModel, optional
         Default :meth:`CostModel.paper_tendencies`.
     w_track, w_cost, w_switch : float
-        Reward weights (defaults 1.0, 0.05, 0.01).
+        Reward weights (defaults 1.0, 0.5, 0.05).
     e_scale : float
         Error scale for the observation and the reward (output units, default 10).
     env_overrides : dict
@@ -81,8 +81,8 @@ class GainActionEnv(ParallelEnv):
         structure: GainStructure | None = None,
         cost_model: CostModel | None = None,
         w_track: float = 1.0,
-        w_cost: float = 0.05,
-        w_switch: float = 0.01,
+        w_cost: float = 0.5,
+        w_switch: float = 0.05,
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
     ) -> None:

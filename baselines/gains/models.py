@@ -12,6 +12,7 @@ import dataclasses
 import json
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -40,21 +41,23 @@ class TrainConfig:
     scenarios: Sequence[str] = DEFAULT_TRAIN_SCENARIOS
     decision_period: int = 20
     w_track: float = 1.0
-    w_cost: float = 0.05
-    w_switch: float = 0.01
+    w_cost: float = 0.5
+    w_switch: float = 0.05
     e_scale: float = 10.0
     env_overrides: dict = field(default_factory=dict)
-    total_timesteps: int = 200_000
+    total_timesteps: int = 600_000
     seed: int = 0
     n_envs: int = 1  # copies of the multi-agent env (each contributes n_agents samples)
     n_steps: int = 200
     batch_size: int = 500
-    n_epochs: int = 5
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
+    n_epochs: int = 10
+    learning_rate: float = 1e-3
+    gamma: float = 0.9  # the gains act within a few decisions; a short horizon learns faster
     ent_coef: float = 0.0
     net_arch: Sequence[int] = (64, 64)
+    log_std_init: float = -0.5  # initial exploration std exp(-0.5) = 0.61 on [-1, 1] actions
     checkpoint_every: int = 50_000  # timesteps
+    torch_threads: int = 1  # small networks: one thread is fastest and leaves a core to the env
 
     def env_kwargs(self) -> dict[str, Any]:
         return dict(scenarios=tuple(self.scenarios), decision_period=self.decision_period,
@@ -84,11 +87,13 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
 
 
 def _ppo(cfg: TrainConfig, venv, tensorboard: str | None = None):
+    import torch
     from stable_baselines3 import PPO
 
+    torch.set_num_threads(cfg.torch_threads)
     return PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
                n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
-               ent_coef=cfg.ent_coef, policy_kwargs=dict(net_arch=list(cfg.net_arch)),
+               ent_coef=cfg.ent_coef, policy_kwargs=dict(net_arch=list(cfg.net_arch), log_std_init=cfg.log_std_init),
                tensorboard_log=tensorboard, verbose=0, device="cpu")
 
 
@@ -101,6 +106,7 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
     from stable_baselines3.common.vec_env import VecMonitor
     from tqdm.auto import tqdm
 
+    warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, CONFIG_NAME), "w") as fh:
         json.dump(cfg.to_json(), fh, indent=1)

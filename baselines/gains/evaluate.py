@@ -1,0 +1,119 @@
+"""Evaluation of trained runs on scenarios held out from training, with the benchmark's
+metrics and oracles, against the paper's controllers; learning curves."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import warnings
+from typing import Any, Sequence
+
+import numpy as np
+
+import bcast_env
+from bcast_env.costs import CostModel
+
+from baselines import suite
+from baselines.gains.models import _load_config, load_policy, random_policy
+
+__all__ = ["EVAL_SCENARIOS", "evaluate_runs", "plot_learning_curves", "read_monitor"]
+
+#: Held out from training (which uses paper_condition_1 and paper_condition_2): other
+#: references, other fault patterns, other and perturbed plants, noise.
+EVAL_SCENARIOS = ("long_condition_1", "smooth_reference", "multiple_faults", "perturbed_plant",
+                  "third_order_plant", "noisy_broadcast")
+
+
+def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(timesteps, episode_return)`` from a run's ``monitor.csv`` (one row per agent
+    episode; timesteps are cumulative agent decisions)."""
+    with open(os.path.join(run_dir, "monitor.csv")) as fh:
+        rows = list(csv.reader(fh))[2:]  # a JSON header line, then the column names
+    r = np.array([float(x[0]) for x in rows])
+    steps = np.cumsum([float(x[1]) for x in rows])
+    return steps, r
+
+
+def plot_learning_curves(run_dirs: Sequence[str], window: int = 50):
+    """Mean episode return (moving average over ``window`` agent episodes) against training
+    timesteps, one line per run."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.5, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for run in run_dirs:
+        steps, r = read_monitor(run)
+        if r.size == 0:
+            continue
+        w = max(1, min(window, r.size))
+        avg = np.convolve(r, np.ones(w) / w, mode="valid")
+        cfg = _load_config(run)
+        ax.plot(steps[w - 1 :], avg, label=f"{os.path.basename(run.rstrip('/'))} "
+                                            f"({cfg.action}, {cfg.switching})")
+    ax.set_xlabel("training timesteps (agent decisions)")
+    ax.set_ylabel("episode return (shared team reward)")
+    ax.set_title("PPO learning curves")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _run(scenario: str, label: str, make_policy, seed: int) -> dict[str, Any]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = bcast_env.parallel_env(**bcast_env.scenarios.SCENARIOS[scenario]())
+    pol = make_policy(env)
+    traj = bcast_env.rollout(env, pol, seed=seed)
+    return {"scenario": scenario, "policy": label, "n_agents": env.n_agents, "dt": env.dt,
+            "seed": seed, "metrics": suite.evaluate(traj, CostModel.paper_tendencies(env.n_agents))}
+
+
+def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
+                  scenarios: Sequence[str] = EVAL_SCENARIOS, progress: bool = True) -> str:
+    """Evaluate each run (deterministic actions) and the reference controllers on
+    ``scenarios``; write ``evaluation.json``, ``evaluation.md`` and ``learning_curve.png`` to
+    ``out``; return the Markdown table."""
+    from tqdm.auto import tqdm
+
+    from bcast_env.plotting import save_figure
+
+    makers: list[tuple[str, Any]] = [
+        (name, (lambda env, n=name: suite.make_policy(n, env))) for name in ("integral", "asc", "assc")
+    ]
+    makers.append(("random gains", lambda env: random_policy(
+        seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max)))
+    for run in run_dirs:
+        cfg = _load_config(run)
+        label = f"{os.path.basename(run.rstrip('/'))} ({cfg.action})"
+        makers.append((label, lambda env, r=run: load_policy(r, env.n_agents, env.u_min,
+                                                            env.u_max)))
+    records = []
+    for scen in tqdm(scenarios, desc="evaluate", disable=not progress):
+        for label, make in makers:
+            records.append(_run(scen, label, make, seed))
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "evaluation.json"), "w") as fh:
+        json.dump(records, fh, indent=1)
+    lines = ["| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        last = r["metrics"]["segments"][-1]
+        ro = last["roles"]
+
+        def pct(x):
+            return "-" if x is None else f"{100 * x:+.1f} %"
+
+        lines.append(f"| {r['scenario']} | {r['policy']} | {r['metrics']['iae']:.3f} | "
+                     f"{last['ripple']:.3g} | {len(ro['on'])} / {len(ro['modulating'])} / "
+                     f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
+                     f" {pct(last['time_sharing_gap'])} |")
+    table = "\n".join(lines) + "\n"
+    with open(os.path.join(out, "evaluation.md"), "w") as fh:
+        fh.write(table)
+    if run_dirs:
+        save_figure(plot_learning_curves(run_dirs), os.path.join(out, "learning_curve.png"))
+    return table

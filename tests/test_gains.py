@@ -1,0 +1,146 @@
+"""The gain learner: stability by construction, the gain-action env, save/load, training."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import bcast_env
+from bcast_env import metrics as M
+from bcast_env.policies import ASC
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("supersuit")
+from baselines.gains import GainActionEnv, GainStructure, ScheduledGains, random_policy  # noqa: E402
+from baselines.gains.models import TrainConfig, load_policy, train  # noqa: E402
+
+STRUCT = GainStructure.paper(10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(actions=arrays(np.float64, (4, 10, 3), elements=st.floats(-1e6, 1e6)),
+       phi=arrays(np.float64, (4, 10), elements=st.floats(-10, 10)),
+       e=arrays(np.float64, (4, 10), elements=st.floats(-30, 30)))
+def test_gains_satisfy_a6_for_every_action(actions, phi, e):
+    """(A.6) with L_i = l_ref_i: K >= L when phi e < 0, K <= L when phi e >= 0; K >= k_min."""
+    pol = ScheduledGains(STRUCT, "asc")
+    pol.reset(n_envs=4, dt=1e-4)
+    pol.set_action(actions)
+    K = pol.switch.gain(phi, e)
+    L = STRUCT.l_ref
+    neg = phi * e < 0
+    assert np.all(K[neg] >= np.broadcast_to(L, K.shape)[neg] * (1 - 1e-12))
+    assert np.all(K[~neg] <= np.broadcast_to(L, K.shape)[~neg] * (1 + 1e-12))
+    assert np.all(K >= STRUCT.k_min) and np.all(K <= STRUCT.k_max)
+    assert np.all(1.0 / K <= 1.0 / STRUCT.k_min)  # 1/K bounded (Appendix A.2)
+
+
+def test_non_finite_actions_are_rejected():
+    with pytest.raises(ValueError, match="finite"):
+        STRUCT.gains(np.full((10, 3), np.nan))
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 10, 3\)"):
+        STRUCT.gains(np.zeros((10, 2)))
+    with pytest.raises(ValueError, match="l_ref must lie in"):
+        GainStructure([0.1, 1.0], k_min=0.5)
+
+
+def test_paper_action_reproduces_the_papers_asc_exactly():
+    env = GainActionEnv(scenarios=("paper_condition_1",), decision_period=20)
+    obs, _ = env.reset(seed=0)
+    act = STRUCT.paper_action()
+    kl, kon, koff = STRUCT.gains(act)
+    ref = ASC.paper()
+    np.testing.assert_allclose(kl, ref.k_lower, rtol=1e-12)
+    np.testing.assert_allclose(kon, ref.k_upper_on, rtol=1e-12)
+    np.testing.assert_allclose(koff, ref.k_upper_off, rtol=1e-12)
+    y = []
+    while env.agents:
+        env.step({a: act[i] for i, a in enumerate(env.possible_agents)})
+        y.append(env.base._y)
+    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()),
+                             ASC.paper())
+    np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base._y)[: len(y)], rtol=1e-12)
+
+
+@pytest.mark.parametrize("scenario", ["paper_condition_1", "first_order_plant",
+                                      "third_order_plant", "perturbed_plant"])
+def test_random_weight_policies_still_track(scenario):
+    """Untrained networks with random weights on the paper's and other SPR plants: the error
+    ends in a small band, as Theorem 1 promises for any gains with (A.6)."""
+    cfg = bcast_env.scenarios.SCENARIOS[scenario]()
+    env = bcast_env.parallel_env(**cfg)
+    for seed in (0, 1):
+        traj = bcast_env.rollout(env, random_policy(seed=seed))
+        tail = slice(len(traj.e) - 1000, len(traj.e))  # the last 0.1 s
+        y_r = abs(traj.y_ref[-1])
+        assert np.abs(traj.e[tail]).mean() < 0.03 * y_r  # measured <= 1.6 %
+        assert np.all(np.isfinite(traj.y))
+
+
+def test_gain_env_passes_the_parallel_api_and_truncates_for_bootstrapping():
+    from pettingzoo.test import parallel_api_test
+
+    for action in ("gains", "inputs"):
+        env = GainActionEnv(action=action, env_overrides={"t_final": 0.02})
+        parallel_api_test(env, num_cycles=50)
+    env = GainActionEnv(env_overrides={"t_final": 0.01}, decision_period=20)  # 5 decisions
+    env.reset(seed=1)
+    for _ in range(5):
+        obs, rew, term, trunc, infos = env.step({a: np.zeros(3) for a in env.agents})
+    assert all(trunc.values()) and infos["agent_0"]["TimeLimit.truncated"]
+    assert obs["agent_3"].shape == (4,) and obs["agent_3"][2] == pytest.approx(1 + 3 / 9)
+    assert rew["agent_0"] < 0
+
+
+def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path):
+    cfg = TrainConfig(total_timesteps=2000, n_steps=100, batch_size=500, seed=0)
+    train(cfg, str(tmp_path / "run"), progress=False)
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2())
+    a = bcast_env.rollout(env, load_policy(str(tmp_path / "run")))
+    b = bcast_env.rollout(env, load_policy(str(tmp_path / "run")))
+    np.testing.assert_array_equal(a.u, b.u)
+    assert M.iae(a) == M.iae(b) and np.abs(a.e[-500:]).mean() < 0.3
+    assert (tmp_path / "run" / "config.json").exists() and (tmp_path / "run" / "monitor.csv").exists()
+    with pytest.raises(FileNotFoundError, match="no model.zip"):
+        load_policy(str(tmp_path))
+    # the same run in bcast-bench, beside the paper's ASC
+    import json
+
+    from baselines import bench
+
+    out = tmp_path / "bench"
+    assert bench.main(["--scenario", "paper_condition_2", "--policy", "asc", "--model",
+                       str(tmp_path / "run"), "--jobs", "1", "--no-figures", "--out", str(out)]) == 0
+    runs = json.loads((out / "results.json").read_text())["runs"]
+    learned = next(r for r in runs if r["policy"].startswith("model:"))
+    assert learned["metrics"]["iae"] == pytest.approx(M.iae(a), rel=1e-12)
+
+
+def test_short_training_improves_the_reward(tmp_path):
+    """40k decisions of PPO (about 10 s) with a start/stop penalty: the deterministic return
+    on Condition 1 improves (measured -66.9 -> -56.8)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    from baselines.gains.models import _ppo, make_vec_env
+
+    cfg = TrainConfig(total_timesteps=40_000, w_switch=0.1, scenarios=("paper_condition_1",),
+                      n_steps=100, batch_size=500, seed=0)
+
+    def det_return(model):
+        env = GainActionEnv(**cfg.env_kwargs())
+        obs, _ = env.reset(seed=0)
+        total = 0.0
+        while env.agents:
+            obs, r, *_ = env.step({a: model.predict(obs[a], deterministic=True)[0]
+                                   for a in env.agents})
+            total += r["agent_0"]
+        return total
+
+    set_random_seed(0)
+    venv, _ = make_vec_env(cfg)
+    before = det_return(_ppo(cfg, venv))
+    train(cfg, str(tmp_path / "run"), progress=False)
+    after = det_return(PPO.load(str(tmp_path / "run" / "model.zip")))
+    assert after > before + 3.0, (before, after)
