@@ -6,13 +6,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["plot_step_size_study", "plot_roles", "plot_many_agents", "plot_oracle_gap",
+__all__ = ["new_figure", "plot_step_size_study", "plot_roles", "plot_many_agents", "plot_oracle_gap",
            "POLICY_COLORS"]
 
 POLICY_COLORS = {"integral": "C2", "asc": "C0", "assc": "C1", "stochastic": "C3"}
 
 
-def _figure(width: float, height: float):
+def new_figure(width: float, height: float):
+    """A matplotlib Figure on an Agg canvas (no pyplot state), size in inches."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -30,7 +31,7 @@ def slope(dts: Sequence[float], values: Sequence[float]) -> float:
 def plot_step_size_study(records: Sequence[dict[str, Any]]):
     """Steady-state ripple against ``dt`` (log-log), one line per policy, with the fitted
     slope of each line over ``dt <= 1e-4`` in the legend."""
-    fig = _figure(6.5, 4.2)
+    fig = new_figure(6.5, 4.2)
     ax = fig.subplots()
     for policy in sorted({r["policy"] for r in records}):
         rs = sorted((r for r in records if r["policy"] == policy), key=lambda r: r["dt"])
@@ -56,7 +57,7 @@ def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
     """Mean applied input of each agent in the steady part of each segment: one row of
     panels per scenario, one panel per policy, one group of bars per segment."""
     policies = list(dict.fromkeys(r["policy"] for r in records))
-    fig = _figure(3.2 * len(policies), 2.4 * len(scenarios))
+    fig = new_figure(3.2 * len(policies), 2.4 * len(scenarios))
     axes = np.atleast_2d(fig.subplots(len(scenarios), len(policies), squeeze=False))
     for row, scen in enumerate(scenarios):
         for col, pol in enumerate(policies):
@@ -88,7 +89,7 @@ def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
 
 def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
     """Mean steady input of each agent (last segment) against the agent's rank, per policy."""
-    fig = _figure(5.5 * len(scenarios), 3.6)
+    fig = new_figure(5.5 * len(scenarios), 3.6)
     axes = np.atleast_1d(fig.subplots(1, len(scenarios)))
     for ax, scen in zip(axes, scenarios):
         recs = sorted((r for r in records if r["scenario"] == scen),
@@ -117,7 +118,7 @@ def plot_oracle_gap(records: Sequence[dict[str, Any]]):
             if any(r["metrics"]["segments"][-1].get("oracle_gap") is not None
                    for r in records if r["scenario"] == s)]
     policies = list(dict.fromkeys(r["policy"] for r in records))
-    fig = _figure(max(7.5, 0.75 * len(scen) + 2), 4.2)
+    fig = new_figure(max(7.5, 0.75 * len(scen) + 2), 4.2)
     ax = fig.subplots()
     width = 0.8 / max(1, len(policies))
     for j, pol in enumerate(policies):

@@ -38,11 +38,9 @@ def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
 def plot_learning_curves(run_dirs: Sequence[str], window: int = 50):
     """Mean episode return (moving average over ``window`` agent episodes) against training
     timesteps, one line per run."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from baselines.figures import new_figure
 
-    fig = Figure(figsize=(6.5, 4.0))
-    FigureCanvasAgg(fig)
+    fig = new_figure(6.5, 4.0)
     ax = fig.subplots()
     for run in run_dirs:
         steps, r = read_monitor(run)
