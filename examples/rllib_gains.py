@@ -29,7 +29,8 @@ import logging
 import math
 import os
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["ENV_NAME", "POLICY_ID", "register", "build_config", "init_ray", "summarize",
            "train", "main"]
@@ -167,7 +168,8 @@ def train(config, iterations: int, out: str | None = None,
         row["seconds"] = time.perf_counter() - t0
         rows.append(row)
         if log:
-            log(f"iter {row['iteration']:3d}  episode_return_mean {row['episode_return_mean']:9.3f}"
+            log(f"iter {row['iteration']:3d}"
+                f"  episode_return_mean {row['episode_return_mean']:9.3f}"
                 f"  (per agent {row['agent_return_mean']:8.4f}, {row['num_episodes']} episodes)"
                 f"  env_steps {row['env_steps']:5d}  agent_steps {row['agent_steps']:6d}"
                 f"  lifetime env_steps {row['env_steps_lifetime']:7d}  {row['seconds']:.1f} s")
