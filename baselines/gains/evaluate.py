@@ -35,9 +35,10 @@ def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
     return steps, r
 
 
-def plot_learning_curves(run_dirs: Sequence[str], window: int = 50):
-    """Mean episode return (moving average over ``window`` agent episodes) against training
-    timesteps, one line per run."""
+def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
+    """Mean episode return (moving average over ``window`` agent episodes, i.e. 20 episodes
+    of 10 agents) against training timesteps, one line per run. Episodes alternate between
+    training scenarios of different difficulty, so single episodes scatter widely."""
     from baselines.figures import new_figure
 
     fig = new_figure(6.5, 4.0)
@@ -49,8 +50,8 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 50):
         w = max(1, min(window, r.size))
         avg = np.convolve(r, np.ones(w) / w, mode="valid")
         cfg = _load_config(run)
-        ax.plot(steps[w - 1 :], avg, label=f"{os.path.basename(run.rstrip('/'))} "
-                                            f"({cfg.action}, {cfg.switching})")
+        kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
+        ax.plot(steps[w - 1 :], avg, label=f"{os.path.basename(run.rstrip('/'))} ({kind})")
     ax.set_xlabel("training timesteps (agent decisions)")
     ax.set_ylabel("episode return (shared team reward)")
     ax.set_title("PPO learning curves")
