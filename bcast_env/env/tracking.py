@@ -242,14 +242,15 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ core
     def _reference_output(self, k: int, x_r: np.ndarray) -> tuple[float, float]:
-        """``(y_r, u_r)`` at step ``k`` for reference state ``x_r``."""
-        u_r = float(self._schedule.u_r[self._schedule.piece(k)])
+        """``(y_r, u_r)`` at step ``k`` (the active piece is ``self._piece``) for state ``x_r``."""
+        u_r = float(self._schedule.u_r[self._piece])
         if self._schedule.signal is not None:
             return float(self._schedule.signal(k * self.dt)), u_r
         return float(output(self.plant, x_r, u_r)), u_r
 
     def _reset_state(self) -> None:
         self._k = 0
+        self._piece = 0  # index of the active reference piece
         self._x = np.empty((2, self.plant.n_states))
         self._x[0] = self.x0
         self._x[1] = self.plant.equilibrium(self._schedule.u_r[0])  # (14)
@@ -285,8 +286,11 @@ class BroadcastTrackingEnv(ParallelEnv):
             self._history.append((self.t, self._y, self._y_r, u_applied.copy()))
         self._x = zoh_step(self._disc, self._x, np.array([u_p, self._u_r]))
         self._k += 1
-        if self._schedule.jump and self._schedule.switches_at(self._k):
-            self._x[1] = self.plant.equilibrium(self._schedule.u_r[self._schedule.piece(self._k)])
+        starts = self._schedule.start_steps
+        if self._piece + 1 < starts.size and starts[self._piece + 1] <= self._k:
+            self._piece = self._schedule.piece(self._k)
+            if self._schedule.jump:  # Condition 1: the reference state jumps to the new level
+                self._x[1] = self.plant.equilibrium(self._schedule.u_r[self._piece])
         self._y = float(output(self.plant, self._x[0], u_p))
         self._y_r, self._u_r = self._reference_output(self._k, self._x[1])
         if self._schedule.signal is not None:
