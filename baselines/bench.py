@@ -73,8 +73,9 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
         for r in runs:
             mt = r["metrics"]
             first, last = mt["segments"][0], mt["segments"][-1]
-            rec = next((s["recovery_time_s"] for s in mt["segments"] if s["cause"] == "fault"),
-                       None) if any(s["cause"] == "fault" for s in mt["segments"]) else "n/a"
+            recs = [s["recovery_time_s"] for s in mt["segments"] if s["cause"] == "fault"]
+            # the slowest recovery over the faults; "-" if one of them never recovered
+            rec = "n/a" if not recs else (None if None in recs else max(recs))
             roles = last["roles"]
             gap = _pct(last["oracle_gap"]) + ("" if last["oracle_optimal"] else " *")
             lines.append(
@@ -87,8 +88,8 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
             )
         lines += ["", "Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
                   " settling (2 %), ripple (peak to peak over the last quarter), roles and running"
-                  " cost (cost/s) of the last segment; recovery after the first fault (5 ms mean"
-                  " of e back within 2 %); gap static = cost above the cheapest static split"
+                  " cost (cost/s) of the last segment; recovery = the slowest over the faults (5 ms"
+                  " mean of e back within 2 %; - if it never is); gap static = cost above the cheapest static split"
                   " (MILP; * = time limit hit, best split found), gap duty = above the cheapest"
                   " time-sharing schedule (LP relaxation).", ""]
         small = [r for r in runs if r["n_agents"] <= 10]

@@ -11,7 +11,16 @@ import numpy as np
 
 from bcast_env.plant import Discretization, Plant
 
-__all__ = ["zoh_step", "output", "output_integral"]
+__all__ = ["zoh_step", "output", "output_integral", "grid_step"]
+
+
+def grid_step(t: float, dt: float) -> int:
+    """The first step index ``k`` with ``k dt >= t`` (a time in s on the step grid ``dt``).
+
+    Switches, faults and episode ends given in seconds take effect there; the 1e-9 slack
+    keeps times that are multiples of ``dt`` up to rounding on their own step.
+    """
+    return int(np.ceil(t / dt - 1e-9))
 
 
 def zoh_step(disc: Discretization, x: np.ndarray, u: np.ndarray | float) -> np.ndarray:

@@ -20,6 +20,8 @@ from typing import Any, Iterable, Literal
 
 import numpy as np
 
+from bcast_env.dynamics import grid_step
+
 __all__ = ["Fault", "FaultSchedule", "make_faults"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
@@ -40,8 +42,12 @@ class Fault:
             raise ValueError(f"Fault: agent must be an integer index, got {self.agent!r}")
         if self.kind not in _KINDS:
             raise ValueError(f"Fault: kind must be one of {_KINDS}, got {self.kind!r}")
-        t = float(self.t_start)
-        v = float(self.value)
+        try:
+            t = float(self.t_start)
+            v = float(self.value)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"Fault: t_start and value must be numbers, got t_start="
+                             f"{self.t_start!r}, value={self.value!r}") from exc
         if not np.isfinite(t) or t < 0:
             raise ValueError(f"Fault: t_start must be a finite time >= 0 s, got {self.t_start!r}")
         if not np.isfinite(v):
@@ -77,8 +83,13 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
         if isinstance(f, Fault):
             fault = f
         elif isinstance(f, dict):
+            unknown = sorted(set(f) - {"agent", "t_start", "kind", "value"})
+            if unknown:
+                raise ValueError(f"faults: unknown fault fields {unknown} in {f!r}")
             fault = Fault(**f)
         elif isinstance(f, (tuple, list)):
+            if not 2 <= len(f) <= 4:
+                raise ValueError(f"faults: a tuple is (agent, t_start[, kind[, value]]), got {f!r}")
             fault = Fault(*f)
         else:
             raise ValueError(f"faults: each fault must be a Fault, dict or tuple, got {f!r}")
@@ -99,7 +110,7 @@ class FaultSchedule:
 
     @classmethod
     def compile(cls, faults: tuple[Fault, ...], dt: float) -> "FaultSchedule":
-        steps = np.array([int(np.ceil(f.t_start / dt - 1e-9)) for f in faults], dtype=np.int64)
+        steps = np.array([grid_step(f.t_start, dt) for f in faults], dtype=np.int64)
         return cls(faults=faults, start_steps=steps)
 
     def apply(self, u: np.ndarray, k: int) -> np.ndarray:

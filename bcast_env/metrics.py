@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bcast_env.dynamics import grid_step
 from bcast_env.rollout import Trajectory
 
 __all__ = [
@@ -89,7 +90,7 @@ def segments(traj: Trajectory) -> list[Segment]:
     for k in (np.flatnonzero(np.diff(traj.u_r) != 0) + 1).tolist():
         cuts[k] = "reference"
     for f in traj.faults:
-        k = int(np.ceil(f.t_start / traj.dt - 1e-9))
+        k = grid_step(f.t_start, traj.dt)
         if 0 < k < T:
             cuts.setdefault(k, "fault")
     ks = sorted(cuts)
@@ -162,7 +163,7 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02,
 
     The moving average makes the measure one of tracking, not of switching chatter.
     """
-    k_f = int(np.ceil(t_fault / traj.dt - 1e-9))
+    k_f = grid_step(t_fault, traj.dt)
     seg = next((s for s in segments(traj) if s.k0 <= k_f < s.k1), None)
     if seg is None:
         raise ValueError(f"t_fault = {t_fault} s is outside the trajectory [0, {traj.t_final}) s")

@@ -25,6 +25,7 @@ from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 
+from bcast_env.dynamics import grid_step
 from bcast_env.plant import Plant
 
 __all__ = [
@@ -55,12 +56,6 @@ class ReferenceSchedule:
         """Index of the piece active at step ``k``."""
         return int(np.searchsorted(self.start_steps, k, side="right") - 1)
 
-    def switches_at(self, k: int) -> bool:
-        """True if a new piece starts exactly at step ``k > 0``."""
-        if k <= 0:
-            return False
-        j = self.piece(k)
-        return bool(self.start_steps[j] == k)
 
 
 def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
@@ -93,7 +88,7 @@ def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
 
 def _start_steps(times: Sequence[float], dt: float) -> np.ndarray:
     # A switch at t takes effect at the first grid point t_k = k dt >= t.
-    return np.array([int(np.ceil(t / dt - 1e-9)) for t in times], dtype=np.int64)
+    return np.array([grid_step(t, dt) for t in times], dtype=np.int64)
 
 
 class Reference:
@@ -174,6 +169,8 @@ class Signal(Reference):
 
     def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
         y0 = float(self.fn(0.0))
+        if not np.isfinite(y0):
+            raise ValueError(f"reference: y_r(0) = {y0}, must be finite")
         return ReferenceSchedule(
             start_steps=np.zeros(1, dtype=np.int64),
             u_r=np.array([float(plant.input_for_output(y0))]),

@@ -51,7 +51,8 @@ class Trajectory:
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
     """Run ``policy`` in the parallel ``env`` from ``reset(seed=seed)`` to truncation.
 
-    The policy is reset with the env's ``dt`` and with ``seed`` (for stochastic policies).
+    The policy is reset with the env's ``dt``; ``seed`` is split (``SeedSequence.spawn``) into
+    independent seeds for the env's noise and the policy's own randomness.
     When ``env`` is the env itself (not wrapped), the episode runs on its array path, which
     skips packing observation and action dicts but goes through the same step, input checks
     and float32 observations/actions, so the trajectory is identical to stepping with dicts.
@@ -68,8 +69,15 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
         raise ValueError(
             f"policy has {policy.n_agents} agents but the env has {par.n_agents}"
         )
-    obs, infos = env.reset(seed=seed)
-    policy.reset(n_envs=1, dt=par.dt, seed=seed)
+    # independent streams for the env (noise) and the policy (stochastic agents)
+    if seed is None:
+        env_seed = pol_seed = None
+    else:
+        env_seq, pol_seq = np.random.SeedSequence(seed).spawn(2)
+        env_seed = int(env_seq.generate_state(1)[0])
+        pol_seed = int(pol_seq.generate_state(1)[0])
+    obs, infos = env.reset(seed=env_seed)
+    policy.reset(n_envs=1, dt=par.dt, seed=pol_seed)
     T, m = par.n_steps, par.n_agents
     t = np.empty(T)
     y = np.empty(T)
@@ -83,7 +91,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     for k in range(T):
         t[k], y[k], y_ref[k], u_r[k] = par.t, par._y, par._y_r, par._u_r
         if phi is not None:
-            phi[k] = policy._phi[0]
+            phi[k] = policy.phi[0]
         if fast:
             e_obs = par._obs.astype(np.float32).astype(np.float64)
             cmd = policy.act_array(e_obs[None, :])[0].astype(np.float32).astype(np.float64)

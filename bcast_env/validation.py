@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_count", "check_seconds", "per_agent", "per_agent_bounds"]
+__all__ = ["check_count", "check_nonnegative", "check_seconds", "per_agent", "per_agent_bounds"]
 
 
 def check_count(name: str, value: Any) -> int:
@@ -24,6 +24,17 @@ def check_seconds(name: str, value: Any) -> float:
         raise ValueError(f"{name} must be a number of seconds, got {value!r}") from exc
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name} must be a finite positive number of seconds, got {value!r}")
+    return v
+
+
+def check_nonnegative(name: str, value: Any, unit: str = "") -> float:
+    """A finite number >= 0 (``unit`` is named in the message, e.g. ``" s"``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a finite number >= 0{unit}, got {value!r}") from exc
+    if not np.isfinite(v) or v < 0:
+        raise ValueError(f"{name} must be a finite number >= 0{unit}, got {value!r}")
     return v
 
 

@@ -140,12 +140,21 @@ def test_pickle_with_renderer_attached():
     assert env2.render().shape == (480, 640, 3)
 
 
-def test_seeded_resets_are_reproducible():
-    env = bcast_env.parallel_env(**SHORT)
-    env.reset(seed=5)
-    a = env.np_random.random()
-    env.reset(seed=5)
-    assert env.np_random.random() == a
+def test_seeded_resets_are_reproducible_over_episodes():
+    def episodes(seed):
+        env = bcast_env.parallel_env(obs_noise_std=0.3, obs_noise_shared=False, **SHORT)
+        out = []
+        for ep in range(2):
+            obs, _ = env.reset(seed=seed if ep == 0 else None)  # the 2nd continues the stream
+            while env.agents:
+                out.append([float(obs[a][0]) for a in env.possible_agents])
+                obs, *_ = env.step({a: np.array([1.0], np.float32) for a in env.agents})
+        return np.array(out)
+
+    a, b, c = episodes(5), episodes(5), episodes(6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert not np.array_equal(a[:100], a[100:])  # the second episode draws new noise
 
 
 def test_gymnasium_make_and_check_env():

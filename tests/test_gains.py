@@ -144,3 +144,40 @@ def test_short_training_improves_the_reward(tmp_path):
     train(cfg, str(tmp_path / "run"), progress=False)
     after = det_return(PPO.load(str(tmp_path / "run" / "model.zip")))
     assert after > before + 3.0, (before, after)
+
+
+def test_rollout_records_the_phases_of_a_network_policy():
+    pol = random_policy(seed=0)
+    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(
+        t_final=0.05)), pol)
+    assert np.abs(traj.phi).max() > 0.05
+    np.testing.assert_array_equal(traj.phi[-1] != 0, pol.phi[0] != 0)
+    # ASC switching: the commanded inputs are sigma of the recorded phases (8)
+    np.testing.assert_array_equal(traj.u_commanded, np.where(traj.phi > 0, 3.0, 0.0))
+
+
+def test_gain_env_episodes_are_reproducible_after_one_seed():
+    def run():
+        env = GainActionEnv(scenarios=("noisy_broadcast",), env_overrides={"t_final": 0.02})
+        out = []
+        for ep in range(2):
+            obs, _ = env.reset(seed=0 if ep == 0 else None)
+            while env.agents:
+                out.append(obs["agent_0"][0])
+                obs, *_ = env.step({a: np.zeros(3) for a in env.agents})
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_gain_env_rejects_bad_actions():
+    env = GainActionEnv(env_overrides={"t_final": 0.01})
+    env.reset(seed=0)
+    acts = {a: np.zeros(3) for a in env.agents}
+    acts["agent_1"] = np.zeros(2)
+    with pytest.raises(ValueError, match=r"agent_1 must have shape \(3,\)"):
+        env.step(acts)
+    acts = {a: np.zeros(3) for a in env.agents}
+    acts["agent_99"] = np.zeros(3)
+    with pytest.raises(KeyError, match="unknown"):
+        env.step(acts)

@@ -19,7 +19,7 @@ def test_levels_in_y_r_convert_through_dc_gain():
     sched = ref.compile(plant, 0.1)
     assert sched.start_steps.tolist() == [0, 5] and sched.jump
     assert [sched.piece(k) for k in (0, 4, 5, 9)] == [0, 0, 1, 1]
-    assert sched.switches_at(5) and not sched.switches_at(4) and not sched.switches_at(0)
+    assert sched.start_steps[sched.piece(5)] == 5 and sched.start_steps[sched.piece(4)] == 0
 
 
 def test_switch_between_grid_points_takes_effect_at_next_step():

@@ -23,7 +23,6 @@ Scenarios           ``scenarios``: names of :data:`bcast_env.scenarios.SCENARIOS
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Sequence
 
 import gymnasium
@@ -132,11 +131,9 @@ class GainActionEnv(ParallelEnv):
                              f"{self.base.n_agents}")
         return base
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - one env, a handful of agents
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         return self._obs_space[agent]
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
     def action_space(self, agent: str) -> gymnasium.spaces.Box:
         return self._act_space[agent]
 
@@ -150,7 +147,8 @@ class GainActionEnv(ParallelEnv):
             self.np_random, _ = gymnasium.utils.seeding.np_random(seed)
         name = self.scenarios[int(self.np_random.integers(len(self.scenarios)))]
         self.base = self._make_base(name)
-        self.base.reset(seed=None if seed is None else int(self.np_random.integers(2**31)))
+        # every episode's noise is drawn from the wrapper's generator: reproducible after one seed
+        self.base.reset(seed=int(self.np_random.integers(2**31)))
         self.controller.reset(n_envs=1, dt=self.base.dt)
         self._prev_active = None
         self.scenario = name
@@ -161,11 +159,20 @@ class GainActionEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset()")
         missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise KeyError(f"actions missing for agent(s) {missing[:10]}")
+        unknown = [a for a in actions if a not in self._obs_space]
+        if missing or unknown:
+            raise KeyError(f"actions missing for agent(s) {missing[:10]}, unknown {unknown[:10]}")
         adim = self.controller.action_dim
-        act = np.stack([np.asarray(actions[a], dtype=np.float64).reshape(adim)
-                        for a in self.possible_agents])
+        rows = []
+        for a in self.possible_agents:
+            try:
+                arr = np.asarray(actions[a], dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"action for {a} must be numeric, got {actions[a]!r}") from exc
+            if arr.size != adim:
+                raise ValueError(f"action for {a} must have shape ({adim},), got {arr.shape}")
+            rows.append(arr.reshape(adim))
+        act = np.stack(rows)
         self.controller.set_action(act[None])
         base = self.base
         abs_e = cost = 0.0

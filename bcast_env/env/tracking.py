@@ -41,11 +41,11 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from bcast_env.assumptions import check_all
-from bcast_env.dynamics import output, zoh_step
+from bcast_env.dynamics import grid_step, output, zoh_step
 from bcast_env.faults import FaultSchedule, make_faults
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
-from bcast_env.validation import check_count, check_seconds, per_agent_bounds
+from bcast_env.validation import check_count, check_nonnegative, check_seconds, per_agent_bounds
 from bcast_env.references import Reference, make_reference
 
 __all__ = [
@@ -102,8 +102,9 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     A shared team reward, the same for every agent: ``r_k = -|e(t_{k+1})|`` (output units),
     from the true error (without observation noise or delay).
-    The episode return is ``-IAE / dt`` (rectangle rule); divide by the number of steps for the
-    mean absolute error. Per-agent running costs can be added by wrappers.
+    The episode return times ``dt`` is minus the IAE by the right rectangle rule over
+    ``t_1 .. t_T`` (:func:`bcast_env.metrics.iae` uses ``t_0 .. t_{T-1}``); divide the return
+    by the number of steps for the mean absolute error. Per-agent running costs can be added by wrappers.
 
     ## Starting State
 
@@ -182,7 +183,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.t_final = check_seconds("t_final", t_final)
         if self.t_final < self.dt:
             raise ValueError(f"t_final ({t_final}) must be >= dt ({dt})")
-        self.n_steps = int(np.ceil(self.t_final / self.dt - 1e-9))
+        self.n_steps = grid_step(self.t_final, self.dt)
         self.reference: Reference = make_reference(reference)
         self.faults = make_faults(faults, self.n_agents)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -195,17 +196,16 @@ class BroadcastTrackingEnv(ParallelEnv):
         if x0 is None:
             self.x0 = np.zeros(n)
         else:
-            self.x0 = np.array(x0, dtype=np.float64).reshape(-1)
+            try:
+                self.x0 = np.array(x0, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}") from exc
             if self.x0.shape != (n,) or not np.all(np.isfinite(self.x0)):
                 raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}")
         self.check_assumptions = bool(check_assumptions)
-        self.obs_noise_std = float(obs_noise_std)
-        if not np.isfinite(self.obs_noise_std) or self.obs_noise_std < 0:
-            raise ValueError(f"obs_noise_std must be a finite number >= 0, got {obs_noise_std!r}")
+        self.obs_noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
         self.obs_noise_shared = bool(obs_noise_shared)
-        self.obs_delay = float(obs_delay)
-        if not np.isfinite(self.obs_delay) or self.obs_delay < 0:
-            raise ValueError(f"obs_delay must be a finite time >= 0 s, got {obs_delay!r}")
+        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
         self._delay_steps = int(round(self.obs_delay / self.dt))
         check_all(plant, self.reference, self.u_min, self.u_max, self.faults, self.t_final,
                   strict=self.check_assumptions)
@@ -245,7 +245,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         """``(y_r, u_r)`` at step ``k`` (the active piece is ``self._piece``) for state ``x_r``."""
         u_r = float(self._schedule.u_r[self._piece])
         if self._schedule.signal is not None:
-            return float(self._schedule.signal(k * self.dt)), u_r
+            y_r = float(self._schedule.signal(k * self.dt))
+            if not np.isfinite(y_r):
+                raise ValueError(f"reference: y_r({k * self.dt:g} s) = {y_r}, must be finite")
+            return y_r, u_r
         return float(output(self.plant, x_r, u_r)), u_r
 
     def _reset_state(self) -> None:
@@ -296,7 +299,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         if self._schedule.signal is not None:
             self._x[1] = self.plant.equilibrium(self.plant.input_for_output(self._y_r))
         e = self._y_r - self._y
-        if not np.isfinite(e):  # pragma: no cover - guarded by input validation
+        if not np.isfinite(e):  # inputs and reference are checked; this is the last guard
             raise FloatingPointError(f"non-finite error e = {e} at t = {self.t} s")
         if self._delay_steps:
             self._e_hist[:-1] = self._e_hist[1:]
@@ -324,11 +327,12 @@ class BroadcastTrackingEnv(ParallelEnv):
             raise ValueError(
                 f"actions must be a dict {{agent: action}}, got {type(actions).__name__}"
             )
-        unknown = [a for a in actions if a not in self._index]
-        if unknown:
-            raise KeyError(f"unknown agent(s) in actions: {unknown}; agents are {self.agents[:3]}...")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
+        if len(actions) != len(self.agents) or not all(a in actions for a in self.agents):
+            unknown = [a for a in actions if a not in self._index]
+            if unknown:
+                raise KeyError(f"unknown agent(s) in actions: {unknown}; agents are "
+                               f"{self.agents[:3]}...")
+            missing = [a for a in self.agents if a not in actions]
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
         u = np.empty(self.n_agents)
         for a, act in actions.items():

@@ -100,6 +100,8 @@ class BroadcastPolicy(ABC):
 
     def act(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """PettingZoo adapter: ``{"agent_i": obs}`` -> ``{"agent_i": float32 array (1,)}`` (N = 1)."""
+        if self._phi is None:
+            raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
         e = np.empty((1, self.n_agents))
         missing = []
         for i in range(self.n_agents):
@@ -107,7 +109,11 @@ class BroadcastPolicy(ABC):
             if o is None:
                 missing.append(agent_name(i))
                 continue
-            e[0, i] = np.asarray(o, dtype=np.float64).reshape(-1)[0]
+            arr = np.asarray(o, dtype=np.float64)
+            if arr.size != 1:
+                raise ValueError(f"{type(self).__name__}.act: the observation of {agent_name(i)} "
+                                 f"must hold one value (e), got shape {arr.shape}")
+            e[0, i] = arr.reshape(-1)[0]
         if missing:
             raise KeyError(f"{type(self).__name__}.act: observations missing for {missing}")
         u = self.act_array(e)[0].astype(np.float32)
