@@ -24,7 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
-from bcast_env.faults import Fault
+from bcast_env.faults import Fault, applied_ranges
 from bcast_env.plant import Plant
 from bcast_env.references import Reference
 from bcast_env.spr import check_spr
@@ -99,11 +99,7 @@ def check_assumption_3(
         if t >= t_final:
             continue
         u_r = pieces[int(np.searchsorted(starts, t, side="right") - 1)][1]
-        lo_f, hi_f = u_min.astype(float).copy(), u_max.astype(float).copy()
-        for f in faults:
-            if f.t_start <= t:
-                a, b = f.input_range(float(u_min[f.agent]), float(u_max[f.agent]))
-                lo_f[f.agent], hi_f[f.agent] = min(a, b), max(a, b)
+        _, lo_f, hi_f, _ = applied_ranges(u_min, u_max, faults, t)
         lo_s, hi_s = float(lo_f.sum()), float(hi_f.sum())
         if not (lo_s - tol <= u_r <= hi_s + tol):
             warnings.warn(

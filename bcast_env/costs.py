@@ -30,7 +30,7 @@ import numpy as np
 import scipy.optimize
 from scipy.sparse import csr_array
 
-from bcast_env.faults import Fault
+from bcast_env.faults import Fault, applied_ranges
 from bcast_env.metrics import ROLE_TOL
 from bcast_env.policies.integral import paper_spread
 from bcast_env.rollout import Trajectory
@@ -84,25 +84,6 @@ class OracleSplit:
     lower_bound: float = float("nan")
 
 
-def _ranges(u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault], t: float):
-    """Applied input when off, and on-range [lo, hi], per agent; fixed[i] True if not free."""
-    off = u_min.astype(float).copy()
-    lo, hi = u_min.astype(float).copy(), u_max.astype(float).copy()
-    pinned = np.zeros(u_min.size, dtype=bool)
-    for f in faults:  # in time order; a later fault overrides an earlier one
-        if f.t_start > t:
-            continue
-        i = f.agent
-        if f.kind == "zero":
-            off[i], lo[i], hi[i], pinned[i] = 0.0, 0.0, 0.0, True
-        elif f.kind == "stuck":
-            off[i], lo[i], hi[i], pinned[i] = f.value, f.value, f.value, True
-        else:
-            off[i], lo[i], hi[i] = f.value * u_min[i], f.value * u_min[i], f.value * u_max[i]
-            pinned[i] = False
-    return off, lo, hi, pinned
-
-
 def oracle_split(
     u_r: float,
     u_min: Any,
@@ -129,7 +110,7 @@ def oracle_split(
     m = model.n_agents
     u_min = np.broadcast_to(np.asarray(u_min, float), (m,))
     u_max = np.broadcast_to(np.asarray(u_max, float), (m,))
-    off, lo, hi, pinned = _ranges(u_min, u_max, faults, t)
+    off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, t)
     # variables x = [v_0..v_{m-1}, z_0..z_{m-1}], u_i = off_i + v_i
     span = hi - off
     c = np.concatenate([model.per_unit, model.fixed])

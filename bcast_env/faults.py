@@ -22,7 +22,7 @@ import numpy as np
 
 from bcast_env.dynamics import grid_step
 
-__all__ = ["Fault", "FaultSchedule", "make_faults"]
+__all__ = ["Fault", "FaultSchedule", "make_faults", "applied_ranges"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -57,14 +57,6 @@ class Fault:
         object.__setattr__(self, "agent", int(self.agent))
         object.__setattr__(self, "t_start", t)
         object.__setattr__(self, "value", v)
-
-    def input_range(self, lo: float, hi: float) -> tuple[float, float]:
-        """Range of applied inputs this fault leaves when the agent commands ``[lo, hi]``."""
-        if self.kind == "zero":
-            return (0.0, 0.0)
-        if self.kind == "stuck":
-            return (self.value, self.value)
-        return (self.value * lo, self.value * hi)
 
 
 def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
@@ -140,3 +132,32 @@ class FaultSchedule:
             if f.t_start <= t and f.agent < n_agents:
                 act[f.agent] = f
         return act
+
+
+def applied_ranges(u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault],
+                   t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What each agent can apply under the faults in effect at time ``t`` (s).
+
+    Returns ``(off, lo, hi, pinned)``, each (m,): the applied input when the agent is
+    inactive (``U_n``, or what the fault makes of it), the range ``[lo, hi]`` of applied
+    inputs it can reach, and whether a fault pins it to one value (``zero``, ``stuck``).
+    Faults apply in time order, so a later fault on an agent overrides an earlier one.
+    """
+    off = np.array(u_min, dtype=float)
+    lo, hi = off.copy(), np.array(u_max, dtype=float)
+    pinned = np.zeros(off.size, dtype=bool)
+    for f in sorted(faults, key=lambda f: f.t_start):
+        if f.t_start > t:
+            continue
+        i = f.agent
+        if f.kind == "zero":
+            off[i] = lo[i] = hi[i] = 0.0
+            pinned[i] = True
+        elif f.kind == "stuck":
+            off[i] = lo[i] = hi[i] = f.value
+            pinned[i] = True
+        else:
+            off[i] = lo[i] = f.value * u_min[i]
+            hi[i] = f.value * u_max[i]
+            pinned[i] = False
+    return off, lo, hi, pinned
