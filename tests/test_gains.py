@@ -181,3 +181,23 @@ def test_gain_env_rejects_bad_actions():
     acts["agent_99"] = np.zeros(3)
     with pytest.raises(KeyError, match="unknown"):
         env.step(acts)
+
+
+def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
+    import importlib.util
+
+    from baselines.gains import train as train_cli
+
+    out = tmp_path / "cli"
+    assert train_cli.main(["--timesteps", "400", "--out", str(out), "--no-progress",
+                           "--seed", "2"]) == 0
+    assert (out / "model.zip").exists() and (out / "learning_curve.png").exists()
+    import json
+
+    assert json.loads((out / "config.json").read_text())["seed"] == 2
+    with pytest.raises(SystemExit):
+        train_cli.main(["--timesteps", "0", "--out", str(out)])
+    if importlib.util.find_spec("tensorboard") is None:
+        with pytest.raises(SystemExit):
+            train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"),
+                            "--out", str(out)])

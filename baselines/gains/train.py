@@ -55,6 +55,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.timesteps < 1:
         p.error(f"--timesteps must be >= 1, got {args.timesteps}")
+    if args.tensorboard:
+        import importlib.util
+
+        if importlib.util.find_spec("tensorboard") is None:
+            p.error("--tensorboard needs the tensorboard package: pip install tensorboard")
     cfg = TrainConfig(
         action=args.action, switching=args.switching, total_timesteps=args.timesteps,
         seed=args.seed, decision_period=args.decision_period, w_track=args.w_track,
