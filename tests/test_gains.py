@@ -126,6 +126,7 @@ def test_short_training_improves_the_reward(tmp_path):
     from baselines.gains.models import _ppo, make_vec_env
 
     cfg = TrainConfig(total_timesteps=40_000, w_switch=0.1, scenarios=("paper_condition_1",),
+                      decision_period=20,
                       n_steps=100, batch_size=500, seed=0)
 
     def det_return(model):

@@ -19,10 +19,11 @@ from baselines.gains.models import _load_config, load_policy, random_policy
 
 __all__ = ["EVAL_SCENARIOS", "evaluate_runs", "plot_learning_curves", "read_monitor"]
 
-#: Held out from training (which uses paper_condition_1 and paper_condition_2): other
-#: references, other fault patterns, other and perturbed plants, noise.
-EVAL_SCENARIOS = ("long_condition_1", "smooth_reference", "multiple_faults", "perturbed_plant",
-                  "third_order_plant", "noisy_broadcast")
+#: Held out from bcast-train's default training scenarios (long_condition_1 and _2): other
+#: references, other fault patterns, other and perturbed plants, noise; plus the paper's
+#: 0.4 s Condition 1 (the training reference on a shorter horizon) for comparison.
+EVAL_SCENARIOS = ("paper_condition_1", "smooth_reference", "multiple_faults", "perturbed_plant",
+                  "first_order_plant", "third_order_plant", "noisy_broadcast")
 
 
 def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +57,10 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
     ax.set_ylabel("episode return (shared team reward)")
     ax.set_title("PPO learning curves")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.lines:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no finished episode yet", ha="center", transform=ax.transAxes)
     fig.tight_layout()
     return fig
 

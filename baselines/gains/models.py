@@ -22,7 +22,7 @@ import bcast_env
 from bcast_env.costs import CostModel
 
 from baselines.gains.controller import HeldInputs, NetworkPolicy, ScheduledGains
-from baselines.gains.env import DEFAULT_TRAIN_SCENARIOS, GainActionEnv
+from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
 
 __all__ = ["TrainConfig", "train", "load_policy", "random_policy", "policy_from_model",
@@ -38,8 +38,9 @@ class TrainConfig:
 
     action: str = "gains"  # "gains" (stable by construction) or "inputs" (unstructured)
     switching: str = "asc"
-    scenarios: Sequence[str] = DEFAULT_TRAIN_SCENARIOS
-    decision_period: int = 20
+    # 2 s episodes: the steady states, where the division of roles pays, dominate the return
+    scenarios: Sequence[str] = ("long_condition_1", "long_condition_2")
+    decision_period: int = 50  # 5 ms at dt = 1e-4 s: 400 decisions per episode
     w_track: float = 1.0
     w_cost: float = 0.5
     w_switch: float = 0.05
