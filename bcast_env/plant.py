@@ -16,7 +16,20 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-__all__ = ["Plant", "Discretization"]
+__all__ = ["Plant", "Discretization", "resolvent_b"]
+
+
+def resolvent_b(A: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``(s I - A)^-1 b`` for every complex ``s`` (1-D), shape ``(len(s), n)``.
+
+    One batched solve per frequency: accurate for repeated poles and at high frequency, where
+    an eigen-decomposition formula loses the small real part.
+    """
+    s_arr = np.asarray(s, dtype=np.complex128).reshape(-1)
+    n = A.shape[0]
+    M = s_arr[:, None, None] * np.eye(n) - A
+    rhs = np.broadcast_to(np.asarray(b, dtype=np.complex128), (s_arr.size, n))[..., None]
+    return np.linalg.solve(M, rhs)[..., 0]
 
 
 def _as_finite(name: str, value: Any, ndim: int) -> np.ndarray:
@@ -193,14 +206,8 @@ class Plant:
 
     def transfer(self, s: complex | np.ndarray) -> np.ndarray:
         """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array)."""
-        s_arr = np.atleast_1d(np.asarray(s, dtype=np.complex128)).reshape(-1)
-        n = self.n_states
-        # one batched solve (s I - A) x = b per frequency: accurate for repeated poles and at
-        # high frequency, where an eigen-decomposition formula loses the small real part
-        M = s_arr[:, None, None] * np.eye(n) - self.A
-        rhs = np.broadcast_to(self.b.astype(np.complex128), (s_arr.size, n))[..., None]
-        x = np.linalg.solve(M, rhs)
-        g = x[..., 0] @ self.c + self.d
+        x = resolvent_b(self.A, self.b, np.atleast_1d(np.asarray(s, dtype=np.complex128)))
+        g = x @ self.c + self.d
         return g.reshape(np.shape(s))
 
     # ------------------------------------------------------------------ discretisation

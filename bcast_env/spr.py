@@ -39,7 +39,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from bcast_env.plant import Plant
+from bcast_env.plant import Plant, resolvent_b
 
 __all__ = ["SPRCertificate", "SPRReport", "check_spr"]
 
@@ -229,21 +229,12 @@ def _freq_response(
     A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w: np.ndarray
 ) -> np.ndarray:
     """``G(jw) = c (jw I - A)^-1 b + d`` by batched linear solves (exact for any A)."""
-    w = np.asarray(w, dtype=np.float64).reshape(-1)
-    n = A.shape[0]
-    M = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
-    rhs = np.broadcast_to(b.astype(np.complex128), (w.size, n))[..., None]
-    x = np.linalg.solve(M, rhs)[..., 0]
-    return x @ c.astype(np.complex128) + d
+    return resolvent_b(A, b, 1j * np.asarray(w, dtype=np.float64)) @ c.astype(np.complex128) + d
 
 
 def _resolvent_b_sq(A: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``|(jw I - A)^-1 b|^2`` for each ``w``."""
-    n = A.shape[0]
-    M = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
-    rhs = np.broadcast_to(b.astype(np.complex128), (w.size, n))[..., None]
-    x = np.linalg.solve(M, rhs)[..., 0]
-    return np.sum(np.abs(x) ** 2, axis=1)
+    return np.sum(np.abs(resolvent_b(A, b, 1j * np.asarray(w, dtype=np.float64))) ** 2, axis=1)
 
 
 def _phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, n_finite: int) -> np.ndarray:

@@ -294,8 +294,14 @@ class BroadcastTrackingEnv(ParallelEnv):
             self._piece = self._schedule.piece(self._k)
             if self._schedule.jump:  # Condition 1: the reference state jumps to the new level
                 self._x[1] = self.plant.equilibrium(self._schedule.u_r[self._piece])
-        self._y = float(output(self.plant, self._x[0], u_p))
-        self._y_r, self._u_r = self._reference_output(self._k, self._x[1])
+        u_r = float(self._schedule.u_r[self._piece])
+        # plant and reference outputs in one evaluation of y = c x + d u, eq. (1) and (5)
+        y, y_r = output(self.plant, self._x, np.array([u_p, u_r]))
+        self._y = float(y)
+        if self._schedule.signal is None:
+            self._y_r, self._u_r = float(y_r), u_r
+        else:
+            self._y_r, self._u_r = self._reference_output(self._k, self._x[1])
         if self._schedule.signal is not None:
             self._x[1] = self.plant.equilibrium(self.plant.input_for_output(self._y_r))
         e = self._y_r - self._y
