@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env.policies import ASC, ASSC, Integral, paper_spread
+from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff, paper_spread
 
 
 def test_paper_presets_are_section_iv_values():
@@ -52,16 +52,33 @@ def test_switching_functions():
     np.testing.assert_allclose(shifted._output(np.array([[0.0]])), [[0.0]], atol=1e-15)
 
 
-def test_phase_is_forward_euler_and_input_lags_one_step():
+def test_phase_advances_with_the_latest_error_before_the_output():
+    """phi_{k+1} = phi_k + dt K(phi_k, e_k) e_k, then u_k = sigma(phi_{k+1}) (base.act_array)."""
     pol = ASC.paper(n_agents=2, dt=1e-3)
     pol.reset()
     u0 = pol.act_array(np.array([2.0]))
-    np.testing.assert_array_equal(u0, [[0.0, 0.0]])  # phi(0) = 0 -> U_n
+    # phi(0) = 0, e = 2 > 0: the phase is already positive -> U_p at this very step
     np.testing.assert_allclose(pol.phi, [[1e-3 * 10 * 2.0, 1e-3 * 1.0 * 2.0]], rtol=1e-12)
-    u1 = pol.act_array(np.array([-5.0]))
-    np.testing.assert_array_equal(u1, [[3.0, 3.0]])
-    # phi > 0, e < 0: k_upper_on = k_lower (1 + 0.2 * 9) = 1 * 2.8 for the second agent
-    np.testing.assert_allclose(pol.phi[0, 1], 2e-3 - 1e-3 * 2.8 * 5.0, rtol=1e-12)
+    np.testing.assert_array_equal(u0, [[3.0, 3.0]])
+    u1 = pol.act_array(np.array([-1.0]))
+    # phi > 0, e < 0: k_upper_on = k_lower (1 + 0.2 * 9) = 1 * 2.8 for the second agent, whose
+    # phase crosses zero in this step and whose input drops at once; the first stays positive
+    np.testing.assert_allclose(pol.phi[0], [2e-2 - 1e-3 * 10.0, 2e-3 - 1e-3 * 2.8], rtol=1e-12)
+    np.testing.assert_array_equal(u1, [[3.0, 0.0]])
+
+
+@pytest.mark.parametrize("make", [ASC.paper, ASSC.paper, Integral.paper, StochasticOnOff.paper])
+def test_the_action_at_step_k_depends_on_the_error_at_step_k(make):
+    """Two copies share the history e_0..e_{k-1} and differ only in e_k: their u_k differ."""
+    pol = make(n_agents=3, dt=1e-3)
+    if isinstance(pol, StochasticOnOff):
+        pol = StochasticOnOff(n_agents=3, gain_on=1e6, gain_off=1e6, dt=1e-3)
+    pol.reset(n_envs=2, seed=0)
+    for _ in range(5):
+        pol.act_array(np.array([0.5, 0.5]))
+    u = pol.act_array(np.array([40.0, -40.0]))
+    # a large error of either sign moves every agent at this step (ASSC: 0.06-wide ramp)
+    assert np.all(u[0] > u[1]), u
 
 
 def test_integral_anti_windup_clamps_the_integrator():
@@ -75,7 +92,7 @@ def test_integral_anti_windup_clamps_the_integrator():
     # e turns negative: the clamped agent leaves saturation at once, the free one stays
     u_clamp = [clamp.act_array(np.array([-1.0]))[0, 0] for _ in range(3)]
     u_free = [free.act_array(np.array([-1.0]))[0, 0] for _ in range(3)]
-    np.testing.assert_allclose(u_clamp, [3.0, 2.9, 2.8], rtol=1e-12)
+    np.testing.assert_allclose(u_clamp, [2.9, 2.8, 2.7], rtol=1e-12)
     assert u_free == [3.0, 3.0, 3.0]
 
 

@@ -89,14 +89,21 @@ class BroadcastPolicy(ABC):
     def act_array(self, e: Any) -> np.ndarray:
         """Inputs ``u`` (N, m) at this step from the broadcast error ``e`` (N,) or (N, m).
 
-        The input is computed from the current phase, then the phase advances with ``e``
-        (forward Euler over ``dt``), so ``u(t_k)`` depends on ``e`` up to ``t_{k-1}``, as in
-        the continuous-time law where ``u = sigma(phi)`` and ``phi`` integrates ``e``.
+        The phase first advances with the error just received, then the input is read from
+        the new phase (forward Euler over ``dt``)::
+
+            phi_{k+1} = phi_k + dt K(phi_k, e_k) e_k,     u_k = sigma(phi_{k+1})
+
+        so ``u_k``, held over ``[t_k, t_k + dt)``, already responds to ``e(t_k)``. The
+        continuous-time law ``u = sigma(phi)``, ``dphi/dt = K e`` has no delay between ``e`` and
+        ``u``; reading ``u_k = sigma(phi_k)`` before the update would add one sample of loop
+        delay on top of the zero-order hold, which (measured on the paper's Condition 2 at
+        ``dt = 1e-4`` s) makes agents that should lock on at ``U_p`` drift off at a rate
+        proportional to ``dt``. Every policy with a phase uses this one ordering.
         """
         e_b = self._broadcast_e(e)
-        u = self._output(self._phi)
         self._phi = self._advance(self._phi, e_b)
-        return u
+        return self._output(self._phi)
 
     def act(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """PettingZoo adapter: ``{"agent_i": obs}`` -> ``{"agent_i": float32 array (1,)}`` (N = 1)."""
