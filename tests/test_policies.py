@@ -120,8 +120,9 @@ def test_rollout_records_phases_and_applied_inputs():
     np.testing.assert_allclose(traj.t, np.arange(3000) * 1e-4, atol=1e-12)
     np.testing.assert_allclose(traj.e, traj.y_ref - traj.y, atol=0)
     assert traj.phi[0].tolist() == [0.0] * 10
-    # ASC inputs are the switching function of the recorded phases (8), before faults
-    np.testing.assert_array_equal(traj.u_commanded, np.where(traj.phi > 0, 3.0, 0.0))
+    # ASC inputs are the switching function (8) of the phase after the step's update, before
+    # faults: u_k = sigma(phi_{k+1}), and phi[k] is the phase at t_k
+    np.testing.assert_array_equal(traj.u_commanded[:-1], np.where(traj.phi[1:] > 0, 3.0, 0.0))
     assert np.all(traj.u[2000:, :5] == 0.0) and np.any(traj.u_commanded[2000:, :5] > 0)
 
 
