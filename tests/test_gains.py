@@ -153,8 +153,8 @@ def test_rollout_records_the_phases_of_a_network_policy():
         t_final=0.05)), pol)
     assert np.abs(traj.phi).max() > 0.05
     np.testing.assert_array_equal(traj.phi[-1] != 0, pol.phi[0] != 0)
-    # ASC switching: the commanded inputs are sigma of the recorded phases (8)
-    np.testing.assert_array_equal(traj.u_commanded, np.where(traj.phi > 0, 3.0, 0.0))
+    # ASC switching (8) of the phase after each step's update: u_k = sigma(phi_{k+1})
+    np.testing.assert_array_equal(traj.u_commanded[:-1], np.where(traj.phi[1:] > 0, 3.0, 0.0))
 
 
 def test_gain_env_episodes_are_reproducible_after_one_seed():

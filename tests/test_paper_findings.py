@@ -37,53 +37,58 @@ def switches(u):
 def test_asc_condition_1_divides_roles_as_in_fig_7():
     """Paper: with y_r = 28, 'agents 1-8 selected U_p and the other agents 9 and 10 switched';
     with y_r = 10, 'agents 1-3 selected U_p ... agent 4 switched ... agent 5 selected U_n',
-    agents 6-10 'stopped'. Asserted on the last window of each half of Condition 1."""
+    agents 6-10 'stopped'. Asserted on the last 0.05 s and 0.1 s of each half of Condition 1
+    at the paper's dt = 1e-4 s. (At dt = 1e-5 s agent 9 stays on as well, the limit's
+    9 on / 1 switching for u_r = 28: tests/test_convergence.py.)"""
     traj = run("ASC", 1)
     u, _, e = window(traj, 0.15, 0.2)
     assert np.all(u[:, :8] == 3.0)  # agents 1-8 on throughout
     sw = switches(u)
-    assert np.all(sw[8:] >= 10) and np.all((u[:, 8:].mean(0) > 0.5) & (u[:, 8:].mean(0) < 2.5))
-    assert np.abs(e).mean() < 0.25 and abs(e.mean()) < 0.1  # measured 0.11, 0.04
-    u, _, e = window(traj, 0.35, 0.4)
+    assert np.all(sw[8:] >= 10)  # measured 34, 116 switches
+    assert np.all((u[:, 8:].mean(0) > 0.5) & (u[:, 8:].mean(0) < 2.9))  # measured 2.76, 1.23
+    assert np.abs(e).mean() < 0.05 and abs(e.mean()) < 0.02  # measured 0.018, 0.007
+    u, _, e = window(traj, 0.3, 0.4)
     assert np.all(u[:, :3] == 3.0)  # agents 1-3 on
-    assert switches(u)[3] >= 4 and 0.3 < u[:, 3].mean() < 2.7  # agent 4 modulates
+    assert switches(u)[3] >= 10 and 0.3 < u[:, 3].mean() < 2.7  # agent 4 switches: 34, 0.86
     assert np.all(u[:, 4:] == 0.0)  # agents 5-10 off
-    assert np.abs(e).mean() < 0.25 and abs(e.mean()) < 0.1  # measured 0.18, 0.03
+    # still settling at 0.4 s: a slow oscillation of agent 4 (mean |e| 0.25 at dt = 1e-4
+    # and 1e-5 alike, so not the discretisation); 0.011 after 1 s (test below)
+    assert np.abs(e).mean() < 0.35
 
 
 def test_asc_condition_2_remaining_agents_take_over_after_faults():
     """Paper (Fig. 8): after agents 1-5 fail at 0.2 s, 'agent 6 automatically selected U_p and
-    the other agents 7-10 switched' to track the reference. Here the healthy agents 6-10 take
-    over the whole load and tracking recovers; agent 6 carries the largest share (duty about
-    0.76) but, unlike the paper's figure, it also switches within 0.4 s."""
+    the other agents 7-10 switched' to track the reference. Here agents 6 and 7 lock on at U_p
+    and 8-10 switch (the same sets at dt = 1e-5 s); u_r = 10 needs more than 3 agents' full
+    input, so two locked agents is the count the continuous-time law allows."""
     traj = run("ASC", 2)
     u_pre, _, _ = window(traj, 0.15, 0.2)
-    u_post, _, e_post = window(traj, 0.35, 0.4)
+    u_post, _, e_post = window(traj, 0.3, 0.4)
     assert np.all(traj.u[2000:, :5] == 0.0)  # faulted agents apply 0 from t = 0.2 s
-    healthy_pre = u_pre[:, 5:].mean(0)
-    healthy_post = u_post[:, 5:].mean(0)
-    assert np.all(healthy_post > 2.5 * healthy_pre)  # measured 0.35-0.44 -> 1.75-2.29
-    assert healthy_post.sum() == pytest.approx(10.0, rel=0.03)  # u_r = 10 carried by 5 agents
-    assert np.all(np.diff(healthy_post) < 0)  # low index (prone to be active) carries more
-    assert np.abs(e_post).mean() < 0.3  # measured 0.25
-    assert np.abs(traj.e[2000:]).max() < 1.0  # the faults cost at most 0.61 of output
+    assert np.all(u_pre[:, 4:] == 0.0) or u_pre[:, 4].mean() < 0.1  # before: 5-10 (almost) off
+    assert np.all(u_post[:, 5:7] == 3.0)  # agents 6 and 7 locked on throughout [0.3, 0.4)
+    assert np.all(switches(u_post)[7:] >= 100)  # 8-10 switch: measured 324, 332, 322
+    assert u_post[:, 5:].sum(1).mean() == pytest.approx(10.0, rel=0.01)  # measured 9.99
+    assert np.abs(e_post).mean() < 0.05  # measured 0.027 (0.0027 at dt = 1e-5)
+    assert np.abs(traj.e[2000:]).max() < 1.0  # the faults cost at most 0.83 of output
 
 
 def test_assc_has_far_less_steady_state_ripple_than_asc():
     """Paper (Fig. 9 vs 7): ASSC suppresses the output oscillation; in steady state agents 1-3
     select U_p, agent 4 an intermediate value and agent 5 U_n. In the paper's 0.4 s window
-    ASSC is still settling (ripple 0.70 vs 0.94 in the last 0.05 s), so the steady state is
-    checked on a 1 s version of Condition 1 (switch at 0.5 s)."""
+    both are still settling after the step down (peak-to-peak y in [0.3, 0.4) s: ASC 1.86,
+    ASSC 2.03), so the steady state is checked on a 1 s version of Condition 1 (switch at
+    0.5 s)."""
     asc, assc = run("ASC", 1, 1.0), run("ASSC", 1, 1.0)
     for t0, t1 in ((0.45, 0.5), (0.95, 1.0)):
         _, y_asc, _ = window(asc, t0, t1)
         u, y_assc, e = window(assc, t0, t1)
-        assert np.ptp(y_asc) > 0.25  # ASC chatters: measured 0.46, 0.32
-        assert np.ptp(y_assc) < 0.05 * np.ptp(y_asc)  # measured ratio <= 0.013
-        assert np.abs(e).mean() < 0.01
+        assert np.ptp(y_asc) > 0.05  # ASC chatters: measured 0.12, 0.097
+        assert np.ptp(y_assc) < 0.05 * np.ptp(y_asc)  # measured 0.0002, 0.0022
+        assert np.abs(e).mean() < 0.01  # measured 1e-4, 6e-4
     u, _, _ = window(assc, 0.95, 1.0)
     assert np.all(u[:, :3] == 3.0)
-    assert np.all((u[:, 3] > 0.5) & (u[:, 3] < 2.5))  # agent 4 at an intermediate value
+    assert np.all((u[:, 3] > 0.5) & (u[:, 3] < 2.5))  # agent 4 at an intermediate value (1.0)
     assert np.all(u[:, 4:] == 0.0)
 
 
@@ -91,7 +96,7 @@ def test_integral_controller_spreads_the_load_without_roles():
     """Paper (Fig. 6): the integral controller did not track in the first half ('sufficient
     input did not be generated') and 'did not generate a clear division of roles'."""
     traj = run("Integral", 1)
-    assert traj.y[1999] < 27.0  # y_r = 28 not reached by t = 0.2 s (measured 26.6)
+    assert traj.y[1999] < 27.0  # y_r = 28 not reached by t = 0.2 s (measured 26.55)
     long = run("Integral", 1, 1.0)
     u, _, e = window(long, 0.95, 1.0)
     inside = (u[-1] > 1e-3) & (u[-1] < 3.0 - 1e-3)
