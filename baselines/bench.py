@@ -180,7 +180,7 @@ def write_figures(records: Sequence[dict[str, Any]], out: str) -> list[str]:
         if key in suite.PAPER_FIGURES and "trajectory" in r:
             name, title = suite.PAPER_FIGURES[key]
             fig = plot_paper_figure(r["trajectory"], title=title,
-                                    show_phase=r["policy"] != "integral")
+                                    show_phase=not r["policy"].startswith("integral"))
             written.append(save_figure(fig, os.path.join(out, name)))
     runs = [r for r in records if r["scenario"] != suite.STEP_SIZE_STUDY]
     role_scen = [s for s in ("long_condition_1", "long_condition_2", "multiple_faults")
@@ -231,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"  {suite.STEP_SIZE_STUDY:24s} ASC and ASSC ripple against dt = 1e-3 .. 1e-6 s")
         print("policies:")
         for name, fn in suite.POLICIES.items():
-            print(f"  {name:24s} {fn.__qualname__.split('.')[0]}.paper()")
+            print(f"  {name:24s} {fn.__qualname__}()")
         return 0
     scenarios = args.scenario or all_scen
     policies = list(args.policy or suite.POLICIES)

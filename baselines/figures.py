@@ -9,7 +9,8 @@ import numpy as np
 __all__ = ["new_figure", "plot_step_size_study", "plot_roles", "plot_many_agents", "plot_oracle_gap",
            "POLICY_COLORS"]
 
-POLICY_COLORS = {"integral": "C2", "asc": "C0", "assc": "C1", "stochastic": "C3"}
+POLICY_COLORS = {"integral": "C2", "integral_free": "C4", "asc": "C0", "assc": "C1",
+                 "stochastic": "C3"}
 
 
 def new_figure(width: float, height: float):

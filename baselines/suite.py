@@ -32,8 +32,11 @@ __all__ = [
 ]
 
 #: Policy name -> preset factory ``f(n_agents, u_min, u_max) -> BroadcastPolicy``.
+#: ``integral`` clamps the integrator to the input limits (anti-windup); ``integral_free`` is the
+#: literal (11) with only the output clipped, the variant that matches Fig. 6 (see ``Integral``).
 POLICIES: dict[str, Callable[..., BroadcastPolicy]] = {
     "integral": Integral.paper,
+    "integral_free": Integral.paper_free,
     "asc": ASC.paper,
     "assc": ASSC.paper,
     "stochastic": StochasticOnOff.paper,
@@ -78,6 +81,9 @@ SCENARIOS: dict[str, BenchScenario] = {
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
     ("paper_condition_1", "integral"): ("fig6_integral_condition1.png",
                                         "Fig. 6: integral controller, Condition 1"),
+    ("paper_condition_1", "integral_free"): (
+        "fig6_integral_free_condition1.png",
+        "Fig. 6: integral controller (free integrator), Condition 1"),
     ("paper_condition_1", "asc"): ("fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1"),
     ("paper_condition_2", "asc"): ("fig8_asc_condition2.png", "Fig. 8: ASC, Condition 2"),
     ("paper_condition_1", "assc"): ("fig9_assc_condition1.png", "Fig. 9: ASSC, Condition 1"),

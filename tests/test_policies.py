@@ -136,3 +136,41 @@ def test_rollout_array_path_equals_dict_path():
     for name in ("y", "y_ref", "e", "u", "u_commanded", "phi", "u_r", "t"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
     assert fast.faults == slow.faults and fast.u_max.tolist() == [3.0] * 10
+
+
+def test_integral_variants_on_condition_1_match_fig_6_only_when_literal():
+    """Section IV.B / Fig. 6: "the change patterns of the agents were the same even if the
+    agents had different gains". Condition 1 at dt = 1e-4 s; measured (Integral docstring):
+    pairwise correlation of the ten input trajectories mean 0.948 / min 0.863 for the literal
+    variant (free integrator), 0.734 / 0.334 with the clamped integrator; the literal inputs are
+    ordered by gain at every sample and are scaled copies sat(K_i int e) of one signal."""
+    cfg = bcast_env.scenarios.paper_condition_1()
+    free_pol = Integral.paper_free()
+    assert not free_pol.anti_windup and Integral.paper().anti_windup
+    np.testing.assert_array_equal(free_pol.gains, Integral.paper(anti_windup=False).gains)
+    runs = {aw: bcast_env.rollout(bcast_env.parallel_env(**cfg), Integral.paper(anti_windup=aw))
+            for aw in (True, False)}
+    clamp, free = runs[True].u, runs[False].u
+    np.testing.assert_array_equal(clamp[:2000], free[:2000])  # e > 0 until 0.2 s: no unwinding
+
+    def corr(u):
+        c = np.corrcoef(u.T)[~np.eye(10, dtype=bool)]
+        return c.mean(), c.min()
+
+    assert corr(free)[0] == pytest.approx(0.948, abs=0.02) and corr(free)[1] > 0.83
+    assert corr(clamp)[0] == pytest.approx(0.734, abs=0.03) and corr(clamp)[1] < 0.45
+    # literal: u_1 >= u_2 >= ... >= u_10 at every sample (1e-6: float32 actions)
+    assert np.all(np.diff(free, axis=1) <= 1e-6)
+    unsat = np.all((free > 1e-6) & (free < 3.0 - 1e-6), axis=1)
+    scaled = free[unsat] / free_pol.gains
+    assert unsat.sum() > 1000 and np.ptp(scaled, axis=1).max() < 1e-6 * scaled.max()
+    # clamped: the ordering is lost in the second half; agent 1 ends lowest, agent 8 highest
+    assert np.all(np.diff(clamp[:2000], axis=1) <= 1e-6)
+    assert not np.any(np.all(np.diff(clamp[2500:], axis=1) <= 1e-6, axis=1))
+    assert np.argmin(clamp[-1]) == 0 and np.argmax(clamp[-1]) == 7
+    np.testing.assert_allclose(free[-1], 0.1826 * free_pol.gains, rtol=0.01)  # u_i(0.4) ~ K_i
+    # the clamped agents 1-7 all leave U_p at the first step after 0.2 s; the free ones staggered
+    for u, lo, hi in ((clamp, 0.2, 0.2001), (free, 0.21, 0.245)):
+        leave = [0.2 + 1e-4 * (np.flatnonzero(u[2000:, i] >= 3.0).max(initial=-1) + 1)
+                 for i in range(7)]
+        assert lo - 1e-9 <= min(leave) and max(leave) <= hi, leave

@@ -1,4 +1,5 @@
-"""The decentralised integral controller of the paper, eq. (11), saturated to ``[U_n, U_p]``."""
+"""The decentralised integral controller of the paper, eq. (11), saturated to ``[U_n, U_p]``
+(clamped integrator, or free integrator with the output clipped)."""
 
 from __future__ import annotations
 
@@ -36,15 +37,47 @@ class Integral(BroadcastPolicy):
     Parameters          ``gains`` K_i > 0 (1/s per unit of e), ``u_min`` U_n,
                         ``u_max`` U_p, ``anti_windup``, ``phi0``
     Preset              :meth:`paper`: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``,
-                        ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.B)
+                        ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.B), clamped
+                        integrator (``anti_windup=True``); bench name ``integral``
+    Literal preset      :meth:`paper_free` = ``paper(anti_windup=False)``: the same
+                        values, free integrator, only the output clipped; the
+                        literal reading of (11) plus input limits; bench name
+                        ``integral_free``
     ==================  ===========================================================
 
-    **Anti-windup.** The paper imposes input limits on (11) without saying how the integrator
-    behaves at them. With ``anti_windup=True`` (default) the integrator state is clamped to
-    ``[U_n, U_p]`` after every step (conditional integration), so ``u_pi = phi_i`` and an agent
-    leaves saturation as soon as ``e`` changes sign. With ``anti_windup=False`` ``phi_i``
-    integrates freely and only the output is clipped; after a long saturation the agent then
-    stays saturated until the integral of ``e`` has unwound.
+    **Two readings of "limited inputs".** Eq. (11) has no saturation; Section IV.B says only
+    that the upper and lower limits of the input were imposed. With ``anti_windup=True``
+    (default) the integrator state is clamped to ``[U_n, U_p]`` after every step (conditional
+    integration), so ``u_pi = phi_i`` and an agent leaves saturation as soon as ``e`` changes
+    sign. With ``anti_windup=False`` (the literal variant) ``phi_i`` integrates freely and only
+    the output is clipped; after a long saturation the agent stays saturated until the integral
+    of ``e`` has unwound. From ``phi_i(0) = 0`` the literal variant gives
+    ``u_pi(t) = sat(K_i int_0^t e)``: every agent's input is a scaled copy of one signal.
+
+    **Which one is the paper's Fig. 6.** Measured on Condition 1 at ``dt = 1e-4`` s (both
+    variants are identical up to 0.2 s, when ``e > 0`` throughout and ``y`` reaches only 26.6):
+
+    ========================================  ====================  =====================
+    over [0, 0.4) s                           ``anti_windup=True``  ``anti_windup=False``
+    ========================================  ====================  =====================
+    pairwise correlation of the ten ``u_pi``  mean 0.73, min 0.33   mean 0.95, min 0.86
+    samples ordered ``u_1 >= .. >= u_10``     50 % (first half)     100 %
+    spread of ``u_pi / K_i``, none saturated  up to 2.1 x mean      1e-7 (float32)
+    ``u_pi(0.4)``, agents 1..10               0.08 0.26 0.57 0.87   1.83 1.64 1.46 1.28
+                                              1.18 1.48 1.78 1.88   1.10 0.91 0.73 0.55
+                                              1.26 0.63             0.37 0.18
+    agents 1-7 leave ``U_p`` at               0.2000 s, together    0.211 .. 0.244 s
+    IAE                                       1.32                  1.72
+    ========================================  ====================  =====================
+
+    The paper's remark that "the change patterns of the agents were the same even if the
+    agents had different gains" (Fig. 6(b, c)) matches the literal variant: its ten inputs are
+    ordered by gain at every sample and move as scaled copies of one another. The clamped
+    integrator forgets the first half at saturation, so in the second half the high-gain agents
+    unwind first and the split at 0.4 s is hump-shaped and anti-ordered in the gain (Spearman
+    -0.67 against ``K_i``, agent 1 nearly off): a pattern the paper does not describe. The one
+    thing the clamped variant shares more closely is the instant of leaving ``U_p``.
+    ``tests/test_policies.py`` pins these numbers.
     """
 
     def __init__(
@@ -79,6 +112,13 @@ class Integral(BroadcastPolicy):
         )
         kw.update(overrides)
         return cls(**kw)
+
+    @classmethod
+    def paper_free(cls, n_agents: int = 10, dt: float | None = None,
+                   **overrides: Any) -> "Integral":
+        """:meth:`paper` with ``anti_windup=False``: the literal reading of (11) with the input
+        limits on the output only (the integrator winds up); the bench's ``integral_free``."""
+        return cls.paper(n_agents, dt, **{"anti_windup": False, **overrides})
 
     def initial_phi(self) -> np.ndarray:
         return np.array(self.phi0, dtype=np.float64)
