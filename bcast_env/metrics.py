@@ -49,6 +49,7 @@ __all__ = [
     "starts_stops",
     "recovery_time",
     "roles",
+    "window_roles",
     "ROLE_TOL",
 ]
 
@@ -183,7 +184,17 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02,
 def roles(traj: Trajectory, seg: Segment, tail: float = 0.25) -> dict[str, list[int]]:
     """Agents (0-based) ``on`` (at ``U_p`` throughout the steady part), ``off`` (at ``U_n``
     throughout) and ``modulating`` (anything else)."""
-    u = traj.u[seg.steady(tail)]
+    return window_roles(traj, seg.steady(tail))
+
+
+def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
+    """Agents (0-based) ``on`` (at ``U_p`` at every sample of ``window``), ``off`` (at ``U_n``
+    throughout) and ``modulating`` (anything else: switching or at an intermediate value).
+
+    These sets, and the sum of the inputs, are what the continuous-time law fixes; how
+    several modulating agents split their share depends on the discretisation.
+    """
+    u = traj.u[window]
     on = np.all(u >= traj.u_max - ROLE_TOL, axis=0)
     off = np.all(u <= traj.u_min + ROLE_TOL, axis=0)
     return {
