@@ -174,3 +174,40 @@ def test_integral_variants_on_condition_1_match_fig_6_only_when_literal():
         leave = [0.2 + 1e-4 * (np.flatnonzero(u[2000:, i] >= 3.0).max(initial=-1) + 1)
                  for i in range(7)]
         assert lo - 1e-9 <= min(leave) and max(leave) <= hi, leave
+
+
+def test_assc_warns_when_sigma_of_zero_is_not_zero():
+    """(10) asks sigma_c(0) = 0 with U_n <= 0 < U_p; the line (17) through (phi_n, U_n) and
+    (phi_p, U_p) is accepted anywhere, with a SigmaOriginWarning when sigma(0) != 0."""
+    import warnings
+
+    from bcast_env.policies.switching import SigmaOriginWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # silent: the paper's preset and every ramp through 0
+        ASSC.paper()
+        ASSC.paper(n_agents=1000, u_max=0.03)
+        ASSC(k_lower=[1.0], u_min=-1.0, u_max=1.0, phi_n=-0.1, phi_p=0.1)
+        through_origin = ASSC.paper(u_min=-1.0, phi_n=0.06 * -1.0 / 3.0)  # phi_n = phi_p U_n/U_p
+        assert np.abs(through_origin._output(np.zeros((1, 10)))).max() < 1e-15
+        # the gain learner builds ASSC from the env's bounds: silent for the paper's env
+        from baselines.gains.controller import ScheduledGains
+        from baselines.gains.structure import GainStructure
+
+        env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1())
+        ScheduledGains(GainStructure.paper(), "assc", env.u_min, env.u_max)
+    cases = [  # (overrides, sigma(0) of the agents that warn)
+        ({"u_min": -1.0}, -1.0),  # phi_n = 0: sigma(0) = U_n
+        ({"u_min": 0.5}, 0.5),  # U_n > 0: no ramp through 0 exists
+        ({"phi_n": -0.02}, 3.0 * 0.02 / 0.08),  # U_n = 0, phi_n < 0: the ramp starts below 0
+    ]
+    for overrides, sigma0 in cases:
+        with pytest.warns(SigmaOriginWarning, match=r"sigma\(0\) != 0 for agents \[0, 1, 2, 3"):
+            pol = ASSC.paper(**overrides)
+        np.testing.assert_allclose(pol._output(np.zeros((1, 10))), sigma0, rtol=1e-12)
+        assert issubclass(SigmaOriginWarning, UserWarning)
+    # only the agents concerned are named; the warned policy still works (U_n at phi <= phi_n)
+    with pytest.warns(SigmaOriginWarning, match=r"agents \[9\]: sigma\(0\) = \[-1\]"):
+        pol = ASSC.paper(u_min=[0.0] * 9 + [-1.0], dt=1e-3)
+    pol.reset()
+    assert pol.act_array(np.array([-50.0]))[0].tolist() == [0.0] * 9 + [-1.0]

@@ -99,7 +99,7 @@ class Integral(BroadcastPolicy):
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
 
     @classmethod
-    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "Integral":
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> Integral:
         """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``.
 
         For ``n_agents != 10`` the gains are spread the same way over the agents
@@ -115,7 +115,7 @@ class Integral(BroadcastPolicy):
 
     @classmethod
     def paper_free(cls, n_agents: int = 10, dt: float | None = None,
-                   **overrides: Any) -> "Integral":
+                   **overrides: Any) -> Integral:
         """:meth:`paper` with ``anti_windup=False``: the literal reading of (11) with the input
         limits on the output only (the integrator winds up); the bench's ``integral_free``."""
         return cls.paper(n_agents, dt, **{"anti_windup": False, **overrides})

@@ -13,15 +13,30 @@ differ only in the switching function ``sigma_i``.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 
 from bcast_env.policies.base import BroadcastPolicy
-from bcast_env.validation import check_count, per_agent, per_agent_bounds
 from bcast_env.policies.integral import paper_spread
+from bcast_env.validation import check_count, per_agent, per_agent_bounds
 
-__all__ = ["ASC", "ASSC"]
+__all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
+
+
+class SigmaOriginWarning(UserWarning):
+    """An :class:`ASSC` whose switching function does not pass through the origin,
+    ``sigma(0) != 0``, which eq. (10) asks for (``sigma_c(0) = 0``, ``U_n <= 0 < U_p``)."""
+
+
+def _few(x: np.ndarray, n: int = 4) -> str:
+    """``x`` for a message: one value if all agree, else at most the first ``n``."""
+    x = np.asarray(x).ravel()
+    if x.size > 1 and np.all(x == x[0]):
+        return f"{x[0]:g} (all {x.size})"
+    head = ", ".join(f"{v:g}" for v in x[:n])
+    return f"[{head}, ... {x.size} in all]" if x.size > n else f"[{head}]"
 
 
 class _PhaseSwitching(BroadcastPolicy):
@@ -107,7 +122,7 @@ class ASC(_PhaseSwitching):
     """
 
     @classmethod
-    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "ASC":
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> ASC:
         """Section IV.C: gains (16) (spread over ``n_agents``, exact for 10), U_p = 3, U_n = 0."""
         kw = cls._paper_kwargs(n_agents)
         kw["dt"] = dt
@@ -137,8 +152,28 @@ class ASSC(_PhaseSwitching):
     State               ``phi`` (N, m): the phase of each agent
     Parameters          as :class:`ASC`, plus ``phi_n``, ``phi_p`` (``phi_n < phi_p``)
     Preset              :meth:`paper`: gains (16), ``phi_n = 0``, ``phi_p = 0.06``,
-                        ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.D)
+                        ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.D);
+                        ``sigma(0) = 0``
+    Paper's domain      (10): ``U_n <= 0 < U_p``, ``phi_n <= 0 < phi_p``, ``sigma_c(0) = 0``;
+                        for the line (17) that is ``U_n phi_p = U_p phi_n``
+    Outside it          accepted: any ``U_n < U_p``, ``phi_n < phi_p``; ``sigma`` is the
+                        clipped line above, continuous and non-decreasing from ``U_n``
+                        to ``U_p``, with ``sigma(0) = U_n`` if ``phi_n >= 0``, ``U_p`` if
+                        ``phi_p <= 0``, else ``(U_n phi_p - U_p phi_n) / (phi_p - phi_n)``;
+                        :class:`SigmaOriginWarning` if ``sigma(0) != 0``
     ==================  ================================================================
+
+    **sigma(0) != 0.** The paper's preset (``phi_n = 0``, ``U_n = 0``) and every ramp with
+    ``U_n phi_p = U_p phi_n`` pass through the origin and are silent. The constructor warns
+    (:class:`SigmaOriginWarning`; Python's default filter shows it once per location) when
+    ``|sigma_i(0)| > 1e-9 (U_p - U_n)`` for some agent: e.g. ``U_n = -1`` with the preset's
+    ``phi_n = 0`` gives ``sigma(0) = U_n = -1``, and a positive ``U_n`` cannot give
+    ``sigma(0) = 0`` at all. To keep ``sigma(0) = 0`` with ``U_n < 0`` put the lower corner at
+    ``phi_n = phi_p U_n / U_p`` (``U_n = -1, U_p = 3, phi_p = 0.06``: ``phi_n = -0.02``). It is
+    a warning, not an error: the stability argument needs ``sigma`` non-decreasing with every
+    ``u_ri`` in ``[U_n, U_p]`` (Assumption 3), not ``sigma_c(0) = 0``; ASC's (8) itself has
+    ``sigma(0) = U_n`` for any ``U_n``. What ``sigma(0) != 0`` changes is the meaning of
+    ``phi = 0``: an agent at rest in phase (``phi_i(0) = 0``) outputs ``sigma(0)``, not 0.
     """
 
     def __init__(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None, *,
@@ -151,9 +186,21 @@ class ASSC(_PhaseSwitching):
                 f"phi_p must be > phi_n for every agent, got phi_n={self.phi_n.tolist()}, "
                 f"phi_p={self.phi_p.tolist()}"
             )
+        sigma0 = self._output(np.zeros((1, self.n_agents)))[0]
+        off = np.abs(sigma0) > 1e-9 * (self.u_max - self.u_min)
+        if np.any(off):  # (10): sigma_c(0) = 0
+            idx = np.flatnonzero(off)
+            warnings.warn(
+                f"ASSC: sigma(0) != 0 for agents {_few(idx)}: sigma(0) = {_few(sigma0[idx])} "
+                f"(u_min = {_few(self.u_min[idx])}, phi_n = {_few(self.phi_n[idx])}, "
+                f"phi_p = {_few(self.phi_p[idx])}); eq. (10) asks sigma_c(0) = 0 with "
+                "U_n <= 0 < U_p. The ramp passes through the origin when "
+                "phi_n = phi_p * u_min / u_max (u_min <= 0 < u_max)",
+                SigmaOriginWarning, stacklevel=2,
+            )
 
     @classmethod
-    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "ASSC":
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> ASSC:
         """Section IV.D: gains (16), ``phi_n = 0``, ``phi_p = 0.06``, U_p = 3, U_n = 0."""
         kw = cls._paper_kwargs(n_agents)
         kw.update(dt=dt, phi_n=0.0, phi_p=0.06)  # (17)
