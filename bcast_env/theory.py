@@ -1,0 +1,820 @@
+"""Numerical checks of the paper's stability proofs (Appendix A.1-A.3) along trajectories.
+
+The proofs of Theorems 1-3 show that the controller block ``G_ce`` of Fig. 3 (input the
+broadcast error ``e``, output ``v = u_p - u_r``, eq. 7) is passive: a storage ``V_c >= 0`` of the
+agents' phases satisfies ``dV_c/dt <= v e`` (A.9, A.41), or the integrated form (A.38) up to a
+constant ``C_u``. This module evaluates those storages on a :class:`~bcast_env.rollout.Trajectory`
+and measures the **passivity defect**
+
+    D(t) = V_c(t) - V_c(t_a) - int_{t_a}^t v e dt          (A.2, eq. 7; t_a: segment start)
+
+whose largest rise ``max_{t0 <= t1} D(t1) - D(t0)`` is 0 for an exactly passive block. On the env's
+step grid (zero-order hold, forward-Euler phases) it is a discretisation term.
+
+How each quantity is computed
+-----------------------------
+* **Error system, eq. (6).** ``x = x_r - x_p``, ``u = u_r - u_p`` with the plant's ``(A, b, c, d)``.
+  :func:`error_states` rebuilds ``x_p`` from the applied inputs with the exact ZOH step and ``x_r``
+  from the reference levels, and checks them against the recorded ``y`` and ``y_ref``.
+* **Supply.** ``v = u_p - u_r`` is constant over each step, so ``int_{t_k}^{t_k+dt} v e dt =
+  v_k int e dt`` with the exact output integral of the Van Loan discretisation
+  (:meth:`bcast_env.Plant.discretize`): no quadrature error.
+* **Storages** are evaluated in closed form (``sigma`` is piecewise linear): no quadrature either.
+* **Reference changes.** A change of ``u_r`` changes the shares ``u_ri`` and makes ``x_r`` jump
+  (Condition 1), so every check is made per constant-reference *segment*; a segment covers the
+  steps ``[a, b)`` with one ``u_r`` and the samples ``t_a .. t_b`` (``t_b`` before the jump).
+* **Shares (A.1).** :func:`reference_shares` splits ``u_r`` proportionally within the bounds:
+  ``u_ri = U_n^i + theta (U_p^i - U_n^i)`` with one ``theta`` in [0, 1] for all agents, so
+  ``U_n^i <= u_ri <= U_p^i`` and ``sum_i u_ri = u_r`` whenever Assumption 3 holds.
+
+Storages (per agent ``i``, summed; ``L_i = k_lower_i``)
+------------------------------------------------------
+==========================  =============================================================  ======
+function                    formula                                                        eq.
+==========================  =============================================================  ======
+:func:`storage_a3`          ``int_0^phi (sigma(s) - u_ri) / L_i ds``                       (A.3)
+:func:`storage_u`           ``int_0^phi (u_ri - u~_ri(s)) ds`` (printed or corrected u~)   (A.24)
+:func:`storage_a17`         ``int_0^phi (sigma(s) - u~_ri(s)) / L_i ds``                   (A.17)
+:func:`storage_a40`         ``(sum_i sat(phi_i) - u_r)^2 / (2 K_s)``                       (A.40)
+:func:`storage_integral`    ``int_{u_ri}^phi (sat(s) - u_ri) / K_i ds``; for the clamped   --
+                            integrator (phi in [U_n, U_p]) ``(phi - u_ri)^2 / (2 K_i)``
+:func:`plant_storage`       ``x^T P x / 2`` with ``P`` of the eq. (2) certificate           (2)
+==========================  =============================================================  ======
+
+``u~_ri`` (A.18)/(A.19) as printed equals ``sigma`` on one whole side of ``sigma^-1(u_ri)``, which
+makes ``V_ui`` negative for phases on the far side of 0; the corrected ``u~_ri`` equals ``sigma``
+only between 0 and ``sigma^-1(u_ri)`` (see docs/theorems.md).
+
+Nothing here prints; all functions are numpy only. Faults, broadcast delay and noise are outside
+the theorems' setting: :func:`error_states` rejects trajectories with faults, and a delayed or
+noisy broadcast shows up as a defect that does not shrink with ``dt``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from bcast_env.plant import Plant
+from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.policies.integral import Integral
+from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
+from bcast_env.rollout import Trajectory
+from bcast_env.spr import check_spr
+
+__all__ = [
+    "DefectReport",
+    "ErrorStates",
+    "RandomCase",
+    "SegmentDefect",
+    "cycle_error",
+    "cycle_gain",
+    "error_states",
+    "largest_rise",
+    "open_loop_supply",
+    "passivity_defect",
+    "plant_storage",
+    "random_cases",
+    "random_spr_plant",
+    "random_tendencies",
+    "reference_segments",
+    "reference_shares",
+    "sampled_feedthrough",
+    "sampling_remainder",
+    "share_phase",
+    "sigma",
+    "sigma_integral",
+    "step_supply",
+    "storage_a3",
+    "storage_a17",
+    "storage_a40",
+    "storage_integral",
+    "storage_u",
+    "theorem1_defect",
+    "theorem1_total_storage",
+    "theorem2_cu",
+    "theorem2_excess",
+    "theorem2_vu",
+    "theorem3_defect",
+    "trajectory_phases",
+    "vu_variation",
+]
+
+Form = Literal["corrected", "printed"]
+
+
+# ====================================================================== sigma
+@dataclass(frozen=True)
+class _Sigma:
+    """``sigma_i(s) = U_n + (U_p - U_n) r_i(s)`` with ``r`` a unit step at 0 (ASC, eq. 8) or the
+    clipped line from ``(phi_n, 0)`` to ``(phi_p, 1)`` (ASSC, eqs. 10, 17; the saturated integral
+    controller (11) is the line with ``phi_n = U_n``, ``phi_p = U_p``). Arrays of shape (m,)."""
+
+    u_min: np.ndarray
+    u_max: np.ndarray
+    phi_n: np.ndarray
+    phi_p: np.ndarray
+    step: bool
+
+    def value(self, phi: np.ndarray) -> np.ndarray:
+        if self.step:
+            r = (phi > 0).astype(np.float64)  # (8)
+        else:
+            w = self.phi_p - self.phi_n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(w > 0, np.clip((phi - self.phi_n) / np.where(w > 0, w, 1.0), 0, 1),
+                             (phi > self.phi_n).astype(np.float64))
+        return self.u_min + (self.u_max - self.u_min) * r
+
+    def _ramp_antiderivative(self, s: np.ndarray) -> np.ndarray:
+        """``G(s)`` with ``G' = r``, ``G = 0`` left of ``phi_n``."""
+        w = self.phi_p - self.phi_n
+        safe_w = np.where(w > 0, w, 1.0)
+        left = s <= self.phi_n
+        mid = (~left) & (s < self.phi_p)
+        return np.where(left, 0.0,
+                        np.where(mid, (s - self.phi_n) ** 2 / (2 * safe_w),
+                                 0.5 * np.where(w > 0, w, 0.0) + (s - self.phi_p)))
+
+    def integral(self, phi: np.ndarray) -> np.ndarray:
+        """``S(phi) = int_0^phi sigma(s) ds`` (exact)."""
+        if self.step:
+            ramp = np.maximum(phi, 0.0)
+        else:
+            ramp = self._ramp_antiderivative(phi) - self._ramp_antiderivative(np.zeros_like(phi))
+        return self.u_min * phi + (self.u_max - self.u_min) * ramp
+
+    def share_phase(self, u_share: np.ndarray) -> np.ndarray:
+        """``sigma^-1(u_ri)``: the point of the preimage closest to 0 (0 for ASC's jump)."""
+        if self.step:
+            return np.zeros_like(np.asarray(u_share, dtype=np.float64))
+        span = self.u_max - self.u_min
+        with np.errstate(divide="ignore", invalid="ignore"):
+            theta = np.where(span > 0, (u_share - self.u_min) / np.where(span > 0, span, 1.0), 0.5)
+        inner = self.phi_n + theta * (self.phi_p - self.phi_n)
+        out = np.where(theta <= 0, np.minimum(0.0, self.phi_n),
+                       np.where(theta >= 1, np.maximum(0.0, self.phi_p), inner))
+        return np.where(span > 0, out, 0.0)
+
+
+def _sigma_of(policy: BroadcastPolicy) -> _Sigma:
+    if isinstance(policy, ASSC):
+        return _Sigma(policy.u_min, policy.u_max, policy.phi_n, policy.phi_p, step=False)
+    if isinstance(policy, ASC):
+        z = np.zeros(policy.n_agents)
+        return _Sigma(policy.u_min, policy.u_max, z, z, step=True)
+    if isinstance(policy, Integral):
+        return _Sigma(policy.u_min, policy.u_max, policy.u_min, policy.u_max, step=False)
+    raise TypeError(
+        f"theory: policy must be an ASC, ASSC or Integral, got {type(policy).__name__}"
+    )
+
+
+def _lower_gain(policy: BroadcastPolicy) -> np.ndarray:
+    """``L_i = k_lower_i`` (A.3) for ASC/ASSC, ``K_i`` for the integral controller (1/s)."""
+    if isinstance(policy, (ASC, ASSC)):
+        return np.asarray(policy.k_lower, dtype=np.float64)
+    if isinstance(policy, Integral):
+        return np.asarray(policy.gains, dtype=np.float64)
+    raise TypeError(f"theory: no gains for {type(policy).__name__}")
+
+
+def sigma(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
+    """``u_pi = sigma_i(phi_i)`` of eq. (8), (10)/(17) or the saturation of (11); shape of ``phi``
+    (``(..., m)``), input units."""
+    return _sigma_of(policy).value(np.asarray(phi, dtype=np.float64))
+
+
+def sigma_integral(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
+    """``int_0^phi_i sigma_i(s) ds`` per agent, exact (input units x phase units), ``(..., m)``."""
+    return _sigma_of(policy).integral(np.asarray(phi, dtype=np.float64))
+
+
+def share_phase(policy: BroadcastPolicy, u_share: np.ndarray) -> np.ndarray:
+    """``sigma_i^-1(u_ri)`` of (A.18)/(A.19), shape (m,). Where the preimage is an interval (the
+    flat parts of ``sigma``, or ASC's jump at 0) the point closest to 0 is returned; the storages
+    below do not depend on that choice because ``sigma = u_ri`` on the interval."""
+    return _sigma_of(policy).share_phase(np.asarray(u_share, dtype=np.float64))
+
+
+# ====================================================================== shares, segments
+def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+    """Shares ``u_ri`` of (A.1): ``u_ri = U_n^i + theta (U_p^i - U_n^i)``, (m,), input units.
+
+    ``theta = (u_r - sum U_n) / (sum U_p - sum U_n)`` is one fraction for all agents, so every
+    share lies in ``[U_n^i, U_p^i]`` (as the proof of Theorem 1 requires) and the shares add up
+    to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3.
+    """
+    lo = np.asarray(u_min, dtype=np.float64)
+    hi = np.asarray(u_max, dtype=np.float64)
+    s_lo, s_hi = float(lo.sum()), float(hi.sum())
+    tol = 1e-12 * max(1.0, abs(s_lo), abs(s_hi))
+    if not (s_lo - tol <= u_r <= s_hi + tol):
+        raise ValueError(
+            f"Assumption 3 violated: u_r = {u_r} is outside [sum U_n, sum U_p] = [{s_lo}, {s_hi}],"
+            " so no shares u_ri in [U_n, U_p] add up to it (A.1)"
+        )
+    if s_hi - s_lo <= tol:
+        return lo.copy()
+    theta = float(np.clip((u_r - s_lo) / (s_hi - s_lo), 0.0, 1.0))
+    return lo + theta * (hi - lo)
+
+
+def reference_segments(u_r: np.ndarray) -> list[tuple[int, int]]:
+    """Constant-reference segments ``[(a, b), ...]`` of the step-indexed ``u_r`` (T,):
+    ``u_r[a:b]`` is constant and differs from ``u_r[b]``."""
+    u = np.asarray(u_r, dtype=np.float64)
+    cuts = np.flatnonzero(u[1:] != u[:-1]) + 1
+    edges = np.r_[0, cuts, u.size]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+
+
+def trajectory_phases(traj: Trajectory, policy: BroadcastPolicy) -> np.ndarray:
+    """Phases at ``t_0 .. t_T`` (T + 1, m): ``traj.phi`` then the policy's phase after the last
+    step (``policy.phi`` right after :func:`bcast_env.rollout`).
+
+    Checks that the final phase reproduces the last command, ``u_commanded[T-1] =
+    sigma(phi[T])`` (to float32 rounding), so a policy reset or reused after the rollout is
+    caught.
+    """
+    if traj.phi is None:
+        raise ValueError("theory: the trajectory has no phases (traj.phi is None)")
+    ph = policy.phi
+    if ph is None or ph.shape != (1, traj.n_agents):
+        raise ValueError(
+            "theory: policy.phi must hold the phases after the rollout, shape "
+            f"(1, {traj.n_agents}); got {None if ph is None else ph.shape}"
+        )
+    full = np.vstack([traj.phi, ph])
+    last = sigma(policy, full[-1])
+    cmd = traj.u_commanded[-1]
+    if not np.allclose(last, cmd, rtol=1e-6, atol=1e-6 * (1.0 + float(np.max(np.abs(cmd))))):
+        raise ValueError(
+            "theory: the policy's phase does not reproduce the last command of the trajectory "
+            f"(sigma(phi_T) = {last.tolist()[:4]}..., u_commanded[-1] = {cmd.tolist()[:4]}...); "
+            "pass the policy right after rollout(env, policy)"
+        )
+    return full
+
+
+# ====================================================================== error system
+@dataclass(frozen=True)
+class ErrorStates:
+    """The error system (6) along a trajectory (T steps, n states).
+
+    ``x_start[k]``: ``x = x_r - x_p`` at ``t_k`` after a reference jump at ``t_k``;
+    ``x_end[k]``: at ``t_{k+1}`` before a jump; ``u[k] = u_r - u_p`` held over the step (input
+    units); ``e_int[k] = int_{t_k}^{t_{k+1}} e dt`` exactly (output units x s); ``v[k] = -u[k]``
+    (eq. 7).
+    """
+
+    x_start: np.ndarray
+    x_end: np.ndarray
+    u: np.ndarray
+    e_int: np.ndarray
+
+    @property
+    def v(self) -> np.ndarray:
+        return -self.u  # (7)
+
+
+def error_states(
+    traj: Trajectory,
+    plant: Plant,
+    *,
+    x_p0: np.ndarray | None = None,
+    reference_jumps: bool = True,
+    rtol: float = 1e-7,
+) -> ErrorStates:
+    """Rebuild the error system (6) of ``traj`` exactly (ZOH, Van Loan output integral).
+
+    ``x_p`` starts at ``x_p0`` (default 0, the env's default) and is advanced with the applied
+    inputs; ``x_r`` starts at the equilibrium of the first level (eq. 14) and, if
+    ``reference_jumps`` (``Levels``, the paper's Condition 1), jumps to the equilibrium of each
+    new level, else evolves with the plant (``PlantGenerated``). The rebuilt ``y_p`` and ``y_r``
+    must match the recorded ones to ``rtol`` (relative to the largest ``|y|``), else
+    ``ValueError`` (wrong plant, initial state or reference kind).
+    """
+    if traj.faults:
+        raise ValueError(
+            "theory: trajectories with faults are outside Theorems 1-3 (a faulty agent's input "
+            f"is not sigma(phi)); got faults {traj.faults}"
+        )
+    disc = plant.discretize(traj.dt)
+    T, n = len(traj.t), plant.n_states
+    u_p = traj.u.sum(axis=1)  # (3)
+    u_r = np.asarray(traj.u_r, dtype=np.float64)
+    xp = np.zeros(n) if x_p0 is None else np.asarray(x_p0, dtype=np.float64).reshape(n).copy()
+    # x_p at t_0 .. t_T by the exact ZOH step (one small product per step)
+    Ad, bu = disc.Ad, np.outer(u_p, disc.Bd)
+    xp_all = np.empty((T + 1, n))
+    for k in range(T):
+        xp_all[k] = xp
+        xp = Ad @ xp + bu[k]
+    xp_all[T] = xp
+    # x_r: the equilibrium of each level (eq. 14) if the reference jumps; else the plant's response
+    if reference_jumps:
+        xr_start = plant.equilibrium(u_r)  # (T, n); constant over a segment
+        xr_end = xr_start
+    else:
+        br = np.outer(u_r, disc.Bd)
+        xr_all = np.empty((T + 1, n))
+        xr = plant.equilibrium(u_r[0])
+        for k in range(T):
+            xr_all[k] = xr
+            xr = Ad @ xr + br[k]
+        xr_all[T] = xr
+        xr_start, xr_end = xr_all[:-1], xr_all[1:]
+    x_start = xr_start - xp_all[:-1]
+    x_end = xr_end - xp_all[1:]
+    y_rec = xp_all[:-1] @ plant.c + plant.d * np.r_[0.0, u_p[:-1]]
+    yr_rec = xr_start @ plant.c + plant.d * u_r
+    scale = 1.0 + float(max(np.max(np.abs(traj.y)), np.max(np.abs(traj.y_ref))))
+    err = float(max(np.max(np.abs(y_rec - traj.y)), np.max(np.abs(yr_rec - traj.y_ref))))
+    if err > rtol * scale:
+        raise ValueError(
+            f"theory: the rebuilt outputs differ from the trajectory's by {err:.3g} (> {rtol:g} x "
+            f"{scale:.3g}); is this the plant, x_p0 and reference kind of the env?"
+        )
+    u_err = u_r - u_p  # (6): u = u_r - u_p
+    e_int = x_start @ disc.Iy_x + disc.Iy_u * u_err  # exact int e dt over each step
+    return ErrorStates(x_start=x_start, x_end=x_end, u=u_err, e_int=e_int)
+
+
+def step_supply(states: ErrorStates) -> np.ndarray:
+    """``int_{t_k}^{t_{k+1}} v e dt`` per step (T,), exact: ``v`` is constant over a step (A.2,
+    eq. 7); units input x output x s."""
+    return states.v * states.e_int
+
+
+def sampling_remainder(traj: Trajectory, states: ErrorStates) -> np.ndarray:
+    """``r_k = v_k (dt e_obs_k - int_{t_k}^{t_{k+1}} e dt)`` per step (T,), input x output x s.
+
+    ``e_obs_k`` is the float32 error the policy received at ``t_k``. A phase step that is
+    passive for the sampled error (``V(phi_{k+1}) - V(phi_k) <= v_k dt e_obs_k``, which holds
+    for ASC with (A.3) and the clamped integrator with :func:`storage_integral`) makes every
+    increment of the defect ``<= r_k``, so the largest rise over a segment is at most the sum
+    of ``max(r_k, 0)`` there. For ``d = 0``, ``r_k ~ -v_k dt^2 de/dt / 2``: first order in
+    ``dt`` in total.
+    """
+    e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
+    return states.v * (traj.dt * e_obs - states.e_int)
+
+
+def sampled_feedthrough(traj: Trajectory, plant: Plant) -> np.ndarray:
+    """Per-step ``(d dt / 2) (u_p(t_k) - u_p(t_{k-1}))^2`` (T,) (``u_p(t_{-1}) = 0``); units input x
+    output x s.
+
+    For ``d > 0`` the error the env broadcasts at ``t_k`` is ``c x_k + d (u_r - u_p(t_{k-1}))``:
+    its feedthrough part is one step old, while the supply over the step uses the applied
+    ``u_p(t_k)``. Against a policy whose phase step is passive for the broadcast error, the
+    defect then gains ``v_k d dt (u_p(t_k) - u_p(t_{k-1}))`` per step, which is this term plus
+    a telescoping ``d dt v^2 / 2``. It is ``O(dt)`` in total for a continuous ``sigma`` (ASSC,
+    integral) but ``O(1)`` for a switching one (ASC) that toggles at a rate ``~ 1 / dt``.
+    """
+    u_p = traj.u.sum(axis=1)
+    du = np.diff(np.r_[0.0, u_p])
+    return 0.5 * plant.d * traj.dt * du * du
+
+
+# ====================================================================== storages
+def _shares_arr(u_share: np.ndarray, m: int) -> np.ndarray:
+    arr = np.asarray(u_share, dtype=np.float64)
+    if arr.shape != (m,):
+        raise ValueError(f"theory: u_share must have shape ({m},), got {arr.shape}")
+    return arr
+
+
+def storage_a3(policy: BroadcastPolicy, phi: np.ndarray, u_share: np.ndarray) -> np.ndarray:
+    """``V_c = sum_i int_0^phi_i (sigma_i(s) - u_ri) / L_i ds`` with ``L_i = k_lower_i`` (A.3),
+    shape ``phi.shape[:-1]`` (input x phase units x s). ``>= 0`` for ASC (A.11)-(A.12); not in
+    general for ASSC (A.14)-(A.16)."""
+    phi = np.asarray(phi, dtype=np.float64)
+    us = _shares_arr(u_share, policy.n_agents)
+    per = (sigma_integral(policy, phi) - us * phi) / _lower_gain(policy)
+    return per.sum(axis=-1)
+
+
+def storage_u(
+    policy: BroadcastPolicy, phi: np.ndarray, u_share: np.ndarray, form: Form = "corrected"
+) -> np.ndarray:
+    """``V_ui = int_0^phi_i (u_ri - u~_ri(s)) ds`` of (A.24) per agent, shape ``phi.shape``.
+
+    ``form="printed"``: ``u~`` of (A.18) (``u_ri > 0``: ``sigma`` for all ``phi <
+    sigma^-1(u_ri)``) and (A.19) (``u_ri <= 0``: ``sigma`` for all ``phi > sigma^-1(u_ri)``);
+    this is negative for phases on the far side of 0 (e.g. ``V_ui = u_ri phi < 0`` for ``phi <
+    0`` with the paper's ramp).
+    ``form="corrected"``: ``u~ = sigma`` only between 0 and ``sigma^-1(u_ri)``, ``u_ri``
+    elsewhere, so ``V_ui = int_0^p (u_ri - sigma) ds`` with ``p = phi`` clipped to that interval:
+    ``>= 0`` for any non-decreasing ``sigma`` and ``U_n <= u_ri <= U_p``.
+    """
+    phi = np.asarray(phi, dtype=np.float64)
+    us = _shares_arr(u_share, policy.n_agents)
+    pr = share_phase(policy, us)
+    if form == "corrected":
+        p = np.clip(phi, np.minimum(0.0, pr), np.maximum(0.0, pr))
+    elif form == "printed":
+        p = np.where(us > 0, np.minimum(phi, pr), np.maximum(phi, pr))  # (A.18), (A.19)
+    else:
+        raise ValueError(f"theory: form must be 'corrected' or 'printed', got {form!r}")
+    return us * p - sigma_integral(policy, p)
+
+
+def storage_a17(
+    policy: BroadcastPolicy, phi: np.ndarray, u_share: np.ndarray, form: Form = "corrected"
+) -> np.ndarray:
+    """``V_ci = int_0^phi_i (sigma_i(s) - u~_ri(s)) / L_i ds`` of (A.17) per agent,
+    ``L_i = k_lower_i``; shape ``phi.shape``. Equal to ``[int_0^phi (sigma - u_ri) ds + V_ui] /
+    L_i`` (A.3 plus A.24). The sum over agents is ``V_c`` of (A.22)."""
+    phi = np.asarray(phi, dtype=np.float64)
+    us = _shares_arr(u_share, policy.n_agents)
+    return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (
+        _lower_gain(policy)
+    )
+
+
+def storage_a40(policy: Integral, phi: np.ndarray, u_r: float) -> np.ndarray:
+    """``V_c = (sum_i u_pi - u_r)^2 / (2 K_s)``, ``K_s = sum K_i``, ``u_pi = sat(phi_i)`` (A.40);
+    shape ``phi.shape[:-1]``. Its derivative is ``v e`` (A.41) only while no agent saturates."""
+    if not isinstance(policy, Integral):
+        raise TypeError(f"storage_a40: policy must be an Integral, got {type(policy).__name__}")
+    u_p = sigma(policy, phi).sum(axis=-1)
+    return (u_p - u_r) ** 2 / (2.0 * float(np.sum(policy.gains)))
+
+
+def storage_integral(policy: Integral, phi: np.ndarray, u_share: np.ndarray) -> np.ndarray:
+    """``V_c = sum_i int_{u_ri}^{phi_i} (sat(s) - u_ri) / K_i ds >= 0`` for eq. (11) with
+    saturation, shape ``phi.shape[:-1]``.
+
+    For the clamped integrator (``anti_windup=True``: ``phi_i`` in ``[U_n, U_p]``) this is
+    ``sum_i (phi_i - u_ri)^2 / (2 K_i)``; its derivative is ``v_i e`` while agent ``i`` is free and
+    0 ``<= v_i e`` while it is clamped (``phi_i = U_p`` and ``e > 0``, or ``U_n`` and ``e < 0``),
+    so ``dV_c/dt <= v e``. For the free integrator (``anti_windup=False``, output clipped) the
+    derivative is exactly ``v e``.
+    """
+    if not isinstance(policy, Integral):
+        raise TypeError(
+            f"storage_integral: policy must be an Integral, got {type(policy).__name__}"
+        )
+    phi = np.asarray(phi, dtype=np.float64)
+    us = _shares_arr(u_share, policy.n_agents)
+    per = (sigma_integral(policy, phi) - sigma_integral(policy, np.broadcast_to(us, phi.shape))
+           - us * (phi - us)) / policy.gains
+    return per.sum(axis=-1)
+
+
+def plant_storage(plant: Plant, x: np.ndarray) -> np.ndarray:
+    """``x^T P x / 2`` with ``P`` of the eq. (2) certificate of :func:`bcast_env.check_spr`.
+
+    From (2), ``d/dt x^T P x = -x^T Q x - (l x + w u)^2 + 2 e u <= 2 e u = -2 v e``, so this
+    storage of the error system (6) decreases at least as fast as ``int v e`` grows. Raises
+    ``ValueError`` for a plant that is not SPR.
+    """
+    rep = check_spr(plant)
+    if not rep.is_spr or rep.certificate is None:
+        raise ValueError(f"plant_storage: the plant is not SPR ({rep.reason})")
+    P = rep.certificate.P
+    x = np.asarray(x, dtype=np.float64)
+    return 0.5 * np.einsum("...i,ij,...j->...", x, P, x)
+
+
+def largest_rise(D: np.ndarray) -> float:
+    """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series."""
+    D = np.asarray(D, dtype=np.float64)
+    if D.size == 0:
+        return 0.0
+    return float(np.max(D - np.minimum.accumulate(D)))
+
+
+# ====================================================================== defects
+@dataclass(frozen=True)
+class SegmentDefect:
+    """One constant-reference segment: steps ``[start, stop)``, samples ``t_start .. t_stop``.
+
+    ``D`` (stop - start + 1,): the defect ``V(t) - V(t_start) - int_{t_start}^t v e dt`` (or,
+    for a total storage, ``W(t) - W(t_start)``); ``storage`` the storage at the samples;
+    ``rise`` the largest rise of ``D``; ``u_r`` and ``u_share`` the segment's reference input
+    and shares (A.1).
+    """
+
+    start: int
+    stop: int
+    u_r: float
+    u_share: np.ndarray
+    D: np.ndarray
+    storage: np.ndarray
+    rise: float
+
+
+@dataclass(frozen=True)
+class DefectReport:
+    """Per-segment defects of one trajectory; ``largest_rise`` is the maximum over segments."""
+
+    segments: tuple[SegmentDefect, ...]
+    dt: float
+
+    @property
+    def largest_rise(self) -> float:
+        return max(s.rise for s in self.segments)
+
+    @property
+    def storage_min(self) -> float:
+        return min(float(np.min(s.storage)) for s in self.segments)
+
+    @property
+    def storage_max(self) -> float:
+        return max(float(np.max(s.storage)) for s in self.segments)
+
+
+StorageFn = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+
+def passivity_defect(
+    traj: Trajectory,
+    plant: Plant,
+    policy: BroadcastPolicy,
+    storage: StorageFn,
+    *,
+    subtract_supply: bool = True,
+    add_plant_storage: bool = False,
+    states: ErrorStates | None = None,
+    phases: np.ndarray | None = None,
+    **error_kwargs: Any,
+) -> DefectReport:
+    """Defect of a storage along ``traj``, per constant-reference segment.
+
+    ``storage(phi (K, m), u_share (m,), u_r) -> (K,)`` is the controller storage. With
+    ``subtract_supply`` the defect is ``V(t) - V(t_a) - int_{t_a}^t v e dt`` (A.9 / A.38 form);
+    with ``add_plant_storage`` the plant's ``x^T P x / 2`` is added to ``V`` (the total storage
+    ``W``). ``phases`` (T + 1, m) default :func:`trajectory_phases`; ``states`` default
+    :func:`error_states` (``error_kwargs`` are passed to it).
+    """
+    st = error_states(traj, plant, **error_kwargs) if states is None else states
+    ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
+    if ph.shape != (len(traj.t) + 1, traj.n_agents):
+        raise ValueError(f"theory: phases must be (T + 1, m), got {ph.shape}")
+    supply = step_supply(st)
+    segs = []
+    for a, b in reference_segments(traj.u_r):
+        u_r = float(traj.u_r[a])
+        us = reference_shares(u_r, policy.u_min, policy.u_max)
+        V = np.asarray(storage(ph[a : b + 1], us, u_r), dtype=np.float64)
+        if add_plant_storage:
+            X = np.vstack([st.x_start[a], st.x_end[a:b]])
+            V = V + plant_storage(plant, X)
+        D = V - V[0]
+        if subtract_supply:
+            D = D - np.r_[0.0, np.cumsum(supply[a:b])]
+        segs.append(SegmentDefect(start=a, stop=b, u_r=u_r, u_share=us, D=D, storage=V,
+                                  rise=largest_rise(D)))
+    return DefectReport(segments=tuple(segs), dt=traj.dt)
+
+
+def theorem1_defect(traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: Any) -> DefectReport:
+    """Theorem 1 (A.1): defect of ``V_c`` (A.3) against ``int v e`` (A.9). ``kw`` as
+    :func:`passivity_defect`."""
+    return passivity_defect(traj, plant, policy, lambda p, us, _: storage_a3(policy, p, us), **kw)
+
+
+def theorem1_total_storage(
+    traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: Any
+) -> DefectReport:
+    """Theorem 1: rise of the total storage ``W = x^T P x / 2 + V_c`` (A.3 and eq. 2), which is
+    nonincreasing in continuous time (``dW/dt <= -v e + v e = 0``)."""
+    return passivity_defect(traj, plant, policy, lambda p, us, _: storage_a3(policy, p, us),
+                            subtract_supply=False, add_plant_storage=True, **kw)
+
+
+def theorem2_vu(traj: Trajectory, policy: ASSC | ASC, form: Form = "corrected",
+                phases: np.ndarray | None = None) -> np.ndarray:
+    """``V_ui`` (A.24) along the trajectory, (T + 1, m); sample ``k`` uses the shares of the
+    reference active over step ``min(k, T - 1)``."""
+    ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
+    out = np.empty_like(ph)
+    for a, b in reference_segments(traj.u_r):
+        us = reference_shares(float(traj.u_r[a]), policy.u_min, policy.u_max)
+        hi = b + 1 if b == len(traj.t) else b
+        out[a:hi] = storage_u(policy, ph[a:hi], us, form)
+    return out
+
+
+def theorem2_excess(
+    traj: Trajectory, plant: Plant, policy: ASSC | ASC, form: Form = "corrected", **kw: Any
+) -> DefectReport:
+    """Theorem 2: ``max_{t0 <= t1} [V_c(t1) - V_c(t0) - int_{t0}^{t1} v e dt]`` per segment with
+    ``V_c`` of (A.17)/(A.22); (A.38) claims it is ``<= C_u`` (:func:`theorem2_cu`)."""
+    return passivity_defect(
+        traj, plant, policy, lambda p, us, _: storage_a17(policy, p, us, form).sum(axis=-1), **kw
+    )
+
+
+def theorem2_cu(policy: ASSC | ASC) -> float:
+    """``C_u = m kh Delta_u phi_m`` of (A.36)/(A.37): ``kh = 1 / min_i k_lower_i`` (the upper
+    bound of ``1 / K_i``), ``Delta_u = max_i U_p^i - min_i U_n^i`` (A.35), ``phi_m = max_i
+    max(|phi_p_i|, |phi_n_i|)`` (0 for ASC). Units input x phase x s."""
+    m = policy.n_agents
+    kh = 1.0 / float(np.min(policy.k_lower))
+    du = float(np.max(policy.u_max) - np.min(policy.u_min))
+    if isinstance(policy, ASSC):
+        phi_m = float(np.max(np.maximum(np.abs(policy.phi_p), np.abs(policy.phi_n))))
+    else:
+        phi_m = 0.0
+    return m * kh * du * phi_m
+
+
+def vu_variation(vu: np.ndarray) -> tuple[float, float]:
+    """For ``V_ui`` samples (K, m): ``(sum_i sum_k max(V_ui[k+1] - V_ui[k], 0),
+    max_{k0 <= k1} sum_i (V_ui[k1] - V_ui[k0]))`` — the integral of the positive part of
+    ``dV_ui/dt`` in (A.33) and the largest net change it is equated with in (A.34)."""
+    vu = np.asarray(vu, dtype=np.float64)
+    dv = np.diff(vu, axis=0)
+    return float(np.maximum(dv, 0.0).sum()), largest_rise(vu.sum(axis=1))
+
+
+def theorem3_defect(
+    traj: Trajectory,
+    plant: Plant,
+    policy: Integral,
+    storage: Literal["sector", "a40"] = "sector",
+    **kw: Any,
+) -> DefectReport:
+    """Theorem 3 (A.3): defect of the integral controller's storage against ``int v e``.
+
+    ``storage="a40"``: ``(sum u_pi - u_r)^2 / (2 K_s)`` of (A.40), valid only without saturation.
+    ``storage="sector"``: :func:`storage_integral` (``sum (phi_i - u_ri)^2 / (2 K_i)`` for the
+    clamped integrator).
+    """
+    if storage == "a40":
+        return passivity_defect(traj, plant, policy,
+                                lambda p, us, u_r: storage_a40(policy, p, u_r), **kw)
+    if storage == "sector":
+        return passivity_defect(traj, plant, policy,
+                                lambda p, us, _: storage_integral(policy, p, us), **kw)
+    raise ValueError(f"theorem3_defect: storage must be 'sector' or 'a40', got {storage!r}")
+
+
+# ====================================================================== open loop
+def open_loop_supply(
+    policy: BroadcastPolicy, e: np.ndarray, u_r: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Drive ``G_ce`` alone with a given piecewise-constant error ``e`` (K,) (output units) and
+    return its phases (K + 1, m) and the cumulative supply ``int_0^{t_k} v e dt`` (K + 1,),
+    exact for the held ``e`` (``v = sum_i u_pi - u_r``, eq. 7). Passivity of ``G_ce`` requires
+    the supply to stay above ``-V_c(0)`` for every input ``e``."""
+    e = np.asarray(e, dtype=np.float64).reshape(-1)
+    policy.reset(n_envs=1, dt=dt)
+    phi = np.empty((e.size + 1, policy.n_agents))
+    phi[0] = policy.phi[0]
+    supply = np.zeros(e.size + 1)
+    for k, ek in enumerate(e):
+        u = policy.act_array(np.array([ek]))[0]
+        phi[k + 1] = policy.phi[0]
+        supply[k + 1] = supply[k] + (float(u.sum()) - u_r) * ek * dt
+    return phi, supply
+
+
+def cycle_error(
+    k_lower: float, k_upper: float, amplitude: float, swing: float, dt: float
+) -> np.ndarray:
+    """One cycle of a held error that moves a phase up by ``swing`` with gain ``k_lower`` and
+    back down with gain ``k_upper`` (eq. 9, ``phi > 0``): ``+amplitude`` for ``n_up`` steps, then
+    ``-amplitude`` for ``n_down`` steps, ``n_up k_lower = n_down k_upper`` (rounded)."""
+    n_up = round(swing / (k_lower * amplitude * dt))
+    n_down = round(n_up * k_lower / k_upper)
+    return np.r_[np.full(n_up, amplitude), np.full(n_down, -amplitude)]
+
+
+def cycle_gain(
+    policy: ASSC, agent: int, u_share: float, phi_low: float, phi_high: float,
+    k_upper: float | None = None,
+) -> float:
+    """``(1/k_lower - 1/k_upper) int_{phi_low}^{phi_high} (u_ri - sigma(s)) ds``: what the defect of
+    any storage of ``phi`` gains (and the supply ``int v_i e`` loses) per cycle of a phase that
+    rises with ``k_lower`` and falls with ``k_upper`` between ``phi_low`` and ``phi_high``
+    (A.25, A.31). Positive when the cycle lies where ``sigma < u_ri`` and ``k_upper > k_lower``.
+    ``k_upper`` defaults to the agent's ``k_upper_on`` (eq. 9 for ``phi > 0``, ``e < 0``)."""
+    kl = float(policy.k_lower[agent])
+    ku = float(policy.k_upper_on[agent]) if k_upper is None else float(k_upper)
+    m = policy.n_agents
+    lo = np.full(m, phi_low)
+    hi = np.full(m, phi_high)
+    s = (sigma_integral(policy, hi) - sigma_integral(policy, lo))[agent]
+    return (1.0 / kl - 1.0 / ku) * (u_share * (phi_high - phi_low) - float(s))
+
+
+# ====================================================================== random cases
+def random_spr_plant(
+    rng: np.random.Generator, order: int, feedthrough: bool = False, max_tries: int = 200
+) -> Plant:
+    """A random SPR plant (:func:`bcast_env.check_spr` accepts it) of ``order`` 1-3.
+
+    Poles: real in [-200, -10] rad/s or complex pairs with real part in [-120, -15] and
+    imaginary part in [0, 150]; zeros real in [-300, -5]; numerator of degree ``order - 1``
+    normalised to DC gain in [0.5, 2]; with ``feedthrough`` a ``d`` in [0.05, 0.5] x the DC gain.
+    Draws until accepted (``RuntimeError`` after ``max_tries``).
+    """
+    if order not in (1, 2, 3):
+        raise ValueError(f"random_spr_plant: order must be 1, 2 or 3, got {order}")
+    for _ in range(max_tries):
+        poles: list[complex] = []
+        while len(poles) < order:
+            if order - len(poles) >= 2 and rng.random() < 0.5:
+                re, im = -rng.uniform(15.0, 120.0), rng.uniform(0.0, 150.0)
+                poles += [complex(re, im), complex(re, -im)]
+            else:
+                poles.append(complex(-rng.uniform(10.0, 200.0), 0.0))
+        den = np.real(np.poly(poles))
+        zeros = -rng.uniform(5.0, 300.0, size=order - 1)
+        num = np.poly(zeros) if order > 1 else np.ones(1)
+        g0 = rng.uniform(0.5, 2.0)
+        num = num * g0 * den[-1] / num[-1]
+        if feedthrough:
+            d = rng.uniform(0.05, 0.5) * g0
+            num = np.polyadd(d * den, num)
+        plant = Plant.from_tf(num, den)
+        if check_spr(plant).is_spr:
+            return plant
+    raise RuntimeError(f"random_spr_plant: no SPR plant of order {order} in {max_tries} draws")
+
+
+def random_tendencies(rng: np.random.Generator, n_agents: int, gain_scale: float = 1.0
+                      ) -> dict[str, np.ndarray]:
+    """Random gains satisfying (9): ``k_lower`` log-uniform in [1, 10] x ``gain_scale`` (1/s per
+    unit of e), ``k_upper_on = k_lower (1 + U[0, 2])``, ``k_upper_off = k_lower (1 + U[0, 1])``
+    (so ``0 < k_lower <= k_upper``). Returns keyword arguments for :class:`ASC`/:class:`ASSC`."""
+    k_lower = gain_scale * np.exp(rng.uniform(0.0, np.log(10.0), size=n_agents))
+    return {
+        "k_lower": k_lower,
+        "k_upper_on": k_lower * (1.0 + rng.uniform(0.0, 2.0, size=n_agents)),
+        "k_upper_off": k_lower * (1.0 + rng.uniform(0.0, 1.0, size=n_agents)),
+    }
+
+
+@dataclass(frozen=True)
+class RandomCase:
+    """One random setting of Theorems 1-3 (:func:`random_cases`): an SPR ``plant``, ``n_agents``
+    agents with bounds ``u_min``/``u_max`` (m,), a constant ``u_r`` inside Assumption 3,
+    tendencies ``gains`` satisfying (9), ASSC ramps ``phi_n < phi_p`` (m,) and integral gains
+    ``integral_gains`` (m,)."""
+
+    plant: Plant
+    n_agents: int
+    u_min: np.ndarray
+    u_max: np.ndarray
+    u_r: float
+    gains: dict[str, np.ndarray]
+    phi_n: np.ndarray
+    phi_p: np.ndarray
+    integral_gains: np.ndarray
+
+    def env_kwargs(self, dt: float, t_final: float) -> dict[str, Any]:
+        """Env keywords: the constant level ``y_r = G(0) u_r`` (Assumption 2), no faults."""
+        return {"plant": self.plant, "n_agents": self.n_agents, "u_min": self.u_min,
+                "u_max": self.u_max, "dt": dt, "t_final": t_final,
+                "reference": self.plant.dc_gain * self.u_r}
+
+    def asc(self) -> ASC:
+        return ASC(**self.gains, u_min=self.u_min, u_max=self.u_max)
+
+    def assc(self) -> ASSC:
+        """The ASSC (10)+(17); ``sigma(0) != 0`` here on purpose (no ``SigmaOriginWarning``):
+        the corrected Theorem 2 storage needs only a non-decreasing ``sigma``."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SigmaOriginWarning)
+            return ASSC(**self.gains, u_min=self.u_min, u_max=self.u_max, phi_n=self.phi_n,
+                        phi_p=self.phi_p)
+
+    def integral(self) -> Integral:
+        return Integral(self.integral_gains, u_min=self.u_min, u_max=self.u_max)
+
+
+def random_cases(seed: int, n: int) -> list[RandomCase]:
+    """``n`` random cases from ``numpy.random.default_rng(seed)``.
+
+    Case ``j``: plant order ``1 + j % 3``, a feedthrough ``d > 0`` for odd ``j``
+    (:func:`random_spr_plant`); ``m`` uniform in 2..12; ``U_n = 0`` for ``j % 4`` in {0, 1},
+    uniform in [-1, 0] for ``j % 4 = 2`` and in [0, 1] for ``j % 4 = 3``, ``U_p = U_n + U[1, 3]``;
+    ``u_r = m (U_n + f (U_p - U_n))`` with ``f`` in [0.1, 0.9] (Assumption 3 strictly);
+    :func:`random_tendencies` with ``gain_scale = 1 / G(0)``; ``phi_n`` in [-0.03, 0],
+    ``phi_p`` in [0.02, 0.1] per agent; integral gains ``5 k_lower``.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for j in range(n):
+        plant = random_spr_plant(rng, 1 + j % 3, feedthrough=j % 2 == 1)
+        m = int(rng.integers(2, 13))
+        u_n = {0: 0.0, 1: 0.0, 2: -rng.uniform(0.0, 1.0), 3: rng.uniform(0.0, 1.0)}[j % 4]
+        u_p = u_n + rng.uniform(1.0, 3.0)
+        u_r = m * (u_n + rng.uniform(0.1, 0.9) * (u_p - u_n))
+        gains = random_tendencies(rng, m, 1.0 / plant.dc_gain)
+        out.append(RandomCase(
+            plant=plant, n_agents=m, u_min=np.full(m, u_n), u_max=np.full(m, u_p), u_r=u_r,
+            gains=gains, phi_n=-rng.uniform(0.0, 0.03, size=m),
+            phi_p=rng.uniform(0.02, 0.1, size=m), integral_gains=5.0 * gains["k_lower"],
+        ))
+    return out

@@ -1,0 +1,417 @@
+"""The stability proofs of the paper (Appendix A.1-A.3) checked along trajectories.
+
+Every check evaluates a storage of the agents' phases in closed form and the supply
+``int v e dt`` exactly per step (``v`` is held, the output integral is Van Loan's), per
+constant-reference segment (``bcast_env.theory``). The measured numbers quoted in the docstrings
+come from this implementation (``python examples/theorems.py`` prints them); tolerances are
+stated next to each assertion. docs/theorems.md explains the printed slips tested here.
+"""
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import theory as th
+from bcast_env.plant import Plant
+from bcast_env.policies import ASC, ASSC, Integral
+from bcast_env.policies.switching import SigmaOriginWarning
+
+PAPER = {"ASC": ASC.paper, "ASSC": ASSC.paper, "Integral": Integral.paper}
+
+
+@cache
+def run_paper(policy: str, dt: float, condition: int = 1, **overrides):
+    """(trajectory, policy, phases (T+1, m), error states) of a paper scenario."""
+    cfg = (bcast_env.scenarios.paper_condition_1 if condition == 1
+           else bcast_env.scenarios.paper_condition_2)(dt=dt)
+    pol_kw = dict(overrides)
+    cfg.update({k: pol_kw[k] for k in ("u_min", "reference", "faults") if k in pol_kw})
+    pol_kw.pop("reference", None)
+    pol_kw.pop("faults", None)
+    pol = PAPER[policy](**pol_kw)
+    traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol)
+    return traj, pol, th.trajectory_phases(traj, pol), th.error_states(traj, cfg["plant"])
+
+
+PLANT = Plant.paper()
+
+
+def rises_minus(report, per_step):
+    """Largest rise over segments of ``D - cumsum(per_step)`` (per_step (T,))."""
+    out = 0.0
+    for s in report.segments:
+        c = np.r_[0.0, np.cumsum(per_step[s.start:s.stop])]
+        out = max(out, th.largest_rise(s.D - c))
+    return out
+
+
+def remainder_bound(report, traj, states):
+    """Largest over segments of ``sum max(r_k, 0)`` (:func:`theory.sampling_remainder`)."""
+    r = th.sampling_remainder(traj, states)
+    return max(float(np.maximum(r[s.start:s.stop], 0.0).sum()) for s in report.segments)
+
+
+# ====================================================================== the machinery
+def test_exact_step_integral_matches_a_fine_subdivision():
+    """``int e dt`` over a step from the Van Loan block equals the sum over 1000 sub-steps of
+    the same exact formula (relative 1e-10): the supply has no quadrature error."""
+    p = PLANT
+    x0, u, dt = np.array([0.3, -2e-3]), 1.7, 1e-3
+    coarse = p.discretize(dt)
+    fine = p.discretize(dt / 1000)
+    x, acc = x0.copy(), 0.0
+    for _ in range(1000):
+        acc += fine.Iy_x @ x + fine.Iy_u * u
+        x = fine.Ad @ x + fine.Bd * u
+    exact = coarse.Iy_x @ x0 + coarse.Iy_u * u
+    assert abs(acc - exact) <= 1e-10 * abs(exact)
+
+
+def test_error_states_rebuild_the_recorded_outputs_and_reject_a_wrong_plant():
+    """The rebuilt ``y_p``, ``y_r`` match the trajectory (checked inside to 1e-7 relative);
+    a different plant is rejected with a clear error; faults are outside the theorems."""
+    traj, _pol, _, st = run_paper("ASC", 1e-4)
+    assert st.x_start.shape == (len(traj.t), 2)
+    # the error state jumps at the switch of y_r (0.2 s): x_r jumps to the new equilibrium
+    k = round(0.2 / 1e-4)
+    assert np.allclose(st.x_start[k] - st.x_end[k - 1], PLANT.equilibrium(10.0 - 28.0))
+    with pytest.raises(ValueError, match="rebuilt outputs differ"):
+        th.error_states(traj, Plant.paper(alpha1=90.0))
+    faulty = bcast_env.rollout(
+        bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(t_final=0.05)),
+        ASC.paper())
+    with pytest.raises(ValueError, match="faults"):
+        th.error_states(faulty, PLANT)
+
+
+def test_shares_are_inside_the_bounds_and_add_up():
+    """(A.1): proportional shares lie in [U_n^i, U_p^i] and sum to u_r; outside Assumption 3
+    there are none."""
+    lo, hi = np.array([0.0, -1.0, 0.5]), np.array([3.0, 1.0, 2.0])
+    us = th.reference_shares(2.0, lo, hi)
+    assert abs(us.sum() - 2.0) < 1e-12 and np.all((us >= lo) & (us <= hi))
+    with pytest.raises(ValueError, match="Assumption 3"):
+        th.reference_shares(6.5, lo, hi)
+
+
+def test_plant_storage_dissipates_at_least_the_supply_exactly_per_step():
+    """From eq. (2): ``d/dt x'Px/2 <= e u = -v e``; over a step with ``u`` held the exact
+    integral gives ``x_{k+1}'Px_{k+1}/2 - x_k'Px_k/2 <= -v_k int e dt``. Asserted on every step
+    of Condition 1 (ASC) to 1e-9 of the step's ``|x'Px|/2`` (rounding)."""
+    _traj, _, _, st = run_paper("ASC", 1e-4)
+    dW = th.plant_storage(PLANT, st.x_end) - th.plant_storage(PLANT, st.x_start)
+    slack = dW + th.step_supply(st)
+    scale = 1e-9 * (1.0 + th.plant_storage(PLANT, st.x_start))
+    assert np.all(slack <= scale)
+    assert slack.min() < -1e-3  # strict: SPR dissipates (min over steps measured -0.027)
+
+
+def test_eq_14_15_equilibrium_of_the_controllable_form():
+    """Eq. (14) prints ``x_r(0) = -[0, 1]^T u_r`` and (15) ``y_r = -beta_0 u_r``; for (12) in
+    the form (13) ``-A^-1 b = [0, 1/alpha_0]^T`` and ``y_r = beta_0 u_r / alpha_0`` (= u_r for
+    the paper's values). Exact to 1e-12."""
+    p = Plant.paper()
+    u_r = 28.0
+    x = p.equilibrium(u_r)
+    assert np.allclose(x, [0.0, u_r / 4900.0], rtol=0, atol=1e-12)
+    assert np.allclose(p.A @ x + p.b * u_r, 0.0, atol=1e-10)
+    assert abs(p.dc_gain - 1.0) < 1e-12 and abs(p.c @ x - u_r) < 1e-9
+    printed = -np.array([0.0, 1.0]) * u_r  # (14) as printed
+    assert np.linalg.norm(p.A @ printed + p.b * u_r) > 1e5  # not an equilibrium
+    assert p.c @ printed == pytest.approx(-4900.0 * u_r)  # (15) as printed: -beta_0 u_r
+
+
+# ====================================================================== Theorem 1
+@pytest.mark.parametrize("dt, rise, w_rise", [(1e-4, 4.819e-3, 2.40e-4),
+                                              (1e-5, 4.945e-4, 1.80e-5)])
+def test_theorem1_asc_defect_rises_only_by_a_first_order_term(dt, rise, w_rise):
+    """ASC on Condition 1 with ``V_c`` of (A.3), ``L_i = k_lower_i``, proportional shares.
+    The defect ``D = V_c - int v e`` rises by at most 4.819e-3 (dt = 1e-4 s) and 4.945e-4
+    (1e-5 s) (4.958e-5 at 1e-6 s, slow test); asserted to 3 %. The rise never exceeds the
+    sampling remainder ``sum max(v_k (dt e_k - int e), 0)`` (the phase step itself is passive
+    for the sampled error, exactly). ``V_c >= 0`` (A.3). The total storage
+    ``W = x'Px/2 + V_c`` rises by 2.40e-4 and 1.80e-5 (asserted to 5 %)."""
+    traj, pol, ph, st = run_paper("ASC", dt)
+    rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.largest_rise == pytest.approx(rise, rel=0.03)
+    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.storage_min >= 0.0
+    # the first segment's rise is the lag of the held input: v dt e(0) / 2 = 2 * 28 dt / 2
+    assert rep.segments[0].rise == pytest.approx(28.0 * dt, rel=0.01)
+    w = th.theorem1_total_storage(traj, PLANT, pol, states=st, phases=ph)
+    assert w.largest_rise == pytest.approx(w_rise, rel=0.05)
+    assert w.largest_rise <= rep.largest_rise + 1e-12
+
+
+def test_theorem1_asc_defect_shrinks_linearly_with_dt():
+    """Ratio of the largest rise of D between dt = 1e-4 and 1e-5 s: measured 9.75 (asserted
+    >= 5); for W measured 13.3 (asserted >= 5)."""
+    r, w = [], []
+    for dt in (1e-4, 1e-5):
+        traj, pol, ph, st = run_paper("ASC", dt)
+        r.append(th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph))
+        w.append(th.theorem1_total_storage(traj, PLANT, pol, states=st, phases=ph))
+    assert r[0].largest_rise / r[1].largest_rise >= 5.0
+    assert w[0].largest_rise / w[1].largest_rise >= 5.0
+
+
+@pytest.mark.slow
+def test_theorem1_asc_defect_at_dt_1e_6():
+    """dt = 1e-6 s: largest rise 4.958e-5 (asserted to 3 %), 1e-5 / 1e-6 ratio >= 5
+    (measured 9.97); W rises by 3.09e-6 (to 10 %)."""
+    traj, pol, ph, st = run_paper("ASC", 1e-6)
+    rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.largest_rise == pytest.approx(4.958e-5, rel=0.03)
+    t5 = run_paper("ASC", 1e-5)
+    r5 = th.theorem1_defect(t5[0], PLANT, t5[1], states=t5[3], phases=t5[2])
+    assert r5.largest_rise / rep.largest_rise >= 5.0
+    w = th.theorem1_total_storage(traj, PLANT, pol, states=st, phases=ph)
+    assert w.largest_rise == pytest.approx(3.09e-6, rel=0.1)
+
+
+def test_theorem1_storage_a3_does_not_cover_the_assc():
+    """(A.3) with the ASSC ramp: the paper itself notes (A.14)-(A.16) that it is not a storage.
+    Measured: ``min V_c = -0.182`` and the defect rises by 0.0972 (dt = 1e-4) and 0.0944
+    (1e-5): it does not shrink with dt (asserted: min V_c < -0.15, both rises > 0.08, ratio
+    < 1.5). Theorem 2's corrected storage is needed."""
+    rises = []
+    for dt in (1e-4, 1e-5):
+        traj, pol, ph, st = run_paper("ASSC", dt)
+        rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
+        assert rep.storage_min < -0.15
+        rises.append(rep.largest_rise)
+    assert min(rises) > 0.08 and rises[0] / rises[1] < 1.5
+
+
+# ====================================================================== Theorem 2
+def test_theorem2_printed_u_tilde_makes_v_u_negative():
+    """(A.18) as printed (``u~ = sigma`` for every ``phi < sigma^-1(u_ri)``) gives
+    ``V_ui = u_ri phi < 0`` once ``phi < 0``: along Condition 1 (ASSC preset, dt = 1e-4)
+    ``min V_ui = -0.628`` (agent 5; asserted < -0.5 and within 3 %); 9 of 10 agents go negative
+    (asserted >= 8)."""
+    traj, pol, ph, _ = run_paper("ASSC", 1e-4)
+    vu = th.theorem2_vu(traj, pol, "printed", phases=ph)
+    assert vu.min() == pytest.approx(-0.628, rel=0.03)
+    assert np.count_nonzero(vu.min(axis=0) < -0.01) >= 8
+
+
+@pytest.mark.parametrize("dt, excess", [(1e-4, 0.192), (1e-5, 0.226)])
+def test_theorem2_corrected_storages_and_bound_a38(dt, excess):
+    """Corrected ``u~`` (``sigma`` only between 0 and ``sigma^-1(u_ri)``): ``V_ui >= 0``
+    (to -1e-12), ``V_ci`` of (A.17) ``>= 0``, ``sum_i V_ui`` in [0, 0.784] — the bound
+    ``m u_ri^2 (phi_p - phi_n) / (2 (U_p - U_n))`` for ``u_ri = 2.8``, reached while all agents
+    are past ``sigma^-1(u_ri)`` (asserted: max within 1e-9 of 0.784). (A.38): the largest
+    ``V_c(t1) - V_c(t0) - int v e`` is 0.192 (dt = 1e-4) and 0.226 (1e-5), asserted to 5 % and
+    ``<= C_u = m kh Delta_u phi_m = 10 * 1 * 3 * 0.06 = 1.8``."""
+    traj, pol, ph, st = run_paper("ASSC", dt)
+    vu = th.theorem2_vu(traj, pol, phases=ph)
+    assert vu.min() >= -1e-12
+    assert abs(vu.sum(axis=1).max() - 10 * 2.8**2 * 0.06 / 6.0) < 1e-9
+    rep = th.theorem2_excess(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.storage_min >= -1e-12
+    cu = th.theorem2_cu(pol)
+    assert cu == pytest.approx(1.8, rel=1e-12)
+    assert rep.largest_rise == pytest.approx(excess, rel=0.05)
+    assert rep.largest_rise <= cu
+
+
+def test_theorem2_positive_part_of_dvu_is_not_the_net_change():
+    """(A.33) -> (A.34) equates ``int max(dV_ui/dt, 0) dt`` with ``V_ui(t1) - V_ui(t0)``.
+    Along Condition 1 (ASSC, dt = 1e-4): the positive part sums to 1.264 while the largest net
+    change of ``sum V_ui`` is 0.784 (asserted: ratio > 1.5, values to 2 %)."""
+    traj, pol, ph, _ = run_paper("ASSC", 1e-4)
+    pos, net = th.vu_variation(th.theorem2_vu(traj, pol, phases=ph))
+    assert pos == pytest.approx(1.264, rel=0.02) and net == pytest.approx(0.784, rel=0.02)
+    assert pos > 1.5 * net
+
+
+@pytest.mark.parametrize("dt", [1e-4, 1e-5])
+def test_theorem2_assc_block_alone_is_not_passive_when_k_upper_exceeds_k_lower(dt):
+    """Open loop: one ASSC agent (ramp 0..3 over phi in [0, 0.06], k_lower = 1,
+    k_upper_on = 3), u_r = 2.4 (sigma^-1 = 0.048), driven by a held error that moves phi
+    from 0.01 up to 0.04 with k_lower and back with k_upper. Each cycle returns to the same
+    phase and loses ``(1/k_lower - 1/k_upper) int_0.01^0.04 (u_r - sigma) ds = 0.023`` of
+    supply, so ``int v e`` -> -infinity: no storage bounded below exists. Asserted: after 10
+    and 20 cycles the supply is -0.23 and -0.46 to 1 % (measured -0.2285/-0.457 at dt = 1e-4,
+    -0.22985/-0.4597 at 1e-5), and the phase is back at 0.01 to 1e-9."""
+    pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0, u_max=3.0,
+               phi0=0.01)
+    gain = th.cycle_gain(pol, 0, 2.4, 0.01, 0.04)
+    assert gain == pytest.approx(0.023, rel=1e-12)
+    cyc = th.cycle_error(1.0, 3.0, 1.0, 0.03, dt)
+    phi, supply = th.open_loop_supply(pol, np.tile(cyc, 20), 2.4, dt)
+    n = cyc.size
+    assert abs(phi[10 * n, 0] - 0.01) < 1e-9 and abs(phi[-1, 0] - 0.01) < 1e-9
+    assert phi.max() == pytest.approx(0.04, abs=1e-9)
+    assert supply[10 * n] == pytest.approx(-10 * gain, rel=0.01)
+    assert supply[-1] == pytest.approx(-20 * gain, rel=0.01)
+
+
+@pytest.mark.parametrize("overrides, reference", [
+    ({"u_min": 0.5}, None),                               # U_n > 0: sigma(0) = 0.5
+    ({"phi_n": -0.03, "phi_p": 0.03}, None),              # phi_n != 0: sigma(0) = 1.5
+    ({"u_min": -1.0, "phi_n": -0.02, "phi_p": 0.04},      # U_n < 0, a share u_ri <= 0 (A.19)
+     ((0.0, 12.0), (0.2, -5.0))),
+])
+def test_theorem2_corrected_argument_needs_no_sigma_origin(overrides, reference):
+    """The corrected ``u~`` needs only ``sigma`` non-decreasing and ``u_ri`` in [U_n, U_p], not
+    ``sigma_c(0) = 0`` or ``U_n <= 0``. Shifted ASSC presets on Condition 1 (dt = 1e-4):
+    ``V_ui >= 0`` and ``V_ci >= 0`` (to -1e-12), (A.38) excess ``<= C_u`` (measured 0.155/1.5,
+    0.037/0.9, 0.020/1.6), while the printed ``u~`` still gives ``V_ui < -0.3`` (measured
+    -0.403, -0.631, -1.52). The constructor warns (SigmaOriginWarning)."""
+    kw = dict(overrides)
+    if reference is not None:
+        kw["reference"] = reference
+    with pytest.warns(SigmaOriginWarning):
+        traj, pol, ph, st = run_paper("ASSC", 1e-4, **kw)
+    vu = th.theorem2_vu(traj, pol, phases=ph)
+    assert vu.min() >= -1e-12
+    rep = th.theorem2_excess(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.storage_min >= -1e-12
+    assert 0.0 < rep.largest_rise <= th.theorem2_cu(pol)
+    assert th.theorem2_vu(traj, pol, "printed", phases=ph).min() < -0.3
+    if reference is not None:
+        assert rep.segments[1].u_share[0] == pytest.approx(-0.5)  # the (A.19) branch
+
+
+# ====================================================================== Theorem 3
+@pytest.mark.parametrize("dt, rise", [(1e-4, 1.446e-4), (1e-5, 1.446e-5)])
+def test_theorem3_clamped_integrator_storage(dt, rise):
+    """Clamped integral controller (11) (anti_windup=True, the preset) on Condition 1 with
+    ``V_c = sum (phi_i - u_ri)^2 / (2 K_i)``: the defect rises by 1.446e-4 (dt = 1e-4) and
+    1.446e-5 (1e-5), asserted to 3 % and below the sampling remainder; ``V_c`` equals the
+    closed form ``sum (phi - u_ri)^2 / (2 K)`` to 1e-12 (phases stay in [U_n, U_p])."""
+    traj, pol, ph, st = run_paper("Integral", dt)
+    rep = th.theorem3_defect(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.largest_rise == pytest.approx(rise, rel=0.03)
+    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    s0 = rep.segments[0]
+    direct = ((ph[s0.start:s0.stop + 1] - s0.u_share) ** 2 / (2 * pol.gains)).sum(axis=1)
+    assert np.allclose(s0.storage, direct, rtol=0, atol=1e-12)
+
+
+def test_theorem3_a40_fails_under_saturation():
+    """(A.40) ``(sum u_pi - u_r)^2 / (2 K_s)``: its derivative is ``(K_free / K_s) v e``, not
+    ``v e``, while agents sit at a bound. On Condition 1 the first segment saturates (agents at
+    U_p = 3 while y_r = 28) and the A.40 defect rises by 1.726 (dt = 1e-4) and 1.737 (1e-5):
+    O(1), not O(dt) (asserted: both > 1.5, ratio < 1.2), while the clamped storage rises by
+    1.4e-4 / 1.4e-5. Without saturation (y_r = 5: no agent reaches a bound) A.40 is fine:
+    rise < 1e-4 (measured 1.8e-5)."""
+    rises = []
+    for dt in (1e-4, 1e-5):
+        traj, pol, ph, st = run_paper("Integral", dt)
+        assert np.any(ph[1:2000] >= 3.0)  # saturation is active in the first segment
+        rises.append(th.theorem3_defect(traj, PLANT, pol, "a40", states=st,
+                                        phases=ph).largest_rise)
+    assert min(rises) > 1.5 and rises[0] / rises[1] < 1.2
+    traj, pol, ph, st = run_paper("Integral", 1e-4, reference=5.0)
+    assert ph.max() < 3.0 and ph[1:].min() > 0.0  # no agent at a bound
+    assert th.theorem3_defect(traj, PLANT, pol, "a40", states=st, phases=ph).largest_rise < 1e-4
+
+
+def test_theorem3_free_integrator_with_clipped_output():
+    """anti_windup=False: ``phi`` integrates freely and only ``u = sat(phi)`` is clipped.
+    The sector storage ``int_{u_ri}^phi (sat(s) - u_ri) / K ds`` still works: rise 1.515e-4 at
+    dt = 1e-4 (asserted to 3 %, and below the sampling remainder: the step is passive because
+    ``sat`` is non-decreasing), while phases leave [U_n, U_p] (asserted max phi > 3.1)."""
+    traj, pol, ph, st = run_paper("Integral", 1e-4, anti_windup=False)
+    assert ph.max() > 3.1
+    rep = th.theorem3_defect(traj, PLANT, pol, states=st, phases=ph)
+    assert rep.largest_rise == pytest.approx(1.515e-4, rel=0.03)
+    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+
+
+# ====================================================================== random plants
+CASES = th.random_cases(2024, 14)
+
+
+@cache
+def run_case(j: int, policy: str, dt: float, t_final: float):
+    c = CASES[j]
+    pol = {"ASC": c.asc, "ASSC": c.assc, "Integral": c.integral}[policy]()
+    traj = bcast_env.rollout(bcast_env.parallel_env(**c.env_kwargs(dt, t_final)), pol)
+    return traj, pol, th.trajectory_phases(traj, pol), th.error_states(traj, c.plant)
+
+
+def dt_tolerance(states, plant, dt):
+    """``dt max|v| TV(c x)``: first order in dt (TV of the state part of e converges)."""
+    cx = states.x_start @ plant.c
+    return dt * float(np.max(np.abs(states.v))) * float(np.abs(np.diff(cx)).sum())
+
+
+def test_random_cases_are_spr_and_inside_assumption_3():
+    """14 seeded cases (bcast_env.theory.random_cases(2024, 14)): orders 1-3, 7 with d > 0,
+    m in 2..12, u_r strictly inside [m U_n, m U_p], gains satisfying (9)."""
+    assert {c.plant.n_states for c in CASES} == {1, 2, 3}
+    assert sum(c.plant.d > 0 for c in CASES) == 7
+    for c in CASES:
+        assert bcast_env.check_spr(c.plant).is_spr
+        assert 2 <= c.n_agents <= 12
+        assert c.u_min.sum() < c.u_r < c.u_max.sum()
+        g = c.gains
+        assert np.all(g["k_lower"] > 0) and np.all(g["k_upper_on"] >= g["k_lower"])
+        assert np.all(g["k_upper_off"] >= g["k_lower"])
+
+
+@pytest.mark.parametrize("j", range(len(CASES)))
+def test_random_case_theorems(j):
+    """dt = 1e-4 s, 0.2 s, constant y_r = G(0) u_r, no faults. Tolerance ``tol = dt max|v|
+    TV(c x)`` (first order in dt).
+
+    * Theorem 1 (ASC, A.3): the defect rises by no more than the sampling remainder (exact),
+      and ``D - F`` by at most ``tol``, where ``F`` (:func:`theory.sampled_feedthrough`) is 0 for
+      d = 0 and, for d > 0, the term of the one-step-old feedthrough in the broadcast e;
+      the same for ``W - F`` (``W = x'Px/2 + V_c``), and ``V_c >= 0``.
+      Measured rise(D - F) / tol <= 0.46.
+    * Theorem 2 (ASSC): corrected ``V_ui >= 0``, ``V_ci >= 0`` (to -1e-12), (A.38) excess
+      ``<= C_u`` (largest measured excess / C_u: 0.088, case 4: 0.175 / 2.0).
+    * Theorem 3 (clamped integral, gains 5 k_lower): rise <= sampling remainder and <= tol.
+    """
+    c = CASES[j]
+    dt, tf = 1e-4, 0.2
+    traj, pol, ph, st = run_case(j, "ASC", dt, tf)
+    tol = dt_tolerance(st, c.plant, dt)
+    rep = th.theorem1_defect(traj, c.plant, pol, states=st, phases=ph)
+    F = th.sampled_feedthrough(traj, c.plant)
+    assert rep.storage_min >= 0.0
+    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rises_minus(rep, F) <= tol
+    w = th.theorem1_total_storage(traj, c.plant, pol, states=st, phases=ph)
+    assert rises_minus(w, F) <= tol
+
+    traj, pol, ph, st = run_case(j, "ASSC", dt, tf)
+    assert th.theorem2_vu(traj, pol, phases=ph).min() >= -1e-12
+    ex = th.theorem2_excess(traj, c.plant, pol, states=st, phases=ph)
+    assert ex.storage_min >= -1e-12
+    assert ex.largest_rise <= th.theorem2_cu(pol)
+
+    traj, pol, ph, st = run_case(j, "Integral", dt, tf)
+    rep = th.theorem3_defect(traj, c.plant, pol, states=st, phases=ph)
+    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= dt_tolerance(st, c.plant, dt)
+
+
+# cases with a measurable defect: d = 0 (4, 8, 12), d > 0 (1, 9) for ASC; saturating integral (4)
+@pytest.mark.parametrize("j, policy", [(4, "ASC"), (8, "ASC"), (1, "ASC"), (9, "ASC"),
+                                       (4, "Integral"), (13, "Integral")])
+def test_random_case_defect_is_first_order_in_dt(j, policy):
+    """dt = 1e-4 vs 1e-5 s over 0.1 s: the rise of ``D - F`` shrinks by >= 5 (measured 9.9-10.6).
+    For the d > 0 ASC cases (1, 9) the raw D does *not* shrink (measured 0.065 -> 0.060,
+    0.34 -> 0.37; asserted ratio < 1.5): ASC chatters at ~1/dt and each switch adds
+    ``d dt Delta u_p^2 / 2`` through the one-step-old feedthrough of the broadcast e."""
+    r = []
+    raw = []
+    for dt in (1e-4, 1e-5):
+        traj, pol, ph, st = run_case(j, policy, dt, 0.1)
+        plant = CASES[j].plant
+        if policy == "ASC":
+            rep = th.theorem1_defect(traj, plant, pol, states=st, phases=ph)
+        else:
+            rep = th.theorem3_defect(traj, plant, pol, states=st, phases=ph)
+        r.append(rises_minus(rep, th.sampled_feedthrough(traj, plant)))
+        raw.append(rep.largest_rise)
+    assert r[0] / r[1] >= 5.0
+    if policy == "ASC" and CASES[j].plant.d > 0:
+        assert raw[0] / raw[1] < 1.5 and raw[1] > 0.05
