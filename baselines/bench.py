@@ -23,12 +23,13 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any, Sequence
+from typing import Any
 
 from baselines import suite
 
-__all__ = ["main", "run_suite", "format_tables"]
+__all__ = ["format_tables", "main", "run_suite"]
 
 
 def _fmt(x: Any, spec: str = ".3g") -> str:
@@ -66,8 +67,8 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
     lines = []
     if runs:
         lines += [
-            "| scenario | policy | m | IAE | max abs e | overshoot % | settling s | ripple |"
-            " recovery s | on / mod / off | cost | gap static | gap duty |",
+            ("| scenario | policy | m | IAE | max abs e | overshoot % | settling s | ripple |"
+             " recovery s | on / mod / off | cost | gap static | gap duty |"),
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in runs:
@@ -86,15 +87,16 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
                 f"{len(roles['off'])} | {last['running_cost']:.2f} | {gap} | "
                 f"{_pct(last['time_sharing_gap'])} |"
             )
-        lines += ["", "Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
-                  " settling (2 %), ripple (peak to peak over the last quarter), roles and running"
-                  " cost (cost/s) of the last segment; recovery = the slowest over the faults (5 ms"
-                  " mean of e back within 2 %; - if it never is); gap static = cost above the cheapest static split"
-                  " (MILP; * = time limit hit, best split found), gap duty = above the cheapest"
-                  " time-sharing schedule (LP relaxation).", ""]
+        lines += ["", ("Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
+                       " settling (2 %), ripple (peak to peak over the last quarter), roles and"
+                       " running cost (cost/s) of the last segment; recovery = the slowest over the"
+                       " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="
+                       " cost above the cheapest static split (MILP; * = time limit hit, best split"
+                       " found), gap duty = above the cheapest time-sharing schedule (LP"
+                       " relaxation)."), ""]
         small = [r for r in runs if r["n_agents"] <= 10]
-        lines += ["| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) |"
-                  " oracle active |", "|---|---|---|---|---|---|---|---|"]
+        lines += [("| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) |"
+                   " oracle active |"), "|---|---|---|---|---|---|---|---|"]
         for r in small:
             for s in r["metrics"]["segments"]:
                 ro = s["roles"]
@@ -141,7 +143,7 @@ def run_suite(
     tasks: list[tuple[Any, tuple]] = []
     if suite.STEP_SIZE_STUDY in scenarios:
         for p in policies:
-            if p in ("asc", "assc"):
+            if p in suite.STUDY_POLICIES:
                 tasks.append((_task_study, (p, seed)))
     for s in scenarios:
         if s == suite.STEP_SIZE_STUDY:
@@ -170,9 +172,8 @@ def run_suite(
 
 def write_figures(records: Sequence[dict[str, Any]], out: str) -> list[str]:
     """Write every figure the records allow; return the paths written."""
-    from bcast_env.plotting import plot_paper_figure, save_figure
-
     from baselines import figures
+    from bcast_env.plotting import plot_paper_figure, save_figure
 
     written = []
     for r in records:
@@ -228,7 +229,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():
             print(f"  {name:24s} {sc.description}")
-        print(f"  {suite.STEP_SIZE_STUDY:24s} ASC and ASSC ripple against dt = 1e-3 .. 1e-6 s")
+        print(f"  {suite.STEP_SIZE_STUDY:24s} steady ripple against dt = 1e-3 .. 1e-6 s"
+              f" ({', '.join(suite.STUDY_POLICIES)})")
         print("policies:")
         for name, fn in suite.POLICIES.items():
             print(f"  {name:24s} {fn.__qualname__}()")

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-__all__ = ["new_figure", "plot_step_size_study", "plot_roles", "plot_many_agents", "plot_oracle_gap",
-           "POLICY_COLORS"]
+__all__ = [
+    "POLICY_COLORS",
+    "new_figure",
+    "plot_many_agents",
+    "plot_oracle_gap",
+    "plot_roles",
+    "plot_step_size_study",
+]
 
 POLICY_COLORS = {"integral": "C2", "integral_free": "C4", "asc": "C0", "assc": "C1",
                  "stochastic": "C3"}
@@ -42,6 +49,8 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
         fine = (dts <= 1e-4 + 1e-15) & (rip > 0)
         if policy == "asc" and fine.sum() >= 2:
             label += f" (slope {slope(dts[fine], rip[fine]):.2f} for dt <= 1e-4 s)"
+        if np.any(rip <= 1e-12):
+            label += " (0 drawn at 1e-12)"
         ax.loglog(dts, np.maximum(rip, 1e-12), "o-", color=POLICY_COLORS.get(policy), label=label)
     ax.axvline(1e-4, color="0.6", ls=":", lw=1)
     ax.text(1e-4, ax.get_ylim()[1], " paper's dt", va="top", fontsize=8, color="0.4")

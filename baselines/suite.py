@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,14 +21,16 @@ from bcast_env.policies import ASC, ASSC, BroadcastPolicy, Integral, StochasticO
 from bcast_env.rollout import Trajectory
 
 __all__ = [
+    "PAPER_FIGURES",
     "POLICIES",
     "SCENARIOS",
-    "PAPER_FIGURES",
-    "STEP_SIZE_STUDY",
+    "SMOOTH_STEP_SIZES",
     "STEP_SIZES",
+    "STEP_SIZE_STUDY",
+    "STUDY_POLICIES",
+    "evaluate",
     "make_policy",
     "run_scenario",
-    "evaluate",
     "step_size_study",
 ]
 
@@ -93,6 +96,16 @@ PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
 STEP_SIZE_STUDY = "step_size_study"
 #: Step sizes (s) of the study.
 STEP_SIZES = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
+#: A shorter sweep for the integral controllers, which have no chatter to resolve (their ripple
+#: is at rounding level at every ``dt``; the full sweep would cost 15 s of CPU each).
+SMOOTH_STEP_SIZES = (1e-3, 1e-4, 1e-5)
+#: Policies in the study and their step sizes.
+STUDY_POLICIES: dict[str, tuple[float, ...]] = {
+    "asc": STEP_SIZES,
+    "assc": STEP_SIZES,
+    "integral": SMOOTH_STEP_SIZES,
+    "integral_free": SMOOTH_STEP_SIZES,
+}
 
 
 #: Prefix of a policy name that loads a ``bcast-train`` run directory: ``"model:runs/gains"``.
@@ -212,14 +225,26 @@ def run_scenario(scenario: str, policy: str, seed: int = 0,
 
 
 def step_size_study(policy: str, seed: int = 0,
-                    step_sizes: tuple[float, ...] = STEP_SIZES) -> list[dict[str, Any]]:
+                    step_sizes: tuple[float, ...] | None = None) -> list[dict[str, Any]]:
     """Steady-state output ripple against ``dt`` for one policy.
 
     Each ``dt`` starts from the same steady state (plant state and phases at the end of
     ``long_condition_1`` run at ``dt = 1e-4``, ``y_r = 10``), runs ``max(0.06 s, 400 dt)``
     and measures the ripple (peak-to-peak of ``y``) over the last third, after the
     transient from the change of step size has died out (the plant's time constant is 20 ms).
+    ``step_sizes`` defaults to the policy's entry of :data:`STUDY_POLICIES` (else
+    :data:`STEP_SIZES`).
+
+    What it shows, measured with the policies acting on the latest error (``u_k`` from
+    ``phi_{k+1}``): ASC's chatter is first order in ``dt``, ripple 0.669, 0.201, 0.0751,
+    0.027, 0.0113, 0.0038, 0.0013 for ``dt`` = 1e-3 ... 1e-6 s (ripple / dt = 670 ... 1270)
+    and mean ``|e|`` / dt = 108 ... 129 throughout; ASSC settles on the ramp (ripple 3e-8,
+    float32 rounding) and the integral controllers on an equilibrium (ripple <= 7e-9) at every
+    ``dt``. The ordering matters here: reading ``u_k = sigma(phi_k)`` (one sample of extra
+    loop delay) gave ASC ripples 3.4, 0.32 and 0.046 at 1e-3, 1e-4 and 1e-5 s.
     """
+    if step_sizes is None:
+        step_sizes = STUDY_POLICIES.get(policy, STEP_SIZES)
     warm_env = bcast_env.parallel_env(**bcast_env.scenarios.long_condition_1())
     warm = make_policy(policy, warm_env)
     bcast_env.rollout(warm_env, warm, seed=seed)

@@ -12,7 +12,7 @@ from bcast_env.policies import StochasticOnOff
 
 pytest.importorskip("matplotlib")
 pytest.importorskip("tqdm")
-from baselines import bench, suite  # noqa: E402
+from baselines import bench, suite
 
 
 def test_cli_reduced_suite_writes_json_table_and_figures(tmp_path, capsys):
@@ -62,16 +62,31 @@ def test_cli_list_and_bad_names(capsys):
 
 def test_module_entry_point_lists():
     res = subprocess.run([sys.executable, "-m", "baselines.bench", "--list"], capture_output=True,
-                         text=True, timeout=60)
+                         text=True, timeout=60, check=False)
     assert res.returncode == 0 and "step_size_study" in res.stdout
 
 
 def test_step_size_study_ripple_shrinks_with_dt_for_asc():
+    """ASC's chatter is first order in dt (policies act on the latest error): measured ripple
+    0.669, 0.0751, 0.0113 and mean |e| 0.121, 0.0122, 0.00122 at dt = 1e-3, 1e-4, 1e-5 s (the
+    old ordering, u_k = sigma(phi_k), gave ripples 3.37, 0.316, 0.0457)."""
     recs = suite.step_size_study("asc", step_sizes=(1e-3, 1e-4, 1e-5))
-    ripple = [r["metrics"]["ripple"] for r in recs]
-    assert ripple[0] > 3 * ripple[1] > 9 * ripple[2]  # measured 3.4, 0.32, 0.046
+    ripple = np.array([r["metrics"]["ripple"] for r in recs])
+    mean_e = np.array([r["metrics"]["mean_abs_error_steady"] for r in recs])
+    assert ripple[0] > 3 * ripple[1] > 9 * ripple[2]
+    dts = np.array([1e-3, 1e-4, 1e-5])
+    assert np.all((ripple / dts > 500) & (ripple / dts < 1700)), ripple / dts  # 669, 751, 1130
+    np.testing.assert_allclose(mean_e / dts, 121.0, rtol=0.15)  # 121, 122, 122
     assc = suite.step_size_study("assc", step_sizes=(1e-4,))
     assert assc[0]["metrics"]["ripple"] < 1e-4 * ripple[1]
+
+
+@pytest.mark.parametrize("policy", ["integral", "integral_free"])
+def test_step_size_study_integral_variants_do_not_chatter(policy):
+    recs = suite.step_size_study(policy)  # its short sweep, suite.STUDY_POLICIES
+    assert [r["dt"] for r in recs] == list(suite.SMOOTH_STEP_SIZES)
+    for r in recs:  # measured <= 7e-9 (rounding level) at every dt
+        assert r["metrics"]["ripple"] < 1e-7 and sum(r["metrics"]["starts_stops_steady"]) == 0
 
 
 def test_stochastic_controller_is_seeded():

@@ -106,10 +106,10 @@ class Integral(BroadcastPolicy):
         (:func:`paper_spread`).
         """
         n_agents = check_count("n_agents", n_agents)
-        kw: dict[str, Any] = dict(
-            gains=5.0 * (2.0 - 0.2 * paper_spread(n_agents)), n_agents=n_agents, u_min=0.0,
-            u_max=3.0, dt=dt,
-        )
+        kw: dict[str, Any] = {
+            "gains": 5.0 * (2.0 - 0.2 * paper_spread(n_agents)),  # Section IV.B
+            "n_agents": n_agents, "u_min": 0.0, "u_max": 3.0, "dt": dt,
+        }
         kw.update(overrides)
         return cls(**kw)
 

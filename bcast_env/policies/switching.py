@@ -79,15 +79,15 @@ class _PhaseSwitching(BroadcastPolicy):
         n_agents = check_count("n_agents", n_agents)
         s = paper_spread(n_agents)
         k_lower = 5.0 * (2.0 - 0.2 * s)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
-        return dict(
-            k_lower=k_lower,
-            k_upper_on=k_lower * (1.0 + 0.2 * s),  # (16): phi_i > 0 and e < 0
-            k_upper_off=k_lower,  # (16): phi_i <= 0 and e >= 0
-            n_agents=n_agents,
-            u_min=0.0,
-            u_max=3.0,
-            phi0=0.0,
-        )
+        return {
+            "k_lower": k_lower,
+            "k_upper_on": k_lower * (1.0 + 0.2 * s),  # (16): phi_i > 0 and e < 0
+            "k_upper_off": k_lower,  # (16): phi_i <= 0 and e >= 0
+            "n_agents": n_agents,
+            "u_min": 0.0,
+            "u_max": 3.0,
+            "phi0": 0.0,
+        }
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m)."""
