@@ -7,15 +7,15 @@ import csv
 import json
 import os
 import warnings
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 import bcast_env
-from bcast_env.costs import CostModel
-
 from baselines import suite
-from baselines.gains.models import _load_config, load_policy, random_policy
+from baselines.gains.models import load_config, load_policy, random_policy, write_atomic
+from bcast_env.costs import CostModel
 
 __all__ = ["EVAL_SCENARIOS", "evaluate_runs", "plot_learning_curves", "read_monitor"]
 
@@ -28,12 +28,19 @@ EVAL_SCENARIOS = ("paper_condition_1", "smooth_reference", "multiple_faults", "p
 
 def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
     """``(timesteps, episode_return)`` from a run's ``monitor.csv`` (one row per agent
-    episode; timesteps are cumulative agent decisions)."""
-    with open(os.path.join(run_dir, "monitor.csv")) as fh:
+    episode; timesteps are cumulative agent decisions). ``ValueError`` names the file and the
+    line of a malformed row."""
+    file = os.path.join(run_dir, "monitor.csv")
+    with open(file, newline="") as fh:
         rows = list(csv.reader(fh))[2:]  # a JSON header line, then the column names
-    r = np.array([float(x[0]) for x in rows])
-    steps = np.cumsum([float(x[1]) for x in rows])
-    return steps, r
+    r, n = np.empty(len(rows)), np.empty(len(rows))
+    for i, row in enumerate(rows):
+        try:
+            r[i], n[i] = float(row[0]), float(row[1])
+        except (IndexError, ValueError):
+            raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got "
+                             f"{row[:3]!r}") from None
+    return np.cumsum(n), r
 
 
 def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
@@ -50,7 +57,7 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
             continue
         w = max(1, min(window, r.size))
         avg = np.convolve(r, np.ones(w) / w, mode="valid")
-        cfg = _load_config(run)
+        cfg = load_config(run)
         kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
         ax.plot(steps[w - 1 :], avg, label=f"{os.path.basename(run.rstrip('/'))} ({kind})")
     ax.set_xlabel("training timesteps (agent decisions)")
@@ -90,7 +97,7 @@ def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
     makers.append(("random gains", lambda env: random_policy(
         seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max)))
     for run in run_dirs:
-        cfg = _load_config(run)
+        cfg = load_config(run)
         label = f"{os.path.basename(run.rstrip('/'))} ({cfg.action})"
         makers.append((label, lambda env, r=run: load_policy(r, env.n_agents, env.u_min,
                                                             env.u_max)))
@@ -99,8 +106,7 @@ def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
         for label, make in makers:
             records.append(_run(scen, label, make, seed))
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "evaluation.json"), "w") as fh:
-        json.dump(records, fh, indent=1)
+    write_atomic(os.path.join(out, "evaluation.json"), json.dumps(records, indent=1))
     lines = ["| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
              "|---|---|---|---|---|---|---|---|"]
     for r in records:
@@ -115,8 +121,7 @@ def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
                      f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
                      f" {pct(last['time_sharing_gap'])} |")
     table = "\n".join(lines) + "\n"
-    with open(os.path.join(out, "evaluation.md"), "w") as fh:
-        fh.write(table)
+    write_atomic(os.path.join(out, "evaluation.md"), table)
     if run_dirs:
         save_figure(plot_learning_curves(run_dirs), os.path.join(out, "learning_curve.png"))
     return table

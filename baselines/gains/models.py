@@ -4,32 +4,63 @@ loading, and turning a model into a :mod:`bcast_env` policy.
 A run directory holds ``config.json`` (everything needed to rebuild env and policy),
 ``model.zip``, ``monitor.csv`` (episode returns for the learning curve), ``checkpoints/`` and,
 if asked, TensorBoard logs.
+
+Loading a run never unpickles anything. :func:`load_policy` validates ``config.json`` field
+by field (:func:`config_from_json`), rebuilds the actor-critic network from it exactly as
+:func:`_ppo` builds it for training, and reads only the weights from ``model.zip``: the
+``policy.pth`` member (a torch state dict) through ``torch.load(weights_only=True)``, checked
+key by key and shape by shape against the rebuilt network. The rest of an SB3 zip (``data``,
+whose ``":serialized:"`` entries ``PPO.load`` would hand to ``cloudpickle.loads``, the
+optimizer state, ``pytorch_variables.pth``) is never read.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
+import math
 import os
+import re
+import tempfile
 import time
 import warnings
+import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 import bcast_env
-from bcast_env.costs import CostModel
-
-from baselines.gains.controller import HeldInputs, NetworkPolicy, ScheduledGains
+from baselines.gains.controller import (
+    OBS_DIM,
+    HeldInputs,
+    NetworkPolicy,
+    ScheduledGains,
+)
 from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
+from bcast_env.costs import CostModel
 
-__all__ = ["TrainConfig", "train", "load_policy", "random_policy", "policy_from_model",
-           "make_vec_env", "CONFIG_NAME", "MODEL_NAME"]
+__all__ = ["CONFIG_NAME", "MODEL_NAME", "WEIGHTS_NAME", "TrainConfig", "check_config",
+           "config_from_json", "load_config", "load_network", "load_policy", "make_vec_env",
+           "policy_from_model", "random_policy", "train"]
 
 CONFIG_NAME = "config.json"
 MODEL_NAME = "model.zip"
+#: The member of an SB3 ``model.zip`` that holds the policy's state dict (the only one read).
+WEIGHTS_NAME = "policy.pth"
+#: What a run may ask the loader to allocate: hidden layers, their width, the size of
+#: ``policy.pth`` once decompressed, the size of ``config.json``.
+MAX_LAYERS = 8
+MAX_WIDTH = 1024
+MAX_WEIGHTS_BYTES = 128 * 2**20
+MAX_CONFIG_BYTES = 2**20
+#: Keys ``config.json`` must have: they define the network and how it acts. The other
+#: :class:`TrainConfig` fields only matter for training and default when absent.
+POLICY_KEYS = ("action", "switching", "scenarios", "decision_period", "e_scale", "net_arch")
 
 
 @dataclass
@@ -61,10 +92,10 @@ class TrainConfig:
     torch_threads: int = 1  # small networks: one thread is fastest and leaves a core to the env
 
     def env_kwargs(self) -> dict[str, Any]:
-        return dict(scenarios=tuple(self.scenarios), decision_period=self.decision_period,
-                    switching=self.switching, action=self.action, w_track=self.w_track,
-                    w_cost=self.w_cost, w_switch=self.w_switch, e_scale=self.e_scale,
-                    env_overrides=dict(self.env_overrides))
+        return {"scenarios": tuple(self.scenarios), "decision_period": self.decision_period,
+                "switching": self.switching, "action": self.action, "w_track": self.w_track,
+                "w_cost": self.w_cost, "w_switch": self.w_switch, "e_scale": self.e_scale,
+                "env_overrides": dict(self.env_overrides)}
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -72,12 +103,232 @@ class TrainConfig:
         return d
 
 
+class _Bad(Exception):
+    """A field's value is not allowed; the argument says what is."""
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _integer(lo: int, hi: int | None = None):
+    allowed = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
+
+    def check(v: Any) -> int:
+        if not _is_int(v) or v < lo or (hi is not None and v > hi):
+            raise _Bad(allowed)
+        return int(v)
+
+    return check
+
+
+def _number(lo: float | None = None, hi: float | None = None, lo_open: bool = False):
+    if lo is None:
+        allowed = "a finite number"
+    elif hi is None:
+        allowed = f"a finite number {'>' if lo_open else '>='} {lo}"
+    else:
+        allowed = f"a number in [{lo}, {hi}]"
+
+    def check(v: Any) -> float:
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise _Bad(allowed)
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise _Bad(allowed)
+        if hi is not None and v > hi:
+            raise _Bad(allowed)
+        return float(v)
+
+    return check
+
+
+def _choice(*options: str):
+    def check(v: Any) -> str:
+        if not isinstance(v, str) or v not in options:
+            raise _Bad("one of " + ", ".join(repr(o) for o in options))
+        return v
+
+    return check
+
+
+def _scenarios(v: Any) -> tuple[str, ...]:
+    names = sorted(bcast_env.scenarios.SCENARIOS)
+    allowed = f"a non-empty list of scenario names from {names}"
+    if isinstance(v, str) or not isinstance(v, (list, tuple)) or not v or len(v) > 64:
+        raise _Bad(allowed)
+    bad = [s for s in v if not isinstance(s, str) or s not in bcast_env.scenarios.SCENARIOS]
+    if bad:
+        raise _Bad(f"{allowed} (unknown: {bad[:5]})")
+    return tuple(v)
+
+
+def _net_arch(v: Any) -> tuple[int, ...]:
+    allowed = (f"a list of at most {MAX_LAYERS} hidden-layer widths, integers in "
+               f"[1, {MAX_WIDTH}]")
+    if (isinstance(v, str) or not isinstance(v, (list, tuple)) or len(v) > MAX_LAYERS
+            or not all(_is_int(w) and 1 <= w <= MAX_WIDTH for w in v)):
+        raise _Bad(allowed)
+    return tuple(int(w) for w in v)
+
+
+def _overrides(v: Any) -> dict:
+    if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
+        raise _Bad("an object of scenario keyword arguments (string keys)")
+    return dict(v)
+
+
+#: How every :class:`TrainConfig` field is checked (and normalised).
+_CHECKS: dict[str, Any] = {
+    "action": _choice("gains", "inputs"),
+    "switching": _choice("asc", "assc"),
+    "scenarios": _scenarios,
+    "decision_period": _integer(1),
+    "w_track": _number(0.0),
+    "w_cost": _number(0.0),
+    "w_switch": _number(0.0),
+    "e_scale": _number(0.0, lo_open=True),
+    "env_overrides": _overrides,
+    "total_timesteps": _integer(1),
+    "seed": _integer(0, 2**32 - 1),  # what numpy's global seeding (SB3 set_random_seed) takes
+    "n_envs": _integer(1),
+    "n_steps": _integer(1),
+    "batch_size": _integer(1),
+    "n_epochs": _integer(1),
+    "learning_rate": _number(0.0, lo_open=True),
+    "gamma": _number(0.0, 1.0),
+    "ent_coef": _number(0.0),
+    "net_arch": _net_arch,
+    "log_std_init": _number(),
+    "checkpoint_every": _integer(1),
+    "torch_threads": _integer(1),
+}
+assert set(_CHECKS) == {f.name for f in dataclasses.fields(TrainConfig)}
+
+
+def _scenario_agents(cfg: TrainConfig, where: str) -> int:
+    """The (common) number of agents of ``cfg.scenarios`` with ``cfg.env_overrides``."""
+    import inspect
+
+    env_keys = set(inspect.signature(bcast_env.BroadcastTrackingEnv.__init__).parameters) - {
+        "self", "render_mode"}
+    counts = {}
+    for name in cfg.scenarios:
+        fn = bcast_env.scenarios.SCENARIOS[name]
+        own = {k for k, v in inspect.signature(fn).parameters.items()
+               if v.kind not in (v.VAR_KEYWORD, v.VAR_POSITIONAL)}
+        bad = sorted(set(cfg.env_overrides) - env_keys - own)
+        if bad:
+            raise ValueError(f"{where}: env_overrides {bad} are not accepted by scenario "
+                             f"{name!r}; allowed: {sorted(env_keys | own)}")
+        try:
+            counts[name] = int(bcast_env.scenarios.SCENARIOS[name](**cfg.env_overrides)["n_agents"])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"{where}: env_overrides {cfg.env_overrides!r} are not accepted by "
+                             f"scenario {name!r}: {exc}") from None
+    if len(set(counts.values())) > 1:
+        raise ValueError(f"{where}: scenarios must all have the same number of agents, got "
+                         f"{counts}")
+    return next(iter(counts.values()))
+
+
+def _checked_fields(data: dict[str, Any], where: str) -> dict[str, Any]:
+    unknown = sorted(str(k) for k in data if k not in _CHECKS)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(_CHECKS)}")
+    out = {}
+    for key, value in data.items():
+        try:
+            out[key] = _CHECKS[key](value)
+        except _Bad as bad:
+            raise ValueError(f"{where}: {key} must be {bad}, got {value!r}") from None
+    return out
+
+
+def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
+    """A :class:`TrainConfig` from the parsed ``config.json`` ``data``, checked strictly:
+    an object with known keys only (:data:`POLICY_KEYS` required, the others default), each
+    value of its field's type and range. ``ValueError`` names ``where``, the key and the
+    value otherwise."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: must be a JSON object of TrainConfig fields, got "  # noqa: TRY004
+                         f"{type(data).__name__}")
+    missing = [k for k in POLICY_KEYS if k not in data]
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
+    cfg = TrainConfig(**_checked_fields(data, where))
+    _scenario_agents(cfg, where)
+    return cfg
+
+
+def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
+    """``cfg`` with every field checked as in :func:`config_from_json` (normalised copy)."""
+    out = TrainConfig(**_checked_fields(
+        {f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where))
+    _scenario_agents(out, where)
+    return out
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise ValueError(f"duplicate key(s) {dup}")
+    return dict(pairs)
+
+
+def load_config(path: str) -> TrainConfig:
+    """The checked :class:`TrainConfig` of run directory ``path`` (its ``config.json``)."""
+    file = os.path.join(path, CONFIG_NAME)
+    if not os.path.isfile(file):
+        raise FileNotFoundError(f"no {CONFIG_NAME} in {path!r} (a bcast-train run directory)")
+    with open(file, "rb") as fh:
+        raw = fh.read(MAX_CONFIG_BYTES + 1)
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ValueError(f"{file}: larger than {MAX_CONFIG_BYTES} bytes; not a bcast-train config")
+    try:
+        data = json.loads(raw.decode("utf-8"), object_pairs_hook=_no_duplicates)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise ValueError(f"{file}: not valid JSON ({exc})") from None
+    return config_from_json(data, file)
+
+
+_load_config = load_config  # the name evaluate.py has used
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and
+    ``os.replace``: readers see the old file or the whole new one, never a partial one."""
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        _chmod_default(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _chmod_default(path: str) -> None:
+    """The mode ``open()`` would have given (mkstemp makes 0600 files)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
+def _json_text(obj: Any) -> str:
+    return json.dumps(obj, indent=1, allow_nan=False)
+
+
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
     """SuperSuit route: every agent of every env copy is one SB3 sub-environment sharing one
     policy. Time-limit endings carry ``TimeLimit.truncated`` and ``terminal_observation``,
     so SB3 bootstraps them instead of treating them as terminal."""
     import supersuit as ss
-    from stable_baselines3.common.vec_env import VecMonitor
 
     par = GainActionEnv(**cfg.env_kwargs())
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
@@ -87,6 +338,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
     return venv, par
 
 
+def _policy_kwargs(cfg: TrainConfig) -> dict[str, Any]:
+    """The network's keywords, shared by training (:func:`_ppo`) and loading."""
+    return {"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init}
+
+
 def _ppo(cfg: TrainConfig, venv, tensorboard: str | None = None):
     import torch
     from stable_baselines3 import PPO
@@ -94,7 +350,7 @@ def _ppo(cfg: TrainConfig, venv, tensorboard: str | None = None):
     torch.set_num_threads(cfg.torch_threads)
     return PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
                n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
-               ent_coef=cfg.ent_coef, policy_kwargs=dict(net_arch=list(cfg.net_arch), log_std_init=cfg.log_std_init),
+               ent_coef=cfg.ent_coef, policy_kwargs=_policy_kwargs(cfg),
                tensorboard_log=tensorboard, verbose=0, device="cpu")
 
 
@@ -107,10 +363,10 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
     from stable_baselines3.common.vec_env import VecMonitor
     from tqdm.auto import tqdm
 
+    cfg = check_config(cfg)
     warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, CONFIG_NAME), "w") as fh:
-        json.dump(cfg.to_json(), fh, indent=1)
+    write_atomic(os.path.join(out, CONFIG_NAME), _json_text(cfg.to_json()))
     set_random_seed(cfg.seed)
     venv, par = make_vec_env(cfg)
     venv = VecMonitor(venv, filename=os.path.join(out, "monitor.csv"))
@@ -135,15 +391,23 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
     start = time.perf_counter()
     model.learn(total_timesteps=cfg.total_timesteps, callback=[Bar(), ckpt])
     wall = time.perf_counter() - start
-    model.save(os.path.join(out, MODEL_NAME))
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{MODEL_NAME}.", suffix=".zip")
+    os.close(fd)
+    try:
+        model.save(tmp)
+        _chmod_default(tmp)
+        os.replace(tmp, os.path.join(out, MODEL_NAME))
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     venv.close()
     m = par.base.n_agents
     physics_steps = model.num_timesteps / m * cfg.decision_period
     summary = {"wall_time_s": wall, "timesteps": int(model.num_timesteps), "n_agents": m,
                "physics_steps_per_s": physics_steps / wall,
                "decisions_per_s": model.num_timesteps / wall}
-    with open(os.path.join(out, "summary.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
+    write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
     return summary
 
 
@@ -164,23 +428,122 @@ def policy_from_model(model: Any, cfg: TrainConfig, n_agents: int | None = None,
                          cfg.e_scale)
 
 
-def _load_config(path: str) -> TrainConfig:
-    with open(os.path.join(path, CONFIG_NAME)) as fh:
-        data = json.load(fh)
-    return TrainConfig(**data)
+def _build_network(cfg: TrainConfig):
+    """The untrained actor-critic of ``cfg``: the class, spaces and keywords :func:`_ppo` gives
+    SB3 (``MlpPolicy`` on the gain env's observation and action spaces), without an env."""
+    import gymnasium
+    import torch
+    from stable_baselines3 import PPO
+
+    adim = ScheduledGains.action_dim if cfg.action == "gains" else HeldInputs.action_dim
+    obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+    act_space = gymnasium.spaces.Box(-1.0, 1.0, (adim,), np.float32)
+    with torch.random.fork_rng(devices=[]):  # the initial weights are overwritten: leave the
+        net = PPO.policy_aliases["MlpPolicy"](  # caller's torch random state alone
+            obs_space, act_space, lambda _: 0.0, use_sde=False, **_policy_kwargs(cfg))
+    net.set_training_mode(False)
+    return net
+
+
+def _refusal(exc: BaseException) -> str:
+    """The line of a ``torch.load`` error that says what was refused."""
+    text = str(exc)
+    m = re.search(r"WeightsUnpickler error: (.*?\.)(\s|$)", text)
+    return m.group(1) if m else (text.strip().splitlines() or [type(exc).__name__])[0][:300]
+
+
+def _read_weights(file: str) -> dict[str, Any]:
+    """The state dict in ``file``'s ``policy.pth``, read with ``weights_only=True``."""
+    import torch
+
+    try:
+        zf = zipfile.ZipFile(file)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ValueError(f"{file}: not a readable zip archive ({exc})") from None
+    with zf:
+        try:
+            info = zf.getinfo(WEIGHTS_NAME)
+        except KeyError:
+            raise ValueError(f"{file}: no {WEIGHTS_NAME} in the archive (an SB3 model.zip has "
+                             f"one); members: {zf.namelist()[:20]}") from None
+        if info.file_size > MAX_WEIGHTS_BYTES:
+            raise ValueError(f"{file}: {WEIGHTS_NAME} is {info.file_size} bytes, more than "
+                             f"{MAX_WEIGHTS_BYTES}")
+        try:
+            with zf.open(info) as fh:
+                raw = fh.read(MAX_WEIGHTS_BYTES + 1)
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+            raise ValueError(f"{file}: {WEIGHTS_NAME} cannot be read ({exc})") from None
+    if len(raw) > MAX_WEIGHTS_BYTES:
+        raise ValueError(f"{file}: {WEIGHTS_NAME} is more than {MAX_WEIGHTS_BYTES} bytes")
+    try:
+        state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
+    except Exception as exc:  # noqa: BLE001 - weights_only refusals and corrupt files alike
+        raise ValueError(f"{file}: refused to load {WEIGHTS_NAME}: it is not a plain tensor "
+                         f"state dict (torch.load weights_only=True: {_refusal(exc)})") from None
+    if not isinstance(state, dict):
+        raise ValueError(f"{file}: {WEIGHTS_NAME} holds a {type(state).__name__}, not a state "  # noqa: TRY004
+                         f"dict of tensors")
+    return state
+
+
+def _check_weights(file: str, state: dict[str, Any], expected: dict[str, Any]) -> None:
+    import torch
+
+    not_tensor = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
+    if not_tensor:
+        raise ValueError(f"{file}: {WEIGHTS_NAME} entries {sorted(map(str, not_tensor))[:10]} "
+                         f"are not tensors")
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(str(k) for k in set(state) - set(expected))
+    if missing or unexpected:
+        raise ValueError(f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
+                         f"(net_arch, action): missing keys {missing[:10]}, unexpected keys "
+                         f"{unexpected[:10]}")
+    wrong = [f"{k}: {tuple(state[k].shape)} {state[k].dtype} (expected {tuple(v.shape)} "
+             f"{v.dtype})" for k, v in expected.items()
+             if state[k].shape != v.shape or state[k].dtype != v.dtype
+             or state[k].layout != torch.strided or state[k].is_quantized]
+    if wrong:
+        raise ValueError(f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
+                         f"(net_arch, action): " + "; ".join(wrong[:10]))
+    bad = [k for k, v in state.items() if not bool(torch.isfinite(v).all())]
+    if bad:
+        raise ValueError(f"{file}: {WEIGHTS_NAME} has non-finite weights in {bad[:10]}")
+
+
+def load_network(path: str, cfg: TrainConfig | None = None):
+    """The trained SB3 actor-critic (``ActorCriticPolicy``, eval mode) of run directory
+    ``path``: rebuilt from ``cfg`` (default: the run's checked ``config.json``), weights from
+    ``model.zip``'s ``policy.pth`` (``weights_only=True``); nothing is unpickled. Its
+    ``predict(obs, deterministic=True)`` is what ``PPO.load(...).predict`` returned."""
+    import torch
+
+    file = os.path.join(path, MODEL_NAME)
+    if not os.path.isfile(file):
+        raise FileNotFoundError(f"no {MODEL_NAME} in {path!r} (a bcast-train run directory)")
+    cfg = load_config(path) if cfg is None else cfg
+    state = _read_weights(file)
+    net = _build_network(cfg)
+    _check_weights(file, state, net.state_dict())
+    with torch.no_grad():
+        net.load_state_dict(state, strict=True)
+    return net
 
 
 def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0,
                 u_max: Any = 3.0) -> NetworkPolicy:
     """The policy saved in run directory ``path`` (``config.json`` + ``model.zip``), as a
-    :mod:`bcast_env` policy for :func:`bcast_env.rollout` and ``bcast-bench``."""
-    from stable_baselines3 import PPO
+    :mod:`bcast_env` policy for :func:`bcast_env.rollout` and ``bcast-bench``.
 
+    Safe on untrusted runs: see :func:`load_network` (no unpickling; ``ValueError`` naming
+    the file and what is wrong for a bad config or weights that do not fit it)."""
     if not os.path.isfile(os.path.join(path, MODEL_NAME)):
         raise FileNotFoundError(f"no {MODEL_NAME} in {path!r} (a bcast-train run directory)")
-    cfg = _load_config(path)
-    model = PPO.load(os.path.join(path, MODEL_NAME), device="cpu")
-    return policy_from_model(model, cfg, n_agents, u_min, u_max)
+    cfg = load_config(path)
+    net = load_network(path, cfg)
+    m = n_agents or _scenario_agents(cfg, os.path.join(path, CONFIG_NAME))
+    return policy_from_model(net, cfg, m, u_min, u_max)
 
 
 def random_policy(seed: int = 0, n_agents: int | None = None, u_min: Any = 0.0,

@@ -8,21 +8,108 @@ Examples::
 
 The run directory gets ``config.json``, ``model.zip``, ``monitor.csv``, ``summary.json``,
 ``checkpoints/`` and ``learning_curve.png``. ``bcast-train --evaluate DIR`` (repeatable)
-evaluates saved runs on the held-out scenarios against the paper's controllers and writes
-``evaluation.json`` / ``evaluation.md`` / ``learning_curve.png`` to ``--out``.
+evaluates saved runs on the held-out scenarios (or those of ``--eval-scenario``) against the
+paper's controllers and writes ``evaluation.json`` / ``evaluation.md`` / ``learning_curve.png``
+to ``--out``.
+
+Every argument is checked before anything runs or is written: a bad one ends in a usage
+error (exit code 2) naming the flag, the value and what is allowed. Runs given to
+``--evaluate`` are loaded (config checked, weights checked against it, nothing unpickled)
+before the evaluation starts.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
-from baselines.gains.models import TrainConfig, train
+import bcast_env
+from baselines.gains.models import (
+    CONFIG_NAME,
+    MODEL_NAME,
+    TrainConfig,
+    check_config,
+    train,
+)
 
 __all__ = ["main"]
+
+SEED_MAX = 2**32 - 1  # numpy's global seeding, which SB3's set_random_seed uses
+
+
+def _integer(lo: int, hi: int | None = None):
+    allowed = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return v
+
+    return parse
+
+
+def _weight(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return v
+
+
+def _scenario(text: str) -> str:
+    if text not in bcast_env.scenarios.SCENARIOS:
+        raise argparse.ArgumentTypeError(
+            f"unknown scenario {text!r}; allowed: {', '.join(bcast_env.scenarios.SCENARIOS)}")
+    return text
+
+
+def _check_out(p: argparse.ArgumentParser, out: str) -> None:
+    """``--out`` must be a writable directory or creatable as one."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
+    probe = os.path.abspath(out)
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        p.error(f"--out {out!r} is not writable ({probe!r} does not allow writing); give a "
+                f"writable directory")
+
+
+def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
+    """Every ``--evaluate`` directory is a run whose policy loads."""
+    from baselines.gains.evaluate import read_monitor
+    from baselines.gains.models import load_policy
+
+    for run in runs:
+        if not os.path.isdir(run):
+            p.error(f"--evaluate {run!r} is not a directory; give a bcast-train run directory")
+        missing = [n for n in (CONFIG_NAME, MODEL_NAME) if not os.path.isfile(os.path.join(run, n))]
+        if missing:
+            p.error(f"--evaluate {run!r} is not a bcast-train run (no {' or '.join(missing)})")
+        if not os.path.isfile(os.path.join(run, "monitor.csv")):
+            p.error(f"--evaluate {run!r} has no monitor.csv (needed for the learning curve)")
+        try:
+            load_policy(run)
+            read_monitor(run)
+        except (OSError, ValueError) as exc:
+            p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
+
+
+def _episode_steps(name: str) -> int:
+    cfg = bcast_env.scenarios.SCENARIOS[name]()
+    return max(1, round(cfg["t_final"] / cfg["dt"]))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -31,41 +118,63 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default="runs/gains", help="run directory (default runs/gains)")
     p.add_argument("--action", choices=["gains", "inputs"], default=d.action)
     p.add_argument("--switching", choices=["asc", "assc"], default=d.switching)
-    p.add_argument("--timesteps", type=int, default=d.total_timesteps,
-                   help=f"agent-decision samples (default {d.total_timesteps})")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--decision-period", type=int, default=d.decision_period,
-                   help="physics steps a decision is held")
-    p.add_argument("--w-track", type=float, default=d.w_track)
-    p.add_argument("--w-cost", type=float, default=d.w_cost)
-    p.add_argument("--w-switch", type=float, default=d.w_switch)
-    p.add_argument("--scenario", action="append", help="training scenario (repeatable)")
+    p.add_argument("--timesteps", type=_integer(1), default=d.total_timesteps,
+                   help=f"agent-decision samples, >= 1 (default {d.total_timesteps})")
+    p.add_argument("--seed", type=_integer(0, SEED_MAX), default=d.seed,
+                   help=f"integer in [0, {SEED_MAX}] (default {d.seed})")
+    p.add_argument("--decision-period", type=_integer(1), default=d.decision_period,
+                   help="physics steps a decision is held, >= 1 and at most an episode "
+                        f"(default {d.decision_period})")
+    p.add_argument("--w-track", type=_weight, default=d.w_track, help="finite, >= 0")
+    p.add_argument("--w-cost", type=_weight, default=d.w_cost, help="finite, >= 0")
+    p.add_argument("--w-switch", type=_weight, default=d.w_switch, help="finite, >= 0")
+    p.add_argument("--scenario", action="append", type=_scenario,
+                   help="training scenario (repeatable; a name of bcast_env.scenarios.SCENARIOS)")
     p.add_argument("--tensorboard", default=None, help="TensorBoard log dir (needs tensorboard)")
     p.add_argument("--evaluate", action="append", metavar="RUN_DIR",
                    help="evaluate saved runs instead of training (repeatable)")
+    p.add_argument("--eval-scenario", action="append", type=_scenario, metavar="SCENARIO",
+                   help="with --evaluate: evaluate on these scenarios (repeatable; default the "
+                        "held-out set)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
 
+    _check_out(p, args.out)
     if args.evaluate:
-        from baselines.gains.evaluate import evaluate_runs
+        _check_runs(p, args.evaluate)
+        from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 
         tables = evaluate_runs(args.evaluate, args.out, seed=args.seed,
+                               scenarios=tuple(args.eval_scenario or EVAL_SCENARIOS),
                                progress=not args.no_progress)
         print(tables)
         return 0
-    if args.timesteps < 1:
-        p.error(f"--timesteps must be >= 1, got {args.timesteps}")
+    if args.eval_scenario:
+        p.error("--eval-scenario only applies with --evaluate")
+    scenarios = tuple(args.scenario) if args.scenario else tuple(d.scenarios)
+    agents = {s: bcast_env.scenarios.SCENARIOS[s]()["n_agents"] for s in scenarios}
+    if len(set(agents.values())) > 1:
+        p.error(f"--scenario: the training scenarios must have the same number of agents, got "
+                f"{agents}")
+    shortest = min(scenarios, key=_episode_steps)
+    if args.decision_period > _episode_steps(shortest):
+        p.error(f"--decision-period must be at most the {_episode_steps(shortest)} physics steps "
+                f"of an episode of {shortest!r}, got {args.decision_period}")
     if args.tensorboard:
         import importlib.util
 
         if importlib.util.find_spec("tensorboard") is None:
             p.error("--tensorboard needs the tensorboard package: pip install tensorboard")
-    cfg = TrainConfig(
-        action=args.action, switching=args.switching, total_timesteps=args.timesteps,
-        seed=args.seed, decision_period=args.decision_period, w_track=args.w_track,
-        w_cost=args.w_cost, w_switch=args.w_switch,
-        scenarios=tuple(args.scenario) if args.scenario else d.scenarios,
-    )
+        if os.path.exists(args.tensorboard) and not os.path.isdir(args.tensorboard):
+            p.error(f"--tensorboard {args.tensorboard!r} is an existing file; give a directory")
+    try:
+        cfg = check_config(TrainConfig(
+            action=args.action, switching=args.switching, total_timesteps=args.timesteps,
+            seed=args.seed, decision_period=args.decision_period, w_track=args.w_track,
+            w_cost=args.w_cost, w_switch=args.w_switch, scenarios=scenarios,
+        ), where="bcast-train")
+    except ValueError as exc:  # pragma: no cover - the checks above catch every flag first
+        p.error(str(exc))
     summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
     from baselines.gains.evaluate import plot_learning_curves
     from bcast_env.plotting import save_figure

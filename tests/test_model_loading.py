@@ -1,0 +1,451 @@
+"""Loading a bcast-train run never unpickles (the loader rebuilds the network from a checked
+config.json and reads only policy.pth with weights_only=True), gives PPO.load's actions bit
+for bit, and bcast-train refuses bad arguments with a usage error before doing anything."""
+
+import base64
+import io
+import json
+import os
+import pathlib
+import pickle
+import shutil
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+import bcast_env
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("supersuit")
+import torch
+
+from baselines import suite
+from baselines.gains import GainActionEnv, models
+from baselines.gains import train as train_cli
+from baselines.gains.models import (
+    TrainConfig,
+    load_config,
+    load_network,
+    load_policy,
+    policy_from_model,
+    train,
+)
+
+DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "train"
+#: A few hundred decisions of PPO (two updates of 100 samples) on a 0.05 s episode: seconds.
+QUICK = {"total_timesteps": 200, "n_steps": 20, "batch_size": 100, "n_epochs": 2,
+         "scenarios": ("paper_condition_1",), "env_overrides": {"t_final": 0.05},
+         "decision_period": 20, "checkpoint_every": 10**9}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Freshly trained runs of both action kinds (never modified by the tests: copy them)."""
+    base = tmp_path_factory.mktemp("runs")
+    out = {}
+    for action in ("gains", "inputs"):
+        train(TrainConfig(action=action, **QUICK), str(base / action), progress=False)
+        out[action] = base / action
+    return out
+
+
+def _observations(n: int = 500) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(n, 4)).astype(np.float32)
+    return np.concatenate([obs, 50 * obs, np.zeros((1, 4), np.float32)])  # some saturate
+
+
+# ---------------------------------------------------------------- same actions as PPO.load
+
+
+@pytest.mark.parametrize("action", ["gains", "inputs"])
+def test_loader_gives_ppo_loads_actions_bit_for_bit(runs, action):
+    from stable_baselines3 import PPO
+
+    run = runs[action]
+    model = PPO.load(str(run / "model.zip"), device="cpu")  # our own, freshly written file
+    net = load_network(str(run))
+    obs = _observations()
+    a, b = net.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    assert a.dtype == b.dtype and a.shape == b.shape == (len(obs), 3 if action == "gains" else 1)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(net.predict(obs[3], deterministic=True)[0],
+                                  model.predict(obs[3], deterministic=True)[0])
+    # the trained weights, not the initial ones, were loaded
+    for k, v in model.policy.state_dict().items():
+        assert torch.equal(net.state_dict()[k], v), k
+    # the spaces are the env's
+    env = GainActionEnv(action=action, scenarios=("paper_condition_1",))
+    assert net.observation_space == env.observation_space("agent_0")
+    assert net.action_space == env.action_space("agent_0")
+    # and a whole rollout through the bcast_env policy is the same
+    benv = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.05))
+    ta = bcast_env.rollout(benv, load_policy(str(run)))
+    tb = bcast_env.rollout(benv, policy_from_model(model, load_config(str(run))))
+    np.testing.assert_array_equal(ta.u, tb.u)
+    np.testing.assert_array_equal(ta.y, tb.y)
+
+
+def test_loading_builds_no_env_and_leaves_the_torch_rng_alone(runs, monkeypatch):
+    def forbidden(*a, **k):
+        raise AssertionError("loading built the training env")
+
+    monkeypatch.setattr(models, "GainActionEnv", forbidden)
+    monkeypatch.setattr(models, "make_vec_env", forbidden)
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    pol = load_policy(str(runs["gains"]))  # n_agents from the config's scenarios
+    assert pol.n_agents == 10
+    assert torch.equal(torch.rand(3), expected)
+
+
+@pytest.mark.parametrize("kind", ["gains", "inputs"])
+def test_the_committed_runs_load(kind):
+    run = DOCS / kind
+    if not (run / "model.zip").is_file():
+        pytest.skip("docs/train not present")
+    net = load_network(str(run))  # read-only use of the committed files
+    assert dict(net.state_dict()).keys() == torch.load(
+        io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")),
+        weights_only=True).keys()
+    a = net.predict(_observations(50), deterministic=True)[0]
+    assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1)
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
+    traj = bcast_env.rollout(env, suite.make_policy(suite.MODEL_PREFIX + str(run), env))
+    assert np.all(np.isfinite(traj.y))
+
+
+# ---------------------------------------------------------------- crafted files run no code
+
+
+class _Touch:
+    """Unpickling this creates ``path`` (what a hostile payload would do, harmlessly)."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (pathlib.Path.touch, (pathlib.Path(self.path),))
+
+
+def _rewrite_zip(src, dst, **members: bytes) -> None:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info, members.pop(info.filename, None) or zin.read(info.filename))
+        for name, data in members.items():
+            zout.writestr(name, data)
+
+
+def _serialized(obj) -> dict:
+    return {":type:": "<class 'object'>",
+            ":serialized:": base64.b64encode(pickle.dumps(obj)).decode()}
+
+
+def _crafted_run(run, dest, marker, replace_class: bool = False) -> pathlib.Path:
+    """A copy of ``run`` whose model.zip's ``data`` has an added ``":serialized:"`` entry
+    (and, if asked, its ``policy_class`` entry replaced) that creates ``marker``."""
+    shutil.copytree(run, dest)
+    data = json.loads(zipfile.ZipFile(run / "model.zip").read("data"))
+    data["added_key"] = _serialized(_Touch(marker))
+    if replace_class:
+        data["policy_class"] = _serialized(_Touch(marker))
+    _rewrite_zip(run / "model.zip", dest / "model.zip", data=json.dumps(data).encode())
+    return dest
+
+
+def test_the_payload_is_live_for_ppo_load(runs, tmp_path):
+    """The threat: PPO.load unpickles every ':serialized:' entry (here on our own file)."""
+    from stable_baselines3 import PPO
+
+    marker = tmp_path / "ran"
+    live = _crafted_run(runs["gains"], tmp_path / "live", marker)
+    PPO.load(str(live / "model.zip"), device="cpu")
+    assert marker.exists()
+
+
+def test_a_crafted_data_entry_runs_no_code_on_any_route(runs, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    evil = _crafted_run(runs["gains"], tmp_path / "evil", marker, replace_class=True)
+    # 1. load_policy: loads (the data file is never read) and nothing ran
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
+    bcast_env.rollout(env, load_policy(str(evil)))
+    assert not marker.exists()
+    # 2. bcast-bench's route: suite.make_policy("model:<run>")
+    bcast_env.rollout(env, suite.make_policy(suite.MODEL_PREFIX + str(evil), env))
+    assert not marker.exists()
+    # 3. bcast-train --evaluate
+    out = tmp_path / "eval"
+    assert train_cli.main(["--evaluate", str(evil), "--eval-scenario", "paper_condition_1",
+                           "--out", str(out), "--no-progress"]) == 0
+    assert not marker.exists()
+    assert "evil (gains)" in (out / "evaluation.md").read_text()
+    assert json.loads((out / "evaluation.json").read_text())[-1]["policy"] == "evil (gains)"
+
+
+def _with_weights(run, dest, state_or_bytes) -> pathlib.Path:
+    shutil.copytree(run, dest)
+    if isinstance(state_or_bytes, bytes):
+        raw = state_or_bytes
+    else:
+        buf = io.BytesIO()
+        torch.save(state_or_bytes, buf)
+        raw = buf.getvalue()
+    _rewrite_zip(run / "model.zip", dest / "model.zip", **{"policy.pth": raw})
+    return dest
+
+
+def _state(run) -> dict:
+    return torch.load(io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")),
+                      weights_only=True)
+
+
+def test_a_pickled_object_in_policy_pth_is_refused(runs, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    state = _state(runs["gains"])
+    state["log_std"] = _Touch(marker)
+    bad = _with_weights(runs["gains"], tmp_path / "bad", state)
+    with pytest.raises(ValueError, match=r"model\.zip: refused to load policy\.pth: it is not "
+                                         r"a plain tensor state dict \(torch\.load "
+                                         r"weights_only=True: Unsupported global"):
+        load_policy(str(bad))
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
+    with pytest.raises(ValueError, match="refused to load policy.pth"):
+        suite.make_policy(suite.MODEL_PREFIX + str(bad), env)
+    with pytest.raises(SystemExit) as exc:
+        train_cli.main(["--evaluate", str(bad), "--out", str(tmp_path / "eval")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--evaluate" in err and "refused to load policy.pth" in err
+    assert not marker.exists() and not (tmp_path / "eval").exists()
+
+
+def _renamed(state, old, new):
+    return {new if k == old else k: v for k, v in state.items()}
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda s: {k: v for k, v in s.items() if k != "log_std"}, r"missing keys \['log_std'\]"),
+    (lambda s: {**s, "extra.weight": torch.zeros(2)}, r"unexpected keys \['extra\.weight'\]"),
+    (lambda s: {**s, "log_std": torch.zeros(5)}, r"log_std: \(5,\) torch\.float32 \(expected \(3,\)"),
+    (lambda s: {**s, "log_std": s["log_std"].double()}, r"log_std: \(3,\) torch\.float64"),
+    (lambda s: {**s, "log_std": 0.5}, r"entries \['log_std'\] are not tensors"),
+    (lambda s: {**s, "log_std": torch.full((3,), float("nan"))}, r"non-finite weights in \['log_std'\]"),
+    (lambda s: [1, 2], "holds a list, not a state dict"),
+])
+def test_weights_that_do_not_fit_the_config_are_refused(runs, tmp_path, mutate, match):
+    bad = _with_weights(runs["gains"], tmp_path / "bad", mutate(_state(runs["gains"])))
+    with pytest.raises(ValueError, match=match) as exc:
+        load_policy(str(bad))
+    assert str(bad / "model.zip") in str(exc.value)
+
+
+@pytest.mark.filterwarnings("ignore:Detected pickle protocol")
+def test_other_broken_model_files_are_refused(runs, tmp_path):
+    # the gains config with the inputs run's weights: the action head does not fit
+    mixed = tmp_path / "mixed"
+    shutil.copytree(runs["gains"], mixed)
+    shutil.copy(runs["inputs"] / "model.zip", mixed / "model.zip")
+    with pytest.raises(ValueError, match=r"action_net\.weight: \(1, 64\) torch\.float32 "
+                                         r"\(expected \(3, 64\)"):
+        load_policy(str(mixed))
+    # a config asking for another net_arch
+    cfg = json.loads((mixed / "config.json").read_text())
+    shutil.copy(runs["gains"] / "model.zip", mixed / "model.zip")
+    (mixed / "config.json").write_text(json.dumps({**cfg, "net_arch": [32, 32]}))
+    with pytest.raises(ValueError, match=r"mlp_extractor\.policy_net\.0\.weight: \(64, 4\)"):
+        load_policy(str(mixed))
+    # no policy.pth; not a zip; garbage in policy.pth
+    nopth = tmp_path / "nopth"
+    shutil.copytree(runs["gains"], nopth)
+    with zipfile.ZipFile(runs["gains"] / "model.zip") as zin, \
+            zipfile.ZipFile(nopth / "model.zip", "w") as zout:
+        for info in zin.infolist():
+            if info.filename != "policy.pth":
+                zout.writestr(info, zin.read(info.filename))
+    with pytest.raises(ValueError, match="no policy.pth in the archive"):
+        load_policy(str(nopth))
+    (nopth / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="model.zip: not a readable zip archive"):
+        load_policy(str(nopth))
+    garbage = _with_weights(runs["gains"], tmp_path / "garbage", b"\x80\x04garbage")
+    with pytest.raises(ValueError, match="refused to load policy.pth"):
+        load_policy(str(garbage))
+    with pytest.raises(FileNotFoundError, match="no model.zip"):
+        load_policy(str(tmp_path))
+
+
+# ---------------------------------------------------------------- config.json, strictly
+
+
+def _config_dir(tmp_path, text: str) -> pathlib.Path:
+    d = tmp_path / "cfg"
+    d.mkdir(exist_ok=True)
+    (d / "config.json").write_text(text)
+    return d
+
+
+GOOD = TrainConfig().to_json()
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"evil": 1}, r"unknown key\(s\) \['evil'\]; allowed: \["),
+    ({"net_arch": "64"}, (r"net_arch must be a list of at most 8 hidden-layer widths, integers in "
+                         r"\[1, 1024\], got '64'")),
+    ({"net_arch": [64, 10**6]}, r"net_arch must be .*, got \[64, 1000000\]"),
+    ({"net_arch": [64, 64.0]}, r"net_arch must be .*, got \[64, 64\.0\]"),
+    ({"action": "torques"}, r"action must be one of 'gains', 'inputs', got 'torques'"),
+    ({"switching": None}, r"switching must be one of 'asc', 'assc', got None"),
+    ({"decision_period": 0}, r"decision_period must be an integer >= 1, got 0"),
+    ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
+    ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
+    ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
+    ({"w_cost": -1}, r"w_cost must be a finite number >= 0\.0, got -1"),
+    ({"log_std_init": "big"}, r"log_std_init must be a finite number, got 'big'"),
+    ({"learning_rate": float("nan")}, r"learning_rate must be a finite number > 0\.0, got nan"),
+    ({"gamma": 1.5}, r"gamma must be a number in \[0\.0, 1\.0\], got 1\.5"),
+    ({"seed": -1}, r"seed must be an integer in \[0, 4294967295\], got -1"),
+    ({"scenarios": ["nope"]}, (r"scenarios must be a non-empty list of scenario names .* "
+                              r"\(unknown: \['nope'\]\), got \['nope'\]")),
+    ({"scenarios": []}, r"scenarios must be a non-empty list"),
+    ({"scenarios": "paper_condition_1"}, r"scenarios must be a non-empty list"),
+    ({"scenarios": ["paper_condition_1", "many_agents_100"]},
+     r"scenarios must all have the same number of agents"),
+    ({"env_overrides": []}, r"env_overrides must be an object"),
+    ({"env_overrides": {"no_such_kwarg": 1}},
+     (r"env_overrides \['no_such_kwarg'\] are not accepted by scenario 'long_condition_1'; "
+     r"allowed: \[")),
+])
+def test_config_json_is_checked_key_by_key(tmp_path, change, match):
+    d = _config_dir(tmp_path, json.dumps({**GOOD, **change}))
+    with pytest.raises(ValueError, match=match) as exc:
+        load_config(str(d))
+    assert str(d / "config.json") in str(exc.value)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[1, 2]", "must be a JSON object of TrainConfig fields, got list"),
+    ("{", "not valid JSON"),
+    ('{"action": "gains", "action": "inputs"}', r"duplicate key\(s\) \['action'\]"),
+    ('{"action": "gains"}', r"missing key\(s\) \['switching', 'scenarios'"),
+    ("\xff", "not valid JSON"),
+])
+def test_config_json_must_be_an_object_of_known_fields(tmp_path, text, match):
+    d = _config_dir(tmp_path, text)
+    with pytest.raises(ValueError, match=match):
+        load_config(str(d))
+
+
+def test_config_round_trips_and_training_only_keys_default(tmp_path):
+    d = _config_dir(tmp_path, json.dumps(GOOD))
+    assert load_config(str(d)) == models.check_config(TrainConfig())
+    short = {k: GOOD[k] for k in models.POLICY_KEYS}
+    d = _config_dir(tmp_path, json.dumps(short))
+    assert load_config(str(d)).total_timesteps == TrainConfig().total_timesteps
+
+
+def test_train_checks_its_config_before_writing_anything(tmp_path):
+    with pytest.raises(ValueError, match="decision_period must be an integer >= 1, got 0"):
+        train(TrainConfig(decision_period=0), str(tmp_path / "run"), progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def test_run_files_are_written_atomically(runs, tmp_path, monkeypatch):
+    run = runs["gains"]
+    assert not [p.name for p in run.iterdir() if p.name.startswith(".")]  # no temp files left
+    assert json.loads((run / "config.json").read_text()) == TrainConfig(action="gains",
+                                                                        **QUICK).to_json()
+    assert json.loads((run / "summary.json").read_text())["timesteps"] >= 200
+    target = tmp_path / "summary.json"
+    target.write_text("old")
+
+    def fail(fd):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "fsync", fail)
+    with pytest.raises(OSError, match="disk full"):
+        models.write_atomic(str(target), "new")
+    assert target.read_text() == "old" and os.listdir(tmp_path) == ["summary.json"]
+
+
+# ---------------------------------------------------------------- bcast-train arguments
+
+
+def _usage_error(capsys, argv) -> str:
+    with pytest.raises(SystemExit) as exc:
+        train_cli.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "usage: bcast-train" in err
+    return err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--timesteps", "0"], "argument --timesteps: must be an integer >= 1, got '0'"),
+    (["--timesteps", "-5"], "argument --timesteps: must be an integer >= 1, got '-5'"),
+    (["--timesteps", "1e3"], "argument --timesteps: must be an integer >= 1, got '1e3'"),
+    (["--decision-period", "0"], "argument --decision-period: must be an integer >= 1, got '0'"),
+    (["--decision-period", "x"], "argument --decision-period: must be an integer >= 1, got 'x'"),
+    (["--decision-period", "99999", "--scenario", "paper_condition_1"],
+     ("--decision-period must be at most the 4000 physics steps of an episode of "
+     "'paper_condition_1', got 99999")),
+    (["--scenario", "nope"], ("argument --scenario: unknown scenario 'nope'; allowed: "
+                             "paper_condition_1,")),
+    (["--scenario", "paper_condition_1", "--scenario", "many_agents_100"],
+     "the training scenarios must have the same number of agents"),
+    (["--w-track", "-1"], "argument --w-track: must be a finite number >= 0, got '-1'"),
+    (["--w-cost", "inf"], "argument --w-cost: must be a finite number >= 0, got 'inf'"),
+    (["--w-switch", "nan"], "argument --w-switch: must be a finite number >= 0, got 'nan'"),
+    (["--w-switch", "lots"], "argument --w-switch: must be a finite number >= 0, got 'lots'"),
+    (["--seed", "1.5"], "argument --seed: must be an integer in [0, 4294967295], got '1.5'"),
+    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
+    (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
+    (["--action", "torques"], "argument --action: invalid choice: 'torques'"),
+    (["--eval-scenario", "paper_condition_1"], "--eval-scenario only applies with --evaluate"),
+])
+def test_bad_training_arguments_are_usage_errors(tmp_path, capsys, argv, expected):
+    out = tmp_path / "out"
+    err = _usage_error(capsys, [*argv, "--out", str(out), "--no-progress"])
+    assert expected in err
+    assert not out.exists()
+
+
+def test_bad_out_and_evaluate_directories_are_usage_errors(runs, tmp_path, capsys, monkeypatch):
+    file = tmp_path / "file.txt"
+    file.write_text("x")
+    err = _usage_error(capsys, ["--timesteps", "10", "--out", str(file)])
+    assert f"--out '{file}' is an existing file; give a directory" in err
+    err = _usage_error(capsys, ["--out", str(file / "sub")])
+    assert f"'{file}' is a file, not a directory" in err
+    err = _usage_error(capsys, ["--evaluate", str(tmp_path / "missing"), "--out", str(tmp_path / "e")])
+    assert "--evaluate" in err and "is not a directory; give a bcast-train run directory" in err
+    err = _usage_error(capsys, ["--evaluate", str(tmp_path), "--out", str(tmp_path / "e")])
+    assert f"--evaluate '{tmp_path}' is not a bcast-train run (no config.json or model.zip)" in err
+    broken = tmp_path / "broken"
+    shutil.copytree(runs["gains"], broken)
+    (broken / "config.json").write_text(json.dumps({**GOOD, "net_arch": [64, "64"]}))
+    err = _usage_error(capsys, ["--evaluate", str(broken), "--out", str(tmp_path / "e")])
+    assert "cannot be loaded" in err and "net_arch must be" in err and "got [64, '64']" in err
+    (broken / "config.json").write_text(json.dumps(GOOD))
+    (broken / "monitor.csv").write_text("#{}\nr,l,t\n1.0,oops,2\n")
+    err = _usage_error(capsys, ["--evaluate", str(broken), "--out", str(tmp_path / "e")])
+    assert "monitor.csv, line 3" in err
+    assert not (tmp_path / "e").exists()
+    # not writable (as root os.access says yes to everything: ask a stub)
+    monkeypatch.setattr(train_cli.os, "access", lambda *a, **k: False)
+    err = _usage_error(capsys, ["--out", str(tmp_path / "ro" / "run")])
+    assert f"--out '{tmp_path / 'ro' / 'run'}' is not writable" in err
+
+
+def test_the_command_line_exits_2_without_a_traceback(tmp_path):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "baselines.gains.train", "--timesteps", "-3",
+                          "--out", str(out)], check=False, capture_output=True, text=True,
+                         timeout=60,
+                         cwd=pathlib.Path(__file__).resolve().parent.parent)
+    assert res.returncode == 2, res.stderr
+    assert "argument --timesteps: must be an integer >= 1, got '-3'" in res.stderr
+    assert "Traceback" not in res.stderr and not out.exists()
