@@ -72,6 +72,8 @@ __all__ = [
     "ErrorStates",
     "RandomCase",
     "SegmentDefect",
+    "action_rounding",
+    "asc_crossing_allowance",
     "cycle_error",
     "cycle_gain",
     "error_states",
@@ -90,6 +92,7 @@ __all__ = [
     "sigma",
     "sigma_integral",
     "step_supply",
+    "step_terms",
     "storage_a3",
     "storage_a17",
     "storage_a40",
@@ -355,15 +358,74 @@ def step_supply(states: ErrorStates) -> np.ndarray:
 def sampling_remainder(traj: Trajectory, states: ErrorStates) -> np.ndarray:
     """``r_k = v_k (dt e_obs_k - int_{t_k}^{t_{k+1}} e dt)`` per step (T,), input x output x s.
 
-    ``e_obs_k`` is the float32 error the policy received at ``t_k``. A phase step that is
-    passive for the sampled error (``V(phi_{k+1}) - V(phi_k) <= v_k dt e_obs_k``, which holds
-    for ASC with (A.3) and the clamped integrator with :func:`storage_integral`) makes every
-    increment of the defect ``<= r_k``, so the largest rise over a segment is at most the sum
-    of ``max(r_k, 0)`` there. For ``d = 0``, ``r_k ~ -v_k dt^2 de/dt / 2``: first order in
-    ``dt`` in total.
+    ``e_obs_k`` is the float32 error the policy received at ``t_k``. Each increment of a
+    defect splits as ``D_{k+1} - D_k = q_k + r_k`` (:func:`step_terms`): ``q_k = V(phi_{k+1}) -
+    V(phi_k) - v_k dt e_obs_k`` is the phase step's own defect against the sampled error and
+    ``r_k`` the sampling of ``e`` over the held step. For ``d = 0``,
+    ``r_k ~ -v_k dt^2 (de/dt) / 2``: first order in ``dt`` in total.
     """
     e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
     return states.v * (traj.dt * e_obs - states.e_int)
+
+
+def step_terms(
+    report: DefectReport, traj: Trajectory, states: ErrorStates
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(q, r)`` per step (T,) with ``D_{k+1} - D_k = q_k + r_k`` inside each segment of
+    ``report`` (a defect with the supply subtracted and no plant storage).
+
+    ``r`` is :func:`sampling_remainder`; ``q_k`` the phase step's defect against the sampled
+    error. ``q_k <= 0`` (to rounding) for the integral controller with
+    :func:`storage_integral` (clamped or free) at every step, and for ASC with (A.3) at every
+    step where no phase crosses 0; a crossing against ``k_upper > L`` can leave at most
+    :func:`asc_crossing_allowance`. Both up to :func:`action_rounding` (the env's float32
+    actions). Hence ``rise(D) <= sum max(q, 0) + sum max(r, 0)``.
+    """
+    r = sampling_remainder(traj, states)
+    q = np.full(r.shape, np.nan)
+    for seg in report.segments:
+        q[seg.start:seg.stop] = np.diff(seg.D) - r[seg.start:seg.stop]
+    return q, r
+
+
+def action_rounding(traj: Trajectory, policy: BroadcastPolicy, phases: np.ndarray) -> np.ndarray:
+    """``(sum_i sigma_i(phi_{k+1}) - sum_i u_k,i) dt e_obs_k`` per step (T,): what the env's
+    float32 actions move the supply away from the phase step's own ``v`` (0 when ``U_n``,
+    ``U_p`` and the ramp values are float32 numbers, as for the paper's 0 and 3). Part of the
+    allowance for ``q_k`` of :func:`step_terms`; units as the supply."""
+    ph = np.asarray(phases, dtype=np.float64)
+    e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
+    diff = sigma(policy, ph[1:]).sum(axis=1) - traj.u.sum(axis=1)
+    return diff * traj.dt * e_obs
+
+
+def asc_crossing_allowance(traj: Trajectory, policy: ASC, phases: np.ndarray) -> np.ndarray:
+    """Largest ``q_k`` (:func:`step_terms`) that a step of ASC with (A.3) can leave, (T,).
+
+    With ``L = k_lower`` and the gain ``K`` of (9) used at the step: a phase going from
+    ``phi_k > 0`` to ``phi_{k+1} <= 0`` adds at most ``(u_ri - U_n) |phi_{k+1}| (1/L - 1/K)``,
+    one going from ``phi_k <= 0`` to ``phi_{k+1} > 0`` at most ``(U_p - u_ri) phi_{k+1} (1/L -
+    1/K)``; every other step has ``q_k <= 0``. Each term is ``<= (U_p - U_n) dt |e| (K/L -
+    1)``, and a step that crosses without overshoot (``K = L``) adds nothing. Units as the
+    supply.
+    """
+    if not isinstance(policy, ASC):
+        raise TypeError(f"asc_crossing_allowance: policy must be an ASC, got "
+                        f"{type(policy).__name__}")
+    ph = np.asarray(phases, dtype=np.float64)
+    e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
+    p0, p1 = ph[:-1], ph[1:]
+    K = policy.gain(p0, e_obs[:, None])
+    inv = 1.0 / np.asarray(policy.k_lower) - 1.0 / K
+    out = np.zeros(len(traj.t))
+    for a, b in reference_segments(traj.u_r):
+        us = reference_shares(float(traj.u_r[a]), policy.u_min, policy.u_max)
+        down = (p0[a:b] > 0) & (p1[a:b] <= 0)
+        up = (p0[a:b] <= 0) & (p1[a:b] > 0)
+        term = np.where(down, (us - policy.u_min) * np.abs(p1[a:b]), 0.0) + np.where(
+            up, (policy.u_max - us) * p1[a:b], 0.0)
+        out[a:b] = (term * inv[a:b]).sum(axis=1)
+    return out
 
 
 def sampled_feedthrough(traj: Trajectory, plant: Plant) -> np.ndarray:

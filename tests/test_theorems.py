@@ -47,10 +47,19 @@ def rises_minus(report, per_step):
     return out
 
 
-def remainder_bound(report, traj, states):
-    """Largest over segments of ``sum max(r_k, 0)`` (:func:`theory.sampling_remainder`)."""
-    r = th.sampling_remainder(traj, states)
-    return max(float(np.maximum(r[s.start:s.stop], 0.0).sum()) for s in report.segments)
+def remainder_bound(report, traj, states, policy, phases):
+    """Check the step decomposition ``D_{k+1} - D_k = q_k + r_k`` (:func:`theory.step_terms`):
+    ``q_k`` (the phase step against the sampled error) is at most the float32-action term, plus
+    for ASC the zero-crossing allowance, to 1e-12 of ``1 + max |V|``. Returns the largest over
+    segments of ``sum max(q, 0) + sum max(r, 0)``, an upper bound of the rise of D."""
+    q, r = th.step_terms(report, traj, states)
+    allow = th.action_rounding(traj, policy, phases)
+    if isinstance(policy, ASC):
+        allow = allow + th.asc_crossing_allowance(traj, policy, phases)
+    scale = 1.0 + max(float(np.max(np.abs(s.storage))) for s in report.segments)
+    assert np.max(q - allow) <= 1e-12 * scale
+    return max(float(np.maximum(q[s.start:s.stop], 0.0).sum()
+                     + np.maximum(r[s.start:s.stop], 0.0).sum()) for s in report.segments)
 
 
 # ====================================================================== the machinery
@@ -129,14 +138,16 @@ def test_eq_14_15_equilibrium_of_the_controllable_form():
 def test_theorem1_asc_defect_rises_only_by_a_first_order_term(dt, rise, w_rise):
     """ASC on Condition 1 with ``V_c`` of (A.3), ``L_i = k_lower_i``, proportional shares.
     The defect ``D = V_c - int v e`` rises by at most 4.819e-3 (dt = 1e-4 s) and 4.945e-4
-    (1e-5 s) (4.958e-5 at 1e-6 s, slow test); asserted to 3 %. The rise never exceeds the
-    sampling remainder ``sum max(v_k (dt e_k - int e), 0)`` (the phase step itself is passive
-    for the sampled error, exactly). ``V_c >= 0`` (A.3). The total storage
+    (1e-5 s) (4.958e-5 at 1e-6 s, slow test); asserted to 3 %. Each step's increment is
+    ``q_k + r_k``: the phase step against the sampled error (``q_k <= 0`` except at zero
+    crossings against k_upper, which stay within their allowance) and the sampling of e over
+    the held step (``r_k``); the rise stays below ``sum max(q, 0) + sum max(r, 0)``.
+    ``V_c >= 0`` (A.3). The total storage
     ``W = x'Px/2 + V_c`` rises by 2.40e-4 and 1.80e-5 (asserted to 5 %)."""
     traj, pol, ph, st = run_paper("ASC", dt)
     rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
     assert rep.largest_rise == pytest.approx(rise, rel=0.03)
-    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
     assert rep.storage_min >= 0.0
     # the first segment's rise is the lag of the held input: v dt e(0) / 2 = 2 * 28 dt / 2
     assert rep.segments[0].rise == pytest.approx(28.0 * dt, rel=0.01)
@@ -281,12 +292,13 @@ def test_theorem2_corrected_argument_needs_no_sigma_origin(overrides, reference)
 def test_theorem3_clamped_integrator_storage(dt, rise):
     """Clamped integral controller (11) (anti_windup=True, the preset) on Condition 1 with
     ``V_c = sum (phi_i - u_ri)^2 / (2 K_i)``: the defect rises by 1.446e-4 (dt = 1e-4) and
-    1.446e-5 (1e-5), asserted to 3 % and below the sampling remainder; ``V_c`` equals the
+    1.446e-5 (1e-5), asserted to 3 %; the phase step is passive for the sampled error
+    (``q_k <= 0``, :func:`theory.step_terms`); ``V_c`` equals the
     closed form ``sum (phi - u_ri)^2 / (2 K)`` to 1e-12 (phases stay in [U_n, U_p])."""
     traj, pol, ph, st = run_paper("Integral", dt)
     rep = th.theorem3_defect(traj, PLANT, pol, states=st, phases=ph)
     assert rep.largest_rise == pytest.approx(rise, rel=0.03)
-    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
     s0 = rep.segments[0]
     direct = ((ph[s0.start:s0.stop + 1] - s0.u_share) ** 2 / (2 * pol.gains)).sum(axis=1)
     assert np.allclose(s0.storage, direct, rtol=0, atol=1e-12)
@@ -314,13 +326,13 @@ def test_theorem3_a40_fails_under_saturation():
 def test_theorem3_free_integrator_with_clipped_output():
     """anti_windup=False: ``phi`` integrates freely and only ``u = sat(phi)`` is clipped.
     The sector storage ``int_{u_ri}^phi (sat(s) - u_ri) / K ds`` still works: rise 1.515e-4 at
-    dt = 1e-4 (asserted to 3 %, and below the sampling remainder: the step is passive because
-    ``sat`` is non-decreasing), while phases leave [U_n, U_p] (asserted max phi > 3.1)."""
+    dt = 1e-4 (asserted to 3 %; ``q_k <= 0`` at every step because ``sat`` is
+    non-decreasing), while phases leave [U_n, U_p] (asserted max phi > 3.1)."""
     traj, pol, ph, st = run_paper("Integral", 1e-4, anti_windup=False)
     assert ph.max() > 3.1
     rep = th.theorem3_defect(traj, PLANT, pol, states=st, phases=ph)
     assert rep.largest_rise == pytest.approx(1.515e-4, rel=0.03)
-    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
 
 
 # ====================================================================== random plants
@@ -360,14 +372,16 @@ def test_random_case_theorems(j):
     """dt = 1e-4 s, 0.2 s, constant y_r = G(0) u_r, no faults. Tolerance ``tol = dt max|v|
     TV(c x)`` (first order in dt).
 
-    * Theorem 1 (ASC, A.3): the defect rises by no more than the sampling remainder (exact),
-      and ``D - F`` by at most ``tol``, where ``F`` (:func:`theory.sampled_feedthrough`) is 0 for
+    * Theorem 1 (ASC, A.3): ``q_k`` within its allowance at every step (to 1e-12, see
+      ``remainder_bound``), the rise below ``sum max(q, 0) + sum max(r, 0)``, and ``D - F``
+      rises by at most ``tol``, where ``F`` (:func:`theory.sampled_feedthrough`) is 0 for
       d = 0 and, for d > 0, the term of the one-step-old feedthrough in the broadcast e;
       the same for ``W - F`` (``W = x'Px/2 + V_c``), and ``V_c >= 0``.
       Measured rise(D - F) / tol <= 0.46.
     * Theorem 2 (ASSC): corrected ``V_ui >= 0``, ``V_ci >= 0`` (to -1e-12), (A.38) excess
       ``<= C_u`` (largest measured excess / C_u: 0.088, case 4: 0.175 / 2.0).
-    * Theorem 3 (clamped integral, gains 5 k_lower): rise <= sampling remainder and <= tol.
+    * Theorem 3 (clamped integral, gains 5 k_lower): ``q_k <= 0`` (to rounding and the
+      float32 actions), rise <= ``sum max(q, 0) + sum max(r, 0)`` and <= tol.
     """
     c = CASES[j]
     dt, tf = 1e-4, 0.2
@@ -376,7 +390,7 @@ def test_random_case_theorems(j):
     rep = th.theorem1_defect(traj, c.plant, pol, states=st, phases=ph)
     F = th.sampled_feedthrough(traj, c.plant)
     assert rep.storage_min >= 0.0
-    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
     assert rises_minus(rep, F) <= tol
     w = th.theorem1_total_storage(traj, c.plant, pol, states=st, phases=ph)
     assert rises_minus(w, F) <= tol
@@ -389,7 +403,7 @@ def test_random_case_theorems(j):
 
     traj, pol, ph, st = run_case(j, "Integral", dt, tf)
     rep = th.theorem3_defect(traj, c.plant, pol, states=st, phases=ph)
-    assert rep.largest_rise <= remainder_bound(rep, traj, st) + 1e-12
+    assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
     assert rep.largest_rise <= dt_tolerance(st, c.plant, dt)
 
 
