@@ -89,19 +89,16 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     fast = env is par
     names = par.possible_agents
     for k in range(T):
-        t[k], y[k], y_ref[k], u_r[k] = par.t, par._y, par._y_r, par._u_r
+        t[k], y[k], y_ref[k], u_r[k] = par.t, par.y, par.y_ref, par.u_r
         if phi is not None:
             phi[k] = policy.phi[0]
         if fast:
-            e_obs = par._obs.astype(np.float32).astype(np.float64)
+            e_obs = par.observed.astype(np.float32).astype(np.float64)
             cmd = policy.act_array(e_obs[None, :])[0].astype(np.float32).astype(np.float64)
             if not np.all(np.isfinite(cmd)):
                 raise ValueError(f"policy returned non-finite actions: {cmd.tolist()[:10]}")
-            cmd = par._clip(cmd)
-            u[k], _, _ = par._step_array(cmd)
-            u_cmd[k] = cmd
-            if k == T - 1:
-                par.agents = []
+            u[k], _, _ = par.step_array(cmd)
+            u_cmd[k] = np.clip(cmd, par.u_min, par.u_max)
         else:
             obs, _, _, _, infos = env.step(policy.act(obs))
             for i, a in enumerate(names):

@@ -57,10 +57,10 @@ def test_paper_action_reproduces_the_papers_asc_exactly():
     y = []
     while env.agents:
         env.step({a: act[i] for i, a in enumerate(env.possible_agents)})
-        y.append(env.base._y)
+        y.append(env.base.y)
     traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()),
                              ASC.paper())
-    np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base._y)[: len(y)], rtol=1e-12)
+    np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base.y)[: len(y)], rtol=1e-12)
 
 
 @pytest.mark.parametrize("scenario", ["paper_condition_1", "first_order_plant",

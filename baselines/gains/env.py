@@ -180,9 +180,9 @@ class GainActionEnv(ParallelEnv):
         n = 0
         done = False
         for _ in range(self.decision_period):
-            e_obs = base._obs.astype(np.float32).astype(np.float64)
+            e_obs = base.observed.astype(np.float32).astype(np.float64)
             u = self.controller.act_array(e_obs[None])[0]
-            u_applied, _, done = base._step_array(u)
+            u_applied, _, done = base.step_array(u)
             active = u_applied > base.u_min + ROLE_TOL
             if self._prev_active is not None:
                 switches += int(np.sum(active != self._prev_active))

@@ -59,12 +59,10 @@ class CentralEnv(gymnasium.Env):
         u = u.reshape(m)
         if not np.all(np.isfinite(u)):
             raise ValueError(f"action must be finite, got {u.tolist()[:10]}")
-        u_applied, reward, done = self.par._step_array(self.par._clip(u))
-        if done:
-            self.par.agents = []
-        info = self.par._info()
-        info["u_applied"] = u_applied
-        obs = self.par._obs[:1].astype(np.float32)
+        u_applied, reward, done = self.par.step_array(u)
+        info = {"t": self.par.t, "y": self.par.y, "y_ref": self.par.y_ref, "u_r": self.par.u_r,
+                "u_applied": u_applied}
+        obs = self.par.observed[:1].astype(np.float32)
         return obs, reward, False, done, info
 
     def state(self) -> np.ndarray:

@@ -40,13 +40,11 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from bcast_env.assumptions import check_all
-from bcast_env.dynamics import grid_step, output, zoh_step
-from bcast_env.faults import FaultSchedule, make_faults
+from bcast_env import core
+from bcast_env.core import PAPER_REFERENCE, EnvParams, EnvState, make_params
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
-from bcast_env.validation import check_count, check_nonnegative, check_seconds, per_agent_bounds
-from bcast_env.references import Reference, make_reference
+from bcast_env.validation import check_nonnegative
 
 __all__ = [
     "BroadcastTrackingEnv",
@@ -56,9 +54,6 @@ __all__ = [
     "raw_env",
     "PAPER_REFERENCE",
 ]
-
-#: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
-PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
 
 
 class ActionBoundsWarning(UserWarning):
@@ -172,47 +167,26 @@ class BroadcastTrackingEnv(ParallelEnv):
         obs_noise_shared: bool = True,
         obs_delay: float = 0.0,
     ) -> None:
-        if plant is None:
-            plant = Plant.paper()
-        if not isinstance(plant, Plant):
-            raise ValueError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
-        self.plant = plant
-        self.n_agents = check_count("n_agents", n_agents)
-        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
-        self.dt = check_seconds("dt", dt)
-        self.t_final = check_seconds("t_final", t_final)
-        if self.t_final < self.dt:
-            raise ValueError(f"t_final ({t_final}) must be >= dt ({dt})")
-        self.n_steps = grid_step(self.t_final, self.dt)
-        self.reference: Reference = make_reference(reference)
-        self.faults = make_faults(faults, self.n_agents)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got "
                 f"{render_mode!r}"
             )
+        self.params: EnvParams = make_params(
+            plant, n_agents, u_min, u_max, dt, t_final, reference, faults, x0=x0,
+            check_assumptions=check_assumptions, obs_noise_std=obs_noise_std,
+            obs_noise_shared=obs_noise_shared, obs_delay=obs_delay,
+        )
+        p = self.params
         self.render_mode = render_mode
-        n = plant.n_states
-        if x0 is None:
-            self.x0 = np.zeros(n)
-        else:
-            try:
-                self.x0 = np.array(x0, dtype=np.float64).reshape(-1)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}") from exc
-            if self.x0.shape != (n,) or not np.all(np.isfinite(self.x0)):
-                raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}")
-        self.check_assumptions = bool(check_assumptions)
-        self.obs_noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
-        self.obs_noise_shared = bool(obs_noise_shared)
+        self.plant, self.n_agents, self.u_min, self.u_max = p.plant, p.n_agents, p.u_min, p.u_max
+        self.dt, self.t_final, self.n_steps = p.dt, p.t_final, p.n_steps
+        self.reference, self.faults, self.x0 = p.reference, p.faults, p.x0
+        self.check_assumptions = p.check_assumptions
+        self.obs_noise_std = p.channel.noise_std
+        self.obs_noise_shared = p.channel.noise_shared
         self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
-        self._delay_steps = int(round(self.obs_delay / self.dt))
-        check_all(plant, self.reference, self.u_min, self.u_max, self.faults, self.t_final,
-                  strict=self.check_assumptions)
-
-        self._disc = plant.discretize(self.dt)
-        self._schedule = self.reference.compile(plant, self.dt)
-        self._fault_schedule = FaultSchedule.compile(self.faults, self.dt)
+        n = p.plant.n_states
 
         self.possible_agents = [agent_name(i) for i in range(self.n_agents)]
         self.agents: list[str] = []
@@ -227,7 +201,7 @@ class BroadcastTrackingEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents)
         }
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
-        self._bound_tol = 1e-6 * np.maximum(1.0, np.maximum(np.abs(self.u_min), np.abs(self.u_max)))
+        self._bound_tol = p.bound_tol
         self._started = False
         self._renderer = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
@@ -241,92 +215,80 @@ class BroadcastTrackingEnv(ParallelEnv):
         return self.action_spaces[agent]
 
     # ------------------------------------------------------------------ core
-    def _reference_output(self, k: int, x_r: np.ndarray) -> tuple[float, float]:
-        """``(y_r, u_r)`` at step ``k`` (the active piece is ``self._piece``) for state ``x_r``."""
-        u_r = float(self._schedule.u_r[self._piece])
-        if self._schedule.signal is not None:
-            y_r = float(self._schedule.signal(k * self.dt))
-            if not np.isfinite(y_r):
-                raise ValueError(f"reference: y_r({k * self.dt:g} s) = {y_r}, must be finite")
-            return y_r, u_r
-        return float(output(self.plant, x_r, u_r)), u_r
-
     def _reset_state(self) -> None:
-        self._k = 0
-        self._piece = 0  # index of the active reference piece
-        self._x = np.empty((2, self.plant.n_states))
-        self._x[0] = self.x0
-        self._x[1] = self.plant.equilibrium(self._schedule.u_r[0])  # (14)
-        self._y = float(output(self.plant, self._x[0], 0.0))
-        self._y_r, self._u_r = self._reference_output(0, self._x[1])
-        if self._schedule.signal is not None:
-            self._x[1] = self.plant.equilibrium(self.plant.input_for_output(self._y_r))
+        self._state: EnvState = core.reset(self.params, 1, [self.np_random])
         self._history: list[tuple[float, float, float, np.ndarray]] | None = (
             [] if self.render_mode is not None else None
         )
-        # errors e(t_{k-d}) .. e(t_k) for a broadcast delay of d steps (e(0) before t = d dt)
-        self._e_hist = np.full(self._delay_steps + 1, self.e)
-        self._obs = self._observe()
 
     @property
     def t(self) -> float:
         """Current time (s)."""
-        return self._k * self.dt
+        return self._state.k * self.dt
+
+    @property
+    def y(self) -> float:
+        """Current plant output ``y_p``."""
+        return float(self._state.y[0])
+
+    @property
+    def y_ref(self) -> float:
+        """Current reference ``y_r``."""
+        return float(self._state.y_ref[0])
+
+    @property
+    def u_r(self) -> float:
+        """Reference input of the active level (Assumption 2)."""
+        return float(self._state.u_r[0])
 
     @property
     def e(self) -> float:
-        """Current broadcast error ``e = y_r - y_p``."""
-        return self._y_r - self._y
+        """Current broadcast error ``e = y_r - y_p`` (true, without delay or noise)."""
+        return float(self._state.e[0])
 
-    def _step_array(self, u: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        """Advance one step with commanded inputs ``u`` (m,), already validated and clipped.
-
-        Returns the applied inputs (m,), the team reward and whether the episode is over.
-        """
-        u_applied = self._fault_schedule.apply(u, self._k)
-        u_p = float(u_applied.sum())  # (3)
-        if self._history is not None:
-            self._history.append((self.t, self._y, self._y_r, u_applied.copy()))
-        self._x = zoh_step(self._disc, self._x, np.array([u_p, self._u_r]))
-        self._k += 1
-        starts = self._schedule.start_steps
-        if self._piece + 1 < starts.size and starts[self._piece + 1] <= self._k:
-            self._piece = self._schedule.piece(self._k)
-            if self._schedule.jump:  # Condition 1: the reference state jumps to the new level
-                self._x[1] = self.plant.equilibrium(self._schedule.u_r[self._piece])
-        u_r = float(self._schedule.u_r[self._piece])
-        # plant and reference outputs in one evaluation of y = c x + d u, eq. (1) and (5)
-        y, y_r = output(self.plant, self._x, np.array([u_p, u_r]))
-        self._y = float(y)
-        if self._schedule.signal is None:
-            self._y_r, self._u_r = float(y_r), u_r
-        else:
-            self._y_r, self._u_r = self._reference_output(self._k, self._x[1])
-        if self._schedule.signal is not None:
-            self._x[1] = self.plant.equilibrium(self.plant.input_for_output(self._y_r))
-        e = self._y_r - self._y
-        if not np.isfinite(e):  # inputs and reference are checked; this is the last guard
-            raise FloatingPointError(f"non-finite error e = {e} at t = {self.t} s")
-        if self._delay_steps:
-            self._e_hist[:-1] = self._e_hist[1:]
-            self._e_hist[-1] = e
-        self._obs = self._observe()
-        return u_applied, -abs(e), self._k >= self.n_steps
-
-    def _observe(self) -> np.ndarray:
-        """What each agent receives now, shape (m,): ``e`` delayed by ``obs_delay`` and with
-        Gaussian noise of std ``obs_noise_std`` (one draw for all agents if shared)."""
-        e_obs = self._e_hist[0] if self._delay_steps else self.e
-        obs = np.full(self.n_agents, e_obs)
-        if self.obs_noise_std > 0:
-            size = 1 if self.obs_noise_shared else self.n_agents
-            obs = obs + self.obs_noise_std * self.np_random.standard_normal(size)
-        return obs
+    @property
+    def core_state(self) -> EnvState:
+        """The underlying :class:`bcast_env.core.EnvState` (``N = 1``; immutable)."""
+        return self._state
 
     @property
     def observed(self) -> np.ndarray:
         """The agents' current observations as an array, shape (m,), float64."""
-        return self._obs.copy()
+        return self._state.obs[0].copy()
+
+    def step_array(self, u: Any) -> tuple[np.ndarray, float, bool]:
+        """Array path of :meth:`step`: commanded inputs ``u`` (m,) in, ``(u_applied (m,),
+        reward, done)`` out, with the same checks (finite, shape; out-of-bounds values
+        clipped with :class:`ActionBoundsWarning`) and the same dynamics as the dict path.
+        When the episode ends ``agents`` is emptied, as by :meth:`step`."""
+        self._check_running()
+        try:
+            arr = np.asarray(u, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"u must be numeric, got {u!r}") from exc
+        if arr.shape != (self.n_agents,):
+            raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), "
+                             f"got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"u must be finite, got {arr.tolist()[:10]}")
+        u_applied, reward, done = self._advance(self._clip(arr))
+        if done:
+            self.agents = []
+        return u_applied, reward, done
+
+    def _advance(self, u: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        before = (self.t, self.y, self.y_ref)
+        res = core.step(self.params, self._state, u[None], [self.np_random])
+        self._state = res.state
+        if self._history is not None:
+            self._history.append((*before, res.u_applied[0].copy()))
+        return res.u_applied[0], float(res.reward[0]), res.done
+
+    def _check_running(self) -> None:
+        if not self._started:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended (t = t_final); call reset()")
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -370,7 +332,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         return np.clip(u, self.u_min, self.u_max)
 
     def _info(self) -> dict[str, Any]:
-        return {"t": self.t, "y": self._y, "y_ref": self._y_r, "u_r": self._u_r}
+        return {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -385,16 +347,13 @@ class BroadcastTrackingEnv(ParallelEnv):
         return self._obs_dict(), {a: dict(info) for a in self.agents}
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
-        obs32 = self._obs.astype(np.float32)
+        obs32 = self._state.obs[0].astype(np.float32)
         return {a: obs32[self._index[a] : self._index[a] + 1] for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        if not self._started:
-            raise RuntimeError("step() called before reset(); call reset() first")
-        if not self.agents:
-            raise RuntimeError("step() called after the episode ended (t = t_final); call reset()")
+        self._check_running()
         u = self._validate_actions(actions)
-        u_applied, reward, done = self._step_array(u)
+        u_applied, reward, done = self._advance(u)
         observations = self._obs_dict()
         base = self._info()
         if done:
@@ -417,7 +376,7 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         """Plant state ``x_p`` then reference state ``x_r``, shape ``(2 n,)``, float64."""
-        return self._x.reshape(-1).copy()
+        return self._state.x[0].reshape(-1).copy()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -427,7 +386,7 @@ class BroadcastTrackingEnv(ParallelEnv):
 
         if self._renderer is None:
             self._renderer = TrackingRenderer(self, human=self.render_mode == "human")
-        return self._renderer.draw(self._history or [], (self.t, self._y, self._y_r))
+        return self._renderer.draw(self._history or [], (self.t, self.y, self.y_ref))
 
     def close(self) -> None:
         if self._renderer is not None:

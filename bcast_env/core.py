@@ -1,0 +1,333 @@
+"""The one batched simulation core: frozen parameters, array state, pure ``reset`` / ``step``.
+
+Every view of the env adapts these functions (the PettingZoo parallel env is ``N = 1`` with
+dicts, the AEC env converts it, the Gymnasium central view is ``N = 1`` with one ``Box``, the
+Gymnasium vector env is ``N`` copies, :func:`bcast_env.rollout` and the gain-action env drive
+the parallel env's array path). Nothing else advances a plant. The model is gymnax's
+``EnvParams`` / ``EnvState`` / ``step_env`` and Gymnasium's ``phys2d`` functional envs.
+
+==================  ==========================================================================
+``EnvParams``       frozen: plant and its exact discretisation, bounds, step grid, compiled
+                    reference and fault schedules, the broadcast channel (delay, noise)
+``EnvState``        arrays with a leading batch axis ``N``: plant and reference state
+                    ``x`` (N, 2, n), outputs ``y``, ``y_ref``, ``u_r`` (N,), the channel's delay
+                    buffer (N, delay + 1) and the agents' observations ``obs`` (N, m); the step
+                    index ``k`` and the active reference piece are shared (the copies of one
+                    params advance in lockstep)
+``reset``           ``reset(params, n, rngs) -> EnvState`` (plant at rest, reference at its
+                    first level's equilibrium, eq. 14)
+``step``            ``step(params, state, u (N, m), rngs) -> StepResult`` (applied inputs after
+                    faults, true error ``e``, reward, done), exact for inputs held over ``dt``
+==================  ==========================================================================
+
+Arithmetic is elementwise (``sum_j x[..., j] A[:, j]``), not ``x @ A.T``: a batched matrix
+product with ``N >= 2`` rows goes through other kernels than ``N = 1`` and differs in the last
+bit, so with elementwise forms every copy of a batch gets the same bits as a single env.
+``rngs`` is one ``numpy.random.Generator`` per copy (used only by observation noise), so a
+batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Sequence
+
+import numpy as np
+
+from bcast_env.assumptions import check_all
+from bcast_env.dynamics import grid_step
+from bcast_env.faults import Fault, FaultSchedule, make_faults
+from bcast_env.plant import Discretization, Plant
+from bcast_env.references import Reference, ReferenceSchedule, make_reference
+from bcast_env.validation import (
+    check_count,
+    check_nonnegative,
+    check_seconds,
+    per_agent_bounds,
+)
+
+__all__ = [
+    "PAPER_REFERENCE",
+    "Channel",
+    "EnvParams",
+    "EnvState",
+    "StepResult",
+    "make_params",
+    "reset",
+    "step",
+    "observe",
+    "reward",
+    "FLOAT32_MAX",
+]
+
+#: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
+PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
+
+#: Largest magnitude an observation can have and still be a finite float32.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _affine(x: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``x @ M.T`` for ``x`` (..., n), elementwise so that every row gets the same bits."""
+    out = x[..., 0, None] * M[:, 0]
+    for j in range(1, M.shape[1]):
+        out = out + x[..., j, None] * M[:, j]
+    return out
+
+
+def _dot(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``x @ c`` for ``x`` (..., n), elementwise (same bits for every row)."""
+    out = x[..., 0] * c[0]
+    for j in range(1, c.shape[0]):
+        out = out + x[..., j] * c[j]
+    return out
+
+
+@dataclass(frozen=True)
+class Channel:
+    """The broadcast channel from ``e`` to what the agents receive.
+
+    ``delay_steps`` (steps of ``dt``): agents see ``e(t_k - delay)`` (``e(0)`` before that);
+    ``noise_std`` (output units): Gaussian noise on the received value, one draw for all
+    agents when ``noise_shared`` (a noisy broadcast), one per agent otherwise.
+    """
+
+    delay_steps: int = 0
+    noise_std: float = 0.0
+    noise_shared: bool = True
+
+    def initial_buffer(self, e0: np.ndarray) -> np.ndarray:
+        """Delay buffer (N, delay + 1) filled with ``e(0)`` (N,)."""
+        return np.repeat(np.asarray(e0, dtype=np.float64)[:, None], self.delay_steps + 1, axis=1)
+
+    def push(self, buffer: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The buffer after ``e`` (N,) arrived: oldest first, newest last."""
+        if self.delay_steps == 0:
+            return e[:, None].copy()
+        return np.concatenate([buffer[:, 1:], e[:, None]], axis=1)
+
+    def receive(self, buffer: np.ndarray, n_agents: int,
+                rngs: Sequence[np.random.Generator] | None) -> np.ndarray:
+        """What each agent receives now, (N, m): the delayed error plus noise."""
+        e_obs = buffer[:, 0]
+        obs = np.repeat(e_obs[:, None], n_agents, axis=1)
+        if self.noise_std > 0:
+            if rngs is None or len(rngs) != obs.shape[0]:
+                raise ValueError("observation noise needs one generator per copy (rngs)")
+            size = 1 if self.noise_shared else n_agents
+            for i, rng in enumerate(rngs):
+                obs[i] = obs[i] + self.noise_std * rng.standard_normal(size)
+        return obs
+
+
+@dataclass(frozen=True)
+class EnvParams:
+    """Everything fixed for an episode (see :func:`make_params` for the keywords)."""
+
+    plant: Plant
+    disc: Discretization
+    n_agents: int
+    u_min: np.ndarray  # (m,) U_n per agent
+    u_max: np.ndarray  # (m,) U_p per agent
+    dt: float  # s
+    t_final: float  # s
+    n_steps: int
+    reference: Reference
+    schedule: ReferenceSchedule
+    faults: tuple[Fault, ...]
+    fault_schedule: FaultSchedule
+    channel: Channel
+    x0: np.ndarray  # (n,) initial plant state
+    check_assumptions: bool = True
+
+    @property
+    def bound_tol(self) -> np.ndarray:
+        """Actions within this distance of the bounds are not reported as out of bounds."""
+        return 1e-6 * np.maximum(1.0, np.maximum(np.abs(self.u_min), np.abs(self.u_max)))
+
+
+@dataclass(frozen=True)
+class EnvState:
+    """The state of ``N`` copies (leading axis) at step ``k``."""
+
+    k: int
+    piece: int  # index of the active reference piece
+    x: np.ndarray  # (N, 2, n): plant state, reference state
+    y: np.ndarray  # (N,) y_p
+    y_ref: np.ndarray  # (N,) y_r
+    u_r: np.ndarray  # (N,) reference input of the active level
+    buffer: np.ndarray  # (N, delay + 1) channel buffer of true errors
+    obs: np.ndarray  # (N, m) what the agents receive, float64
+
+    @property
+    def n_envs(self) -> int:
+        return self.x.shape[0]
+
+    @property
+    def e(self) -> np.ndarray:
+        """True broadcast error ``y_r - y_p`` (N,)."""
+        return self.y_ref - self.y
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What :func:`step` returns: the new state and what happened over the step."""
+
+    state: EnvState
+    u_applied: np.ndarray  # (N, m) inputs after faults, held over the step
+    e: np.ndarray  # (N,) true error at the end of the step
+    reward: np.ndarray  # (N,) -|e|
+    done: bool  # the episode reached t_final (all copies together)
+
+
+def make_params(
+    plant: Plant | None = None,
+    n_agents: int = 10,
+    u_min: Any = 0.0,
+    u_max: Any = 3.0,
+    dt: float = 1e-4,
+    t_final: float = 0.4,
+    reference: Any = PAPER_REFERENCE,
+    faults: Any = None,
+    *,
+    x0: Any = None,
+    check_assumptions: bool = True,
+    obs_noise_std: float = 0.0,
+    obs_noise_shared: bool = True,
+    obs_delay: float = 0.0,
+) -> EnvParams:
+    """Validate an env config and compile it (keywords and units as the env's Arguments table).
+
+    Raises ``ValueError`` naming the keyword and the value, and
+    :class:`~bcast_env.AssumptionError` for Assumptions 1 and 3 (warnings instead with
+    ``check_assumptions=False``).
+    """
+    if plant is None:
+        plant = Plant.paper()
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
+    m = check_count("n_agents", n_agents)
+    lo, hi = per_agent_bounds(u_min, u_max, m)
+    dt = check_seconds("dt", dt)
+    t_final = check_seconds("t_final", t_final)
+    if t_final < dt:
+        raise ValueError(f"t_final ({t_final}) must be >= dt ({dt})")
+    n_steps = grid_step(t_final, dt)
+    ref = make_reference(reference)
+    fault_list = make_faults(faults, m)
+    n = plant.n_states
+    if x0 is None:
+        x0_arr = np.zeros(n)
+    else:
+        try:
+            x0_arr = np.array(x0, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}") from exc
+        if x0_arr.shape != (n,) or not np.all(np.isfinite(x0_arr)):
+            raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}")
+    noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
+    delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
+    delay_steps = int(round(delay / dt))
+    strict = bool(check_assumptions)
+    check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict)
+    return EnvParams(
+        plant=plant, disc=plant.discretize(dt), n_agents=m, u_min=lo, u_max=hi, dt=dt,
+        t_final=t_final, n_steps=n_steps, reference=ref, schedule=ref.compile(plant, dt),
+        faults=fault_list, fault_schedule=FaultSchedule.compile(fault_list, dt),
+        channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)), x0=x0_arr,
+        check_assumptions=strict,
+    )
+
+
+def reward(e: np.ndarray) -> np.ndarray:
+    """The shared team reward ``-|e|`` (output units) for the true error ``e`` (N,)."""
+    return -np.abs(e)
+
+
+def _outputs(params: EnvParams, x: np.ndarray, u_p: np.ndarray, u_r: np.ndarray):
+    """Plant and reference outputs ``y = c x + d u`` (eqs. 1 and 5) for ``x`` (N, 2, n)."""
+    c, d = params.plant.c, params.plant.d
+    y = _dot(x[:, 0], c) + d * u_p
+    y_r = _dot(x[:, 1], c) + d * u_r
+    return y, y_r
+
+
+def _signal_level(params: EnvParams, k: int) -> float:
+    y_r = float(params.schedule.signal(k * params.dt))  # type: ignore[misc]
+    if not np.isfinite(y_r):
+        raise ValueError(f"reference: y_r({k * params.dt:g} s) = {y_r}, must be finite")
+    return y_r
+
+
+def observe(params: EnvParams, buffer: np.ndarray,
+            rngs: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+    """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
+    if one would not be a finite float32 (|e| beyond 3.4e38)."""
+    obs = params.channel.receive(buffer, params.n_agents, rngs)
+    if not np.all(np.abs(obs) <= FLOAT32_MAX):
+        bad = obs[~(np.abs(obs) <= FLOAT32_MAX)][0]
+        raise FloatingPointError(
+            f"observation e = {bad:g} is not a finite float32 (|e| <= {FLOAT32_MAX:.3g}): the "
+            "plant output has diverged or the configuration scales it beyond float32"
+        )
+    return obs
+
+
+def reset(params: EnvParams, n: int = 1,
+          rngs: Sequence[np.random.Generator] | None = None) -> EnvState:
+    """``n`` copies at ``t = 0``: plant at ``x0``, reference state at the first level's
+    equilibrium ``x_r = -A^-1 b u_r`` (eq. 14; derived from the model, see the README)."""
+    n = check_count("n", n)
+    plant, sch = params.plant, params.schedule
+    x = np.empty((n, 2, plant.n_states))
+    x[:, 0] = params.x0
+    x[:, 1] = plant.equilibrium(sch.u_r[0])
+    u_r = np.full(n, float(sch.u_r[0]))
+    y, y_r = _outputs(params, x, np.zeros(n), u_r)
+    if sch.signal is not None:
+        level = _signal_level(params, 0)
+        y_r = np.full(n, level)
+        x[:, 1] = plant.equilibrium(plant.input_for_output(level))
+    buffer = params.channel.initial_buffer(y_r - y)
+    return EnvState(k=0, piece=0, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
+                    obs=observe(params, buffer, rngs))
+
+
+def step(params: EnvParams, state: EnvState, u: np.ndarray,
+         rngs: Sequence[np.random.Generator] | None = None) -> StepResult:
+    """Advance every copy one step ``dt`` with commanded inputs ``u`` (N, m), held (ZOH).
+
+    ``u`` must be finite and inside ``[u_min, u_max]`` (the views validate and clip). Faults
+    map it to the applied inputs; the plant receives their sum (eq. 3); the reference advances
+    itself (a jump to the new equilibrium at a level switch for ``Levels``, its own dynamics
+    for ``PlantGenerated``, a function of time for ``Signal``).
+    """
+    if state.k >= params.n_steps:
+        raise RuntimeError(f"step at k = {state.k}: the episode ended at {params.n_steps} steps")
+    sch, disc, plant = params.schedule, params.disc, params.plant
+    u_applied = params.fault_schedule.apply(u, state.k)
+    u_p = u_applied.sum(axis=-1)  # (3)
+    u_in = np.stack([u_p, state.u_r], axis=-1)  # (N, 2): plant input, reference input
+    x = _affine(state.x, disc.Ad) + u_in[..., None] * disc.Bd  # exact ZOH step of (1), (5)
+    k = state.k + 1
+    piece = state.piece
+    starts = sch.start_steps
+    if piece + 1 < starts.size and starts[piece + 1] <= k:
+        piece = sch.piece(k)
+        if sch.jump:  # Condition 1: the reference state jumps to the new level
+            x[:, 1] = plant.equilibrium(sch.u_r[piece])
+    u_r = np.full(x.shape[0], float(sch.u_r[piece]))
+    y, y_r = _outputs(params, x, u_p, u_r)
+    if sch.signal is not None:
+        level = _signal_level(params, k)
+        y_r = np.full(x.shape[0], level)
+        x[:, 1] = plant.equilibrium(plant.input_for_output(level))
+    e = y_r - y
+    if not np.all(np.isfinite(e)):  # inputs and reference are checked; this is the last guard
+        raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at "
+                                 f"t = {k * params.dt} s")
+    buffer = params.channel.push(state.buffer, e)
+    new = replace(state, k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
+                  obs=observe(params, buffer, rngs))
+    return StepResult(state=new, u_applied=u_applied, e=e, reward=reward(e),
+                      done=k >= params.n_steps)
