@@ -8,6 +8,7 @@ Broadcast Signals Based on Positive Realness": ``m`` agents see only the trackin
 from bcast_env import policies, scenarios
 from bcast_env.assumptions import AssumptionError, AssumptionWarning
 from bcast_env.env.central import CentralEnv
+from bcast_env.env.vector import BroadcastTrackingVectorEnv, vector_env
 from bcast_env.env.tracking import (
     ActionBoundsWarning,
     BroadcastTrackingEnv,
@@ -31,7 +32,11 @@ def _register() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="bcast_env.env.central:CentralEnv")
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="bcast_env.env.central:CentralEnv",
+            vector_entry_point="bcast_env.env.vector:BroadcastTrackingVectorEnv",
+        )
     try:
         import pettingzoo
     except ImportError:  # pragma: no cover
@@ -53,6 +58,7 @@ __all__ = [
     "AssumptionError",
     "AssumptionWarning",
     "BroadcastTrackingEnv",
+    "BroadcastTrackingVectorEnv",
     "CentralEnv",
     "Discretization",
     "Fault",
@@ -71,4 +77,5 @@ __all__ = [
     "raw_env",
     "rollout",
     "scenarios",
+    "vector_env",
 ]

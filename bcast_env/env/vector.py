@@ -1,0 +1,167 @@
+"""A native Gymnasium vector env of the central view: ``N`` copies in one batched step.
+
+``gymnasium.make_vec("bcast_env/BroadcastTracking-v0", num_envs=N)`` builds it (the id's
+``vector_entry_point``; also ``bcast_env.vector_env(N, **config)``). The copies share one
+config and advance in lockstep through :func:`bcast_env.core.step`, so there is no Python
+loop over copies (except for observation noise, one generator per copy).
+
+==================  ===========================================================================
+Action space        ``Box(u_min, u_max, (N, m), float32)``: every agent's input in every copy
+Observation space   ``Box(-inf, inf, (N, 1), float32)``: the broadcast error ``e`` of each copy
+                    (what ``agent_0`` receives, after delay and noise)
+Reward              ``(N,)`` float64, ``-|e(t_{k+1})|`` per copy (the single env's reward)
+Termination         never; truncation of every copy at ``t_final`` (all together)
+Autoreset           ``AutoresetMode.NEXT_STEP`` (``metadata["autoreset_mode"]``): the step after
+                    a truncation resets the copies and ignores their actions, returning the
+                    reset observations with reward 0 and ``truncated = False``
+Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list seeds each copy),
+                    so copy ``i`` reproduces ``gymnasium.make(id).reset(seed=s + i)`` bit for bit
+Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
+                    ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64,
+                    ``faulted`` (N, m) bool (zeros / False at reset), each with its
+                    ``_key`` mask (all True), as Gymnasium's vector envs do
+Render              not supported (``render_mode=None``); render a single env instead
+==================  ===========================================================================
+
+Invalid actions raise ``ValueError`` (non-numeric, wrong shape, NaN/inf); finite actions
+outside the bounds are clipped with :class:`~bcast_env.ActionBoundsWarning`, as in the single
+env.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from bcast_env import core
+from bcast_env.core import EnvParams, EnvState
+from bcast_env.env.tracking import ActionBoundsWarning
+from bcast_env.validation import check_count
+
+__all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
+
+
+class BroadcastTrackingVectorEnv(VectorEnv):
+    """``num_envs`` copies of the central view (keywords as :class:`BroadcastTrackingEnv`)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int, render_mode: str | None = None, **config: Any) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None for the vector env (render a single env "
+                             f"instead), got {render_mode!r}")
+        config.pop("max_episode_steps", None)  # episodes end at t_final
+        self.num_envs = check_count("num_envs", num_envs)
+        self.params: EnvParams = core.make_params(**config)
+        p = self.params
+        self.render_mode = None
+        lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
+        self.single_action_space = gymnasium.spaces.Box(lo32, hi32, (p.n_agents,), np.float32)
+        self.single_observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._state: EnvState | None = None
+        self._autoreset = False
+        self.closed = False
+
+    @property
+    def np_random_list(self) -> list[np.random.Generator]:
+        """One generator per copy (observation noise)."""
+        return self._rngs
+
+    @property
+    def core_state(self) -> EnvState | None:
+        """The batched :class:`bcast_env.core.EnvState`, None before :meth:`reset`."""
+        return self._state
+
+    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got "
+                                 f"{len(seeds)}")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+
+    def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray) -> dict[str, Any]:
+        s = self._state
+        assert s is not None
+        N = self.num_envs
+        info: dict[str, Any] = {
+            "t": np.full(N, s.k * self.params.dt), "y": s.y.copy(), "y_ref": s.y_ref.copy(),
+            "u_r": s.u_r.copy(), "u_commanded": u_cmd, "u_applied": u_applied,
+            "faulted": u_applied != u_cmd,
+        }
+        for key in list(info):
+            info["_" + key] = np.ones(N, dtype=bool)
+        return info
+
+    def _obs(self) -> np.ndarray:
+        assert self._state is not None
+        return self._state.obs[:, :1].astype(np.float32)
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every copy (``options`` is accepted and ignored; there are none)."""
+        if seed is not None or self._state is None:
+            self._seed(seed)
+        self._state = core.reset(self.params, self.num_envs, self._rngs)
+        self._autoreset = False
+        zeros = np.zeros((self.num_envs, self.params.n_agents))
+        return self._obs(), self._infos(zeros, zeros.copy())
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        p = self.params
+        try:
+            u = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions must be numeric, got {actions!r}") from exc
+        if u.shape != (self.num_envs, p.n_agents):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {p.n_agents}) "
+                             f"(copies x agents), got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise ValueError("actions must be finite; got NaN/inf in copies "
+                             f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}")
+        tol = p.bound_tol
+        out = (u < p.u_min - tol) | (u > p.u_max + tol)
+        if np.any(out):
+            i, j = np.argwhere(out)[0]
+            warnings.warn(
+                f"actions outside [u_min, u_max] clipped for {int(out.sum())} input(s), e.g. "
+                f"copy {i}, agent_{j}: {u[i, j]:.6g} not in [{p.u_min[j]:.6g}, "
+                f"{p.u_max[j]:.6g}]", ActionBoundsWarning, stacklevel=3)
+        return np.clip(u, p.u_min, p.u_max)
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict[str, Any]]:
+        if self._state is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        N = self.num_envs
+        if self._autoreset:  # next-step autoreset: the actions of this call are ignored
+            obs, info = self.reset()
+            return obs, np.zeros(N), np.zeros(N, dtype=bool), np.zeros(N, dtype=bool), info
+        u = self._check_actions(actions)
+        res = core.step(self.params, self._state, u, self._rngs)
+        self._state = res.state
+        self._autoreset = res.done
+        truncated = np.full(N, res.done)
+        return (self._obs(), res.reward, np.zeros(N, dtype=bool), truncated,
+                self._infos(u, res.u_applied))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._state = None
+
+
+def vector_env(num_envs: int, **config: Any) -> BroadcastTrackingVectorEnv:
+    """The native Gymnasium vector env of ``num_envs`` copies (keywords as the single env)."""
+    return BroadcastTrackingVectorEnv(num_envs, **config)

@@ -1,0 +1,139 @@
+"""The batched core and the native Gymnasium vector env: the same bits as single envs."""
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import core
+from bcast_env.policies import ASC
+
+CFG = dict(t_final=0.01, reference=10.0, obs_noise_std=0.1, obs_delay=3e-4,
+           faults=[bcast_env.Fault(0, 0.004), bcast_env.Fault(1, 0.006, "stuck", 1.5)])
+
+
+def _singles(n, **cfg):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        return [gymnasium.make(bcast_env.ENV_ID, **cfg) for _ in range(n)]
+
+
+def test_make_vec_builds_the_native_vector_env_with_declared_autoreset():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                               **CFG)
+    assert isinstance(v.unwrapped, bcast_env.BroadcastTrackingVectorEnv)
+    assert v.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+    assert v.action_space.shape == (3, 10) and v.observation_space.shape == (3, 1)
+    assert v.single_action_space == gymnasium.spaces.Box(0.0, 3.0, (10,), np.float32)
+    # the default mode for this id is the vector entry point too
+    assert isinstance(gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2).unwrapped,
+                      bcast_env.BroadcastTrackingVectorEnv)
+
+
+def test_copy_i_reproduces_the_single_env_seeded_s_plus_i_bit_for_bit_across_an_autoreset():
+    """Noise, delay and faults on; 100 steps (the episode), the autoreset step, then a second
+    episode: observations, rewards and truncations equal the single envs' exactly."""
+    N = 4
+    v = bcast_env.vector_env(N, **CFG)
+    singles = _singles(N, **CFG)
+    obs, info = v.reset(seed=11)
+    s_obs = [s.reset(seed=11 + i)[0] for i, s in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack(s_obs))
+    rng = np.random.default_rng(0)
+    for k in range(100):
+        a = rng.uniform(0, 3, (N, 10)).astype(np.float32)
+        obs, r, term, trunc, info = v.step(a)
+        for i, s in enumerate(singles):
+            so, sr, sterm, strunc, sinfo = s.step(a[i])
+            np.testing.assert_array_equal(so, obs[i])
+            assert sr == r[i] and sterm == term[i] and strunc == trunc[i]
+            np.testing.assert_array_equal(sinfo["u_applied"], info["u_applied"][i])
+    assert np.all(trunc) and not np.any(term)
+    # next-step autoreset: actions ignored, reset observations, reward 0, not truncated
+    obs, r, term, trunc, info = v.step(np.full((N, 10), 7.0))
+    assert not np.any(trunc) and np.all(r == 0.0) and np.all(info["t"] == 0.0)
+    # the autoreset continues each copy's own generator, as a single env's reset() without seed
+    s_obs = [s.reset()[0] for s in singles]
+    np.testing.assert_array_equal(obs, np.stack(s_obs))
+
+
+def test_vector_env_with_asc_policies_equals_rollout_bit_for_bit():
+    """N copies of Condition 2 driven by one batched ASC policy give rollout's trajectory."""
+    cfg = bcast_env.scenarios.paper_condition_2(t_final=0.3)
+    traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper())
+    N = 3
+    v = bcast_env.vector_env(N, **cfg)
+    pol = ASC.paper()
+    obs, _ = v.reset(seed=0)
+    pol.reset(n_envs=N, dt=v.params.dt)
+    y = np.empty((traj.t.size, N))
+    for k in range(traj.t.size):
+        y[k] = v.core_state.y
+        a = pol.act_array(obs[:, 0].astype(np.float64)).astype(np.float32)
+        obs, *_ = v.step(a)
+    for i in range(N):
+        np.testing.assert_array_equal(y[:, i], traj.y)
+
+
+def test_infos_have_one_schema_at_reset_and_every_step():
+    v = bcast_env.vector_env(2, t_final=3e-4)
+    _, info0 = v.reset(seed=0)
+    keys = set(info0)
+    for _ in range(4):  # three steps, the last truncates, then the autoreset step
+        _, _, _, _, info = v.step(np.ones((2, 10), np.float32))
+        assert set(info) == keys
+        assert info["u_applied"].shape == (2, 10) and info["faulted"].dtype == bool
+        assert all(info["_" + k].all() for k in ("t", "y", "u_applied"))
+    assert np.all(info0["u_commanded"] == 0.0) and not info0["faulted"].any()
+
+
+def test_vector_env_rejects_bad_actions_and_warns_on_clipping():
+    v = bcast_env.vector_env(2, t_final=1e-3)
+    with pytest.raises(RuntimeError, match="before reset"):
+        v.step(np.zeros((2, 10)))
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 10\)"):
+        v.step(np.zeros((10,)))
+    with pytest.raises(ValueError, match="finite"):
+        v.step(np.full((2, 10), np.nan))
+    with pytest.warns(bcast_env.ActionBoundsWarning, match="copy 1, agent_3"):
+        a = np.ones((2, 10))
+        a[1, 3] = 5.0
+        _, _, _, _, info = v.step(a)
+    assert info["u_applied"][1, 3] == 3.0
+    with pytest.raises(ValueError, match="num_envs"):
+        bcast_env.vector_env(0)
+    with pytest.raises(ValueError, match="render_mode"):
+        bcast_env.vector_env(2, render_mode="rgb_array")
+
+
+def test_core_step_is_the_same_for_every_batch_size():
+    """The elementwise arithmetic gives copy 0 of a batch of 7 the bits of a batch of 1."""
+    p = core.make_params(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
+    rng = np.random.default_rng(1)
+    s1, s7 = core.reset(p, 1), core.reset(p, 7)
+    for _ in range(p.n_steps):
+        u = rng.uniform(0, 3, (7, 10))
+        r1, r7 = core.step(p, s1, u[:1]), core.step(p, s7, u)
+        s1, s7 = r1.state, r7.state
+        np.testing.assert_array_equal(r1.state.x[0], r7.state.x[0])
+        np.testing.assert_array_equal(r1.e[0], r7.e[0])
+    assert r7.done
+    with pytest.raises(RuntimeError, match="episode ended"):
+        core.step(p, s7, u)
+
+
+def test_gymnasium_vector_wrappers_run_on_it():
+    """Clients: Gymnasium's vector RecordEpisodeStatistics counts the episode return."""
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    v = RecordEpisodeStatistics(bcast_env.vector_env(2, t_final=5e-4))
+    v.reset(seed=0)
+    for _ in range(5):
+        _, r, _, trunc, info = v.step(np.ones((2, 10), np.float32))
+    assert np.all(trunc) and "episode" in info
+    np.testing.assert_array_equal(info["episode"]["l"], [5, 5])
