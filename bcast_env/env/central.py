@@ -10,8 +10,10 @@ The dynamics, faults and assumption checks are those of :class:`BroadcastTrackin
 | Action            | ``(m,)``| ``[u_min, u_max]``  |
 | Observation       | ``(1,)``| ``e`` in (-inf, inf)|
 
-Reward ``-|e(t_{k+1})|``; truncation at ``t_final``; never terminates. ``info`` holds ``t``,
-``y``, ``y_ref``, ``u_r`` and, after a step, ``u_applied`` (m,) (after faults).
+Reward ``-|e(t_{k+1})|``; truncation at ``t_final``; never terminates. ``info`` has one schema
+at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commanded``,
+``u_applied`` ((m,) float64, before and after faults; zeros at reset), ``faulted`` ((m,) bool)
+and ``TimeLimit.truncated`` (True only at the last step).
 Registered as ``gymnasium.make("bcast_env/BroadcastTracking-v0", **config)``.
 """
 
@@ -43,8 +45,14 @@ class CentralEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        obs, infos = self.par.reset(seed=seed, options=options)
-        return obs[self.par.possible_agents[0]], infos[self.par.possible_agents[0]]
+        obs, _ = self.par.reset(seed=seed, options=options)
+        zeros = np.zeros(self.par.n_agents)
+        return obs[self.par.possible_agents[0]], self._info(zeros, zeros, False)
+
+    def _info(self, u: np.ndarray, u_applied: np.ndarray, done: bool) -> dict[str, Any]:
+        return {"t": self.par.t, "y": self.par.y, "y_ref": self.par.y_ref, "u_r": self.par.u_r,
+                "u_commanded": u, "u_applied": u_applied, "faulted": u_applied != u,
+                "TimeLimit.truncated": bool(done)}
 
     def step(self, action: Any):
         if not self.par.agents:
@@ -59,9 +67,8 @@ class CentralEnv(gymnasium.Env):
         u = u.reshape(m)
         if not np.all(np.isfinite(u)):
             raise ValueError(f"action must be finite, got {u.tolist()[:10]}")
-        u_applied, reward, done = self.par.step_array(u)
-        info = {"t": self.par.t, "y": self.par.y, "y_ref": self.par.y_ref, "u_r": self.par.u_r,
-                "u_applied": u_applied}
+        u_applied, reward, done = self.par.step_array(u)  # clips (with a warning) and steps
+        info = self._info(np.clip(u, self.par.u_min, self.par.u_max), u_applied, done)
         obs = self.par.observed[:1].astype(np.float32)
         return obs, reward, False, done, info
 

@@ -114,9 +114,13 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     ## Infos
 
-    Every agent's info holds ``t`` (s), ``y`` (``y_p``), ``y_ref`` (``y_r``), ``u_r`` (the
-    reference input of the active level), and after a step ``u_commanded`` and ``u_applied``
-    (its input before and after faults, for the step just taken) and ``faulted`` (bool).
+    The same keys and types at ``reset`` and at every step: every agent's info holds ``t``
+    (s), ``y`` (``y_p``), ``y_ref`` (``y_r``), ``u_r`` (the reference input of the active
+    level), ``u_commanded`` and ``u_applied`` (its input before and after faults, for the step
+    just taken; 0.0 at reset) and ``faulted`` (bool; False at reset), all Python floats and
+    bools. Every step adds ``TimeLimit.truncated`` (False, True at the last step); ``reset``
+    does not, because SuperSuit's vector env merges the reset infos into the last step's and
+    a ``False`` there would hide the truncation from SB3's bootstrapping.
 
     ## Arguments
 
@@ -331,8 +335,22 @@ class BroadcastTrackingEnv(ParallelEnv):
             )
         return np.clip(u, self.u_min, self.u_max)
 
-    def _info(self) -> dict[str, Any]:
-        return {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
+    def _infos(self, u: np.ndarray, u_applied: np.ndarray,
+               done: bool | None) -> dict[str, dict]:
+        """Per-agent infos (see ## Infos); ``done=None`` at reset (no truncation key)."""
+        base: dict[str, Any] = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
+        if done is not None:
+            base["TimeLimit.truncated"] = bool(done)
+        faulted = u_applied != u
+        infos = {}
+        for a in self.agents:
+            i = self._index[a]
+            info = dict(base)
+            info["u_commanded"] = float(u[i])
+            info["u_applied"] = float(u_applied[i])
+            info["faulted"] = bool(faulted[i])
+            infos[a] = info
+        return infos
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -343,8 +361,8 @@ class BroadcastTrackingEnv(ParallelEnv):
         self._reset_state()
         self._started = True
         self.agents = self.possible_agents[:]
-        info = self._info()
-        return self._obs_dict(), {a: dict(info) for a in self.agents}
+        zeros = np.zeros(self.n_agents)
+        return self._obs_dict(), self._infos(zeros, zeros, None)
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         obs32 = self._state.obs[0].astype(np.float32)
@@ -355,18 +373,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         u = self._validate_actions(actions)
         u_applied, reward, done = self._advance(u)
         observations = self._obs_dict()
-        base = self._info()
-        if done:
-            base["TimeLimit.truncated"] = True
-        faulted = u_applied != u
-        infos = {}
-        for a in self.agents:
-            i = self._index[a]
-            info = dict(base)
-            info["u_commanded"] = float(u[i])
-            info["u_applied"] = float(u_applied[i])
-            info["faulted"] = bool(faulted[i])
-            infos[a] = info
+        infos = self._infos(u, u_applied, done)
         rewards = {a: reward for a in self.agents}
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
