@@ -118,8 +118,10 @@ def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path):
 
 
 def test_short_training_improves_the_reward(tmp_path):
-    """40k decisions of PPO (about 15 s) on the default 2 s episodes of long_condition_1 with
-    a 5 ms decision period: the deterministic return improves (measured -406.0 -> -356.5).
+    """40k decisions of PPO (about 20 s) on the default 2 s episodes of long_condition_1 with
+    a 5 ms decision period, on the native VecEnv with one copy: the deterministic return
+    improves (measured -406.0 -> -356.5, the same to the last digit as on the SuperSuit
+    route, whose slots and rewards the native VecEnv reproduces bit for bit).
     (On the paper's 0.4 s Condition 1 with a 2 ms period, 40k decisions do not move the
     return: agents acting on the latest error chatter at the sample rate near zero phase,
     and the start/stop penalty dominates the short episodes.)"""
@@ -129,7 +131,7 @@ def test_short_training_improves_the_reward(tmp_path):
     from baselines.gains.models import _ppo, make_vec_env
 
     cfg = TrainConfig(total_timesteps=40_000, scenarios=("long_condition_1",),
-                      decision_period=50, n_steps=100, batch_size=500, seed=0)
+                      decision_period=50, n_envs=1, n_steps=100, batch_size=500, seed=0)
 
     def det_return(model):
         env = GainActionEnv(**cfg.env_kwargs())

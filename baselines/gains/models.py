@@ -79,8 +79,11 @@ class TrainConfig:
     env_overrides: dict = field(default_factory=dict)
     total_timesteps: int = 600_000
     seed: int = 0
-    n_envs: int = 1  # copies of the multi-agent env (each contributes n_agents samples)
-    n_steps: int = 200
+    # "native": baselines.gains.vec_env.GainActionVecEnv, one batched sub-batch per scenario;
+    # "supersuit": SuperSuit's per-agent vector env over GainActionEnv (scenario drawn per episode)
+    vec_env: str = "native"
+    n_envs: int = 4  # native: copies per scenario; supersuit: copies of the multi-agent env
+    n_steps: int = 25  # per slot: 25 x (4 copies x 2 scenarios x 10 agents) = 2000 per rollout
     batch_size: int = 500
     n_epochs: int = 10
     learning_rate: float = 1e-3
@@ -190,7 +193,8 @@ _CHECKS: dict[str, Any] = {
     "env_overrides": _overrides,
     "total_timesteps": _integer(1),
     "seed": _integer(0, 2**32 - 1),  # what numpy's global seeding (SB3 set_random_seed) takes
-    "n_envs": _integer(1),
+    "vec_env": _choice("native", "supersuit"),
+    "n_envs": _integer(1, 4096),
     "n_steps": _integer(1),
     "batch_size": _integer(1),
     "n_epochs": _integer(1),
@@ -325,17 +329,28 @@ def _json_text(obj: Any) -> str:
 
 
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
-    """SuperSuit route: every agent of every env copy is one SB3 sub-environment sharing one
-    policy. Time-limit endings carry ``TimeLimit.truncated`` and ``terminal_observation``,
-    so SB3 bootstraps them instead of treating them as terminal."""
+    """The SB3 vector env of the gain-action env, every agent of every env copy one slot of a
+    shared policy; returns ``(venv, n_agents)``.
+
+    ``cfg.vec_env == "native"`` (default): :class:`~baselines.gains.vec_env.GainActionVecEnv`,
+    ``n_envs`` copies of each training scenario, batched. ``"supersuit"``: SuperSuit's
+    ``pettingzoo_env_to_vec_env_v1`` over :class:`GainActionEnv` (a scenario drawn per
+    episode), ``n_envs`` copies. Both end episodes with ``TimeLimit.truncated`` and
+    ``terminal_observation``, so SB3 bootstraps them instead of treating them as terminal."""
+    n = n_envs or cfg.n_envs
+    if cfg.vec_env == "native":
+        from baselines.gains.vec_env import GainActionVecEnv
+
+        venv = GainActionVecEnv(n_copies=n, **cfg.env_kwargs())
+        venv.seed(cfg.seed)
+        return venv, venv.n_agents
     import supersuit as ss
 
     par = GainActionEnv(**cfg.env_kwargs())
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
-    venv = ss.concat_vec_envs_v1(vec, n_envs or cfg.n_envs, num_cpus=0,
-                                 base_class="stable_baselines3")
+    venv = ss.concat_vec_envs_v1(vec, n, num_cpus=0, base_class="stable_baselines3")
     venv.venv.reset(seed=cfg.seed)  # SuperSuit 3.11's wrapper has no seed(): seed inside
-    return venv, par
+    return venv, par.base.n_agents
 
 
 def _policy_kwargs(cfg: TrainConfig) -> dict[str, Any]:
@@ -368,7 +383,7 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
     os.makedirs(out, exist_ok=True)
     write_atomic(os.path.join(out, CONFIG_NAME), _json_text(cfg.to_json()))
     set_random_seed(cfg.seed)
-    venv, par = make_vec_env(cfg)
+    venv, m = make_vec_env(cfg)
     venv = VecMonitor(venv, filename=os.path.join(out, "monitor.csv"))
     model = _ppo(cfg, venv, tensorboard)
 
@@ -402,7 +417,6 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
             os.unlink(tmp)
         raise
     venv.close()
-    m = par.base.n_agents
     physics_steps = model.num_timesteps / m * cfg.decision_period
     summary = {"wall_time_s": wall, "timesteps": int(model.num_timesteps), "n_agents": m,
                "physics_steps_per_s": physics_steps / wall,
@@ -559,7 +573,7 @@ def random_policy(seed: int = 0, n_agents: int | None = None, u_min: Any = 0.0,
         raise ValueError(f"unknown config keys {bad}; allowed: {sorted(known)}")
     cfg = TrainConfig(seed=seed, **env_config)
     set_random_seed(seed)
-    venv, par = make_vec_env(cfg)
+    venv, m = make_vec_env(cfg)
     model = _ppo(cfg, venv)
     venv.close()
-    return policy_from_model(model, cfg, n_agents or par.base.n_agents, u_min, u_max)
+    return policy_from_model(model, cfg, n_agents or m, u_min, u_max)

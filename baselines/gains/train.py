@@ -136,6 +136,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--eval-scenario", action="append", type=_scenario, metavar="SCENARIO",
                    help="with --evaluate: evaluate on these scenarios (repeatable; default the "
                         "held-out set)")
+    p.add_argument("--vec-env", choices=["native", "supersuit"], default=d.vec_env,
+                   help="native: the batched SB3 VecEnv, n-envs copies per scenario (default); "
+                        "supersuit: SuperSuit's per-agent vector env, n-envs copies")
+    p.add_argument("--n-envs", type=_integer(1, 4096), default=d.n_envs,
+                   help=f"env copies (per scenario for native), integer in [1, 4096] (default "
+                        f"{d.n_envs}); with --n-steps, sets the samples per PPO rollout")
+    p.add_argument("--n-steps", type=_integer(1, 100_000), default=d.n_steps,
+                   help=f"decisions per slot and rollout, integer in [1, 100000] "
+                        f"(default {d.n_steps})")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
 
@@ -156,6 +165,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(set(agents.values())) > 1:
         p.error(f"--scenario: the training scenarios must have the same number of agents, got "
                 f"{agents}")
+    m = next(iter(agents.values()))
+    copies = args.n_envs * (len(scenarios) if args.vec_env == "native" else 1)
+    if copies * m * args.n_steps > 10_000_000:
+        p.error(f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
+                f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)")
     shortest = min(scenarios, key=_episode_steps)
     if args.decision_period > _episode_steps(shortest):
         p.error(f"--decision-period must be at most the {_episode_steps(shortest)} physics steps "
@@ -172,6 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             action=args.action, switching=args.switching, total_timesteps=args.timesteps,
             seed=args.seed, decision_period=args.decision_period, w_track=args.w_track,
             w_cost=args.w_cost, w_switch=args.w_switch, scenarios=scenarios,
+            vec_env=args.vec_env, n_envs=args.n_envs, n_steps=args.n_steps,
         ), where="bcast-train")
     except ValueError as exc:  # pragma: no cover - the checks above catch every flag first
         p.error(str(exc))

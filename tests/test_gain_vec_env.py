@@ -1,0 +1,96 @@
+"""The native SB3 VecEnv of the gain learner: the SuperSuit route's numbers, batched."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.gains.env import GainActionEnv  # noqa: E402
+from baselines.gains.vec_env import GainActionVecEnv  # noqa: E402
+
+
+@pytest.mark.parametrize("action", ["gains", "inputs"])
+def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
+    """3 copies given the same actions as one GainActionEnv: the same observations and
+    rewards at every decision, and the truncation with its terminal observation."""
+    sc = ("paper_condition_1",)
+    v = GainActionVecEnv(scenarios=sc, n_copies=3, decision_period=20, action=action)
+    e = GainActionEnv(scenarios=sc, decision_period=20, action=action)
+    v.seed(0)
+    ov = v.reset()
+    oe, _ = e.reset(seed=0)
+    assert ov.shape == (30, 4) and v.num_envs == 30
+    rng = np.random.default_rng(0)
+    for k in range(1000):
+        a = rng.uniform(-1, 1, (10, v.action_dim)).astype(np.float32)
+        v.step_async(np.tile(a, (3, 1)))
+        ov, rv, dv, iv = v.step_wait()
+        oe, re, _, tr, _ = e.step({ag: a[i] for i, ag in enumerate(e.possible_agents)})
+        want = np.stack([oe[ag] for ag in e.possible_agents])
+        assert rv.dtype == np.float32 and np.all(rv == np.float32(re["agent_0"]))
+        if dv[0]:
+            break
+        for c in range(3):
+            np.testing.assert_array_equal(ov[10 * c:10 * c + 10], want)
+    assert k == 199 and dv.all() and all(tr.values())  # 0.4 s / 2 ms decisions
+    assert all(i["TimeLimit.truncated"] for i in iv)
+    np.testing.assert_array_equal(iv[13]["terminal_observation"], want[3])
+    assert v.reset_infos[0]["scenario"] == "paper_condition_1"
+    np.testing.assert_array_equal(ov[:10, 1], 0.0)  # reset: phases (inputs) back at 0
+
+
+def test_scenarios_are_sub_batches_and_seeds_reproduce():
+    """Two scenarios x 2 copies with broadcast noise: slots in scenario-copy-agent order;
+    seed(s) reproduces the run, copies get different noise."""
+    def run(seed):
+        v = GainActionVecEnv(scenarios=("noisy_broadcast", "paper_condition_2"), n_copies=2,
+                             decision_period=10, env_overrides={"t_final": 0.01})
+        v.seed(seed)
+        obs = [v.reset()]
+        for _ in range(3):
+            v.step_async(np.zeros((v.num_envs, 3), np.float32))
+            obs.append(v.step_wait()[0])
+        return v, np.stack(obs)
+
+    v, a = run(5)
+    _, b = run(5)
+    _, c = run(6)
+    assert v.num_envs == 40 and [g.name for g in v.groups] == ["noisy_broadcast",
+                                                              "paper_condition_2"]
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert not np.array_equal(a[1, 0:10, 0], a[1, 10:20, 0])  # two noisy copies differ
+    np.testing.assert_array_equal(a[1, 20:30], a[1, 30:40])  # noiseless copies agree
+
+
+def test_bad_input_is_refused_at_the_boundary():
+    with pytest.raises(ValueError, match="scenarios"):
+        GainActionVecEnv(scenarios=("nope",))
+    with pytest.raises(ValueError, match="n_copies"):
+        GainActionVecEnv(n_copies=0)
+    with pytest.raises(ValueError, match="slots"):
+        GainActionVecEnv(n_copies=10**6)
+    v = GainActionVecEnv(scenarios=("paper_condition_1",), decision_period=20)
+    with pytest.raises(RuntimeError, match="reset"):
+        v.step_async(np.zeros((10, 3)))
+        v.step_wait()
+    v.reset()
+    with pytest.raises(ValueError, match="shape"):
+        v.step_async(np.zeros((3, 3)))
+        v.step_wait()
+    with pytest.raises(ValueError, match="finite"):
+        v.step_async(np.full((10, 3), np.nan))
+        v.step_wait()
+
+
+def test_sb3_ppo_learns_on_it():
+    """SB3's PPO takes it as a VecEnv (with VecMonitor) and completes updates."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    v = VecMonitor(GainActionVecEnv(scenarios=("paper_condition_1",), n_copies=2,
+                                    decision_period=40, env_overrides={"t_final": 0.02}))
+    model = PPO("MlpPolicy", v, n_steps=16, batch_size=64, n_epochs=1, device="cpu",
+                policy_kwargs=dict(net_arch=[8]))
+    model.learn(total_timesteps=2 * 16 * 20)
+    assert model.num_timesteps == 640 and model._n_updates == 2
