@@ -9,6 +9,18 @@ and the cost oracle of :mod:`bcast_env.costs`, and writes to ``--out`` (default 
 * PNG figures: the paper's Figs. 6-9, the division of roles, many agents, the oracle gap and
   the step-size study.
 
+It fails early and writes atomically. Every argument is checked before any run starts (names,
+``--seed``, ``--jobs``, ``--out`` existing-or-creatable and writable, each ``--model`` run
+loadable); a bad one is a usage error (exit code 2, no traceback). The pool has
+``min(--jobs, number of tasks, os.cpu_count())`` workers (one: the tasks run in this process).
+The output set is written into a hidden temporary folder inside ``--out`` once the whole suite
+has finished, then each file is moved into place with ``os.replace`` (figures first,
+``results.json`` last; SIGINT ignored for those renames), and the figures of a previous run
+that this run does not draw (all of them with ``--no-figures``) are removed, so new results
+never sit next to old figures. Files in ``--out`` that are not bcast-bench outputs are left
+alone. Ctrl-C (SIGINT) during the runs kills the workers, removes the temporary files and exits
+with code 130, leaving ``--out`` as it was.
+
 Examples::
 
     bcast-bench                                   # the default suite
@@ -19,9 +31,14 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -129,17 +146,10 @@ def _task_study(policy: str, seed: int) -> list[dict[str, Any]]:
     return suite.step_size_study(policy, seed)
 
 
-def run_suite(
-    scenarios: Sequence[str],
-    policies: Sequence[str],
-    seed: int = 0,
-    jobs: int = 1,
-    progress: bool = True,
-) -> list[dict[str, Any]]:
-    """Run the chosen pairs (and the step-size study if among ``scenarios``) in ``jobs``
-    processes; records come back in suite order. Paper-figure runs keep their trajectory."""
-    from tqdm.auto import tqdm
-
+def suite_tasks(scenarios: Sequence[str], policies: Sequence[str],
+                seed: int = 0) -> list[tuple[Any, tuple]]:
+    """The ``(function, args)`` tasks of the chosen pairs: one per (scenario, policy), one per
+    policy of the step-size study (if it is among ``scenarios``)."""
     tasks: list[tuple[Any, tuple]] = []
     if suite.STEP_SIZE_STUDY in scenarios:
         for p in policies:
@@ -150,24 +160,123 @@ def run_suite(
             continue
         for p in policies:
             tasks.append((_task_run, (s, p, seed, (s, p) in suite.PAPER_FIGURES)))
+    return tasks
+
+
+def worker_count(jobs: int, n_tasks: int) -> int:
+    """Worker processes for ``n_tasks`` tasks with ``--jobs jobs``: ``min(jobs, n_tasks,
+    os.cpu_count())``, at least 1. One worker means the tasks run in this process."""
+    return max(1, min(jobs, n_tasks, os.cpu_count() or 1))
+
+
+def _worker_init() -> None:
+    """Pool workers leave SIGINT (a terminal's Ctrl-C reaches the whole process group) to the
+    main process, which stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread (workers forked meanwhile inherit the mask, so they
+    cannot be interrupted before :func:`_worker_init` ignores it); delivered on exit."""
+    ok = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
+    if ok:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        if ok:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored for the few renames that put the results in place."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, futures: Sequence[Any]) -> None:
+    """Cancel what has not started and kill the workers (do not wait for running tasks)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for fut in futures:
+        fut.cancel()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(5)
+        if proc.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
+            proc.kill()
+            proc.join(1)
+
+
+def run_suite(
+    scenarios: Sequence[str],
+    policies: Sequence[str],
+    seed: int = 0,
+    jobs: int = 1,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run the chosen pairs (and the step-size study if among ``scenarios``) in
+    :func:`worker_count` ``(jobs, number of tasks)`` processes (one: in this process); records
+    come back in suite order. Paper-figure runs keep their trajectory.
+
+    On any exception, ``KeyboardInterrupt`` included, the tasks not started are cancelled and
+    the worker processes killed before it propagates."""
+    from tqdm.auto import tqdm
+
+    tasks = suite_tasks(scenarios, policies, seed)
+    workers = worker_count(jobs, len(tasks))
     results: dict[int, list[dict[str, Any]]] = {}
     bar = tqdm(total=len(tasks), desc="bcast-bench", unit="run", disable=not progress)
-    if jobs <= 1:
-        for i, (fn, args) in enumerate(tasks):
-            results[i] = fn(*args)
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(fn, *args): i for i, (fn, args) in enumerate(tasks)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
+    try:
+        if workers == 1:
+            for i, (fn, args) in enumerate(tasks):
+                results[i] = fn(*args)
                 bar.update()
-    bar.close()
+        else:
+            pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+            futures: dict[Any, int] = {}
+            try:
+                with _sigint_blocked():  # the first submit forks every worker
+                    for i, (fn, args) in enumerate(tasks):
+                        futures[pool.submit(fn, *args)] = i
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update()
+            except BaseException:
+                _stop_pool(pool, list(futures))
+                raise
+            pool.shutdown()
+    finally:
+        bar.close()
     order = {name: k for k, name in enumerate(list(suite.SCENARIOS) + [suite.STEP_SIZE_STUDY])}
     records = [r for i in sorted(results) for r in results[i]]
     names = list(suite.POLICIES) + list(policies)
     records.sort(key=lambda r: (order[r["scenario"]], names.index(r["policy"]), -r["dt"]))
     return records
+
+
+#: Figures drawn from any selection (beside the paper's, :data:`suite.PAPER_FIGURES`).
+SUITE_FIGURES = ("roles.png", "many_agents.png", "oracle_gap.png", "step_size_study.png")
+#: The result files, in the order they are put in place (``results.json`` last).
+RESULT_FILES = ("results.md", "results.json")
+
+
+def figure_names() -> list[str]:
+    """Every figure file name :func:`write_figures` can write."""
+    return [name for name, _ in suite.PAPER_FIGURES.values()] + list(SUITE_FIGURES)
 
 
 def write_figures(records: Sequence[dict[str, Any]], out: str) -> list[str]:
@@ -206,23 +315,160 @@ def _json_safe(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k != "trajectory"} for r in records]
 
 
+# ---------------------------------------------------------------- argument checks
+
+#: The largest ``--jobs`` accepted (the pool is capped at the tasks and CPUs anyway).
+MAX_JOBS = 1024
+#: ``--seed`` range (what numpy's and the env's seeding accept).
+MAX_SEED = 2**32 - 1
+
+
+def _integer(lo: int, hi: int):
+    allowed = f"an integer in [{lo}, {hi}]"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return v
+
+    return parse
+
+
+def _probe_writable(directory: str) -> None:
+    """Create and remove a temporary file in ``directory`` (``OSError`` if that fails)."""
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".bcast-bench-probe-", suffix=".tmp")
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def _check_out(p: argparse.ArgumentParser, out: str) -> None:
+    """``--out`` must be a writable directory or creatable as one, with no directory where a
+    result file goes."""
+    if os.path.lexists(out) and not os.path.isdir(out):
+        p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
+    probe = os.path.abspath(out)
+    while not os.path.lexists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
+    try:
+        _probe_writable(probe)
+    except OSError as exc:
+        p.error(f"--out {out!r} is not writable (cannot create a file in {probe!r}: "
+                f"{exc.strerror or exc}); give a writable directory")
+    for name in (*RESULT_FILES, *figure_names()):
+        path = os.path.join(out, name)
+        if os.path.isdir(path):
+            p.error(f"--out {out!r}: {path!r} is a directory; bcast-bench writes a file there")
+
+
+def _load_single_threaded(load: Any, run: str) -> Any:
+    """``load(run)`` with torch on one thread: its OpenMP pool is never started here, so
+    the pool workers forked later do not inherit it (a forked child hangs in it)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return load(run)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _check_models(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
+    """Every ``--model`` is a loadable bcast-train run: ``config.json`` checked without torch
+    first, then the policy loaded once (the weights checked against the config)."""
+    if not runs:
+        return
+    from baselines.gains import models
+
+    for run in runs:
+        if not os.path.isdir(run):
+            p.error(f"--model {run!r} is not a directory; give a bcast-train run directory")
+        missing = [n for n in (models.CONFIG_NAME, models.MODEL_NAME)
+                   if not os.path.isfile(os.path.join(run, n))]
+        if missing:
+            p.error(f"--model {run!r} is not a bcast-train run (no {' or '.join(missing)})")
+        try:
+            models.check_config(models.load_config(run), os.path.join(run, models.CONFIG_NAME))
+        except (OSError, ValueError) as exc:
+            p.error(f"--model {run!r} cannot be loaded: {exc}")
+    for run in runs:
+        try:
+            _load_single_threaded(models.load_policy, run)
+        except ImportError as exc:
+            p.error(f"--model needs torch and stable-baselines3 (pip install -e '.[rl]'): {exc}")
+        except (OSError, ValueError) as exc:
+            p.error(f"--model {run!r} cannot be loaded: {exc}")
+
+
+def _workers_text(workers: int) -> str:
+    return "1 process" if workers == 1 else f"{workers} worker processes"
+
+
+# ---------------------------------------------------------------- writing the results
+
+
+def _fsync(path: str) -> None:
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
+
+
+def _commit(staging: str, out: str, names: Sequence[str]) -> None:
+    """Move the staged files into ``out`` (``os.replace``, each atomic): the figures, then
+    :data:`RESULT_FILES` with ``results.json`` last; remove the figures of :func:`figure_names`
+    this run did not draw. SIGINT is ignored meanwhile."""
+    with _sigint_ignored():
+        for name in names:
+            if name not in RESULT_FILES:
+                os.replace(os.path.join(staging, name), os.path.join(out, name))
+        for name in figure_names():
+            path = os.path.join(out, name)
+            if name not in names and (os.path.isfile(path) or os.path.islink(path)):
+                os.remove(path)
+        for name in RESULT_FILES:
+            os.replace(os.path.join(staging, name), os.path.join(out, name))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line; returns the exit code (130 if interrupted; usage errors exit 2)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("bcast-bench: interrupted; no results written, the output folder is as it was",
+              file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     all_scen = list(suite.SCENARIOS) + [suite.STEP_SIZE_STUDY]
     parser = argparse.ArgumentParser(
-        prog="bcast-bench", description="Scripted-policy benchmark of the broadcast tracking env")
+        prog="bcast-bench", description="Scripted-policy benchmark of the broadcast tracking env",
+        epilog="Every argument and --out are checked before any run. The results are written "
+               "to temporary files in --out and moved into place once the whole suite has "
+               "finished; an interrupted run (Ctrl-C) exits with code 130 and leaves --out as "
+               "it was.")
     parser.add_argument("--out", default="bench-out", help="output folder (default bench-out/)")
     parser.add_argument("--list", action="store_true", help="list scenarios and policies, exit")
-    parser.add_argument("--scenario", action="append", metavar="NAME",
-                        help="run only this scenario (repeatable; default: all)")
-    parser.add_argument("--policy", action="append", metavar="NAME",
-                        help="run only this policy (repeatable; default: all)")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seed of every random component: env noise, stochastic policy")
+    parser.add_argument("--scenario", action="append", metavar="NAME", choices=all_scen,
+                        help="run only this scenario (repeatable; default: all; see --list)")
+    parser.add_argument("--policy", action="append", metavar="NAME", choices=list(suite.POLICIES),
+                        help="run only this policy (repeatable; default: all; see --list)")
+    parser.add_argument("--seed", type=_integer(0, MAX_SEED), default=0,
+                        help="seed of every random component: env noise, stochastic policy "
+                             f"(an integer in [0, {MAX_SEED}])")
     parser.add_argument("--model", action="append", metavar="RUN_DIR",
                         help="also run a policy trained by bcast-train (repeatable)")
-    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                        help="worker processes (default: 2 or the number of CPUs if fewer)")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--jobs", type=_integer(1, MAX_JOBS), default=min(2, os.cpu_count() or 1),
+                        help="worker processes (default: 2 or the number of CPUs if fewer; at "
+                             f"most {MAX_JOBS}); the pool is capped at min(JOBS, number of "
+                             "tasks, os.cpu_count()), and 1 runs the tasks in this process")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="skip the PNG figures (and remove those of a previous run)")
     args = parser.parse_args(argv)
 
     if args.list:
@@ -235,34 +481,54 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, fn in suite.POLICIES.items():
             print(f"  {name:24s} {fn.__qualname__}()")
         return 0
-    scenarios = args.scenario or all_scen
-    policies = list(args.policy or suite.POLICIES)
-    bad = [s for s in scenarios if s not in all_scen] + [p for p in policies if p not in suite.POLICIES]
-    for run in args.model or []:
-        if not os.path.isfile(os.path.join(run, "model.zip")):
-            parser.error(f"--model {run!r} is not a bcast-train run directory (no model.zip)")
-        policies.append(suite.MODEL_PREFIX + run)
-    if bad:
-        parser.error(f"unknown scenario or policy {bad}; see --list")
-    if args.jobs < 1:
-        parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    scenarios = list(dict.fromkeys(args.scenario or all_scen))
+    policies = list(dict.fromkeys(args.policy or suite.POLICIES))
+    runs = list(dict.fromkeys(args.model or []))
+    _check_out(parser, args.out)
+    _check_models(parser, runs)
+    policies += [suite.MODEL_PREFIX + run for run in runs]
+    tasks = suite_tasks(scenarios, policies, args.seed)
+    if not tasks:
+        parser.error(f"nothing to run: {suite.STEP_SIZE_STUDY} only runs the policies "
+                     f"{', '.join(suite.STUDY_POLICIES)}, got --policy {', '.join(policies)}")
+    workers = worker_count(args.jobs, len(tasks))
+    capped = "" if workers == args.jobs else (
+        f" (--jobs {args.jobs} capped: min(--jobs, tasks, CPUs) = "
+        f"min({args.jobs}, {len(tasks)}, {os.cpu_count() or 1}))")
+    n = len(tasks)
+    print(f"bcast-bench: {n} task{'s' * (n != 1)} on {_workers_text(workers)}{capped}", flush=True)
 
     start = time.perf_counter()
-    records = run_suite(scenarios, policies, seed=args.seed, jobs=args.jobs)
+    records = run_suite(scenarios, policies, seed=args.seed, jobs=workers)
     elapsed = time.perf_counter() - start
+    created = not os.path.isdir(args.out)
     os.makedirs(args.out, exist_ok=True)
-    figures = [] if args.no_figures else write_figures(records, args.out)
-    tables = format_tables(records)
-    header = (f"# bcast-bench results\n\n{len(records)} runs, seed {args.seed}, "
-              f"{elapsed:.1f} s on {args.jobs} process(es)\n\n")
-    with open(os.path.join(args.out, "results.md"), "w") as fh:
-        fh.write(header + tables)
-    with open(os.path.join(args.out, "results.json"), "w") as fh:
-        json.dump({"seed": args.seed, "elapsed_s": elapsed, "runs": _json_safe(records)}, fh,
-                  indent=1)
+    staging = tempfile.mkdtemp(dir=args.out, prefix=".bcast-bench-")
+    try:
+        figures = [] if args.no_figures else [
+            os.path.basename(f) for f in write_figures(records, staging)]
+        tables = format_tables(records)
+        header = (f"# bcast-bench results\n\n{len(records)} runs, seed {args.seed}, "
+                  f"{elapsed:.1f} s on {_workers_text(workers)}\n\n")
+        with open(os.path.join(staging, "results.md"), "w") as fh:
+            fh.write(header + tables)
+        with open(os.path.join(staging, "results.json"), "w") as fh:
+            json.dump({"seed": args.seed, "elapsed_s": elapsed, "workers": workers,
+                       "runs": _json_safe(records)}, fh, indent=1)
+        names = [*figures, *RESULT_FILES]
+        for name in names:
+            _fsync(os.path.join(staging, name))
+        _commit(staging, args.out, names)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):
+                os.rmdir(args.out)
+        raise
+    os.rmdir(staging)
     print(tables)
-    print(f"{len(records)} runs in {elapsed:.1f} s; wrote {args.out}/results.json, results.md"
-          + (f" and {len(figures)} figures" if figures else ""))
+    print(f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
+          f"{args.out}/results.json, results.md" + (f" and {len(figures)} figures" if figures else ""))
     return 0
 
 
