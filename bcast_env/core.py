@@ -29,7 +29,7 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -103,14 +103,14 @@ class Channel:
     def push(self, buffer: np.ndarray, e: np.ndarray) -> np.ndarray:
         """The buffer after ``e`` (N,) arrived: oldest first, newest last."""
         if self.delay_steps == 0:
-            return e[:, None].copy()
+            return e[:, None]
         return np.concatenate([buffer[:, 1:], e[:, None]], axis=1)
 
     def receive(self, buffer: np.ndarray, n_agents: int,
                 rngs: Sequence[np.random.Generator] | None) -> np.ndarray:
         """What each agent receives now, (N, m): the delayed error plus noise."""
-        e_obs = buffer[:, 0]
-        obs = np.repeat(e_obs[:, None], n_agents, axis=1)
+        obs = np.empty((buffer.shape[0], n_agents))
+        obs[:] = buffer[:, :1]
         if self.noise_std > 0:
             if rngs is None or len(rngs) != obs.shape[0]:
                 raise ValueError("observation noise needs one generator per copy (rngs)")
@@ -264,7 +264,7 @@ def observe(params: EnvParams, buffer: np.ndarray,
     """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
     if one would not be a finite float32 (|e| beyond 3.4e38)."""
     obs = params.channel.receive(buffer, params.n_agents, rngs)
-    if not np.all(np.abs(obs) <= FLOAT32_MAX):
+    if not np.abs(obs).max() <= FLOAT32_MAX:
         bad = obs[~(np.abs(obs) <= FLOAT32_MAX)][0]
         raise FloatingPointError(
             f"observation e = {bad:g} is not a finite float32 (|e| <= {FLOAT32_MAX:.3g}): the "
@@ -306,28 +306,31 @@ def step(params: EnvParams, state: EnvState, u: np.ndarray,
         raise RuntimeError(f"step at k = {state.k}: the episode ended at {params.n_steps} steps")
     sch, disc, plant = params.schedule, params.disc, params.plant
     u_applied = params.fault_schedule.apply(u, state.k)
-    u_p = u_applied.sum(axis=-1)  # (3)
-    u_in = np.stack([u_p, state.u_r], axis=-1)  # (N, 2): plant input, reference input
+    N = u_applied.shape[0]
+    u_in = np.empty((N, 2))  # plant input (3), reference input
+    u_in[:, 0] = u_applied.sum(axis=-1)
+    u_in[:, 1] = state.u_r
     x = _affine(state.x, disc.Ad) + u_in[..., None] * disc.Bd  # exact ZOH step of (1), (5)
     k = state.k + 1
     piece = state.piece
     starts = sch.start_steps
+    u_r = state.u_r
     if piece + 1 < starts.size and starts[piece + 1] <= k:
         piece = sch.piece(k)
+        u_r = np.full(N, float(sch.u_r[piece]))
         if sch.jump:  # Condition 1: the reference state jumps to the new level
             x[:, 1] = plant.equilibrium(sch.u_r[piece])
-    u_r = np.full(x.shape[0], float(sch.u_r[piece]))
-    y, y_r = _outputs(params, x, u_p, u_r)
+    y, y_r = _outputs(params, x, u_in[:, 0], u_r)
     if sch.signal is not None:
         level = _signal_level(params, k)
-        y_r = np.full(x.shape[0], level)
+        y_r = np.full(N, level)
         x[:, 1] = plant.equilibrium(plant.input_for_output(level))
     e = y_r - y
-    if not np.all(np.isfinite(e)):  # inputs and reference are checked; this is the last guard
+    if not np.isfinite(e).all():  # inputs and reference are checked; this is the last guard
         raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at "
                                  f"t = {k * params.dt} s")
     buffer = params.channel.push(state.buffer, e)
-    new = replace(state, k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
-                  obs=observe(params, buffer, rngs))
+    new = EnvState(k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
+                   obs=observe(params, buffer, rngs))
     return StepResult(state=new, u_applied=u_applied, e=e, reward=reward(e),
                       done=k >= params.n_steps)

@@ -206,6 +206,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         }
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
         self._bound_tol = p.bound_tol
+        self._lo_tol, self._hi_tol = self.u_min - self._bound_tol, self.u_max + self._bound_tol
         self._started = False
         self._renderer = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
@@ -306,6 +307,15 @@ class BroadcastTrackingEnv(ParallelEnv):
                                f"{self.agents[:3]}...")
             missing = [a for a in self.agents if a not in actions]
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
+        if len(actions) == self.n_agents:  # fast path: every agent acts with a (1,) or ()
+            try:
+                u = np.asarray([actions[a] for a in self.possible_agents], dtype=np.float64)
+            except (TypeError, ValueError, KeyError):
+                u = None
+            if u is not None and u.shape in ((self.n_agents,), (self.n_agents, 1)):
+                u = u.reshape(self.n_agents)
+                if np.isfinite(u).all():
+                    return self._clip(u)
         u = np.empty(self.n_agents)
         for a, act in actions.items():
             try:
@@ -323,7 +333,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         return self._clip(u)
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
-        out = (u < self.u_min - self._bound_tol) | (u > self.u_max + self._bound_tol)
+        if (u >= self._lo_tol).all() and (u <= self._hi_tol).all():
+            return np.clip(u, self.u_min, self.u_max)
+        out = (u < self._lo_tol) | (u > self._hi_tol)
         if np.any(out):
             idx = np.flatnonzero(out)
             warnings.warn(
@@ -341,16 +353,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         base: dict[str, Any] = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
         if done is not None:
             base["TimeLimit.truncated"] = bool(done)
-        faulted = u_applied != u
-        infos = {}
-        for a in self.agents:
-            i = self._index[a]
-            info = dict(base)
-            info["u_commanded"] = float(u[i])
-            info["u_applied"] = float(u_applied[i])
-            info["faulted"] = bool(faulted[i])
-            infos[a] = info
-        return infos
+        uc, ua, fl = u.tolist(), u_applied.tolist(), (u_applied != u).tolist()
+        idx = self._index
+        return {a: {**base, "u_commanded": uc[idx[a]], "u_applied": ua[idx[a]],
+                    "faulted": fl[idx[a]]} for a in self.agents}
 
     # ------------------------------------------------------------------ API
     def reset(
