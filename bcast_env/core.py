@@ -252,13 +252,6 @@ def _outputs(params: EnvParams, x: np.ndarray, u_p: np.ndarray, u_r: np.ndarray)
     return y, y_r
 
 
-def _signal_level(params: EnvParams, k: int) -> float:
-    y_r = float(params.schedule.signal(k * params.dt))  # type: ignore[misc]
-    if not np.isfinite(y_r):
-        raise ValueError(f"reference: y_r({k * params.dt:g} s) = {y_r}, must be finite")
-    return y_r
-
-
 def observe(params: EnvParams, buffer: np.ndarray,
             rngs: Sequence[np.random.Generator] | None = None) -> np.ndarray:
     """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
@@ -284,10 +277,7 @@ def reset(params: EnvParams, n: int = 1,
     x[:, 1] = plant.equilibrium(sch.u_r[0])
     u_r = np.full(n, float(sch.u_r[0]))
     y, y_r = _outputs(params, x, np.zeros(n), u_r)
-    if sch.signal is not None:
-        level = _signal_level(params, 0)
-        y_r = np.full(n, level)
-        x[:, 1] = plant.equilibrium(plant.input_for_output(level))
+    y_r = sch.output(plant, 0, params.dt, x[:, 1], y_r)
     buffer = params.channel.initial_buffer(y_r - y)
     return EnvState(k=0, piece=0, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
                     obs=observe(params, buffer, rngs))
@@ -312,19 +302,10 @@ def step(params: EnvParams, state: EnvState, u: np.ndarray,
     u_in[:, 1] = state.u_r
     x = _affine(state.x, disc.Ad) + u_in[..., None] * disc.Bd  # exact ZOH step of (1), (5)
     k = state.k + 1
-    piece = state.piece
-    starts = sch.start_steps
-    u_r = state.u_r
-    if piece + 1 < starts.size and starts[piece + 1] <= k:
-        piece = sch.piece(k)
-        u_r = np.full(N, float(sch.u_r[piece]))
-        if sch.jump:  # Condition 1: the reference state jumps to the new level
-            x[:, 1] = plant.equilibrium(sch.u_r[piece])
+    piece = sch.switch(plant, k, state.piece, x[:, 1])  # the reference advances itself
+    u_r = state.u_r if piece == state.piece else np.full(N, float(sch.u_r[piece]))
     y, y_r = _outputs(params, x, u_in[:, 0], u_r)
-    if sch.signal is not None:
-        level = _signal_level(params, k)
-        y_r = np.full(N, level)
-        x[:, 1] = plant.equilibrium(plant.input_for_output(level))
+    y_r = sch.output(plant, k, params.dt, x[:, 1], y_r)
     e = y_r - y
     if not np.isfinite(e).all():  # inputs and reference are checked; this is the last guard
         raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at "

@@ -58,6 +58,21 @@ class Fault:
         object.__setattr__(self, "t_start", t)
         object.__setattr__(self, "value", v)
 
+    @property
+    def pinned(self) -> bool:
+        """Whether the fault fixes the applied input whatever the agent commands."""
+        return self.kind in ("zero", "stuck")
+
+    def applied(self, u: Any) -> Any:
+        """The applied input for commanded ``u`` (a number or an array): the module's table.
+        The one definition of the fault semantics, used by :meth:`FaultSchedule.apply` and
+        by :func:`applied_ranges` (the Assumption 3 check and the cost oracle)."""
+        if self.kind == "zero":
+            return np.zeros(np.shape(u)) if np.ndim(u) else 0.0
+        if self.kind == "stuck":
+            return np.full(np.shape(u), self.value) if np.ndim(u) else self.value
+        return self.value * u  # scale
+
 
 def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
     """Accept None, or an iterable of :class:`Fault`, dicts of its fields, or tuples
@@ -117,12 +132,7 @@ class FaultSchedule:
                 break  # sorted by start time
             if out is u:
                 out = u.copy()
-            if fault.kind == "zero":
-                out[..., fault.agent] = 0.0
-            elif fault.kind == "stuck":
-                out[..., fault.agent] = fault.value
-            else:
-                out[..., fault.agent] = fault.value * u[..., fault.agent]
+            out[..., fault.agent] = fault.applied(u[..., fault.agent])
         return out
 
     def active(self, t: float, n_agents: int) -> dict[int, Fault]:
@@ -150,14 +160,7 @@ def applied_ranges(u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault]
         if f.t_start > t:
             continue
         i = f.agent
-        if f.kind == "zero":
-            off[i] = lo[i] = hi[i] = 0.0
-            pinned[i] = True
-        elif f.kind == "stuck":
-            off[i] = lo[i] = hi[i] = f.value
-            pinned[i] = True
-        else:
-            off[i] = lo[i] = f.value * u_min[i]
-            hi[i] = f.value * u_max[i]
-            pinned[i] = False
+        off[i] = lo[i] = f.applied(u_min[i])
+        hi[i] = f.applied(u_max[i])
+        pinned[i] = f.pinned
     return off, lo, hi, pinned

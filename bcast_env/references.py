@@ -56,6 +56,31 @@ class ReferenceSchedule:
         """Index of the piece active at step ``k``."""
         return int(np.searchsorted(self.start_steps, k, side="right") - 1)
 
+    def switch(self, plant: Plant, k: int, piece: int, x_r: np.ndarray) -> int:
+        """The piece active at step ``k``, reached from ``piece`` by one step. At the start of
+        a new ``Levels`` piece the reference state ``x_r`` (N, n) jumps in place to the new
+        equilibrium ``-A^-1 b u_r`` (eq. 14); ``PlantGenerated`` keeps its state (Assumption 2).
+        """
+        starts = self.start_steps
+        if piece + 1 < starts.size and starts[piece + 1] <= k:
+            piece = self.piece(k)
+            if self.jump:
+                x_r[:] = plant.equilibrium(self.u_r[piece])
+        return piece
+
+    def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray,
+               y_r: np.ndarray) -> np.ndarray:
+        """``y_r`` (N,) at step ``k`` given the generated output ``y_r = c x_r + d u_r``: that
+        output itself, or for a ``Signal`` its value at ``k dt`` s (and ``x_r`` set in place to
+        that level's equilibrium, so that the reference state stays meaningful)."""
+        if self.signal is None:
+            return y_r
+        level = float(self.signal(k * dt))
+        if not np.isfinite(level):
+            raise ValueError(f"reference: y_r({k * dt:g} s) = {level}, must be finite")
+        x_r[:] = plant.equilibrium(plant.input_for_output(level))
+        return np.full(y_r.shape, level)
+
 
 
 def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
