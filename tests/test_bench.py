@@ -1,8 +1,14 @@
-"""bcast-bench end to end on a reduced suite; the stochastic controller's seeding."""
+"""bcast-bench end to end on a reduced suite; its argument checks, worker cap, atomic writes
+and Ctrl-C; the stochastic controller's seeding."""
 
+import errno
 import json
+import os
+import pathlib
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -58,6 +64,322 @@ def test_cli_list_and_bad_names(capsys):
     with pytest.raises(SystemExit) as info:
         bench.main(["--scenario", "nope"])
     assert info.value.code == 2
+    assert "argument --scenario: invalid choice: 'nope'" in capsys.readouterr().err
+
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+SMALL = ["--scenario", "paper_condition_1", "--policy", "asc"]
+
+
+@pytest.fixture
+def no_runs(monkeypatch):
+    """Fails the test if a run starts: the checks must come first."""
+    def forbidden(*a, **k):
+        raise AssertionError("a run started before the arguments were checked")
+
+    monkeypatch.setattr(bench, "run_suite", forbidden)
+
+
+def _usage_error(capsys, argv) -> str:
+    with pytest.raises(SystemExit) as exc:
+        bench.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: bcast-bench" in err and "Traceback" not in err
+    return err
+
+
+# ---------------------------------------------------------------- --jobs
+
+
+def test_worker_count_is_min_of_jobs_tasks_and_cpus(monkeypatch):
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: 4)
+    assert bench.worker_count(64, 1) == 1
+    assert bench.worker_count(64, 10) == 4
+    assert bench.worker_count(3, 10) == 3
+    assert bench.worker_count(8, 2) == 2
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: None)
+    assert bench.worker_count(8, 5) == 1
+
+
+def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "b"
+    assert bench.main([*SMALL, "--jobs", "64", "--no-figures", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    cpus = os.cpu_count() or 1
+    assert f"1 task on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" \
+        in printed
+    assert "1 runs in" in printed and "on 1 process; wrote" in printed
+    assert json.loads((out / "results.json").read_text())["workers"] == 1
+    assert "on 1 process" in (out / "results.md").read_text()
+    # two tasks, eight CPUs, --jobs 64: a pool of two
+    sizes = []
+
+    class Pool(bench.ProcessPoolExecutor):
+        def __init__(self, max_workers=None, **kw):
+            sizes.append(max_workers)
+            super().__init__(max_workers=max_workers, **kw)
+
+    monkeypatch.setattr(bench, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: 8)
+    assert bench.main(["--scenario", "paper_condition_1", "--policy", "asc", "--policy", "assc",
+                       "--jobs", "64", "--no-figures", "--out", str(out)]) == 0
+    assert sizes == [2]
+    printed = capsys.readouterr().out
+    assert "2 tasks on 2 worker processes (--jobs 64 capped: min(--jobs, tasks, CPUs) = " \
+           "min(64, 2, 8))" in printed
+    assert json.loads((out / "results.json").read_text())["workers"] == 2
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "1025", "1000000000", "two"])
+def test_bad_jobs_are_usage_errors(capsys, no_runs, value):
+    err = _usage_error(capsys, [*SMALL, "--jobs", value])
+    assert f"argument --jobs: must be an integer in [1, {bench.MAX_JOBS}], got '{value}'" in err
+
+
+def test_help_documents_the_worker_cap(capsys):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "min(JOBS, number of tasks, os.cpu_count())" in text
+    assert "exits with code 130" in text
+
+
+# ---------------------------------------------------------------- checks before any run
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--scenario", "nope"], "argument --scenario: invalid choice: 'nope' (choose from "),
+    (["--policy", "pid"], "argument --policy: invalid choice: 'pid' (choose from "),
+    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
+    (["--seed", "4294967296"], "argument --seed: must be an integer in [0, 4294967295], got"),
+    (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
+    (["--scenario", "step_size_study", "--policy", "stochastic"],
+     "nothing to run: step_size_study only runs the policies asc, assc, integral, integral_free"),
+])
+def test_bad_names_and_seeds_are_usage_errors(tmp_path, capsys, no_runs, argv, expected):
+    out = tmp_path / "b"
+    assert expected in _usage_error(capsys, [*argv, "--out", str(out)])
+    assert not out.exists()
+
+
+def test_bad_out_is_a_usage_error_before_any_run(tmp_path, capsys, no_runs, monkeypatch):
+    file = tmp_path / "file.txt"
+    file.write_text("x")
+    err = _usage_error(capsys, [*SMALL, "--out", str(file)])
+    assert f"--out '{file}' is an existing file; give a directory" in err
+    err = _usage_error(capsys, [*SMALL, "--out", str(file / "sub" / "dir")])
+    assert f"--out '{file / 'sub' / 'dir'}' cannot be created: '{file}' is a file" in err
+    taken = tmp_path / "taken"
+    (taken / "results.json").mkdir(parents=True)
+    err = _usage_error(capsys, [*SMALL, "--out", str(taken)])
+    assert f"'{taken / 'results.json'}' is a directory; bcast-bench writes a file there" in err
+    # writability is tested by creating and removing a file, which leaves nothing behind
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    bench._check_out(bench.argparse.ArgumentParser(), str(empty))
+    bench._check_out(bench.argparse.ArgumentParser(), str(empty / "new" / "sub"))
+    assert list(empty.iterdir()) == []
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):  # root writes anywhere: make the probe fail instead
+            def refuse(*a, **k):
+                raise PermissionError(errno.EACCES, "Permission denied")
+
+            monkeypatch.setattr(bench.tempfile, "mkstemp", refuse)
+        for out in (ro, ro / "new"):
+            err = _usage_error(capsys, [*SMALL, "--out", str(out)])
+            assert (f"--out '{out}' is not writable (cannot create a file in '{ro}': "
+                    f"Permission denied); give a writable directory") in err
+    finally:
+        ro.chmod(0o755)
+    assert list(ro.iterdir()) == []
+
+
+def test_bad_model_runs_are_usage_errors_before_any_run(tmp_path, capsys, no_runs):
+    from baselines.gains.models import TrainConfig
+
+    missing = tmp_path / "missing"
+    err = _usage_error(capsys, [*SMALL, "--model", str(missing)])
+    assert f"--model '{missing}' is not a directory; give a bcast-train run directory" in err
+    run = tmp_path / "run"
+    run.mkdir()
+    err = _usage_error(capsys, [*SMALL, "--model", str(run)])
+    assert f"--model '{run}' is not a bcast-train run (no config.json or model.zip)" in err
+    (run / "model.zip").write_bytes(b"not a zip")
+    err = _usage_error(capsys, [*SMALL, "--model", str(run)])
+    assert "(no config.json)" in err
+    (run / "config.json").write_text(json.dumps({**TrainConfig().to_json(), "net_arch": [64, "x"]}))
+    err = _usage_error(capsys, [*SMALL, "--model", str(run)])
+    assert f"--model '{run}' cannot be loaded: " in err and "net_arch must be" in err
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    (run / "config.json").write_text(json.dumps(TrainConfig().to_json()))
+    err = _usage_error(capsys, [*SMALL, "--model", str(run)])  # the policy is loaded up front
+    assert f"--model '{run}' cannot be loaded: " in err and "not a readable zip archive" in err
+
+
+def test_a_model_is_loaded_up_front_and_the_forked_workers_still_run_it(tmp_path):
+    """The up-front load keeps torch on one thread here: a worker forked after torch used its
+    OpenMP pool hangs in its first parallel region (seen with --model and --jobs 2)."""
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    run = ROOT / "docs" / "train" / "gains"
+    if not (run / "model.zip").is_file():
+        pytest.skip("docs/train not present")
+    out = tmp_path / "b"
+    proc = subprocess.Popen([sys.executable, "-m", "baselines.bench", *SMALL, "--model", str(run),
+                             "--jobs", "2", "--no-figures", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            start_new_session=True)
+    try:
+        _, stderr = proc.communicate(timeout=90)  # measured 11 s
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the hung workers too
+        proc.communicate()
+        pytest.fail("bcast-bench --model --jobs 2 hung")
+    assert proc.returncode == 0, stderr
+    runs = json.loads((out / "results.json").read_text())["runs"]
+    assert [r["policy"] for r in runs] == ["asc", suite.MODEL_PREFIX + str(run)]
+    assert np.isfinite(runs[1]["metrics"]["iae"])
+
+
+def test_a_usage_error_exits_2_without_a_traceback(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "baselines.bench", *SMALL, "--jobs", "0",
+                          "--out", str(tmp_path / "b")], capture_output=True, text=True,
+                         timeout=60, check=False, cwd=ROOT)
+    assert res.returncode == 2, res.stderr
+    assert "argument --jobs: must be an integer in [1, 1024], got '0'" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "b").exists()
+
+
+# ---------------------------------------------------------------- atomic writes
+
+
+def _old_results(out: pathlib.Path) -> dict[str, bytes]:
+    """A previous run's output set (and a file that is not bcast-bench's)."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"results.json": b'{"seed": 0, "runs": "old"}\n', "results.md": b"# old\n",
+             "fig8_asc_condition2.png": b"old png", "oracle_gap.png": b"old png",
+             "notes.txt": b"mine"}
+    for name, data in files.items():
+        (out / name).write_bytes(data)
+    return files
+
+
+def _listing(out: pathlib.Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in out.iterdir()}
+
+
+def test_success_replaces_the_results_and_removes_stale_figures(tmp_path):
+    out = tmp_path / "b"
+    _old_results(out)
+    assert bench.main([*SMALL, "--jobs", "1", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [  # no temporary files left
+        "fig7_asc_condition1.png", "notes.txt", "oracle_gap.png", "results.json", "results.md"]
+    assert (out / "notes.txt").read_bytes() == b"mine"  # not ours: kept
+    assert (out / "oracle_gap.png").stat().st_size > 10_000
+    assert json.loads((out / "results.json").read_text())["runs"][0]["policy"] == "asc"
+    assert oct((out / "results.json").stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+    # --no-figures: no figure of an earlier run stays next to the new results
+    assert bench.main([*SMALL, "--jobs", "1", "--no-figures", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "results.json", "results.md"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, OSError])
+def test_a_failure_while_writing_leaves_the_previous_results(tmp_path, capsys, monkeypatch, exc):
+    real = bench.write_figures
+    staged = []
+
+    def write_then_fail(records, folder):
+        staged.append(pathlib.Path(folder))
+        if len(staged) == 1:
+            real(records, folder)  # the figures are written (into the staging folder) ...
+        raise exc("stop")  # ... then Ctrl-C, or a full disk
+
+    monkeypatch.setattr(bench, "write_figures", write_then_fail)
+
+    def run(out):
+        argv = [*SMALL, "--jobs", "1", "--out", str(out)]
+        if exc is OSError:
+            with pytest.raises(OSError, match="stop"):
+                bench.main(argv)
+        else:
+            assert bench.main(argv) == 130
+            assert capsys.readouterr().err.strip().splitlines()[-1] == (
+                "bcast-bench: interrupted; no results written, the output folder is as it was")
+
+    out = tmp_path / "b"
+    before = _old_results(out)
+    run(out)
+    assert staged[-1].parent == out and staged[-1].name.startswith(".bcast-bench-")
+    assert _listing(out) == before  # byte for byte, no new figure, no temporary folder
+    new = tmp_path / "new" / "b"
+    run(new)
+    assert not new.exists()  # an --out that did not exist is not left behind either
+
+
+def _group_members(pgid: int) -> list[int]:
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = (pathlib.Path("/proc") / d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[2]) == pgid:
+                pids.append(int(d))
+    return pids
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg") or not os.path.isdir("/proc"),
+                    reason="needs POSIX process groups and /proc")
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, jobs):
+    out = tmp_path / "b"
+    before = _old_results(out)
+    # in its own process group, SIGINT raising KeyboardInterrupt (as in a terminal; a parent
+    # may have set it to be ignored), then a Ctrl-C as a terminal sends it: to the whole group,
+    # the main process and its workers
+    main = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from baselines.bench import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", main, "--scenario", "many_agents_1000", "--policy", "asc",
+         "--policy", "assc", "--jobs", jobs, "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        start_new_session=True)
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith("bcast-bench: 2 tasks on "), first
+        time.sleep(0.5)  # the runs have started (2 x ~6 s of work)
+        t0 = time.perf_counter()
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+        waited = time.perf_counter() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    assert stderr.replace("\r", "\n").strip().splitlines()[-1] == (
+        "bcast-bench: interrupted; no results written, the output folder is as it was")
+    assert "runs in" not in stdout
+    assert waited < 3, waited  # the running tasks were not waited for (measured 0.3 s)
+    assert _listing(out) == before  # results.json byte-identical, no new figures
+    left = _group_members(proc.pid)  # the workers were killed, not orphaned
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == []
 
 
 def test_module_entry_point_lists():
