@@ -421,7 +421,7 @@ def _fsync(path: str) -> None:
 def _commit(staging: str, out: str, names: Sequence[str]) -> None:
     """Move the staged files into ``out`` (``os.replace``, each atomic): the figures, then
     :data:`RESULT_FILES` with ``results.json`` last; remove the figures of :func:`figure_names`
-    this run did not draw. SIGINT is ignored meanwhile."""
+    this run did not draw; remove the (empty) staging folder. SIGINT is ignored meanwhile."""
     with _sigint_ignored():
         for name in names:
             if name not in RESULT_FILES:
@@ -432,6 +432,7 @@ def _commit(staging: str, out: str, names: Sequence[str]) -> None:
                 os.remove(path)
         for name in RESULT_FILES:
             os.replace(os.path.join(staging, name), os.path.join(out, name))
+        os.rmdir(staging)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -502,9 +503,10 @@ def _main(argv: Sequence[str] | None) -> int:
     records = run_suite(scenarios, policies, seed=args.seed, jobs=workers)
     elapsed = time.perf_counter() - start
     created = not os.path.isdir(args.out)
-    os.makedirs(args.out, exist_ok=True)
-    staging = tempfile.mkdtemp(dir=args.out, prefix=".bcast-bench-")
+    staging = None
     try:
+        os.makedirs(args.out, exist_ok=True)
+        staging = tempfile.mkdtemp(dir=args.out, prefix=".bcast-bench-")
         figures = [] if args.no_figures else [
             os.path.basename(f) for f in write_figures(records, staging)]
         tables = format_tables(records)
@@ -520,15 +522,21 @@ def _main(argv: Sequence[str] | None) -> int:
             _fsync(os.path.join(staging, name))
         _commit(staging, args.out, names)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
         if created:
             with contextlib.suppress(OSError):
                 os.rmdir(args.out)
         raise
-    os.rmdir(staging)
-    print(tables)
-    print(f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
-          f"{args.out}/results.json, results.md" + (f" and {len(figures)} figures" if figures else ""))
+    try:
+        print(tables)
+        print(f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
+              f"{args.out}/results.json, results.md"
+              + (f" and {len(figures)} figures" if figures else ""))
+    except KeyboardInterrupt:
+        print(f"bcast-bench: interrupted; the results were written to {args.out}",
+              file=sys.stderr)
+        return 130
     return 0
 
 
