@@ -1,0 +1,153 @@
+"""An SB3 ``VecEnv`` of the broadcast env with one slot per (copy, agent): parameter sharing
+without SuperSuit, on the batched core. Needs ``stable-baselines3`` (the ``rl`` extra); this
+module imports it, ``bcast_env`` itself does not.
+
+==================  ===========================================================================
+Slots               ``num_envs = n_copies x m``: copy, then agent (``agent_0`` first)
+Observation (slot)  ``Box(-inf, inf, (1,), float32)``: the broadcast error the agent receives
+Action (slot)       ``Box(U_n, U_p, (1,), float32)``: the agent's input (the agents must share
+                    their bounds; out-of-bounds values are clipped, as SB3 does anyway)
+Reward (slot)       the copy's shared ``-|e(t_{k+1})|`` (float32)
+Episode end         every slot of every copy at ``t_final``: ``dones`` True, infos
+                    ``TimeLimit.truncated = True`` and ``terminal_observation``; the copies reset
+                    at once (SB3's convention), ``reset_infos`` then holds ``t`` etc.
+Seeding             ``seed(s)`` then ``reset()``: copy ``j`` gets ``s + j`` (its noise stream)
+Infos (slot)        ``t``, ``y``, ``y_ref``, ``u_r``, ``u_commanded``, ``u_applied``, ``faulted``,
+                    ``TimeLimit.truncated``, as the parallel env's
+==================  ===========================================================================
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from bcast_env import core
+from bcast_env.validation import check_count
+
+__all__ = ["BroadcastSB3VecEnv", "vec_env", "MAX_SLOTS"]
+
+#: Largest number of slots (copies x agents) one vector env may allocate.
+MAX_SLOTS = 1_000_000
+
+
+class BroadcastSB3VecEnv(VecEnv):
+    """``n_copies`` copies of the env (keywords as :class:`~bcast_env.BroadcastTrackingEnv`),
+    each agent one SB3 slot."""
+
+    def __init__(self, n_copies: int = 1, **config: Any) -> None:
+        self.n_copies = check_count("n_copies", n_copies)
+        self.params = core.make_params(**config)
+        p = self.params
+        m = p.n_agents
+        if n_copies * m > MAX_SLOTS:
+            raise ValueError(f"n_copies = {n_copies} with {m} agents gives {n_copies * m} slots; "
+                             f"at most {MAX_SLOTS} are allowed")
+        if np.ptp(p.u_min) > 0 or np.ptp(p.u_max) > 0:
+            raise ValueError("the SB3 VecEnv needs every agent to have the same bounds (one "
+                             "action space for all slots); got u_min "
+                             f"{p.u_min.tolist()[:5]}..., u_max {p.u_max.tolist()[:5]}...")
+        self.n_agents = m
+        self.render_mode = None
+        obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+        act_space = gymnasium.spaces.Box(np.float32(p.u_min[0]), np.float32(p.u_max[0]), (1,),
+                                         np.float32)
+        super().__init__(n_copies * m, obs_space, act_space)
+        self._rngs = [np.random.default_rng() for _ in range(n_copies)]
+        self._state: core.EnvState | None = None
+        self._actions: np.ndarray | None = None
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed copy ``j`` with ``seed + j`` at the next :meth:`reset`."""
+        if seed is None:
+            seed = int(np.random.randint(0, 2**31 - 1))
+        self._seeds = [None] * self.num_envs
+        for j in range(self.n_copies):
+            self._seeds[j * self.n_agents] = int(seed) + j
+        return self._seeds
+
+    def _slot_infos(self, u: np.ndarray, u_applied: np.ndarray, done: bool) -> list[dict]:
+        s = self._state
+        assert s is not None
+        t = s.k * self.params.dt
+        out = []
+        for c in range(self.n_copies):
+            base = {"t": t, "y": float(s.y[c]), "y_ref": float(s.y_ref[c]),
+                    "u_r": float(s.u_r[c]), "TimeLimit.truncated": done}
+            for i in range(self.n_agents):
+                out.append({**base, "u_commanded": float(u[c, i]),
+                            "u_applied": float(u_applied[c, i]),
+                            "faulted": bool(u_applied[c, i] != u[c, i])})
+        return out
+
+    def _obs(self) -> np.ndarray:
+        assert self._state is not None
+        return self._state.obs.reshape(self.num_envs, 1).astype(np.float32)
+
+    def reset(self) -> np.ndarray:
+        self._rngs = [np.random.default_rng(self._seeds[j * self.n_agents])
+                      for j in range(self.n_copies)]
+        self._reset_seeds()
+        self._reset_options()
+        self._state = core.reset(self.params, self.n_copies, self._rngs)
+        zeros = np.zeros((self.n_copies, self.n_agents))
+        self.reset_infos = self._slot_infos(zeros, zeros, False)
+        for info in self.reset_infos:
+            del info["TimeLimit.truncated"]
+        return self._obs()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        if self._state is None or self._actions is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        p = self.params
+        try:
+            u = np.asarray(self._actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions must be numeric, got {self._actions!r}") from exc
+        if u.size != self.num_envs:
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {u.shape}")
+        u = u.reshape(self.n_copies, self.n_agents)
+        if not np.isfinite(u).all():
+            raise ValueError("actions must be finite")
+        u = np.clip(u, p.u_min, p.u_max)
+        res = core.step(p, self._state, u, self._rngs)
+        self._state = res.state
+        obs = self._obs()
+        rewards = np.repeat(res.reward, self.n_agents).astype(np.float32)
+        dones = np.full(self.num_envs, res.done)
+        infos = self._slot_infos(u, res.u_applied, res.done)
+        if res.done:
+            for slot, info in enumerate(infos):
+                info["terminal_observation"] = obs[slot]
+            self._state = core.reset(p, self.n_copies, self._rngs)
+            obs = self._obs()
+        self._actions = None
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        self._state = None
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
+                   **method_kwargs: Any) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs)
+                for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+def vec_env(num_envs: int = 1, **config: Any) -> BroadcastSB3VecEnv:
+    """``num_envs`` copies of the env as one SB3 ``VecEnv`` with a slot per (copy, agent)."""
+    return BroadcastSB3VecEnv(num_envs, **config)

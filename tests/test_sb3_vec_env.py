@@ -1,0 +1,75 @@
+"""bcast_env.sb3: the SuperSuit route's numbers on the batched core, without SuperSuit."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+ss = pytest.importorskip("supersuit")
+
+import bcast_env  # noqa: E402
+from bcast_env.sb3 import vec_env  # noqa: E402
+
+CFG = dict(t_final=1e-3, reference=10.0, faults=[bcast_env.Fault(2, 5e-4)])
+
+
+def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
+    """Two copies against SuperSuit's concat of two parallel envs: same observations,
+    rewards, dones, truncation flags and terminal observations for the same actions."""
+    ours = vec_env(2, **CFG)
+    theirs = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(bcast_env.parallel_env(**CFG)),
+                                   2, num_cpus=0, base_class="stable_baselines3")
+    ours.seed(0)
+    o1, o2 = ours.reset(), theirs.reset()
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    for k in range(12):  # 10 steps, the end, two steps of the next episode
+        a = rng.uniform(0, 3, (20, 1)).astype(np.float32)
+        o1, r1, d1, i1 = ours.step(a)
+        o2, r2, d2, i2 = theirs.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for a1, a2 in zip(i1, i2):
+            if k != 9:  # at the end SuperSuit overwrites the step's infos with reset infos
+                assert a1["u_applied"] == a2["u_applied"] and a1["faulted"] == a2["faulted"]
+            else:
+                assert a1["TimeLimit.truncated"] is True
+                np.testing.assert_array_equal(a1["terminal_observation"],
+                                              a2["terminal_observation"])
+    assert ours.num_envs == 20 and d1.dtype == bool
+    theirs.close()
+
+
+def test_seeds_noise_and_boundary_errors():
+    def first_obs(seed):
+        v = vec_env(3, t_final=1e-3, obs_noise_std=0.5)
+        v.seed(seed)
+        v.reset()
+        return v.step(np.ones((30, 1), np.float32))[0]
+
+    a, b, c = first_obs(1), first_obs(1), first_obs(2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c) and not np.array_equal(a[:10], a[10:20])
+    with pytest.raises(ValueError, match="same bounds"):
+        vec_env(1, n_agents=2, u_max=[1.0, 2.0], reference=1.0)
+    with pytest.raises(ValueError, match="n_copies"):
+        vec_env(0)
+    v = vec_env(1)
+    with pytest.raises(RuntimeError, match="reset"):
+        v.step(np.zeros((10, 1)))
+    v.reset()
+    with pytest.raises(ValueError, match="shape"):
+        v.step(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="finite"):
+        v.step(np.full((10, 1), np.nan))
+
+
+def test_sb3_ppo_trains_a_shared_policy_on_it():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    venv = VecMonitor(vec_env(2, t_final=2e-3))
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, device="cpu",
+                policy_kwargs=dict(net_arch=[8]))
+    model.learn(total_timesteps=2 * 16 * 20)
+    assert model.num_timesteps == 640 and model._n_updates == 2
