@@ -39,12 +39,40 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
     np.testing.assert_array_equal(ov[:10, 1], 0.0)  # reset: phases (inputs) back at 0
 
 
-def test_scenarios_are_sub_batches_and_seeds_reproduce():
+def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes():
+    """Copy j of the native env seeded s draws the same scenarios and noise as GainActionEnv
+    seeded s + j: the same observations and rewards, through an autoreset into episode 2."""
+    sc = ("noisy_broadcast", "paper_condition_2")
+    kw = dict(scenarios=sc, decision_period=25, env_overrides={"t_final": 0.01})
+    v = GainActionVecEnv(n_copies=3, **kw)
+    envs = [GainActionEnv(**kw) for _ in range(3)]
+    v.seed(7)
+    ov = v.reset()
+    oe = [e.reset(seed=7 + j)[0] for j, e in enumerate(envs)]
+    assert [i["scenario"] for i in v.reset_infos[::10]] == [e.scenario for e in envs]
+    rng = np.random.default_rng(1)
+    for k in range(8):  # 4 decisions per episode: two episodes
+        a = rng.uniform(-1, 1, (30, 3)).astype(np.float32)
+        v.step_async(a)
+        ov, rv, dv, iv = v.step_wait()
+        for j, e in enumerate(envs):
+            o, r, _, tr, _ = e.step({ag: a[10 * j + i] for i, ag in enumerate(e.possible_agents)})
+            assert rv[10 * j] == np.float32(r["agent_0"])
+            if all(tr.values()):  # SB3/SuperSuit convention: terminal obs in info, then reset
+                np.testing.assert_array_equal(iv[10 * j]["terminal_observation"], o["agent_0"])
+                o = e.reset()[0]  # no seed: the env's own generator draws the next scenario
+            np.testing.assert_array_equal(ov[10 * j:10 * j + 10],
+                                          np.stack([o[ag] for ag in e.possible_agents]))
+    assert dv.all() and k == 7
+
+
+def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
     """Two scenarios x 2 copies with broadcast noise: slots in scenario-copy-agent order;
     seed(s) reproduces the run, copies get different noise."""
     def run(seed):
         v = GainActionVecEnv(scenarios=("noisy_broadcast", "paper_condition_2"), n_copies=2,
-                             decision_period=10, env_overrides={"t_final": 0.01})
+                             decision_period=10, sampling="fixed",
+                             env_overrides={"t_final": 0.01})
         v.seed(seed)
         obs = [v.reset()]
         for _ in range(3):
@@ -55,8 +83,9 @@ def test_scenarios_are_sub_batches_and_seeds_reproduce():
     v, a = run(5)
     _, b = run(5)
     _, c = run(6)
-    assert v.num_envs == 40 and [g.name for g in v.groups] == ["noisy_broadcast",
-                                                              "paper_condition_2"]
+    assert v.num_envs == 40
+    assert [i["scenario"] for i in v.reset_infos[::10]] == ["noisy_broadcast"] * 2 + [
+        "paper_condition_2"] * 2
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not np.array_equal(a[1, 0:10, 0], a[1, 10:20, 0])  # two noisy copies differ
@@ -70,6 +99,10 @@ def test_bad_input_is_refused_at_the_boundary():
         GainActionVecEnv(n_copies=0)
     with pytest.raises(ValueError, match="slots"):
         GainActionVecEnv(n_copies=10**6)
+    with pytest.raises(ValueError, match="one length"):
+        GainActionVecEnv(scenarios=("paper_condition_1", "long_condition_1"))
+    with pytest.raises(ValueError, match="sampling"):
+        GainActionVecEnv(sampling="sometimes")
     v = GainActionVecEnv(scenarios=("paper_condition_1",), decision_period=20)
     with pytest.raises(RuntimeError, match="reset"):
         v.step_async(np.zeros((10, 3)))

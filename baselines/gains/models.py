@@ -79,11 +79,12 @@ class TrainConfig:
     env_overrides: dict = field(default_factory=dict)
     total_timesteps: int = 600_000
     seed: int = 0
-    # "native": baselines.gains.vec_env.GainActionVecEnv, one batched sub-batch per scenario;
-    # "supersuit": SuperSuit's per-agent vector env over GainActionEnv (scenario drawn per episode)
+    # "native": baselines.gains.vec_env.GainActionVecEnv (batched, scenario drawn per episode
+    # and copy); "supersuit": SuperSuit's per-agent vector env over GainActionEnv. With the same
+    # seed and n_envs = 1 both give the same training run, bit for bit.
     vec_env: str = "native"
-    n_envs: int = 4  # native: copies per scenario; supersuit: copies of the multi-agent env
-    n_steps: int = 25  # per slot: 25 x (4 copies x 2 scenarios x 10 agents) = 2000 per rollout
+    n_envs: int = 1  # copies of the multi-agent env (each contributes n_agents samples)
+    n_steps: int = 200
     batch_size: int = 500
     n_epochs: int = 10
     learning_rate: float = 1e-3
@@ -333,7 +334,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
     shared policy; returns ``(venv, n_agents)``.
 
     ``cfg.vec_env == "native"`` (default): :class:`~baselines.gains.vec_env.GainActionVecEnv`,
-    ``n_envs`` copies of each training scenario, batched. ``"supersuit"``: SuperSuit's
+    ``n_envs`` copies, batched, each drawing its scenario per episode. ``"supersuit"``: SuperSuit's
     ``pettingzoo_env_to_vec_env_v1`` over :class:`GainActionEnv` (a scenario drawn per
     episode), ``n_envs`` copies. Both end episodes with ``TimeLimit.truncated`` and
     ``terminal_observation``, so SB3 bootstraps them instead of treating them as terminal."""
@@ -343,6 +344,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
 
         venv = GainActionVecEnv(n_copies=n, **cfg.env_kwargs())
         venv.seed(cfg.seed)
+        venv.reset()  # as the SuperSuit route's seeded reset (SB3 resets again at learn)
         return venv, venv.n_agents
     import supersuit as ss
 

@@ -137,11 +137,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="with --evaluate: evaluate on these scenarios (repeatable; default the "
                         "held-out set)")
     p.add_argument("--vec-env", choices=["native", "supersuit"], default=d.vec_env,
-                   help="native: the batched SB3 VecEnv, n-envs copies per scenario (default); "
-                        "supersuit: SuperSuit's per-agent vector env, n-envs copies")
+                   help="native: the batched SB3 VecEnv (default); supersuit: SuperSuit's "
+                        "per-agent vector env; the same run for --n-envs 1")
     p.add_argument("--n-envs", type=_integer(1, 4096), default=d.n_envs,
-                   help=f"env copies (per scenario for native), integer in [1, 4096] (default "
-                        f"{d.n_envs}); with --n-steps, sets the samples per PPO rollout")
+                   help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
+                        f"with --n-steps, sets the samples per PPO rollout")
     p.add_argument("--n-steps", type=_integer(1, 100_000), default=d.n_steps,
                    help=f"decisions per slot and rollout, integer in [1, 100000] "
                         f"(default {d.n_steps})")
@@ -166,7 +166,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(f"--scenario: the training scenarios must have the same number of agents, got "
                 f"{agents}")
     m = next(iter(agents.values()))
-    copies = args.n_envs * (len(scenarios) if args.vec_env == "native" else 1)
+    copies = args.n_envs
     if copies * m * args.n_steps > 10_000_000:
         p.error(f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
                 f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)")

@@ -1,16 +1,24 @@
 """A native SB3 ``VecEnv`` of the gain-action env: one slot per (copy, agent), batched physics.
 
 Parameter sharing without SuperSuit: every agent of every env copy is one SB3 sub-environment
-of one shared policy. The copies are grouped by training scenario (sub-batches); each group
-advances all its copies in one :func:`bcast_env.core.step` per physics step, with one batched
+of one shared policy. The copies are grouped by training scenario; each group advances all its
+copies in one :func:`bcast_env.core.step` per physics step, with one batched
 :class:`~baselines.gains.controller.ScheduledGains` (or
 :class:`~baselines.gains.controller.HeldInputs`) for the agents. Observations, actions and the
-reward are those of :class:`~baselines.gains.env.GainActionEnv` (a copy given the same actions
-gives the same bits), except that each copy keeps its scenario instead of drawing one per
-episode.
+reward are those of :class:`~baselines.gains.env.GainActionEnv`.
+
+Two ways to assign scenarios (``sampling``):
+
+* ``"episode"`` (default): every copy draws its scenario at every reset from its own
+  generator, exactly as :class:`~baselines.gains.env.GainActionEnv` does (same draws, same
+  noise seeds), so copy ``j`` seeded ``s + j`` reproduces ``GainActionEnv.reset(seed=s + j)``
+  and its episodes bit for bit, and one copy reproduces the SuperSuit route. The training
+  scenarios must then have episodes of the same length (the copies end together).
+* ``"fixed"``: ``n_copies`` copies of each scenario for good (sub-batches).
 
 ==================  ===========================================================================
-Slots               ``num_envs = n_copies x len(scenarios) x m``: scenario, then copy, then agent
+Slots               ``num_envs = copies x m`` (copy, then agent): ``copies = n_copies`` with
+                    ``sampling="episode"``, ``n_copies x len(scenarios)`` with ``"fixed"``
 Observation (slot)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, own phase, own costs
 Action (slot)       ``Box(-1, 1, (3,), float32)`` (gains) or ``(1,)`` (inputs)
 Reward (slot)       the copy's shared reward over the decision period (float32)
@@ -18,7 +26,8 @@ Episode end         all slots of a copy end together at ``t_final``: ``dones`` T
                     ``TimeLimit.truncated = True`` and ``terminal_observation``; the copy resets
                     at once (SB3's convention) and ``reset_infos`` holds its new info
 Seeding             ``seed(s)`` then ``reset()``: copy ``j`` (in slot order) is seeded
-                    ``s + j`` (its observation noise); without a seed, fresh entropy
+                    ``s + j`` (its scenario draws and observation noise); without a seed,
+                    fresh entropy
 ==================  ===========================================================================
 """
 
@@ -45,20 +54,29 @@ MAX_SLOTS = 1_000_000
 
 
 class _Group:
-    """The copies of one scenario: params, batched state, controller, accounting."""
+    """The copies (indices) of one scenario in this episode: params, batched state and
+    controller, accounting."""
 
-    def __init__(self, name: str, params: core.EnvParams, n: int,
+    def __init__(self, name: str, params: core.EnvParams,
                  controller: ScheduledGains | HeldInputs) -> None:
-        self.name, self.params, self.n, self.controller = name, params, n, controller
+        self.name, self.params, self.controller = name, params, controller
+        self.copies = np.zeros(0, dtype=np.int64)
         self.rngs: list[np.random.Generator] = []
         self.state: core.EnvState | None = None
         self.prev_active: np.ndarray | None = None
 
-    def reset(self, rngs: list[np.random.Generator]) -> None:
-        self.rngs = rngs
+    @property
+    def n(self) -> int:
+        return int(self.copies.size)
+
+    def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        self.copies, self.rngs = copies, rngs
+        self.prev_active = None
+        if self.n == 0:
+            self.state = None
+            return
         self.state = core.reset(self.params, self.n, self.rngs)
         self.controller.reset(n_envs=self.n, dt=self.params.dt)
-        self.prev_active = None
 
 
 class GainActionVecEnv(VecEnv):
@@ -70,6 +88,7 @@ class GainActionVecEnv(VecEnv):
         scenarios: Sequence[str] = ("long_condition_1", "long_condition_2"),
         n_copies: int = 1,
         decision_period: int = 50,
+        sampling: str = "episode",
         switching: str = "asc",
         action: str = "gains",
         structure: GainStructure | None = None,
@@ -93,6 +112,9 @@ class GainActionVecEnv(VecEnv):
             if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
                 raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
         self.n_copies = check_count("n_copies", n_copies)
+        if sampling not in ("episode", "fixed"):
+            raise ValueError(f"sampling must be 'episode' or 'fixed', got {sampling!r}")
+        self.sampling = sampling
         self.decision_period = check_count("decision_period", decision_period)
         self.scenarios = tuple(scenarios)
         self.action, self.switching = action, switching
@@ -106,7 +128,13 @@ class GainActionVecEnv(VecEnv):
         if bad:
             raise ValueError(f"scenarios {bad} do not have {m} agents like {self.scenarios[0]}")
         self.n_agents = m
-        slots = self.n_copies * len(params) * m
+        if sampling == "episode":
+            lengths = {s: p.n_steps for s, p in zip(self.scenarios, params)}
+            if len(set(lengths.values())) > 1:
+                raise ValueError(f"sampling='episode' needs scenarios with episodes of one "
+                                 f"length (steps: {lengths}); use sampling='fixed'")
+        self.n_total = self.n_copies * (len(params) if sampling == "fixed" else 1)
+        slots = self.n_total * m
         if slots > MAX_SLOTS:
             raise ValueError(f"n_copies = {n_copies} gives {slots} slots (copies x scenarios x "
                              f"agents); at most {MAX_SLOTS} are allowed")
@@ -120,7 +148,11 @@ class GainActionVecEnv(VecEnv):
         for name, p in zip(self.scenarios, params):
             ctrl = (ScheduledGains(self.structure, switching, p.u_min, p.u_max)
                     if action == "gains" else HeldInputs(m, p.u_min, p.u_max))
-            self.groups.append(_Group(name, p, self.n_copies, ctrl))
+            self.groups.append(_Group(name, p, ctrl))
+        # one generator per copy for its scenario draws (episode sampling), as GainActionEnv
+        self._copy_rngs = [gymnasium.utils.seeding.np_random(None)[0]
+                           for _ in range(self.n_total)]
+        self._scenario_of = np.zeros(self.n_total, dtype=np.int64)
         adim = self.groups[0].controller.action_dim
         self.action_dim = adim
         obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
@@ -131,27 +163,33 @@ class GainActionVecEnv(VecEnv):
         self._started = False
 
     # ----------------------------------------------------------------- helpers
-    @property
-    def n_copies_total(self) -> int:
-        return self.n_copies * len(self.groups)
-
     def _group_obs(self, g: _Group) -> np.ndarray:
         assert g.state is not None
-        obs = gain_observation(g.state.obs, g.controller.own_state(), self.cost_model,
-                               self.e_scale)
-        return obs.reshape(g.n * self.n_agents, OBS_DIM)
+        return gain_observation(g.state.obs, g.controller.own_state(), self.cost_model,
+                                self.e_scale)  # (n, m, 4)
 
-    def _seeded_rngs(self) -> list[list[np.random.Generator]]:
-        """One generator per copy, from the seeds set by :meth:`seed` (slot of agent 0)."""
-        out, j = [], 0
+    def _observations(self) -> np.ndarray:
+        obs = np.empty((self.n_total, self.n_agents, OBS_DIM), dtype=np.float32)
         for g in self.groups:
-            rngs = []
-            for _ in range(g.n):
-                s = self._seeds[j * self.n_agents]
-                rngs.append(np.random.default_rng(s))
-                j += 1
-            out.append(rngs)
-        return out
+            if g.n:
+                obs[g.copies] = self._group_obs(g)
+        return obs.reshape(self.num_envs, OBS_DIM)
+
+    def _start_episodes(self) -> None:
+        """Assign scenarios and noise streams to the copies and reset every group."""
+        noise = []
+        for j, rng in enumerate(self._copy_rngs):
+            if self.sampling == "episode":  # GainActionEnv.reset: scenario, then noise seed
+                self._scenario_of[j] = int(rng.integers(len(self.scenarios)))
+                noise.append(gymnasium.utils.seeding.np_random(int(rng.integers(2**31)))[0])
+            else:
+                self._scenario_of[j] = j // self.n_copies
+                noise.append(rng)
+        for gi, g in enumerate(self.groups):
+            copies = np.flatnonzero(self._scenario_of == gi)
+            g.reset(copies, [noise[j] for j in copies])
+        self.reset_infos = [{"scenario": self.scenarios[self._scenario_of[j]]}
+                            for j in range(self.n_total) for _ in range(self.n_agents)]
 
     # ----------------------------------------------------------------- VecEnv API
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -160,19 +198,20 @@ class GainActionVecEnv(VecEnv):
         if seed is None:
             seed = int(np.random.randint(0, 2**31 - 1))
         self._seeds = [None] * self.num_envs
-        for j in range(self.n_copies_total):
+        for j in range(self.n_total):
             self._seeds[j * self.n_agents] = int(seed) + j
         return self._seeds
 
     def reset(self) -> np.ndarray:
-        for g, rngs in zip(self.groups, self._seeded_rngs()):
-            g.reset(rngs)
+        for j in range(self.n_total):
+            s = self._seeds[j * self.n_agents]
+            if s is not None or not self._started:
+                self._copy_rngs[j] = gymnasium.utils.seeding.np_random(s)[0]
         self._reset_seeds()
         self._reset_options()
+        self._start_episodes()
         self._started = True
-        self.reset_infos = [{"scenario": g.name} for g in self.groups
-                            for _ in range(g.n * self.n_agents)]
-        return np.concatenate([self._group_obs(g) for g in self.groups])
+        return self._observations()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -186,30 +225,37 @@ class GainActionVecEnv(VecEnv):
                              f"got {act.shape}")
         if not np.all(np.isfinite(act)):
             raise ValueError("actions must be finite")
-        act = act.reshape(self.num_envs, self.action_dim)
         m = self.n_agents
-        obs_out, rew_out, done_out, infos = [], [], [], []
-        start = 0
+        act = act.reshape(self.n_total, m, self.action_dim)
+        rewards = np.empty(self.n_total)
+        copy_infos: list[dict[str, Any]] = [{} for _ in range(self.n_total)]
+        ended = np.zeros(self.n_total, dtype=bool)
         for g in self.groups:
-            n_slots = g.n * m
-            g.controller.set_action(act[start:start + n_slots].reshape(g.n, m, self.action_dim))
-            start += n_slots
-            reward, info, done = self._decide(g)
-            obs = self._group_obs(g)
-            rew_out.append(np.repeat(reward, m).astype(np.float32))
-            done_out.append(np.full(n_slots, done))
-            ginfos = [dict(info[c]) for c in range(g.n) for _ in range(m)]
-            if done:
-                for slot, inf in enumerate(ginfos):
-                    inf["terminal_observation"] = obs[slot]
-                    inf["TimeLimit.truncated"] = True
-                g.reset(g.rngs)  # SB3 VecEnvs reset finished copies at once
-                obs = self._group_obs(g)
-            obs_out.append(obs)
-            infos.extend(ginfos)
+            if not g.n:
+                continue
+            g.controller.set_action(act[g.copies])
+            reward, info, g_done = self._decide(g)
+            rewards[g.copies] = reward
+            ended[g.copies] = g_done
+            for c, j in enumerate(g.copies):
+                copy_infos[j] = info[c]
+        obs = self._observations()
+        infos = [dict(copy_infos[j]) for j in range(self.n_total) for _ in range(m)]
+        dones = np.repeat(ended, m)
+        if ended.any():
+            for slot in np.flatnonzero(dones):
+                infos[slot]["terminal_observation"] = obs[slot]
+                infos[slot]["TimeLimit.truncated"] = True
+            # SB3 VecEnvs reset finished copies at once
+            if self.sampling == "episode":  # one episode length: every copy ends now
+                self._start_episodes()
+            else:
+                for g in self.groups:
+                    if g.n and ended[g.copies[0]]:
+                        g.reset(g.copies, g.rngs)
+            obs = self._observations()
         self._actions = None
-        return (np.concatenate(obs_out), np.concatenate(rew_out), np.concatenate(done_out),
-                infos)
+        return obs, np.repeat(rewards, m).astype(np.float32), dones, infos
 
     def _decide(self, g: _Group) -> tuple[np.ndarray, list[dict[str, Any]], bool]:
         """One decision period of group ``g``: physics steps, reward (n,), infos, done."""
