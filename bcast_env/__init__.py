@@ -22,7 +22,7 @@ from bcast_env.references import Levels, PlantGenerated, Reference, Signal
 from bcast_env.rollout import Trajectory, rollout
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the one definition (pyproject.toml reads it); see CHANGELOG.md
 
 #: Registered id, for ``gymnasium.make`` (central view) and ``pettingzoo.make`` (where available).
 ENV_ID = "bcast_env/BroadcastTracking-v0"
