@@ -1,4 +1,4 @@
-"""Exact strict-positive-realness (SPR) test for a SISO plant, with a KYP certificate.
+"""Strict-positive-realness (SPR) test for a SISO plant, with a KYP certificate of eq. (2).
 
 Assumption 1 of the paper requires the plant (1) ``dx/dt = A x + b u, y = c x + d u`` to be
 strictly positive real, certified by symmetric positive definite ``P`` and ``Q``, a row ``l`` and
@@ -6,51 +6,113 @@ a scalar ``w`` satisfying eq. (2)::
 
     A^T P + P A = -Q - l^T l,      P b = c^T - l^T w,      2 d = w^2.
 
-:func:`check_spr` decides SPR exactly (no frequency grid alone) and, when the answer is yes,
-returns such a certificate, checked against its residuals. A realisation is called SPR here iff
+Such a certificate exists iff the realisation satisfies
 
 1. ``A`` is Hurwitz (a state-space requirement: a hidden unstable mode is *not* SPR even if the
    transfer function ``G(s) = c (sI - A)^-1 b + d`` alone looks SPR);
-2. ``d >= 0``;
-3. ``Re G(jw) > 0`` for every real ``w``;
-4. if ``d = 0``: ``c b > 0`` and ``lim_{w -> inf} w^2 Re G(jw) = -c A b > 0``.
+2. ``d >= 0``, and if ``d = 0``: ``c b > 0`` and ``lim_{w -> inf} w^2 Re G(jw) = -c A b > 0``;
+3. ``Re G(jw) > 0`` for every real ``w``.
 
-Condition 3 is decided from the zeros of the para-Hermitian function
-``Phi(s) = G(s) + G(-s)``, for which ``Phi(jw) = 2 Re G(jw)``::
+:func:`check_spr` decides these in named steps, each a function of its own:
 
-    A_Phi = blkdiag(A, -A^T),   B_Phi = [b; c^T],   C_Phi = [c, -b^T],   D_Phi = 2 d.
+* :func:`normalise` -- an exactly invertible change of units: a diagonal balancing of ``A``
+  alone and powers of two for the input, output and time units, so that ``||A|| ~ |b| ~ 1`` and
+  ``max(|c|, |d|) ~ 1``. Every later step sees the same numbers whatever the units of the given
+  plant (scaling by powers of two is bit-exact; other factors change only the last bits).
+* :func:`hurwitz_test` -- condition 1 from ``A`` alone: eigenvalues with first-order error bounds
+  (eigenvalue condition numbers), and for what those leave open a Lyapunov certificate.
+* :func:`feedthrough_test` -- condition 2, with ``c b`` and ``c A b`` in exact rational
+  arithmetic (the signs are those of the given floating-point realisation).
+* :func:`frequency_test` -- condition 3: ``Re G(jw)`` can only change sign where
+  ``Phi(s) = G(s) + G(-s)`` vanishes on the imaginary axis; its zeros are the finite generalised
+  eigenvalues of a Rosenbrock pencil (:func:`phi_zeros`), so evaluating at those frequencies,
+  between them, at ``w = 0`` and on a cross-check grid decides the sign. It returns the
+  normalised margin (below) and an a posteriori rounding bound for it.
+* :func:`build_certificate` -- ``(P, Q, l, w)`` for the normalised realisation (Riccati equation
+  for ``d > 0``, an exact reduction with ``l = 0`` for ``d = 0``);
+* :func:`to_given_coordinates` -- maps it back through the units and the balancing and verifies
+  eq. (2) by its residuals in the coordinates of the given plant.
 
-Its zeros are the finite generalised eigenvalues of the Rosenbrock pencil
-``([[A_Phi, B_Phi], [C_Phi, D_Phi]], blkdiag(I_2n, 0))``. ``Re G(jw)`` can only change sign (or
-touch zero) at real ``w`` where ``Phi(jw) = 0``, i.e. at pencil eigenvalues on the imaginary axis;
-between consecutive such frequencies its sign is constant, so evaluating ``Re G`` at the
-candidate frequencies, at points between them and at ``w = 0`` decides condition 3 exactly (up to
-rounding). Hidden modes of the realisation appear as pencil eigenvalue pairs ``(lambda, -lambda)``
-with ``Re lambda != 0`` and do not disturb the test.
+Margins and tolerance
+---------------------
+The frequency test measures the *normalised margin*::
+
+    mu = min_{w >= 0}  Re G(jw) / |G(jw)| * sqrt(1 + w^2 / rho^2),      rho = max |eig(A)|,
+
+the cosine of the worst phase of ``G(jw)``, weighted so that the ``1/w^2`` roll-off of
+``Re G`` against ``|G| ~ c b / w`` for ``d = 0`` does not count as a loss of margin
+(``mu(inf) = -c A b / (c b rho)``). ``mu`` is invariant to the units of input, output and time
+and to state similarity; ``mu > 0`` iff condition 3 (and, for ``d = 0``, the high-frequency
+condition) holds, and ``mu`` is the smallest relative (multiplicative) perturbation of ``G(jw)``
+that violates it. The Hurwitz margin is ``h = -max Re eig(A) / rho``.
+
+A verdict is one of ``"spr"``, ``"not_spr"`` and ``"undecidable"``. The frequency test passes
+if ``mu(w) > tau(w)`` at every evaluated frequency and fails if ``mu(w) < -tau(w)`` at one,
+where ``tau(w) = max(rtol, err(w))`` and ``err(w)`` bounds the rounding error of the computed
+``mu(w)`` (the condition number of ``G(jw)`` with respect to perturbations of ``A``, from one
+extra solve per frequency); otherwise the plant is *undecidable* at this precision, and the
+reason says so with the margin. ``is_spr`` is True only for the verdict ``"spr"``, which also
+needs a certificate verified in the given coordinates.
+
+Envelope (measured against an exact rational oracle, ``tests/test_spr_oracle.py``): with the
+default ``rtol = 1e-9``, no non-SPR plant is ever reported SPR, and every SPR plant with
+``mu >= 1e-7`` and ``h >= 1e-12`` is reported SPR, for realisations of order 1-20 with poles
+spread over 1e-6..1e3 s time constants (stiffness ratio 1e9), any similarity transform of
+condition number up to 1e3 (also of non-minimal realisations with hidden stable modes),
+``Plant.from_tf`` companion realisations up to order 20 and input/output/time units over
+1e-100..1e100 (time 1e-6..1e6). Inside that envelope SPR plants with smaller margins are
+reported ``"undecidable"`` (never ``"not_spr"``) unless their computed margin is negative.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from bcast_env.plant import Plant, resolvent_b
+from bcast_env.plant import Plant
 
-__all__ = ["SPRCertificate", "SPRReport", "check_spr"]
+__all__ = [
+    "DEFAULT_RTOL",
+    "FeedthroughTest",
+    "FrequencyTest",
+    "HurwitzTest",
+    "Normalised",
+    "SPRCertificate",
+    "SPRReport",
+    "build_certificate",
+    "check_spr",
+    "feedthrough_test",
+    "frequency_response",
+    "frequency_test",
+    "hurwitz_test",
+    "normalise",
+    "phi_zeros",
+    "to_given_coordinates",
+]
 
+#: Default relative tolerance of the strict inequalities (the undecidable band of ``mu``).
+DEFAULT_RTOL = 1e-9
 #: A certificate is accepted only if every relative residual of eq. (2) is below this.
 _CERT_RTOL = 1e-9
 #: P and Q count as positive definite if the Jacobi-scaled min eigenvalue exceeds this.
 _PD_RTOL = 1e-13
-#: A is Hurwitz if max Re eig(A) < -_HURWITZ_EPS ||A||_F (the eigenvalues' rounding scale).
-_HURWITZ_EPS = 1e3 * float(np.finfo(np.float64).eps)
-#: Points of the auxiliary logarithmic cross-check grid of the frequency test.
-_N_GRID = 96
+_EPS = float(np.finfo(np.float64).eps)
+#: Safety factor (times n eps) of the rounding bounds of eigenvalues and of G(jw).
+_ROUND_K = 10.0
+#: Points per decade of the auxiliary logarithmic cross-check grid of the frequency test.
+_GRID_PER_DECADE = 8
+#: Local minima of the margin refined by a bounded scalar minimisation.
+_N_REFINE = 4
+
+_NUMERIC_ERRORS = (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError,
+                   FloatingPointError)
 
 
 # ====================================================================== certificate
@@ -67,7 +129,7 @@ class SPRCertificate:
 
     P: np.ndarray
     Q: np.ndarray
-    l: np.ndarray  # noqa: E741 - the paper's name
+    l: np.ndarray
     w: float
     residual: float
 
@@ -91,7 +153,14 @@ class SPRCertificate:
         * ``"P_min_eig"``, ``"Q_min_eig"``: smallest eigenvalues of the symmetric parts;
         * ``"P_min_eig_scaled"``, ``"Q_min_eig_scaled"``: smallest eigenvalue of the Jacobi-scaled
           ``S X S``, ``S = diag(X)^-1/2`` (``-inf`` if a diagonal entry is ``<= 0``). ``X > 0``
-          iff it is positive; unlike the raw one it is reliable for badly scaled ``X``.
+          iff it is positive; unlike the raw one it is reliable for badly scaled ``X``;
+        * ``"P_margin"``: ``P_min_eig_scaled - 10 n eps`` (``P > 0`` beyond rounding if positive);
+        * ``"Q_margin"``: ``Q_min_eig_scaled - ||S E S||_2`` with ``E`` the elementwise bound
+          ``|A^T P + P A + Q + l^T l| + 2 n eps (|A|^T |P| + |P| |A| + |Q| + |l| |l|^T)`` of the
+          residual and its rounding: if positive, the exact ``-(A^T P + P A) - l^T l`` is
+          positive definite too (the Lyapunov equation holds with a positive definite ``Q``).
+
+        Non-finite intermediate results (float64 overflow) give ``inf`` residuals.
         """
         if not isinstance(plant, Plant):
             raise TypeError(
@@ -114,9 +183,7 @@ class SPRCertificate:
             raise ValueError(f"SPRCertificate.check: tol must be a finite float > 0, got {tol!r}")
         r = self.residuals(plant)
         return bool(
-            max(r["lyapunov"], r["pb"], r["feedthrough"], r["P_asym"], r["Q_asym"]) <= tol
-            and r["P_min_eig_scaled"] > 0.0
-            and r["Q_min_eig_scaled"] > 0.0
+            _worst(r) <= tol and r["P_min_eig_scaled"] > 0.0 and r["Q_min_eig_scaled"] > 0.0
         )
 
 
@@ -127,51 +194,74 @@ def _residuals(
     d: float,
     P: np.ndarray,
     Q: np.ndarray,
-    l: np.ndarray,  # noqa: E741
+    l: np.ndarray,
     w: float,
 ) -> dict[str, float]:
     def rel(num: float, den: float) -> float:
         if num == 0.0:
             return 0.0
+        if not (math.isfinite(num) and math.isfinite(den)):
+            return math.inf
         return float(num / den) if den > 0.0 else math.inf
 
-    nP, nQ, nA = (float(np.linalg.norm(X)) for X in (P, Q, A))
-    lyap = A.T @ P + P @ A + Q + np.outer(l, l)
-    pb = P @ b - c + l * w
-    out = {
-        "lyapunov": rel(float(np.linalg.norm(lyap)), 2 * nA * nP + nQ + float(l @ l)),
-        "pb": rel(
-            float(np.linalg.norm(pb)),
-            nP * float(np.linalg.norm(b))
-            + float(np.linalg.norm(c))
-            + float(np.linalg.norm(l)) * abs(w),
-        ),
-        "feedthrough": rel(abs(2 * d - w * w), max(2 * abs(d), w * w)),
-        "P_asym": rel(float(np.linalg.norm(P - P.T)), nP),
-        "Q_asym": rel(float(np.linalg.norm(Q - Q.T)), nQ),
-    }
-    for name, X in (("P", P), ("Q", Q)):
-        Xs = 0.5 * (X + X.T)
-        out[f"{name}_min_eig"] = float(np.linalg.eigvalsh(Xs)[0])
-        dg = np.diag(Xs)
-        if np.all(dg > 0):  # Jacobi scaling: X > 0 iff S X S > 0, S = diag(X)^-1/2
-            sq = 1.0 / np.sqrt(dg)
-            out[f"{name}_min_eig_scaled"] = float(np.linalg.eigvalsh(Xs * np.outer(sq, sq))[0])
-        else:
-            out[f"{name}_min_eig_scaled"] = -math.inf
+    n = A.shape[0]
+    with np.errstate(all="ignore"):
+        nP, nQ, nA = (float(np.linalg.norm(X)) for X in (P, Q, A))
+        lyap = A.T @ P + P @ A + Q + np.outer(l, l)
+        pb = P @ b - c + l * w
+        out = {
+            "lyapunov": rel(float(np.linalg.norm(lyap)), 2 * nA * nP + nQ + float(l @ l)),
+            "pb": rel(
+                float(np.linalg.norm(pb)),
+                nP * float(np.linalg.norm(b))
+                + float(np.linalg.norm(c))
+                + float(np.linalg.norm(l)) * abs(w),
+            ),
+            "feedthrough": rel(abs(2 * d - w * w), max(2 * abs(d), w * w)),
+            "P_asym": rel(float(np.linalg.norm(P - P.T)), nP),
+            "Q_asym": rel(float(np.linalg.norm(Q - Q.T)), nQ),
+        }
+        for name, X in (("P", P), ("Q", Q)):
+            Xs = 0.5 * (X + X.T)
+            if not np.all(np.isfinite(Xs)):
+                out[f"{name}_min_eig"] = out[f"{name}_min_eig_scaled"] = -math.inf
+                out[f"{name}_margin"] = -math.inf
+                continue
+            out[f"{name}_min_eig"] = float(np.linalg.eigvalsh(Xs)[0])
+            dg = np.diag(Xs)
+            if np.all(dg > 0):  # Jacobi scaling: X > 0 iff S X S > 0, S = diag(X)^-1/2
+                sq = 1.0 / np.sqrt(dg)
+                S2 = np.outer(sq, sq)
+                ev = float(np.linalg.eigvalsh(Xs * S2)[0])
+                out[f"{name}_min_eig_scaled"] = ev
+                if name == "P":
+                    out["P_margin"] = ev - _ROUND_K * n * _EPS
+                else:
+                    # Q + E > 0 for every |E| <= |residual| + rounding of A^T P + P A + l^T l
+                    # (elementwise): then the exact -(A^T P + P A) - l^T l is positive definite
+                    E = np.abs(lyap) + 2 * n * _EPS * (
+                        np.abs(A).T @ np.abs(P) + np.abs(P) @ np.abs(A) + np.abs(Q)
+                        + np.outer(np.abs(l), np.abs(l))
+                    )
+                    out["Q_margin"] = ev - float(np.linalg.norm(E * S2, 2))
+            else:
+                out[f"{name}_min_eig_scaled"] = -math.inf
+                out[f"{name}_margin"] = -math.inf
     return out
-
-
-def _accept(r: dict[str, float]) -> bool:
-    return (
-        max(r["lyapunov"], r["pb"], r["feedthrough"], r["P_asym"], r["Q_asym"]) <= _CERT_RTOL
-        and r["P_min_eig_scaled"] > _PD_RTOL
-        and r["Q_min_eig_scaled"] > _PD_RTOL
-    )
 
 
 def _worst(r: dict[str, float]) -> float:
     return max(r["lyapunov"], r["pb"], r["feedthrough"], r["P_asym"], r["Q_asym"])
+
+
+def _accept(r: dict[str, float]) -> bool:
+    """Relative residuals below 1e-9 and ``P``, ``Q`` positive definite (Jacobi-scaled smallest
+    eigenvalues above 1e-13)."""
+    return (
+        _worst(r) <= _CERT_RTOL
+        and r["P_min_eig_scaled"] > _PD_RTOL
+        and r["Q_min_eig_scaled"] > _PD_RTOL
+    )
 
 
 # ====================================================================== report
@@ -182,28 +272,35 @@ class SPRReport:
     Attributes
     ----------
     is_spr : bool
-        Whether the realisation ``(A, b, c, d)`` is strictly positive real (Assumption 1).
+        Whether the realisation ``(A, b, c, d)`` is strictly positive real (Assumption 1);
+        True iff ``verdict == "spr"``.
     reason : str
         A sentence saying why, with numbers (the first failing condition, or the margins).
     certificate : SPRCertificate or None
-        A verified solution of eq. (2); present iff ``is_spr``.
+        A verified solution of eq. (2) in the given coordinates; present iff ``is_spr``.
     max_re_eig : float
-        ``max Re eig(A)``.
+        ``max Re eig(A)`` (1/s).
     min_re : float
         ``Re G(j w_min)`` (nan if the frequency test was not reached).
     w_min : float
-        Frequency (rad/s) minimising the normalised real part
-        ``rho(w) = Re G(jw) / (d + H ws^2 / (ws^2 + w^2))``, where ``H`` is the largest ``|G(jw)|``
-        found and ``ws`` the largest ``|eig(A)|``; the normalisation follows the ``1/w^2`` roll-off
-        of ``Re G`` when ``d = 0``, so ``rho`` is bounded away from 0 at high frequency iff the
-        high-frequency condition holds.
+        Frequency (rad/s) of the worst margin: the minimiser of the normalised margin ``mu``
+        (module docstring), or, when ``Re G`` is negative somewhere, of ``Re G`` on that band;
+        ``inf`` if the margin is smallest in the high-frequency limit.
     min_re_normalised : float
-        ``rho(w_min)``; the frequency test passes iff it exceeds ``rtol``.
+        ``mu``, the normalised margin of the frequency test (invariant to units and similarity).
     hf_limit : float
         ``d`` if ``d > 0``, else ``lim_{w->inf} w^2 Re G(jw) = -c A b`` (nan if not reached).
     imag_axis_zeros : tuple of float
         Frequencies ``w >= 0`` (rad/s) where ``G(s) + G(-s)`` was found to vanish on the imaginary
         axis (verified by evaluating ``Re G(jw) ~ 0`` there).
+    verdict : str
+        ``"spr"``, ``"not_spr"`` or ``"undecidable"`` (numerically marginal at ``rtol``).
+    hurwitz_margin : float
+        ``h = -max Re eig(A) / max |eig(A)|`` (nan if not computed).
+    margin_error : float
+        Bound of the rounding error of the computed ``mu`` at ``w_min`` (nan if not reached).
+    rtol : float
+        The tolerance the plant was judged with.
     """
 
     is_spr: bool
@@ -215,6 +312,10 @@ class SPRReport:
     min_re_normalised: float = math.nan
     hf_limit: float = math.nan
     imag_axis_zeros: tuple[float, ...] = ()
+    verdict: str = ""
+    hurwitz_margin: float = math.nan
+    margin_error: float = math.nan
+    rtol: float = DEFAULT_RTOL
 
     def __post_init__(self) -> None:
         if bool(self.is_spr) != (self.certificate is not None):
@@ -222,28 +323,355 @@ class SPRReport:
                 f"SPRReport: certificate must be present iff is_spr (is_spr={self.is_spr}, "
                 f"certificate={'present' if self.certificate is not None else 'None'})"
             )
+        verdict = self.verdict or ("spr" if self.is_spr else "not_spr")
+        if verdict not in ("spr", "not_spr", "undecidable") or (verdict == "spr") != bool(
+            self.is_spr
+        ):
+            raise ValueError(
+                f"SPRReport: verdict must be 'spr' iff is_spr, else 'not_spr' or 'undecidable'; "
+                f"got verdict={self.verdict!r}, is_spr={self.is_spr}"
+            )
+        object.__setattr__(self, "verdict", verdict)
+
+    @property
+    def undecidable(self) -> bool:
+        """True iff the plant is numerically marginal at ``rtol`` (``verdict == "undecidable"``)."""
+        return self.verdict == "undecidable"
 
 
-# ====================================================================== helpers
-def _freq_response(
-    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w: np.ndarray
-) -> np.ndarray:
-    """``G(jw) = c (jw I - A)^-1 b + d`` by batched linear solves (exact for any A)."""
-    return resolvent_b(A, b, 1j * np.asarray(w, dtype=np.float64)) @ c.astype(np.complex128) + d
+# ====================================================================== formatting
+def _fmt(x: float) -> str:
+    """Compact number formatting for the reason strings."""
+    if x == 0:
+        return "0"
+    if not math.isfinite(x):
+        return str(x)
+    if abs(x) >= 1e-3 and abs(x) < 1e5:
+        return f"{x:.6g}"
+    return f"{x:.3g}"
 
 
-def _resolvent_b_sq(A: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``|(jw I - A)^-1 b|^2`` for each ``w``."""
-    return np.sum(np.abs(resolvent_b(A, b, 1j * np.asarray(w, dtype=np.float64))) ** 2, axis=1)
+def _fmt_eig(z: complex) -> str:
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
+        return _fmt(z.real)
+    return f"{_fmt(z.real)}{'+' if z.imag >= 0 else '-'}{_fmt(abs(z.imag))}j"
 
 
-def _phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, n_finite: int) -> np.ndarray:
-    """Zeros of ``Phi(s) = G(s) + G(-s)``: finite eigenvalues of the Rosenbrock pencil.
+def _ldexp(x: float, e: int) -> float:
+    """``x 2^e`` as a float, ``+-inf`` on overflow (never raises)."""
+    try:
+        return math.ldexp(x, int(e))
+    except OverflowError:
+        return math.copysign(math.inf, x)
 
-    ``det([[sI - A_Phi, -B_Phi], [C_Phi, D_Phi]]) = det(sI - A_Phi) Phi(s)`` is a polynomial of
-    degree ``n_finite`` (``2n`` if ``d > 0``; ``2n - 2`` if ``d = 0`` and ``c A b != 0``), so the
-    ``n_finite`` eigenvalues of smallest modulus are kept: the remaining ones are infinite and
-    may come back from QZ as huge finite numbers (Jordan blocks at infinity), inf or nan.
+
+# ====================================================================== 1. normalise
+def _exp2(x: float) -> int:
+    """Exponent ``e`` with ``2^(e-1) <= x < 2^e`` for finite ``x > 0``; 0 for ``x == 0``."""
+    return math.frexp(float(x))[1] if x > 0 else 0
+
+
+def _norm_exp(v: np.ndarray) -> int:
+    """Exponent ``e`` with ``||v|| 2^-e`` in [0.5, 1) (Frobenius/2-norm), overflow-free."""
+    m = float(np.max(np.abs(v))) if v.size else 0.0
+    if m == 0.0:
+        return 0
+    e = _exp2(m)
+    return e + _exp2(float(np.linalg.norm(np.ldexp(v, -e))))
+
+
+@dataclass(frozen=True, eq=False)
+class Normalised:
+    """A realisation in normalised units, exactly related to the given one.
+
+    With ``D = diag(2^e_state)``, ``alpha = 2^e_alpha``, ``beta = 2^e_beta``,
+    ``gamma = 2^e_gamma``::
+
+        A = D^-1 A_given D / alpha,   b = D^-1 b_given / beta,   c = c_given D / gamma,
+        d = d_given alpha / (beta gamma),   so   G(s) = alpha / (beta gamma) G_given(alpha s).
+
+    ``alpha`` is a unit of frequency (rad/s per normalised unit), ``beta`` one of input and
+    ``gamma / alpha`` one of output. All factors are powers of two, so the map is exact (up to
+    under/overflow in extreme cases). ``||A||_F`` is in [0.5, 1) (or ``A = 0``), ``|b|`` in
+    [0.5, 1) (or ``b = 0``), ``max(|c|, |d|)`` in [0.5, 2) (or both 0).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: float
+    e_state: np.ndarray
+    e_alpha: int
+    e_beta: int
+    e_gamma: int
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    def frequency_to_given(self, w: float) -> float:
+        """A frequency of the normalised realisation in rad/s of the given one."""
+        return _ldexp(w, self.e_alpha)
+
+    def gain_to_given(self, g: float) -> float:
+        """A value of ``G`` of the normalised realisation in the units of the given ``G``."""
+        return _ldexp(g, self.e_beta + self.e_gamma - self.e_alpha)
+
+
+def normalise(plant: Plant) -> Normalised:
+    """Balance ``A`` (alone) and scale the units of time, input and output by powers of two.
+
+    ``A`` is first scaled by the power of two of its largest entry (so that balancing cannot
+    overflow), then diagonally balanced (:func:`scipy.linalg.matrix_balance`, no permutation;
+    the balancing depends on ``A`` only, so not on the units of ``b`` and ``c``), then scaled
+    to ``||A||_F`` in [0.5, 1). ``b`` is scaled to ``|b|`` in [0.5, 1); the output unit makes
+    ``max(|c|, |d|)`` of order 1. The inverse map is exact (see :class:`Normalised`).
+    """
+    A = plant.A
+    n = plant.n_states
+    e0 = _exp2(float(np.max(np.abs(A))))
+    A0 = np.ldexp(A, -e0)
+    e_state = np.zeros(n, dtype=np.int64)
+    if n > 1 and np.any(A0 != 0):
+        try:
+            _, (sc, _perm) = scipy.linalg.matrix_balance(A0, permute=False, separate=True)
+            sc = np.asarray(sc, dtype=np.float64)
+            if np.all(np.isfinite(sc)) and np.all(sc > 0):
+                e_state = np.round(np.log2(sc)).astype(np.int64)
+        except _NUMERIC_ERRORS:  # pragma: no cover - LAPACK failure
+            pass
+    with np.errstate(all="ignore"):
+        for _ in range(2):
+            Ab = np.ldexp(A0, (e_state[None, :] - e_state[:, None]))
+            bt = np.ldexp(plant.b, -e_state)
+            ct = np.ldexp(plant.c, e_state)
+            ok = all(np.all(np.isfinite(x)) for x in (Ab, bt, ct))
+            if ok:
+                break
+            e_state = np.zeros(n, dtype=np.int64)  # balancing overflowed b or c: do without
+    e1 = _norm_exp(Ab)
+    An = np.ldexp(Ab, -e1) if e1 else Ab
+    e_alpha = e0 + e1
+    e_beta = _norm_exp(bt)
+    bn = np.ldexp(bt, -e_beta)
+    # output unit: max(|c|, |d| alpha / beta) ~ 1
+    lc = _norm_exp(ct) if np.any(ct != 0) else None
+    d = float(plant.d)
+    ld = _exp2(abs(d)) + e_alpha - e_beta if d != 0 else None
+    cand = [x for x in (lc, ld) if x is not None]
+    e_gamma = max(cand) - 1 if cand else 0
+    with np.errstate(all="ignore"):
+        cn = np.ldexp(ct, -e_gamma)
+    dn = _ldexp(d, e_alpha - e_beta - e_gamma)
+    return Normalised(An, bn, cn, dn, e_state, int(e_alpha), int(e_beta), int(e_gamma))
+
+
+# ====================================================================== 2. Hurwitz
+@dataclass(frozen=True, eq=False)
+class HurwitzTest:
+    """Result of :func:`hurwitz_test`.
+
+    ``verdict`` is ``"pass"`` (Hurwitz), ``"fail"`` (an eigenvalue with ``Re >`` its rounding
+    bound) or ``"undecidable"``. ``eigenvalues`` are those of the given ``A`` (same units);
+    ``margin`` is ``h = -max Re eig / max |eig|``; ``bound`` the largest first-order rounding
+    bound of an eigenvalue near the axis, relative to ``max |eig|``; ``how`` says what proved it
+    (``"eigenvalues"`` or ``"Lyapunov"``); ``reason`` is a sentence.
+    """
+
+    verdict: str
+    eigenvalues: np.ndarray
+    max_re_eig: float
+    margin: float
+    bound: float
+    how: str
+    reason: str
+
+
+def _lyapunov_certifies(A: np.ndarray) -> bool:
+    """True if ``A^T X + X A = -I`` has a computed solution that proves ``A`` Hurwitz.
+
+    Accepted when ``X`` is symmetric positive definite (Jacobi-scaled smallest eigenvalue above
+    ``100 n eps``) and the residual ``R = A^T X + X A + I`` satisfies ``||R||_2 <= 1/2`` with its
+    own rounding ``2 n eps ||A|| ||X||`` below ``1/4``: then ``A^T X + X A = -(I - R) < 0``.
+    """
+    n = A.shape[0]
+    try:
+        with np.errstate(all="ignore"):
+            X = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+            X = 0.5 * (X + X.T)
+            if not np.all(np.isfinite(X)):
+                return False
+            dg = np.diag(X)
+            if not np.all(dg > 0):
+                return False
+            sq = 1.0 / np.sqrt(dg)
+            if np.linalg.eigvalsh(X * np.outer(sq, sq))[0] <= 100 * n * _EPS:
+                return False
+            R = A.T @ X + X @ A + np.eye(n)
+            rounding = 2 * n * _EPS * float(np.linalg.norm(A)) * float(np.linalg.norm(X))
+            return bool(np.linalg.norm(R, 2) <= 0.5 and rounding <= 0.25)
+    except _NUMERIC_ERRORS:
+        return False
+
+
+def hurwitz_test(A: np.ndarray) -> HurwitzTest:
+    """Decide whether ``A`` is Hurwitz, from ``A`` alone, with rounding bounds.
+
+    ``A`` is scaled by a power of two (exact) to ``max |A_ij|`` in [0.5, 1). The eigenvalues
+    ``lambda_i`` come with their condition numbers ``1/s_i`` (left and right eigenvectors), so
+    each is known to ``delta_i = 10 n eps ||A||_F / s_i`` (first order). ``A`` is Hurwitz if
+    every ``Re lambda_i < -delta_i``, or, failing that, if a Lyapunov solution proves it
+    (:func:`_lyapunov_certifies`); it is not Hurwitz if some ``Re lambda_i > delta_i`` (or
+    ``A = 0``); otherwise undecidable.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    n = A.shape[0]
+    mx = float(np.max(np.abs(A)))
+    if mx == 0.0:
+        lam0 = np.zeros(n, dtype=np.complex128)
+        return HurwitzTest("fail", lam0, 0.0, 0.0, 0.0, "eigenvalues",
+                           "A is not Hurwitz: A = 0, every eigenvalue is 0 (integrators)")
+    e = _exp2(mx)
+    As = np.ldexp(A, -e)
+    if n > 1:  # diagonal balancing (exact): the rounding bounds below refer to it
+        try:
+            As, _t = scipy.linalg.matrix_balance(As, permute=False)
+        except _NUMERIC_ERRORS:  # pragma: no cover - LAPACK failure
+            pass
+    try:
+        lam, vl, vr = scipy.linalg.eig(As, left=True, right=True)
+        if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(vl)) and np.all(np.isfinite(vr))):
+            raise np.linalg.LinAlgError("non-finite eigen-decomposition")
+    except _NUMERIC_ERRORS as exc:
+        return HurwitzTest("undecidable", np.full(n, np.nan + 0j), math.nan, math.nan, math.nan,
+                           "", f"A: eigenvalue computation failed ({exc})")
+    s = np.abs(np.sum(np.conj(vl) * vr, axis=0)) / (
+        np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+    )
+    nF = float(np.linalg.norm(As))
+    delta = _ROUND_K * n * _EPS * nF / np.maximum(s, _EPS)
+    rho = float(np.max(np.abs(lam)))
+    k = int(np.argmax(lam.real))
+    lam_max = complex(lam[k])
+    eig_given = np.array([complex(_ldexp(z.real, e), _ldexp(z.imag, e)) for z in lam])
+    max_re = _ldexp(lam_max.real, e)
+    h = -lam_max.real / rho if rho > 0 else 0.0
+    near = lam.real >= -delta
+    bound = float(np.max(delta[near]) / rho) if np.any(near) and rho > 0 else 0.0
+    zg = complex(eig_given[k])
+    if np.any(lam.real > delta):
+        i = int(np.argmax(lam.real - delta))
+        zi = complex(eig_given[i])
+        what = "an unstable mode" if lam[i].real > 0 else "a marginally stable mode"
+        return HurwitzTest(
+            "fail", eig_given, max_re, h, bound, "eigenvalues",
+            f"A is not Hurwitz: eigenvalue {_fmt_eig(zi)} has Re >= 0 ({what}, possibly hidden "
+            "by a pole-zero cancellation)",
+        )
+    if not np.any(near):
+        return HurwitzTest("pass", eig_given, max_re, h, bound, "eigenvalues",
+                           f"A Hurwitz (max Re eig = {_fmt(max_re)})")
+    if lam_max.real < 0 and _lyapunov_certifies(As):
+        return HurwitzTest("pass", eig_given, max_re, h, bound, "Lyapunov",
+                           f"A Hurwitz (max Re eig = {_fmt(max_re)}, proved by a Lyapunov "
+                           "solution)")
+    return HurwitzTest(
+        "undecidable", eig_given, max_re, h, bound, "",
+        f"A is not Hurwitz to working precision: eigenvalue {_fmt_eig(zg)} lies within its "
+        f"rounding bound {_fmt(_ldexp(float(np.max(delta[near])), e))} of the imaginary axis "
+        f"(relative margin h = {_fmt(h)}, bound {_fmt(bound)}; a marginally stable mode, or a "
+        "stable one closer to the axis than rounding resolves)",
+    )
+
+
+# ====================================================================== 3. feedthrough
+@dataclass(frozen=True, eq=False)
+class FeedthroughTest:
+    """Result of :func:`feedthrough_test`: ``d >= 0``, ``G`` not zero, and for ``d = 0``
+    ``c b > 0`` and ``-c A b > 0`` (exact signs). ``cb``, ``cAb`` are those of the realisation
+    passed in; ``hf_margin`` is ``-c A b / (c b rho)`` (nan for ``d > 0``)."""
+
+    verdict: str
+    cb: float
+    cAb: float
+    hf_margin: float
+    reason: str
+
+
+def _exact_dot(x: np.ndarray, y: np.ndarray) -> Fraction:
+    return sum((Fraction(float(a)) * Fraction(float(b)) for a, b in zip(x, y)), Fraction(0))
+
+
+def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
+                     rho: float) -> FeedthroughTest:
+    """Conditions on ``d`` and, for ``d = 0``, the relative degree and high frequencies.
+
+    ``c b`` and ``c A b`` are computed in exact rational arithmetic from the floating-point
+    entries, so their signs are those of the realisation as given (a normalised one differs
+    from the given one by powers of two only). ``rho`` is ``max |eig(A)|``.
+    """
+    n = A.shape[0]
+    with np.errstate(all="ignore"):
+        cb = float(c @ b)
+        cab = float(c @ (A @ b))
+    if d < 0:
+        return FeedthroughTest("fail", cb, cab, math.nan,
+                               f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf")
+    if d == 0 and (not np.any(b) or not np.any(c)):
+        return FeedthroughTest(
+            "fail", cb, cab, math.nan,
+            f"G(s) is identically zero (c (sI - A)^-1 b = 0 and d = 0: |c| = "
+            f"{_fmt(float(np.linalg.norm(c)))}, |b| = {_fmt(float(np.linalg.norm(b)))}), so "
+            "Re G(jw) = 0",
+        )
+    if d > 0:
+        return FeedthroughTest("pass", cb, cab, math.nan, f"d = {_fmt(d)} > 0")
+    cb_q = _exact_dot(c, b)
+    Ab_q = [_exact_dot(A[i], b) for i in range(n)]
+    cab_q = sum((Fraction(float(c[i])) * Ab_q[i] for i in range(n)), Fraction(0))
+    cb, cab = float(cb_q), float(cab_q)
+    if cb_q == 0:
+        # all Markov parameters zero: G == 0
+        v = b.copy()
+        markov = []
+        with np.errstate(all="ignore"):
+            for _ in range(n):
+                markov.append(abs(float(c @ v)))
+                v = A @ v
+        if max(markov) == 0.0:
+            return FeedthroughTest("fail", 0.0, cab, math.nan,
+                                   "G(s) is identically zero (all Markov parameters c A^k b = 0 "
+                                   "and d = 0), so Re G(jw) = 0")
+        return FeedthroughTest(
+            "fail", 0.0, cab, math.nan,
+            "relative degree >= 2: c b = 0 (exactly, for the given floating-point entries), so "
+            "no P > 0 with P b = c^T exists (b^T P b = c b would vanish)",
+        )
+    if cb_q < 0:
+        return FeedthroughTest("fail", cb, cab, math.nan,
+                               f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s "
+                               "(not positive real)")
+    if cab_q >= 0:
+        return FeedthroughTest(
+            "fail", cb, cab, math.nan,
+            f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
+            "of strict positive realness fails)",
+        )
+    hf = float(-cab_q / cb_q) / rho if rho > 0 else math.inf
+    return FeedthroughTest("pass", cb, cab, hf,
+                           f"d = 0, c b = {_fmt(cb)} > 0, -cAb = {_fmt(-cab)} > 0")
+
+
+# ====================================================================== 4. frequency test
+def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarray:
+    """Finite zeros of ``Phi(s) = G(s) + G(-s)``: eigenvalues of its Rosenbrock pencil.
+
+    ``A_Phi = blkdiag(A, -A^T)``, ``B_Phi = [b; c^T]``, ``C_Phi = [c, -b^T]``, ``D_Phi = 2 d``;
+    ``det([[sI - A_Phi, -B_Phi], [C_Phi, D_Phi]]) = det(sI - A_Phi) Phi(s)``, so the pencil
+    ``([[A_Phi, B_Phi], [C_Phi, D_Phi]], blkdiag(I_2n, 0))`` has these zeros (and the hidden
+    modes of the realisation, in pairs ``(lambda, -lambda)``) as finite eigenvalues. All finite
+    ones are returned: infinite eigenvalues perturbed into huge finite ones only add candidate
+    frequencies, which cannot hurt the test. Returns an empty array if QZ fails.
     """
     n = A.shape[0]
     m = 2 * n + 1
@@ -257,56 +685,233 @@ def _phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, n_finite: 
     M[2 * n, 2 * n] = 2.0 * d
     N = np.diag(np.r_[np.ones(2 * n), 0.0])
     try:
-        ab = scipy.linalg.eig(M, N, right=False, homogeneous_eigvals=True)
-    except (np.linalg.LinAlgError, ValueError):  # pragma: no cover - QZ failure
+        alpha, beta = scipy.linalg.eig(M, N, right=False, homogeneous_eigvals=True)
+    except _NUMERIC_ERRORS:
         return np.zeros(0, dtype=np.complex128)
-    alpha, beta = ab[0], ab[1]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(all="ignore"):
         lam = np.where(np.abs(beta) > 0, alpha / np.where(beta == 0, 1, beta), np.inf)
-    lam = lam[np.isfinite(lam)]
-    lam = lam[np.argsort(np.abs(lam), kind="stable")]
-    return lam[:n_finite]
+    return lam[np.isfinite(lam)]
 
 
-def _balancing(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Diagonal state scaling ``s`` (powers of 2) balancing ``[[A, b], [c, 0]]``.
+def frequency_response(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``Re G(jw)``, ``Im G(jw)`` and a bound of the rounding error of ``Re G(jw)``.
 
-    ``A_s = diag(s)^-1 A diag(s)``, ``b_s = b / s``, ``c_s = c * s``.
+    For ``w <= 2 ||A||_2``: ``x = (jw I - A)^-1 b`` and ``y^T = c (jw I - A)^-1`` by batched
+    solves; the error bound is ``10 n eps ((w + ||A||_F) |x| |y| + |d|)`` (first-order effect of
+    a backward error ``eps ||jw I - A||`` of the solve). Above, the real form
+    ``Re G = d - c A (I + A^2/w^2)^-1 b / w^2``, ``Im G = -c (I + A^2/w^2)^-1 b / w`` keeps the
+    relative accuracy of the ``1/w^2`` roll-off (the matrix is within 1/4 of ``I``); its bound
+    is ``10 n eps (|d| + 2 |c A| |z| / w^2)``, ``z = (I + A^2/w^2)^-1 b``. Entries where a
+    solve fails are nan.
+    """
+    w = np.asarray(w, dtype=np.float64).reshape(-1)
+    n = A.shape[0]
+    re = np.full(w.shape, np.nan)
+    im = np.full(w.shape, np.nan)
+    err = np.full(w.shape, np.inf)
+    k = _ROUND_K * n * _EPS
+    with np.errstate(all="ignore"):
+        nA2 = float(np.linalg.norm(A, 2))
+        nF = float(np.linalg.norm(A))
+        low = w <= 2.0 * nA2
+        I = np.eye(n)
+        if np.any(low):
+            wl = w[low]
+            M = 1j * wl[:, None, None] * I - A
+            try:
+                x = np.linalg.solve(M, np.broadcast_to(b.astype(np.complex128), (wl.size, n))[..., None])[..., 0]
+                y = np.linalg.solve(np.swapaxes(M, 1, 2),
+                                    np.broadcast_to(c.astype(np.complex128), (wl.size, n))[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                x = np.full((wl.size, n), np.nan + 0j)
+                y = x
+            g = x @ c.astype(np.complex128) + d
+            re[low], im[low] = g.real, g.imag
+            err[low] = k * ((wl + nF) * np.linalg.norm(x, axis=1) * np.linalg.norm(y, axis=1)
+                            + abs(d))
+        high = ~low
+        if np.any(high):
+            wh = w[high]
+            A2 = A @ A
+            M = I + A2[None] / (wh**2)[:, None, None]
+            try:
+                z = np.linalg.solve(M, np.broadcast_to(b, (wh.size, n))[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                z = np.full((wh.size, n), np.nan)
+            cA = c @ A
+            re[high] = d - (z @ cA) / wh**2
+            im[high] = -(z @ c) / wh
+            err[high] = k * (abs(d) + 2 * float(np.linalg.norm(cA)) * np.linalg.norm(z, axis=1)
+                             / wh**2)
+    return re, im, err
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyTest:
+    """Result of :func:`frequency_test` (all frequencies and values in the units of the
+    realisation passed in).
+
+    ``verdict`` is ``"pass"``, ``"fail"`` or ``"undecidable"``; ``margin`` is ``mu`` (module
+    docstring) and ``margin_error`` its rounding bound at ``w_min``; ``re_min`` is
+    ``Re G(j w_min)``; ``axis_zeros`` the verified imaginary-axis zeros of ``G(s) + G(-s)``;
+    ``w_eval`` the frequencies evaluated; ``reason`` a sentence.
+    """
+
+    verdict: str
+    margin: float
+    margin_error: float
+    w_min: float
+    re_min: float
+    axis_zeros: tuple[float, ...]
+    w_eval: np.ndarray
+    reason: str
+
+
+def _mu(re: np.ndarray, im: np.ndarray, err: np.ndarray, w: np.ndarray,
+        rho: float) -> tuple[np.ndarray, np.ndarray]:
+    with np.errstate(all="ignore"):
+        mag = np.hypot(re, im)
+        wt = np.sqrt(1.0 + (w / rho) ** 2) if rho > 0 else np.ones_like(w)
+        mu = np.where(mag > 0, re / np.where(mag > 0, mag, 1.0), 0.0) * wt
+        e = np.where(mag > 0, err / np.where(mag > 0, mag, 1.0), np.inf) * wt
+    mu = np.where(np.isfinite(mu), mu, np.nan)
+    return mu, e
+
+
+def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: float,
+                   rtol: float, hf_margin: float = math.nan) -> FrequencyTest:
+    """Condition 3 (``Re G(jw) > 0`` for all real ``w``) with the normalised margin ``mu``.
+
+    Meant for a normalised realisation (:func:`normalise`) with ``A`` Hurwitz; ``rho`` is
+    ``max |eig(A)|`` and ``hf_margin`` the limit ``mu(inf) = -cAb/(cb rho)`` for ``d = 0``.
+    Candidate frequencies are ``|Im z|`` and ``|z|`` of the zeros ``z`` of ``G(s) + G(-s)``
+    (:func:`phi_zeros`), 0, geometric midpoints between consecutive candidates, points beyond
+    the largest and a logarithmic grid over ``1e-3 min |eig A| .. 1e3 max``; the lowest local
+    minima of ``mu`` are refined by a bounded scalar minimisation in ``log w``. With
+    ``tau(w) = max(rtol, err(w))`` (rounding bound of ``mu(w)``, :func:`frequency_response`)
+    the test passes if ``mu > tau`` everywhere, fails if ``mu < -tau`` somewhere, else is
+    undecidable.
     """
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = np.abs(A)
-    M[:n, n] = np.abs(b)
-    M[n, :n] = np.abs(c)
-    try:
-        _, (sc, _perm) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
-    except (ValueError, np.linalg.LinAlgError):  # pragma: no cover
-        return np.ones(n)
-    sc = np.asarray(sc, dtype=np.float64)
-    s = sc[:n] / sc[n]
-    if not np.all(np.isfinite(s)) or np.any(s <= 0):  # pragma: no cover
-        return np.ones(n)
-    return np.exp2(np.round(np.log2(s)))
+    lam = np.linalg.eigvals(A)
+    amin = float(np.min(np.abs(lam)))
+    amax = max(float(np.max(np.abs(lam))), float(np.linalg.norm(A)))
+    zeros = phi_zeros(A, b, c, d)
+    cap = 1e12 * max(amax, 1e-300)
+    cand = np.r_[np.abs(zeros.imag), np.abs(zeros)]
+    cand = cand[np.isfinite(cand) & (cand <= cap)]
+    cand = np.unique(np.r_[0.0, cand])
+    pos = cand[cand > 0]
+    mids = np.sqrt(pos[:-1] * pos[1:]) if pos.size > 1 else np.zeros(0)
+    top = float(pos[-1]) if pos.size else amax
+    lo = max(amin, 1e-300) * 1e-3
+    hi = max(amax, top) * 1e3
+    n_grid = int(min(2000, max(16, _GRID_PER_DECADE * math.log10(hi / lo))))
+    grid = np.geomspace(lo, hi, n_grid)
+    extra = np.r_[pos[:1] / 2, 2 * top, 10 * top]
+    w_eval = np.unique(np.r_[cand, mids, extra, grid])
+    re, im, err = frequency_response(A, b, c, d, w_eval)
+    mu, emu = _mu(re, im, err, w_eval, rho)
+    bad = ~np.isfinite(mu)
+    if np.any(bad):
+        return FrequencyTest("undecidable", math.nan, math.inf, float(w_eval[bad][0]),
+                             math.nan, (), w_eval,
+                             "the frequency response could not be evaluated at w = "
+                             f"{_fmt(float(w_eval[bad][0]))} (normalised units)")
+
+    def mu_at(x: float) -> tuple[float, float, float, float]:
+        r_, i_, e_ = frequency_response(A, b, c, d, np.array([x]))
+        m_, em_ = _mu(r_, i_, e_, np.array([x]), rho)
+        return float(m_[0]), float(em_[0]), float(r_[0]), float(e_[0])
+
+    # refine the lowest local minima of mu
+    pts = [(float(mu[i]), float(emu[i]), float(w_eval[i]), float(re[i])) for i in
+           range(w_eval.size)]
+    is_min = np.r_[True, mu[1:] <= mu[:-1]] & np.r_[mu[:-1] <= mu[1:], True]
+    order = [int(i) for i in np.argsort(mu) if is_min[i]][:_N_REFINE]
+    for i in order:
+        a_ = float(w_eval[max(i - 1, 0)])
+        b_ = float(w_eval[min(i + 1, w_eval.size - 1)])
+        if not b_ > a_:
+            continue
+        if a_ > 0:
+            la, lb = math.log(a_), math.log(b_)
+            f = lambda t: mu_at(math.exp(t))[0]
+            res = scipy.optimize.minimize_scalar(f, bounds=(la, lb), method="bounded",
+                                                 options={"xatol": 1e-10 * max(1.0, abs(lb))})
+            x = math.exp(float(res.x))
+        else:
+            res = scipy.optimize.minimize_scalar(lambda t: mu_at(t)[0], bounds=(a_, b_),
+                                                 method="bounded",
+                                                 options={"xatol": 1e-12 * b_})
+            x = float(res.x)
+        m_, em_, r_, _ = mu_at(x)
+        if math.isfinite(m_):
+            pts.append((m_, em_, x, r_))
+    if d == 0 and math.isfinite(hf_margin):
+        pts.append((hf_margin, _ROUND_K * n * _EPS * (1 + hf_margin), math.inf, 0.0))
+    # worst point: smallest mu - tau
+    tau = [max(rtol, p[1]) for p in pts]
+    j_min = int(np.argmin([p[0] for p in pts]))
+    mu_min, emu_min, w_min, re_min = pts[j_min]
+    j_neg = int(np.argmin([p[0] + t for p, t in zip(pts, tau)]))  # most clearly negative
+    j_pos = int(np.argmin([p[0] - t for p, t in zip(pts, tau)]))  # least clearly positive
+
+    # imaginary-axis zeros of Phi, verified by evaluation (diagnostic)
+    axis: list[float] = []
+    scale = max(amax, 1e-300)
+    for z in zeros:
+        if abs(z.real) <= 1e-6 * max(abs(z), scale) and z.imag >= 0 and abs(z) <= cap:
+            wz = float(abs(z.imag))
+            if abs(mu_at(wz)[0]) <= 1e-6 and not any(
+                abs(wz - a) <= 1e-6 * max(wz, scale) for a in axis
+            ):
+                axis.append(wz)
+    axis_t = tuple(sorted(axis))
+
+    if pts[j_neg][0] < -tau[j_neg]:
+        # clearly negative somewhere: report the most negative Re G on that band
+        m_, em_, wn, rn = pts[j_neg]
+        if math.isfinite(wn):
+            k_ = int(np.searchsorted(w_eval, wn))
+            a_ = float(w_eval[max(k_ - 1, 0)])
+            b_ = float(w_eval[min(k_ + 1, w_eval.size - 1)])
+            if b_ > a_:
+                res = scipy.optimize.minimize_scalar(
+                    lambda t: float(frequency_response(A, b, c, d, np.array([t]))[0][0]),
+                    bounds=(a_, b_), method="bounded", options={"xatol": 1e-12 * b_})
+                r2 = float(frequency_response(A, b, c, d, np.array([float(res.x)]))[0][0])
+                if r2 < rn:
+                    wn, rn = float(res.x), r2
+        return FrequencyTest("fail", mu_min, emu_min, wn, rn, axis_t, w_eval,
+                             f"Re G(jw) = {{re}} <= 0 at w = {{w}} rad/s (normalised margin "
+                             f"{_fmt(m_)} < -{_fmt(tau[j_neg])})")
+    if pts[j_pos][0] <= tau[j_pos]:
+        m_, em_, wp, rp = pts[j_pos]
+        where = "w -> inf" if not math.isfinite(wp) else "w = {w} rad/s"
+        return FrequencyTest(
+            "undecidable", m_, em_, wp, rp, axis_t, w_eval,
+            f"Re G(jw) touches 0 at {where} (Re G = {{re}}, normalised margin {_fmt(m_)} within "
+            f"{_fmt(tau[j_pos])} of 0: rtol = {_fmt(rtol)}, rounding bound {_fmt(em_)}; "
+            "G(s) + G(-s) has a zero on or next to the imaginary axis there): positive real but "
+            "not strictly, or strictly by less than this precision resolves",
+        )
+    return FrequencyTest(
+        "pass", mu_min, emu_min, w_min, re_min, axis_t, w_eval,
+        "Re G(jw) > 0 for all w (G(s) + G(-s) has no zero on the imaginary axis; the normalised "
+        f"margin mu = Re G/|G| sqrt(1 + w^2/rho^2) is smallest, {_fmt(mu_min)} > "
+        f"max(rtol, rounding) = {_fmt(tau[j_min])}, at "
+        + ("w -> inf" if not math.isfinite(w_min) else "w = {w} rad/s where Re G = {re}")
+        + ")",
+    )
 
 
-def _fmt(x: float) -> str:
-    """Compact number formatting for the reason strings."""
-    if x == 0:
-        return "0"
-    if abs(x) >= 1e-3 and abs(x) < 1e5:
-        return f"{x:.6g}"
-    return f"{x:.3g}"
-
-
-def _fmt_eig(z: complex) -> str:
-    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
-        return _fmt(z.real)
-    return f"{_fmt(z.real)}{'+' if z.imag >= 0 else '-'}{_fmt(abs(z.imag))}j"
-
-
-# ====================================================================== certificates
+# ====================================================================== 5. certificate
 def _kyp_riccati(
-    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w_eval: np.ndarray
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w_eval: np.ndarray,
+    loose: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
     """Certificate of eq. (2) for ``d > 0`` from the Riccati equation, or None.
 
@@ -314,48 +919,114 @@ def _kyp_riccati(
 
         A^T P + P A + (P b - c^T)(b^T P - c) / (2 d) + Q = 0.
 
-    For ``Q = eps I`` this is scipy's ``A^T X + X A - (X B + S) R^-1 (B^T X + S^T) + Qs = 0``
-    with ``X = -P``, ``B = b``, ``S = c^T``, ``R = 2 d``, ``Qs = -eps I``. A solution exists while
-    the Popov function ``2 Re G(jw) - eps |(jw I - A)^-1 b|^2`` stays positive, so ``eps`` starts
-    at half of the smallest ratio ``2 Re G / |(jw - A)^-1 b|^2`` over ``w_eval`` and decreases.
-    Any symmetric solution is positive definite: ``A`` is Hurwitz and
-    ``A^T P + P A = -eps I - l^T l < 0``.
+    For ``Q = eps M`` this is scipy's ``A^T X + X A - (X B + S) R^-1 (B^T X + S^T) + Qs = 0``
+    with ``X = -P``, ``B = b``, ``S = c^T``, ``R = 2 d``, ``Qs = -eps M``. A solution exists while
+    the Popov function ``2 Re G(jw) - eps x^* M x``, ``x = (jw I - A)^-1 b``, stays positive, so
+    ``eps`` starts at half of the smallest ratio ``2 Re G / x^* M x`` over ``w_eval`` and
+    decreases; the weights ``M`` are those of :func:`_weights`. Any symmetric solution is
+    positive definite: ``A`` is Hurwitz and ``A^T P + P A = -eps M - l^T l < 0``.
     """
     n = A.shape[0]
     wf = math.sqrt(2.0 * d)
+    s = 1j * np.asarray(w_eval, dtype=np.float64)
     try:
-        g = _freq_response(A, b, c, d, w_eval)
-        rb = _resolvent_b_sq(A, b, w_eval)
+        with np.errstate(all="ignore"):
+            x = np.linalg.solve(s[:, None, None] * np.eye(n) - A,
+                                np.broadcast_to(b.astype(np.complex128), (s.size, n))[..., None])
+            x = x[..., 0]
+            g = x @ c.astype(np.complex128) + d
     except np.linalg.LinAlgError:
         return None
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(rb > 0, 2.0 * g.real / rb, np.inf)
-    eps0 = float(np.min(ratio)) if ratio.size else math.inf
-    if not math.isfinite(eps0):
-        cc = float(c @ c)
-        eps0 = cc / (2.0 * d) if cc > 0 else 1.0
-    if eps0 <= 0:
-        return None
-    for k in range(0, 12):
-        eps = 0.5 * eps0 * 10.0 ** (-k)
-        try:
-            X = scipy.linalg.solve_continuous_are(
-                a=A, b=b[:, None], q=-eps * np.eye(n), r=np.array([[2.0 * d]]), s=c[:, None]
-            )
-        except (np.linalg.LinAlgError, ValueError):
-            continue
-        if not np.all(np.isfinite(X)):
-            continue
-        P = -0.5 * (X + X.T)
-        l = (c - b @ P) / wf  # noqa: E741
-        Q = eps * np.eye(n)
-        if _accept(_residuals(A, b, c, d, P, Q, l, wf)):
-            return P, Q, l, wf
+    for L in _weights(A):
+        with np.errstate(all="ignore"):
+            rb = np.sum(np.abs(x @ L.T) ** 2, axis=1)  # x^* M x, M = L^T L
+            ratio = np.where(rb > 0, 2.0 * g.real / rb, np.inf)
+        ratio = ratio[np.isfinite(ratio)]
+        eps0 = float(np.min(ratio)) if ratio.size else math.inf
+        if not math.isfinite(eps0):
+            cc = float(c @ c)
+            eps0 = cc / (2.0 * d) if cc > 0 else 1.0
+        if eps0 <= 0:  # Re G <= 0 by cancellation at some w: start below the positive ones
+            pos = ratio[ratio > 0]
+            if not pos.size:
+                continue
+            eps0 = 1e-3 * float(np.min(pos))
+        M = L.T @ L
+        for k in range(16):
+            eps = 0.5 * eps0 * 10.0 ** (-k)
+            try:
+                with np.errstate(all="ignore"):
+                    X = scipy.linalg.solve_continuous_are(
+                        a=A, b=b[:, None], q=-eps * M, r=np.array([[2.0 * d]]), s=c[:, None]
+                    )
+            except _NUMERIC_ERRORS:
+                continue
+            if not np.all(np.isfinite(X)):
+                continue
+            P = -0.5 * (X + X.T)
+            l = (c - b @ P) / wf
+            Q = eps * M
+            r = _residuals(A, b, c, d, P, Q, l, wf)
+            if _accept(r) or (loose and _feasible(A, b, c, d, P, r)):
+                return P, Q, l, wf
+            if r["Q_margin"] < 0 and r["lyapunov"] <= _CERT_RTOL and k > 0:
+                break  # eps already below the rounding of the Lyapunov equation
     return None
 
 
+def _weights(A: np.ndarray) -> list[np.ndarray]:
+    """Factors ``L`` of the weights ``M = L^T L`` tried for ``Q = eps M`` in the Riccati route.
+
+    The Popov condition ``2 Re G(jw) > eps x^* M x`` (``x = (jw I - A)^-1 b``) caps ``eps``;
+    for a stiff ``A`` and ``M = I`` the cap falls with the square of the stiffness ratio (a slow
+    mode makes ``|x|`` large at low frequency while ``Re G`` stays moderate). Tried in turn:
+
+    1. the modal weight ``M = Re(V^-H diag(-Re lambda_i) V^-1)`` (``A = V diag(lambda) V^-1``):
+       ``x^* M x = sum |Re lambda_i| |(V^-1 b)_i|^2 / |jw - lambda_i|^2`` follows ``Re G`` mode
+       by mode, so the cap does not depend on the stiffness (skipped if ``V`` is singular to
+       working precision, e.g. for a Jordan block);
+    2. ``M = X^-1`` with ``A^T X + X A = -I`` (the same for a normal ``A``);
+    3. ``M = I``.
+    """
+    n = A.shape[0]
+    out: list[np.ndarray] = []
+    with np.errstate(all="ignore"):
+        try:
+            lam, V = scipy.linalg.eig(A)
+            Vi = np.linalg.inv(V)
+            if np.linalg.cond(V) < 1e10 and np.all(np.isfinite(Vi)) and np.all(lam.real < 0):
+                L = np.sqrt(-lam.real)[:, None] * Vi  # M = L^H L (real up to rounding)
+                M = np.real(L.conj().T @ L)
+                C = _chol(0.5 * (M + M.T))
+                if C is not None:
+                    out.append(C.T / float(np.linalg.norm(C, 2)))
+        except _NUMERIC_ERRORS:
+            pass
+        try:
+            X = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+            C = np.linalg.cholesky(0.5 * (X + X.T))
+            L = np.linalg.inv(C)
+            L = L / float(np.linalg.norm(L, 2))
+            if np.all(np.isfinite(L)):
+                out.append(L)
+        except _NUMERIC_ERRORS:
+            pass
+    out.append(np.eye(n))
+    return out
+
+
+def _feasible(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray,
+              r: dict[str, float]) -> bool:
+    """A usable starting point for :func:`_analytic_centre`: small residuals, and ``P`` and the
+    recomputed ``Q(P)`` of :func:`_kyp_q` pass a Cholesky factorisation."""
+    if _worst(r) > _CERT_RTOL:
+        return False
+    with np.errstate(all="ignore"):
+        return _chol(0.5 * (P + P.T)) is not None and _chol(_kyp_q(A, b, c, d, P)) is not None
+
+
 def _kyp_strictly_proper(
-    A: np.ndarray, b: np.ndarray, c: np.ndarray, w_eval: np.ndarray
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, w_eval: np.ndarray, loose: bool = False
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``(P, Q)`` with ``P b = c^T``, ``Q = -(A^T P + P A) > 0`` (eq. (2) with ``l = 0``), or None.
 
@@ -375,86 +1046,427 @@ def _kyp_strictly_proper(
     cab = float(c @ A @ b)
     if not (cb > 0 and cab < 0):
         return None
-    candidates: list[np.ndarray] = []
     if n == 1:
-        candidates.append(np.array([[c[0] / b[0]]]))
-    else:
-        N = scipy.linalg.null_space(b[None, :]).T  # (n-1, n), orthonormal rows, N b = 0
-        if N.shape != (n - 1, n):
-            return None
-        T = np.vstack([c, N])
-        try:
-            Tinv = np.linalg.inv(T)
-        except np.linalg.LinAlgError:
-            return None
-        Ab = T @ A @ Tinv
-        a12 = Ab[0, 1:]
-        a21 = Ab[1:, 0]
-        A22 = Ab[1:, 1:]
-        gamma = -2.0 * Ab[0, 0] / cb
-        if not gamma > 0:
-            return None
-        if np.max(np.linalg.eigvals(A22).real) >= 0:
-            return None
-        ev = np.abs(np.linalg.eigvals(A22))
-        lo, hi = max(float(ev.min()), 1e-300), max(float(ev.max()), 1e-300)
-        w_aux = np.r_[0.0, np.geomspace(lo * 1e-3, hi * 1e3, 400), w_eval]
-        aux = _kyp_riccati(A22, a21, -a12 / cb, 0.5 * gamma, w_aux)
-        if aux is None:
-            return None
-        P22 = aux[0]
-        Pbar = scipy.linalg.block_diag([[1.0 / cb]], P22)
-        candidates.append(T.T @ Pbar @ T)
-    for P in candidates:
-        P = 0.5 * (P + P.T)
+        P = np.array([[c[0] / b[0]]])
         Q = -(A.T @ P + P @ A)
-        Q = 0.5 * (Q + Q.T)
-        if _accept(_residuals(A, b, c, 0.0, P, Q, np.zeros(n), 0.0)):
+        r = _residuals(A, b, c, 0.0, P, Q, np.zeros(n), 0.0)
+        if _accept(r) or (loose and _feasible(A, b, c, 0.0, P, r)):
             return P, Q
+        return None
+    try:
+        with np.errstate(all="ignore"):
+            N = scipy.linalg.null_space(b[None, :]).T  # (n-1, n), orthonormal, N b = 0
+            if N.shape != (n - 1, n):
+                return None
+            T = np.vstack([c, N])
+            Tinv = np.linalg.inv(T)
+            Ab = T @ A @ Tinv
+            a12 = Ab[0, 1:]
+            a21 = Ab[1:, 0]
+            A22 = Ab[1:, 1:]
+            gamma = -2.0 * Ab[0, 0] / cb
+            if not gamma > 0 or not np.all(np.isfinite(Ab)):
+                return None
+            ev = np.linalg.eigvals(A22)
+            if np.max(ev.real) >= 0:
+                return None
+            ev = np.abs(ev)
+            lo, hi = max(float(ev.min()), 1e-300), max(float(ev.max()), 1e-300)
+            w_aux = np.r_[0.0, np.geomspace(lo * 1e-3, hi * 1e3, 400), w_eval]
+            aux = _kyp_riccati(A22, a21, -a12 / cb, 0.5 * gamma, w_aux, loose=loose)
+            if aux is None:
+                return None
+            P22, Q22, l22, _w22 = aux
+            # P_bar = blkdiag(1/cb, P22); with the aux certificate, -(A_bar^T P_bar + P_bar A_bar)
+            # = v v^T + blkdiag(0, Q22), v = [sqrt(gamma); l22^T]: positive definite by
+            # construction (the Lyapunov equation is then checked by its residual).
+            Pbar = scipy.linalg.block_diag([[1.0 / cb]], P22)
+            v = np.r_[math.sqrt(gamma), l22]
+            Qbar = np.outer(v, v) + scipy.linalg.block_diag([[0.0]], Q22)
+            P = T.T @ Pbar @ T
+            Q = T.T @ Qbar @ T
+    except _NUMERIC_ERRORS:
+        return None
+    P = 0.5 * (P + P.T)
+    Q = 0.5 * (Q + Q.T)
+    r = _residuals(A, b, c, 0.0, P, Q, np.zeros(n), 0.0)
+    if _accept(r) or (loose and _feasible(A, b, c, 0.0, P, r)):
+        return P, Q
     return None
 
 
-# ====================================================================== main test
-def check_spr(plant: Plant, *, rtol: float = 1e-9) -> SPRReport:
-    """Decide whether ``plant`` is strictly positive real (Assumption 1, eq. (2) of the paper).
+def _sym_basis(k: int) -> np.ndarray:
+    """An orthonormal basis (Frobenius) of the symmetric k x k matrices, shape (k(k+1)/2, k, k)."""
+    iu, ju = np.triu_indices(k)
+    E = np.zeros((iu.size, k, k))
+    r = np.arange(iu.size)
+    off = iu != ju
+    E[r, iu, ju] = np.where(off, math.sqrt(0.5), 1.0)
+    E[r, ju, iu] = np.where(off, math.sqrt(0.5), 1.0)
+    return E
 
-    The realisation ``(A, b, c, d)`` is SPR iff
 
-    * ``A`` is Hurwitz: ``max Re eig(A) < -1e3 eps ||A||_F`` (the eigenvalues' rounding scale;
-      ``A`` diagonally balanced first);
-    * ``d >= 0``;
-    * if ``d = 0``: ``c b > rtol |c| |b|`` and ``lim w^2 Re G(jw) = -c A b > rtol |c| |A b|``;
-    * ``Re G(jw) > 0`` for all real ``w``, decided exactly from the imaginary-axis zeros of
-      ``G(s) + G(-s)`` (finite generalised eigenvalues of its Rosenbrock pencil, see the module
-      docstring): ``Re G`` is evaluated at those frequencies, between consecutive ones, at
-      ``w = 0`` and on a coarse cross-check grid, and the minimum is refined locally. The test
-      fails if the normalised real part ``rho`` (see :class:`SPRReport`) is ``<= rtol``.
+def _kyp_q(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray) -> np.ndarray:
+    """``Q(P) = -(A^T P + P A) - l^T l`` with ``l = (c - b^T P)/sqrt(2d)`` (``l = 0`` if d = 0)."""
+    Q = -(A.T @ P + P @ A)
+    if d > 0:
+        r = P @ b - c
+        Q = Q - np.outer(r, r) / (2.0 * d)
+    return 0.5 * (Q + Q.T)
 
-    If SPR, a certificate ``(P, Q, l, w)`` of eq. (2) is built: for ``d > 0`` from the Riccati
-    equation ``A^T P + P A + (P b - c^T)(b^T P - c)/(2d) + eps I = 0`` with ``l = (c - b^T P)/w``,
-    ``w = sqrt(2 d)``; for ``d = 0`` (and as a fallback for ``d > 0``) by the exact reduction of
-    :func:`_kyp_strictly_proper` with ``l = 0``. The certificate is accepted only if its relative
-    residuals are below 1e-9 and ``P``, ``Q`` are positive definite; otherwise the plant is
-    reported as not SPR (numerically marginal).
 
-    Parameters
-    ----------
-    plant : Plant
-        The plant (1).
-    rtol : float, keyword-only
-        Relative tolerance of the strict inequalities, in (0, 1e-3].
+def _chol(X: np.ndarray) -> np.ndarray | None:
+    try:
+        L = np.linalg.cholesky(X)
+    except np.linalg.LinAlgError:
+        return None
+    return L if np.all(np.isfinite(L)) else None
 
-    Returns
-    -------
-    SPRReport
 
-    Examples
-    --------
-    >>> check_spr(Plant.paper()).is_spr
-    True
-    >>> check_spr(Plant.from_tf([1.0], [1.0, -1.0])).is_spr
-    False
+def _scaled_min_eig(X: np.ndarray) -> float:
+    """Smallest eigenvalue of the Jacobi-scaled ``S X S``, ``S = diag(X)^-1/2`` (-inf if a
+    diagonal entry is not positive or the matrix is not finite)."""
+    dg = np.diag(X)
+    if not (np.all(np.isfinite(X)) and np.all(dg > 0)):
+        return -math.inf
+    sq = 1.0 / np.sqrt(dg)
+    return float(np.linalg.eigvalsh(0.5 * (X + X.T) * np.outer(sq, sq))[0])
+
+
+def _score(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray) -> float:
+    """``min`` of the Jacobi-scaled smallest eigenvalues of ``P`` and ``Q(P)``."""
+    return min(_scaled_min_eig(P), _scaled_min_eig(_kyp_q(A, b, c, d, P)))
+
+
+def _analytic_centre(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P0: np.ndarray, max_iter: int = 30
+) -> np.ndarray | None:
+    """Move ``P0`` towards the analytic centre of the LMI of eq. (2); None if it gets nowhere.
+
+    Maximises the barrier ``log det P + log det Q(P)`` (:func:`_kyp_q`) by damped Newton steps
+    over symmetric ``P``, for ``d = 0`` subject to ``P b = c^T``. ``P0`` must have ``P0 > 0`` and
+    ``Q(P0) > 0``; for ``d = 0`` it may miss ``P0 b = c^T`` (an infeasible start): the Newton
+    step then also removes the residual (fully with a unit step, the constraint being linear).
+    The barrier is affine invariant, so the centre is covariant under state similarity and
+    changes of units, and its ``Q`` is as well conditioned as the plant allows (the Riccati and
+    reduction constructions leave ``Q`` as small as their ``eps``). The Newton step solves the
+    least-squares problem ``K s ~ r`` (``K^T K`` is the Hessian), which does not square the
+    condition number of a stiff problem. Returns the feasible iterate (``P b = c^T`` to
+    rounding when ``d = 0``) with the best :func:`_score`, stopping early once it exceeds
+    ``_CENTRE_BELOW``; None if no iterate is feasible.
     """
+    n = A.shape[0]
+    E = _sym_basis(n)
+    E_b = E @ b  # (m, n): E_k b
+    dQ = -(A.T[None] @ E + E @ A)  # -(A^T E_k + E_k A)
+    iu, ju = np.triu_indices(n)
+    wu = np.where(iu == ju, 1.0, math.sqrt(2.0))
+    eye = (iu == ju).astype(np.float64)
+    nb = float(np.linalg.norm(b))
+    if d == 0:
+        C = E_b.T  # (n, m): s -> (sum_k s_k E_k) b
+        Z = scipy.linalg.null_space(C)  # steps that keep P b
+        Cp = np.linalg.pinv(C)
+        if Z.shape[1] == 0:
+            return None
+
+    def barrier(P: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+        LP = _chol(P)
+        LQ = _chol(_kyp_q(A, b, c, d, P)) if LP is not None else None
+        if LP is None or LQ is None:
+            return None
+        return 2.0 * float(np.sum(np.log(np.diag(LP))) + np.sum(np.log(np.diag(LQ)))), LP, LQ
+
+    def feasible(P: np.ndarray) -> bool:
+        if d > 0:
+            return True
+        return float(np.linalg.norm(P @ b - c)) <= 1e-13 * (
+            float(np.linalg.norm(P)) * nb + float(np.linalg.norm(c)))
+
+    P = 0.5 * (P0 + P0.T)
+    best_P: np.ndarray | None = None
+    best_s = -math.inf
+    with np.errstate(all="ignore"):
+        cur = barrier(P)
+        for _ in range(max_iter if cur is not None else 0):
+            if feasible(P):
+                sc = _score(A, b, c, d, P)
+                if sc > best_s:
+                    best_P, best_s = P, sc
+                if best_s >= _CENTRE_BELOW:
+                    break
+            f, LP, LQ = cur
+            iP = np.linalg.inv(LP)
+            iQ = np.linalg.inv(LQ)
+            dQk = dQ
+            if d > 0:
+                r = P @ b - c
+                dQk = dQ - (E_b[:, :, None] * r[None, None, :] + r[None, :, None] * E_b[:, None, :]
+                            ) / (2.0 * d)
+            # symmetric matrices as their upper triangles, off-diagonals weighted sqrt(2)
+            blocks = [(iP @ E @ iP.T)[:, iu, ju] * wu, (iQ @ dQk @ iQ.T)[:, iu, ju] * wu]
+            rhs = [eye, eye]
+            if d > 0:
+                blocks.append((E_b @ iQ.T) / math.sqrt(d))
+                rhs.append(np.zeros(n))
+            K = np.concatenate(blocks, axis=1).T
+            r_ = np.concatenate(rhs)
+            try:
+                if d > 0:
+                    step = scipy.linalg.lstsq(K, r_, lapack_driver="gelsy")[0]
+                    infeasible = False
+                else:
+                    s0 = Cp @ (c - P @ b)
+                    infeasible = bool(np.any(s0))
+                    y = scipy.linalg.lstsq(K @ Z, r_ - K @ s0, lapack_driver="gelsy")[0]
+                    step = s0 + Z @ y
+            except _NUMERIC_ERRORS:
+                break
+            D = np.tensordot(step, E, axes=1)
+            if infeasible and not feasible(P):
+                # infeasible start: the longest step (from 1, halving) that keeps P, Q > 0
+                t, nxt = 1.0, None
+                for _ls in range(60):
+                    nxt = barrier(P + t * D)
+                    if nxt is not None:
+                        break
+                    t *= 0.5
+                if nxt is None:
+                    break
+                P, cur = P + t * D, nxt
+                if t == 1.0:  # the equality now holds to rounding: project it exactly
+                    P = P + np.tensordot(Cp @ (c - P @ b), E, axes=1)
+                    cur = barrier(P)
+                    if cur is None:
+                        break
+                continue
+            lam2 = float((K.T @ r_) @ step)  # squared Newton decrement
+            if not (math.isfinite(lam2) and lam2 >= 1e-8):
+                break
+            # damped step 1/(1 + lambda) (self-concordance, halved until the barrier increases),
+            # then doubled while it still increases: a far centre (a tiny eigenvalue of Q at
+            # the start behaves like log x) is reached in a few steps
+            t = 1.0 / (1.0 + math.sqrt(lam2))
+            found = None
+            for _ls in range(40):
+                nxt = barrier(P + t * D)
+                if nxt is not None and nxt[0] > f:
+                    found = (t, nxt)
+                    break
+                t *= 0.5
+            if found is None:
+                break
+            for _grow in range(20):
+                nxt = barrier(P + 2.0 * found[0] * D)
+                if nxt is None or nxt[0] <= found[1][0]:
+                    break
+                found = (2.0 * found[0], nxt)
+            P, cur = P + found[0] * D, found[1]
+        if cur is not None and feasible(P):
+            sc = _score(A, b, c, d, P)
+            if sc > best_s:
+                best_P, best_s = P, sc
+    return best_P
+
+
+#: Starting certificates whose scaled margins (:func:`_score`) exceed this are not centred.
+_CENTRE_BELOW = 1e-6
+#: Above this order an acceptable certificate is not centred (nor tried in modal coordinates).
+_CENTRE_MAX_N = 8
+
+
+def _modal(A: np.ndarray, b: np.ndarray, c: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Real modal coordinates ``x = V z``: ``(V, V^-1 A V, V^-1 b, c V)``, or None.
+
+    ``V`` holds the real eigenvectors and the real and imaginary parts of complex ones
+    (:func:`scipy.linalg.cdf2rdf`), each mode scaled so that its part of ``V^-1 b`` has unit norm
+    (or ``V``'s column has, for an uncontrollable mode). None if ``V`` is singular to working
+    precision (a Jordan block, close eigenvalues: condition number above 1e8).
+    """
+    n = A.shape[0]
+    try:
+        with np.errstate(all="ignore"):
+            lam, Vc = np.linalg.eig(A)
+            _wr, V = scipy.linalg.cdf2rdf(lam, Vc)
+            V = V / np.linalg.norm(V, axis=0)
+            if not np.all(np.isfinite(V)) or np.linalg.cond(V) > 1e8:
+                return None
+            bm = np.linalg.solve(V, b)
+            # one scale per mode: a complex pair occupies two adjacent columns
+            k = 0
+            scale = np.ones(n)
+            while k < n:
+                width = 2 if k + 1 < n and lam[k].imag != 0 and lam[k + 1] == np.conj(lam[k]) else 1
+                nb = float(np.linalg.norm(bm[k : k + width]))
+                if nb > 0:
+                    scale[k : k + width] = nb
+                k += width
+            V = V * scale
+            Vi = np.linalg.inv(V)
+            Am = Vi @ A @ V
+            bm = Vi @ b
+            cm = c @ V
+            if not all(np.all(np.isfinite(x)) for x in (Am, bm, cm)):
+                return None
+            return V, Am, bm, cm
+    except _NUMERIC_ERRORS:
+        return None
+
+
+def build_certificate(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w_eval: np.ndarray
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, float], str] | None:
+    """A certificate ``((P, Q, l, w), how)`` of eq. (2) for ``(A, b, c, d)``, or None.
+
+    Computed in the coordinates given (:func:`_certificate_in`) and, if that gives none or one
+    with Jacobi-scaled margins below 1e-6, also in real modal coordinates (:func:`_modal`),
+    where a stiff plant is (block) diagonal and its certificate well scaled, and mapped back by
+    ``P = V^-T P_m V^-1``, ``Q = V^-T Q_m V^-1``, ``l = l_m V^-1``. The candidate with the larger
+    margins that passes the acceptance test (relative residuals below 1e-9 and ``P``, ``Q``
+    positive definite, Jacobi-scaled smallest eigenvalues above 1e-13) is returned.
+    """
+    found = []
+    n = A.shape[0]
+    here = _certificate_in(A, b, c, d, w_eval)
+    if here is not None:
+        found.append(here)
+    if here is None or (here[0] < _CENTRE_BELOW and n <= _CENTRE_MAX_N):
+        modal = _modal(A, b, c)
+        if modal is not None:
+            V, Am, bm, cm = modal
+            there = _certificate_in(Am, bm, cm, d, w_eval)
+            if there is not None:
+                _s, (Pm, Qm, lm, w), how = there
+                with np.errstate(all="ignore"):
+                    Vi = np.linalg.inv(V)
+                    P = Vi.T @ Pm @ Vi
+                    Q = Vi.T @ Qm @ Vi
+                    l = lm @ Vi
+                P, Q = 0.5 * (P + P.T), 0.5 * (Q + Q.T)
+                r = _residuals(A, b, c, d, P, Q, l, w)
+                if _accept(r):
+                    found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
+                                  (P, Q, l, w), how + ", in modal coordinates"))
+    if not found:
+        return None
+    _s, cert, how = max(found, key=lambda item: item[0])
+    return cert, how
+
+
+def _certificate_in(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w_eval: np.ndarray
+) -> tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray, float], str] | None:
+    """``(margin, (P, Q, l, w), how)`` for ``(A, b, c, d)`` in these coordinates, or None.
+
+    Starting points, tried in turn until one gives Jacobi-scaled margins of ``P`` and ``Q``
+    of at least 1e-6:
+
+    * ``d > 0``: the Riccati equation (:func:`_kyp_riccati`, ``Q = eps M``);
+    * the exact reduction with ``P b = c^T``, ``l = 0`` (:func:`_kyp_strictly_proper`);
+    * ``d = 0``: the Riccati solution for ``G + delta`` (``delta = 1e-6, 1e-10`` in normalised
+      units), which has ``-(A^T P + P A) > 0`` and misses ``P b = c^T`` by ``O(sqrt(delta))``
+      (it works in the coordinates given, where the reduction mixes the modes of a stiff plant
+      and loses the small eigenvalues of ``Q`` to rounding).
+
+    Each is centred (:func:`_analytic_centre`; ``l = (c - b^T P)/w`` and
+    ``Q = -(A^T P + P A) - l^T l`` recomputed) unless already good (or acceptable, above order 8,
+    where centring costs more than it gains). The best that has relative
+    residuals below 1e-9 and ``P``, ``Q`` positive definite (Jacobi-scaled smallest eigenvalues
+    above 1e-13) is returned. Meant for a normalised realisation (:func:`normalise`).
+    """
+    n = A.shape[0]
+    w = math.sqrt(2.0 * d) if d > 0 else 0.0
+    found: list[tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray, float], str]] = []
+
+    def starts():
+        if d > 0:
+            cert = _kyp_riccati(A, b, c, d, w_eval, loose=True)
+            if cert is not None:
+                yield cert, "Riccati equation"
+        pq = _kyp_strictly_proper(A, b, c, w_eval, loose=True)
+        if pq is not None:
+            yield (pq[0], pq[1], np.zeros(n), w), "exact reduction with P b = c^T, l = 0"
+        if d == 0:
+            for delta in (1e-6, 1e-10):
+                cert = _kyp_riccati(A, b, c, delta, w_eval, loose=True)
+                if cert is not None:
+                    yield (cert[0], None, None, 0.0), f"Riccati equation of G + {delta:g}"
+
+    def consider(P, Q, l, w_, how):
+        r = _residuals(A, b, c, d, P, Q, l, w_)
+        if _accept(r):
+            found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]), (P, Q, l, w_), how))
+
+    try:
+        with np.errstate(all="ignore"):
+            for (P0, Q0, l0, w0), how in starts():
+                if Q0 is not None:
+                    consider(P0, Q0, l0, w0, how)
+                    if found and (found[-1][0] >= _CENTRE_BELOW or n > _CENTRE_MAX_N):
+                        break
+                P = _analytic_centre(A, b, c, d, P0, max_iter=30 if n <= _CENTRE_MAX_N else 10)
+                if P is None:
+                    continue
+                l = (c - b @ P) / w if d > 0 else np.zeros(n)
+                consider(P, _kyp_q(A, b, c, d, P), l, w,
+                         how + ", centred (analytic centre of the LMI)")
+                if found and found[-1][0] >= _CENTRE_BELOW:
+                    break
+    except _NUMERIC_ERRORS:
+        pass
+    if not found:
+        return None
+    return max(found, key=lambda item: item[0])
+
+
+def to_given_coordinates(
+    cert: tuple[np.ndarray, np.ndarray, np.ndarray, float], nrm: Normalised, plant: Plant
+) -> tuple[SPRCertificate | None, dict[str, float]]:
+    """Map a certificate of the normalised realisation ``nrm`` back to ``plant`` and verify it.
+
+    With ``sigma = gamma / beta``: ``P = sigma D^-1 P_n D^-1``, ``Q = alpha sigma D^-1 Q_n D^-1``,
+    ``l = sqrt(alpha sigma) l_n D^-1`` and ``w = sqrt(2 d)`` (eq. (2) is homogeneous in these
+    factors). Returns the certificate if eq. (2) holds in the given coordinates with every
+    relative residual below 1e-9 and ``P``, ``Q`` positive definite (Jacobi-scaled smallest
+    eigenvalues above 1e-13), else None, together with the residuals
+    (:meth:`SPRCertificate.residuals`). The relative residuals are not invariant under the
+    balancing (they are taken against ``||A|| ||P||``), so if the mapped ``(Q, l)`` misses the
+    tolerance, ``l = (c - b^T P)/w`` and ``Q = -(A^T P + P A) - l^T l`` are recomputed in the
+    given coordinates and tested instead.
+    """
+    Pn, Qn, ln, _wn = cert
+    es = nrm.e_state
+    e_sig = nrm.e_gamma - nrm.e_beta
+    e_q = nrm.e_alpha + e_sig
+    half, odd = divmod(e_q, 2)
+    with np.errstate(all="ignore"):
+        EE = -(es[:, None] + es[None, :])
+        P = np.ldexp(Pn, EE + e_sig)
+        Q = np.ldexp(Qn, EE + e_q)
+        l = np.ldexp(ln * (math.sqrt(2.0) if odd else 1.0), half - es)
+    d = float(plant.d)
+    w = math.sqrt(2.0 * d) if d > 0 else 0.0
+    P = 0.5 * (P + P.T)
+    Q = 0.5 * (Q + Q.T)
+    A, b, c = plant.A, plant.b, plant.c
+    rr = _residuals(A, b, c, d, P, Q, l, w)
+    if not _accept(rr):
+        # the balancing changes which norms the relative residual is taken against: recompute
+        # l = (c - b^T P)/w and Q = -(A^T P + P A) - l^T l in the given coordinates instead
+        with np.errstate(all="ignore"):
+            l2 = (c - b @ P) / w if d > 0 else l
+            Q2 = -(A.T @ P + P @ A) - np.outer(l2, l2)
+            Q2 = 0.5 * (Q2 + Q2.T)
+        rr2 = _residuals(A, b, c, d, P, Q2, l2, w)
+        if not _accept(rr2):
+            return None, rr
+        Q, l, rr = Q2, l2, rr2
+    return SPRCertificate(P, Q, l, w, _worst(rr)), rr
+
+
+# ====================================================================== check_spr
+def _check_args(plant: Any, rtol: Any) -> float:
     if not isinstance(plant, Plant):
         raise TypeError(
             f"check_spr: plant must be a bcast_env.plant.Plant, got {type(plant).__name__} "
@@ -467,210 +1479,144 @@ def check_spr(plant: Plant, *, rtol: float = 1e-9) -> SPRReport:
         or not 0.0 < float(rtol) <= 1e-3
     ):
         raise ValueError(f"check_spr: rtol must be a finite float in (0, 1e-3], got {rtol!r}")
-    rtol = float(rtol)
+    return float(rtol)
+
+
+def check_spr(plant: Plant, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
+    """Decide whether ``plant`` is strictly positive real (Assumption 1, eq. (2) of the paper).
+
+    Steps (module docstring for the definitions and the measured envelope):
+
+    1. :func:`normalise` -- balance ``A`` and fix the units of time, input and output;
+    2. :func:`hurwitz_test` -- ``A`` Hurwitz, from ``A`` alone;
+    3. :func:`feedthrough_test` -- ``d >= 0``; for ``d = 0``: ``c b > 0`` and ``-c A b > 0``;
+    4. :func:`frequency_test` -- ``Re G(jw) > 0`` for all ``w``, from the imaginary-axis zeros of
+       ``G(s) + G(-s)``, with the normalised margin ``mu > max(rtol, rounding bound)``;
+    5. :func:`build_certificate` -- ``(P, Q, l, w)`` of eq. (2) for the normalised realisation;
+    6. :func:`to_given_coordinates` -- map it back, verify eq. (2) by its residuals (<= 1e-9).
+
+    The first step that fails or is undecidable ends the test: ``verdict`` is ``"not_spr"`` or
+    ``"undecidable"`` and ``reason`` names the step, the numbers and, when undecidable, the
+    margin against its tolerance. Never raises on a valid :class:`Plant`.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (1).
+    rtol : float, keyword-only
+        Width of the undecidable band of the normalised margin ``mu``, in (0, 1e-3]
+        (default 1e-9). A larger value refuses plants closer to the boundary.
+
+    Returns
+    -------
+    SPRReport
+
+    Examples
+    --------
+    >>> check_spr(Plant.paper()).is_spr
+    True
+    >>> check_spr(Plant.from_tf([1.0], [1.0, -1.0])).is_spr
+    False
+    """
+    rtol = _check_args(plant, rtol)
+    try:
+        # scipy's solvers warn (RuntimeWarning) on the near-singular problems that the steps
+        # detect and report themselves; keep the report the one place that says so
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _check_spr(plant, rtol)
+    except _NUMERIC_ERRORS as exc:  # pragma: no cover - defensive: every step catches its own
+        return SPRReport(False, f"undecidable: numerical failure ({type(exc).__name__}: {exc})",
+                         verdict="undecidable", rtol=rtol)
+
+
+def _check_spr(plant: Plant, rtol: float) -> SPRReport:
     d = float(plant.d)
-    n = plant.n_states
-    # Work in a diagonally balanced realisation x = D x_s (D: powers of 2, so exact); SPR and
-    # eq. (2) are invariant (P = D^-1 P_s D^-1, Q = D^-1 Q_s D^-1, l = l_s D^-1).
-    scal = _balancing(plant.A, plant.b, plant.c)
-    A = plant.A * (scal[None, :] / scal[:, None])
-    b = plant.b / scal
-    c = plant.c * scal
-    info: dict[str, Any] = {}
+    nrm = normalise(plant)
+    info: dict[str, Any] = {"rtol": rtol}
 
-    # ---------------------------------------------------------------- 1. A Hurwitz
-    eigA = np.linalg.eigvals(A)
-    k = int(np.argmax(eigA.real))
-    lam_max = complex(eigA[k])
-    info["max_re_eig"] = float(lam_max.real)
-    normA = float(np.linalg.norm(A))
-    tol_h = _HURWITZ_EPS * normA
-    if not lam_max.real < -tol_h or normA == 0.0:
-        if lam_max.real > 0:
-            what = "an unstable mode"
-        elif lam_max.real == 0:
-            what = "a marginally stable mode"
-        else:
-            what = (
-                f"within the tolerance {_fmt(tol_h)} = 1e3 eps ||A||_F of the imaginary axis"
-            )
-        return SPRReport(
-            False,
-            f"A is not Hurwitz: eigenvalue {_fmt_eig(lam_max)} has Re >= 0 ({what}, possibly "
-            "hidden by a pole-zero cancellation)"
-            if lam_max.real >= 0
-            else f"A is not Hurwitz: eigenvalue {_fmt_eig(lam_max)} has Re "
-            f"{_fmt(lam_max.real)} ({what})",
-            **info,
-        )
+    hur = hurwitz_test(plant.A)
+    info.update(max_re_eig=hur.max_re_eig, hurwitz_margin=hur.margin)
+    if hur.verdict != "pass":
+        return SPRReport(False, hur.reason, verdict=_verdict(hur.verdict), **info)
+    rho = _ldexp(float(np.max(np.abs(hur.eigenvalues))), -nrm.e_alpha)
 
-    # ---------------------------------------------------------------- 2. d >= 0
+    ft = feedthrough_test(nrm.A, nrm.b, nrm.c, nrm.d, rho)
+    cb_g = _ldexp(ft.cb, nrm.e_beta + nrm.e_gamma)
+    cab_g = _ldexp(ft.cAb, nrm.e_alpha + nrm.e_beta + nrm.e_gamma)
     if d < 0:
-        return SPRReport(
-            False, f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf", **info
-        )
+        return SPRReport(False, f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf",
+                         verdict="not_spr", **info)
+    info["hf_limit"] = d if d > 0 else -cab_g
+    if ft.verdict != "pass":
+        reason = _given_units_reason(ft, cb_g, cab_g) if d == 0 else ft.reason
+        return SPRReport(False, reason, verdict=_verdict(ft.verdict), **info)
 
-    nb, nc = float(np.linalg.norm(b)), float(np.linalg.norm(c))
-    cb = float(c @ b)
-    cab = float(c @ A @ b)
-
-    # ---------------------------------------------------------------- 3. G == 0
-    if d == 0:
-        markov = []
-        v = b.copy()
-        for _ in range(n):
-            markov.append(abs(float(c @ v)) / max(nc * float(np.linalg.norm(v)), 1e-300))
-            v = A @ v / max(normA, 1e-300)
-        if nb == 0 or nc == 0 or max(markov) <= rtol:
-            return SPRReport(
-                False,
-                "G(s) is identically zero (c (sI - A)^-1 b = 0 and d = 0: "
-                f"|c| = {_fmt(nc)}, |b| = {_fmt(nb)}), so Re G(jw) = 0",
-                **info,
-            )
-
-    # ---------------------------------------------------------------- 4. relative degree, HF
-    if d == 0:
-        info["hf_limit"] = -cab
-        if abs(cb) <= rtol * nb * nc:
-            return SPRReport(
-                False,
-                f"relative degree >= 2: c b = 0 (|c b| = {_fmt(abs(cb))} <= rtol |c| |b|), so no "
-                "P > 0 with P b = c^T exists (b^T P b = c b would vanish)",
-                **info,
-            )
-        if cb < 0:
-            return SPRReport(
-                False,
-                f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s (not positive "
-                "real)",
-                **info,
-            )
-        if -cab <= rtol * nc * float(np.linalg.norm(A @ b)):
-            return SPRReport(
-                False,
-                f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency "
-                "condition of strict positive realness fails)",
-                **info,
-            )
-    else:
-        info["hf_limit"] = d
-
-    # ---------------------------------------------------------------- 5. frequency test
-    ws = float(np.max(np.abs(eigA)))
-    wlo = float(np.min(np.abs(eigA)))
-    n_finite = 2 * n if d > 0 else 2 * n - 2
-    zeros = _phi_zeros(A, b, c, d, n_finite)
-    cand = np.r_[np.abs(zeros.imag), np.abs(zeros)]
-    cand = cand[np.isfinite(cand) & (cand <= 1e12 * ws)]
-    cand = np.unique(np.r_[0.0, cand])
-    pos = cand[cand > 0]
-    mids = np.sqrt(pos[:-1] * pos[1:]) if pos.size > 1 else np.zeros(0)
-    extra = [pos[0] / 2] if pos.size else []
-    top = float(pos[-1]) if pos.size else ws
-    grid = np.geomspace(wlo * 1e-2, max(ws, top) * 1e2, _N_GRID)
-    w_eval = np.unique(np.r_[cand, mids, extra, 2 * top, 10 * top, grid])
-    g = _freq_response(A, b, c, d, w_eval)
-    H = float(max(np.max(np.abs(g)), d))
-
-    def rho(wv: np.ndarray | float) -> np.ndarray:
-        wv = np.atleast_1d(np.asarray(wv, dtype=np.float64))
-        re = _freq_response(A, b, c, d, wv).real
-        return re / (d + H * ws**2 / (ws**2 + wv**2))
-
-    r = g.real / (d + H * ws**2 / (ws**2 + w_eval**2))
-    i = int(np.argmin(r))
-    w_min, r_min = float(w_eval[i]), float(r[i])
-    lo = float(w_eval[max(i - 1, 0)])
-    hi = float(w_eval[min(i + 1, w_eval.size - 1)])
-    if hi > lo:
-        res = scipy.optimize.minimize_scalar(
-            lambda x: float(rho(x)[0]),
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-12 * max(hi, 1e-300)},
-        )
-        if res.success and float(res.fun) < r_min:
-            w_min, r_min = float(res.x), float(res.fun)
-    re_min = float(_freq_response(A, b, c, d, np.array([w_min]))[0].real)
-    info.update(w_min=w_min, min_re=re_min, min_re_normalised=r_min)
-
-    # imaginary-axis zeros of Phi, verified by evaluation (diagnostic)
-    axis: list[float] = []
-    for z in zeros:
-        if abs(z.real) <= 1e-6 * max(abs(z), ws) and z.imag >= 0:
-            wz = float(abs(z.imag))
-            if abs(float(rho(wz)[0])) <= 1e-6:
-                if not any(abs(wz - a) <= 1e-6 * max(wz, ws) for a in axis):
-                    axis.append(wz)
-    info["imag_axis_zeros"] = tuple(sorted(axis))
-
-    if r_min <= rtol:
-        where = f"w = {_fmt(w_min)} rad/s"
-        if abs(r_min) <= rtol:
-            msg = (
-                f"Re G(jw) touches 0 at {where} (Re G = {_fmt(re_min)}, normalised "
-                f"{_fmt(r_min)} within rtol = {_fmt(rtol)} of 0; G(s) + G(-s) has a zero on or "
-                "next to the imaginary axis there): positive real at best, not strictly"
-            )
-        else:
-            msg = f"Re G(jw) = {_fmt(re_min)} <= 0 at {where}"
-            if axis:
-                msg += (
-                    "; G(s) + G(-s) vanishes on the imaginary axis at w = "
-                    + ", ".join(_fmt(a) for a in axis)
-                    + " rad/s"
-                )
-        return SPRReport(False, msg, **info)
-
-    # ---------------------------------------------------------------- 6. certificate
-    cert: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
-    how = ""
-    if d > 0:
-        cert = _kyp_riccati(A, b, c, d, w_eval)
-        how = "Riccati equation, Q = eps I"
-    if cert is None:
-        pq = _kyp_strictly_proper(A, b, c, w_eval)
-        if pq is not None:
-            cert = (pq[0], pq[1], np.zeros(n), math.sqrt(2.0 * d))
-            how = "exact reduction with P b = c^T, l = 0"
-    freq_txt = (
-        f"Re G(jw) > 0 for all w (G(s) + G(-s) has no zero on the imaginary axis; the "
-        f"normalised real part is smallest, {_fmt(r_min)} > rtol = {_fmt(rtol)}, at "
-        f"w = {_fmt(w_min)} rad/s where Re G = {_fmt(re_min)})"
+    fr = frequency_test(nrm.A, nrm.b, nrm.c, nrm.d, rho, rtol, ft.hf_margin)
+    w_min_g = nrm.frequency_to_given(fr.w_min) if math.isfinite(fr.w_min) else fr.w_min
+    re_min_g = nrm.gain_to_given(fr.re_min)
+    info.update(
+        w_min=w_min_g,
+        min_re=re_min_g,
+        min_re_normalised=fr.margin,
+        margin_error=fr.margin_error,
+        imag_axis_zeros=tuple(nrm.frequency_to_given(z) for z in fr.axis_zeros),
     )
-    if cert is None:
+    freq_txt = fr.reason.replace("{re}", _fmt(re_min_g)).replace("{w}", _fmt(w_min_g))
+    if fr.verdict != "pass":
+        if fr.verdict == "fail" and fr.axis_zeros:
+            freq_txt += ("; G(s) + G(-s) vanishes on the imaginary axis at w = "
+                         + ", ".join(_fmt(z) for z in info["imag_axis_zeros"]) + " rad/s")
+        prefix = "undecidable (numerically marginal): " if fr.verdict == "undecidable" else ""
+        return SPRReport(False, prefix + freq_txt, verdict=_verdict(fr.verdict), **info)
+
+    built = build_certificate(nrm.A, nrm.b, nrm.c, nrm.d, fr.w_eval)
+    if built is None:
         return SPRReport(
             False,
-            f"numerically marginal: the exact frequency test passes ({freq_txt}), but no "
-            "certificate (P, Q, l, w) of eq. (2) with P > 0, Q > 0 and relative residual <= "
+            f"undecidable (numerically marginal): the frequency test passes ({freq_txt}), but "
+            "no certificate (P, Q, l, w) of eq. (2) with P > 0, Q > 0 and relative residual <= "
             f"{_fmt(_CERT_RTOL)} could be computed",
-            **info,
+            verdict="undecidable", **info,
         )
-    Ps, Qs, ls, wf = cert
-    P = Ps / np.outer(scal, scal)
-    Q = Qs / np.outer(scal, scal)
-    l = ls / scal  # noqa: E741
-    rr = _residuals(plant.A, plant.b, plant.c, d, P, Q, l, wf)
-    if not _accept(rr):
+    cert_n, how = built
+    certificate, rr = to_given_coordinates(cert_n, nrm, plant)
+    if certificate is None:
         return SPRReport(
             False,
-            f"numerically marginal: the exact frequency test passes ({freq_txt}) and a "
-            "certificate was found for the balanced realisation, but mapped back to the given "
-            f"coordinates its relative residual is {_fmt(_worst(rr))} (min eig P "
-            f"{_fmt(rr['P_min_eig'])}, Q {_fmt(rr['Q_min_eig'])})",
-            **info,
+            f"undecidable (numerically marginal): the frequency test passes ({freq_txt}) and a "
+            "certificate was found for the normalised realisation, but mapped back to the given "
+            f"coordinates its relative residual is {_fmt(_worst(rr))} (smallest eigenvalue of the "
+            f"Jacobi-scaled P {_fmt(rr['P_min_eig_scaled'])}, Q {_fmt(rr['Q_min_eig_scaled'])}; "
+            f"accepted: residual <= {_fmt(_CERT_RTOL)}, eigenvalues > {_fmt(_PD_RTOL)})",
+            verdict="undecidable", **info,
         )
-    certificate = SPRCertificate(P, Q, l, wf, _worst(rr))
     if d > 0:
         hf_txt = f"d = {_fmt(d)} > 0"
     else:
-        hf_txt = f"d = 0, c b = {_fmt(cb)} > 0, -cAb = {_fmt(-cab)} > 0"
+        hf_txt = f"d = 0, c b = {_fmt(cb_g)} > 0, -cAb = {_fmt(-cab_g)} > 0"
     return SPRReport(
         True,
-        f"SPR: A Hurwitz (max Re eig = {_fmt(lam_max.real)}), {hf_txt}, {freq_txt}; "
-        f"certificate of eq. (2) by {how}, residual {_fmt(certificate.residual)}, "
-        f"min eig P = {_fmt(rr['P_min_eig'])}, min eig Q = {_fmt(rr['Q_min_eig'])}",
+        f"SPR: A Hurwitz (max Re eig = {_fmt(hur.max_re_eig)}, margin h = {_fmt(hur.margin)}), "
+        f"{hf_txt}, {freq_txt}; certificate of eq. (2) by {how}, residual "
+        f"{_fmt(certificate.residual)}, smallest eigenvalue of the Jacobi-scaled P = "
+        f"{_fmt(rr['P_min_eig_scaled'])}, of Q = {_fmt(rr['Q_min_eig_scaled'])}",
         certificate,
+        verdict="spr",
         **info,
     )
+
+
+def _verdict(step_verdict: str) -> str:
+    return "undecidable" if step_verdict == "undecidable" else "not_spr"
+
+
+def _given_units_reason(ft: FeedthroughTest, cb: float, cab: float) -> str:
+    """The feedthrough step's reason with ``c b`` and ``-c A b`` in the given units."""
+    if "c b = 0" in ft.reason or "identically zero" in ft.reason:
+        return ft.reason
+    if ft.cb < 0:
+        return (f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s (not "
+                "positive real)")
+    return (f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
+            "of strict positive realness fails)")
