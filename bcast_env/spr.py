@@ -155,12 +155,14 @@ class SPRCertificate:
           ``S X S``, ``S = diag(X)^-1/2`` (``-inf`` if a diagonal entry is ``<= 0``). ``X > 0``
           iff it is positive; unlike the raw one it is reliable for badly scaled ``X``;
         * ``"P_margin"``: ``P_min_eig_scaled - 10 n eps`` (``P > 0`` beyond rounding if positive);
-        * ``"Q_margin"``: ``Q_min_eig_scaled - ||S E S||_2`` with ``E`` the elementwise bound
-          ``|A^T P + P A + Q + l^T l| + 2 n eps (|A|^T |P| + |P| |A| + |Q| + |l| |l|^T)`` of the
-          residual and its rounding: if positive, the exact ``-(A^T P + P A) - l^T l`` is
-          positive definite too (the Lyapunov equation holds with a positive definite ``Q``).
+        * ``"Q_margin"``: ``Q_min_eig_scaled - ||S R S||_2``, ``S = diag(Q)^-1/2``, with ``R`` the
+          computed residual ``A^T P + P A + Q + l^T l``: if positive, ``Q + R`` is positive
+          definite too, i.e. ``P``, ``l`` satisfy the Lyapunov equation with a positive definite
+          ``Q`` exactly (a certificate whose ``Q`` is smaller than its own residual proves
+          nothing, however small the residual is relative to ``||A|| ||P||``).
 
-        Non-finite intermediate results (float64 overflow) give ``inf`` residuals.
+        Each equation is evaluated after an exact power-of-two rescaling, so that a finite
+        certificate never overflows; non-finite inputs give ``inf`` residuals.
         """
         if not isinstance(plant, Plant):
             raise TypeError(
@@ -187,6 +189,12 @@ class SPRCertificate:
         )
 
 
+def _max_exp(x: np.ndarray | float) -> int:
+    """Exponent of the largest entry (0 for an all-zero or non-finite array)."""
+    m = float(np.max(np.abs(x))) if np.size(x) else 0.0
+    return _exp2(m) if math.isfinite(m) else 0
+
+
 def _residuals(
     A: np.ndarray,
     b: np.ndarray,
@@ -197,6 +205,11 @@ def _residuals(
     l: np.ndarray,
     w: float,
 ) -> dict[str, float]:
+    """See :meth:`SPRCertificate.residuals`. Each equation is evaluated after an exact
+    power-of-two rescaling that leaves its relative residual unchanged (``A``, ``P`` to order 1,
+    ``Q``, ``l^T l`` with ``A P``; ``P``, ``b`` to order 1, ``c``, ``l w`` with ``P b``), so that
+    finite certificates of plants in any units never overflow."""
+
     def rel(num: float, den: float) -> float:
         if num == 0.0:
             return 0.0
@@ -204,49 +217,50 @@ def _residuals(
             return math.inf
         return float(num / den) if den > 0.0 else math.inf
 
-    n = A.shape[0]
+    def nrm(x: np.ndarray) -> float:
+        return float(np.linalg.norm(x))
+
     with np.errstate(all="ignore"):
-        nP, nQ, nA = (float(np.linalg.norm(X)) for X in (P, Q, A))
-        lyap = A.T @ P + P @ A + Q + np.outer(l, l)
-        pb = P @ b - c + l * w
+        ea, ep, eb, el = (_max_exp(x) for x in (A, P, b, l))
+        # Lyapunov equation, in units where A and P are of order 1
+        eq = ea + ep
+        As, Ps, Qs = np.ldexp(A, -ea), np.ldexp(P, -ep), np.ldexp(Q, -eq)
+        ls = np.ldexp(l * (math.sqrt(0.5) if eq % 2 else 1.0), -(eq // 2))
+        lyap = As.T @ Ps + Ps @ As + Qs + np.outer(ls, ls)
+        # P b = c^T - l^T w, in units where P and b are of order 1
+        e2 = ep + eb
+        bs, cs = np.ldexp(b, -eb), np.ldexp(c, -e2)
+        lw = np.ldexp(l, -el) * _ldexp(w, el - e2)
+        pb = Ps @ bs - cs + lw
+        ew = _max_exp(w)
+        ws, ds = _ldexp(w, -ew), _ldexp(d, -2 * ew)
         out = {
-            "lyapunov": rel(float(np.linalg.norm(lyap)), 2 * nA * nP + nQ + float(l @ l)),
-            "pb": rel(
-                float(np.linalg.norm(pb)),
-                nP * float(np.linalg.norm(b))
-                + float(np.linalg.norm(c))
-                + float(np.linalg.norm(l)) * abs(w),
-            ),
-            "feedthrough": rel(abs(2 * d - w * w), max(2 * abs(d), w * w)),
-            "P_asym": rel(float(np.linalg.norm(P - P.T)), nP),
-            "Q_asym": rel(float(np.linalg.norm(Q - Q.T)), nQ),
+            "lyapunov": rel(nrm(lyap), 2 * nrm(As) * nrm(Ps) + nrm(Qs) + float(ls @ ls)),
+            "pb": rel(nrm(pb), nrm(Ps) * nrm(bs) + nrm(cs) + nrm(lw)),
+            "feedthrough": rel(abs(2 * ds - ws * ws), max(2 * abs(ds), ws * ws)),
+            "P_asym": rel(nrm(Ps - Ps.T), nrm(Ps)),
+            "Q_asym": rel(nrm(Qs - Qs.T), nrm(Qs)),
         }
-        for name, X in (("P", P), ("Q", Q)):
+        for name, X, e in (("P", Ps, ep), ("Q", Qs, eq)):
             Xs = 0.5 * (X + X.T)
-            if not np.all(np.isfinite(Xs)):
-                out[f"{name}_min_eig"] = out[f"{name}_min_eig_scaled"] = -math.inf
-                out[f"{name}_margin"] = -math.inf
+            out[f"{name}_min_eig"] = out[f"{name}_min_eig_scaled"] = -math.inf
+            out[f"{name}_margin"] = -math.inf
+            if not (np.all(np.isfinite(Xs)) and np.all(np.isfinite(lyap))):
                 continue
-            out[f"{name}_min_eig"] = float(np.linalg.eigvalsh(Xs)[0])
+            out[f"{name}_min_eig"] = _ldexp(float(np.linalg.eigvalsh(Xs)[0]), e)
             dg = np.diag(Xs)
-            if np.all(dg > 0):  # Jacobi scaling: X > 0 iff S X S > 0, S = diag(X)^-1/2
-                sq = 1.0 / np.sqrt(dg)
-                S2 = np.outer(sq, sq)
-                ev = float(np.linalg.eigvalsh(Xs * S2)[0])
-                out[f"{name}_min_eig_scaled"] = ev
-                if name == "P":
-                    out["P_margin"] = ev - _ROUND_K * n * _EPS
-                else:
-                    # Q + E > 0 for every |E| <= |residual| + rounding of A^T P + P A + l^T l
-                    # (elementwise): then the exact -(A^T P + P A) - l^T l is positive definite
-                    E = np.abs(lyap) + 2 * n * _EPS * (
-                        np.abs(A).T @ np.abs(P) + np.abs(P) @ np.abs(A) + np.abs(Q)
-                        + np.outer(np.abs(l), np.abs(l))
-                    )
-                    out["Q_margin"] = ev - float(np.linalg.norm(E * S2, 2))
+            if not np.all(dg > 0):
+                continue
+            # Jacobi scaling: X > 0 iff S X S > 0, S = diag(X)^-1/2
+            sq = 1.0 / np.sqrt(dg)
+            S2 = np.outer(sq, sq)
+            ev = float(np.linalg.eigvalsh(Xs * S2)[0])
+            out[f"{name}_min_eig_scaled"] = ev
+            if name == "P":
+                out["P_margin"] = ev - _ROUND_K * X.shape[0] * _EPS
             else:
-                out[f"{name}_min_eig_scaled"] = -math.inf
-                out[f"{name}_margin"] = -math.inf
+                # the Lyapunov equation holds exactly with Q + R, R the computed residual
+                out["Q_margin"] = ev - float(np.linalg.norm(lyap * S2, 2))
     return out
 
 
@@ -255,12 +269,13 @@ def _worst(r: dict[str, float]) -> float:
 
 
 def _accept(r: dict[str, float]) -> bool:
-    """Relative residuals below 1e-9 and ``P``, ``Q`` positive definite (Jacobi-scaled smallest
-    eigenvalues above 1e-13)."""
+    """Relative residuals below 1e-9, ``P`` and ``Q`` positive definite (Jacobi-scaled smallest
+    eigenvalues above 1e-13) and ``Q`` larger than the Lyapunov residual (``Q_margin > 0``)."""
     return (
         _worst(r) <= _CERT_RTOL
         and r["P_min_eig_scaled"] > _PD_RTOL
         and r["Q_min_eig_scaled"] > _PD_RTOL
+        and r["Q_margin"] > 0.0
     )
 
 
@@ -487,6 +502,14 @@ class HurwitzTest:
     reason: str
 
 
+def _lyap(A: np.ndarray) -> np.ndarray:
+    """``X`` with ``A^T X + X A = -I`` (Bartels-Stewart), without scipy's RuntimeWarning for
+    nearly singular problems: the callers test the solution themselves."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
+
+
 def _lyapunov_certifies(A: np.ndarray) -> bool:
     """True if ``A^T X + X A = -I`` has a computed solution that proves ``A`` Hurwitz.
 
@@ -497,7 +520,7 @@ def _lyapunov_certifies(A: np.ndarray) -> bool:
     n = A.shape[0]
     try:
         with np.errstate(all="ignore"):
-            X = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+            X = _lyap(A)
             X = 0.5 * (X + X.T)
             if not np.all(np.isfinite(X)):
                 return False
@@ -657,13 +680,16 @@ def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
             f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
             "of strict positive realness fails)",
         )
-    hf = float(-cab_q / cb_q) / rho if rho > 0 else math.inf
+    try:
+        hf = float(-cab_q / cb_q) / rho if rho > 0 else math.inf
+    except OverflowError:  # -cAb/cb beyond float64: the high-frequency margin is huge
+        hf = math.inf
     return FeedthroughTest("pass", cb, cab, hf,
                            f"d = 0, c b = {_fmt(cb)} > 0, -cAb = {_fmt(-cab)} > 0")
 
 
 # ====================================================================== 4. frequency test
-def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarray:
+def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarray | None:
     """Finite zeros of ``Phi(s) = G(s) + G(-s)``: eigenvalues of its Rosenbrock pencil.
 
     ``A_Phi = blkdiag(A, -A^T)``, ``B_Phi = [b; c^T]``, ``C_Phi = [c, -b^T]``, ``D_Phi = 2 d``;
@@ -671,7 +697,7 @@ def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarr
     ``([[A_Phi, B_Phi], [C_Phi, D_Phi]], blkdiag(I_2n, 0))`` has these zeros (and the hidden
     modes of the realisation, in pairs ``(lambda, -lambda)``) as finite eigenvalues. All finite
     ones are returned: infinite eigenvalues perturbed into huge finite ones only add candidate
-    frequencies, which cannot hurt the test. Returns an empty array if QZ fails.
+    frequencies, which cannot hurt the test. Returns None if QZ fails.
     """
     n = A.shape[0]
     m = 2 * n + 1
@@ -687,7 +713,7 @@ def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarr
     try:
         alpha, beta = scipy.linalg.eig(M, N, right=False, homogeneous_eigvals=True)
     except _NUMERIC_ERRORS:
-        return np.zeros(0, dtype=np.complex128)
+        return None
     with np.errstate(all="ignore"):
         lam = np.where(np.abs(beta) > 0, alpha / np.where(beta == 0, 1, beta), np.inf)
     return lam[np.isfinite(lam)]
@@ -780,6 +806,15 @@ def _mu(re: np.ndarray, im: np.ndarray, err: np.ndarray, w: np.ndarray,
     return mu, e
 
 
+def _distinct(w: np.ndarray) -> np.ndarray:
+    """Sorted frequencies with near-duplicates (relative 1e-9) merged: candidates ``|Im z|``,
+    ``|z|`` and midpoints often coincide to the last bits, and a bracket between two such
+    neighbours would keep the refinement of a minimum from moving."""
+    w = np.unique(w)
+    keep = np.r_[True, w[1:] > w[:-1] * (1.0 + 1e-9)]
+    return w[keep]
+
+
 def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: float,
                    rtol: float, hf_margin: float = math.nan) -> FrequencyTest:
     """Condition 3 (``Re G(jw) > 0`` for all real ``w``) with the normalised margin ``mu``.
@@ -799,7 +834,11 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     amin = float(np.min(np.abs(lam)))
     amax = max(float(np.max(np.abs(lam))), float(np.linalg.norm(A)))
     zeros = phi_zeros(A, b, c, d)
-    cap = 1e12 * max(amax, 1e-300)
+    if zeros is None:
+        return FrequencyTest("undecidable", math.nan, math.inf, math.nan, math.nan, (),
+                             np.zeros(0), "the zeros of G(s) + G(-s) could not be computed (QZ "
+                             "failed), so the sign of Re G(jw) is not decided")
+    cap = 1e100 * max(amax, 1e-300)
     cand = np.r_[np.abs(zeros.imag), np.abs(zeros)]
     cand = cand[np.isfinite(cand) & (cand <= cap)]
     cand = np.unique(np.r_[0.0, cand])
@@ -811,7 +850,7 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     n_grid = int(min(2000, max(16, _GRID_PER_DECADE * math.log10(hi / lo))))
     grid = np.geomspace(lo, hi, n_grid)
     extra = np.r_[pos[:1] / 2, 2 * top, 10 * top]
-    w_eval = np.unique(np.r_[cand, mids, extra, grid])
+    w_eval = _distinct(np.r_[cand, mids, extra, grid])
     re, im, err = frequency_response(A, b, c, d, w_eval)
     mu, emu = _mu(re, im, err, w_eval, rho)
     bad = ~np.isfinite(mu)
@@ -893,10 +932,11 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
         where = "w -> inf" if not math.isfinite(wp) else "w = {w} rad/s"
         return FrequencyTest(
             "undecidable", m_, em_, wp, rp, axis_t, w_eval,
-            f"Re G(jw) touches 0 at {where} (Re G = {{re}}, normalised margin {_fmt(m_)} within "
-            f"{_fmt(tau[j_pos])} of 0: rtol = {_fmt(rtol)}, rounding bound {_fmt(em_)}; "
-            "G(s) + G(-s) has a zero on or next to the imaginary axis there): positive real but "
-            "not strictly, or strictly by less than this precision resolves",
+            f"Re G(jw) touches 0 at {where} (Re G = {{re}}; the normalised margin there, mu = "
+            f"{_fmt(m_)}, is not resolved: |mu| <= max(rtol, rounding bound) = "
+            f"max({_fmt(rtol)}, {_fmt(em_)}); G(s) + G(-s) has a zero on or next to the "
+            "imaginary axis there): positive real but not strictly, or strictly by less than "
+            "this precision resolves; a larger rtol refuses such plants outright",
         )
     return FrequencyTest(
         "pass", mu_min, emu_min, w_min, re_min, axis_t, w_eval,
@@ -1003,7 +1043,7 @@ def _weights(A: np.ndarray) -> list[np.ndarray]:
         except _NUMERIC_ERRORS:
             pass
         try:
-            X = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(n))
+            X = _lyap(A)
             C = np.linalg.cholesky(0.5 * (X + X.T))
             L = np.linalg.inv(C)
             L = L / float(np.linalg.norm(L, 2))
@@ -1149,26 +1189,20 @@ def _analytic_centre(
     step then also removes the residual (fully with a unit step, the constraint being linear).
     The barrier is affine invariant, so the centre is covariant under state similarity and
     changes of units, and its ``Q`` is as well conditioned as the plant allows (the Riccati and
-    reduction constructions leave ``Q`` as small as their ``eps``). The Newton step solves the
-    least-squares problem ``K s ~ r`` (``K^T K`` is the Hessian), which does not square the
-    condition number of a stiff problem. Returns the feasible iterate (``P b = c^T`` to
-    rounding when ``d = 0``) with the best :func:`_score`, stopping early once it exceeds
-    ``_CENTRE_BELOW``; None if no iterate is feasible.
+    reduction constructions leave ``Q`` as small as their ``eps``). Each step is computed in
+    the basis ``F_k = L E_k L^T`` (``P = L L^T``, ``E_k`` orthonormal), where the Hessian of
+    ``log det P`` is the identity, as the least-squares solution of ``K s ~ r`` (``K^T K`` the
+    Hessian): neither an ill-conditioned ``P`` nor a stiff ``A`` spoils it. Returns the feasible
+    iterate (``P b = c^T`` to rounding when ``d = 0``) with the best :func:`_score`, stopping
+    early once it exceeds ``_CENTRE_BELOW``; None if no iterate is feasible.
     """
     n = A.shape[0]
     E = _sym_basis(n)
-    E_b = E @ b  # (m, n): E_k b
-    dQ = -(A.T[None] @ E + E @ A)  # -(A^T E_k + E_k A)
+    m = E.shape[0]
     iu, ju = np.triu_indices(n)
     wu = np.where(iu == ju, 1.0, math.sqrt(2.0))
     eye = (iu == ju).astype(np.float64)
     nb = float(np.linalg.norm(b))
-    if d == 0:
-        C = E_b.T  # (n, m): s -> (sum_k s_k E_k) b
-        Z = scipy.linalg.null_space(C)  # steps that keep P b
-        Cp = np.linalg.pinv(C)
-        if Z.shape[1] == 0:
-            return None
 
     def barrier(P: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
         LP = _chol(P)
@@ -1196,34 +1230,38 @@ def _analytic_centre(
                 if best_s >= _CENTRE_BELOW:
                     break
             f, LP, LQ = cur
-            iP = np.linalg.inv(LP)
             iQ = np.linalg.inv(LQ)
-            dQk = dQ
+            F = LP @ E @ LP.T  # the basis at P: log det P has the identity as Hessian
+            Fb = F @ b  # (m, n)
+            dQ = -(A.T[None] @ F + F @ A)
             if d > 0:
                 r = P @ b - c
-                dQk = dQ - (E_b[:, :, None] * r[None, None, :] + r[None, :, None] * E_b[:, None, :]
-                            ) / (2.0 * d)
-            # symmetric matrices as their upper triangles, off-diagonals weighted sqrt(2)
-            blocks = [(iP @ E @ iP.T)[:, iu, ju] * wu, (iQ @ dQk @ iQ.T)[:, iu, ju] * wu]
+                dQ = dQ - (Fb[:, :, None] * r[None, None, :] + r[None, :, None] * Fb[:, None, :]
+                           ) / (2.0 * d)
+            blocks = [np.eye(m), (iQ @ dQ @ iQ.T)[:, iu, ju] * wu]
             rhs = [eye, eye]
             if d > 0:
-                blocks.append((E_b @ iQ.T) / math.sqrt(d))
+                blocks.append((Fb @ iQ.T) / math.sqrt(d))
                 rhs.append(np.zeros(n))
             K = np.concatenate(blocks, axis=1).T
             r_ = np.concatenate(rhs)
+            infeasible = False
             try:
                 if d > 0:
                     step = scipy.linalg.lstsq(K, r_, lapack_driver="gelsy")[0]
-                    infeasible = False
                 else:
-                    s0 = Cp @ (c - P @ b)
-                    infeasible = bool(np.any(s0))
+                    C = Fb.T  # (n, m): s -> (sum_k s_k F_k) b
+                    Z = scipy.linalg.null_space(C)  # steps that keep P b
+                    s0 = np.linalg.pinv(C) @ (c - P @ b)
+                    infeasible = not feasible(P)
+                    if not infeasible:
+                        s0 = np.zeros(m)
                     y = scipy.linalg.lstsq(K @ Z, r_ - K @ s0, lapack_driver="gelsy")[0]
                     step = s0 + Z @ y
             except _NUMERIC_ERRORS:
                 break
-            D = np.tensordot(step, E, axes=1)
-            if infeasible and not feasible(P):
+            D = np.tensordot(step, F, axes=1)
+            if infeasible:
                 # infeasible start: the longest step (from 1, halving) that keeps P, Q > 0
                 t, nxt = 1.0, None
                 for _ls in range(60):
@@ -1234,8 +1272,10 @@ def _analytic_centre(
                 if nxt is None:
                     break
                 P, cur = P + t * D, nxt
-                if t == 1.0:  # the equality now holds to rounding: project it exactly
-                    P = P + np.tensordot(Cp @ (c - P @ b), E, axes=1)
+                if t == 1.0:  # the equality holds to rounding now: make it exact to rounding
+                    Fb1 = (LP @ E @ LP.T) @ b
+                    P = P + np.tensordot(np.linalg.pinv(Fb1.T) @ (c - P @ b), LP @ E @ LP.T,
+                                         axes=1)
                     cur = barrier(P)
                     if cur is None:
                         break
@@ -1281,8 +1321,9 @@ def _modal(A: np.ndarray, b: np.ndarray, c: np.ndarray
 
     ``V`` holds the real eigenvectors and the real and imaginary parts of complex ones
     (:func:`scipy.linalg.cdf2rdf`), each mode scaled so that its part of ``V^-1 b`` has unit norm
-    (or ``V``'s column has, for an uncontrollable mode). None if ``V`` is singular to working
-    precision (a Jordan block, close eigenvalues: condition number above 1e8).
+    (or ``V``'s column has, for a mode whose part of ``b`` is below 1e-6 of the largest). None
+    if ``V`` is singular to working precision (a Jordan block, close eigenvalues: condition
+    number above 1e8).
     """
     n = A.shape[0]
     try:
@@ -1293,13 +1334,16 @@ def _modal(A: np.ndarray, b: np.ndarray, c: np.ndarray
             if not np.all(np.isfinite(V)) or np.linalg.cond(V) > 1e8:
                 return None
             bm = np.linalg.solve(V, b)
-            # one scale per mode: a complex pair occupies two adjacent columns
+            # one scale per mode (a complex pair occupies two adjacent columns); a (nearly)
+            # uncontrollable mode keeps a unit eigenvector: scaling it by its tiny part of b
+            # would make V singular
             k = 0
             scale = np.ones(n)
+            floor = 1e-6 * float(np.max(np.abs(bm)))
             while k < n:
                 width = 2 if k + 1 < n and lam[k].imag != 0 and lam[k + 1] == np.conj(lam[k]) else 1
                 nb = float(np.linalg.norm(bm[k : k + width]))
-                if nb > 0:
+                if nb > floor:
                     scale[k : k + width] = nb
                 k += width
             V = V * scale
@@ -1348,6 +1392,19 @@ def build_certificate(
                 if _accept(r):
                     found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
                                   (P, Q, l, w), how + ", in modal coordinates"))
+                elif _chol(P) is not None and _chol(_kyp_q(A, b, c, d, P)) is not None:
+                    # mapped back it is feasible but badly scaled (e.g. a hidden mode's free
+                    # entry of P): centre it in these coordinates
+                    with np.errstate(all="ignore"):
+                        Pc = _analytic_centre(A, b, c, d, P)
+                    if Pc is not None:
+                        lc = (c - b @ Pc) / w if d > 0 else np.zeros(n)
+                        Qc = _kyp_q(A, b, c, d, Pc)
+                        r = _residuals(A, b, c, d, Pc, Qc, lc, w)
+                        if _accept(r):
+                            found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
+                                          (Pc, Qc, lc, w),
+                                          how + ", in modal coordinates, centred"))
     if not found:
         return None
     _s, cert, how = max(found, key=lambda item: item[0])

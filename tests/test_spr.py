@@ -1,8 +1,15 @@
-"""Tests for bcast_env.spr: the exact SPR test and the KYP certificate of eq. (2) of the paper."""
+"""Tests for bcast_env.spr: the SPR test, its steps, and the KYP certificate of eq. (2).
+
+Verdicts on a table of textbook cases and against a dense grid; each step of check_spr alone
+(normalise, hurwitz_test, feedthrough_test, frequency_response / frequency_test,
+build_certificate, to_given_coordinates); invariance to units and similarity; the undecidable
+verdict and ``rtol``. The comparison with an exact rational oracle is tests/test_spr_oracle.py.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +20,19 @@ from hypothesis import strategies as st
 
 from bcast_env import spr as spr_mod
 from bcast_env.plant import Plant
-from bcast_env.spr import SPRCertificate, SPRReport, check_spr
+from bcast_env.spr import (
+    SPRCertificate,
+    SPRReport,
+    build_certificate,
+    check_spr,
+    feedthrough_test,
+    frequency_response,
+    frequency_test,
+    hurwitz_test,
+    normalise,
+    phi_zeros,
+    to_given_coordinates,
+)
 
 CERT_TOL = 1e-8  # relative residual tolerance of eq. (2) asserted on every certificate
 
@@ -37,24 +56,39 @@ def _dip_plant() -> Plant:
     return _parallel(Plant.from_tf([1.0], [1.0, 1.0]), _resonance(10.0, 1e-3, 6e-5))
 
 
+def _pow2(x: np.ndarray | float) -> float:
+    """A power of two near the largest entry of x (1 for zero)."""
+    m = float(np.max(np.abs(x)))
+    return 2.0 ** np.frexp(m)[1] if m > 0 else 1.0
+
+
 def _assert_certificate(plant: Plant, report: SPRReport) -> None:
-    """Every certificate satisfies eq. (2), is symmetric, positive definite, 2d = w^2."""
+    """Every certificate satisfies eq. (2), is symmetric, positive definite, 2d = w^2.
+
+    The equations are checked after exact power-of-two rescalings (A, P to order 1 with Q and
+    l^T l scaled as A P; P, b to order 1 with c and l w as P b), so plants in extreme units do
+    not overflow the check."""
     cert = report.certificate
     assert isinstance(cert, SPRCertificate)
     A, b, c, d = plant.A, plant.b, plant.c, plant.d
     P, Q, l, w = cert.P, cert.Q, cert.l, cert.w
     n = plant.n_states
     assert P.shape == (n, n) and Q.shape == (n, n) and l.shape == (n,)
-    scale1 = 2 * np.linalg.norm(A) * np.linalg.norm(P) + np.linalg.norm(Q) + l @ l
-    r1 = np.linalg.norm(A.T @ P + P @ A + Q + np.outer(l, l)) / scale1
-    scale2 = np.linalg.norm(P) * np.linalg.norm(b) + np.linalg.norm(c) + np.linalg.norm(l) * abs(w)
-    r2 = np.linalg.norm(P @ b - c + l * w) / scale2
+    sa, sp, sb = _pow2(A), _pow2(P), _pow2(b)
+    As, Ps, Qs, ls = A / sa, P / sp, Q / (sa * sp), l / np.sqrt(sa * sp)
+    scale1 = 2 * np.linalg.norm(As) * np.linalg.norm(Ps) + np.linalg.norm(Qs) + ls @ ls
+    r1 = np.linalg.norm(As.T @ Ps + Ps @ As + Qs + np.outer(ls, ls)) / scale1
+    bs, cs, lws = b / sb, c / (sp * sb), (l / _pow2(l)) * (w * _pow2(l) / (sp * sb))
+    scale2 = np.linalg.norm(Ps) * np.linalg.norm(bs) + np.linalg.norm(cs) + np.linalg.norm(lws)
+    r2 = np.linalg.norm(Ps @ bs - cs + lws) / scale2
     assert r1 <= CERT_TOL, f"A^T P + P A + Q + l^T l: relative residual {r1:.3g} > {CERT_TOL}"
     assert r2 <= CERT_TOL, f"P b - c^T + l^T w: relative residual {r2:.3g} > {CERT_TOL}"
-    assert abs(2 * d - w * w) <= CERT_TOL * max(2 * d, 1e-300), f"2d = {2 * d} but w^2 = {w * w}"
+    sw = _pow2(w)
+    assert abs(2 * d / sw**2 - (w / sw) ** 2) <= CERT_TOL * max(2 * d / sw**2, 1e-300), (
+        f"2d = {2 * d} but w^2 = {w * w}")
     assert np.array_equal(P, P.T), f"P not symmetric: |P - P^T| = {np.abs(P - P.T).max():.3g}"
     assert np.array_equal(Q, Q.T), f"Q not symmetric: |Q - Q^T| = {np.abs(Q - Q.T).max():.3g}"
-    for name, X in (("P", P), ("Q", Q)):
+    for name, X in (("P", Ps), ("Q", Qs)):
         # X > 0 iff S X S > 0 with S = diag(X)^-1/2 (exact congruence; robust to bad scaling)
         dg = np.diag(X)
         assert np.all(dg > 0), f"{name} has a non-positive diagonal entry: {dg}"
@@ -64,6 +98,7 @@ def _assert_certificate(plant: Plant, report: SPRReport) -> None:
     assert cert.check(plant, CERT_TOL)
     res = cert.residuals(plant)
     assert max(res["lyapunov"], res["pb"], res["feedthrough"]) <= CERT_TOL, res
+    assert res["Q_margin"] > 0, res  # Q exceeds the Lyapunov residual
 
 
 # ---------------------------------------------------------------------------- table
@@ -359,7 +394,7 @@ def test_exact_near_the_boundary(delta: float) -> None:
         if re[j] >= 0 or j in (0, w.size - 1):
             continue
         opt = scipy.optimize.minimize_scalar(
-            lambda x: float(p0.transfer(1j * x).real),
+            lambda x, p0=p0: float(p0.transfer(1j * x).real),
             bounds=(w[j - 1], w[j + 1]),
             method="bounded",
             options={"xatol": 1e-13 * w[j + 1]},
@@ -442,22 +477,298 @@ def test_certificate_check_rejects_other_plants() -> None:
         cert.check(Plant.paper(), tol=-1.0)
 
 
-def test_no_certificate_means_not_spr(monkeypatch: pytest.MonkeyPatch) -> None:
-    """If the frequency test passes but no certificate can be built, the answer is not SPR."""
-    monkeypatch.setattr(spr_mod, "_kyp_riccati", lambda *a, **k: None)
-    monkeypatch.setattr(spr_mod, "_kyp_strictly_proper", lambda *a, **k: None)
-    for p in (Plant.paper(), Plant.from_tf([1.0, 2.0], [1.0, 1.0])):
+def test_verdict_field_is_consistent() -> None:
+    assert check_spr(Plant.paper()).verdict == "spr"
+    assert check_spr(Plant.from_tf([1.0], [1.0, -1.0])).verdict == "not_spr"
+    touch = check_spr(Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0]))
+    assert touch.verdict == "undecidable" and touch.undecidable and not touch.is_spr
+    with pytest.raises(ValueError, match="verdict"):
+        SPRReport(False, "x", verdict="spr")
+    with pytest.raises(ValueError, match="verdict"):
+        SPRReport(False, "x", verdict="maybe")
+
+
+# ---------------------------------------------------------------------------- the steps
+def _normalised_plant(p: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    n = normalise(p)
+    return n.A, n.b, n.c, n.d
+
+
+def test_normalise_scales_to_unit_size_and_inverts_exactly() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        p = _random_plant(rng)
+        k = rng.uniform(-200, 200, 3)
+        q = Plant(p.A * 10 ** (k[0] / 40), p.b * 10 ** k[1], p.c * 10 ** k[2], p.d * 10 ** (k[1] + k[2]))
+        nrm = normalise(q)
+        assert 0.5 <= np.linalg.norm(nrm.A) < 1.0
+        assert 0.5 <= np.linalg.norm(nrm.b) < 1.0
+        assert 0.5 <= max(np.linalg.norm(nrm.c), abs(nrm.d)) < 2.0
+        # the inverse map (powers of two) reproduces the plant bit for bit
+        D = nrm.e_state
+        A = np.ldexp(nrm.A, nrm.e_alpha + D[:, None] - D[None, :])
+        b = np.ldexp(nrm.b, nrm.e_beta + D)
+        c = np.ldexp(nrm.c, nrm.e_gamma - D)
+        d = np.ldexp(nrm.d, nrm.e_beta + nrm.e_gamma - nrm.e_alpha)
+        assert np.array_equal(A, q.A) and np.array_equal(b, q.b) and np.array_equal(c, q.c)
+        assert d == q.d
+        # G_n(s) = alpha/(beta gamma) G(alpha s)
+        s = np.array([0.3j, 2.0 + 1j])
+        alpha = 2.0**nrm.e_alpha
+        g_n = Plant(nrm.A, nrm.b, nrm.c, nrm.d).transfer(s)
+        np.testing.assert_allclose(
+            g_n, nrm.gain_to_given(1.0) ** -1 * q.transfer(alpha * s), rtol=1e-9)
+
+
+def test_normalise_is_unit_free() -> None:
+    """Powers of two in the units of input, output and time give bit-identical normalised
+    realisations; other factors change only the last bits."""
+    p = Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])
+    ref = _normalised_plant(p)
+    for u_in, u_out, tau in [(2.0**-300, 2.0**200, 2.0**20), (2.0**90, 2.0**-400, 2.0**-19)]:
+        q = Plant(p.A / tau, p.b * u_in / tau, p.c * u_out, p.d * u_in * u_out)
+        for x, y in zip(_normalised_plant(q), ref):
+            assert np.array_equal(x, y)
+    q = Plant(p.A / 3.7e5, p.b * 1e-80 / 3.7e5, p.c * 7e90, p.d)
+    for x, y in zip(_normalised_plant(q)[:3], ref[:3]):  # equal up to a factor in [0.5, 2]
+        k = np.max(np.abs(x)) / np.max(np.abs(y))
+        assert 0.5 <= k <= 2.0
+        np.testing.assert_allclose(x, k * y, rtol=1e-13, atol=0)
+
+
+def test_hurwitz_test_uses_A_alone_with_rounding_bounds() -> None:
+    assert hurwitz_test(np.diag([-1e6, -1e-3])).verdict == "pass"  # stiff: h = 1e-9
+    assert hurwitz_test(np.diag([-1e6, -1e-3])).margin == pytest.approx(1e-9, rel=1e-12)
+    for scale in (1e-300, 1e-100, 1.0, 1e100, 1e300):  # the verdict and margin scale out
+        h = hurwitz_test(scale * Plant.paper().A)
+        assert h.verdict == "pass" and h.margin == pytest.approx(0.7, rel=1e-12)
+        assert h.max_re_eig == pytest.approx(-49.0 * scale, rel=1e-12)
+    fail = hurwitz_test(np.array([[-1.0, 5.0], [0.0, 1e-3]]))
+    assert fail.verdict == "fail" and "eigenvalue 0.001 has Re >= 0" in fail.reason
+    assert hurwitz_test(np.zeros((2, 2))).verdict == "fail"
+    lossless = hurwitz_test(np.array([[0.0, 1.0], [-1.0, 0.0]]))  # +-j: within rounding of 0
+    assert lossless.verdict == "undecidable" and "not Hurwitz to working precision" in (
+        lossless.reason)
+    # a 20-fold pole: eigenvalues to ~eps^(1/20) only, Hurwitz proved by a Lyapunov solution
+    jordan = hurwitz_test(Plant.from_tf([1.0], np.poly(-np.ones(20))).A)
+    assert jordan.verdict == "pass" and jordan.how == "Lyapunov"
+    # a mode at -1e-300 next to one at -1: exact for a diagonal A, but not resolved normwise
+    assert hurwitz_test(np.diag([-1.0, -1e-300])).verdict == "undecidable"
+
+
+def test_hurwitz_verdict_does_not_depend_on_output_units() -> None:
+    """Scaling c by 1e100 used to report 'A is not Hurwitz' (the balancing depended on c)."""
+    for p in (Plant.paper(), Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])):
+        for k in (1e-300, 1e-100, 1e100, 1e300):
+            r = check_spr(Plant(p.A, p.b, p.c * k, p.d * k))
+            assert r.is_spr, r.reason
+            assert r.max_re_eig == check_spr(p).max_re_eig
+
+
+def test_feedthrough_test_uses_exact_signs() -> None:
+    A = -np.eye(3)
+    c, b = np.array([1e-30, 1.0, 1.0]), np.array([1.0, 1.0, -1.0])
+    assert float(np.dot(c, b)) in (0.0, 1e-30)  # float64 may lose it (summation order)
+    ft = feedthrough_test(A, b, c, 0.0, 1.0)
+    assert ft.verdict == "pass" and ft.cb == 1e-30 and ft.cAb == -1e-30  # exactly
+    assert feedthrough_test(A, b, -c, 0.0, 1.0).verdict == "fail"
+    assert feedthrough_test(A, b, c, -1e-300, 1.0).verdict == "fail"
+    chain = np.array([[-1.0, 0.0, 0.0], [1.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # x1 -> x2
+    e1, e2 = np.eye(3)[0], np.eye(3)[1]
+    assert "relative degree" in feedthrough_test(chain, e1, e2, 0.0, 1.0).reason  # 1/(s+1)^2
+    assert "identically zero" in feedthrough_test(A, e1, e2, 0.0, 1.0).reason
+    p = Plant.paper()
+    ft = feedthrough_test(p.A, p.b, p.c, 0.0, 70.0)
+    assert ft.cb == 75.0 and ft.cAb == -2450.0 and ft.hf_margin == pytest.approx(2450 / 75 / 70)
+
+
+def test_frequency_response_keeps_relative_accuracy_at_high_frequency() -> None:
+    """Paper plant: Re G(jw) = (4900^2 + 2450 w^2) / |4900 - w^2 + 98 j w|^2 exactly; the real
+    form above 2 ||A|| keeps ~1e-14 relative accuracy of the 1/w^2 roll-off out to 1e12 rad/s,
+    and the returned bound covers the actual error."""
+    p = Plant.paper()
+    w = np.r_[0.0, np.geomspace(1e-3, 1e12, 400)]
+    re, im, err = frequency_response(p.A, p.b, p.c, p.d, w)
+    exact = (4900.0**2 + 2450.0 * w**2) / ((4900.0 - w**2) ** 2 + (98.0 * w) ** 2)
+    np.testing.assert_allclose(re, exact, rtol=1e-12)
+    assert np.all(np.abs(re - exact) <= err + 1e-15 * np.abs(exact))
+    g = p.transfer(1j * w[w < 1e5])
+    np.testing.assert_allclose(im[w < 1e5], g.imag, rtol=1e-10)
+
+
+def test_phi_zeros_of_the_touch_example() -> None:
+    """(s^2+1)/(s+1)^2: G(s) + G(-s) has double zeros at +-j."""
+    p = Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0])
+    z = phi_zeros(p.A, p.b, p.c, p.d)
+    assert np.sum(np.abs(np.abs(z.imag) - 1.0) < 1e-6) >= 2
+    assert np.min(np.abs(z - 1j)) < 1e-6
+
+
+def test_frequency_test_verdicts_and_margin() -> None:
+    for plant, verdict in [
+        (Plant.paper(), "pass"),
+        (_dip_plant(), "fail"),
+        (Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0]), "undecidable"),  # touches 0 at w = 1
+        (Plant.from_tf([1.0, 2e-9, 1.0], [1.0, 2.0, 1.0]), "pass"),  # mu = 2 sqrt(2e-9)
+    ]:
+        A, b, c, d = _normalised_plant(plant)
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        ft = feedthrough_test(A, b, c, d, rho)
+        fr = frequency_test(A, b, c, d, rho, 1e-9, ft.hf_margin)
+        assert fr.verdict == verdict, fr.reason
+    A, b, c, d = _normalised_plant(Plant.from_tf([1.0, 2e-9, 1.0], [1.0, 2.0, 1.0]))
+    fr = frequency_test(A, b, c, d, float(np.max(np.abs(np.linalg.eigvals(A)))), 1e-9)
+    # (s^2 + 2 z s + 1)/(s + 1)^2: mu ~ 2 sqrt(z) sqrt(1 + 1/rho^2) = 2 sqrt(2 z) near w = 1
+    assert fr.margin == pytest.approx(2 * np.sqrt(2e-9), rel=1e-3)
+    assert fr.margin_error < 1e-9
+
+
+def test_build_certificate_needs_an_spr_plant() -> None:
+    """None is found for a PR (touching) or non-SPR plant; one that satisfies eq. (2) is found
+    for SPR ones, in the coordinates it was computed for. (A certificate verified by residuals
+    certifies the plant only up to them: for (s+1)/(s^2+s+1), where -cAb = 0 exactly, a P with
+    P b = c^T + O(1e-13) exists; the exact high-frequency test of feedthrough_test rejects it.)"""
+    for p in (Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0]), _dip_plant()):
+        A, b, c, d = _normalised_plant(p)
+        assert build_certificate(A, b, c, d, np.geomspace(1e-3, 1e3, 50)) is None
+    for p in (Plant.paper(), Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.0),
+              Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.1)):
+        nrm = normalise(p)
+        built = build_certificate(nrm.A, nrm.b, nrm.c, nrm.d, np.geomspace(1e-3, 1e3, 50))
+        assert built is not None
+        (P, Q, l, w), how = built
+        cert = SPRCertificate(P, Q, l, w, 0.0)
+        assert cert.check(Plant(nrm.A, nrm.b, nrm.c, nrm.d), CERT_TOL), how
+        given, rr = to_given_coordinates(built[0], nrm, p)
+        assert given is not None and given.check(p, CERT_TOL), rr
+
+
+def test_reduction_gives_l_zero_certificate_for_d_positive() -> None:
+    """The exact reduction (P b = c^T, l = 0) also certifies d > 0 with w = sqrt(2d)."""
+    p = Plant([[-2.0]], [1.0], [3.0], 0.3)
+    P, Q = spr_mod._kyp_strictly_proper(p.A, p.b, p.c, np.geomspace(1e-2, 1e2, 20))
+    cert = SPRCertificate(P, Q, np.zeros(1), np.sqrt(0.6), 0.0)
+    assert cert.check(p, CERT_TOL)
+    np.testing.assert_allclose(P, [[3.0]], rtol=1e-15)
+
+
+def test_to_given_coordinates_rejects_a_wrong_certificate() -> None:
+    p, other = Plant.paper(), Plant.paper(beta1=60.0)
+    nrm = normalise(other)
+    built = build_certificate(nrm.A, nrm.b, nrm.c, nrm.d, np.geomspace(1e-3, 1e3, 50))
+    assert built is not None
+    cert, rr = to_given_coordinates(built[0], nrm, p)  # other's certificate, p's coordinates
+    assert cert is None and rr["pb"] > 1e-6
+
+
+def test_no_certificate_means_not_spr() -> None:
+    """Outside the envelope (stiffness ratio 1e9 under a similarity of condition 1e3) the
+    frequency test passes but no certificate verifiable in float64 exists in the given
+    coordinates: the verdict is undecidable, with the reason, never SPR."""
+    rng = np.random.default_rng(3)
+    seen = 0
+    for _ in range(12):
+        n = 3
+        lam = -np.array([1e6, 10 ** rng.uniform(-3, 6), 1e-3])
+        U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        T = U @ np.diag([1.0, 31.6, 1e3]) @ V.T
+        Ti = np.linalg.inv(T)
+        p = Plant(T @ np.diag(lam) @ Ti, T @ np.ones(n), 10 ** rng.uniform(-2, 2, n) @ Ti, 0.0)
         r = check_spr(p)
-        assert not r.is_spr and r.certificate is None
-        assert "numerically marginal" in r.reason, r.reason
+        if not r.is_spr:
+            seen += 1
+            assert r.verdict == "undecidable", r.reason
+            assert "frequency test passes" in r.reason and "certificate" in r.reason
+        else:
+            _assert_certificate(p, r)
+    assert seen >= 1
 
 
-def test_d_pos_falls_back_to_strictly_proper_construction(monkeypatch: pytest.MonkeyPatch) -> None:
-    """With the Riccati route disabled, d > 0 still gets a certificate with l = 0, w = sqrt(2d)."""
-    monkeypatch.setattr(spr_mod, "_kyp_riccati", lambda *a, **k: None)
-    p = Plant([[-2.0]], [1.0], [3.0], 0.3)  # n = 1: P = c/b needs no Riccati solve
-    r = check_spr(p)
+# ---------------------------------------------------------------------------- invariance
+@pytest.mark.parametrize("seed", range(4))
+def test_verdict_invariant_to_units_and_time(seed: int) -> None:
+    """Input/output units over 1e-150..1e150 and time over 1e-6..1e6: the same verdict and
+    the same normalised margin (to 1e-9 relative) as the plant in its own units."""
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        p = _random_plant(rng)
+        r0 = check_spr(p)
+        for _k in range(3):
+            u_in, u_out = 10 ** rng.uniform(-150, 150, 2)
+            tau = 10 ** rng.uniform(-6, 6)
+            q = Plant(p.A / tau, p.b * u_in / tau, p.c * u_out, p.d * u_in * u_out)
+            r = check_spr(q)
+            assert r.verdict == r0.verdict, f"{r.reason} vs {r0.reason}"
+            if r0.verdict != "undecidable":
+                assert r.min_re_normalised == pytest.approx(r0.min_re_normalised, rel=1e-9,
+                                                            nan_ok=True)
+            if r.is_spr:
+                _assert_certificate(q, r)
+
+
+def test_stiff_plants_are_spr() -> None:
+    """Time constants 1e-6 .. 1e3 s (poles -1e6 and -1e-3), with and without feedthrough."""
+    for c, d in [([1.0, 1e-3], 0.0), ([1.0, 1.0], 0.0), ([1e3, 1.0], 0.5), ([1.0, 1e-6], 1e-9)]:
+        p = Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], c, d)
+        r = check_spr(p)
+        assert r.is_spr, r.reason
+        assert r.hurwitz_margin == pytest.approx(1e-9, rel=1e-12)
+        _assert_certificate(p, r)
+
+
+def test_nonminimal_and_high_order_realisations() -> None:
+    """Hidden stable modes under a similarity of condition 1e3, and from_tf of order 20."""
+    rng = np.random.default_rng(8)
+    base = Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])
+    A = scipy.linalg.block_diag(base.A, [[-5.0, 2.0], [-2.0, -5.0]])
+    A[:3, 3:] = rng.standard_normal((3, 2))
+    hidden = Plant(A, np.r_[base.b, 0.0, 0.0], np.r_[base.c, 1.0, -2.0], 0.0)  # uncontrollable
+    U, _ = np.linalg.qr(rng.standard_normal((5, 5)))
+    T = U @ np.diag(np.geomspace(1.0, 1e3, 5))
+    Ti = np.linalg.inv(T)
+    for p in (hidden, Plant(T @ hidden.A @ Ti, T @ hidden.b, hidden.c @ Ti, 0.0)):
+        r = check_spr(p)
+        assert r.is_spr, r.reason
+        _assert_certificate(p, r)
+    poles = -np.geomspace(0.1, 100.0, 20)
+    num = sum(np.poly(np.delete(poles, i)) for i in range(20))  # sum of 1/(s - p_i)
+    p20 = Plant.from_tf(num, np.poly(poles))
+    r = check_spr(p20)
     assert r.is_spr, r.reason
-    assert "l = 0" in r.reason
-    assert r.certificate.w == pytest.approx(np.sqrt(0.6), rel=1e-15)
-    _assert_certificate(p, r)
+    _assert_certificate(p20, r)
+
+
+def test_no_exception_on_extreme_finite_plants() -> None:
+    """Finite entries anywhere in 1e-308..1e308: a verdict, never an exception from inside
+    numpy/scipy (the balancing used to overflow)."""
+    rng = np.random.default_rng(1)
+    verdicts = set()
+    for _ in range(150):
+        n = int(rng.integers(1, 5))
+        A = rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-300, 300, (n, n))
+        b = rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n)
+        c = rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n)
+        d = float(rng.choice([0.0, 1.0, -1.0]) * 10.0 ** rng.uniform(-300, 300))
+        r = check_spr(Plant(A, b, c, d))
+        verdicts.add(r.verdict)
+        if r.is_spr:
+            _assert_certificate(Plant(A, b, c, d), r)
+    for A, b, c in [([[1e308]], [1e308], [1e308]), ([[-1e308]], [1e-308], [1e308]),
+                    ([[-5e-324]], [1.0], [1.0]), ([[-1.0, 1e308], [0.0, -1.0]], [1e308, 1.0],
+                                                   [1.0, 1e-308])]:
+        check_spr(Plant(A, b, c, 0.0))
+    assert verdicts >= {"not_spr", "undecidable"}
+
+
+def test_rtol_sets_the_undecidable_band() -> None:
+    """(s^2 + 2 zeta s + 1)/(s+1)^2 has mu ~ 2 sqrt(2 zeta): SPR at the default rtol for
+    zeta = 1e-9 (mu = 8.9e-5), undecidable with rtol = 1e-3, with the margin in the reason."""
+    p = Plant.from_tf([1.0, 2e-9, 1.0], [1.0, 2.0, 1.0])
+    r = check_spr(p)
+    assert r.is_spr and r.min_re_normalised == pytest.approx(8.94e-5, rel=1e-2)
+    strict = check_spr(p, rtol=1e-3)
+    assert strict.verdict == "undecidable" and not strict.is_spr
+    where = re.search(r"touches 0 at w = (\S+) rad/s", strict.reason)
+    assert where is not None and float(where.group(1)) == pytest.approx(1.0, abs=1e-3)
+    assert "max(0.001, " in strict.reason  # the tolerance it was judged with
