@@ -5,7 +5,8 @@
 
 One process, one thread, constant actions (no policy cost), each case timed for about
 ``--seconds`` after a warm-up; env-steps/s counts one step of one copy of the 10-agent env
-(for the gain learner's VecEnv: one physics step of one copy). Anchors: Gymnasium's
+(for the gain learner's VecEnv: one physics step of one copy); the scaling rows count
+agent-steps/s of one env as the number of agents grows. Anchors: Gymnasium's
 ``CartPoleVectorEnv`` (numpy, batched) and ``CartPoleEnv`` (scalar), and a minimal PettingZoo
 parallel env with 10 agents that does no physics at all (just dict packing).
 """
@@ -137,6 +138,20 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
             return n
 
         out.append(("bcast_env", f"core.step, N = {n}", _rate(core_step, seconds)))
+    # cost per agent-step and memory per agent as one env grows (paper's plant, y_r = m)
+    for m in (10, 1_000, 100_000):
+        pm = core.make_params(n_agents=m, reference=float(m), t_final=10.0)
+        st = [core.reset(pm, 1)]
+        um = np.ones((1, m))
+
+        def big_step(st=st, um=um, pm=pm, m=m):
+            st[0] = core.step(pm, st[0], um).state
+            return m
+
+        rate = _rate(big_step, seconds)  # agent-steps per second
+        per_agent = (st[0].obs.nbytes + pm.u_min.nbytes + pm.u_max.nbytes + um.nbytes) / m
+        out.append(("scaling", f"core.step, one env, m = {m:,}: agent-steps/s "
+                    f"({per_agent:.0f} B of state per agent)", rate))
     try:
         from baselines.gains.env import GainActionEnv
         from baselines.gains.vec_env import GainActionVecEnv
@@ -177,7 +192,10 @@ def table(rows: list[tuple[str, str, float]]) -> str:
     lines = ["| group | case | env-steps/s | vs CartPoleVectorEnv 4096 | vs dict-only PettingZoo |",
              "|---|---|---|---|---|"]
     for g, c, r in rows:
-        lines.append(f"| {g} | {c} | {r:,.0f} | {r / cart:.3g}x | {r / dict_only:.3g}x |")
+        if g == "scaling":  # agent-steps/s of one env: the ratios would compare other units
+            lines.append(f"| {g} | {c} | {r:,.0f} | - | - |")
+        else:
+            lines.append(f"| {g} | {c} | {r:,.0f} | {r / cart:.3g}x | {r / dict_only:.3g}x |")
     return "\n".join(lines) + "\n"
 
 
