@@ -64,13 +64,12 @@ class ScheduledGains(BroadcastPolicy):
     def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
         super().reset(n_envs, dt, seed)
         self.switch.dt = self.dt
-        ref = np.broadcast_to(self.structure.l_ref, (n_envs, self.n_agents)).copy()
-        self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off = ref, ref, ref
+        ref = np.broadcast_to(self.structure.l_ref, (n_envs, self.n_agents))
+        self.switch.set_gains(ref, ref, ref)
 
     def set_action(self, action: Any) -> None:
         """Set the gains from actions of shape (N, m, 3)."""
-        kl, kon, koff = self.structure.gains(action)
-        self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off = kl, kon, koff
+        self.switch.set_gains(*self.structure.gains(action))  # (N, m) each, (9) and (A.6)
 
     def own_state(self) -> np.ndarray:
         """What each agent observes of itself: its phase (N, m)."""
@@ -82,10 +81,10 @@ class ScheduledGains(BroadcastPolicy):
         return self.switch.k_lower, self.switch.k_upper_on, self.switch.k_upper_off
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
-        return self.switch._output(phi)
+        return self.switch.output(phi)
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        return self.switch._advance(phi, e)
+        return self.switch.advance(phi, e)
 
 
 class HeldInputs(BroadcastPolicy):

@@ -126,6 +126,14 @@ class BroadcastPolicy(ABC):
         u = self.act_array(e)[0].astype(np.float32)
         return {agent_name(i): u[i : i + 1] for i in range(self.n_agents)}
 
+    def output(self, phi: np.ndarray) -> np.ndarray:
+        """The inputs ``sigma(phi)`` (N, m) for phases ``phi`` (N, m): no state is changed."""
+        return self._output(phi)
+
+    def advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The phases after one step ``dt`` with errors ``e`` (N, m): no state is changed."""
+        return self._advance(phi, e)
+
     @abstractmethod
     def _output(self, phi: np.ndarray) -> np.ndarray:
         """Inputs from phases, shape (N, m)."""

@@ -56,23 +56,35 @@ class _PhaseSwitching(BroadcastPolicy):
     ) -> None:
         m = int(np.size(k_lower)) if n_agents is None else n_agents
         super().__init__(m, dt)
-        self.k_lower = per_agent("k_lower", k_lower, self.n_agents, positive=True)
-        self.k_upper_on = per_agent(
-            "k_upper_on", self.k_lower if k_upper_on is None else k_upper_on, self.n_agents,
-            positive=True,
-        )
-        self.k_upper_off = per_agent(
-            "k_upper_off", self.k_lower if k_upper_off is None else k_upper_off, self.n_agents,
-            positive=True,
-        )
-        for name, ku in (("k_upper_on", self.k_upper_on), ("k_upper_off", self.k_upper_off)):
-            if np.any(ku < self.k_lower):  # (9): 0 < k_lower <= k_upper
-                bad = np.flatnonzero(ku < self.k_lower).tolist()
+        self.set_gains(k_lower, k_upper_on, k_upper_off)
+        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
+        self.phi0 = per_agent("phi0", phi0, self.n_agents)
+
+    def set_gains(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None) -> None:
+        """Set the gains of (9): each a scalar, one per agent ``(m,)``, or one per copy and
+        agent ``(N, m)`` (per-copy gains, e.g. set by a learner every decision). Checked:
+        finite, ``> 0``, and ``k_lower <= k_upper_on, k_upper_off`` (eq. 9); ``None`` upper
+        gains default to ``k_lower``."""
+        m = self.n_agents
+
+        def gains(name: str, v: Any) -> np.ndarray:
+            arr = np.asarray(v, dtype=np.float64)
+            if arr.ndim == 2 and arr.shape[1] == m:
+                if not np.isfinite(arr).all() or (arr <= 0).any():
+                    raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()[:2]}...")
+                return arr
+            return per_agent(name, v, m, positive=True)
+
+        kl = gains("k_lower", k_lower)
+        kon = gains("k_upper_on", kl if k_upper_on is None else k_upper_on)
+        koff = gains("k_upper_off", kl if k_upper_off is None else k_upper_off)
+        for name, ku in (("k_upper_on", kon), ("k_upper_off", koff)):
+            if np.any(ku < kl):  # (9): 0 < k_lower <= k_upper
+                bad = np.flatnonzero(np.any(np.atleast_2d(ku < kl), axis=0)).tolist()
                 raise ValueError(
                     f"{name} must be >= k_lower for every agent (eq. 9), violated for agents {bad}"
                 )
-        self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
-        self.phi0 = per_agent("phi0", phi0, self.n_agents)
+        self.k_lower, self.k_upper_on, self.k_upper_off = kl, kon, koff
 
     @classmethod
     def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
