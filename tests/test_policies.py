@@ -211,3 +211,16 @@ def test_assc_warns_when_sigma_of_zero_is_not_zero():
         pol = ASSC.paper(u_min=[0.0] * 9 + [-1.0], dt=1e-3)
     pol.reset()
     assert pol.act_array(np.array([-50.0]))[0].tolist() == [0.0] * 9 + [-1.0]
+
+
+def test_per_copy_gains_through_set_gains():
+    """(N, m) gains act per copy; (9) is checked for every copy and agent."""
+    pol = ASC.paper(n_agents=2, dt=1e-3)
+    pol.reset(n_envs=2)
+    pol.set_gains([[1.0, 1.0], [10.0, 10.0]])
+    pol.act_array(np.array([1.0, 1.0]))
+    np.testing.assert_allclose(pol.phi, [[1e-3, 1e-3], [1e-2, 1e-2]], rtol=1e-12)
+    with pytest.raises(ValueError, match=r"k_upper_on must be >= k_lower.*agents \[1\]"):
+        pol.set_gains([[1.0, 2.0], [1.0, 2.0]], k_upper_on=[[1.0, 1.0], [1.0, 1.0]])
+    with pytest.raises(ValueError, match="k_lower must be finite and > 0"):
+        pol.set_gains([[1.0, -2.0], [1.0, 2.0]])
