@@ -28,10 +28,14 @@ Such a certificate exists iff the realisation satisfies
   eigenvalues of a Rosenbrock pencil (:func:`phi_zeros`), so evaluating at those frequencies,
   between them, at ``w = 0`` and on a cross-check grid decides the sign. It returns the
   normalised margin (below) and an a posteriori rounding bound for it.
-* :func:`build_certificate` -- ``(P, Q, l, w)`` for the normalised realisation (Riccati equation
-  for ``d > 0``, an exact reduction with ``l = 0`` for ``d = 0``);
+* :func:`build_certificate` -- ``(P, Q, l, w)`` for the normalised realisation: a Riccati
+  equation (``d > 0``; weights that follow the modes of a stiff ``A``), the exact reduction
+  with ``P b = c^T``, ``l = 0``, or the Riccati solution of ``G + delta`` (``d = 0``) as a
+  start, moved to the analytic centre of the LMI (damped Newton on
+  ``log det P + log det Q``), in real modal coordinates too when the plant is stiff;
 * :func:`to_given_coordinates` -- maps it back through the units and the balancing and verifies
-  eq. (2) by its residuals in the coordinates of the given plant.
+  eq. (2) by its residuals in the coordinates of the given plant (relative residuals <= 1e-9,
+  ``P``, ``Q`` positive definite, and ``Q`` larger than its own Lyapunov residual).
 
 Margins and tolerance
 ---------------------
@@ -54,14 +58,28 @@ extra solve per frequency); otherwise the plant is *undecidable* at this precisi
 reason says so with the margin. ``is_spr`` is True only for the verdict ``"spr"``, which also
 needs a certificate verified in the given coordinates.
 
-Envelope (measured against an exact rational oracle, ``tests/test_spr_oracle.py``): with the
-default ``rtol = 1e-9``, no non-SPR plant is ever reported SPR, and every SPR plant with
-``mu >= 1e-7`` and ``h >= 1e-12`` is reported SPR, for realisations of order 1-20 with poles
-spread over 1e-6..1e3 s time constants (stiffness ratio 1e9), any similarity transform of
-condition number up to 1e3 (also of non-minimal realisations with hidden stable modes),
-``Plant.from_tf`` companion realisations up to order 20 and input/output/time units over
-1e-100..1e100 (time 1e-6..1e6). Inside that envelope SPR plants with smaller margins are
-reported ``"undecidable"`` (never ``"not_spr"``) unless their computed margin is negative.
+Envelope (measured against an exact rational oracle in ``tests/test_spr_oracle.py``, with
+the default ``rtol = 1e-9``): no plant that is not SPR was reported SPR (~1,800 systems, plus
+6,000 random plants with entries over 1e-300..1e300). Every SPR plant with ``mu >= 1e-6`` and
+``h >= 1e-12`` was reported SPR when it is
+
+* of order 1-20 (``Plant.from_tf`` companion realisations up to order 20 included);
+* in any similarity transform of condition number up to 1e3, also of non-minimal realisations
+  with hidden stable modes;
+* in any units of input and output (factors 1e-100..1e100) and of time (1e-6..1e6 s);
+* stiff, with time constants over 1e-6..1e3 s (ratio 1e9) in modal coordinates or under a
+  similarity of condition up to 10, or with ratio 1e6 under condition 1e3.
+
+Plants with smaller margins are reported ``"undecidable"`` (or, when their computed margin is
+clearly negative, ``"not_spr"``). Near-touching plants (zeros of ``G`` within ``~mu^2`` of the
+imaginary axis) in non-normal coordinates: undecidable up to ``mu ~ 1e-4``, because ``G(jw)`` is
+``~1e-10`` of its own terms there. At the edges -- stiffness ratio times the squared condition
+number beyond ~1e11, a (nearly) double pole under a similarity, a hidden *observable* mode
+with ``d ~ 1e-7 |c| |b| / ||A||`` -- the frequency test still decides, but a certificate of
+eq. (2) verifiable in float64 in the given coordinates may not exist: the verdict is then
+``"undecidable"`` and the reason says that the frequency test passed (measured: 2 of 150
+non-minimal plants, 7 of 29 near-touching ones). ``check_spr`` takes 5-50 ms for orders up
+to 6 and ~0.1-0.2 s for order 20.
 """
 
 from __future__ import annotations
@@ -719,6 +737,65 @@ def phi_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarr
     return lam[np.isfinite(lam)]
 
 
+class _Response:
+    """:func:`frequency_response` of one realisation, with its norms and products precomputed
+    (the frequency test evaluates it at a few hundred points and in scalar minimisations)."""
+
+    def __init__(self, A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> None:
+        self.A, self.b, self.c, self.d = A, b, c, float(d)
+        self.n = A.shape[0]
+        with np.errstate(all="ignore"):
+            self.nA2 = float(np.linalg.norm(A, 2)) if np.all(np.isfinite(A)) else math.inf
+            self.nF = float(np.linalg.norm(A))
+            self.A2 = A @ A
+            self.cA = c @ A
+            self.nc = float(np.linalg.norm(c))
+        self.bc = b.astype(np.complex128)
+        self.cc = c.astype(np.complex128)
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = np.asarray(w, dtype=np.float64).reshape(-1)
+        n, d = self.n, self.d
+        re = np.full(w.shape, np.nan)
+        im = np.full(w.shape, np.nan)
+        err = np.full(w.shape, np.inf)
+        k = _ROUND_K * n * _EPS
+        I = np.eye(n)
+        with np.errstate(all="ignore"):
+            low = w <= 2.0 * self.nA2
+            if np.any(low):
+                wl = w[low]
+                M = 1j * wl[:, None, None] * I - self.A
+                try:
+                    x = np.linalg.solve(M, np.broadcast_to(self.bc, (wl.size, n))[..., None])
+                    y = np.linalg.solve(np.swapaxes(M, 1, 2),
+                                        np.broadcast_to(self.cc, (wl.size, n))[..., None])
+                    x, y = x[..., 0], y[..., 0]
+                except np.linalg.LinAlgError:
+                    x = y = np.full((wl.size, n), np.nan + 0j)
+                g = x @ self.cc + d
+                re[low], im[low] = g.real, g.imag
+                # componentwise first-order bound: a backward error |dM| <= eps |M| of the
+                # solve moves G by |y^T dM x| <= eps |y|^T |M| |x|; plus the dot product c x
+                aM = np.abs(M)
+                err[low] = k * (np.einsum("ki,kij,kj->k", np.abs(y), aM, np.abs(x))
+                                + np.abs(x) @ np.abs(self.c) + abs(d))
+            high = ~low
+            if np.any(high):
+                wh = w[high]
+                M = I + self.A2[None] / (wh**2)[:, None, None]
+                try:
+                    z = np.linalg.solve(M, np.broadcast_to(self.b, (wh.size, n))[..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    z = np.full((wh.size, n), np.nan)
+                re[high] = d - (z @ self.cA) / wh**2
+                im[high] = -(z @ self.c) / wh
+                # c A carries the rounding of the product, eps |c| ||A||, whatever its size
+                err[high] = k * (abs(d) + 4 * self.nc * self.nF * np.linalg.norm(z, axis=1)
+                                 / wh**2)
+        return re, im, err
+
+
 def frequency_response(
     A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -729,49 +806,10 @@ def frequency_response(
     a backward error ``eps ||jw I - A||`` of the solve). Above, the real form
     ``Re G = d - c A (I + A^2/w^2)^-1 b / w^2``, ``Im G = -c (I + A^2/w^2)^-1 b / w`` keeps the
     relative accuracy of the ``1/w^2`` roll-off (the matrix is within 1/4 of ``I``); its bound
-    is ``10 n eps (|d| + 2 |c A| |z| / w^2)``, ``z = (I + A^2/w^2)^-1 b``. Entries where a
-    solve fails are nan.
+    is ``10 n eps (|d| + 4 |c| ||A||_F |z| / w^2)``, ``z = (I + A^2/w^2)^-1 b`` (the product
+    ``c A`` is known to ``eps |c| ||A||`` only). Entries where a solve fails are nan.
     """
-    w = np.asarray(w, dtype=np.float64).reshape(-1)
-    n = A.shape[0]
-    re = np.full(w.shape, np.nan)
-    im = np.full(w.shape, np.nan)
-    err = np.full(w.shape, np.inf)
-    k = _ROUND_K * n * _EPS
-    with np.errstate(all="ignore"):
-        nA2 = float(np.linalg.norm(A, 2))
-        nF = float(np.linalg.norm(A))
-        low = w <= 2.0 * nA2
-        I = np.eye(n)
-        if np.any(low):
-            wl = w[low]
-            M = 1j * wl[:, None, None] * I - A
-            try:
-                x = np.linalg.solve(M, np.broadcast_to(b.astype(np.complex128), (wl.size, n))[..., None])[..., 0]
-                y = np.linalg.solve(np.swapaxes(M, 1, 2),
-                                    np.broadcast_to(c.astype(np.complex128), (wl.size, n))[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                x = np.full((wl.size, n), np.nan + 0j)
-                y = x
-            g = x @ c.astype(np.complex128) + d
-            re[low], im[low] = g.real, g.imag
-            err[low] = k * ((wl + nF) * np.linalg.norm(x, axis=1) * np.linalg.norm(y, axis=1)
-                            + abs(d))
-        high = ~low
-        if np.any(high):
-            wh = w[high]
-            A2 = A @ A
-            M = I + A2[None] / (wh**2)[:, None, None]
-            try:
-                z = np.linalg.solve(M, np.broadcast_to(b, (wh.size, n))[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                z = np.full((wh.size, n), np.nan)
-            cA = c @ A
-            re[high] = d - (z @ cA) / wh**2
-            im[high] = -(z @ c) / wh
-            err[high] = k * (abs(d) + 2 * float(np.linalg.norm(cA)) * np.linalg.norm(z, axis=1)
-                             / wh**2)
-    return re, im, err
+    return _Response(A, b, c, d)(w)
 
 
 @dataclass(frozen=True, eq=False)
@@ -851,7 +889,8 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     grid = np.geomspace(lo, hi, n_grid)
     extra = np.r_[pos[:1] / 2, 2 * top, 10 * top]
     w_eval = _distinct(np.r_[cand, mids, extra, grid])
-    re, im, err = frequency_response(A, b, c, d, w_eval)
+    resp = _Response(A, b, c, d)
+    re, im, err = resp(w_eval)
     mu, emu = _mu(re, im, err, w_eval, rho)
     bad = ~np.isfinite(mu)
     if np.any(bad):
@@ -861,7 +900,7 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
                              f"{_fmt(float(w_eval[bad][0]))} (normalised units)")
 
     def mu_at(x: float) -> tuple[float, float, float, float]:
-        r_, i_, e_ = frequency_response(A, b, c, d, np.array([x]))
+        r_, i_, e_ = resp(np.array([x]))
         m_, em_ = _mu(r_, i_, e_, np.array([x]), rho)
         return float(m_[0]), float(em_[0]), float(r_[0]), float(e_[0])
 
@@ -879,12 +918,12 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
             la, lb = math.log(a_), math.log(b_)
             f = lambda t: mu_at(math.exp(t))[0]
             res = scipy.optimize.minimize_scalar(f, bounds=(la, lb), method="bounded",
-                                                 options={"xatol": 1e-10 * max(1.0, abs(lb))})
+                                                 options={"xatol": 1e-8})
             x = math.exp(float(res.x))
         else:
             res = scipy.optimize.minimize_scalar(lambda t: mu_at(t)[0], bounds=(a_, b_),
                                                  method="bounded",
-                                                 options={"xatol": 1e-12 * b_})
+                                                 options={"xatol": 1e-8 * b_})
             x = float(res.x)
         m_, em_, r_, _ = mu_at(x)
         if math.isfinite(m_):
@@ -919,9 +958,9 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
             b_ = float(w_eval[min(k_ + 1, w_eval.size - 1)])
             if b_ > a_:
                 res = scipy.optimize.minimize_scalar(
-                    lambda t: float(frequency_response(A, b, c, d, np.array([t]))[0][0]),
+                    lambda t: float(resp(np.array([t]))[0][0]),
                     bounds=(a_, b_), method="bounded", options={"xatol": 1e-12 * b_})
-                r2 = float(frequency_response(A, b, c, d, np.array([float(res.x)]))[0][0])
+                r2 = float(resp(np.array([float(res.x)]))[0][0])
                 if r2 < rn:
                     wn, rn = float(res.x), r2
         return FrequencyTest("fail", mu_min, emu_min, wn, rn, axis_t, w_eval,
@@ -963,8 +1002,9 @@ def _kyp_riccati(
     with ``X = -P``, ``B = b``, ``S = c^T``, ``R = 2 d``, ``Qs = -eps M``. A solution exists while
     the Popov function ``2 Re G(jw) - eps x^* M x``, ``x = (jw I - A)^-1 b``, stays positive, so
     ``eps`` starts at half of the smallest ratio ``2 Re G / x^* M x`` over ``w_eval`` and
-    decreases; the weights ``M`` are those of :func:`_weights`. Any symmetric solution is
-    positive definite: ``A`` is Hurwitz and ``A^T P + P A = -eps M - l^T l < 0``.
+    decreases; the weights ``M`` are those of :func:`_weights`, tried in turn until one gives
+    Jacobi-scaled margins of ``P`` and ``Q`` of 1e-6 (else the best is returned). Any symmetric
+    solution is positive definite: ``A`` is Hurwitz and ``A^T P + P A = -eps M - l^T l < 0``.
     """
     n = A.shape[0]
     wf = math.sqrt(2.0 * d)
@@ -977,6 +1017,7 @@ def _kyp_riccati(
             g = x @ c.astype(np.complex128) + d
     except np.linalg.LinAlgError:
         return None
+    best: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray, float]] | None = None
     for L in _weights(A):
         with np.errstate(all="ignore"):
             rb = np.sum(np.abs(x @ L.T) ** 2, axis=1)  # x^* M x, M = L^T L
@@ -1008,10 +1049,15 @@ def _kyp_riccati(
             Q = eps * M
             r = _residuals(A, b, c, d, P, Q, l, wf)
             if _accept(r) or (loose and _feasible(A, b, c, d, P, r)):
-                return P, Q, l, wf
+                score = min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"])
+                if best is None or score > best[0]:
+                    best = (score, (P, Q, l, wf))
+                break
             if r["Q_margin"] < 0 and r["lyapunov"] <= _CERT_RTOL and k > 0:
                 break  # eps already below the rounding of the Lyapunov equation
-    return None
+        if best is not None and best[0] >= _CENTRE_BELOW:
+            break  # good enough: the next weights are fallbacks
+    return None if best is None else best[1]
 
 
 def _weights(A: np.ndarray) -> list[np.ndarray]:
@@ -1023,8 +1069,8 @@ def _weights(A: np.ndarray) -> list[np.ndarray]:
 
     1. the modal weight ``M = Re(V^-H diag(-Re lambda_i) V^-1)`` (``A = V diag(lambda) V^-1``):
        ``x^* M x = sum |Re lambda_i| |(V^-1 b)_i|^2 / |jw - lambda_i|^2`` follows ``Re G`` mode
-       by mode, so the cap does not depend on the stiffness (skipped if ``V`` is singular to
-       working precision, e.g. for a Jordan block);
+       by mode, so the cap does not depend on the stiffness (skipped if ``V`` has a condition
+       number above 1e6, e.g. near a Jordan block);
     2. ``M = X^-1`` with ``A^T X + X A = -I`` (the same for a normal ``A``);
     3. ``M = I``.
     """
@@ -1034,7 +1080,7 @@ def _weights(A: np.ndarray) -> list[np.ndarray]:
         try:
             lam, V = scipy.linalg.eig(A)
             Vi = np.linalg.inv(V)
-            if np.linalg.cond(V) < 1e10 and np.all(np.isfinite(Vi)) and np.all(lam.real < 0):
+            if np.linalg.cond(V) < 1e6 and np.all(np.isfinite(Vi)) and np.all(lam.real < 0):
                 L = np.sqrt(-lam.real)[:, None] * Vi  # M = L^H L (real up to rounding)
                 M = np.real(L.conj().T @ L)
                 C = _chol(0.5 * (M + M.T))

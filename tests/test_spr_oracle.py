@@ -377,9 +377,10 @@ def _assert_certificate(plant: Plant, cert: SPRCertificate | None) -> None:
     assert r["P_min_eig_scaled"] > 0 and r["Q_min_eig_scaled"] > 0, r
 
 
-def judge(plants: list[Plant], label: str, allow_fn_outside_band: int = 0) -> Tally:
+def judge(plants: list[Plant], label: str, allow_fn_outside_band: int = 0,
+          mu_band: float = MU_BAND) -> Tally:
     """Compare check_spr with the oracle on ``plants``: no false positive; a false negative only
-    with an exact margin ``mu <= MU_BAND`` or ``h <= H_BAND`` (or up to
+    with an exact margin ``mu <= mu_band`` or ``h <= H_BAND`` (or up to
     ``allow_fn_outside_band`` others, for a family at the edge of the stated envelope, then
     with the verdict ``"undecidable"``)."""
     t = Tally()
@@ -400,10 +401,10 @@ def judge(plants: list[Plant], label: str, allow_fn_outside_band: int = 0) -> Ta
         if o.is_spr and not r.is_spr:
             t.false_neg += 1
             mu = oracle_margin(p)
-            if mu > MU_BAND and oracle_hurwitz_margin(p) > H_BAND:
+            if mu > mu_band and oracle_hurwitz_margin(p) > H_BAND:
                 outside.append((i, mu, r.verdict, r.reason))
     assert len(outside) <= allow_fn_outside_band, (
-        f"{label}: false negatives with exact margin mu > {MU_BAND}: "
+        f"{label}: false negatives with exact margin mu > {mu_band}: "
         + "; ".join(f"[{i}] mu = {mu:.3g}, {v}: {why[:160]}" for i, mu, v, why in outside)
     )
     for i, mu, v, why in outside:
@@ -524,6 +525,30 @@ def test_near_the_boundary(delta: float) -> None:
             continue
         plants.append(Plant(p0.A, p0.b, p0.c, -float(re.min()) * (1 + delta)))
     judge(plants, f"boundary delta {delta:g}")
+
+
+def touch_plant(rng: np.random.Generator, zeta: float) -> Plant:
+    """``(s^2 + 2 zeta w0 s + w0^2)/(s + w0)^2``: zeros ``zeta w0`` from the imaginary axis,
+    ``Re G(j w0) = zeta``, ``mu ~ 2 sqrt(2 zeta)``; SPR for ``zeta > 0`` (up to the rounding of
+    the stored coefficients, which the oracle sees)."""
+    w0 = 10 ** rng.uniform(-3, 3)
+    return Plant.from_tf([1.0, 2 * zeta * w0, w0 * w0], [1.0, 2 * w0, w0 * w0])
+
+
+def test_near_touch_family() -> None:
+    """Zeros ``zeta w0`` from the imaginary axis, ``zeta`` over 1e-16..1e-2 (mu ~ 3e-8..0.3),
+    in companion form and under a similarity of condition 10. At the touching frequency
+    ``|G(jw)|`` is ``~zeta`` of its terms ``|c (jwI - A)^-1 b|``, so the rounding bound of the
+    computed margin there is ``~1e-15 / zeta`` (non-normal coordinates: ``/ zeta^2``): the
+    undecidable band reaches ``mu ~ 1e-4`` here (measured: largest undecided SPR margin 2e-5),
+    and below it check_spr answers "undecidable", never "not_spr"."""
+    rng = np.random.default_rng(43)
+    plants = []
+    for i in range(30):
+        p = touch_plant(rng, 10 ** rng.uniform(-16, -2))
+        plants.append(similar(rng, p, 10.0) if i % 2 else p)
+    t = judge(plants, "near touch", mu_band=1e-4)
+    assert t.oracle_spr >= 20
 
 
 def test_margin_agrees_with_the_oracle() -> None:
