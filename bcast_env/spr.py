@@ -72,14 +72,14 @@ the default ``rtol = 1e-9``): no plant that is not SPR was reported SPR (~1,800 
 
 Plants with smaller margins are reported ``"undecidable"`` (or, when their computed margin is
 clearly negative, ``"not_spr"``). Near-touching plants (zeros of ``G`` within ``~mu^2`` of the
-imaginary axis) in non-normal coordinates: undecidable up to ``mu ~ 1e-4``, because ``G(jw)`` is
-``~1e-10`` of its own terms there. At the edges -- stiffness ratio times the squared condition
+imaginary axis) in non-normal coordinates: undecidable up to ``mu ~ 1e-4`` (measured up to
+``mu = 2.3e-5``), because ``G(jw)`` is only ``~1e-10`` of its own terms there. At the edges -- stiffness ratio times the squared condition
 number beyond ~1e11, a (nearly) double pole under a similarity, a hidden *observable* mode
 with ``d ~ 1e-7 |c| |b| / ||A||`` -- the frequency test still decides, but a certificate of
 eq. (2) verifiable in float64 in the given coordinates may not exist: the verdict is then
 ``"undecidable"`` and the reason says that the frequency test passed (measured: 2 of 150
-non-minimal plants, 7 of 29 near-touching ones). ``check_spr`` takes 5-50 ms for orders up
-to 6 and ~0.1-0.2 s for order 20.
+non-minimal plants, 1 of 118 near-touching ones with a double pole). ``check_spr`` takes
+5-50 ms for orders up to 6 and ~0.1-0.2 s for order 20.
 """
 
 from __future__ import annotations
@@ -272,13 +272,18 @@ def _residuals(
             # Jacobi scaling: X > 0 iff S X S > 0, S = diag(X)^-1/2
             sq = 1.0 / np.sqrt(dg)
             S2 = np.outer(sq, sq)
-            ev = float(np.linalg.eigvalsh(Xs * S2)[0])
+            XS = Xs * S2
+            if not np.all(np.isfinite(XS)):
+                continue
+            ev = float(np.linalg.eigvalsh(XS)[0])
             out[f"{name}_min_eig_scaled"] = ev
             if name == "P":
                 out["P_margin"] = ev - _ROUND_K * X.shape[0] * _EPS
             else:
                 # the Lyapunov equation holds exactly with Q + R, R the computed residual
-                out["Q_margin"] = ev - float(np.linalg.norm(lyap * S2, 2))
+                RS = lyap * S2
+                if np.all(np.isfinite(RS)):
+                    out["Q_margin"] = ev - float(np.linalg.norm(RS, 2))
     return out
 
 
@@ -546,9 +551,12 @@ def _lyapunov_certifies(A: np.ndarray) -> bool:
             if not np.all(dg > 0):
                 return False
             sq = 1.0 / np.sqrt(dg)
-            if np.linalg.eigvalsh(X * np.outer(sq, sq))[0] <= 100 * n * _EPS:
+            XS = X * np.outer(sq, sq)
+            if not np.all(np.isfinite(XS)) or np.linalg.eigvalsh(XS)[0] <= 100 * n * _EPS:
                 return False
             R = A.T @ X + X @ A + np.eye(n)
+            if not np.all(np.isfinite(R)):
+                return False
             rounding = 2 * n * _EPS * float(np.linalg.norm(A)) * float(np.linalg.norm(X))
             return bool(np.linalg.norm(R, 2) <= 0.5 and rounding <= 0.25)
     except _NUMERIC_ERRORS:
@@ -1090,7 +1098,9 @@ def _weights(A: np.ndarray) -> list[np.ndarray]:
             pass
         try:
             X = _lyap(A)
-            C = np.linalg.cholesky(0.5 * (X + X.T))
+            C = _chol(0.5 * (X + X.T))
+            if C is None:
+                raise np.linalg.LinAlgError("Lyapunov solution not positive definite")
             L = np.linalg.inv(C)
             L = L / float(np.linalg.norm(L, 2))
             if np.all(np.isfinite(L)):
@@ -1202,6 +1212,8 @@ def _kyp_q(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray)
 
 
 def _chol(X: np.ndarray) -> np.ndarray | None:
+    if not np.all(np.isfinite(X)):
+        return None
     try:
         L = np.linalg.cholesky(X)
     except np.linalg.LinAlgError:
@@ -1216,7 +1228,8 @@ def _scaled_min_eig(X: np.ndarray) -> float:
     if not (np.all(np.isfinite(X)) and np.all(dg > 0)):
         return -math.inf
     sq = 1.0 / np.sqrt(dg)
-    return float(np.linalg.eigvalsh(0.5 * (X + X.T) * np.outer(sq, sq))[0])
+    XS = 0.5 * (X + X.T) * np.outer(sq, sq)
+    return float(np.linalg.eigvalsh(XS)[0]) if np.all(np.isfinite(XS)) else -math.inf
 
 
 def _score(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray) -> float:

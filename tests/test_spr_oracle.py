@@ -597,3 +597,32 @@ def test_sweep_stiff_and_high_order() -> None:
           + [similar(rng, stiff_plant(rng, 1e6), 1e3) for _ in range(50)],
           "slow: stiff", allow_fn_outside_band=5)
     judge([tf_plant(rng, 20, spr=bool(k % 4)) for k in range(30)], "slow: from_tf order 20")
+
+
+@pytest.mark.slow
+def test_sweep_near_touch_and_extreme_entries() -> None:
+    rng = np.random.default_rng(161803)
+    plants = []
+    for i in range(120):
+        p = touch_plant(rng, 10 ** rng.uniform(-16, -2))
+        plants.append(similar(rng, p, 10.0) if i % 2 else p)
+    # at the edge: the double pole (s + w0)^2 under a similarity makes the certificate
+    # unverifiable in float64 for some (measured: 1 of 120, mu = 0.047, "undecidable")
+    judge(plants, "slow: near touch", mu_band=1e-4, allow_fn_outside_band=3)
+    # entries anywhere in 1e-300..1e300: never an exception, never a false SPR
+    n_spr = 0
+    for _ in range(1500):
+        n = int(rng.integers(1, 6))
+        A = rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-300, 300, (n, n))
+        if rng.random() < 0.3:
+            A = np.triu(A) - np.diag(np.abs(np.diag(A)))  # triangular, stable: often SPR
+        b = rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n)
+        c = rng.standard_normal(n) * 10.0 ** rng.uniform(-300, 300, n)
+        d = float(rng.choice([0.0, 1.0, -1.0]) * 10.0 ** rng.uniform(-300, 300))
+        p = Plant(A, b, c, d)
+        r = check_spr(p)
+        if r.is_spr:
+            n_spr += 1
+            assert oracle(p).is_spr, f"FALSE POSITIVE on {p!r}: {r.reason}"
+            _assert_certificate(p, r.certificate)
+    print(f"\nslow: extreme entries: 1500 plants, {n_spr} SPR, all confirmed by the oracle")
