@@ -28,13 +28,32 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from bcast_env import core
 from bcast_env.validation import check_count
 
-__all__ = ["BroadcastSB3VecEnv", "vec_env", "MAX_SLOTS"]
+__all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
 
 #: Largest number of slots (copies x agents) one vector env may allocate.
 MAX_SLOTS = 1_000_000
 
 
-class BroadcastSB3VecEnv(VecEnv):
+class InProcessVecEnv(VecEnv):
+    """An SB3 ``VecEnv`` whose slots all live in this process, in one object: attribute and
+    method calls go to that object (one answer per requested slot)."""
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
+                   **method_kwargs: Any) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs)
+                for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+class BroadcastSB3VecEnv(InProcessVecEnv):
     """``n_copies`` copies of the env (keywords as :class:`~bcast_env.BroadcastTrackingEnv`),
     each agent one SB3 slot."""
 
@@ -132,20 +151,6 @@ class BroadcastSB3VecEnv(VecEnv):
 
     def close(self) -> None:
         self._state = None
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
-                   **method_kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs)
-                for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
 
 def vec_env(num_envs: int = 1, **config: Any) -> BroadcastSB3VecEnv:

@@ -37,10 +37,26 @@ from bcast_env.validation import check_count
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
 from baselines.gains.structure import GainStructure
 
-__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS"]
+__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args"]
 
 #: Scenarios a training episode is drawn from by default (evaluation holds out the others).
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
+
+
+def check_gain_args(scenarios: Sequence[str], action: str, switching: str,
+                    weights: dict[str, float]) -> None:
+    """The boundary checks shared by the gain-action envs (PettingZoo and SB3 VecEnv)."""
+    unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
+    if not scenarios or unknown:
+        raise ValueError(f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
+                         f"got unknown {unknown or list(scenarios)}")
+    if action not in ("gains", "inputs"):
+        raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
+    if switching not in ("asc", "assc"):
+        raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
+    for name, w in weights.items():
+        if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
+            raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
 
 
 class GainActionEnv(ParallelEnv):
@@ -85,19 +101,13 @@ class GainActionEnv(ParallelEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
     ) -> None:
-        unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
-        if not scenarios or unknown:
-            raise ValueError(f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
-                             f"got unknown {unknown or list(scenarios)}")
+        check_gain_args(scenarios, action, switching, {
+            "w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale})
         self.scenarios = tuple(scenarios)
         self.render_mode = None
         self.env_overrides = dict(env_overrides or {})
         self.decision_period = check_count("decision_period", decision_period)
         self.switching = switching
-        for name, w in (("w_track", w_track), ("w_cost", w_cost), ("w_switch", w_switch),
-                        ("e_scale", e_scale)):
-            if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
-                raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
         self.w_track, self.w_cost, self.w_switch = float(w_track), float(w_cost), float(w_switch)
         self.e_scale = float(e_scale)
         self.np_random, _ = gymnasium.utils.seeding.np_random(None)

@@ -37,14 +37,15 @@ from typing import Any, Sequence
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
+from baselines.gains.env import check_gain_args
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
+from bcast_env.sb3 import InProcessVecEnv
 from bcast_env.validation import check_count
 
 __all__ = ["GainActionVecEnv", "MAX_SLOTS"]
@@ -79,7 +80,7 @@ class _Group:
         self.controller.reset(n_envs=self.n, dt=self.params.dt)
 
 
-class GainActionVecEnv(VecEnv):
+class GainActionVecEnv(InProcessVecEnv):
     """See the module docstring; keywords as :class:`~baselines.gains.env.GainActionEnv`,
     plus ``n_copies`` (copies of each scenario)."""
 
@@ -99,18 +100,8 @@ class GainActionVecEnv(VecEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
     ) -> None:
-        unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
-        if not scenarios or unknown:
-            raise ValueError(f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
-                             f"got unknown {unknown or list(scenarios)}")
-        if action not in ("gains", "inputs"):
-            raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
-        if switching not in ("asc", "assc"):
-            raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
-        for name, w in (("w_track", w_track), ("w_cost", w_cost), ("w_switch", w_switch),
-                        ("e_scale", e_scale)):
-            if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
-                raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
+        check_gain_args(scenarios, action, switching, {
+            "w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale})
         self.n_copies = check_count("n_copies", n_copies)
         if sampling not in ("episode", "fixed"):
             raise ValueError(f"sampling must be 'episode' or 'fixed', got {sampling!r}")
@@ -295,17 +286,3 @@ class GainActionVecEnv(VecEnv):
     def close(self) -> None:
         for g in self.groups:
             g.state = None
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
-                   **method_kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs)
-                for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
