@@ -32,6 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+import warnings
+
 import numpy as np
 
 from bcast_env.assumptions import check_all
@@ -57,6 +59,8 @@ __all__ = [
     "step",
     "observe",
     "reward",
+    "clip_actions",
+    "ActionBoundsWarning",
     "FLOAT32_MAX",
 ]
 
@@ -65,6 +69,10 @@ PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
 
 #: Largest magnitude an observation can have and still be a finite float32.
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+class ActionBoundsWarning(UserWarning):
+    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds."""
 
 
 def _affine(x: np.ndarray, M: np.ndarray) -> np.ndarray:
@@ -237,6 +245,25 @@ def make_params(
         channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)), x0=x0_arr,
         check_assumptions=strict,
     )
+
+
+def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False,
+                 stacklevel: int = 3) -> np.ndarray:
+    """Finite commanded inputs ``u`` (N, m) clipped to ``[u_min, u_max]``; values beyond the
+    bounds by more than ``params.bound_tol`` warn with :class:`ActionBoundsWarning` (naming
+    the first one, with its copy when ``per_copy``)."""
+    tol = params.bound_tol
+    lo, hi = params.u_min - tol, params.u_max + tol
+    if not ((u >= lo).all() and (u <= hi).all()):
+        out = (u < lo) | (u > hi)
+        i, j = np.argwhere(out)[0]
+        where = f"copy {i}, agent_{j}" if per_copy else f"agent_{j}"
+        unit = "input(s)" if per_copy else "agent(s)"
+        warnings.warn(
+            f"actions outside [u_min, u_max] clipped for {int(out.sum())} {unit}, e.g. {where}: "
+            f"{u[i, j]:.6g} not in [{params.u_min[j]:.6g}, {params.u_max[j]:.6g}]",
+            ActionBoundsWarning, stacklevel=stacklevel + 1)
+    return np.clip(u, params.u_min, params.u_max)
 
 
 def reward(e: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from bcast_env.validation import check_count
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
 from baselines.gains.structure import GainStructure
 
-__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args"]
+__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args", "decision_reward"]
 
 #: Scenarios a training episode is drawn from by default (evaluation holds out the others).
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
@@ -57,6 +57,14 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str,
     for name, w in weights.items():
         if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
             raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
+
+
+def decision_reward(mean_abs_e: Any, mean_cost: Any, switches: Any, n_agents: int,
+                    w_track: float, w_cost: float, w_switch: float, e_scale: float,
+                    cost_scale: float) -> Any:
+    """The shared reward of one decision period (module docstring), for one copy or an array."""
+    return -(w_track * mean_abs_e / e_scale + w_cost * mean_cost / cost_scale
+             + w_switch * switches / n_agents)
 
 
 class GainActionEnv(ParallelEnv):
@@ -203,9 +211,8 @@ class GainActionEnv(ParallelEnv):
             if done:
                 break
         mean_abs_e, mean_cost = abs_e / n, cost / n
-        reward = -(self.w_track * mean_abs_e / self.e_scale
-                   + self.w_cost * mean_cost / self.cost_scale
-                   + self.w_switch * switches / base.n_agents)
+        reward = decision_reward(mean_abs_e, mean_cost, switches, base.n_agents, self.w_track,
+                                 self.w_cost, self.w_switch, self.e_scale, self.cost_scale)
         obs = self._observations()
         info = {"mean_abs_error": mean_abs_e, "mean_cost": mean_cost, "starts_stops": switches,
                 "t": base.t}

@@ -40,7 +40,7 @@ import numpy as np
 
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
-from baselines.gains.env import check_gain_args
+from baselines.gains.env import check_gain_args, decision_reward
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
@@ -274,9 +274,8 @@ class GainActionVecEnv(InProcessVecEnv):
             if done:
                 break
         mean_abs_e, mean_cost = abs_e / steps, cost / steps
-        reward = -(self.w_track * mean_abs_e / self.e_scale
-                   + self.w_cost * mean_cost / self.cost_scale
-                   + self.w_switch * switches / self.n_agents)
+        reward = decision_reward(mean_abs_e, mean_cost, switches, self.n_agents, self.w_track,
+                                 self.w_cost, self.w_switch, self.e_scale, self.cost_scale)
         t = g.state.k * p.dt
         infos = [{"mean_abs_error": float(mean_abs_e[c]), "mean_cost": float(mean_cost[c]),
                   "starts_stops": int(switches[c]), "t": t, "scenario": g.name,

@@ -31,7 +31,6 @@ See :class:`BroadcastTrackingEnv` for the full specification.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import gymnasium
@@ -41,7 +40,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from bcast_env import core
-from bcast_env.core import PAPER_REFERENCE, EnvParams, EnvState, make_params
+from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.validation import check_nonnegative
@@ -54,10 +53,6 @@ __all__ = [
     "raw_env",
     "PAPER_REFERENCE",
 ]
-
-
-class ActionBoundsWarning(UserWarning):
-    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds."""
 
 
 class BroadcastTrackingEnv(ParallelEnv):
@@ -205,8 +200,6 @@ class BroadcastTrackingEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents)
         }
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
-        self._bound_tol = p.bound_tol
-        self._lo_tol, self._hi_tol = self.u_min - self._bound_tol, self.u_max + self._bound_tol
         self._started = False
         self._renderer = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
@@ -282,10 +275,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         return u_applied, reward, done
 
     def _advance(self, u: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        before = (self.t, self.y, self.y_ref)
+        before = None if self._history is None else (self.t, self.y, self.y_ref)
         res = core.step(self.params, self._state, u[None], [self.np_random])
         self._state = res.state
-        if self._history is not None:
+        if before is not None:
             self._history.append((*before, res.u_applied[0].copy()))
         return res.u_applied[0], float(res.reward[0]), res.done
 
@@ -333,19 +326,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         return self._clip(u)
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
-        if (u >= self._lo_tol).all() and (u <= self._hi_tol).all():
-            return np.clip(u, self.u_min, self.u_max)
-        out = (u < self._lo_tol) | (u > self._hi_tol)
-        if np.any(out):
-            idx = np.flatnonzero(out)
-            warnings.warn(
-                f"actions outside [u_min, u_max] clipped for {len(idx)} agent(s), e.g. "
-                f"{self.possible_agents[idx[0]]}: {u[idx[0]]:.6g} not in "
-                f"[{self.u_min[idx[0]]:.6g}, {self.u_max[idx[0]]:.6g}]",
-                ActionBoundsWarning,
-                stacklevel=3,
-            )
-        return np.clip(u, self.u_min, self.u_max)
+        return core.clip_actions(self.params, u[None], stacklevel=4)[0]
 
     def _infos(self, u: np.ndarray, u_applied: np.ndarray,
                done: bool | None) -> dict[str, dict]:

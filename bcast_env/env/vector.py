@@ -30,7 +30,6 @@ env.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, Sequence
 
 import gymnasium
@@ -41,7 +40,6 @@ from gymnasium.vector.utils import batch_space
 
 from bcast_env import core
 from bcast_env.core import EnvParams, EnvState
-from bcast_env.env.tracking import ActionBoundsWarning
 from bcast_env.validation import check_count
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
@@ -132,15 +130,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         if not np.all(np.isfinite(u)):
             raise ValueError("actions must be finite; got NaN/inf in copies "
                              f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}")
-        tol = p.bound_tol
-        out = (u < p.u_min - tol) | (u > p.u_max + tol)
-        if np.any(out):
-            i, j = np.argwhere(out)[0]
-            warnings.warn(
-                f"actions outside [u_min, u_max] clipped for {int(out.sum())} input(s), e.g. "
-                f"copy {i}, agent_{j}: {u[i, j]:.6g} not in [{p.u_min[j]:.6g}, "
-                f"{p.u_max[j]:.6g}]", ActionBoundsWarning, stacklevel=3)
-        return np.clip(u, p.u_min, p.u_max)
+        return core.clip_actions(p, u, per_copy=True, stacklevel=4)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
