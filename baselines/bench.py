@@ -84,8 +84,10 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
     lines = []
     if runs:
         lines += [
-            ("| scenario | policy | m | IAE | max abs e | overshoot % | settling s | ripple |"
-             " recovery s | on / mod / off | cost | gap static | gap duty |"),
+            (
+                "| scenario | policy | m | IAE | max abs e | overshoot % | settling s | ripple |"
+                " recovery s | on / mod / off | cost | gap static | gap duty |"
+            ),
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in runs:
@@ -104,16 +106,24 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
                 f"{len(roles['off'])} | {last['running_cost']:.2f} | {gap} | "
                 f"{_pct(last['time_sharing_gap'])} |"
             )
-        lines += ["", ("Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
-                       " settling (2 %), ripple (peak to peak over the last quarter), roles and"
-                       " running cost (cost/s) of the last segment; recovery = the slowest over the"
-                       " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="
-                       " cost above the cheapest static split (MILP; * = time limit hit, best split"
-                       " found), gap duty = above the cheapest time-sharing schedule (LP"
-                       " relaxation)."), ""]
+        lines += [
+            "",
+            (
+                "Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
+                " settling (2 %), ripple (peak to peak over the last quarter), roles and"
+                " running cost (cost/s) of the last segment; recovery = the slowest over the"
+                " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="
+                " cost above the cheapest static split (MILP; * = time limit hit, best split"
+                " found), gap duty = above the cheapest time-sharing schedule (LP"
+                " relaxation)."
+            ),
+            "",
+        ]
         small = [r for r in runs if r["n_agents"] <= 10]
-        lines += [("| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) |"
-                   " oracle active |"), "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            ("| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) | oracle active |"),
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in small:
             for s in r["metrics"]["segments"]:
                 ro = s["roles"]
@@ -126,8 +136,10 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
     if study:
         dts = sorted({r["dt"] for r in study}, reverse=True)
         pols = sorted({r["policy"] for r in study})
-        lines += ["| dt [s] | " + " | ".join(f"{p} ripple" for p in pols) + " |",
-                  "|---" * (len(pols) + 1) + "|"]
+        lines += [
+            "| dt [s] | " + " | ".join(f"{p} ripple" for p in pols) + " |",
+            "|---" * (len(pols) + 1) + "|",
+        ]
         for dt in dts:
             cells = []
             for p in pols:
@@ -146,8 +158,7 @@ def _task_study(policy: str, seed: int) -> list[dict[str, Any]]:
     return suite.step_size_study(policy, seed)
 
 
-def suite_tasks(scenarios: Sequence[str], policies: Sequence[str],
-                seed: int = 0) -> list[tuple[Any, tuple]]:
+def suite_tasks(scenarios: Sequence[str], policies: Sequence[str], seed: int = 0) -> list[tuple[Any, tuple]]:
     """The ``(function, args)`` tasks of the chosen pairs: one per (scenario, policy), one per
     policy of the step-size study (if it is among ``scenarios``)."""
     tasks: list[tuple[Any, tuple]] = []
@@ -289,25 +300,30 @@ def write_figures(records: Sequence[dict[str, Any]], out: str) -> list[str]:
         key = (r["scenario"], r["policy"])
         if key in suite.PAPER_FIGURES and "trajectory" in r:
             name, title = suite.PAPER_FIGURES[key]
-            fig = plot_paper_figure(r["trajectory"], title=title,
-                                    show_phase=not r["policy"].startswith("integral"))
+            fig = plot_paper_figure(
+                r["trajectory"], title=title, show_phase=not r["policy"].startswith("integral")
+            )
             written.append(save_figure(fig, os.path.join(out, name)))
     runs = [r for r in records if r["scenario"] != suite.STEP_SIZE_STUDY]
-    role_scen = [s for s in ("long_condition_1", "long_condition_2", "multiple_faults")
-                 if any(r["scenario"] == s for r in runs)]
+    role_scen = [
+        s
+        for s in ("long_condition_1", "long_condition_2", "multiple_faults")
+        if any(r["scenario"] == s for r in runs)
+    ]
     if role_scen:
-        written.append(save_figure(figures.plot_roles(runs, role_scen),
-                                   os.path.join(out, "roles.png")))
+        written.append(save_figure(figures.plot_roles(runs, role_scen), os.path.join(out, "roles.png")))
     many = [s for s in ("many_agents_100", "many_agents_1000") if any(r["scenario"] == s for r in runs)]
     if many:
-        written.append(save_figure(figures.plot_many_agents(runs, many),
-                                   os.path.join(out, "many_agents.png")))
+        written.append(
+            save_figure(figures.plot_many_agents(runs, many), os.path.join(out, "many_agents.png"))
+        )
     if runs:
         written.append(save_figure(figures.plot_oracle_gap(runs), os.path.join(out, "oracle_gap.png")))
     study = [r for r in records if r["scenario"] == suite.STEP_SIZE_STUDY]
     if study:
-        written.append(save_figure(figures.plot_step_size_study(study),
-                                   os.path.join(out, "step_size_study.png")))
+        written.append(
+            save_figure(figures.plot_step_size_study(study), os.path.join(out, "step_size_study.png"))
+        )
     return written
 
 
@@ -358,8 +374,10 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     try:
         _probe_writable(probe)
     except OSError as exc:
-        p.error(f"--out {out!r} is not writable (cannot create a file in {probe!r}: "
-                f"{exc.strerror or exc}); give a writable directory")
+        p.error(
+            f"--out {out!r} is not writable (cannot create a file in {probe!r}: "
+            f"{exc.strerror or exc}); give a writable directory"
+        )
     for name in (*RESULT_FILES, *figure_names()):
         path = os.path.join(out, name)
         if os.path.isdir(path):
@@ -389,8 +407,9 @@ def _check_models(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
     for run in runs:
         if not os.path.isdir(run):
             p.error(f"--model {run!r} is not a directory; give a bcast-train run directory")
-        missing = [n for n in (models.CONFIG_NAME, models.MODEL_NAME)
-                   if not os.path.isfile(os.path.join(run, n))]
+        missing = [
+            n for n in (models.CONFIG_NAME, models.MODEL_NAME) if not os.path.isfile(os.path.join(run, n))
+        ]
         if missing:
             p.error(f"--model {run!r} is not a bcast-train run (no {' or '.join(missing)})")
         try:
@@ -440,44 +459,69 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
     except KeyboardInterrupt:
-        print("bcast-bench: interrupted; no results written, the output folder is as it was",
-              file=sys.stderr)
+        print("bcast-bench: interrupted; no results written, the output folder is as it was", file=sys.stderr)
         return 130
 
 
 def _main(argv: Sequence[str] | None) -> int:
     all_scen = list(suite.SCENARIOS) + [suite.STEP_SIZE_STUDY]
     parser = argparse.ArgumentParser(
-        prog="bcast-bench", description="Scripted-policy benchmark of the broadcast tracking env",
+        prog="bcast-bench",
+        description="Scripted-policy benchmark of the broadcast tracking env",
         epilog="Every argument and --out are checked before any run. The results are written "
-               "to temporary files in --out and moved into place once the whole suite has "
-               "finished; an interrupted run (Ctrl-C) exits with code 130 and leaves --out as "
-               "it was.")
+        "to temporary files in --out and moved into place once the whole suite has "
+        "finished; an interrupted run (Ctrl-C) exits with code 130 and leaves --out as "
+        "it was.",
+    )
     parser.add_argument("--out", default="bench-out", help="output folder (default bench-out/)")
     parser.add_argument("--list", action="store_true", help="list scenarios and policies, exit")
-    parser.add_argument("--scenario", action="append", metavar="NAME", choices=all_scen,
-                        help="run only this scenario (repeatable; default: all; see --list)")
-    parser.add_argument("--policy", action="append", metavar="NAME", choices=list(suite.POLICIES),
-                        help="run only this policy (repeatable; default: all; see --list)")
-    parser.add_argument("--seed", type=_integer(0, MAX_SEED), default=0,
-                        help="seed of every random component: env noise, stochastic policy "
-                             f"(an integer in [0, {MAX_SEED}])")
-    parser.add_argument("--model", action="append", metavar="RUN_DIR",
-                        help="also run a policy trained by bcast-train (repeatable)")
-    parser.add_argument("--jobs", type=_integer(1, MAX_JOBS), default=min(2, os.cpu_count() or 1),
-                        help="worker processes (default: 2 or the number of CPUs if fewer; at "
-                             f"most {MAX_JOBS}); the pool is capped at min(JOBS, number of "
-                             "tasks, os.cpu_count()), and 1 runs the tasks in this process")
-    parser.add_argument("--no-figures", action="store_true",
-                        help="skip the PNG figures (and remove those of a previous run)")
+    parser.add_argument(
+        "--scenario",
+        action="append",
+        metavar="NAME",
+        choices=all_scen,
+        help="run only this scenario (repeatable; default: all; see --list)",
+    )
+    parser.add_argument(
+        "--policy",
+        action="append",
+        metavar="NAME",
+        choices=list(suite.POLICIES),
+        help="run only this policy (repeatable; default: all; see --list)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_integer(0, MAX_SEED),
+        default=0,
+        help=f"seed of every random component: env noise, stochastic policy (an integer in [0, {MAX_SEED}])",
+    )
+    parser.add_argument(
+        "--model",
+        action="append",
+        metavar="RUN_DIR",
+        help="also run a policy trained by bcast-train (repeatable)",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=_integer(1, MAX_JOBS),
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (default: 2 or the number of CPUs if fewer; at "
+        f"most {MAX_JOBS}); the pool is capped at min(JOBS, number of "
+        "tasks, os.cpu_count()), and 1 runs the tasks in this process",
+    )
+    parser.add_argument(
+        "--no-figures", action="store_true", help="skip the PNG figures (and remove those of a previous run)"
+    )
     args = parser.parse_args(argv)
 
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():
             print(f"  {name:24s} {sc.description}")
-        print(f"  {suite.STEP_SIZE_STUDY:24s} steady ripple against dt = 1e-3 .. 1e-6 s"
-              f" ({', '.join(suite.STUDY_POLICIES)})")
+        print(
+            f"  {suite.STEP_SIZE_STUDY:24s} steady ripple against dt = 1e-3 .. 1e-6 s"
+            f" ({', '.join(suite.STUDY_POLICIES)})"
+        )
         print("policies:")
         for name, fn in suite.POLICIES.items():
             print(f"  {name:24s} {fn.__qualname__}()")
@@ -490,12 +534,19 @@ def _main(argv: Sequence[str] | None) -> int:
     policies += [suite.MODEL_PREFIX + run for run in runs]
     tasks = suite_tasks(scenarios, policies, args.seed)
     if not tasks:
-        parser.error(f"nothing to run: {suite.STEP_SIZE_STUDY} only runs the policies "
-                     f"{', '.join(suite.STUDY_POLICIES)}, got --policy {', '.join(policies)}")
+        parser.error(
+            f"nothing to run: {suite.STEP_SIZE_STUDY} only runs the policies "
+            f"{', '.join(suite.STUDY_POLICIES)}, got --policy {', '.join(policies)}"
+        )
     workers = worker_count(args.jobs, len(tasks))
-    capped = "" if workers == args.jobs else (
-        f" (--jobs {args.jobs} capped: min(--jobs, tasks, CPUs) = "
-        f"min({args.jobs}, {len(tasks)}, {os.cpu_count() or 1}))")
+    capped = (
+        ""
+        if workers == args.jobs
+        else (
+            f" (--jobs {args.jobs} capped: min(--jobs, tasks, CPUs) = "
+            f"min({args.jobs}, {len(tasks)}, {os.cpu_count() or 1}))"
+        )
+    )
     n = len(tasks)
     print(f"bcast-bench: {n} task{'s' * (n != 1)} on {_workers_text(workers)}{capped}", flush=True)
 
@@ -507,16 +558,20 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         os.makedirs(args.out, exist_ok=True)
         staging = tempfile.mkdtemp(dir=args.out, prefix=".bcast-bench-")
-        figures = [] if args.no_figures else [
-            os.path.basename(f) for f in write_figures(records, staging)]
+        figures = [] if args.no_figures else [os.path.basename(f) for f in write_figures(records, staging)]
         tables = format_tables(records)
-        header = (f"# bcast-bench results\n\n{len(records)} runs, seed {args.seed}, "
-                  f"{elapsed:.1f} s on {_workers_text(workers)}\n\n")
+        header = (
+            f"# bcast-bench results\n\n{len(records)} runs, seed {args.seed}, "
+            f"{elapsed:.1f} s on {_workers_text(workers)}\n\n"
+        )
         with open(os.path.join(staging, "results.md"), "w") as fh:
             fh.write(header + tables)
         with open(os.path.join(staging, "results.json"), "w") as fh:
-            json.dump({"seed": args.seed, "elapsed_s": elapsed, "workers": workers,
-                       "runs": _json_safe(records)}, fh, indent=1)
+            json.dump(
+                {"seed": args.seed, "elapsed_s": elapsed, "workers": workers, "runs": _json_safe(records)},
+                fh,
+                indent=1,
+            )
         names = [*figures, *RESULT_FILES]
         for name in names:
             _fsync(os.path.join(staging, name))
@@ -530,12 +585,12 @@ def _main(argv: Sequence[str] | None) -> int:
         raise
     try:
         print(tables)
-        print(f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
-              f"{args.out}/results.json, results.md"
-              + (f" and {len(figures)} figures" if figures else ""))
+        print(
+            f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
+            f"{args.out}/results.json, results.md" + (f" and {len(figures)} figures" if figures else "")
+        )
     except KeyboardInterrupt:
-        print(f"bcast-bench: interrupted; the results were written to {args.out}",
-              file=sys.stderr)
+        print(f"bcast-bench: interrupted; the results were written to {args.out}", file=sys.stderr)
         return 130
     return 0
 

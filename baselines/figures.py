@@ -16,8 +16,7 @@ __all__ = [
     "plot_step_size_study",
 ]
 
-POLICY_COLORS = {"integral": "C2", "integral_free": "C4", "asc": "C0", "assc": "C1",
-                 "stochastic": "C3"}
+POLICY_COLORS = {"integral": "C2", "integral_free": "C4", "asc": "C0", "assc": "C1", "stochastic": "C3"}
 
 
 def new_figure(width: float, height: float):
@@ -81,8 +80,12 @@ def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
             width = 0.8 / len(segs)
             idx = np.arange(1, m + 1)
             for j, seg in enumerate(segs):
-                ax.bar(idx - 0.4 + width * (j + 0.5), seg["mean_input_steady"], width,
-                       label=f"{seg['t0']:g}-{seg['t1']:g} s (y_r {seg['y_target']:.3g})")
+                ax.bar(
+                    idx - 0.4 + width * (j + 0.5),
+                    seg["mean_input_steady"],
+                    width,
+                    label=f"{seg['t0']:g}-{seg['t1']:g} s (y_r {seg['y_target']:.3g})",
+                )
             ax.set_title(f"{scen}: {pol}", fontsize=9)
             ax.set_xticks(idx)
             ax.tick_params(labelsize=7)
@@ -101,9 +104,10 @@ def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]
     """Mean steady input of each agent (last segment) against the agent's rank, per policy."""
     fig = new_figure(5.5 * len(scenarios), 3.6)
     axes = np.atleast_1d(fig.subplots(1, len(scenarios)))
-    for ax, scen in zip(axes, scenarios):
-        recs = sorted((r for r in records if r["scenario"] == scen),
-                      key=lambda r: r["policy"] != "stochastic")  # the scatter underneath
+    for ax, scen in zip(axes, scenarios, strict=True):
+        recs = sorted(
+            (r for r in records if r["scenario"] == scen), key=lambda r: r["policy"] != "stochastic"
+        )  # the scatter underneath
         for rec in recs:
             seg = rec["metrics"]["segments"][-1]
             u = np.array(seg["mean_input_steady"])
@@ -124,9 +128,13 @@ def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]
 
 def plot_oracle_gap(records: Sequence[dict[str, Any]]):
     """Gap of each policy's running cost to the static oracle in the last steady segment."""
-    scen = [s for s in dict.fromkeys(r["scenario"] for r in records)
-            if any(r["metrics"]["segments"][-1].get("oracle_gap") is not None
-                   for r in records if r["scenario"] == s)]
+    scen = [
+        s
+        for s in dict.fromkeys(r["scenario"] for r in records)
+        if any(
+            r["metrics"]["segments"][-1].get("oracle_gap") is not None for r in records if r["scenario"] == s
+        )
+    ]
     policies = list(dict.fromkeys(r["policy"] for r in records))
     fig = new_figure(max(7.5, 0.75 * len(scen) + 2), 4.2)
     ax = fig.subplots()

@@ -82,11 +82,14 @@ SCENARIOS: dict[str, BenchScenario] = {
 
 #: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title).
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
-    ("paper_condition_1", "integral"): ("fig6_integral_condition1.png",
-                                        "Fig. 6: integral controller, Condition 1"),
+    ("paper_condition_1", "integral"): (
+        "fig6_integral_condition1.png",
+        "Fig. 6: integral controller, Condition 1",
+    ),
     ("paper_condition_1", "integral_free"): (
         "fig6_integral_free_condition1.png",
-        "Fig. 6: integral controller (free integrator), Condition 1"),
+        "Fig. 6: integral controller (free integrator), Condition 1",
+    ),
     ("paper_condition_1", "asc"): ("fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1"),
     ("paper_condition_2", "asc"): ("fig8_asc_condition2.png", "Fig. 8: ASC, Condition 2"),
     ("paper_condition_1", "assc"): ("fig9_assc_condition1.png", "Fig. 9: ASSC, Condition 1"),
@@ -118,7 +121,7 @@ def make_policy(name: str, env: bcast_env.BroadcastTrackingEnv, **overrides: Any
     if name.startswith(MODEL_PREFIX):
         from baselines.gains.models import load_policy
 
-        return load_policy(name[len(MODEL_PREFIX):], env.n_agents, env.u_min, env.u_max)
+        return load_policy(name[len(MODEL_PREFIX) :], env.n_agents, env.u_min, env.u_max)
     return POLICIES[name](n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max, **overrides)
 
 
@@ -132,11 +135,19 @@ _ORACLE_CACHE: dict[tuple, Any] = {}
 def _oracle(u_r: float, traj: Trajectory, model: CostModel, t: float, time_sharing: bool):
     """:func:`oracle_split`, memoised: every policy of a scenario shares its oracle."""
     active = tuple(f for f in traj.faults if f.t_start <= t)
-    key = (u_r, traj.u_min.tobytes(), traj.u_max.tobytes(), active, model.fixed.tobytes(),
-           model.per_unit.tobytes(), time_sharing)
+    key = (
+        u_r,
+        traj.u_min.tobytes(),
+        traj.u_max.tobytes(),
+        active,
+        model.fixed.tobytes(),
+        model.per_unit.tobytes(),
+        time_sharing,
+    )
     if key not in _ORACLE_CACHE:
-        _ORACLE_CACHE[key] = oracle_split(u_r, traj.u_min, traj.u_max, model, active, t=t,
-                                          time_sharing=time_sharing)
+        _ORACLE_CACHE[key] = oracle_split(
+            u_r, traj.u_min, traj.u_max, model, active, t=t, time_sharing=time_sharing
+        )
     return _ORACLE_CACHE[key]
 
 
@@ -195,8 +206,7 @@ def evaluate(traj: Trajectory, cost_model: CostModel) -> dict[str, Any]:
     }
 
 
-def run_scenario(scenario: str, policy: str, seed: int = 0,
-                 keep_trajectory: bool = False) -> dict[str, Any]:
+def run_scenario(scenario: str, policy: str, seed: int = 0, keep_trajectory: bool = False) -> dict[str, Any]:
     """Run one (scenario, policy) pair; return its JSON record (and ``"trajectory"`` if asked).
 
     Warnings raised while building the env (e.g. the Assumption-3 scenario's) are recorded in
@@ -224,8 +234,9 @@ def run_scenario(scenario: str, policy: str, seed: int = 0,
     return record
 
 
-def step_size_study(policy: str, seed: int = 0,
-                    step_sizes: tuple[float, ...] | None = None) -> list[dict[str, Any]]:
+def step_size_study(
+    policy: str, seed: int = 0, step_sizes: tuple[float, ...] | None = None
+) -> list[dict[str, Any]]:
     """Steady-state output ripple against ``dt`` for one policy.
 
     Each ``dt`` starts from the same steady state (plant state and phases at the end of
@@ -258,19 +269,21 @@ def step_size_study(policy: str, seed: int = 0,
         pol = make_policy(policy, env, **({} if phi_end is None else {"phi0": phi_end}))
         traj = bcast_env.rollout(env, pol, seed=seed)
         tail = slice(len(traj.y) - len(traj.y) // 3, len(traj.y))
-        records.append({
-            "scenario": STEP_SIZE_STUDY,
-            "policy": policy,
-            "n_agents": env.n_agents,
-            "dt": dt,
-            "t_final": t_final,
-            "seed": seed,
-            "warnings": [],
-            "metrics": {
-                "ripple": float(np.ptp(traj.y[tail])),
-                "mean_abs_error_steady": float(np.abs(traj.e[tail]).mean()),
-                "starts_stops_steady": metrics.starts_stops(traj, tail).tolist(),
-            },
-            "wall_time_s": time.perf_counter() - start,
-        })
+        records.append(
+            {
+                "scenario": STEP_SIZE_STUDY,
+                "policy": policy,
+                "n_agents": env.n_agents,
+                "dt": dt,
+                "t_final": t_final,
+                "seed": seed,
+                "warnings": [],
+                "metrics": {
+                    "ripple": float(np.ptp(traj.y[tail])),
+                    "mean_abs_error_steady": float(np.abs(traj.e[tail]).mean()),
+                    "starts_stops_steady": metrics.starts_stops(traj, tail).tolist(),
+                },
+                "wall_time_s": time.perf_counter() - start,
+            }
+        )
     return records

@@ -8,7 +8,6 @@ Broadcast Signals Based on Positive Realness": ``m`` agents see only the trackin
 from bcast_env import policies, scenarios
 from bcast_env.assumptions import AssumptionError, AssumptionWarning
 from bcast_env.env.central import CentralEnv
-from bcast_env.env.vector import BroadcastTrackingVectorEnv, vector_env
 from bcast_env.env.tracking import (
     ActionBoundsWarning,
     BroadcastTrackingEnv,
@@ -16,6 +15,7 @@ from bcast_env.env.tracking import (
     parallel_env,
     raw_env,
 )
+from bcast_env.env.vector import BroadcastTrackingVectorEnv, vector_env
 from bcast_env.faults import Fault
 from bcast_env.plant import Discretization, Plant
 from bcast_env.references import Levels, PlantGenerated, Reference, Signal

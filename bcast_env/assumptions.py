@@ -20,7 +20,7 @@ can study violations on purpose.
 from __future__ import annotations
 
 import warnings
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -50,8 +50,7 @@ def check_assumption_1(plant: Plant, strict: bool = True) -> None:
     """Assumption 1: the plant is SPR."""
     report = check_spr(plant)
     if not report.is_spr:
-        _fail(f"Assumption 1 violated: the plant is not strictly positive real: {report.reason}",
-              strict)
+        _fail(f"Assumption 1 violated: the plant is not strictly positive real: {report.reason}", strict)
 
 
 def check_assumption_2(reference: Reference, plant: Plant) -> None:

@@ -29,10 +29,10 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Sequence
-
 import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -114,8 +114,9 @@ class Channel:
             return e[:, None]
         return np.concatenate([buffer[:, 1:], e[:, None]], axis=1)
 
-    def receive(self, buffer: np.ndarray, n_agents: int,
-                rngs: Sequence[np.random.Generator] | None) -> np.ndarray:
+    def receive(
+        self, buffer: np.ndarray, n_agents: int, rngs: Sequence[np.random.Generator] | None
+    ) -> np.ndarray:
         """What each agent receives now, (N, m): the delayed error plus noise."""
         obs = np.empty((buffer.shape[0], n_agents))
         obs[:] = buffer[:, :1]
@@ -239,16 +240,25 @@ def make_params(
     strict = bool(check_assumptions)
     check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict)
     return EnvParams(
-        plant=plant, disc=plant.discretize(dt), n_agents=m, u_min=lo, u_max=hi, dt=dt,
-        t_final=t_final, n_steps=n_steps, reference=ref, schedule=ref.compile(plant, dt),
-        faults=fault_list, fault_schedule=FaultSchedule.compile(fault_list, dt),
-        channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)), x0=x0_arr,
+        plant=plant,
+        disc=plant.discretize(dt),
+        n_agents=m,
+        u_min=lo,
+        u_max=hi,
+        dt=dt,
+        t_final=t_final,
+        n_steps=n_steps,
+        reference=ref,
+        schedule=ref.compile(plant, dt),
+        faults=fault_list,
+        fault_schedule=FaultSchedule.compile(fault_list, dt),
+        channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)),
+        x0=x0_arr,
         check_assumptions=strict,
     )
 
 
-def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False,
-                 stacklevel: int = 3) -> np.ndarray:
+def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False, stacklevel: int = 3) -> np.ndarray:
     """Finite commanded inputs ``u`` (N, m) clipped to ``[u_min, u_max]``; values beyond the
     bounds by more than ``params.bound_tol`` warn with :class:`ActionBoundsWarning` (naming
     the first one, with its copy when ``per_copy``)."""
@@ -262,7 +272,9 @@ def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False,
         warnings.warn(
             f"actions outside [u_min, u_max] clipped for {int(out.sum())} {unit}, e.g. {where}: "
             f"{u[i, j]:.6g} not in [{params.u_min[j]:.6g}, {params.u_max[j]:.6g}]",
-            ActionBoundsWarning, stacklevel=stacklevel + 1)
+            ActionBoundsWarning,
+            stacklevel=stacklevel + 1,
+        )
     return np.clip(u, params.u_min, params.u_max)
 
 
@@ -279,8 +291,9 @@ def _outputs(params: EnvParams, x: np.ndarray, u_p: np.ndarray, u_r: np.ndarray)
     return y, y_r
 
 
-def observe(params: EnvParams, buffer: np.ndarray,
-            rngs: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+def observe(
+    params: EnvParams, buffer: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
+) -> np.ndarray:
     """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
     if one would not be a finite float32 (|e| beyond 3.4e38)."""
     obs = params.channel.receive(buffer, params.n_agents, rngs)
@@ -293,8 +306,7 @@ def observe(params: EnvParams, buffer: np.ndarray,
     return obs
 
 
-def reset(params: EnvParams, n: int = 1,
-          rngs: Sequence[np.random.Generator] | None = None) -> EnvState:
+def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | None = None) -> EnvState:
     """``n`` copies at ``t = 0``: plant at ``x0``, reference state at the first level's
     equilibrium ``x_r = -A^-1 b u_r`` (eq. 14; derived from the model, see the README)."""
     n = check_count("n", n)
@@ -306,12 +318,14 @@ def reset(params: EnvParams, n: int = 1,
     y, y_r = _outputs(params, x, np.zeros(n), u_r)
     y_r = sch.output(plant, 0, params.dt, x[:, 1], y_r)
     buffer = params.channel.initial_buffer(y_r - y)
-    return EnvState(k=0, piece=0, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
-                    obs=observe(params, buffer, rngs))
+    return EnvState(
+        k=0, piece=0, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer, obs=observe(params, buffer, rngs)
+    )
 
 
-def step(params: EnvParams, state: EnvState, u: np.ndarray,
-         rngs: Sequence[np.random.Generator] | None = None) -> StepResult:
+def step(
+    params: EnvParams, state: EnvState, u: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
+) -> StepResult:
     """Advance every copy one step ``dt`` with commanded inputs ``u`` (N, m), held (ZOH).
 
     ``u`` must be finite and inside ``[u_min, u_max]`` (the views validate and clip). Faults
@@ -335,10 +349,9 @@ def step(params: EnvParams, state: EnvState, u: np.ndarray,
     y_r = sch.output(plant, k, params.dt, x[:, 1], y_r)
     e = y_r - y
     if not np.isfinite(e).all():  # inputs and reference are checked; this is the last guard
-        raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at "
-                                 f"t = {k * params.dt} s")
+        raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at t = {k * params.dt} s")
     buffer = params.channel.push(state.buffer, e)
-    new = EnvState(k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer,
-                   obs=observe(params, buffer, rngs))
-    return StepResult(state=new, u_applied=u_applied, e=e, reward=reward(e),
-                      done=k >= params.n_steps)
+    new = EnvState(
+        k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer, obs=observe(params, buffer, rngs)
+    )
+    return StepResult(state=new, u_applied=u_applied, e=e, reward=reward(e), done=k >= params.n_steps)

@@ -23,8 +23,9 @@ exactly, with :func:`scipy.optimize.milp`. Faulted agents enter with their appli
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.optimize
@@ -57,7 +58,7 @@ class CostModel:
         return self.fixed.size
 
     @classmethod
-    def paper_tendencies(cls, n_agents: int = 10) -> "CostModel":
+    def paper_tendencies(cls, n_agents: int = 10) -> CostModel:
         """Agent 1 cheapest: ``fixed_i = 1 + s_i / 9`` and ``per_unit_i = 1 + 0.1 s_i`` with the
         paper's spread ``s_i = i - 1`` for 10 agents (see :func:`paper_spread`)."""
         s = paper_spread(n_agents)
@@ -132,27 +133,36 @@ def oracle_split(
     )
     integrality = np.concatenate([np.zeros(m), np.zeros(m) if time_sharing else np.ones(m)])
     res = scipy.optimize.milp(
-        c, constraints=scipy.optimize.LinearConstraint(A, lb_con, ub_con),
-        integrality=integrality, bounds=bounds,
+        c,
+        constraints=scipy.optimize.LinearConstraint(A, lb_con, ub_con),
+        integrality=integrality,
+        bounds=bounds,
         options={"time_limit": float(time_limit), "mip_rel_gap": 1e-9},
     )
     if res.x is None:
-        return OracleSplit(cost=float("nan"), u=np.full(m, np.nan), active=np.zeros(m, bool),
-                           feasible=False, optimal=res.status == 2)
+        return OracleSplit(
+            cost=float("nan"),
+            u=np.full(m, np.nan),
+            active=np.zeros(m, bool),
+            feasible=False,
+            optimal=res.status == 2,
+        )
     v, z = res.x[:m], (res.x[m:] if time_sharing else np.round(res.x[m:]))
     u = off + v
     bound = getattr(res, "mip_dual_bound", None)
-    return OracleSplit(cost=float(res.fun + const), u=u, active=z > (1e-9 if time_sharing else 0.5),
-                       feasible=True,
-                       optimal=res.status == 0,
-                       lower_bound=float(bound + const) if bound is not None else float(res.fun + const))
+    return OracleSplit(
+        cost=float(res.fun + const),
+        u=u,
+        active=z > (1e-9 if time_sharing else 0.5),
+        feasible=True,
+        optimal=res.status == 0,
+        lower_bound=float(bound + const) if bound is not None else float(res.fun + const),
+    )
 
 
 def running_cost(traj: Trajectory, model: CostModel, window: slice | None = None) -> float:
     """Time-average cost rate (cost/s) of the applied inputs over ``window`` (default all)."""
     if model.n_agents != traj.n_agents:
-        raise ValueError(
-            f"cost model has {model.n_agents} agents but the trajectory has {traj.n_agents}"
-        )
+        raise ValueError(f"cost model has {model.n_agents} agents but the trajectory has {traj.n_agents}")
     u = traj.u if window is None else traj.u[window]
     return float(model.rate(u, traj.u_min).mean())

@@ -15,8 +15,9 @@ kind        applied input from ``t_start`` on                   ``value``
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Iterable, Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -46,8 +47,10 @@ class Fault:
             t = float(self.t_start)
             v = float(self.value)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"Fault: t_start and value must be numbers, got t_start="
-                             f"{self.t_start!r}, value={self.value!r}") from exc
+            raise ValueError(
+                f"Fault: t_start and value must be numbers, got t_start="
+                f"{self.t_start!r}, value={self.value!r}"
+            ) from exc
         if not np.isfinite(t) or t < 0:
             raise ValueError(f"Fault: t_start must be a finite time >= 0 s, got {self.t_start!r}")
         if not np.isfinite(v):
@@ -101,9 +104,7 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
         else:
             raise ValueError(f"faults: each fault must be a Fault, dict or tuple, got {f!r}")
         if not 0 <= fault.agent < n_agents:
-            raise ValueError(
-                f"faults: agent index {fault.agent} is out of range for n_agents = {n_agents}"
-            )
+            raise ValueError(f"faults: agent index {fault.agent} is out of range for n_agents = {n_agents}")
         out.append(fault)
     return tuple(sorted(out, key=lambda f: f.t_start))
 
@@ -116,7 +117,7 @@ class FaultSchedule:
     start_steps: np.ndarray
 
     @classmethod
-    def compile(cls, faults: tuple[Fault, ...], dt: float) -> "FaultSchedule":
+    def compile(cls, faults: tuple[Fault, ...], dt: float) -> FaultSchedule:
         steps = np.array([grid_step(f.t_start, dt) for f in faults], dtype=np.int64)
         return cls(faults=faults, start_steps=steps)
 
@@ -127,7 +128,7 @@ class FaultSchedule:
         earlier one. Returns ``u`` itself when no fault is active.
         """
         out = u
-        for fault, start in zip(self.faults, self.start_steps):
+        for fault, start in zip(self.faults, self.start_steps, strict=True):
             if k < start:
                 break  # sorted by start time
             if out is u:
@@ -144,8 +145,9 @@ class FaultSchedule:
         return act
 
 
-def applied_ranges(u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault],
-                   t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def applied_ranges(
+    u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault], t: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What each agent can apply under the faults in effect at time ``t`` (s).
 
     Returns ``(off, lo, hi, pinned)``, each (m,): the applied input when the agent is

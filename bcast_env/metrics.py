@@ -96,9 +96,17 @@ def segments(traj: Trajectory) -> list[Segment]:
             cuts.setdefault(k, "fault")
     ks = sorted(cuts)
     out = []
-    for k0, k1 in zip(ks, ks[1:] + [T]):
-        out.append(Segment(k0=k0, k1=k1, t0=k0 * traj.dt, t1=k1 * traj.dt, cause=cuts[k0],
-                           y_target=float(traj.y_ref[k1 - 1])))
+    for k0, k1 in zip(ks, ks[1:] + [T], strict=True):
+        out.append(
+            Segment(
+                k0=k0,
+                k1=k1,
+                t0=k0 * traj.dt,
+                t1=k1 * traj.dt,
+                cause=cuts[k0],
+                y_target=float(traj.y_ref[k1 - 1]),
+            )
+        )
     return out
 
 
@@ -157,8 +165,7 @@ def starts_stops(traj: Trajectory, window: slice | None = None) -> np.ndarray:
     return np.sum(act[1:] != act[:-1], axis=0)
 
 
-def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02,
-                  window: float = 0.005) -> float:
+def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: float = 0.005) -> float:
     """Time (s) from ``t_fault`` until the moving average of ``e`` over ``window`` s stays
     within ``band * |y_r|`` until the end of the fault's segment; nan if it never does.
 

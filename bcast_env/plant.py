@@ -9,8 +9,9 @@ with ``x_p`` in R^n and scalar ``u_p``, ``y_p``. Time is in seconds throughout.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -126,7 +127,7 @@ class Plant:
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def from_tf(cls, num: Sequence[float], den: Sequence[float]) -> "Plant":
+    def from_tf(cls, num: Sequence[float], den: Sequence[float]) -> Plant:
         """Build a plant from transfer-function coefficients (highest power of ``s`` first).
 
         The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`.
@@ -137,9 +138,7 @@ class Plant:
         den_a = np.trim_zeros(den_a, "f")
         num_a = np.trim_zeros(num_a, "f")
         if den_a.size < 2:
-            raise ValueError(
-                f"Plant.from_tf: den must have degree >= 1 (a dynamic plant), got {list(den)}"
-            )
+            raise ValueError(f"Plant.from_tf: den must have degree >= 1 (a dynamic plant), got {list(den)}")
         if num_a.size == 0:
             raise ValueError("Plant.from_tf: num is identically zero")
         if num_a.size > den_a.size:
@@ -157,7 +156,7 @@ class Plant:
         alpha0: float = 4900.0,
         beta1: float = 75.0,
         beta0: float = 4900.0,
-    ) -> "Plant":
+    ) -> Plant:
         """The paper's second-order plant, eq. (12), in the realisation of eq. (13).
 
         ``G(s) = (beta1 s + beta0) / (s^2 + alpha1 s + alpha0)`` with the paper's values
@@ -254,9 +253,7 @@ class Plant:
 
     # ------------------------------------------------------------------ misc
     def __repr__(self) -> str:
-        return (
-            f"Plant(A={self.A.tolist()}, b={self.b.tolist()}, c={self.c.tolist()}, d={self.d})"
-        )
+        return f"Plant(A={self.A.tolist()}, b={self.b.tolist()}, c={self.c.tolist()}, d={self.d})"
 
     def __getstate__(self) -> dict:
         state = {k: getattr(self, k) for k in ("A", "b", "c", "d")}

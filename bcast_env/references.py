@@ -19,9 +19,11 @@ inputs (``kind="u_r"``). Times are in seconds; a switch at ``t`` takes effect at
 
 from __future__ import annotations
 
+import itertools
 import numbers
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
@@ -68,8 +70,7 @@ class ReferenceSchedule:
                 x_r[:] = plant.equilibrium(self.u_r[piece])
         return piece
 
-    def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray,
-               y_r: np.ndarray) -> np.ndarray:
+    def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:
         """``y_r`` (N,) at step ``k`` given the generated output ``y_r = c x_r + d u_r``: that
         output itself, or for a ``Signal`` its value at ``k dt`` s (and ``x_r`` set in place to
         that level's equilibrium, so that the reference state stays meaningful)."""
@@ -80,7 +81,6 @@ class ReferenceSchedule:
             raise ValueError(f"reference: y_r({k * dt:g} s) = {level}, must be finite")
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
-
 
 
 def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
@@ -106,7 +106,7 @@ def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
     if out[0][0] != 0.0:
         raise ValueError(f"{name}: the first piece must start at t = 0, got t = {out[0][0]}")
     times = [t for t, _ in out]
-    if any(t1 <= t0 for t0, t1 in zip(times, times[1:])):
+    if any(t1 <= t0 for t0, t1 in itertools.pairwise(times)):
         raise ValueError(f"{name}: piece start times must be strictly increasing, got {times}")
     return tuple(out)
 

@@ -62,13 +62,10 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     par = getattr(env, "unwrapped", env)
     if not isinstance(env, ParallelEnv) or not isinstance(par, BroadcastTrackingEnv):
         raise TypeError(
-            "rollout needs the parallel env (bcast_env.parallel_env(...)), got "
-            f"{type(env).__name__}"
+            f"rollout needs the parallel env (bcast_env.parallel_env(...)), got {type(env).__name__}"
         )
     if policy.n_agents != par.n_agents:
-        raise ValueError(
-            f"policy has {policy.n_agents} agents but the env has {par.n_agents}"
-        )
+        raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
     # independent streams for the env (noise) and the policy (stochastic agents)
     if seed is None:
         env_seed = pol_seed = None
@@ -104,6 +101,17 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
             for i, a in enumerate(names):
                 u[k, i] = infos[a]["u_applied"]
                 u_cmd[k, i] = infos[a]["u_commanded"]
-    return Trajectory(t=t, y=y, y_ref=y_ref, e=y_ref - y, u=u, u_commanded=u_cmd, phi=phi,
-                      u_r=u_r, dt=par.dt, u_min=par.u_min.copy(), u_max=par.u_max.copy(),
-                      faults=par.faults)
+    return Trajectory(
+        t=t,
+        y=y,
+        y_ref=y_ref,
+        e=y_ref - y,
+        u=u,
+        u_commanded=u_cmd,
+        phi=phi,
+        u_r=u_r,
+        dt=par.dt,
+        u_min=par.u_min.copy(),
+        u_max=par.u_max.copy(),
+        faults=par.faults,
+    )

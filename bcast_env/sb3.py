@@ -19,7 +19,8 @@ Infos (slot)        ``t``, ``y``, ``y_ref``, ``u_r``, ``u_commanded``, ``u_appli
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -44,10 +45,10 @@ class InProcessVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         setattr(self, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
-                   **method_kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs)
-                for _ in self._get_indices(indices)]
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
@@ -63,17 +64,20 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         p = self.params
         m = p.n_agents
         if n_copies * m > MAX_SLOTS:
-            raise ValueError(f"n_copies = {n_copies} with {m} agents gives {n_copies * m} slots; "
-                             f"at most {MAX_SLOTS} are allowed")
+            raise ValueError(
+                f"n_copies = {n_copies} with {m} agents gives {n_copies * m} slots; "
+                f"at most {MAX_SLOTS} are allowed"
+            )
         if np.ptp(p.u_min) > 0 or np.ptp(p.u_max) > 0:
-            raise ValueError("the SB3 VecEnv needs every agent to have the same bounds (one "
-                             "action space for all slots); got u_min "
-                             f"{p.u_min.tolist()[:5]}..., u_max {p.u_max.tolist()[:5]}...")
+            raise ValueError(
+                "the SB3 VecEnv needs every agent to have the same bounds (one "
+                "action space for all slots); got u_min "
+                f"{p.u_min.tolist()[:5]}..., u_max {p.u_max.tolist()[:5]}..."
+            )
         self.n_agents = m
         self.render_mode = None
         obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
-        act_space = gymnasium.spaces.Box(np.float32(p.u_min[0]), np.float32(p.u_max[0]), (1,),
-                                         np.float32)
+        act_space = gymnasium.spaces.Box(np.float32(p.u_min[0]), np.float32(p.u_max[0]), (1,), np.float32)
         super().__init__(n_copies * m, obs_space, act_space)
         self._rngs = [np.random.default_rng() for _ in range(n_copies)]
         self._state: core.EnvState | None = None
@@ -94,12 +98,22 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         t = s.k * self.params.dt
         out = []
         for c in range(self.n_copies):
-            base = {"t": t, "y": float(s.y[c]), "y_ref": float(s.y_ref[c]),
-                    "u_r": float(s.u_r[c]), "TimeLimit.truncated": done}
+            base = {
+                "t": t,
+                "y": float(s.y[c]),
+                "y_ref": float(s.y_ref[c]),
+                "u_r": float(s.u_r[c]),
+                "TimeLimit.truncated": done,
+            }
             for i in range(self.n_agents):
-                out.append({**base, "u_commanded": float(u[c, i]),
-                            "u_applied": float(u_applied[c, i]),
-                            "faulted": bool(u_applied[c, i] != u[c, i])})
+                out.append(
+                    {
+                        **base,
+                        "u_commanded": float(u[c, i]),
+                        "u_applied": float(u_applied[c, i]),
+                        "faulted": bool(u_applied[c, i] != u[c, i]),
+                    }
+                )
         return out
 
     def _obs(self) -> np.ndarray:
@@ -107,8 +121,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         return self._state.obs.reshape(self.num_envs, 1).astype(np.float32)
 
     def reset(self) -> np.ndarray:
-        self._rngs = [np.random.default_rng(self._seeds[j * self.n_agents])
-                      for j in range(self.n_copies)]
+        self._rngs = [np.random.default_rng(self._seeds[j * self.n_agents]) for j in range(self.n_copies)]
         self._reset_seeds()
         self._reset_options()
         self._state = core.reset(self.params, self.n_copies, self._rngs)

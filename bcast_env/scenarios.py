@@ -26,7 +26,8 @@ name                           what
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from bcast_env.faults import Fault
 from bcast_env.plant import Plant
@@ -52,7 +53,12 @@ __all__ = [
 
 def _paper_base(**overrides: Any) -> dict[str, Any]:
     cfg: dict[str, Any] = dict(
-        plant=Plant.paper(), n_agents=10, u_min=0.0, u_max=3.0, dt=1e-4, t_final=0.4,
+        plant=Plant.paper(),
+        n_agents=10,
+        u_min=0.0,
+        u_max=3.0,
+        dt=1e-4,
+        t_final=0.4,
         reference=[(0.0, 28.0), (0.2, 10.0)],
     )
     cfg.update(overrides)
@@ -75,21 +81,22 @@ def paper_condition_2(**overrides: Any) -> dict[str, Any]:
 
 def long_condition_1(t_switch: float = 1.0, **overrides: Any) -> dict[str, Any]:
     """Condition 1 stretched to ``2 t_switch`` s so that both levels reach steady state."""
-    return _paper_base(**{"reference": [(0.0, 28.0), (t_switch, 10.0)],
-                          "t_final": 2 * t_switch, **overrides})
+    return _paper_base(**{"reference": [(0.0, 28.0), (t_switch, 10.0)], "t_final": 2 * t_switch, **overrides})
 
 
 def long_condition_2(t_fault: float = 1.0, **overrides: Any) -> dict[str, Any]:
     """Condition 2 with the faults at ``t_fault`` s and ``2 t_fault`` s in all."""
-    return paper_condition_2(**{"faults": [Fault(i, t_fault, "zero") for i in range(5)],
-                                "t_final": 2 * t_fault, **overrides})
+    return paper_condition_2(
+        **{"faults": [Fault(i, t_fault, "zero") for i in range(5)], "t_final": 2 * t_fault, **overrides}
+    )
 
 
 def smooth_reference(**overrides: Any) -> dict[str, Any]:
     """The Assumption-2 generator: the plant's response to ``u_r`` = 20, 8, 25 switched at
     0.3 s and 0.6 s (levels as steady-state outputs), 1 s."""
-    return _paper_base(**{"reference": PlantGenerated([(0.0, 20.0), (0.3, 8.0), (0.6, 25.0)]),
-                          "t_final": 1.0, **overrides})
+    return _paper_base(
+        **{"reference": PlantGenerated([(0.0, 20.0), (0.3, 8.0), (0.6, 25.0)]), "t_final": 1.0, **overrides}
+    )
 
 
 def noisy_broadcast(std: float = 0.3, **overrides: Any) -> dict[str, Any]:
@@ -105,9 +112,14 @@ def delayed_broadcast(delay: float = 1e-3, **overrides: Any) -> dict[str, Any]:
 
 def first_order_plant(**overrides: Any) -> dict[str, Any]:
     """``G = 50 / (s + 50)`` (SPR, DC gain 1), ``u_r`` = 28 then 10 at 0.5 s, 1 s."""
-    return _paper_base(**{"plant": Plant.from_tf([50.0], [1.0, 50.0]),
-                          "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
-                          "t_final": 1.0, **overrides})
+    return _paper_base(
+        **{
+            "plant": Plant.from_tf([50.0], [1.0, 50.0]),
+            "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
+            "t_final": 1.0,
+            **overrides,
+        }
+    )
 
 
 def third_order_plant(**overrides: Any) -> dict[str, Any]:
@@ -115,13 +127,20 @@ def third_order_plant(**overrides: Any) -> dict[str, Any]:
     DC gain 1), ``u_r`` = 28 then 10 at 0.5 s, 1 s."""
     # numerator of sum_j p_j / (s + p_j) over (s + 40)(s + 70)(s + 120), divided by 3
     p1, p2, p3 = 40.0, 70.0, 120.0
-    num = [(p1 + p2 + p3) / 3.0,
-           (p1 * (p2 + p3) + p2 * (p1 + p3) + p3 * (p1 + p2)) / 3.0,
-           3.0 * p1 * p2 * p3 / 3.0]
+    num = [
+        (p1 + p2 + p3) / 3.0,
+        (p1 * (p2 + p3) + p2 * (p1 + p3) + p3 * (p1 + p2)) / 3.0,
+        3.0 * p1 * p2 * p3 / 3.0,
+    ]
     den = [1.0, p1 + p2 + p3, p1 * p2 + p1 * p3 + p2 * p3, p1 * p2 * p3]
-    return _paper_base(**{"plant": Plant.from_tf(num, den),
-                          "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
-                          "t_final": 1.0, **overrides})
+    return _paper_base(
+        **{
+            "plant": Plant.from_tf(num, den),
+            "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
+            "t_final": 1.0,
+            **overrides,
+        }
+    )
 
 
 def perturbed_plant(**overrides: Any) -> dict[str, Any]:
@@ -129,9 +148,14 @@ def perturbed_plant(**overrides: Any) -> dict[str, Any]:
     (still SPR); the agents keep the gains tuned for the nominal plant; ``u_r`` = 28 then 10
     at 0.5 s, 1 s."""
     plant = Plant.paper(alpha1=98 * 0.8, alpha0=4900 * 1.2, beta1=75 * 1.2, beta0=4900 * 0.9)
-    return _paper_base(**{"plant": plant,
-                          "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
-                          "t_final": 1.0, **overrides})
+    return _paper_base(
+        **{
+            "plant": plant,
+            "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
+            "t_final": 1.0,
+            **overrides,
+        }
+    )
 
 
 def many_agents(n_agents: int = 100, **overrides: Any) -> dict[str, Any]:
@@ -143,9 +167,14 @@ def many_agents(n_agents: int = 100, **overrides: Any) -> dict[str, Any]:
 def multiple_faults(**overrides: Any) -> dict[str, Any]:
     """``y_r = 10`` over 1.5 s with three faults: agent 1 (``agent_0``) produces 0 from 0.4 s,
     agent 7 is stuck at ``U_p = 3`` from 0.7 s, agent 2 is scaled by 0.5 from 1.0 s."""
-    return _paper_base(**{"reference": 10.0, "t_final": 1.5,
-                          "faults": [Fault(0, 0.4, "zero"), Fault(6, 0.7, "stuck", 3.0),
-                                     Fault(1, 1.0, "scale", 0.5)], **overrides})
+    return _paper_base(
+        **{
+            "reference": 10.0,
+            "t_final": 1.5,
+            "faults": [Fault(0, 0.4, "zero"), Fault(6, 0.7, "stuck", 3.0), Fault(1, 1.0, "scale", 0.5)],
+            **overrides,
+        }
+    )
 
 
 def assumption_3_violated(**overrides: Any) -> dict[str, Any]:

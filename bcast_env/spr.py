@@ -73,10 +73,11 @@ the default ``rtol = 1e-9``): no plant that is not SPR was reported SPR (~1,800 
 Plants with smaller margins are reported ``"undecidable"`` (or, when their computed margin is
 clearly negative, ``"not_spr"``). Near-touching plants (zeros of ``G`` within ``~mu^2`` of the
 imaginary axis) in non-normal coordinates: undecidable up to ``mu ~ 1e-4`` (measured up to
-``mu = 2.3e-5``), because ``G(jw)`` is only ``~1e-10`` of its own terms there. At the edges -- stiffness ratio times the squared condition
-number beyond ~1e11, a (nearly) double pole under a similarity, a hidden *observable* mode
-with ``d ~ 1e-7 |c| |b| / ||A||`` -- the frequency test still decides, but a certificate of
-eq. (2) verifiable in float64 in the given coordinates may not exist: the verdict is then
+``mu = 2.3e-5``), because ``G(jw)`` is only ``~1e-10`` of its own terms there. At the edges --
+stiffness ratio times the squared condition number beyond ~1e11, a (nearly) double pole under a
+similarity, a hidden *observable* mode with ``d ~ 1e-7 |c| |b| / ||A||`` -- the frequency test
+still decides, but a certificate of eq. (2) verifiable in float64 in the given coordinates may
+not exist: the verdict is then
 ``"undecidable"`` and the reason says that the frequency test passed (measured: 2 of 150
 non-minimal plants, 1 of 118 near-touching ones with a double pole). ``check_spr`` takes
 5-50 ms for orders up to 6 and ~0.1-0.2 s for order 20.
@@ -129,8 +130,7 @@ _GRID_PER_DECADE = 8
 #: Local minima of the margin refined by a bounded scalar minimisation.
 _N_REFINE = 4
 
-_NUMERIC_ERRORS = (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError,
-                   FloatingPointError)
+_NUMERIC_ERRORS = (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
 # ====================================================================== certificate
@@ -183,9 +183,7 @@ class SPRCertificate:
         certificate never overflows; non-finite inputs give ``inf`` residuals.
         """
         if not isinstance(plant, Plant):
-            raise TypeError(
-                f"SPRCertificate.residuals: plant must be a Plant, got {type(plant).__name__}"
-            )
+            raise TypeError(f"SPRCertificate.residuals: plant must be a Plant, got {type(plant).__name__}")
         n = plant.n_states
         if self.P.shape != (n, n) or self.Q.shape != (n, n) or self.l.shape != (n,):
             raise ValueError(
@@ -202,9 +200,7 @@ class SPRCertificate:
         if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
             raise ValueError(f"SPRCertificate.check: tol must be a finite float > 0, got {tol!r}")
         r = self.residuals(plant)
-        return bool(
-            _worst(r) <= tol and r["P_min_eig_scaled"] > 0.0 and r["Q_min_eig_scaled"] > 0.0
-        )
+        return bool(_worst(r) <= tol and r["P_min_eig_scaled"] > 0.0 and r["Q_min_eig_scaled"] > 0.0)
 
 
 def _max_exp(x: np.ndarray | float) -> int:
@@ -362,9 +358,7 @@ class SPRReport:
                 f"certificate={'present' if self.certificate is not None else 'None'})"
             )
         verdict = self.verdict or ("spr" if self.is_spr else "not_spr")
-        if verdict not in ("spr", "not_spr", "undecidable") or (verdict == "spr") != bool(
-            self.is_spr
-        ):
+        if verdict not in ("spr", "not_spr", "undecidable") or (verdict == "spr") != bool(self.is_spr):
             raise ValueError(
                 f"SPRReport: verdict must be 'spr' iff is_spr, else 'not_spr' or 'undecidable'; "
                 f"got verdict={self.verdict!r}, is_spr={self.is_spr}"
@@ -578,8 +572,15 @@ def hurwitz_test(A: np.ndarray) -> HurwitzTest:
     mx = float(np.max(np.abs(A)))
     if mx == 0.0:
         lam0 = np.zeros(n, dtype=np.complex128)
-        return HurwitzTest("fail", lam0, 0.0, 0.0, 0.0, "eigenvalues",
-                           "A is not Hurwitz: A = 0, every eigenvalue is 0 (integrators)")
+        return HurwitzTest(
+            "fail",
+            lam0,
+            0.0,
+            0.0,
+            0.0,
+            "eigenvalues",
+            "A is not Hurwitz: A = 0, every eigenvalue is 0 (integrators)",
+        )
     e = _exp2(mx)
     As = np.ldexp(A, -e)
     if n > 1:  # diagonal balancing (exact): the rounding bounds below refer to it
@@ -592,11 +593,16 @@ def hurwitz_test(A: np.ndarray) -> HurwitzTest:
         if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(vl)) and np.all(np.isfinite(vr))):
             raise np.linalg.LinAlgError("non-finite eigen-decomposition")
     except _NUMERIC_ERRORS as exc:
-        return HurwitzTest("undecidable", np.full(n, np.nan + 0j), math.nan, math.nan, math.nan,
-                           "", f"A: eigenvalue computation failed ({exc})")
-    s = np.abs(np.sum(np.conj(vl) * vr, axis=0)) / (
-        np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
-    )
+        return HurwitzTest(
+            "undecidable",
+            np.full(n, np.nan + 0j),
+            math.nan,
+            math.nan,
+            math.nan,
+            "",
+            f"A: eigenvalue computation failed ({exc})",
+        )
+    s = np.abs(np.sum(np.conj(vl) * vr, axis=0)) / (np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0))
     nF = float(np.linalg.norm(As))
     delta = _ROUND_K * n * _EPS * nF / np.maximum(s, _EPS)
     rho = float(np.max(np.abs(lam)))
@@ -613,19 +619,36 @@ def hurwitz_test(A: np.ndarray) -> HurwitzTest:
         zi = complex(eig_given[i])
         what = "an unstable mode" if lam[i].real > 0 else "a marginally stable mode"
         return HurwitzTest(
-            "fail", eig_given, max_re, h, bound, "eigenvalues",
+            "fail",
+            eig_given,
+            max_re,
+            h,
+            bound,
+            "eigenvalues",
             f"A is not Hurwitz: eigenvalue {_fmt_eig(zi)} has Re >= 0 ({what}, possibly hidden "
             "by a pole-zero cancellation)",
         )
     if not np.any(near):
-        return HurwitzTest("pass", eig_given, max_re, h, bound, "eigenvalues",
-                           f"A Hurwitz (max Re eig = {_fmt(max_re)})")
+        return HurwitzTest(
+            "pass", eig_given, max_re, h, bound, "eigenvalues", f"A Hurwitz (max Re eig = {_fmt(max_re)})"
+        )
     if lam_max.real < 0 and _lyapunov_certifies(As):
-        return HurwitzTest("pass", eig_given, max_re, h, bound, "Lyapunov",
-                           f"A Hurwitz (max Re eig = {_fmt(max_re)}, proved by a Lyapunov "
-                           "solution)")
+        return HurwitzTest(
+            "pass",
+            eig_given,
+            max_re,
+            h,
+            bound,
+            "Lyapunov",
+            f"A Hurwitz (max Re eig = {_fmt(max_re)}, proved by a Lyapunov solution)",
+        )
     return HurwitzTest(
-        "undecidable", eig_given, max_re, h, bound, "",
+        "undecidable",
+        eig_given,
+        max_re,
+        h,
+        bound,
+        "",
         f"A is not Hurwitz to working precision: eigenvalue {_fmt_eig(zg)} lies within its "
         f"rounding bound {_fmt(_ldexp(float(np.max(delta[near])), e))} of the imaginary axis "
         f"(relative margin h = {_fmt(h)}, bound {_fmt(bound)}; a marginally stable mode, or a "
@@ -648,11 +671,10 @@ class FeedthroughTest:
 
 
 def _exact_dot(x: np.ndarray, y: np.ndarray) -> Fraction:
-    return sum((Fraction(float(a)) * Fraction(float(b)) for a, b in zip(x, y)), Fraction(0))
+    return sum((Fraction(float(a)) * Fraction(float(b)) for a, b in zip(x, y, strict=True)), Fraction(0))
 
 
-def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
-                     rho: float) -> FeedthroughTest:
+def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: float) -> FeedthroughTest:
     """Conditions on ``d`` and, for ``d = 0``, the relative degree and high frequencies.
 
     ``c b`` and ``c A b`` are computed in exact rational arithmetic from the floating-point
@@ -664,11 +686,15 @@ def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
         cb = float(c @ b)
         cab = float(c @ (A @ b))
     if d < 0:
-        return FeedthroughTest("fail", cb, cab, math.nan,
-                               f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf")
+        return FeedthroughTest(
+            "fail", cb, cab, math.nan, f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf"
+        )
     if d == 0 and (not np.any(b) or not np.any(c)):
         return FeedthroughTest(
-            "fail", cb, cab, math.nan,
+            "fail",
+            cb,
+            cab,
+            math.nan,
             f"G(s) is identically zero (c (sI - A)^-1 b = 0 and d = 0: |c| = "
             f"{_fmt(float(np.linalg.norm(c)))}, |b| = {_fmt(float(np.linalg.norm(b)))}), so "
             "Re G(jw) = 0",
@@ -688,21 +714,35 @@ def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
                 markov.append(abs(float(c @ v)))
                 v = A @ v
         if max(markov) == 0.0:
-            return FeedthroughTest("fail", 0.0, cab, math.nan,
-                                   "G(s) is identically zero (all Markov parameters c A^k b = 0 "
-                                   "and d = 0), so Re G(jw) = 0")
+            return FeedthroughTest(
+                "fail",
+                0.0,
+                cab,
+                math.nan,
+                "G(s) is identically zero (all Markov parameters c A^k b = 0 and d = 0), so Re G(jw) = 0",
+            )
         return FeedthroughTest(
-            "fail", 0.0, cab, math.nan,
+            "fail",
+            0.0,
+            cab,
+            math.nan,
             "relative degree >= 2: c b = 0 (exactly, for the given floating-point entries), so "
             "no P > 0 with P b = c^T exists (b^T P b = c b would vanish)",
         )
     if cb_q < 0:
-        return FeedthroughTest("fail", cb, cab, math.nan,
-                               f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s "
-                               "(not positive real)")
+        return FeedthroughTest(
+            "fail",
+            cb,
+            cab,
+            math.nan,
+            f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s (not positive real)",
+        )
     if cab_q >= 0:
         return FeedthroughTest(
-            "fail", cb, cab, math.nan,
+            "fail",
+            cb,
+            cab,
+            math.nan,
             f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
             "of strict positive realness fails)",
         )
@@ -710,8 +750,7 @@ def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
         hf = float(-cab_q / cb_q) / rho if rho > 0 else math.inf
     except OverflowError:  # -cAb/cb beyond float64: the high-frequency margin is huge
         hf = math.inf
-    return FeedthroughTest("pass", cb, cab, hf,
-                           f"d = 0, c b = {_fmt(cb)} > 0, -cAb = {_fmt(-cab)} > 0")
+    return FeedthroughTest("pass", cb, cab, hf, f"d = 0, c b = {_fmt(cb)} > 0, -cAb = {_fmt(-cab)} > 0")
 
 
 # ====================================================================== 4. frequency test
@@ -776,8 +815,9 @@ class _Response:
                 M = 1j * wl[:, None, None] * I - self.A
                 try:
                     x = np.linalg.solve(M, np.broadcast_to(self.bc, (wl.size, n))[..., None])
-                    y = np.linalg.solve(np.swapaxes(M, 1, 2),
-                                        np.broadcast_to(self.cc, (wl.size, n))[..., None])
+                    y = np.linalg.solve(
+                        np.swapaxes(M, 1, 2), np.broadcast_to(self.cc, (wl.size, n))[..., None]
+                    )
                     x, y = x[..., 0], y[..., 0]
                 except np.linalg.LinAlgError:
                     x = y = np.full((wl.size, n), np.nan + 0j)
@@ -786,8 +826,9 @@ class _Response:
                 # componentwise first-order bound: a backward error |dM| <= eps |M| of the
                 # solve moves G by |y^T dM x| <= eps |y|^T |M| |x|; plus the dot product c x
                 aM = np.abs(M)
-                err[low] = k * (np.einsum("ki,kij,kj->k", np.abs(y), aM, np.abs(x))
-                                + np.abs(x) @ np.abs(self.c) + abs(d))
+                err[low] = k * (
+                    np.einsum("ki,kij,kj->k", np.abs(y), aM, np.abs(x)) + np.abs(x) @ np.abs(self.c) + abs(d)
+                )
             high = ~low
             if np.any(high):
                 wh = w[high]
@@ -799,8 +840,7 @@ class _Response:
                 re[high] = d - (z @ self.cA) / wh**2
                 im[high] = -(z @ self.c) / wh
                 # c A carries the rounding of the product, eps |c| ||A||, whatever its size
-                err[high] = k * (abs(d) + 4 * self.nc * self.nF * np.linalg.norm(z, axis=1)
-                                 / wh**2)
+                err[high] = k * (abs(d) + 4 * self.nc * self.nF * np.linalg.norm(z, axis=1) / wh**2)
         return re, im, err
 
 
@@ -841,8 +881,9 @@ class FrequencyTest:
     reason: str
 
 
-def _mu(re: np.ndarray, im: np.ndarray, err: np.ndarray, w: np.ndarray,
-        rho: float) -> tuple[np.ndarray, np.ndarray]:
+def _mu(
+    re: np.ndarray, im: np.ndarray, err: np.ndarray, w: np.ndarray, rho: float
+) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(all="ignore"):
         mag = np.hypot(re, im)
         wt = np.sqrt(1.0 + (w / rho) ** 2) if rho > 0 else np.ones_like(w)
@@ -861,8 +902,15 @@ def _distinct(w: np.ndarray) -> np.ndarray:
     return w[keep]
 
 
-def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: float,
-                   rtol: float, hf_margin: float = math.nan) -> FrequencyTest:
+def frequency_test(
+    A: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    d: float,
+    rho: float,
+    rtol: float,
+    hf_margin: float = math.nan,
+) -> FrequencyTest:
     """Condition 3 (``Re G(jw) > 0`` for all real ``w``) with the normalised margin ``mu``.
 
     Meant for a normalised realisation (:func:`normalise`) with ``A`` Hurwitz; ``rho`` is
@@ -881,9 +929,17 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     amax = max(float(np.max(np.abs(lam))), float(np.linalg.norm(A)))
     zeros = phi_zeros(A, b, c, d)
     if zeros is None:
-        return FrequencyTest("undecidable", math.nan, math.inf, math.nan, math.nan, (),
-                             np.zeros(0), "the zeros of G(s) + G(-s) could not be computed (QZ "
-                             "failed), so the sign of Re G(jw) is not decided")
+        return FrequencyTest(
+            "undecidable",
+            math.nan,
+            math.inf,
+            math.nan,
+            math.nan,
+            (),
+            np.zeros(0),
+            "the zeros of G(s) + G(-s) could not be computed (QZ "
+            "failed), so the sign of Re G(jw) is not decided",
+        )
     cap = 1e100 * max(amax, 1e-300)
     cand = np.r_[np.abs(zeros.imag), np.abs(zeros)]
     cand = cand[np.isfinite(cand) & (cand <= cap)]
@@ -902,10 +958,17 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     mu, emu = _mu(re, im, err, w_eval, rho)
     bad = ~np.isfinite(mu)
     if np.any(bad):
-        return FrequencyTest("undecidable", math.nan, math.inf, float(w_eval[bad][0]),
-                             math.nan, (), w_eval,
-                             "the frequency response could not be evaluated at w = "
-                             f"{_fmt(float(w_eval[bad][0]))} (normalised units)")
+        return FrequencyTest(
+            "undecidable",
+            math.nan,
+            math.inf,
+            float(w_eval[bad][0]),
+            math.nan,
+            (),
+            w_eval,
+            "the frequency response could not be evaluated at w = "
+            f"{_fmt(float(w_eval[bad][0]))} (normalised units)",
+        )
 
     def mu_at(x: float) -> tuple[float, float, float, float]:
         r_, i_, e_ = resp(np.array([x]))
@@ -913,8 +976,7 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
         return float(m_[0]), float(em_[0]), float(r_[0]), float(e_[0])
 
     # refine the lowest local minima of mu
-    pts = [(float(mu[i]), float(emu[i]), float(w_eval[i]), float(re[i])) for i in
-           range(w_eval.size)]
+    pts = [(float(mu[i]), float(emu[i]), float(w_eval[i]), float(re[i])) for i in range(w_eval.size)]
     is_min = np.r_[True, mu[1:] <= mu[:-1]] & np.r_[mu[:-1] <= mu[1:], True]
     order = [int(i) for i in np.argsort(mu) if is_min[i]][:_N_REFINE]
     for i in order:
@@ -924,14 +986,18 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
             continue
         if a_ > 0:
             la, lb = math.log(a_), math.log(b_)
-            f = lambda t: mu_at(math.exp(t))[0]
-            res = scipy.optimize.minimize_scalar(f, bounds=(la, lb), method="bounded",
-                                                 options={"xatol": 1e-8})
+
+            def f(t: float) -> float:
+                return mu_at(math.exp(t))[0]
+
+            res = scipy.optimize.minimize_scalar(
+                f, bounds=(la, lb), method="bounded", options={"xatol": 1e-8}
+            )
             x = math.exp(float(res.x))
         else:
-            res = scipy.optimize.minimize_scalar(lambda t: mu_at(t)[0], bounds=(a_, b_),
-                                                 method="bounded",
-                                                 options={"xatol": 1e-8 * b_})
+            res = scipy.optimize.minimize_scalar(
+                lambda t: mu_at(t)[0], bounds=(a_, b_), method="bounded", options={"xatol": 1e-8 * b_}
+            )
             x = float(res.x)
         m_, em_, r_, _ = mu_at(x)
         if math.isfinite(m_):
@@ -942,8 +1008,8 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     tau = [max(rtol, p[1]) for p in pts]
     j_min = int(np.argmin([p[0] for p in pts]))
     mu_min, emu_min, w_min, re_min = pts[j_min]
-    j_neg = int(np.argmin([p[0] + t for p, t in zip(pts, tau)]))  # most clearly negative
-    j_pos = int(np.argmin([p[0] - t for p, t in zip(pts, tau)]))  # least clearly positive
+    j_neg = int(np.argmin([p[0] + t for p, t in zip(pts, tau, strict=True)]))  # most clearly negative
+    j_pos = int(np.argmin([p[0] - t for p, t in zip(pts, tau, strict=True)]))  # least clearly positive
 
     # imaginary-axis zeros of Phi, verified by evaluation (diagnostic)
     axis: list[float] = []
@@ -951,9 +1017,7 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
     for z in zeros:
         if abs(z.real) <= 1e-6 * max(abs(z), scale) and z.imag >= 0 and abs(z) <= cap:
             wz = float(abs(z.imag))
-            if abs(mu_at(wz)[0]) <= 1e-6 and not any(
-                abs(wz - a) <= 1e-6 * max(wz, scale) for a in axis
-            ):
+            if abs(mu_at(wz)[0]) <= 1e-6 and not any(abs(wz - a) <= 1e-6 * max(wz, scale) for a in axis):
                 axis.append(wz)
     axis_t = tuple(sorted(axis))
 
@@ -967,18 +1031,34 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
             if b_ > a_:
                 res = scipy.optimize.minimize_scalar(
                     lambda t: float(resp(np.array([t]))[0][0]),
-                    bounds=(a_, b_), method="bounded", options={"xatol": 1e-12 * b_})
+                    bounds=(a_, b_),
+                    method="bounded",
+                    options={"xatol": 1e-12 * b_},
+                )
                 r2 = float(resp(np.array([float(res.x)]))[0][0])
                 if r2 < rn:
                     wn, rn = float(res.x), r2
-        return FrequencyTest("fail", mu_min, emu_min, wn, rn, axis_t, w_eval,
-                             f"Re G(jw) = {{re}} <= 0 at w = {{w}} rad/s (normalised margin "
-                             f"{_fmt(m_)} < -{_fmt(tau[j_neg])})")
+        return FrequencyTest(
+            "fail",
+            mu_min,
+            emu_min,
+            wn,
+            rn,
+            axis_t,
+            w_eval,
+            f"Re G(jw) = {{re}} <= 0 at w = {{w}} rad/s (normalised margin {_fmt(m_)} < -{_fmt(tau[j_neg])})",
+        )
     if pts[j_pos][0] <= tau[j_pos]:
         m_, em_, wp, rp = pts[j_pos]
         where = "w -> inf" if not math.isfinite(wp) else "w = {w} rad/s"
         return FrequencyTest(
-            "undecidable", m_, em_, wp, rp, axis_t, w_eval,
+            "undecidable",
+            m_,
+            em_,
+            wp,
+            rp,
+            axis_t,
+            w_eval,
             f"Re G(jw) touches 0 at {where} (Re G = {{re}}; the normalised margin there, mu = "
             f"{_fmt(m_)}, is not resolved: |mu| <= max(rtol, rounding bound) = "
             f"max({_fmt(rtol)}, {_fmt(em_)}); G(s) + G(-s) has a zero on or next to the "
@@ -986,7 +1066,13 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
             "this precision resolves; a larger rtol refuses such plants outright",
         )
     return FrequencyTest(
-        "pass", mu_min, emu_min, w_min, re_min, axis_t, w_eval,
+        "pass",
+        mu_min,
+        emu_min,
+        w_min,
+        re_min,
+        axis_t,
+        w_eval,
         "Re G(jw) > 0 for all w (G(s) + G(-s) has no zero on the imaginary axis; the normalised "
         f"margin mu = Re G/|G| sqrt(1 + w^2/rho^2) is smallest, {_fmt(mu_min)} > "
         f"max(rtol, rounding) = {_fmt(tau[j_min])}, at "
@@ -997,7 +1083,11 @@ def frequency_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho: f
 
 # ====================================================================== 5. certificate
 def _kyp_riccati(
-    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, w_eval: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    d: float,
+    w_eval: np.ndarray,
     loose: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
     """Certificate of eq. (2) for ``d > 0`` from the Riccati equation, or None.
@@ -1019,8 +1109,10 @@ def _kyp_riccati(
     s = 1j * np.asarray(w_eval, dtype=np.float64)
     try:
         with np.errstate(all="ignore"):
-            x = np.linalg.solve(s[:, None, None] * np.eye(n) - A,
-                                np.broadcast_to(b.astype(np.complex128), (s.size, n))[..., None])
+            x = np.linalg.solve(
+                s[:, None, None] * np.eye(n) - A,
+                np.broadcast_to(b.astype(np.complex128), (s.size, n))[..., None],
+            )
             x = x[..., 0]
             g = x @ c.astype(np.complex128) + d
     except np.linalg.LinAlgError:
@@ -1111,8 +1203,9 @@ def _weights(A: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _feasible(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray,
-              r: dict[str, float]) -> bool:
+def _feasible(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, P: np.ndarray, r: dict[str, float]
+) -> bool:
     """A usable starting point for :func:`_analytic_centre`: small residuals, and ``P`` and the
     recomputed ``Q(P)`` of :func:`_kyp_q` pass a Cholesky factorisation."""
     if _worst(r) > _CERT_RTOL:
@@ -1274,7 +1367,8 @@ def _analytic_centre(
         if d > 0:
             return True
         return float(np.linalg.norm(P @ b - c)) <= 1e-13 * (
-            float(np.linalg.norm(P)) * nb + float(np.linalg.norm(c)))
+            float(np.linalg.norm(P)) * nb + float(np.linalg.norm(c))
+        )
 
     P = 0.5 * (P0 + P0.T)
     best_P: np.ndarray | None = None
@@ -1295,8 +1389,7 @@ def _analytic_centre(
             dQ = -(A.T[None] @ F + F @ A)
             if d > 0:
                 r = P @ b - c
-                dQ = dQ - (Fb[:, :, None] * r[None, None, :] + r[None, :, None] * Fb[:, None, :]
-                           ) / (2.0 * d)
+                dQ = dQ - (Fb[:, :, None] * r[None, None, :] + r[None, :, None] * Fb[:, None, :]) / (2.0 * d)
             blocks = [np.eye(m), (iQ @ dQ @ iQ.T)[:, iu, ju] * wu]
             rhs = [eye, eye]
             if d > 0:
@@ -1333,8 +1426,7 @@ def _analytic_centre(
                 P, cur = P + t * D, nxt
                 if t == 1.0:  # the equality holds to rounding now: make it exact to rounding
                     Fb1 = (LP @ E @ LP.T) @ b
-                    P = P + np.tensordot(np.linalg.pinv(Fb1.T) @ (c - P @ b), LP @ E @ LP.T,
-                                         axes=1)
+                    P = P + np.tensordot(np.linalg.pinv(Fb1.T) @ (c - P @ b), LP @ E @ LP.T, axes=1)
                     cur = barrier(P)
                     if cur is None:
                         break
@@ -1374,8 +1466,9 @@ _CENTRE_BELOW = 1e-6
 _CENTRE_MAX_N = 8
 
 
-def _modal(A: np.ndarray, b: np.ndarray, c: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+def _modal(
+    A: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Real modal coordinates ``x = V z``: ``(V, V^-1 A V, V^-1 b, c V)``, or None.
 
     ``V`` holds the real eigenvectors and the real and imaginary parts of complex ones
@@ -1449,8 +1542,13 @@ def build_certificate(
                 P, Q = 0.5 * (P + P.T), 0.5 * (Q + Q.T)
                 r = _residuals(A, b, c, d, P, Q, l, w)
                 if _accept(r):
-                    found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
-                                  (P, Q, l, w), how + ", in modal coordinates"))
+                    found.append(
+                        (
+                            min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
+                            (P, Q, l, w),
+                            how + ", in modal coordinates",
+                        )
+                    )
                 elif _chol(P) is not None and _chol(_kyp_q(A, b, c, d, P)) is not None:
                     # mapped back it is feasible but badly scaled (e.g. a hidden mode's free
                     # entry of P): centre it in these coordinates
@@ -1461,9 +1559,13 @@ def build_certificate(
                         Qc = _kyp_q(A, b, c, d, Pc)
                         r = _residuals(A, b, c, d, Pc, Qc, lc, w)
                         if _accept(r):
-                            found.append((min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
-                                          (Pc, Qc, lc, w),
-                                          how + ", in modal coordinates, centred"))
+                            found.append(
+                                (
+                                    min(r["P_min_eig_scaled"], r["Q_min_eig_scaled"]),
+                                    (Pc, Qc, lc, w),
+                                    how + ", in modal coordinates, centred",
+                                )
+                            )
     if not found:
         return None
     _s, cert, how = max(found, key=lambda item: item[0])
@@ -1525,8 +1627,7 @@ def _certificate_in(
                 if P is None:
                     continue
                 l = (c - b @ P) / w if d > 0 else np.zeros(n)
-                consider(P, _kyp_q(A, b, c, d, P), l, w,
-                         how + ", centred (analytic centre of the LMI)")
+                consider(P, _kyp_q(A, b, c, d, P), l, w, how + ", centred (analytic centre of the LMI)")
                 if found and found[-1][0] >= _CENTRE_BELOW:
                     break
     except _NUMERIC_ERRORS:
@@ -1585,8 +1686,7 @@ def to_given_coordinates(
 def _check_args(plant: Any, rtol: Any) -> float:
     if not isinstance(plant, Plant):
         raise TypeError(
-            f"check_spr: plant must be a bcast_env.plant.Plant, got {type(plant).__name__} "
-            f"({plant!r:.80})"
+            f"check_spr: plant must be a bcast_env.plant.Plant, got {type(plant).__name__} ({plant!r:.80})"
         )
     if (
         isinstance(rtol, bool)
@@ -1642,8 +1742,12 @@ def check_spr(plant: Plant, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
             warnings.simplefilter("ignore", RuntimeWarning)
             return _check_spr(plant, rtol)
     except _NUMERIC_ERRORS as exc:  # pragma: no cover - defensive: every step catches its own
-        return SPRReport(False, f"undecidable: numerical failure ({type(exc).__name__}: {exc})",
-                         verdict="undecidable", rtol=rtol)
+        return SPRReport(
+            False,
+            f"undecidable: numerical failure ({type(exc).__name__}: {exc})",
+            verdict="undecidable",
+            rtol=rtol,
+        )
 
 
 def _check_spr(plant: Plant, rtol: float) -> SPRReport:
@@ -1661,8 +1765,9 @@ def _check_spr(plant: Plant, rtol: float) -> SPRReport:
     cb_g = _ldexp(ft.cb, nrm.e_beta + nrm.e_gamma)
     cab_g = _ldexp(ft.cAb, nrm.e_alpha + nrm.e_beta + nrm.e_gamma)
     if d < 0:
-        return SPRReport(False, f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf",
-                         verdict="not_spr", **info)
+        return SPRReport(
+            False, f"d < 0: d = {_fmt(d)}, so Re G(jw) -> d < 0 as w -> inf", verdict="not_spr", **info
+        )
     info["hf_limit"] = d if d > 0 else -cab_g
     if ft.verdict != "pass":
         reason = _given_units_reason(ft, cb_g, cab_g) if d == 0 else ft.reason
@@ -1681,8 +1786,11 @@ def _check_spr(plant: Plant, rtol: float) -> SPRReport:
     freq_txt = fr.reason.replace("{re}", _fmt(re_min_g)).replace("{w}", _fmt(w_min_g))
     if fr.verdict != "pass":
         if fr.verdict == "fail" and fr.axis_zeros:
-            freq_txt += ("; G(s) + G(-s) vanishes on the imaginary axis at w = "
-                         + ", ".join(_fmt(z) for z in info["imag_axis_zeros"]) + " rad/s")
+            freq_txt += (
+                "; G(s) + G(-s) vanishes on the imaginary axis at w = "
+                + ", ".join(_fmt(z) for z in info["imag_axis_zeros"])
+                + " rad/s"
+            )
         prefix = "undecidable (numerically marginal): " if fr.verdict == "undecidable" else ""
         return SPRReport(False, prefix + freq_txt, verdict=_verdict(fr.verdict), **info)
 
@@ -1693,7 +1801,8 @@ def _check_spr(plant: Plant, rtol: float) -> SPRReport:
             f"undecidable (numerically marginal): the frequency test passes ({freq_txt}), but "
             "no certificate (P, Q, l, w) of eq. (2) with P > 0, Q > 0 and relative residual <= "
             f"{_fmt(_CERT_RTOL)} could be computed",
-            verdict="undecidable", **info,
+            verdict="undecidable",
+            **info,
         )
     cert_n, how = built
     certificate, rr = to_given_coordinates(cert_n, nrm, plant)
@@ -1705,7 +1814,8 @@ def _check_spr(plant: Plant, rtol: float) -> SPRReport:
             f"coordinates its relative residual is {_fmt(_worst(rr))} (smallest eigenvalue of the "
             f"Jacobi-scaled P {_fmt(rr['P_min_eig_scaled'])}, Q {_fmt(rr['Q_min_eig_scaled'])}; "
             f"accepted: residual <= {_fmt(_CERT_RTOL)}, eigenvalues > {_fmt(_PD_RTOL)})",
-            verdict="undecidable", **info,
+            verdict="undecidable",
+            **info,
         )
     if d > 0:
         hf_txt = f"d = {_fmt(d)} > 0"
@@ -1732,7 +1842,8 @@ def _given_units_reason(ft: FeedthroughTest, cb: float, cab: float) -> str:
     if "c b = 0" in ft.reason or "identically zero" in ft.reason:
         return ft.reason
     if ft.cb < 0:
-        return (f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s (not "
-                "positive real)")
-    return (f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
-            "of strict positive realness fails)")
+        return f"d = 0 and c b = {_fmt(cb)} < 0: G(s) ~ cb/s < 0 for large real s (not positive real)"
+    return (
+        f"d = 0 and lim w^2 Re G(jw) = -cAb = {_fmt(-cab)} <= 0 (high-frequency condition "
+        "of strict positive realness fails)"
+    )

@@ -130,8 +130,11 @@ class _Sigma:
         else:
             w = self.phi_p - self.phi_n
             with np.errstate(divide="ignore", invalid="ignore"):
-                r = np.where(w > 0, np.clip((phi - self.phi_n) / np.where(w > 0, w, 1.0), 0, 1),
-                             (phi > self.phi_n).astype(np.float64))
+                r = np.where(
+                    w > 0,
+                    np.clip((phi - self.phi_n) / np.where(w > 0, w, 1.0), 0, 1),
+                    (phi > self.phi_n).astype(np.float64),
+                )
         return self.u_min + (self.u_max - self.u_min) * r
 
     def _ramp_antiderivative(self, s: np.ndarray) -> np.ndarray:
@@ -140,9 +143,13 @@ class _Sigma:
         safe_w = np.where(w > 0, w, 1.0)
         left = s <= self.phi_n
         mid = (~left) & (s < self.phi_p)
-        return np.where(left, 0.0,
-                        np.where(mid, (s - self.phi_n) ** 2 / (2 * safe_w),
-                                 0.5 * np.where(w > 0, w, 0.0) + (s - self.phi_p)))
+        return np.where(
+            left,
+            0.0,
+            np.where(
+                mid, (s - self.phi_n) ** 2 / (2 * safe_w), 0.5 * np.where(w > 0, w, 0.0) + (s - self.phi_p)
+            ),
+        )
 
     def integral(self, phi: np.ndarray) -> np.ndarray:
         """``S(phi) = int_0^phi sigma(s) ds`` (exact)."""
@@ -160,8 +167,9 @@ class _Sigma:
         with np.errstate(divide="ignore", invalid="ignore"):
             theta = np.where(span > 0, (u_share - self.u_min) / np.where(span > 0, span, 1.0), 0.5)
         inner = self.phi_n + theta * (self.phi_p - self.phi_n)
-        out = np.where(theta <= 0, np.minimum(0.0, self.phi_n),
-                       np.where(theta >= 1, np.maximum(0.0, self.phi_p), inner))
+        out = np.where(
+            theta <= 0, np.minimum(0.0, self.phi_n), np.where(theta >= 1, np.maximum(0.0, self.phi_p), inner)
+        )
         return np.where(span > 0, out, 0.0)
 
 
@@ -173,9 +181,7 @@ def _sigma_of(policy: BroadcastPolicy) -> _Sigma:
         return _Sigma(policy.u_min, policy.u_max, z, z, step=True)
     if isinstance(policy, Integral):
         return _Sigma(policy.u_min, policy.u_max, policy.u_min, policy.u_max, step=False)
-    raise TypeError(
-        f"theory: policy must be an ASC, ASSC or Integral, got {type(policy).__name__}"
-    )
+    raise TypeError(f"theory: policy must be an ASC, ASSC or Integral, got {type(policy).__name__}")
 
 
 def _lower_gain(policy: BroadcastPolicy) -> np.ndarray:
@@ -368,9 +374,7 @@ def sampling_remainder(traj: Trajectory, states: ErrorStates) -> np.ndarray:
     return states.v * (traj.dt * e_obs - states.e_int)
 
 
-def step_terms(
-    report: DefectReport, traj: Trajectory, states: ErrorStates
-) -> tuple[np.ndarray, np.ndarray]:
+def step_terms(report: DefectReport, traj: Trajectory, states: ErrorStates) -> tuple[np.ndarray, np.ndarray]:
     """``(q, r)`` per step (T,) with ``D_{k+1} - D_k = q_k + r_k`` inside each segment of
     ``report`` (a defect with the supply subtracted and no plant storage).
 
@@ -384,7 +388,7 @@ def step_terms(
     r = sampling_remainder(traj, states)
     q = np.full(r.shape, np.nan)
     for seg in report.segments:
-        q[seg.start:seg.stop] = np.diff(seg.D) - r[seg.start:seg.stop]
+        q[seg.start : seg.stop] = np.diff(seg.D) - r[seg.start : seg.stop]
     return q, r
 
 
@@ -410,8 +414,7 @@ def asc_crossing_allowance(traj: Trajectory, policy: ASC, phases: np.ndarray) ->
     supply.
     """
     if not isinstance(policy, ASC):
-        raise TypeError(f"asc_crossing_allowance: policy must be an ASC, got "
-                        f"{type(policy).__name__}")
+        raise TypeError(f"asc_crossing_allowance: policy must be an ASC, got {type(policy).__name__}")
     ph = np.asarray(phases, dtype=np.float64)
     e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
     p0, p1 = ph[:-1], ph[1:]
@@ -423,7 +426,8 @@ def asc_crossing_allowance(traj: Trajectory, policy: ASC, phases: np.ndarray) ->
         down = (p0[a:b] > 0) & (p1[a:b] <= 0)
         up = (p0[a:b] <= 0) & (p1[a:b] > 0)
         term = np.where(down, (us - policy.u_min) * np.abs(p1[a:b]), 0.0) + np.where(
-            up, (policy.u_max - us) * p1[a:b], 0.0)
+            up, (policy.u_max - us) * p1[a:b], 0.0
+        )
         out[a:b] = (term * inv[a:b]).sum(axis=1)
     return out
 
@@ -495,9 +499,7 @@ def storage_a17(
     L_i`` (A.3 plus A.24). The sum over agents is ``V_c`` of (A.22)."""
     phi = np.asarray(phi, dtype=np.float64)
     us = _shares_arr(u_share, policy.n_agents)
-    return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (
-        _lower_gain(policy)
-    )
+    return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (_lower_gain(policy))
 
 
 def storage_a40(policy: Integral, phi: np.ndarray, u_r: float) -> np.ndarray:
@@ -520,13 +522,12 @@ def storage_integral(policy: Integral, phi: np.ndarray, u_share: np.ndarray) -> 
     derivative is exactly ``v e``.
     """
     if not isinstance(policy, Integral):
-        raise TypeError(
-            f"storage_integral: policy must be an Integral, got {type(policy).__name__}"
-        )
+        raise TypeError(f"storage_integral: policy must be an Integral, got {type(policy).__name__}")
     phi = np.asarray(phi, dtype=np.float64)
     us = _shares_arr(u_share, policy.n_agents)
-    per = (sigma_integral(policy, phi) - sigma_integral(policy, np.broadcast_to(us, phi.shape))
-           - us * (phi - us)) / policy.gains
+    per = (
+        sigma_integral(policy, phi) - sigma_integral(policy, np.broadcast_to(us, phi.shape)) - us * (phi - us)
+    ) / policy.gains
     return per.sum(axis=-1)
 
 
@@ -632,8 +633,7 @@ def passivity_defect(
         D = V - V[0]
         if subtract_supply:
             D = D - np.r_[0.0, np.cumsum(supply[a:b])]
-        segs.append(SegmentDefect(start=a, stop=b, u_r=u_r, u_share=us, D=D, storage=V,
-                                  rise=largest_rise(D)))
+        segs.append(SegmentDefect(start=a, stop=b, u_r=u_r, u_share=us, D=D, storage=V, rise=largest_rise(D)))
     return DefectReport(segments=tuple(segs), dt=traj.dt)
 
 
@@ -643,17 +643,23 @@ def theorem1_defect(traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: An
     return passivity_defect(traj, plant, policy, lambda p, us, _: storage_a3(policy, p, us), **kw)
 
 
-def theorem1_total_storage(
-    traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: Any
-) -> DefectReport:
+def theorem1_total_storage(traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: Any) -> DefectReport:
     """Theorem 1: rise of the total storage ``W = x^T P x / 2 + V_c`` (A.3 and eq. 2), which is
     nonincreasing in continuous time (``dW/dt <= -v e + v e = 0``)."""
-    return passivity_defect(traj, plant, policy, lambda p, us, _: storage_a3(policy, p, us),
-                            subtract_supply=False, add_plant_storage=True, **kw)
+    return passivity_defect(
+        traj,
+        plant,
+        policy,
+        lambda p, us, _: storage_a3(policy, p, us),
+        subtract_supply=False,
+        add_plant_storage=True,
+        **kw,
+    )
 
 
-def theorem2_vu(traj: Trajectory, policy: ASSC | ASC, form: Form = "corrected",
-                phases: np.ndarray | None = None) -> np.ndarray:
+def theorem2_vu(
+    traj: Trajectory, policy: ASSC | ASC, form: Form = "corrected", phases: np.ndarray | None = None
+) -> np.ndarray:
     """``V_ui`` (A.24) along the trajectory, (T + 1, m); sample ``k`` uses the shares of the
     reference active over step ``min(k, T - 1)``."""
     ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
@@ -712,11 +718,9 @@ def theorem3_defect(
     clamped integrator).
     """
     if storage == "a40":
-        return passivity_defect(traj, plant, policy,
-                                lambda p, us, u_r: storage_a40(policy, p, u_r), **kw)
+        return passivity_defect(traj, plant, policy, lambda p, us, u_r: storage_a40(policy, p, u_r), **kw)
     if storage == "sector":
-        return passivity_defect(traj, plant, policy,
-                                lambda p, us, _: storage_integral(policy, p, us), **kw)
+        return passivity_defect(traj, plant, policy, lambda p, us, _: storage_integral(policy, p, us), **kw)
     raise ValueError(f"theorem3_defect: storage must be 'sector' or 'a40', got {storage!r}")
 
 
@@ -740,9 +744,7 @@ def open_loop_supply(
     return phi, supply
 
 
-def cycle_error(
-    k_lower: float, k_upper: float, amplitude: float, swing: float, dt: float
-) -> np.ndarray:
+def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, dt: float) -> np.ndarray:
     """One cycle of a held error that moves a phase up by ``swing`` with gain ``k_lower`` and
     back down with gain ``k_upper`` (eq. 9, ``phi > 0``): ``+amplitude`` for ``n_up`` steps, then
     ``-amplitude`` for ``n_down`` steps, ``n_up k_lower = n_down k_upper`` (rounded)."""
@@ -752,7 +754,11 @@ def cycle_error(
 
 
 def cycle_gain(
-    policy: ASSC, agent: int, u_share: float, phi_low: float, phi_high: float,
+    policy: ASSC,
+    agent: int,
+    u_share: float,
+    phi_low: float,
+    phi_high: float,
     k_upper: float | None = None,
 ) -> float:
     """``(1/k_lower - 1/k_upper) int_{phi_low}^{phi_high} (u_ri - sigma(s)) ds``: what the defect of
@@ -804,8 +810,9 @@ def random_spr_plant(
     raise RuntimeError(f"random_spr_plant: no SPR plant of order {order} in {max_tries} draws")
 
 
-def random_tendencies(rng: np.random.Generator, n_agents: int, gain_scale: float = 1.0
-                      ) -> dict[str, np.ndarray]:
+def random_tendencies(
+    rng: np.random.Generator, n_agents: int, gain_scale: float = 1.0
+) -> dict[str, np.ndarray]:
     """Random gains satisfying (9): ``k_lower`` log-uniform in [1, 10] x ``gain_scale`` (1/s per
     unit of e), ``k_upper_on = k_lower (1 + U[0, 2])``, ``k_upper_off = k_lower (1 + U[0, 1])``
     (so ``0 < k_lower <= k_upper``). Returns keyword arguments for :class:`ASC`/:class:`ASSC`."""
@@ -836,9 +843,15 @@ class RandomCase:
 
     def env_kwargs(self, dt: float, t_final: float) -> dict[str, Any]:
         """Env keywords: the constant level ``y_r = G(0) u_r`` (Assumption 2), no faults."""
-        return {"plant": self.plant, "n_agents": self.n_agents, "u_min": self.u_min,
-                "u_max": self.u_max, "dt": dt, "t_final": t_final,
-                "reference": self.plant.dc_gain * self.u_r}
+        return {
+            "plant": self.plant,
+            "n_agents": self.n_agents,
+            "u_min": self.u_min,
+            "u_max": self.u_max,
+            "dt": dt,
+            "t_final": t_final,
+            "reference": self.plant.dc_gain * self.u_r,
+        }
 
     def asc(self) -> ASC:
         return ASC(**self.gains, u_min=self.u_min, u_max=self.u_max)
@@ -848,8 +861,7 @@ class RandomCase:
         the corrected Theorem 2 storage needs only a non-decreasing ``sigma``."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SigmaOriginWarning)
-            return ASSC(**self.gains, u_min=self.u_min, u_max=self.u_max, phi_n=self.phi_n,
-                        phi_p=self.phi_p)
+            return ASSC(**self.gains, u_min=self.u_min, u_max=self.u_max, phi_n=self.phi_n, phi_p=self.phi_p)
 
     def integral(self) -> Integral:
         return Integral(self.integral_gains, u_min=self.u_min, u_max=self.u_max)
@@ -874,9 +886,17 @@ def random_cases(seed: int, n: int) -> list[RandomCase]:
         u_p = u_n + rng.uniform(1.0, 3.0)
         u_r = m * (u_n + rng.uniform(0.1, 0.9) * (u_p - u_n))
         gains = random_tendencies(rng, m, 1.0 / plant.dc_gain)
-        out.append(RandomCase(
-            plant=plant, n_agents=m, u_min=np.full(m, u_n), u_max=np.full(m, u_p), u_r=u_r,
-            gains=gains, phi_n=-rng.uniform(0.0, 0.03, size=m),
-            phi_p=rng.uniform(0.02, 0.1, size=m), integral_gains=5.0 * gains["k_lower"],
-        ))
+        out.append(
+            RandomCase(
+                plant=plant,
+                n_agents=m,
+                u_min=np.full(m, u_n),
+                u_max=np.full(m, u_p),
+                u_r=u_r,
+                gains=gains,
+                phi_n=-rng.uniform(0.0, 0.03, size=m),
+                phi_p=rng.uniform(0.02, 0.1, size=m),
+                integral_gains=5.0 * gains["k_lower"],
+            )
+        )
     return out

@@ -38,8 +38,9 @@ def check_nonnegative(name: str, value: Any, unit: str = "") -> float:
     return v
 
 
-def per_agent(name: str, value: Any, n_agents: int, *, positive: bool = False,
-              nonnegative: bool = False) -> np.ndarray:
+def per_agent(
+    name: str, value: Any, n_agents: int, *, positive: bool = False, nonnegative: bool = False
+) -> np.ndarray:
     """Broadcast a scalar or length-``n_agents`` parameter to a read-only float64 array."""
     try:
         arr = np.array(value, dtype=np.float64)
@@ -49,8 +50,7 @@ def per_agent(name: str, value: Any, n_agents: int, *, positive: bool = False,
         arr = np.full(n_agents, float(arr))
     if arr.shape != (n_agents,):
         raise ValueError(
-            f"{name} must be a scalar or have shape ({n_agents},) (one per agent), got shape "
-            f"{arr.shape}"
+            f"{name} must be a scalar or have shape ({n_agents},) (one per agent), got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -33,9 +33,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         seg = (traj.t >= t0 - 1e-12) & (traj.t < t1 - 1e-12)
         tail = seg & (traj.t >= t1 - 0.05 - 1e-12)
         u_mean = traj.u[tail].mean(axis=0)
-        print(f"[{t0:.1f}, {t1:.1f}) s: y_r = {traj.y_ref[seg][0]:g}, y at end = "
-              f"{traj.y[seg][-1]:.3f}, max |e| over last 0.05 s = "
-              f"{np.max(np.abs(traj.e[tail])):.3f}")
+        print(
+            f"[{t0:.1f}, {t1:.1f}) s: y_r = {traj.y_ref[seg][0]:g}, y at end = "
+            f"{traj.y[seg][-1]:.3f}, max |e| over last 0.05 s = "
+            f"{np.max(np.abs(traj.e[tail])):.3f}"
+        )
         print("    mean u per agent (1..10) over the last 0.05 s:", u_mean.round(2).tolist())
     return 0
 

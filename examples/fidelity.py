@@ -19,9 +19,9 @@ import argparse
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Sequence
+from functools import cache
 
 import numpy as np
 
@@ -43,31 +43,31 @@ class Claim:
 
 
 CLAIMS = (
-    Claim("IV.B, Fig. 6", "integral, y_r = 28: y_p does not track within 0.2 s", "Integral", 1,
-          0.4, (0.15, 0.2)),
-    Claim("IV.B, Fig. 6", "integral: no clear division of roles", "Integral", 1, 1.0,
-          (0.9, 1.0)),
-    Claim("IV.C, Fig. 7", "ASC, y_r = 28: agents 1-8 on, 9 and 10 switch", "ASC", 1, 0.4,
-          (0.15, 0.2)),
-    Claim("IV.C, Fig. 7", "ASC, y_r = 10: 1-3 on, 4 switches, 5 off, 6-10 stopped", "ASC", 1,
-          0.4, (0.3, 0.4)),
+    Claim(
+        "IV.B, Fig. 6", "integral, y_r = 28: y_p does not track within 0.2 s", "Integral", 1, 0.4, (0.15, 0.2)
+    ),
+    Claim("IV.B, Fig. 6", "integral: no clear division of roles", "Integral", 1, 1.0, (0.9, 1.0)),
+    Claim("IV.C, Fig. 7", "ASC, y_r = 28: agents 1-8 on, 9 and 10 switch", "ASC", 1, 0.4, (0.15, 0.2)),
+    Claim(
+        "IV.C, Fig. 7", "ASC, y_r = 10: 1-3 on, 4 switches, 5 off, 6-10 stopped", "ASC", 1, 0.4, (0.3, 0.4)
+    ),
     Claim("IV.C, Fig. 7", "(same, 1 s version: steady state)", "ASC", 1, 1.0, (0.9, 1.0)),
-    Claim("IV.C, Fig. 8", "ASC, faults on 1-5 at 0.2 s: agent 6 on, 7-10 switch", "ASC", 2,
-          0.4, (0.3, 0.4)),
-    Claim("IV.D, Fig. 9", "ASSC, y_r = 28: 1-7 on, 8-10 intermediate or on", "ASSC", 1, 0.4,
-          (0.15, 0.2)),
-    Claim("IV.D, Fig. 9", "ASSC, y_r = 10, steady: 1-3 on, 4 intermediate, 5-10 off", "ASSC", 1,
-          0.4, (0.3, 0.4)),
+    Claim("IV.C, Fig. 8", "ASC, faults on 1-5 at 0.2 s: agent 6 on, 7-10 switch", "ASC", 2, 0.4, (0.3, 0.4)),
+    Claim("IV.D, Fig. 9", "ASSC, y_r = 28: 1-7 on, 8-10 intermediate or on", "ASSC", 1, 0.4, (0.15, 0.2)),
+    Claim(
+        "IV.D, Fig. 9", "ASSC, y_r = 10, steady: 1-3 on, 4 intermediate, 5-10 off", "ASSC", 1, 0.4, (0.3, 0.4)
+    ),
     Claim("IV.D, Fig. 9", "(same, 1 s version: steady state)", "ASSC", 1, 1.0, (0.9, 1.0)),
 )
 
 
-@lru_cache(maxsize=None)
+@cache
 def run(policy: str, condition: int, t_final: float, dt: float) -> bcast_env.Trajectory:
     """One episode of the paper's preset on Condition 1 or 2 at step ``dt`` (s)."""
     if condition == 1:
         cfg = bcast_env.scenarios.paper_condition_1(
-            reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final, dt=dt)
+            reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final, dt=dt
+        )
     else:
         cfg = bcast_env.scenarios.paper_condition_2(t_final=t_final, dt=dt)
     return bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy].paper())
@@ -93,8 +93,10 @@ def describe(traj: bcast_env.Trajectory, window: tuple[float, float]) -> str:
     k0, k1 = (int(round(t / traj.dt)) for t in window)
     r = window_roles(traj, slice(k0, k1))
     e, y = traj.e[k0:k1], traj.y[k0:k1]
-    return (f"on {_ranges(r['on'])} · mod {_ranges(r['modulating'])} · off {_ranges(r['off'])}"
-            f" · \\|e\\| {np.abs(e).mean():.3g} · ptp y {np.ptp(y):.3g}")
+    return (
+        f"on {_ranges(r['on'])} · mod {_ranges(r['modulating'])} · off {_ranges(r['off'])}"
+        f" · \\|e\\| {np.abs(e).mean():.3g} · ptp y {np.ptp(y):.3g}"
+    )
 
 
 def table(step_sizes: Sequence[float], progress: bool = True) -> str:
@@ -102,6 +104,7 @@ def table(step_sizes: Sequence[float], progress: bool = True) -> str:
     jobs = [(c, dt) for dt in step_sizes for c in CLAIMS]
     try:
         from tqdm import tqdm
+
         it = tqdm(jobs, desc="fidelity", disable=not progress)
     except ImportError:  # tqdm comes with the bench extra; run without a bar otherwise
         it = jobs
@@ -114,15 +117,15 @@ def table(step_sizes: Sequence[float], progress: bool = True) -> str:
         cond = f"C{c.condition}, {c.window[0]:g}-{c.window[1]:g} s"
         if c.t_final != 0.4:
             cond += f" of {c.t_final:g} s"
-        lines.append("| " + " | ".join([c.where, c.says, cond]
-                                       + [cells[c, dt] for dt in step_sizes]) + " |")
+        lines.append("| " + " | ".join([c.where, c.says, cond] + [cells[c, dt] for dt in step_sizes]) + " |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dt", type=float, action="append",
-                    help="step size in s (repeat; default 1e-4, 1e-5, 1e-6)")
+    ap.add_argument(
+        "--dt", type=float, action="append", help="step size in s (repeat; default 1e-4, 1e-5, 1e-6)"
+    )
     ap.add_argument("--out", help="also write the table to this Markdown file")
     args = ap.parse_args(argv)
     step_sizes = args.dt or [1e-4, 1e-5, 1e-6]

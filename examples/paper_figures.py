@@ -21,8 +21,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -46,16 +46,38 @@ class FigureSpec:
 FIGURES: dict[str, FigureSpec] = {
     spec.key: spec
     for spec in [
-        FigureSpec("fig6", "fig6_integral_condition1.png",
-                   "Fig. 6: integral control (11), Condition 1",
-                   policies.Integral.paper, scenarios.paper_condition_1, show_phase=False),
-        FigureSpec("fig7", "fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1",
-                   policies.ASC.paper, scenarios.paper_condition_1, show_phase=True),
-        FigureSpec("fig8", "fig8_asc_condition2.png",
-                   "Fig. 8: ASC, Condition 2 (agents 1\u20135 fail at t = 0.2 s)",
-                   policies.ASC.paper, scenarios.paper_condition_2, show_phase=True),
-        FigureSpec("fig9", "fig9_assc_condition1.png", "Fig. 9: ASSC, Condition 1",
-                   policies.ASSC.paper, scenarios.paper_condition_1, show_phase=True),
+        FigureSpec(
+            "fig6",
+            "fig6_integral_condition1.png",
+            "Fig. 6: integral control (11), Condition 1",
+            policies.Integral.paper,
+            scenarios.paper_condition_1,
+            show_phase=False,
+        ),
+        FigureSpec(
+            "fig7",
+            "fig7_asc_condition1.png",
+            "Fig. 7: ASC, Condition 1",
+            policies.ASC.paper,
+            scenarios.paper_condition_1,
+            show_phase=True,
+        ),
+        FigureSpec(
+            "fig8",
+            "fig8_asc_condition2.png",
+            "Fig. 8: ASC, Condition 2 (agents 1\u20135 fail at t = 0.2 s)",
+            policies.ASC.paper,
+            scenarios.paper_condition_2,
+            show_phase=True,
+        ),
+        FigureSpec(
+            "fig9",
+            "fig9_assc_condition1.png",
+            "Fig. 9: ASSC, Condition 1",
+            policies.ASSC.paper,
+            scenarios.paper_condition_1,
+            show_phase=True,
+        ),
     ]
 }
 
@@ -66,8 +88,8 @@ def segment_tail_errors(traj: bcast_env.Trajectory, tail_s: float = TAIL_S) -> l
     starts = np.concatenate([[0], np.flatnonzero(np.diff(traj.u_r) != 0) + 1, [len(traj.t)]])
     n_tail = max(1, int(round(tail_s / traj.dt)))
     out = []
-    for a, b in zip(starts[:-1], starts[1:]):
-        out.append(float(np.max(np.abs(traj.e[max(a, b - n_tail):b]))))
+    for a, b in zip(starts[:-1], starts[1:], strict=True):
+        out.append(float(np.max(np.abs(traj.e[max(a, b - n_tail) : b]))))
     return out
 
 
@@ -86,15 +108,20 @@ def make_figure(key: str, out_dir: str) -> dict:
     traj = bcast_env.rollout(env, spec.make_policy())
     fig = plot_paper_figure(traj, title=spec.title, show_phase=spec.show_phase)
     path = save_figure(fig, os.path.join(out_dir, spec.filename))
-    return dict(file=path, final_y=float(traj.y[-1]), iae=float(np.sum(np.abs(traj.e)) * traj.dt),
-                tail=segment_tail_errors(traj))
+    return dict(
+        file=path,
+        final_y=float(traj.y[-1]),
+        iae=float(np.sum(np.abs(traj.e)) * traj.dt),
+        tail=segment_tail_errors(traj),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="figures", help="output directory (default: figures/)")
-    parser.add_argument("--which", choices=[*FIGURES, "all"], default="all",
-                        help="which figure to make (default: all)")
+    parser.add_argument(
+        "--which", choices=[*FIGURES, "all"], default="all", help="which figure to make (default: all)"
+    )
     args = parser.parse_args(argv)
     keys = list(FIGURES) if args.which == "all" else [args.which]
     rows = [make_figure(k, args.out) for k in _progress(keys)]

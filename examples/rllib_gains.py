@@ -32,8 +32,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ENV_NAME", "POLICY_ID", "register", "build_config", "init_ray", "summarize",
-           "train", "main"]
+__all__ = ["ENV_NAME", "POLICY_ID", "register", "build_config", "init_ray", "summarize", "train", "main"]
 
 #: Name the env is registered under with ``ray.tune.registry.register_env``.
 ENV_NAME = "bcast_gains"
@@ -62,10 +61,17 @@ def _map_to_shared(agent_id, *args, **kwargs) -> str:
     return POLICY_ID
 
 
-def build_config(env_runners: int = 1, seed: int = 0, train_batch_size: int = 2000,
-                 minibatch_size: int = 500, num_epochs: int = 5, lr: float = 3e-4,
-                 gamma: float = 0.99, hidden: tuple[int, ...] = (64, 64),
-                 env_kwargs: dict[str, Any] | None = None):
+def build_config(
+    env_runners: int = 1,
+    seed: int = 0,
+    train_batch_size: int = 2000,
+    minibatch_size: int = 500,
+    num_epochs: int = 5,
+    lr: float = 3e-4,
+    gamma: float = 0.99,
+    hidden: tuple[int, ...] = (64, 64),
+    env_kwargs: dict[str, Any] | None = None,
+):
     """The PPO config: gain-action env, one shared policy, batch in agent steps.
 
     ``env_kwargs`` go to :class:`~baselines.gains.env.GainActionEnv` (e.g.
@@ -79,19 +85,26 @@ def build_config(env_runners: int = 1, seed: int = 0, train_batch_size: int = 20
         PPOConfig()
         .environment(env=ENV_NAME, env_config=dict(env_kwargs or {}))
         .framework("torch")
-        .env_runners(num_env_runners=env_runners, num_envs_per_env_runner=1,
-                     num_cpus_per_env_runner=1)
-        .multi_agent(policies={POLICY_ID}, policy_mapping_fn=_map_to_shared,
-                     count_steps_by="agent_steps")
+        .env_runners(num_env_runners=env_runners, num_envs_per_env_runner=1, num_cpus_per_env_runner=1)
+        .multi_agent(policies={POLICY_ID}, policy_mapping_fn=_map_to_shared, count_steps_by="agent_steps")
         .rl_module(model_config={"fcnet_hiddens": list(hidden)})
-        .training(train_batch_size_per_learner=train_batch_size,
-                  minibatch_size=minibatch_size, num_epochs=num_epochs, lr=lr, gamma=gamma)
+        .training(
+            train_batch_size_per_learner=train_batch_size,
+            minibatch_size=minibatch_size,
+            num_epochs=num_epochs,
+            lr=lr,
+            gamma=gamma,
+        )
         .debugging(seed=seed)
     )
 
 
-def init_ray(address: str | None = None, num_cpus: int = 2,
-             object_store_memory: int = 200 * 1024**2, quiet: bool = True) -> None:
+def init_ray(
+    address: str | None = None,
+    num_cpus: int = 2,
+    object_store_memory: int = 200 * 1024**2,
+    quiet: bool = True,
+) -> None:
     """Start a small local Ray instance (``address=None``: ``num_cpus`` CPUs, no dashboard,
     a ``object_store_memory``-byte object store) or connect to a cluster. ``quiet`` keeps
     Python logging of the driver and the actors at ERROR (RLlib's own deprecation notes)."""
@@ -101,14 +114,15 @@ def init_ray(address: str | None = None, num_cpus: int = 2,
     if ray.is_initialized():
         return
     level = "ERROR" if quiet else "WARNING"
-    logs = dict(logging_level=getattr(logging, level),
-                logging_config=ray.LoggingConfig(encoding="TEXT", log_level=level))
+    logs = dict(
+        logging_level=getattr(logging, level),
+        logging_config=ray.LoggingConfig(encoding="TEXT", log_level=level),
+    )
     if quiet:  # RLlib's logger has its own handler and level, set at import
         for name in ("ray.rllib", "ray.tune"):
             logging.getLogger(name).setLevel(logging.ERROR)
     if address is None:
-        ray.init(num_cpus=num_cpus, include_dashboard=False,
-                 object_store_memory=object_store_memory, **logs)
+        ray.init(num_cpus=num_cpus, include_dashboard=False, object_store_memory=object_store_memory, **logs)
     else:  # a cluster owns its resources: only connect
         ray.init(address=address, **logs)
 
@@ -141,21 +155,22 @@ def summarize(result: dict[str, Any]) -> dict[str, Any]:
     return {
         "iteration": int(result.get("training_iteration", 0)),
         "episode_return_mean": float(_get(runners, "episode_return_mean")),
-        "agent_return_mean": (float(sum(agent_returns.values()) / len(agent_returns))
-                              if agent_returns else math.nan),
+        "agent_return_mean": (
+            float(sum(agent_returns.values()) / len(agent_returns)) if agent_returns else math.nan
+        ),
         "episode_len_mean": float(_get(runners, "episode_len_mean")),
         "num_episodes": int(_get(runners, "num_episodes", default=0)),
         "env_steps": int(_total(_get(runners, "num_env_steps_sampled", default=0))),
         "agent_steps": int(_total(_get(runners, "num_agent_steps_sampled", default=0))),
         "env_steps_lifetime": int(_total(result.get("num_env_steps_sampled_lifetime", 0))),
-        "agent_steps_lifetime": int(_total(_get(runners, "num_agent_steps_sampled_lifetime",
-                                                default=0))),
+        "agent_steps_lifetime": int(_total(_get(runners, "num_agent_steps_sampled_lifetime", default=0))),
         "modules": sorted(modules),
     }
 
 
-def train(config, iterations: int, out: str | None = None,
-          log: Callable[[str], None] | None = print) -> tuple[Any, list[dict[str, Any]]]:
+def train(
+    config, iterations: int, out: str | None = None, log: Callable[[str], None] | None = print
+) -> tuple[Any, list[dict[str, Any]]]:
     """Build the algorithm from ``config``, run ``iterations`` of ``train()``; save a
     checkpoint to ``out`` if given. Returns ``(algorithm, per-iteration summaries)``; each
     summary also has the wall time ``seconds`` of that iteration. The caller owns the
@@ -168,11 +183,13 @@ def train(config, iterations: int, out: str | None = None,
         row["seconds"] = time.perf_counter() - t0
         rows.append(row)
         if log:
-            log(f"iter {row['iteration']:3d}"
+            log(
+                f"iter {row['iteration']:3d}"
                 f"  episode_return_mean {row['episode_return_mean']:9.3f}"
                 f"  (per agent {row['agent_return_mean']:8.4f}, {row['num_episodes']} episodes)"
                 f"  env_steps {row['env_steps']:5d}  agent_steps {row['agent_steps']:6d}"
-                f"  lifetime env_steps {row['env_steps_lifetime']:7d}  {row['seconds']:.1f} s")
+                f"  lifetime env_steps {row['env_steps_lifetime']:7d}  {row['seconds']:.1f} s"
+            )
     if out:
         path = algo.save_to_path(os.path.abspath(out))
         if log:
@@ -183,16 +200,20 @@ def train(config, iterations: int, out: str | None = None,
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--iterations", type=int, default=5)
-    p.add_argument("--address", default=None,
-                   help="Ray cluster address ('auto', 'ray://host:10001'); default: local Ray")
-    p.add_argument("--env-runners", type=int, default=1,
-                   help="sampling actors (0 samples in the driver)")
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address ('auto', 'ray://host:10001'); default: local Ray"
+    )
+    p.add_argument("--env-runners", type=int, default=1, help="sampling actors (0 samples in the driver)")
     p.add_argument("--out", default=None, help="checkpoint directory (default: none saved)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--train-batch-size", type=int, default=2000, help="agent steps")
     p.add_argument("--minibatch-size", type=int, default=500)
-    p.add_argument("--t-final", type=float, default=None,
-                   help="episode length in plant seconds (default: the scenarios' 0.4)")
+    p.add_argument(
+        "--t-final",
+        type=float,
+        default=None,
+        help="episode length in plant seconds (default: the scenarios' 0.4)",
+    )
     p.add_argument("--verbose", action="store_true", help="Ray/RLlib warnings too")
     args = p.parse_args(argv)
 
@@ -200,9 +221,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
 
     init_ray(args.address, quiet=not args.verbose)
     env_kwargs = {} if args.t_final is None else {"env_overrides": {"t_final": args.t_final}}
-    config = build_config(env_runners=args.env_runners, seed=args.seed,
-                          train_batch_size=args.train_batch_size,
-                          minibatch_size=args.minibatch_size, env_kwargs=env_kwargs)
+    config = build_config(
+        env_runners=args.env_runners,
+        seed=args.seed,
+        train_batch_size=args.train_batch_size,
+        minibatch_size=args.minibatch_size,
+        env_kwargs=env_kwargs,
+    )
     try:
         algo, rows = train(config, args.iterations, out=args.out)
         algo.stop()

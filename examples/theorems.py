@@ -41,8 +41,9 @@ def g(x: float) -> str:
 
 
 def minus_cum(report: th.DefectReport, per_step: np.ndarray) -> float:
-    return max(th.largest_rise(s.D - np.r_[0.0, np.cumsum(per_step[s.start:s.stop])])
-               for s in report.segments)
+    return max(
+        th.largest_rise(s.D - np.r_[0.0, np.cumsum(per_step[s.start : s.stop])]) for s in report.segments
+    )
 
 
 def section_1(dts: list[float]) -> None:
@@ -57,15 +58,35 @@ def section_1(dts: list[float]) -> None:
         e_right = np.r_[traj.e[1:], traj.e[-1]] * dt
         st_r = th.ErrorStates(st.x_start, st.x_end, st.u, e_right)
         rep_r = th.theorem1_defect(traj, PLANT, pol, states=st_r, phases=ph)
-        rows.append([f"{dt:g}", g(rep.largest_rise), g(rep.segments[0].rise),
-                     g(rep.segments[1].rise), g(rep_r.largest_rise), g(w.largest_rise),
-                     g(rep.storage_min)])
+        rows.append(
+            [
+                f"{dt:g}",
+                g(rep.largest_rise),
+                g(rep.segments[0].rise),
+                g(rep.segments[1].rise),
+                g(rep_r.largest_rise),
+                g(w.largest_rise),
+                g(rep.storage_min),
+            ]
+        )
         pol = ASSC.paper()
         traj, ph, st = run(pol, dt)
         rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
         rows_assc.append([f"{dt:g}", g(rep.largest_rise), g(rep.storage_min)])
-    print(table(["dt (s)", "rise of D", "segment 1 (y_r = 28)", "segment 2 (y_r = 10)",
-                 "rise of D, right-endpoint int e", "rise of W", "min V_c"], rows))
+    print(
+        table(
+            [
+                "dt (s)",
+                "rise of D",
+                "segment 1 (y_r = 28)",
+                "segment 2 (y_r = 10)",
+                "rise of D, right-endpoint int e",
+                "rise of W",
+                "min V_c",
+            ],
+            rows,
+        )
+    )
     print("\nASSC with the same storage (A.3) (not a storage for the ramp, A.14-A.16):\n")
     print(table(["dt (s)", "rise of D", "min V_c"], rows_assc))
     print()
@@ -82,35 +103,70 @@ def section_2(dts: list[float]) -> None:
         ex = th.theorem2_excess(traj, PLANT, pol, states=st, phases=ph)
         exp_ = th.theorem2_excess(traj, PLANT, pol, "printed", states=st, phases=ph)
         pos, net = th.vu_variation(vc)
-        rows.append([f"{dt:g}", g(vp.min()), g(vc.min()), g(vc.sum(axis=1).max()),
-                     g(ex.storage_min), g(ex.largest_rise), g(exp_.largest_rise),
-                     g(th.theorem2_cu(pol)), g(pos), g(net)])
-    print(table(["dt (s)", "min V_ui printed", "min V_ui corrected", "max sum V_ui",
-                 "min V_ci (A.17)", "(A.38) excess", "excess, printed u~", "C_u",
-                 "int (dV_u)+", "max net change of sum V_u"], rows))
+        rows.append(
+            [
+                f"{dt:g}",
+                g(vp.min()),
+                g(vc.min()),
+                g(vc.sum(axis=1).max()),
+                g(ex.storage_min),
+                g(ex.largest_rise),
+                g(exp_.largest_rise),
+                g(th.theorem2_cu(pol)),
+                g(pos),
+                g(net),
+            ]
+        )
+    print(
+        table(
+            [
+                "dt (s)",
+                "min V_ui printed",
+                "min V_ui corrected",
+                "max sum V_ui",
+                "min V_ci (A.17)",
+                "(A.38) excess",
+                "excess, printed u~",
+                "C_u",
+                "int (dV_u)+",
+                "max net change of sum V_u",
+            ],
+            rows,
+        )
+    )
 
-    print("\nOpen loop: one ASSC agent (ramp [0, 0.06] -> [0, 3], k_lower = 1, k_upper_on = 3), "
-          "u_r = 2.4, phase cycled between 0.01 and 0.04:\n")
+    print(
+        "\nOpen loop: one ASSC agent (ramp [0, 0.06] -> [0, 3], k_lower = 1, k_upper_on = 3), "
+        "u_r = 2.4, phase cycled between 0.01 and 0.04:\n"
+    )
     rows = []
     for dt in dts[:2]:
-        pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0,
-                   u_max=3.0, phi0=0.01)
+        pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0, u_max=3.0, phi0=0.01)
         gain = th.cycle_gain(pol, 0, 2.4, 0.01, 0.04)
         cyc = th.cycle_error(1.0, 3.0, 1.0, 0.03, dt)
         phi, sup = th.open_loop_supply(pol, np.tile(cyc, 20), 2.4, dt)
         n = cyc.size
-        rows.append([f"{dt:g}", g(sup[10 * n]), g(sup[-1]), g(-10 * gain), g(-20 * gain),
-                     g(abs(phi[-1, 0] - 0.01))])
-    print(table(["dt (s)", "int v e, 10 cycles", "20 cycles", "-10 x gain", "-20 x gain",
-                 "phi end - phi start"], rows))
+        rows.append(
+            [f"{dt:g}", g(sup[10 * n]), g(sup[-1]), g(-10 * gain), g(-20 * gain), g(abs(phi[-1, 0] - 0.01))]
+        )
+    print(
+        table(
+            ["dt (s)", "int v e, 10 cycles", "20 cycles", "-10 x gain", "-20 x gain", "phi end - phi start"],
+            rows,
+        )
+    )
 
     print("\nShifted ASSC (Condition 1, dt = 1e-4 s; sigma(0) != 0):\n")
     rows = []
-    variants = [("U_n = 0.5", {"u_min": 0.5}, {"u_min": 0.5}),
-                ("phi_n = -0.03, phi_p = 0.03", {"phi_n": -0.03, "phi_p": 0.03}, {}),
-                ("U_n = -1, phi_n = -0.02, phi_p = 0.04, y_r = 12 then -5",
-                 {"u_min": -1.0, "phi_n": -0.02, "phi_p": 0.04},
-                 {"u_min": -1.0, "reference": [(0.0, 12.0), (0.2, -5.0)]})]
+    variants = [
+        ("U_n = 0.5", {"u_min": 0.5}, {"u_min": 0.5}),
+        ("phi_n = -0.03, phi_p = 0.03", {"phi_n": -0.03, "phi_p": 0.03}, {}),
+        (
+            "U_n = -1, phi_n = -0.02, phi_p = 0.04, y_r = 12 then -5",
+            {"u_min": -1.0, "phi_n": -0.02, "phi_p": 0.04},
+            {"u_min": -1.0, "reference": [(0.0, 12.0), (0.2, -5.0)]},
+        ),
+    ]
     import warnings
 
     for name, pkw, ckw in variants:
@@ -121,12 +177,33 @@ def section_2(dts: list[float]) -> None:
         vc = th.theorem2_vu(traj, pol, phases=ph)
         vp = th.theorem2_vu(traj, pol, "printed", phases=ph)
         ex = th.theorem2_excess(traj, PLANT, pol, states=st, phases=ph)
-        rows.append([name, g(float(th.sigma(pol, np.zeros(pol.n_agents))[0])),
-                     ", ".join(g(s.u_share[0]) for s in ex.segments), g(vp.min()),
-                     g(vc.min()), g(ex.storage_min), g(ex.largest_rise),
-                     g(th.theorem2_cu(pol))])
-    print(table(["variant", "sigma(0)", "u_ri per segment", "min V_ui printed",
-                 "min V_ui corrected", "min V_ci", "(A.38) excess", "C_u"], rows))
+        rows.append(
+            [
+                name,
+                g(float(th.sigma(pol, np.zeros(pol.n_agents))[0])),
+                ", ".join(g(s.u_share[0]) for s in ex.segments),
+                g(vp.min()),
+                g(vc.min()),
+                g(ex.storage_min),
+                g(ex.largest_rise),
+                g(th.theorem2_cu(pol)),
+            ]
+        )
+    print(
+        table(
+            [
+                "variant",
+                "sigma(0)",
+                "u_ri per segment",
+                "min V_ui printed",
+                "min V_ui corrected",
+                "min V_ci",
+                "(A.38) excess",
+                "C_u",
+            ],
+            rows,
+        )
+    )
     print()
 
 
@@ -141,15 +218,36 @@ def section_3(dts: list[float]) -> None:
         pol_w = Integral.paper(anti_windup=False)
         traj_w, ph_w, st_w = run(pol_w, dt)
         sw = th.theorem3_defect(traj_w, PLANT, pol_w, states=st_w, phases=ph_w)
-        rows.append([f"{dt:g}", g(s.largest_rise), g(a.largest_rise),
-                     g(a.segments[0].rise), g(a.segments[1].rise), g(sw.largest_rise)])
-    print(table(["dt (s)", "rise, clamped storage", "rise, (A.40)", "(A.40) segment 1",
-                 "(A.40) segment 2", "rise, free integrator (sector storage)"], rows))
+        rows.append(
+            [
+                f"{dt:g}",
+                g(s.largest_rise),
+                g(a.largest_rise),
+                g(a.segments[0].rise),
+                g(a.segments[1].rise),
+                g(sw.largest_rise),
+            ]
+        )
+    print(
+        table(
+            [
+                "dt (s)",
+                "rise, clamped storage",
+                "rise, (A.40)",
+                "(A.40) segment 1",
+                "(A.40) segment 2",
+                "rise, free integrator (sector storage)",
+            ],
+            rows,
+        )
+    )
     pol = Integral.paper()
     traj, ph, st = run(pol, 1e-4, reference=5.0)
     a = th.theorem3_defect(traj, PLANT, pol, "a40", states=st, phases=ph)
-    print(f"\nWithout saturation (y_r = 5, phases in ({g(ph[1:].min())}, {g(ph.max())})): "
-          f"rise of the (A.40) defect {g(a.largest_rise)} at dt = 1e-4 s.\n")
+    print(
+        f"\nWithout saturation (y_r = 5, phases in ({g(ph[1:].min())}, {g(ph.max())})): "
+        f"rise of the (A.40) defect {g(a.largest_rise)} at dt = 1e-4 s.\n"
+    )
 
 
 def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
@@ -161,8 +259,7 @@ def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
         pol = c.asc()
         traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol)
         ph, st = th.trajectory_phases(traj, pol), th.error_states(traj, c.plant)
-        tol = 1e-4 * float(np.max(np.abs(st.v))) * float(
-            np.abs(np.diff(st.x_start @ c.plant.c)).sum())
+        tol = 1e-4 * float(np.max(np.abs(st.v))) * float(np.abs(np.diff(st.x_start @ c.plant.c)).sum())
         rep = th.theorem1_defect(traj, c.plant, pol, states=st, phases=ph)
         F = th.sampled_feedthrough(traj, c.plant)
         w = th.theorem1_total_storage(traj, c.plant, pol, states=st, phases=ph)
@@ -177,19 +274,55 @@ def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
         r3 = th.theorem3_defect(traj3, c.plant, pol3, states=st3, phases=ph3)
         a3 = th.theorem3_defect(traj3, c.plant, pol3, "a40", states=st3, phases=ph3)
         sat = float(np.mean((ph3 <= pol3.u_min) | (ph3 >= pol3.u_max)))
-        rows.append([str(j), str(c.plant.n_states), g(c.plant.d), str(c.n_agents),
-                     g(c.u_min[0]), g(c.u_max[0]), g(c.u_r), g(rep.largest_rise),
-                     g(minus_cum(rep, F)), g(minus_cum(w, F)), g(tol),
-                     f"{ex.largest_rise:.3g} / {th.theorem2_cu(pol2):.3g}", g(vu.min()),
-                     g(r3.largest_rise), g(a3.largest_rise), f"{sat:.2f}"])
-    print(table(["case", "n", "d", "m", "U_n", "U_p", "u_r", "ASC rise D", "rise D - F",
-                 "rise W - F", "tol", "ASSC excess / C_u", "min V_ui", "integral rise",
-                 "(A.40) rise", "time at a bound"], rows))
-    print(f"\ndt = {', '.join(f'{d:g}' for d in dts)} s over 0.1 s (rise of D - F; raw D in "
-          "brackets; ratio between the first two):\n")
+        rows.append(
+            [
+                str(j),
+                str(c.plant.n_states),
+                g(c.plant.d),
+                str(c.n_agents),
+                g(c.u_min[0]),
+                g(c.u_max[0]),
+                g(c.u_r),
+                g(rep.largest_rise),
+                g(minus_cum(rep, F)),
+                g(minus_cum(w, F)),
+                g(tol),
+                f"{ex.largest_rise:.3g} / {th.theorem2_cu(pol2):.3g}",
+                g(vu.min()),
+                g(r3.largest_rise),
+                g(a3.largest_rise),
+                f"{sat:.2f}",
+            ]
+        )
+    print(
+        table(
+            [
+                "case",
+                "n",
+                "d",
+                "m",
+                "U_n",
+                "U_p",
+                "u_r",
+                "ASC rise D",
+                "rise D - F",
+                "rise W - F",
+                "tol",
+                "ASSC excess / C_u",
+                "min V_ui",
+                "integral rise",
+                "(A.40) rise",
+                "time at a bound",
+            ],
+            rows,
+        )
+    )
+    print(
+        f"\ndt = {', '.join(f'{d:g}' for d in dts)} s over 0.1 s (rise of D - F; raw D in "
+        "brackets; ratio between the first two):\n"
+    )
     rows = []
-    for j, kind in [(4, "ASC"), (8, "ASC"), (1, "ASC"), (9, "ASC"), (4, "Integral"),
-                    (13, "Integral")]:
+    for j, kind in [(4, "ASC"), (8, "ASC"), (1, "ASC"), (9, "ASC"), (4, "Integral"), (13, "Integral")]:
         c = cases[j]
         vals = []
         for dt in dts:
@@ -197,11 +330,14 @@ def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
             traj = bcast_env.rollout(bcast_env.parallel_env(**c.env_kwargs(dt, 0.1)), pol)
             ph, st = th.trajectory_phases(traj, pol), th.error_states(traj, c.plant)
             rep = (th.theorem1_defect if kind == "ASC" else th.theorem3_defect)(
-                traj, c.plant, pol, states=st, phases=ph)
-            vals.append((minus_cum(rep, th.sampled_feedthrough(traj, c.plant)),
-                         rep.largest_rise))
-        rows.append([str(j), kind, g(c.plant.d)] + [f"{g(a)} [{g(b)}]" for a, b in vals]
-                    + [g(vals[0][0] / vals[1][0]) if len(vals) > 1 else "-"])
+                traj, c.plant, pol, states=st, phases=ph
+            )
+            vals.append((minus_cum(rep, th.sampled_feedthrough(traj, c.plant)), rep.largest_rise))
+        rows.append(
+            [str(j), kind, g(c.plant.d)]
+            + [f"{g(a)} [{g(b)}]" for a, b in vals]
+            + [g(vals[0][0] / vals[1][0]) if len(vals) > 1 else "-"]
+        )
     print(table(["case", "policy", "d"] + [f"dt = {d:g}" for d in dts] + ["ratio"], rows))
     print()
 
@@ -212,10 +348,15 @@ def section_eq14() -> None:
     x = p.equilibrium(1.0)
     printed = -np.array([0.0, 1.0])
     x0 = 0.0 if abs(x[0]) < 1e-15 else x[0]
-    rows = [["-A^-1 b (per unit u_r)", f"[{g(x0)}, {g(x[1])}] = [0, 1/alpha_0]", "-[0, 1]"],
-            ["y_r / u_r = G(0)", g(p.dc_gain), f"-beta_0 = {g(p.c @ printed)}"],
-            ["norm of A x + b u_r at that x", g(float(np.linalg.norm(p.A @ x + p.b))),
-             g(float(np.linalg.norm(p.A @ printed + p.b)))]]
+    rows = [
+        ["-A^-1 b (per unit u_r)", f"[{g(x0)}, {g(x[1])}] = [0, 1/alpha_0]", "-[0, 1]"],
+        ["y_r / u_r = G(0)", g(p.dc_gain), f"-beta_0 = {g(p.c @ printed)}"],
+        [
+            "norm of A x + b u_r at that x",
+            g(float(np.linalg.norm(p.A @ x + p.b))),
+            g(float(np.linalg.norm(p.A @ printed + p.b))),
+        ],
+    ]
     print(table(["quantity", "Plant.paper()", "as printed"], rows))
     print()
 
@@ -226,9 +367,13 @@ def main() -> None:
     ap.add_argument("--only", choices=["1", "2", "3", "random", "eq14"], default=None)
     args = ap.parse_args()
     t0 = time.perf_counter()
-    sections = {"1": lambda: section_1(args.dt), "2": lambda: section_2(args.dt),
-                "3": lambda: section_3(args.dt), "random": lambda: section_random(args.dt),
-                "eq14": section_eq14}
+    sections = {
+        "1": lambda: section_1(args.dt),
+        "2": lambda: section_2(args.dt),
+        "3": lambda: section_3(args.dt),
+        "random": lambda: section_random(args.dt),
+        "eq14": section_eq14,
+    }
     for name, fn in sections.items():
         if args.only is None or args.only == name:
             fn()

@@ -18,7 +18,7 @@ import os
 import sys
 import tempfile
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import gymnasium
 import numpy as np
@@ -44,8 +44,13 @@ class _DictOnly(ParallelEnv):
 
     def step(self, actions):
         a = self.agents
-        return (dict.fromkeys(a, self._o), dict.fromkeys(a, 0.0), dict.fromkeys(a, False),
-                dict.fromkeys(a, False), {x: {} for x in a})
+        return (
+            dict.fromkeys(a, self._o),
+            dict.fromkeys(a, 0.0),
+            dict.fromkeys(a, False),
+            dict.fromkeys(a, False),
+            {x: {} for x in a},
+        )
 
 
 def _rate(step: Callable[[], int], seconds: float) -> float:
@@ -76,17 +81,28 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
 
     out.append(("anchor", "Gymnasium CartPoleEnv (scalar)", _rate(cp_step, seconds)))
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
     for n in (256, 4096):
         cv = CartPoleVectorEnv(num_envs=n)
         cv.reset(seed=0)
         act = np.ones(n, dtype=np.int64)
-        out.append(("anchor", f"Gymnasium CartPoleVectorEnv, N = {n}",
-                    _rate(lambda cv=cv, act=act, n=n: (cv.step(act), n)[1], seconds)))
+        out.append(
+            (
+                "anchor",
+                f"Gymnasium CartPoleVectorEnv, N = {n}",
+                _rate(lambda cv=cv, act=act, n=n: (cv.step(act), n)[1], seconds),
+            )
+        )
     d = _DictOnly()
     d.reset()
     acts = dict.fromkeys(d.agents, np.ones(1, np.float32))
-    out.append(("anchor", "PettingZoo dict-only parallel env, 10 agents, no physics",
-                _rate(lambda: (d.step(acts), 1)[1], seconds)))
+    out.append(
+        (
+            "anchor",
+            "PettingZoo dict-only parallel env, 10 agents, no physics",
+            _rate(lambda: (d.step(acts), 1)[1], seconds),
+        )
+    )
     # this project (paper's plant, 10 agents, dt = 1e-4 s, 0.4 s episodes; reset when done)
     cfg = bcast_env.scenarios.paper_condition_1()
     par = bcast_env.parallel_env(**cfg)
@@ -124,8 +140,13 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
         v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=n)
         v.reset(seed=0)
         a = np.ones((n, 10), np.float32)
-        out.append(("bcast_env", f"vector env (make_vec), N = {n}",
-                    _rate(lambda v=v, a=a, n=n: (v.step(a), n)[1], seconds)))
+        out.append(
+            (
+                "bcast_env",
+                f"vector env (make_vec), N = {n}",
+                _rate(lambda v=v, a=a, n=n: (v.step(a), n)[1], seconds),
+            )
+        )
     p = core.make_params(**cfg)
     for n in (256, 4096):
         box = [core.reset(p, n)]
@@ -150,8 +171,13 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
 
         rate = _rate(big_step, seconds)  # agent-steps per second
         per_agent = (st[0].obs.nbytes + pm.u_min.nbytes + pm.u_max.nbytes + um.nbytes) / m
-        out.append(("scaling", f"core.step, one env, m = {m:,}: agent-steps/s "
-                    f"({per_agent:.0f} B of state per agent)", rate))
+        out.append(
+            (
+                "scaling",
+                f"core.step, one env, m = {m:,}: agent-steps/s ({per_agent:.0f} B of state per agent)",
+                rate,
+            )
+        )
     try:
         from baselines.gains.env import GainActionEnv
         from baselines.gains.vec_env import GainActionVecEnv
@@ -167,8 +193,9 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
         ge.step(gacts)
         return 50
 
-    out.append(("gain learner", "GainActionEnv (PettingZoo, SuperSuit route), ASC agents",
-                _rate(ge_step, seconds)))
+    out.append(
+        ("gain learner", "GainActionEnv (PettingZoo, SuperSuit route), ASC agents", _rate(ge_step, seconds))
+    )
     for n in (1, 16):
         gv = GainActionVecEnv(scenarios=("long_condition_1",), n_copies=n, decision_period=50)
         gv.seed(0)
@@ -180,8 +207,9 @@ def cases(seconds: float) -> list[tuple[str, str, float]]:
             gv.step_wait()
             return 50 * n
 
-        out.append(("gain learner", f"GainActionVecEnv (native SB3 VecEnv), {n} copies",
-                    _rate(gv_step, seconds)))
+        out.append(
+            ("gain learner", f"GainActionVecEnv (native SB3 VecEnv), {n} copies", _rate(gv_step, seconds))
+        )
     return out
 
 
@@ -189,8 +217,10 @@ def table(rows: list[tuple[str, str, float]]) -> str:
     ref = {c: r for _, c, r in rows}
     cart = ref.get("Gymnasium CartPoleVectorEnv, N = 4096")
     dict_only = ref.get("PettingZoo dict-only parallel env, 10 agents, no physics")
-    lines = ["| group | case | env-steps/s | vs CartPoleVectorEnv 4096 | vs dict-only PettingZoo |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| group | case | env-steps/s | vs CartPoleVectorEnv 4096 | vs dict-only PettingZoo |",
+        "|---|---|---|---|---|",
+    ]
     for g, c, r in rows:
         if g == "scaling":  # agent-steps/s of one env: the ratios would compare other units
             lines.append(f"| {g} | {c} | {r:,.0f} | - | - |")

@@ -227,14 +227,17 @@ def test_rollout_rejects_mismatched_policy_and_wrong_env():
         bcast_env.rollout(bcast_env.env(**SHORT), ASC.paper())
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(obs_noise_std=-1.0), "obs_noise_std must be a finite number >= 0"),
-    (dict(obs_noise_std=float("nan")), "obs_noise_std must be a finite number >= 0"),
-    (dict(obs_delay=-1e-3), "obs_delay must be a finite number >= 0 s"),
-    (dict(obs_delay=None), "obs_delay must be a finite number >= 0 s"),
-    (dict(obs_noise_std="x"), "obs_noise_std must be a finite number >= 0"),
-    (dict(x0="ab"), "x0 must be 2 finite numbers"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(obs_noise_std=-1.0), "obs_noise_std must be a finite number >= 0"),
+        (dict(obs_noise_std=float("nan")), "obs_noise_std must be a finite number >= 0"),
+        (dict(obs_delay=-1e-3), "obs_delay must be a finite number >= 0 s"),
+        (dict(obs_delay=None), "obs_delay must be a finite number >= 0 s"),
+        (dict(obs_noise_std="x"), "obs_noise_std must be a finite number >= 0"),
+        (dict(x0="ab"), "x0 must be 2 finite numbers"),
+    ],
+)
 def test_observation_channel_parameters_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         bcast_env.parallel_env(**{**SHORT, **kwargs})
@@ -245,20 +248,22 @@ def test_non_finite_signal_reference_is_rejected():
         with pytest.raises(ValueError, match=r"y_r\(0\) = nan, must be finite"):
             bcast_env.parallel_env(reference=lambda t: float("nan"), **SHORT)
     with pytest.warns(AssumptionWarning):
-        env = bcast_env.parallel_env(reference=lambda t: 10.0 if t < 0.0005 else float("inf"),
-                                     **SHORT)
+        env = bcast_env.parallel_env(reference=lambda t: 10.0 if t < 0.0005 else float("inf"), **SHORT)
     env.reset()
     with pytest.raises(ValueError, match=r"y_r\(0.0005 s\) = inf"):
         for _ in range(10):
             env.step(_acts(env, 1.0))
 
 
-@pytest.mark.parametrize("faults, match", [
-    ([(0, "soon")], "t_start and value must be numbers"),
-    ([(0, 0.1, "stuck", None)], "t_start and value must be numbers"),
-    ([(0, 0.1, "zero", 0.0, "extra")], r"a tuple is \(agent, t_start"),
-    ([dict(agent=0, t_start=0.1, when=2)], r"unknown fault fields \['when'\]"),
-])
+@pytest.mark.parametrize(
+    "faults, match",
+    [
+        ([(0, "soon")], "t_start and value must be numbers"),
+        ([(0, 0.1, "stuck", None)], "t_start and value must be numbers"),
+        ([(0, 0.1, "zero", 0.0, "extra")], r"a tuple is \(agent, t_start"),
+        ([dict(agent=0, t_start=0.1, when=2)], r"unknown fault fields \['when'\]"),
+    ],
+)
 def test_malformed_faults_get_clear_errors(faults, match):
     with pytest.raises(ValueError, match=match):
         bcast_env.parallel_env(faults=faults, **SHORT)

@@ -23,9 +23,24 @@ from baselines import bench, suite
 
 def test_cli_reduced_suite_writes_json_table_and_figures(tmp_path, capsys):
     out = tmp_path / "b"
-    rc = bench.main(["--scenario", "paper_condition_2", "--scenario", "assumption_3_violated",
-                     "--policy", "asc", "--policy", "stochastic", "--out", str(out),
-                     "--jobs", "1", "--seed", "3"])
+    rc = bench.main(
+        [
+            "--scenario",
+            "paper_condition_2",
+            "--scenario",
+            "assumption_3_violated",
+            "--policy",
+            "asc",
+            "--policy",
+            "stochastic",
+            "--out",
+            str(out),
+            "--jobs",
+            "1",
+            "--seed",
+            "3",
+        ]
+    )
     assert rc == 0
     data = json.loads((out / "results.json").read_text())
     runs = data["runs"]
@@ -74,6 +89,7 @@ SMALL = ["--scenario", "paper_condition_1", "--policy", "asc"]
 @pytest.fixture
 def no_runs(monkeypatch):
     """Fails the test if a run starts: the checks must come first."""
+
     def forbidden(*a, **k):
         raise AssertionError("a run started before the arguments were checked")
 
@@ -107,8 +123,7 @@ def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, m
     assert bench.main([*SMALL, "--jobs", "64", "--no-figures", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     cpus = os.cpu_count() or 1
-    assert f"1 task on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" \
-        in printed
+    assert f"1 task on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" in printed
     assert "1 runs in" in printed and "on 1 process; wrote" in printed
     assert json.loads((out / "results.json").read_text())["workers"] == 1
     assert "on 1 process" in (out / "results.md").read_text()
@@ -122,12 +137,30 @@ def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, m
 
     monkeypatch.setattr(bench, "ProcessPoolExecutor", Pool)
     monkeypatch.setattr(bench.os, "cpu_count", lambda: 8)
-    assert bench.main(["--scenario", "paper_condition_1", "--policy", "asc", "--policy", "assc",
-                       "--jobs", "64", "--no-figures", "--out", str(out)]) == 0
+    assert (
+        bench.main(
+            [
+                "--scenario",
+                "paper_condition_1",
+                "--policy",
+                "asc",
+                "--policy",
+                "assc",
+                "--jobs",
+                "64",
+                "--no-figures",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert sizes == [2]
     printed = capsys.readouterr().out
-    assert "2 tasks on 2 worker processes (--jobs 64 capped: min(--jobs, tasks, CPUs) = " \
-           "min(64, 2, 8))" in printed
+    assert (
+        "2 tasks on 2 worker processes (--jobs 64 capped: min(--jobs, tasks, CPUs) = "
+        "min(64, 2, 8))" in printed
+    )
     assert json.loads((out / "results.json").read_text())["workers"] == 2
 
 
@@ -149,15 +182,20 @@ def test_help_documents_the_worker_cap(capsys):
 # ---------------------------------------------------------------- checks before any run
 
 
-@pytest.mark.parametrize("argv, expected", [
-    (["--scenario", "nope"], "argument --scenario: invalid choice: 'nope' (choose from "),
-    (["--policy", "pid"], "argument --policy: invalid choice: 'pid' (choose from "),
-    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
-    (["--seed", "4294967296"], "argument --seed: must be an integer in [0, 4294967295], got"),
-    (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
-    (["--scenario", "step_size_study", "--policy", "stochastic"],
-     "nothing to run: step_size_study only runs the policies asc, assc, integral, integral_free"),
-])
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--scenario", "nope"], "argument --scenario: invalid choice: 'nope' (choose from "),
+        (["--policy", "pid"], "argument --policy: invalid choice: 'pid' (choose from "),
+        (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
+        (["--seed", "4294967296"], "argument --seed: must be an integer in [0, 4294967295], got"),
+        (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
+        (
+            ["--scenario", "step_size_study", "--policy", "stochastic"],
+            "nothing to run: step_size_study only runs the policies asc, assc, integral, integral_free",
+        ),
+    ],
+)
 def test_bad_names_and_seeds_are_usage_errors(tmp_path, capsys, no_runs, argv, expected):
     out = tmp_path / "b"
     assert expected in _usage_error(capsys, [*argv, "--out", str(out)])
@@ -186,14 +224,17 @@ def test_bad_out_is_a_usage_error_before_any_run(tmp_path, capsys, no_runs, monk
     ro.chmod(0o555)
     try:
         if os.access(ro, os.W_OK):  # root writes anywhere: make the probe fail instead
+
             def refuse(*a, **k):
                 raise PermissionError(errno.EACCES, "Permission denied")
 
             monkeypatch.setattr(bench.tempfile, "mkstemp", refuse)
         for out in (ro, ro / "new"):
             err = _usage_error(capsys, [*SMALL, "--out", str(out)])
-            assert (f"--out '{out}' is not writable (cannot create a file in '{ro}': "
-                    f"Permission denied); give a writable directory") in err
+            assert (
+                f"--out '{out}' is not writable (cannot create a file in '{ro}': "
+                f"Permission denied); give a writable directory"
+            ) in err
     finally:
         ro.chmod(0o755)
     assert list(ro.iterdir()) == []
@@ -231,10 +272,26 @@ def test_a_model_is_loaded_up_front_and_the_forked_workers_still_run_it(tmp_path
     if not (run / "model.zip").is_file():
         pytest.skip("docs/train not present")
     out = tmp_path / "b"
-    proc = subprocess.Popen([sys.executable, "-m", "baselines.bench", *SMALL, "--model", str(run),
-                             "--jobs", "2", "--no-figures", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "baselines.bench",
+            *SMALL,
+            "--model",
+            str(run),
+            "--jobs",
+            "2",
+            "--no-figures",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        start_new_session=True,
+    )
     try:
         _, stderr = proc.communicate(timeout=90)  # measured 11 s
     except subprocess.TimeoutExpired:
@@ -248,9 +305,14 @@ def test_a_model_is_loaded_up_front_and_the_forked_workers_still_run_it(tmp_path
 
 
 def test_a_usage_error_exits_2_without_a_traceback(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "baselines.bench", *SMALL, "--jobs", "0",
-                          "--out", str(tmp_path / "b")], capture_output=True, text=True,
-                         timeout=60, check=False, cwd=ROOT)
+    res = subprocess.run(
+        [sys.executable, "-m", "baselines.bench", *SMALL, "--jobs", "0", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=ROOT,
+    )
     assert res.returncode == 2, res.stderr
     assert "argument --jobs: must be an integer in [1, 1024], got '0'" in res.stderr
     assert "Traceback" not in res.stderr and not (tmp_path / "b").exists()
@@ -262,9 +324,13 @@ def test_a_usage_error_exits_2_without_a_traceback(tmp_path):
 def _old_results(out: pathlib.Path) -> dict[str, bytes]:
     """A previous run's output set (and a file that is not bcast-bench's)."""
     out.mkdir(parents=True, exist_ok=True)
-    files = {"results.json": b'{"seed": 0, "runs": "old"}\n', "results.md": b"# old\n",
-             "fig8_asc_condition2.png": b"old png", "oracle_gap.png": b"old png",
-             "notes.txt": b"mine"}
+    files = {
+        "results.json": b'{"seed": 0, "runs": "old"}\n',
+        "results.md": b"# old\n",
+        "fig8_asc_condition2.png": b"old png",
+        "oracle_gap.png": b"old png",
+        "notes.txt": b"mine",
+    }
     for name, data in files.items():
         (out / name).write_bytes(data)
     return files
@@ -279,7 +345,12 @@ def test_success_replaces_the_results_and_removes_stale_figures(tmp_path):
     _old_results(out)
     assert bench.main([*SMALL, "--jobs", "1", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [  # no temporary files left
-        "fig7_asc_condition1.png", "notes.txt", "oracle_gap.png", "results.json", "results.md"]
+        "fig7_asc_condition1.png",
+        "notes.txt",
+        "oracle_gap.png",
+        "results.json",
+        "results.md",
+    ]
     assert (out / "notes.txt").read_bytes() == b"mine"  # not ours: kept
     assert (out / "oracle_gap.png").stat().st_size > 10_000
     assert json.loads((out / "results.json").read_text())["runs"][0]["policy"] == "asc"
@@ -316,7 +387,8 @@ def test_a_failure_while_writing_leaves_the_previous_results(tmp_path, capsys, m
         else:
             assert bench.main(argv) == 130
             assert capsys.readouterr().err.strip().splitlines()[-1] == (
-                "bcast-bench: interrupted; no results written, the output folder is as it was")
+                "bcast-bench: interrupted; no results written, the output folder is as it was"
+            )
 
     out = tmp_path / "b"
     before = _old_results(out)
@@ -341,8 +413,9 @@ def _group_members(pgid: int) -> list[int]:
     return pids
 
 
-@pytest.mark.skipif(not hasattr(os, "killpg") or not os.path.isdir("/proc"),
-                    reason="needs POSIX process groups and /proc")
+@pytest.mark.skipif(
+    not hasattr(os, "killpg") or not os.path.isdir("/proc"), reason="needs POSIX process groups and /proc"
+)
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, jobs):
     out = tmp_path / "b"
@@ -350,13 +423,32 @@ def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, j
     # in its own process group, SIGINT raising KeyboardInterrupt (as in a terminal; a parent
     # may have set it to be ignored), then a Ctrl-C as a terminal sends it: to the whole group,
     # the main process and its workers
-    main = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-            "from baselines.bench import main; sys.exit(main(sys.argv[1:]))")
+    main = (
+        "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "from baselines.bench import main; sys.exit(main(sys.argv[1:]))"
+    )
     proc = subprocess.Popen(
-        [sys.executable, "-c", main, "--scenario", "many_agents_1000", "--policy", "asc",
-         "--policy", "assc", "--jobs", jobs, "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-        start_new_session=True)
+        [
+            sys.executable,
+            "-c",
+            main,
+            "--scenario",
+            "many_agents_1000",
+            "--policy",
+            "asc",
+            "--policy",
+            "assc",
+            "--jobs",
+            jobs,
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        start_new_session=True,
+    )
     try:
         first = proc.stdout.readline()
         assert first.startswith("bcast-bench: 2 tasks on "), first
@@ -372,7 +464,8 @@ def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, j
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     assert stderr.replace("\r", "\n").strip().splitlines()[-1] == (
-        "bcast-bench: interrupted; no results written, the output folder is as it was")
+        "bcast-bench: interrupted; no results written, the output folder is as it was"
+    )
     assert "runs in" not in stdout
     assert waited < 3, waited  # the running tasks were not waited for (measured 0.3 s)
     assert _listing(out) == before  # results.json byte-identical, no new figures
@@ -383,8 +476,13 @@ def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, j
 
 
 def test_module_entry_point_lists():
-    res = subprocess.run([sys.executable, "-m", "baselines.bench", "--list"], capture_output=True,
-                         text=True, timeout=60, check=False)
+    res = subprocess.run(
+        [sys.executable, "-m", "baselines.bench", "--list"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert res.returncode == 0 and "step_size_study" in res.stdout
 
 

@@ -78,11 +78,22 @@ MARGIN = 1.5
 
 #: Largest measured constants (module docstring) of each row: (C_y, C_up) against 1e-6 s and
 #: (C_R,y, C_R,up) of the self-convergence.
-C_LIMIT = {("asc", 1): (263, 693), ("asc", 2): (452, 1570), ("assc", 1): (170, 272),
-           ("assc", 2): (183, 624), ("integral", 1): (26.0, 23.7), ("integral", 2): (7.03, 6.43)}
-C_RICHARDSON = {("asc", 1): (171, 582), ("asc", 2): (332, 1180), ("assc", 1): (134, 217),
-                ("assc", 2): (113, 397), ("integral", 1): (13.1, 12.0),
-                ("integral", 2): (3.56, 3.25)}
+C_LIMIT = {
+    ("asc", 1): (263, 693),
+    ("asc", 2): (452, 1570),
+    ("assc", 1): (170, 272),
+    ("assc", 2): (183, 624),
+    ("integral", 1): (26.0, 23.7),
+    ("integral", 2): (7.03, 6.43),
+}
+C_RICHARDSON = {
+    ("asc", 1): (171, 582),
+    ("asc", 2): (332, 1180),
+    ("assc", 1): (134, 217),
+    ("assc", 2): (113, 397),
+    ("integral", 1): (13.1, 12.0),
+    ("integral", 2): (3.56, 3.25),
+}
 
 
 @dataclass(frozen=True)
@@ -104,8 +115,12 @@ def simulate(policy: str, condition: int, dt: float) -> Run:
     traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy].paper())
     n = _k(WINDOW, dt)
     u_p = traj.u.sum(axis=1)
-    return Run(dt, traj.y.copy(), u_p.reshape(-1, n).mean(axis=1),
-               traj.u[_k(ROLE_WINDOW[0], dt):_k(ROLE_WINDOW[1], dt)].copy())
+    return Run(
+        dt,
+        traj.y.copy(),
+        u_p.reshape(-1, n).mean(axis=1),
+        traj.u[_k(ROLE_WINDOW[0], dt) : _k(ROLE_WINDOW[1], dt)].copy(),
+    )
 
 
 @functools.cache
@@ -183,7 +198,9 @@ def test_convergence_to_the_1e_6_run(policy, condition):
     E4, E5 = np.array(errors(r4, fine)), np.array(errors(r5, fine))
     bound = np.array(C_LIMIT[policy, condition])
     assert np.all(E4 <= MARGIN * bound * 1e-4) and np.all(E5 <= MARGIN * bound * 1e-5), (
-        (E4 / 1e-4).round(1).tolist(), (E5 / 1e-5).round(1).tolist())
+        (E4 / 1e-4).round(1).tolist(),
+        (E5 / 1e-5).round(1).tolist(),
+    )
     ratio = E4 / E5
     assert np.all((ratio > 4.0) & (ratio < 25.0)), ratio
     if policy in ("asc", "assc"):

@@ -77,7 +77,7 @@ def test_reset_observation_is_initial_error_and_state():
 def test_truncation_at_t_final_empties_agents():
     env = bcast_env.parallel_env(t_final=0.001)  # 10 steps of 1e-4 s
     env.reset()
-    for k in range(10):
+    for _ in range(10):
         assert len(env.agents) == 10
         obs, rew, term, trunc, infos = env.step({a: np.array([1.0]) for a in env.agents})
     assert all(trunc.values()) and not any(term.values())
@@ -99,8 +99,10 @@ def test_team_reward_is_negative_absolute_error():
 
 def test_infos_carry_applied_input_after_faults():
     env = bcast_env.parallel_env(
-        n_agents=3, reference=1.0, faults=[(0, 0.0, "zero"), (1, 0.0, "stuck", 0.5),
-                                           (2, 0.0, "scale", 0.5)], t_final=0.001,
+        n_agents=3,
+        reference=1.0,
+        faults=[(0, 0.0, "zero"), (1, 0.0, "stuck", 0.5), (2, 0.0, "scale", 0.5)],
+        t_final=0.001,
     )
     env.reset()
     _, _, _, _, infos = env.step({a: np.array([2.0]) for a in env.agents})
@@ -256,8 +258,7 @@ def test_observation_noise_is_seeded_shared_or_per_agent():
 def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
     """Parallel, AEC and central views: the same keys and types from reset to the episode
     end (the parallel/AEC reset omits only TimeLimit.truncated, see the env's ## Infos)."""
-    step_keys = {"t", "y", "y_ref", "u_r", "u_commanded", "u_applied", "faulted",
-                 "TimeLimit.truncated"}
+    step_keys = {"t", "y", "y_ref", "u_r", "u_commanded", "u_applied", "faulted", "TimeLimit.truncated"}
     cfg = dict(t_final=3e-4, reference=10.0, faults=[bcast_env.Fault(0, 1e-4)])
     par = bcast_env.parallel_env(**cfg)
     _, infos = par.reset(seed=0)
@@ -272,7 +273,7 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
     aec = bcast_env.env(**cfg)
     aec.reset(seed=0)
     seen = []
-    for agent in aec.agent_iter():
+    for _agent in aec.agent_iter():
         *_, term, trunc, info = aec.last()
         seen.append(set(info))
         aec.step(None if term or trunc else np.ones(1, np.float32))

@@ -21,7 +21,7 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
     oe, _ = e.reset(seed=0)
     assert ov.shape == (30, 4) and v.num_envs == 30
     rng = np.random.default_rng(0)
-    for k in range(1000):
+    for k in range(1000):  # noqa: B007 (k, the decision count, is checked after the loop)
         a = rng.uniform(-1, 1, (10, v.action_dim)).astype(np.float32)
         v.step_async(np.tile(a, (3, 1)))
         ov, rv, dv, iv = v.step_wait()
@@ -31,7 +31,7 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
         if dv[0]:
             break
         for c in range(3):
-            np.testing.assert_array_equal(ov[10 * c:10 * c + 10], want)
+            np.testing.assert_array_equal(ov[10 * c : 10 * c + 10], want)
     assert k == 199 and dv.all() and all(tr.values())  # 0.4 s / 2 ms decisions
     assert all(i["TimeLimit.truncated"] for i in iv)
     np.testing.assert_array_equal(iv[13]["terminal_observation"], want[3])
@@ -50,8 +50,10 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
     ov = v.reset()
     oe = [e.reset(seed=7 + j)[0] for j, e in enumerate(envs)]
     assert [i["scenario"] for i in v.reset_infos[::10]] == [e.scenario for e in envs]
+    for j in range(3):
+        np.testing.assert_array_equal(ov[10 * j], oe[j]["agent_0"])
     rng = np.random.default_rng(1)
-    for k in range(8):  # 4 decisions per episode: two episodes
+    for _ in range(8):  # 4 decisions per episode: two episodes
         a = rng.uniform(-1, 1, (30, 3)).astype(np.float32)
         v.step_async(a)
         ov, rv, dv, iv = v.step_wait()
@@ -61,18 +63,24 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
             if all(tr.values()):  # SB3/SuperSuit convention: terminal obs in info, then reset
                 np.testing.assert_array_equal(iv[10 * j]["terminal_observation"], o["agent_0"])
                 o = e.reset()[0]  # no seed: the env's own generator draws the next scenario
-            np.testing.assert_array_equal(ov[10 * j:10 * j + 10],
-                                          np.stack([o[ag] for ag in e.possible_agents]))
-    assert dv.all() and k == 7
+            np.testing.assert_array_equal(
+                ov[10 * j : 10 * j + 10], np.stack([o[ag] for ag in e.possible_agents])
+            )
+    assert dv.all()
 
 
 def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
     """Two scenarios x 2 copies with broadcast noise: slots in scenario-copy-agent order;
     seed(s) reproduces the run, copies get different noise."""
+
     def run(seed):
-        v = GainActionVecEnv(scenarios=("noisy_broadcast", "paper_condition_2"), n_copies=2,
-                             decision_period=10, sampling="fixed",
-                             env_overrides={"t_final": 0.01})
+        v = GainActionVecEnv(
+            scenarios=("noisy_broadcast", "paper_condition_2"),
+            n_copies=2,
+            decision_period=10,
+            sampling="fixed",
+            env_overrides={"t_final": 0.01},
+        )
         v.seed(seed)
         obs = [v.reset()]
         for _ in range(3):
@@ -84,8 +92,7 @@ def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
     _, b = run(5)
     _, c = run(6)
     assert v.num_envs == 40
-    assert [i["scenario"] for i in v.reset_infos[::10]] == ["noisy_broadcast"] * 2 + [
-        "paper_condition_2"] * 2
+    assert [i["scenario"] for i in v.reset_infos[::10]] == ["noisy_broadcast"] * 2 + ["paper_condition_2"] * 2
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not np.array_equal(a[1, 0:10, 0], a[1, 10:20, 0])  # two noisy copies differ
@@ -121,9 +128,13 @@ def test_sb3_ppo_learns_on_it():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    v = VecMonitor(GainActionVecEnv(scenarios=("paper_condition_1",), n_copies=2,
-                                    decision_period=40, env_overrides={"t_final": 0.02}))
-    model = PPO("MlpPolicy", v, n_steps=16, batch_size=64, n_epochs=1, device="cpu",
-                policy_kwargs=dict(net_arch=[8]))
+    v = VecMonitor(
+        GainActionVecEnv(
+            scenarios=("paper_condition_1",), n_copies=2, decision_period=40, env_overrides={"t_final": 0.02}
+        )
+    )
+    model = PPO(
+        "MlpPolicy", v, n_steps=16, batch_size=64, n_epochs=1, device="cpu", policy_kwargs=dict(net_arch=[8])
+    )
     model.learn(total_timesteps=2 * 16 * 20)
     assert model.num_timesteps == 640 and model._n_updates == 2

@@ -19,9 +19,11 @@ STRUCT = GainStructure.paper(10)
 
 
 @settings(max_examples=200, deadline=None)
-@given(actions=arrays(np.float64, (4, 10, 3), elements=st.floats(-1e6, 1e6)),
-       phi=arrays(np.float64, (4, 10), elements=st.floats(-10, 10)),
-       e=arrays(np.float64, (4, 10), elements=st.floats(-30, 30)))
+@given(
+    actions=arrays(np.float64, (4, 10, 3), elements=st.floats(-1e6, 1e6)),
+    phi=arrays(np.float64, (4, 10), elements=st.floats(-10, 10)),
+    e=arrays(np.float64, (4, 10), elements=st.floats(-30, 30)),
+)
 def test_gains_satisfy_a6_for_every_action(actions, phi, e):
     """(A.6) with L_i = l_ref_i: K >= L when phi e < 0, K <= L when phi e >= 0; K >= k_min."""
     pol = ScheduledGains(STRUCT, "asc")
@@ -58,13 +60,13 @@ def test_paper_action_reproduces_the_papers_asc_exactly():
     while env.agents:
         env.step({a: act[i] for i, a in enumerate(env.possible_agents)})
         y.append(env.base.y)
-    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()),
-                             ASC.paper())
+    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()), ASC.paper())
     np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base.y)[: len(y)], rtol=1e-12)
 
 
-@pytest.mark.parametrize("scenario", ["paper_condition_1", "first_order_plant",
-                                      "third_order_plant", "perturbed_plant"])
+@pytest.mark.parametrize(
+    "scenario", ["paper_condition_1", "first_order_plant", "third_order_plant", "perturbed_plant"]
+)
 def test_random_weight_policies_still_track(scenario):
     """Untrained networks with random weights on the paper's and other SPR plants: the error
     ends in a small band, as Theorem 1 promises for any gains with (A.6)."""
@@ -110,8 +112,24 @@ def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path):
     from baselines import bench
 
     out = tmp_path / "bench"
-    assert bench.main(["--scenario", "paper_condition_2", "--policy", "asc", "--model",
-                       str(tmp_path / "run"), "--jobs", "1", "--no-figures", "--out", str(out)]) == 0
+    assert (
+        bench.main(
+            [
+                "--scenario",
+                "paper_condition_2",
+                "--policy",
+                "asc",
+                "--model",
+                str(tmp_path / "run"),
+                "--jobs",
+                "1",
+                "--no-figures",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     runs = json.loads((out / "results.json").read_text())["runs"]
     learned = next(r for r in runs if r["policy"].startswith("model:"))
     assert learned["metrics"]["iae"] == pytest.approx(M.iae(a), rel=1e-12)
@@ -130,16 +148,22 @@ def test_short_training_improves_the_reward(tmp_path):
 
     from baselines.gains.models import _ppo, make_vec_env
 
-    cfg = TrainConfig(total_timesteps=40_000, scenarios=("long_condition_1",),
-                      decision_period=50, n_envs=1, n_steps=100, batch_size=500, seed=0)
+    cfg = TrainConfig(
+        total_timesteps=40_000,
+        scenarios=("long_condition_1",),
+        decision_period=50,
+        n_envs=1,
+        n_steps=100,
+        batch_size=500,
+        seed=0,
+    )
 
     def det_return(model):
         env = GainActionEnv(**cfg.env_kwargs())
         obs, _ = env.reset(seed=0)
         total = 0.0
         while env.agents:
-            obs, r, *_ = env.step({a: model.predict(obs[a], deterministic=True)[0]
-                                   for a in env.agents})
+            obs, r, *_ = env.step({a: model.predict(obs[a], deterministic=True)[0] for a in env.agents})
             total += r["agent_0"]
         return total
 
@@ -153,8 +177,9 @@ def test_short_training_improves_the_reward(tmp_path):
 
 def test_rollout_records_the_phases_of_a_network_policy():
     pol = random_policy(seed=0)
-    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(
-        t_final=0.05)), pol)
+    traj = bcast_env.rollout(
+        bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.05)), pol
+    )
     assert np.abs(traj.phi).max() > 0.05
     np.testing.assert_array_equal(traj.phi[-1] != 0, pol.phi[0] != 0)
     # ASC switching (8) of the phase after each step's update: u_k = sigma(phi_{k+1})
@@ -194,8 +219,7 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
     from baselines.gains import train as train_cli
 
     out = tmp_path / "cli"
-    assert train_cli.main(["--timesteps", "400", "--out", str(out), "--no-progress",
-                           "--seed", "2"]) == 0
+    assert train_cli.main(["--timesteps", "400", "--out", str(out), "--no-progress", "--seed", "2"]) == 0
     assert (out / "model.zip").exists() and (out / "learning_curve.png").exists()
     import json
 
@@ -204,5 +228,4 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
         train_cli.main(["--timesteps", "0", "--out", str(out)])
     if importlib.util.find_spec("tensorboard") is None:
         with pytest.raises(SystemExit):
-            train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"),
-                            "--out", str(out)])
+            train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"), "--out", str(out)])

@@ -11,17 +11,27 @@ def synthetic(y, y_ref, u, u_r=None, dt=0.1, faults=(), u_min=0.0, u_max=3.0):
     y, y_ref, u = np.asarray(y, float), np.asarray(y_ref, float), np.asarray(u, float)
     T, m = u.shape
     return Trajectory(
-        t=np.arange(T) * dt, y=y, y_ref=y_ref, e=y_ref - y, u=u, u_commanded=u, phi=None,
-        u_r=np.asarray(u_r if u_r is not None else y_ref, float), dt=dt,
-        u_min=np.full(m, u_min), u_max=np.full(m, u_max), faults=tuple(faults),
+        t=np.arange(T) * dt,
+        y=y,
+        y_ref=y_ref,
+        e=y_ref - y,
+        u=u,
+        u_commanded=u,
+        phi=None,
+        u_r=np.asarray(u_r if u_r is not None else y_ref, float),
+        dt=dt,
+        u_min=np.full(m, u_min),
+        u_max=np.full(m, u_max),
+        faults=tuple(faults),
     )
 
 
 # y rises 0 -> 12 (overshoot) -> 10 on y_r = 10; then y_r = 4 from k = 6
 Y = [0.0, 6.0, 12.0, 10.5, 10.1, 10.0, 9.0, 4.5, 3.95, 4.0, 4.05, 4.0]
 R = [10.0] * 6 + [4.0] * 6
-U = np.array([[3, 0], [3, 3], [3, 3], [3, 0], [3, 0], [3, 3],
-              [0, 0], [3, 0], [3, 0], [0, 0], [3, 0], [3, 0]], float)
+U = np.array(
+    [[3, 0], [3, 3], [3, 3], [3, 0], [3, 0], [3, 3], [0, 0], [3, 0], [3, 0], [0, 0], [3, 0], [3, 0]], float
+)
 
 
 def test_iae_and_ise():
@@ -31,14 +41,14 @@ def test_iae_and_ise():
     # by hand: |e| = 10, 4, 2, .5, .1, 0, 5, .5, .05, 0, .05, 0 -> sum 22.2
     assert M.iae(tr) == pytest.approx(2.22, rel=1e-12)
     assert M.ise(tr) == pytest.approx(
-        0.1 * (100 + 16 + 4 + .25 + .01 + 25 + .25 + .0025 + .0025), rel=1e-12)
+        0.1 * (100 + 16 + 4 + 0.25 + 0.01 + 25 + 0.25 + 0.0025 + 0.0025), rel=1e-12
+    )
 
 
 def test_segments_split_at_reference_switches_and_faults():
     tr = synthetic(Y, R, U, faults=[Fault(1, 0.9)])
     segs = M.segments(tr)
-    assert [(s.k0, s.k1, s.cause) for s in segs] == [(0, 6, "start"), (6, 9, "reference"),
-                                                    (9, 12, "fault")]
+    assert [(s.k0, s.k1, s.cause) for s in segs] == [(0, 6, "start"), (6, 9, "reference"), (9, 12, "fault")]
     assert [s.y_target for s in segs] == [10.0, 4.0, 4.0]
     assert segs[1].t0 == pytest.approx(0.6) and segs[1].t1 == pytest.approx(0.9)
 

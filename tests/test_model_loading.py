@@ -36,9 +36,16 @@ from baselines.gains.models import (
 
 DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "train"
 #: A few hundred decisions of PPO (two updates of 100 samples) on a 0.05 s episode: seconds.
-QUICK = {"total_timesteps": 200, "n_steps": 20, "batch_size": 100, "n_epochs": 2,
-         "scenarios": ("paper_condition_1",), "env_overrides": {"t_final": 0.05},
-         "decision_period": 20, "checkpoint_every": 10**9}
+QUICK = {
+    "total_timesteps": 200,
+    "n_steps": 20,
+    "batch_size": 100,
+    "n_epochs": 2,
+    "scenarios": ("paper_condition_1",),
+    "env_overrides": {"t_final": 0.05},
+    "decision_period": 20,
+    "checkpoint_every": 10**9,
+}
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +79,9 @@ def test_loader_gives_ppo_loads_actions_bit_for_bit(runs, action):
     a, b = net.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
     assert a.dtype == b.dtype and a.shape == b.shape == (len(obs), 3 if action == "gains" else 1)
     np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(net.predict(obs[3], deterministic=True)[0],
-                                  model.predict(obs[3], deterministic=True)[0])
+    np.testing.assert_array_equal(
+        net.predict(obs[3], deterministic=True)[0], model.predict(obs[3], deterministic=True)[0]
+    )
     # the trained weights, not the initial ones, were loaded
     for k, v in model.policy.state_dict().items():
         assert torch.equal(net.state_dict()[k], v), k
@@ -109,9 +117,12 @@ def test_the_committed_runs_load(kind):
     if not (run / "model.zip").is_file():
         pytest.skip("docs/train not present")
     net = load_network(str(run))  # read-only use of the committed files
-    assert dict(net.state_dict()).keys() == torch.load(
-        io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")),
-        weights_only=True).keys()
+    assert (
+        dict(net.state_dict()).keys()
+        == torch.load(
+            io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")), weights_only=True
+        ).keys()
+    )
     a = net.predict(_observations(50), deterministic=True)[0]
     assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1)
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
@@ -141,8 +152,7 @@ def _rewrite_zip(src, dst, **members: bytes) -> None:
 
 
 def _serialized(obj) -> dict:
-    return {":type:": "<class 'object'>",
-            ":serialized:": base64.b64encode(pickle.dumps(obj)).decode()}
+    return {":type:": "<class 'object'>", ":serialized:": base64.b64encode(pickle.dumps(obj)).decode()}
 
 
 def _crafted_run(run, dest, marker, replace_class: bool = False) -> pathlib.Path:
@@ -179,8 +189,20 @@ def test_a_crafted_data_entry_runs_no_code_on_any_route(runs, tmp_path, capsys):
     assert not marker.exists()
     # 3. bcast-train --evaluate
     out = tmp_path / "eval"
-    assert train_cli.main(["--evaluate", str(evil), "--eval-scenario", "paper_condition_1",
-                           "--out", str(out), "--no-progress"]) == 0
+    assert (
+        train_cli.main(
+            [
+                "--evaluate",
+                str(evil),
+                "--eval-scenario",
+                "paper_condition_1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert not marker.exists()
     assert "evil (gains)" in (out / "evaluation.md").read_text()
     assert json.loads((out / "evaluation.json").read_text())[-1]["policy"] == "evil (gains)"
@@ -199,8 +221,7 @@ def _with_weights(run, dest, state_or_bytes) -> pathlib.Path:
 
 
 def _state(run) -> dict:
-    return torch.load(io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")),
-                      weights_only=True)
+    return torch.load(io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")), weights_only=True)
 
 
 def test_a_pickled_object_in_policy_pth_is_refused(runs, tmp_path, capsys):
@@ -208,9 +229,12 @@ def test_a_pickled_object_in_policy_pth_is_refused(runs, tmp_path, capsys):
     state = _state(runs["gains"])
     state["log_std"] = _Touch(marker)
     bad = _with_weights(runs["gains"], tmp_path / "bad", state)
-    with pytest.raises(ValueError, match=r"model\.zip: refused to load policy\.pth: it is not "
-                                         r"a plain tensor state dict \(torch\.load "
-                                         r"weights_only=True: Unsupported global"):
+    with pytest.raises(
+        ValueError,
+        match=r"model\.zip: refused to load policy\.pth: it is not "
+        r"a plain tensor state dict \(torch\.load "
+        r"weights_only=True: Unsupported global",
+    ):
         load_policy(str(bad))
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
     with pytest.raises(ValueError, match="refused to load policy.pth"):
@@ -227,15 +251,18 @@ def _renamed(state, old, new):
     return {new if k == old else k: v for k, v in state.items()}
 
 
-@pytest.mark.parametrize("mutate, match", [
-    (lambda s: {k: v for k, v in s.items() if k != "log_std"}, r"missing keys \['log_std'\]"),
-    (lambda s: {**s, "extra.weight": torch.zeros(2)}, r"unexpected keys \['extra\.weight'\]"),
-    (lambda s: {**s, "log_std": torch.zeros(5)}, r"log_std: \(5,\) torch\.float32 \(expected \(3,\)"),
-    (lambda s: {**s, "log_std": s["log_std"].double()}, r"log_std: \(3,\) torch\.float64"),
-    (lambda s: {**s, "log_std": 0.5}, r"entries \['log_std'\] are not tensors"),
-    (lambda s: {**s, "log_std": torch.full((3,), float("nan"))}, r"non-finite weights in \['log_std'\]"),
-    (lambda s: [1, 2], "holds a list, not a state dict"),
-])
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda s: {k: v for k, v in s.items() if k != "log_std"}, r"missing keys \['log_std'\]"),
+        (lambda s: {**s, "extra.weight": torch.zeros(2)}, r"unexpected keys \['extra\.weight'\]"),
+        (lambda s: {**s, "log_std": torch.zeros(5)}, r"log_std: \(5,\) torch\.float32 \(expected \(3,\)"),
+        (lambda s: {**s, "log_std": s["log_std"].double()}, r"log_std: \(3,\) torch\.float64"),
+        (lambda s: {**s, "log_std": 0.5}, r"entries \['log_std'\] are not tensors"),
+        (lambda s: {**s, "log_std": torch.full((3,), float("nan"))}, r"non-finite weights in \['log_std'\]"),
+        (lambda s: [1, 2], "holds a list, not a state dict"),
+    ],
+)
 def test_weights_that_do_not_fit_the_config_are_refused(runs, tmp_path, mutate, match):
     bad = _with_weights(runs["gains"], tmp_path / "bad", mutate(_state(runs["gains"])))
     with pytest.raises(ValueError, match=match) as exc:
@@ -249,8 +276,11 @@ def test_other_broken_model_files_are_refused(runs, tmp_path):
     mixed = tmp_path / "mixed"
     shutil.copytree(runs["gains"], mixed)
     shutil.copy(runs["inputs"] / "model.zip", mixed / "model.zip")
-    with pytest.raises(ValueError, match=r"action_net\.weight: \(1, 64\) torch\.float32 "
-                                         r"\(expected \(3, 64\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"action_net\.weight: \(1, 64\) torch\.float32 "
+        r"\(expected \(3, 64\)",
+    ):
         load_policy(str(mixed))
     # a config asking for another net_arch
     cfg = json.loads((mixed / "config.json").read_text())
@@ -261,8 +291,10 @@ def test_other_broken_model_files_are_refused(runs, tmp_path):
     # no policy.pth; not a zip; garbage in policy.pth
     nopth = tmp_path / "nopth"
     shutil.copytree(runs["gains"], nopth)
-    with zipfile.ZipFile(runs["gains"] / "model.zip") as zin, \
-            zipfile.ZipFile(nopth / "model.zip", "w") as zout:
+    with (
+        zipfile.ZipFile(runs["gains"] / "model.zip") as zin,
+        zipfile.ZipFile(nopth / "model.zip", "w") as zout,
+    ):
         for info in zin.infolist():
             if info.filename != "policy.pth":
                 zout.writestr(info, zin.read(info.filename))
@@ -291,34 +323,53 @@ def _config_dir(tmp_path, text: str) -> pathlib.Path:
 GOOD = TrainConfig().to_json()
 
 
-@pytest.mark.parametrize("change, match", [
-    ({"evil": 1}, r"unknown key\(s\) \['evil'\]; allowed: \["),
-    ({"net_arch": "64"}, (r"net_arch must be a list of at most 8 hidden-layer widths, integers in "
-                         r"\[1, 1024\], got '64'")),
-    ({"net_arch": [64, 10**6]}, r"net_arch must be .*, got \[64, 1000000\]"),
-    ({"net_arch": [64, 64.0]}, r"net_arch must be .*, got \[64, 64\.0\]"),
-    ({"action": "torques"}, r"action must be one of 'gains', 'inputs', got 'torques'"),
-    ({"switching": None}, r"switching must be one of 'asc', 'assc', got None"),
-    ({"decision_period": 0}, r"decision_period must be an integer >= 1, got 0"),
-    ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
-    ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
-    ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
-    ({"w_cost": -1}, r"w_cost must be a finite number >= 0\.0, got -1"),
-    ({"log_std_init": "big"}, r"log_std_init must be a finite number, got 'big'"),
-    ({"learning_rate": float("nan")}, r"learning_rate must be a finite number > 0\.0, got nan"),
-    ({"gamma": 1.5}, r"gamma must be a number in \[0\.0, 1\.0\], got 1\.5"),
-    ({"seed": -1}, r"seed must be an integer in \[0, 4294967295\], got -1"),
-    ({"scenarios": ["nope"]}, (r"scenarios must be a non-empty list of scenario names .* "
-                              r"\(unknown: \['nope'\]\), got \['nope'\]")),
-    ({"scenarios": []}, r"scenarios must be a non-empty list"),
-    ({"scenarios": "paper_condition_1"}, r"scenarios must be a non-empty list"),
-    ({"scenarios": ["paper_condition_1", "many_agents_100"]},
-     r"scenarios must all have the same number of agents"),
-    ({"env_overrides": []}, r"env_overrides must be an object"),
-    ({"env_overrides": {"no_such_kwarg": 1}},
-     (r"env_overrides \['no_such_kwarg'\] are not accepted by scenario 'long_condition_1'; "
-     r"allowed: \[")),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"evil": 1}, r"unknown key\(s\) \['evil'\]; allowed: \["),
+        (
+            {"net_arch": "64"},
+            (
+                r"net_arch must be a list of at most 8 hidden-layer widths, integers in "
+                r"\[1, 1024\], got '64'"
+            ),
+        ),
+        ({"net_arch": [64, 10**6]}, r"net_arch must be .*, got \[64, 1000000\]"),
+        ({"net_arch": [64, 64.0]}, r"net_arch must be .*, got \[64, 64\.0\]"),
+        ({"action": "torques"}, r"action must be one of 'gains', 'inputs', got 'torques'"),
+        ({"switching": None}, r"switching must be one of 'asc', 'assc', got None"),
+        ({"decision_period": 0}, r"decision_period must be an integer >= 1, got 0"),
+        ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
+        ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
+        ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
+        ({"w_cost": -1}, r"w_cost must be a finite number >= 0\.0, got -1"),
+        ({"log_std_init": "big"}, r"log_std_init must be a finite number, got 'big'"),
+        ({"learning_rate": float("nan")}, r"learning_rate must be a finite number > 0\.0, got nan"),
+        ({"gamma": 1.5}, r"gamma must be a number in \[0\.0, 1\.0\], got 1\.5"),
+        ({"seed": -1}, r"seed must be an integer in \[0, 4294967295\], got -1"),
+        (
+            {"scenarios": ["nope"]},
+            (
+                r"scenarios must be a non-empty list of scenario names .* "
+                r"\(unknown: \['nope'\]\), got \['nope'\]"
+            ),
+        ),
+        ({"scenarios": []}, r"scenarios must be a non-empty list"),
+        ({"scenarios": "paper_condition_1"}, r"scenarios must be a non-empty list"),
+        (
+            {"scenarios": ["paper_condition_1", "many_agents_100"]},
+            r"scenarios must all have the same number of agents",
+        ),
+        ({"env_overrides": []}, r"env_overrides must be an object"),
+        (
+            {"env_overrides": {"no_such_kwarg": 1}},
+            (
+                r"env_overrides \['no_such_kwarg'\] are not accepted by scenario 'long_condition_1'; "
+                r"allowed: \["
+            ),
+        ),
+    ],
+)
 def test_config_json_is_checked_key_by_key(tmp_path, change, match):
     d = _config_dir(tmp_path, json.dumps({**GOOD, **change}))
     with pytest.raises(ValueError, match=match) as exc:
@@ -326,13 +377,16 @@ def test_config_json_is_checked_key_by_key(tmp_path, change, match):
     assert str(d / "config.json") in str(exc.value)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("[1, 2]", "must be a JSON object of TrainConfig fields, got list"),
-    ("{", "not valid JSON"),
-    ('{"action": "gains", "action": "inputs"}', r"duplicate key\(s\) \['action'\]"),
-    ('{"action": "gains"}', r"missing key\(s\) \['switching', 'scenarios'"),
-    ("\xff", "not valid JSON"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[1, 2]", "must be a JSON object of TrainConfig fields, got list"),
+        ("{", "not valid JSON"),
+        ('{"action": "gains", "action": "inputs"}', r"duplicate key\(s\) \['action'\]"),
+        ('{"action": "gains"}', r"missing key\(s\) \['switching', 'scenarios'"),
+        ("\xff", "not valid JSON"),
+    ],
+)
 def test_config_json_must_be_an_object_of_known_fields(tmp_path, text, match):
     d = _config_dir(tmp_path, text)
     with pytest.raises(ValueError, match=match):
@@ -356,8 +410,7 @@ def test_train_checks_its_config_before_writing_anything(tmp_path):
 def test_run_files_are_written_atomically(runs, tmp_path, monkeypatch):
     run = runs["gains"]
     assert not [p.name for p in run.iterdir() if p.name.startswith(".")]  # no temp files left
-    assert json.loads((run / "config.json").read_text()) == TrainConfig(action="gains",
-                                                                        **QUICK).to_json()
+    assert json.loads((run / "config.json").read_text()) == TrainConfig(action="gains", **QUICK).to_json()
     assert json.loads((run / "summary.json").read_text())["timesteps"] >= 200
     target = tmp_path / "summary.json"
     target.write_text("old")
@@ -383,29 +436,40 @@ def _usage_error(capsys, argv) -> str:
     return err
 
 
-@pytest.mark.parametrize("argv, expected", [
-    (["--timesteps", "0"], "argument --timesteps: must be an integer >= 1, got '0'"),
-    (["--timesteps", "-5"], "argument --timesteps: must be an integer >= 1, got '-5'"),
-    (["--timesteps", "1e3"], "argument --timesteps: must be an integer >= 1, got '1e3'"),
-    (["--decision-period", "0"], "argument --decision-period: must be an integer >= 1, got '0'"),
-    (["--decision-period", "x"], "argument --decision-period: must be an integer >= 1, got 'x'"),
-    (["--decision-period", "99999", "--scenario", "paper_condition_1"],
-     ("--decision-period must be at most the 4000 physics steps of an episode of "
-     "'paper_condition_1', got 99999")),
-    (["--scenario", "nope"], ("argument --scenario: unknown scenario 'nope'; allowed: "
-                             "paper_condition_1,")),
-    (["--scenario", "paper_condition_1", "--scenario", "many_agents_100"],
-     "the training scenarios must have the same number of agents"),
-    (["--w-track", "-1"], "argument --w-track: must be a finite number >= 0, got '-1'"),
-    (["--w-cost", "inf"], "argument --w-cost: must be a finite number >= 0, got 'inf'"),
-    (["--w-switch", "nan"], "argument --w-switch: must be a finite number >= 0, got 'nan'"),
-    (["--w-switch", "lots"], "argument --w-switch: must be a finite number >= 0, got 'lots'"),
-    (["--seed", "1.5"], "argument --seed: must be an integer in [0, 4294967295], got '1.5'"),
-    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
-    (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
-    (["--action", "torques"], "argument --action: invalid choice: 'torques'"),
-    (["--eval-scenario", "paper_condition_1"], "--eval-scenario only applies with --evaluate"),
-])
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--timesteps", "0"], "argument --timesteps: must be an integer >= 1, got '0'"),
+        (["--timesteps", "-5"], "argument --timesteps: must be an integer >= 1, got '-5'"),
+        (["--timesteps", "1e3"], "argument --timesteps: must be an integer >= 1, got '1e3'"),
+        (["--decision-period", "0"], "argument --decision-period: must be an integer >= 1, got '0'"),
+        (["--decision-period", "x"], "argument --decision-period: must be an integer >= 1, got 'x'"),
+        (
+            ["--decision-period", "99999", "--scenario", "paper_condition_1"],
+            (
+                "--decision-period must be at most the 4000 physics steps of an episode of "
+                "'paper_condition_1', got 99999"
+            ),
+        ),
+        (
+            ["--scenario", "nope"],
+            ("argument --scenario: unknown scenario 'nope'; allowed: paper_condition_1,"),
+        ),
+        (
+            ["--scenario", "paper_condition_1", "--scenario", "many_agents_100"],
+            "the training scenarios must have the same number of agents",
+        ),
+        (["--w-track", "-1"], "argument --w-track: must be a finite number >= 0, got '-1'"),
+        (["--w-cost", "inf"], "argument --w-cost: must be a finite number >= 0, got 'inf'"),
+        (["--w-switch", "nan"], "argument --w-switch: must be a finite number >= 0, got 'nan'"),
+        (["--w-switch", "lots"], "argument --w-switch: must be a finite number >= 0, got 'lots'"),
+        (["--seed", "1.5"], "argument --seed: must be an integer in [0, 4294967295], got '1.5'"),
+        (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
+        (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
+        (["--action", "torques"], "argument --action: invalid choice: 'torques'"),
+        (["--eval-scenario", "paper_condition_1"], "--eval-scenario only applies with --evaluate"),
+    ],
+)
 def test_bad_training_arguments_are_usage_errors(tmp_path, capsys, argv, expected):
     out = tmp_path / "out"
     err = _usage_error(capsys, [*argv, "--out", str(out), "--no-progress"])
@@ -442,10 +506,14 @@ def test_bad_out_and_evaluate_directories_are_usage_errors(runs, tmp_path, capsy
 
 def test_the_command_line_exits_2_without_a_traceback(tmp_path):
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "baselines.gains.train", "--timesteps", "-3",
-                          "--out", str(out)], check=False, capture_output=True, text=True,
-                         timeout=60,
-                         cwd=pathlib.Path(__file__).resolve().parent.parent)
+    res = subprocess.run(
+        [sys.executable, "-m", "baselines.gains.train", "--timesteps", "-3", "--out", str(out)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=pathlib.Path(__file__).resolve().parent.parent,
+    )
     assert res.returncode == 2, res.stderr
     assert "argument --timesteps: must be an integer >= 1, got '-3'" in res.stderr
     assert "Traceback" not in res.stderr and not out.exists()

@@ -13,30 +13,38 @@ def _solve_piecewise(plant, x0, inputs, dt):
     xs = [np.array(x0, float)]
     for u in inputs:
         sol = scipy.integrate.solve_ivp(
-            lambda t, x: plant.A @ x + plant.b * u, (0.0, dt), xs[-1], method="DOP853",
-            rtol=1e-12, atol=1e-12,
+            lambda t, x, u=u: plant.A @ x + plant.b * u,
+            (0.0, dt),
+            xs[-1],
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-12,
         )
         xs.append(sol.y[:, -1])
     return np.array(xs)
 
 
 # 1/(s+1) + 1/(s+2) + 1/(s+3) is SPR (a sum of SPR terms)
-@pytest.mark.parametrize("plant", [Plant.paper(), Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])],
-                         ids=["paper", "third-order"])
+@pytest.mark.parametrize(
+    "plant",
+    [Plant.paper(), Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])],
+    ids=["paper", "third-order"],
+)
 def test_env_output_matches_solve_ivp_for_a_known_input_sequence(plant):
     rng = np.random.default_rng(42)
     dt, n_steps, m = 2e-3, 150, 3
     u_cmd = rng.uniform(0.0, 3.0, size=(n_steps, m))
     ref = float(plant.dc_gain) * 4.0  # u_r = 4 is inside [0, 9]
-    env = bcast_env.parallel_env(plant=plant, n_agents=m, dt=dt, t_final=n_steps * dt,
-                                 reference=ref, faults=[(1, 0.1, "scale", 0.5)])
+    env = bcast_env.parallel_env(
+        plant=plant, n_agents=m, dt=dt, t_final=n_steps * dt, reference=ref, faults=[(1, 0.1, "scale", 0.5)]
+    )
     env.reset()
     y_env = []
     for k in range(n_steps):
         obs, _, _, _, infos = env.step({f"agent_{i}": u_cmd[k, i : i + 1] for i in range(m)})
         y_env.append(infos["agent_0"]["y"])
     applied = u_cmd.copy()
-    applied[int(round(0.1 / dt)):, 1] *= 0.5  # the fault, from t = 0.1 s on
+    applied[int(round(0.1 / dt)) :, 1] *= 0.5  # the fault, from t = 0.1 s on
     xs = _solve_piecewise(plant, np.zeros(plant.n_states), applied.sum(axis=1), dt)
     y_ode = xs[1:] @ plant.c + plant.d * applied.sum(axis=1)
     scale = np.abs(y_ode).max()
@@ -79,8 +87,9 @@ def test_output_integral_matches_quadrature_over_steps():
     from bcast_env.dynamics import output_integral
 
     x0 = np.array([0.01, 0.002])
-    sol = scipy.integrate.solve_ivp(lambda t, x: plant.A @ x + plant.b * 7.0, (0, 1e-3), x0,
-                                    dense_output=True, rtol=1e-12, atol=1e-14)
+    sol = scipy.integrate.solve_ivp(
+        lambda t, x: plant.A @ x + plant.b * 7.0, (0, 1e-3), x0, dense_output=True, rtol=1e-12, atol=1e-14
+    )
     ts = np.linspace(0, 1e-3, 2001)
     ys = plant.c @ sol.sol(ts)
     quad = scipy.integrate.simpson(ys, x=ts)

@@ -4,7 +4,7 @@ Thresholds come from runs of this implementation (dt = 1e-4 s); each test says w
 says and what is asserted. "Last window" is the last 0.05 s of a reference segment.
 """
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -15,11 +15,12 @@ from bcast_env.policies import ASC, ASSC, Integral
 POLICIES = {"ASC": ASC, "ASSC": ASSC, "Integral": Integral}
 
 
-@lru_cache(maxsize=None)
+@cache
 def run(policy: str, condition: int, t_final: float = 0.4):
     if condition == 1:
         cfg = bcast_env.scenarios.paper_condition_1(
-            reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final)
+            reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final
+        )
     else:
         cfg = bcast_env.scenarios.paper_condition_2()
     return bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy].paper())

@@ -60,8 +60,7 @@ def test_zoh_step_and_output_integral_match_ode_solution():
         x = z[:3]
         return np.concatenate([p.A @ x + p.b * u, [p.c @ x + p.d * u]])
 
-    sol = scipy.integrate.solve_ivp(rhs, (0, dt), np.concatenate([x0, [0.0]]), rtol=1e-12,
-                                    atol=1e-14)
+    sol = scipy.integrate.solve_ivp(rhs, (0, dt), np.concatenate([x0, [0.0]]), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(zoh_step(d, x0, u), sol.y[:3, -1], rtol=1e-9, atol=1e-12)
     assert float(output_integral(d, x0, u)) == pytest.approx(sol.y[3, -1], rel=1e-9, abs=1e-12)
 
@@ -123,4 +122,4 @@ def test_discretize_rejects_bad_dt(dt):
 def test_singular_A_has_no_dc_gain():
     p = Plant([[0.0]], [1.0], [1.0])
     with pytest.raises(ValueError, match="singular"):
-        p.dc_gain
+        _ = p.dc_gain

@@ -51,12 +51,10 @@ def test_layout_with_phases(asc_traj):
     titles = [ax.get_title(loc="left") for ax in axes]
     assert [s[:3] for s in titles] == ["(a)", "(b)", "(c)", "(d)"]
     assert "1\u20135" in titles[2] and "6\u201310" in titles[3]
-    np.testing.assert_allclose(_line(axes[1], "agent 1").get_ydata(), asc_traj.phi[:, 0],
-                               atol=1e-12)
+    np.testing.assert_allclose(_line(axes[1], "agent 1").get_ydata(), asc_traj.phi[:, 0], atol=1e-12)
     assert {ln.get_label() for ln in axes[2].get_lines()} == {f"agent {i}" for i in range(1, 6)}
     assert {ln.get_label() for ln in axes[3].get_lines()} == {f"agent {i}" for i in range(6, 11)}
-    np.testing.assert_allclose(_line(axes[3], "agent 10").get_ydata(), asc_traj.u[:, 9],
-                               atol=1e-12)
+    np.testing.assert_allclose(_line(axes[3], "agent 10").get_ydata(), asc_traj.u[:, 9], atol=1e-12)
     # agents 1-5 solid, 6-10 dotted, and each agent one colour in every panel
     assert _line(axes[2], "agent 3").get_linestyle() == "-"
     assert _line(axes[3], "agent 8").get_linestyle() == ":"
@@ -134,13 +132,18 @@ def test_segment_tail_errors():
     assert len(tails) == 2
     n = 20
     k = int(np.flatnonzero(np.diff(traj.u_r))[0]) + 1
-    assert tails[0] == pytest.approx(np.max(np.abs(traj.e[k - n:k])))
+    assert tails[0] == pytest.approx(np.max(np.abs(traj.e[k - n : k])))
     assert tails[1] == pytest.approx(np.max(np.abs(traj.e[-n:])))
 
 
 def test_quickstart_runs_from_repo_root():
-    res = subprocess.run([sys.executable, str(EXAMPLES / "quickstart.py")], cwd=REPO,
-                         capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, str(EXAMPLES / "quickstart.py")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 0, res.stderr
     assert "final output" in res.stdout and "switching" in res.stdout
 

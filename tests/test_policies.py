@@ -148,8 +148,10 @@ def test_integral_variants_on_condition_1_match_fig_6_only_when_literal():
     free_pol = Integral.paper_free()
     assert not free_pol.anti_windup and Integral.paper().anti_windup
     np.testing.assert_array_equal(free_pol.gains, Integral.paper(anti_windup=False).gains)
-    runs = {aw: bcast_env.rollout(bcast_env.parallel_env(**cfg), Integral.paper(anti_windup=aw))
-            for aw in (True, False)}
+    runs = {
+        aw: bcast_env.rollout(bcast_env.parallel_env(**cfg), Integral.paper(anti_windup=aw))
+        for aw in (True, False)
+    }
     clamp, free = runs[True].u, runs[False].u
     np.testing.assert_array_equal(clamp[:2000], free[:2000])  # e > 0 until 0.2 s: no unwinding
 
@@ -171,8 +173,7 @@ def test_integral_variants_on_condition_1_match_fig_6_only_when_literal():
     np.testing.assert_allclose(free[-1], 0.1826 * free_pol.gains, rtol=0.01)  # u_i(0.4) ~ K_i
     # the clamped agents 1-7 all leave U_p at the first step after 0.2 s; the free ones staggered
     for u, lo, hi in ((clamp, 0.2, 0.2001), (free, 0.21, 0.245)):
-        leave = [0.2 + 1e-4 * (np.flatnonzero(u[2000:, i] >= 3.0).max(initial=-1) + 1)
-                 for i in range(7)]
+        leave = [0.2 + 1e-4 * (np.flatnonzero(u[2000:, i] >= 3.0).max(initial=-1) + 1) for i in range(7)]
         assert lo - 1e-9 <= min(leave) and max(leave) <= hi, leave
 
 

@@ -41,8 +41,10 @@ def test_u_r_reference_levels_in_env():
 
 
 def test_fault_schedule_applies_in_time_order():
-    faults = make_faults([(1, 0.2, "stuck", 3.0), Fault(0, 0.1, "scale", 0.5),
-                          dict(agent=1, t_start=0.3, kind="zero")], n_agents=3)
+    faults = make_faults(
+        [(1, 0.2, "stuck", 3.0), Fault(0, 0.1, "scale", 0.5), dict(agent=1, t_start=0.3, kind="zero")],
+        n_agents=3,
+    )
     assert [f.t_start for f in faults] == [0.1, 0.2, 0.3]
     sched = FaultSchedule.compile(faults, 0.01)
     u = np.array([2.0, 1.0, 1.0])

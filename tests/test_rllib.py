@@ -59,8 +59,9 @@ def test_wrapped_env_is_parallel_multi_agent(example):
 
 
 def test_one_ppo_iteration_shared_policy(example, local_ray, tmp_path):
-    config = example.build_config(env_runners=1, seed=0, train_batch_size=BATCH,
-                                  minibatch_size=500, num_epochs=2, env_kwargs=ENV_KWARGS)
+    config = example.build_config(
+        env_runners=1, seed=0, train_batch_size=BATCH, minibatch_size=500, num_epochs=2, env_kwargs=ENV_KWARGS
+    )
     assert set(config.policies) == {example.POLICY_ID}
     assert {config.policy_mapping_fn(f"agent_{i}", None) for i in range(N_AGENTS)} == {"shared"}
 

@@ -16,8 +16,12 @@ def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
     """Two copies against SuperSuit's concat of two parallel envs: same observations,
     rewards, dones, truncation flags and terminal observations for the same actions."""
     ours = vec_env(2, **CFG)
-    theirs = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(bcast_env.parallel_env(**CFG)),
-                                   2, num_cpus=0, base_class="stable_baselines3")
+    theirs = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(bcast_env.parallel_env(**CFG)),
+        2,
+        num_cpus=0,
+        base_class="stable_baselines3",
+    )
     ours.seed(0)
     o1, o2 = ours.reset(), theirs.reset()
     np.testing.assert_array_equal(o1, o2)
@@ -29,13 +33,12 @@ def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
         np.testing.assert_array_equal(o1, o2)
         np.testing.assert_array_equal(r1, r2)
         np.testing.assert_array_equal(d1, d2)
-        for a1, a2 in zip(i1, i2):
+        for a1, a2 in zip(i1, i2, strict=True):
             if k != 9:  # at the end SuperSuit overwrites the step's infos with reset infos
                 assert a1["u_applied"] == a2["u_applied"] and a1["faulted"] == a2["faulted"]
             else:
                 assert a1["TimeLimit.truncated"] is True
-                np.testing.assert_array_equal(a1["terminal_observation"],
-                                              a2["terminal_observation"])
+                np.testing.assert_array_equal(a1["terminal_observation"], a2["terminal_observation"])
     assert ours.num_envs == 20 and d1.dtype == bool
     theirs.close()
 
@@ -69,7 +72,14 @@ def test_sb3_ppo_trains_a_shared_policy_on_it():
     from stable_baselines3.common.vec_env import VecMonitor
 
     venv = VecMonitor(vec_env(2, t_final=2e-3))
-    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, device="cpu",
-                policy_kwargs=dict(net_arch=[8]))
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=16,
+        batch_size=64,
+        n_epochs=1,
+        device="cpu",
+        policy_kwargs=dict(net_arch=[8]),
+    )
     model.learn(total_timesteps=2 * 16 * 20)
     assert model.num_timesteps == 640 and model._n_updates == 2

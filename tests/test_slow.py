@@ -17,11 +17,11 @@ def test_asc_roles_at_a_ten_times_finer_step():
     cfg = bcast_env.scenarios.paper_condition_1(dt=1e-5)
     traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper())
     k = lambda t: int(round(t / 1e-5))  # noqa: E731
-    u1 = traj.u[k(0.15):k(0.2)]
-    u2 = traj.u[k(0.3):k(0.4)]
+    u1 = traj.u[k(0.15) : k(0.2)]
+    u2 = traj.u[k(0.3) : k(0.4)]
     assert np.all(u1[:, :9] == 3.0)
     assert 0.8 < u1[:, 9].mean() < 1.2 and np.any(u1[:, 9] == 0.0)  # measured 0.99
-    assert np.abs(traj.e[k(0.15):k(0.2)]).mean() < 0.005  # measured 0.0012 (0.0175 at 1e-4)
+    assert np.abs(traj.e[k(0.15) : k(0.2)]).mean() < 0.005  # measured 0.0012 (0.0175 at 1e-4)
     assert np.all(u2[:, :3] == 3.0) and np.all(u2[:, 4:] == 0.0)
     assert 0.3 < u2[:, 3].mean() < 2.7 and np.any(u2[:, 3] == 0.0)  # measured 0.85
-    assert np.abs(traj.e[k(0.3):k(0.4)]).mean() < 0.35  # still settling: 0.255 (0.249 at 1e-4)
+    assert np.abs(traj.e[k(0.3) : k(0.4)]).mean() < 0.35  # still settling: 0.255 (0.249 at 1e-4)

@@ -85,7 +85,8 @@ def _assert_certificate(plant: Plant, report: SPRReport) -> None:
     assert r2 <= CERT_TOL, f"P b - c^T + l^T w: relative residual {r2:.3g} > {CERT_TOL}"
     sw = _pow2(w)
     assert abs(2 * d / sw**2 - (w / sw) ** 2) <= CERT_TOL * max(2 * d / sw**2, 1e-300), (
-        f"2d = {2 * d} but w^2 = {w * w}")
+        f"2d = {2 * d} but w^2 = {w * w}"
+    )
     assert np.array_equal(P, P.T), f"P not symmetric: |P - P^T| = {np.abs(P - P.T).max():.3g}"
     assert np.array_equal(Q, Q.T), f"Q not symmetric: |Q - Q^T| = {np.abs(Q - Q.T).max():.3g}"
     for name, X in (("P", Ps), ("Q", Qs)):
@@ -217,9 +218,7 @@ def test_hf_example_positive_for_finite_w_but_limit_zero() -> None:
     # (1 + jw)(1 - w^2 - jw) = 1 - j w^3: the numerator of Re G is exactly 1
     np.testing.assert_allclose((num * den.conj()).real, 1.0, rtol=0, atol=1e-9)
     wm = w[w <= 1e2]  # Plant.transfer loses relative accuracy of Re G beyond that (Re G ~ 1/w^4)
-    np.testing.assert_allclose(
-        p.transfer(1j * wm).real, 1.0 / np.abs(1 - wm**2 + 1j * wm) ** 2, rtol=1e-6
-    )
+    np.testing.assert_allclose(p.transfer(1j * wm).real, 1.0 / np.abs(1 - wm**2 + 1j * wm) ** 2, rtol=1e-6)
     re = 1.0 / np.abs(den) ** 2
     assert re.min() > 0
     assert w[-1] ** 2 * re[-1] < 1e-7  # w^2 Re G ~ 1/w^2 -> 0
@@ -286,9 +285,7 @@ TF_CASES = [
 @pytest.mark.parametrize(
     ("num", "den", "expected"), [pytest.param(n_, d_, e, id=i) for i, n_, d_, e in TF_CASES]
 )
-def test_time_scaling_invariance(
-    num: list[float], den: list[float], expected: bool, a: float
-) -> None:
+def test_time_scaling_invariance(num: list[float], den: list[float], expected: bool, a: float) -> None:
     """G(s/a) has the same verdict as G(s) for a over 12 decades (companion realisations with
     entries up to ~1e18: the test works on a diagonally balanced realisation)."""
     p = _time_scaled(num, den, a)
@@ -516,8 +513,7 @@ def test_normalise_scales_to_unit_size_and_inverts_exactly() -> None:
         s = np.array([0.3j, 2.0 + 1j])
         alpha = 2.0**nrm.e_alpha
         g_n = Plant(nrm.A, nrm.b, nrm.c, nrm.d).transfer(s)
-        np.testing.assert_allclose(
-            g_n, nrm.gain_to_given(1.0) ** -1 * q.transfer(alpha * s), rtol=1e-9)
+        np.testing.assert_allclose(g_n, nrm.gain_to_given(1.0) ** -1 * q.transfer(alpha * s), rtol=1e-9)
 
 
 def test_normalise_is_unit_free() -> None:
@@ -527,10 +523,10 @@ def test_normalise_is_unit_free() -> None:
     ref = _normalised_plant(p)
     for u_in, u_out, tau in [(2.0**-300, 2.0**200, 2.0**20), (2.0**90, 2.0**-400, 2.0**-19)]:
         q = Plant(p.A / tau, p.b * u_in / tau, p.c * u_out, p.d * u_in * u_out)
-        for x, y in zip(_normalised_plant(q), ref):
+        for x, y in zip(_normalised_plant(q), ref, strict=True):
             assert np.array_equal(x, y)
     q = Plant(p.A / 3.7e5, p.b * 1e-80 / 3.7e5, p.c * 7e90, p.d)
-    for x, y in zip(_normalised_plant(q)[:3], ref[:3]):  # equal up to a factor in [0.5, 2]
+    for x, y in zip(_normalised_plant(q)[:3], ref[:3], strict=True):  # equal up to a factor in [0.5, 2]
         k = np.max(np.abs(x)) / np.max(np.abs(y))
         assert 0.5 <= k <= 2.0
         np.testing.assert_allclose(x, k * y, rtol=1e-13, atol=0)
@@ -547,8 +543,7 @@ def test_hurwitz_test_uses_A_alone_with_rounding_bounds() -> None:
     assert fail.verdict == "fail" and "eigenvalue 0.001 has Re >= 0" in fail.reason
     assert hurwitz_test(np.zeros((2, 2))).verdict == "fail"
     lossless = hurwitz_test(np.array([[0.0, 1.0], [-1.0, 0.0]]))  # +-j: within rounding of 0
-    assert lossless.verdict == "undecidable" and "not Hurwitz to working precision" in (
-        lossless.reason)
+    assert lossless.verdict == "undecidable" and "not Hurwitz to working precision" in (lossless.reason)
     # a 20-fold pole: eigenvalues to ~eps^(1/20) only, Hurwitz proved by a Lyapunov solution
     jordan = hurwitz_test(Plant.from_tf([1.0], np.poly(-np.ones(20))).A)
     assert jordan.verdict == "pass" and jordan.how == "Lyapunov"
@@ -631,8 +626,11 @@ def test_build_certificate_needs_an_spr_plant() -> None:
     for p in (Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0]), _dip_plant()):
         A, b, c, d = _normalised_plant(p)
         assert build_certificate(A, b, c, d, np.geomspace(1e-3, 1e3, 50)) is None
-    for p in (Plant.paper(), Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.0),
-              Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.1)):
+    for p in (
+        Plant.paper(),
+        Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.0),
+        Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.1),
+    ):
         nrm = normalise(p)
         built = build_certificate(nrm.A, nrm.b, nrm.c, nrm.d, np.geomspace(1e-3, 1e3, 50))
         assert built is not None
@@ -701,8 +699,7 @@ def test_verdict_invariant_to_units_and_time(seed: int) -> None:
             r = check_spr(q)
             assert r.verdict == r0.verdict, f"{r.reason} vs {r0.reason}"
             if r0.verdict != "undecidable":
-                assert r.min_re_normalised == pytest.approx(r0.min_re_normalised, rel=1e-9,
-                                                            nan_ok=True)
+                assert r.min_re_normalised == pytest.approx(r0.min_re_normalised, rel=1e-9, nan_ok=True)
             if r.is_spr:
                 _assert_certificate(q, r)
 
@@ -754,9 +751,12 @@ def test_no_exception_on_extreme_finite_plants() -> None:
         verdicts.add(r.verdict)
         if r.is_spr:
             _assert_certificate(Plant(A, b, c, d), r)
-    for A, b, c in [([[1e308]], [1e308], [1e308]), ([[-1e308]], [1e-308], [1e308]),
-                    ([[-5e-324]], [1.0], [1.0]), ([[-1.0, 1e308], [0.0, -1.0]], [1e308, 1.0],
-                                                   [1.0, 1e-308])]:
+    for A, b, c in [
+        ([[1e308]], [1e308], [1e308]),
+        ([[-1e308]], [1e-308], [1e308]),
+        ([[-5e-324]], [1.0], [1.0]),
+        ([[-1.0, 1e308], [0.0, -1.0]], [1e308, 1.0], [1.0, 1e-308]),
+    ]:
         check_spr(Plant(A, b, c, 0.0))
     assert verdicts >= {"not_spr", "undecidable"}
 

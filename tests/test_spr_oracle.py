@@ -36,8 +36,8 @@ from bcast_env.spr import SPRCertificate, check_spr
 
 sympy = pytest.importorskip("sympy", reason="the exact SPR oracle needs sympy")
 mpmath = pytest.importorskip("mpmath", reason="the oracle's margins need mpmath")
-from sympy import QQ, Poly, Symbol
-from sympy.polys.matrices import DomainMatrix
+from sympy import QQ, Poly, Symbol  # noqa: E402 (after the importorskip that guards them)
+from sympy.polys.matrices import DomainMatrix  # noqa: E402 (after the importorskip that guards them)
 
 #: False negatives are allowed only for plants whose exact margin mu is at most this ...
 MU_BAND = 1e-6
@@ -72,8 +72,7 @@ def exact_data(plant: Plant) -> Exact:
     cq = [_q(v) for v in plant.c]
     dq = _q(plant.d)
     D = DomainMatrix(Aq, (n, n), QQ).charpoly()
-    K = DomainMatrix([[Aq[i][j] - bq[i] * cq[j] for j in range(n)] for i in range(n)],
-                     (n, n), QQ).charpoly()
+    K = DomainMatrix([[Aq[i][j] - bq[i] * cq[j] for j in range(n)] for i in range(n)], (n, n), QQ).charpoly()
     N = [K[i] + (dq - 1) * D[i] for i in range(n + 1)]
     cb = sum((cq[i] * bq[i] for i in range(n)), QQ(0))
     Ab = [sum((Aq[i][j] * bq[j] for j in range(n)), QQ(0)) for i in range(n)]
@@ -93,9 +92,7 @@ def routh_hurwitz(p: list) -> bool:
     for _ in range(n):
         if r1[0] <= 0:
             return False
-        r0, r1 = r1, [(r1[0] * r0[k + 1] - r0[0] * r1[k + 1]) / r1[0] for k in range(w - 1)] + [
-            QQ(0)
-        ]
+        r0, r1 = r1, [(r1[0] * r0[k + 1] - r0[0] * r1[k + 1]) / r1[0] for k in range(w - 1)] + [QQ(0)]
     return True
 
 
@@ -377,8 +374,7 @@ def _assert_certificate(plant: Plant, cert: SPRCertificate | None) -> None:
     assert r["P_min_eig_scaled"] > 0 and r["Q_min_eig_scaled"] > 0, r
 
 
-def judge(plants: list[Plant], label: str, allow_fn_outside_band: int = 0,
-          mu_band: float = MU_BAND) -> Tally:
+def judge(plants: list[Plant], label: str, allow_fn_outside_band: int = 0, mu_band: float = MU_BAND) -> Tally:
     """Compare check_spr with the oracle on ``plants``: no false positive; a false negative only
     with an exact margin ``mu <= mu_band`` or ``h <= H_BAND`` (or up to
     ``allow_fn_outside_band`` others, for a family at the edge of the stated envelope, then
@@ -431,9 +427,7 @@ def test_oracle_on_known_cases() -> None:
 
 def test_oracle_margin_matches_closed_forms() -> None:
     # (s^2 + 2 z s + 1)/(s + 1)^2: mu ~ 2 sqrt(z) near w = 1 (computed exactly here)
-    assert oracle_margin(Plant.from_tf([1.0, 2e-6, 1.0], [1.0, 2.0, 1.0])) == pytest.approx(
-        2.83e-3, rel=1e-2
-    )
+    assert oracle_margin(Plant.from_tf([1.0, 2e-6, 1.0], [1.0, 2.0, 1.0])) == pytest.approx(2.83e-3, rel=1e-2)
     assert oracle_margin(Plant.from_tf([1.0, 0.0, 1.0], [1.0, 2.0, 1.0])) == 0.0
     # paper plant: the minimum is the high-frequency limit -cAb/(cb rho) = 2450/(75 * 70)
     assert oracle_margin(Plant.paper()) == pytest.approx(2450 / (75 * 70), rel=1e-9)
@@ -471,8 +465,11 @@ def test_units_of_input_output_and_time() -> None:
         p = spr_plant(rng) if rng.random() < 0.7 else random_plant(rng, 0.2)
         base.append(check_spr(p).verdict)
         for _k in range(2):
-            plants.append(in_units(p, 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-100, 100),
-                                   10 ** rng.uniform(-6, 6)))
+            plants.append(
+                in_units(
+                    p, 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-6, 6)
+                )
+            )
     t = judge(plants, "units 1e+-100, time 1e+-6")
     assert t.false_neg == 0
     assert [check_spr(p).verdict for p in plants] == [v for v in base for _ in range(2)]
@@ -482,8 +479,10 @@ def test_stiff_plants() -> None:
     """Time constants over 1e-6..1e3 s (and ratio 1e9 at other scales): diagonal, and mildly
     mixed (cond 10); ratio 1e3 under cond 1e3."""
     rng = np.random.default_rng(5)
-    plants = [Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.0),
-              Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1e3, 1.0], 0.5)]
+    plants = [
+        Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1.0, 1e-3], 0.0),
+        Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], [1e3, 1.0], 0.5),
+    ]
     plants += [stiff_plant(rng, 1e9) for _ in range(20)]
     plants += [similar(rng, stiff_plant(rng, 1e9), 10.0) for _ in range(10)]
     plants += [similar(rng, stiff_plant(rng, 1e3), 1e3) for _ in range(10)]
@@ -518,8 +517,7 @@ def test_near_the_boundary(delta: float) -> None:
     plants = []
     while len(plants) < 10:
         p0 = random_plant(rng, 0.0, 4)
-        w = np.r_[0.0, np.geomspace(1e-3, 1e5, 4000)] * float(
-            np.max(np.abs(np.linalg.eigvals(p0.A))))
+        w = np.r_[0.0, np.geomspace(1e-3, 1e5, 4000)] * float(np.max(np.abs(np.linalg.eigvals(p0.A))))
         re = (p0.transfer(1j * w) - p0.d).real
         if re.min() >= 0 or not np.all(np.linalg.eigvals(p0.A).real < 0):
             continue
@@ -579,23 +577,30 @@ def test_sweep_random_and_transformed() -> None:
     plants = []
     for _ in range(150):
         p = spr_plant(rng)
-        plants += [similar(rng, p, 1e3),
-                   in_units(p, 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-100, 100),
-                            10 ** rng.uniform(-6, 6))]
+        plants += [
+            similar(rng, p, 1e3),
+            in_units(p, 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-100, 100), 10 ** rng.uniform(-6, 6)),
+        ]
     judge(plants, "slow: similarity 1e3 and units")
     # at the edge: a hidden *observable* mode with a tiny d forces P to span ~1e13 in these
     # coordinates (measured: 2 of 150 undecidable, d ~ 1e-7 relative)
-    judge([nonminimal(rng, spr_plant(rng, 4), 1e3) for _ in range(150)], "slow: non-minimal",
-          allow_fn_outside_band=3)
+    judge(
+        [nonminimal(rng, spr_plant(rng, 4), 1e3) for _ in range(150)],
+        "slow: non-minimal",
+        allow_fn_outside_band=3,
+    )
 
 
 @pytest.mark.slow
 def test_sweep_stiff_and_high_order() -> None:
     rng = np.random.default_rng(271828)
-    judge([stiff_plant(rng, 1e9) for _ in range(100)]
-          + [similar(rng, stiff_plant(rng, 1e9), 10.0) for _ in range(100)]
-          + [similar(rng, stiff_plant(rng, 1e6), 1e3) for _ in range(50)],
-          "slow: stiff", allow_fn_outside_band=5)
+    judge(
+        [stiff_plant(rng, 1e9) for _ in range(100)]
+        + [similar(rng, stiff_plant(rng, 1e9), 10.0) for _ in range(100)]
+        + [similar(rng, stiff_plant(rng, 1e6), 1e3) for _ in range(50)],
+        "slow: stiff",
+        allow_fn_outside_band=5,
+    )
     judge([tf_plant(rng, 20, spr=bool(k % 4)) for k in range(30)], "slow: from_tf order 20")
 
 

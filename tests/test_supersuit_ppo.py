@@ -20,7 +20,7 @@ def test_vec_env_reports_time_limit_truncation_for_bootstrapping():
     venv = _vec_env(t_final=0.001)  # 10 steps
     obs = venv.reset()
     assert obs.shape == (10, 1)
-    for k in range(10):
+    for _ in range(10):
         obs, rew, dones, infos = venv.step(np.full((10, 1), 1.0, np.float32))
     assert dones.all()
     # SB3 bootstraps a truncated episode from terminal_observation when TimeLimit.truncated
@@ -38,13 +38,22 @@ def test_ppo_runs_a_few_updates_with_parameter_sharing():
     set_random_seed(0)
     venv = _vec_env()
     venv.venv.reset(seed=0)
-    model = sb3.PPO("MlpPolicy", venv, n_steps=32, batch_size=80, n_epochs=2,
-                    policy_kwargs=dict(net_arch=[16]), verbose=0, device="cpu")
+    model = sb3.PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=32,
+        batch_size=80,
+        n_epochs=2,
+        policy_kwargs=dict(net_arch=[16]),
+        verbose=0,
+        device="cpu",
+    )
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=3 * 32 * 10)
     assert model.num_timesteps == 3 * 32 * 10
     assert model._n_updates == 3 * 2  # 3 rollouts x n_epochs
-    changed = sum(not torch.equal(b, p.detach()) for b, p in zip(before, model.policy.parameters()))
+    after = model.policy.parameters()
+    changed = sum(not torch.equal(b, p.detach()) for b, p in zip(before, after, strict=True))
     assert changed >= 2
     action, _ = model.predict(np.zeros((10, 1), np.float32), deterministic=True)
     assert action.shape == (10, 1)

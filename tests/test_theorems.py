@@ -24,8 +24,9 @@ PAPER = {"ASC": ASC.paper, "ASSC": ASSC.paper, "Integral": Integral.paper}
 @cache
 def run_paper(policy: str, dt: float, condition: int = 1, **overrides):
     """(trajectory, policy, phases (T+1, m), error states) of a paper scenario."""
-    cfg = (bcast_env.scenarios.paper_condition_1 if condition == 1
-           else bcast_env.scenarios.paper_condition_2)(dt=dt)
+    cfg = (
+        bcast_env.scenarios.paper_condition_1 if condition == 1 else bcast_env.scenarios.paper_condition_2
+    )(dt=dt)
     pol_kw = dict(overrides)
     cfg.update({k: pol_kw[k] for k in ("u_min", "reference", "faults") if k in pol_kw})
     pol_kw.pop("reference", None)
@@ -42,7 +43,7 @@ def rises_minus(report, per_step):
     """Largest rise over segments of ``D - cumsum(per_step)`` (per_step (T,))."""
     out = 0.0
     for s in report.segments:
-        c = np.r_[0.0, np.cumsum(per_step[s.start:s.stop])]
+        c = np.r_[0.0, np.cumsum(per_step[s.start : s.stop])]
         out = max(out, th.largest_rise(s.D - c))
     return out
 
@@ -58,8 +59,10 @@ def remainder_bound(report, traj, states, policy, phases):
         allow = allow + th.asc_crossing_allowance(traj, policy, phases)
     scale = 1.0 + max(float(np.max(np.abs(s.storage))) for s in report.segments)
     assert np.max(q - allow) <= 1e-12 * scale
-    return max(float(np.maximum(q[s.start:s.stop], 0.0).sum()
-                     + np.maximum(r[s.start:s.stop], 0.0).sum()) for s in report.segments)
+    return max(
+        float(np.maximum(q[s.start : s.stop], 0.0).sum() + np.maximum(r[s.start : s.stop], 0.0).sum())
+        for s in report.segments
+    )
 
 
 # ====================================================================== the machinery
@@ -89,8 +92,8 @@ def test_error_states_rebuild_the_recorded_outputs_and_reject_a_wrong_plant():
     with pytest.raises(ValueError, match="rebuilt outputs differ"):
         th.error_states(traj, Plant.paper(alpha1=90.0))
     faulty = bcast_env.rollout(
-        bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(t_final=0.05)),
-        ASC.paper())
+        bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(t_final=0.05)), ASC.paper()
+    )
     with pytest.raises(ValueError, match="faults"):
         th.error_states(faulty, PLANT)
 
@@ -133,8 +136,7 @@ def test_eq_14_15_equilibrium_of_the_controllable_form():
 
 
 # ====================================================================== Theorem 1
-@pytest.mark.parametrize("dt, rise, w_rise", [(1e-4, 4.819e-3, 2.40e-4),
-                                              (1e-5, 4.945e-4, 1.80e-5)])
+@pytest.mark.parametrize("dt, rise, w_rise", [(1e-4, 4.819e-3, 2.40e-4), (1e-5, 4.945e-4, 1.80e-5)])
 def test_theorem1_asc_defect_rises_only_by_a_first_order_term(dt, rise, w_rise):
     """ASC on Condition 1 with ``V_c`` of (A.3), ``L_i = k_lower_i``, proportional shares.
     The defect ``D = V_c - int v e`` rises by at most 4.819e-3 (dt = 1e-4 s) and 4.945e-4
@@ -247,8 +249,7 @@ def test_theorem2_assc_block_alone_is_not_passive_when_k_upper_exceeds_k_lower(d
     supply, so ``int v e`` -> -infinity: no storage bounded below exists. Asserted: after 10
     and 20 cycles the supply is -0.23 and -0.46 to 1 % (measured -0.2285/-0.457 at dt = 1e-4,
     -0.22985/-0.4597 at 1e-5), and the phase is back at 0.01 to 1e-9."""
-    pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0, u_max=3.0,
-               phi0=0.01)
+    pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0, u_max=3.0, phi0=0.01)
     gain = th.cycle_gain(pol, 0, 2.4, 0.01, 0.04)
     assert gain == pytest.approx(0.023, rel=1e-12)
     cyc = th.cycle_error(1.0, 3.0, 1.0, 0.03, dt)
@@ -260,12 +261,17 @@ def test_theorem2_assc_block_alone_is_not_passive_when_k_upper_exceeds_k_lower(d
     assert supply[-1] == pytest.approx(-20 * gain, rel=0.01)
 
 
-@pytest.mark.parametrize("overrides, reference", [
-    ({"u_min": 0.5}, None),                               # U_n > 0: sigma(0) = 0.5
-    ({"phi_n": -0.03, "phi_p": 0.03}, None),              # phi_n != 0: sigma(0) = 1.5
-    ({"u_min": -1.0, "phi_n": -0.02, "phi_p": 0.04},      # U_n < 0, a share u_ri <= 0 (A.19)
-     ((0.0, 12.0), (0.2, -5.0))),
-])
+@pytest.mark.parametrize(
+    "overrides, reference",
+    [
+        ({"u_min": 0.5}, None),  # U_n > 0: sigma(0) = 0.5
+        ({"phi_n": -0.03, "phi_p": 0.03}, None),  # phi_n != 0: sigma(0) = 1.5
+        (
+            {"u_min": -1.0, "phi_n": -0.02, "phi_p": 0.04},  # U_n < 0, a share u_ri <= 0 (A.19)
+            ((0.0, 12.0), (0.2, -5.0)),
+        ),
+    ],
+)
 def test_theorem2_corrected_argument_needs_no_sigma_origin(overrides, reference):
     """The corrected ``u~`` needs only ``sigma`` non-decreasing and ``u_ri`` in [U_n, U_p], not
     ``sigma_c(0) = 0`` or ``U_n <= 0``. Shifted ASSC presets on Condition 1 (dt = 1e-4):
@@ -300,7 +306,7 @@ def test_theorem3_clamped_integrator_storage(dt, rise):
     assert rep.largest_rise == pytest.approx(rise, rel=0.03)
     assert rep.largest_rise <= remainder_bound(rep, traj, st, pol, ph) + 1e-12
     s0 = rep.segments[0]
-    direct = ((ph[s0.start:s0.stop + 1] - s0.u_share) ** 2 / (2 * pol.gains)).sum(axis=1)
+    direct = ((ph[s0.start : s0.stop + 1] - s0.u_share) ** 2 / (2 * pol.gains)).sum(axis=1)
     assert np.allclose(s0.storage, direct, rtol=0, atol=1e-12)
 
 
@@ -315,8 +321,7 @@ def test_theorem3_a40_fails_under_saturation():
     for dt in (1e-4, 1e-5):
         traj, pol, ph, st = run_paper("Integral", dt)
         assert np.any(ph[1:2000] >= 3.0)  # saturation is active in the first segment
-        rises.append(th.theorem3_defect(traj, PLANT, pol, "a40", states=st,
-                                        phases=ph).largest_rise)
+        rises.append(th.theorem3_defect(traj, PLANT, pol, "a40", states=st, phases=ph).largest_rise)
     assert min(rises) > 1.5 and rises[0] / rises[1] < 1.2
     traj, pol, ph, st = run_paper("Integral", 1e-4, reference=5.0)
     assert ph.max() < 3.0 and ph[1:].min() > 0.0  # no agent at a bound
@@ -408,8 +413,9 @@ def test_random_case_theorems(j):
 
 
 # cases with a measurable defect: d = 0 (4, 8, 12), d > 0 (1, 9) for ASC; saturating integral (4)
-@pytest.mark.parametrize("j, policy", [(4, "ASC"), (8, "ASC"), (1, "ASC"), (9, "ASC"),
-                                       (4, "Integral"), (13, "Integral")])
+@pytest.mark.parametrize(
+    "j, policy", [(4, "ASC"), (8, "ASC"), (1, "ASC"), (9, "ASC"), (4, "Integral"), (13, "Integral")]
+)
 def test_random_case_defect_is_first_order_in_dt(j, policy):
     """dt = 1e-4 vs 1e-5 s over 0.1 s: the rise of ``D - F`` shrinks by >= 5 (measured 9.9-10.6).
     For the d > 0 ASC cases (1, 9) the raw D does *not* shrink (measured 0.065 -> 0.060,

@@ -10,8 +10,13 @@ import bcast_env
 from bcast_env import core
 from bcast_env.policies import ASC
 
-CFG = dict(t_final=0.01, reference=10.0, obs_noise_std=0.1, obs_delay=3e-4,
-           faults=[bcast_env.Fault(0, 0.004), bcast_env.Fault(1, 0.006, "stuck", 1.5)])
+CFG = dict(
+    t_final=0.01,
+    reference=10.0,
+    obs_noise_std=0.1,
+    obs_delay=3e-4,
+    faults=[bcast_env.Fault(0, 0.004), bcast_env.Fault(1, 0.006, "stuck", 1.5)],
+)
 
 
 def _singles(n, **cfg):
@@ -23,15 +28,15 @@ def _singles(n, **cfg):
 def test_make_vec_builds_the_native_vector_env_with_declared_autoreset():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
-        v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
-                               **CFG)
+        v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", **CFG)
     assert isinstance(v.unwrapped, bcast_env.BroadcastTrackingVectorEnv)
     assert v.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert v.action_space.shape == (3, 10) and v.observation_space.shape == (3, 1)
     assert v.single_action_space == gymnasium.spaces.Box(0.0, 3.0, (10,), np.float32)
     # the default mode for this id is the vector entry point too
-    assert isinstance(gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2).unwrapped,
-                      bcast_env.BroadcastTrackingVectorEnv)
+    assert isinstance(
+        gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2).unwrapped, bcast_env.BroadcastTrackingVectorEnv
+    )
 
 
 def test_copy_i_reproduces_the_single_env_seeded_s_plus_i_bit_for_bit_across_an_autoreset():
@@ -44,7 +49,7 @@ def test_copy_i_reproduces_the_single_env_seeded_s_plus_i_bit_for_bit_across_an_
     s_obs = [s.reset(seed=11 + i)[0] for i, s in enumerate(singles)]
     np.testing.assert_array_equal(obs, np.stack(s_obs))
     rng = np.random.default_rng(0)
-    for k in range(100):
+    for _ in range(100):
         a = rng.uniform(0, 3, (N, 10)).astype(np.float32)
         obs, r, term, trunc, info = v.step(a)
         for i, s in enumerate(singles):

@@ -15,9 +15,19 @@ from baselines.gains.controller import (
 from baselines.gains.env import DEFAULT_TRAIN_SCENARIOS, GainActionEnv
 from baselines.gains.structure import GainStructure
 
-__all__ = ["DEFAULT_TRAIN_SCENARIOS", "GainActionEnv", "GainStructure", "HeldInputs",
-           "NetworkPolicy", "ScheduledGains", "gain_observation", "load_config", "load_network",
-           "load_policy", "random_policy"]
+__all__ = [
+    "DEFAULT_TRAIN_SCENARIOS",
+    "GainActionEnv",
+    "GainStructure",
+    "HeldInputs",
+    "NetworkPolicy",
+    "ScheduledGains",
+    "gain_observation",
+    "load_config",
+    "load_network",
+    "load_policy",
+    "random_policy",
+]
 
 _LAZY = ("load_policy", "load_network", "load_config", "random_policy")
 

@@ -9,15 +9,15 @@ learned policy runs under :func:`bcast_env.rollout` and in ``bcast-bench`` like 
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
+from baselines.gains.structure import ACTION_DIM, GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy
 from bcast_env.validation import check_count
-
-from baselines.gains.structure import ACTION_DIM, GainStructure
 
 __all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", "OBS_DIM"]
 
@@ -25,8 +25,7 @@ __all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", 
 OBS_DIM = 4
 
 
-def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel,
-                     e_scale: float) -> np.ndarray:
+def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel, e_scale: float) -> np.ndarray:
     """Observations (N, m, 4) float32 from the error each agent sees (N, m) and its phase
     (N, m): only the agent's own quantities and the broadcast error."""
     N, m = phi.shape
@@ -48,16 +47,22 @@ class ScheduledGains(BroadcastPolicy):
 
     action_dim = ACTION_DIM
 
-    def __init__(self, structure: GainStructure, switching: str = "asc", u_min: Any = 0.0,
-                 u_max: Any = 3.0, phi_n: Any = 0.0, phi_p: Any = 0.06,
-                 dt: float | None = None) -> None:
+    def __init__(
+        self,
+        structure: GainStructure,
+        switching: str = "asc",
+        u_min: Any = 0.0,
+        u_max: Any = 3.0,
+        phi_n: Any = 0.0,
+        phi_p: Any = 0.06,
+        dt: float | None = None,
+    ) -> None:
         super().__init__(structure.n_agents, dt)
         if switching not in ("asc", "assc"):
             raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
         self.structure = structure
         self.switching = switching
-        kw: dict[str, Any] = dict(k_lower=structure.l_ref, n_agents=self.n_agents, u_min=u_min,
-                                  u_max=u_max)
+        kw: dict[str, Any] = dict(k_lower=structure.l_ref, n_agents=self.n_agents, u_min=u_min, u_max=u_max)
         self.switch = ASC(**kw) if switching == "asc" else ASSC(**kw, phi_n=phi_n, phi_p=phi_p)
         self.u_min, self.u_max = self.switch.u_min, self.switch.u_max
 
@@ -94,8 +99,7 @@ class HeldInputs(BroadcastPolicy):
 
     action_dim = 1
 
-    def __init__(self, n_agents: int, u_min: Any = 0.0, u_max: Any = 3.0,
-                 dt: float | None = None) -> None:
+    def __init__(self, n_agents: int, u_min: Any = 0.0, u_max: Any = 3.0, dt: float | None = None) -> None:
         super().__init__(n_agents, dt)
         from bcast_env.validation import per_agent_bounds
 
@@ -134,14 +138,18 @@ class NetworkPolicy(BroadcastPolicy):
     With :class:`ScheduledGains` the gains satisfy (A.6) whatever ``actor`` returns.
     """
 
-    def __init__(self, actor: Callable[[np.ndarray], np.ndarray],
-                 inner: ScheduledGains | HeldInputs, cost_model: CostModel,
-                 decision_period: int = 20, e_scale: float = 10.0, dt: float | None = None,
-                 ) -> None:
+    def __init__(
+        self,
+        actor: Callable[[np.ndarray], np.ndarray],
+        inner: ScheduledGains | HeldInputs,
+        cost_model: CostModel,
+        decision_period: int = 20,
+        e_scale: float = 10.0,
+        dt: float | None = None,
+    ) -> None:
         super().__init__(inner.n_agents, dt)
         if cost_model.n_agents != self.n_agents:
-            raise ValueError(f"cost model has {cost_model.n_agents} agents, the policy "
-                             f"{self.n_agents}")
+            raise ValueError(f"cost model has {cost_model.n_agents} agents, the policy {self.n_agents}")
         self.actor = actor
         self.inner = inner
         self.cost_model = cost_model

@@ -23,19 +23,19 @@ Scenarios           ``scenarios``: names of :data:`bcast_env.scenarios.SCENARIOS
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
+from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
 from bcast_env.validation import check_count
-
-from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
-from baselines.gains.structure import GainStructure
 
 __all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args", "decision_reward"]
 
@@ -43,13 +43,14 @@ __all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args", "decis
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
 
 
-def check_gain_args(scenarios: Sequence[str], action: str, switching: str,
-                    weights: dict[str, float]) -> None:
+def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weights: dict[str, float]) -> None:
     """The boundary checks shared by the gain-action envs (PettingZoo and SB3 VecEnv)."""
     unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
     if not scenarios or unknown:
-        raise ValueError(f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
-                         f"got unknown {unknown or list(scenarios)}")
+        raise ValueError(
+            f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
+            f"got unknown {unknown or list(scenarios)}"
+        )
     if action not in ("gains", "inputs"):
         raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
     if switching not in ("asc", "assc"):
@@ -59,12 +60,21 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str,
             raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
 
 
-def decision_reward(mean_abs_e: Any, mean_cost: Any, switches: Any, n_agents: int,
-                    w_track: float, w_cost: float, w_switch: float, e_scale: float,
-                    cost_scale: float) -> Any:
+def decision_reward(
+    mean_abs_e: Any,
+    mean_cost: Any,
+    switches: Any,
+    n_agents: int,
+    w_track: float,
+    w_cost: float,
+    w_switch: float,
+    e_scale: float,
+    cost_scale: float,
+) -> Any:
     """The shared reward of one decision period (module docstring), for one copy or an array."""
-    return -(w_track * mean_abs_e / e_scale + w_cost * mean_cost / cost_scale
-             + w_switch * switches / n_agents)
+    return -(
+        w_track * mean_abs_e / e_scale + w_cost * mean_cost / cost_scale + w_switch * switches / n_agents
+    )
 
 
 class GainActionEnv(ParallelEnv):
@@ -109,8 +119,12 @@ class GainActionEnv(ParallelEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
     ) -> None:
-        check_gain_args(scenarios, action, switching, {
-            "w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale})
+        check_gain_args(
+            scenarios,
+            action,
+            switching,
+            {"w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale},
+        )
         self.scenarios = tuple(scenarios)
         self.render_mode = None
         self.env_overrides = dict(env_overrides or {})
@@ -125,28 +139,30 @@ class GainActionEnv(ParallelEnv):
         self.cost_model = cost_model or CostModel.paper_tendencies(m)
         if self.structure.n_agents != m or self.cost_model.n_agents != m:
             raise ValueError(f"structure and cost model must have the env's {m} agents")
-        self.cost_scale = float(np.sum(self.cost_model.fixed + self.cost_model.per_unit
-                                       * self.base.u_max))
+        self.cost_scale = float(np.sum(self.cost_model.fixed + self.cost_model.per_unit * self.base.u_max))
         if action not in ("gains", "inputs"):
             raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
         self.action = action
-        self.controller = (ScheduledGains(self.structure, switching, self.base.u_min,
-                                          self.base.u_max) if action == "gains"
-                           else HeldInputs(m, self.base.u_min, self.base.u_max))
+        self.controller = (
+            ScheduledGains(self.structure, switching, self.base.u_min, self.base.u_max)
+            if action == "gains"
+            else HeldInputs(m, self.base.u_min, self.base.u_max)
+        )
         adim = self.controller.action_dim
         self.possible_agents = list(self.base.possible_agents)
         self.agents: list[str] = []
-        self._obs_space = {a: gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
-                           for a in self.possible_agents}
-        self._act_space = {a: gymnasium.spaces.Box(-1.0, 1.0, (adim,), np.float32)
-                           for a in self.possible_agents}
+        self._obs_space = {
+            a: gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32) for a in self.possible_agents
+        }
+        self._act_space = {
+            a: gymnasium.spaces.Box(-1.0, 1.0, (adim,), np.float32) for a in self.possible_agents
+        }
 
     def _make_base(self, name: str) -> bcast_env.BroadcastTrackingEnv:
         cfg = bcast_env.scenarios.SCENARIOS[name](**self.env_overrides)
         base = bcast_env.BroadcastTrackingEnv(**cfg)
         if hasattr(self, "base") and base.n_agents != self.base.n_agents:
-            raise ValueError(f"scenario {name} has {base.n_agents} agents, not "
-                             f"{self.base.n_agents}")
+            raise ValueError(f"scenario {name} has {base.n_agents} agents, not {self.base.n_agents}")
         return base
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
@@ -156,8 +172,9 @@ class GainActionEnv(ParallelEnv):
         return self._act_space[agent]
 
     def _observations(self) -> dict[str, np.ndarray]:
-        obs = gain_observation(self.base.observed[None], self.controller.own_state(),
-                               self.cost_model, self.e_scale)[0]
+        obs = gain_observation(
+            self.base.observed[None], self.controller.own_state(), self.cost_model, self.e_scale
+        )[0]
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -211,18 +228,31 @@ class GainActionEnv(ParallelEnv):
             if done:
                 break
         mean_abs_e, mean_cost = abs_e / n, cost / n
-        reward = decision_reward(mean_abs_e, mean_cost, switches, base.n_agents, self.w_track,
-                                 self.w_cost, self.w_switch, self.e_scale, self.cost_scale)
+        reward = decision_reward(
+            mean_abs_e,
+            mean_cost,
+            switches,
+            base.n_agents,
+            self.w_track,
+            self.w_cost,
+            self.w_switch,
+            self.e_scale,
+            self.cost_scale,
+        )
         obs = self._observations()
-        info = {"mean_abs_error": mean_abs_e, "mean_cost": mean_cost, "starts_stops": switches,
-                "t": base.t}
+        info = {"mean_abs_error": mean_abs_e, "mean_cost": mean_cost, "starts_stops": switches, "t": base.t}
         if done:
             info["TimeLimit.truncated"] = True
         agents = self.agents
         if done:
             self.agents = []
-        return (obs, {a: reward for a in agents}, {a: False for a in agents},
-                {a: done for a in agents}, {a: dict(info) for a in agents})
+        return (
+            obs,
+            {a: reward for a in agents},
+            {a: False for a in agents},
+            {a: done for a in agents},
+            {a: dict(info) for a in agents},
+        )
 
     def state(self) -> np.ndarray:
         """Underlying env state (plant, reference) then every agent's phase (or input)."""

@@ -22,8 +22,15 @@ __all__ = ["EVAL_SCENARIOS", "evaluate_runs", "plot_learning_curves", "read_moni
 #: Held out from bcast-train's default training scenarios (long_condition_1 and _2): other
 #: references, other fault patterns, other and perturbed plants, noise; plus the paper's
 #: 0.4 s Condition 1 (the training reference on a shorter horizon) for comparison.
-EVAL_SCENARIOS = ("paper_condition_1", "smooth_reference", "multiple_faults", "perturbed_plant",
-                  "first_order_plant", "third_order_plant", "noisy_broadcast")
+EVAL_SCENARIOS = (
+    "paper_condition_1",
+    "smooth_reference",
+    "multiple_faults",
+    "perturbed_plant",
+    "first_order_plant",
+    "third_order_plant",
+    "noisy_broadcast",
+)
 
 
 def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
@@ -38,8 +45,7 @@ def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
         try:
             r[i], n[i] = float(row[0]), float(row[1])
         except (IndexError, ValueError):
-            raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got "
-                             f"{row[:3]!r}") from None
+            raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got {row[:3]!r}") from None
     return np.cumsum(n), r
 
 
@@ -78,12 +84,23 @@ def _run(scenario: str, label: str, make_policy, seed: int) -> dict[str, Any]:
         env = bcast_env.parallel_env(**bcast_env.scenarios.SCENARIOS[scenario]())
     pol = make_policy(env)
     traj = bcast_env.rollout(env, pol, seed=seed)
-    return {"scenario": scenario, "policy": label, "n_agents": env.n_agents, "dt": env.dt,
-            "seed": seed, "metrics": suite.evaluate(traj, CostModel.paper_tendencies(env.n_agents))}
+    return {
+        "scenario": scenario,
+        "policy": label,
+        "n_agents": env.n_agents,
+        "dt": env.dt,
+        "seed": seed,
+        "metrics": suite.evaluate(traj, CostModel.paper_tendencies(env.n_agents)),
+    }
 
 
-def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
-                  scenarios: Sequence[str] = EVAL_SCENARIOS, progress: bool = True) -> str:
+def evaluate_runs(
+    run_dirs: Sequence[str],
+    out: str,
+    seed: int = 0,
+    scenarios: Sequence[str] = EVAL_SCENARIOS,
+    progress: bool = True,
+) -> str:
     """Evaluate each run (deterministic actions) and the reference controllers on
     ``scenarios``; write ``evaluation.json``, ``evaluation.md`` and ``learning_curve.png`` to
     ``out``; return the Markdown table."""
@@ -94,21 +111,26 @@ def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
     makers: list[tuple[str, Any]] = [
         (name, (lambda env, n=name: suite.make_policy(n, env))) for name in ("integral", "asc", "assc")
     ]
-    makers.append(("random gains", lambda env: random_policy(
-        seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max)))
+    makers.append(
+        (
+            "random gains",
+            lambda env: random_policy(seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max),
+        )
+    )
     for run in run_dirs:
         cfg = load_config(run)
         label = f"{os.path.basename(run.rstrip('/'))} ({cfg.action})"
-        makers.append((label, lambda env, r=run: load_policy(r, env.n_agents, env.u_min,
-                                                            env.u_max)))
+        makers.append((label, lambda env, r=run: load_policy(r, env.n_agents, env.u_min, env.u_max)))
     records = []
     for scen in tqdm(scenarios, desc="evaluate", disable=not progress):
         for label, make in makers:
             records.append(_run(scen, label, make, seed))
     os.makedirs(out, exist_ok=True)
     write_atomic(os.path.join(out, "evaluation.json"), json.dumps(records, indent=1))
-    lines = ["| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in records:
         last = r["metrics"]["segments"][-1]
         ro = last["roles"]
@@ -116,10 +138,12 @@ def evaluate_runs(run_dirs: Sequence[str], out: str, seed: int = 0,
         def pct(x):
             return "-" if x is None else f"{100 * x:+.1f} %"
 
-        lines.append(f"| {r['scenario']} | {r['policy']} | {r['metrics']['iae']:.3f} | "
-                     f"{last['ripple']:.3g} | {len(ro['on'])} / {len(ro['modulating'])} / "
-                     f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
-                     f" {pct(last['time_sharing_gap'])} |")
+        lines.append(
+            f"| {r['scenario']} | {r['policy']} | {r['metrics']['iae']:.3f} | "
+            f"{last['ripple']:.3g} | {len(ro['on'])} / {len(ro['modulating'])} / "
+            f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
+            f" {pct(last['time_sharing_gap'])} |"
+        )
     table = "\n".join(lines) + "\n"
     write_atomic(os.path.join(out, "evaluation.md"), table)
     if run_dirs:

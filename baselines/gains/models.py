@@ -44,9 +44,21 @@ from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 
-__all__ = ["CONFIG_NAME", "MODEL_NAME", "WEIGHTS_NAME", "TrainConfig", "check_config",
-           "config_from_json", "load_config", "load_network", "load_policy", "make_vec_env",
-           "policy_from_model", "random_policy", "train"]
+__all__ = [
+    "CONFIG_NAME",
+    "MODEL_NAME",
+    "WEIGHTS_NAME",
+    "TrainConfig",
+    "check_config",
+    "config_from_json",
+    "load_config",
+    "load_network",
+    "load_policy",
+    "make_vec_env",
+    "policy_from_model",
+    "random_policy",
+    "train",
+]
 
 CONFIG_NAME = "config.json"
 MODEL_NAME = "model.zip"
@@ -96,10 +108,17 @@ class TrainConfig:
     torch_threads: int = 1  # small networks: one thread is fastest and leaves a core to the env
 
     def env_kwargs(self) -> dict[str, Any]:
-        return {"scenarios": tuple(self.scenarios), "decision_period": self.decision_period,
-                "switching": self.switching, "action": self.action, "w_track": self.w_track,
-                "w_cost": self.w_cost, "w_switch": self.w_switch, "e_scale": self.e_scale,
-                "env_overrides": dict(self.env_overrides)}
+        return {
+            "scenarios": tuple(self.scenarios),
+            "decision_period": self.decision_period,
+            "switching": self.switching,
+            "action": self.action,
+            "w_track": self.w_track,
+            "w_cost": self.w_cost,
+            "w_switch": self.w_switch,
+            "e_scale": self.e_scale,
+            "env_overrides": dict(self.env_overrides),
+        }
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -167,10 +186,13 @@ def _scenarios(v: Any) -> tuple[str, ...]:
 
 
 def _net_arch(v: Any) -> tuple[int, ...]:
-    allowed = (f"a list of at most {MAX_LAYERS} hidden-layer widths, integers in "
-               f"[1, {MAX_WIDTH}]")
-    if (isinstance(v, str) or not isinstance(v, (list, tuple)) or len(v) > MAX_LAYERS
-            or not all(_is_int(w) and 1 <= w <= MAX_WIDTH for w in v)):
+    allowed = f"a list of at most {MAX_LAYERS} hidden-layer widths, integers in [1, {MAX_WIDTH}]"
+    if (
+        isinstance(v, str)
+        or not isinstance(v, (list, tuple))
+        or len(v) > MAX_LAYERS
+        or not all(_is_int(w) and 1 <= w <= MAX_WIDTH for w in v)
+    ):
         raise _Bad(allowed)
     return tuple(int(w) for w in v)
 
@@ -215,24 +237,31 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
     import inspect
 
     env_keys = set(inspect.signature(bcast_env.BroadcastTrackingEnv.__init__).parameters) - {
-        "self", "render_mode"}
+        "self",
+        "render_mode",
+    }
     counts = {}
     for name in cfg.scenarios:
         fn = bcast_env.scenarios.SCENARIOS[name]
-        own = {k for k, v in inspect.signature(fn).parameters.items()
-               if v.kind not in (v.VAR_KEYWORD, v.VAR_POSITIONAL)}
+        own = {
+            k
+            for k, v in inspect.signature(fn).parameters.items()
+            if v.kind not in (v.VAR_KEYWORD, v.VAR_POSITIONAL)
+        }
         bad = sorted(set(cfg.env_overrides) - env_keys - own)
         if bad:
-            raise ValueError(f"{where}: env_overrides {bad} are not accepted by scenario "
-                             f"{name!r}; allowed: {sorted(env_keys | own)}")
+            raise ValueError(
+                f"{where}: env_overrides {bad} are not accepted by scenario "
+                f"{name!r}; allowed: {sorted(env_keys | own)}"
+            )
         try:
             counts[name] = int(bcast_env.scenarios.SCENARIOS[name](**cfg.env_overrides)["n_agents"])
         except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f"{where}: env_overrides {cfg.env_overrides!r} are not accepted by "
-                             f"scenario {name!r}: {exc}") from None
+            raise ValueError(
+                f"{where}: env_overrides {cfg.env_overrides!r} are not accepted by scenario {name!r}: {exc}"
+            ) from None
     if len(set(counts.values())) > 1:
-        raise ValueError(f"{where}: scenarios must all have the same number of agents, got "
-                         f"{counts}")
+        raise ValueError(f"{where}: scenarios must all have the same number of agents, got {counts}")
     return next(iter(counts.values()))
 
 
@@ -255,8 +284,10 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     value of its field's type and range. ``ValueError`` names ``where``, the key and the
     value otherwise."""
     if not isinstance(data, dict):
-        raise ValueError(f"{where}: must be a JSON object of TrainConfig fields, got "  # noqa: TRY004
-                         f"{type(data).__name__}")
+        raise ValueError(
+            f"{where}: must be a JSON object of TrainConfig fields, got "  # noqa: TRY004
+            f"{type(data).__name__}"
+        )
     missing = [k for k in POLICY_KEYS if k not in data]
     if missing:
         raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
@@ -267,8 +298,9 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
 
 def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
     """``cfg`` with every field checked as in :func:`config_from_json` (normalised copy)."""
-    out = TrainConfig(**_checked_fields(
-        {f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where))
+    out = TrainConfig(
+        **_checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
+    )
     _scenario_agents(out, where)
     return out
 
@@ -365,14 +397,25 @@ def _ppo(cfg: TrainConfig, venv, tensorboard: str | None = None):
     from stable_baselines3 import PPO
 
     torch.set_num_threads(cfg.torch_threads)
-    return PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
-               n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
-               ent_coef=cfg.ent_coef, policy_kwargs=_policy_kwargs(cfg),
-               tensorboard_log=tensorboard, verbose=0, device="cpu")
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.batch_size,
+        n_epochs=cfg.n_epochs,
+        learning_rate=cfg.learning_rate,
+        gamma=cfg.gamma,
+        ent_coef=cfg.ent_coef,
+        policy_kwargs=_policy_kwargs(cfg),
+        tensorboard_log=tensorboard,
+        verbose=0,
+        device="cpu",
+    )
 
 
-def train(cfg: TrainConfig, out: str, progress: bool = True,
-          tensorboard: str | None = None) -> dict[str, Any]:
+def train(
+    cfg: TrainConfig, out: str, progress: bool = True, tensorboard: str | None = None
+) -> dict[str, Any]:
     """Train PPO on the gain-action env; write the run directory ``out``; return a summary
     (wall time, timesteps, throughput in physics steps per second)."""
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
@@ -391,8 +434,7 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=cfg.total_timesteps, desc="bcast-train", unit="step",
-                            disable=not progress)
+            self.bar = tqdm(total=cfg.total_timesteps, desc="bcast-train", unit="step", disable=not progress)
 
         def _on_step(self) -> bool:
             self.bar.n = min(self.num_timesteps, cfg.total_timesteps)
@@ -403,8 +445,11 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
             self.bar.close()
 
     n_par = venv.num_envs
-    ckpt = CheckpointCallback(save_freq=max(1, cfg.checkpoint_every // n_par),
-                              save_path=os.path.join(out, "checkpoints"), name_prefix="model")
+    ckpt = CheckpointCallback(
+        save_freq=max(1, cfg.checkpoint_every // n_par),
+        save_path=os.path.join(out, "checkpoints"),
+        name_prefix="model",
+    )
     start = time.perf_counter()
     model.learn(total_timesteps=cfg.total_timesteps, callback=[Bar(), ckpt])
     wall = time.perf_counter() - start
@@ -420,28 +465,33 @@ def train(cfg: TrainConfig, out: str, progress: bool = True,
         raise
     venv.close()
     physics_steps = model.num_timesteps / m * cfg.decision_period
-    summary = {"wall_time_s": wall, "timesteps": int(model.num_timesteps), "n_agents": m,
-               "physics_steps_per_s": physics_steps / wall,
-               "decisions_per_s": model.num_timesteps / wall}
+    summary = {
+        "wall_time_s": wall,
+        "timesteps": int(model.num_timesteps),
+        "n_agents": m,
+        "physics_steps_per_s": physics_steps / wall,
+        "decisions_per_s": model.num_timesteps / wall,
+    }
     write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
     return summary
 
 
-def policy_from_model(model: Any, cfg: TrainConfig, n_agents: int | None = None,
-                      u_min: Any = 0.0, u_max: Any = 3.0) -> NetworkPolicy:
+def policy_from_model(
+    model: Any, cfg: TrainConfig, n_agents: int | None = None, u_min: Any = 0.0, u_max: Any = 3.0
+) -> NetworkPolicy:
     """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions)."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
     if cfg.action == "gains":
-        inner: ScheduledGains | HeldInputs = ScheduledGains(GainStructure.paper(m), cfg.switching,
-                                                             u_min, u_max)
+        inner: ScheduledGains | HeldInputs = ScheduledGains(
+            GainStructure.paper(m), cfg.switching, u_min, u_max
+        )
     else:
         inner = HeldInputs(m, u_min, u_max)
 
     def actor(obs: np.ndarray) -> np.ndarray:
         return model.predict(obs, deterministic=True)[0]
 
-    return NetworkPolicy(actor, inner, CostModel.paper_tendencies(m), cfg.decision_period,
-                         cfg.e_scale)
+    return NetworkPolicy(actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale)
 
 
 def _build_network(cfg: TrainConfig):
@@ -456,7 +506,8 @@ def _build_network(cfg: TrainConfig):
     act_space = gymnasium.spaces.Box(-1.0, 1.0, (adim,), np.float32)
     with torch.random.fork_rng(devices=[]):  # the initial weights are overwritten: leave the
         net = PPO.policy_aliases["MlpPolicy"](  # caller's torch random state alone
-            obs_space, act_space, lambda _: 0.0, use_sde=False, **_policy_kwargs(cfg))
+            obs_space, act_space, lambda _: 0.0, use_sde=False, **_policy_kwargs(cfg)
+        )
     net.set_training_mode(False)
     return net
 
@@ -480,11 +531,14 @@ def _read_weights(file: str) -> dict[str, Any]:
         try:
             info = zf.getinfo(WEIGHTS_NAME)
         except KeyError:
-            raise ValueError(f"{file}: no {WEIGHTS_NAME} in the archive (an SB3 model.zip has "
-                             f"one); members: {zf.namelist()[:20]}") from None
+            raise ValueError(
+                f"{file}: no {WEIGHTS_NAME} in the archive (an SB3 model.zip has "
+                f"one); members: {zf.namelist()[:20]}"
+            ) from None
         if info.file_size > MAX_WEIGHTS_BYTES:
-            raise ValueError(f"{file}: {WEIGHTS_NAME} is {info.file_size} bytes, more than "
-                             f"{MAX_WEIGHTS_BYTES}")
+            raise ValueError(
+                f"{file}: {WEIGHTS_NAME} is {info.file_size} bytes, more than {MAX_WEIGHTS_BYTES}"
+            )
         try:
             with zf.open(info) as fh:
                 raw = fh.read(MAX_WEIGHTS_BYTES + 1)
@@ -495,11 +549,15 @@ def _read_weights(file: str) -> dict[str, Any]:
     try:
         state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
     except Exception as exc:  # noqa: BLE001 - weights_only refusals and corrupt files alike
-        raise ValueError(f"{file}: refused to load {WEIGHTS_NAME}: it is not a plain tensor "
-                         f"state dict (torch.load weights_only=True: {_refusal(exc)})") from None
+        raise ValueError(
+            f"{file}: refused to load {WEIGHTS_NAME}: it is not a plain tensor "
+            f"state dict (torch.load weights_only=True: {_refusal(exc)})"
+        ) from None
     if not isinstance(state, dict):
-        raise ValueError(f"{file}: {WEIGHTS_NAME} holds a {type(state).__name__}, not a state "  # noqa: TRY004
-                         f"dict of tensors")
+        raise ValueError(
+            f"{file}: {WEIGHTS_NAME} holds a {type(state).__name__}, not a state "  # noqa: TRY004
+            f"dict of tensors"
+        )
     return state
 
 
@@ -508,21 +566,30 @@ def _check_weights(file: str, state: dict[str, Any], expected: dict[str, Any]) -
 
     not_tensor = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
     if not_tensor:
-        raise ValueError(f"{file}: {WEIGHTS_NAME} entries {sorted(map(str, not_tensor))[:10]} "
-                         f"are not tensors")
+        raise ValueError(
+            f"{file}: {WEIGHTS_NAME} entries {sorted(map(str, not_tensor))[:10]} are not tensors"
+        )
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(str(k) for k in set(state) - set(expected))
     if missing or unexpected:
-        raise ValueError(f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
-                         f"(net_arch, action): missing keys {missing[:10]}, unexpected keys "
-                         f"{unexpected[:10]}")
-    wrong = [f"{k}: {tuple(state[k].shape)} {state[k].dtype} (expected {tuple(v.shape)} "
-             f"{v.dtype})" for k, v in expected.items()
-             if state[k].shape != v.shape or state[k].dtype != v.dtype
-             or state[k].layout != torch.strided or state[k].is_quantized]
+        raise ValueError(
+            f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
+            f"(net_arch, action): missing keys {missing[:10]}, unexpected keys "
+            f"{unexpected[:10]}"
+        )
+    wrong = [
+        f"{k}: {tuple(state[k].shape)} {state[k].dtype} (expected {tuple(v.shape)} {v.dtype})"
+        for k, v in expected.items()
+        if state[k].shape != v.shape
+        or state[k].dtype != v.dtype
+        or state[k].layout != torch.strided
+        or state[k].is_quantized
+    ]
     if wrong:
-        raise ValueError(f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
-                         f"(net_arch, action): " + "; ".join(wrong[:10]))
+        raise ValueError(
+            f"{file}: {WEIGHTS_NAME} does not fit the network of {CONFIG_NAME} "
+            f"(net_arch, action): " + "; ".join(wrong[:10])
+        )
     bad = [k for k, v in state.items() if not bool(torch.isfinite(v).all())]
     if bad:
         raise ValueError(f"{file}: {WEIGHTS_NAME} has non-finite weights in {bad[:10]}")
@@ -547,8 +614,7 @@ def load_network(path: str, cfg: TrainConfig | None = None):
     return net
 
 
-def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0,
-                u_max: Any = 3.0) -> NetworkPolicy:
+def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0, u_max: Any = 3.0) -> NetworkPolicy:
     """The policy saved in run directory ``path`` (``config.json`` + ``model.zip``), as a
     :mod:`bcast_env` policy for :func:`bcast_env.rollout` and ``bcast-bench``.
 
@@ -562,8 +628,9 @@ def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0,
     return policy_from_model(net, cfg, m, u_min, u_max)
 
 
-def random_policy(seed: int = 0, n_agents: int | None = None, u_min: Any = 0.0,
-                  u_max: Any = 3.0, **env_config: Any) -> NetworkPolicy:
+def random_policy(
+    seed: int = 0, n_agents: int | None = None, u_min: Any = 0.0, u_max: Any = 3.0, **env_config: Any
+) -> NetworkPolicy:
     """An untrained PPO network with random weights (seeded) acting through the same
     structure; ``env_config`` are :class:`TrainConfig` fields (``action``, ``switching``,
     ``decision_period``, ``scenarios``, ...)."""

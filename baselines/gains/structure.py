@@ -43,22 +43,22 @@ class GainStructure:
     k_min: float
     k_max: float
 
-    def __init__(self, l_ref: Any, k_min: float = 0.5, k_max: float = 50.0,
-                 n_agents: int | None = None) -> None:
+    def __init__(
+        self, l_ref: Any, k_min: float = 0.5, k_max: float = 50.0, n_agents: int | None = None
+    ) -> None:
         m = int(np.size(l_ref)) if n_agents is None else n_agents
         l_arr = per_agent("l_ref", l_ref, m, positive=True)
         k_min, k_max = float(k_min), float(k_max)
         if not (np.isfinite(k_min) and np.isfinite(k_max) and 0 < k_min <= k_max):
             raise ValueError(f"need 0 < k_min <= k_max, got k_min={k_min}, k_max={k_max}")
         if np.any(l_arr < k_min) or np.any(l_arr > k_max):
-            raise ValueError(
-                f"l_ref must lie in [k_min, k_max] = [{k_min}, {k_max}], got {l_arr.tolist()}")
+            raise ValueError(f"l_ref must lie in [k_min, k_max] = [{k_min}, {k_max}], got {l_arr.tolist()}")
         object.__setattr__(self, "l_ref", l_arr)
         object.__setattr__(self, "k_min", k_min)
         object.__setattr__(self, "k_max", k_max)
 
     @classmethod
-    def paper(cls, n_agents: int = 10, **kwargs: Any) -> "GainStructure":
+    def paper(cls, n_agents: int = 10, **kwargs: Any) -> GainStructure:
         """``l_ref_i`` = the paper's ``k_lower_i = 5 (2 - 0.2 (i - 1))`` (spread over m)."""
         return cls(5.0 * (2.0 - 0.2 * paper_spread(n_agents)), **kwargs)
 
@@ -72,7 +72,8 @@ class GainStructure:
         a = np.asarray(action, dtype=np.float64)
         if a.shape[-2:] != (self.n_agents, ACTION_DIM):
             raise ValueError(
-                f"gain actions must have shape (..., {self.n_agents}, {ACTION_DIM}), got {a.shape}")
+                f"gain actions must have shape (..., {self.n_agents}, {ACTION_DIM}), got {a.shape}"
+            )
         if not np.all(np.isfinite(a)):
             raise ValueError("gain actions must be finite")
         s = (np.clip(a, -1.0, 1.0) + 1.0) / 2.0
@@ -82,9 +83,11 @@ class GainStructure:
         k_upper_on = self.l_ref * np.exp(hi * s[..., 1])
         k_upper_off = self.l_ref * np.exp(hi * s[..., 2])
         # (A.6) with L = l_ref holds exactly; clip away rounding at the interval ends
-        return (np.clip(k_lower, self.k_min, self.l_ref),
-                np.clip(k_upper_on, self.l_ref, self.k_max),
-                np.clip(k_upper_off, self.l_ref, self.k_max))
+        return (
+            np.clip(k_lower, self.k_min, self.l_ref),
+            np.clip(k_upper_on, self.l_ref, self.k_max),
+            np.clip(k_upper_off, self.l_ref, self.k_max),
+        )
 
     def paper_action(self) -> np.ndarray:
         """The action (m, 3) whose gains are the paper's (16) (for ``l_ref`` = the paper's)."""

@@ -69,7 +69,8 @@ def _weight(text: str) -> float:
 def _scenario(text: str) -> str:
     if text not in bcast_env.scenarios.SCENARIOS:
         raise argparse.ArgumentTypeError(
-            f"unknown scenario {text!r}; allowed: {', '.join(bcast_env.scenarios.SCENARIOS)}")
+            f"unknown scenario {text!r}; allowed: {', '.join(bcast_env.scenarios.SCENARIOS)}"
+        )
     return text
 
 
@@ -83,8 +84,9 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     if not os.path.isdir(probe):
         p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
     if not os.access(probe, os.W_OK | os.X_OK):
-        p.error(f"--out {out!r} is not writable ({probe!r} does not allow writing); give a "
-                f"writable directory")
+        p.error(
+            f"--out {out!r} is not writable ({probe!r} does not allow writing); give a writable directory"
+        )
 
 
 def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
@@ -118,33 +120,67 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default="runs/gains", help="run directory (default runs/gains)")
     p.add_argument("--action", choices=["gains", "inputs"], default=d.action)
     p.add_argument("--switching", choices=["asc", "assc"], default=d.switching)
-    p.add_argument("--timesteps", type=_integer(1), default=d.total_timesteps,
-                   help=f"agent-decision samples, >= 1 (default {d.total_timesteps})")
-    p.add_argument("--seed", type=_integer(0, SEED_MAX), default=d.seed,
-                   help=f"integer in [0, {SEED_MAX}] (default {d.seed})")
-    p.add_argument("--decision-period", type=_integer(1), default=d.decision_period,
-                   help="physics steps a decision is held, >= 1 and at most an episode "
-                        f"(default {d.decision_period})")
+    p.add_argument(
+        "--timesteps",
+        type=_integer(1),
+        default=d.total_timesteps,
+        help=f"agent-decision samples, >= 1 (default {d.total_timesteps})",
+    )
+    p.add_argument(
+        "--seed",
+        type=_integer(0, SEED_MAX),
+        default=d.seed,
+        help=f"integer in [0, {SEED_MAX}] (default {d.seed})",
+    )
+    p.add_argument(
+        "--decision-period",
+        type=_integer(1),
+        default=d.decision_period,
+        help=f"physics steps a decision is held, >= 1 and at most an episode (default {d.decision_period})",
+    )
     p.add_argument("--w-track", type=_weight, default=d.w_track, help="finite, >= 0")
     p.add_argument("--w-cost", type=_weight, default=d.w_cost, help="finite, >= 0")
     p.add_argument("--w-switch", type=_weight, default=d.w_switch, help="finite, >= 0")
-    p.add_argument("--scenario", action="append", type=_scenario,
-                   help="training scenario (repeatable; a name of bcast_env.scenarios.SCENARIOS)")
+    p.add_argument(
+        "--scenario",
+        action="append",
+        type=_scenario,
+        help="training scenario (repeatable; a name of bcast_env.scenarios.SCENARIOS)",
+    )
     p.add_argument("--tensorboard", default=None, help="TensorBoard log dir (needs tensorboard)")
-    p.add_argument("--evaluate", action="append", metavar="RUN_DIR",
-                   help="evaluate saved runs instead of training (repeatable)")
-    p.add_argument("--eval-scenario", action="append", type=_scenario, metavar="SCENARIO",
-                   help="with --evaluate: evaluate on these scenarios (repeatable; default the "
-                        "held-out set)")
-    p.add_argument("--vec-env", choices=["native", "supersuit"], default=d.vec_env,
-                   help="native: the batched SB3 VecEnv (default); supersuit: SuperSuit's "
-                        "per-agent vector env; the same run for --n-envs 1")
-    p.add_argument("--n-envs", type=_integer(1, 4096), default=d.n_envs,
-                   help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
-                        f"with --n-steps, sets the samples per PPO rollout")
-    p.add_argument("--n-steps", type=_integer(1, 100_000), default=d.n_steps,
-                   help=f"decisions per slot and rollout, integer in [1, 100000] "
-                        f"(default {d.n_steps})")
+    p.add_argument(
+        "--evaluate",
+        action="append",
+        metavar="RUN_DIR",
+        help="evaluate saved runs instead of training (repeatable)",
+    )
+    p.add_argument(
+        "--eval-scenario",
+        action="append",
+        type=_scenario,
+        metavar="SCENARIO",
+        help="with --evaluate: evaluate on these scenarios (repeatable; default the held-out set)",
+    )
+    p.add_argument(
+        "--vec-env",
+        choices=["native", "supersuit"],
+        default=d.vec_env,
+        help="native: the batched SB3 VecEnv (default); supersuit: SuperSuit's "
+        "per-agent vector env; the same run for --n-envs 1",
+    )
+    p.add_argument(
+        "--n-envs",
+        type=_integer(1, 4096),
+        default=d.n_envs,
+        help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
+        f"with --n-steps, sets the samples per PPO rollout",
+    )
+    p.add_argument(
+        "--n-steps",
+        type=_integer(1, 100_000),
+        default=d.n_steps,
+        help=f"decisions per slot and rollout, integer in [1, 100000] (default {d.n_steps})",
+    )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
 
@@ -153,9 +189,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         _check_runs(p, args.evaluate)
         from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 
-        tables = evaluate_runs(args.evaluate, args.out, seed=args.seed,
-                               scenarios=tuple(args.eval_scenario or EVAL_SCENARIOS),
-                               progress=not args.no_progress)
+        tables = evaluate_runs(
+            args.evaluate,
+            args.out,
+            seed=args.seed,
+            scenarios=tuple(args.eval_scenario or EVAL_SCENARIOS),
+            progress=not args.no_progress,
+        )
         print(tables)
         return 0
     if args.eval_scenario:
@@ -163,17 +203,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenarios = tuple(args.scenario) if args.scenario else tuple(d.scenarios)
     agents = {s: bcast_env.scenarios.SCENARIOS[s]()["n_agents"] for s in scenarios}
     if len(set(agents.values())) > 1:
-        p.error(f"--scenario: the training scenarios must have the same number of agents, got "
-                f"{agents}")
+        p.error(f"--scenario: the training scenarios must have the same number of agents, got {agents}")
     m = next(iter(agents.values()))
     copies = args.n_envs
     if copies * m * args.n_steps > 10_000_000:
-        p.error(f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
-                f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)")
+        p.error(
+            f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
+            f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)"
+        )
     shortest = min(scenarios, key=_episode_steps)
     if args.decision_period > _episode_steps(shortest):
-        p.error(f"--decision-period must be at most the {_episode_steps(shortest)} physics steps "
-                f"of an episode of {shortest!r}, got {args.decision_period}")
+        p.error(
+            f"--decision-period must be at most the {_episode_steps(shortest)} physics steps "
+            f"of an episode of {shortest!r}, got {args.decision_period}"
+        )
     if args.tensorboard:
         import importlib.util
 
@@ -182,12 +225,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.path.exists(args.tensorboard) and not os.path.isdir(args.tensorboard):
             p.error(f"--tensorboard {args.tensorboard!r} is an existing file; give a directory")
     try:
-        cfg = check_config(TrainConfig(
-            action=args.action, switching=args.switching, total_timesteps=args.timesteps,
-            seed=args.seed, decision_period=args.decision_period, w_track=args.w_track,
-            w_cost=args.w_cost, w_switch=args.w_switch, scenarios=scenarios,
-            vec_env=args.vec_env, n_envs=args.n_envs, n_steps=args.n_steps,
-        ), where="bcast-train")
+        cfg = check_config(
+            TrainConfig(
+                action=args.action,
+                switching=args.switching,
+                total_timesteps=args.timesteps,
+                seed=args.seed,
+                decision_period=args.decision_period,
+                w_track=args.w_track,
+                w_cost=args.w_cost,
+                w_switch=args.w_switch,
+                scenarios=scenarios,
+                vec_env=args.vec_env,
+                n_envs=args.n_envs,
+                n_steps=args.n_steps,
+            ),
+            where="bcast-train",
+        )
     except ValueError as exc:  # pragma: no cover - the checks above catch every flag first
         p.error(str(exc))
     summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)

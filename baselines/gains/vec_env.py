@@ -33,7 +33,8 @@ Seeding             ``seed(s)`` then ``reset()``: copy ``j`` (in slot order) is 
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -58,8 +59,7 @@ class _Group:
     """The copies (indices) of one scenario in this episode: params, batched state and
     controller, accounting."""
 
-    def __init__(self, name: str, params: core.EnvParams,
-                 controller: ScheduledGains | HeldInputs) -> None:
+    def __init__(self, name: str, params: core.EnvParams, controller: ScheduledGains | HeldInputs) -> None:
         self.name, self.params, self.controller = name, params, controller
         self.copies = np.zeros(0, dtype=np.int64)
         self.rngs: list[np.random.Generator] = []
@@ -100,8 +100,12 @@ class GainActionVecEnv(InProcessVecEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
     ) -> None:
-        check_gain_args(scenarios, action, switching, {
-            "w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale})
+        check_gain_args(
+            scenarios,
+            action,
+            switching,
+            {"w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale},
+        )
         self.n_copies = check_count("n_copies", n_copies)
         if sampling not in ("episode", "fixed"):
             raise ValueError(f"sampling must be 'episode' or 'fixed', got {sampling!r}")
@@ -112,37 +116,41 @@ class GainActionVecEnv(InProcessVecEnv):
         self.w_track, self.w_cost, self.w_switch = float(w_track), float(w_cost), float(w_switch)
         self.e_scale = float(e_scale)
         overrides = dict(env_overrides or {})
-        params = [core.make_params(**bcast_env.scenarios.SCENARIOS[s](**overrides))
-                  for s in self.scenarios]
+        params = [core.make_params(**bcast_env.scenarios.SCENARIOS[s](**overrides)) for s in self.scenarios]
         m = params[0].n_agents
-        bad = [s for s, p in zip(self.scenarios, params) if p.n_agents != m]
+        bad = [s for s, p in zip(self.scenarios, params, strict=True) if p.n_agents != m]
         if bad:
             raise ValueError(f"scenarios {bad} do not have {m} agents like {self.scenarios[0]}")
         self.n_agents = m
         if sampling == "episode":
-            lengths = {s: p.n_steps for s, p in zip(self.scenarios, params)}
+            lengths = {s: p.n_steps for s, p in zip(self.scenarios, params, strict=True)}
             if len(set(lengths.values())) > 1:
-                raise ValueError(f"sampling='episode' needs scenarios with episodes of one "
-                                 f"length (steps: {lengths}); use sampling='fixed'")
+                raise ValueError(
+                    f"sampling='episode' needs scenarios with episodes of one "
+                    f"length (steps: {lengths}); use sampling='fixed'"
+                )
         self.n_total = self.n_copies * (len(params) if sampling == "fixed" else 1)
         slots = self.n_total * m
         if slots > MAX_SLOTS:
-            raise ValueError(f"n_copies = {n_copies} gives {slots} slots (copies x scenarios x "
-                             f"agents); at most {MAX_SLOTS} are allowed")
+            raise ValueError(
+                f"n_copies = {n_copies} gives {slots} slots (copies x scenarios x "
+                f"agents); at most {MAX_SLOTS} are allowed"
+            )
         self.structure = structure or GainStructure.paper(m)
         self.cost_model = cost_model or CostModel.paper_tendencies(m)
         if self.structure.n_agents != m or self.cost_model.n_agents != m:
             raise ValueError(f"structure and cost model must have the scenarios' {m} agents")
-        self.cost_scale = float(np.sum(self.cost_model.fixed
-                                       + self.cost_model.per_unit * params[0].u_max))
+        self.cost_scale = float(np.sum(self.cost_model.fixed + self.cost_model.per_unit * params[0].u_max))
         self.groups = []
-        for name, p in zip(self.scenarios, params):
-            ctrl = (ScheduledGains(self.structure, switching, p.u_min, p.u_max)
-                    if action == "gains" else HeldInputs(m, p.u_min, p.u_max))
+        for name, p in zip(self.scenarios, params, strict=True):
+            ctrl = (
+                ScheduledGains(self.structure, switching, p.u_min, p.u_max)
+                if action == "gains"
+                else HeldInputs(m, p.u_min, p.u_max)
+            )
             self.groups.append(_Group(name, p, ctrl))
         # one generator per copy for its scenario draws (episode sampling), as GainActionEnv
-        self._copy_rngs = [gymnasium.utils.seeding.np_random(None)[0]
-                           for _ in range(self.n_total)]
+        self._copy_rngs = [gymnasium.utils.seeding.np_random(None)[0] for _ in range(self.n_total)]
         self._scenario_of = np.zeros(self.n_total, dtype=np.int64)
         adim = self.groups[0].controller.action_dim
         self.action_dim = adim
@@ -156,8 +164,9 @@ class GainActionVecEnv(InProcessVecEnv):
     # ----------------------------------------------------------------- helpers
     def _group_obs(self, g: _Group) -> np.ndarray:
         assert g.state is not None
-        return gain_observation(g.state.obs, g.controller.own_state(), self.cost_model,
-                                self.e_scale)  # (n, m, 4)
+        return gain_observation(
+            g.state.obs, g.controller.own_state(), self.cost_model, self.e_scale
+        )  # (n, m, 4)
 
     def _observations(self) -> np.ndarray:
         obs = np.empty((self.n_total, self.n_agents, OBS_DIM), dtype=np.float32)
@@ -179,8 +188,11 @@ class GainActionVecEnv(InProcessVecEnv):
         for gi, g in enumerate(self.groups):
             copies = np.flatnonzero(self._scenario_of == gi)
             g.reset(copies, [noise[j] for j in copies])
-        self.reset_infos = [{"scenario": self.scenarios[self._scenario_of[j]]}
-                            for j in range(self.n_total) for _ in range(self.n_agents)]
+        self.reset_infos = [
+            {"scenario": self.scenarios[self._scenario_of[j]]}
+            for j in range(self.n_total)
+            for _ in range(self.n_agents)
+        ]
 
     # ----------------------------------------------------------------- VecEnv API
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -212,8 +224,7 @@ class GainActionVecEnv(InProcessVecEnv):
             raise RuntimeError("step() called before reset(); call reset() first")
         act = np.asarray(self._actions, dtype=np.float64)
         if act.shape not in ((self.num_envs, self.action_dim), (self.num_envs,)):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {self.action_dim}), "
-                             f"got {act.shape}")
+            raise ValueError(f"actions must have shape ({self.num_envs}, {self.action_dim}), got {act.shape}")
         if not np.all(np.isfinite(act)):
             raise ValueError("actions must be finite")
         m = self.n_agents
@@ -274,12 +285,29 @@ class GainActionVecEnv(InProcessVecEnv):
             if done:
                 break
         mean_abs_e, mean_cost = abs_e / steps, cost / steps
-        reward = decision_reward(mean_abs_e, mean_cost, switches, self.n_agents, self.w_track,
-                                 self.w_cost, self.w_switch, self.e_scale, self.cost_scale)
+        reward = decision_reward(
+            mean_abs_e,
+            mean_cost,
+            switches,
+            self.n_agents,
+            self.w_track,
+            self.w_cost,
+            self.w_switch,
+            self.e_scale,
+            self.cost_scale,
+        )
         t = g.state.k * p.dt
-        infos = [{"mean_abs_error": float(mean_abs_e[c]), "mean_cost": float(mean_cost[c]),
-                  "starts_stops": int(switches[c]), "t": t, "scenario": g.name,
-                  "TimeLimit.truncated": False} for c in range(n)]
+        infos = [
+            {
+                "mean_abs_error": float(mean_abs_e[c]),
+                "mean_cost": float(mean_cost[c]),
+                "starts_stops": int(switches[c]),
+                "t": t,
+                "scenario": g.name,
+                "TimeLimit.truncated": False,
+            }
+            for c in range(n)
+        ]
         return reward, infos, done
 
     def close(self) -> None:

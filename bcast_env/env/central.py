@@ -50,9 +50,16 @@ class CentralEnv(gymnasium.Env):
         return obs[self.par.possible_agents[0]], self._info(zeros, zeros, False)
 
     def _info(self, u: np.ndarray, u_applied: np.ndarray, done: bool) -> dict[str, Any]:
-        return {"t": self.par.t, "y": self.par.y, "y_ref": self.par.y_ref, "u_r": self.par.u_r,
-                "u_commanded": u, "u_applied": u_applied, "faulted": u_applied != u,
-                "TimeLimit.truncated": bool(done)}
+        return {
+            "t": self.par.t,
+            "y": self.par.y,
+            "y_ref": self.par.y_ref,
+            "u_r": self.par.u_r,
+            "u_commanded": u,
+            "u_applied": u_applied,
+            "faulted": u_applied != u,
+            "TimeLimit.truncated": bool(done),
+        }
 
     def step(self, action: Any):
         if not self.par.agents:

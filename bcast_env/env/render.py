@@ -6,7 +6,8 @@ canvas; ``human`` draws into a pyplot window (a no-op canvas on headless machine
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -17,9 +18,7 @@ def _require_matplotlib() -> Any:
     try:
         import matplotlib
     except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "rendering needs matplotlib: pip install 'bcast-env[plot]'"
-        ) from exc
+        raise ImportError("rendering needs matplotlib: pip install 'bcast-env[plot]'") from exc
     return matplotlib
 
 
@@ -47,7 +46,8 @@ class TrackingRenderer:
         self.ax_y, self.ax_u = self.fig.subplots(2, 1, sharex=True)
 
     def draw(
-        self, history: Sequence[tuple[float, float, float, np.ndarray]],
+        self,
+        history: Sequence[tuple[float, float, float, np.ndarray]],
         now: tuple[float, float, float],
     ) -> np.ndarray | None:
         env = self.env
@@ -66,13 +66,25 @@ class TrackingRenderer:
             u = np.array([h[3] for h in history])  # (T, m)
             if env.n_agents <= 10:
                 for i in range(env.n_agents):
-                    ax_u.step(t[:-1], u[:, i], where="post", lw=0.8, label=f"agent {i + 1}",
-                              ls="-" if i < 5 else ":")
+                    ax_u.step(
+                        t[:-1],
+                        u[:, i],
+                        where="post",
+                        lw=0.8,
+                        label=f"agent {i + 1}",
+                        ls="-" if i < 5 else ":",
+                    )
                 ax_u.legend(loc="upper right", fontsize=6, ncol=2)
             else:
-                ax_u.imshow(u.T, aspect="auto", origin="lower", interpolation="nearest",
-                            extent=(t[0], t[-1], 0.5, env.n_agents + 0.5),
-                            vmin=float(env.u_min.min()), vmax=float(env.u_max.max()))
+                ax_u.imshow(
+                    u.T,
+                    aspect="auto",
+                    origin="lower",
+                    interpolation="nearest",
+                    extent=(t[0], t[-1], 0.5, env.n_agents + 0.5),
+                    vmin=float(env.u_min.min()),
+                    vmax=float(env.u_max.max()),
+                )
                 ax_u.set_ylabel("agent")
         ax_u.set_xlim(0.0, env.t_final)
         ax_u.set_xlabel("t [s]")

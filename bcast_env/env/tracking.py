@@ -168,13 +168,22 @@ class BroadcastTrackingEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got "
-                f"{render_mode!r}"
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         self.params: EnvParams = make_params(
-            plant, n_agents, u_min, u_max, dt, t_final, reference, faults, x0=x0,
-            check_assumptions=check_assumptions, obs_noise_std=obs_noise_std,
-            obs_noise_shared=obs_noise_shared, obs_delay=obs_delay,
+            plant,
+            n_agents,
+            u_min,
+            u_max,
+            dt,
+            t_final,
+            reference,
+            faults,
+            x0=x0,
+            check_assumptions=check_assumptions,
+            obs_noise_std=obs_noise_std,
+            obs_noise_shared=obs_noise_shared,
+            obs_delay=obs_delay,
         )
         p = self.params
         self.render_mode = render_mode
@@ -265,8 +274,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         except (TypeError, ValueError) as exc:
             raise ValueError(f"u must be numeric, got {u!r}") from exc
         if arr.shape != (self.n_agents,):
-            raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), "
-                             f"got {arr.shape}")
+            raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"u must be finite, got {arr.tolist()[:10]}")
         u_applied, reward, done = self._advance(self._clip(arr))
@@ -290,14 +298,11 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
-            raise ValueError(
-                f"actions must be a dict {{agent: action}}, got {type(actions).__name__}"
-            )
+            raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
         if len(actions) != len(self.agents) or not all(a in actions for a in self.agents):
             unknown = [a for a in actions if a not in self._index]
             if unknown:
-                raise KeyError(f"unknown agent(s) in actions: {unknown}; agents are "
-                               f"{self.agents[:3]}...")
+                raise KeyError(f"unknown agent(s) in actions: {unknown}; agents are {self.agents[:3]}...")
             missing = [a for a in self.agents if a not in actions]
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
         if len(actions) == self.n_agents:  # fast path: every agent acts with a (1,) or ()
@@ -328,16 +333,17 @@ class BroadcastTrackingEnv(ParallelEnv):
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return core.clip_actions(self.params, u[None], stacklevel=4)[0]
 
-    def _infos(self, u: np.ndarray, u_applied: np.ndarray,
-               done: bool | None) -> dict[str, dict]:
+    def _infos(self, u: np.ndarray, u_applied: np.ndarray, done: bool | None) -> dict[str, dict]:
         """Per-agent infos (see ## Infos); ``done=None`` at reset (no truncation key)."""
         base: dict[str, Any] = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
         if done is not None:
             base["TimeLimit.truncated"] = bool(done)
         uc, ua, fl = u.tolist(), u_applied.tolist(), (u_applied != u).tolist()
         idx = self._index
-        return {a: {**base, "u_commanded": uc[idx[a]], "u_applied": ua[idx[a]],
-                    "faulted": fl[idx[a]]} for a in self.agents}
+        return {
+            a: {**base, "u_commanded": uc[idx[a]], "u_applied": ua[idx[a]], "faulted": fl[idx[a]]}
+            for a in self.agents
+        }
 
     # ------------------------------------------------------------------ API
     def reset(

@@ -30,7 +30,8 @@ env.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -52,8 +53,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, render_mode: str | None = None, **config: Any) -> None:
         if render_mode is not None:
-            raise ValueError(f"render_mode must be None for the vector env (render a single env "
-                             f"instead), got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None for the vector env (render a single env "
+                f"instead), got {render_mode!r}"
+            )
         config.pop("max_episode_steps", None)  # episodes end at t_final
         self.num_envs = check_count("num_envs", num_envs)
         self.params: EnvParams = core.make_params(**config)
@@ -87,8 +90,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got "
-                                 f"{len(seeds)}")
+                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
 
     def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray) -> dict[str, Any]:
@@ -96,8 +98,12 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         assert s is not None
         N = self.num_envs
         info: dict[str, Any] = {
-            "t": np.full(N, s.k * self.params.dt), "y": s.y.copy(), "y_ref": s.y_ref.copy(),
-            "u_r": s.u_r.copy(), "u_commanded": u_cmd, "u_applied": u_applied,
+            "t": np.full(N, s.k * self.params.dt),
+            "y": s.y.copy(),
+            "y_ref": s.y_ref.copy(),
+            "u_r": s.u_r.copy(),
+            "u_commanded": u_cmd,
+            "u_applied": u_applied,
             "faulted": u_applied != u_cmd,
         }
         for key in list(info):
@@ -108,8 +114,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         assert self._state is not None
         return self._state.obs[:, :1].astype(np.float32)
 
-    def reset(self, *, seed: int | Sequence[int | None] | None = None,
-              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every copy (``options`` is accepted and ignored; there are none)."""
         if seed is not None or self._state is None:
             self._seed(seed)
@@ -125,15 +132,17 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric, got {actions!r}") from exc
         if u.shape != (self.num_envs, p.n_agents):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {p.n_agents}) "
-                             f"(copies x agents), got {u.shape}")
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, {p.n_agents}) (copies x agents), got {u.shape}"
+            )
         if not np.all(np.isfinite(u)):
-            raise ValueError("actions must be finite; got NaN/inf in copies "
-                             f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}")
+            raise ValueError(
+                "actions must be finite; got NaN/inf in copies "
+                f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}"
+            )
         return core.clip_actions(p, u, per_copy=True, stacklevel=4)
 
-    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                          dict[str, Any]]:
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._state is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
@@ -145,8 +154,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._state = res.state
         self._autoreset = res.done
         truncated = np.full(N, res.done)
-        return (self._obs(), res.reward, np.zeros(N, dtype=bool), truncated,
-                self._infos(u, res.u_applied))
+        return (self._obs(), res.reward, np.zeros(N, dtype=bool), truncated, self._infos(u, res.u_applied))
 
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None

@@ -23,5 +23,11 @@ from bcast_env.policies.stochastic import StochasticOnOff
 from bcast_env.policies.switching import ASC, ASSC
 
 __all__ = [
-    "BroadcastPolicy", "Integral", "ASC", "ASSC", "StochasticOnOff", "agent_name", "paper_spread",
+    "BroadcastPolicy",
+    "Integral",
+    "ASC",
+    "ASSC",
+    "StochasticOnOff",
+    "agent_name",
+    "paper_spread",
 ]

@@ -8,7 +8,8 @@ plant's state. Policies hold their integrator state ``phi`` with a leading batch
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -79,9 +80,7 @@ class BroadcastPolicy(ABC):
         if e_arr.shape == (n_envs,):
             e_arr = e_arr[:, None]
         elif e_arr.shape != (n_envs, m) and e_arr.shape != (n_envs, 1):
-            raise ValueError(
-                f"e must have shape ({n_envs},) or ({n_envs}, {m}), got {e_arr.shape}"
-            )
+            raise ValueError(f"e must have shape ({n_envs},) or ({n_envs}, {m}), got {e_arr.shape}")
         if not np.all(np.isfinite(e_arr)):
             raise ValueError(f"e must be finite, got {e_arr.tolist()}")
         return np.broadcast_to(e_arr, (n_envs, m))
@@ -118,8 +117,10 @@ class BroadcastPolicy(ABC):
                 continue
             arr = np.asarray(o, dtype=np.float64)
             if arr.size != 1:
-                raise ValueError(f"{type(self).__name__}.act: the observation of {agent_name(i)} "
-                                 f"must hold one value (e), got shape {arr.shape}")
+                raise ValueError(
+                    f"{type(self).__name__}.act: the observation of {agent_name(i)} "
+                    f"must hold one value (e), got shape {arr.shape}"
+                )
             e[0, i] = arr.reshape(-1)[0]
         if missing:
             raise KeyError(f"{type(self).__name__}.act: observations missing for {missing}")

@@ -108,14 +108,16 @@ class Integral(BroadcastPolicy):
         n_agents = check_count("n_agents", n_agents)
         kw: dict[str, Any] = {
             "gains": 5.0 * (2.0 - 0.2 * paper_spread(n_agents)),  # Section IV.B
-            "n_agents": n_agents, "u_min": 0.0, "u_max": 3.0, "dt": dt,
+            "n_agents": n_agents,
+            "u_min": 0.0,
+            "u_max": 3.0,
+            "dt": dt,
         }
         kw.update(overrides)
         return cls(**kw)
 
     @classmethod
-    def paper_free(cls, n_agents: int = 10, dt: float | None = None,
-                   **overrides: Any) -> Integral:
+    def paper_free(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> Integral:
         """:meth:`paper` with ``anti_windup=False``: the literal reading of (11) with the input
         limits on the output only (the integrator winds up); the bench's ``integral_free``."""
         return cls.paper(n_agents, dt, **{"anti_windup": False, **overrides})

@@ -59,7 +59,7 @@ class StochasticOnOff(BroadcastPolicy):
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
 
     @classmethod
-    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> "StochasticOnOff":
+    def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> StochasticOnOff:
         """Identical units with the paper's input levels ``U_n = 0``, ``U_p = 3`` and the
         default gains (20 per unit of e and s)."""
         kw: dict[str, Any] = dict(n_agents=n_agents, u_min=0.0, u_max=3.0, dt=dt)

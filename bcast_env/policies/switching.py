@@ -188,8 +188,16 @@ class ASSC(_PhaseSwitching):
     ``phi = 0``: an agent at rest in phase (``phi_i(0) = 0``) outputs ``sigma(0)``, not 0.
     """
 
-    def __init__(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None, *,
-                 phi_n: Any = 0.0, phi_p: Any = 0.06, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        k_lower: Any,
+        k_upper_on: Any = None,
+        k_upper_off: Any = None,
+        *,
+        phi_n: Any = 0.0,
+        phi_p: Any = 0.06,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(k_lower, k_upper_on, k_upper_off, **kwargs)
         self.phi_n = per_agent("phi_n", phi_n, self.n_agents)
         self.phi_p = per_agent("phi_p", phi_p, self.n_agents)
@@ -208,7 +216,8 @@ class ASSC(_PhaseSwitching):
                 f"phi_p = {_few(self.phi_p[idx])}); eq. (10) asks sigma_c(0) = 0 with "
                 "U_n <= 0 < U_p. The ramp passes through the origin when "
                 "phi_n = phi_p * u_min / u_max (u_min <= 0 < u_max)",
-                SigmaOriginWarning, stacklevel=2,
+                SigmaOriginWarning,
+                stacklevel=2,
             )
 
     @classmethod
