@@ -29,7 +29,7 @@ def new_figure(width: float, height: float):
     return fig
 
 
-def slope(dts: Sequence[float], values: Sequence[float]) -> float:
+def slope(dts: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray) -> float:
     """Least-squares slope of ``log(values)`` against ``log(dts)``."""
     x, y = np.log(np.asarray(dts)), np.log(np.asarray(values))
     return float(np.polyfit(x, y, 1)[0])

@@ -127,7 +127,7 @@ class Plant:
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def from_tf(cls, num: Sequence[float], den: Sequence[float]) -> Plant:
+    def from_tf(cls, num: Sequence[float] | np.ndarray, den: Sequence[float] | np.ndarray) -> Plant:
         """Build a plant from transfer-function coefficients (highest power of ``s`` first).
 
         The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`.
@@ -163,7 +163,7 @@ class Plant:
         ``alpha1 = 98, alpha0 = 4900, beta1 = 75, beta0 = 4900`` (DC gain 1).
         """
         A = [[-alpha1, -alpha0], [1.0, 0.0]]  # eq. (13)
-        return cls(A, [1.0, 0.0], [beta1, beta0], 0.0)
+        return cls(np.array(A), np.array([1.0, 0.0]), np.array([beta1, beta0]), 0.0)
 
     # ------------------------------------------------------------------ properties
     @property

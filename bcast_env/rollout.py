@@ -88,7 +88,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     for k in range(T):
         t[k], y[k], y_ref[k], u_r[k] = par.t, par.y, par.y_ref, par.u_r
         if phi is not None:
-            phi[k] = policy.phi[0]
+            phi[k] = policy.phi[0]  # type: ignore[index]  # not None: checked before the loop
         if fast:
             e_obs = par.observed.astype(np.float32).astype(np.float64)
             cmd = policy.act_array(e_obs[None, :])[0].astype(np.float32).astype(np.float64)

@@ -1382,6 +1382,7 @@ def _analytic_centre(
                     best_P, best_s = P, sc
                 if best_s >= _CENTRE_BELOW:
                     break
+            assert cur is not None  # the loop runs only while the barrier is finite
             f, LP, LQ = cur
             iQ = np.linalg.inv(LQ)
             F = LP @ E @ LP.T  # the basis at P: log det P has the identity as Hessian

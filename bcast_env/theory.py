@@ -173,6 +173,14 @@ class _Sigma:
         return np.where(span > 0, out, 0.0)
 
 
+def _phase_row(policy: BroadcastPolicy) -> np.ndarray:
+    """The phases (m,) of the first copy of a policy that has been reset."""
+    phi = policy.phi
+    if phi is None:
+        raise RuntimeError(f"theory: {type(policy).__name__} has no phase before reset()")
+    return phi[0]
+
+
 def _sigma_of(policy: BroadcastPolicy) -> _Sigma:
     if isinstance(policy, ASSC):
         return _Sigma(policy.u_min, policy.u_max, policy.phi_n, policy.phi_p, step=False)
@@ -600,7 +608,7 @@ StorageFn = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 def passivity_defect(
     traj: Trajectory,
     plant: Plant,
-    policy: BroadcastPolicy,
+    policy: ASC | ASSC | Integral,
     storage: StorageFn,
     *,
     subtract_supply: bool = True,
@@ -735,11 +743,11 @@ def open_loop_supply(
     e = np.asarray(e, dtype=np.float64).reshape(-1)
     policy.reset(n_envs=1, dt=dt)
     phi = np.empty((e.size + 1, policy.n_agents))
-    phi[0] = policy.phi[0]
+    phi[0] = _phase_row(policy)
     supply = np.zeros(e.size + 1)
     for k, ek in enumerate(e):
         u = policy.act_array(np.array([ek]))[0]
-        phi[k + 1] = policy.phi[0]
+        phi[k + 1] = _phase_row(policy)
         supply[k + 1] = supply[k] + (float(u.sum()) - u_r) * ek * dt
     return phi, supply
 
@@ -836,7 +844,7 @@ class RandomCase:
     u_min: np.ndarray
     u_max: np.ndarray
     u_r: float
-    gains: dict[str, np.ndarray]
+    gains: dict[str, Any]
     phi_n: np.ndarray
     phi_p: np.ndarray
     integral_gains: np.ndarray

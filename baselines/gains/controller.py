@@ -78,6 +78,8 @@ class ScheduledGains(BroadcastPolicy):
 
     def own_state(self) -> np.ndarray:
         """What each agent observes of itself: its phase (N, m)."""
+        if self._phi is None:
+            raise RuntimeError("own_state() before reset()")
         return self._phi
 
     @property
@@ -117,6 +119,8 @@ class HeldInputs(BroadcastPolicy):
         self._phi = self.u_min + s * (self.u_max - self.u_min)  # the held input
 
     def own_state(self) -> np.ndarray:
+        if self._phi is None:
+            raise RuntimeError("own_state() before reset()")
         return self._phi
 
     def initial_phi(self) -> np.ndarray:

@@ -185,7 +185,7 @@ class GainActionEnv(ParallelEnv):
         # every episode's noise is drawn from the wrapper's generator: reproducible after one seed
         self.base.reset(seed=int(self.np_random.integers(2**31)))
         self.controller.reset(n_envs=1, dt=self.base.dt)
-        self._prev_active = None
+        self._prev_active: np.ndarray | None = None
         self.scenario = name
         self.agents = self.possible_agents[:]
         return self._observations(), {a: {"scenario": name} for a in self.agents}

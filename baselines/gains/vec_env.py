@@ -296,6 +296,7 @@ class GainActionVecEnv(InProcessVecEnv):
             self.e_scale,
             self.cost_scale,
         )
+        assert g.state is not None  # set by reset()
         t = g.state.k * p.dt
         infos = [
             {

@@ -40,7 +40,7 @@ class TrackingRenderer:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
             from matplotlib.figure import Figure
 
-            self._plt = None
+            self._plt = None  # type: ignore[assignment]  # Agg only: no pyplot
             self.fig = Figure(figsize=figsize, dpi=dpi)
             FigureCanvasAgg(self.fig)
         self.ax_y, self.ax_u = self.fig.subplots(2, 1, sharex=True)
@@ -95,7 +95,7 @@ class TrackingRenderer:
         if self.human:
             self._plt.pause(1e-3)
             return None
-        buf = np.asarray(self.fig.canvas.buffer_rgba())
+        buf = np.asarray(self.fig.canvas.buffer_rgba())  # type: ignore[attr-defined]  # an Agg canvas
         return np.ascontiguousarray(buf[..., :3])
 
     def close(self) -> None:

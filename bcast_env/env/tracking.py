@@ -31,7 +31,7 @@ See :class:`BroadcastTrackingEnv` for the full specification.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium
 import numpy as np
@@ -44,6 +44,9 @@ from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvS
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.validation import check_nonnegative
+
+if TYPE_CHECKING:
+    from bcast_env.env.render import TrackingRenderer
 
 __all__ = [
     "BroadcastTrackingEnv",
@@ -141,7 +144,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     * v0: initial version.
     """
 
-    metadata = {
+    metadata: dict[str, Any] = {
         "name": "broadcast_tracking_v0",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 10,
@@ -210,7 +213,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         }
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
         self._started = False
-        self._renderer = None
+        self._renderer: TrackingRenderer | None = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._reset_state()
 
@@ -286,7 +289,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         before = None if self._history is None else (self.t, self.y, self.y_ref)
         res = core.step(self.params, self._state, u[None], [self.np_random])
         self._state = res.state
-        if before is not None:
+        if before is not None and self._history is not None:
             self._history.append((*before, res.u_applied[0].copy()))
         return res.u_applied[0], float(res.reward[0]), res.done
 

@@ -88,7 +88,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            seeds = list(seed)  # type: ignore[arg-type]  # a sequence here: int and None are handled above
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]

@@ -101,6 +101,7 @@ class BroadcastPolicy(ABC):
         proportional to ``dt``. Every policy with a phase uses this one ordering.
         """
         e_b = self._broadcast_e(e)
+        assert self._phi is not None  # set by reset(), checked above
         self._phi = self._advance(self._phi, e_b)
         return self._output(self._phi)
 
