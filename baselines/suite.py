@@ -9,7 +9,6 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,8 @@ import bcast_env
 from bcast_env import metrics
 from bcast_env.costs import CostModel, oracle_split, running_cost
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy, Integral, StochasticOnOff
-from bcast_env.rollout import Trajectory
+from bcast_env.scenarios import Scenario
+from bcast_env.trajectory import Trajectory
 
 __all__ = [
     "PAPER_FIGURES",
@@ -46,39 +46,9 @@ POLICIES: dict[str, Callable[..., BroadcastPolicy]] = {
 }
 
 
-@dataclass(frozen=True)
-class BenchScenario:
-    """A named env configuration and a one-line description for the tables."""
-
-    name: str
-    config: Callable[[], dict[str, Any]]
-    description: str
-
-
-def _scenario(name: str, description: str) -> BenchScenario:
-    return BenchScenario(name, bcast_env.scenarios.SCENARIOS[name], description)
-
-
-#: The default suite, in table order.
-SCENARIOS: dict[str, BenchScenario] = {
-    s.name: s
-    for s in [
-        _scenario("paper_condition_1", "Section IV Condition 1: y_r 28 -> 10 at 0.2 s (0.4 s)"),
-        _scenario("paper_condition_2", "Section IV Condition 2: agents 1-5 fail at 0.2 s"),
-        _scenario("long_condition_1", "Condition 1 over 2 s: steady states"),
-        _scenario("long_condition_2", "Condition 2 over 2 s: faults at 1 s"),
-        _scenario("smooth_reference", "Assumption-2 generator, u_r 20 -> 8 -> 25"),
-        _scenario("noisy_broadcast", "Condition 1 (1 s), noise std 0.3 on the broadcast e"),
-        _scenario("delayed_broadcast", "Condition 1 (1 s), broadcast delayed by 1 ms"),
-        _scenario("first_order_plant", "G = 50/(s+50)"),
-        _scenario("third_order_plant", "third-order SPR plant, poles 40, 70, 120"),
-        _scenario("perturbed_plant", "eq. (12) with parameters perturbed 10-20 %"),
-        _scenario("many_agents_100", "Condition 1 (1 s), 100 agents of U_p = 0.3"),
-        _scenario("many_agents_1000", "Condition 1 (1 s), 1000 agents of U_p = 0.03"),
-        _scenario("multiple_faults", "zero at 0.4 s, stuck at U_p at 0.7 s, x0.5 at 1.0 s"),
-        _scenario("assumption_3_violated", "y_r = 35 > m U_p = 30: must warn and saturate"),
-    ]
-}
+#: The default suite, in table order: every registered scenario with its description
+#: (:data:`bcast_env.scenarios.SCENARIOS`).
+SCENARIOS: dict[str, Scenario] = dict(bcast_env.scenarios.SCENARIOS)
 
 #: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title).
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
@@ -215,7 +185,7 @@ def run_scenario(scenario: str, policy: str, seed: int = 0, keep_trajectory: boo
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        env = bcast_env.parallel_env(**SCENARIOS[scenario].config())
+        env = bcast_env.parallel_env(**SCENARIOS[scenario]())
     pol = make_policy(policy, env)
     traj = bcast_env.rollout(env, pol, seed=seed)
     record: dict[str, Any] = {

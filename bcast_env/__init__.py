@@ -5,7 +5,8 @@ Broadcast Signals Based on Positive Realness": ``m`` agents see only the trackin
 ``e = y_r - y_p`` of a strictly positive real plant and their inputs add up to drive it.
 """
 
-from bcast_env import policies, scenarios
+from bcast_env import paper, policies, scenarios
+from bcast_env.agents import agent_name
 from bcast_env.assumptions import AssumptionError, AssumptionWarning
 from bcast_env.env.central import CentralEnv
 from bcast_env.env.tracking import (
@@ -19,8 +20,9 @@ from bcast_env.env.vector import BroadcastTrackingVectorEnv, vector_env
 from bcast_env.faults import Fault
 from bcast_env.plant import Discretization, Plant
 from bcast_env.references import Levels, PlantGenerated, Reference, Signal
-from bcast_env.rollout import Trajectory, rollout
+from bcast_env.rollout import rollout, rollout_batch
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
+from bcast_env.trajectory import Trajectory
 
 __version__ = "0.2.0"  # the one definition (pyproject.toml reads it); see CHANGELOG.md
 
@@ -70,12 +72,15 @@ __all__ = [
     "SPRReport",
     "Signal",
     "Trajectory",
+    "agent_name",
     "check_spr",
     "env",
+    "paper",
     "parallel_env",
     "policies",
     "raw_env",
     "rollout",
+    "rollout_batch",
     "scenarios",
     "vector_env",
 ]

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from bcast_env import paper
 from bcast_env.assumptions import check_all
 from bcast_env.dynamics import grid_step
 from bcast_env.faults import Fault, FaultSchedule, make_faults
@@ -65,7 +66,7 @@ __all__ = [
 ]
 
 #: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
-PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
+PAPER_REFERENCE: tuple[tuple[float, float], ...] = paper.CONDITION_1_REFERENCE
 
 #: Largest magnitude an observation can have and still be a finite float32.
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -191,11 +192,11 @@ class StepResult:
 
 def make_params(
     plant: Plant | None = None,
-    n_agents: int = 10,
-    u_min: Any = 0.0,
-    u_max: Any = 3.0,
-    dt: float = 1e-4,
-    t_final: float = 0.4,
+    n_agents: int = paper.N_AGENTS,
+    u_min: Any = paper.U_N,
+    u_max: Any = paper.U_P,
+    dt: float = paper.DT,
+    t_final: float = paper.T_FINAL,
     reference: Any = PAPER_REFERENCE,
     faults: Any = None,
     *,

@@ -31,10 +31,10 @@ import numpy as np
 import scipy.optimize
 from scipy.sparse import csr_array
 
+from bcast_env import paper
 from bcast_env.faults import Fault, applied_ranges
 from bcast_env.metrics import ROLE_TOL
-from bcast_env.policies.integral import paper_spread
-from bcast_env.rollout import Trajectory
+from bcast_env.trajectory import Trajectory
 from bcast_env.validation import per_agent
 
 __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
@@ -60,8 +60,8 @@ class CostModel:
     @classmethod
     def paper_tendencies(cls, n_agents: int = 10) -> CostModel:
         """Agent 1 cheapest: ``fixed_i = 1 + s_i / 9`` and ``per_unit_i = 1 + 0.1 s_i`` with the
-        paper's spread ``s_i = i - 1`` for 10 agents (see :func:`paper_spread`)."""
-        s = paper_spread(n_agents)
+        paper's spread ``s_i = i - 1`` for 10 agents (see :func:`bcast_env.paper.spread`)."""
+        s = paper.spread(n_agents)
         return cls(fixed=1.0 + s / 9.0, per_unit=1.0 + 0.1 * s)
 
     def rate(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:

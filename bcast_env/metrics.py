@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bcast_env.dynamics import grid_step
-from bcast_env.rollout import Trajectory
+from bcast_env.trajectory import Trajectory
 
 __all__ = [
     "Segment",

@@ -17,6 +17,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from bcast_env import paper
+
 __all__ = ["Plant", "Discretization", "resolvent_b"]
 
 
@@ -152,10 +154,10 @@ class Plant:
     @classmethod
     def paper(
         cls,
-        alpha1: float = 98.0,
-        alpha0: float = 4900.0,
-        beta1: float = 75.0,
-        beta0: float = 4900.0,
+        alpha1: float = paper.PLANT["alpha1"],
+        alpha0: float = paper.PLANT["alpha0"],
+        beta1: float = paper.PLANT["beta1"],
+        beta0: float = paper.PLANT["beta0"],
     ) -> Plant:
         """The paper's second-order plant, eq. (12), in the realisation of eq. (13).
 

@@ -27,7 +27,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from bcast_env.rollout import Trajectory
+    from bcast_env.trajectory import Trajectory
 
 __all__ = ["plot_paper_figure", "save_figure", "agent_colors", "split_agents"]
 

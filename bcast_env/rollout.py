@@ -1,51 +1,39 @@
-"""Run one episode of a policy in the parallel env and collect a :class:`Trajectory`."""
+"""Run a policy in the parallel env and collect :class:`Trajectory` records: one episode
+(:func:`rollout`), or one episode for each of N seeds in one batched loop (:func:`rollout_batch`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 
 import numpy as np
+from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from bcast_env import core
 from bcast_env.env.tracking import BroadcastTrackingEnv
-from bcast_env.faults import Fault
 from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.trajectory import Trajectory
 
-__all__ = ["Trajectory", "rollout"]
+__all__ = ["Trajectory", "rollout", "rollout_batch"]
 
 
-@dataclass(frozen=True)
-class Trajectory:
-    """One episode sampled on the step grid; sample ``k`` is at ``t_k = k dt``.
+def _split_seed(seed: int | None) -> tuple[int | None, int | None]:
+    """Independent seeds for the env (noise) and the policy (stochastic agents)."""
+    if seed is None:
+        return None, None
+    env_seq, pol_seq = np.random.SeedSequence(seed).spawn(2)
+    return int(env_seq.generate_state(1)[0]), int(pol_seq.generate_state(1)[0])
 
-    ``t``, ``y`` (``y_p``), ``y_ref`` (``y_r``), ``e`` have length ``T`` (the number of steps);
-    ``u`` (T, m) holds the inputs actually applied over ``[t_k, t_k + dt)`` (after faults),
-    ``u_commanded`` (T, m) the agents' commands, ``phi`` (T, m) the policy's phases at ``t_k``
-    (None for a policy without phases). ``u_r`` (T,) is the reference input of the active level.
-    ``u_min``/``u_max`` (m,) are the agents' bounds and ``faults`` the env's faults, so that
-    metrics need nothing but the trajectory.
-    """
 
-    t: np.ndarray
-    y: np.ndarray
-    y_ref: np.ndarray
-    e: np.ndarray
-    u: np.ndarray
-    u_commanded: np.ndarray
-    phi: np.ndarray | None
-    u_r: np.ndarray
-    dt: float
-    u_min: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    u_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    faults: tuple[Fault, ...] = ()
-
-    @property
-    def n_agents(self) -> int:
-        return self.u.shape[1]
-
-    @property
-    def t_final(self) -> float:
-        return len(self.t) * self.dt
+def _parallel(env: BroadcastTrackingEnv, policy: BroadcastPolicy) -> BroadcastTrackingEnv:
+    par = getattr(env, "unwrapped", env)
+    if not isinstance(env, ParallelEnv) or not isinstance(par, BroadcastTrackingEnv):
+        raise TypeError(
+            f"rollout needs the parallel env (bcast_env.parallel_env(...)), got {type(env).__name__}"
+        )
+    if policy.n_agents != par.n_agents:
+        raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
+    return par
 
 
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
@@ -59,20 +47,8 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     A wrapped parallel env is stepped through its public ``step``. Raises ``ValueError`` if the
     policy's number of agents differs from the env's.
     """
-    par = getattr(env, "unwrapped", env)
-    if not isinstance(env, ParallelEnv) or not isinstance(par, BroadcastTrackingEnv):
-        raise TypeError(
-            f"rollout needs the parallel env (bcast_env.parallel_env(...)), got {type(env).__name__}"
-        )
-    if policy.n_agents != par.n_agents:
-        raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
-    # independent streams for the env (noise) and the policy (stochastic agents)
-    if seed is None:
-        env_seed = pol_seed = None
-    else:
-        env_seq, pol_seq = np.random.SeedSequence(seed).spawn(2)
-        env_seed = int(env_seq.generate_state(1)[0])
-        pol_seed = int(pol_seq.generate_state(1)[0])
+    par = _parallel(env, policy)
+    env_seed, pol_seed = _split_seed(seed)
     obs, infos = env.reset(seed=env_seed)
     policy.reset(n_envs=1, dt=par.dt, seed=pol_seed)
     T, m = par.n_steps, par.n_agents
@@ -115,3 +91,65 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
         u_max=par.u_max.copy(),
         faults=par.faults,
     )
+
+
+def rollout_batch(
+    env: BroadcastTrackingEnv, policy: BroadcastPolicy, seeds: Sequence[int]
+) -> list[Trajectory]:
+    """One episode of ``policy`` for each seed, all copies stepped together through the core.
+
+    ``env`` supplies the configuration (its :class:`~bcast_env.core.EnvParams`; it is not
+    stepped). Copy ``i`` is seeded as :func:`rollout` with ``seed=seeds[i]`` (the same split into
+    an env seed and a policy seed), runs the same float32 observations and actions, clipping and
+    core step, and so reproduces ``rollout(env, policy, seed=seeds[i])`` bit for bit for every
+    deterministic policy (Integral, ASC, ASSC; tested with noise, delay and faults). A
+    stochastic policy draws for the whole batch from one generator seeded by the first copy's
+    policy seed, so its copies are independent runs but not those of :func:`rollout`.
+
+    Returns one :class:`Trajectory` per seed; their arrays are views of ``(N, T)`` and
+    ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
+    Raises ``ValueError`` for an empty or non-integer seed list.
+    """
+    par = _parallel(env, policy)
+    seeds = list(seeds)
+    bad = [s for s in seeds if isinstance(s, bool) or not isinstance(s, (int, np.integer))]
+    if not seeds or bad:
+        raise ValueError(f"seeds must be a non-empty sequence of ints, got {seeds[:5]!r}")
+    params = par.params
+    split = [_split_seed(int(s)) for s in seeds]
+    rngs = [seeding.np_random(e)[0] for e, _ in split]
+    N, T, m = len(seeds), params.n_steps, params.n_agents
+    state = core.reset(params, N, rngs)
+    policy.reset(n_envs=N, dt=params.dt, seed=split[0][1])
+    t = np.arange(T) * params.dt
+    y, y_ref, u_r = np.empty((N, T)), np.empty((N, T)), np.empty((N, T))
+    u, u_cmd = np.empty((N, T, m)), np.empty((N, T, m))
+    phi = np.empty((N, T, m)) if policy.phi is not None else None
+    for k in range(T):
+        y[:, k], y_ref[:, k], u_r[:, k] = state.y, state.y_ref, state.u_r
+        if phi is not None:
+            phi[:, k] = policy.phi
+        e_obs = state.obs.astype(np.float32).astype(np.float64)
+        cmd = policy.act_array(e_obs).astype(np.float32).astype(np.float64)
+        if not np.all(np.isfinite(cmd)):
+            raise ValueError(f"policy returned non-finite actions: {cmd[~np.isfinite(cmd)][:10].tolist()}")
+        u_cmd[:, k] = core.clip_actions(params, cmd, per_copy=True)
+        res = core.step(params, state, u_cmd[:, k], rngs)
+        state, u[:, k] = res.state, res.u_applied
+    return [
+        Trajectory(
+            t=t,
+            y=y[i],
+            y_ref=y_ref[i],
+            e=y_ref[i] - y[i],
+            u=u[i],
+            u_commanded=u_cmd[i],
+            phi=None if phi is None else phi[i],
+            u_r=u_r[i],
+            dt=params.dt,
+            u_min=params.u_min.copy(),
+            u_max=params.u_max.copy(),
+            faults=params.faults,
+        )
+        for i in range(N)
+    ]

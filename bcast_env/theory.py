@@ -64,8 +64,8 @@ from bcast_env.plant import Plant
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.policies.integral import Integral
 from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
-from bcast_env.rollout import Trajectory
 from bcast_env.spr import check_spr
+from bcast_env.trajectory import Trajectory
 
 __all__ = [
     "DefectReport",

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff, paper_spread
+from bcast_env.paper import spread as paper_spread
+from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
 
 
 def test_paper_presets_are_section_iv_values():

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from bcast_env.policies.integral import paper_spread
+from bcast_env import paper
 from bcast_env.validation import per_agent
 
 __all__ = ["GainStructure", "ACTION_DIM"]
@@ -60,7 +60,7 @@ class GainStructure:
     @classmethod
     def paper(cls, n_agents: int = 10, **kwargs: Any) -> GainStructure:
         """``l_ref_i`` = the paper's ``k_lower_i = 5 (2 - 0.2 (i - 1))`` (spread over m)."""
-        return cls(5.0 * (2.0 - 0.2 * paper_spread(n_agents)), **kwargs)
+        return cls(paper.k_lower(n_agents), **kwargs)
 
     @property
     def n_agents(self) -> int:
@@ -91,7 +91,7 @@ class GainStructure:
 
     def paper_action(self) -> np.ndarray:
         """The action (m, 3) whose gains are the paper's (16) (for ``l_ref`` = the paper's)."""
-        s = paper_spread(self.n_agents)
+        s = paper.spread(self.n_agents)
         hi = np.log(self.k_max / self.l_ref)
         s1 = np.log(1.0 + 0.2 * s) / np.where(hi > 0, hi, 1.0)
         return np.stack([-np.ones(self.n_agents), 2.0 * s1 - 1.0, -np.ones(self.n_agents)], axis=1)

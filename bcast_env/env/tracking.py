@@ -39,10 +39,10 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
-from bcast_env import core
+from bcast_env import core, paper
+from bcast_env.agents import agent_names
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
 from bcast_env.plant import Plant
-from bcast_env.policies.base import agent_name
 from bcast_env.validation import check_nonnegative
 
 if TYPE_CHECKING:
@@ -154,11 +154,11 @@ class BroadcastTrackingEnv(ParallelEnv):
     def __init__(
         self,
         plant: Plant | None = None,
-        n_agents: int = 10,
-        u_min: Any = 0.0,
-        u_max: Any = 3.0,
-        dt: float = 1e-4,
-        t_final: float = 0.4,
+        n_agents: int = paper.N_AGENTS,
+        u_min: Any = paper.U_N,
+        u_max: Any = paper.U_P,
+        dt: float = paper.DT,
+        t_final: float = paper.T_FINAL,
         reference: Any = PAPER_REFERENCE,
         faults: Any = None,
         render_mode: str | None = None,
@@ -199,7 +199,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
         n = p.plant.n_states
 
-        self.possible_agents = [agent_name(i) for i in range(self.n_agents)]
+        self.possible_agents = agent_names(self.n_agents)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         lo32 = self.u_min.astype(np.float32)

@@ -17,8 +17,8 @@ paper's agent 1. All act on arrays (``act_array(e) -> u``) and on PettingZoo obs
 (``act(obs) -> actions``).
 """
 
-from bcast_env.policies.base import BroadcastPolicy, agent_name
-from bcast_env.policies.integral import Integral, paper_spread
+from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.policies.integral import Integral
 from bcast_env.policies.stochastic import StochasticOnOff
 from bcast_env.policies.switching import ASC, ASSC
 
@@ -28,6 +28,4 @@ __all__ = [
     "ASC",
     "ASSC",
     "StochasticOnOff",
-    "agent_name",
-    "paper_spread",
 ]

@@ -13,14 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from bcast_env.agents import agent_name
 from bcast_env.validation import check_count, check_seconds
 
-__all__ = ["BroadcastPolicy", "agent_name"]
-
-
-def agent_name(i: int) -> str:
-    """Name of agent ``i`` (0-based; ``agent_0`` is the paper's agent 1)."""
-    return f"agent_{i}"
+__all__ = ["BroadcastPolicy"]
 
 
 class BroadcastPolicy(ABC):

@@ -7,22 +7,11 @@ from typing import Any
 
 import numpy as np
 
+from bcast_env import paper
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.validation import check_count, per_agent, per_agent_bounds
 
-__all__ = ["Integral", "paper_spread"]
-
-
-def paper_spread(n_agents: int) -> np.ndarray:
-    """``s_i = (i - 1) / (m - 1) * 9`` for agents ``i = 1..m`` (0 for ``m = 1``).
-
-    The paper's gains (16) for ``m = 10`` are ``5 (2 - 0.2 s_i)`` and ``1 + 0.2 s_i`` with
-    ``s_i = i - 1``; spreading ``s_i`` over ``[0, 9]`` keeps them positive and keeps the same
-    tendency range for any ``m``, and equals the paper's values exactly for ``m = 10``.
-    """
-    if n_agents == 1:
-        return np.zeros(1)
-    return np.arange(n_agents) * (9.0 / (n_agents - 1))
+__all__ = ["Integral"]
 
 
 class Integral(BroadcastPolicy):
@@ -103,14 +92,14 @@ class Integral(BroadcastPolicy):
         """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``.
 
         For ``n_agents != 10`` the gains are spread the same way over the agents
-        (:func:`paper_spread`).
+        (:func:`bcast_env.paper.spread`).
         """
         n_agents = check_count("n_agents", n_agents)
         kw: dict[str, Any] = {
-            "gains": 5.0 * (2.0 - 0.2 * paper_spread(n_agents)),  # Section IV.B
+            "gains": paper.integral_gains(n_agents),  # Section IV.B
             "n_agents": n_agents,
-            "u_min": 0.0,
-            "u_max": 3.0,
+            "u_min": paper.U_N,
+            "u_max": paper.U_P,
             "dt": dt,
         }
         kw.update(overrides)

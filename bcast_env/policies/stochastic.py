@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from bcast_env import paper
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.validation import check_count, per_agent_bounds
 
@@ -62,7 +63,7 @@ class StochasticOnOff(BroadcastPolicy):
     def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> StochasticOnOff:
         """Identical units with the paper's input levels ``U_n = 0``, ``U_p = 3`` and the
         default gains (20 per unit of e and s)."""
-        kw: dict[str, Any] = dict(n_agents=n_agents, u_min=0.0, u_max=3.0, dt=dt)
+        kw: dict[str, Any] = dict(n_agents=n_agents, u_min=paper.U_N, u_max=paper.U_P, dt=dt)
         kw.update(overrides)
         return cls(**kw)
 

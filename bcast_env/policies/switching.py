@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from bcast_env import paper
 from bcast_env.policies.base import BroadcastPolicy
-from bcast_env.policies.integral import paper_spread
 from bcast_env.validation import check_count, per_agent, per_agent_bounds
 
 __all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
@@ -89,15 +89,14 @@ class _PhaseSwitching(BroadcastPolicy):
     @classmethod
     def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
         n_agents = check_count("n_agents", n_agents)
-        s = paper_spread(n_agents)
-        k_lower = 5.0 * (2.0 - 0.2 * s)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
+        k_lower = paper.k_lower(n_agents)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
         return {
             "k_lower": k_lower,
-            "k_upper_on": k_lower * (1.0 + 0.2 * s),  # (16): phi_i > 0 and e < 0
+            "k_upper_on": paper.k_upper_on(n_agents),  # (16): phi_i > 0 and e < 0
             "k_upper_off": k_lower,  # (16): phi_i <= 0 and e >= 0
             "n_agents": n_agents,
-            "u_min": 0.0,
-            "u_max": 3.0,
+            "u_min": paper.U_N,
+            "u_max": paper.U_P,
             "phi0": 0.0,
         }
 
@@ -224,7 +223,7 @@ class ASSC(_PhaseSwitching):
     def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> ASSC:
         """Section IV.D: gains (16), ``phi_n = 0``, ``phi_p = 0.06``, U_p = 3, U_n = 0."""
         kw = cls._paper_kwargs(n_agents)
-        kw.update(dt=dt, phi_n=0.0, phi_p=0.06)  # (17)
+        kw.update(dt=dt, phi_n=paper.ASSC_PHI_N, phi_p=paper.ASSC_PHI_P)  # (17)
         kw.update(overrides)
         return cls(**kw)
 

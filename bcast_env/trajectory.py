@@ -1,0 +1,50 @@
+"""The record of one episode: what metrics, costs, theory checks and plots read.
+
+A :class:`Trajectory` holds arrays on the step grid and the few env settings the metrics need
+(bounds, faults), so that nothing downstream imports an env. :func:`bcast_env.rollout` and
+:func:`bcast_env.rollout_batch` make them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bcast_env.faults import Fault
+
+__all__ = ["Trajectory"]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One episode sampled on the step grid; sample ``k`` is at ``t_k = k dt``.
+
+    ``t``, ``y`` (``y_p``), ``y_ref`` (``y_r``), ``e`` have length ``T`` (the number of steps);
+    ``u`` (T, m) holds the inputs actually applied over ``[t_k, t_k + dt)`` (after faults),
+    ``u_commanded`` (T, m) the agents' commands, ``phi`` (T, m) the policy's phases at ``t_k``
+    (None for a policy without phases). ``u_r`` (T,) is the reference input of the active level.
+    ``u_min``/``u_max`` (m,) are the agents' bounds and ``faults`` the env's faults, so that
+    metrics need nothing but the trajectory.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    y_ref: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    u_commanded: np.ndarray
+    phi: np.ndarray | None
+    u_r: np.ndarray
+    dt: float
+    u_min: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    u_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    faults: tuple[Fault, ...] = ()
+
+    @property
+    def n_agents(self) -> int:
+        return self.u.shape[1]
+
+    @property
+    def t_final(self) -> float:
+        return len(self.t) * self.dt

@@ -1,0 +1,65 @@
+"""The paper's constants live in bcast_env.paper and every preset reads them."""
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import paper
+from bcast_env.costs import CostModel
+from bcast_env.policies import ASC, ASSC, Integral
+from bcast_env.scenarios import SCENARIOS, Scenario
+
+
+def test_gains_16_for_ten_agents_are_the_printed_values():
+    i = np.arange(1, 11)
+    np.testing.assert_allclose(paper.k_lower(10), 5 * (2 - 0.2 * (i - 1)), rtol=1e-15)
+    np.testing.assert_allclose(paper.k_upper_on(10), paper.k_lower(10) * (1 + 0.2 * (i - 1)), rtol=1e-15)
+    assert paper.k_lower(10)[0] == 10.0 and paper.k_lower(10)[-1] == pytest.approx(1.0, abs=1e-14)
+
+
+def test_presets_read_the_paper_module():
+    asc, assc, integ = ASC.paper(), ASSC.paper(), Integral.paper()
+    np.testing.assert_array_equal(asc.k_lower, paper.k_lower(10))
+    np.testing.assert_array_equal(asc.k_upper_on, paper.k_upper_on(10))
+    np.testing.assert_array_equal(asc.k_upper_off, paper.k_lower(10))
+    np.testing.assert_array_equal(integ.gains, paper.integral_gains(10))
+    assert np.all(assc.phi_p == paper.ASSC_PHI_P) and np.all(assc.phi_n == paper.ASSC_PHI_N)
+    for pol in (asc, assc, integ):
+        assert np.all(pol.u_min == paper.U_N) and np.all(pol.u_max == paper.U_P)
+    p = bcast_env.Plant.paper()
+    G0 = paper.PLANT["beta0"] / paper.PLANT["alpha0"]
+    assert p.dc_gain == pytest.approx(G0, rel=1e-12)
+    env = bcast_env.parallel_env()
+    assert (env.n_agents, env.dt, env.t_final) == (paper.N_AGENTS, paper.DT, paper.T_FINAL)
+    assert env.y_ref == 28.0 and paper.CONDITION_1_REFERENCE == ((0.0, 28.0), (0.2, 10.0))
+    cm = CostModel.paper_tendencies()
+    np.testing.assert_allclose(cm.per_unit, 1 + 0.1 * paper.spread(10), rtol=1e-15)
+
+
+def test_scenario_registry_descriptions_sit_with_their_scenarios():
+    assert len(SCENARIOS) == 14
+    doc = bcast_env.scenarios.__doc__
+    for name, sc in SCENARIOS.items():
+        assert isinstance(sc, Scenario) and sc.name == name
+        assert 0 < len(sc.description) <= 60, name
+        assert f"``{name}``" in doc and sc.description in doc
+        cfg = sc(t_final=0.01)  # overrides pass through
+        assert cfg["t_final"] == 0.01
+    assert SCENARIOS["many_agents_1000"]()["n_agents"] == 1000
+    c2 = SCENARIOS["paper_condition_2"]()
+    assert [f.agent for f in c2["faults"]] == list(paper.CONDITION_2_FAULTED_AGENTS)
+    assert {f.t_start for f in c2["faults"]} == {paper.CONDITION_2_FAULT_TIME}
+
+
+def test_registering_a_name_twice_raises():
+    with pytest.raises(ValueError, match="registered twice"):
+        bcast_env.scenarios._register("paper_condition_1", "again")(lambda **kw: {})
+
+
+def test_agent_name_is_one_rule():
+    env = bcast_env.parallel_env(n_agents=3, reference=5.0)
+    assert (
+        env.possible_agents
+        == [bcast_env.agent_name(i) for i in range(3)]
+        == ["agent_0", "agent_1", "agent_2"]
+    )

@@ -1,0 +1,63 @@
+"""rollout_batch: N seeds in one batched loop reproduce N single rollouts bit for bit."""
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import metrics
+from bcast_env.faults import Fault
+from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
+
+
+def _config() -> dict:
+    # noise, delay and faults: every stochastic and stateful part of the step
+    return bcast_env.scenarios.paper_condition_2(
+        t_final=0.05,
+        obs_noise_std=0.2,
+        obs_noise_shared=False,
+        obs_delay=3e-4,
+        faults=[Fault(0, 0.01, "zero"), Fault(3, 0.02, "stuck", 3.0), Fault(5, 0.03, "scale", 0.5)],
+    )
+
+
+@pytest.mark.parametrize("make", [ASC.paper, ASSC.paper, Integral.paper], ids=["asc", "assc", "integral"])
+def test_batch_equals_single_rollouts_bit_for_bit(make):
+    env = bcast_env.parallel_env(**_config())
+    seeds = [0, 7, 123]
+    batch = bcast_env.rollout_batch(env, make(), seeds)
+    assert len(batch) == 3
+    for s, tb in zip(seeds, batch, strict=True):
+        ts = bcast_env.rollout(env, make(), seed=s)
+        for name in ("t", "y", "y_ref", "e", "u", "u_commanded", "phi", "u_r"):
+            np.testing.assert_array_equal(getattr(tb, name), getattr(ts, name), err_msg=name)
+        assert tb.dt == ts.dt and tb.faults == ts.faults
+        np.testing.assert_array_equal(tb.u_min, ts.u_min)
+    # different seeds draw different noise
+    assert not np.array_equal(batch[0].y, batch[1].y)
+
+
+def test_batch_metrics_match_and_copies_are_independent():
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.05))
+    a, b = bcast_env.rollout_batch(env, ASC.paper(), [1, 1])  # no noise: identical copies
+    np.testing.assert_array_equal(a.y, b.y)
+    assert metrics.iae(a) == metrics.iae(b) > 0
+
+
+def test_stochastic_policy_runs_batched_with_finite_values():
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=0.02))
+    trajs = bcast_env.rollout_batch(env, StochasticOnOff.paper(), [0, 1])
+    assert all(np.isfinite(tr.y).all() for tr in trajs)
+    assert trajs[0].phi is None
+
+
+@pytest.mark.parametrize("seeds", [[], [0.5], [True], ["1"]])
+def test_bad_seeds_raise_naming_seeds(seeds):
+    env = bcast_env.parallel_env(t_final=0.01)
+    with pytest.raises(ValueError, match="seeds must be"):
+        bcast_env.rollout_batch(env, ASC.paper(), seeds)
+
+
+def test_agent_count_mismatch_raises():
+    env = bcast_env.parallel_env(n_agents=4, reference=10.0, t_final=0.01)
+    with pytest.raises(ValueError, match="policy has 10 agents but the env has 4"):
+        bcast_env.rollout_batch(env, ASC.paper(), [0])
