@@ -19,6 +19,7 @@ from bcast_env.env.tracking import (
 from bcast_env.env.vector import BroadcastTrackingVectorEnv, vector_env
 from bcast_env.faults import Fault
 from bcast_env.plant import Discretization, Plant
+from bcast_env.randomization import PerCopy
 from bcast_env.references import Levels, PlantGenerated, Reference, Signal
 from bcast_env.rollout import rollout, rollout_batch
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
@@ -65,6 +66,7 @@ __all__ = [
     "Discretization",
     "Fault",
     "Levels",
+    "PerCopy",
     "Plant",
     "PlantGenerated",
     "Reference",

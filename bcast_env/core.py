@@ -29,6 +29,7 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,11 +38,12 @@ from typing import Any
 import numpy as np
 
 from bcast_env import paper
-from bcast_env.assumptions import check_all
+from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2, check_assumption_3
 from bcast_env.dynamics import grid_step
-from bcast_env.faults import Fault, FaultSchedule, make_faults
+from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, make_faults
 from bcast_env.plant import Discretization, Plant
-from bcast_env.references import Reference, ReferenceSchedule, make_reference
+from bcast_env.randomization import PerCopy
+from bcast_env.references import BatchReferenceSchedule, Reference, ReferenceSchedule, make_reference
 from bcast_env.validation import (
     check_count,
     check_nonnegative,
@@ -56,6 +58,7 @@ __all__ = [
     "EnvState",
     "StepResult",
     "make_params",
+    "per_copy",
     "reset",
     "step",
     "observe",
@@ -142,13 +145,19 @@ class EnvParams:
     dt: float  # s
     t_final: float  # s
     n_steps: int
-    reference: Reference
-    schedule: ReferenceSchedule
-    faults: tuple[Fault, ...]
-    fault_schedule: FaultSchedule
+    reference: Reference | tuple[Reference, ...]  # one per copy after :func:`per_copy`
+    schedule: ReferenceSchedule | BatchReferenceSchedule
+    faults: tuple[Fault, ...] | tuple[tuple[Fault, ...], ...]  # one tuple per copy after per_copy
+    fault_schedule: FaultSchedule | BatchFaultSchedule
     channel: Channel
     x0: np.ndarray  # (n,) initial plant state
     check_assumptions: bool = True
+
+    def copy_faults(self, i: int) -> tuple[Fault, ...]:
+        """The faults of copy ``i`` (the shared list unless :func:`per_copy` set one per copy)."""
+        if isinstance(self.fault_schedule, BatchFaultSchedule):
+            return self.fault_schedule.faults[i]
+        return self.fault_schedule.faults
 
     @property
     def bound_tol(self) -> np.ndarray:
@@ -161,7 +170,7 @@ class EnvState:
     """The state of ``N`` copies (leading axis) at step ``k``."""
 
     k: int
-    piece: int  # index of the active reference piece
+    piece: Any  # index of the active reference piece: an int, or (N,) after :func:`per_copy`
     x: np.ndarray  # (N, 2, n): plant state, reference state
     y: np.ndarray  # (N,) y_p
     y_ref: np.ndarray  # (N,) y_r
@@ -212,6 +221,12 @@ def make_params(
     :class:`~bcast_env.AssumptionError` for Assumptions 1 and 3 (warnings instead with
     ``check_assumptions=False``).
     """
+    for key, value in (("reference", reference), ("faults", faults)):
+        if isinstance(value, PerCopy):
+            raise ValueError(
+                f"{key}: PerCopy values are for the vector env only (bcast_env.vector_env, or "
+                "gymnasium.make_vec with vectorization_mode='vector_entry_point')"
+            )
     if plant is None:
         plant = Plant.paper()
     if not isinstance(plant, Plant):
@@ -256,6 +271,48 @@ def make_params(
         channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)),
         x0=x0_arr,
         check_assumptions=strict,
+    )
+
+
+def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]) -> EnvParams:
+    """``params`` with one reference and one fault list per copy (domain randomisation).
+
+    ``references[i]`` (a number, ``(t_start, y_r)`` pairs, :class:`Levels` or
+    :class:`PlantGenerated`; not a signal) and ``faults[i]`` (anything ``faults=`` accepts)
+    are copy ``i``'s, checked as :func:`make_params` checks them (Assumptions 2 and 3 per
+    copy, the error naming the copy). The result must be stepped with ``N = len(references)``
+    copies; copy ``i`` then follows exactly the single env built with that reference and those
+    faults (same plant, bounds, grid and channel).
+    """
+    n = len(references)
+    if n < 1 or len(faults) != n:
+        raise ValueError(
+            f"per_copy: references and faults must have one entry per copy, got {n} and {len(faults)}"
+        )
+    refs, fls, schedules = [], [], []
+    for i, (r, f) in enumerate(zip(references, faults, strict=True)):
+        try:
+            ref = make_reference(r)
+            if ref.u_pieces(params.plant) is None:
+                raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
+            fl = make_faults(f, params.n_agents)
+            check_assumption_2(ref, params.plant)
+            check_assumption_3(
+                ref, params.plant, params.u_min, params.u_max, fl, params.t_final, params.check_assumptions
+            )
+        except AssumptionError as exc:
+            raise AssumptionError(f"copy {i}: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"copy {i}: {exc}") from None
+        refs.append(ref)
+        fls.append(fl)
+        schedules.append(ref.compile(params.plant, params.dt))
+    return dataclasses.replace(
+        params,
+        reference=tuple(refs),
+        schedule=BatchReferenceSchedule.stack(schedules),
+        faults=tuple(fls),
+        fault_schedule=BatchFaultSchedule.compile(fls, params.dt),
     )
 
 
@@ -314,8 +371,8 @@ def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | N
     plant, sch = params.plant, params.schedule
     x = np.empty((n, 2, plant.n_states))
     x[:, 0] = params.x0
-    x[:, 1] = plant.equilibrium(sch.u_r[0])
-    u_r = np.full(n, float(sch.u_r[0]))
+    u_r = sch.initial_levels(n)
+    x[:, 1] = plant.equilibrium(u_r)
     y, y_r = _outputs(params, x, np.zeros(n), u_r)
     y_r = sch.output(plant, 0, params.dt, x[:, 1], y_r)
     buffer = params.channel.initial_buffer(y_r - y)
@@ -345,7 +402,7 @@ def step(
     x = _affine(state.x, disc.Ad) + u_in[..., None] * disc.Bd  # exact ZOH step of (1), (5)
     k = state.k + 1
     piece = sch.switch(plant, k, state.piece, x[:, 1])  # the reference advances itself
-    u_r = state.u_r if piece == state.piece else np.full(N, float(sch.u_r[piece]))
+    u_r = sch.level(piece, state.piece, state.u_r)
     y, y_r = _outputs(params, x, u_in[:, 0], u_r)
     y_r = sch.output(plant, k, params.dt, x[:, 1], y_r)
     e = y_r - y

@@ -15,7 +15,7 @@ kind        applied input from ``t_start`` on                   ``value``
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -23,7 +23,7 @@ import numpy as np
 
 from bcast_env.dynamics import grid_step
 
-__all__ = ["Fault", "FaultSchedule", "make_faults", "applied_ranges"]
+__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -143,6 +143,73 @@ class FaultSchedule:
             if f.t_start <= t and f.agent < n_agents:
                 act[f.agent] = f
         return act
+
+
+_KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2}
+
+
+@dataclass(frozen=True)
+class BatchFaultSchedule:
+    """One fault list per copy (domain randomisation), compiled on one step grid.
+
+    Every fault of every copy is a row: its ``copy``, ``agent``, ``start`` step, ``kind`` code
+    and ``value``, and the step ``until`` at which a later fault on the same copy and agent
+    takes over (so at most one fault is in effect per input). :meth:`apply` gives copy ``i``
+    the applied inputs of its own :class:`FaultSchedule`, with :meth:`Fault.applied`'s table.
+    """
+
+    faults: tuple[tuple[Fault, ...], ...]
+    copy: np.ndarray
+    agent: np.ndarray
+    start: np.ndarray
+    until: np.ndarray
+    kind: np.ndarray
+    value: np.ndarray
+
+    @classmethod
+    def compile(cls, faults: Sequence[tuple[Fault, ...]], dt: float) -> BatchFaultSchedule:
+        rows = [
+            (i, f.agent, grid_step(f.t_start, dt), _KIND_CODE[f.kind], f.value)
+            for i, fs in enumerate(faults)
+            for f in sorted(fs, key=lambda f: f.t_start)
+        ]
+        big = np.iinfo(np.int64).max
+        if not rows:
+            e = np.zeros(0, dtype=np.int64)
+            return cls(tuple(faults), e, e, e, e, e, np.zeros(0))
+        copy, agent, start, kind, value = (np.array(col) for col in zip(*rows, strict=True))
+        until = np.full(len(rows), big, dtype=np.int64)
+        last: dict[tuple[int, int], int] = {}
+        for r, (c, a) in enumerate(zip(copy.tolist(), agent.tolist(), strict=True)):
+            if (c, a) in last:
+                until[last[(c, a)]] = start[r]
+            last[(c, a)] = r
+        order = np.argsort(start, kind="stable")
+        return cls(
+            tuple(faults),
+            copy[order].astype(np.int64),
+            agent[order].astype(np.int64),
+            start[order].astype(np.int64),
+            until[order],
+            kind[order].astype(np.int64),
+            value[order].astype(np.float64),
+        )
+
+    def apply(self, u: np.ndarray, k: int) -> np.ndarray:
+        """Applied inputs (N, m) at step ``k`` for commanded ``u`` (N, m); ``u`` itself when
+        no fault is in effect."""
+        j = int(np.searchsorted(self.start, k, side="right"))
+        if j == 0:
+            return u
+        live = self.until[:j] > k
+        if not live.any():
+            return u
+        c, a = self.copy[:j][live], self.agent[:j][live]
+        kind, value = self.kind[:j][live], self.value[:j][live]
+        out = u.copy()
+        cmd = u[c, a]
+        out[c, a] = np.where(kind == 0, 0.0, np.where(kind == 1, value, value * cmd))
+        return out
 
 
 def applied_ranges(

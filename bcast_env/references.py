@@ -36,6 +36,7 @@ __all__ = [
     "PlantGenerated",
     "Signal",
     "ReferenceSchedule",
+    "BatchReferenceSchedule",
     "make_reference",
 ]
 
@@ -57,6 +58,14 @@ class ReferenceSchedule:
     def piece(self, k: int) -> int:
         """Index of the piece active at step ``k``."""
         return int(np.searchsorted(self.start_steps, k, side="right") - 1)
+
+    def initial_levels(self, n: int) -> np.ndarray:
+        """``u_r`` of the first piece for ``n`` copies, shape (n,)."""
+        return np.full(n, float(self.u_r[0]))
+
+    def level(self, piece: Any, previous: Any, u_r: np.ndarray) -> np.ndarray:
+        """``u_r`` (N,) of ``piece``, given the previous step's piece and levels ``u_r``."""
+        return u_r if piece == previous else np.full(u_r.shape, float(self.u_r[piece]))
 
     def switch(self, plant: Plant, k: int, piece: int, x_r: np.ndarray) -> int:
         """The piece active at step ``k``, reached from ``piece`` by one step. At the start of
@@ -81,6 +90,67 @@ class ReferenceSchedule:
             raise ValueError(f"reference: y_r({k * dt:g} s) = {level}, must be finite")
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
+
+
+@dataclass(frozen=True)
+class BatchReferenceSchedule:
+    """One piecewise-constant reference per copy (domain randomisation), compiled on one grid.
+
+    ``start_steps`` and ``u_r`` are (N, P), rows padded past each copy's last piece (start
+    steps with the largest int64, levels with the last level); ``jump`` (N,) says which copies
+    are :class:`Levels` (the state jumps to each new equilibrium) and which
+    :class:`PlantGenerated`. Copy ``i`` follows exactly the :class:`ReferenceSchedule` of its
+    own reference: the same pieces, jumps and levels. Arbitrary signals are not batched.
+    """
+
+    start_steps: np.ndarray
+    u_r: np.ndarray
+    jump: np.ndarray
+    signal: None = None
+
+    @classmethod
+    def stack(cls, schedules: Sequence[ReferenceSchedule]) -> BatchReferenceSchedule:
+        """Stack the compiled schedules of the copies (raises ``ValueError`` for a signal)."""
+        if any(s.signal is not None for s in schedules):
+            raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
+        P = max(s.start_steps.size for s in schedules)
+        starts = np.full((len(schedules), P), np.iinfo(np.int64).max, dtype=np.int64)
+        levels = np.empty((len(schedules), P))
+        for i, s in enumerate(schedules):
+            starts[i, : s.start_steps.size] = s.start_steps
+            levels[i, : s.u_r.size] = s.u_r
+            levels[i, s.u_r.size :] = s.u_r[-1]
+        return cls(starts, levels, np.array([s.jump for s in schedules], dtype=bool))
+
+    @property
+    def n_copies(self) -> int:
+        return self.u_r.shape[0]
+
+    def initial_levels(self, n: int) -> np.ndarray:
+        if n != self.n_copies:
+            raise ValueError(f"this schedule has {self.n_copies} copies, not n = {n}")
+        return self.u_r[:, 0].copy()
+
+    def switch(self, plant: Plant, k: int, piece: Any, x_r: np.ndarray) -> np.ndarray:
+        """The piece (N,) of every copy at step ``k``; copies starting a new :class:`Levels`
+        piece jump their reference state ``x_r`` (N, n) to its equilibrium (eq. 14)."""
+        piece = np.broadcast_to(np.asarray(piece, dtype=np.int64), (self.n_copies,))
+        rows = np.arange(self.n_copies)
+        nxt = np.minimum(piece + 1, self.start_steps.shape[1] - 1)
+        changed = (piece + 1 < self.start_steps.shape[1]) & (self.start_steps[rows, nxt] <= k)
+        if not changed.any():
+            return piece
+        new = np.where(changed, (self.start_steps <= k).sum(axis=1) - 1, piece)
+        jumpers = changed & self.jump
+        if jumpers.any():
+            x_r[jumpers] = plant.equilibrium(self.u_r[rows[jumpers], new[jumpers]])
+        return new
+
+    def level(self, piece: Any, previous: Any, u_r: np.ndarray) -> np.ndarray:
+        return self.u_r[np.arange(self.n_copies), piece]
+
+    def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:
+        return y_r
 
 
 def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:

@@ -89,7 +89,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
         dt=par.dt,
         u_min=par.u_min.copy(),
         u_max=par.u_max.copy(),
-        faults=par.faults,
+        faults=par.params.copy_faults(0),
     )
 
 
@@ -149,7 +149,7 @@ def rollout_batch(
             dt=params.dt,
             u_min=params.u_min.copy(),
             u_max=params.u_max.copy(),
-            faults=params.faults,
+            faults=params.copy_faults(i),
         )
         for i in range(N)
     ]

@@ -21,6 +21,9 @@ Infos               dict of arrays, the same keys at reset and at every step: ``
                     ``faulted`` (N, m) bool (zeros / False at reset), each with its
                     ``_key`` mask (all True), as Gymnasium's vector envs do
 Render              not supported (``render_mode=None``); render a single env instead
+Per-copy config     ``reference`` and ``faults`` may be :class:`~bcast_env.randomization.PerCopy`
+                    (one value per copy, or a sampler drawn per copy at every reset: domain
+                    randomisation); every other keyword is shared by all copies
 ==================  ===========================================================================
 
 Invalid actions raise ``ValueError`` (non-numeric, wrong shape, NaN/inf); finite actions
@@ -40,7 +43,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from bcast_env import core
+from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
+from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.validation import check_count
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
@@ -59,7 +64,27 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             )
         config.pop("max_episode_steps", None)  # episodes end at t_final
         self.num_envs = check_count("num_envs", num_envs)
-        self.params: EnvParams = core.make_params(**config)
+        for key, value in config.items():
+            if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
+                raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
+        self._per_copy = {k: config.pop(k) for k in PER_COPY_KEYS if isinstance(config.get(k), PerCopy)}
+        self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
+        self._faults_cfg = config.get("faults")
+        if self._per_copy:
+            # validate now: the shared keywords (with copy 0's reference), then every copy
+            first = self._draw()
+            shared_cfg = {**config, "faults": None}
+            if "reference" in first:
+                shared_cfg["reference"] = first["reference"][0]
+            try:
+                self._shared: EnvParams = core.make_params(**shared_cfg)
+            except AssumptionError as exc:
+                if "reference" not in first or "Assumption 1" in str(exc):
+                    raise
+                raise AssumptionError(f"copy 0: {exc}") from None
+            self.params: EnvParams = self._with_copies(first)
+        else:
+            self._shared = self.params = core.make_params(**config)
         p = self.params
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
@@ -71,6 +96,16 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._state: EnvState | None = None
         self._autoreset = False
         self.closed = False
+
+    def _draw(self) -> dict[str, list[Any]]:
+        """This episode's per-copy values (a sampler draws with each copy's own generator)."""
+        return {k: v.draw(self._sampler_rngs) for k, v in self._per_copy.items()}
+
+    def _with_copies(self, drawn: dict[str, list[Any]]) -> EnvParams:
+        p = self._shared
+        refs = drawn.get("reference", [p.reference] * self.num_envs)
+        faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
+        return core.per_copy(p, refs, faults)
 
     @property
     def np_random_list(self) -> list[np.random.Generator]:
@@ -92,6 +127,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        self._sampler_rngs = [sampler_rng(s) for s in seeds]
 
     def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray) -> dict[str, Any]:
         s = self._state
@@ -120,6 +156,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         """Reset every copy (``options`` is accepted and ignored; there are none)."""
         if seed is not None or self._state is None:
             self._seed(seed)
+        if any(v.sampler is not None for v in self._per_copy.values()):
+            self.params = self._with_copies(self._draw())
         self._state = core.reset(self.params, self.num_envs, self._rngs)
         self._autoreset = False
         zeros = np.zeros((self.num_envs, self.params.n_agents))

@@ -1,0 +1,129 @@
+"""Per-copy references and faults in the vector env (domain randomisation): every copy is
+the single env built with its own reference and faults, bit for bit."""
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import Fault, PerCopy, PlantGenerated
+
+SHARED = dict(t_final=0.01, obs_noise_std=0.1, obs_delay=3e-4)
+REFS = [[(0.0, 28.0), (0.005, 10.0)], 10.0, PlantGenerated([(0.0, 20.0), (0.003, 8.0)])]
+FAULTS = [[Fault(0, 0.004)], [], [Fault(1, 0.002, "stuck", 1.5), Fault(1, 0.006, "scale", 0.5)]]
+
+
+def _run(v, singles, seed, steps, rng):
+    """Step the vector env and the singles with the same actions; compare every output."""
+    obs, _ = v.reset(seed=seed)
+    np.testing.assert_array_equal(obs, np.stack([s.reset(seed=seed + i)[0] for i, s in enumerate(singles)]))
+    for _ in range(steps):
+        a = rng.uniform(0, 3, (len(singles), 10)).astype(np.float32)
+        obs, r, term, trunc, info = v.step(a)
+        for i, s in enumerate(singles):
+            so, sr, _, strunc, sinfo = s.step(a[i])
+            np.testing.assert_array_equal(obs[i], so)
+            assert r[i] == sr and trunc[i] == strunc
+            np.testing.assert_array_equal(info["u_applied"][i], sinfo["u_applied"])
+            assert info["u_r"][i] == sinfo["u_r"] and info["y_ref"][i] == sinfo["y_ref"]
+    return trunc
+
+
+def _singles(refs, faults, **cfg):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        return [
+            gymnasium.make(bcast_env.ENV_ID, reference=r, faults=f, **cfg)
+            for r, f in zip(refs, faults, strict=True)
+        ]
+
+
+def test_per_copy_values_reproduce_single_envs_bit_for_bit():
+    """Level switches at different times, a generated reference, overriding faults, noise and
+    delay: 100 steps (the episode) and the autoreset."""
+    with pytest.warns(bcast_env.AssumptionWarning, match=r"can apply only \[0, 27\] in sum"):  # copy 0
+        v = bcast_env.vector_env(3, reference=PerCopy(REFS), faults=PerCopy(FAULTS), **SHARED)
+    singles = _singles(REFS, FAULTS, **SHARED)
+    trunc = _run(v, singles, 5, 100, np.random.default_rng(0))
+    assert trunc.all()
+    # the references really differ: copy 0 switched to 10, copy 2 is heading for 8
+    assert v.core_state.u_r.tolist() == pytest.approx([10.0, 10.0, 8.0])
+    obs, r, _, trunc, info = v.step(np.zeros((3, 10), np.float32))  # next-step autoreset
+    assert not trunc.any() and np.all(r == 0) and info["u_r"].tolist() == pytest.approx([28.0, 10.0, 20.0])
+
+
+def test_a_shared_value_and_a_per_copy_one_mix():
+    faults = [[Fault(2, 0.001)], [Fault(3, 0.005, "stuck", 3.0)]]
+    v = bcast_env.vector_env(2, reference=10.0, faults=PerCopy(faults), **SHARED)
+    _run(v, _singles([10.0, 10.0], faults, **SHARED), 0, 60, np.random.default_rng(1))
+
+
+def test_samplers_draw_per_copy_and_per_episode_reproducibly():
+    def levels(rng):
+        return [(0.0, float(rng.uniform(5, 26))), (0.004, float(rng.uniform(5, 26)))]  # < 27: no warning
+
+    def faults(rng):
+        return [Fault(int(rng.integers(10)), float(rng.uniform(0, 0.01)), "zero")]
+
+    def make():
+        return bcast_env.vector_env(4, reference=PerCopy(levels), faults=PerCopy(faults), **SHARED)
+
+    v = make()
+    v.reset(seed=3)
+    ep1 = v.params.reference
+    assert len({r.pieces for r in ep1}) == 4  # every copy drew its own levels
+    # copy i is the single env built with what it drew, seeded 3 + i
+    singles = _singles(list(ep1), list(v.params.faults), **SHARED)
+    v2 = bcast_env.vector_env(
+        4, reference=PerCopy(list(ep1)), faults=PerCopy(list(v.params.faults)), **SHARED
+    )
+    _run(v2, singles, 3, 100, np.random.default_rng(2))
+    # the same seed draws the same values; the next episode draws new ones
+    w = make()
+    w.reset(seed=3)
+    assert w.params.reference == ep1 and w.params.faults == v.params.faults
+    for _ in range(101):
+        w.step(np.zeros((4, 10), np.float32))  # 100 steps, then the autoreset step
+    assert w.params.reference != ep1
+
+
+def test_sampler_draws_leave_the_noise_stream_of_each_copy_unchanged():
+    """The samplers have generators of their own: copy i's noise equals a single env's."""
+    v = bcast_env.vector_env(2, reference=PerCopy(lambda rng: float(rng.uniform(5, 20))), **SHARED)
+    obs, _ = v.reset(seed=9)
+    drawn = [r.pieces[0][1] for r in v.params.reference]
+    singles = _singles(drawn, [None, None], **SHARED)
+    s_obs = np.stack([s.reset(seed=9 + i)[0] for i, s in enumerate(singles)])
+    np.testing.assert_array_equal(obs, s_obs)
+
+
+def test_make_vec_passes_per_copy_values_to_the_vector_entry_point():
+    v = gymnasium.make_vec(
+        bcast_env.ENV_ID,
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        reference=PerCopy([5.0, 10.0, 15.0]),
+    )
+    _, info = v.reset(seed=0)
+    np.testing.assert_allclose(info["y_ref"], [5.0, 10.0, 15.0], rtol=1e-12)
+
+
+def test_per_copy_errors_name_the_copy_and_the_keyword():
+    with pytest.raises(bcast_env.AssumptionError, match=r"copy 2: Assumption 3"):
+        bcast_env.vector_env(3, reference=PerCopy([10.0, 20.0, 35.0]), **SHARED)
+    with pytest.raises(ValueError, match="2 values given for 3 copies"):
+        bcast_env.vector_env(3, reference=PerCopy([10.0, 20.0]), **SHARED)
+    with pytest.raises(ValueError, match="copy 1: .*not signals"):
+        bcast_env.vector_env(2, reference=PerCopy([10.0, bcast_env.Signal(lambda t: 5.0)]), **SHARED)
+    with pytest.raises(ValueError, match="copy 0: faults: agent index 12"):
+        bcast_env.vector_env(1, faults=PerCopy([[Fault(12, 0.0)]]), **SHARED)
+    with pytest.raises(ValueError, match="dt: only reference and faults can be given per copy"):
+        bcast_env.vector_env(2, dt=PerCopy([1e-4, 1e-3]))
+    with pytest.raises(ValueError, match="PerCopy values are for the vector env only"):
+        bcast_env.parallel_env(reference=PerCopy([10.0]))
+    with pytest.raises(ValueError, match="PerCopy takes a sequence"):
+        PerCopy(3.0)
+    with pytest.raises(ValueError, match="must not be empty"):
+        PerCopy([])
