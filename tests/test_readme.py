@@ -18,3 +18,15 @@ def test_readme_python_blocks_run():
     traj = namespace["traj"]  # the fault example's trajectory
     assert traj.u.shape == (10000, 20)
     assert abs(traj.e[-1000:]).mean() < 0.3  # measured 0.12 with the faults
+
+
+DOCS = sorted((README.parent / "docs").glob("*.md"))
+
+
+@pytest.mark.parametrize("page", [p for p in DOCS if "```python" in p.read_text()], ids=lambda p: p.name)
+def test_docs_python_blocks_run(page):
+    """Every Python block of a docs page runs as written, in order, in one namespace per page."""
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    namespace: dict = {}
+    for i, block in enumerate(blocks):
+        exec(compile(block, f"{page.name} python block {i}", "exec"), namespace)
