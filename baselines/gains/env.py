@@ -23,7 +23,8 @@ Scenarios           ``scenarios``: names of :data:`bcast_env.scenarios.SCENARIOS
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium
@@ -37,7 +38,14 @@ from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
 from bcast_env.validation import check_count
 
-__all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args", "decision_reward"]
+__all__ = [
+    "GainActionEnv",
+    "DEFAULT_TRAIN_SCENARIOS",
+    "DecisionStats",
+    "check_gain_args",
+    "decision_reward",
+    "run_decision",
+]
 
 #: Scenarios a training episode is drawn from by default (evaluation holds out the others).
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
@@ -58,6 +66,62 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weigh
     for name, w in weights.items():
         if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
             raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
+
+
+@dataclass(frozen=True)
+class DecisionStats:
+    """What one decision period did to ``n`` copies: mean ``|e|`` (output units), mean running
+    cost (cost/s), starts and stops summed over the agents, and whether the episode ended."""
+
+    mean_abs_error: np.ndarray  # (n,)
+    mean_cost: np.ndarray  # (n,)
+    starts_stops: np.ndarray  # (n,) int
+    done: bool
+    prev_active: np.ndarray  # (n, m) which agents were active at the last physics step
+
+
+def run_decision(
+    observe: Callable[[], np.ndarray],
+    advance: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, bool]],
+    controller: ScheduledGains | HeldInputs,
+    cost_model: CostModel,
+    u_min: np.ndarray,
+    decision_period: int,
+    prev_active: np.ndarray | None,
+) -> DecisionStats:
+    """The physics steps of one decision, for the PettingZoo and the batched gain env alike.
+
+    ``observe()`` returns what the agents receive (n, m); ``advance(u)`` steps with the
+    commanded inputs (n, m) and returns ``(u_applied (n, m), e (n,), done)``. Each step the
+    controller acts on the float32 observation it has just received (the env's action dtype
+    round trip), then the step's error and cost are accumulated.
+    """
+    abs_e: Any = 0.0
+    cost: Any = 0.0
+    switches: Any = 0
+    steps = 0
+    done = False
+    for _ in range(decision_period):
+        e_obs = observe().astype(np.float32).astype(np.float64)
+        u_applied, e, done = advance(controller.act_array(e_obs))
+        active = u_applied > u_min + ROLE_TOL
+        if prev_active is not None:
+            switches = switches + np.sum(active != prev_active, axis=1)
+        prev_active = active
+        abs_e = abs_e + np.abs(e)
+        cost = cost + cost_model.rate(u_applied, u_min)
+        steps += 1
+        if done:
+            break
+    assert prev_active is not None  # decision_period >= 1
+    n = prev_active.shape[0]
+    return DecisionStats(
+        np.broadcast_to(abs_e / steps, (n,)).copy(),
+        np.broadcast_to(cost / steps, (n,)).copy(),
+        np.broadcast_to(np.asarray(switches, dtype=np.int64), (n,)).copy(),
+        done,
+        prev_active,
+    )
 
 
 def decision_reward(
@@ -210,24 +274,24 @@ class GainActionEnv(ParallelEnv):
         act = np.stack(rows)
         self.controller.set_action(act[None])
         base = self.base
-        abs_e = cost = 0.0
-        switches = 0
-        n = 0
-        done = False
-        for _ in range(self.decision_period):
-            e_obs = base.observed.astype(np.float32).astype(np.float64)
-            u = self.controller.act_array(e_obs[None])[0]
-            u_applied, _, done = base.step_array(u)
-            active = u_applied > base.u_min + ROLE_TOL
-            if self._prev_active is not None:
-                switches += int(np.sum(active != self._prev_active))
-            self._prev_active = active
-            abs_e += abs(base.e)
-            cost += float(self.cost_model.rate(u_applied, base.u_min))
-            n += 1
-            if done:
-                break
-        mean_abs_e, mean_cost = abs_e / n, cost / n
+
+        def advance(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+            u_applied, _, done = base.step_array(u[0])
+            return u_applied[None], np.array([base.e]), done
+
+        stats = run_decision(
+            lambda: base.observed[None],
+            advance,
+            self.controller,
+            self.cost_model,
+            base.u_min,
+            self.decision_period,
+            self._prev_active,
+        )
+        self._prev_active = stats.prev_active
+        done = stats.done
+        mean_abs_e, mean_cost = float(stats.mean_abs_error[0]), float(stats.mean_cost[0])
+        switches = int(stats.starts_stops[0])
         reward = decision_reward(
             mean_abs_e,
             mean_cost,

@@ -41,11 +41,10 @@ import numpy as np
 
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
-from baselines.gains.env import check_gain_args, decision_reward
+from baselines.gains.env import check_gain_args, decision_reward, run_decision
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
-from bcast_env.metrics import ROLE_TOL
 from bcast_env.sb3 import InProcessVecEnv
 from bcast_env.validation import check_count
 
@@ -261,30 +260,24 @@ class GainActionVecEnv(InProcessVecEnv):
 
     def _decide(self, g: _Group) -> tuple[np.ndarray, list[dict[str, Any]], bool]:
         """One decision period of group ``g``: physics steps, reward (n,), infos, done."""
-        p, ctrl = g.params, g.controller
-        n = g.n
-        abs_e = np.zeros(n)
-        cost = np.zeros(n)
-        switches = np.zeros(n, dtype=np.int64)
-        steps = 0
-        done = False
-        for _ in range(self.decision_period):
+        p = g.params
+
+        def observe() -> np.ndarray:
+            assert g.state is not None  # set by reset()
+            return g.state.obs
+
+        def advance(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
             assert g.state is not None
-            e_obs = g.state.obs.astype(np.float32).astype(np.float64)
-            u = ctrl.act_array(e_obs)
             res = core.step(p, g.state, u, g.rngs)
             g.state = res.state
-            active = res.u_applied > p.u_min + ROLE_TOL
-            if g.prev_active is not None:
-                switches += np.sum(active != g.prev_active, axis=1)
-            g.prev_active = active
-            abs_e += np.abs(res.e)
-            cost += self.cost_model.rate(res.u_applied, p.u_min)
-            steps += 1
-            done = res.done
-            if done:
-                break
-        mean_abs_e, mean_cost = abs_e / steps, cost / steps
+            return res.u_applied, res.e, res.done
+
+        stats = run_decision(
+            observe, advance, g.controller, self.cost_model, p.u_min, self.decision_period, g.prev_active
+        )
+        g.prev_active = stats.prev_active
+        done = stats.done
+        mean_abs_e, mean_cost, switches = stats.mean_abs_error, stats.mean_cost, stats.starts_stops
         reward = decision_reward(
             mean_abs_e,
             mean_cost,
@@ -307,7 +300,7 @@ class GainActionVecEnv(InProcessVecEnv):
                 "scenario": g.name,
                 "TimeLimit.truncated": False,
             }
-            for c in range(n)
+            for c in range(g.n)
         ]
         return reward, infos, done
 
