@@ -126,9 +126,8 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         self._reset_options()
         self._state = core.reset(self.params, self.n_copies, self._rngs)
         zeros = np.zeros((self.n_copies, self.n_agents))
+        # TimeLimit.truncated False: step_wait resets at an episode end, so reset() never follows one
         self.reset_infos = self._slot_infos(zeros, zeros, False)
-        for info in self.reset_infos:
-            del info["TimeLimit.truncated"]
         return self._obs()
 
     def step_async(self, actions: np.ndarray) -> None:

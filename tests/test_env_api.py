@@ -257,19 +257,26 @@ def test_observation_noise_is_seeded_shared_or_per_agent():
 
 def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
     """Parallel, AEC and central views: the same keys and types from reset to the episode
-    end (the parallel/AEC reset omits only TimeLimit.truncated, see the env's ## Infos)."""
+    end; TimeLimit.truncated False until the last step, True there and at the reset that
+    follows it (see the env's ## Infos)."""
     step_keys = {"t", "y", "y_ref", "u_r", "u_commanded", "u_applied", "faulted", "TimeLimit.truncated"}
     cfg = dict(t_final=3e-4, reference=10.0, faults=[bcast_env.Fault(0, 1e-4)])
     par = bcast_env.parallel_env(**cfg)
     _, infos = par.reset(seed=0)
-    assert all(set(i) == step_keys - {"TimeLimit.truncated"} for i in infos.values())
+    assert all(set(i) == step_keys for i in infos.values())
     assert infos["agent_0"]["u_applied"] == 0.0 and infos["agent_0"]["faulted"] is False
+    assert infos["agent_0"]["TimeLimit.truncated"] is False
     for k in range(3):
         _, _, _, trunc, infos = par.step({a: np.ones(1, np.float32) for a in par.agents})
         assert all(set(i) == step_keys for i in infos.values())
         assert infos["agent_0"]["TimeLimit.truncated"] is (k == 2)
         assert isinstance(infos["agent_0"]["u_applied"], float)
     assert infos["agent_0"]["faulted"] is True and infos["agent_1"]["faulted"] is False
+    _, infos = par.reset()  # follows the last step
+    assert all(i["TimeLimit.truncated"] is True for i in infos.values())
+    par.step({a: np.ones(1, np.float32) for a in par.agents})
+    _, infos = par.reset()  # mid-episode
+    assert all(i["TimeLimit.truncated"] is False for i in infos.values())
     aec = bcast_env.env(**cfg)
     aec.reset(seed=0)
     seen = []
@@ -277,8 +284,7 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
         *_, term, trunc, info = aec.last()
         seen.append(set(info))
         aec.step(None if term or trunc else np.ones(1, np.float32))
-    assert seen[0] == step_keys - {"TimeLimit.truncated"} and step_keys in seen
-    assert all(s <= step_keys for s in seen)
+    assert all(s == step_keys for s in seen) and len(seen) == 4 * 10
     cen = gymnasium.make(bcast_env.ENV_ID, **cfg)
     _, info = cen.reset(seed=0)
     assert set(info) == step_keys and info["TimeLimit.truncated"] is False
@@ -286,3 +292,5 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
     for k in range(3):
         _, _, _, trunc, info = cen.step(np.ones(10, np.float32))
         assert set(info) == step_keys and info["TimeLimit.truncated"] is (k == 2) is trunc
+    _, info = cen.reset()
+    assert set(info) == step_keys and info["TimeLimit.truncated"] is True

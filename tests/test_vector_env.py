@@ -88,11 +88,16 @@ def test_infos_have_one_schema_at_reset_and_every_step():
     v = bcast_env.vector_env(2, t_final=3e-4)
     _, info0 = v.reset(seed=0)
     keys = set(info0)
-    for _ in range(4):  # three steps, the last truncates, then the autoreset step
-        _, _, _, _, info = v.step(np.ones((2, 10), np.float32))
+    assert {"t", "u_applied", "faulted", "TimeLimit.truncated", "_TimeLimit.truncated"} <= keys
+    assert info0["TimeLimit.truncated"].dtype == bool and not info0["TimeLimit.truncated"].any()
+    for k in range(4):  # three steps, the last truncates, then the autoreset step
+        _, _, _, trunc, info = v.step(np.ones((2, 10), np.float32))
         assert set(info) == keys
         assert info["u_applied"].shape == (2, 10) and info["faulted"].dtype == bool
         assert all(info["_" + k].all() for k in ("t", "y", "u_applied"))
+        # True at the last step and at the autoreset that follows it; truncated only at the last
+        np.testing.assert_array_equal(info["TimeLimit.truncated"], np.full(2, k >= 2))
+        np.testing.assert_array_equal(trunc, np.full(2, k == 2))
     assert np.all(info0["u_commanded"] == 0.0) and not info0["faulted"].any()
 
 

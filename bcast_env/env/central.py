@@ -13,7 +13,8 @@ The dynamics, faults and assumption checks are those of :class:`BroadcastTrackin
 Reward ``-|e(t_{k+1})|``; truncation at ``t_final``; never terminates. ``info`` has one schema
 at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commanded``,
 ``u_applied`` ((m,) float64, before and after faults; zeros at reset), ``faulted`` ((m,) bool)
-and ``TimeLimit.truncated`` (True only at the last step).
+and ``TimeLimit.truncated`` (bool: True at the last step, False at the others; at reset True
+when the reset follows an episode's last step, as the parallel env's ``## Infos``).
 Registered as ``gymnasium.make("bcast_env/BroadcastTracking-v0", **config)``.
 """
 
@@ -45,9 +46,10 @@ class CentralEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        obs, _ = self.par.reset(seed=seed, options=options)
+        obs, infos = self.par.reset(seed=seed, options=options)
         zeros = np.zeros(self.par.n_agents)
-        return obs[self.par.possible_agents[0]], self._info(zeros, zeros, False)
+        after_last_step = infos[self.par.possible_agents[0]]["TimeLimit.truncated"]
+        return obs[self.par.possible_agents[0]], self._info(zeros, zeros, after_last_step)
 
     def _info(self, u: np.ndarray, u_applied: np.ndarray, done: bool) -> dict[str, Any]:
         return {

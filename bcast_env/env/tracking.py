@@ -112,13 +112,25 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     ## Infos
 
-    The same keys and types at ``reset`` and at every step: every agent's info holds ``t``
-    (s), ``y`` (``y_p``), ``y_ref`` (``y_r``), ``u_r`` (the reference input of the active
-    level), ``u_commanded`` and ``u_applied`` (its input before and after faults, for the step
-    just taken; 0.0 at reset) and ``faulted`` (bool; False at reset), all Python floats and
-    bools. Every step adds ``TimeLimit.truncated`` (False, True at the last step); ``reset``
-    does not, because SuperSuit's vector env merges the reset infos into the last step's and
-    a ``False`` there would hide the truncation from SB3's bootstrapping.
+    One schema, the same keys and types at ``reset`` and at every step (TorchRL's
+    ``PettingZooWrapper`` builds its info spec from the reset infos):
+
+    | Key                     | Type  | Meaning                                                  |
+    |-------------------------|-------|----------------------------------------------------------|
+    | ``t``                   | float | time (s)                                                 |
+    | ``y``                   | float | plant output ``y_p``                                     |
+    | ``y_ref``               | float | reference ``y_r``                                        |
+    | ``u_r``                 | float | reference input of the active level (Assumption 2)       |
+    | ``u_commanded``         | float | this agent's input before faults (0.0 at reset)          |
+    | ``u_applied``           | float | this agent's input after faults (0.0 at reset)           |
+    | ``faulted``             | bool  | ``u_applied != u_commanded`` (False at reset)            |
+    | ``TimeLimit.truncated`` | bool  | this step ended the episode at ``t_final``               |
+
+    ``TimeLimit.truncated`` is False at every step but the last, True at the last. At
+    ``reset`` it is True when the reset follows the last step of an episode (False at the
+    first reset and after a reset mid-episode): SuperSuit's vector env merges the reset
+    infos of its automatic reset over the last step's infos, and SB3 bootstraps a
+    truncated episode only where the merged value is True.
 
     ## Arguments
 
@@ -336,11 +348,10 @@ class BroadcastTrackingEnv(ParallelEnv):
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return core.clip_actions(self.params, u[None], stacklevel=4)[0]
 
-    def _infos(self, u: np.ndarray, u_applied: np.ndarray, done: bool | None) -> dict[str, dict]:
-        """Per-agent infos (see ## Infos); ``done=None`` at reset (no truncation key)."""
+    def _infos(self, u: np.ndarray, u_applied: np.ndarray, truncated: bool) -> dict[str, dict]:
+        """Per-agent infos (see ## Infos)."""
         base: dict[str, Any] = {"t": self.t, "y": self.y, "y_ref": self.y_ref, "u_r": self.u_r}
-        if done is not None:
-            base["TimeLimit.truncated"] = bool(done)
+        base["TimeLimit.truncated"] = bool(truncated)
         uc, ua, fl = u.tolist(), u_applied.tolist(), (u_applied != u).tolist()
         idx = self._index
         return {
@@ -352,13 +363,14 @@ class BroadcastTrackingEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        after_last_step = self._started and not self.agents  # see ## Infos: TimeLimit.truncated
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         self._reset_state()
         self._started = True
         self.agents = self.possible_agents[:]
         zeros = np.zeros(self.n_agents)
-        return self._obs_dict(), self._infos(zeros, zeros, None)
+        return self._obs_dict(), self._infos(zeros, zeros, after_last_step)
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         obs32 = self._state.obs[0].astype(np.float32)

@@ -18,8 +18,10 @@ Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list se
                     so copy ``i`` reproduces ``gymnasium.make(id).reset(seed=s + i)`` bit for bit
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
                     ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64,
-                    ``faulted`` (N, m) bool (zeros / False at reset), each with its
-                    ``_key`` mask (all True), as Gymnasium's vector envs do
+                    ``faulted`` (N, m) bool (zeros / False at reset),
+                    ``TimeLimit.truncated`` (N,) bool (True at the last step; at a reset, and
+                    so at the autoreset step, True when it follows the last step), each with
+                    its ``_key`` mask (all True), as Gymnasium's vector envs do
 Render              not supported (``render_mode=None``); render a single env instead
 ==================  ===========================================================================
 
@@ -93,7 +95,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
 
-    def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray) -> dict[str, Any]:
+    def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray, truncated: np.ndarray) -> dict[str, Any]:
         s = self._state
         assert s is not None
         N = self.num_envs
@@ -105,6 +107,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             "u_commanded": u_cmd,
             "u_applied": u_applied,
             "faulted": u_applied != u_cmd,
+            "TimeLimit.truncated": truncated,
         }
         for key in list(info):
             info["_" + key] = np.ones(N, dtype=bool)
@@ -120,10 +123,11 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         """Reset every copy (``options`` is accepted and ignored; there are none)."""
         if seed is not None or self._state is None:
             self._seed(seed)
+        after_last_step = np.full(self.num_envs, self._autoreset)
         self._state = core.reset(self.params, self.num_envs, self._rngs)
         self._autoreset = False
         zeros = np.zeros((self.num_envs, self.params.n_agents))
-        return self._obs(), self._infos(zeros, zeros.copy())
+        return self._obs(), self._infos(zeros, zeros.copy(), after_last_step)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         p = self.params
@@ -154,7 +158,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._state = res.state
         self._autoreset = res.done
         truncated = np.full(N, res.done)
-        return (self._obs(), res.reward, np.zeros(N, dtype=bool), truncated, self._infos(u, res.u_applied))
+        info = self._infos(u, res.u_applied, truncated.copy())
+        return self._obs(), res.reward, np.zeros(N, dtype=bool), truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None
