@@ -171,10 +171,12 @@ class NetworkPolicy(BroadcastPolicy):
         self._step = 0
 
     def act_array(self, e: Any) -> np.ndarray:
-        e_b = self._broadcast_e(e)
+        e_b = self._broadcast_e(e)  # raises before reset()
+        assert self._phi is not None
         if self._step % self.decision_period == 0:
-            obs = gain_observation(e_b, self.inner.own_state(), self.cost_model, self.e_scale)
-            N, m = e_b.shape
+            N, m = self._phi.shape
+            e_full = np.broadcast_to(e_b, (N, m))
+            obs = gain_observation(e_full, self.inner.own_state(), self.cost_model, self.e_scale)
             act = np.asarray(self.actor(obs.reshape(N * m, OBS_DIM)), dtype=np.float64)
             self.inner.set_action(act.reshape(N, m, self.inner.action_dim))
         self._step += 1

@@ -63,6 +63,8 @@ class BroadcastPolicy(ABC):
 
     # ----------------------------------------------------------------- acting
     def _broadcast_e(self, e: Any) -> np.ndarray:
+        """``e`` checked and shaped ``(N, 1)`` (one error per copy, the broadcast) or ``(N, m)``
+        (one per agent), either of which broadcasts against the phases ``(N, m)``."""
         if self._phi is None:
             raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
         if self.dt is None:
@@ -77,9 +79,9 @@ class BroadcastPolicy(ABC):
             e_arr = e_arr[:, None]
         elif e_arr.shape != (n_envs, m) and e_arr.shape != (n_envs, 1):
             raise ValueError(f"e must have shape ({n_envs},) or ({n_envs}, {m}), got {e_arr.shape}")
-        if not np.all(np.isfinite(e_arr)):
+        if not np.isfinite(e_arr).all():
             raise ValueError(f"e must be finite, got {e_arr.tolist()}")
-        return np.broadcast_to(e_arr, (n_envs, m))
+        return e_arr
 
     def act_array(self, e: Any) -> np.ndarray:
         """Inputs ``u`` (N, m) at this step from the broadcast error ``e`` (N,) or (N, m).
