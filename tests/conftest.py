@@ -1,3 +1,63 @@
+"""Test configuration: the Agg backend, and the ``requires_*`` markers.
+
+A test (or a module, with ``pytestmark``) marked ``requires_sb3`` etc. is skipped with the
+reason "needs the `rl` extra (stable_baselines3)" when the package does not import; the
+markers are registered in pyproject.toml (pytest runs with ``--strict-markers``). Optional
+packages are imported inside tests and fixtures, never at module level, so every test module
+is collected on a core install (numpy, scipy, gymnasium, pettingzoo).
+"""
+
+from __future__ import annotations
+
+import importlib
 import os
 
+import pytest
+
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+#: marker -> (modules it needs, where they come from)
+REQUIREMENTS: dict[str, tuple[tuple[str, ...], str]] = {
+    "requires_matplotlib": (("matplotlib",), "the `plot` extra"),
+    "requires_tqdm": (("tqdm",), "the `bench` extra"),
+    "requires_sb3": (("stable_baselines3",), "the `rl` extra"),
+    "requires_supersuit": (("supersuit",), "the `rl` extra"),
+    "requires_torch": (("torch",), "the `rl` extra"),
+    "requires_rllib": (("ray.rllib",), "the `rllib` extra"),
+    "requires_sympy": (
+        ("sympy", "mpmath"),
+        "sympy and mpmath (installed with torch, e.g. by the `rl` extra)",
+    ),
+    "requires_torchrl": (("torchrl", "tensordict"), "torchrl and tensordict"),
+}
+
+_missing_cache: dict[str, str | None] = {}
+
+
+def _missing(module: str) -> str | None:
+    """None when ``module`` imports, else the ImportError's message (cached)."""
+    if module not in _missing_cache:
+        try:
+            importlib.import_module(module)
+            _missing_cache[module] = None
+        except ImportError as exc:
+            _missing_cache[module] = str(exc)
+    return _missing_cache[module]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    registered = {line.split(":", 1)[0].strip() for line in config.getini("markers")}
+    unregistered = sorted(set(REQUIREMENTS) - registered)
+    if unregistered:
+        raise pytest.UsageError(f"markers {unregistered} are used by conftest.py but not registered")
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    for mark in item.iter_markers():
+        need = REQUIREMENTS.get(mark.name)
+        if need is None:
+            continue
+        modules, source = need
+        for module in modules:
+            if _missing(module) is not None:
+                pytest.skip(f"needs {source} ({module} is not installed)")

@@ -33,8 +33,6 @@ def test_aec_api():
 
 
 def test_render_rgb_array():
-    pytest.importorskip("matplotlib")
-
     def make(render_mode=None):
         return broadcast_tracking_v0.env(render_mode=render_mode, t_final=0.005)
 
@@ -133,7 +131,6 @@ def test_pickled_copy_continues_exactly():
 
 
 def test_pickle_with_renderer_attached():
-    pytest.importorskip("matplotlib")
     env = bcast_env.parallel_env(render_mode="rgb_array", t_final=0.002)
     env.reset()
     env.step({a: np.array([1.0]) for a in env.agents})
@@ -179,8 +176,10 @@ def test_gymnasium_make_and_check_env():
     assert info["u_applied"].shape == (10,)
 
 
+@pytest.mark.requires_sb3
 def test_sb3_check_env():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from stable_baselines3.common import env_checker as sb3_checker
+
     env = bcast_env.CentralEnv(t_final=0.01)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)

@@ -36,6 +36,10 @@ class CentralEnv(gymnasium.Env):
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
         self.par = BroadcastTrackingEnv(render_mode=render_mode, **config)
+        if render_mode is not None and render_mode not in self.par.metadata["render_modes"]:
+            raise ImportError(f"render_mode={render_mode!r} needs matplotlib: pip install 'bcast-env[plot]'")
+        # the modes this install can draw, as the parallel env: Gymnasium's check_env tries each
+        self.metadata = {**type(self).metadata, "render_modes": self.par.metadata["render_modes"]}
         self.render_mode = render_mode
         m = self.par.n_agents
         self.action_space = gymnasium.spaces.Box(

@@ -25,6 +25,8 @@
      - ``(-inf, inf)``: the broadcast error ``e = y_r - y_p``
    * - State shape
      - ``(2 n,)``: plant state ``x_p`` then reference state ``x_r``
+   * - Render modes
+     - ``rgb_array`` (numpy, core install), ``human`` (needs matplotlib); see ## Rendering
 
 See :class:`BroadcastTrackingEnv` for the full specification.
 """
@@ -41,6 +43,7 @@ from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrappe
 
 from bcast_env import core
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
+from bcast_env.env.render import RenderHistory, available_render_modes
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.validation import check_nonnegative
@@ -120,6 +123,18 @@ class BroadcastTrackingEnv(ParallelEnv):
     does not, because SuperSuit's vector env merges the reset infos into the last step's and
     a ``False`` there would hide the truncation from SB3's bootstrapping.
 
+    ## Rendering
+
+    ``render_mode="rgb_array"``: ``render()`` returns a ``(480, 640, 3)`` uint8 frame drawn by
+    numpy alone (no matplotlib), deterministic: ``y_r`` (black) and ``y_p`` (blue) over
+    ``[0, t_final]`` above the applied inputs (one line per agent for ``m <= 10``, else a
+    stacked band of ``u_p`` in 10 blocks of agents). ``render_mode="human"``: the same data in a
+    labelled matplotlib window; without matplotlib ``render()`` raises ``ImportError`` naming
+    the ``plot`` extra, and ``metadata["render_modes"]`` lists only ``rgb_array``. The history
+    behind a frame is bounded: one summary (min, max, last output; mean inputs) per pixel
+    column, 590 columns, fixed at reset, whatever the episode length (see
+    :mod:`bcast_env.env.render` and docs/rendering.md).
+
     ## Arguments
 
     | Argument            | Default                 | Meaning                                           |
@@ -137,7 +152,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``obs_noise_std``   | 0.0                     | std of Gaussian noise on the observed ``e``       |
     | ``obs_noise_shared``| True                    | one noise draw for all agents (else one each)     |
     | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``         |
-    | ``render_mode``     | None                    | ``"rgb_array"`` or ``"human"``                    |
+    | ``render_mode``     | None                    | ``"rgb_array"`` (numpy) or ``"human"`` (pyplot)   |
 
     ## Version History
 
@@ -190,6 +205,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         )
         p = self.params
         self.render_mode = render_mode
+        # the modes this install can draw (``human`` needs matplotlib): what tools that loop
+        # over ``metadata["render_modes"]`` (PettingZoo's render_test) exercise
+        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
+        self._history: RenderHistory | None = None
         self.plant, self.n_agents, self.u_min, self.u_max = p.plant, p.n_agents, p.u_min, p.u_max
         self.dt, self.t_final, self.n_steps = p.dt, p.t_final, p.n_steps
         self.reference, self.faults, self.x0 = p.reference, p.faults, p.x0
@@ -227,9 +246,11 @@ class BroadcastTrackingEnv(ParallelEnv):
     # ------------------------------------------------------------------ core
     def _reset_state(self) -> None:
         self._state: EnvState = core.reset(self.params, 1, [self.np_random])
-        self._history: list[tuple[float, float, float, np.ndarray]] | None = (
-            [] if self.render_mode is not None else None
-        )
+        if self.render_mode is not None:  # bounded: one summary per pixel column (render.py)
+            if self._history is None:
+                p = self.params
+                self._history = RenderHistory(p.n_steps, p.dt, p.u_min, p.u_max)
+            self._history.reset(self.y, self.y_ref)
 
     @property
     def t(self) -> float:
@@ -286,11 +307,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         return u_applied, reward, done
 
     def _advance(self, u: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        before = None if self._history is None else (self.t, self.y, self.y_ref)
         res = core.step(self.params, self._state, u[None], [self.np_random])
         self._state = res.state
-        if before is not None and self._history is not None:
-            self._history.append((*before, res.u_applied[0].copy()))
+        if self._history is not None:
+            self._history.record(res.state.k, self.y, self.y_ref, res.u_applied[0])
         return res.u_applied[0], float(res.reward[0]), res.done
 
     def _check_running(self) -> None:
@@ -387,9 +407,10 @@ class BroadcastTrackingEnv(ParallelEnv):
             return None
         from bcast_env.env.render import TrackingRenderer
 
+        assert self._history is not None  # allocated whenever render_mode is set
         if self._renderer is None:
             self._renderer = TrackingRenderer(self, human=self.render_mode == "human")
-        return self._renderer.draw(self._history or [], (self.t, self.y, self.y_ref))
+        return self._renderer.draw(self._history)
 
     def close(self) -> None:
         if self._renderer is not None:
