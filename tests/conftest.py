@@ -52,6 +52,7 @@ def pytest_configure(config: pytest.Config) -> None:
         raise pytest.UsageError(f"markers {unregistered} are used by conftest.py but not registered")
 
 
+@pytest.hookimpl(tryfirst=True)  # before fixtures (some import the optional package) are set up
 def pytest_runtest_setup(item: pytest.Item) -> None:
     for mark in item.iter_markers():
         need = REQUIREMENTS.get(mark.name)

@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 
 import bcast_env
+from baselines import bench, suite
 from bcast_env.policies import StochasticOnOff
 
-pytest.importorskip("matplotlib")
-pytest.importorskip("tqdm")
-from baselines import bench, suite
+pytestmark = [pytest.mark.requires_matplotlib, pytest.mark.requires_tqdm]
 
 
 def test_cli_reduced_suite_writes_json_table_and_figures(tmp_path, capsys):
@@ -256,18 +255,26 @@ def test_bad_model_runs_are_usage_errors_before_any_run(tmp_path, capsys, no_run
     (run / "config.json").write_text(json.dumps({**TrainConfig().to_json(), "net_arch": [64, "x"]}))
     err = _usage_error(capsys, [*SMALL, "--model", str(run)])
     assert f"--model '{run}' cannot be loaded: " in err and "net_arch must be" in err
-    pytest.importorskip("torch")
-    pytest.importorskip("stable_baselines3")
+
+
+@pytest.mark.requires_torch
+@pytest.mark.requires_sb3
+def test_an_unreadable_model_zip_is_a_usage_error_before_any_run(tmp_path, capsys, no_runs):
+    from baselines.gains.models import TrainConfig
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(b"not a zip")
     (run / "config.json").write_text(json.dumps(TrainConfig().to_json()))
     err = _usage_error(capsys, [*SMALL, "--model", str(run)])  # the policy is loaded up front
     assert f"--model '{run}' cannot be loaded: " in err and "not a readable zip archive" in err
 
 
+@pytest.mark.requires_torch
+@pytest.mark.requires_sb3
 def test_a_model_is_loaded_up_front_and_the_forked_workers_still_run_it(tmp_path):
     """The up-front load keeps torch on one thread here: a worker forked after torch used its
     OpenMP pool hangs in its first parallel region (seen with --model and --jobs 2)."""
-    pytest.importorskip("torch")
-    pytest.importorskip("stable_baselines3")
     run = ROOT / "docs" / "train" / "gains"
     if not (run / "model.zip").is_file():
         pytest.skip("docs/train not present")

@@ -3,16 +3,17 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+from baselines.gains.env import GainActionEnv
 
-from baselines.gains.env import GainActionEnv  # noqa: E402
-from baselines.gains.vec_env import GainActionVecEnv  # noqa: E402
+pytestmark = pytest.mark.requires_sb3
 
 
 @pytest.mark.parametrize("action", ["gains", "inputs"])
 def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
     """3 copies given the same actions as one GainActionEnv: the same observations and
     rewards at every decision, and the truncation with its terminal observation."""
+    from baselines.gains.vec_env import GainActionVecEnv
+
     sc = ("paper_condition_1",)
     v = GainActionVecEnv(scenarios=sc, n_copies=3, decision_period=20, action=action)
     e = GainActionEnv(scenarios=sc, decision_period=20, action=action)
@@ -42,6 +43,8 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
 def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes():
     """Copy j of the native env seeded s draws the same scenarios and noise as GainActionEnv
     seeded s + j: the same observations and rewards, through an autoreset into episode 2."""
+    from baselines.gains.vec_env import GainActionVecEnv
+
     sc = ("noisy_broadcast", "paper_condition_2")
     kw = dict(scenarios=sc, decision_period=25, env_overrides={"t_final": 0.01})
     v = GainActionVecEnv(n_copies=3, **kw)
@@ -72,6 +75,7 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
 def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
     """Two scenarios x 2 copies with broadcast noise: slots in scenario-copy-agent order;
     seed(s) reproduces the run, copies get different noise."""
+    from baselines.gains.vec_env import GainActionVecEnv
 
     def run(seed):
         v = GainActionVecEnv(
@@ -100,6 +104,8 @@ def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
 
 
 def test_bad_input_is_refused_at_the_boundary():
+    from baselines.gains.vec_env import GainActionVecEnv
+
     with pytest.raises(ValueError, match="scenarios"):
         GainActionVecEnv(scenarios=("nope",))
     with pytest.raises(ValueError, match="n_copies"):
@@ -127,6 +133,8 @@ def test_sb3_ppo_learns_on_it():
     """SB3's PPO takes it as a VecEnv (with VecMonitor) and completes updates."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
+
+    from baselines.gains.vec_env import GainActionVecEnv
 
     v = VecMonitor(
         GainActionVecEnv(

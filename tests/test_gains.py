@@ -7,13 +7,12 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import bcast_env
+from baselines.gains import GainActionEnv, GainStructure, ScheduledGains, random_policy
+from baselines.gains.models import TrainConfig, load_policy, train
 from bcast_env import metrics as M
 from bcast_env.policies import ASC
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("supersuit")
-from baselines.gains import GainActionEnv, GainStructure, ScheduledGains, random_policy  # noqa: E402
-from baselines.gains.models import TrainConfig, load_policy, train  # noqa: E402
+pytestmark = [pytest.mark.requires_sb3, pytest.mark.requires_supersuit]
 
 STRUCT = GainStructure.paper(10)
 

@@ -17,11 +17,6 @@ import numpy as np
 import pytest
 
 import bcast_env
-
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("supersuit")
-import torch
-
 from baselines import suite
 from baselines.gains import GainActionEnv, models
 from baselines.gains import train as train_cli
@@ -33,6 +28,19 @@ from baselines.gains.models import (
     policy_from_model,
     train,
 )
+
+pytestmark = [pytest.mark.requires_sb3, pytest.mark.requires_supersuit, pytest.mark.requires_torch]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _torch():
+    """torch for the tests and helpers below, imported when the first test here runs (the
+    markers skip every test, before this fixture, without the `rl` extra)."""
+    global torch
+    import torch
+
+    return torch
+
 
 DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "train"
 #: A few hundred decisions of PPO (two updates of 100 samples) on a 0.05 s episode: seconds.

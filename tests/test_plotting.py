@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("matplotlib")
+import bcast_env
+from bcast_env import policies, scenarios
+from bcast_env.plotting import plot_paper_figure, save_figure, split_agents
 
-import bcast_env  # noqa: E402
-from bcast_env import policies, scenarios  # noqa: E402
-from bcast_env.plotting import plot_paper_figure, save_figure, split_agents  # noqa: E402
+pytestmark = pytest.mark.requires_matplotlib
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"

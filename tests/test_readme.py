@@ -9,8 +9,8 @@ README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 
+@pytest.mark.requires_supersuit
 def test_readme_python_blocks_run():
-    pytest.importorskip("supersuit")
     assert len(BLOCKS) >= 4
     namespace: dict = {}
     for i, block in enumerate(BLOCKS):

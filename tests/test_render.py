@@ -165,7 +165,7 @@ def test_history_stays_bounded_over_a_long_episode_and_shows_the_latest_values()
         env.step_array(u)
     assert env._history is hist and hist.nbytes == nbytes0  # nothing grew
     assert hist.n_points == PLOT_COLUMNS  # one point per column, not one per step
-    assert nbytes0 < 100_000  # 590 columns x (8 + 2) floats
+    assert nbytes0 == 590 * (57 + 8 * 2)  # the documented size for m = 2: 43070 B
     img = env.render()
     assert not np.array_equal(img, frame_mid)
     ys = hist.series()["y"][:, :2]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("ray.rllib")
+pytestmark = pytest.mark.requires_rllib
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "rllib_gains.py"
 N_AGENTS = 10

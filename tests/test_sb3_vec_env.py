@@ -3,11 +3,9 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-ss = pytest.importorskip("supersuit")
+import bcast_env
 
-import bcast_env  # noqa: E402
-from bcast_env.sb3 import vec_env  # noqa: E402
+pytestmark = [pytest.mark.requires_sb3, pytest.mark.requires_supersuit]
 
 CFG = dict(t_final=1e-3, reference=10.0, faults=[bcast_env.Fault(2, 5e-4)])
 
@@ -15,6 +13,10 @@ CFG = dict(t_final=1e-3, reference=10.0, faults=[bcast_env.Fault(2, 5e-4)])
 def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
     """Two copies against SuperSuit's concat of two parallel envs: same observations,
     rewards, dones, truncation flags and terminal observations for the same actions."""
+    import supersuit as ss
+
+    from bcast_env.sb3 import vec_env
+
     ours = vec_env(2, **CFG)
     theirs = ss.concat_vec_envs_v1(
         ss.pettingzoo_env_to_vec_env_v1(bcast_env.parallel_env(**CFG)),
@@ -44,6 +46,8 @@ def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
 
 
 def test_seeds_noise_and_boundary_errors():
+    from bcast_env.sb3 import vec_env
+
     def first_obs(seed):
         v = vec_env(3, t_final=1e-3, obs_noise_std=0.5)
         v.seed(seed)
@@ -70,6 +74,8 @@ def test_seeds_noise_and_boundary_errors():
 def test_sb3_ppo_trains_a_shared_policy_on_it():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
+
+    from bcast_env.sb3 import vec_env
 
     venv = VecMonitor(vec_env(2, t_final=2e-3))
     model = PPO(

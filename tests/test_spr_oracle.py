@@ -34,18 +34,27 @@ import scipy.linalg
 from bcast_env.plant import Plant
 from bcast_env.spr import SPRCertificate, check_spr
 
-sympy = pytest.importorskip("sympy", reason="the exact SPR oracle needs sympy")
-mpmath = pytest.importorskip("mpmath", reason="the oracle's margins need mpmath")
-from sympy import QQ, Poly, Symbol  # noqa: E402 (after the importorskip that guards them)
-from sympy.polys.matrices import DomainMatrix  # noqa: E402 (after the importorskip that guards them)
+pytestmark = pytest.mark.requires_sympy  # the exact oracle needs sympy, its margins mpmath
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _sympy():
+    """sympy and mpmath for the oracle below, imported when the first test here runs (the
+    marker skips every test, before this fixture, when they are missing)."""
+    global mpmath, QQ, Poly, Symbol, DomainMatrix, _S, _X
+    import mpmath
+    from sympy import QQ, Poly, Symbol
+    from sympy.polys.matrices import DomainMatrix
+
+    _S = Symbol("s")
+    _X = Symbol("x")
+
 
 #: False negatives are allowed only for plants whose exact margin mu is at most this ...
 MU_BAND = 1e-6
 #: ... or whose exact Hurwitz margin h = -max Re eig(A) / max |eig(A)| is at most this.
 H_BAND = 1e-12
 CERT_TOL = 1e-8
-_S = Symbol("s")
-_X = Symbol("x")
 
 
 # ============================================================================ the oracle

@@ -5,12 +5,12 @@ import pytest
 
 import bcast_env
 
-ss = pytest.importorskip("supersuit")
-sb3 = pytest.importorskip("stable_baselines3")
-torch = pytest.importorskip("torch")
+pytestmark = [pytest.mark.requires_supersuit, pytest.mark.requires_sb3, pytest.mark.requires_torch]
 
 
 def _vec_env(t_final=0.01):
+    import supersuit as ss
+
     par = bcast_env.parallel_env(t_final=t_final)
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
     return ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
@@ -33,6 +33,8 @@ def test_vec_env_reports_time_limit_truncation_for_bootstrapping():
 def test_ppo_runs_a_few_updates_with_parameter_sharing():
     # SuperSuit 3.11's ConcatVecEnv has no seed(), which SB3's PPO(seed=...) and
     # VecEnv.reset(seed=...) call: seed SB3 globally and the inner vector env directly
+    import stable_baselines3 as sb3
+    import torch
     from stable_baselines3.common.utils import set_random_seed
 
     set_random_seed(0)

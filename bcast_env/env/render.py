@@ -17,8 +17,8 @@ The history behind a frame is bounded (:class:`RenderHistory`): one summary per 
 the plot area (``PLOT_COLUMNS = 590`` columns), whatever the episode length. A column keeps the
 minimum, maximum and last ``y_p`` and ``y_r`` of the steps that fall in it (so fast
 oscillations show as a filled band, not as aliasing) and the time average of each agent's (or
-block's) input. Memory is fixed at reset, about ``590 * (8 + min(m, 10)) * 8`` bytes (85 kB for
-``m >= 10``), and a frame costs the same after 10 steps as after 10^6.
+block's) input. Memory is fixed at the first reset, ``590 * (57 + 8 min(m, 10))`` bytes
+(80.8 kB for ``m >= 10``), and a frame draws at most 590 columns, after 10 steps as after 10^6.
 """
 
 from __future__ import annotations
