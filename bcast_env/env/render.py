@@ -339,8 +339,7 @@ def _require_pyplot() -> Any:
 class TrackingRenderer:
     """Draws a :class:`RenderHistory`: an RGB frame (``human=False``) or a pyplot window."""
 
-    def __init__(self, env: Any, human: bool = False) -> None:
-        self.env = env
+    def __init__(self, human: bool = False) -> None:
         self.human = human
         self._plt: Any = None
         if human:

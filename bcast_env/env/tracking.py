@@ -33,7 +33,7 @@ See :class:`BroadcastTrackingEnv` for the full specification.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -43,13 +43,10 @@ from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrappe
 
 from bcast_env import core
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
-from bcast_env.env.render import RenderHistory, available_render_modes
+from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.validation import check_nonnegative
-
-if TYPE_CHECKING:
-    from bcast_env.env.render import TrackingRenderer
 
 __all__ = [
     "BroadcastTrackingEnv",
@@ -405,11 +402,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         if self.render_mode is None:
             gymnasium.logger.warn("render() called with render_mode=None; nothing to render")
             return None
-        from bcast_env.env.render import TrackingRenderer
-
         assert self._history is not None  # allocated whenever render_mode is set
         if self._renderer is None:
-            self._renderer = TrackingRenderer(self, human=self.render_mode == "human")
+            self._renderer = TrackingRenderer(human=self.render_mode == "human")
         return self._renderer.draw(self._history)
 
     def close(self) -> None:
