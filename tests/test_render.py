@@ -204,6 +204,10 @@ def test_render_history_rejects_bad_sizes():
         RenderHistory(0, 1e-4, np.zeros(2), np.ones(2))
     with pytest.raises(ValueError, match="columns must be >= 2, got 1"):
         RenderHistory(10, 1e-4, np.zeros(2), np.ones(2), columns=1)
+    h = RenderHistory(10, 1e-4, np.zeros(2), np.ones(2))
+    h.reset(0.0, 1.0)
+    with pytest.raises(ValueError, match=r"k must be >= 1 \(the time index at the end of a step\), got 0"):
+        h.record(0, 0.0, 1.0, np.zeros(2))
 
 
 # ---------------------------------------------------------------------------- core install

@@ -164,7 +164,9 @@ class RenderHistory:
 
     def record(self, k: int, y: float, y_ref: float, u_applied: np.ndarray) -> None:
         """Record the step that ended at time index ``k``: ``y_p(t_k)``, ``y_r(t_k)`` and the
-        inputs ``u_applied`` (m,) held over ``[t_{k-1}, t_k)``."""
+        inputs ``u_applied`` (m,) held over ``[t_{k-1}, t_k)``; ``k >= 1``."""
+        if k < 1:
+            raise ValueError(f"k must be >= 1 (the time index at the end of a step), got {k!r}")
         c = self.column(k - 1)
         u = np.asarray(u_applied, dtype=np.float64)
         self._u_sum[c] += np.add.reduceat(u, self.group_starts) if self.stacked else u
@@ -186,10 +188,10 @@ class RenderHistory:
     def series(self) -> dict[str, np.ndarray]:
         """The columns up to the current time, ``n = column(k) + 1`` of them.
 
-        Returns ``t`` (n,) column times (s); ``y`` and ``y_ref`` (n, 3) min, max, last (columns
-        without a sample, when ``n_steps < columns``, interpolated linearly); ``u`` (n, blocks)
-        the time-averaged input of each agent or block (held over columns without a step; NaN
-        before the first step).
+        Returns ``t`` (n,) column times (s, spread evenly over ``[0, t_final]``); ``y`` and
+        ``y_ref`` (n, 3) min, max, last (columns without a sample, when ``n_steps < columns``,
+        interpolated linearly); ``u`` (n, blocks) the time-averaged input of each agent or
+        block (held over columns without a step; NaN before the first step).
         """
         n = self.column(self.k) + 1
         cols = np.arange(n)
