@@ -15,6 +15,10 @@ at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commande
 ``u_applied`` ((m,) float64, before and after faults; zeros at reset), ``faulted`` ((m,) bool)
 and ``TimeLimit.truncated`` (True only at the last step).
 Registered as ``gymnasium.make("bcast_env/BroadcastTracking-v0", **config)``.
+Rendering is the parallel env's (``rgb_array``: a numpy frame, no matplotlib needed; see
+docs/rendering.md); ``render_mode="human"`` without matplotlib raises ``ImportError`` naming
+the ``plot`` extra when the env is made, and ``metadata["render_modes"]`` lists only
+``rgb_array`` then.
 """
 
 from __future__ import annotations
