@@ -16,6 +16,10 @@ at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commande
 and ``TimeLimit.truncated`` (bool: True at the last step, False at the others; at reset True
 when the reset follows an episode's last step, as the parallel env's ``## Infos``).
 Registered as ``gymnasium.make("bcast_env/BroadcastTracking-v0", **config)``.
+Rendering is the parallel env's (``rgb_array``: a numpy frame, no matplotlib needed; see
+docs/rendering.md); ``render_mode="human"`` without matplotlib raises ``ImportError`` naming
+the ``plot`` extra when the env is made, and ``metadata["render_modes"]`` lists only
+``rgb_array`` then.
 """
 
 from __future__ import annotations
@@ -37,6 +41,10 @@ class CentralEnv(gymnasium.Env):
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
         self.par = BroadcastTrackingEnv(render_mode=render_mode, **config)
+        if render_mode is not None and render_mode not in self.par.metadata["render_modes"]:
+            raise ImportError(f"render_mode={render_mode!r} needs matplotlib: pip install 'bcast-env[plot]'")
+        # the modes this install can draw, as the parallel env: Gymnasium's check_env tries each
+        self.metadata = {**type(self).metadata, "render_modes": self.par.metadata["render_modes"]}
         self.render_mode = render_mode
         m = self.par.n_agents
         self.action_space = gymnasium.spaces.Box(
