@@ -1,5 +1,6 @@
 """Every Python block in the README runs as written, in order (later blocks reuse names)."""
 
+import importlib.util
 import pathlib
 import re
 
@@ -25,8 +26,13 @@ DOCS = sorted((README.parent / "docs").glob("*.md"))
 
 @pytest.mark.parametrize("page", [p for p in DOCS if "```python" in p.read_text()], ids=lambda p: p.name)
 def test_docs_python_blocks_run(page):
-    """Every Python block of a docs page runs as written, in order, in one namespace per page."""
+    """Every Python block of a docs page runs as written, in order, in one namespace per page
+    (skipped, with the module named, where a block imports a package that is not installed)."""
     blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    imported = re.findall(r"^\s*(?:from|import)\s+([A-Za-z_]\w*)", "\n".join(blocks), flags=re.M)
+    missing = sorted({name for name in imported if importlib.util.find_spec(name) is None})
+    if missing:
+        pytest.skip(f"{page.name} needs {', '.join(missing)} (not installed)")
     namespace: dict = {}
     for i, block in enumerate(blocks):
         exec(compile(block, f"{page.name} python block {i}", "exec"), namespace)

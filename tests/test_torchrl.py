@@ -12,10 +12,7 @@ import pytest
 import bcast_env
 
 pytestmark = [
-    pytest.mark.skipif(
-        importlib.util.find_spec("torchrl") is None,
-        reason="needs torchrl: pip install -e '.[torchrl]'",
-    ),
+    pytest.mark.requires_torchrl,
     # TorchRL warns that it is tested against PettingZoo 1.24.3 (we run 1.27)
     pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version"),
     # raised by TorchRL 0.15's own collectors module at import
