@@ -26,6 +26,7 @@ Examples::
     bcast-bench                                   # the default suite
     bcast-bench --list
     bcast-bench --scenario paper_condition_1 --policy asc --policy assc --out /tmp/b
+    bcast-bench --throughput --out docs/bench    # throughput.json/.md (baselines/throughput.py)
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
-from baselines import suite
+from baselines import suite, throughput
 
 __all__ = ["format_tables", "main", "run_suite"]
 
@@ -512,8 +513,22 @@ def _main(argv: Sequence[str] | None) -> int:
     parser.add_argument(
         "--no-figures", action="store_true", help="skip the PNG figures (and remove those of a previous run)"
     )
+    throughput.add_arguments(parser)
     args = parser.parse_args(argv)
 
+    if args.throughput:
+        given = [
+            f
+            for f, v in (("--scenario", args.scenario), ("--policy", args.policy), ("--model", args.model))
+            if v
+        ]
+        if given or args.list:
+            parser.error(f"--throughput runs on its own; drop {', '.join(given) or '--list'}")
+        _check_out(parser, args.out)
+        for name in throughput.RESULT_FILES:
+            if os.path.isdir(os.path.join(args.out, name)):
+                parser.error(f"--out {args.out!r}: {name!r} there is a directory; bcast-bench writes a file")
+        return throughput.run_cli(args, argv)
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():

@@ -1,0 +1,230 @@
+"""The throughput benchmark's functions and CLI, at tiny sizes: structure and sanity only
+(rates are positive and finite, ratios are the quotients of the rates); no timed assertions."""
+
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+
+import bcast_env
+from baselines import bench, throughput
+from bcast_env import core
+from bcast_env.policies import ASC
+
+FAST = dict(seconds=0.01, repeats=1)
+
+
+def _rate_ok(x):
+    return isinstance(x, float) and math.isfinite(x) and x > 0
+
+
+def _check_row(row, key, target):
+    assert row.key == key and row.target == target
+    assert _rate_ok(row.value) and _rate_ok(row.anchor), (row.value, row.anchor)
+    return row
+
+
+def test_measure_rate_counts_the_units_each_call_returns_and_checks_its_arguments():
+    calls = []
+
+    def step():
+        calls.append(1)
+        return 3
+
+    rate = throughput.measure_rate(step, seconds=0.01, repeats=2, warmup=5)
+    assert _rate_ok(rate)
+    assert len(calls) >= 5 + 2 * 10  # the warm-up, then at least one batch of 10 per timing
+    for bad in (dict(seconds=0.0), dict(seconds=math.nan), dict(seconds=61.0), dict(repeats=0)):
+        kw = {**FAST, **bad}
+        with pytest.raises(ValueError, match="seconds|repeats"):
+            throughput.measure_rate(step, **kw)
+
+
+def test_parallel_env_row_is_the_quotient_of_the_env_and_the_dict_only_anchor():
+    row = _check_row(throughput.parallel_env_row(**FAST), "parallel_env", ">= 0.5")
+    assert row.ratio == pytest.approx(row.value / row.anchor, rel=1e-12)
+    assert row.met == (row.ratio >= 0.5)
+    cases = {d["case"]: d["env_steps_per_s"] for d in row.details}
+    assert cases["ParallelEnv.step (dicts)"] == row.value
+    assert cases["dict-only PettingZoo env"] == row.anchor
+    assert _rate_ok(cases["ParallelEnv.step_array (array path)"])
+
+
+def test_dict_only_anchor_has_the_envs_agents_and_spaces():
+    d = throughput.DictOnlyParallelEnv()
+    par = bcast_env.parallel_env()
+    assert d.possible_agents == par.possible_agents
+    for a in par.possible_agents:
+        assert d.observation_space(a) == par.observation_space(a)
+        assert d.action_space(a) == par.action_space(a)
+    obs, infos = d.reset()
+    assert set(obs) == set(infos) == set(par.possible_agents)
+
+
+def test_vector_env_row_compares_the_same_number_of_copies():
+    row = _check_row(throughput.vector_env_row(**FAST, n_envs=8), "vector_env", ">= 1.0")
+    assert "N = 8" in row.title and "N = 8" in row.anchor_title
+    assert row.ratio == pytest.approx(row.value / row.anchor, rel=1e-12)
+    core_case = row.details[1]
+    assert core_case["case"] == "core.step alone" and _rate_ok(core_case["env_steps_per_s"])
+    assert core_case["vs_anchor"] == pytest.approx(core_case["env_steps_per_s"] / row.anchor, rel=1e-12)
+    with pytest.raises(ValueError, match="n_envs"):
+        throughput.vector_env_row(**FAST, n_envs=throughput.MAX_N_ENVS + 1)
+
+
+def test_compiled_loop_row_or_its_reason():
+    row = throughput.compiled_loop_row(**FAST, sizes=((3, 4), (2, 10)), chunk=10)
+    if throughput.numba_version() is None:
+        assert row.value is None and row.ratio is None and row.met is None
+        assert "numba not installed" in row.note
+        return
+    _check_row(row, "compiled_loop", ">= 0.5")
+    assert [(d["N"], d["m"]) for d in row.details] == [(3, 4), (2, 10)]
+    for d in row.details:
+        assert _rate_ok(d["numpy_agent_steps_per_s"]) and _rate_ok(d["numba_agent_steps_per_s"])
+        assert d["ratio"] == pytest.approx(
+            d["numpy_agent_steps_per_s"] / d["numba_agent_steps_per_s"], rel=1e-12
+        )
+        # same arithmetic: the errors after one 0.4 s episode (a level switch at 0.2 s) agree
+        assert d["max_abs_de"] <= 1e-9
+    assert row.ratio == min(d["ratio"] for d in row.details)
+    assert row.met == (row.ratio >= 0.5)
+
+
+def test_compiled_loop_row_says_numba_not_installed_when_it_is_missing(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba raises ImportError
+    row = throughput.compiled_loop_row(**FAST, sizes=((2, 3),))
+    assert row.value is None and row.anchor is None and row.ratio is None and row.met is None
+    assert row.note.startswith("numba not installed")
+    table = throughput.format_table(
+        {"rows": [row.to_json()], "settings": {}, "machine": {}, "elapsed_s": 0.0}
+    )
+    assert "numba not installed" in table
+
+
+def test_fused_loop_follows_the_core_step_by_step():
+    """The numba loop reproduces ASC + core.step at every step, across the level switch."""
+    loop = throughput.fused_asc_loop()
+    if loop is None:
+        pytest.skip("numba not installed")
+    p, pol = throughput._asc_case(3, 5, 0.3)
+    args = throughput._fused_args(p, pol)
+    s = core.reset(p, 3)
+    x, phi, e = s.x.copy(), np.zeros((3, 5)), s.e.copy()
+    pol.reset(n_envs=3, dt=p.dt)
+    for k in range(p.n_steps):
+        s = core.step(p, s, pol.act_array(s.obs[:, 0])).state
+        loop(x, phi, e, k, 1, *args)
+        np.testing.assert_allclose(x, s.x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(phi, pol.phi, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(e, s.e, rtol=0, atol=1e-9)
+    assert s.piece == 1  # the switch from 28 to 10 at 0.2 s was crossed
+
+
+def test_compiled_loop_row_checks_sizes():
+    with pytest.raises(ValueError, match="N \\* m"):
+        throughput.compiled_loop_row(**FAST, sizes=((10**4, 10**3),))
+    with pytest.raises(ValueError, match="sizes"):
+        throughput.compiled_loop_row(**FAST, sizes=())
+
+
+def test_scaling_row_reports_cost_growth_and_memory_per_agent(monkeypatch):
+    monkeypatch.setattr(throughput, "SCALING_RANGE", (20, 80))
+    row = throughput.scaling_row(**FAST, agents=(10, 20, 80))
+    _check_row(row, "scaling", "<= 2")
+    assert [d["m"] for d in row.details] == [10, 20, 80]
+    for d in row.details:
+        assert _rate_ok(d["agent_steps_per_s"])
+        assert d["ns_per_agent_step"] == pytest.approx(1e9 / d["agent_steps_per_s"], rel=1e-12)
+        assert d["held_B_per_agent"] > 0 and d["step_peak_B_per_agent"] > 0
+    c20, c80 = row.details[1]["ns_per_agent_step"], row.details[2]["ns_per_agent_step"]
+    assert row.value == c80 and row.anchor == c20  # the range's ends
+    assert row.ratio == pytest.approx(c80 / c20, rel=1e-12)  # the growth from m = 20 to 80
+    assert row.met == (row.ratio <= 2)
+    with pytest.raises(ValueError, match="m must be"):
+        throughput.scaling_row(**FAST, agents=(0,))
+
+
+def test_training_row_runs_both_routes_briefly():
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("supersuit")
+    row = throughput.training_row(timesteps=40, n_steps=4, batch_size=20, n_epochs=1)
+    _check_row(row, "training", ">= 5")
+    native, ss = row.details
+    assert (native["route"], ss["route"]) == ("native", "supersuit")
+    assert native["timesteps"] == ss["timesteps"] >= 40
+    assert row.ratio == pytest.approx(native["decisions_per_s"] / ss["decisions_per_s"], rel=1e-12)
+    assert native["decisions_per_s"] == pytest.approx(native["timesteps"] / native["wall_time_s"], rel=1e-9)
+    with pytest.raises(ValueError, match="timesteps"):
+        throughput.training_row(timesteps=throughput.MAX_TRAIN_TIMESTEPS + 1)
+
+
+def test_run_all_writes_json_and_markdown(tmp_path):
+    names = []
+    res = throughput.run_all(
+        **FAST,
+        n_envs=4,
+        progress=names.append,
+        compiled_sizes=((2, 3),),
+        scaling_agents=(10, 20),
+    )
+    assert names == ["1 parallel env", "2 vector env", "3 compiled loop", "4 scaling", "5 training"]
+    assert [r["key"] for r in res["rows"]] == [
+        "parallel_env",
+        "vector_env",
+        "compiled_loop",
+        "scaling",
+        "training",
+    ]
+    assert res["rows"][4]["value"] is None and "--train-row" in res["rows"][4]["note"]
+    m = res["machine"]
+    assert m["python"] and m["numpy"] == np.__version__ and m["cores"] >= 1 and m["cpu"]
+    paths = throughput.write_results(res, str(tmp_path / "out"), "bcast-bench --throughput")
+    data = json.loads((tmp_path / "out" / "throughput.json").read_text())
+    assert data["rows"] == json.loads(json.dumps(res["rows"])) and data["command"]
+    md = (tmp_path / "out" / "throughput.md").read_text()
+    assert "| 1 | ParallelEnv.step" in md and "Machine: " in md and "| >= 0.5 |" in md
+    assert sorted(p.split("/")[-1] for p in paths) == ["throughput.json", "throughput.md"]
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".tmp")]
+
+
+def test_cli_runs_and_writes(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(throughput, "COMPILED_SIZES", ((2, 3),))
+    monkeypatch.setattr(throughput, "SCALING_AGENTS", (10, 20))
+    out = tmp_path / "tp"
+    argv = ["--throughput", "--seconds", "0.01", "--repeats", "1", "--n-envs", "4", "--out", str(out)]
+    assert bench.main(argv) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("Machine: ") and "| 2 | vector env (make_vec), N = 4" in printed
+    data = json.loads((out / "throughput.json").read_text())
+    assert data["settings"]["n_envs"] == 4 and data["command"].startswith("bcast-bench --throughput")
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--seconds", "0"], "--seconds"),
+        (["--seconds", "nan"], "--seconds"),
+        (["--seconds", "1e9"], "--seconds"),
+        (["--repeats", "0"], "--repeats"),
+        (["--repeats", "1000"], "--repeats"),
+        (["--n-envs", "100000000"], "--n-envs"),
+        (["--train-timesteps", "10000000"], "--train-timesteps"),
+        (["--scenario", "paper_condition_1"], "--throughput runs on its own"),
+    ],
+)
+def test_cli_rejects_bad_sizes_before_running(flags, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["--throughput", "--out", str(tmp_path / "x"), *flags])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_asc_case_is_the_paper_controller():
+    p, pol = throughput._asc_case(2, 10, 0.4)
+    ref = ASC.paper(dt=p.dt)
+    np.testing.assert_array_equal(pol.k_lower, ref.k_lower)
+    assert p.n_steps == 4000 and p.n_agents == 10
