@@ -20,12 +20,13 @@ row   measured (unit)                       anchor                              
       SB3 VecEnv (opt-in)
 ====  ====================================  ==========================================  ========
 
-Every rate is the best of ``repeats`` timings of about ``seconds`` each after a warm-up, in
-one process and one thread, with constant actions except in row 3 (ASC) and row 5 (PPO).
-An env-step is one step of one copy of the paper's 10-agent env (``paper_condition_1``, dt =
-1e-4 s, 0.4 s episodes, reset when they end); an agent-step is one agent of one copy over one
-step. A ratio is ``value / anchor`` for rates, so a ratio of 1 means "as fast as the anchor"
-(row 4 compares costs: its ratio is the largest growth of the cost per agent-step).
+Every rate is the best of ``repeats`` timings of about ``seconds`` each after a warm-up, a
+row's cases timed in turn (:func:`measure_rates`), in one process and one thread, with
+constant actions except in row 3 (ASC) and row 5 (PPO). An env-step is one step of one
+copy of the paper's 10-agent env (``paper_condition_1``, dt = 1e-4 s, 0.4 s episodes, reset
+when they end); an agent-step is one agent of one copy over one step. A ratio is
+``value / anchor`` for rates, so a ratio of 1 means "as fast as the anchor" (row 4 compares
+costs: its ratio is the largest growth of the cost per agent-step).
 
 The functions return :class:`Row` records and never print; :func:`run_cli` prints.
 """
@@ -60,6 +61,7 @@ __all__ = [
     "DictOnlyParallelEnv",
     "machine_info",
     "measure_rate",
+    "measure_rates",
     "parallel_env_row",
     "vector_env_row",
     "compiled_loop_row",
@@ -178,22 +180,36 @@ def numba_version() -> str | None:
     return str(numba.__version__)
 
 
+def _time_once(step: Callable[[], int], seconds: float) -> float:
+    n, start = 0, time.perf_counter()
+    while True:
+        for _ in range(10):
+            n += step()
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return n / elapsed
+
+
 def measure_rate(step: Callable[[], int], seconds: float, repeats: int = 1, warmup: int = 20) -> float:
     """Units per second of ``step`` (which returns how many units it did), best of ``repeats``
     timings of at least ``seconds`` each (s) after ``warmup`` untimed calls."""
+    return measure_rates({"step": step}, seconds, repeats, warmup)["step"]
+
+
+def measure_rates(
+    steps: dict[str, Callable[[], int]], seconds: float, repeats: int = 1, warmup: int = 20
+) -> dict[str, float]:
+    """:func:`measure_rate` of several cases, their timings interleaved (case 1, case 2, ...,
+    then again): a ratio of two of them then compares timings made under the same load of
+    the machine, not one case early and the other late."""
     _check_timing(seconds, repeats)
-    for _ in range(warmup):
-        step()
-    best = 0.0
+    for step in steps.values():
+        for _ in range(warmup):
+            step()
+    best = dict.fromkeys(steps, 0.0)
     for _ in range(int(repeats)):
-        n, start = 0, time.perf_counter()
-        while True:
-            for _ in range(10):
-                n += step()
-            elapsed = time.perf_counter() - start
-            if elapsed >= seconds:
-                break
-        best = max(best, n / elapsed)
+        for name, step in steps.items():
+            best[name] = max(best[name], _time_once(step, seconds))
     return best
 
 
@@ -246,7 +262,6 @@ def parallel_env_row(seconds: float = 1.0, repeats: int = 3) -> Row:
     d = DictOnlyParallelEnv(cfg["n_agents"])
     d.reset()
     dacts = {a: np.ones(1, np.float32) for a in d.possible_agents}
-    anchor = measure_rate(lambda: (d.step(dacts), 1)[1], seconds, repeats)
     par = bcast_env.parallel_env(**cfg)
     par.reset(seed=0)
     acts = {a: np.ones(1, np.float32) for a in par.possible_agents}
@@ -257,7 +272,6 @@ def parallel_env_row(seconds: float = 1.0, repeats: int = 3) -> Row:
         par.step(acts)
         return 1
 
-    value = measure_rate(dict_step, seconds, repeats)
     u = np.ones(par.n_agents)
 
     def array_step() -> int:
@@ -266,7 +280,10 @@ def parallel_env_row(seconds: float = 1.0, repeats: int = 3) -> Row:
         par.step_array(u)
         return 1
 
-    array = measure_rate(array_step, seconds, repeats)
+    rates = measure_rates(
+        {"anchor": lambda: (d.step(dacts), 1)[1], "dict": dict_step, "array": array_step}, seconds, repeats
+    )
+    anchor, value, array = rates["anchor"], rates["dict"], rates["array"]
     ratio = value / anchor
     return Row(
         key="parallel_env",
@@ -301,14 +318,10 @@ def vector_env_row(seconds: float = 1.0, repeats: int = 3, n_envs: int = 4096) -
     cart = CartPoleVectorEnv(num_envs=n)
     cart.reset(seed=0)
     push = np.ones(n, dtype=np.int64)
-    anchor = measure_rate(lambda: (cart.step(push), n)[1], seconds, repeats)
-    cart.close()
     cfg = bcast_env.scenarios.paper_condition_1()
     v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=n, **cfg)
     v.reset(seed=0)
     a = np.ones((n, cfg["n_agents"]), np.float32)
-    value = measure_rate(lambda: (v.step(a), n)[1], seconds, repeats)
-    v.close()
     p = core.make_params(**cfg)
     box = [core.reset(p, n)]
     u = np.ones((n, p.n_agents))
@@ -319,7 +332,14 @@ def vector_env_row(seconds: float = 1.0, repeats: int = 3, n_envs: int = 4096) -
         box[0] = core.step(p, box[0], u).state
         return n
 
-    core_rate = measure_rate(core_step, seconds, repeats)
+    rates = measure_rates(
+        {"anchor": lambda: (cart.step(push), n)[1], "vector": lambda: (v.step(a), n)[1], "core": core_step},
+        seconds,
+        repeats,
+    )
+    cart.close()
+    v.close()
+    anchor, value, core_rate = rates["anchor"], rates["vector"], rates["core"]
     ratio = value / anchor
     return Row(
         key="vector_env",
@@ -503,7 +523,6 @@ def compiled_loop_row(
                 box[0] = core.step(p, s, u).state
             return chunk * N * m
 
-        numpy_rate = measure_rate(numpy_steps, seconds, repeats, warmup=2)
         args = _fused_args(p, pol)
         s0 = core.reset(p, N)
         st = {"x": s0.x.copy(), "phi": np.zeros((N, m)), "e": s0.e.copy(), "k": 0}
@@ -520,7 +539,8 @@ def compiled_loop_row(
             st["k"] = k + n
             return n * N * m
 
-        fused_rate = measure_rate(fused_steps, seconds, repeats, warmup=2)
+        rates = measure_rates({"numpy": numpy_steps, "fused": fused_steps}, seconds, repeats, warmup=2)
+        numpy_rate, fused_rate = rates["numpy"], rates["fused"]
         de = _fused_vs_numpy(loop, p, pol, args, min(N, CHECK_COPIES))
         details.append(
             {

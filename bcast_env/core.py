@@ -32,6 +32,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -60,6 +61,7 @@ __all__ = [
     "observe",
     "reward",
     "clip_actions",
+    "in_bounds",
     "ActionBoundsWarning",
     "FLOAT32_MAX",
 ]
@@ -75,12 +77,92 @@ class ActionBoundsWarning(UserWarning):
     """A finite action outside ``[u_min, u_max]`` was clipped to the bounds."""
 
 
+#: From this many copies on, :func:`_zoh` computes one output component at a time (1-D
+#: loops over the copies, fast for large N); below it, whole rows (fewer numpy calls). Both
+#: do the same operations in the same order, so the bits do not depend on N.
+_COLUMNS_FROM = 32
+#: From this many inputs (N m) on, the observations without noise are a broadcast view.
+_VIEW_FROM = 2048
+
+
 def _affine(x: np.ndarray, M: np.ndarray) -> np.ndarray:
     """``x @ M.T`` for ``x`` (..., n), elementwise so that every row gets the same bits."""
     out = x[..., 0, None] * M[:, 0]
     for j in range(1, M.shape[1]):
         out = out + x[..., j, None] * M[:, j]
     return out
+
+
+def _zoh(x: np.ndarray, Ad: np.ndarray, Bd: np.ndarray, u_in: np.ndarray) -> np.ndarray:
+    """The exact ZOH step ``x Ad^T + u Bd`` for ``x`` (N, 2, n) and inputs ``u_in`` (N, 2),
+    elementwise: ``((x_0 Ad[i, 0] + x_1 Ad[i, 1]) + ...) + u Bd[i]`` for every component ``i``."""
+    if x.shape[0] < _COLUMNS_FROM:
+        return _affine(x, Ad) + u_in[..., None] * Bd
+    n = Ad.shape[0]
+    out = np.empty_like(x)
+    tmp = np.empty(x.shape[:2])
+    for i in range(n):
+        o = out[..., i]
+        np.multiply(x[..., 0], Ad[i, 0], out=o)
+        for j in range(1, n):
+            np.multiply(x[..., j], Ad[i, j], out=tmp)
+            o += tmp
+        np.multiply(u_in, Bd[i], out=tmp)
+        o += tmp
+    return out
+
+
+def _pairwise_columns(u: np.ndarray) -> np.ndarray:
+    """Row sums of ``u`` (N, m), m <= 128, one column at a time in the order of numpy's
+    pairwise summation of a contiguous row (sequential below 8 terms; else 8 running partial
+    sums, combined as ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``, then the rest,
+    added to 0.0)."""
+    m = u.shape[1]
+    c = [u[:, j] for j in range(m)]
+    if m < 8:
+        res = c[0] + 0.0  # numpy starts from 0.0 (the same bits, -0.0 included)
+        for j in range(1, m):
+            res += c[j]
+        return res
+    lim = m - m % 8
+    r = [c[j].copy() for j in range(8)] if lim > 8 else c[:8]
+    for i in range(8, lim, 8):
+        for j in range(8):
+            r[j] += c[i + j]
+    res = r[0] + r[1]
+    res += r[2] + r[3]
+    rest = r[4] + r[5]
+    rest += r[6] + r[7]
+    res += rest
+    for j in range(lim, m):
+        res += c[j]
+    res += 0.0  # numpy adds the row's pairwise sum to 0.0: -0.0 becomes 0.0
+    return res
+
+
+_PAIRWISE_OK: dict[int, bool] = {}
+
+
+def _row_sums(u: np.ndarray) -> np.ndarray:
+    """``u.sum(axis=-1)`` for ``u`` (N, m), bit for bit. For many copies of few agents the
+    sum runs over columns (:func:`_pairwise_columns`, 1-D loops over the copies, several times
+    faster than numpy's reduction of many short rows), once checked to give the bits of
+    ``u.sum(axis=-1)`` on this numpy for this ``m`` (a sample of mixed signs and magnitudes);
+    otherwise, and for few copies, ``u.sum(axis=-1)`` itself."""
+    N, m = u.shape
+    if N < _COLUMNS_FROM or m > 128:
+        return u.sum(axis=-1)
+    ok = _PAIRWISE_OK.get(m)
+    if ok is None:
+        rng = np.random.default_rng(m)
+        sample = rng.standard_normal((64, m)) * 10.0 ** rng.uniform(-8, 8, (64, m))
+        sample[0] = 0.0
+        sample[1] = -0.0
+        ok = _PAIRWISE_OK[m] = bool(
+            np.array_equal(_pairwise_columns(sample), sample.sum(axis=-1))
+            and np.array_equal(np.signbit(_pairwise_columns(sample)), np.signbit(sample.sum(axis=-1)))
+        )
+    return _pairwise_columns(u) if ok else u.sum(axis=-1)
 
 
 def _dot(x: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -117,8 +199,14 @@ class Channel:
     def receive(
         self, buffer: np.ndarray, n_agents: int, rngs: Sequence[np.random.Generator] | None
     ) -> np.ndarray:
-        """What each agent receives now, (N, m): the delayed error plus noise."""
-        obs = np.empty((buffer.shape[0], n_agents))
+        """What each agent receives now, (N, m), read-only: the delayed error plus noise.
+        Without noise every agent of a copy receives the same value; from
+        :data:`_VIEW_FROM` inputs on that is a broadcast view of the buffer's oldest column
+        (no (N, m) copy per step), below it a filled array (cheaper to make)."""
+        shape = (buffer.shape[0], n_agents)
+        if self.noise_std <= 0 and shape[0] * shape[1] >= _VIEW_FROM:
+            return np.broadcast_to(buffer[:, :1], shape)
+        obs = np.empty(shape)
         obs[:] = buffer[:, :1]
         if self.noise_std > 0:
             if rngs is None or len(rngs) != obs.shape[0]:
@@ -126,6 +214,7 @@ class Channel:
             size = 1 if self.noise_shared else n_agents
             for i, rng in enumerate(rngs):
                 obs[i] = obs[i] + self.noise_std * rng.standard_normal(size)
+        obs.flags.writeable = False
         return obs
 
 
@@ -149,10 +238,18 @@ class EnvParams:
     x0: np.ndarray  # (n,) initial plant state
     check_assumptions: bool = True
 
-    @property
+    @cached_property
     def bound_tol(self) -> np.ndarray:
         """Actions within this distance of the bounds are not reported as out of bounds."""
         return 1e-6 * np.maximum(1.0, np.maximum(np.abs(self.u_min), np.abs(self.u_max)))
+
+    @cached_property
+    def uniform_bounds(self) -> tuple[float, float] | None:
+        """``(U_n, U_p)`` when every agent has the same bounds, else None."""
+        lo, hi = self.u_min, self.u_max
+        if np.all(lo == lo[0]) and np.all(hi == hi[0]):
+            return float(lo[0]), float(hi[0])
+        return None
 
 
 @dataclass(frozen=True)
@@ -166,7 +263,7 @@ class EnvState:
     y_ref: np.ndarray  # (N,) y_r
     u_r: np.ndarray  # (N,) reference input of the active level
     buffer: np.ndarray  # (N, delay + 1) channel buffer of true errors
-    obs: np.ndarray  # (N, m) what the agents receive, float64
+    obs: np.ndarray  # (N, m) what the agents receive, float64 (read-only view without noise)
 
     @property
     def n_envs(self) -> int:
@@ -258,10 +355,25 @@ def make_params(
     )
 
 
+def in_bounds(params: EnvParams, u: np.ndarray) -> bool:
+    """Whether every input of ``u`` (N, m) lies in ``[u_min, u_max]``, and so is finite (NaN
+    fails every comparison): such ``u`` needs no check and no clipping. Two reductions for
+    uniform bounds, two comparisons with the per-agent bounds otherwise."""
+    uniform = params.uniform_bounds
+    if uniform is not None:
+        return bool(np.minimum.reduce(u, axis=None) >= uniform[0]) and bool(
+            np.maximum.reduce(u, axis=None) <= uniform[1]
+        )
+    return bool((u >= params.u_min).all()) and bool((u <= params.u_max).all())
+
+
 def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False, stacklevel: int = 3) -> np.ndarray:
     """Finite commanded inputs ``u`` (N, m) clipped to ``[u_min, u_max]``; values beyond the
     bounds by more than ``params.bound_tol`` warn with :class:`ActionBoundsWarning` (naming
-    the first one, with its copy when ``per_copy``)."""
+    the first one, with its copy when ``per_copy``). Returns ``u`` itself when it is inside
+    the bounds (:func:`in_bounds`), else a clipped copy."""
+    if in_bounds(params, u):
+        return u
     tol = params.bound_tol
     lo, hi = params.u_min - tol, params.u_max + tol
     if not ((u >= lo).all() and (u <= hi).all()):
@@ -286,9 +398,8 @@ def reward(e: np.ndarray) -> np.ndarray:
 def _outputs(params: EnvParams, x: np.ndarray, u_p: np.ndarray, u_r: np.ndarray):
     """Plant and reference outputs ``y = c x + d u`` (eqs. 1 and 5) for ``x`` (N, 2, n)."""
     c, d = params.plant.c, params.plant.d
-    y = _dot(x[:, 0], c) + d * u_p
-    y_r = _dot(x[:, 1], c) + d * u_r
-    return y, y_r
+    cx = _dot(x, c)  # (N, 2): c x_p and c x_r at once, elementwise
+    return cx[:, 0] + d * u_p, cx[:, 1] + d * u_r
 
 
 def observe(
@@ -297,7 +408,9 @@ def observe(
     """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
     if one would not be a finite float32 (|e| beyond 3.4e38)."""
     obs = params.channel.receive(buffer, params.n_agents, rngs)
-    if not np.abs(obs).max() <= FLOAT32_MAX:
+    # without noise every agent receives the buffer's oldest value: check that column only
+    seen = buffer[:, :1] if params.channel.noise_std <= 0 else obs
+    if not np.abs(seen).max() <= FLOAT32_MAX:
         bad = obs[~(np.abs(obs) <= FLOAT32_MAX)][0]
         raise FloatingPointError(
             f"observation e = {bad:g} is not a finite float32 (|e| <= {FLOAT32_MAX:.3g}): the "
@@ -339,9 +452,9 @@ def step(
     u_applied = params.fault_schedule.apply(u, state.k)
     N = u_applied.shape[0]
     u_in = np.empty((N, 2))  # plant input (3), reference input
-    u_in[:, 0] = u_applied.sum(axis=-1)
+    u_in[:, 0] = _row_sums(u_applied)
     u_in[:, 1] = state.u_r
-    x = _affine(state.x, disc.Ad) + u_in[..., None] * disc.Bd  # exact ZOH step of (1), (5)
+    x = _zoh(state.x, disc.Ad, disc.Bd, u_in)  # exact ZOH step of (1), (5)
     k = state.k + 1
     piece = sch.switch(plant, k, state.piece, x[:, 1])  # the reference advances itself
     u_r = state.u_r if piece == state.piece else np.full(N, float(sch.u_r[piece]))

@@ -142,3 +142,101 @@ def test_gymnasium_vector_wrappers_run_on_it():
         _, r, _, trunc, info = v.step(np.ones((2, 10), np.float32))
     assert np.all(trunc) and "episode" in info
     np.testing.assert_array_equal(info["episode"]["l"], [5, 5])
+
+
+def test_core_step_column_paths_give_copy_0_the_bits_of_a_single_env():
+    """From core._COLUMNS_FROM copies on, the ZOH step and the sum of the inputs run over
+    columns (and the observations are a broadcast view): copy 0 keeps the bits of N = 1, with
+    per-agent bounds, a fault and both reference levels."""
+    for m in (3, 10, 20):
+        cfg = bcast_env.scenarios.paper_condition_1(
+            n_agents=m, t_final=0.21, dt=1e-3, reference=[(0.0, 2.8 * m), (0.2, 1.0 * m)]
+        )
+        cfg["faults"] = [bcast_env.Fault(1, 0.01, "stuck", 2.5)]
+        cfg["u_max"] = np.linspace(3.0, 4.0, m)
+        p = core.make_params(**cfg)
+        N = max(core._COLUMNS_FROM, core._VIEW_FROM // m + 1)
+        rng = np.random.default_rng(m)
+        s1, sN = core.reset(p, 1), core.reset(p, N)
+        for _ in range(p.n_steps):
+            u = rng.uniform(0.0, 3.0, (N, m))
+            u[:, 0] = -0.0  # signed zeros take part in the sum
+            r1, rN = core.step(p, s1, u[:1]), core.step(p, sN, u)
+            s1, sN = r1.state, rN.state
+            np.testing.assert_array_equal(s1.x[0], sN.x[0])
+            assert s1.e[0] == sN.e[0] and s1.y[0] == sN.y[0]
+        assert sN.piece == 1 and not sN.obs.flags.writeable and not s1.obs.flags.writeable
+        np.testing.assert_array_equal(sN.obs, np.repeat(sN.e[:, None], m, axis=1))
+
+
+def test_row_sums_are_numpys_sum_bit_for_bit():
+    """The column-wise sum equals u.sum(axis=-1) exactly (signed zeros too) for m = 1..128."""
+    rng = np.random.default_rng(7)
+    for m in range(1, 129):
+        u = rng.standard_normal((core._COLUMNS_FROM + 3, m)) * 10.0 ** rng.uniform(-6, 6, (1, m))
+        u[0] = -0.0
+        u[1, ::2] = -0.0
+        got, want = core._row_sums(u), u.sum(axis=-1)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+        assert core._PAIRWISE_OK[m], m  # the column path was used, not the fallback
+
+
+def _vec(mode, n, **cfg):
+    kwargs = {"vector_kwargs": {"context": "spawn"}} if mode == "async" else {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        return gymnasium.make_vec(bcast_env.ENV_ID, num_envs=n, vectorization_mode=mode, **kwargs, **cfg)
+
+
+def test_make_vec_sync_and_async_give_the_native_observations_bit_for_bit():
+    """The same seeds and actions through Gymnasium's SyncVectorEnv and AsyncVectorEnv (of
+    single envs) and through the native vector env: the same observations, rewards and
+    truncations, bit for bit, across the next-step autoreset (all three use it). Noise, delay
+    and faults on; the async workers are spawned (no fork of a process that may hold threads)."""
+    N, steps = 3, 51  # 50 steps of the episode, then the autoreset step
+    cfg = dict(CFG, t_final=0.005)
+    envs = {mode: _vec(mode, N, **cfg) for mode in ("vector_entry_point", "sync", "async")}
+    try:
+        assert isinstance(envs["vector_entry_point"].unwrapped, bcast_env.BroadcastTrackingVectorEnv)
+        assert isinstance(envs["sync"].unwrapped, gymnasium.vector.SyncVectorEnv)
+        assert isinstance(envs["async"].unwrapped, gymnasium.vector.AsyncVectorEnv)
+        out = {}
+        for mode, v in envs.items():
+            assert v.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+            rng = np.random.default_rng(3)
+            obs, _ = v.reset(seed=21)
+            rows = [(obs, None, None, None)]
+            for _ in range(steps):
+                a = rng.uniform(0.0, 3.0, (N, 10)).astype(np.float32)
+                obs, r, term, trunc, _ = v.step(a)
+                rows.append((obs, r, term, trunc))
+            out[mode] = rows
+        native = out["vector_entry_point"]
+        for mode in ("sync", "async"):
+            for k, (got, want) in enumerate(zip(out[mode], native, strict=True)):
+                assert got[0].dtype == want[0].dtype == np.float32 and got[0].shape == (N, 1)
+                np.testing.assert_array_equal(got[0], want[0], err_msg=f"{mode}, step {k}")
+                for g, w in zip(got[1:], want[1:], strict=True):
+                    if w is not None:
+                        np.testing.assert_array_equal(g, w, err_msg=f"{mode}, step {k}")
+        assert np.all(native[50][3]) and not np.any(native[51][3])  # truncation, then the reset
+    finally:
+        for v in envs.values():
+            v.close()
+
+
+def test_gymnasium_check_env_passes_on_the_single_view():
+    """Gymnasium's env checker on the central view, its warnings turned into errors. Render
+    check skipped: rendering needs matplotlib, which a core install does not have."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(bcast_env.ENV_ID, t_final=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # advice on the spaces, not defects: the paper's bounds [0, 3] are not the recommended
+        # [-1, 1], and the observed error e is unbounded by definition
+        warnings.filterwarnings("ignore", message=".*symmetric and normalized space")
+        warnings.filterwarnings("ignore", message=".*observation space (minimum|maximum) value is -?infinity")
+        check_env(env.unwrapped, skip_render_check=True)
+    env.close()

@@ -273,14 +273,16 @@ class BroadcastTrackingEnv(ParallelEnv):
         When the episode ends ``agents`` is emptied, as by :meth:`step`."""
         self._check_running()
         try:
-            arr = np.asarray(u, dtype=np.float64)
+            arr = np.array(u, dtype=np.float64)  # a copy: what is returned never aliases ``u``
         except (TypeError, ValueError) as exc:
             raise ValueError(f"u must be numeric, got {u!r}") from exc
         if arr.shape != (self.n_agents,):
             raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"u must be finite, got {arr.tolist()[:10]}")
-        u_applied, reward, done = self._advance(self._clip(arr))
+        if not core.in_bounds(self.params, arr[None]):  # else finite and nothing to clip
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"u must be finite, got {arr.tolist()[:10]}")
+            arr = self._clip(arr)
+        u_applied, reward, done = self._advance(arr)
         if done:
             self.agents = []
         return u_applied, reward, done
@@ -302,21 +304,28 @@ class BroadcastTrackingEnv(ParallelEnv):
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        m = self.n_agents
+        if len(actions) == m:  # fast path: every agent acts with a (1,) or () inside the bounds
+            try:  # m reads of m keys: the keys are exactly the agents' (a KeyError otherwise)
+                u = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+            except (TypeError, ValueError, KeyError):
+                u = None
+            if u is not None and u.shape in ((m,), (m, 1)):
+                u = u.reshape(m)
+                if core.in_bounds(self.params, u[None]):  # hence finite: nothing to clip
+                    return u
+                if np.isfinite(u).all():
+                    return self._clip(u)
+        return self._validate_slow(actions)
+
+    def _validate_slow(self, actions: dict[str, Any]) -> np.ndarray:
+        """Every check, with the message naming the agent (keys, shapes, finiteness)."""
         if len(actions) != len(self.agents) or not all(a in actions for a in self.agents):
             unknown = [a for a in actions if a not in self._index]
             if unknown:
                 raise KeyError(f"unknown agent(s) in actions: {unknown}; agents are {self.agents[:3]}...")
             missing = [a for a in self.agents if a not in actions]
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
-        if len(actions) == self.n_agents:  # fast path: every agent acts with a (1,) or ()
-            try:
-                u = np.asarray([actions[a] for a in self.possible_agents], dtype=np.float64)
-            except (TypeError, ValueError, KeyError):
-                u = None
-            if u is not None and u.shape in ((self.n_agents,), (self.n_agents, 1)):
-                u = u.reshape(self.n_agents)
-                if np.isfinite(u).all():
-                    return self._clip(u)
         u = np.empty(self.n_agents)
         for a, act in actions.items():
             try:
@@ -362,6 +371,8 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         obs32 = self._state.obs[0].astype(np.float32)
+        if len(self.agents) == self.n_agents:  # every agent live: its row of obs32, a (1,) view
+            return dict(zip(self.agents, obs32.reshape(self.n_agents, 1), strict=True))
         return {a: obs32[self._index[a] : self._index[a] + 1] for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -370,9 +381,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         u_applied, reward, done = self._advance(u)
         observations = self._obs_dict()
         infos = self._infos(u, u_applied, done)
-        rewards = {a: reward for a in self.agents}
-        terminations = {a: False for a in self.agents}
-        truncations = {a: done for a in self.agents}
+        rewards = dict.fromkeys(self.agents, reward)
+        terminations = dict.fromkeys(self.agents, False)
+        truncations = dict.fromkeys(self.agents, done)
         if done:
             self.agents = []
         return observations, rewards, terminations, truncations, infos

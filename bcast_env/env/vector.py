@@ -104,7 +104,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             "u_r": s.u_r.copy(),
             "u_commanded": u_cmd,
             "u_applied": u_applied,
-            "faulted": u_applied != u_cmd,
+            "faulted": np.zeros(u_cmd.shape, dtype=bool) if u_applied is u_cmd else u_applied != u_cmd,
         }
         for key in list(info):
             info["_" + key] = np.ones(N, dtype=bool)
@@ -128,13 +128,15 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def _check_actions(self, actions: Any) -> np.ndarray:
         p = self.params
         try:
-            u = np.asarray(actions, dtype=np.float64)
+            u = np.array(actions, dtype=np.float64)  # a copy: the infos never alias the caller's array
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric, got {actions!r}") from exc
         if u.shape != (self.num_envs, p.n_agents):
             raise ValueError(
                 f"actions must have shape ({self.num_envs}, {p.n_agents}) (copies x agents), got {u.shape}"
             )
+        if core.in_bounds(p, u):  # hence finite: nothing to check or clip
+            return u
         if not np.all(np.isfinite(u)):
             raise ValueError(
                 "actions must be finite; got NaN/inf in copies "
