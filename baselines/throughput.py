@@ -94,7 +94,7 @@ SCALING_AGENTS: tuple[int, ...] = (10, 1_000, 10_000, 100_000)
 SCALING_RANGE = (1_000, 100_000)
 #: Copies over which row 3 compares the two loops' errors after one episode.
 CHECK_COPIES = 16
-DEFAULT_TRAIN_TIMESTEPS = 6_000  # three PPO rollouts of the default config (2,000 decisions each)
+DEFAULT_TRAIN_TIMESTEPS = 20_000  # ten PPO rollouts of the default config (2,000 decisions each)
 
 
 @dataclass

@@ -151,7 +151,7 @@ def _row_sums(u: np.ndarray) -> np.ndarray:
     otherwise, and for few copies, ``u.sum(axis=-1)`` itself."""
     N, m = u.shape
     if N < _COLUMNS_FROM or m > 128:
-        return u.sum(axis=-1)
+        return np.add.reduce(u, axis=-1)  # u.sum(axis=-1) without the method's wrapper
     ok = _PAIRWISE_OK.get(m)
     if ok is None:
         rng = np.random.default_rng(m)
@@ -402,20 +402,31 @@ def _outputs(params: EnvParams, x: np.ndarray, u_p: np.ndarray, u_r: np.ndarray)
     return cx[:, 0] + d * u_p, cx[:, 1] + d * u_r
 
 
+def _float32_error(bad: float) -> FloatingPointError:
+    return FloatingPointError(
+        f"observation e = {bad:g} is not a finite float32 (|e| <= {FLOAT32_MAX:.3g}): the "
+        "plant output has diverged or the configuration scales it beyond float32"
+    )
+
+
 def observe(
-    params: EnvParams, buffer: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
+    params: EnvParams,
+    buffer: np.ndarray,
+    rngs: Sequence[np.random.Generator] | None = None,
+    buffer_checked: bool = False,
 ) -> np.ndarray:
     """The agents' observations (N, m) from the channel buffer; raises ``FloatingPointError``
-    if one would not be a finite float32 (|e| beyond 3.4e38)."""
+    if one would not be a finite float32 (|e| beyond 3.4e38). ``buffer_checked``: every value
+    in the buffer is known to be a finite float32 (:func:`step` checks each ``e`` it pushes),
+    so without noise, where the agents receive buffer values, nothing is left to check."""
     obs = params.channel.receive(buffer, params.n_agents, rngs)
+    noisy = params.channel.noise_std > 0
+    if buffer_checked and not noisy:
+        return obs
     # without noise every agent receives the buffer's oldest value: check that column only
-    seen = buffer[:, :1] if params.channel.noise_std <= 0 else obs
+    seen = obs if noisy else buffer[:, :1]
     if not np.abs(seen).max() <= FLOAT32_MAX:
-        bad = obs[~(np.abs(obs) <= FLOAT32_MAX)][0]
-        raise FloatingPointError(
-            f"observation e = {bad:g} is not a finite float32 (|e| <= {FLOAT32_MAX:.3g}): the "
-            "plant output has diverged or the configuration scales it beyond float32"
-        )
+        raise _float32_error(obs[~(np.abs(obs) <= FLOAT32_MAX)][0])
     return obs
 
 
@@ -461,10 +472,13 @@ def step(
     y, y_r = _outputs(params, x, u_in[:, 0], u_r)
     y_r = sch.output(plant, k, params.dt, x[:, 1], y_r)
     e = y_r - y
-    if not np.isfinite(e).all():  # inputs and reference are checked; this is the last guard
-        raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at t = {k * params.dt} s")
+    # one check of e (NaN fails it): finite, and a finite float32 as the agents receive it;
+    # inputs and reference are checked, so this is the last guard
+    if not np.abs(e).max() <= FLOAT32_MAX:
+        if not np.isfinite(e).all():
+            raise FloatingPointError(f"non-finite error e = {e[~np.isfinite(e)][0]} at t = {k * params.dt} s")
+        raise _float32_error(e[~(np.abs(e) <= FLOAT32_MAX)][0])
     buffer = params.channel.push(state.buffer, e)
-    new = EnvState(
-        k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer, obs=observe(params, buffer, rngs)
-    )
+    obs = observe(params, buffer, rngs, buffer_checked=True)
+    new = EnvState(k=k, piece=piece, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer, obs=obs)
     return StepResult(state=new, u_applied=u_applied, e=e, reward=reward(e), done=k >= params.n_steps)

@@ -240,3 +240,23 @@ def test_gymnasium_check_env_passes_on_the_single_view():
         warnings.filterwarnings("ignore", message=".*observation space (minimum|maximum) value is -?infinity")
         check_env(env.unwrapped, skip_render_check=True)
     env.close()
+
+
+def test_an_error_beyond_float32_raises_at_the_step_that_makes_it():
+    """core.step checks every e it pushes (finite float32); reset checks e(0)."""
+    plant = bcast_env.Plant([[100.0]], [1.0], [1.0], 0.0)  # unstable: x grows e-fold per 10 ms
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        p = core.make_params(
+            plant, n_agents=2, dt=1e-2, t_final=1.0, reference=1.0, x0=[3e38], check_assumptions=False
+        )
+        with pytest.raises(FloatingPointError, match="not a finite float32"):
+            core.reset(
+                core.make_params(
+                    plant, n_agents=2, dt=1e-2, reference=1.0, x0=[1e39], check_assumptions=False
+                )
+            )
+    s = core.reset(p, 40)  # a finite float32 at t = 0: e(0) = -3e38
+    assert np.all(np.abs(s.obs) <= core.FLOAT32_MAX)
+    with pytest.raises(FloatingPointError, match="not a finite float32"):
+        core.step(p, s, np.zeros((40, 2)))
