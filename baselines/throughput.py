@@ -168,6 +168,7 @@ def machine_info() -> dict[str, Any]:
         "pettingzoo": pettingzoo.__version__,
         "numba": numba_version(),
         "bcast_env": bcast_env.__version__,
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
 
 
@@ -765,13 +766,15 @@ def run_all(
         ),
     ]
     start = time.perf_counter()
+    machine = machine_info()  # the load average before the run; "load_average_1min_end" after
     rows = []
     for name, job in jobs:
         if progress is not None:
             progress(name)
         rows.append(job().to_json())
+    machine["load_average_1min_end"] = machine_info()["load_average_1min"]
     return {
-        "machine": machine_info(),
+        "machine": machine,
         "settings": {
             "seconds": seconds,
             "repeats": repeats,
@@ -795,11 +798,16 @@ def _num(x: float | None, unit: str = "") -> str:
 
 
 def machine_line(machine: dict[str, Any]) -> str:
-    """One line naming the machine and the versions."""
+    """One line naming the machine, the versions and the load (other processes' demand)."""
+    load = ""
+    if machine.get("load_average_1min") is not None:
+        load = f", 1-min load average {machine['load_average_1min']:.1f}"
+        if machine.get("load_average_1min_end") is not None:
+            load += f" at the start, {machine['load_average_1min_end']:.1f} at the end"
     return (
         f"{machine['cpu']}, {machine['cores']} cores ({machine['cores_usable']} usable), "
         f"Python {machine['python']}, numpy {machine['numpy']}, gymnasium {machine['gymnasium']}, "
-        f"pettingzoo {machine['pettingzoo']}, numba {machine['numba'] or 'not installed'}"
+        f"pettingzoo {machine['pettingzoo']}, numba {machine['numba'] or 'not installed'}{load}"
     )
 
 
