@@ -148,9 +148,9 @@ def _row_sums(u: np.ndarray) -> np.ndarray:
     sum runs over columns (:func:`_pairwise_columns`, 1-D loops over the copies, several times
     faster than numpy's reduction of many short rows), once checked to give the bits of
     ``u.sum(axis=-1)`` on this numpy for this ``m`` (a sample of mixed signs and magnitudes);
-    otherwise, and for few copies, ``u.sum(axis=-1)`` itself."""
+    otherwise, for few copies and for other dtypes than float64, ``u.sum(axis=-1)`` itself."""
     N, m = u.shape
-    if N < _COLUMNS_FROM or m > 128:
+    if N < _COLUMNS_FROM or m > 128 or u.dtype != np.float64:
         return np.add.reduce(u, axis=-1)  # u.sum(axis=-1) without the method's wrapper
     ok = _PAIRWISE_OK.get(m)
     if ok is None:
