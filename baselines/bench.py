@@ -164,13 +164,16 @@ def suite_tasks(scenarios: Sequence[str], policies: Sequence[str], seed: int = 0
     tasks: list[tuple[Any, tuple]] = []
     if suite.STEP_SIZE_STUDY in scenarios:
         for p in policies:
-            if p in suite.STUDY_POLICIES:
+            if suite.runs_on(suite.STEP_SIZE_STUDY, p):
                 tasks.append((_task_study, (p, seed)))
     for s in scenarios:
         if s == suite.STEP_SIZE_STUDY:
             continue
         for p in policies:
-            tasks.append((_task_run, (s, p, seed, (s, p) in suite.PAPER_FIGURES)))
+            if suite.runs_on(s, p):
+                tasks.append((_task_run, (s, p, seed, (s, p) in suite.PAPER_FIGURES)))
+    # the runs with a warm-up (the long hold) are the longest: start them first
+    tasks.sort(key=lambda t: t[0] is _task_run and suite.SCENARIOS[t[1][0]].warmup is None)
     return tasks
 
 
@@ -524,7 +527,11 @@ def _main(argv: Sequence[str] | None) -> int:
         )
         print("policies:")
         for name, fn in suite.POLICIES.items():
-            print(f"  {name:24s} {fn.__qualname__}()")
+            only = suite.POLICY_SCENARIOS.get(name)
+            where = "" if only is None else f"  (only on {', '.join(only)})"
+            owner = getattr(fn, "__self__", None)
+            label = f"{owner.__name__}.{fn.__name__}" if isinstance(owner, type) else fn.__qualname__
+            print(f"  {name:24s} {label}(){where}")
         return 0
     scenarios = list(dict.fromkeys(args.scenario or all_scen))
     policies = list(dict.fromkeys(args.policy or suite.POLICIES))
@@ -534,9 +541,16 @@ def _main(argv: Sequence[str] | None) -> int:
     policies += [suite.MODEL_PREFIX + run for run in runs]
     tasks = suite_tasks(scenarios, policies, args.seed)
     if not tasks:
+        limits = [f"{suite.STEP_SIZE_STUDY} only runs the policies {', '.join(suite.STUDY_POLICIES)}"]
+        limits += [
+            f"{name} only runs {', '.join(sc.policies)}"
+            for name, sc in suite.SCENARIOS.items()
+            if sc.policies is not None
+        ]
+        limits += [f"{p} only runs on {', '.join(sc)}" for p, sc in suite.POLICY_SCENARIOS.items()]
         parser.error(
-            f"nothing to run: {suite.STEP_SIZE_STUDY} only runs the policies "
-            f"{', '.join(suite.STUDY_POLICIES)}, got --policy {', '.join(policies)}"
+            f"nothing to run: {'; '.join(limits)}; got --scenario {', '.join(scenarios)} "
+            f"--policy {', '.join(policies)}"
         )
     workers = worker_count(args.jobs, len(tasks))
     capped = (

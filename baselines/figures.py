@@ -16,7 +16,15 @@ __all__ = [
     "plot_step_size_study",
 ]
 
-POLICY_COLORS = {"integral": "C2", "integral_free": "C4", "asc": "C0", "assc": "C1", "stochastic": "C3"}
+POLICY_COLORS = {
+    "integral": "C2",
+    "integral_free": "C4",
+    "asc": "C0",
+    "assc": "C1",
+    "stochastic": "C3",
+    "asc_limited": "C9",
+    "assc_limited": "C5",
+}
 
 
 def new_figure(width: float, height: float):

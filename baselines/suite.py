@@ -21,42 +21,94 @@ from bcast_env.policies import ASC, ASSC, BroadcastPolicy, Integral, StochasticO
 from bcast_env.rollout import Trajectory
 
 __all__ = [
+    "BenchScenario",
+    "LIMITED_SCENARIOS",
+    "LONG_HOLD_DT",
+    "LONG_HOLD_S",
     "PAPER_FIGURES",
+    "PHASE_POLICIES",
     "POLICIES",
+    "POLICY_SCENARIOS",
     "SCENARIOS",
     "SMOOTH_STEP_SIZES",
     "STEP_SIZES",
     "STEP_SIZE_STUDY",
     "STUDY_POLICIES",
     "evaluate",
+    "long_hold_step",
+    "long_hold_warmup",
     "make_policy",
     "run_scenario",
+    "runs_on",
     "step_size_study",
 ]
 
 #: Policy name -> preset factory ``f(n_agents, u_min, u_max) -> BroadcastPolicy``.
 #: ``integral`` clamps the integrator to the input limits (anti-windup); ``integral_free`` is the
 #: literal (11) with only the output clipped, the variant that matches Fig. 6 (see ``Integral``).
+#: ``asc_limited`` / ``assc_limited`` are the presets with the phase limit
+#: ``phi_limit = 0.2 k_lower`` (``paper_limited``); they run only on :data:`LIMITED_SCENARIOS`.
 POLICIES: dict[str, Callable[..., BroadcastPolicy]] = {
     "integral": Integral.paper,
     "integral_free": Integral.paper_free,
     "asc": ASC.paper,
     "assc": ASSC.paper,
     "stochastic": StochasticOnOff.paper,
+    "asc_limited": ASC.paper_limited,
+    "assc_limited": ASSC.paper_limited,
+}
+
+#: The scenarios the phase-limited variants run on: the paper's two conditions (the limit must
+#: not change them) and the long hold (where it matters).
+LIMITED_SCENARIOS = ("paper_condition_1", "paper_condition_2", "long_hold")
+#: Policy -> the only scenarios it runs on (policies not listed run on every scenario that
+#: admits them, see :attr:`BenchScenario.policies`).
+POLICY_SCENARIOS: dict[str, tuple[str, ...]] = {
+    "asc_limited": LIMITED_SCENARIOS,
+    "assc_limited": LIMITED_SCENARIOS,
 }
 
 
 @dataclass(frozen=True)
 class BenchScenario:
-    """A named env configuration and a one-line description for the tables."""
+    """A named env configuration and a one-line description for the tables.
+
+    ``warmup``: an env configuration run first with the same policy; the scenario then starts
+    from its final plant state (``x0``) and the policy's final phases (``phi0``), so a long
+    history can be run at a coarser ``dt`` than the part that is measured. ``policies``: the
+    only policies the scenario runs (None: all).
+    """
 
     name: str
     config: Callable[[], dict[str, Any]]
     description: str
+    warmup: Callable[[], dict[str, Any]] | None = None
+    policies: tuple[str, ...] | None = None
 
 
 def _scenario(name: str, description: str) -> BenchScenario:
     return BenchScenario(name, bcast_env.scenarios.SCENARIOS[name], description)
+
+
+#: The long hold: y_r = 28 held for LONG_HOLD_S s at LONG_HOLD_DT s (the warm-up), then the step
+#: down to 10, measured for 1 s at the paper's dt = 1e-4 s. ASC's phase drift while it holds
+#: is proportional to dt (0.09 /s for agent 1 at 1e-4 s, 0.87 /s at 1e-3 s), so 50 s at 1e-3 s
+#: winds the phases up as far as about 500 s at the paper's step (tests/test_phase_limit.py
+#: holds 100 s; 50 s keeps the suite's time in bounds).
+LONG_HOLD_S = 50.0
+LONG_HOLD_DT = 1e-3
+PHASE_POLICIES = ("asc", "assc", "asc_limited", "assc_limited")
+
+
+def long_hold_warmup(t_hold: float = LONG_HOLD_S, dt: float = LONG_HOLD_DT) -> dict[str, Any]:
+    """Env keywords of the hold: Condition 1's setting with ``y_r = 28`` for ``t_hold`` s."""
+    return bcast_env.scenarios.paper_condition_1(reference=28.0, dt=dt, t_final=t_hold)
+
+
+def long_hold_step(t_final: float = 1.0) -> dict[str, Any]:
+    """Env keywords of the step down after the hold: ``y_r = 10`` from ``t = 0`` (the step),
+    ``dt = 1e-4`` s, ``t_final`` s; the runner adds the held plant state ``x0``."""
+    return bcast_env.scenarios.paper_condition_1(reference=10.0, t_final=t_final)
 
 
 #: The default suite, in table order.
@@ -77,8 +129,27 @@ SCENARIOS: dict[str, BenchScenario] = {
         _scenario("many_agents_1000", "Condition 1 (1 s), 1000 agents of U_p = 0.03"),
         _scenario("multiple_faults", "zero at 0.4 s, stuck at U_p at 0.7 s, x0.5 at 1.0 s"),
         _scenario("assumption_3_violated", "y_r = 35 > m U_p = 30: must warn and saturate"),
+        BenchScenario(
+            "long_hold",
+            long_hold_step,
+            f"y_r = 28 held {LONG_HOLD_S:g} s (dt {LONG_HOLD_DT:g} s), then 10 for 1 s (dt 1e-4 s)",
+            warmup=long_hold_warmup,
+            policies=PHASE_POLICIES,
+        ),
     ]
 }
+
+
+def runs_on(scenario: str, policy: str) -> bool:
+    """Whether the suite runs ``policy`` on ``scenario`` (:attr:`BenchScenario.policies`,
+    :data:`POLICY_SCENARIOS`); the step-size study is decided by :data:`STUDY_POLICIES`."""
+    if scenario == STEP_SIZE_STUDY:
+        return policy in STUDY_POLICIES
+    only = SCENARIOS[scenario].policies
+    if only is not None and policy not in only:
+        return False
+    return scenario in POLICY_SCENARIOS.get(policy, (scenario,))
+
 
 #: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title).
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
@@ -206,20 +277,46 @@ def evaluate(traj: Trajectory, cost_model: CostModel) -> dict[str, Any]:
     }
 
 
-def run_scenario(scenario: str, policy: str, seed: int = 0, keep_trajectory: bool = False) -> dict[str, Any]:
+def run_scenario(
+    scenario: str | BenchScenario, policy: str, seed: int = 0, keep_trajectory: bool = False
+) -> dict[str, Any]:
     """Run one (scenario, policy) pair; return its JSON record (and ``"trajectory"`` if asked).
 
-    Warnings raised while building the env (e.g. the Assumption-3 scenario's) are recorded in
-    the record's ``"warnings"`` list.
+    ``scenario`` is a name of :data:`SCENARIOS` or a :class:`BenchScenario`. Warnings raised
+    while building the env (e.g. the Assumption-3 scenario's) are recorded in the record's
+    ``"warnings"`` list. A scenario with a warm-up adds ``"warmup"``: its ``dt``, ``t_final``,
+    final ``y``, final phases ``phi_end`` and the largest ``|phi|`` of each agent over it
+    (``max_abs_phi``, None for a policy without phases).
     """
     start = time.perf_counter()
+    sc = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
+    warm: dict[str, Any] | None = None
+    overrides: dict[str, Any] = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        env = bcast_env.parallel_env(**SCENARIOS[scenario].config())
-    pol = make_policy(policy, env)
+        cfg = sc.config()
+        if sc.warmup is not None:
+            warm_env = bcast_env.parallel_env(**sc.warmup())
+            warm_pol = make_policy(policy, warm_env)
+            warm_traj = bcast_env.rollout(warm_env, warm_pol, seed=seed)
+            cfg["x0"] = warm_env.state()[: warm_env.plant.n_states]
+            phi_end = warm_pol.phi
+            if phi_end is not None:
+                overrides["phi0"] = phi_end[0]
+            warm = {
+                "dt": warm_env.dt,
+                "t_final": warm_env.t_final,
+                "y_end": float(warm_env.y),
+                "phi_end": None if phi_end is None else phi_end[0].tolist(),
+                "max_abs_phi": None
+                if warm_traj.phi is None or phi_end is None
+                else np.abs(np.vstack([warm_traj.phi, phi_end])).max(axis=0).tolist(),
+            }
+        env = bcast_env.parallel_env(**cfg)
+    pol = make_policy(policy, env, **overrides)
     traj = bcast_env.rollout(env, pol, seed=seed)
     record: dict[str, Any] = {
-        "scenario": scenario,
+        "scenario": sc.name,
         "policy": policy,
         "n_agents": env.n_agents,
         "dt": env.dt,
@@ -228,6 +325,8 @@ def run_scenario(scenario: str, policy: str, seed: int = 0, keep_trajectory: boo
         "warnings": sorted({str(w.message) for w in caught}),
         "metrics": evaluate(traj, CostModel.paper_tendencies(env.n_agents)),
     }
+    if warm is not None:
+        record["warmup"] = warm
     record["wall_time_s"] = time.perf_counter() - start
     if keep_trajectory:
         record["trajectory"] = traj

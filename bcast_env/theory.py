@@ -45,6 +45,14 @@ function                    formula                                             
 makes ``V_ui`` negative for phases on the far side of 0; the corrected ``u~_ri`` equals ``sigma``
 only between 0 and ``sigma^-1(u_ri)`` (see docs/theorems.md).
 
+**Phase limit** (``ASC``/``ASSC`` with ``phi_limit``, not in the paper). The storages are
+functions of the recorded phases and the defects and allowances are computed from them, so
+they apply unchanged to a clamped phase: a step that ends on the limit moves ``V_c`` by less
+than the unclamped step would, and (A.3) is non-decreasing in ``|phi|`` beyond the limit
+(``sigma - u_ri`` has the sign of ``phi`` there), so the clamp can only lower ``q_k``
+(docs/phase_limit.md). :func:`cycle_gain` assumes the phase travels the whole cycle and
+rejects a cycle that reaches past the limit.
+
 Nothing here prints; all functions are numpy only. Faults, broadcast delay and noise are outside
 the theorems' setting: :func:`error_states` rejects trajectories with faults, and a delayed or
 noisy broadcast shows up as a defect that does not shrink with ``dt``.
@@ -777,6 +785,13 @@ def cycle_gain(
     kl = float(policy.k_lower[agent])
     ku = float(policy.k_upper_on[agent]) if k_upper is None else float(k_upper)
     m = policy.n_agents
+    lim = policy.phi_limit
+    if lim is not None and (phi_low < -lim[agent] or phi_high > lim[agent]):
+        raise ValueError(
+            f"cycle_gain: the cycle [phi_low, phi_high] = [{phi_low:g}, {phi_high:g}] of agent {agent} "
+            f"reaches past its phase limit +-{lim[agent]:g} (phi_limit), where the clamp stops the "
+            "phase; a cycle must lie within [-phi_limit, phi_limit]"
+        )
     lo = np.full(m, phi_low)
     hi = np.full(m, phi_high)
     s = (sigma_integral(policy, hi) - sigma_integral(policy, lo))[agent]

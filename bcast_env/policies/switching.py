@@ -9,12 +9,21 @@ with ``0 < k_lower_i <= k_upper_i``. The paper's gains (16) make ``k_upper`` dep
 side of 0 the phase is: ``k_upper_on`` when ``phi_i > 0, e < 0`` (an active agent being pushed
 off) and ``k_upper_off`` when ``phi_i <= 0, e >= 0`` (an inactive agent being pushed on). They
 differ only in the switching function ``sigma_i``.
+
+**Phase limit (optional, not in the paper).** In (8)/(10) the phase is a free integrator: an
+agent that stays on while ``e`` does not average to 0 (ASC's chatter at a finite ``dt``, an
+unreachable reference, a fault) winds its phase up without bound, and must unwind all of it
+before it can switch off when ``e`` changes sign. ``phi_limit = L_i`` (> 0) clamps the phase
+after every update to ``[-L_i, L_i]``, a projection of the integrator onto a convex set, so an
+agent switches off at most ``L_i / (k_upper_i |e|)`` s after ``e`` turns negative. ``sigma`` is
+constant beyond ``[-L_i, L_i]`` only if the limit lies outside ASSC's ramp, which is checked.
+``None`` (default) is the paper's unbounded phase. See docs/phase_limit.md.
 """
 
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -24,10 +33,40 @@ from bcast_env.validation import check_count, per_agent, per_agent_bounds
 
 __all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
 
+_P = TypeVar("_P", bound="_PhaseSwitching")
+
 
 class SigmaOriginWarning(UserWarning):
     """An :class:`ASSC` whose switching function does not pass through the origin,
     ``sigma(0) != 0``, which eq. (10) asks for (``sigma_c(0) = 0``, ``U_n <= 0 < U_p``)."""
+
+
+def _phase_limit(value: Any, n_agents: int) -> np.ndarray | None:
+    """``phi_limit`` checked: None, or a positive finite real, scalar or one per agent ``(m,)``;
+    bools, strings and complex numbers are rejected. Returns None or a read-only ``(m,)``."""
+    if value is None:
+        return None
+    allowed = "None or a finite real > 0, scalar or one per agent"
+    try:
+        arr = np.asarray(value)
+        has_bool = any(isinstance(v, (bool, np.bool_)) for v in np.asarray(value, dtype=object).ravel())
+    except (TypeError, ValueError) as exc:  # ragged sequences
+        raise ValueError(f"phi_limit must be {allowed}, got {value!r}") from exc
+    if has_bool or arr.dtype.kind not in "iuf":  # b (bool), U/S (str), O (object), c (complex)
+        raise ValueError(f"phi_limit must be {allowed}, got {value!r}")
+    arr = arr.astype(np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n_agents, float(arr))
+    if arr.shape != (n_agents,):
+        raise ValueError(
+            f"phi_limit must be a scalar or have shape ({n_agents},) (one per agent), got shape {arr.shape}"
+        )
+    bad = ~np.isfinite(arr) | (arr <= 0)
+    if np.any(bad):
+        idx = np.flatnonzero(bad)
+        raise ValueError(f"phi_limit must be {allowed}; agents {_few(idx)} have {_few(arr[idx])}")
+    arr.setflags(write=False)
+    return arr
 
 
 def _few(x: np.ndarray, n: int = 4) -> str:
@@ -52,6 +91,7 @@ class _PhaseSwitching(BroadcastPolicy):
         u_min: Any = 0.0,
         u_max: Any = 3.0,
         phi0: Any = 0.0,
+        phi_limit: Any = None,
         dt: float | None = None,
     ) -> None:
         m = int(np.size(k_lower)) if n_agents is None else n_agents
@@ -59,6 +99,13 @@ class _PhaseSwitching(BroadcastPolicy):
         self.set_gains(k_lower, k_upper_on, k_upper_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
+        self.phi_limit = _phase_limit(phi_limit, self.n_agents)
+        if self.phi_limit is not None and np.any(np.abs(self.phi0) > self.phi_limit):
+            idx = np.flatnonzero(np.abs(self.phi0) > self.phi_limit)
+            raise ValueError(
+                f"phi0 must lie in [-phi_limit, phi_limit]; agents {_few(idx)} have "
+                f"phi0 = {_few(self.phi0[idx])} with phi_limit = {_few(self.phi_limit[idx])}"
+            )
 
     def set_gains(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None) -> None:
         """Set the gains of (9): each a scalar, one per agent ``(m,)``, or one per copy and
@@ -87,6 +134,33 @@ class _PhaseSwitching(BroadcastPolicy):
         self.k_lower, self.k_upper_on, self.k_upper_off = kl, kon, koff
 
     @classmethod
+    def paper(cls: type[_P], n_agents: int = 10, dt: float | None = None, **overrides: Any) -> _P:
+        raise NotImplementedError  # defined by ASC and ASSC
+
+    @classmethod
+    def paper_limited(
+        cls: type[_P], n_agents: int = 10, dt: float | None = None, error_limit: float = 0.2, **overrides: Any
+    ) -> _P:
+        """:meth:`paper` with the phase limit ``phi_limit_i = error_limit * k_lower_i``: agent
+        ``i`` stores at most ``error_limit`` (output units x s) of integrated error at its lower
+        gain (eq. 9), so the limits keep the order of the gains (16) and, after ``e`` turns
+        negative, agent ``i`` is off once ``int |e| dt`` reaches ``error_limit k_lower_i /
+        k_upper_on_i``. The default 0.2 lies above what Condition 1 leaves at ``dt = 1e-4`` s
+        for ASC (0.166 for agent 1; ASSC 0.214) and keeps the roles after a long hold (see
+        docs/phase_limit.md)."""
+        if (
+            isinstance(error_limit, (bool, np.bool_))
+            or not isinstance(error_limit, (int, float, np.integer, np.floating))
+            or not np.isfinite(error_limit)
+            or error_limit <= 0
+        ):
+            raise ValueError(f"error_limit must be a finite real > 0 (output units x s), got {error_limit!r}")
+        kw = cls._paper_kwargs(n_agents)
+        kw.update(overrides)
+        limit = float(error_limit) * np.asarray(kw["k_lower"], dtype=np.float64)
+        return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
+
+    @classmethod
     def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
         n_agents = check_count("n_agents", n_agents)
         s = paper_spread(n_agents)
@@ -110,7 +184,11 @@ class _PhaseSwitching(BroadcastPolicy):
         return np.array(self.phi0, dtype=np.float64)
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        return phi + self.dt * self.gain(phi, e) * e  # (8)/(10): dphi/dt = K_i(phi_i, e) e
+        nxt = phi + self.dt * self.gain(phi, e) * e  # (8)/(10): dphi/dt = K_i(phi_i, e) e
+        if self.phi_limit is None:
+            return nxt
+        # anti-windup: the Euler step projected onto [-L_i, L_i] (not in the paper)
+        return np.clip(nxt, -self.phi_limit, self.phi_limit)
 
 
 class ASC(_PhaseSwitching):
@@ -123,10 +201,17 @@ class ASC(_PhaseSwitching):
     ==================  ================================================================
     Observation         ``e`` (broadcast error), per agent
     Action              ``u_pi`` in ``{U_n, U_p}``
-    State               ``phi`` (N, m): the phase of each agent
+    State               ``phi`` (N, m): the phase of each agent; in
+                        ``[-phi_limit, phi_limit]`` when a limit is set
     Parameters          ``k_lower`` (1/s per unit e, > 0), ``k_upper_on``, ``k_upper_off``
                         (>= ``k_lower``), ``u_min`` U_n, ``u_max`` U_p, ``phi0``
-    Preset              :meth:`paper`: gains (16), ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``
+    Phase limit         ``phi_limit``: None (default, the paper's unbounded phase) or a
+                        finite real > 0 (phase units), scalar or one per agent ``(m,)``;
+                        ``phi_i`` is clipped to ``[-phi_limit_i, phi_limit_i]`` after each
+                        update (anti-windup, not in the paper); ``|phi0| <= phi_limit``
+    Preset              :meth:`paper`: gains (16), ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``,
+                        no phase limit; :meth:`paper_limited`: the same with
+                        ``phi_limit = 0.2 k_lower`` (2.0, 1.8, ..., 0.2 for 10 agents)
     ==================  ================================================================
 
     The phase is integrated by forward Euler with the env's ``dt``; the switching frequency is
@@ -161,11 +246,16 @@ class ASSC(_PhaseSwitching):
     ==================  ================================================================
     Observation         ``e`` (broadcast error), per agent
     Action              ``u_pi`` in ``[U_n, U_p]``
-    State               ``phi`` (N, m): the phase of each agent
+    State               ``phi`` (N, m): the phase of each agent; in
+                        ``[-phi_limit, phi_limit]`` when a limit is set
     Parameters          as :class:`ASC`, plus ``phi_n``, ``phi_p`` (``phi_n < phi_p``)
+    Phase limit         as :class:`ASC`, and beyond the ramp: ``-phi_limit < phi_n`` and
+                        ``phi_p < phi_limit`` for every agent (else ``ValueError``), so
+                        the clamped phase still reaches both ``U_n`` and ``U_p``
     Preset              :meth:`paper`: gains (16), ``phi_n = 0``, ``phi_p = 0.06``,
                         ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0`` (Section IV.D);
-                        ``sigma(0) = 0``
+                        ``sigma(0) = 0``; no phase limit; :meth:`paper_limited`: the
+                        same with ``phi_limit = 0.2 k_lower``
     Paper's domain      (10): ``U_n <= 0 < U_p``, ``phi_n <= 0 < phi_p``, ``sigma_c(0) = 0``;
                         for the line (17) that is ``U_n phi_p = U_p phi_n``
     Outside it          accepted: any ``U_n < U_p``, ``phi_n < phi_p``; ``sigma`` is the
@@ -206,6 +296,16 @@ class ASSC(_PhaseSwitching):
                 f"phi_p must be > phi_n for every agent, got phi_n={self.phi_n.tolist()}, "
                 f"phi_p={self.phi_p.tolist()}"
             )
+        if self.phi_limit is not None:
+            inside = (self.phi_limit <= self.phi_p) | (-self.phi_limit >= self.phi_n)
+            if np.any(inside):
+                idx = np.flatnonzero(inside)
+                raise ValueError(
+                    f"phi_limit must lie beyond the ramp [phi_n, phi_p] (-phi_limit < phi_n and "
+                    f"phi_p < phi_limit); agents {_few(idx)} have phi_limit = "
+                    f"{_few(self.phi_limit[idx])} with phi_n = {_few(self.phi_n[idx])}, "
+                    f"phi_p = {_few(self.phi_p[idx])}"
+                )
         sigma0 = self._output(np.zeros((1, self.n_agents)))[0]
         off = np.abs(sigma0) > 1e-9 * (self.u_max - self.u_min)
         if np.any(off):  # (10): sigma_c(0) = 0
