@@ -15,8 +15,9 @@ agent that stays on while ``e`` does not average to 0 (ASC's chatter at a finite
 unreachable reference, a fault) winds its phase up without bound, and must unwind all of it
 before it can switch off when ``e`` changes sign. ``phi_limit = L_i`` (> 0) clamps the phase
 after every update to ``[-L_i, L_i]``, a projection of the integrator onto a convex set, so an
-agent switches off at most ``L_i / (k_upper_i |e|)`` s after ``e`` turns negative. ``sigma`` is
-constant beyond ``[-L_i, L_i]`` only if the limit lies outside ASSC's ramp, which is checked.
+active agent switches off once ``int |e| dt`` after ``e`` turns negative reaches at most
+``L_i / k_upper_on_i``. The limit must lie outside ASSC's ramp (checked), so that ``sigma`` is
+flat at the limit and both ``U_n`` and ``U_p`` stay reachable.
 ``None`` (default) is the paper's unbounded phase. See docs/phase_limit.md.
 """
 
@@ -145,9 +146,10 @@ class _PhaseSwitching(BroadcastPolicy):
         ``i`` stores at most ``error_limit`` (output units x s) of integrated error at its lower
         gain (eq. 9), so the limits keep the order of the gains (16) and, after ``e`` turns
         negative, agent ``i`` is off once ``int |e| dt`` reaches ``error_limit k_lower_i /
-        k_upper_on_i``. The default 0.2 lies above what Condition 1 leaves at ``dt = 1e-4`` s
-        for ASC (0.166 for agent 1; ASSC 0.214) and keeps the roles after a long hold (see
-        docs/phase_limit.md)."""
+        k_upper_on_i``. With the default 0.2 Condition 1's first transient reaches the limit
+        (largest ``|phi| / k_lower`` 0.220 for ASC, 0.228 for ASSC at ``dt = 1e-4`` s) and
+        keeps its roles, IAE within 1 %; after a long hold the roles are kept and the step is
+        not slowed down (docs/phase_limit.md)."""
         if (
             isinstance(error_limit, (bool, np.bool_))
             or not isinstance(error_limit, (int, float, np.integer, np.floating))
