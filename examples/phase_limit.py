@@ -97,14 +97,23 @@ def section_drift() -> None:
         for t in holds:
             env = bcast_env.parallel_env(**suite.long_hold_warmup(t, dt))
             pol = ASC.paper()
-            bcast_env.rollout(env, pol)
+            traj = bcast_env.rollout(env, pol)
             assert pol.phi is not None
             phis.append(float(pol.phi[0, 0]))
         rate = (phis[1] - phis[0]) / (holds[1] - holds[0])
+        mean_e = float(traj.e[int(round(1.0 / dt)) :].mean())  # the longer hold, after 1 s
         rows.append(
-            [f"{dt:g}", f"{phis[0]:.4g} at {holds[0]:g} s", f"{phis[1]:.4g} at {holds[1]:g} s", f"{rate:.4g}"]
+            [
+                f"{dt:g}",
+                f"{phis[0]:.4g} at {holds[0]:g} s",
+                f"{phis[1]:.4g} at {holds[1]:g} s",
+                f"{rate:.4g}",
+                f"{mean_e:.4g}",
+                f"{mean_e / dt:.4g}",
+            ]
         )
-    print(table(["dt (s)", "phase", "phase", "drift (1/s)"], rows), "\n")
+    head = ["dt (s)", "phase", "phase", "drift (1/s)", "mean e after 1 s", "mean e / dt"]
+    print(table(head, rows), "\n")
 
 
 def section_hold(fine: bool) -> None:
