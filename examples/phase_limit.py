@@ -244,6 +244,7 @@ def section_theorem() -> None:
                     str(int(on.sum())),
                     "-" if not on.any() else f"{np.max(q[on]):.2e}",
                     "-" if not on.any() else f"{np.sum(q[on]):.3g}",
+                    str(int(((ph[:-1] > 0) != (ph[1:] > 0)).sum())),
                 ]
             )
     head = [
@@ -256,6 +257,7 @@ def section_theorem() -> None:
         "steps on the limit",
         "max q there",
         "sum q there",
+        "zero crossings",
     ]
     print(table(head, rows), "\n")
 

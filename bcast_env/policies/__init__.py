@@ -13,8 +13,9 @@ class          equations           behaviour
 =============  ==================  ===========================================================
 
 Each has a ``.paper(n_agents=10)`` preset with Section IV's values; ``agent_0`` is the
-paper's agent 1. All act on arrays (``act_array(e) -> u``) and on PettingZoo observation dicts
-(``act(obs) -> actions``).
+paper's agent 1. ``ASC`` and ``ASSC`` take an optional phase limit (``phi_limit``, anti-windup,
+not in the paper; ``.paper_limited()``). All act on arrays (``act_array(e) -> u``) and on
+PettingZoo observation dicts (``act(obs) -> actions``).
 """
 
 from bcast_env.policies.base import BroadcastPolicy, agent_name

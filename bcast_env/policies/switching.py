@@ -13,10 +13,10 @@ differ only in the switching function ``sigma_i``.
 **Phase limit (optional, not in the paper).** In (8)/(10) the phase is a free integrator: an
 agent that stays on while ``e`` does not average to 0 (ASC's chatter at a finite ``dt``, an
 unreachable reference, a fault) winds its phase up without bound, and must unwind all of it
-before it can switch off when ``e`` changes sign. ``phi_limit = L_i`` (> 0) clamps the phase
-after every update to ``[-L_i, L_i]``, a projection of the integrator onto a convex set, so an
-active agent switches off once ``int |e| dt`` after ``e`` turns negative reaches at most
-``L_i / k_upper_on_i``. The limit must lie outside ASSC's ramp (checked), so that ``sigma`` is
+before it can switch off when ``e`` changes sign. ``phi_limit`` (> 0) clamps the phase after
+every update to ``[-phi_limit_i, phi_limit_i]``, a projection of the integrator onto a convex
+set, so an active agent switches off once ``int |e| dt`` after ``e`` turns negative reaches at
+most ``phi_limit_i / k_upper_on_i``. The limit must lie outside ASSC's ramp (checked), so that ``sigma`` is
 flat at the limit and both ``U_n`` and ``U_p`` stay reachable.
 ``None`` (default) is the paper's unbounded phase. See docs/phase_limit.md.
 """
@@ -189,7 +189,7 @@ class _PhaseSwitching(BroadcastPolicy):
         nxt = phi + self.dt * self.gain(phi, e) * e  # (8)/(10): dphi/dt = K_i(phi_i, e) e
         if self.phi_limit is None:
             return nxt
-        # anti-windup: the Euler step projected onto [-L_i, L_i] (not in the paper)
+        # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
         return np.clip(nxt, -self.phi_limit, self.phi_limit)
 
 
