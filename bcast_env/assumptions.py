@@ -27,7 +27,7 @@ import numpy as np
 from bcast_env.faults import Fault, applied_ranges
 from bcast_env.plant import Plant
 from bcast_env.references import Reference
-from bcast_env.spr import check_spr
+from bcast_env.spr import DEFAULT_RTOL, check_spr
 
 __all__ = ["AssumptionError", "AssumptionWarning", "check_all"]
 
@@ -46,9 +46,9 @@ def _fail(msg: str, strict: bool) -> None:
     warnings.warn(msg + " (check_assumptions=False: continuing)", AssumptionWarning, stacklevel=4)
 
 
-def check_assumption_1(plant: Plant, strict: bool = True) -> None:
-    """Assumption 1: the plant is SPR."""
-    report = check_spr(plant)
+def check_assumption_1(plant: Plant, strict: bool = True, rtol: float = DEFAULT_RTOL) -> None:
+    """Assumption 1: the plant is SPR (:func:`bcast_env.check_spr` with ``rtol``)."""
+    report = check_spr(plant, rtol=rtol)
     if not report.is_spr:
         _fail(f"Assumption 1 violated: the plant is not strictly positive real: {report.reason}", strict)
 
@@ -118,8 +118,10 @@ def check_all(
     faults: Sequence[Fault],
     t_final: float,
     strict: bool = True,
+    rtol: float = DEFAULT_RTOL,
 ) -> None:
-    """Check Assumptions 1-3 (errors when ``strict``, warnings otherwise)."""
+    """Check Assumptions 1-3 (errors when ``strict``, warnings otherwise); ``rtol`` is
+    :func:`bcast_env.check_spr`'s for Assumption 1."""
     if not strict:
         warnings.warn(
             "check_assumptions=False: Assumption 1-3 violations are reported as warnings and the "
@@ -127,6 +129,6 @@ def check_all(
             AssumptionWarning,
             stacklevel=3,
         )
-    check_assumption_1(plant, strict)
+    check_assumption_1(plant, strict, rtol)
     check_assumption_2(reference, plant)
     check_assumption_3(reference, plant, u_min, u_max, faults, t_final, strict)

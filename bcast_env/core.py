@@ -29,23 +29,31 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from bcast_env.assumptions import check_all
-from bcast_env.dynamics import grid_step
+from bcast_env.dynamics import MAX_STEPS, grid_step
 from bcast_env.faults import Fault, FaultSchedule, make_faults
 from bcast_env.plant import Discretization, Plant
-from bcast_env.references import Reference, ReferenceSchedule, make_reference
+from bcast_env.references import MAX_SIGNAL, Reference, ReferenceSchedule, Signal, make_reference
+from bcast_env.spr import DEFAULT_RTOL
+from bcast_env.validation import FLOAT32_MAX as _FLOAT32_MAX
 from bcast_env.validation import (
+    ParameterTypeError,
+    check_bool,
     check_count,
     check_nonnegative,
+    check_real,
     check_seconds,
     per_agent_bounds,
+    real_array,
 )
 
 __all__ = [
@@ -62,13 +70,31 @@ __all__ = [
     "clip_actions",
     "ActionBoundsWarning",
     "FLOAT32_MAX",
+    "MAX_STEPS",
+    "MAX_AGENTS",
+    "MAX_DELAY_STEPS",
+    "MAX_BATCH_FLOATS",
+    "check_batch",
+    "error_bound",
 ]
 
 #: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
 PAPER_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
 
 #: Largest magnitude an observation can have and still be a finite float32.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
+FLOAT32_MAX = _FLOAT32_MAX
+
+#: Most agents one env may have (the core holds (N, m) arrays; 1e6 agents are 8 MB per array
+#: and copy, ten times the largest count measured in docs/throughput.md).
+MAX_AGENTS = 1_000_000
+
+#: Longest broadcast delay in steps: the delay buffer holds ``delay + 1`` floats per copy
+#: (8 MB at the limit) and is shifted every step.
+MAX_DELAY_STEPS = 1_000_000
+
+#: Most float64 values the batched state of ``N`` copies may hold (``N`` times the floats of
+#: one copy: observations, delay buffer, states): 1e8 floats are 800 MB.
+MAX_BATCH_FLOATS = 100_000_000
 
 
 class ActionBoundsWarning(UserWarning):
@@ -204,23 +230,41 @@ def make_params(
     obs_noise_std: float = 0.0,
     obs_noise_shared: bool = True,
     obs_delay: float = 0.0,
+    spr_rtol: float = DEFAULT_RTOL,
 ) -> EnvParams:
     """Validate an env config and compile it (keywords and units as the env's Arguments table).
 
-    Raises ``ValueError`` naming the keyword and the value, and
-    :class:`~bcast_env.AssumptionError` for Assumptions 1 and 3 (warnings instead with
-    ``check_assumptions=False``).
+    Every keyword goes through :mod:`bcast_env.validation` (no numeric strings, bools as
+    numbers, complex values, or strings as booleans). Limits: ``n_agents <= MAX_AGENTS``;
+    ``t_final / dt <= MAX_STEPS`` (2**53); ``obs_delay <= t_final`` and at most
+    ``MAX_DELAY_STEPS`` steps; ``|u_min|, |u_max| <= FLOAT32_MAX`` (actions are float32);
+    ``spr_rtol`` in (0, 1e-3] (passed to :func:`bcast_env.check_spr`); and, for a Hurwitz plant,
+    the a-priori bound :func:`error_bound` on ``|e|`` plus 40 noise standard deviations must
+    be within ``FLOAT32_MAX``, so that an accepted config never overflows the float32
+    observations. Faults and reference pieces starting after ``t_final`` are accepted and never
+    fire.
+
+    Raises ``ValueError`` naming the keyword and the value (:class:`ParameterTypeError`, also a
+    ``TypeError``, for a wrong type), and :class:`~bcast_env.AssumptionError` for Assumptions 1
+    and 3 (warnings instead with ``check_assumptions=False``).
     """
     if plant is None:
         plant = Plant.paper()
     if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
-    m = check_count("n_agents", n_agents)
+        raise ParameterTypeError(
+            f"plant must be a bcast_env.Plant, got {type(plant).__name__} ({plant!r:.60})"
+        )
+    m = check_count("n_agents", n_agents, maximum=MAX_AGENTS)
     lo, hi = per_agent_bounds(u_min, u_max, m)
     dt = check_seconds("dt", dt)
     t_final = check_seconds("t_final", t_final)
     if t_final < dt:
         raise ValueError(f"t_final ({t_final}) must be >= dt ({dt})")
+    if not t_final / dt <= MAX_STEPS:
+        raise ValueError(
+            f"dt = {dt!r} s is too small for t_final = {t_final!r} s: the episode would have "
+            f"{t_final / dt:.3g} steps, at most MAX_STEPS = 2**53 = {MAX_STEPS:.4g} are allowed"
+        )
     n_steps = grid_step(t_final, dt)
     ref = make_reference(reference)
     fault_list = make_faults(faults, m)
@@ -229,19 +273,45 @@ def make_params(
         x0_arr = np.zeros(n)
     else:
         try:
-            x0_arr = np.array(x0, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}") from exc
-        if x0_arr.shape != (n,) or not np.all(np.isfinite(x0_arr)):
-            raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r}")
+            x0_arr = real_array("x0", x0).reshape(-1)
+        except ValueError as exc:
+            raise type(exc)(
+                f"x0 must be {n} finite numbers (the plant state), got {x0!r:.80}: {exc}"
+            ) from exc
+        if x0_arr.shape != (n,):
+            raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r:.80}")
     noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
-    delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
+    noise_shared = check_bool("obs_noise_shared", obs_noise_shared)
+    delay = check_nonnegative("obs_delay", obs_delay, unit=" s", maximum=t_final)
     delay_steps = int(round(delay / dt))
-    strict = bool(check_assumptions)
-    check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict)
+    if delay_steps > MAX_DELAY_STEPS:
+        raise ValueError(
+            f"obs_delay = {obs_delay!r} s is {delay_steps} steps of dt = {dt!r} s; at most "
+            f"MAX_DELAY_STEPS = {MAX_DELAY_STEPS:,} steps are allowed (the delay buffer holds one "
+            "value per step)"
+        )
+    strict = check_bool("check_assumptions", check_assumptions)
+    rtol = check_real("spr_rtol", spr_rtol, minimum=0.0, strict_min=True, maximum=1e-3)
+    check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict, rtol=rtol)
+    disc = plant.discretize(dt)
+    if not (np.isfinite(disc.Ad).all() and np.isfinite(disc.Bd).all()):
+        raise ValueError(
+            f"dt = {dt!r} s: the exact discretisation expm(A dt) of this plant overflows float64 "
+            "(an unstable plant over a long step); use a smaller dt"
+        )
+    schedule = ref.compile(plant, dt, t_final)
+    bound = error_bound(plant, x0_arr, lo, hi, fault_list, ref, schedule)
+    if not bound + 40.0 * noise_std <= FLOAT32_MAX:
+        raise ValueError(
+            f"this configuration can drive |e| to {bound:.3g} (+ 40 obs_noise_std = "
+            f"{40.0 * noise_std:.3g}), beyond the float32 range of the observations "
+            f"({FLOAT32_MAX:.3g}): x0 (max |x0| = {np.abs(x0_arr).max():.3g}), u_min/u_max and "
+            "fault values, the reference levels or obs_noise_std are too large for this plant; "
+            "rescale the units (bcast_env.core.error_bound)"
+        )
     return EnvParams(
         plant=plant,
-        disc=plant.discretize(dt),
+        disc=disc,
         n_agents=m,
         u_min=lo,
         u_max=hi,
@@ -249,13 +319,93 @@ def make_params(
         t_final=t_final,
         n_steps=n_steps,
         reference=ref,
-        schedule=ref.compile(plant, dt),
+        schedule=schedule,
         faults=fault_list,
-        fault_schedule=FaultSchedule.compile(fault_list, dt),
-        channel=Channel(delay_steps, noise_std, bool(obs_noise_shared)),
+        fault_schedule=FaultSchedule.compile(fault_list, dt, t_final),
+        channel=Channel(delay_steps, noise_std, noise_shared),
         x0=x0_arr,
         check_assumptions=strict,
     )
+
+
+def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
+    """Bound on ``|x(t)|`` for all ``t >= 0`` from ``x(0) = x0`` with ``|u(t)| <= u_abs``, for a
+    Hurwitz ``A`` (inf otherwise): with ``A^T P + P A = -I``, ``V = x^T P x`` has
+    ``dV/dt <= -|x|^2 + 2 |P b| |x| u_abs < 0`` outside ``|x| <= rho = 2 |P b| u_abs``, so
+    ``V <= max(V(x0), lambda_max(P) rho^2)`` and ``|x| <= sqrt(V_max / lambda_min(P))``. The
+    exact ZOH samples are samples of this continuous trajectory."""
+    key = "lyapunov_P"
+    cache = plant._cache
+    if key not in cache:
+        P = None
+        if np.linalg.eigvals(plant.A).real.max() < 0:
+            with np.errstate(all="ignore"):
+                try:
+                    P = scipy.linalg.solve_continuous_lyapunov(plant.A.T, -np.eye(plant.n_states))
+                    P = 0.5 * (P + P.T)
+                    lam = np.linalg.eigvalsh(P)
+                    if not (np.isfinite(P).all() and lam[0] > 0):
+                        P = None
+                except (np.linalg.LinAlgError, ValueError):
+                    P = None
+        cache[key] = (
+            None if P is None else (P, float(lam[0]), float(lam[-1]), float(np.linalg.norm(P @ plant.b)))
+        )
+    entry = cache[key]
+    if entry is None:
+        return math.inf
+    P, lam_min, lam_max, pb = entry
+    with np.errstate(all="ignore"):
+        rho = 2.0 * pb * u_abs
+        v_max = max(float(x0 @ P @ x0), lam_max * rho * rho)
+        return math.sqrt(v_max / lam_min) if math.isfinite(v_max) else math.inf
+
+
+def error_bound(
+    plant: Plant,
+    x0: np.ndarray,
+    u_min: np.ndarray,
+    u_max: np.ndarray,
+    faults: Sequence[Fault],
+    reference: Reference,
+    schedule: ReferenceSchedule,
+) -> float:
+    """An a-priori bound on ``|e(t)| = |y_r - y_p|`` over any episode (output units), or inf
+    when none is available (a plant that is not Hurwitz, possible only with
+    ``check_assumptions=False``; such a plant may diverge and ``step`` then raises the
+    documented ``FloatingPointError``). ``|y_p| <= |c| X + |d| U`` with the state bound ``X``
+    of :func:`_state_bound` (the input's magnitude ``U`` is the sum over agents of the largest
+    applied input any fault allows); ``y_r`` likewise from its first equilibrium and levels
+    (``Signal`` values are capped at ``MAX_SIGNAL``). Conservative by the condition number
+    of ``P``."""
+    reach = np.maximum(np.abs(u_min), np.abs(u_max))
+    for f in faults:  # what a fault can make of any command in [u_min, u_max]
+        i = f.agent
+        reach[i] = max(reach[i], abs(f.applied(u_min[i])), abs(f.applied(u_max[i])))
+    u_abs = float(reach.sum())
+    c_norm, d_abs = float(np.linalg.norm(plant.c)), abs(plant.d)
+    with np.errstate(all="ignore"):
+        y_p = c_norm * _state_bound(plant, x0, u_abs) + d_abs * u_abs
+        if isinstance(reference, Signal):
+            y_r = MAX_SIGNAL
+        else:
+            ur_abs = float(np.abs(schedule.u_r).max())
+            x_r0 = plant.equilibrium(schedule.u_r[0])
+            y_r = c_norm * _state_bound(plant, x_r0, ur_abs) + d_abs * ur_abs
+    total = y_p + y_r
+    return total if math.isfinite(total) else math.inf
+
+
+def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:
+    """``n`` copies of ``params`` as a count whose batched state fits in ``MAX_BATCH_FLOATS``."""
+    n = check_count(name, n)
+    per_copy = params.n_agents + params.channel.delay_steps + 1 + 2 * params.plant.n_states + 8
+    if n * per_copy > MAX_BATCH_FLOATS:
+        raise ValueError(
+            f"{name} = {n} copies of {per_copy} floats each (agents, delay buffer, states) exceed "
+            f"MAX_BATCH_FLOATS = {MAX_BATCH_FLOATS:,}: at most {MAX_BATCH_FLOATS // per_copy:,} copies"
+        )
+    return n
 
 
 def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False, stacklevel: int = 3) -> np.ndarray:
@@ -309,7 +459,7 @@ def observe(
 def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | None = None) -> EnvState:
     """``n`` copies at ``t = 0``: plant at ``x0``, reference state at the first level's
     equilibrium ``x_r = -A^-1 b u_r`` (eq. 14; derived from the model, see the README)."""
-    n = check_count("n", n)
+    n = check_batch(params, n)
     plant, sch = params.plant, params.schedule
     x = np.empty((n, 2, plant.n_states))
     x[:, 0] = params.x0

@@ -11,16 +11,34 @@ import numpy as np
 
 from bcast_env.plant import Discretization, Plant
 
-__all__ = ["zoh_step", "output", "output_integral", "grid_step"]
+__all__ = ["zoh_step", "output", "output_integral", "grid_step", "MAX_STEPS"]
 
 
-def grid_step(t: float, dt: float) -> int:
+#: Most steps an episode may have: ``2**53``, the largest count below which every step index
+#: ``k`` and every grid time ``k dt`` (as ``k`` steps) is exact in float64. Nothing is allocated
+#: per step (the env streams; a delay buffer is bounded separately), so the bound is one of
+#: arithmetic, not memory.
+MAX_STEPS = 2**53
+
+
+def grid_step(t: float, dt: float, limit: int | None = None) -> int:
     """The first step index ``k`` with ``k dt >= t`` (a time in s on the step grid ``dt``).
 
     Switches, faults and episode ends given in seconds take effect there; the 1e-9 slack
-    keeps times that are multiples of ``dt`` up to rounding on their own step.
+    keeps times that are multiples of ``dt`` up to rounding on their own step. With ``limit``,
+    times at or beyond ``limit`` steps map to ``limit`` (events after the episode, which never
+    happen), so no far-future time overflows. Without it, ``t / dt > MAX_STEPS`` raises
+    ``ValueError``.
     """
-    return int(np.ceil(t / dt - 1e-9))
+    q = t / dt
+    if limit is not None and not q < limit:
+        return int(limit)
+    if not q <= MAX_STEPS:
+        raise ValueError(
+            f"t = {t!r} s is {q:.3g} steps of dt = {dt!r} s, more than the {MAX_STEPS} (2**53) "
+            "steps an episode may have"
+        )
+    return int(np.ceil(q - 1e-9))
 
 
 def zoh_step(disc: Discretization, x: np.ndarray, u: np.ndarray | float) -> np.ndarray:

@@ -1,5 +1,7 @@
 """Actuator faults declared as data: which agent, from when, what happens to its input.
 
+Faults that start after the episode's ``t_final`` are accepted and never fire.
+
 A faulty agent stays in the env: it still observes ``e`` and acts, but the plant receives the
 faulted input. The paper's Condition 2 is ``[Fault(i, 0.2) for i in range(5)]`` (agents 1-5 of
 the paper produce 0 from t = 0.2 s on).
@@ -22,6 +24,7 @@ from typing import Any, Literal
 import numpy as np
 
 from bcast_env.dynamics import grid_step
+from bcast_env.validation import check_choice, check_count, check_real
 
 __all__ = ["Fault", "FaultSchedule", "make_faults", "applied_ranges"]
 
@@ -39,25 +42,13 @@ class Fault:
     value: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.agent, bool) or not isinstance(self.agent, (int, np.integer)):
-            raise ValueError(f"Fault: agent must be an integer index, got {self.agent!r}")
-        if self.kind not in _KINDS:
-            raise ValueError(f"Fault: kind must be one of {_KINDS}, got {self.kind!r}")
-        try:
-            t = float(self.t_start)
-            v = float(self.value)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(
-                f"Fault: t_start and value must be numbers, got t_start="
-                f"{self.t_start!r}, value={self.value!r}"
-            ) from exc
-        if not np.isfinite(t) or t < 0:
-            raise ValueError(f"Fault: t_start must be a finite time >= 0 s, got {self.t_start!r}")
-        if not np.isfinite(v):
-            raise ValueError(f"Fault: value must be finite, got {self.value!r}")
-        if self.kind == "scale" and v < 0:
-            raise ValueError(f"Fault: a scale factor must be >= 0, got {v}")
-        object.__setattr__(self, "agent", int(self.agent))
+        agent = check_count("Fault: agent", self.agent, minimum=0)
+        kind = check_choice("Fault: kind", self.kind, _KINDS)
+        t = check_real("Fault: t_start", self.t_start, minimum=0.0, unit=" s", what="a finite time >= 0 s")
+        v = check_real("Fault: value", self.value)
+        if kind == "scale" and v < 0:
+            raise ValueError(f"Fault: value must be >= 0 for a scale fault (a scale factor), got {v}")
+        object.__setattr__(self, "agent", agent)
         object.__setattr__(self, "t_start", t)
         object.__setattr__(self, "value", v)
 
@@ -117,8 +108,11 @@ class FaultSchedule:
     start_steps: np.ndarray
 
     @classmethod
-    def compile(cls, faults: tuple[Fault, ...], dt: float) -> FaultSchedule:
-        steps = np.array([grid_step(f.t_start, dt) for f in faults], dtype=np.int64)
+    def compile(cls, faults: tuple[Fault, ...], dt: float, t_final: float | None = None) -> FaultSchedule:
+        """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s gets step
+        ``n_steps + 1`` and never fires (its time is not converted, so it cannot overflow)."""
+        limit = None if t_final is None else grid_step(t_final, dt) + 1
+        steps = np.array([grid_step(f.t_start, dt, limit) for f in faults], dtype=np.int64)
         return cls(faults=faults, start_steps=steps)
 
     def apply(self, u: np.ndarray, k: int) -> np.ndarray:

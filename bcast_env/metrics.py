@@ -91,7 +91,7 @@ def segments(traj: Trajectory) -> list[Segment]:
     for k in (np.flatnonzero(np.diff(traj.u_r) != 0) + 1).tolist():
         cuts[k] = "reference"
     for f in traj.faults:
-        k = grid_step(f.t_start, traj.dt)
+        k = grid_step(f.t_start, traj.dt, limit=T)
         if 0 < k < T:
             cuts.setdefault(k, "fault")
     ks = sorted(cuts)
@@ -171,7 +171,7 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
 
     The moving average makes the measure one of tracking, not of switching chatter.
     """
-    k_f = grid_step(t_fault, traj.dt)
+    k_f = grid_step(t_fault, traj.dt, limit=len(traj.t))
     seg = next((s for s in segments(traj) if s.k0 <= k_f < s.k1), None)
     if seg is None:
         raise ValueError(f"t_fault = {t_fault} s is outside the trajectory [0, {traj.t_final}) s")

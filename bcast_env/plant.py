@@ -17,6 +17,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from bcast_env.validation import check_real, check_seconds, real_array
+
 __all__ = ["Plant", "Discretization", "resolvent_b"]
 
 
@@ -34,11 +36,9 @@ def resolvent_b(A: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def _as_finite(name: str, value: Any, ndim: int) -> np.ndarray:
-    """Convert ``value`` to a float64 array of ``ndim`` dims, rejecting NaN/inf and bad types."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"Plant: {name} must be numeric, got {value!r}") from exc
+    """Convert ``value`` to a float64 array of ``ndim`` dims, rejecting NaN/inf and bad types
+    (strings, bools, complex numbers: see :mod:`bcast_env.validation`)."""
+    arr = real_array(f"Plant: {name}", value, finite=False)
     if ndim == 2 and arr.ndim == 0:
         arr = arr.reshape(1, 1)
     if ndim == 1 and arr.ndim == 0:
@@ -162,6 +162,10 @@ class Plant:
         ``G(s) = (beta1 s + beta0) / (s^2 + alpha1 s + alpha0)`` with the paper's values
         ``alpha1 = 98, alpha0 = 4900, beta1 = 75, beta0 = 4900`` (DC gain 1).
         """
+        alpha1, alpha0, beta1, beta0 = (
+            check_real(f"Plant.paper: {k}", v)
+            for k, v in (("alpha1", alpha1), ("alpha0", alpha0), ("beta1", beta1), ("beta0", beta0))
+        )
         A = [[-alpha1, -alpha0], [1.0, 0.0]]  # eq. (13)
         return cls(np.array(A), np.array([1.0, 0.0]), np.array([beta1, beta0]), 0.0)
 
@@ -204,10 +208,36 @@ class Plant:
         return np.asarray(y, dtype=np.float64) / g0
 
     def transfer(self, s: complex | np.ndarray) -> np.ndarray:
-        """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array)."""
-        x = resolvent_b(self.A, self.b, np.atleast_1d(np.asarray(s, dtype=np.complex128)))
+        """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array).
+
+        ``s`` must be finite numbers (int, float or complex; strings and bools are rejected).
+        At a pole of the realisation (an eigenvalue of ``A``, where ``sI - A`` is singular)
+        ``G`` is infinite: raises ``ValueError`` naming that ``s``. Close to a pole the value
+        is finite and large.
+        """
+        shape = np.shape(s)
+        s_arr = np.asarray(s)
+        if s_arr.dtype.kind not in "iufc" or isinstance(s, (bool, np.bool_)):
+            raise ValueError(
+                f"Plant.transfer: s must be numbers (int, float or complex), got {s!r:.80} "
+                f"of dtype {s_arr.dtype}"
+            )
+        s_flat = np.atleast_1d(s_arr.astype(np.complex128)).reshape(-1)
+        if not np.all(np.isfinite(s_flat)):
+            raise ValueError(f"Plant.transfer: s must be finite, got {s_flat[~np.isfinite(s_flat)][0]}")
+        try:
+            x = resolvent_b(self.A, self.b, s_flat)
+        except np.linalg.LinAlgError:
+            n = self.n_states
+            for si in s_flat:
+                if np.linalg.matrix_rank(si * np.eye(n) - self.A) < n:
+                    raise ValueError(
+                        f"Plant.transfer: s = {si} is a pole (an eigenvalue of A: sI - A is "
+                        "singular), where G(s) is infinite"
+                    ) from None
+            raise  # pragma: no cover - solve failed without an exactly singular sI - A
         g = x @ self.c + self.d
-        return g.reshape(np.shape(s))
+        return g.reshape(shape)
 
     # ------------------------------------------------------------------ discretisation
     def discretize(self, dt: float) -> Discretization:
@@ -222,9 +252,7 @@ class Plant:
         where ``F = int_0^dt expm([[A, b], [0, 0]] tau) d tau`` gives the state integral.
         The result is cached per ``dt``.
         """
-        dt_f = float(dt)
-        if not np.isfinite(dt_f) or dt_f <= 0.0:
-            raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
+        dt_f = check_seconds("dt", dt)
         key = ("zoh", dt_f)
         cached = self._cache.get(key)
         if cached is not None:

@@ -14,13 +14,13 @@ piecewise-constant ``u_r``. Three components cover the paper and beyond:
 
 Levels may be given as outputs (``kind="y_r"``, converted through the DC gain ``G(0)``) or as
 inputs (``kind="u_r"``). Times are in seconds; a switch at ``t`` takes effect at the first step
-``t_k >= t`` of the env's grid.
+``t_k >= t`` of the env's grid. Pieces that start after ``t_final`` are accepted and never
+switch (their times are not converted to step counts, so no far-future time overflows).
 """
 
 from __future__ import annotations
 
 import itertools
-import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -29,6 +29,11 @@ import numpy as np
 
 from bcast_env.dynamics import grid_step
 from bcast_env.plant import Plant
+from bcast_env.validation import check_callable, check_choice, check_real, is_real_scalar
+
+#: Largest ``|y_r|`` a :class:`Signal` may return: beyond it ``e`` could leave the float32
+#: range of the observations (3.4e38); a larger value raises ``ValueError`` at that step.
+MAX_SIGNAL = 1e30
 
 __all__ = [
     "Reference",
@@ -76,32 +81,39 @@ class ReferenceSchedule:
         that level's equilibrium, so that the reference state stays meaningful)."""
         if self.signal is None:
             return y_r
-        level = float(self.signal(k * dt))
-        if not np.isfinite(level):
-            raise ValueError(f"reference: y_r({k * dt:g} s) = {level}, must be finite")
+        level = _signal_value(self.signal, k * dt)
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
 
 
+def _signal_value(fn: Callable[[float], float], t: float) -> float:
+    """``y_r(t)`` of a :class:`Signal`: a finite real number with ``|y_r| <= MAX_SIGNAL``."""
+    value = fn(t)
+    name = f"reference: y_r({t:g} s)"
+    if not is_real_scalar(value):
+        check_real(name, value)  # raises, naming the type
+    level = float(value)
+    if not np.isfinite(level):
+        raise ValueError(f"{name} = {level}, must be finite")
+    if abs(level) > MAX_SIGNAL:
+        raise ValueError(f"{name} = {level:g}, must be at most {MAX_SIGNAL:g} in magnitude")
+    return level
+
+
 def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
-    try:
-        items = [tuple(p) for p in pieces]
-    except TypeError as exc:
-        raise ValueError(
-            f"{name}: pieces must be a sequence of (t_start, level) pairs, got {pieces!r}"
-        ) from exc
+    if isinstance(pieces, (str, bytes, dict)) or not hasattr(pieces, "__iter__"):
+        raise ValueError(f"{name}: pieces must be a sequence of (t_start, level) pairs, got {pieces!r:.80}")
+    items = list(pieces)
     if not items:
         raise ValueError(f"{name}: pieces must not be empty")
     out = []
-    for p in items:
-        if len(p) != 2:
-            raise ValueError(f"{name}: each piece must be a (t_start, level) pair, got {p!r}")
-        try:
-            t, v = float(p[0]), float(p[1])
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name}: piece {p!r} is not numeric") from exc
-        if not (np.isfinite(t) and np.isfinite(v)):
-            raise ValueError(f"{name}: piece {p!r} must be finite")
+    for j, p in enumerate(items):
+        if isinstance(p, np.ndarray) and p.ndim == 1:
+            p = tuple(p)
+        if not isinstance(p, (tuple, list)) or len(p) != 2:
+            raise ValueError(f"{name}: each piece must be a (t_start, level) pair, got {p!r:.80}")
+        t = check_real(f"{name}: piece {j} t_start", p[0], minimum=0.0, unit=" s")
+        v = check_real(f"{name}: piece {j} level", p[1])
         out.append((t, v))
     if out[0][0] != 0.0:
         raise ValueError(f"{name}: the first piece must start at t = 0, got t = {out[0][0]}")
@@ -111,9 +123,11 @@ def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
-def _start_steps(times: Sequence[float], dt: float) -> np.ndarray:
-    # A switch at t takes effect at the first grid point t_k = k dt >= t.
-    return np.array([grid_step(t, dt) for t in times], dtype=np.int64)
+def _start_steps(times: Sequence[float], dt: float, t_final: float | None = None) -> np.ndarray:
+    # A switch at t takes effect at the first grid point t_k = k dt >= t; one after t_final
+    # (step n_steps + 1, never reached) never switches.
+    limit = None if t_final is None else grid_step(t_final, dt) + 1
+    return np.array([grid_step(t, dt, limit) for t in times], dtype=np.int64)
 
 
 class Reference:
@@ -123,8 +137,9 @@ class Reference:
         """``(t_start s, u_r)`` per piece, or None for an arbitrary signal."""
         raise NotImplementedError
 
-    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
-        """Compile onto the step grid ``dt`` (s)."""
+    def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
+        """Compile onto the step grid ``dt`` (s) of an episode of ``t_final`` s (pieces after
+        it never switch)."""
         raise NotImplementedError
 
 
@@ -147,10 +162,9 @@ class Levels(Reference):
     _jump = True
 
     def __init__(self, pieces: Any, kind: Literal["y_r", "u_r"] = "y_r") -> None:
-        if isinstance(pieces, numbers.Real) and not isinstance(pieces, bool):
-            pieces = [(0.0, float(pieces))]
-        if kind not in ("y_r", "u_r"):
-            raise ValueError(f"{type(self).__name__}: kind must be 'y_r' or 'u_r', got {kind!r}")
+        if is_real_scalar(pieces):
+            pieces = [(0.0, check_real(f"{type(self).__name__}: level", pieces))]
+        check_choice(f"{type(self).__name__}: kind", kind, ("y_r", "u_r"))
         object.__setattr__(self, "pieces", _validate_pieces(type(self).__name__, pieces))
         object.__setattr__(self, "kind", kind)
 
@@ -159,10 +173,10 @@ class Levels(Reference):
             return list(self.pieces)
         return [(t, float(plant.input_for_output(v))) for t, v in self.pieces]
 
-    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
+    def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
         up = self.u_pieces(plant)
         return ReferenceSchedule(
-            start_steps=_start_steps([t for t, _ in up], dt),
+            start_steps=_start_steps([t for t, _ in up], dt, t_final),
             u_r=np.array([u for _, u in up], dtype=np.float64),
             jump=self._jump,
         )
@@ -192,10 +206,11 @@ class Signal(Reference):
     def u_pieces(self, plant: Plant) -> None:
         return None
 
-    def compile(self, plant: Plant, dt: float) -> ReferenceSchedule:
-        y0 = float(self.fn(0.0))
-        if not np.isfinite(y0):
-            raise ValueError(f"reference: y_r(0) = {y0}, must be finite")
+    def __post_init__(self) -> None:
+        check_callable("Signal: fn", self.fn)
+
+    def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
+        y0 = _signal_value(self.fn, 0.0)
         return ReferenceSchedule(
             start_steps=np.zeros(1, dtype=np.int64),
             u_r=np.array([float(plant.input_for_output(y0))]),
@@ -210,8 +225,8 @@ def make_reference(reference: Any) -> Reference:
     check warns about it)."""
     if isinstance(reference, Reference):
         return reference
-    if isinstance(reference, numbers.Real) and not isinstance(reference, bool):
-        return Levels(float(reference))
+    if is_real_scalar(reference):
+        return Levels(check_real("reference", reference))
     if callable(reference):
         return Signal(reference)
     if isinstance(reference, (list, tuple)):

@@ -27,7 +27,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
-from bcast_env.validation import check_count
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
 
@@ -59,10 +59,11 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
     each agent one SB3 slot."""
 
     def __init__(self, n_copies: int = 1, **config: Any) -> None:
-        self.n_copies = check_count("n_copies", n_copies)
+        check_count("n_copies", n_copies)
         self.params = core.make_params(**config)
         p = self.params
         m = p.n_agents
+        self.n_copies = n_copies = core.check_batch(p, n_copies, "n_copies")
         if n_copies * m > MAX_SLOTS:
             raise ValueError(
                 f"n_copies = {n_copies} with {m} agents gives {n_copies * m} slots; "
@@ -85,6 +86,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed copy ``j`` with ``seed + j`` at the next :meth:`reset`."""
+        seed = check_seed("seed", seed)
         if seed is None:
             seed = int(np.random.randint(0, 2**31 - 1))
         self._seeds = [None] * self.num_envs
@@ -138,10 +140,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         if self._state is None or self._actions is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         p = self.params
-        try:
-            u = np.asarray(self._actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be numeric, got {self._actions!r}") from exc
+        u = real_array("actions", self._actions, finite=False)
         if u.size != self.num_envs:
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {u.shape}")
         u = u.reshape(self.n_copies, self.n_agents)

@@ -22,6 +22,10 @@ name                           what
                                U_p at 0.7 s, agent 2 scaled by 0.5 at 1.0 s
 ``assumption_3_violated``      y_r = 35 > m U_p = 30 (check_assumptions=False): saturates
 =============================  ===============================================================
+
+The scenario functions' own keywords (``t_switch``, ``t_fault``, ``std``, ``delay``,
+``n_agents``) are checked like the env's (:mod:`bcast_env.validation`); ``overrides`` are
+passed through and checked by the env.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from typing import Any
 from bcast_env.faults import Fault
 from bcast_env.plant import Plant
 from bcast_env.references import Levels, PlantGenerated
+from bcast_env.validation import check_count, check_nonnegative, check_seconds
 
 __all__ = [
     "paper_condition_1",
@@ -81,11 +86,13 @@ def paper_condition_2(**overrides: Any) -> dict[str, Any]:
 
 def long_condition_1(t_switch: float = 1.0, **overrides: Any) -> dict[str, Any]:
     """Condition 1 stretched to ``2 t_switch`` s so that both levels reach steady state."""
+    t_switch = check_seconds("t_switch", t_switch)
     return _paper_base(**{"reference": [(0.0, 28.0), (t_switch, 10.0)], "t_final": 2 * t_switch, **overrides})
 
 
 def long_condition_2(t_fault: float = 1.0, **overrides: Any) -> dict[str, Any]:
     """Condition 2 with the faults at ``t_fault`` s and ``2 t_fault`` s in all."""
+    t_fault = check_seconds("t_fault", t_fault)
     return paper_condition_2(
         **{"faults": [Fault(i, t_fault, "zero") for i in range(5)], "t_final": 2 * t_fault, **overrides}
     )
@@ -102,11 +109,13 @@ def smooth_reference(**overrides: Any) -> dict[str, Any]:
 def noisy_broadcast(std: float = 0.3, **overrides: Any) -> dict[str, Any]:
     """Condition 1 over 1 s with Gaussian noise of std ``std`` on the broadcast error
     (one draw shared by all agents), seeded by the env's ``reset(seed=...)``."""
+    std = check_nonnegative("std", std)
     return long_condition_1(0.5, **{"obs_noise_std": std, **overrides})
 
 
 def delayed_broadcast(delay: float = 1e-3, **overrides: Any) -> dict[str, Any]:
     """Condition 1 over 1 s with the broadcast error delayed by ``delay`` s."""
+    delay = check_nonnegative("delay", delay, unit=" s")
     return long_condition_1(0.5, **{"obs_delay": delay, **overrides})
 
 
@@ -161,6 +170,7 @@ def perturbed_plant(**overrides: Any) -> dict[str, Any]:
 def many_agents(n_agents: int = 100, **overrides: Any) -> dict[str, Any]:
     """Condition 1 over 1 s with ``n_agents`` agents of ``U_p = 30 / n_agents`` (the same total
     capacity as the paper's 10 x 3)."""
+    n_agents = check_count("n_agents", n_agents)
     return long_condition_1(0.5, **{"n_agents": n_agents, "u_max": 30.0 / n_agents, **overrides})
 
 

@@ -37,11 +37,11 @@ def _acts(env, value):
         (dict(reference="high"), ValueError, "reference must be a number"),
         (dict(reference=[(0.1, 10.0)]), ValueError, "first piece must start at t = 0"),
         (dict(reference=[(0.0, 10.0), (0.0, 5.0)]), ValueError, "strictly increasing"),
-        (dict(reference=[(0.0, float("nan"))]), ValueError, "must be finite"),
+        (dict(reference=[(0.0, float("nan"))]), ValueError, "piece 0 level must be a finite real number"),
         (dict(faults=[(10, 0.1)]), ValueError, "agent index 10 is out of range"),
         (dict(faults=[(0, 0.1, "melted")]), ValueError, "kind must be one of"),
         (dict(faults=[(0, -1.0)]), ValueError, "t_start must be a finite time >= 0"),
-        (dict(faults=[(0, 0.1, "scale", -2.0)]), ValueError, "scale factor must be >= 0"),
+        (dict(faults=[(0, 0.1, "scale", -2.0)]), ValueError, "value must be >= 0 for a scale fault"),
         (dict(faults=["agent_0"]), ValueError, "each fault must be a Fault"),
     ],
 )
@@ -118,7 +118,7 @@ def test_wrong_action_shape_and_type():
     with pytest.raises(ValueError, match=r"agent_1 must have shape \(1,\).*\(2,\)"):
         env.step(acts)
     acts["agent_1"] = "one"
-    with pytest.raises(ValueError, match="agent_1 must be numeric"):
+    with pytest.raises(ValueError, match="action for agent_1 must be a real number"):
         env.step(acts)
     with pytest.raises(ValueError, match="actions must be a dict"):
         env.step([1.0] * 10)
@@ -245,7 +245,7 @@ def test_observation_channel_parameters_are_validated(kwargs, match):
 
 def test_non_finite_signal_reference_is_rejected():
     with pytest.warns(AssumptionWarning):
-        with pytest.raises(ValueError, match=r"y_r\(0\) = nan, must be finite"):
+        with pytest.raises(ValueError, match=r"y_r\(0 s\) = nan, must be finite"):
             bcast_env.parallel_env(reference=lambda t: float("nan"), **SHORT)
     with pytest.warns(AssumptionWarning):
         env = bcast_env.parallel_env(reference=lambda t: 10.0 if t < 0.0005 else float("inf"), **SHORT)
@@ -258,8 +258,8 @@ def test_non_finite_signal_reference_is_rejected():
 @pytest.mark.parametrize(
     "faults, match",
     [
-        ([(0, "soon")], "t_start and value must be numbers"),
-        ([(0, 0.1, "stuck", None)], "t_start and value must be numbers"),
+        ([(0, "soon")], "Fault: t_start must be a finite time >= 0 s .*'soon' \\(str\\)"),
+        ([(0, 0.1, "stuck", None)], "Fault: value must be a finite real number .*None \\(NoneType\\)"),
         ([(0, 0.1, "zero", 0.0, "extra")], r"a tuple is \(agent, t_start"),
         ([dict(agent=0, t_start=0.1, when=2)], r"unknown fault fields \['when'\]"),
     ],

@@ -98,7 +98,7 @@ def test_plant_is_frozen_and_picklable():
         (dict(A=np.eye(2) * -1, b=[1, 0, 0], c=[1, 0]), r"b must have shape \(2,\)"),
         (dict(A=np.eye(2) * -1, b=[1, 0], c=[[1, 0], [0, 1]]), "c must be 1-dimensional"),
         (dict(A=[[-1.0]], b=[1], c=[1], d=[1.0, 2.0]), "d must be a scalar"),
-        (dict(A=[["x"]], b=[1], c=[1]), "A must be numeric"),
+        (dict(A=[["x"]], b=[1], c=[1]), "A must hold real numbers"),
     ],
 )
 def test_plant_rejects_bad_input(kwargs, match):

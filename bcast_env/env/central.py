@@ -25,6 +25,7 @@ import gymnasium
 import numpy as np
 
 from bcast_env.env.tracking import BroadcastTrackingEnv
+from bcast_env.validation import check_seed, real_array
 
 __all__ = ["CentralEnv"]
 
@@ -44,6 +45,7 @@ class CentralEnv(gymnasium.Env):
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seed = check_seed("seed", seed)
         super().reset(seed=seed)
         obs, _ = self.par.reset(seed=seed, options=options)
         zeros = np.zeros(self.par.n_agents)
@@ -64,10 +66,7 @@ class CentralEnv(gymnasium.Env):
     def step(self, action: Any):
         if not self.par.agents:
             raise RuntimeError("step() called after the episode ended; call reset()")
-        try:
-            u = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be numeric, got {action!r}") from exc
+        u = real_array("action", action, finite=False)
         m = self.par.n_agents
         if u.shape not in ((m,), (1, m)) and not (m == 1 and u.shape == ()):
             raise ValueError(f"action must have shape ({m},) (one input per agent), got {u.shape}")

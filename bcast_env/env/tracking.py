@@ -37,13 +37,15 @@ import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from bcast_env import core
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
-from bcast_env.validation import check_nonnegative
+from bcast_env.spr import DEFAULT_RTOL
+from bcast_env.validation import check_seed, real_array
 
 if TYPE_CHECKING:
     from bcast_env.env.render import TrackingRenderer
@@ -54,6 +56,7 @@ __all__ = [
     "parallel_env",
     "env",
     "raw_env",
+    "BroadcastTrackingAEC",
     "PAPER_REFERENCE",
 ]
 
@@ -168,8 +171,11 @@ class BroadcastTrackingEnv(ParallelEnv):
         obs_noise_std: float = 0.0,
         obs_noise_shared: bool = True,
         obs_delay: float = 0.0,
+        spr_rtol: float = DEFAULT_RTOL,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        if render_mode is not None and (
+            not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
+        ):
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
@@ -187,6 +193,7 @@ class BroadcastTrackingEnv(ParallelEnv):
             obs_noise_std=obs_noise_std,
             obs_noise_shared=obs_noise_shared,
             obs_delay=obs_delay,
+            spr_rtol=spr_rtol,
         )
         p = self.params
         self.render_mode = render_mode
@@ -196,7 +203,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.check_assumptions = p.check_assumptions
         self.obs_noise_std = p.channel.noise_std
         self.obs_noise_shared = p.channel.noise_shared
-        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
+        self.obs_delay = p.channel.delay_steps * p.dt  # s, as rounded to steps
         n = p.plant.n_states
 
         self.possible_agents = [agent_name(i) for i in range(self.n_agents)]
@@ -272,10 +279,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         clipped with :class:`ActionBoundsWarning`) and the same dynamics as the dict path.
         When the episode ends ``agents`` is emptied, as by :meth:`step`."""
         self._check_running()
-        try:
-            arr = np.asarray(u, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"u must be numeric, got {u!r}") from exc
+        arr = real_array("u", u, finite=False)
         if arr.shape != (self.n_agents,):
             raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
@@ -309,29 +313,41 @@ class BroadcastTrackingEnv(ParallelEnv):
             missing = [a for a in self.agents if a not in actions]
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
         if len(actions) == self.n_agents:  # fast path: every agent acts with a (1,) or ()
+            values = [actions[a] for a in self.possible_agents]
             try:
-                u = np.asarray([actions[a] for a in self.possible_agents], dtype=np.float64)
-            except (TypeError, ValueError, KeyError):
-                u = None
-            if u is not None and u.shape in ((self.n_agents,), (self.n_agents, 1)):
-                u = u.reshape(self.n_agents)
+                raw = np.asarray(values)
+            except (TypeError, ValueError):
+                raw = None
+            if (
+                raw is not None
+                and raw.dtype.kind in "iuf"
+                and raw.shape in ((self.n_agents,), (self.n_agents, 1))
+                and not any(isinstance(v, (bool, np.bool_)) for v in values)
+            ):
+                u = raw.reshape(self.n_agents).astype(np.float64)
                 if np.isfinite(u).all():
                     return self._clip(u)
         u = np.empty(self.n_agents)
         for a, act in actions.items():
-            try:
-                arr = np.asarray(act, dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"action for {a} must be numeric, got {act!r}") from exc
-            if arr.shape not in ((), (1,)):
-                raise ValueError(
-                    f"action for {a} must have shape (1,) (or be a scalar), got shape {arr.shape}"
-                )
-            u[self._index[a]] = arr.item()
+            u[self._index[a]] = self._action_value(a, act, finite=False)
         if not np.all(np.isfinite(u)):
             bad = [self.possible_agents[i] for i in np.flatnonzero(~np.isfinite(u))]
             raise ValueError(f"actions must be finite; got NaN/inf for {bad[:10]}")
         return self._clip(u)
+
+    def _action_value(self, agent: str, act: Any, finite: bool = True) -> float:
+        """One agent's action as a float: a real number or a real array of shape ``()`` or
+        ``(1,)`` (not str, bool or complex), finite unless ``finite=False``; raises
+        ``ValueError`` naming the agent (:class:`ParameterTypeError` for a wrong type)."""
+        arr = real_array(f"action for {agent}", act, finite=False)
+        if arr.shape not in ((), (1,)):
+            raise ValueError(
+                f"action for {agent} must have shape (1,) (or be a scalar), got shape {arr.shape}"
+            )
+        value = float(arr.reshape(-1)[0])
+        if finite and not np.isfinite(value):
+            raise ValueError(f"action for {agent} must be finite, got {value}")
+        return value
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return core.clip_actions(self.params, u[None], stacklevel=4)[0]
@@ -352,6 +368,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        seed = check_seed("seed", seed)
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         self._reset_state()
@@ -407,11 +424,29 @@ def parallel_env(**config: Any) -> BroadcastTrackingEnv:
     return BroadcastTrackingEnv(**config)
 
 
-def raw_env(**config: Any) -> parallel_to_aec_wrapper:
+class BroadcastTrackingAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec`` conversion of :class:`BroadcastTrackingEnv` with each
+    action checked at the ``step`` that gives it: a NaN/inf, wrong-shape or non-numeric action
+    raises ``ValueError`` there (:class:`~bcast_env.validation.ParameterTypeError` for a wrong
+    type), before anything changes: the same agent stays selected, the actions already given
+    this cycle are kept, and a valid action for that agent continues the cycle. (Without the
+    check the bad action would be stored and only the last agent's ``step`` would fail, and
+    then every later one, until ``reset``.) Finite actions outside the bounds are clipped, with
+    :class:`ActionBoundsWarning`, when the plant steps."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.unwrapped._action_value(agent, action)
+        super().step(action)
+
+
+def raw_env(**config: Any) -> BroadcastTrackingAEC:
     """The AEC form without the order-enforcing wrapper."""
-    return parallel_to_aec_wrapper(BroadcastTrackingEnv(**config))
+    return BroadcastTrackingAEC(BroadcastTrackingEnv(**config))
 
 
 def env(**config: Any):
-    """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted)."""
-    return parallel_to_aec(BroadcastTrackingEnv(**config))
+    """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted); each
+    action is checked at its own ``step`` (:class:`BroadcastTrackingAEC`)."""
+    return OrderEnforcingWrapper(BroadcastTrackingAEC(BroadcastTrackingEnv(**config)))

@@ -41,7 +41,7 @@ from gymnasium.vector.utils import batch_space
 
 from bcast_env import core
 from bcast_env.core import EnvParams, EnvState
-from bcast_env.validation import check_count
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
@@ -58,8 +58,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 f"instead), got {render_mode!r}"
             )
         config.pop("max_episode_steps", None)  # episodes end at t_final
-        self.num_envs = check_count("num_envs", num_envs)
+        check_count("num_envs", num_envs)
         self.params: EnvParams = core.make_params(**config)
+        self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
         p = self.params
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
@@ -85,12 +86,14 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def _seed(self, seed: int | Sequence[int | None] | None) -> None:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seed)}")
+            seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
         else:
-            seeds = list(seed)  # type: ignore[arg-type]  # a sequence here: int and None are handled above
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
+            first = check_seed("seed", seed)
+            assert first is not None
+            seeds = [first + i for i in range(self.num_envs)]
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
 
     def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray) -> dict[str, Any]:
@@ -127,10 +130,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         p = self.params
-        try:
-            u = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be numeric, got {actions!r}") from exc
+        u = real_array("actions", actions, finite=False)
         if u.shape != (self.num_envs, p.n_agents):
             raise ValueError(
                 f"actions must have shape ({self.num_envs}, {p.n_agents}) (copies x agents), got {u.shape}"

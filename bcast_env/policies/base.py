@@ -13,9 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from bcast_env.validation import check_count, check_seconds
+from bcast_env.validation import check_count, check_seconds, check_seed, real_array
 
-__all__ = ["BroadcastPolicy", "agent_name"]
+__all__ = ["BroadcastPolicy", "agent_name", "MAX_POLICY_FLOATS"]
+
+#: Most phases (``n_envs x n_agents``) one policy may hold: 1e8 floats are 800 MB.
+MAX_POLICY_FLOATS = 100_000_000
 
 
 def agent_name(i: int) -> str:
@@ -36,7 +39,7 @@ class BroadcastPolicy(ABC):
     """
 
     def __init__(self, n_agents: int, dt: float | None = None) -> None:
-        self.n_agents = check_count("n_agents", n_agents)
+        self.n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         self.dt = None if dt is None else self._check_dt(dt)
         self._phi: np.ndarray | None = None
 
@@ -60,10 +63,12 @@ class BroadcastPolicy(ABC):
         ``seed`` seeds the policy's own generator ``np_random`` (used by stochastic policies;
         deterministic ones ignore it). ``None`` draws fresh entropy.
         """
+        n_envs = check_count("n_envs", n_envs, maximum=max(1, MAX_POLICY_FLOATS // self.n_agents))
+        seed = check_seed("seed", seed)
         if dt is not None:
             self.dt = self._check_dt(dt)
         self.np_random = np.random.default_rng(seed)
-        self._phi = np.tile(self.initial_phi(), (check_count("n_envs", n_envs), 1))
+        self._phi = np.tile(self.initial_phi(), (n_envs, 1))
 
     # ----------------------------------------------------------------- acting
     def _broadcast_e(self, e: Any) -> np.ndarray:
@@ -73,7 +78,7 @@ class BroadcastPolicy(ABC):
             raise RuntimeError(
                 f"{type(self).__name__}: dt is not set; pass dt to the constructor or to reset()"
             )
-        e_arr = np.asarray(e, dtype=np.float64)
+        e_arr = real_array("e", e, finite=False)
         n_envs, m = self._phi.shape
         if e_arr.ndim == 0:
             e_arr = e_arr.reshape(1)
@@ -116,7 +121,9 @@ class BroadcastPolicy(ABC):
             if o is None:
                 missing.append(agent_name(i))
                 continue
-            arr = np.asarray(o, dtype=np.float64)
+            arr = real_array(
+                f"{type(self).__name__}.act: the observation of {agent_name(i)}", o, finite=False
+            )
             if arr.size != 1:
                 raise ValueError(
                     f"{type(self).__name__}.act: the observation of {agent_name(i)} "

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from bcast_env.policies.base import BroadcastPolicy
-from bcast_env.validation import check_count, per_agent, per_agent_bounds
+from bcast_env.validation import check_bool, check_count, per_agent, per_agent_bounds, real_array
 
 __all__ = ["Integral", "paper_spread"]
 
@@ -91,11 +91,11 @@ class Integral(BroadcastPolicy):
         phi0: Any = 0.0,
         dt: float | None = None,
     ) -> None:
-        m = int(np.size(gains)) if n_agents is None else n_agents
+        m = np.size(real_array("gains", gains, finite=False)) if n_agents is None else n_agents
         super().__init__(m, dt)
         self.gains = per_agent("gains", gains, self.n_agents, positive=True)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
-        self.anti_windup = bool(anti_windup)
+        self.anti_windup = check_bool("anti_windup", anti_windup)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
 
     @classmethod

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from bcast_env.policies.base import BroadcastPolicy
-from bcast_env.validation import check_count, per_agent_bounds
+from bcast_env.validation import check_count, check_nonnegative, per_agent_bounds
 
 __all__ = ["StochasticOnOff"]
 
@@ -51,11 +51,8 @@ class StochasticOnOff(BroadcastPolicy):
         dt: float | None = None,
     ) -> None:
         super().__init__(check_count("n_agents", n_agents), dt)
-        self.gain_on = float(gain_on)
-        self.gain_off = self.gain_on if gain_off is None else float(gain_off)
-        for name, g in (("gain_on", self.gain_on), ("gain_off", self.gain_off)):
-            if not np.isfinite(g) or g < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {g!r}")
+        self.gain_on = check_nonnegative("gain_on", gain_on)
+        self.gain_off = self.gain_on if gain_off is None else check_nonnegative("gain_off", gain_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
 
     @classmethod

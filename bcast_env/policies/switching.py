@@ -20,7 +20,7 @@ import numpy as np
 
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.policies.integral import paper_spread
-from bcast_env.validation import check_count, per_agent, per_agent_bounds
+from bcast_env.validation import check_count, per_agent, per_agent_bounds, real_array
 
 __all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
 
@@ -54,7 +54,7 @@ class _PhaseSwitching(BroadcastPolicy):
         phi0: Any = 0.0,
         dt: float | None = None,
     ) -> None:
-        m = int(np.size(k_lower)) if n_agents is None else n_agents
+        m = np.size(real_array("k_lower", k_lower, finite=False)) if n_agents is None else n_agents
         super().__init__(m, dt)
         self.set_gains(k_lower, k_upper_on, k_upper_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
@@ -68,7 +68,7 @@ class _PhaseSwitching(BroadcastPolicy):
         m = self.n_agents
 
         def gains(name: str, v: Any) -> np.ndarray:
-            arr = np.asarray(v, dtype=np.float64)
+            arr = real_array(name, v, finite=False)
             if arr.ndim == 2 and arr.shape[1] == m:
                 if not np.isfinite(arr).all() or (arr <= 0).any():
                     raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()[:2]}...")
