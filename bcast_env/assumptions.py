@@ -47,8 +47,12 @@ def _fail(msg: str, strict: bool) -> None:
 
 
 def check_assumption_1(plant: Plant, strict: bool = True, rtol: float = DEFAULT_RTOL) -> None:
-    """Assumption 1: the plant is SPR (:func:`bcast_env.check_spr` with ``rtol``)."""
-    report = check_spr(plant, rtol=rtol)
+    """Assumption 1: the plant is SPR (:func:`bcast_env.check_spr` with ``rtol``; the report is
+    cached on the immutable plant per ``rtol``, so envs built on one plant test it once)."""
+    key = ("spr_report", rtol)
+    report = plant._cache.get(key)
+    if report is None:
+        report = plant._cache[key] = check_spr(plant, rtol=rtol)
     if not report.is_spr:
         _fail(f"Assumption 1 violated: the plant is not strictly positive real: {report.reason}", strict)
 

@@ -29,6 +29,7 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Sequence
@@ -215,6 +216,13 @@ class StepResult:
     done: bool  # the episode reached t_final (all copies together)
 
 
+@functools.cache
+def _paper_plant() -> Plant:
+    """The default plant, eq. (12), built once (a Plant is immutable; its SPR report and
+    discretisations are cached on it)."""
+    return Plant.paper()
+
+
 def make_params(
     plant: Plant | None = None,
     n_agents: int = 10,
@@ -249,7 +257,7 @@ def make_params(
     and 3 (warnings instead with ``check_assumptions=False``).
     """
     if plant is None:
-        plant = Plant.paper()
+        plant = _paper_plant()
     if not isinstance(plant, Plant):
         raise ParameterTypeError(
             f"plant must be a bcast_env.Plant, got {type(plant).__name__} ({plant!r:.60})"

@@ -35,7 +35,7 @@ from bcast_env.faults import Fault, applied_ranges
 from bcast_env.metrics import ROLE_TOL
 from bcast_env.policies.integral import paper_spread
 from bcast_env.rollout import Trajectory
-from bcast_env.validation import per_agent
+from bcast_env.validation import check_count, per_agent, real_array
 
 __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
 
@@ -49,7 +49,8 @@ class CostModel:
     per_unit: np.ndarray
 
     def __init__(self, fixed: Any, per_unit: Any, n_agents: int | None = None) -> None:
-        m = int(np.size(fixed)) if n_agents is None else n_agents
+        m = np.size(real_array("fixed", fixed, finite=False)) if n_agents is None else n_agents
+        m = check_count("n_agents", m)
         object.__setattr__(self, "fixed", per_agent("fixed", fixed, m, nonnegative=True))
         object.__setattr__(self, "per_unit", per_agent("per_unit", per_unit, m, nonnegative=True))
 

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bcast_env.validation import check_count
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
@@ -56,12 +58,10 @@ def split_agents(n_agents: int, agents_split: int | None = 5) -> int:
     the rest. Raises ``ValueError`` if the split leaves the first panel empty or is larger
     than ``m``.
     """
-    m = int(n_agents)
-    if m < 1:
-        raise ValueError(f"n_agents must be >= 1, got {n_agents!r}")
+    m = check_count("n_agents", n_agents)
     if agents_split is None or m != 10:
         return (m + 1) // 2
-    k = int(agents_split)
+    k = check_count("agents_split", agents_split)
     if not 1 <= k <= m:
         raise ValueError(f"agents_split must be in [1, {m}] for {m} agents, got {agents_split!r}")
     return k

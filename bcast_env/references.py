@@ -220,7 +220,7 @@ class Signal(Reference):
 
 
 def make_reference(reference: Any) -> Reference:
-    """Accept a number (constant ``y_r``), a list of ``(t_start, y_r)`` pairs, a
+    """Accept a number (constant ``y_r``), a list (or 2-D array) of ``(t_start, y_r)`` pairs, a
     :class:`Reference`, or a callable ``y_r(t)`` (a :class:`Signal`; the env's Assumption 2
     check warns about it)."""
     if isinstance(reference, Reference):
@@ -229,7 +229,7 @@ def make_reference(reference: Any) -> Reference:
         return Levels(check_real("reference", reference))
     if callable(reference):
         return Signal(reference)
-    if isinstance(reference, (list, tuple)):
+    if isinstance(reference, (list, tuple)) or (isinstance(reference, np.ndarray) and reference.ndim == 2):
         return Levels(reference)
     raise ValueError(
         "reference must be a number (constant y_r), a list of (t_start, y_r) pairs, a "

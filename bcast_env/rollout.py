@@ -10,6 +10,7 @@ from pettingzoo import ParallelEnv
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.faults import Fault
 from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.validation import check_seed
 
 __all__ = ["Trajectory", "rollout"]
 
@@ -67,6 +68,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     if policy.n_agents != par.n_agents:
         raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
     # independent streams for the env (noise) and the policy (stochastic agents)
+    seed = check_seed("seed", seed)
     if seed is None:
         env_seed = pol_seed = None
     else:

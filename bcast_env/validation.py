@@ -113,7 +113,7 @@ def check_real(
     try:
         v = float(value)
     except OverflowError:  # an int beyond the float range
-        v = math.copysign(math.inf, value)
+        v = math.inf if value > 0 else -math.inf
     if finite and not math.isfinite(v):
         raise ValueError(f"{name} must be {desc}, got {value!r}")
     if math.isnan(v):

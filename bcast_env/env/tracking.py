@@ -45,7 +45,7 @@ from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvS
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.spr import DEFAULT_RTOL
-from bcast_env.validation import check_seed, real_array
+from bcast_env.validation import check_seed, is_real_scalar, real_array
 
 if TYPE_CHECKING:
     from bcast_env.env.render import TrackingRenderer
@@ -322,7 +322,9 @@ class BroadcastTrackingEnv(ParallelEnv):
                 raw is not None
                 and raw.dtype.kind in "iuf"
                 and raw.shape in ((self.n_agents,), (self.n_agents, 1))
-                and not any(isinstance(v, (bool, np.bool_)) for v in values)
+                and all(
+                    v.dtype.kind in "iuf" if isinstance(v, np.ndarray) else is_real_scalar(v) for v in values
+                )
             ):
                 u = raw.reshape(self.n_agents).astype(np.float64)
                 if np.isfinite(u).all():
