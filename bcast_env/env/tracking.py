@@ -433,13 +433,18 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
     type), before anything changes: the same agent stays selected, the actions already given
     this cycle are kept, and a valid action for that agent continues the cycle. (Without the
     check the bad action would be stored and only the last agent's ``step`` would fail, and
-    then every later one, until ``reset``.) Finite actions outside the bounds are clipped, with
+    then every later one, until ``reset``.) A truncated agent's action must be ``None``
+    (``ValueError`` otherwise). Finite actions outside the bounds are clipped, with
     :class:`ActionBoundsWarning`, when the plant steps."""
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection
         if not (self.terminations[agent] or self.truncations[agent]):
             self.env.unwrapped._action_value(agent, action)
+        elif action is not None:
+            raise ValueError(
+                f"{agent} is truncated (the episode ended): its action must be None, got {action!r:.60}"
+            )
         super().step(action)
 
 
