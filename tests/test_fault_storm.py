@@ -3,12 +3,13 @@ faults (``bcast_env.faults``) while ASSC tracks ``y_r = 10`` (``u_r = 10``).
 
 Whenever the agents' final capacity ``[sum lo_i, sum hi_i]`` (healthy ``[0, 3]``, zero
 ``[0, 0]``, stuck at ``v`` ``[v, v]``, scaled by ``s`` ``[0, 3 s]``) still holds ``u_r``,
-tracking recovers: mean ``|e|`` over the last 50 ms below 0.02, 0.2 % of ``y_r`` (measured: at
-most 0.0025, except 0.0113 for seed 10, whose capacity exceeds ``u_r`` by only 0.013).
-Otherwise the env warns at construction (the Assumption-3 capacity warning) and the output saturates at the capacity edge: the final ``e`` is the shortfall ``u_r - sum hi_i``, or
+tracking recovers: mean ``|e|`` over the last 50 ms below 0.02, 0.2 % of ``y_r`` (measured:
+at most 0.0025, except 0.0113 for seed 10, whose capacity exceeds ``u_r`` by only 0.013).
+Otherwise the env warns at construction (the Assumption-3 capacity warning) and the output
+saturates at the capacity edge: the final ``e`` is the shortfall ``u_r - sum hi_i``, or
 ``u_r - sum lo_i`` when stuck agents alone exceed ``u_r`` (``G(0) = 1``), within 0.005. The
-storms are seeded (``numpy.random.default_rng(seed)``, seeds 0-19): 14 recover and 6 saturate
-(4 short of ``u_r``, 2 above it).
+storms are seeded (``numpy.random.default_rng(seed)``, seeds 0-19): 14 recover and 6
+saturate (4 short of ``u_r``, 2 above it).
 """
 
 from __future__ import annotations
