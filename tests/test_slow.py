@@ -1,10 +1,14 @@
-"""Slow checks (``pytest -m slow``): the paper's findings at a finer step."""
+"""Slow checks (``pytest -m slow``): the paper's findings at a finer step; a 1e7-step soak."""
+
+import math
+import tracemalloc
 
 import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env.policies import ASC
+from bcast_env import Fault
+from bcast_env.policies import ASC, ASSC
 
 
 @pytest.mark.slow
@@ -25,3 +29,87 @@ def test_asc_roles_at_a_ten_times_finer_step():
     assert np.all(u2[:, :3] == 3.0) and np.all(u2[:, 4:] == 0.0)
     assert 0.3 < u2[:, 3].mean() < 2.7 and np.any(u2[:, 3] == 0.0)  # measured 0.85
     assert np.abs(traj.e[k(0.3) : k(0.4)]).mean() < 0.35  # still settling: 0.255 (0.249 at 1e-4)
+
+
+SOAK_STEPS = 10_000_000  # 1000 s at dt = 1e-4 s
+SOAK_WINDOW = 20_000  # steps traced by tracemalloc per window (tracing slows a step ~5x)
+
+
+def soak(n_steps: int = SOAK_STEPS) -> dict:
+    """One episode of ``n_steps`` steps (dt = 1e-4 s) through the env's array path with ASSC:
+    ten reference levels (a switch every tenth of the episode), a zero, a scale and a stuck
+    fault (the capacity stays above every level: 23.5 at the end), noise (std 0.01) and a
+    0.2 ms delay on the broadcast. Memory is traced by
+    tracemalloc over three windows of SOAK_WINDOW steps (after the first tenth, in the middle,
+    at the end): the memory still allocated at a window's end that was allocated inside it
+    is what the steps keep. Returns the measurements."""
+    dt = 1e-4
+    t_final = n_steps * dt
+    levels = [10.0, 20.0, 5.0, 25.0, 15.0, 8.0, 22.0, 12.0, 3.0, 18.0]  # all within the faulted capacity
+    cfg = dict(
+        reference=[(i * t_final / 10, y) for i, y in enumerate(levels)],
+        faults=[
+            Fault(0, 0.3 * t_final),
+            Fault(1, 0.5 * t_final, "scale", 0.5),
+            Fault(2, 0.7 * t_final, "stuck", 1.0),
+        ],
+        dt=dt,
+        t_final=t_final,
+        obs_noise_std=0.01,
+        obs_delay=2e-4,
+    )
+    env = bcast_env.parallel_env(**cfg)
+    env.reset(seed=0)
+    pol = ASSC.paper(dt=dt)
+    pol.reset(seed=0)
+    windows = {n_steps // 10, n_steps // 2, n_steps - SOAK_WINDOW}
+    kept, peaks = [], []
+    max_abs_e = 0.0
+    settled_max = 0.0  # max |e| over the last 10 % of each reference piece
+    piece = n_steps // 10
+    k = 0
+    tracing_until = -1
+    while env.agents:
+        if k in windows:
+            tracemalloc.start()
+            tracing_until = k + SOAK_WINDOW
+        u = pol.act_array(env.observed[None])[0]
+        env.step_array(u)
+        k += 1
+        e = abs(env.e)
+        max_abs_e = max(max_abs_e, e)
+        if k % piece >= 0.9 * piece:
+            settled_max = max(settled_max, e)
+        if k == tracing_until:
+            current, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+            kept.append(current)
+            peaks.append(peak)
+    return dict(
+        steps=k,
+        t=env.t,
+        max_abs_e=max_abs_e,
+        settled_max=settled_max,
+        kept=kept,
+        peaks=peaks,
+        state_finite=bool(np.isfinite(env.state()).all()),
+        phi_finite=bool(np.isfinite(pol.phi).all()),
+    )
+
+
+@pytest.mark.slow
+def test_soak_ten_million_steps():
+    """1e7 steps (1000 s): the episode ends on time, every value stays finite, |e| stays below
+    the largest reference jump plus overshoot and settles between switches, and the steps keep no memory:
+    each traced window of 2e4 steps ends with under 16 kB still allocated from inside it
+    (measured: see docs/reliability.md), the same at the start, the middle and the end."""
+    r = soak()
+    assert r["steps"] == SOAK_STEPS
+    assert r["t"] == pytest.approx(1000.0, rel=1e-12)
+    assert r["state_finite"] and r["phi_finite"]
+    assert r["max_abs_e"] < 25.0  # the largest jump is 22 - 8 = 14 (plus noise and overshoot)
+    assert r["settled_max"] < 0.5  # with noise 0.01 on the broadcast and the faults in effect
+    assert len(r["kept"]) == 3
+    assert max(r["kept"]) < 16_000, r["kept"]
+    assert max(r["peaks"]) < 1_000_000, r["peaks"]
+    assert math.isclose(r["kept"][0], r["kept"][-1], abs_tol=4_000), r["kept"]
