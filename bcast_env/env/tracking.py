@@ -140,7 +140,32 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``obs_noise_std``   | 0.0                     | std of Gaussian noise on the observed ``e``       |
     | ``obs_noise_shared``| True                    | one noise draw for all agents (else one each)     |
     | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``         |
+    | ``spr_rtol``        | 1e-9                    | ``check_spr``'s ``rtol`` for Assumption 1         |
     | ``render_mode``     | None                    | ``"rgb_array"`` or ``"human"``                    |
+
+    ## Limits and errors
+
+    Every keyword is checked by :mod:`bcast_env.validation` at construction: a bad value
+    raises ``ValueError`` naming the keyword, the value and what is allowed; a wrong type
+    (numeric strings, bools as numbers, complex values, ``"False"`` for a boolean, floats as
+    counts) raises :class:`~bcast_env.validation.ParameterTypeError`, a ``TypeError`` and a
+    ``ValueError``. Seeds are ``None`` or ints ``>= 0``.
+
+    | Limit                                | Value                                             |
+    |--------------------------------------|---------------------------------------------------|
+    | ``n_agents``                         | ``1 .. MAX_AGENTS`` (1e6)                         |
+    | ``t_final / dt`` (steps)             | ``<= MAX_STEPS`` (2**53)                          |
+    | ``obs_delay``                        | ``<= t_final`` and ``<= MAX_DELAY_STEPS`` (1e6)   |
+    | ``|u_min|``, ``|u_max|``             | ``<= 3.4e38`` (float32 actions)                   |
+    | ``spr_rtol``                         | ``(0, 1e-3]``                                     |
+    | a-priori bound on ``|e|``            | ``core.error_bound + 40 obs_noise_std <= 3.4e38`` |
+    | ``Signal`` values ``|y_r(t)|``       | ``<= 1e30`` (``ValueError`` at that step)         |
+    | faults, pieces after ``t_final``     | accepted; never fire                              |
+
+    For a Hurwitz plant (every plant that passes Assumption 1) the bound makes every accepted
+    config run without overflow: no ``FloatingPointError`` mid-episode. A plant that is not
+    Hurwitz (only with ``check_assumptions=False``) has no bound and may diverge; ``step``
+    then raises ``FloatingPointError`` when ``e`` leaves the float32 range.
 
     ## Version History
 
