@@ -35,7 +35,7 @@ from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
-from bcast_env.validation import check_count
+from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
 
 __all__ = ["GainActionEnv", "DEFAULT_TRAIN_SCENARIOS", "check_gain_args", "decision_reward"]
 
@@ -45,19 +45,26 @@ DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
 
 def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weights: dict[str, float]) -> None:
     """The boundary checks shared by the gain-action envs (PettingZoo and SB3 VecEnv)."""
-    unknown = [s for s in scenarios if s not in bcast_env.scenarios.SCENARIOS]
+    if isinstance(scenarios, str) or not isinstance(scenarios, (list, tuple)):
+        raise ParameterTypeError(
+            f"scenarios must be a list or tuple of scenario names, got {scenarios!r:.80}"
+        )
+    unknown = [s for s in scenarios if not isinstance(s, str) or s not in bcast_env.scenarios.SCENARIOS]
     if not scenarios or unknown:
         raise ValueError(
             f"scenarios must be names from bcast_env.scenarios.SCENARIOS, "
             f"got unknown {unknown or list(scenarios)}"
         )
-    if action not in ("gains", "inputs"):
-        raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
-    if switching not in ("asc", "assc"):
-        raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
+    check_choice("action", action, ("gains", "inputs"))
+    check_choice("switching", switching, ("asc", "assc"))
     for name, w in weights.items():
-        if not np.isfinite(w) or w < 0 or (name == "e_scale" and w == 0):
-            raise ValueError(f"{name} must be a finite number >= 0 (> 0 for e_scale), got {w}")
+        check_real(
+            name,
+            w,
+            minimum=0.0,
+            strict_min=name == "e_scale",
+            what=f"a finite number {'>' if name == 'e_scale' else '>='} 0",
+        )
 
 
 def decision_reward(

@@ -45,7 +45,7 @@ from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvS
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.spr import DEFAULT_RTOL
-from bcast_env.validation import check_seed, is_real_scalar, real_array
+from bcast_env.validation import check_nonnegative, check_seed, is_real_scalar, real_array
 
 if TYPE_CHECKING:
     from bcast_env.env.render import TrackingRenderer
@@ -228,7 +228,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.check_assumptions = p.check_assumptions
         self.obs_noise_std = p.channel.noise_std
         self.obs_noise_shared = p.channel.noise_shared
-        self.obs_delay = p.channel.delay_steps * p.dt  # s, as rounded to steps
+        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")  # as given (s)
         n = p.plant.n_states
 
         self.possible_agents = [agent_name(i) for i in range(self.n_agents)]
