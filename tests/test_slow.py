@@ -35,14 +35,15 @@ SOAK_STEPS = 10_000_000  # 1000 s at dt = 1e-4 s
 SOAK_WINDOW = 20_000  # steps traced by tracemalloc per window (tracing slows a step ~5x)
 
 
-def soak(n_steps: int = SOAK_STEPS) -> dict:
+def soak(n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000) -> dict:
     """One episode of ``n_steps`` steps (dt = 1e-4 s) through the env's array path with ASSC:
     ten reference levels (a switch every tenth of the episode), a zero, a scale and a stuck
     fault (the capacity stays above every level: 23.5 at the end), noise (std 0.01) and a
     0.2 ms delay on the broadcast. Memory is traced by
     tracemalloc over three windows of SOAK_WINDOW steps (after the first tenth, in the middle,
     at the end): the memory still allocated at a window's end that was allocated inside it
-    is what the steps keep. Returns the measurements."""
+    is what the steps keep. Returns the measurements (``progress(k, measurements)`` is called
+    every ``every`` steps if given)."""
     dt = 1e-4
     t_final = n_steps * dt
     levels = [10.0, 20.0, 5.0, 25.0, 15.0, 8.0, 22.0, 12.0, 3.0, 18.0]  # all within the faulted capacity
@@ -85,6 +86,8 @@ def soak(n_steps: int = SOAK_STEPS) -> dict:
             tracemalloc.stop()
             kept.append(current)
             peaks.append(peak)
+        if progress is not None and k % every == 0:
+            progress(k, dict(max_abs_e=max_abs_e, settled_max=settled_max, kept=kept, peaks=peaks))
     return dict(
         steps=k,
         t=env.t,
