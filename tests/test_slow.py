@@ -104,15 +104,16 @@ def soak(n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000) -> dict
 def test_soak_ten_million_steps():
     """1e7 steps (1000 s): the episode ends on time, every value stays finite, |e| stays below
     the largest reference jump plus overshoot and settles between switches, and the steps keep no memory:
-    each traced window of 2e4 steps ends with under 16 kB still allocated from inside it
-    (measured: see docs/reliability.md), the same at the start, the middle and the end."""
+    each traced window of 2e4 steps ends with under 8 kB still allocated from inside it, the
+    same within 1 kB at the start and the end (measured in docs/reliability.md: 1.8-2.2 kB;
+    30 min on the shared 2-core machine)."""
     r = soak()
     assert r["steps"] == SOAK_STEPS
     assert r["t"] == pytest.approx(1000.0, rel=1e-12)
     assert r["state_finite"] and r["phi_finite"]
-    assert r["max_abs_e"] < 25.0  # the largest jump is 22 - 8 = 14 (plus noise and overshoot)
-    assert r["settled_max"] < 0.5  # with noise 0.01 on the broadcast and the faults in effect
+    assert r["max_abs_e"] < 25.0  # the largest jump is 25 - 5 = 20 (plus noise and overshoot)
+    assert r["settled_max"] < 0.05  # measured 0.0125, with noise 0.01 on the broadcast and the faults
     assert len(r["kept"]) == 3
-    assert max(r["kept"]) < 16_000, r["kept"]
+    assert max(r["kept"]) < 8_000, r["kept"]  # measured 1880, 2168, 2248 bytes
     assert max(r["peaks"]) < 1_000_000, r["peaks"]
-    assert math.isclose(r["kept"][0], r["kept"][-1], abs_tol=4_000), r["kept"]
+    assert math.isclose(r["kept"][0], r["kept"][-1], abs_tol=1_000), r["kept"]
