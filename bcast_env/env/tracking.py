@@ -31,6 +31,8 @@ See :class:`BroadcastTrackingEnv` for the full specification.
 
 from __future__ import annotations
 
+import numbers
+import operator
 from typing import TYPE_CHECKING, Any
 
 import gymnasium
@@ -45,7 +47,7 @@ from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvS
 from bcast_env.plant import Plant
 from bcast_env.policies.base import agent_name
 from bcast_env.spr import DEFAULT_RTOL
-from bcast_env.validation import check_nonnegative, check_seed, is_real_scalar, real_array
+from bcast_env.validation import check_nonnegative, check_seed, real_array
 
 if TYPE_CHECKING:
     from bcast_env.env.render import TrackingRenderer
@@ -347,9 +349,7 @@ class BroadcastTrackingEnv(ParallelEnv):
                 raw is not None
                 and raw.dtype.kind in "iuf"
                 and raw.shape in ((self.n_agents,), (self.n_agents, 1))
-                and all(
-                    v.dtype.kind in "iuf" if isinstance(v, np.ndarray) else is_real_scalar(v) for v in values
-                )
+                and _all_real(values)
             ):
                 u = raw.reshape(self.n_agents).astype(np.float64)
                 if np.isfinite(u).all():
@@ -449,6 +449,18 @@ class BroadcastTrackingEnv(ParallelEnv):
 def parallel_env(**config: Any) -> BroadcastTrackingEnv:
     """The PettingZoo parallel env; keywords as :class:`BroadcastTrackingEnv`."""
     return BroadcastTrackingEnv(**config)
+
+
+_DTYPE = operator.attrgetter("dtype")
+
+
+def _all_real(values: list[Any]) -> bool:
+    """Whether every value is a real-dtype array, or every value a real scalar (no bool, str,
+    complex hiding in a batch that numpy would upcast); C-level passes over the values."""
+    types = set(map(type, values))
+    if types == {np.ndarray}:
+        return all(d.kind in "iuf" for d in set(map(_DTYPE, values)))
+    return all(issubclass(t, numbers.Real) and not issubclass(t, (bool, np.bool_)) for t in types)
 
 
 class BroadcastTrackingAEC(parallel_to_aec_wrapper):
