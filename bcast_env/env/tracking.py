@@ -306,7 +306,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         clipped with :class:`ActionBoundsWarning`) and the same dynamics as the dict path.
         When the episode ends ``agents`` is emptied, as by :meth:`step`."""
         self._check_running()
-        arr = real_array("u", u, finite=False)
+        if isinstance(u, np.ndarray) and u.dtype.kind in "iuf":  # the common case, without a copy
+            arr = np.asarray(u, dtype=np.float64)
+        else:
+            arr = real_array("u", u, finite=False)
         if arr.shape != (self.n_agents,):
             raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
