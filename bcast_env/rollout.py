@@ -13,6 +13,7 @@ from bcast_env import core
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.trajectory import Trajectory
+from bcast_env.validation import check_seed
 
 __all__ = ["Trajectory", "rollout", "rollout_batch"]
 
@@ -48,6 +49,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     policy's number of agents differs from the env's.
     """
     par = _parallel(env, policy)
+    seed = check_seed("seed", seed)
     env_seed, pol_seed = _split_seed(seed)
     obs, infos = env.reset(seed=env_seed)
     policy.reset(n_envs=1, dt=par.dt, seed=pol_seed)

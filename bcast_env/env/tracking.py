@@ -33,20 +33,24 @@ See :class:`BroadcastTrackingEnv` for the full specification.
 
 from __future__ import annotations
 
+import numbers
+import operator
 from typing import Any
 
 import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from bcast_env import core, paper
 from bcast_env.agents import agent_names
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
 from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
 from bcast_env.plant import Plant
-from bcast_env.validation import check_nonnegative
+from bcast_env.spr import DEFAULT_RTOL
+from bcast_env.validation import check_nonnegative, check_seed, real_array
 
 __all__ = [
     "BroadcastTrackingEnv",
@@ -54,6 +58,7 @@ __all__ = [
     "parallel_env",
     "env",
     "raw_env",
+    "BroadcastTrackingAEC",
     "PAPER_REFERENCE",
 ]
 
@@ -161,7 +166,32 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``obs_noise_std``   | 0.0                     | std of Gaussian noise on the observed ``e``       |
     | ``obs_noise_shared``| True                    | one noise draw for all agents (else one each)     |
     | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``         |
+    | ``spr_rtol``        | 1e-9                    | ``check_spr``'s ``rtol`` for Assumption 1         |
     | ``render_mode``     | None                    | ``"rgb_array"`` (numpy) or ``"human"`` (pyplot)   |
+
+    ## Limits and errors
+
+    Every keyword is checked by :mod:`bcast_env.validation` at construction: a bad value
+    raises ``ValueError`` naming the keyword, the value and what is allowed; a wrong type
+    (numeric strings, bools as numbers, complex values, ``"False"`` for a boolean, floats as
+    counts) raises :class:`~bcast_env.validation.ParameterTypeError`, a ``TypeError`` and a
+    ``ValueError``. Seeds are ``None`` or ints ``>= 0``.
+
+    | Limit                                | Value                                             |
+    |--------------------------------------|---------------------------------------------------|
+    | ``n_agents``                         | ``1 .. MAX_AGENTS`` (1e6)                         |
+    | ``t_final / dt`` (steps)             | ``<= MAX_STEPS`` (2**53)                          |
+    | ``obs_delay``                        | ``<= t_final`` and ``<= MAX_DELAY_STEPS`` (1e6)   |
+    | ``|u_min|``, ``|u_max|``             | ``<= 3.4e38`` (float32 actions)                   |
+    | ``spr_rtol``                         | ``(0, 1e-3]``                                     |
+    | a-priori bound on ``|e|``            | ``core.error_bound + 40 obs_noise_std <= 3.4e38`` |
+    | ``Signal`` values ``|y_r(t)|``       | ``<= 1e30`` (``ValueError`` at that step)         |
+    | faults, pieces after ``t_final``     | accepted; never fire                              |
+
+    For a Hurwitz plant (every plant that passes Assumption 1) the bound makes every accepted
+    config run without overflow: no ``FloatingPointError`` mid-episode. A plant that is not
+    Hurwitz (only with ``check_assumptions=False``) has no bound and may diverge; ``step``
+    then raises ``FloatingPointError`` when ``e`` leaves the float32 range.
 
     ## Version History
 
@@ -192,8 +222,11 @@ class BroadcastTrackingEnv(ParallelEnv):
         obs_noise_std: float = 0.0,
         obs_noise_shared: bool = True,
         obs_delay: float = 0.0,
+        spr_rtol: float = DEFAULT_RTOL,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        if render_mode is not None and (
+            not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
+        ):
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
@@ -211,6 +244,7 @@ class BroadcastTrackingEnv(ParallelEnv):
             obs_noise_std=obs_noise_std,
             obs_noise_shared=obs_noise_shared,
             obs_delay=obs_delay,
+            spr_rtol=spr_rtol,
         )
         p = self.params
         self.render_mode = render_mode
@@ -224,7 +258,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.check_assumptions = p.check_assumptions
         self.obs_noise_std = p.channel.noise_std
         self.obs_noise_shared = p.channel.noise_shared
-        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")
+        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")  # as given (s)
         n = p.plant.n_states
 
         self.possible_agents = agent_names(self.n_agents)
@@ -302,10 +336,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         clipped with :class:`ActionBoundsWarning`) and the same dynamics as the dict path.
         When the episode ends ``agents`` is emptied, as by :meth:`step`."""
         self._check_running()
-        try:
+        if isinstance(u, np.ndarray) and u.dtype.kind in "iuf":  # the common case
             arr = np.array(u, dtype=np.float64)  # a copy: what is returned never aliases ``u``
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"u must be numeric, got {u!r}") from exc
+        else:
+            arr = real_array("u", u, finite=False)  # a new array, the type checked
         if arr.shape != (self.n_agents,):
             raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
         if not core.in_bounds(self.params, arr[None]):  # else finite and nothing to clip
@@ -336,11 +370,18 @@ class BroadcastTrackingEnv(ParallelEnv):
         m = self.n_agents
         if len(actions) == m:  # fast path: every agent acts with a (1,) or () inside the bounds
             try:  # m reads of m keys: the keys are exactly the agents' (a KeyError otherwise)
-                u = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+                values = [actions[a] for a in self.possible_agents]
+                raw = np.asarray(values)
             except (TypeError, ValueError, KeyError):
-                u = None
-            if u is not None and u.shape in ((m,), (m, 1)):
-                u = u.reshape(m)
+                raw = None
+            # real dtypes only: no numeric string, bool or complex that numpy would convert
+            if (
+                raw is not None
+                and raw.dtype.kind in "iuf"
+                and raw.shape in ((m,), (m, 1))
+                and _all_real(values)
+            ):
+                u = raw.reshape(m).astype(np.float64)  # a copy
                 if core.in_bounds(self.params, u[None]):  # hence finite: nothing to clip
                     return u
                 if np.isfinite(u).all():
@@ -357,19 +398,25 @@ class BroadcastTrackingEnv(ParallelEnv):
             raise KeyError(f"actions missing for agent(s) {missing[:10]} (all live agents must act)")
         u = np.empty(self.n_agents)
         for a, act in actions.items():
-            try:
-                arr = np.asarray(act, dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"action for {a} must be numeric, got {act!r}") from exc
-            if arr.shape not in ((), (1,)):
-                raise ValueError(
-                    f"action for {a} must have shape (1,) (or be a scalar), got shape {arr.shape}"
-                )
-            u[self._index[a]] = arr.item()
+            u[self._index[a]] = self._action_value(a, act, finite=False)
         if not np.all(np.isfinite(u)):
             bad = [self.possible_agents[i] for i in np.flatnonzero(~np.isfinite(u))]
             raise ValueError(f"actions must be finite; got NaN/inf for {bad[:10]}")
         return self._clip(u)
+
+    def _action_value(self, agent: str, act: Any, finite: bool = True) -> float:
+        """One agent's action as a float: a real number or a real array of shape ``()`` or
+        ``(1,)`` (not str, bool or complex), finite unless ``finite=False``; raises
+        ``ValueError`` naming the agent (:class:`ParameterTypeError` for a wrong type)."""
+        arr = real_array(f"action for {agent}", act, finite=False)
+        if arr.shape not in ((), (1,)):
+            raise ValueError(
+                f"action for {agent} must have shape (1,) (or be a scalar), got shape {arr.shape}"
+            )
+        value = float(arr.reshape(-1)[0])
+        if finite and not np.isfinite(value):
+            raise ValueError(f"action for {agent} must be finite, got {value}")
+        return value
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return core.clip_actions(self.params, u[None], stacklevel=4)[0]
@@ -390,6 +437,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         after_last_step = self._started and not self.agents  # see ## Infos: TimeLimit.truncated
+        seed = check_seed("seed", seed)
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         self._reset_state()
@@ -446,11 +494,46 @@ def parallel_env(**config: Any) -> BroadcastTrackingEnv:
     return BroadcastTrackingEnv(**config)
 
 
-def raw_env(**config: Any) -> parallel_to_aec_wrapper:
+_DTYPE = operator.attrgetter("dtype")
+
+
+def _all_real(values: list[Any]) -> bool:
+    """Whether every value is a real-dtype array, or every value a real scalar (no bool, str,
+    complex hiding in a batch that numpy would upcast); C-level passes over the values."""
+    types = set(map(type, values))
+    if types == {np.ndarray}:
+        return all(d.kind in "iuf" for d in set(map(_DTYPE, values)))
+    return all(issubclass(t, numbers.Real) and not issubclass(t, (bool, np.bool_)) for t in types)
+
+
+class BroadcastTrackingAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec`` conversion of :class:`BroadcastTrackingEnv` with each
+    action checked at the ``step`` that gives it: a NaN/inf, wrong-shape or non-numeric action
+    raises ``ValueError`` there (:class:`~bcast_env.validation.ParameterTypeError` for a wrong
+    type), before anything changes: the same agent stays selected, the actions already given
+    this cycle are kept, and a valid action for that agent continues the cycle. (Without the
+    check the bad action would be stored and only the last agent's ``step`` would fail, and
+    then every later one, until ``reset``.) A truncated agent's action must be ``None``
+    (``ValueError`` otherwise). Finite actions outside the bounds are clipped, with
+    :class:`ActionBoundsWarning`, when the plant steps."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.unwrapped._action_value(agent, action)
+        elif action is not None:
+            raise ValueError(
+                f"{agent} is truncated (the episode ended): its action must be None, got {action!r:.60}"
+            )
+        super().step(action)
+
+
+def raw_env(**config: Any) -> BroadcastTrackingAEC:
     """The AEC form without the order-enforcing wrapper."""
-    return parallel_to_aec_wrapper(BroadcastTrackingEnv(**config))
+    return BroadcastTrackingAEC(BroadcastTrackingEnv(**config))
 
 
 def env(**config: Any):
-    """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted)."""
-    return parallel_to_aec(BroadcastTrackingEnv(**config))
+    """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted); each
+    action is checked at its own ``step`` (:class:`BroadcastTrackingAEC`)."""
+    return OrderEnforcingWrapper(BroadcastTrackingAEC(BroadcastTrackingEnv(**config)))

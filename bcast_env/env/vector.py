@@ -48,7 +48,7 @@ from bcast_env import core
 from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
-from bcast_env.validation import check_count
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
@@ -65,28 +65,34 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 f"instead), got {render_mode!r}"
             )
         config.pop("max_episode_steps", None)  # episodes end at t_final
-        self.num_envs = check_count("num_envs", num_envs)
+        check_count("num_envs", num_envs)
         for key, value in config.items():
             if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
                 raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
         self._per_copy = {k: config.pop(k) for k in PER_COPY_KEYS if isinstance(config.get(k), PerCopy)}
-        self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
         self._faults_cfg = config.get("faults")
         if self._per_copy:
-            # validate now: the shared keywords (with copy 0's reference), then every copy
-            first = self._draw()
+            # validate now: the shared keywords with copy 0's reference, the batch size, every copy
+            probe = {
+                k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)])[0]
+                for k, v in self._per_copy.items()
+            }
             shared_cfg = {**config, "faults": None}
-            if "reference" in first:
-                shared_cfg["reference"] = first["reference"][0]
+            if "reference" in probe:
+                shared_cfg["reference"] = probe["reference"]
             try:
                 self._shared: EnvParams = core.make_params(**shared_cfg)
             except AssumptionError as exc:
-                if "reference" not in first or "Assumption 1" in str(exc):
+                if "reference" not in probe or "Assumption 1" in str(exc):
                     raise
                 raise AssumptionError(f"copy 0: {exc}") from None
-            self.params: EnvParams = self._with_copies(first)
+            self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
+            self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
+            self.params: EnvParams = self._with_copies(self._draw())
         else:
             self._shared = self.params = core.make_params(**config)
+            self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
+            self._sampler_rngs = []
         p = self.params
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
@@ -122,14 +128,17 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def _seed(self, seed: int | Sequence[int | None] | None) -> None:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seed)}")
+            seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
         else:
-            seeds = list(seed)  # type: ignore[arg-type]  # a sequence here: int and None are handled above
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)}")
+            first = check_seed("seed", seed)
+            assert first is not None
+            seeds = [first + i for i in range(self.num_envs)]
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
-        self._sampler_rngs = [sampler_rng(s) for s in seeds]
+        if self._per_copy:
+            self._sampler_rngs = [sampler_rng(s) for s in seeds]
 
     def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray, truncated: np.ndarray) -> dict[str, Any]:
         s = self._state
@@ -169,10 +178,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         p = self.params
-        try:
-            u = np.array(actions, dtype=np.float64)  # a copy: the infos never alias the caller's array
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be numeric, got {actions!r}") from exc
+        u = real_array("actions", actions, finite=False)
         if u.shape != (self.num_envs, p.n_agents):
             raise ValueError(
                 f"actions must have shape ({self.num_envs}, {p.n_agents}) (copies x agents), got {u.shape}"
