@@ -429,7 +429,10 @@ def make_params(
         )
     schedule = ref.compile(plant, dt, t_final)
     bound = error_bound(plant, x0_arr, lo, hi, fault_list, ref, schedule)
-    if not bound + 40.0 * noise_std <= FLOAT32_MAX:
+    # A plant that is not Hurwitz (accepted only with check_assumptions=False) has no bound: it
+    # may diverge, and step then raises the documented FloatingPointError.
+    hurwitz = bool(np.linalg.eigvals(plant.A).real.max() < 0)
+    if hurwitz and not bound + 40.0 * noise_std <= FLOAT32_MAX:
         raise ValueError(
             f"this configuration can drive |e| to {bound:.3g} (+ 40 obs_noise_std = "
             f"{40.0 * noise_std:.3g}), beyond the float32 range of the observations "
