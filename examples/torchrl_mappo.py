@@ -11,9 +11,12 @@ The observation is the broadcast error ``e = y_r - y_p`` (output units, tens at 
 reference), scaled by ``--obs-scale`` before the networks; the reward is the team reward
 ``-|e|`` per step (float32 in TorchRL), scaled by ``--reward-scale`` for the loss only.
 
-    python examples/torchrl_mappo.py --iterations 10 --frames-per-batch 2000
+    python examples/torchrl_mappo.py --iterations 6 --frames-per-batch 4000
 
 prints a table of the mean reward per step (``-|e|``, unscaled) and the loss per iteration.
+The default batch, 4000 env steps, is one default episode (0.4 s at ``dt = 1e-4``), so each
+row is an episode's mean; a smaller batch alternates between parts of the episode (the
+reference steps from 28 to 10 at 0.2 s).
 Needs the ``torchrl`` extra: ``pip install -e ".[torchrl]"``.
 """
 
@@ -63,7 +66,7 @@ def make_env(t_final: float, n_agents: int, seed: int, obs_scale: float):
 
 def train(
     iterations: int = 10,
-    frames_per_batch: int = 2000,
+    frames_per_batch: int = 4000,
     *,
     t_final: float = 0.4,
     n_agents: int = 10,
@@ -226,7 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--frames-per-batch",
         type=_bounded_int("--frames-per-batch", MAX_FRAMES_PER_BATCH),
-        default=2000,
+        default=4000,
         help=f"env steps collected per iteration (1..{MAX_FRAMES_PER_BATCH})",
     )
     parser.add_argument("--t-final", type=_t_final, default=0.4, help="episode length (s), default 0.4")
