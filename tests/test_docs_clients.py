@@ -38,7 +38,9 @@ def test_every_client_has_a_block():
 
 
 @pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version")
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
+@pytest.mark.parametrize(
+    "index", range(len(BLOCKS)), ids=[f"{_extra(b) or 'core'}-{i}" for i, b in enumerate(BLOCKS)]
+)
 def test_block_runs(index):
     block = BLOCKS[index]
     missing = [m for m in NEEDS[_extra(block)] if not _installed(m)]

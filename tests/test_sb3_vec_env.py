@@ -25,6 +25,10 @@ def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
     ours.seed(0)
     o1, o2 = ours.reset(), theirs.reset()
     np.testing.assert_array_equal(o1, o2)
+    # the reset infos: the parallel env's schema, TimeLimit.truncated False (no episode before)
+    assert len(ours.reset_infos) == 20 and len(theirs.reset_infos) == 20
+    for r1, r2 in zip(ours.reset_infos, theirs.reset_infos, strict=True):
+        assert set(r1) == set(r2) and r1["TimeLimit.truncated"] is r2["TimeLimit.truncated"] is False
     rng = np.random.default_rng(0)
     for k in range(12):  # 10 steps, the end, two steps of the next episode
         a = rng.uniform(0, 3, (20, 1)).astype(np.float32)
