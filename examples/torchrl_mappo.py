@@ -11,7 +11,7 @@ The observation is the broadcast error ``e = y_r - y_p`` (output units, tens at 
 reference), scaled by ``--obs-scale`` before the networks; the reward is the team reward
 ``-|e|`` per step (float32 in TorchRL), scaled by ``--reward-scale`` for the loss only.
 
-    python examples/torchrl_mappo.py --iterations 6 --frames-per-batch 4000
+    python examples/torchrl_mappo.py --iterations 20 --frames-per-batch 4000
 
 prints a table of the mean reward per step (``-|e|``, unscaled) and the loss per iteration.
 The default batch, 4000 env steps, is one default episode (0.4 s at ``dt = 1e-4``), so each
