@@ -21,7 +21,8 @@ def test_readme_python_blocks_run():
     assert abs(traj.e[-1000:]).mean() < 0.3  # measured 0.12 with the faults
 
 
-DOCS = sorted((README.parent / "docs").glob("*.md"))
+# docs/clients.md has its own test, one block per client (tests/test_docs_clients.py)
+DOCS = sorted(p for p in (README.parent / "docs").glob("*.md") if p.name != "clients.md")
 
 
 @pytest.mark.parametrize("page", [p for p in DOCS if "```python" in p.read_text()], ids=lambda p: p.name)
