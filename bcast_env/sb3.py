@@ -157,6 +157,9 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
                 info["terminal_observation"] = obs[slot]
             self._state = core.reset(p, self.n_copies, self._rngs)
             obs = self._obs()
+            zeros = np.zeros((self.n_copies, self.n_agents))
+            # the automatic reset's infos, as SB3's own VecEnvs keep them (after the last step)
+            self.reset_infos = self._slot_infos(zeros, zeros, True)
         self._actions = None
         return obs, rewards, dones, infos
 

@@ -45,6 +45,8 @@ def test_equals_the_supersuit_vec_env_bit_for_bit_across_an_episode_end():
             else:
                 assert a1["TimeLimit.truncated"] is True
                 np.testing.assert_array_equal(a1["terminal_observation"], a2["terminal_observation"])
+        if k == 9:  # the automatic reset's infos, as SB3's own VecEnvs keep them
+            assert all(ri["t"] == 0.0 and ri["TimeLimit.truncated"] is True for ri in ours.reset_infos)
     assert ours.num_envs == 20 and d1.dtype == bool
     theirs.close()
 
