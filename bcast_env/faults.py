@@ -18,7 +18,7 @@ kind        applied input from ``t_start`` on                   ``value``
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -159,6 +159,8 @@ class BatchFaultSchedule:
     until: np.ndarray
     kind: np.ndarray
     value: np.ndarray
+    # the faults in effect between consecutive start/until steps, computed once per interval
+    _live: dict[int, tuple[np.ndarray, ...]] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def compile(
@@ -199,11 +201,19 @@ class BatchFaultSchedule:
         j = int(np.searchsorted(self.start, k, side="right"))
         if j == 0:
             return u
-        live = self.until[:j] > k
-        if not live.any():
+        ended = int(np.count_nonzero(self.until[:j] <= k))  # the live set changes only here
+        key = j * (self.start.size + 1) + ended
+        if key not in self._live:
+            live = self.until[:j] > k
+            self._live[key] = (
+                self.copy[:j][live],
+                self.agent[:j][live],
+                self.kind[:j][live],
+                self.value[:j][live],
+            )
+        c, a, kind, value = self._live[key]
+        if c.size == 0:
             return u
-        c, a = self.copy[:j][live], self.agent[:j][live]
-        kind, value = self.kind[:j][live], self.value[:j][live]
         out = u.copy()
         cmd = u[c, a]
         out[c, a] = np.where(kind == 0, 0.0, np.where(kind == 1, value, value * cmd))

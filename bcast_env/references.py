@@ -110,6 +110,7 @@ class BatchReferenceSchedule:
     u_r: np.ndarray
     jump: np.ndarray
     signal: None = None
+    events: frozenset[int] = frozenset()  # the steps at which some copy starts a new piece
 
     @classmethod
     def stack(cls, schedules: Sequence[ReferenceSchedule]) -> BatchReferenceSchedule:
@@ -123,7 +124,8 @@ class BatchReferenceSchedule:
             starts[i, : s.start_steps.size] = s.start_steps
             levels[i, : s.u_r.size] = s.u_r
             levels[i, s.u_r.size :] = s.u_r[-1]
-        return cls(starts, levels, np.array([s.jump for s in schedules], dtype=bool))
+        events = frozenset(int(k) for s in schedules for k in s.start_steps[1:])
+        return cls(starts, levels, np.array([s.jump for s in schedules], dtype=bool), events=events)
 
     @property
     def n_copies(self) -> int:
@@ -136,7 +138,10 @@ class BatchReferenceSchedule:
 
     def switch(self, plant: Plant, k: int, piece: Any, x_r: np.ndarray) -> np.ndarray:
         """The piece (N,) of every copy at step ``k``; copies starting a new :class:`Levels`
-        piece jump their reference state ``x_r`` (N, n) to its equilibrium (eq. 14)."""
+        piece jump their reference state ``x_r`` (N, n) to its equilibrium (eq. 14). Between
+        switches ``piece`` itself is returned."""
+        if k not in self.events:
+            return piece
         piece = np.broadcast_to(np.asarray(piece, dtype=np.int64), (self.n_copies,))
         rows = np.arange(self.n_copies)
         nxt = np.minimum(piece + 1, self.start_steps.shape[1] - 1)
@@ -150,6 +155,8 @@ class BatchReferenceSchedule:
         return new
 
     def level(self, piece: Any, previous: Any, u_r: np.ndarray) -> np.ndarray:
+        if piece is previous:  # no copy switched (switch returned its argument)
+            return u_r
         return self.u_r[np.arange(self.n_copies), piece]
 
     def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ message that names the argument (and the value); good values of every accepted t
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import warnings
 from fractions import Fraction
@@ -16,7 +17,6 @@ import bcast_env
 from bcast_env import AssumptionError, AssumptionWarning, Fault, Levels, Plant, Signal, core, scenarios
 from bcast_env.dynamics import MAX_STEPS, grid_step
 from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
-from bcast_env.sb3 import vec_env
 from bcast_env.validation import (
     ParameterTypeError,
     check_bool,
@@ -25,6 +25,16 @@ from bcast_env.validation import (
     check_seed,
     real_array,
 )
+
+#: The SB3 view needs the `rl` extra; its cases are marked, and mixed tests check it when present.
+HAVE_SB3 = importlib.util.find_spec("stable_baselines3") is not None
+
+
+def vec_env(*args, **kwargs):
+    from bcast_env.sb3 import vec_env as make
+
+    return make(*args, **kwargs)
+
 
 SHORT = dict(t_final=0.01)
 PTE = ParameterTypeError
@@ -195,7 +205,15 @@ def _view(name, **cfg):
     raise AssertionError(name)
 
 
-VIEWS = ["parallel", "aec", "raw_aec", "central", "vector", "make_vec", "sb3"]
+VIEWS = [
+    "parallel",
+    "aec",
+    "raw_aec",
+    "central",
+    "vector",
+    "make_vec",
+    pytest.param("sb3", marks=pytest.mark.requires_sb3),
+]
 
 
 @pytest.mark.parametrize("view", VIEWS)
@@ -212,8 +230,8 @@ def test_every_view_rejects_through_make_params(view, keyword, value, exc):
         (lambda: bcast_env.vector_env(2.0, **SHORT), PTE, "num_envs"),
         (lambda: bcast_env.vector_env(0, **SHORT), VE, "num_envs"),
         (lambda: bcast_env.vector_env(10**8, **SHORT), VE, "num_envs"),
-        (lambda: vec_env(True, **SHORT), PTE, "n_copies"),
-        (lambda: vec_env(10**8, **SHORT), VE, "n_copies"),
+        pytest.param(lambda: vec_env(True, **SHORT), PTE, "n_copies", marks=pytest.mark.requires_sb3),
+        pytest.param(lambda: vec_env(10**8, **SHORT), VE, "n_copies", marks=pytest.mark.requires_sb3),
         (lambda: core.reset(core.make_params(**SHORT), 10**8), VE, "n = 100000000"),
     ],
 )
@@ -337,8 +355,9 @@ def test_reset_seeds_are_checked(seed):
         gymnasium.make(bcast_env.ENV_ID, **SHORT).reset(seed=seed)
     with pytest.raises(exc, match="seed"):
         bcast_env.vector_env(2, **SHORT).reset(seed=seed if np.ndim(seed) == 0 else [seed, 1])
-    with pytest.raises(exc, match="seed"):
-        vec_env(1, **SHORT).seed(seed)
+    if HAVE_SB3:
+        with pytest.raises(exc, match="seed"):
+            vec_env(1, **SHORT).seed(seed)
     with pytest.raises(exc, match="seed"):
         ASC.paper().reset(dt=1e-4, seed=seed)
     with pytest.raises(exc, match="seed"):
@@ -671,11 +690,12 @@ def test_array_views_reject_non_real_actions(action, exc):
     vec.reset(seed=0)
     with pytest.raises(exc, match="actions"):
         vec.step(np.stack([action, action]) if isinstance(action, np.ndarray) else [action, action])
-    sb3 = vec_env(1, **SHORT)
-    sb3.seed(0)
-    sb3.reset()
-    with pytest.raises(exc, match="actions"):
-        sb3.step(np.asarray(action).reshape(10, 1) if isinstance(action, np.ndarray) else action)
+    if HAVE_SB3:
+        sb3 = vec_env(1, **SHORT)
+        sb3.seed(0)
+        sb3.reset()
+        with pytest.raises(exc, match="actions"):
+            sb3.step(np.asarray(action).reshape(10, 1) if isinstance(action, np.ndarray) else action)
     par = bcast_env.parallel_env(**SHORT)
     par.reset(seed=0)
     with pytest.raises(exc, match="^u must"):
