@@ -241,7 +241,8 @@ def _episode(view: str, env, rng: np.random.Generator) -> int:
             obs, rew, term, trunc, info = env.step(np.stack([u, u]))
             assert np.isfinite(obs).all() and np.isfinite(rew).all()
             _finite_info({k: v for k, v in info.items() if not k.startswith("_")})
-            if trunc.any():
+            if trunc.any():  # the plant stepped: count it, then stop (the next step autoresets)
+                steps += 1
                 break
         steps += 1
     return steps
