@@ -53,6 +53,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
+from baselines.files import write_atomic
 from bcast_env import core
 from bcast_env.policies import ASC
 
@@ -863,22 +864,6 @@ def format_markdown(result: dict[str, Any], command: str = "bcast-bench --throug
     return "\n".join(parts)
 
 
-def _atomic_write(path: str, text: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 #: The files :func:`write_results` writes, in order (the JSON last).
 RESULT_FILES = ("throughput.md", "throughput.json")
 
@@ -889,8 +874,8 @@ def write_results(result: dict[str, Any], out: str, command: str = "bcast-bench 
     os.makedirs(out, exist_ok=True)
     md = os.path.join(out, RESULT_FILES[0])
     js = os.path.join(out, RESULT_FILES[1])
-    _atomic_write(md, format_markdown(result, command))
-    _atomic_write(js, json.dumps({**result, "command": command}, indent=1) + "\n")
+    write_atomic(md, format_markdown(result, command))
+    write_atomic(js, json.dumps({**result, "command": command}, indent=1) + "\n")
     return [md, js]
 
 

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 
 import bcast_env
+from baselines.files import chmod_default as _chmod_default
+from baselines.files import write_atomic
 from baselines.gains.controller import (
     OBS_DIM,
     HeldInputs,
@@ -330,31 +332,6 @@ def load_config(path: str) -> TrainConfig:
 
 
 _load_config = load_config  # the name evaluate.py has used
-
-
-def write_atomic(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and
-    ``os.replace``: readers see the old file or the whole new one, never a partial one."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        _chmod_default(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _chmod_default(path: str) -> None:
-    """The mode ``open()`` would have given (mkstemp makes 0600 files)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
 
 
 def _json_text(obj: Any) -> str:
