@@ -121,6 +121,11 @@ class Row:
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def skipped(cls, key: str, title: str, unit: str, anchor_title: str, target: str, note: str) -> Row:
+        """A row that was not measured; ``note`` says why (and how to enable it)."""
+        return cls(key, title, unit, None, anchor_title, None, None, target, None, note)
+
 
 def _met(ratio: float | None, target: str) -> bool | None:
     if ratio is None:
@@ -496,17 +501,13 @@ def compiled_loop_row(
     anchor_title = "fused loop of the same arithmetic (numba)"
     loop = fused_asc_loop()
     if loop is None:
-        return Row(
-            key="compiled_loop",
-            title=title,
-            unit="agent-steps/s",
-            value=None,
-            anchor_title=anchor_title,
-            anchor=None,
-            ratio=None,
-            target=">= 0.5",
-            met=None,
-            note="numba not installed (pip install 'bcast-env[throughput]')",
+        return Row.skipped(
+            "compiled_loop",
+            title,
+            "agent-steps/s",
+            anchor_title,
+            ">= 0.5",
+            "numba not installed (pip install 'bcast-env[throughput]')",
         )
     details = []
     for N, m in checked:
@@ -677,17 +678,13 @@ def training_row(timesteps: int = DEFAULT_TRAIN_TIMESTEPS, **overrides: Any) -> 
 
         from baselines.gains.models import TrainConfig, train
     except ImportError as exc:
-        return Row(
-            key="training",
-            title=title,
-            unit="decisions/s",
-            value=None,
-            anchor_title=anchor_title,
-            anchor=None,
-            ratio=None,
-            target=">= 5",
-            met=None,
-            note=f"needs the rl extra (pip install -e '.[rl]'): {exc}",
+        return Row.skipped(
+            "training",
+            title,
+            "decisions/s",
+            anchor_title,
+            ">= 5",
+            f"needs the rl extra (pip install -e '.[rl]'): {exc}",
         )
     details = []
     for route in ("native", "supersuit"):
@@ -721,17 +718,13 @@ def training_row(timesteps: int = DEFAULT_TRAIN_TIMESTEPS, **overrides: Any) -> 
 
 
 def _training_skipped() -> Row:
-    return Row(
-        key="training",
-        title="bcast-train default config, native SB3 VecEnv",
-        unit="decisions/s",
-        value=None,
-        anchor_title="the same on SuperSuit's route",
-        anchor=None,
-        ratio=None,
-        target=">= 5",
-        met=None,
-        note="opt-in: bcast-bench --throughput --train-row (minutes)",
+    return Row.skipped(
+        "training",
+        "bcast-train default config, native SB3 VecEnv",
+        "decisions/s",
+        "the same on SuperSuit's route",
+        ">= 5",
+        "opt-in: bcast-bench --throughput --train-row (minutes)",
     )
 
 

@@ -76,6 +76,7 @@ __all__ = [
     "StepResult",
     "make_params",
     "per_copy",
+    "stack_copies",
     "reset",
     "step",
     "observe",
@@ -499,12 +500,81 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
         refs.append(ref)
         fls.append(fl)
         schedules.append(schedule)
+    return _with_copies(params, refs, fls, schedules)
+
+
+def _with_copies(
+    params: EnvParams,
+    refs: Sequence[Reference],
+    fls: Sequence[tuple[Fault, ...]],
+    schedules: Sequence[ReferenceSchedule],
+) -> EnvParams:
+    """``params`` carrying one checked reference, fault list and schedule per copy."""
     return dataclasses.replace(
         params,
         reference=tuple(refs),
         schedule=BatchReferenceSchedule.stack(schedules),
         faults=tuple(fls),
         fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final),
+    )
+
+
+#: The fields single-copy params must share to be stacked by :func:`stack_copies`.
+_SHARED_FIELDS = ("n_agents", "dt", "t_final", "n_steps", "check_assumptions")
+
+
+def _same_setting(a: EnvParams, b: EnvParams) -> str | None:
+    """The first field (other than reference and faults) in which ``a`` and ``b`` differ."""
+    if a.plant is not b.plant and not all(
+        np.array_equal(getattr(a.plant, f), getattr(b.plant, f)) for f in ("A", "b", "c", "d")
+    ):
+        return "plant"
+    for name in _SHARED_FIELDS:
+        if getattr(a, name) != getattr(b, name):
+            return name
+    if a.disc is not b.disc and not all(
+        np.array_equal(getattr(a.disc, f), getattr(b.disc, f)) for f in ("Ad", "Bd", "Iy_x", "Iy_u")
+    ):
+        return "disc"
+    for name in ("u_min", "u_max", "x0"):
+        if not np.array_equal(getattr(a, name), getattr(b, name)):
+            return name
+    if a.channel != b.channel:
+        return "channel"
+    return None
+
+
+def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
+    """One params of ``len(copies)`` copies from single-copy params that differ only in their
+    reference and faults (each already checked by :func:`make_params`, so nothing is checked
+    again): copy ``i`` then follows exactly ``copies[i]``, bit for bit, as with
+    :func:`per_copy`. Raises ``ValueError`` naming the copy and the field when a setting
+    differs, when a params is already per copy, or when a reference is a signal."""
+    if len(copies) < 1:
+        raise ValueError("stack_copies: give at least one params")
+    first = copies[0]
+    for i, c in enumerate(copies):
+        if not isinstance(c, EnvParams):
+            raise ParameterTypeError(f"stack_copies: copy {i} must be EnvParams, got {type(c).__name__}")
+        if isinstance(c.schedule, BatchReferenceSchedule):
+            raise ValueError(f"stack_copies: copy {i} already holds one reference per copy")
+        if c.schedule.signal is not None:
+            raise ValueError(
+                f"stack_copies: copy {i}'s reference is a signal; only levels (Levels or "
+                "PlantGenerated) can be stacked"
+            )
+        field = _same_setting(first, c)
+        if field is not None:
+            raise ValueError(
+                f"stack_copies: copy {i} differs from copy 0 in {field!r}; only the reference "
+                "and the faults may differ"
+            )
+    assert all(isinstance(c.reference, Reference) for c in copies)
+    return _with_copies(
+        first,
+        [c.reference for c in copies],  # type: ignore[misc]
+        [c.faults for c in copies],  # type: ignore[misc]
+        [c.schedule for c in copies],  # type: ignore[misc]
     )
 
 

@@ -40,14 +40,22 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
     np.testing.assert_array_equal(ov[:10, 1], 0.0)  # reset: phases (inputs) back at 0
 
 
-def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes():
+@pytest.mark.parametrize(
+    "sc, merged",
+    [
+        (("noisy_broadcast", "paper_condition_2"), False),  # the channels differ: one batch each
+        (("paper_condition_1", "paper_condition_2"), True),  # reference and faults: one batch
+    ],
+)
+def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(sc, merged):
     """Copy j of the native env seeded s draws the same scenarios and noise as GainActionEnv
-    seeded s + j: the same observations and rewards, through an autoreset into episode 2."""
+    seeded s + j: the same observations and rewards, through an autoreset into episode 2.
+    Scenarios that differ only in reference and faults run as one batch of every copy."""
     from baselines.gains.vec_env import GainActionVecEnv
 
-    sc = ("noisy_broadcast", "paper_condition_2")
     kw = dict(scenarios=sc, decision_period=25, env_overrides={"t_final": 0.01})
     v = GainActionVecEnv(n_copies=3, **kw)
+    assert v.merged is merged and len(v.groups) == (1 if merged else 2)
     envs = [GainActionEnv(**kw) for _ in range(3)]
     v.seed(7)
     ov = v.reset()
@@ -56,6 +64,7 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
     for j in range(3):
         np.testing.assert_array_equal(ov[10 * j], oe[j]["agent_0"])
     rng = np.random.default_rng(1)
+    seen = {i["scenario"] for i in v.reset_infos[::10]}
     for _ in range(8):  # 4 decisions per episode: two episodes
         a = rng.uniform(-1, 1, (30, 3)).astype(np.float32)
         v.step_async(a)
@@ -69,7 +78,8 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
             np.testing.assert_array_equal(
                 ov[10 * j : 10 * j + 10], np.stack([o[ag] for ag in e.possible_agents])
             )
-    assert dv.all()
+        seen.update(i["scenario"] for i in v.reset_infos[::10])
+    assert dv.all() and seen == set(sc)  # both scenarios ran, side by side in one batch
 
 
 def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():

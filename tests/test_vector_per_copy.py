@@ -127,3 +127,67 @@ def test_per_copy_errors_name_the_copy_and_the_keyword():
         PerCopy(3.0)
     with pytest.raises(ValueError, match="must not be empty"):
         PerCopy([])
+
+
+def test_stack_copies_steps_each_copy_as_its_own_params_bit_for_bit():
+    """``core.stack_copies`` of checked single-copy params (different references and faults,
+    shared noise and delay): every output of every copy equals its own single-copy run."""
+    from bcast_env import core
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        singles = [
+            core.make_params(reference=r, faults=f, **SHARED) for r, f in zip(REFS, FAULTS, strict=True)
+        ]
+    batch = core.stack_copies(singles)
+    assert [batch.copy_faults(i) for i in range(3)] == [s.faults for s in singles]
+    rng = np.random.default_rng(2)
+    rngs = [np.random.default_rng(10 + i) for i in range(3)]
+    single_rngs = [[np.random.default_rng(10 + i)] for i in range(3)]
+    state = core.reset(batch, 3, rngs)
+    states = [core.reset(s, 1, r) for s, r in zip(singles, single_rngs, strict=True)]
+    for _ in range(batch.n_steps):
+        u = rng.uniform(0, 3, (3, 10))
+        res = core.step(batch, state, u, rngs)
+        state = res.state
+        for i, s in enumerate(singles):
+            one = core.step(s, states[i], u[i : i + 1], single_rngs[i])
+            states[i] = one.state
+            np.testing.assert_array_equal(res.u_applied[i], one.u_applied[0])
+            np.testing.assert_array_equal(res.state.obs[i], one.state.obs[0])
+            assert res.e[i] == one.e[0] and res.state.u_r[i] == one.state.u_r[0]
+    assert res.done and state.u_r.tolist() == pytest.approx([10.0, 10.0, 8.0])
+
+
+@pytest.mark.parametrize(
+    "other, field",
+    [
+        (dict(t_final=0.02), "t_final"),
+        (dict(u_max=4.0), "u_max"),
+        (dict(obs_noise_std=0.2), "channel"),
+        (dict(plant=bcast_env.Plant.from_tf([50.0], [1.0, 50.0])), "plant"),
+    ],
+)
+def test_stack_copies_refuses_params_that_differ_beyond_reference_and_faults(other, field):
+    from bcast_env import core
+
+    a = core.make_params(**SHARED)
+    b = core.make_params(**{**SHARED, **other})
+    with pytest.raises(ValueError, match=rf"copy 1 differs from copy 0 in '{field}'"):
+        core.stack_copies([a, b])
+
+
+def test_stack_copies_refuses_signals_batches_and_non_params():
+    from bcast_env import core
+
+    a = core.make_params(**SHARED)
+    with pytest.warns(bcast_env.AssumptionWarning, match="Assumption 2"):
+        sig = core.make_params(reference=bcast_env.Signal(lambda t: 10.0 + 0 * t), **SHARED)
+    with pytest.raises(ValueError, match="copy 1's reference is a signal"):
+        core.stack_copies([a, sig])
+    with pytest.raises(ValueError, match="copy 0 already holds one reference per copy"):
+        core.stack_copies([core.stack_copies([a, a])])
+    with pytest.raises(TypeError, match="copy 1 must be EnvParams, got dict"):
+        core.stack_copies([a, dict(SHARED)])
+    with pytest.raises(ValueError, match="at least one"):
+        core.stack_copies([])

@@ -55,11 +55,12 @@ MAX_SLOTS = 1_000_000
 
 
 class _Group:
-    """The copies (indices) of one scenario in this episode: params, batched state and
-    controller, accounting."""
+    """Copies (indices) advanced by one batched step in this episode: params, batched state
+    and controller, accounting. ``names`` is the scenario of each of its copies."""
 
     def __init__(self, name: str, params: core.EnvParams, controller: ScheduledGains | HeldInputs) -> None:
         self.name, self.params, self.controller = name, params, controller
+        self.names: list[str] = []
         self.copies = np.zeros(0, dtype=np.int64)
         self.rngs: list[np.random.Generator] = []
         self.state: core.EnvState | None = None
@@ -71,6 +72,8 @@ class _Group:
 
     def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None:
         self.copies, self.rngs = copies, rngs
+        if self.name:
+            self.names = [self.name] * int(copies.size)
         self.prev_active = None
         if self.n == 0:
             self.state = None
@@ -140,8 +143,18 @@ class GainActionVecEnv(InProcessVecEnv):
         if self.structure.n_agents != m or self.cost_model.n_agents != m:
             raise ValueError(f"structure and cost model must have the scenarios' {m} agents")
         self.cost_scale = float(np.sum(self.cost_model.fixed + self.cost_model.per_unit * params[0].u_max))
+        self._params = params
+        # scenarios that differ only in reference and faults run as one batch (one physics
+        # loop for every copy, each copy with its own scenario's reference and faults)
+        try:
+            core.stack_copies(params)
+            merged = True
+        except ValueError:
+            merged = False
+        self.merged = merged
+        self._stacked: dict[tuple[int, ...], core.EnvParams] = {}
         self.groups = []
-        for name, p in zip(self.scenarios, params, strict=True):
+        for name, p in [("", params[0])] if merged else zip(self.scenarios, params, strict=True):
             ctrl = (
                 ScheduledGains(self.structure, switching, p.u_min, p.u_max)
                 if action == "gains"
@@ -184,14 +197,29 @@ class GainActionVecEnv(InProcessVecEnv):
             else:
                 self._scenario_of[j] = j // self.n_copies
                 noise.append(rng)
-        for gi, g in enumerate(self.groups):
-            copies = np.flatnonzero(self._scenario_of == gi)
-            g.reset(copies, [noise[j] for j in copies])
+        if self.merged:
+            g = self.groups[0]
+            g.params = self._stack(tuple(self._scenario_of.tolist()))
+            g.names = [self.scenarios[i] for i in self._scenario_of]
+            g.reset(np.arange(self.n_total), noise)
+        else:
+            for gi, g in enumerate(self.groups):
+                copies = np.flatnonzero(self._scenario_of == gi)
+                g.reset(copies, [noise[j] for j in copies])
         self.reset_infos = [
             {"scenario": self.scenarios[self._scenario_of[j]]}
             for j in range(self.n_total)
             for _ in range(self.n_agents)
         ]
+
+    def _stack(self, scenario_of: tuple[int, ...]) -> core.EnvParams:
+        """The batched params of copies with these scenarios (cached, at most 256 kept)."""
+        p = self._stacked.get(scenario_of)
+        if p is None:
+            if len(self._stacked) >= 256:
+                self._stacked.clear()
+            p = self._stacked[scenario_of] = core.stack_copies([self._params[i] for i in scenario_of])
+        return p
 
     # ----------------------------------------------------------------- VecEnv API
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
@@ -297,7 +325,7 @@ class GainActionVecEnv(InProcessVecEnv):
                 "mean_cost": float(mean_cost[c]),
                 "starts_stops": int(switches[c]),
                 "t": t,
-                "scenario": g.name,
+                "scenario": g.names[c],
                 "TimeLimit.truncated": False,
             }
             for c in range(g.n)
