@@ -173,7 +173,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=_integer(1, 4096),
         default=d.n_envs,
         help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
-        f"with --n-steps, sets the samples per PPO rollout",
+        f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 3x "
+        f"faster than the default but learned the cheap roles in fewer seeds (docs/training.md)",
     )
     p.add_argument(
         "--n-steps",
