@@ -1,8 +1,10 @@
 """A native SB3 ``VecEnv`` of the gain-action env: one slot per (copy, agent), batched physics.
 
 Parameter sharing without SuperSuit: every agent of every env copy is one SB3 sub-environment
-of one shared policy. The copies are grouped by training scenario; each group advances all its
-copies in one :func:`bcast_env.core.step` per physics step, with one batched
+of one shared policy. Training scenarios that differ only in reference and faults (the
+default pair) run as one batch of every copy (:func:`bcast_env.core.stack_copies`, each copy
+with its own scenario's reference and faults); otherwise the copies are grouped by scenario.
+Each batch advances all its copies in one :func:`bcast_env.core.step` per physics step, with one batched
 :class:`~baselines.gains.controller.ScheduledGains` (or
 :class:`~baselines.gains.controller.HeldInputs`) for the agents. Observations, actions and the
 reward are those of :class:`~baselines.gains.env.GainActionEnv`.
