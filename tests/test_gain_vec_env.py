@@ -156,3 +156,60 @@ def test_sb3_ppo_learns_on_it():
     )
     model.learn(total_timesteps=2 * 16 * 20)
     assert model.num_timesteps == 640 and model._n_updates == 2
+
+
+def test_both_gain_envs_give_one_info_schema_at_reset_and_at_every_step():
+    """The same keys and types at reset and at each step, in the PettingZoo gain env, the
+    native VecEnv and SuperSuit's route; ``TimeLimit.truncated`` True at the last step and at
+    the reset after it (so SuperSuit's merge of reset infos keeps it for SB3)."""
+    import supersuit as ss
+
+    from baselines.gains.vec_env import GainActionVecEnv
+
+    kw = dict(scenarios=("paper_condition_1",), decision_period=50, env_overrides={"t_final": 0.01})
+    types = {
+        "mean_abs_error": float,
+        "mean_cost": float,
+        "starts_stops": int,
+        "t": float,
+        "scenario": str,
+        "TimeLimit.truncated": bool,
+    }
+
+    def check(info, truncated):
+        assert {k: type(v) for k, v in info.items() if k != "terminal_observation"} == types
+        assert info["TimeLimit.truncated"] is truncated and info["scenario"] == "paper_condition_1"
+
+    e = GainActionEnv(**kw)
+    _, infos = e.reset(seed=0)
+    check(infos["agent_0"], False)
+    assert infos["agent_0"]["mean_abs_error"] == 0.0 and infos["agent_0"]["t"] == 0.0
+    a = {ag: np.zeros(3, np.float32) for ag in e.possible_agents}
+    _, _, _, _, infos = e.step(a)
+    check(infos["agent_9"], False)
+    assert infos["agent_9"]["t"] == pytest.approx(0.005) and infos["agent_9"]["mean_abs_error"] > 0
+    _, _, _, tr, infos = e.step(a)
+    assert all(tr.values())
+    check(infos["agent_0"], True)
+    check(e.reset()[1]["agent_0"], True)  # after the last step
+
+    v = GainActionVecEnv(n_copies=2, **kw)
+    v.seed(0)
+    v.reset()
+    check(v.reset_infos[0], False)
+    for last in (False, True):
+        v.step_async(np.zeros((20, 3), np.float32))
+        _, _, dones, infos = v.step_wait()
+        assert bool(dones.all()) is last and bool(dones.any()) is last
+        check(infos[13], last)
+    check(v.reset_infos[13], True)
+
+    venv = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(GainActionEnv(**kw)), 1, num_cpus=0, base_class="stable_baselines3"
+    )
+    venv.reset()
+    for last in (False, True):
+        _, _, dones, infos = venv.step(np.zeros((10, 3), np.float32))
+        assert bool(dones.all()) is last
+        check(infos[4], last)  # at the end: the reset's info merged over the last step's
+    assert "terminal_observation" in infos[4]

@@ -16,6 +16,13 @@ Observation (each)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, the agen
 Reward (shared)     ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate / cost_scale +
                     w_switch * starts/stops per agent)`` over the decision period
 Episode end         truncation with the underlying env (``infos[a]["TimeLimit.truncated"]``)
+Infos (each)        the same keys at reset and at every step (:func:`decision_info`):
+                    ``mean_abs_error`` (output units), ``mean_cost`` (cost/s) over the decision
+                    (0.0 at reset), ``starts_stops`` (int, 0 at reset), ``t`` (s), ``scenario``
+                    (str), ``TimeLimit.truncated`` (True at the last step; at reset, True when
+                    the reset follows an episode's last step, as in the env, so SuperSuit's
+                    merge of reset infos over the last step's keeps it for SB3; the other
+                    keys of that merged info are the reset's)
 Scenarios           ``scenarios``: names of :data:`bcast_env.scenarios.SCENARIOS`, one drawn
                     with the env's ``np_random`` at every ``reset`` (same ``n_agents``)
 ==================  ===========================================================================
@@ -43,6 +50,7 @@ __all__ = [
     "DEFAULT_TRAIN_SCENARIOS",
     "DecisionStats",
     "check_gain_args",
+    "decision_info",
     "decision_reward",
     "run_decision",
 ]
@@ -148,6 +156,25 @@ def decision_reward(
     )
 
 
+def decision_info(
+    t: float,
+    scenario: str,
+    truncated: bool,
+    mean_abs_error: float = 0.0,
+    mean_cost: float = 0.0,
+    starts_stops: int = 0,
+) -> dict[str, Any]:
+    """One agent's info dict, the same keys at reset and at every step in both gain envs."""
+    return {
+        "mean_abs_error": float(mean_abs_error),
+        "mean_cost": float(mean_cost),
+        "starts_stops": int(starts_stops),
+        "t": float(t),
+        "scenario": scenario,
+        "TimeLimit.truncated": bool(truncated),
+    }
+
+
 class GainActionEnv(ParallelEnv):
     """Agents act with gains; see the module docstring for the spec.
 
@@ -222,6 +249,7 @@ class GainActionEnv(ParallelEnv):
         adim = self.controller.action_dim
         self.possible_agents = list(self.base.possible_agents)
         self.agents: list[str] = []
+        self._ended = False  # the last episode reached its last step (reset infos say so)
         self._obs_space = {
             a: gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32) for a in self.possible_agents
         }
@@ -259,7 +287,9 @@ class GainActionEnv(ParallelEnv):
         self._prev_active: np.ndarray | None = None
         self.scenario = name
         self.agents = self.possible_agents[:]
-        return self._observations(), {a: {"scenario": name} for a in self.agents}
+        after_last_step, self._ended = self._ended, False
+        info = decision_info(0.0, name, after_last_step)
+        return self._observations(), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
@@ -311,12 +341,11 @@ class GainActionEnv(ParallelEnv):
             self.cost_scale,
         )
         obs = self._observations()
-        info = {"mean_abs_error": mean_abs_e, "mean_cost": mean_cost, "starts_stops": switches, "t": base.t}
-        if done:
-            info["TimeLimit.truncated"] = True
+        info = decision_info(base.t, self.scenario, done, mean_abs_e, mean_cost, switches)
         agents = self.agents
         if done:
             self.agents = []
+            self._ended = True
         return (
             obs,
             {a: reward for a in agents},

@@ -27,6 +27,8 @@ Reward (slot)       the copy's shared reward over the decision period (float32)
 Episode end         all slots of a copy end together at ``t_final``: ``dones`` True, infos
                     ``TimeLimit.truncated = True`` and ``terminal_observation``; the copy resets
                     at once (SB3's convention) and ``reset_infos`` holds its new info
+Infos (slot)        :class:`~baselines.gains.env.GainActionEnv`'s keys at every step and in
+                    ``reset_infos`` (``TimeLimit.truncated`` True there after an episode end)
 Seeding             ``seed(s)`` then ``reset()``: copy ``j`` (in slot order) is seeded
                     ``s + j`` (its scenario draws and observation noise); without a seed,
                     fresh entropy
@@ -43,7 +45,7 @@ import numpy as np
 
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
-from baselines.gains.env import check_gain_args, decision_reward, run_decision
+from baselines.gains.env import check_gain_args, decision_info, decision_reward, run_decision
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
@@ -189,7 +191,7 @@ class GainActionVecEnv(InProcessVecEnv):
                 obs[g.copies] = self._group_obs(g)
         return obs.reshape(self.num_envs, OBS_DIM)
 
-    def _start_episodes(self) -> None:
+    def _start_episodes(self, after_end: bool = False) -> None:
         """Assign scenarios and noise streams to the copies and reset every group."""
         noise = []
         for j, rng in enumerate(self._copy_rngs):
@@ -209,7 +211,7 @@ class GainActionVecEnv(InProcessVecEnv):
                 copies = np.flatnonzero(self._scenario_of == gi)
                 g.reset(copies, [noise[j] for j in copies])
         self.reset_infos = [
-            {"scenario": self.scenarios[self._scenario_of[j]]}
+            decision_info(0.0, self.scenarios[self._scenario_of[j]], after_end)
             for j in range(self.n_total)
             for _ in range(self.n_agents)
         ]
@@ -279,11 +281,14 @@ class GainActionVecEnv(InProcessVecEnv):
                 infos[slot]["TimeLimit.truncated"] = True
             # SB3 VecEnvs reset finished copies at once
             if self.sampling == "episode":  # one episode length: every copy ends now
-                self._start_episodes()
+                self._start_episodes(after_end=True)
             else:
                 for g in self.groups:
                     if g.n and ended[g.copies[0]]:
                         g.reset(g.copies, g.rngs)
+                        for j, name in zip(g.copies.tolist(), g.names, strict=True):
+                            for a in range(m):
+                                self.reset_infos[j * m + a] = decision_info(0.0, name, True)
             obs = self._observations()
         self._actions = None
         return obs, np.repeat(rewards, m).astype(np.float32), dones, infos
@@ -322,15 +327,7 @@ class GainActionVecEnv(InProcessVecEnv):
         assert g.state is not None  # set by reset()
         t = g.state.k * p.dt
         infos = [
-            {
-                "mean_abs_error": float(mean_abs_e[c]),
-                "mean_cost": float(mean_cost[c]),
-                "starts_stops": int(switches[c]),
-                "t": t,
-                "scenario": g.names[c],
-                "TimeLimit.truncated": False,
-            }
-            for c in range(g.n)
+            decision_info(t, g.names[c], False, mean_abs_e[c], mean_cost[c], switches[c]) for c in range(g.n)
         ]
         return reward, infos, done
 
