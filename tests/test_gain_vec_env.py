@@ -36,7 +36,7 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
     assert k == 199 and dv.all() and all(tr.values())  # 0.4 s / 2 ms decisions
     assert all(i["TimeLimit.truncated"] for i in iv)
     np.testing.assert_array_equal(iv[13]["terminal_observation"], want[3])
-    assert v.reset_infos[0]["scenario"] == "paper_condition_1"
+    assert v.reset_infos[0]["scenario_index"] == 0
     np.testing.assert_array_equal(ov[:10, 1], 0.0)  # reset: phases (inputs) back at 0
 
 
@@ -60,11 +60,11 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
     v.seed(7)
     ov = v.reset()
     oe = [e.reset(seed=7 + j)[0] for j, e in enumerate(envs)]
-    assert [i["scenario"] for i in v.reset_infos[::10]] == [e.scenario for e in envs]
+    assert [i["scenario_index"] for i in v.reset_infos[::10]] == [e.scenario_index for e in envs]
     for j in range(3):
         np.testing.assert_array_equal(ov[10 * j], oe[j]["agent_0"])
     rng = np.random.default_rng(1)
-    seen = {i["scenario"] for i in v.reset_infos[::10]}
+    seen = {sc[i["scenario_index"]] for i in v.reset_infos[::10]}
     for _ in range(8):  # 4 decisions per episode: two episodes
         a = rng.uniform(-1, 1, (30, 3)).astype(np.float32)
         v.step_async(a)
@@ -78,7 +78,7 @@ def test_episode_sampling_reproduces_gain_env_seeded_s_plus_j_over_two_episodes(
             np.testing.assert_array_equal(
                 ov[10 * j : 10 * j + 10], np.stack([o[ag] for ag in e.possible_agents])
             )
-        seen.update(i["scenario"] for i in v.reset_infos[::10])
+        seen.update(sc[i["scenario_index"]] for i in v.reset_infos[::10])
     assert dv.all() and seen == set(sc)  # both scenarios ran, side by side in one batch
 
 
@@ -106,7 +106,7 @@ def test_fixed_sampling_is_sub_batches_and_seeds_reproduce():
     _, b = run(5)
     _, c = run(6)
     assert v.num_envs == 40
-    assert [i["scenario"] for i in v.reset_infos[::10]] == ["noisy_broadcast"] * 2 + ["paper_condition_2"] * 2
+    assert [i["scenario_index"] for i in v.reset_infos[::10]] == [0, 0, 1, 1]
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not np.array_equal(a[1, 0:10, 0], a[1, 10:20, 0])  # two noisy copies differ
@@ -172,13 +172,13 @@ def test_both_gain_envs_give_one_info_schema_at_reset_and_at_every_step():
         "mean_cost": float,
         "starts_stops": int,
         "t": float,
-        "scenario": str,
+        "scenario_index": int,
         "TimeLimit.truncated": bool,
     }
 
     def check(info, truncated):
         assert {k: type(v) for k, v in info.items() if k != "terminal_observation"} == types
-        assert info["TimeLimit.truncated"] is truncated and info["scenario"] == "paper_condition_1"
+        assert info["TimeLimit.truncated"] is truncated and info["scenario_index"] == 0
 
     e = GainActionEnv(**kw)
     _, infos = e.reset(seed=0)

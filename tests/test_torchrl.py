@@ -85,6 +85,27 @@ def test_check_env_specs_passes_for_the_aec_env():
     assert set(env.observation_spec["agent_0", "info"].keys()) == INFO_KEYS
 
 
+def test_the_gain_action_env_passes_check_env_specs_and_rolls_out():
+    """The gain learner's PettingZoo env (4 decisions per episode) under TorchRL: specs, its
+    info schema, and a rollout across an episode end with the env's rewards."""
+    import torch
+    from torchrl.envs.utils import check_env_specs
+
+    from baselines.gains.env import GainActionEnv
+
+    kw = dict(scenarios=("paper_condition_1",), decision_period=25, env_overrides={"t_final": 0.01})
+    env = _wrap(GainActionEnv(**kw))
+    check_env_specs(env, seed=0)
+    keys = {"mean_abs_error", "mean_cost", "starts_stops", "t", "scenario_index", "TimeLimit.truncated"}
+    assert set(env.observation_spec["agent", "info"].keys()) == keys
+    td = env.rollout(6, break_when_any_done=False)
+    assert td.batch_size == torch.Size([6])
+    done = td["next", "agent", "truncated"][:, 0, 0]
+    assert done.tolist() == [False, False, False, True, False, False]
+    assert torch.isfinite(td["next", "agent", "reward"]).all()
+    assert (td["next", "agent", "reward"] < 0).all()
+
+
 def test_rollout_across_episode_ends_matches_the_env_step_for_step():
     """Two and a half episodes without stopping at done: reward, observation, done flags and
     infos of the TorchRL rollout equal the env's own for the same actions (float32)."""

@@ -18,8 +18,10 @@ Reward (shared)     ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate / 
 Episode end         truncation with the underlying env (``infos[a]["TimeLimit.truncated"]``)
 Infos (each)        the same keys at reset and at every step (:func:`decision_info`):
                     ``mean_abs_error`` (output units), ``mean_cost`` (cost/s) over the decision
-                    (0.0 at reset), ``starts_stops`` (int, 0 at reset), ``t`` (s), ``scenario``
-                    (str), ``TimeLimit.truncated`` (True at the last step; at reset, True when
+                    (0.0 at reset), ``starts_stops`` (int, 0 at reset), ``t`` (s),
+                    ``scenario_index`` (int, into ``scenarios``; numbers only, so TorchRL
+                    can make tensors of them), ``TimeLimit.truncated`` (True at the last
+                    step; at reset, True when
                     the reset follows an episode's last step, as in the env, so SuperSuit's
                     merge of reset infos over the last step's keeps it for SB3; the other
                     keys of that merged info are the reset's)
@@ -158,7 +160,7 @@ def decision_reward(
 
 def decision_info(
     t: float,
-    scenario: str,
+    scenario_index: int,
     truncated: bool,
     mean_abs_error: float = 0.0,
     mean_cost: float = 0.0,
@@ -170,7 +172,7 @@ def decision_info(
         "mean_cost": float(mean_cost),
         "starts_stops": int(starts_stops),
         "t": float(t),
-        "scenario": scenario,
+        "scenario_index": int(scenario_index),
         "TimeLimit.truncated": bool(truncated),
     }
 
@@ -279,16 +281,17 @@ class GainActionEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self.np_random, _ = gymnasium.utils.seeding.np_random(seed)
-        name = self.scenarios[int(self.np_random.integers(len(self.scenarios)))]
+        index = int(self.np_random.integers(len(self.scenarios)))
+        name = self.scenarios[index]
         self.base = self._make_base(name)
         # every episode's noise is drawn from the wrapper's generator: reproducible after one seed
         self.base.reset(seed=int(self.np_random.integers(2**31)))
         self.controller.reset(n_envs=1, dt=self.base.dt)
         self._prev_active: np.ndarray | None = None
-        self.scenario = name
+        self.scenario, self.scenario_index = name, index
         self.agents = self.possible_agents[:]
         after_last_step, self._ended = self._ended, False
-        info = decision_info(0.0, name, after_last_step)
+        info = decision_info(0.0, index, after_last_step)
         return self._observations(), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
@@ -341,7 +344,7 @@ class GainActionEnv(ParallelEnv):
             self.cost_scale,
         )
         obs = self._observations()
-        info = decision_info(base.t, self.scenario, done, mean_abs_e, mean_cost, switches)
+        info = decision_info(base.t, self.scenario_index, done, mean_abs_e, mean_cost, switches)
         agents = self.agents
         if done:
             self.agents = []

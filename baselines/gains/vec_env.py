@@ -60,11 +60,10 @@ MAX_SLOTS = 1_000_000
 
 class _Group:
     """Copies (indices) advanced by one batched step in this episode: params, batched state
-    and controller, accounting. ``names`` is the scenario of each of its copies."""
+    and controller, accounting (``name``: its scenario, or ``""`` for the merged batch)."""
 
     def __init__(self, name: str, params: core.EnvParams, controller: ScheduledGains | HeldInputs) -> None:
         self.name, self.params, self.controller = name, params, controller
-        self.names: list[str] = []
         self.copies = np.zeros(0, dtype=np.int64)
         self.rngs: list[np.random.Generator] = []
         self.state: core.EnvState | None = None
@@ -76,8 +75,6 @@ class _Group:
 
     def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None:
         self.copies, self.rngs = copies, rngs
-        if self.name:
-            self.names = [self.name] * int(copies.size)
         self.prev_active = None
         if self.n == 0:
             self.state = None
@@ -204,14 +201,13 @@ class GainActionVecEnv(InProcessVecEnv):
         if self.merged:
             g = self.groups[0]
             g.params = self._stack(tuple(self._scenario_of.tolist()))
-            g.names = [self.scenarios[i] for i in self._scenario_of]
             g.reset(np.arange(self.n_total), noise)
         else:
             for gi, g in enumerate(self.groups):
                 copies = np.flatnonzero(self._scenario_of == gi)
                 g.reset(copies, [noise[j] for j in copies])
         self.reset_infos = [
-            decision_info(0.0, self.scenarios[self._scenario_of[j]], after_end)
+            decision_info(0.0, int(self._scenario_of[j]), after_end)
             for j in range(self.n_total)
             for _ in range(self.n_agents)
         ]
@@ -286,9 +282,11 @@ class GainActionVecEnv(InProcessVecEnv):
                 for g in self.groups:
                     if g.n and ended[g.copies[0]]:
                         g.reset(g.copies, g.rngs)
-                        for j, name in zip(g.copies.tolist(), g.names, strict=True):
+                        for j in g.copies.tolist():
                             for a in range(m):
-                                self.reset_infos[j * m + a] = decision_info(0.0, name, True)
+                                self.reset_infos[j * m + a] = decision_info(
+                                    0.0, int(self._scenario_of[j]), True
+                                )
             obs = self._observations()
         self._actions = None
         return obs, np.repeat(rewards, m).astype(np.float32), dones, infos
@@ -327,7 +325,8 @@ class GainActionVecEnv(InProcessVecEnv):
         assert g.state is not None  # set by reset()
         t = g.state.k * p.dt
         infos = [
-            decision_info(t, g.names[c], False, mean_abs_e[c], mean_cost[c], switches[c]) for c in range(g.n)
+            decision_info(t, int(self._scenario_of[j]), False, mean_abs_e[c], mean_cost[c], switches[c])
+            for c, j in enumerate(g.copies.tolist())
         ]
         return reward, infos, done
 
