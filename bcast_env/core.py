@@ -524,7 +524,8 @@ _SHARED_FIELDS = ("n_agents", "dt", "t_final", "n_steps", "check_assumptions")
 
 
 def _same_setting(a: EnvParams, b: EnvParams) -> str | None:
-    """The first field (other than reference and faults) in which ``a`` and ``b`` differ."""
+    """The first field (other than reference and faults) in which ``a`` and ``b`` differ (the
+    discretisation follows from the plant and ``dt``)."""
     if a.plant is not b.plant and not all(
         np.array_equal(getattr(a.plant, f), getattr(b.plant, f)) for f in ("A", "b", "c", "d")
     ):
@@ -532,10 +533,6 @@ def _same_setting(a: EnvParams, b: EnvParams) -> str | None:
     for name in _SHARED_FIELDS:
         if getattr(a, name) != getattr(b, name):
             return name
-    if a.disc is not b.disc and not all(
-        np.array_equal(getattr(a.disc, f), getattr(b.disc, f)) for f in ("Ad", "Bd", "Iy_x", "Iy_u")
-    ):
-        return "disc"
     for name in ("u_min", "u_max", "x0"):
         if not np.array_equal(getattr(a, name), getattr(b, name)):
             return name
