@@ -94,9 +94,16 @@ def test_gain_env_passes_the_parallel_api_and_truncates_for_bootstrapping():
     assert rew["agent_0"] < 0
 
 
-def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path):
+def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path, monkeypatch):
+    import tempfile
+
+    scratch = tmp_path / "tmp"  # where SB3's default logger would make SB3-<date>/
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
     cfg = TrainConfig(total_timesteps=2000, n_steps=100, batch_size=500, seed=0)
     train(cfg, str(tmp_path / "run"), progress=False)
+    assert [p.name for p in scratch.glob("SB3-*")] == []  # no log directory outside the run dir
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2())
     a = bcast_env.rollout(env, load_policy(str(tmp_path / "run")))
     b = bcast_env.rollout(env, load_policy(str(tmp_path / "run")))

@@ -408,6 +408,12 @@ def train(
     venv, m = make_vec_env(cfg)
     venv = VecMonitor(venv, filename=os.path.join(out, "monitor.csv"))
     model = _ppo(cfg, venv, tensorboard)
+    if tensorboard is None:
+        # SB3's default logger makes an empty /tmp/SB3-<date> directory on every learn();
+        # a logger without outputs writes nothing anywhere
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
