@@ -26,7 +26,7 @@ import numpy as np
 from bcast_env.dynamics import grid_step
 from bcast_env.validation import check_choice, check_count, check_real
 
-__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges"]
+__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_input", "applied_ranges"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -58,14 +58,24 @@ class Fault:
         return self.kind in ("zero", "stuck")
 
     def applied(self, u: Any) -> Any:
-        """The applied input for commanded ``u`` (a number or an array): the module's table.
-        The one definition of the fault semantics, used by :meth:`FaultSchedule.apply` and
-        by :func:`applied_ranges` (the Assumption 3 check and the cost oracle)."""
-        if self.kind == "zero":
-            return np.zeros(np.shape(u)) if np.ndim(u) else 0.0
-        if self.kind == "stuck":
-            return np.full(np.shape(u), self.value) if np.ndim(u) else self.value
-        return self.value * u  # scale
+        """The applied input for commanded ``u`` (a number or an array): the module's table,
+        by :func:`applied_input`, the one definition of the fault semantics (also used by
+        :class:`BatchFaultSchedule`, and through this method by :meth:`FaultSchedule.apply`
+        and :func:`applied_ranges`: the Assumption 3 check and the cost oracle). A float for
+        a number, an array of ``u``'s shape otherwise."""
+        out = applied_input(_KIND_CODE[self.kind], self.value, u)
+        return float(out) if out.ndim == 0 else out
+
+
+#: ``kind`` as the integer code of :func:`applied_input`.
+_KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2}
+
+
+def applied_input(kind: Any, value: Any, u: Any) -> np.ndarray:
+    """The module's table, elementwise: applied input for commanded ``u`` under faults of
+    kind code ``kind`` (0 zero, 1 stuck, 2 scale; :data:`_KIND_CODE`) with ``value``
+    (arrays broadcast together): 0, ``value``, or ``value * u``."""
+    return np.where(kind == 0, 0.0, np.where(kind == 1, value, np.multiply(value, u)))
 
 
 def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
@@ -100,34 +110,120 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
     return tuple(sorted(out, key=lambda f: f.t_start))
 
 
-@dataclass(frozen=True)
-class FaultSchedule:
-    """Faults compiled onto a step grid; :meth:`apply` maps commanded to applied inputs."""
+def _compile_rows(
+    faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None
+) -> dict[str, np.ndarray]:
+    """Every fault of every copy as a row, sorted by start step (stable): ``copy``, ``agent``,
+    ``start`` step on the grid ``dt`` (s), ``until`` (the start of a later fault on the same
+    copy and agent, which takes over; int64 max if none), ``kind`` code and ``value``. A
+    fault starting after ``t_final`` s gets step ``n_steps + 1`` and never fires (its time is
+    not converted, so it cannot overflow)."""
+    limit = None if t_final is None else grid_step(t_final, dt) + 1
+    rows = [
+        (i, f.agent, grid_step(f.t_start, dt, limit), _KIND_CODE[f.kind], f.value)
+        for i, fs in enumerate(faults)
+        for f in sorted(fs, key=lambda f: f.t_start)
+    ]
+    if not rows:
+        e = np.zeros(0, dtype=np.int64)
+        return {"copy": e, "agent": e, "start": e, "until": e, "kind": e, "value": np.zeros(0)}
+    copy, agent, start, kind, value = (np.array(col) for col in zip(*rows, strict=True))
+    until = np.full(len(rows), np.iinfo(np.int64).max, dtype=np.int64)
+    last: dict[tuple[int, int], int] = {}
+    for r, (c, a) in enumerate(zip(copy.tolist(), agent.tolist(), strict=True)):
+        if (c, a) in last:
+            until[last[(c, a)]] = start[r]
+        last[(c, a)] = r
+    order = np.argsort(start, kind="stable")
+    return {
+        "copy": copy[order].astype(np.int64),
+        "agent": agent[order].astype(np.int64),
+        "start": start[order].astype(np.int64),
+        "until": until[order],
+        "kind": kind[order].astype(np.int64),
+        "value": value[order].astype(np.float64),
+    }
 
-    faults: tuple[Fault, ...]
-    start_steps: np.ndarray
+
+@dataclass(frozen=True)
+class _Live:
+    """The faults in effect over an interval of steps ``[lo, hi)``: their rows' ``copy``,
+    ``agent``, ``kind`` and ``value``, and ``fixed``, their applied inputs when every one of
+    them pins its input (``zero``, ``stuck``: the same whatever is commanded), else None."""
+
+    lo: float
+    hi: float
+    copy: np.ndarray
+    agent: np.ndarray
+    kind: np.ndarray
+    value: np.ndarray
+    fixed: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class _CompiledFaults:
+    """Faults as rows (:func:`_compile_rows`); at most one is in effect per input at a step."""
+
+    copy: np.ndarray
+    agent: np.ndarray
+    start: np.ndarray
+    until: np.ndarray
+    kind: np.ndarray
+    value: np.ndarray
+    # the steps at which the live set changes; the live set per interval between them,
+    # computed once each; [the last one used], since steps come in order
+    _bounds: np.ndarray = field(init=False, compare=False, repr=False)
+    _intervals: dict[int, _Live] = field(default_factory=dict, init=False, compare=False, repr=False)
+    _last: list[_Live | None] = field(default_factory=lambda: [None], init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_bounds", np.unique(np.concatenate([self.start, self.until])))
+
+    def live(self, k: int) -> _Live | None:
+        """The faults in effect at step ``k``; None if none."""
+        last = self._last[0]
+        if last is not None and last.lo <= k < last.hi:
+            return last if last.agent.size else None
+        bounds = self._bounds
+        i = int(np.searchsorted(bounds, k, side="right"))
+        if i not in self._intervals:
+            lo = float(bounds[i - 1]) if i > 0 else -np.inf
+            hi = float(bounds[i]) if i < bounds.size else np.inf
+            on = (self.start <= k) & (self.until > k)
+            kind, value = self.kind[on], self.value[on]
+            fixed = applied_input(kind, value, 0.0) if np.all(kind != _KIND_CODE["scale"]) else None
+            self._intervals[i] = _Live(lo, hi, self.copy[on], self.agent[on], kind, value, fixed)
+        live = self._intervals[i]
+        self._last[0] = live
+        return live if live.agent.size else None
+
+
+@dataclass(frozen=True)
+class FaultSchedule(_CompiledFaults):
+    """One fault list for every copy, compiled onto a step grid; :meth:`apply` maps
+    commanded to applied inputs."""
+
+    faults: tuple[Fault, ...] = ()
 
     @classmethod
     def compile(cls, faults: tuple[Fault, ...], dt: float, t_final: float | None = None) -> FaultSchedule:
-        """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s gets step
-        ``n_steps + 1`` and never fires (its time is not converted, so it cannot overflow)."""
-        limit = None if t_final is None else grid_step(t_final, dt) + 1
-        steps = np.array([grid_step(f.t_start, dt, limit) for f in faults], dtype=np.int64)
-        return cls(faults=faults, start_steps=steps)
+        """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s never fires."""
+        return cls(**_compile_rows([tuple(faults)], dt, t_final), faults=tuple(faults))
 
     def apply(self, u: np.ndarray, k: int) -> np.ndarray:
         """Applied inputs at step ``k`` for commanded ``u`` of shape ``(..., m)``.
 
-        Faults are applied in order of start time, so a later fault on an agent overrides an
-        earlier one. Returns ``u`` itself when no fault is active.
+        A later fault on an agent overrides an earlier one. Returns ``u`` itself when no
+        fault is in effect.
         """
-        out = u
-        for fault, start in zip(self.faults, self.start_steps, strict=True):
-            if k < start:
-                break  # sorted by start time
-            if out is u:
-                out = u.copy()
-            out[..., fault.agent] = fault.applied(u[..., fault.agent])
+        live = self.live(k)
+        if live is None:
+            return u
+        out = u.copy()
+        a = live.agent
+        out[..., a] = (
+            live.fixed if live.fixed is not None else applied_input(live.kind, live.value, u[..., a])
+        )
         return out
 
     def active(self, t: float, n_agents: int) -> dict[int, Fault]:
@@ -139,84 +235,34 @@ class FaultSchedule:
         return act
 
 
-_KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2}
-
-
 @dataclass(frozen=True)
-class BatchFaultSchedule:
+class BatchFaultSchedule(_CompiledFaults):
     """One fault list per copy (domain randomisation), compiled on one step grid.
 
-    Every fault of every copy is a row: its ``copy``, ``agent``, ``start`` step, ``kind`` code
-    and ``value``, and the step ``until`` at which a later fault on the same copy and agent
-    takes over (so at most one fault is in effect per input). :meth:`apply` gives copy ``i``
-    the applied inputs of its own :class:`FaultSchedule`, with :meth:`Fault.applied`'s table.
+    Every fault of every copy is a row (its ``copy``, ``agent``, ``start`` step, ``kind``
+    code, ``value`` and the step ``until`` at which a later fault on the same copy and agent
+    takes over). :meth:`apply` gives copy ``i`` the applied inputs of its own
+    :class:`FaultSchedule`, with :func:`applied_input`.
     """
 
-    faults: tuple[tuple[Fault, ...], ...]
-    copy: np.ndarray
-    agent: np.ndarray
-    start: np.ndarray
-    until: np.ndarray
-    kind: np.ndarray
-    value: np.ndarray
-    # the faults in effect between consecutive start/until steps, computed once per interval
-    _live: dict[int, tuple[np.ndarray, ...]] = field(default_factory=dict, compare=False, repr=False)
+    faults: tuple[tuple[Fault, ...], ...] = ()
 
     @classmethod
     def compile(
         cls, faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None = None
     ) -> BatchFaultSchedule:
         """As :meth:`FaultSchedule.compile`, for every copy's list."""
-        limit = None if t_final is None else grid_step(t_final, dt) + 1
-        rows = [
-            (i, f.agent, grid_step(f.t_start, dt, limit), _KIND_CODE[f.kind], f.value)
-            for i, fs in enumerate(faults)
-            for f in sorted(fs, key=lambda f: f.t_start)
-        ]
-        big = np.iinfo(np.int64).max
-        if not rows:
-            e = np.zeros(0, dtype=np.int64)
-            return cls(tuple(faults), e, e, e, e, e, np.zeros(0))
-        copy, agent, start, kind, value = (np.array(col) for col in zip(*rows, strict=True))
-        until = np.full(len(rows), big, dtype=np.int64)
-        last: dict[tuple[int, int], int] = {}
-        for r, (c, a) in enumerate(zip(copy.tolist(), agent.tolist(), strict=True)):
-            if (c, a) in last:
-                until[last[(c, a)]] = start[r]
-            last[(c, a)] = r
-        order = np.argsort(start, kind="stable")
-        return cls(
-            tuple(faults),
-            copy[order].astype(np.int64),
-            agent[order].astype(np.int64),
-            start[order].astype(np.int64),
-            until[order],
-            kind[order].astype(np.int64),
-            value[order].astype(np.float64),
-        )
+        return cls(**_compile_rows(faults, dt, t_final), faults=tuple(faults))
 
     def apply(self, u: np.ndarray, k: int) -> np.ndarray:
         """Applied inputs (N, m) at step ``k`` for commanded ``u`` (N, m); ``u`` itself when
         no fault is in effect."""
-        j = int(np.searchsorted(self.start, k, side="right"))
-        if j == 0:
-            return u
-        ended = int(np.count_nonzero(self.until[:j] <= k))  # the live set changes only here
-        key = j * (self.start.size + 1) + ended
-        if key not in self._live:
-            live = self.until[:j] > k
-            self._live[key] = (
-                self.copy[:j][live],
-                self.agent[:j][live],
-                self.kind[:j][live],
-                self.value[:j][live],
-            )
-        c, a, kind, value = self._live[key]
-        if c.size == 0:
+        live = self.live(k)
+        if live is None:
             return u
         out = u.copy()
-        cmd = u[c, a]
-        out[c, a] = np.where(kind == 0, 0.0, np.where(kind == 1, value, value * cmd))
+        c, a = live.copy, live.agent
+        out[c, a] = live.fixed if live.fixed is not None else applied_input(live.kind, live.value, u[c, a])
         return out
 
 

@@ -58,6 +58,56 @@ def test_fault_schedule_applies_in_time_order():
     assert sorted(sched.active(0.25, 3)) == [0, 1]
 
 
+def _applied_in_order(faults, u, k, dt):
+    """The fault table applied fault by fault in time order (the definition)."""
+    out = u.copy()
+    for f in sorted(faults, key=lambda f: f.t_start):
+        if k >= round(f.t_start / dt):
+            out[..., f.agent] = f.applied(u[..., f.agent])
+    return out
+
+
+def test_fault_schedules_match_the_table_at_every_step_in_any_order():
+    """The compiled schedules (live set cached per interval, pinned values precomputed) give
+    what applying each fault in time order gives, bit for bit, whatever order the steps come
+    in; the batch schedule gives every copy its own list's result."""
+    from bcast_env.faults import BatchFaultSchedule
+
+    rng = np.random.default_rng(3)
+    dt, m = 0.01, 4
+    kinds = ["zero", "stuck", "scale"]
+    lists = []
+    for _ in range(5):
+        lists.append(
+            make_faults(
+                [
+                    Fault(
+                        int(rng.integers(m)),
+                        float(rng.integers(0, 12)) * dt,
+                        kinds[rng.integers(3)],
+                        float(rng.uniform(0, 2)),
+                    )
+                    for _ in range(int(rng.integers(0, 6)))
+                ],
+                n_agents=m,
+            )
+        )
+    u = rng.uniform(-1.0, 3.0, (len(lists), m))
+    u0 = u.copy()
+    batch = BatchFaultSchedule.compile(lists, dt)
+    singles = [FaultSchedule.compile(fs, dt) for fs in lists]
+    steps = rng.permutation(np.r_[np.arange(15), np.arange(15)])  # repeats, any order
+    for k in steps.tolist():
+        want = np.stack([_applied_in_order(fs, u[i], k, dt) for i, fs in enumerate(lists)])
+        np.testing.assert_array_equal(batch.apply(u, k), want, err_msg=f"batch, k = {k}")
+        for i, sch in enumerate(singles):
+            np.testing.assert_array_equal(
+                sch.apply(u[i : i + 1], k), want[i : i + 1], err_msg=f"copy {i}, k = {k}"
+            )
+    np.testing.assert_array_equal(u, u0)  # the commanded inputs are never written to
+    assert any(len(fs) >= 2 for fs in lists) and any(f.kind == "scale" for fs in lists for f in fs)
+
+
 def test_assumption_3_with_per_agent_bounds():
     # capacities 1 + 2 + 3 = 6 >= u_r = 5.5: fine; 6.5 is not
     bcast_env.parallel_env(n_agents=3, u_max=[1.0, 2.0, 3.0], reference=5.5, t_final=0.01)
