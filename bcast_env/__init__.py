@@ -24,6 +24,7 @@ from bcast_env.references import Levels, PlantGenerated, Reference, Signal
 from bcast_env.rollout import rollout, rollout_batch
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
 from bcast_env.trajectory import Trajectory
+from bcast_env.validation import ParameterTypeError
 
 __version__ = "0.2.0"  # the one definition (pyproject.toml reads it); see CHANGELOG.md
 
@@ -66,6 +67,7 @@ __all__ = [
     "Discretization",
     "Fault",
     "Levels",
+    "ParameterTypeError",
     "PerCopy",
     "Plant",
     "PlantGenerated",

@@ -22,14 +22,16 @@ __all__ = [
     "HeldInputs",
     "NetworkPolicy",
     "ScheduledGains",
+    "TrainConfig",
     "gain_observation",
     "load_config",
     "load_network",
     "load_policy",
     "random_policy",
+    "train",
 ]
 
-_LAZY = ("load_policy", "load_network", "load_config", "random_policy")
+_LAZY = ("TrainConfig", "load_policy", "load_network", "load_config", "random_policy", "train")
 
 
 def __getattr__(name):  # these need torch (or import models, which may): import on first use
