@@ -141,11 +141,11 @@ def runs_on(scenario: str, policy: str) -> bool:
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
     ("paper_condition_1", "integral"): (
         "fig6_integral_condition1.png",
-        "Fig. 6: integral controller, Condition 1",
+        "Fig. 6 layout: integral controller, clamped integrator (anti-windup), Condition 1",
     ),
     ("paper_condition_1", "integral_free"): (
         "fig6_integral_free_condition1.png",
-        "Fig. 6: integral controller (free integrator), Condition 1",
+        "Fig. 6: integral controller (11), free integrator, Condition 1",
     ),
     ("paper_condition_1", "asc"): ("fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1"),
     ("paper_condition_2", "asc"): ("fig8_asc_condition2.png", "Fig. 8: ASC, Condition 2"),

@@ -3,14 +3,18 @@
     python examples/paper_figures.py                    # all four, into figures/
     python examples/paper_figures.py --which fig7 --out /tmp/figs
 
-===========  ===================  ===========  ===============================
-figure       controller           condition    file
-===========  ===================  ===========  ===============================
-Fig. 6       ``Integral.paper()``  1           ``fig6_integral_condition1.png``
-Fig. 7       ``ASC.paper()``       1           ``fig7_asc_condition1.png``
-Fig. 8       ``ASC.paper()``       2           ``fig8_asc_condition2.png``
-Fig. 9       ``ASSC.paper()``      1           ``fig9_assc_condition1.png``
-===========  ===================  ===========  ===============================
+===========  ========================  ===========  ======================================
+figure       controller                condition    file
+===========  ========================  ===========  ======================================
+Fig. 6       ``Integral.paper_free()``  1           ``fig6_integral_free_condition1.png``
+Fig. 7       ``ASC.paper()``            1           ``fig7_asc_condition1.png``
+Fig. 8       ``ASC.paper()``            2           ``fig8_asc_condition2.png``
+Fig. 9       ``ASSC.paper()``           1           ``fig9_assc_condition1.png``
+===========  ========================  ===========  ======================================
+
+Fig. 6 uses the literal integral controller (11), a free integrator with the output clipped:
+the variant that matches the paper's figure (``Integral``'s docstring); ``bcast-bench`` also
+draws the clamped one (``Integral.paper()``).
 
 At the end a table gives, per figure, the final output, the IAE (sum of ``|e| dt``) and the
 largest ``|e|`` over the last 0.05 s of each reference segment.
@@ -48,9 +52,9 @@ FIGURES: dict[str, FigureSpec] = {
     for spec in [
         FigureSpec(
             "fig6",
-            "fig6_integral_condition1.png",
-            "Fig. 6: integral control (11), Condition 1",
-            policies.Integral.paper,
+            "fig6_integral_free_condition1.png",
+            "Fig. 6: integral control (11), free integrator, Condition 1",
+            policies.Integral.paper_free,  # the literal (11): the variant that matches Fig. 6
             scenarios.paper_condition_1,
             show_phase=False,
         ),
