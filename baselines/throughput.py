@@ -662,11 +662,22 @@ def scaling_row(seconds: float = 1.0, repeats: int = 3, agents: Sequence[int] = 
 # ---------------------------------------------------------------- row 5
 
 
-def training_row(timesteps: int = DEFAULT_TRAIN_TIMESTEPS, **overrides: Any) -> Row:
+#: Row 5's second configuration, in its details only: ``bcast-train --n-envs 10 --n-steps 20``
+#: keeps the default's PPO schedule (2,000 samples per rollout) with 10 env copies; it trains
+#: faster but learned the cheap division of roles in fewer seeds (docs/training.md), so it is
+#: not the default and not the row's value.
+TRAIN_COPIES_CONFIG: dict[str, Any] = {"n_envs": 10, "n_steps": 20}
+
+
+def training_row(
+    timesteps: int = DEFAULT_TRAIN_TIMESTEPS, copies: dict[str, Any] | None = None, **overrides: Any
+) -> Row:
     """Row 5: ``bcast-train``'s default config (``TrainConfig()`` with ``overrides``), trained
     for ``timesteps`` agent decisions on the native SB3 VecEnv and on SuperSuit's route, each
     in a temporary run directory (removed); value and anchor are decisions/s (wall time of
-    ``model.learn``). Skipped when the rl extra (stable-baselines3, SuperSuit) is missing."""
+    ``model.learn``). ``copies`` (default :data:`TRAIN_COPIES_CONFIG`; ``{}`` to skip) is a
+    second configuration timed the same way, reported in the details and the note. Skipped
+    when the rl extra (stable-baselines3, SuperSuit) is missing."""
     if isinstance(timesteps, bool) or not isinstance(timesteps, (int, np.integer)):
         raise ValueError(f"timesteps must be an integer, got {timesteps!r}")
     _check_range("timesteps", timesteps, MIN_TRAIN_TIMESTEPS, MAX_TRAIN_TIMESTEPS)
@@ -686,22 +697,38 @@ def training_row(timesteps: int = DEFAULT_TRAIN_TIMESTEPS, **overrides: Any) -> 
             ">= 5",
             f"needs the rl extra (pip install -e '.[rl]'): {exc}",
         )
+    copies = TRAIN_COPIES_CONFIG if copies is None else dict(copies)
+    configs: list[tuple[str, dict[str, Any]]] = [("default", {})]
+    if copies:
+        configs.append((" ".join(f"{k}={v}" for k, v in copies.items()), copies))
     details = []
-    for route in ("native", "supersuit"):
-        cfg = dataclasses.replace(TrainConfig(), total_timesteps=int(timesteps), vec_env=route, **overrides)
-        with tempfile.TemporaryDirectory(prefix="bcast-throughput-") as out:
-            summary = train(cfg, out, progress=False)
-        details.append(
-            {
-                "route": route,
-                "wall_time_s": summary["wall_time_s"],
-                "timesteps": summary["timesteps"],
-                "decisions_per_s": summary["decisions_per_s"],
-                "physics_steps_per_s": summary["physics_steps_per_s"],
-            }
-        )
-    native, ss = details
+    for label, extra in configs:
+        for route in ("native", "supersuit"):
+            cfg = dataclasses.replace(
+                TrainConfig(), total_timesteps=int(timesteps), vec_env=route, **{**overrides, **extra}
+            )
+            with tempfile.TemporaryDirectory(prefix="bcast-throughput-") as out:
+                summary = train(cfg, out, progress=False)
+            details.append(
+                {
+                    "config": label,
+                    "route": route,
+                    "wall_time_s": summary["wall_time_s"],
+                    "timesteps": summary["timesteps"],
+                    "decisions_per_s": summary["decisions_per_s"],
+                    "physics_steps_per_s": summary["physics_steps_per_s"],
+                }
+            )
+    native, ss = details[:2]
     ratio = native["decisions_per_s"] / ss["decisions_per_s"]
+    note = "the full 600k-decision runs: docs/training.md"
+    if copies:
+        fast = details[2]["decisions_per_s"]
+        note = (
+            f"{configs[1][0]}: {fast / details[3]['decisions_per_s']:.2f}x SuperSuit's route with "
+            f"the same copies and {fast / native['decisions_per_s']:.2f}x the default, but fewer "
+            "seeds learn the roles; " + note
+        )
     return Row(
         key="training",
         title=title,
@@ -712,7 +739,7 @@ def training_row(timesteps: int = DEFAULT_TRAIN_TIMESTEPS, **overrides: Any) -> 
         ratio=ratio,
         target=">= 5",
         met=_met(ratio, ">= 5"),
-        note="the full 600k-decision runs: docs/training.md",
+        note=note,
         details=details,
     )
 

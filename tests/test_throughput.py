@@ -150,15 +150,27 @@ def test_scaling_row_reports_cost_growth_and_memory_per_agent(monkeypatch):
 def test_training_row_runs_both_routes_briefly():
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("supersuit")
-    row = throughput.training_row(timesteps=40, n_steps=4, batch_size=20, n_epochs=1)
+    row = throughput.training_row(timesteps=40, copies={}, n_steps=4, batch_size=20, n_epochs=1)
     _check_row(row, "training", ">= 5")
     native, ss = row.details
     assert (native["route"], ss["route"]) == ("native", "supersuit")
+    assert native["config"] == ss["config"] == "default"
     assert native["timesteps"] == ss["timesteps"] >= 40
     assert row.ratio == pytest.approx(native["decisions_per_s"] / ss["decisions_per_s"], rel=1e-12)
     assert native["decisions_per_s"] == pytest.approx(native["timesteps"] / native["wall_time_s"], rel=1e-9)
     with pytest.raises(ValueError, match="timesteps"):
         throughput.training_row(timesteps=throughput.MAX_TRAIN_TIMESTEPS + 1)
+    # the second configuration: four timings, the row's value still the default's
+    row = throughput.training_row(timesteps=40, copies={"n_envs": 2, "n_steps": 2}, batch_size=20, n_epochs=1)
+    assert [(d["config"], d["route"]) for d in row.details] == [
+        ("default", "native"),
+        ("default", "supersuit"),
+        ("n_envs=2 n_steps=2", "native"),
+        ("n_envs=2 n_steps=2", "supersuit"),
+    ]
+    assert row.value == row.details[0]["decisions_per_s"] and row.anchor == row.details[1]["decisions_per_s"]
+    fast = row.details[2]["decisions_per_s"] / row.details[3]["decisions_per_s"]
+    assert row.note.startswith(f"n_envs=2 n_steps=2: {fast:.2f}x SuperSuit's route")
 
 
 def test_run_all_writes_json_and_markdown(tmp_path):
