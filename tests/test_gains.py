@@ -235,3 +235,29 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
     if importlib.util.find_spec("tensorboard") is None:
         with pytest.raises(SystemExit):
             train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"), "--out", str(out)])
+
+
+def test_evaluation_summary_means_per_policy():
+    from baselines.gains.evaluate import summarize, summary_table
+
+    def rec(policy, iae, gaps):
+        segs = [{"oracle_gap": 9.0, "time_sharing_gap": 9.0}] + [  # only the last segment counts
+            {"oracle_gap": gaps[0], "time_sharing_gap": gaps[1]}
+        ]
+        return {"scenario": "s", "policy": policy, "metrics": {"iae": iae, "segments": segs}}
+
+    records = [
+        rec("a", 1.0, (0.10, 0.02)),
+        rec("b", 3.0, (None, None)),
+        rec("a", 2.0, (None, -0.04)),
+        rec("a", 0.0, (0.30, 0.05)),
+    ]
+    s = summarize(records)
+    assert [x["policy"] for x in s] == ["a", "b"] and [x["scenarios"] for x in s] == [3, 1]
+    assert s[0]["mean_iae"] == pytest.approx(1.0, abs=1e-15)
+    assert s[0]["mean_oracle_gap"] == pytest.approx(0.20, abs=1e-15)  # the None is left out
+    assert s[0]["mean_time_sharing_gap"] == pytest.approx(0.01, abs=1e-15)
+    assert s[1]["mean_oracle_gap"] is None and s[1]["mean_time_sharing_gap"] is None
+    table = summary_table(records).splitlines()
+    assert table[2] == "| a | 3 | 1.000 | +20.0 % | +1.0 % |"
+    assert table[3] == "| b | 1 | 3.000 | - | - |"

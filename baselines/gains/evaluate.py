@@ -17,7 +17,14 @@ from baselines import suite
 from baselines.gains.models import load_config, load_policy, random_policy, write_atomic
 from bcast_env.costs import CostModel
 
-__all__ = ["EVAL_SCENARIOS", "evaluate_runs", "plot_learning_curves", "read_monitor"]
+__all__ = [
+    "EVAL_SCENARIOS",
+    "evaluate_runs",
+    "plot_learning_curves",
+    "read_monitor",
+    "summarize",
+    "summary_table",
+]
 
 #: Held out from bcast-train's default training scenarios (long_condition_1 and _2): other
 #: references, other fault patterns, other and perturbed plants, noise; plus the paper's
@@ -94,6 +101,51 @@ def _run(scenario: str, label: str, make_policy, seed: int) -> dict[str, Any]:
     }
 
 
+def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per policy (in order of first appearance): the number of scenarios and the means over
+    them of the IAE and, on the last reference segment, of the static and time-sharing gaps
+    (fractions; over the scenarios that have a gap, None if none has)."""
+    by: dict[str, list[dict[str, Any]]] = {}
+    for r in records:
+        by.setdefault(r["policy"], []).append(r)
+
+    def mean(xs: list[Any]) -> float | None:
+        xs = [x for x in xs if x is not None]
+        return float(np.mean(xs)) if xs else None
+
+    out = []
+    for policy, rs in by.items():
+        last = [r["metrics"]["segments"][-1] for r in rs]
+        out.append(
+            {
+                "policy": policy,
+                "scenarios": len(rs),
+                "mean_iae": float(np.mean([r["metrics"]["iae"] for r in rs])),
+                "mean_oracle_gap": mean([seg["oracle_gap"] for seg in last]),
+                "mean_time_sharing_gap": mean([seg["time_sharing_gap"] for seg in last]),
+            }
+        )
+    return out
+
+
+def summary_table(records: Sequence[dict[str, Any]]) -> str:
+    """Markdown table of :func:`summarize`: one row per policy, means over the scenarios."""
+
+    def pct(x):
+        return "-" if x is None else f"{100 * x:+.1f} %"
+
+    lines = [
+        "| policy | scenarios | mean IAE | mean gap static | mean gap duty |",
+        "|---|---|---|---|---|",
+    ]
+    for s in summarize(records):
+        lines.append(
+            f"| {s['policy']} | {s['scenarios']} | {s['mean_iae']:.3f} | {pct(s['mean_oracle_gap'])} |"
+            f" {pct(s['mean_time_sharing_gap'])} |"
+        )
+    return "\n".join(lines)
+
+
 def evaluate_runs(
     run_dirs: Sequence[str],
     out: str,
@@ -102,8 +154,9 @@ def evaluate_runs(
     progress: bool = True,
 ) -> str:
     """Evaluate each run (deterministic actions) and the reference controllers on
-    ``scenarios``; write ``evaluation.json``, ``evaluation.md`` and ``learning_curve.png`` to
-    ``out``; return the Markdown table."""
+    ``scenarios``; write ``evaluation.json``, ``evaluation.md`` (one row per scenario and
+    policy, then the means per policy: :func:`summary_table`) and ``learning_curve.png`` to
+    ``out``; return the Markdown tables."""
     from tqdm.auto import tqdm
 
     from bcast_env.plotting import save_figure
@@ -144,7 +197,7 @@ def evaluate_runs(
             f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
             f" {pct(last['time_sharing_gap'])} |"
         )
-    table = "\n".join(lines) + "\n"
+    table = "\n".join(lines) + "\n\n" + summary_table(records) + "\n"
     write_atomic(os.path.join(out, "evaluation.md"), table)
     if run_dirs:
         save_figure(plot_learning_curves(run_dirs), os.path.join(out, "learning_curve.png"))
