@@ -123,7 +123,12 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         return self._state.obs.reshape(self.num_envs, 1).astype(np.float32)
 
     def reset(self) -> np.ndarray:
-        self._rngs = [np.random.default_rng(self._seeds[j * self.n_agents]) for j in range(self.n_copies)]
+        # a copy given a seed (seed()) restarts its generator from it; the others continue
+        # their streams, as SB3's DummyVecEnv passes seed=None to each env's reset
+        for j in range(self.n_copies):
+            s = self._seeds[j * self.n_agents]
+            if s is not None:
+                self._rngs[j] = np.random.default_rng(s)
         self._reset_seeds()
         self._reset_options()
         self._state = core.reset(self.params, self.n_copies, self._rngs)

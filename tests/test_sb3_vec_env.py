@@ -77,6 +77,26 @@ def test_seeds_noise_and_boundary_errors():
         v.step(np.full((10, 1), np.nan))
 
 
+def test_a_later_reset_continues_each_copys_noise_stream():
+    """After seed(s), only the next reset restarts the generators (copy j from s + j); a later
+    reset without a seed continues them, as SB3's DummyVecEnv passes seed=None, so runs stay
+    reproducible across episodes."""
+    from bcast_env import core
+    from bcast_env.sb3 import vec_env
+
+    cfg = dict(t_final=1e-3, reference=10.0, obs_noise_std=0.5)
+    v = vec_env(2, **cfg)
+    v.seed(7)
+    first, second = v.reset(), v.reset()
+    p = core.make_params(**cfg)
+    rngs = [np.random.default_rng(7 + j) for j in range(2)]
+    want_first = core.reset(p, 2, rngs).obs
+    want_second = core.reset(p, 2, rngs).obs
+    np.testing.assert_array_equal(first.reshape(2, 10), want_first.astype(np.float32))
+    np.testing.assert_array_equal(second.reshape(2, 10), want_second.astype(np.float32))
+    assert not np.array_equal(first, second)  # the noise moved on
+
+
 def test_sb3_ppo_trains_a_shared_policy_on_it():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
