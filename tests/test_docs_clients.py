@@ -34,7 +34,7 @@ def _installed(module: str) -> bool:
 
 
 def test_every_client_has_a_block():
-    assert sorted(_extra(b) for b in BLOCKS) == ["", "", "rl", "rl", "rl", "rllib", "torchrl"]
+    assert sorted(_extra(b) for b in BLOCKS) == ["", "", "rl", "rl", "rl", "rllib", "torchrl", "torchrl"]
 
 
 @pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version")

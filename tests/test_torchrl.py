@@ -212,6 +212,42 @@ def _load_example():
     return mod
 
 
+@pytest.mark.parametrize("mode", ["Disabled", "SameStep"])
+def test_gym_wrapper_takes_the_vector_env_in_the_modes_it_supports(mode):
+    """TorchRL's GymWrapper accepts a batched Gymnasium env only with autoreset DISABLED or
+    SAME_STEP: check_env_specs passes and a rollout across two episode ends gives the native
+    env's observations (the truncating step's in ("next", "observation"), then the reset's)."""
+    import gymnasium
+    import torch
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    N, cfg = 4, dict(n_agents=N_AGENTS, reference=5.0, t_final=STEPS * 1e-4)
+    env = GymWrapper(gymnasium.make_vec(bcast_env.ENV_ID, num_envs=N, autoreset_mode=mode, **cfg))
+    check_env_specs(env)
+    env.set_seed(0)
+    actions = torch.linspace(0.0, 3.0, N * N_AGENTS).reshape(N, N_AGENTS)
+
+    def policy(td):
+        return td.set("action", actions)
+
+    td = env.rollout(2 * STEPS + 2, policy, break_when_any_done=False)
+    assert td.batch_size == (N, 2 * STEPS + 2)
+    ends = td["next", "truncated"].squeeze(-1)
+    assert ends.all(0).tolist() == [k % STEPS == STEPS - 1 for k in range(2 * STEPS + 2)]
+    assert not td["next", "terminated"].any()
+    native = bcast_env.vector_env(N, autoreset_mode="Disabled", **cfg)
+    obs, _ = native.reset(seed=0)
+    for k in range(2 * STEPS + 2):
+        np.testing.assert_array_equal(td["observation"][:, k].numpy(), obs, err_msg=f"step {k}")
+        obs, reward, _, trunc, _ = native.step(actions.numpy())
+        np.testing.assert_array_equal(td["next", "observation"][:, k].numpy(), obs, err_msg=f"step {k}")
+        np.testing.assert_allclose(td["next", "reward"][:, k, 0].numpy(), reward, rtol=1e-7)
+        if trunc.all():
+            obs, _ = native.reset()
+    env.close()
+
+
 def test_mappo_example_trains_two_iterations():
     import torch
 

@@ -231,6 +231,95 @@ def test_make_vec_sync_and_async_give_the_native_observations_bit_for_bit():
             v.close()
 
 
+def _assert_infos_equal(got, want, where, skip=()):
+    assert set(got) == set(want), where
+    for key, w in want.items():
+        g = got[key]
+        if key in skip:
+            continue
+        if isinstance(w, dict):
+            _assert_infos_equal(g, w, f"{where}, {key}", skip)
+        elif w.dtype == object:  # final_obs: one array per copy
+            for gi, wi in zip(g, w, strict=True):
+                np.testing.assert_array_equal(gi, wi, err_msg=f"{where}, {key}")
+        else:
+            np.testing.assert_array_equal(g, w, err_msg=f"{where}, {key}")
+            assert g.dtype == w.dtype, f"{where}, {key}"
+
+
+@pytest.mark.parametrize("mode", list(gymnasium.vector.AutoresetMode))
+def test_every_autoreset_mode_and_max_episode_steps_match_gymnasiums_sync_vector_env(mode):
+    """make_vec with max_episode_steps=K (< t_final's steps) and each autoreset mode: the native
+    env gives SyncVectorEnv's observations, rewards, truncations and infos (final_obs and
+    final_info included) bit for bit over two episodes; DISABLED needs reset() in between
+    (with an all-True reset_mask, as TorchRL passes it) and refuses to step before it.
+    ``TimeLimit.truncated`` differs by design: Gymnasium's TimeLimit wrapper truncates the
+    single envs without setting it, the native env sets it whenever it truncates."""
+    N, K = 2, 7
+    cfg = dict(CFG, max_episode_steps=K)
+    native = _vec("vector_entry_point", N, autoreset_mode=mode, **cfg)
+    sync = gymnasium.make_vec(
+        bcast_env.ENV_ID, num_envs=N, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **cfg
+    )
+    assert native.metadata["autoreset_mode"] == native.unwrapped.autoreset_mode == mode
+    assert native.unwrapped.episode_steps == K
+    rng = np.random.default_rng(5)
+    for v in (native, sync):
+        v.reset(seed=3)
+    n_steps = 2 * K if mode == gymnasium.vector.AutoresetMode.DISABLED else 2 * K + 1
+    truncs = []
+    for k in range(n_steps):
+        a = rng.uniform(0.0, 3.0, (N, 10)).astype(np.float32)
+        out = [v.step(a) for v in (native, sync)]
+        for i in range(4):
+            np.testing.assert_array_equal(out[0][i], out[1][i], err_msg=f"{mode}, step {k}, item {i}")
+        _assert_infos_equal(out[0][4], out[1][4], f"{mode}, step {k}", skip=("TimeLimit.truncated",))
+        step_info = out[0][4].get("final_info", out[0][4])
+        # True at the truncating step; also at NEXT_STEP's autoreset step (its reset infos)
+        autoreset_step = mode == gymnasium.vector.AutoresetMode.NEXT_STEP and k == K
+        np.testing.assert_array_equal(step_info["TimeLimit.truncated"], out[0][3] | autoreset_step)
+        truncs.append(bool(out[0][3].all()))
+        if k == K - 1:
+            final = out[0][4]
+        if mode == gymnasium.vector.AutoresetMode.DISABLED and k == K - 1:
+            with pytest.raises(RuntimeError, match="call reset"):
+                native.step(a)
+            mask = np.ones(N, dtype=bool)
+            r = [v.reset(options={"reset_mask": mask}) for v in (native, sync)]
+            np.testing.assert_array_equal(r[0][0], r[1][0])
+            _assert_infos_equal(r[0][1], r[1][1], f"{mode}, reset", skip=("TimeLimit.truncated",))
+            assert np.all(r[0][1]["TimeLimit.truncated"])  # this reset follows the last step
+    assert truncs[K - 1] and sum(truncs) == 2  # every K steps (plus the autoreset step)
+    if mode == gymnasium.vector.AutoresetMode.SAME_STEP:
+        assert final["final_obs"].shape == (N,) and final["final_obs"][0].shape == (1,)
+        assert np.all(final["final_info"]["TimeLimit.truncated"]) and np.all(final["t"] == 0.0)
+    native.close()
+    sync.close()
+
+
+def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
+    v = bcast_env.vector_env(3, t_final=0.002)
+    v.reset(seed=0)
+    obs, _ = v.reset(options={"reset_mask": np.ones(3, dtype=bool)})  # all copies: accepted
+    assert obs.shape == (3, 1)
+    with pytest.raises(ValueError, match="all True.*lockstep"):
+        v.reset(options={"reset_mask": np.array([True, False, True])})
+    with pytest.raises(ValueError, match="bool array of shape"):
+        v.reset(options={"reset_mask": np.ones(2, dtype=bool)})
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        bcast_env.vector_env(2, max_episode_steps=0)
+    with pytest.raises(TypeError, match="max_episode_steps"):
+        bcast_env.vector_env(2, max_episode_steps=2.5)
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        bcast_env.vector_env(2, autoreset_mode="sometimes")
+    assert (
+        bcast_env.vector_env(2, autoreset_mode="SameStep").autoreset_mode
+        == gymnasium.vector.AutoresetMode.SAME_STEP
+    )
+    long = bcast_env.vector_env(2, t_final=0.002, max_episode_steps=10**9)  # t_final comes first
+    assert long.episode_steps == 20
+
+
 def test_gymnasium_check_env_passes_on_the_single_view():
     """Gymnasium's env checker on the central view, its warnings turned into errors. Render
     check skipped: rendering needs matplotlib, which a core install does not have."""

@@ -10,10 +10,23 @@ Action space        ``Box(u_min, u_max, (N, m), float32)``: every agent's input 
 Observation space   ``Box(-inf, inf, (N, 1), float32)``: the broadcast error ``e`` of each copy
                     (what ``agent_0`` receives, after delay and noise)
 Reward              ``(N,)`` float64, ``-|e(t_{k+1})|`` per copy (the single env's reward)
-Termination         never; truncation of every copy at ``t_final`` (all together)
-Autoreset           ``AutoresetMode.NEXT_STEP`` (``metadata["autoreset_mode"]``): the step after
-                    a truncation resets the copies and ignores their actions, returning the
-                    reset observations with reward 0 and ``truncated = False``
+Termination         never; truncation of every copy at ``t_final``, or after
+                    ``max_episode_steps`` steps if that comes first (all copies together;
+                    ``gymnasium.make_vec(..., max_episode_steps=K)`` passes it)
+Autoreset           ``autoreset_mode`` (an ``AutoresetMode`` or its value, e.g. ``"SameStep"``;
+                    also ``metadata["autoreset_mode"]`` and the attribute ``autoreset_mode``):
+                    ``NEXT_STEP`` (default): the step after a truncation resets the copies
+                    and ignores their actions, returning the reset observations with reward
+                    0 and ``truncated = False``. ``SAME_STEP``: the truncating step returns
+                    the reset observations and reset infos, with the last step's observations
+                    in ``info["final_obs"]`` (an object array of (1,) float32) and its infos
+                    in ``info["final_info"]`` (each with its ``_key`` mask), reward and
+                    ``truncated`` of that step. ``DISABLED``: the copies stop; ``step``
+                    raises ``RuntimeError`` until :meth:`reset` (TorchRL's ``GymWrapper``
+                    takes ``SAME_STEP`` and ``DISABLED``). All three give the same
+                    trajectories for the same seeds.
+Partial resets      the copies advance in lockstep, so ``reset(options={"reset_mask": m})``
+                    accepts only an all-True mask (``ValueError`` otherwise)
 Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list seeds each copy),
                     so copy ``i`` reproduces ``gymnasium.make(id).reset(seed=s + i)`` bit for bit
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
@@ -53,18 +66,37 @@ from bcast_env.validation import check_count, check_seed, real_array
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
 
+def _autoreset_mode(mode: Any) -> AutoresetMode:
+    """``mode`` as an ``AutoresetMode`` (the enum or its value, e.g. ``"NextStep"``)."""
+    try:
+        return AutoresetMode(mode)
+    except (ValueError, TypeError):
+        allowed = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AutoresetMode)
+        raise ValueError(f"autoreset_mode must be one of {allowed}, got {mode!r}") from None
+
+
 class BroadcastTrackingVectorEnv(VectorEnv):
     """``num_envs`` copies of the central view (keywords as :class:`BroadcastTrackingEnv`)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int, render_mode: str | None = None, **config: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **config: Any,
+    ) -> None:
         if render_mode is not None:
             raise ValueError(
                 f"render_mode must be None for the vector env (render a single env "
                 f"instead), got {render_mode!r}"
             )
-        config.pop("max_episode_steps", None)  # episodes end at t_final
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
+        if max_episode_steps is not None:
+            max_episode_steps = check_count("max_episode_steps", max_episode_steps)
         check_count("num_envs", num_envs)
         for key, value in config.items():
             if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
@@ -100,9 +132,11 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self.single_observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        #: steps per episode: t_final's, or max_episode_steps if fewer
+        self.episode_steps = p.n_steps if max_episode_steps is None else min(p.n_steps, max_episode_steps)
         self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._state: EnvState | None = None
-        self._autoreset = False
+        self._autoreset = False  # the episode has ended (the next step or reset starts another)
         self.closed = False
 
     def _draw(self) -> dict[str, list[Any]]:
@@ -165,7 +199,21 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset every copy (``options`` is accepted and ignored; there are none)."""
+        """Reset every copy. ``options``: ``reset_mask`` (N,) bool must be all True (the
+        copies advance in lockstep; see the module table); other keys are ignored."""
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != bool:
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got {mask.dtype} {mask.shape}"
+                )
+            if not mask.all():
+                raise ValueError(
+                    "options['reset_mask'] must be all True: the copies of this vector env "
+                    "advance in lockstep and end their episodes together, so they reset "
+                    f"together (got {int(mask.sum())} of {self.num_envs} copies)"
+                )
         if seed is not None or self._state is None:
             self._seed(seed)
         if any(v.sampler is not None for v in self._per_copy.values()):
@@ -196,21 +244,41 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         if self._state is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
-        if self._autoreset:  # next-step autoreset: the actions of this call are ignored
+        if self._autoreset:
+            if self.autoreset_mode == AutoresetMode.DISABLED:
+                raise RuntimeError(
+                    f"step() called after the episode ended ({self.episode_steps} steps) with "
+                    "autoreset_mode DISABLED; call reset()"
+                )
+            # next-step autoreset: the actions of this call are ignored
             obs, info = self.reset()
             return obs, np.zeros(N), np.zeros(N, dtype=bool), np.zeros(N, dtype=bool), info
         u = self._check_actions(actions)
         res = core.step(self.params, self._state, u, self._rngs)
         self._state = res.state
-        self._autoreset = res.done
-        truncated = np.full(N, res.done)
+        done = res.done or res.state.k >= self.episode_steps
+        self._autoreset = done
+        truncated = np.full(N, done)
         info = self._infos(u, res.u_applied, truncated.copy())
-        return self._obs(), res.reward, np.zeros(N, dtype=bool), truncated, info
+        obs = self._obs()
+        if done and self.autoreset_mode == AutoresetMode.SAME_STEP:
+            final_obs = np.empty(N, dtype=object)
+            final_obs[:] = list(obs)  # one (1,) array per copy, as Gymnasium's SyncVectorEnv
+            obs, reset_info = self.reset()
+            reset_info.update(
+                final_obs=final_obs,
+                _final_obs=np.ones(N, dtype=bool),
+                final_info=info,
+                _final_info=np.ones(N, dtype=bool),
+            )
+            info = reset_info
+        return obs, res.reward, np.zeros(N, dtype=bool), truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None
 
 
 def vector_env(num_envs: int, **config: Any) -> BroadcastTrackingVectorEnv:
-    """The native Gymnasium vector env of ``num_envs`` copies (keywords as the single env)."""
+    """The native Gymnasium vector env of ``num_envs`` copies (keywords as the single env,
+    plus ``max_episode_steps`` and ``autoreset_mode``; see the module table)."""
     return BroadcastTrackingVectorEnv(num_envs, **config)
