@@ -28,10 +28,9 @@ __all__ = [
     "load_network",
     "load_policy",
     "random_policy",
-    "train",
 ]
 
-_LAZY = ("TrainConfig", "load_policy", "load_network", "load_config", "random_policy", "train")
+_LAZY = ("TrainConfig", "load_policy", "load_network", "load_config", "random_policy")
 
 
 def __getattr__(name):  # these need torch (or import models, which may): import on first use
