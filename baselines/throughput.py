@@ -698,7 +698,15 @@ def training_row(
             f"needs the rl extra (pip install -e '.[rl]'): {exc}",
         )
     copies = TRAIN_COPIES_CONFIG if copies is None else dict(copies)
-    configs: list[tuple[str, dict[str, Any]]] = [("default", {})]
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    for name, cfg_keys in (("copies", copies), ("overrides", overrides)):
+        unknown = sorted(set(cfg_keys) - fields)
+        if unknown:
+            raise ValueError(f"{name}: {unknown} are not TrainConfig fields ({', '.join(sorted(fields))})")
+    if set(copies) & set(overrides):
+        raise ValueError(f"copies and overrides both set {sorted(set(copies) & set(overrides))}")
+    first = "default" + "".join(f" {k}={v}" for k, v in overrides.items())
+    configs: list[tuple[str, dict[str, Any]]] = [(first, {})]
     if copies:
         configs.append((" ".join(f"{k}={v}" for k, v in copies.items()), copies))
     details = []

@@ -26,7 +26,7 @@ import numpy as np
 from bcast_env.dynamics import grid_step
 from bcast_env.validation import check_choice, check_count, check_real
 
-__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_input", "applied_ranges"]
+__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -59,22 +59,23 @@ class Fault:
 
     def applied(self, u: Any) -> Any:
         """The applied input for commanded ``u`` (a number or an array): the module's table,
-        by :func:`applied_input`, the one definition of the fault semantics (also used by
+        by :func:`_applied_input`, the one definition of the fault semantics (also used by
         :class:`BatchFaultSchedule`, and through this method by :meth:`FaultSchedule.apply`
         and :func:`applied_ranges`: the Assumption 3 check and the cost oracle). A float for
         a number, an array of ``u``'s shape otherwise."""
-        out = applied_input(_KIND_CODE[self.kind], self.value, u)
+        out = _applied_input(_KIND_CODE[self.kind], self.value, u)
         return float(out) if out.ndim == 0 else out
 
 
-#: ``kind`` as the integer code of :func:`applied_input`.
+#: ``kind`` as the integer code of :func:`_applied_input`.
 _KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2}
 
 
-def applied_input(kind: Any, value: Any, u: Any) -> np.ndarray:
+def _applied_input(kind: Any, value: Any, u: Any) -> np.ndarray:
     """The module's table, elementwise: applied input for commanded ``u`` under faults of
     kind code ``kind`` (0 zero, 1 stuck, 2 scale; :data:`_KIND_CODE`) with ``value``
-    (arrays broadcast together): 0, ``value``, or ``value * u``."""
+    (arrays broadcast together): 0, ``value``, or ``value * u``. Unchecked (codes come from
+    validated :class:`Fault` objects): any other code is read as scale."""
     return np.where(kind == 0, 0.0, np.where(kind == 1, value, np.multiply(value, u)))
 
 
@@ -191,7 +192,7 @@ class _CompiledFaults:
             hi = float(bounds[i]) if i < bounds.size else np.inf
             on = (self.start <= k) & (self.until > k)
             kind, value = self.kind[on], self.value[on]
-            fixed = applied_input(kind, value, 0.0) if np.all(kind != _KIND_CODE["scale"]) else None
+            fixed = _applied_input(kind, value, 0.0) if np.all(kind != _KIND_CODE["scale"]) else None
             self._intervals[i] = _Live(lo, hi, self.copy[on], self.agent[on], kind, value, fixed)
         live = self._intervals[i]
         self._last[0] = live
@@ -222,7 +223,7 @@ class FaultSchedule(_CompiledFaults):
         out = u.copy()
         a = live.agent
         out[..., a] = (
-            live.fixed if live.fixed is not None else applied_input(live.kind, live.value, u[..., a])
+            live.fixed if live.fixed is not None else _applied_input(live.kind, live.value, u[..., a])
         )
         return out
 
@@ -242,7 +243,7 @@ class BatchFaultSchedule(_CompiledFaults):
     Every fault of every copy is a row (its ``copy``, ``agent``, ``start`` step, ``kind``
     code, ``value`` and the step ``until`` at which a later fault on the same copy and agent
     takes over). :meth:`apply` gives copy ``i`` the applied inputs of its own
-    :class:`FaultSchedule`, with :func:`applied_input`.
+    :class:`FaultSchedule`, with :func:`_applied_input`.
     """
 
     faults: tuple[tuple[Fault, ...], ...] = ()
@@ -262,7 +263,7 @@ class BatchFaultSchedule(_CompiledFaults):
             return u
         out = u.copy()
         c, a = live.copy, live.agent
-        out[c, a] = live.fixed if live.fixed is not None else applied_input(live.kind, live.value, u[c, a])
+        out[c, a] = live.fixed if live.fixed is not None else _applied_input(live.kind, live.value, u[c, a])
         return out
 
 

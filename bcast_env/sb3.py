@@ -37,7 +37,8 @@ MAX_SLOTS = 1_000_000
 
 class InProcessVecEnv(VecEnv):
     """An SB3 ``VecEnv`` whose slots all live in this process, in one object: attribute and
-    method calls go to that object (one answer per requested slot)."""
+    method calls go to that object, once (``env_method`` calls the method once and repeats
+    its answer per requested slot; ``set_attr`` sets it for every slot)."""
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
@@ -48,7 +49,11 @@ class InProcessVecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
     ) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+        slots = list(self._get_indices(indices))
+        if not slots:
+            return []
+        answer = getattr(self, method_name)(*method_args, **method_kwargs)  # once: one env behind all slots
+        return [answer] * len(slots)
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]

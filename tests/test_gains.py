@@ -259,5 +259,6 @@ def test_evaluation_summary_means_per_policy():
     assert s[0]["mean_time_sharing_gap"] == pytest.approx(0.01, abs=1e-15)
     assert s[1]["mean_oracle_gap"] is None and s[1]["mean_time_sharing_gap"] is None
     table = summary_table(records).splitlines()
-    assert table[2] == "| a | 3 | 1.000 | +20.0 % | +1.0 % |"
+    assert s[0]["oracle_gap_scenarios"] == 2 and s[0]["time_sharing_gap_scenarios"] == 3
+    assert table[2] == "| a | 3 | 1.000 | +20.0 % (2 of them) | +1.0 % |"
     assert table[3] == "| b | 1 | 3.000 | - | - |"

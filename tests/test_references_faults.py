@@ -92,11 +92,16 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
                 n_agents=m,
             )
         )
+    lists += [
+        (),  # no faults
+        make_faults([(1, 0.03, "stuck", 2.0), (1, 0.03, "scale", 0.5), (1, 0.03, "zero")], m),  # one step
+        make_faults([(2, 0.05, "scale", 0.7), (3, 99.0, "stuck", 1.0), (2, 0.08, "stuck", 0.1)], m),
+    ]
     u = rng.uniform(-1.0, 3.0, (len(lists), m))
     u0 = u.copy()
-    batch = BatchFaultSchedule.compile(lists, dt)
-    singles = [FaultSchedule.compile(fs, dt) for fs in lists]
-    steps = rng.permutation(np.r_[np.arange(15), np.arange(15)])  # repeats, any order
+    batch = BatchFaultSchedule.compile(lists, dt, t_final=0.12)  # 99 s: after t_final, never fires
+    singles = [FaultSchedule.compile(fs, dt, t_final=0.12) for fs in lists]
+    steps = rng.permutation(np.r_[np.arange(13), np.arange(13)])  # the episode's steps, repeated, any order
     for k in steps.tolist():
         want = np.stack([_applied_in_order(fs, u[i], k, dt) for i, fs in enumerate(lists)])
         np.testing.assert_array_equal(batch.apply(u, k), want, err_msg=f"batch, k = {k}")
@@ -105,7 +110,8 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
                 sch.apply(u[i : i + 1], k), want[i : i + 1], err_msg=f"copy {i}, k = {k}"
             )
     np.testing.assert_array_equal(u, u0)  # the commanded inputs are never written to
-    assert any(len(fs) >= 2 for fs in lists) and any(f.kind == "scale" for fs in lists for f in fs)
+    assert any(f.kind == "scale" for fs in lists for f in fs)
+    assert batch.apply(u, 3)[-2, 1] == 0.0  # of three faults at one step, the last listed wins
 
 
 def test_assumption_3_with_per_agent_bounds():

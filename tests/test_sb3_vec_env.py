@@ -97,6 +97,18 @@ def test_a_later_reset_continues_each_copys_noise_stream():
     assert not np.array_equal(first, second)  # the noise moved on
 
 
+def test_env_method_calls_the_one_env_once():
+    from bcast_env.sb3 import vec_env
+
+    v = vec_env(2, t_final=1e-3)
+    calls = []
+    v.ping = lambda x: calls.append(x) or len(calls)  # type: ignore[attr-defined]
+    assert v.env_method("ping", 7) == [1] * 20 and calls == [7]  # once, answered for 20 slots
+    assert v.env_method("ping", 8, indices=[3, 5]) == [2, 2] and calls == [7, 8]
+    assert v.env_method("ping", 9, indices=[]) == [] and calls == [7, 8]
+    assert v.get_attr("n_agents", indices=[0, 1]) == [10, 10]
+
+
 def test_sb3_ppo_trains_a_shared_policy_on_it():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor

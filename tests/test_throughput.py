@@ -154,7 +154,7 @@ def test_training_row_runs_both_routes_briefly():
     _check_row(row, "training", ">= 5")
     native, ss = row.details
     assert (native["route"], ss["route"]) == ("native", "supersuit")
-    assert native["config"] == ss["config"] == "default"
+    assert native["config"] == ss["config"] == "default n_steps=4 batch_size=20 n_epochs=1"
     assert native["timesteps"] == ss["timesteps"] >= 40
     assert row.ratio == pytest.approx(native["decisions_per_s"] / ss["decisions_per_s"], rel=1e-12)
     assert native["decisions_per_s"] == pytest.approx(native["timesteps"] / native["wall_time_s"], rel=1e-9)
@@ -163,12 +163,16 @@ def test_training_row_runs_both_routes_briefly():
     # the second configuration: four timings, the row's value still the default's
     row = throughput.training_row(timesteps=40, copies={"n_envs": 2, "n_steps": 2}, batch_size=20, n_epochs=1)
     assert [(d["config"], d["route"]) for d in row.details] == [
-        ("default", "native"),
-        ("default", "supersuit"),
+        ("default batch_size=20 n_epochs=1", "native"),
+        ("default batch_size=20 n_epochs=1", "supersuit"),
         ("n_envs=2 n_steps=2", "native"),
         ("n_envs=2 n_steps=2", "supersuit"),
     ]
     assert row.value == row.details[0]["decisions_per_s"] and row.anchor == row.details[1]["decisions_per_s"]
+    with pytest.raises(ValueError, match="copies: \\['n_copies'\\] are not TrainConfig fields"):
+        throughput.training_row(timesteps=40, copies={"n_copies": 2})
+    with pytest.raises(ValueError, match="both set \\['n_steps'\\]"):
+        throughput.training_row(timesteps=40, copies={"n_steps": 2}, n_steps=4)
     fast = row.details[2]["decisions_per_s"] / row.details[3]["decisions_per_s"]
     assert row.note.startswith(f"n_envs=2 n_steps=2: {fast:.2f}x SuperSuit's route")
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env import core
+from bcast_env import ParameterTypeError, core
 from bcast_env.policies import ASC
 
 CFG = dict(
@@ -297,6 +297,61 @@ def test_every_autoreset_mode_and_max_episode_steps_match_gymnasiums_sync_vector
     sync.close()
 
 
+def test_the_three_autoreset_modes_give_the_same_trajectories_with_per_copy_samplers():
+    """Reference and faults drawn per copy at every reset, noise on: NEXT_STEP, SAME_STEP and
+    DISABLED (reset by hand) visit the same observations over three episodes."""
+
+    def reference(rng):
+        return [(0.0, float(rng.uniform(5, 20))), (0.002, float(rng.uniform(5, 20)))]
+
+    def faults(rng):
+        return [bcast_env.Fault(int(rng.integers(10)), 0.001, "stuck", float(rng.uniform(0, 3)))]
+
+    cfg = dict(
+        t_final=0.004,
+        obs_noise_std=0.1,
+        reference=bcast_env.PerCopy(reference),
+        faults=bcast_env.PerCopy(faults),
+    )
+    seqs = {}
+    for mode in gymnasium.vector.AutoresetMode:
+        v = bcast_env.vector_env(3, autoreset_mode=mode, **cfg)
+        obs, _ = v.reset(seed=11)
+        seq = [obs]
+        for _ in range(3):  # three episodes of 40 steps
+            for _ in range(40):
+                obs, _, _, trunc, info = v.step(np.full((3, 10), 1.0, np.float32))
+                seq.append(info["final_obs"] if "final_obs" in info else obs)
+            if mode == gymnasium.vector.AutoresetMode.NEXT_STEP:
+                obs, *_ = v.step(np.zeros((3, 10), np.float32))  # the autoreset step
+            elif mode == gymnasium.vector.AutoresetMode.DISABLED:
+                obs, _ = v.reset()
+            else:
+                obs = np.stack(obs)  # SAME_STEP returned the reset observations already
+            seq.append(obs)
+        seqs[mode] = np.stack([np.stack(list(o)).reshape(3, 1) for o in seq])
+    ref = seqs[gymnasium.vector.AutoresetMode.NEXT_STEP]
+    assert ref.shape == (124, 3, 1) and len(np.unique(ref[40])) == 3  # copies differ
+    for mode, seq in seqs.items():
+        np.testing.assert_array_equal(seq, ref, err_msg=str(mode))
+
+
+def test_max_episode_steps_at_t_final_gives_sync_infos_exactly():
+    """When max_episode_steps equals t_final's steps the TimeLimit and the env end together,
+    so even TimeLimit.truncated matches SyncVectorEnv's."""
+    cfg = dict(CFG, t_final=0.001, max_episode_steps=10)
+    native, sync = _vec("vector_entry_point", 2, **cfg), _vec("sync", 2, **cfg)
+    for v in (native, sync):
+        v.reset(seed=1)
+    for k in range(12):
+        a = np.full((2, 10), 1.5, np.float32)
+        out = [v.step(a) for v in (native, sync)]
+        _assert_infos_equal(out[0][4], out[1][4], f"step {k}")
+        np.testing.assert_array_equal(out[0][3], out[1][3])
+    native.close()
+    sync.close()
+
+
 def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
     v = bcast_env.vector_env(3, t_final=0.002)
     v.reset(seed=0)
@@ -312,10 +367,31 @@ def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
         bcast_env.vector_env(2, max_episode_steps=2.5)
     with pytest.raises(ValueError, match="autoreset_mode must be one of"):
         bcast_env.vector_env(2, autoreset_mode="sometimes")
+    with pytest.raises(ParameterTypeError, match="autoreset_mode must be one of.*got 1 \\(int\\)"):
+        bcast_env.vector_env(2, autoreset_mode=1)
+    assert bcast_env.vector_env(2, t_final=0.002, max_episode_steps=-1).episode_steps == 20  # no limit
     assert (
         bcast_env.vector_env(2, autoreset_mode="SameStep").autoreset_mode
         == gymnasium.vector.AutoresetMode.SAME_STEP
     )
+    # a SAME_STEP reset that fails (here the sampler) leaves the episode ended: step() refuses
+    draws = []
+
+    def failing(rng):
+        draws.append(1)
+        if len(draws) > 5:  # the construction's 3 draws and the first reset's 2 pass
+            raise RuntimeError("sampler failed")
+        return 10.0
+
+    same = bcast_env.vector_env(
+        2, t_final=0.0002, autoreset_mode="SameStep", reference=bcast_env.PerCopy(failing)
+    )
+    same.reset(seed=0)
+    same.step(np.ones((2, 10), np.float32))
+    with pytest.raises(RuntimeError, match="sampler failed"):
+        same.step(np.ones((2, 10), np.float32))  # the last step: its reset draws again
+    with pytest.raises(RuntimeError, match="autoreset_mode SAME_STEP; call reset"):
+        same.step(np.ones((2, 10), np.float32))
     long = bcast_env.vector_env(2, t_final=0.002, max_episode_steps=10**9)  # t_final comes first
     assert long.episode_steps == 20
 

@@ -102,9 +102,10 @@ def _run(scenario: str, label: str, make_policy, seed: int) -> dict[str, Any]:
 
 
 def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per policy (in order of first appearance): the number of scenarios and the means over
-    them of the IAE and, on the last reference segment, of the static and time-sharing gaps
-    (fractions; over the scenarios that have a gap, None if none has)."""
+    """Per policy (in order of first appearance): the number of records (scenarios) and the
+    means over them of the IAE and, on the last reference segment, of the static and
+    time-sharing gaps (fractions; each over the ``*_gap_scenarios`` records that have that
+    gap, None if none has)."""
     by: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by.setdefault(r["policy"], []).append(r)
@@ -116,13 +117,16 @@ def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for policy, rs in by.items():
         last = [r["metrics"]["segments"][-1] for r in rs]
+        gaps = {k: [seg[k] for seg in last] for k in ("oracle_gap", "time_sharing_gap")}
         out.append(
             {
                 "policy": policy,
                 "scenarios": len(rs),
                 "mean_iae": float(np.mean([r["metrics"]["iae"] for r in rs])),
-                "mean_oracle_gap": mean([seg["oracle_gap"] for seg in last]),
-                "mean_time_sharing_gap": mean([seg["time_sharing_gap"] for seg in last]),
+                "mean_oracle_gap": mean(gaps["oracle_gap"]),
+                "mean_time_sharing_gap": mean(gaps["time_sharing_gap"]),
+                "oracle_gap_scenarios": sum(g is not None for g in gaps["oracle_gap"]),
+                "time_sharing_gap_scenarios": sum(g is not None for g in gaps["time_sharing_gap"]),
             }
         )
     return out
@@ -138,10 +142,16 @@ def summary_table(records: Sequence[dict[str, Any]]) -> str:
         "| policy | scenarios | mean IAE | mean gap static | mean gap duty |",
         "|---|---|---|---|---|",
     ]
+
+    def gap(s: dict[str, Any], key: str) -> str:
+        n = s[f"{key}_scenarios"]
+        some = "" if n in (0, s["scenarios"]) else f" ({n} of them)"
+        return pct(s[f"mean_{key}"]) + some
+
     for s in summarize(records):
         lines.append(
-            f"| {s['policy']} | {s['scenarios']} | {s['mean_iae']:.3f} | {pct(s['mean_oracle_gap'])} |"
-            f" {pct(s['mean_time_sharing_gap'])} |"
+            f"| {s['policy']} | {s['scenarios']} | {s['mean_iae']:.3f} | {gap(s, 'oracle_gap')} |"
+            f" {gap(s, 'time_sharing_gap')} |"
         )
     return "\n".join(lines)
 
@@ -170,9 +180,12 @@ def evaluate_runs(
             lambda env: random_policy(seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max),
         )
     )
-    for run in run_dirs:
+    names = [os.path.basename(os.path.normpath(run)) for run in run_dirs]
+    for run, name in zip(run_dirs, names, strict=True):
         cfg = load_config(run)
-        label = f"{os.path.basename(run.rstrip('/'))} ({cfg.action})"
+        if names.count(name) > 1:  # runs/s0/gains and runs/s1/gains: label by path
+            name = os.path.normpath(run)
+        label = f"{name} ({cfg.action})"
         makers.append((label, lambda env, r=run: load_policy(r, env.n_agents, env.u_min, env.u_max)))
     records = []
     for scen in tqdm(scenarios, desc="evaluate", disable=not progress):

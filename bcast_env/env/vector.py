@@ -12,7 +12,8 @@ Observation space   ``Box(-inf, inf, (N, 1), float32)``: the broadcast error ``e
 Reward              ``(N,)`` float64, ``-|e(t_{k+1})|`` per copy (the single env's reward)
 Termination         never; truncation of every copy at ``t_final``, or after
                     ``max_episode_steps`` steps if that comes first (all copies together;
-                    ``gymnasium.make_vec(..., max_episode_steps=K)`` passes it)
+                    ``gymnasium.make_vec(..., max_episode_steps=K)`` passes it; -1 or None:
+                    no limit but ``t_final``)
 Autoreset           ``autoreset_mode`` (an ``AutoresetMode`` or its value, e.g. ``"SameStep"``;
                     also ``metadata["autoreset_mode"]`` and the attribute ``autoreset_mode``):
                     ``NEXT_STEP`` (default): the step after a truncation resets the copies
@@ -61,17 +62,21 @@ from bcast_env import core
 from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
-from bcast_env.validation import check_count, check_seed, real_array
+from bcast_env.validation import ParameterTypeError, check_count, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
 
 def _autoreset_mode(mode: Any) -> AutoresetMode:
     """``mode`` as an ``AutoresetMode`` (the enum or its value, e.g. ``"NextStep"``)."""
+    allowed = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AutoresetMode)
+    if not isinstance(mode, (AutoresetMode, str)):
+        raise ParameterTypeError(
+            f"autoreset_mode must be one of {allowed}, got {mode!r} ({type(mode).__name__})"
+        )
     try:
         return AutoresetMode(mode)
-    except (ValueError, TypeError):
-        allowed = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AutoresetMode)
+    except ValueError:
         raise ValueError(f"autoreset_mode must be one of {allowed}, got {mode!r}") from None
 
 
@@ -95,8 +100,12 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             )
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
-        if max_episode_steps is not None:
-            max_episode_steps = check_count("max_episode_steps", max_episode_steps)
+        if max_episode_steps is not None and not (
+            isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps == -1
+        ):  # -1: no step limit, as gymnasium.make's max_episode_steps=-1 (no TimeLimit)
+            max_episode_steps = check_count("max_episode_steps (or -1 for no limit)", max_episode_steps)
+        else:
+            max_episode_steps = None
         check_count("num_envs", num_envs)
         for key, value in config.items():
             if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
@@ -245,10 +254,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
         if self._autoreset:
-            if self.autoreset_mode == AutoresetMode.DISABLED:
+            if self.autoreset_mode != AutoresetMode.NEXT_STEP:  # DISABLED, or a failed SAME_STEP reset
                 raise RuntimeError(
                     f"step() called after the episode ended ({self.episode_steps} steps) with "
-                    "autoreset_mode DISABLED; call reset()"
+                    f"autoreset_mode {self.autoreset_mode.name}; call reset()"
                 )
             # next-step autoreset: the actions of this call are ignored
             obs, info = self.reset()
