@@ -232,6 +232,23 @@ def _state(run) -> dict:
     return torch.load(io.BytesIO(zipfile.ZipFile(run / "model.zip").read("policy.pth")), weights_only=True)
 
 
+def test_evaluation_labels_runs_that_share_a_directory_name_by_path(runs, tmp_path):
+    import json
+    import shutil
+
+    from baselines.gains.evaluate import evaluate_runs
+
+    a, b = tmp_path / "s0" / "gains", tmp_path / "s1" / "gains"
+    shutil.copytree(runs["gains"], a)
+    shutil.copytree(runs["gains"], b)
+    table = evaluate_runs(
+        [str(a), str(b)], str(tmp_path / "eval"), scenarios=("paper_condition_1",), progress=False
+    )
+    labels = [r["policy"] for r in json.loads((tmp_path / "eval" / "evaluation.json").read_text())]
+    assert labels[-2:] == [f"{a} (gains)", f"{b} (gains)"]
+    assert f"| {a} (gains) | 1 |" in table and f"| {b} (gains) | 1 |" in table  # one row each
+
+
 def test_a_pickled_object_in_policy_pth_is_refused(runs, tmp_path, capsys):
     marker = tmp_path / "ran"
     state = _state(runs["gains"])
