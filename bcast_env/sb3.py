@@ -38,13 +38,21 @@ MAX_SLOTS = 1_000_000
 class InProcessVecEnv(VecEnv):
     """An SB3 ``VecEnv`` whose slots all live in this process, in one object: attribute and
     method calls go to that object, once (``env_method`` calls the method once and repeats
-    its answer per requested slot; ``set_attr`` sets it for every slot)."""
+    its answer per requested slot; ``set_attr`` sets it for every slot, and raises
+    ``ValueError`` when asked to set it for only some)."""
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
+        slots = set(self._get_indices(indices))
+        if slots and slots != set(range(self.num_envs)):
+            raise ValueError(
+                f"set_attr({attr_name!r}): the {self.num_envs} slots share one env, so an attribute "
+                f"can be set for all of them (indices=None), not for slots {sorted(slots)[:10]}"
+            )
+        if slots:
+            setattr(self, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any

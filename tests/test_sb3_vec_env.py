@@ -107,6 +107,12 @@ def test_env_method_calls_the_one_env_once():
     assert v.env_method("ping", 8, indices=[3, 5]) == [2, 2] and calls == [7, 8]
     assert v.env_method("ping", 9, indices=[]) == [] and calls == [7, 8]
     assert v.get_attr("n_agents", indices=[0, 1]) == [10, 10]
+    v.set_attr("tag", 3)  # every slot
+    v.set_attr("tag", 4, indices=list(range(20)))
+    assert v.get_attr("tag", indices=[7]) == [4]
+    with pytest.raises(ValueError, match=r"share one env.*not for slots \[3\]"):
+        v.set_attr("tag", 5, indices=[3])
+    assert v.tag == 4
 
 
 def test_sb3_ppo_trains_a_shared_policy_on_it():
