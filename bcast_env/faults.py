@@ -198,6 +198,24 @@ class _CompiledFaults:
         self._last[0] = live
         return live if live.agent.size else None
 
+    def _where(self, live: _Live) -> tuple[Any, np.ndarray]:
+        """The index of the faulted inputs in ``u``: ``(..., agent)`` or ``(copy, agent)``."""
+        raise NotImplementedError
+
+    def apply(self, u: np.ndarray, k: int) -> np.ndarray:
+        """Applied inputs at step ``k`` for commanded ``u`` (see the subclasses for its shape).
+
+        A later fault on an input overrides an earlier one. Returns ``u`` itself when no
+        fault is in effect.
+        """
+        live = self.live(k)
+        if live is None:
+            return u
+        out = u.copy()
+        where = self._where(live)
+        out[where] = live.fixed if live.fixed is not None else _applied_input(live.kind, live.value, u[where])
+        return out
+
 
 @dataclass(frozen=True)
 class FaultSchedule(_CompiledFaults):
@@ -211,21 +229,9 @@ class FaultSchedule(_CompiledFaults):
         """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s never fires."""
         return cls(**_compile_rows([tuple(faults)], dt, t_final), faults=tuple(faults))
 
-    def apply(self, u: np.ndarray, k: int) -> np.ndarray:
-        """Applied inputs at step ``k`` for commanded ``u`` of shape ``(..., m)``.
-
-        A later fault on an agent overrides an earlier one. Returns ``u`` itself when no
-        fault is in effect.
-        """
-        live = self.live(k)
-        if live is None:
-            return u
-        out = u.copy()
-        a = live.agent
-        out[..., a] = (
-            live.fixed if live.fixed is not None else _applied_input(live.kind, live.value, u[..., a])
-        )
-        return out
+    def _where(self, live: _Live) -> tuple[Any, np.ndarray]:
+        """:meth:`apply` takes ``u`` of shape ``(..., m)``: every copy has the same faults."""
+        return (Ellipsis, live.agent)
 
     def active(self, t: float, n_agents: int) -> dict[int, Fault]:
         """The fault in effect for each agent at time ``t`` (s)."""
@@ -255,16 +261,9 @@ class BatchFaultSchedule(_CompiledFaults):
         """As :meth:`FaultSchedule.compile`, for every copy's list."""
         return cls(**_compile_rows(faults, dt, t_final), faults=tuple(faults))
 
-    def apply(self, u: np.ndarray, k: int) -> np.ndarray:
-        """Applied inputs (N, m) at step ``k`` for commanded ``u`` (N, m); ``u`` itself when
-        no fault is in effect."""
-        live = self.live(k)
-        if live is None:
-            return u
-        out = u.copy()
-        c, a = live.copy, live.agent
-        out[c, a] = live.fixed if live.fixed is not None else _applied_input(live.kind, live.value, u[c, a])
-        return out
+    def _where(self, live: _Live) -> tuple[Any, np.ndarray]:
+        """:meth:`apply` takes ``u`` (N, m): each fault is on one copy's input."""
+        return (live.copy, live.agent)
 
 
 def applied_ranges(

@@ -132,12 +132,13 @@ def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def _pct(x: float | None) -> str:
+    """A gap (fraction) as a signed percentage, ``-`` for none."""
+    return "-" if x is None else f"{100 * x:+.1f} %"
+
+
 def summary_table(records: Sequence[dict[str, Any]]) -> str:
     """Markdown table of :func:`summarize`: one row per policy, means over the scenarios."""
-
-    def pct(x):
-        return "-" if x is None else f"{100 * x:+.1f} %"
-
     lines = [
         "| policy | scenarios | mean IAE | mean gap static | mean gap duty |",
         "|---|---|---|---|---|",
@@ -146,7 +147,7 @@ def summary_table(records: Sequence[dict[str, Any]]) -> str:
     def gap(s: dict[str, Any], key: str) -> str:
         n = s[f"{key}_scenarios"]
         some = "" if n in (0, s["scenarios"]) else f" ({n} of them)"
-        return pct(s[f"mean_{key}"]) + some
+        return _pct(s[f"mean_{key}"]) + some
 
     for s in summarize(records):
         lines.append(
@@ -200,15 +201,11 @@ def evaluate_runs(
     for r in records:
         last = r["metrics"]["segments"][-1]
         ro = last["roles"]
-
-        def pct(x):
-            return "-" if x is None else f"{100 * x:+.1f} %"
-
         lines.append(
             f"| {r['scenario']} | {r['policy']} | {r['metrics']['iae']:.3f} | "
             f"{last['ripple']:.3g} | {len(ro['on'])} / {len(ro['modulating'])} / "
-            f"{len(ro['off'])} | {last['running_cost']:.2f} | {pct(last['oracle_gap'])} |"
-            f" {pct(last['time_sharing_gap'])} |"
+            f"{len(ro['off'])} | {last['running_cost']:.2f} | {_pct(last['oracle_gap'])} |"
+            f" {_pct(last['time_sharing_gap'])} |"
         )
     table = "\n".join(lines) + "\n\n" + summary_table(records) + "\n"
     write_atomic(os.path.join(out, "evaluation.md"), table)

@@ -265,7 +265,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         u = self._check_actions(actions)
         res = core.step(self.params, self._state, u, self._rngs)
         self._state = res.state
-        done = res.done or res.state.k >= self.episode_steps
+        done = res.state.k >= self.episode_steps  # episode_steps <= n_steps: res.done included
         self._autoreset = done
         truncated = np.full(N, done)
         info = self._infos(u, res.u_applied, truncated.copy())
