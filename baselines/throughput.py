@@ -442,14 +442,14 @@ def _fused_asc_python(x, phi, e, k0, steps, Ad, Bd, c, d, starts, levels, x_eq, 
 
 def _fused_args(p: core.EnvParams, pol: ASC) -> tuple[Any, ...]:
     sch, plant = p.schedule, p.plant
-    x_eq = np.stack([plant.equilibrium(float(u)) for u in sch.u_r])
+    x_eq = np.stack([plant.equilibrium(float(u)) for u in sch.u_r[0]])
     return (
         np.ascontiguousarray(p.disc.Ad),
         np.ascontiguousarray(p.disc.Bd),
         np.ascontiguousarray(plant.c, dtype=np.float64),
         float(plant.d),
-        np.ascontiguousarray(sch.start_steps, dtype=np.int64),
-        np.ascontiguousarray(sch.u_r, dtype=np.float64),
+        np.ascontiguousarray(sch.start_steps[0], dtype=np.int64),
+        np.ascontiguousarray(sch.u_r[0], dtype=np.float64),
         x_eq,
         np.ascontiguousarray(np.broadcast_to(pol.k_lower, (p.n_agents,)), dtype=np.float64),
         np.ascontiguousarray(np.broadcast_to(pol.k_upper_on, (p.n_agents,)), dtype=np.float64),

@@ -12,8 +12,9 @@ the parallel env's array path). Nothing else advances a plant. The model is gymn
 ``EnvState``        arrays with a leading batch axis ``N``: plant and reference state
                     ``x`` (N, 2, n), outputs ``y``, ``y_ref``, ``u_r`` (N,), the channel's delay
                     buffer (N, delay + 1) and the agents' observations ``obs`` (N, m); the step
-                    index ``k`` and the active reference piece are shared (the copies of one
-                    params advance in lockstep)
+                    index ``k`` is shared (the copies of one params advance in lockstep), the
+                    active reference piece is one per schedule row (one shared row, or one
+                    per copy)
 ``reset``           ``reset(params, n, rngs) -> EnvState`` (plant at rest, reference at its
                     first level's equilibrium, eq. 14)
 ``step``            ``step(params, state, u (N, m), rngs) -> StepResult`` (applied inputs after
@@ -49,7 +50,6 @@ from bcast_env.plant import Discretization, Plant
 from bcast_env.randomization import PerCopy
 from bcast_env.references import (
     MAX_SIGNAL,
-    BatchReferenceSchedule,
     Reference,
     ReferenceSchedule,
     Signal,
@@ -270,7 +270,7 @@ class EnvParams:
     t_final: float  # s
     n_steps: int
     reference: Reference | tuple[Reference, ...]  # one per copy after :func:`per_copy`
-    schedule: ReferenceSchedule | BatchReferenceSchedule
+    schedule: ReferenceSchedule  # one row, or one per copy after :func:`per_copy`
     faults: tuple[Fault, ...] | tuple[tuple[Fault, ...], ...]  # one tuple per copy after per_copy
     fault_schedule: FaultSchedule | BatchFaultSchedule
     channel: Channel
@@ -302,7 +302,7 @@ class EnvState:
     """The state of ``N`` copies (leading axis) at step ``k``."""
 
     k: int
-    piece: Any  # index of the active reference piece: an int, or (N,) after :func:`per_copy`
+    piece: np.ndarray  # (C,) the active piece of each schedule row: C = 1, or N after :func:`per_copy`
     x: np.ndarray  # (N, 2, n): plant state, reference state
     y: np.ndarray  # (N,) y_p
     y_ref: np.ndarray  # (N,) y_r
@@ -513,7 +513,7 @@ def _with_copies(
     return dataclasses.replace(
         params,
         reference=tuple(refs),
-        schedule=BatchReferenceSchedule.stack(schedules),
+        schedule=ReferenceSchedule.stack(schedules),
         faults=tuple(fls),
         fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final),
     )
@@ -553,7 +553,7 @@ def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
     for i, c in enumerate(copies):
         if not isinstance(c, EnvParams):
             raise ParameterTypeError(f"stack_copies: copy {i} must be EnvParams, got {type(c).__name__}")
-        if isinstance(c.schedule, BatchReferenceSchedule):
+        if c.schedule.n_rows != 1:
             raise ValueError(f"stack_copies: copy {i} already holds one reference per copy")
         if c.schedule.signal is not None:
             raise ValueError(
@@ -571,7 +571,7 @@ def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
         first,
         [c.reference for c in copies],  # type: ignore[misc]
         [c.faults for c in copies],  # type: ignore[misc]
-        [c.schedule for c in copies],  # type: ignore[misc]
+        [c.schedule for c in copies],
     )
 
 
@@ -649,7 +649,7 @@ def error_bound(
             y_r = MAX_SIGNAL
         else:
             ur_abs = float(np.abs(schedule.u_r).max())
-            x_r0 = plant.equilibrium(schedule.u_r[0])
+            x_r0 = plant.equilibrium(schedule.u_r[0, 0])
             y_r = c_norm * _state_bound(plant, x_r0, ur_abs) + d_abs * ur_abs
     total = y_p + y_r
     return total if math.isfinite(total) else math.inf
@@ -743,7 +743,14 @@ def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | N
     y_r = sch.output(plant, 0, params.dt, x[:, 1], y_r)
     buffer = params.channel.initial_buffer(y_r - y)
     return EnvState(
-        k=0, piece=0, x=x, y=y, y_ref=y_r, u_r=u_r, buffer=buffer, obs=observe(params, buffer, rngs)
+        k=0,
+        piece=sch.initial_piece(),
+        x=x,
+        y=y,
+        y_ref=y_r,
+        u_r=u_r,
+        buffer=buffer,
+        obs=observe(params, buffer, rngs),
     )
 
 

@@ -41,48 +41,108 @@ __all__ = [
     "PlantGenerated",
     "Signal",
     "ReferenceSchedule",
-    "BatchReferenceSchedule",
     "make_reference",
 ]
 
 
 @dataclass(frozen=True)
 class ReferenceSchedule:
-    """A reference compiled onto a step grid ``dt`` (s).
+    """A reference compiled onto a step grid ``dt`` (s): one schedule shared by every copy
+    (``C = 1`` row) or one per copy (``C = N`` rows, domain randomisation), with one
+    implementation of the switching for both.
 
-    ``start_steps[j]`` is the first step index of piece ``j``, ``u_r[j]`` its input level;
-    ``jump`` says whether the reference state jumps to the new equilibrium at a switch;
-    ``signal`` (if not None) overrides ``y_r`` with an arbitrary function of time (s).
+    ``start_steps[i, j]`` (C, P) is the first step index of piece ``j`` of row ``i`` and
+    ``u_r[i, j]`` its input level; rows are padded past their last piece (start steps with
+    the largest int64, levels with the last level). ``jump[i]`` (C,) says whether row ``i``'s
+    reference state jumps to each new equilibrium (:class:`Levels`) or keeps its state
+    (:class:`PlantGenerated`). ``events`` holds the steps at which some row starts a new
+    piece (a piece mapped onto step 0 after the first starts at step 1). ``signal`` (if not
+    None; one row only) overrides ``y_r`` with an arbitrary function of time (s). The active
+    piece of each row is an int64 array (C,).
     """
 
     start_steps: np.ndarray
     u_r: np.ndarray
-    jump: bool
+    jump: np.ndarray
     signal: Callable[[float], float] | None = None
+    events: frozenset[int] = frozenset()
 
-    def piece(self, k: int) -> int:
-        """Index of the piece active at step ``k``."""
-        return int(np.searchsorted(self.start_steps, k, side="right") - 1)
+    @classmethod
+    def single(
+        cls,
+        start_steps: Sequence[int] | np.ndarray,
+        u_r: Sequence[float],
+        jump: bool,
+        signal: Callable[[float], float] | None = None,
+    ) -> ReferenceSchedule:
+        """One row: pieces starting at ``start_steps`` with input levels ``u_r``."""
+        starts = np.asarray(start_steps, dtype=np.int64).reshape(1, -1)
+        levels = np.asarray(u_r, dtype=np.float64).reshape(1, -1)
+        return cls(starts, levels, np.array([jump]), signal, _events(starts))
+
+    @classmethod
+    def stack(cls, schedules: Sequence[ReferenceSchedule]) -> ReferenceSchedule:
+        """One row per copy from one-row schedules (raises ``ValueError`` for a signal)."""
+        if any(s.signal is not None for s in schedules):
+            raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
+        if any(s.n_rows != 1 for s in schedules):
+            raise ValueError("stack: every schedule must have one row")
+        P = max(s.start_steps.shape[1] for s in schedules)
+        starts = np.full((len(schedules), P), np.iinfo(np.int64).max, dtype=np.int64)
+        levels = np.empty((len(schedules), P))
+        for i, s in enumerate(schedules):
+            n = s.start_steps.shape[1]
+            starts[i, :n] = s.start_steps[0]
+            levels[i, :n] = s.u_r[0]
+            levels[i, n:] = s.u_r[0, -1]
+        jump = np.array([bool(s.jump[0]) for s in schedules])
+        return cls(starts, levels, jump, None, _events(starts))
+
+    @property
+    def n_rows(self) -> int:
+        """``C``: 1 for a schedule shared by every copy, else the number of copies."""
+        return self.u_r.shape[0]
+
+    def piece_at(self, k: int) -> np.ndarray:
+        """The piece (C,) of each row active at step ``k`` (the first at step 0)."""
+        if k <= 0:
+            return self.initial_piece()
+        return (self.start_steps <= k).sum(axis=1) - 1
+
+    def initial_piece(self) -> np.ndarray:
+        """The piece (C,) of each row at step 0: the first."""
+        return np.zeros(self.n_rows, dtype=np.int64)
 
     def initial_levels(self, n: int) -> np.ndarray:
-        """``u_r`` of the first piece for ``n`` copies, shape (n,)."""
-        return np.full(n, float(self.u_r[0]))
+        """``u_r`` (n,) of the first piece of each of ``n`` copies."""
+        if self.n_rows == 1:
+            return np.full(n, float(self.u_r[0, 0]))
+        if n != self.n_rows:
+            raise ValueError(f"this schedule has {self.n_rows} copies, not n = {n}")
+        return self.u_r[:, 0].copy()
 
-    def level(self, piece: Any, previous: Any, u_r: np.ndarray) -> np.ndarray:
-        """``u_r`` (N,) of ``piece``, given the previous step's piece and levels ``u_r``."""
-        return u_r if piece == previous else np.full(u_r.shape, float(self.u_r[piece]))
+    def switch(self, plant: Plant, k: int, piece: np.ndarray, x_r: np.ndarray) -> np.ndarray:
+        """The pieces (C,) at step ``k``, reached from ``piece`` by one step. Copies starting a
+        new :class:`Levels` piece jump their reference state ``x_r`` (N, n) in place to its
+        equilibrium ``-A^-1 b u_r`` (eq. 14); :class:`PlantGenerated` keeps its state
+        (Assumption 2). When no row switches, ``piece`` itself is returned."""
+        if k not in self.events:
+            return piece
+        new = self.piece_at(k)
+        changed = new != piece
+        if not changed.any():
+            return piece
+        jumpers = np.broadcast_to(changed & self.jump, x_r.shape[:1])
+        if jumpers.any():
+            levels = np.broadcast_to(self.u_r[np.arange(self.n_rows), new], jumpers.shape)
+            x_r[jumpers] = plant.equilibrium(levels[jumpers])
+        return new
 
-    def switch(self, plant: Plant, k: int, piece: int, x_r: np.ndarray) -> int:
-        """The piece active at step ``k``, reached from ``piece`` by one step. At the start of
-        a new ``Levels`` piece the reference state ``x_r`` (N, n) jumps in place to the new
-        equilibrium ``-A^-1 b u_r`` (eq. 14); ``PlantGenerated`` keeps its state (Assumption 2).
-        """
-        starts = self.start_steps
-        if piece + 1 < starts.size and starts[piece + 1] <= k:
-            piece = self.piece(k)
-            if self.jump:
-                x_r[:] = plant.equilibrium(self.u_r[piece])
-        return piece
+    def level(self, piece: np.ndarray, previous: np.ndarray, u_r: np.ndarray) -> np.ndarray:
+        """``u_r`` (N,) of ``piece``, given the previous step's pieces and levels ``u_r``."""
+        if piece is previous:  # no row switched (switch returned its argument)
+            return u_r
+        return np.broadcast_to(self.u_r[np.arange(self.n_rows), piece], u_r.shape).copy()
 
     def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:
         """``y_r`` (N,) at step ``k`` given the generated output ``y_r = c x_r + d u_r``: that
@@ -95,72 +155,11 @@ class ReferenceSchedule:
         return np.full(y_r.shape, level)
 
 
-@dataclass(frozen=True)
-class BatchReferenceSchedule:
-    """One piecewise-constant reference per copy (domain randomisation), compiled on one grid.
-
-    ``start_steps`` and ``u_r`` are (N, P), rows padded past each copy's last piece (start
-    steps with the largest int64, levels with the last level); ``jump`` (N,) says which copies
-    are :class:`Levels` (the state jumps to each new equilibrium) and which
-    :class:`PlantGenerated`. Copy ``i`` follows exactly the :class:`ReferenceSchedule` of its
-    own reference: the same pieces, jumps and levels. Arbitrary signals are not batched.
-    """
-
-    start_steps: np.ndarray
-    u_r: np.ndarray
-    jump: np.ndarray
-    signal: None = None
-    events: frozenset[int] = frozenset()  # the steps at which some copy starts a new piece
-
-    @classmethod
-    def stack(cls, schedules: Sequence[ReferenceSchedule]) -> BatchReferenceSchedule:
-        """Stack the compiled schedules of the copies (raises ``ValueError`` for a signal)."""
-        if any(s.signal is not None for s in schedules):
-            raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
-        P = max(s.start_steps.size for s in schedules)
-        starts = np.full((len(schedules), P), np.iinfo(np.int64).max, dtype=np.int64)
-        levels = np.empty((len(schedules), P))
-        for i, s in enumerate(schedules):
-            starts[i, : s.start_steps.size] = s.start_steps
-            levels[i, : s.u_r.size] = s.u_r
-            levels[i, s.u_r.size :] = s.u_r[-1]
-        events = frozenset(int(k) for s in schedules for k in s.start_steps[1:])
-        return cls(starts, levels, np.array([s.jump for s in schedules], dtype=bool), events=events)
-
-    @property
-    def n_copies(self) -> int:
-        return self.u_r.shape[0]
-
-    def initial_levels(self, n: int) -> np.ndarray:
-        if n != self.n_copies:
-            raise ValueError(f"this schedule has {self.n_copies} copies, not n = {n}")
-        return self.u_r[:, 0].copy()
-
-    def switch(self, plant: Plant, k: int, piece: Any, x_r: np.ndarray) -> np.ndarray:
-        """The piece (N,) of every copy at step ``k``; copies starting a new :class:`Levels`
-        piece jump their reference state ``x_r`` (N, n) to its equilibrium (eq. 14). Between
-        switches ``piece`` itself is returned."""
-        if k not in self.events:
-            return piece
-        piece = np.broadcast_to(np.asarray(piece, dtype=np.int64), (self.n_copies,))
-        rows = np.arange(self.n_copies)
-        nxt = np.minimum(piece + 1, self.start_steps.shape[1] - 1)
-        changed = (piece + 1 < self.start_steps.shape[1]) & (self.start_steps[rows, nxt] <= k)
-        if not changed.any():
-            return piece
-        new = np.where(changed, (self.start_steps <= k).sum(axis=1) - 1, piece)
-        jumpers = changed & self.jump
-        if jumpers.any():
-            x_r[jumpers] = plant.equilibrium(self.u_r[rows[jumpers], new[jumpers]])
-        return new
-
-    def level(self, piece: Any, previous: Any, u_r: np.ndarray) -> np.ndarray:
-        if piece is previous:  # no copy switched (switch returned its argument)
-            return u_r
-        return self.u_r[np.arange(self.n_copies), piece]
-
-    def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:
-        return y_r
+def _events(starts: np.ndarray) -> frozenset[int]:
+    """The steps at which some row of ``starts`` (C, P) starts a new piece (at least 1: the
+    first step a switch can take effect); padding is left out."""
+    pad = np.iinfo(np.int64).max
+    return frozenset(max(int(k), 1) for k in starts[:, 1:].ravel() if k != pad)
 
 
 def _signal_value(fn: Callable[[float], float], t: float) -> float:
@@ -252,11 +251,8 @@ class Levels(Reference):
 
     def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
         up = self.u_pieces(plant)
-        return ReferenceSchedule(
-            start_steps=_start_steps([t for t, _ in up], dt, t_final),
-            u_r=np.array([u for _, u in up], dtype=np.float64),
-            jump=self._jump,
-        )
+        starts = _start_steps([t for t, _ in up], dt, t_final)
+        return ReferenceSchedule.single(starts, [u for _, u in up], self._jump)
 
 
 class PlantGenerated(Levels):
@@ -288,12 +284,7 @@ class Signal(Reference):
 
     def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
         y0 = _signal_value(self.fn, 0.0)
-        return ReferenceSchedule(
-            start_steps=np.zeros(1, dtype=np.int64),
-            u_r=np.array([float(plant.input_for_output(y0))]),
-            jump=False,
-            signal=self.fn,
-        )
+        return ReferenceSchedule.single([0], [float(plant.input_for_output(y0))], False, self.fn)
 
 
 def make_reference(reference: Any) -> Reference:

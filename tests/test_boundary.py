@@ -548,7 +548,7 @@ def test_far_future_faults_and_pieces_are_accepted_and_never_fire():
     assert np.array_equal(base.e, far.e) and np.array_equal(base.u, far.u)
     p = core.make_params(faults=[(0, 1e308)], reference=[(0.0, 10.0), (1e308, 5.0)])
     assert p.fault_schedule.start.tolist() == [p.n_steps + 1]
-    assert p.schedule.start_steps.tolist() == [0, p.n_steps + 1]
+    assert p.schedule.start_steps.tolist() == [[0, p.n_steps + 1]]
 
 
 @pytest.mark.parametrize(

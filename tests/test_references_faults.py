@@ -17,14 +17,14 @@ def test_levels_in_y_r_convert_through_dc_gain():
     assert ref.u_pieces(plant) == [(0.0, 2.0), (0.5, 0.5)]
     assert Levels([(0.0, 4.0)], kind="u_r").u_pieces(plant) == [(0.0, 4.0)]
     sched = ref.compile(plant, 0.1)
-    assert sched.start_steps.tolist() == [0, 5] and sched.jump
-    assert [sched.piece(k) for k in (0, 4, 5, 9)] == [0, 0, 1, 1]
-    assert sched.start_steps[sched.piece(5)] == 5 and sched.start_steps[sched.piece(4)] == 0
+    assert sched.start_steps.tolist() == [[0, 5]] and sched.jump.tolist() == [True]
+    assert [sched.piece_at(k).tolist() for k in (0, 4, 5, 9)] == [[0], [0], [1], [1]]
+    assert sched.events == frozenset({5})
 
 
 def test_switch_between_grid_points_takes_effect_at_next_step():
     sched = Levels([(0.0, 1.0), (0.00025, 2.0)]).compile(Plant.paper(), 1e-4)
-    assert sched.start_steps.tolist() == [0, 3]
+    assert sched.start_steps.tolist() == [[0, 3]]
 
 
 def test_make_reference_accepts_documented_forms():
@@ -137,3 +137,48 @@ def test_stuck_at_u_p_fault_counts_toward_capacity():
     # 9 agents stuck at U_p = 3 apply 27 > u_r = 10 even with the last agent at 0: warn
     with pytest.warns(AssumptionWarning, match=r"\[27, 30\]"):
         bcast_env.parallel_env(reference=10.0, faults=[Fault(i, 0.1, "stuck", 3.0) for i in range(9)])
+
+
+def test_stacked_reference_schedule_follows_each_row_at_every_step():
+    """One implementation for a shared and a per-copy reference: the stacked schedule's row
+    ``i`` switches at the same steps, to the same levels, with the same state jumps as copy
+    ``i``'s own one-row schedule (a piece mapped onto step 0 after the first starts at step 1
+    in both)."""
+    from bcast_env.references import ReferenceSchedule
+
+    plant, dt = Plant.paper(), 1e-3
+    refs = [
+        Levels([(0.0, 28.0), (0.005, 10.0), (0.0071, 20.0)]),
+        PlantGenerated([(0.0, 20.0), (0.003, 5.0)]),
+        Levels([(0.0, 12.0), (1e-13, 20.0)]),  # the second piece maps onto step 0
+        Levels(15.0),
+    ]
+    singles = [r.compile(plant, dt, t_final=0.01) for r in refs]
+    batch = ReferenceSchedule.stack(singles)
+    assert batch.start_steps.shape == (4, 3) and batch.jump.tolist() == [True, False, True, True]
+    assert batch.events == frozenset({1, 3, 5, 8})
+    n = len(refs)
+    x_b = np.zeros((n, plant.n_states))
+    x_s = [np.zeros((1, plant.n_states)) for _ in refs]
+    piece_b, u_b = batch.initial_piece(), batch.initial_levels(n)
+    pieces_s = [s.initial_piece() for s in singles]
+    u_s = [s.initial_levels(1) for s in singles]
+    switched = []
+    for k in range(1, 11):
+        new_b = batch.switch(plant, k, piece_b, x_b)
+        u_b = batch.level(new_b, piece_b, u_b)
+        piece_b = new_b
+        for i, s in enumerate(singles):
+            new = s.switch(plant, k, pieces_s[i], x_s[i])
+            u_s[i] = s.level(new, pieces_s[i], u_s[i])
+            if new is not pieces_s[i]:
+                switched.append((i, k))
+            pieces_s[i] = new
+        assert piece_b.tolist() == [int(p[0]) for p in pieces_s], k
+        np.testing.assert_array_equal(u_b, np.concatenate(u_s))
+        np.testing.assert_array_equal(x_b, np.concatenate(x_s))
+    assert switched == [(2, 1), (1, 3), (0, 5), (0, 8)]
+    # the jumps: Levels rows sit at their last level's equilibrium, PlantGenerated kept its 0
+    np.testing.assert_array_equal(x_b[0], plant.equilibrium(plant.input_for_output(20.0)))
+    np.testing.assert_array_equal(x_b[1], 0.0)
+    assert piece_b.tolist() == [2, 1, 1, 0]

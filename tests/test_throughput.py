@@ -120,7 +120,7 @@ def test_fused_loop_follows_the_core_step_by_step():
         np.testing.assert_allclose(x, s.x, rtol=0, atol=1e-9)
         np.testing.assert_allclose(phi, pol.phi, rtol=0, atol=1e-12)
         np.testing.assert_allclose(e, s.e, rtol=0, atol=1e-9)
-    assert s.piece == 1  # the switch from 28 to 10 at 0.2 s was crossed
+    assert s.piece.tolist() == [1]  # the switch from 28 to 10 at 0.2 s was crossed
 
 
 def test_compiled_loop_row_checks_sizes():

@@ -170,7 +170,7 @@ def test_core_step_column_paths_give_copy_0_the_bits_of_a_single_env():
             s1, sN = r1.state, rN.state
             np.testing.assert_array_equal(s1.x[0], sN.x[0])
             assert s1.e[0] == sN.e[0] and s1.y[0] == sN.y[0]
-        assert sN.piece == 1 and not sN.obs.flags.writeable and not s1.obs.flags.writeable
+        assert sN.piece.tolist() == [1] and not sN.obs.flags.writeable and not s1.obs.flags.writeable
         np.testing.assert_array_equal(sN.obs, np.repeat(sN.e[:, None], m, axis=1))
 
 
