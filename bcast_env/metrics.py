@@ -115,10 +115,11 @@ def _step_size(traj: Trajectory, seg: Segment) -> float:
 
 
 def overshoot(traj: Trajectory, seg: Segment) -> float:
-    """Overshoot in % of the step from ``y`` at the segment start to the target (nan if the
-    step is below 1e-9 of the target's scale, e.g. a fault segment)."""
+    """Overshoot in % of the step from ``y`` at the segment start to the target: nan for a
+    fault segment (the target does not change there, so there is no step to overshoot) and
+    when the step is below 1e-9 of the target's scale."""
     step = _step_size(traj, seg)
-    if abs(step) <= 1e-9 * max(1.0, abs(seg.y_target)):
+    if seg.cause == "fault" or abs(step) <= 1e-9 * max(1.0, abs(seg.y_target)):
         return float("nan")
     excess = (traj.y[seg.k0 : seg.k1] - seg.y_target) * np.sign(step)
     return float(max(0.0, excess.max()) / abs(step) * 100.0)

@@ -73,6 +73,13 @@ def test_settling_is_nan_when_still_outside_at_the_end():
     assert np.isnan(M.settling_time(tr, M.segments(tr)[0]))
     flat = synthetic([10, 10, 10], [10] * 3, np.zeros((3, 1)))
     assert np.isnan(M.overshoot(flat, M.segments(flat)[0]))  # no step
+    # a fault segment has no step to overshoot, however far y is from the target at its start
+    y = list(Y)
+    y[9] = 3.9  # 0.1 below the target when the fault starts, 4.05 at the next step
+    faulty = synthetic(y, R, U, faults=[Fault(1, 0.9)])
+    seg = M.segments(faulty)[2]
+    assert seg.cause == "fault" and seg.y_target - float(faulty.y[seg.k0]) == pytest.approx(0.1)
+    assert np.isnan(M.overshoot(faulty, seg))  # was 50 % of that 0.1
     assert M.settling_time(flat, M.segments(flat)[0]) == 0.0
 
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import bcast_env
+from bcast_env import paper as paper_constants
 from bcast_env.paper import spread as paper_spread
 from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
 
@@ -28,6 +29,30 @@ def test_paper_presets_spread_over_many_agents():
     assert asc.k_lower[0] == pytest.approx(10.0) and asc.k_lower[-1] == pytest.approx(1.0)
     assert np.all(np.diff(asc.k_lower) < 0) and np.all(asc.k_lower > 0)
     assert ASC.paper(n_agents=1).k_lower.tolist() == [10.0]
+
+
+@pytest.mark.parametrize("cls", [ASC, ASSC])
+def test_paper_preset_with_own_k_lower_keeps_the_structure_of_16(cls):
+    """An overridden ``k_lower`` carries (16)'s upper gains with it: ``k_upper_on = k_lower
+    (1 + 0.2 s_i)``, ``k_upper_off = k_lower`` (the preset's upper gains of its own k_lower
+    would break (9) or the structure); the default preset is the paper's, bit for bit."""
+    s = paper_spread(10)
+    pol = cls.paper(k_lower=0.5)
+    np.testing.assert_array_equal(pol.k_lower, np.full(10, 0.5))
+    np.testing.assert_allclose(pol.k_upper_on, 0.5 * (1.0 + 0.2 * s), rtol=1e-15)
+    np.testing.assert_array_equal(pol.k_upper_off, np.full(10, 0.5))
+    # k_lower = 1 everywhere: the preset's k_upper_off (0.9999999999999998 for agent 9) broke (9)
+    np.testing.assert_array_equal(cls.paper(k_lower=1.0).k_upper_off, np.ones(10))
+    given = cls.paper(k_lower=2.0, k_upper_on=7.0)  # upper gains given: kept as given
+    assert given.k_upper_on.tolist() == [7.0] * 10 and given.k_upper_off.tolist() == [2.0] * 10
+    default = cls.paper()
+    np.testing.assert_array_equal(default.k_upper_on, paper_constants.k_upper_on(10))
+    np.testing.assert_array_equal(default.k_upper_off, paper_constants.k_lower(10))
+
+
+def test_eq_9_violation_names_the_agent_and_both_values():
+    with pytest.raises(ValueError, match=r"agents \[1\] \(agent 1: k_upper_off = 1.5 < k_lower = 2.0\)"):
+        ASC(k_lower=[1.0, 2.0], k_upper_off=[1.0, 1.5])
 
 
 def test_asc_gain_regions_of_eq_9_and_16():

@@ -128,9 +128,17 @@ class _PhaseSwitching(BroadcastPolicy):
         koff = gains("k_upper_off", kl if k_upper_off is None else k_upper_off)
         for name, ku in (("k_upper_on", kon), ("k_upper_off", koff)):
             if np.any(ku < kl):  # (9): 0 < k_lower <= k_upper
-                bad = np.flatnonzero(np.any(np.atleast_2d(ku < kl), axis=0)).tolist()
+                ku_b, kl_b = np.broadcast_arrays(np.atleast_2d(ku), np.atleast_2d(kl))
+                bad = np.flatnonzero(np.any(ku_b < kl_b, axis=0))
+                where = [(int(r), int(c)) for r, c in np.argwhere(ku_b < kl_b)[:3]]
+                shown = ", ".join(
+                    (f"copy {r} " if ku_b.shape[0] > 1 else "")
+                    + f"agent {c}: {name} = {float(ku_b[r, c])!r} < k_lower = {float(kl_b[r, c])!r}"
+                    for r, c in where
+                )
                 raise ValueError(
-                    f"{name} must be >= k_lower for every agent (eq. 9), violated for agents {bad}"
+                    f"{name} must be >= k_lower for every agent (eq. 9), violated for agents "
+                    f"{_few(bad)} ({shown})"
                 )
         self.k_lower, self.k_upper_on, self.k_upper_off = kl, kon, koff
 
@@ -157,24 +165,32 @@ class _PhaseSwitching(BroadcastPolicy):
             or error_limit <= 0
         ):
             raise ValueError(f"error_limit must be a finite real > 0 (output units x s), got {error_limit!r}")
-        kw = cls._paper_kwargs(n_agents)
-        kw.update(overrides)
+        kw = cls._paper_kwargs(n_agents, overrides)
         limit = float(error_limit) * np.asarray(kw["k_lower"], dtype=np.float64)
         return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
 
     @classmethod
-    def _paper_kwargs(cls, n_agents: int) -> dict[str, Any]:
+    def _paper_kwargs(cls, n_agents: int, overrides: dict[str, Any]) -> dict[str, Any]:
+        """The preset's keywords with ``overrides``; an overridden ``k_lower`` keeps the
+        structure of (16) for the upper gains not given: ``k_upper_on_i = k_lower_i (1 + 0.2
+        s_i)`` and ``k_upper_off_i = k_lower_i``."""
         n_agents = check_count("n_agents", n_agents)
-        k_lower = paper.k_lower(n_agents)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
-        return {
+        if "k_lower" in overrides:
+            k_lower = per_agent("k_lower", overrides["k_lower"], n_agents, positive=True)
+        else:
+            k_lower = paper.k_lower(n_agents)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
+        kw = {
             "k_lower": k_lower,
-            "k_upper_on": paper.k_upper_on(n_agents),  # (16): phi_i > 0 and e < 0
+            # (16): k_upper_i = k_lower_i (1 + 0.2 s_i) when phi_i > 0 and e < 0 (as paper.k_upper_on)
+            "k_upper_on": k_lower * (1.0 + 0.2 * paper.spread(n_agents)),
             "k_upper_off": k_lower,  # (16): phi_i <= 0 and e >= 0
             "n_agents": n_agents,
             "u_min": paper.U_N,
             "u_max": paper.U_P,
             "phi0": 0.0,
         }
+        kw.update({k: v for k, v in overrides.items() if k != "k_lower"})
+        return kw
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m)."""
@@ -221,11 +237,11 @@ class ASC(_PhaseSwitching):
 
     @classmethod
     def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> ASC:
-        """Section IV.C: gains (16) (spread over ``n_agents``, exact for 10), U_p = 3, U_n = 0."""
-        kw = cls._paper_kwargs(n_agents)
-        kw["dt"] = dt
-        kw.update(overrides)
-        return cls(**kw)
+        """Section IV.C: gains (16) (spread over ``n_agents``, exact for 10), U_p = 3, U_n = 0.
+        Keywords override the preset's; an overridden ``k_lower`` keeps (16)'s structure for
+        the upper gains not given (``k_upper_on = k_lower (1 + 0.2 s_i)``, ``k_upper_off =
+        k_lower``)."""
+        return cls(**{"dt": dt, **cls._paper_kwargs(n_agents, overrides)})
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
         return np.where(phi > 0, self.u_max, self.u_min)  # (8)
@@ -323,11 +339,10 @@ class ASSC(_PhaseSwitching):
 
     @classmethod
     def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> ASSC:
-        """Section IV.D: gains (16), ``phi_n = 0``, ``phi_p = 0.06``, U_p = 3, U_n = 0."""
-        kw = cls._paper_kwargs(n_agents)
-        kw.update(dt=dt, phi_n=paper.ASSC_PHI_N, phi_p=paper.ASSC_PHI_P)  # (17)
-        kw.update(overrides)
-        return cls(**kw)
+        """Section IV.D: gains (16), ``phi_n = 0``, ``phi_p = 0.06``, U_p = 3, U_n = 0;
+        keywords as :meth:`ASC.paper`."""
+        preset = {"dt": dt, "phi_n": paper.ASSC_PHI_N, "phi_p": paper.ASSC_PHI_P}  # (17)
+        return cls(**{**preset, **cls._paper_kwargs(n_agents, overrides)})
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
         frac = np.clip((phi - self.phi_n) / (self.phi_p - self.phi_n), 0.0, 1.0)
