@@ -21,7 +21,7 @@ from bcast_env.faults import Fault
 from bcast_env.plant import Discretization, Plant
 from bcast_env.randomization import PerCopy
 from bcast_env.references import Levels, PlantGenerated, Reference, Signal
-from bcast_env.rollout import rollout, rollout_batch
+from bcast_env.rollout import PolicyBoundsWarning, rollout, rollout_batch
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import ParameterTypeError
@@ -71,6 +71,7 @@ __all__ = [
     "PerCopy",
     "Plant",
     "PlantGenerated",
+    "PolicyBoundsWarning",
     "Reference",
     "SPRCertificate",
     "SPRReport",

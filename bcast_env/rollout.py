@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,7 +16,12 @@ from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import check_seed
 
-__all__ = ["Trajectory", "rollout", "rollout_batch"]
+__all__ = ["Trajectory", "rollout", "rollout_batch", "PolicyBoundsWarning"]
+
+
+class PolicyBoundsWarning(UserWarning):
+    """The policy's input bounds ``[u_min, u_max]`` differ from the env's: Assumption 3 (the
+    reference's reachability), the clipping of actions and the role metrics use the env's."""
 
 
 def _split_seed(seed: int | None) -> tuple[int | None, int | None]:
@@ -34,7 +40,29 @@ def _parallel(env: BroadcastTrackingEnv, policy: BroadcastPolicy) -> BroadcastTr
         )
     if policy.n_agents != par.n_agents:
         raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
+    _check_bounds(par, policy)
     return par
+
+
+def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
+    """Warn (:class:`PolicyBoundsWarning`) when the policy's bounds differ from the env's."""
+    lo, hi = getattr(policy, "u_min", None), getattr(policy, "u_max", None)
+    if lo is None or hi is None:
+        return
+    lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (par.n_agents,))
+    hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (par.n_agents,))
+    bad = np.flatnonzero((lo != par.u_min) | (hi != par.u_max))
+    if bad.size:
+        i = int(bad[0])
+        warnings.warn(
+            f"the policy's input bounds differ from the env's for agents {bad[:10].tolist()}"
+            f"{' ...' if bad.size > 10 else ''} (agent {i}: policy [{lo[i]:g}, {hi[i]:g}], env "
+            f"[{par.u_min[i]:g}, {par.u_max[i]:g}]); the env's bounds decide Assumption 3, the "
+            "clipping of actions and the roles in the metrics. Give the policy the env's "
+            "bounds (u_min=env.u_min, u_max=env.u_max) or the env the policy's.",
+            PolicyBoundsWarning,
+            stacklevel=3,
+        )
 
 
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
@@ -46,7 +74,8 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     skips packing observation and action dicts but goes through the same step, input checks
     and float32 observations/actions, so the trajectory is identical to stepping with dicts.
     A wrapped parallel env is stepped through its public ``step``. Raises ``ValueError`` if the
-    policy's number of agents differs from the env's.
+    policy's number of agents differs from the env's; warns with :class:`PolicyBoundsWarning`
+    if its input bounds (``u_min``/``u_max``) differ from the env's.
     """
     par = _parallel(env, policy)
     seed = check_seed("seed", seed)
@@ -110,7 +139,7 @@ def rollout_batch(
 
     Returns one :class:`Trajectory` per seed; their arrays are views of ``(N, T)`` and
     ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
-    Raises ``ValueError`` for an empty or non-integer seed list.
+    Raises ``ValueError`` for an empty or non-integer seed list; bounds as :func:`rollout`.
     """
     par = _parallel(env, policy)
     seeds = list(seeds)

@@ -1,5 +1,7 @@
 """rollout_batch: N seeds in one batched loop reproduce N single rollouts bit for bit."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -61,3 +63,24 @@ def test_agent_count_mismatch_raises():
     env = bcast_env.parallel_env(n_agents=4, reference=10.0, t_final=0.01)
     with pytest.raises(ValueError, match="policy has 10 agents but the env has 4"):
         bcast_env.rollout_batch(env, ASC.paper(), [0])
+
+
+@pytest.mark.parametrize("run", ["single", "batch"])
+def test_policy_bounds_other_than_the_envs_warn(run):
+    """A policy whose U_p (or U_n) differs from the env's warns, naming the agents and both
+    intervals: the env's bounds decide Assumption 3, clipping and the roles in the metrics,
+    so a policy capped at U_p = 1 on a reference that needs U_p = 3 would fail silently."""
+    cfg = dict(bcast_env.scenarios.paper_condition_1(), t_final=0.01)
+    go = (
+        (lambda env, pol: bcast_env.rollout(env, pol, seed=0))
+        if run == "single"
+        else (lambda env, pol: bcast_env.rollout_batch(env, pol, [0, 1]))
+    )
+    with pytest.warns(bcast_env.PolicyBoundsWarning, match=r"agents \[0, 1, .*policy \[0, 1\], env \[0, 3\]"):
+        go(bcast_env.parallel_env(**cfg), ASC.paper(u_max=1.0))
+    with pytest.warns(bcast_env.PolicyBoundsWarning, match=r"agents \[2\] \(agent 2: policy \[0.5, 3\]"):
+        go(bcast_env.parallel_env(**cfg), ASC.paper(u_min=[0.0, 0.0, 0.5] + [0.0] * 7))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bcast_env.PolicyBoundsWarning)
+        go(bcast_env.parallel_env(**cfg), ASC.paper())  # the same bounds: silent
+        go(bcast_env.parallel_env(**dict(cfg, u_max=1.0, reference=10.0)), ASC.paper(u_max=1.0))

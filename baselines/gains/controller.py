@@ -165,6 +165,16 @@ class NetworkPolicy(BroadcastPolicy):
     def phi(self) -> np.ndarray | None:
         return self.inner.phi
 
+    @property
+    def u_min(self) -> np.ndarray:
+        """The inner agents' ``U_n`` (m,)."""
+        return self.inner.u_min
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """The inner agents' ``U_p`` (m,)."""
+        return self.inner.u_max
+
     def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
         super().reset(n_envs, dt, seed)
         self.inner.reset(n_envs, self.dt, seed)
