@@ -105,6 +105,29 @@ def _legend_right(ax: Any, ncol: int = 1) -> None:
     )
 
 
+#: Panels with more agents than this show a colour bar of the agent index instead of a legend.
+MAX_LEGEND_AGENTS = 20
+
+
+def _agent_key(fig: Any, ax: Any, colors: list[Any], agents: range) -> None:
+    """Which line is which agent: a legend for up to :data:`MAX_LEGEND_AGENTS` agents, else a
+    colour bar of the 1-based agent index (a legend that long would not fit the panel)."""
+    if len(agents) <= MAX_LEGEND_AGENTS:
+        _legend_right(ax, ncol=1 if len(agents) <= 10 else 2)
+        return
+    mpl = _require_matplotlib()
+    first, last = agents[0] + 1, agents[-1] + 1
+    cmap = mpl.colors.ListedColormap([colors[i] for i in agents])
+    bar = fig.colorbar(
+        mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(first - 0.5, last + 0.5), cmap=cmap),
+        ax=ax,
+        pad=0.01,
+        fraction=0.04,
+    )
+    bar.set_label("agent", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+
+
 def plot_paper_figure(
     traj: Trajectory,
     title: str | None = None,
@@ -137,7 +160,9 @@ def plot_paper_figure(
         With an Agg canvas attached. Axes, top to bottom: (a) ``y_p`` (the first line, label
         ``"$y_p$"``, holds exactly ``traj.y``) and ``y_r`` over ``t``; (b) phases if drawn;
         then one or two input panels of the applied inputs ``traj.u`` (after faults). Agent
-        ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel.
+        ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel; a
+        panel of more than :data:`MAX_LEGEND_AGENTS` agents has a colour bar of the agent
+        index (one more axes) instead of a legend.
     """
     _require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -186,7 +211,7 @@ def plot_paper_figure(
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
         ax.set_ylabel(r"$\varphi_i$")
         ax.set_title(f"({next(letters)}) phase $\\varphi_i$ of each agent", loc="left", fontsize=9.5)
-        _legend_right(ax, ncol=1 if m <= 10 else 2)
+        _agent_key(fig, ax, colors, range(m))
 
     # input panels; step drawing: u[k] is applied over [t_k, t_k + dt)
     lo, hi = float(np.min(u)), float(np.max(u))
@@ -211,7 +236,7 @@ def plot_paper_figure(
             loc="left",
             fontsize=9.5,
         )
-        _legend_right(ax, ncol=1 if len(rng) <= 10 else 2)
+        _agent_key(fig, ax, colors, rng)
 
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.5)

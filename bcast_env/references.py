@@ -150,7 +150,7 @@ class ReferenceSchedule:
         that level's equilibrium, so that the reference state stays meaningful)."""
         if self.signal is None:
             return y_r
-        level = _signal_value(self.signal, k * dt)
+        level = signal_value(self.signal, k * dt)
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
 
@@ -162,7 +162,7 @@ def _events(starts: np.ndarray) -> frozenset[int]:
     return frozenset(max(int(k), 1) for k in starts[:, 1:].ravel() if k != pad)
 
 
-def _signal_value(fn: Callable[[float], float], t: float) -> float:
+def signal_value(fn: Callable[[float], float], t: float) -> float:
     """``y_r(t)`` of a :class:`Signal`: a finite real number with ``|y_r| <= MAX_SIGNAL``."""
     value = fn(t)
     name = f"reference: y_r({t:g} s)"
@@ -283,7 +283,7 @@ class Signal(Reference):
         check_callable("Signal: fn", self.fn)
 
     def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
-        y0 = _signal_value(self.fn, 0.0)
+        y0 = signal_value(self.fn, 0.0)
         return ReferenceSchedule.single([0], [float(plant.input_for_output(y0))], False, self.fn)
 
 

@@ -121,7 +121,16 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
         u_min=par.u_min.copy(),
         u_max=par.u_max.copy(),
         faults=par.params.copy_faults(0),
+        reference_jumps=_jumps(par.params, 0),
     )
+
+
+def _jumps(params: core.EnvParams, i: int) -> bool | None:
+    """Whether copy ``i``'s reference state jumps at a level switch (None for a signal)."""
+    sch = params.schedule
+    if sch.signal is not None:
+        return None
+    return bool(sch.jump[i if sch.n_rows > 1 else 0])
 
 
 def rollout_batch(
@@ -181,6 +190,7 @@ def rollout_batch(
             u_min=params.u_min.copy(),
             u_max=params.u_max.copy(),
             faults=params.copy_faults(i),
+            reference_jumps=_jumps(params, i),
         )
         for i in range(N)
     ]

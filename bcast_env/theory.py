@@ -313,7 +313,7 @@ def error_states(
     plant: Plant,
     *,
     x_p0: np.ndarray | None = None,
-    reference_jumps: bool = True,
+    reference_jumps: bool | None = None,
     rtol: float = 1e-7,
 ) -> ErrorStates:
     """Rebuild the error system (6) of ``traj`` exactly (ZOH, Van Loan output integral).
@@ -321,9 +321,10 @@ def error_states(
     ``x_p`` starts at ``x_p0`` (default 0, the env's default) and is advanced with the applied
     inputs; ``x_r`` starts at the equilibrium of the first level (eq. 14) and, if
     ``reference_jumps`` (``Levels``, the paper's Condition 1), jumps to the equilibrium of each
-    new level, else evolves with the plant (``PlantGenerated``). The rebuilt ``y_p`` and ``y_r``
-    must match the recorded ones to ``rtol`` (relative to the largest ``|y|``), else
-    ``ValueError`` (wrong plant, initial state or reference kind).
+    new level, else evolves with the plant (``PlantGenerated``); None (default) takes the
+    trajectory's own ``reference_jumps`` (set by :func:`~bcast_env.rollout`), True if
+    unknown. The rebuilt ``y_p`` and ``y_r`` must match the recorded ones to ``rtol``
+    (relative to the largest ``|y|``), else ``ValueError`` (wrong plant, initial state or reference kind).
     """
     if traj.faults:
         raise ValueError(
@@ -343,6 +344,8 @@ def error_states(
         xp = Ad @ xp + bu[k]
     xp_all[T] = xp
     # x_r: the equilibrium of each level (eq. 14) if the reference jumps; else the plant's response
+    if reference_jumps is None:
+        reference_jumps = traj.reference_jumps is not False
     if reference_jumps:
         xr_start = plant.equilibrium(u_r)  # (T, n); constant over a segment
         xr_end = xr_start
@@ -364,7 +367,7 @@ def error_states(
     if err > rtol * scale:
         raise ValueError(
             f"theory: the rebuilt outputs differ from the trajectory's by {err:.3g} (> {rtol:g} x "
-            f"{scale:.3g}); is this the plant, x_p0 and reference kind of the env?"
+            f"{scale:.3g}); is this the plant, x_p0 and reference kind (reference_jumps) of the env?"
         )
     u_err = u_r - u_p  # (6): u = u_r - u_p
     e_int = x_start @ disc.Iy_x + disc.Iy_u * u_err  # exact int e dt over each step

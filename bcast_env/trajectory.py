@@ -23,9 +23,13 @@ class Trajectory:
     ``t``, ``y`` (``y_p``), ``y_ref`` (``y_r``), ``e`` have length ``T`` (the number of steps);
     ``u`` (T, m) holds the inputs actually applied over ``[t_k, t_k + dt)`` (after faults),
     ``u_commanded`` (T, m) the agents' commands, ``phi`` (T, m) the policy's phases at ``t_k``
-    (None for a policy without phases). ``u_r`` (T,) is the reference input of the active level.
+    (None for a policy without phases). ``u_r`` (T,) is the reference input of the active level
+    (for a :class:`~bcast_env.Signal`, ``y_r(0) / G(0)`` throughout: a signal is one piece).
     ``u_min``/``u_max`` (m,) are the agents' bounds and ``faults`` the env's faults, so that
-    metrics need nothing but the trajectory.
+    metrics need nothing but the trajectory. ``reference_jumps`` says how the reference state
+    moved at a level switch: True for :class:`~bcast_env.Levels` (a jump to the new
+    equilibrium), False for :class:`~bcast_env.PlantGenerated` (the plant's own response),
+    None when unknown or for a :class:`~bcast_env.Signal`; the theory checks read it.
     """
 
     t: np.ndarray
@@ -40,6 +44,7 @@ class Trajectory:
     u_min: np.ndarray = field(default_factory=lambda: np.zeros(0))
     u_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
     faults: tuple[Fault, ...] = ()
+    reference_jumps: bool | None = None
 
     @property
     def n_agents(self) -> int:

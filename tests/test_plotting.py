@@ -152,3 +152,25 @@ def test_missing_matplotlib_message(monkeypatch, asc_traj):
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # makes `import matplotlib` fail
     with pytest.raises(ImportError, match=r"pip install 'bcast-env\[plot\]'"):
         plot_paper_figure(asc_traj)
+
+
+def test_many_agents_get_a_colour_bar_instead_of_a_legend():
+    """Past MAX_LEGEND_AGENTS agents a panel's legend would overflow: the phase and input
+    panels of 50 agents carry a colour bar of the agent index (one more axes each) and no
+    legend; 20 agents still get legends."""
+    from bcast_env.plotting import MAX_LEGEND_AGENTS
+
+    assert MAX_LEGEND_AGENTS == 20
+    traj = _short_traj(policies.ASC.paper(n_agents=50), n_agents=50, reference=10.0)
+    fig = plot_paper_figure(traj)
+    axes = fig.get_axes()
+    assert len(axes) == 4 + 3  # output, phase, two input panels, three colour bars
+    panels, bars = axes[:4], axes[4:]
+    assert panels[0].get_legend() is not None  # y_p and y_r
+    assert all(ax.get_legend() is None for ax in panels[1:])
+    assert [b.get_ylabel() for b in bars] == ["agent"] * 3
+    # the bars span the panel's agents (1-based, half a unit either side)
+    spans = [tuple(round(v, 1) for v in b.get_ylim()) for b in bars]
+    assert spans == [(0.5, 50.5), (0.5, 25.5), (25.5, 50.5)]
+    few = plot_paper_figure(_short_traj(policies.ASC.paper(n_agents=20), n_agents=20, reference=10.0))
+    assert len(few.get_axes()) == 4 and all(ax.get_legend() is not None for ax in few.get_axes())

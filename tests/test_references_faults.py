@@ -182,3 +182,18 @@ def test_stacked_reference_schedule_follows_each_row_at_every_step():
     np.testing.assert_array_equal(x_b[0], plant.equilibrium(plant.input_for_output(20.0)))
     np.testing.assert_array_equal(x_b[1], 0.0)
     assert piece_b.tolist() == [2, 1, 1, 0]
+
+
+def test_signal_start_beyond_capacity_warns_assumption_3():
+    """A signal has no pieces, but its value at t = 0 is known when the env is built: one
+    that needs more than m U_p warns (Assumption 3) beside Assumption 2's warning."""
+    from bcast_env import Signal
+
+    with pytest.warns(AssumptionWarning) as rec:
+        bcast_env.parallel_env(reference=Signal(lambda t: 100.0), t_final=0.01)
+    msgs = [str(w.message) for w in rec]
+    a3 = [m for m in msgs if m.startswith("Assumption 3")]
+    assert len(a3) == 1 and "y_r(0) = 100, which needs u_r = 100, outside [m U_n, m U_p] = [0, 30]" in a3[0]
+    with pytest.warns(AssumptionWarning) as rec:
+        bcast_env.parallel_env(reference=Signal(lambda t: 20.0 + t), t_final=0.01)
+    assert not [w for w in rec if str(w.message).startswith("Assumption 3")]

@@ -98,6 +98,23 @@ def test_error_states_rebuild_the_recorded_outputs_and_reject_a_wrong_plant():
         th.error_states(faulty, PLANT)
 
 
+def test_error_states_read_the_reference_kind_from_the_trajectory():
+    """A ``PlantGenerated`` reference moves ``x_r`` with the plant, not by jumps: the rollout
+    records that (``reference_jumps``), so the rebuild needs no flag; forcing jumps fails."""
+    env = bcast_env.parallel_env(
+        reference=bcast_env.PlantGenerated([(0.0, 20.0), (0.01, 10.0)]), t_final=0.02, dt=1e-4
+    )
+    traj = bcast_env.rollout(env, ASC.paper())
+    assert traj.reference_jumps is False
+    assert bcast_env.rollout(bcast_env.parallel_env(t_final=0.01), ASC.paper()).reference_jumps is True
+    st = th.error_states(traj, PLANT)  # checked inside: rebuilt outputs within 1e-7 relative
+    assert st.x_start.shape == (len(traj.t), 2)
+    with pytest.raises(ValueError, match="rebuilt outputs differ"):
+        th.error_states(traj, PLANT, reference_jumps=True)
+    # one record per copy in a batch, read from the copy's own schedule
+    assert [t.reference_jumps for t in bcast_env.rollout_batch(env, ASC.paper(), [0, 1])] == [False, False]
+
+
 def test_shares_are_inside_the_bounds_and_add_up():
     """(A.1): proportional shares lie in [U_n^i, U_p^i] and sum to u_r; outside Assumption 3
     there are none."""
