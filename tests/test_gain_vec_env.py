@@ -8,20 +8,23 @@ from baselines.gains.env import GainActionEnv
 pytestmark = pytest.mark.requires_sb3
 
 
-@pytest.mark.parametrize("action", ["gains", "inputs"])
-def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
+@pytest.mark.parametrize(("action", "error_limit"), [("gains", None), ("inputs", None), ("gains", 0.05)])
+def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action, error_limit):
     """3 copies given the same actions as one GainActionEnv: the same observations and
-    rewards at every decision, and the truncation with its terminal observation."""
+    rewards at every decision, and the truncation with its terminal observation (with and
+    without a phase limit)."""
     from baselines.gains.vec_env import GainActionVecEnv
 
     sc = ("paper_condition_1",)
-    v = GainActionVecEnv(scenarios=sc, n_copies=3, decision_period=20, action=action)
-    e = GainActionEnv(scenarios=sc, decision_period=20, action=action)
+    kw = {} if error_limit is None else {"error_limit": error_limit}
+    v = GainActionVecEnv(scenarios=sc, n_copies=3, decision_period=20, action=action, **kw)
+    e = GainActionEnv(scenarios=sc, decision_period=20, action=action, **kw)
     v.seed(0)
     ov = v.reset()
     oe, _ = e.reset(seed=0)
     assert ov.shape == (30, 4) and v.num_envs == 30
     rng = np.random.default_rng(0)
+    clamped = 0
     for k in range(1000):  # noqa: B007 (k, the decision count, is checked after the loop)
         a = rng.uniform(-1, 1, (10, v.action_dim)).astype(np.float32)
         v.step_async(np.tile(a, (3, 1)))
@@ -33,6 +36,11 @@ def test_every_copy_equals_the_pettingzoo_gain_env_bit_for_bit(action):
             break
         for c in range(3):
             np.testing.assert_array_equal(ov[10 * c : 10 * c + 10], want)
+        if error_limit is not None:
+            limit = (error_limit * e.structure.l_ref).astype(np.float32)
+            assert np.all(np.abs(want[:, 1]) <= limit)
+            clamped += int(np.sum(np.abs(want[:, 1]) == limit))
+    assert error_limit is None or clamped > 0  # the limit was reached, so it was tested
     assert k == 199 and dv.all() and all(tr.values())  # 0.4 s / 2 ms decisions
     assert all(i["TimeLimit.truncated"] for i in iv)
     np.testing.assert_array_equal(iv[13]["terminal_observation"], want[3])

@@ -63,6 +63,58 @@ def test_paper_action_reproduces_the_papers_asc_exactly():
     np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base.y)[: len(y)], rtol=1e-12)
 
 
+def test_paper_action_with_error_limit_reproduces_the_limited_asc():
+    """``error_limit`` gives the gain agents ASC.paper_limited's phase limits (``error_limit
+    L_i`` with ``L`` the paper's ``k_lower``): the paper action then runs that controller, the
+    limit active (Condition 1's first transient reaches it) and never exceeded."""
+    env = GainActionEnv(scenarios=("paper_condition_1",), decision_period=20, error_limit=0.2)
+    np.testing.assert_array_equal(env.controller.switch.phi_limit, 0.2 * STRUCT.l_ref)
+    env.reset(seed=0)
+    act = STRUCT.paper_action()
+    y, phi = [], []
+    while env.agents:
+        env.step({a: act[i] for i, a in enumerate(env.possible_agents)})
+        y.append(env.base.y)
+        phi.append(env.controller.own_state()[0].copy())
+    pol = ASC.paper_limited()
+    traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()), pol)
+    np.testing.assert_allclose(y, np.append(traj.y[20::20], env.base.y)[: len(y)], rtol=1e-12)
+    limit = 0.2 * STRUCT.l_ref
+    assert np.all(np.abs(traj.phi) <= limit) and np.any(np.abs(traj.phi) == limit)  # clamped
+    assert np.all(np.abs(np.array(phi)) <= limit)
+    free = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1()), ASC.paper())
+    assert np.any(np.abs(free.phi) > limit)  # without the limit the phases go past it
+
+
+def test_error_limit_is_checked_and_carried_into_saved_policies():
+    """``error_limit``: None or a finite real > 0, for agents with phases only (and beyond
+    ASSC's ramp); the network policy built from a config carries the same limits."""
+    import dataclasses
+
+    from baselines.gains.models import TrainConfig, check_config, config_from_json, random_policy
+
+    cfg = check_config(dataclasses.replace(TrainConfig(), error_limit=0.2))
+    assert cfg.env_kwargs()["error_limit"] == 0.2
+    assert config_from_json(cfg.to_json()).error_limit == 0.2
+    old = cfg.to_json()
+    del old["error_limit"]  # configs written before the field load without a limit
+    assert config_from_json(old).error_limit is None
+    for bad, match in [
+        (dict(error_limit=0.0), r"error_limit must be null \(None\) or a finite number > 0.0, got 0.0"),
+        (dict(error_limit=float("nan")), "error_limit must be null"),
+        (dict(error_limit=True), "error_limit must be null"),
+        (dict(error_limit=0.2, action="inputs"), "action='inputs' agents have none"),
+        (dict(error_limit=0.01, switching="assc"), "error_limit = 0.01: phi_limit must lie beyond the ramp"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            check_config(dataclasses.replace(TrainConfig(), **bad))
+    with pytest.raises(ValueError, match="error_limit must be None or a finite real > 0"):
+        GainActionEnv(scenarios=("paper_condition_1",), error_limit=-1.0)
+    pol = random_policy(seed=0, error_limit=0.2)
+    np.testing.assert_array_equal(pol.inner.switch.phi_limit, 0.2 * STRUCT.l_ref)
+    assert random_policy(seed=0).inner.switch.phi_limit is None
+
+
 @pytest.mark.parametrize(
     "scenario", ["paper_condition_1", "first_order_plant", "third_order_plant", "perturbed_plant"]
 )
@@ -232,6 +284,15 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
     assert json.loads((out / "config.json").read_text())["seed"] == 2
     with pytest.raises(SystemExit):
         train_cli.main(["--timesteps", "0", "--out", str(out)])
+    for bad, msg in [
+        (["--error-limit", "0"], "argument --error-limit: must be a finite number > 0, got '0'"),
+        (["--error-limit", "0.2", "--action", "inputs"], "--error-limit applies to --action gains"),
+        (["--error-limit", "0.01", "--switching", "assc"], "--error-limit 0.01: phi_limit must lie beyond"),
+    ]:
+        capsys.readouterr()
+        with pytest.raises(SystemExit):
+            train_cli.main([*bad, "--timesteps", "10", "--out", str(out)])
+        assert msg in capsys.readouterr().err
     if importlib.util.find_spec("tensorboard") is None:
         with pytest.raises(SystemExit):
             train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"), "--out", str(out)])

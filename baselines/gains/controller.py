@@ -19,7 +19,7 @@ from bcast_env.costs import CostModel
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy
 from bcast_env.validation import check_count
 
-__all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", "OBS_DIM"]
+__all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", "phase_limit", "OBS_DIM"]
 
 #: Per-agent observation: (e / e_scale, phi_i, fixed cost_i, per-unit cost_i).
 OBS_DIM = 4
@@ -37,12 +37,39 @@ def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel, e_sc
     return obs
 
 
+def phase_limit(
+    structure: GainStructure, error_limit: float | None, action: str = "gains"
+) -> np.ndarray | None:
+    """The phase limits ``phi_limit_i = error_limit * L_i`` (m,) of gain-action agents, as
+    :meth:`bcast_env.policies.ASC.paper_limited` sets them from the paper's ``k_lower``: agent
+    ``i`` stores at most ``error_limit`` (output units x s) of integrated error at its
+    reference gain ``L_i`` (``structure.l_ref``). None means no limit (the paper). Raises
+    ``ValueError`` for a value that is not None or a finite real > 0, and for a limit with
+    ``action="inputs"`` (those agents have no phase)."""
+    if error_limit is None:
+        return None
+    if (
+        isinstance(error_limit, (bool, np.bool_))
+        or not isinstance(error_limit, (int, float, np.integer, np.floating))
+        or not np.isfinite(error_limit)
+        or error_limit <= 0
+    ):
+        raise ValueError(
+            f"error_limit must be None or a finite real > 0 (output units x s), got {error_limit!r}"
+        )
+    if action != "gains":
+        raise ValueError(f"error_limit limits the agents' phases; action={action!r} agents have none")
+    return float(error_limit) * np.asarray(structure.l_ref, dtype=np.float64)
+
+
 class ScheduledGains(BroadcastPolicy):
     """ASC (``switching="asc"``) or ASSC (``"assc"``) whose gains are
     ``structure.gains(action)`` for the last action given to :meth:`set_action`.
 
     Gains are per environment and agent, shape (N, m); before the first action they are
-    ``l_ref`` (the structure's reference gains) on every branch.
+    ``l_ref`` (the structure's reference gains) on every branch. ``phi_limit`` (None, or a
+    finite real > 0 per agent or for all) clamps the phases as ASC's and ASSC's own
+    ``phi_limit`` does (anti-windup, not in the paper); see :func:`phase_limit`.
     """
 
     action_dim = ACTION_DIM
@@ -56,13 +83,16 @@ class ScheduledGains(BroadcastPolicy):
         phi_n: Any = 0.0,
         phi_p: Any = 0.06,
         dt: float | None = None,
+        phi_limit: Any = None,
     ) -> None:
         super().__init__(structure.n_agents, dt)
         if switching not in ("asc", "assc"):
             raise ValueError(f"switching must be 'asc' or 'assc', got {switching!r}")
         self.structure = structure
         self.switching = switching
-        kw: dict[str, Any] = dict(k_lower=structure.l_ref, n_agents=self.n_agents, u_min=u_min, u_max=u_max)
+        kw: dict[str, Any] = dict(
+            k_lower=structure.l_ref, n_agents=self.n_agents, u_min=u_min, u_max=u_max, phi_limit=phi_limit
+        )
         self.switch = ASC(**kw) if switching == "asc" else ASSC(**kw, phi_n=phi_n, phi_p=phi_p)
         self.u_min, self.u_max = self.switch.u_min, self.switch.u_max
 

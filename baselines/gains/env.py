@@ -41,7 +41,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
-from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, phase_limit
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
@@ -201,6 +201,10 @@ class GainActionEnv(ParallelEnv):
         Error scale for the observation and the reward (output units, default 10).
     env_overrides : dict
         Keywords passed to every scenario (e.g. ``{"t_final": 0.2}``).
+    error_limit : float, optional
+        Phase limit of the agents (anti-windup, not in the paper): ``phi_limit_i =
+        error_limit * L_i`` as :meth:`bcast_env.policies.ASC.paper_limited` (output units x s;
+        :func:`~baselines.gains.controller.phase_limit`). Default None: unbounded phases.
     """
 
     metadata = {"name": "broadcast_gains_v0", "render_modes": [], "is_parallelizable": True}
@@ -218,6 +222,7 @@ class GainActionEnv(ParallelEnv):
         w_switch: float = 0.05,
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
+        error_limit: float | None = None,
     ) -> None:
         check_gain_args(
             scenarios,
@@ -243,8 +248,10 @@ class GainActionEnv(ParallelEnv):
         if action not in ("gains", "inputs"):
             raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
         self.action = action
+        self.error_limit = error_limit
+        limit = phase_limit(self.structure, error_limit, action)
         self.controller = (
-            ScheduledGains(self.structure, switching, self.base.u_min, self.base.u_max)
+            ScheduledGains(self.structure, switching, self.base.u_min, self.base.u_max, phi_limit=limit)
             if action == "gains"
             else HeldInputs(m, self.base.u_min, self.base.u_max)
         )

@@ -41,6 +41,7 @@ from baselines.gains.controller import (
     HeldInputs,
     NetworkPolicy,
     ScheduledGains,
+    phase_limit,
 )
 from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
@@ -108,6 +109,8 @@ class TrainConfig:
     log_std_init: float = -0.5  # initial exploration std exp(-0.5) = 0.61 on [-1, 1] actions
     checkpoint_every: int = 50_000  # timesteps
     torch_threads: int = 1  # small networks: one thread is fastest and leaves a core to the env
+    # phase limit phi_limit_i = error_limit * L_i (anti-windup, as ASC.paper_limited); None: none
+    error_limit: float | None = None
 
     def env_kwargs(self) -> dict[str, Any]:
         return {
@@ -120,6 +123,7 @@ class TrainConfig:
             "w_switch": self.w_switch,
             "e_scale": self.e_scale,
             "env_overrides": dict(self.env_overrides),
+            "error_limit": self.error_limit,
         }
 
     def to_json(self) -> dict[str, Any]:
@@ -165,6 +169,18 @@ def _number(lo: float | None = None, hi: float | None = None, lo_open: bool = Fa
         return float(v)
 
     return check
+
+
+def _optional(check: Any):
+    """``check`` that also lets None through."""
+
+    def optional(v: Any) -> Any:
+        try:
+            return None if v is None else check(v)
+        except _Bad as bad:
+            raise _Bad(f"null (None) or {bad}") from None
+
+    return optional
 
 
 def _choice(*options: str):
@@ -230,6 +246,7 @@ _CHECKS: dict[str, Any] = {
     "log_std_init": _number(),
     "checkpoint_every": _integer(1),
     "torch_threads": _integer(1),
+    "error_limit": _optional(_number(0.0, lo_open=True)),
 }
 assert set(_CHECKS) == {f.name for f in dataclasses.fields(TrainConfig)}
 
@@ -294,7 +311,7 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     if missing:
         raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
     cfg = TrainConfig(**_checked_fields(data, where))
-    _scenario_agents(cfg, where)
+    _check_phase_limit(cfg, _scenario_agents(cfg, where), where)
     return cfg
 
 
@@ -303,8 +320,21 @@ def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
     out = TrainConfig(
         **_checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
     )
-    _scenario_agents(out, where)
+    _check_phase_limit(out, _scenario_agents(out, where), where)
     return out
+
+
+def _check_phase_limit(cfg: TrainConfig, m: int, where: str) -> None:
+    """``error_limit`` needs agents with phases (``action="gains"``) and, for ASSC, limits
+    beyond the ramp: checked by building the agents once."""
+    if cfg.error_limit is None:
+        return
+    structure = GainStructure.paper(m)
+    try:
+        limit = phase_limit(structure, cfg.error_limit, cfg.action)
+        ScheduledGains(structure, cfg.switching, phi_limit=limit)
+    except ValueError as exc:
+        raise ValueError(f"{where}: error_limit = {cfg.error_limit!r}: {exc}") from None
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -465,8 +495,9 @@ def policy_from_model(
     """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions)."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
     if cfg.action == "gains":
+        structure = GainStructure.paper(m)
         inner: ScheduledGains | HeldInputs = ScheduledGains(
-            GainStructure.paper(m), cfg.switching, u_min, u_max
+            structure, cfg.switching, u_min, u_max, phi_limit=phase_limit(structure, cfg.error_limit)
         )
     else:
         inner = HeldInputs(m, u_min, u_max)

@@ -66,6 +66,16 @@ def _weight(text: str) -> float:
     return v
 
 
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
 def _scenario(text: str) -> str:
     if text not in bcast_env.scenarios.SCENARIOS:
         raise argparse.ArgumentTypeError(
@@ -173,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=_integer(1, 4096),
         default=d.n_envs,
         help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
-        f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 3x "
+        f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 4.6x "
         f"faster than the default but learned the cheap roles in fewer seeds (docs/training.md)",
     )
     p.add_argument(
@@ -181,6 +191,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=_integer(1, 100_000),
         default=d.n_steps,
         help=f"decisions per slot and rollout, integer in [1, 100000] (default {d.n_steps})",
+    )
+    p.add_argument(
+        "--error-limit",
+        type=_positive,
+        default=None,
+        help="phase limit phi_limit_i = ERROR_LIMIT * L_i of the agents (anti-windup, as "
+        "ASC.paper_limited; output units x s, finite, > 0; default: none, as in the paper)",
     )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
@@ -201,6 +218,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.eval_scenario:
         p.error("--eval-scenario only applies with --evaluate")
+    if args.error_limit is not None and args.action != "gains":
+        p.error("--error-limit applies to --action gains (the inputs baseline's agents have no phase)")
     scenarios = tuple(args.scenario) if args.scenario else tuple(d.scenarios)
     agents = {s: bcast_env.scenarios.SCENARIOS[s]()["n_agents"] for s in scenarios}
     if len(set(agents.values())) > 1:
@@ -240,11 +259,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 vec_env=args.vec_env,
                 n_envs=args.n_envs,
                 n_steps=args.n_steps,
+                error_limit=args.error_limit,
             ),
             where="bcast-train",
         )
-    except ValueError as exc:  # pragma: no cover - the checks above catch every flag first
-        p.error(str(exc))
+    except ValueError as exc:  # the flags are checked above; left: --error-limit inside ASSC's ramp
+        p.error(str(exc).removeprefix("bcast-train: ").replace("error_limit = ", "--error-limit ", 1))
     summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
     from baselines.gains.evaluate import plot_learning_curves
     from bcast_env.plotting import save_figure

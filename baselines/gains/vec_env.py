@@ -44,7 +44,7 @@ import gymnasium
 import numpy as np
 
 import bcast_env
-from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, phase_limit
 from baselines.gains.env import check_gain_args, decision_info, decision_reward, run_decision
 from baselines.gains.structure import GainStructure
 from bcast_env import core
@@ -102,6 +102,7 @@ class GainActionVecEnv(InProcessVecEnv):
         w_switch: float = 0.05,
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
+        error_limit: float | None = None,
     ) -> None:
         check_gain_args(
             scenarios,
@@ -155,9 +156,11 @@ class GainActionVecEnv(InProcessVecEnv):
         self.merged = merged
         self._stacked: dict[tuple[int, ...], core.EnvParams] = {}
         self.groups = []
+        self.error_limit = error_limit
+        limit = phase_limit(self.structure, error_limit, action)
         for name, p in [("", params[0])] if merged else zip(self.scenarios, params, strict=True):
             ctrl = (
-                ScheduledGains(self.structure, switching, p.u_min, p.u_max)
+                ScheduledGains(self.structure, switching, p.u_min, p.u_max, phi_limit=limit)
                 if action == "gains"
                 else HeldInputs(m, p.u_min, p.u_max)
             )
