@@ -553,7 +553,7 @@ def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
     for i, c in enumerate(copies):
         if not isinstance(c, EnvParams):
             raise ParameterTypeError(f"stack_copies: copy {i} must be EnvParams, got {type(c).__name__}")
-        if c.schedule.n_rows != 1:
+        if c.schedule.per_copy:
             raise ValueError(f"stack_copies: copy {i} already holds one reference per copy")
         if c.schedule.signal is not None:
             raise ValueError(

@@ -14,15 +14,16 @@ piecewise-constant ``u_r``. Three components cover the paper and beyond:
 
 Levels may be given as outputs (``kind="y_r"``, converted through the DC gain ``G(0)``) or as
 inputs (``kind="u_r"``). Times are in seconds; a switch at ``t`` takes effect at the first step
-``t_k >= t`` of the env's grid. Pieces that start after ``t_final`` are accepted and never
-switch (their times are not converted to step counts, so no far-future time overflows).
+``t_k >= t`` of the env's grid (a piece after the first that maps onto step 0 at step 1).
+Pieces that start after ``t_final`` are accepted and never switch (their times are not
+converted to step counts, so no far-future time overflows).
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -55,17 +56,44 @@ class ReferenceSchedule:
     ``u_r[i, j]`` its input level; rows are padded past their last piece (start steps with
     the largest int64, levels with the last level). ``jump[i]`` (C,) says whether row ``i``'s
     reference state jumps to each new equilibrium (:class:`Levels`) or keeps its state
-    (:class:`PlantGenerated`). ``events`` holds the steps at which some row starts a new
-    piece (a piece mapped onto step 0 after the first starts at step 1). ``signal`` (if not
-    None; one row only) overrides ``y_r`` with an arbitrary function of time (s). The active
-    piece of each row is an int64 array (C,).
+    (:class:`PlantGenerated`). ``per_copy`` says whether row ``i`` is copy ``i``'s own
+    schedule (:meth:`stack`; then ``C`` is the number of copies, 1 included) or the one row
+    is shared by every copy. ``signal`` (if not None; one shared row only) overrides ``y_r``
+    with an arbitrary function of time (s). ``events`` (computed) holds the steps at which
+    some row starts a new piece; a piece after the first mapped onto step 0 starts at step 1,
+    the first step a switch can take effect. The active piece of each row is a read-only
+    int64 array (C,).
     """
 
     start_steps: np.ndarray
     u_r: np.ndarray
     jump: np.ndarray
     signal: Callable[[float], float] | None = None
-    events: frozenset[int] = frozenset()
+    per_copy: bool = False
+    events: frozenset[int] = field(init=False)
+
+    def __post_init__(self) -> None:
+        starts, levels, jump = self.start_steps, self.u_r, self.jump
+        if not (
+            isinstance(starts, np.ndarray)
+            and starts.ndim == 2
+            and starts.dtype == np.int64
+            and starts.shape[1] >= 1
+            and isinstance(levels, np.ndarray)
+            and levels.shape == starts.shape
+            and isinstance(jump, np.ndarray)
+            and jump.shape == starts.shape[:1]
+        ):
+            raise ValueError(
+                "ReferenceSchedule: start_steps (int64) and u_r must be 2-D arrays of one shape "
+                "(rows, pieces) and jump (rows,); build one with Reference.compile, "
+                "ReferenceSchedule.single or ReferenceSchedule.stack"
+            )
+        if self.signal is not None and (self.per_copy or starts.shape[0] != 1):
+            raise ValueError("ReferenceSchedule: a signal is one shared row")
+        pad = np.iinfo(np.int64).max
+        events = frozenset(max(int(k), 1) for k in starts[:, 1:].ravel() if k != pad)
+        object.__setattr__(self, "events", events)
 
     @classmethod
     def single(
@@ -78,15 +106,16 @@ class ReferenceSchedule:
         """One row: pieces starting at ``start_steps`` with input levels ``u_r``."""
         starts = np.asarray(start_steps, dtype=np.int64).reshape(1, -1)
         levels = np.asarray(u_r, dtype=np.float64).reshape(1, -1)
-        return cls(starts, levels, np.array([jump]), signal, _events(starts))
+        return cls(starts, levels, np.array([bool(jump)]), signal)
 
     @classmethod
     def stack(cls, schedules: Sequence[ReferenceSchedule]) -> ReferenceSchedule:
-        """One row per copy from one-row schedules (raises ``ValueError`` for a signal)."""
+        """One row per copy from shared one-row schedules (raises ``ValueError`` for a signal
+        or a schedule that is already per copy)."""
         if any(s.signal is not None for s in schedules):
             raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
-        if any(s.n_rows != 1 for s in schedules):
-            raise ValueError("stack: every schedule must have one row")
+        if any(s.per_copy or s.n_rows != 1 for s in schedules):
+            raise ValueError("stack: every schedule must be one shared row")
         P = max(s.start_steps.shape[1] for s in schedules)
         starts = np.full((len(schedules), P), np.iinfo(np.int64).max, dtype=np.int64)
         levels = np.empty((len(schedules), P))
@@ -96,7 +125,7 @@ class ReferenceSchedule:
             levels[i, :n] = s.u_r[0]
             levels[i, n:] = s.u_r[0, -1]
         jump = np.array([bool(s.jump[0]) for s in schedules])
-        return cls(starts, levels, jump, None, _events(starts))
+        return cls(starts, levels, jump, None, per_copy=True)
 
     @property
     def n_rows(self) -> int:
@@ -104,18 +133,22 @@ class ReferenceSchedule:
         return self.u_r.shape[0]
 
     def piece_at(self, k: int) -> np.ndarray:
-        """The piece (C,) of each row active at step ``k`` (the first at step 0)."""
+        """The piece (C,) of each row active at step ``k`` (the first at step 0), read-only."""
         if k <= 0:
             return self.initial_piece()
-        return (self.start_steps <= k).sum(axis=1) - 1
+        piece = (self.start_steps <= k).sum(axis=1) - 1
+        piece.flags.writeable = False  # states share it until the next switch
+        return piece
 
     def initial_piece(self) -> np.ndarray:
-        """The piece (C,) of each row at step 0: the first."""
-        return np.zeros(self.n_rows, dtype=np.int64)
+        """The piece (C,) of each row at step 0: the first (read-only)."""
+        piece = np.zeros(self.n_rows, dtype=np.int64)
+        piece.flags.writeable = False
+        return piece
 
     def initial_levels(self, n: int) -> np.ndarray:
         """``u_r`` (n,) of the first piece of each of ``n`` copies."""
-        if self.n_rows == 1:
+        if not self.per_copy:
             return np.full(n, float(self.u_r[0, 0]))
         if n != self.n_rows:
             raise ValueError(f"this schedule has {self.n_rows} copies, not n = {n}")
@@ -153,13 +186,6 @@ class ReferenceSchedule:
         level = signal_value(self.signal, k * dt)
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
-
-
-def _events(starts: np.ndarray) -> frozenset[int]:
-    """The steps at which some row of ``starts`` (C, P) starts a new piece (at least 1: the
-    first step a switch can take effect); padding is left out."""
-    pad = np.iinfo(np.int64).max
-    return frozenset(max(int(k), 1) for k in starts[:, 1:].ravel() if k != pad)
 
 
 def signal_value(fn: Callable[[float], float], t: float) -> float:

@@ -51,17 +51,20 @@ def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
         return
     lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (par.n_agents,))
     hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (par.n_agents,))
-    bad = np.flatnonzero((lo != par.u_min) | (hi != par.u_max))
+    tol = par.params.bound_tol  # float32 round trips of the bounds (e.g. from the action space) pass
+    bad = np.flatnonzero((np.abs(lo - par.u_min) > tol) | (np.abs(hi - par.u_max) > tol))
     if bad.size:
         i = int(bad[0])
+        policy_i = f"[{float(lo[i])!r}, {float(hi[i])!r}]"
+        env_i = f"[{float(par.u_min[i])!r}, {float(par.u_max[i])!r}]"
         warnings.warn(
             f"the policy's input bounds differ from the env's for agents {bad[:10].tolist()}"
-            f"{' ...' if bad.size > 10 else ''} (agent {i}: policy [{lo[i]:g}, {hi[i]:g}], env "
-            f"[{par.u_min[i]:g}, {par.u_max[i]:g}]); the env's bounds decide Assumption 3, the "
-            "clipping of actions and the roles in the metrics. Give the policy the env's "
-            "bounds (u_min=env.u_min, u_max=env.u_max) or the env the policy's.",
+            f"{' ...' if bad.size > 10 else ''} (agent {i}: policy {policy_i}, env {env_i}); the "
+            "env's bounds decide Assumption 3, the clipping of actions and the roles in the "
+            "metrics. Give the policy the env's bounds (u_min=env.u_min, u_max=env.u_max) or "
+            "the env the policy's.",
             PolicyBoundsWarning,
-            stacklevel=3,
+            stacklevel=4,  # the caller of rollout / rollout_batch
         )
 
 
@@ -130,7 +133,7 @@ def _jumps(params: core.EnvParams, i: int) -> bool | None:
     sch = params.schedule
     if sch.signal is not None:
         return None
-    return bool(sch.jump[i if sch.n_rows > 1 else 0])
+    return bool(sch.jump[i if sch.per_copy else 0])
 
 
 def rollout_batch(

@@ -104,12 +104,21 @@ def test_error_limit_is_checked_and_carried_into_saved_policies():
         (dict(error_limit=float("nan")), "error_limit must be null"),
         (dict(error_limit=True), "error_limit must be null"),
         (dict(error_limit=0.2, action="inputs"), "action='inputs' agents have none"),
-        (dict(error_limit=0.01, switching="assc"), "error_limit = 0.01: phi_limit must lie beyond the ramp"),
+        (
+            dict(error_limit=0.01, switching="assc"),
+            r"error_limit = 0.01 \(phi_limit = error_limit \* L_i\): phi_limit",
+        ),
     ]:
         with pytest.raises(ValueError, match=match):
             check_config(dataclasses.replace(TrainConfig(), **bad))
     with pytest.raises(ValueError, match="error_limit must be None or a finite real > 0"):
         GainActionEnv(scenarios=("paper_condition_1",), error_limit=-1.0)
+    with pytest.raises(bcast_env.ParameterTypeError, match="error_limit must be None or a finite real"):
+        GainActionEnv(scenarios=("paper_condition_1",), error_limit="0.2")
+    with pytest.raises(
+        ValueError, match=r"^error_limit = 0.01 \(phi_limit = error_limit \* L_i\): phi_limit must"
+    ):
+        GainActionEnv(scenarios=("paper_condition_1",), error_limit=0.01, switching="assc")
     pol = random_policy(seed=0, error_limit=0.2)
     np.testing.assert_array_equal(pol.inner.switch.phi_limit, 0.2 * STRUCT.l_ref)
     assert random_policy(seed=0).inner.switch.phi_limit is None
@@ -287,12 +296,20 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
     for bad, msg in [
         (["--error-limit", "0"], "argument --error-limit: must be a finite number > 0, got '0'"),
         (["--error-limit", "0.2", "--action", "inputs"], "--error-limit applies to --action gains"),
-        (["--error-limit", "0.01", "--switching", "assc"], "--error-limit 0.01: phi_limit must lie beyond"),
+        (
+            ["--error-limit", "0.01", "--switching", "assc"],
+            "--error-limit 0.01 (phi_limit = error_limit * L_i)",
+        ),
     ]:
         capsys.readouterr()
         with pytest.raises(SystemExit):
             train_cli.main([*bad, "--timesteps", "10", "--out", str(out)])
         assert msg in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # training flags are refused with --evaluate, not ignored
+        train_cli.main(
+            ["--evaluate", str(out), "--n-envs", "4", "--error-limit", "0.2", "--out", str(tmp_path / "e")]
+        )
+    assert "--n-envs, --error-limit only apply to training, not with --evaluate" in capsys.readouterr().err
     if importlib.util.find_spec("tensorboard") is None:
         with pytest.raises(SystemExit):
             train_cli.main(["--timesteps", "10", "--tensorboard", str(tmp_path / "tb"), "--out", str(out)])

@@ -45,6 +45,9 @@ def test_paper_preset_with_own_k_lower_keeps_the_structure_of_16(cls):
     np.testing.assert_array_equal(cls.paper(k_lower=1.0).k_upper_off, np.ones(10))
     given = cls.paper(k_lower=2.0, k_upper_on=7.0)  # upper gains given: kept as given
     assert given.k_upper_on.tolist() == [7.0] * 10 and given.k_upper_off.tolist() == [2.0] * 10
+    per_copy = cls.paper(k_lower=np.full((3, 10), 2.0))  # (N, m) gains, as set_gains takes
+    np.testing.assert_allclose(per_copy.k_upper_on, np.tile(2.0 * (1.0 + 0.2 * s), (3, 1)), rtol=1e-15)
+    assert per_copy.k_upper_off.shape == (3, 10)
     default = cls.paper()
     np.testing.assert_array_equal(default.k_upper_on, paper_constants.k_upper_on(10))
     np.testing.assert_array_equal(default.k_upper_off, paper_constants.k_lower(10))

@@ -76,11 +76,17 @@ def test_policy_bounds_other_than_the_envs_warn(run):
         if run == "single"
         else (lambda env, pol: bcast_env.rollout_batch(env, pol, [0, 1]))
     )
-    with pytest.warns(bcast_env.PolicyBoundsWarning, match=r"agents \[0, 1, .*policy \[0, 1\], env \[0, 3\]"):
+    with pytest.warns(
+        bcast_env.PolicyBoundsWarning, match=r"agents \[0, 1, .*policy \[0.0, 1.0\], env \[0.0, 3.0\]"
+    ) as rec:
         go(bcast_env.parallel_env(**cfg), ASC.paper(u_max=1.0))
-    with pytest.warns(bcast_env.PolicyBoundsWarning, match=r"agents \[2\] \(agent 2: policy \[0.5, 3\]"):
+    assert rec[0].filename == __file__  # points at the caller of rollout
+    with pytest.warns(bcast_env.PolicyBoundsWarning, match=r"agents \[2\] \(agent 2: policy \[0.5, 3.0\]"):
         go(bcast_env.parallel_env(**cfg), ASC.paper(u_min=[0.0, 0.0, 0.5] + [0.0] * 7))
     with warnings.catch_warnings():
         warnings.simplefilter("error", bcast_env.PolicyBoundsWarning)
         go(bcast_env.parallel_env(**cfg), ASC.paper())  # the same bounds: silent
         go(bcast_env.parallel_env(**dict(cfg, u_max=1.0, reference=10.0)), ASC.paper(u_max=1.0))
+        # bounds read back from the float32 action space (0.3 -> 0.30000001192...) are the env's
+        env = bcast_env.parallel_env(**dict(cfg, u_max=3.3))
+        go(env, ASC.paper(u_max=float(env.action_space("agent_0").high[0])))

@@ -191,3 +191,31 @@ def test_stack_copies_refuses_signals_batches_and_non_params():
         core.stack_copies([a, dict(SHARED)])
     with pytest.raises(ValueError, match="at least one"):
         core.stack_copies([])
+
+
+def test_a_piece_mapped_onto_step_0_switches_at_step_1_in_every_view():
+    """A second piece that maps onto step 0 starts at step 1 in the single env; the per-copy
+    schedule does the same (it used to leave such a piece out and stay at the first level)."""
+    refs = [[(0.0, 28.0), (1e-15, 5.0), (0.005, 15.0)], 12.0]
+    faults = [[], []]
+    v = bcast_env.vector_env(2, reference=PerCopy(refs), faults=PerCopy(faults), **SHARED)
+    singles = _singles(refs, faults, **SHARED)
+    _run(v, singles, 3, 100, np.random.default_rng(2))
+    v.reset(seed=0)
+    _, _, _, _, info = v.step(np.zeros((2, 10), np.float32))
+    assert info["u_r"].tolist() == [5.0, 12.0]
+
+
+def test_per_copy_params_of_one_copy_stay_per_copy():
+    """One copy's own schedule is not a shared one: it is not stacked again and is not
+    stepped with more copies (its faults are one copy's too)."""
+    from bcast_env import core
+
+    one = core.per_copy(core.make_params(t_final=0.01), [10.0], [[(0, 0.0)]])
+    assert one.schedule.per_copy and one.schedule.n_rows == 1
+    with pytest.raises(ValueError, match="this schedule has 1 copies, not n = 3"):
+        core.reset(one, 3)
+    with pytest.raises(ValueError, match="copy 0 already holds one reference per copy"):
+        core.stack_copies([one, core.make_params(t_final=0.01, reference=20.0)])
+    s = core.reset(one, 1)
+    assert s.piece.tolist() == [0] and not s.piece.flags.writeable  # states share it

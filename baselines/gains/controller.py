@@ -17,9 +17,17 @@ import numpy as np
 from baselines.gains.structure import ACTION_DIM, GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy
-from bcast_env.validation import check_count
+from bcast_env.validation import check_count, check_real
 
-__all__ = ["ScheduledGains", "HeldInputs", "NetworkPolicy", "gain_observation", "phase_limit", "OBS_DIM"]
+__all__ = [
+    "ScheduledGains",
+    "HeldInputs",
+    "NetworkPolicy",
+    "gain_observation",
+    "phase_limit",
+    "limited_gains",
+    "OBS_DIM",
+]
 
 #: Per-agent observation: (e / e_scale, phi_i, fixed cost_i, per-unit cost_i).
 OBS_DIM = 4
@@ -44,22 +52,35 @@ def phase_limit(
     :meth:`bcast_env.policies.ASC.paper_limited` sets them from the paper's ``k_lower``: agent
     ``i`` stores at most ``error_limit`` (output units x s) of integrated error at its
     reference gain ``L_i`` (``structure.l_ref``). None means no limit (the paper). Raises
-    ``ValueError`` for a value that is not None or a finite real > 0, and for a limit with
-    ``action="inputs"`` (those agents have no phase)."""
+    ``ParameterTypeError`` for a value that is not None or a real number, ``ValueError`` for
+    one that is not finite and > 0 and for a limit with ``action="inputs"`` (those agents
+    have no phase)."""
     if error_limit is None:
         return None
-    if (
-        isinstance(error_limit, (bool, np.bool_))
-        or not isinstance(error_limit, (int, float, np.integer, np.floating))
-        or not np.isfinite(error_limit)
-        or error_limit <= 0
-    ):
-        raise ValueError(
-            f"error_limit must be None or a finite real > 0 (output units x s), got {error_limit!r}"
-        )
+    limit = check_real(
+        "error_limit",
+        error_limit,
+        minimum=0.0,
+        strict_min=True,
+        what="None or a finite real > 0 (output units x s)",
+    )
     if action != "gains":
         raise ValueError(f"error_limit limits the agents' phases; action={action!r} agents have none")
-    return float(error_limit) * np.asarray(structure.l_ref, dtype=np.float64)
+    return limit * np.asarray(structure.l_ref, dtype=np.float64)
+
+
+def limited_gains(
+    structure: GainStructure, switching: str, u_min: Any, u_max: Any, error_limit: float | None
+) -> ScheduledGains:
+    """:class:`ScheduledGains` with the phase limits of :func:`phase_limit`; an error that
+    the limits cause (ASSC's: beyond the ramp for every agent) names ``error_limit``."""
+    limit = phase_limit(structure, error_limit)
+    try:
+        return ScheduledGains(structure, switching, u_min, u_max, phi_limit=limit)
+    except ValueError as exc:
+        if limit is None:
+            raise
+        raise ValueError(f"error_limit = {error_limit!r} (phi_limit = error_limit * L_i): {exc}") from None
 
 
 class ScheduledGains(BroadcastPolicy):

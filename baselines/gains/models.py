@@ -41,6 +41,7 @@ from baselines.gains.controller import (
     HeldInputs,
     NetworkPolicy,
     ScheduledGains,
+    limited_gains,
     phase_limit,
 )
 from baselines.gains.env import GainActionEnv
@@ -331,10 +332,10 @@ def _check_phase_limit(cfg: TrainConfig, m: int, where: str) -> None:
         return
     structure = GainStructure.paper(m)
     try:
-        limit = phase_limit(structure, cfg.error_limit, cfg.action)
-        ScheduledGains(structure, cfg.switching, phi_limit=limit)
+        phase_limit(structure, cfg.error_limit, cfg.action)
+        limited_gains(structure, cfg.switching, 0.0, 3.0, cfg.error_limit)
     except ValueError as exc:
-        raise ValueError(f"{where}: error_limit = {cfg.error_limit!r}: {exc}") from None
+        raise ValueError(f"{where}: {exc}") from None
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -495,9 +496,8 @@ def policy_from_model(
     """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions)."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
     if cfg.action == "gains":
-        structure = GainStructure.paper(m)
-        inner: ScheduledGains | HeldInputs = ScheduledGains(
-            structure, cfg.switching, u_min, u_max, phi_limit=phase_limit(structure, cfg.error_limit)
+        inner: ScheduledGains | HeldInputs = limited_gains(
+            GainStructure.paper(m), cfg.switching, u_min, u_max, cfg.error_limit
         )
     else:
         inner = HeldInputs(m, u_min, u_max)

@@ -39,6 +39,25 @@ from baselines.gains.models import (
 __all__ = ["main"]
 
 SEED_MAX = 2**32 - 1  # numpy's global seeding, which SB3's set_random_seed uses
+#: Destinations of the flags that only shape a training run (``--seed`` and ``--out`` also
+#: serve ``--evaluate``).
+_TRAINING_FLAGS = frozenset(
+    {
+        "action",
+        "switching",
+        "timesteps",
+        "decision_period",
+        "w_track",
+        "w_cost",
+        "w_switch",
+        "scenario",
+        "tensorboard",
+        "vec_env",
+        "n_envs",
+        "n_steps",
+        "error_limit",
+    }
+)
 
 
 def _integer(lo: int, hi: int | None = None):
@@ -204,6 +223,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     _check_out(p, args.out)
     if args.evaluate:
+        # an evaluated run uses its own config.json: a training flag would be ignored silently
+        training = [
+            a.option_strings[0]
+            for a in p._actions
+            if a.dest in _TRAINING_FLAGS and getattr(args, a.dest) != a.default
+        ]
+        if training:
+            p.error(
+                f"{', '.join(training)} only apply to training, not with --evaluate (a run keeps its config)"
+            )
         _check_runs(p, args.evaluate)
         from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 

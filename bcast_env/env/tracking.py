@@ -125,8 +125,8 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``t``                   | float | time (s)                                                 |
     | ``y``                   | float | plant output ``y_p``                                     |
     | ``y_ref``               | float | reference ``y_r``                                        |
-    | ``u_r``                 | float | reference input of the active level (Assumption 2); for a |
-    |                         |       | ``Signal``, ``y_r(0) / G(0)`` throughout (one piece)      |
+    | ``u_r``                 | float | reference input of the active level (Assumption 2); for  |
+    |                         |       | a ``Signal``, ``y_r(0) / G(0)`` throughout (one piece)   |
     | ``u_commanded``         | float | this agent's input before faults (0.0 at reset)          |
     | ``u_applied``           | float | this agent's input after faults (0.0 at reset)           |
     | ``faulted``             | bool  | ``u_applied != u_commanded`` (False at reset)            |

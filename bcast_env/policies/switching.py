@@ -175,8 +175,11 @@ class _PhaseSwitching(BroadcastPolicy):
         structure of (16) for the upper gains not given: ``k_upper_on_i = k_lower_i (1 + 0.2
         s_i)`` and ``k_upper_off_i = k_lower_i``."""
         n_agents = check_count("n_agents", n_agents)
-        if "k_lower" in overrides:
-            k_lower = per_agent("k_lower", overrides["k_lower"], n_agents, positive=True)
+        given = overrides.get("k_lower")
+        if given is not None and np.ndim(given) == 2:  # per copy and agent (N, m): set_gains checks it
+            k_lower = real_array("k_lower", given, finite=False)
+        elif "k_lower" in overrides:
+            k_lower = per_agent("k_lower", given, n_agents, positive=True)
         else:
             k_lower = paper.k_lower(n_agents)  # (16): k_lower_i = 5 (2 - 0.2 (i - 1))
         kw = {
