@@ -442,6 +442,8 @@ def _fused_asc_python(x, phi, e, k0, steps, Ad, Bd, c, d, starts, levels, x_eq, 
 
 def _fused_args(p: core.EnvParams, pol: ASC) -> tuple[Any, ...]:
     sch, plant = p.schedule, p.plant
+    if sch.per_copy:
+        raise ValueError("the fused loop runs one reference shared by every copy")
     x_eq = np.stack([plant.equilibrium(float(u)) for u in sch.u_r[0]])
     return (
         np.ascontiguousarray(p.disc.Ad),

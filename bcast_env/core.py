@@ -649,8 +649,10 @@ def error_bound(
             y_r = MAX_SIGNAL
         else:
             ur_abs = float(np.abs(schedule.u_r).max())
-            x_r0 = plant.equilibrium(schedule.u_r[0, 0])
-            y_r = c_norm * _state_bound(plant, x_r0, ur_abs) + d_abs * ur_abs
+            x_bound = max(  # every row's first equilibrium (one row unless per copy)
+                _state_bound(plant, plant.equilibrium(u0), ur_abs) for u0 in schedule.u_r[:, 0]
+            )
+            y_r = c_norm * x_bound + d_abs * ur_abs
     total = y_p + y_r
     return total if math.isfinite(total) else math.inf
 
