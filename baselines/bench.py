@@ -368,6 +368,10 @@ def _probe_writable(directory: str) -> None:
 def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     """``--out`` must be a writable directory or creatable as one, with no directory where a
     result file goes."""
+    if not out:
+        p.error("--out '' is empty; give a directory (existing or new)")
+    if os.path.lexists(out) and not os.path.exists(out):
+        p.error(f"--out {out!r} is a broken symbolic link; give a directory (existing or new)")
     if os.path.lexists(out) and not os.path.isdir(out):
         p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
     probe = os.path.abspath(out)
@@ -532,6 +536,14 @@ def _main(argv: Sequence[str] | None) -> int:
             if os.path.isdir(os.path.join(args.out, name)):
                 parser.error(f"--out {args.out!r}: {name!r} there is a directory; bcast-bench writes a file")
         return throughput.run_cli(args, argv)
+    # the suite would ignore the throughput flags: refuse them rather than drop them
+    ignored = [
+        a.option_strings[0]
+        for a in parser._actions
+        if a.dest in throughput.FLAG_DESTS and getattr(args, a.dest) != a.default
+    ]
+    if ignored:
+        parser.error(f"{', '.join(ignored)} only apply with --throughput")
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():
@@ -550,11 +562,18 @@ def _main(argv: Sequence[str] | None) -> int:
         return 0
     scenarios = list(dict.fromkeys(args.scenario or all_scen))
     policies = list(dict.fromkeys(args.policy or suite.POLICIES))
-    runs = list(dict.fromkeys(args.model or []))
+    runs = list(dict.fromkeys(os.path.normpath(r) for r in args.model or []))  # mg and mg/: one run
     _check_out(parser, args.out)
     _check_models(parser, runs)
     policies += [suite.MODEL_PREFIX + run for run in runs]
     tasks = suite_tasks(scenarios, policies, args.seed)
+    skipped = [q for q in dict.fromkeys(args.policy or []) if not any(suite.runs_on(s, q) for s in scenarios)]
+    if tasks and skipped:  # a policy asked for by name that runs nowhere here is said so
+        print(
+            f"bcast-bench: note: {', '.join(skipped)} not run: not applicable to --scenario "
+            f"{', '.join(scenarios)} (bcast-bench --list says where each policy runs)",
+            file=sys.stderr,
+        )
     if not tasks:
         limits = [f"{suite.STEP_SIZE_STUDY} only runs the policies {', '.join(suite.STUDY_POLICIES)}"]
         limits += [
@@ -605,12 +624,15 @@ def _main(argv: Sequence[str] | None) -> int:
         for name in names:
             _fsync(os.path.join(staging, name))
         _commit(staging, args.out, names)
-    except BaseException:
+    except BaseException as exc:
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
         if created:
             with contextlib.suppress(OSError):
                 os.rmdir(args.out)
+        if isinstance(exc, OSError):  # a full disk, a permission lost during the runs
+            print(f"bcast-bench: error: could not write the results to {args.out!r}: {exc}", file=sys.stderr)
+            return 1
         raise
     try:
         print(tables)

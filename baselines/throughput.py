@@ -912,6 +912,10 @@ def write_results(result: dict[str, Any], out: str, command: str = "bcast-bench 
 # ---------------------------------------------------------------- the command line
 
 
+#: Destinations of the flags that only apply with ``--throughput``.
+FLAG_DESTS = frozenset({"seconds", "repeats", "n_envs", "train_row", "train_timesteps"})
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags of ``bcast-bench --throughput`` (sizes checked and capped by their types)."""
 

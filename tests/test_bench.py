@@ -239,6 +239,37 @@ def test_bad_out_is_a_usage_error_before_any_run(tmp_path, capsys, no_runs, monk
     assert list(ro.iterdir()) == []
 
 
+def test_empty_or_dangling_out_and_throughput_flags_are_usage_errors(tmp_path, capsys, no_runs):
+    """An empty --out (it would fail only after the runs), a broken symlink, and the
+    throughput flags without --throughput (the suite would ignore them) end before any run."""
+    assert "--out '' is empty; give a directory" in _usage_error(capsys, [*SMALL, "--out", ""])
+    link = tmp_path / "dangling"
+    link.symlink_to(tmp_path / "nowhere")
+    assert "is a broken symbolic link" in _usage_error(capsys, [*SMALL, "--out", str(link)])
+    err = _usage_error(capsys, [*SMALL, "--train-row", "--seconds", "5", "--out", str(tmp_path / "o")])
+    assert "--seconds, --train-row only apply with --throughput" in err
+
+
+def test_a_named_policy_that_runs_nowhere_is_noted(tmp_path, capsys):
+    out = tmp_path / "o"
+    argv = ["--scenario", "first_order_plant", "--policy", "asc_limited", "--policy", "asc"]
+    assert bench.main([*argv, "--no-figures", "--jobs", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "note: asc_limited not run: not applicable to --scenario first_order_plant" in err
+    assert [r["policy"] for r in json.loads((out / "results.json").read_text())["runs"]] == ["asc"]
+
+
+@pytest.mark.requires_torch
+@pytest.mark.requires_sb3
+def test_one_model_given_twice_is_one_run(tmp_path, capsys, monkeypatch):
+    """``--model DIR`` and ``--model DIR/`` name one run: it is run once."""
+    seen = []
+    monkeypatch.setattr(bench, "run_suite", lambda scenarios, policies, **kw: seen.append(policies) or [])
+    run = str(ROOT / "docs" / "train" / "gains")
+    bench.main([*SMALL, "--model", run, "--model", run + "/", "--no-figures", "--out", str(tmp_path / "o")])
+    assert seen == [["asc", "model:" + run]]
+
+
 def test_bad_model_runs_are_usage_errors_before_any_run(tmp_path, capsys, no_runs):
     from baselines.gains.models import TrainConfig
 
@@ -388,9 +419,11 @@ def test_a_failure_while_writing_leaves_the_previous_results(tmp_path, capsys, m
 
     def run(out):
         argv = [*SMALL, "--jobs", "1", "--out", str(out)]
-        if exc is OSError:
-            with pytest.raises(OSError, match="stop"):
-                bench.main(argv)
+        if exc is OSError:  # one line, no traceback
+            assert bench.main(argv) == 1
+            assert capsys.readouterr().err.strip().splitlines()[-1] == (
+                f"bcast-bench: error: could not write the results to '{out}': stop"
+            )
         else:
             assert bench.main(argv) == 130
             assert capsys.readouterr().err.strip().splitlines()[-1] == (
