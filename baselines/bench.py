@@ -46,6 +46,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from baselines import suite, throughput
+from baselines.cli import flags_given
 
 __all__ = ["format_tables", "main", "run_suite"]
 
@@ -537,11 +538,7 @@ def _main(argv: Sequence[str] | None) -> int:
                 parser.error(f"--out {args.out!r}: {name!r} there is a directory; bcast-bench writes a file")
         return throughput.run_cli(args, argv)
     # the suite would ignore the throughput flags: refuse them rather than drop them
-    ignored = [
-        a.option_strings[0]
-        for a in parser._actions
-        if a.dest in throughput.FLAG_DESTS and getattr(args, a.dest) != a.default
-    ]
+    ignored = flags_given(parser, args, throughput.FLAG_DESTS)
     if ignored:
         parser.error(f"{', '.join(ignored)} only apply with --throughput")
     if args.list:

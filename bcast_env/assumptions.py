@@ -79,14 +79,22 @@ def check_assumption_3(
 ) -> None:
     """Assumption 3 for every reference piece; warn where faults leave ``u_r`` unreachable.
     A :class:`Signal` has no pieces: its value at ``t = 0`` is checked, with a warning."""
+    lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
+    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
     pieces = reference.u_pieces(plant)
     if pieces is None:
-        if isinstance(reference, Signal):
-            _check_signal_start(reference, plant, u_min, u_max)
+        if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known
+            y0 = signal_value(reference.fn, 0.0)
+            u0 = float(plant.input_for_output(y0))
+            if not (lo - tol <= u0 <= hi + tol):
+                warnings.warn(
+                    f"Assumption 3: the signal reference starts at y_r(0) = {y0:.6g}, which needs "
+                    f"u_r = {u0:.6g}, outside [m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} "
+                    "agents; the output cannot reach it (only y_r(0) of a signal is checked)",
+                    AssumptionWarning,
+                    stacklevel=3,  # where the env's params are made, as before
+                )
         return
-    lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
-    span = max(1.0, abs(lo), abs(hi))
-    tol = 1e-9 * span
     for t, u_r in pieces:
         if t >= t_final:
             continue
@@ -115,22 +123,6 @@ def check_assumption_3(
                 AssumptionWarning,
                 stacklevel=4,
             )
-
-
-def _check_signal_start(reference: Signal, plant: Plant, u_min: np.ndarray, u_max: np.ndarray) -> None:
-    """Warn when a signal's ``y_r(0)`` needs a ``u_r`` outside ``[m U_n, m U_p]``."""
-    y0 = signal_value(reference.fn, 0.0)
-    u0 = float(plant.input_for_output(y0))
-    lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
-    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
-    if not (lo - tol <= u0 <= hi + tol):
-        warnings.warn(
-            f"Assumption 3: the signal reference starts at y_r(0) = {y0:.6g}, which needs "
-            f"u_r = {u0:.6g}, outside [m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} "
-            "agents; the output cannot reach it (only y_r(0) of a signal is checked)",
-            AssumptionWarning,
-            stacklevel=4,
-        )
 
 
 def check_all(

@@ -167,15 +167,18 @@ class ReferenceSchedule:
             return piece
         jumpers = np.broadcast_to(changed & self.jump, x_r.shape[:1])
         if jumpers.any():
-            levels = np.broadcast_to(self.u_r[np.arange(self.n_rows), new], jumpers.shape)
-            x_r[jumpers] = plant.equilibrium(levels[jumpers])
+            x_r[jumpers] = plant.equilibrium(self._levels(new, jumpers.shape)[jumpers])
         return new
 
     def level(self, piece: np.ndarray, previous: np.ndarray, u_r: np.ndarray) -> np.ndarray:
         """``u_r`` (N,) of ``piece``, given the previous step's pieces and levels ``u_r``."""
         if piece is previous:  # no row switched (switch returned its argument)
             return u_r
-        return np.broadcast_to(self.u_r[np.arange(self.n_rows), piece], u_r.shape).copy()
+        return self._levels(piece, u_r.shape).copy()
+
+    def _levels(self, piece: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        """The input level of each row's ``piece``, broadcast to the copies ``shape`` (N,)."""
+        return np.broadcast_to(self.u_r[np.arange(self.n_rows), piece], shape)
 
     def output(self, plant: Plant, k: int, dt: float, x_r: np.ndarray, y_r: np.ndarray) -> np.ndarray:
         """``y_r`` (N,) at step ``k`` given the generated output ``y_r = c x_r + d u_r``: that

@@ -25,7 +25,7 @@ __all__ = [
     "NetworkPolicy",
     "gain_observation",
     "phase_limit",
-    "limited_gains",
+    "make_agents",
     "OBS_DIM",
 ]
 
@@ -67,20 +67,6 @@ def phase_limit(
     if action != "gains":
         raise ValueError(f"error_limit limits the agents' phases; action={action!r} agents have none")
     return limit * np.asarray(structure.l_ref, dtype=np.float64)
-
-
-def limited_gains(
-    structure: GainStructure, switching: str, u_min: Any, u_max: Any, error_limit: float | None
-) -> ScheduledGains:
-    """:class:`ScheduledGains` with the phase limits of :func:`phase_limit`; an error that
-    the limits cause (ASSC's: beyond the ramp for every agent) names ``error_limit``."""
-    limit = phase_limit(structure, error_limit)
-    try:
-        return ScheduledGains(structure, switching, u_min, u_max, phi_limit=limit)
-    except ValueError as exc:
-        if limit is None:
-            raise
-        raise ValueError(f"error_limit = {error_limit!r} (phi_limit = error_limit * L_i): {exc}") from None
 
 
 class ScheduledGains(BroadcastPolicy):
@@ -182,6 +168,28 @@ class HeldInputs(BroadcastPolicy):
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         return phi
+
+
+def make_agents(
+    structure: GainStructure,
+    action: str,
+    switching: str,
+    u_min: Any,
+    u_max: Any,
+    error_limit: float | None = None,
+) -> ScheduledGains | HeldInputs:
+    """The agents of a gain env or policy: :class:`ScheduledGains` (``action="gains"``) with
+    the phase limits of :func:`phase_limit`, or :class:`HeldInputs` (``"inputs"``). An error
+    that the limits cause (ASSC's: beyond the ramp for every agent) names ``error_limit``."""
+    limit = phase_limit(structure, error_limit, action)
+    if action != "gains":
+        return HeldInputs(structure.n_agents, u_min, u_max)
+    try:
+        return ScheduledGains(structure, switching, u_min, u_max, phi_limit=limit)
+    except ValueError as exc:
+        if limit is None:
+            raise
+        raise ValueError(f"error_limit = {error_limit!r} (phi_limit = error_limit * L_i): {exc}") from None
 
 
 class NetworkPolicy(BroadcastPolicy):

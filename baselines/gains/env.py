@@ -41,14 +41,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
-from baselines.gains.controller import (
-    OBS_DIM,
-    HeldInputs,
-    ScheduledGains,
-    gain_observation,
-    limited_gains,
-    phase_limit,
-)
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
@@ -256,11 +249,8 @@ class GainActionEnv(ParallelEnv):
             raise ValueError(f"action must be 'gains' or 'inputs', got {action!r}")
         self.action = action
         self.error_limit = error_limit
-        phase_limit(self.structure, error_limit, action)  # checked before any agent is built
-        self.controller: ScheduledGains | HeldInputs = (
-            limited_gains(self.structure, switching, self.base.u_min, self.base.u_max, error_limit)
-            if action == "gains"
-            else HeldInputs(m, self.base.u_min, self.base.u_max)
+        self.controller: ScheduledGains | HeldInputs = make_agents(
+            self.structure, action, switching, self.base.u_min, self.base.u_max, error_limit
         )
         adim = self.controller.action_dim
         self.possible_agents = list(self.base.possible_agents)

@@ -41,8 +41,7 @@ from baselines.gains.controller import (
     HeldInputs,
     NetworkPolicy,
     ScheduledGains,
-    limited_gains,
-    phase_limit,
+    make_agents,
 )
 from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
@@ -330,10 +329,8 @@ def _check_phase_limit(cfg: TrainConfig, m: int, where: str) -> None:
     beyond the ramp: checked by building the agents once."""
     if cfg.error_limit is None:
         return
-    structure = GainStructure.paper(m)
     try:
-        phase_limit(structure, cfg.error_limit, cfg.action)
-        limited_gains(structure, cfg.switching, 0.0, 3.0, cfg.error_limit)
+        make_agents(GainStructure.paper(m), cfg.action, cfg.switching, 0.0, 3.0, cfg.error_limit)
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
 
@@ -495,12 +492,7 @@ def policy_from_model(
 ) -> NetworkPolicy:
     """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions)."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
-    if cfg.action == "gains":
-        inner: ScheduledGains | HeldInputs = limited_gains(
-            GainStructure.paper(m), cfg.switching, u_min, u_max, cfg.error_limit
-        )
-    else:
-        inner = HeldInputs(m, u_min, u_max)
+    inner = make_agents(GainStructure.paper(m), cfg.action, cfg.switching, u_min, u_max, cfg.error_limit)
 
     def actor(obs: np.ndarray) -> np.ndarray:
         return model.predict(obs, deterministic=True)[0]

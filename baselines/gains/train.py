@@ -28,6 +28,7 @@ import sys
 from collections.abc import Sequence
 
 import bcast_env
+from baselines.cli import flags_given
 from baselines.gains.models import (
     CONFIG_NAME,
     MODEL_NAME,
@@ -75,24 +76,24 @@ def _integer(lo: int, hi: int | None = None):
     return parse
 
 
-def _weight(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not math.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return v
+def _finite(strict: bool):
+    """A parser of finite numbers ``> 0`` (``strict``) or ``>= 0``."""
+    allowed = "> 0" if strict else ">= 0"
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v) or v < 0 or (strict and v == 0):
+            raise argparse.ArgumentTypeError(f"must be a finite number {allowed}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return v
+_weight = _finite(strict=False)
+_positive = _finite(strict=True)
 
 
 def _scenario(text: str) -> str:
@@ -224,11 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _check_out(p, args.out)
     if args.evaluate:
         # an evaluated run uses its own config.json: a training flag would be ignored silently
-        training = [
-            a.option_strings[0]
-            for a in p._actions
-            if a.dest in _TRAINING_FLAGS and getattr(args, a.dest) != a.default
-        ]
+        training = flags_given(p, args, _TRAINING_FLAGS)
         if training:
             p.error(
                 f"{', '.join(training)} only apply to training, not with --evaluate (a run keeps its config)"

@@ -44,14 +44,7 @@ import gymnasium
 import numpy as np
 
 import bcast_env
-from baselines.gains.controller import (
-    OBS_DIM,
-    HeldInputs,
-    ScheduledGains,
-    gain_observation,
-    limited_gains,
-    phase_limit,
-)
+from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
 from baselines.gains.env import check_gain_args, decision_info, decision_reward, run_decision
 from baselines.gains.structure import GainStructure
 from bcast_env import core
@@ -164,13 +157,8 @@ class GainActionVecEnv(InProcessVecEnv):
         self._stacked: dict[tuple[int, ...], core.EnvParams] = {}
         self.groups = []
         self.error_limit = error_limit
-        phase_limit(self.structure, error_limit, action)  # checked before any agent is built
         for name, p in [("", params[0])] if merged else zip(self.scenarios, params, strict=True):
-            ctrl: ScheduledGains | HeldInputs = (
-                limited_gains(self.structure, switching, p.u_min, p.u_max, error_limit)
-                if action == "gains"
-                else HeldInputs(m, p.u_min, p.u_max)
-            )
+            ctrl = make_agents(self.structure, action, switching, p.u_min, p.u_max, error_limit)
             self.groups.append(_Group(name, p, ctrl))
         # one generator per copy for its scenario draws (episode sampling), as GainActionEnv
         self._copy_rngs = [gymnasium.utils.seeding.np_random(None)[0] for _ in range(self.n_total)]
