@@ -78,7 +78,8 @@ def check_assumption_3(
     strict: bool = True,
 ) -> None:
     """Assumption 3 for every reference piece; warn where faults leave ``u_r`` unreachable.
-    A :class:`Signal` has no pieces: its value at ``t = 0`` is checked, with a warning."""
+    A :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
+    can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
     tol = 1e-9 * max(1.0, abs(lo), abs(hi))
     pieces = reference.u_pieces(plant)
@@ -86,11 +87,20 @@ def check_assumption_3(
         if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known
             y0 = signal_value(reference.fn, 0.0)
             u0 = float(plant.input_for_output(y0))
-            if not (lo - tol <= u0 <= hi + tol):
+            _, lo_f, hi_f, _ = applied_ranges(u_min, u_max, faults, 0.0)
+            lo0, hi0 = float(lo_f.sum()), float(hi_f.sum())
+            if not (lo0 - tol <= u0 <= hi0 + tol):
+                if (lo0, hi0) == (lo, hi):
+                    outside = f"[m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
+                else:
+                    outside = (
+                        f"[{lo0:.6g}, {hi0:.6g}], what the {len(u_min)} agents can apply under the "
+                        f"faults in effect at t = 0 ([m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] without them)"
+                    )
                 warnings.warn(
                     f"Assumption 3: the signal reference starts at y_r(0) = {y0:.6g}, which needs "
-                    f"u_r = {u0:.6g}, outside [m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} "
-                    "agents; the output cannot reach it (only y_r(0) of a signal is checked)",
+                    f"u_r = {u0:.6g}, outside {outside}; the output cannot reach it (only y_r(0) "
+                    "of a signal is checked)",
                     AssumptionWarning,
                     stacklevel=3,  # where the env's params are made, as before
                 )

@@ -197,3 +197,22 @@ def test_signal_start_beyond_capacity_warns_assumption_3():
     with pytest.warns(AssumptionWarning) as rec:
         bcast_env.parallel_env(reference=Signal(lambda t: 20.0 + t), t_final=0.01)
     assert not [w for w in rec if str(w.message).startswith("Assumption 3")]
+
+
+def test_signal_start_beyond_capacity_under_faults_at_t0_warns():
+    """The signal's y_r(0) is checked against what the agents can apply under the faults in
+    effect at t = 0: y_r(0) = 25 needs u_r = 25, inside [0, 30] but outside [0, 24] with two
+    agents zeroed from t = 0; a fault from t = 0.005 s does not count."""
+    from bcast_env import Signal
+
+    faults = [Fault(0, 0.0, "zero"), Fault(1, 0.0, "zero")]
+    with pytest.warns(AssumptionWarning) as rec:
+        bcast_env.parallel_env(reference=Signal(lambda t: 25.0), t_final=0.01, faults=faults)
+    a3 = [str(w.message) for w in rec if str(w.message).startswith("Assumption 3")]
+    assert len(a3) == 1
+    assert "u_r = 25, outside [0, 24], what the 10 agents can apply under the faults" in a3[0]
+    assert "([m U_n, m U_p] = [0, 30] without them)" in a3[0]
+    later = [Fault(0, 0.005, "zero"), Fault(1, 0.005, "zero")]
+    with pytest.warns(AssumptionWarning) as rec:
+        bcast_env.parallel_env(reference=Signal(lambda t: 25.0), t_final=0.01, faults=later)
+    assert not [w for w in rec if str(w.message).startswith("Assumption 3")]
