@@ -8,7 +8,8 @@ Observation (slot)  ``Box(-inf, inf, (1,), float32)``: the broadcast error the a
 Action (slot)       ``Box(U_n, U_p, (1,), float32)``: the agent's input (the agents must share
                     their bounds; out-of-bounds values are clipped, as SB3 does anyway)
 Reward (slot)       the copy's shared ``-|e(t_{k+1})|`` (float32)
-Episode end         every slot of every copy at ``t_final``: ``dones`` True, infos
+Episode end         every slot of every copy after ``n_steps`` steps (``t_final``'s:
+                    ``ceil(t_final / dt)`` up to a 1e-9 slack): ``dones`` True, infos
                     ``TimeLimit.truncated = True`` and ``terminal_observation``; the copies reset
                     at once (SB3's convention), ``reset_infos`` then holds ``t`` etc.
 Seeding             ``seed(s)`` then ``reset()``: copy ``j`` gets ``s + j`` (its noise stream)
@@ -96,6 +97,12 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         self._rngs = [np.random.default_rng() for _ in range(n_copies)]
         self._state: core.EnvState | None = None
         self._actions: np.ndarray | None = None
+
+    @property
+    def n_steps(self) -> int:
+        """Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)``
+        up to a 1e-9 slack)."""
+        return self.params.n_steps
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed copy ``j`` with ``seed + j`` at the next :meth:`reset`."""

@@ -10,8 +10,9 @@ The dynamics, faults and assumption checks are those of :class:`BroadcastTrackin
 | Action            | ``(m,)``| ``[u_min, u_max]``  |
 | Observation       | ``(1,)``| ``e`` in (-inf, inf)|
 
-Reward ``-|e(t_{k+1})|``; truncation at ``t_final``; never terminates. ``info`` has one schema
-at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commanded``,
+Reward ``-|e(t_{k+1})|``; truncation at ``t_final``, after :attr:`CentralEnv.n_steps` steps
+(``grid_step(t_final, dt)``: ``ceil(t_final / dt)`` up to a 1e-9 slack); never terminates.
+``info`` has one schema at reset and every step: ``t``, ``y``, ``y_ref``, ``u_r`` (floats), ``u_commanded``,
 ``u_applied`` ((m,) float64, before and after faults; zeros at reset), ``faulted`` ((m,) bool)
 and ``TimeLimit.truncated`` (bool: True at the last step, False at the others; at reset True
 when the reset follows an episode's last step, as the parallel env's ``## Infos``).
@@ -53,6 +54,13 @@ class CentralEnv(gymnasium.Env):
         )
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
 
+    @property
+    def n_steps(self) -> int:
+        """Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)``
+        up to a 1e-9 slack, so ``t_final`` a multiple of ``dt`` up to rounding gives exactly
+        ``t_final / dt``); the value ``max_episode_steps`` must have to match ``t_final``."""
+        return self.par.n_steps
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         seed = check_seed("seed", seed)
         super().reset(seed=seed)
@@ -74,8 +82,7 @@ class CentralEnv(gymnasium.Env):
         }
 
     def step(self, action: Any):
-        if not self.par.agents:
-            raise RuntimeError("step() called after the episode ended; call reset()")
+        self.par._check_running()  # before reset(), or after the episode ended: RuntimeError
         u = real_array("action", action, finite=False)
         m = self.par.n_agents
         if u.shape not in ((m,), (1, m)) and not (m == 1 and u.shape == ()):

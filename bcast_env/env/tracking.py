@@ -111,9 +111,11 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     ## Episode End
 
-    No termination. Truncation when ``t = t_final``: all agents are truncated, ``agents`` is
-    emptied and ``infos[a]["TimeLimit.truncated"] = True``. ``step`` after that raises
-    ``RuntimeError``; call ``reset``.
+    No termination. Truncation after ``n_steps`` steps (the attribute ``n_steps``: the first
+    ``k`` with ``k dt >= t_final``, i.e. ``ceil(t_final / dt)`` up to a 1e-9 slack, so the last
+    ``t`` is ``n_steps dt >= t_final``, equal to it when ``t_final`` is a multiple of ``dt``):
+    all agents are truncated, ``agents`` is emptied and ``infos[a]["TimeLimit.truncated"] = True``.
+    ``step`` before the first ``reset`` or after the episode ended raises ``RuntimeError``.
 
     ## Infos
 

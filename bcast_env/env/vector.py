@@ -10,7 +10,8 @@ Action space        ``Box(u_min, u_max, (N, m), float32)``: every agent's input 
 Observation space   ``Box(-inf, inf, (N, 1), float32)``: the broadcast error ``e`` of each copy
                     (what ``agent_0`` receives, after delay and noise)
 Reward              ``(N,)`` float64, ``-|e(t_{k+1})|`` per copy (the single env's reward)
-Termination         never; truncation of every copy at ``t_final``, or after
+Termination         never; truncation of every copy after ``n_steps`` steps (``t_final``'s:
+                    ``ceil(t_final / dt)`` up to a 1e-9 slack), or after
                     ``max_episode_steps`` steps if that comes first (all copies together;
                     ``gymnasium.make_vec(..., max_episode_steps=K)`` passes it; -1 or None:
                     no limit but ``t_final``)
@@ -157,6 +158,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         refs = drawn.get("reference", [p.reference] * self.num_envs)
         faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
         return core.per_copy(p, refs, faults)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps to ``t_final``: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)``
+        up to a 1e-9 slack); :attr:`episode_steps` is the episode's (``max_episode_steps`` if
+        fewer)."""
+        return self.params.n_steps
 
     @property
     def np_random_list(self) -> list[np.random.Generator]:
