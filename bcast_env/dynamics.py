@@ -7,11 +7,28 @@ these functions; nothing else implements the dynamics. Arrays follow the batch c
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from bcast_env.plant import Discretization, Plant
 
-__all__ = ["zoh_step", "output", "output_integral", "grid_step", "MAX_STEPS"]
+__all__ = [
+    "zoh_step",
+    "output",
+    "output_integral",
+    "grid_step",
+    "delay_steps",
+    "TimeGridWarning",
+    "MAX_STEPS",
+]
+
+
+class TimeGridWarning(UserWarning):
+    """A time given in seconds does not fall on the env's step grid ``dt`` and was moved to
+    it in a way that changes what runs: an ``obs_delay`` that is not a whole number of steps
+    (rounded to the nearest, possibly to 0 steps: no delay) or a reference piece dropped
+    because a later piece starts on the same step. A ``UserWarning``."""
 
 
 #: Most steps an episode may have: ``2**53``, the largest count below which every step index
@@ -39,6 +56,27 @@ def grid_step(t: float, dt: float, limit: int | None = None) -> int:
             "steps an episode may have"
         )
     return int(np.ceil(q - 1e-9))
+
+
+def delay_steps(delay: float, dt: float, stacklevel: int = 2) -> int:
+    """``obs_delay`` (s, finite and ``>= 0``) as a whole number of steps of ``dt``: the nearest,
+    ``int(round(delay / dt))`` (halves to even). Warns (:class:`TimeGridWarning`, naming
+    ``obs_delay``, ``dt`` and the steps used) when a positive delay rounds to 0 steps (no
+    delay at all) or is not a multiple of ``dt`` within 1e-9 steps."""
+    q = delay / dt
+    steps = int(round(q))
+    if delay > 0 and (steps == 0 or abs(q - steps) > 1e-9 * max(1.0, q)):
+        if steps == 0:
+            what = "0 steps: the observations are not delayed at all"
+        else:
+            what = f"{steps} steps ({steps * dt:.6g} s)"
+        warnings.warn(
+            f"obs_delay = {delay!r} s is {q:.6g} steps of dt = {dt!r} s, not a whole number; "
+            f"it is rounded to {what}. Give obs_delay as a multiple of dt",
+            TimeGridWarning,
+            stacklevel=stacklevel + 1,
+        )
+    return steps
 
 
 def zoh_step(disc: Discretization, x: np.ndarray, u: np.ndarray | float) -> np.ndarray:

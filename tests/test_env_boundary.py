@@ -77,3 +77,61 @@ def test_central_step_before_reset_says_reset_was_not_called():
         warnings.simplefilter("error")
         env.reset()
         env.unwrapped.step(np.ones(10))  # runs again after the reset
+
+
+def _build(view, **cfg):
+    if view == "parallel":
+        return bcast_env.parallel_env(**cfg)
+    if view == "central":
+        return gymnasium.make(bcast_env.ENV_ID, **cfg)
+    if view == "vector":
+        return bcast_env.vector_env(2, **cfg)
+    pytest.importorskip("stable_baselines3")
+    from bcast_env import sb3
+
+    return sb3.vec_env(1, **cfg)
+
+
+@pytest.mark.parametrize("view", ["parallel", "central", "vector", "sb3"])
+@pytest.mark.parametrize(
+    ("delay", "message"),
+    [
+        (5e-5, r"obs_delay = 5e-05 s is 0\.5 steps of dt = 0\.0001 s, not a whole number; it is "
+         r"rounded to 0 steps: the observations are not delayed at all"),
+        (3.5e-4, r"obs_delay = 0\.00035 s is 3\.5 steps of dt = 0\.0001 s, not a whole number; it "
+         r"is rounded to 4 steps \(0\.0004 s\)"),
+        (1.2e-4, r"obs_delay = 0\.00012 s is 1\.2 steps .* rounded to 1 steps \(0\.0001 s\)"),
+    ],
+)  # fmt: skip
+def test_an_obs_delay_off_the_step_grid_warns_with_the_steps_used(view, delay, message):
+    with pytest.warns(bcast_env.dynamics.TimeGridWarning, match=message):
+        _build(view, obs_delay=delay, t_final=0.01, dt=1e-4)
+
+
+@pytest.mark.parametrize("delay", [0.0, 1e-4, 3e-4, 7e-4, 0.01, np.float64(5e-4)])
+def test_an_obs_delay_on_the_grid_does_not_warn(delay):
+    """3e-4 / 1e-4 = 2.9999999999999996 and 7e-4 / 1e-4 = 6.999999999999999: on the grid."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for view in ("parallel", "central", "vector"):
+            _build(view, obs_delay=delay, t_final=0.01, dt=1e-4)
+
+
+def test_the_rounded_obs_delay_is_the_delay_that_runs():
+    """obs_delay = 3.5e-4 s at dt = 1e-4 s observes e four steps late, as obs_delay = 4e-4 s."""
+    cfg = dict(t_final=0.002, dt=1e-4, reference=10.0)
+    with pytest.warns(bcast_env.dynamics.TimeGridWarning):
+        half = bcast_env.vector_env(1, obs_delay=3.5e-4, **cfg)
+    four = bcast_env.vector_env(1, obs_delay=4e-4, **cfg)
+    none = bcast_env.vector_env(1, **cfg)
+    assert half.params.channel.delay_steps == 4
+    runs = []
+    for env in (half, four, none):
+        obs, _ = env.reset(seed=0)
+        seen = [float(obs[0, 0])]
+        for _ in range(8):
+            seen.append(float(env.step(np.full((1, 10), 1.0))[0][0, 0]))
+        runs.append(seen)
+    assert runs[0] == runs[1]
+    assert runs[0][4:] == runs[2][:5]  # exactly: the same e, four steps late
+    assert runs[0][:4] == [runs[2][0]] * 4  # e(0) until the delay has passed

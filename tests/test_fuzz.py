@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 
 import bcast_env
 from bcast_env import ActionBoundsWarning, AssumptionWarning, Levels, Plant, PlantGenerated
+from bcast_env.dynamics import TimeGridWarning
 
 FUZZ = settings(
     max_examples=60,
@@ -39,7 +40,7 @@ FUZZ = settings(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 
-ALLOWED_WARNINGS = (AssumptionWarning, ActionBoundsWarning)
+ALLOWED_WARNINGS = (AssumptionWarning, ActionBoundsWarning, TimeGridWarning)
 MAX_STEPS_RUN = 25
 
 PLANTS = [

@@ -47,6 +47,7 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from bcast_env import core, paper
 from bcast_env.agents import agent_names
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
+from bcast_env.dynamics import delay_steps
 from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
 from bcast_env.plant import Plant
 from bcast_env.spr import DEFAULT_RTOL
@@ -91,10 +92,12 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     The observation after a step is ``e`` at the end of the step; after ``reset`` it is ``e(0)``.
     With ``d != 0`` the plant output at ``t_{k+1}`` uses the input held over the step. A
-    broadcast delay ``obs_delay`` (s, rounded to steps) shows ``e(t_{k+1} - obs_delay)``
-    (``e(0)`` before that); ``obs_noise_std`` adds Gaussian noise drawn from the env's
-    ``np_random`` (seeded by ``reset(seed=...)``), one draw for all agents when
-    ``obs_noise_shared`` (a noisy broadcast), one per agent otherwise (noisy receivers).
+    broadcast delay ``obs_delay`` (s, rounded to the nearest whole number of steps, with a
+    :class:`~bcast_env.dynamics.TimeGridWarning` when it is not one, as 5e-5 s at ``dt = 1e-4``,
+    which rounds to no delay) shows ``e(t_{k+1} - obs_delay)`` (``e(0)`` before that);
+    ``obs_noise_std`` adds Gaussian noise drawn from the env's ``np_random`` (seeded by
+    ``reset(seed=...)``), one draw for all agents when ``obs_noise_shared`` (a noisy
+    broadcast), one per agent otherwise (noisy receivers).
 
     ## Rewards
 
@@ -168,7 +171,8 @@ class BroadcastTrackingEnv(ParallelEnv):
     | ``check_assumptions``| True                   | raise ``AssumptionError`` on Assumptions 1, 3     |
     | ``obs_noise_std``   | 0.0                     | std of Gaussian noise on the observed ``e``       |
     | ``obs_noise_shared``| True                    | one noise draw for all agents (else one each)     |
-    | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``         |
+    | ``obs_delay``       | 0.0                     | broadcast delay (s) of the observed ``e``; a      |
+    |                     |                         | whole number of steps (else rounded, warns)       |
     | ``spr_rtol``        | 1e-9                    | ``check_spr``'s ``rtol`` for Assumption 1         |
     | ``render_mode``     | None                    | ``"rgb_array"`` (numpy) or ``"human"`` (pyplot)   |
 
@@ -262,6 +266,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.obs_noise_std = p.channel.noise_std
         self.obs_noise_shared = p.channel.noise_shared
         self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")  # as given (s)
+        delay_steps(self.obs_delay, self.dt, stacklevel=3)  # warns unless a whole number of steps
         n = p.plant.n_states
 
         self.possible_agents = agent_names(self.n_agents)

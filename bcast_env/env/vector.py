@@ -62,8 +62,9 @@ from gymnasium.vector.utils import batch_space
 from bcast_env import core
 from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
+from bcast_env.dynamics import delay_steps
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
-from bcast_env.validation import ParameterTypeError, check_count, check_seed, real_array
+from bcast_env.validation import ParameterTypeError, check_count, check_nonnegative, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
@@ -136,6 +137,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
             self._sampler_rngs = []
         p = self.params
+        # warns when it is not a whole number of steps (checked by make_params: a real >= 0)
+        delay_steps(check_nonnegative("obs_delay", config.get("obs_delay", 0.0)), p.dt, stacklevel=3)
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
         self.single_action_space = gymnasium.spaces.Box(lo32, hi32, (p.n_agents,), np.float32)
