@@ -151,13 +151,17 @@ def rollout_batch(
 
     Returns one :class:`Trajectory` per seed; their arrays are views of ``(N, T)`` and
     ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
-    Raises ``ValueError`` for an empty or non-integer seed list; bounds as :func:`rollout`.
+    Raises ``ValueError`` for an empty or non-integer seed list or a negative seed, and for a
+    policy whose per-copy gains do not have ``len(seeds)`` rows; bounds as :func:`rollout`.
     """
     par = _parallel(env, policy)
     seeds = list(seeds)
     bad = [s for s in seeds if isinstance(s, bool) or not isinstance(s, (int, np.integer))]
     if not seeds or bad:
         raise ValueError(f"seeds must be a non-empty sequence of ints, got {seeds[:5]!r}")
+    for i, s in enumerate(seeds):
+        if s < 0:  # as rollout's check_seed
+            raise ValueError(f"seeds must be integers >= 0 (each as rollout's seed), got seeds[{i}] = {s!r}")
     params = par.params
     split = [_split_seed(int(s)) for s in seeds]
     rngs = [seeding.np_random(e)[0] for e, _ in split]

@@ -22,6 +22,13 @@ __all__ = ["BroadcastPolicy", "MAX_POLICY_FLOATS"]
 MAX_POLICY_FLOATS = 100_000_000
 
 
+def _real(name: str, value: Any) -> np.ndarray:
+    """A float64 array as it is (not copied), anything else checked by :func:`real_array`."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value
+    return real_array(name, value, finite=False)
+
+
 class BroadcastPolicy(ABC):
     """Base class: ``reset(n_envs, dt)``, ``act_array(e) -> u`` and ``act(obs_dict) -> action_dict``.
 
@@ -61,23 +68,29 @@ class BroadcastPolicy(ABC):
         """
         n_envs = check_count("n_envs", n_envs, maximum=max(1, MAX_POLICY_FLOATS // self.n_agents))
         seed = check_seed("seed", seed)
+        dt = None if dt is None else self._check_dt(dt)
+        self._check_n_envs(n_envs, "n_envs = {n}")
         if dt is not None:
-            self.dt = self._check_dt(dt)
+            self.dt = dt
         self.np_random = np.random.default_rng(seed)
         self._phi = np.tile(self.initial_phi(), (n_envs, 1))
 
+    def _check_n_envs(self, n_envs: int, where: str) -> None:
+        """Raise ``ValueError`` if the policy's parameters cannot act on ``n_envs`` copies;
+        ``where`` says where the number comes from, a template with ``{n}`` for the message.
+        Default: any number can."""
+        return None
+
     # ----------------------------------------------------------------- acting
-    def _broadcast_e(self, e: Any) -> np.ndarray:
-        """``e`` checked and shaped ``(N, 1)`` (one error per copy, the broadcast) or ``(N, m)``
-        (one per agent), either of which broadcasts against the phases ``(N, m)``."""
-        if self._phi is None:
-            raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
+    def _require_dt(self) -> None:
         if self.dt is None:
             raise RuntimeError(
                 f"{type(self).__name__}: dt is not set; pass dt to the constructor or to reset()"
             )
-        e_arr = real_array("e", e, finite=False)
-        n_envs, m = self._phi.shape
+
+    @staticmethod
+    def _shape_e(e_arr: np.ndarray, n_envs: int, m: int) -> np.ndarray:
+        """``e_arr`` as ``(N, 1)`` or ``(N, m)``; a scalar is one copy, ``(N,)`` one error per copy."""
         if e_arr.ndim == 0:
             e_arr = e_arr.reshape(1)
         if e_arr.shape == (n_envs,):
@@ -87,6 +100,15 @@ class BroadcastPolicy(ABC):
         if not np.isfinite(e_arr).all():
             raise ValueError(f"e must be finite, got {e_arr.tolist()}")
         return e_arr
+
+    def _broadcast_e(self, e: Any) -> np.ndarray:
+        """``e`` checked and shaped ``(N, 1)`` (one error per copy, the broadcast) or ``(N, m)``
+        (one per agent), either of which broadcasts against the phases ``(N, m)``."""
+        if self._phi is None:
+            raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
+        self._require_dt()
+        n_envs, m = self._phi.shape
+        return self._shape_e(real_array("e", e, finite=False), n_envs, m)
 
     def act_array(self, e: Any) -> np.ndarray:
         """Inputs ``u`` (N, m) at this step from the broadcast error ``e`` (N,) or (N, m).
@@ -133,13 +155,36 @@ class BroadcastPolicy(ABC):
         u = self.act_array(e)[0].astype(np.float32)
         return {agent_name(i): u[i : i + 1] for i in range(self.n_agents)}
 
+    def _check_phi(self, phi: Any) -> np.ndarray:
+        """``phi`` checked: real, finite, shape ``(N, m)`` with ``m = n_agents``."""
+        arr = _real("phi", phi)
+        if arr.ndim != 2 or arr.shape[1] != self.n_agents:
+            raise ValueError(
+                f"phi must have shape (N, {self.n_agents}) (N copies, one phase per agent), "
+                f"got shape {arr.shape}"
+            )
+        if not np.isfinite(arr).all():
+            raise ValueError(f"phi must be finite, got {arr[~np.isfinite(arr)][:10].tolist()}")
+        return arr
+
     def output(self, phi: np.ndarray) -> np.ndarray:
-        """The inputs ``sigma(phi)`` (N, m) for phases ``phi`` (N, m): no state is changed."""
-        return self._output(phi)
+        """The inputs ``sigma(phi)`` (N, m) for phases ``phi`` (N, m): no state is changed.
+
+        Raises ``ValueError`` unless ``phi`` is finite with shape ``(N, n_agents)``."""
+        return self._output(self._check_phi(phi))
 
     def advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """The phases after one step ``dt`` with errors ``e`` (N, m): no state is changed."""
-        return self._advance(phi, e)
+        """The phases (N, m) after one step ``dt`` (s) from phases ``phi`` (N, m) with errors
+        ``e`` (output units): ``(N,)`` or ``(N, 1)`` one per copy (the broadcast), or ``(N, m)``
+        one per agent, as :meth:`act_array` takes them. No state is changed.
+
+        Raises ``ValueError`` for a non-finite or misshapen ``phi`` or ``e`` (or parameters
+        that do not fit ``N`` copies), ``RuntimeError`` if ``dt`` is not set."""
+        self._require_dt()
+        arr = self._check_phi(phi)
+        n_envs = arr.shape[0]
+        self._check_n_envs(n_envs, "phi has {n} rows (copies)")
+        return self._advance(arr, self._shape_e(_real("e", e), n_envs, self.n_agents))
 
     @abstractmethod
     def _output(self, phi: np.ndarray) -> np.ndarray:

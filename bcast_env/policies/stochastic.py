@@ -74,6 +74,17 @@ class StochasticOnOff(BroadcastPolicy):
         """ON state of every unit, shape (N, m), bool."""
         return None if self._phi is None else self._phi > 0.5
 
+    def advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The ON (1) / OFF (0) states (N, m) after one step ``dt`` from states ``phi`` (N, m)
+        (``> 0.5`` is ON) with errors ``e`` as :meth:`BroadcastPolicy.advance`; draws from
+        ``np_random``, so it needs :meth:`reset` first (``RuntimeError``)."""
+        if self._phi is None:
+            raise RuntimeError(
+                f"{type(self).__name__}: call reset() before advance() (its draws come from "
+                "np_random, seeded by reset)"
+            )
+        return super().advance(phi, e)
+
     def _output(self, phi: np.ndarray) -> np.ndarray:
         return np.where(phi > 0.5, self.u_max, self.u_min)
 

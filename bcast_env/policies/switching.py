@@ -70,6 +70,19 @@ def _phase_limit(value: Any, n_agents: int) -> np.ndarray | None:
     return arr
 
 
+def _check_gain_copies(gains: tuple[tuple[str, np.ndarray], ...], n_envs: int, where: str) -> None:
+    """Raise ``ValueError`` unless every per-copy gain ``(N', m)`` of ``gains`` (name, array)
+    has ``N' = n_envs`` or ``N' = 1``; ``where`` is a template with ``{n}`` for the message."""
+    for name, g in gains:
+        if g.ndim == 2 and g.shape[0] != 1 and g.shape[0] != n_envs:
+            m = g.shape[1]
+            raise ValueError(
+                f"{name} has per-copy gains for {g.shape[0]} copies (shape {g.shape}) but "
+                f"{where.format(n=n_envs)}; per-copy gains need one row per copy, shape "
+                f"({n_envs}, {m}) here (gains of shape (1, {m}) or ({m},) act on every copy)"
+            )
+
+
 def _few(x: np.ndarray, n: int = 4) -> str:
     """``x`` for a message: one value if all agree, else at most the first ``n``."""
     x = np.asarray(x).ravel()
@@ -95,8 +108,10 @@ class _PhaseSwitching(BroadcastPolicy):
         phi_limit: Any = None,
         dt: float | None = None,
     ) -> None:
-        m = np.size(real_array("k_lower", k_lower, finite=False)) if n_agents is None else n_agents
-        super().__init__(m, dt)
+        if n_agents is None:  # m from the gains: the last axis of per-copy (N, m) gains
+            kl = real_array("k_lower", k_lower, finite=False)
+            n_agents = kl.shape[-1] if kl.ndim == 2 else kl.size
+        super().__init__(n_agents, dt)
         self.set_gains(k_lower, k_upper_on, k_upper_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
@@ -109,10 +124,14 @@ class _PhaseSwitching(BroadcastPolicy):
             )
 
     def set_gains(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None) -> None:
-        """Set the gains of (9): each a scalar, one per agent ``(m,)``, or one per copy and
-        agent ``(N, m)`` (per-copy gains, e.g. set by a learner every decision). Checked:
+        """Set the gains of (9) (1/s per unit of e): each a scalar, one per agent ``(m,)``, or
+        one per copy and agent ``(N, m)`` (per-copy gains, e.g. set by a learner every
+        decision); a single row ``(1, m)`` acts on every copy, as ``(m,)`` does. Checked:
         finite, ``> 0``, and ``k_lower <= k_upper_on, k_upper_off`` (eq. 9); ``None`` upper
-        gains default to ``k_lower``."""
+        gains default to ``k_lower``. Per-copy gains with ``N > 1`` rows must agree in ``N``
+        with each other, with ``reset(n_envs=N)`` (checked there, and here after a reset) and
+        with the phases given to :meth:`advance`; else ``ValueError``. To change the number of
+        copies, set per-agent gains, ``reset(n_envs=...)``, then the per-copy gains."""
         m = self.n_agents
 
         def gains(name: str, v: Any) -> np.ndarray:
@@ -121,11 +140,25 @@ class _PhaseSwitching(BroadcastPolicy):
                 if not np.isfinite(arr).all() or (arr <= 0).any():
                     raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()[:2]}...")
                 return arr
+            if arr.ndim >= 2:
+                raise ValueError(
+                    f"{name} must be a scalar, one per agent ({m},) or one per copy and agent "
+                    f"(N, {m}) (n_agents = {m}), got shape {arr.shape}"
+                )
             return per_agent(name, v, m, positive=True)
 
         kl = gains("k_lower", k_lower)
         kon = gains("k_upper_on", kl if k_upper_on is None else k_upper_on)
         koff = gains("k_upper_off", kl if k_upper_off is None else k_upper_off)
+        given = (("k_lower", kl), ("k_upper_on", kon), ("k_upper_off", koff))
+        rows = [(name, g.shape) for name, g in given if g.ndim == 2 and g.shape[0] > 1]
+        if any(shape[0] != rows[0][1][0] for _, shape in rows):
+            shown = ", ".join(f"{name} {shape}" for name, shape in rows)
+            raise ValueError(
+                f"per-copy gains must have the same number of copies N (or one row), got {shown}"
+            )
+        if self._phi is not None:  # after reset(): the copies are fixed
+            _check_gain_copies(given, self._phi.shape[0], "the policy was reset with n_envs = {n}")
         for name, ku in (("k_upper_on", kon), ("k_upper_off", koff)):
             if np.any(ku < kl):  # (9): 0 < k_lower <= k_upper
                 ku_b, kl_b = np.broadcast_arrays(np.atleast_2d(ku), np.atleast_2d(kl))
@@ -141,6 +174,10 @@ class _PhaseSwitching(BroadcastPolicy):
                     f"{_few(bad)} ({shown})"
                 )
         self.k_lower, self.k_upper_on, self.k_upper_off = kl, kon, koff
+
+    def _check_n_envs(self, n_envs: int, where: str) -> None:
+        kl, kon, koff = self.k_lower, self.k_upper_on, self.k_upper_off
+        _check_gain_copies((("k_lower", kl), ("k_upper_on", kon), ("k_upper_off", koff)), n_envs, where)
 
     @classmethod
     def paper(cls: type[_P], n_agents: int = 10, dt: float | None = None, **overrides: Any) -> _P:
@@ -166,6 +203,12 @@ class _PhaseSwitching(BroadcastPolicy):
         ):
             raise ValueError(f"error_limit must be a finite real > 0 (output units x s), got {error_limit!r}")
         kw = cls._paper_kwargs(n_agents, overrides)
+        if np.ndim(kw["k_lower"]) == 2 and "phi_limit" not in overrides:
+            raise ValueError(
+                f"paper_limited needs per-agent k_lower ({kw['n_agents']},) (phi_limit = error_limit "
+                f"* k_lower is one per agent), got per-copy k_lower of shape {np.shape(kw['k_lower'])}; "
+                "use paper(k_lower=..., phi_limit=...) with a scalar or (m,) phi_limit"
+            )
         limit = float(error_limit) * np.asarray(kw["k_lower"], dtype=np.float64)
         return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
 
@@ -178,6 +221,11 @@ class _PhaseSwitching(BroadcastPolicy):
         given = overrides.get("k_lower")
         if given is not None and np.ndim(given) == 2:  # per copy and agent (N, m): set_gains checks it
             k_lower = real_array("k_lower", given, finite=False)
+            if k_lower.shape[1] != n_agents:
+                raise ValueError(
+                    f"k_lower must be a scalar, one per agent ({n_agents},) or one per copy and agent "
+                    f"(N, {n_agents}) for n_agents = {n_agents}, got shape {k_lower.shape}"
+                )
         elif "k_lower" in overrides:
             k_lower = per_agent("k_lower", given, n_agents, positive=True)
         else:

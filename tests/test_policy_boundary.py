@@ -1,0 +1,172 @@
+"""The policies' boundary: per-copy gains against the batch size, the public ``advance`` /
+``output`` and ``rollout_batch``'s seeds get clear errors, never a wrong shape or a numpy crash."""
+
+import numpy as np
+import pytest
+
+import bcast_env
+from bcast_env import paper
+from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
+from bcast_env.validation import ParameterTypeError
+
+CLASSES = [ASC, ASSC]
+
+
+def _env(t_final: float = 0.01):
+    return bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(t_final=t_final))
+
+
+# ====================================================================== per-copy gains
+@pytest.mark.parametrize("cls", CLASSES)
+def test_reset_refuses_per_copy_gains_for_another_number_of_copies(cls):
+    pol = cls.paper(k_lower=np.ones((3, 10)))
+    msg = r"k_lower has per-copy gains for 3 copies \(shape \(3, 10\)\) but n_envs = 1"
+    with pytest.raises(ValueError, match=msg):
+        pol.reset(n_envs=1, dt=1e-4)
+    assert pol.phi is None and pol.dt is None  # nothing changed
+    pol.reset(n_envs=3, dt=1e-4)
+    assert pol.act_array([1.0, 1.0, 1.0]).shape == (3, 10)
+
+
+def test_set_gains_after_reset_refuses_another_number_of_copies():
+    pol = ASC.paper(n_agents=2, dt=1e-3)
+    pol.reset(n_envs=3)
+    with pytest.raises(ValueError, match=r"k_lower has per-copy gains for 2 copies .* reset with n_envs = 3"):
+        pol.set_gains(np.ones((2, 2)))
+    np.testing.assert_array_equal(pol.k_lower, paper.k_lower(2))  # the old gains kept
+    with pytest.raises(ValueError, match=r"k_upper_on has per-copy gains for 4 copies"):
+        pol.set_gains(np.ones((1, 2)), k_upper_on=np.full((4, 2), 2.0))
+    pol.set_gains(np.ones((3, 2)))  # one row per copy: accepted
+
+
+def test_per_copy_gains_must_agree_in_the_number_of_copies():
+    with pytest.raises(ValueError, match=r"same number of copies N.*k_lower \(3, 2\), k_upper_on \(2, 2\)"):
+        ASC(np.ones((3, 2)), k_upper_on=np.ones((2, 2)))
+
+
+def test_one_row_of_gains_acts_on_every_copy_as_per_agent_gains():
+    """Gains of shape (1, m) broadcast over the copies: the phases of (m,) gains, bit for bit."""
+    e = np.array([1.0, -0.5, 2.0])
+    row = ASC.paper(k_lower=paper.k_lower(10)[None, :], dt=1e-3)
+    flat = ASC.paper(dt=1e-3)
+    for pol in (row, flat):
+        pol.reset(n_envs=3)
+        pol.act_array(e)
+    assert row.phi.shape == (3, 10)
+    np.testing.assert_array_equal(row.phi, flat.phi)
+
+
+def test_rollout_batch_refuses_gains_for_another_number_of_copies():
+    with pytest.raises(ValueError, match=r"k_lower has per-copy gains for 3 copies .* but n_envs = 2"):
+        bcast_env.rollout_batch(_env(), ASC.paper(k_lower=np.ones((3, 10))), [0, 1])
+
+
+def test_rollout_batch_with_one_row_of_gains_per_seed_reproduces_rollout():
+    env = _env()
+    per_copy = np.stack([paper.k_lower(10), 0.5 * paper.k_lower(10)])
+    batch = bcast_env.rollout_batch(env, ASC.paper(k_lower=per_copy), [0, 1])
+    for i in range(2):
+        single = bcast_env.rollout(env, ASC.paper(k_lower=per_copy[i]), seed=i)
+        np.testing.assert_array_equal(batch[i].phi, single.phi)
+    assert not np.array_equal(batch[0].phi, batch[1].phi)
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+def test_the_number_of_agents_of_2d_gains_is_their_last_axis(cls):
+    pol = cls(np.ones((3, 4)))
+    assert pol.n_agents == 4 and pol.k_lower.shape == (3, 4)
+    assert cls(np.ones(12)).n_agents == 12
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+def test_paper_refuses_per_copy_gains_for_another_number_of_agents(cls):
+    msg = r"k_lower must be .*\(N, 10\) for n_agents = 10, got shape \(3, 4\)"
+    with pytest.raises(ValueError, match=msg):
+        cls.paper(k_lower=np.ones((3, 4)))
+    assert cls.paper(n_agents=4, k_lower=np.ones((3, 4))).k_upper_on.shape == (3, 4)
+
+
+def test_set_gains_names_the_allowed_shapes_for_2d_gains():
+    msg = r"k_upper_off must be a scalar, one per agent \(2,\) or .*got shape \(3, 4\)"
+    with pytest.raises(ValueError, match=msg):
+        ASC(np.ones(2)).set_gains(1.0, k_upper_off=np.ones((3, 4)))
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+def test_paper_limited_needs_per_agent_k_lower(cls):
+    with pytest.raises(ValueError, match=r"paper_limited needs per-agent k_lower \(10,\).*shape \(3, 10\)"):
+        cls.paper_limited(k_lower=np.ones((3, 10)))
+    given = cls.paper_limited(k_lower=np.ones((3, 10)), phi_limit=1.0)  # own limit: no k_lower needed
+    assert given.phi_limit.tolist() == [1.0] * 10
+
+
+# ====================================================================== advance / output
+def test_advance_takes_e_per_copy_as_act_array_does():
+    """``e`` (N,) is one error per copy, broadcast over the agents (not along the agent axis)."""
+    pol = ASC.paper(n_agents=3, dt=1e-2)
+    e = np.array([1.0, -1.0, 0.0])
+    nxt = pol.advance(np.zeros((3, 3)), e)
+    want = 1e-2 * pol.k_lower[None, :] * e[:, None]  # phi = 0: K = k_lower (9)
+    np.testing.assert_array_equal(nxt, want)
+    np.testing.assert_array_equal(pol.advance(np.zeros((3, 3)), e[:, None]), want)
+    pol.reset(n_envs=3)
+    np.testing.assert_array_equal(pol.act_array(e), pol.output(want))
+    np.testing.assert_array_equal(pol.phi, want)
+
+
+@pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
+def test_advance_refuses_bad_e(cls):
+    pol = cls.paper(n_agents=3, dt=1e-2)
+    with pytest.raises(ValueError, match=r"e must be finite, got \[\[1.0\], \[nan\], \[0.0\]\]"):
+        pol.advance(np.zeros((3, 3)), np.array([1.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"e must have shape \(3,\) or \(3, 3\), got \(3, 2\)"):
+        pol.advance(np.zeros((3, 3)), np.zeros((3, 2)))
+    with pytest.raises(ParameterTypeError, match="e must hold real numbers"):
+        pol.advance(np.zeros((3, 3)), ["a", "b", "c"])
+
+
+@pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
+def test_advance_and_output_refuse_bad_phi(cls):
+    pol = cls.paper(dt=1e-2)
+    for call in (pol.output, lambda p: pol.advance(p, np.zeros(len(p)))):
+        with pytest.raises(ValueError, match=r"phi must have shape \(N, 10\) .*got shape \(2, 5\)"):
+            call(np.zeros((2, 5)))
+        with pytest.raises(ValueError, match=r"phi must have shape \(N, 10\) .*got shape \(10,\)"):
+            call(np.zeros(10))
+        with pytest.raises(ValueError, match=r"phi must be finite, got \[inf\]"):
+            call(np.where(np.arange(10) == 3, np.inf, 0.0)[None, :])
+
+
+def test_advance_needs_dt():
+    with pytest.raises(RuntimeError, match="ASC: dt is not set; pass dt to the constructor or to reset"):
+        ASC.paper(n_agents=3).advance(np.zeros((3, 3)), np.array([1.0, -1.0, 0.0]))
+
+
+def test_advance_refuses_phases_for_another_number_of_copies_than_the_gains():
+    pol = ASC.paper(k_lower=np.ones((3, 10)), dt=1e-3)
+    with pytest.raises(ValueError, match=r"k_lower has per-copy gains for 3 copies .* but phi has 2 rows"):
+        pol.advance(np.zeros((2, 10)), np.zeros(2))
+    assert pol.advance(np.zeros((3, 10)), np.ones(3)).shape == (3, 10)
+
+
+def test_output_of_a_list_equals_that_of_the_array():
+    pol = ASSC.paper()
+    phi = [[0.03] * 10]
+    np.testing.assert_allclose(pol.output(phi), np.full((1, 10), 1.5), rtol=1e-15)  # (17): mid-ramp
+
+
+def test_stochastic_advance_needs_reset():
+    pol = StochasticOnOff.paper(dt=1e-3)
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before advance\(\)"):
+        pol.advance(np.zeros((1, 10)), np.ones(1))
+    pol.reset(seed=0)
+    assert set(np.unique(pol.advance(np.zeros((1, 10)), np.full(1, 1e4)))) == {1.0}  # p_on ~ 1
+
+
+# ====================================================================== seeds
+@pytest.mark.parametrize(("seeds", "where"), [([-1], r"seeds\[0\] = -1"), ([0, 3, -5], r"seeds\[2\] = -5")])
+def test_rollout_batch_refuses_negative_seeds_naming_the_entry(seeds, where):
+    with pytest.raises(ValueError, match=r"seeds must be integers >= 0 .*" + where):
+        bcast_env.rollout_batch(_env(), ASC.paper(), seeds)
+    with pytest.raises(ValueError, match="seed must be None or an integer >= 0, got -1"):
+        bcast_env.rollout(_env(), ASC.paper(), seed=-1)
