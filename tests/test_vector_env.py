@@ -430,3 +430,78 @@ def test_an_error_beyond_float32_raises_at_the_step_that_makes_it():
     assert np.all(np.abs(s.obs) <= core.FLOAT32_MAX)
     with pytest.raises(FloatingPointError, match="not a finite float32"):
         core.step(p, s, np.zeros((40, 2)))
+
+
+def _sync_and_native(n=2, **cfg):
+    sync = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=n, vectorization_mode="sync", **cfg)
+    native = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **cfg)
+    return sync, native
+
+
+def test_np_random_seed_and_np_random_are_per_copy_as_sync_vector_env():
+    sync, native = _sync_and_native(t_final=0.01)
+    for seed in (5, [3, 11], [7, None]):
+        sync.reset(seed=seed)
+        native.reset(seed=seed)
+        assert native.np_random_seed == sync.np_random_seed
+    assert native.np_random_seed == (7, 11)  # copy 1 given None keeps the seed of its last reset
+    assert isinstance(native.np_random, tuple) and len(native.np_random) == 2
+    assert native.np_random[1] is native.unwrapped.np_random_list[1]
+    # seeds of copies given None before any seed: random ints from fresh entropy, one per copy
+    fresh = bcast_env.vector_env(3, t_final=0.01)
+    fresh.reset()
+    assert len(fresh.np_random_seed) == 3 and all(isinstance(s, int) and s >= 0 for s in fresh.np_random_seed)
+    assert len(set(fresh.np_random_seed)) == 3
+
+
+def test_a_copy_seeded_none_continues_its_stream_as_in_sync_vector_env():
+    """reset(seed=[s, None]): copy 1 goes on with its generator, so its noise is the sync env's."""
+    cfg = dict(t_final=0.005, obs_noise_std=0.5, reference=10.0)
+    sync, native = _sync_and_native(**cfg)
+    for env in (sync, native):
+        env.reset(seed=20)
+        for _ in range(7):
+            env.step(np.ones((2, 10), np.float32))
+    o_sync, _ = sync.reset(seed=[4, None])
+    o_native, _ = native.reset(seed=[4, None])
+    np.testing.assert_array_equal(o_native, o_sync)
+    for _ in range(5):
+        np.testing.assert_array_equal(
+            native.step(np.ones((2, 10), np.float32))[0], sync.step(np.ones((2, 10), np.float32))[0]
+        )
+
+
+def test_get_attr_set_attr_and_call_answer_per_copy():
+    sync, native = _sync_and_native(t_final=0.01)
+    native.reset(seed=1)
+    sync.reset(seed=1)
+    v = native.unwrapped
+    assert native.get_attr("n_steps") == sync.get_attr("n_steps") == (100, 100)
+    assert native.get_attr("np_random_seed") == sync.get_attr("np_random_seed") == (1, 2)
+    assert native.get_attr("action_space") == sync.get_attr("action_space")
+    assert native.get_attr("observation_space") == sync.get_attr("observation_space")
+    assert native.call("render_mode") == sync.call("render_mode") == (None, None)
+    # a method of the vector env is called once and its answer repeated per copy
+    calls = []
+    v.probe = lambda *a, **k: calls.append((a, k)) or len(calls)
+    assert native.call("probe", 1, x=2) == (1, 1) and calls == [((1,), {"x": 2})]
+    with pytest.raises(AttributeError):
+        native.get_attr("no_such_attribute")
+    native.set_attr("tag", "a")
+    native.set_attr("tag", ["b", "b"])
+    assert native.get_attr("tag") == ("b", "b")
+    with pytest.raises(ValueError, match=r"set_attr\('tag'\): the 2 copies share one env"):
+        native.set_attr("tag", ["a", "b"])
+    with pytest.raises(ValueError, match=r"num_envs = 2 values, got 3"):
+        native.set_attr("tag", [1, 1, 1])
+    with pytest.raises(AttributeError, match=r"np_random_seed cannot be set \(seed the copies"):
+        native.set_attr("np_random_seed", 3)
+    with pytest.raises(AttributeError, match="action_space cannot be set"):
+        native.set_attr("action_space", v.single_action_space)
+    with pytest.raises(ParameterTypeError, match=r"value 1 must be a numpy.random.Generator, got int"):
+        native.set_attr("np_random", [np.random.default_rng(0), 3])
+    gens = [np.random.default_rng(0), np.random.default_rng(1)]
+    native.set_attr("np_random", gens)
+    sync.set_attr("np_random", gens)
+    assert native.np_random_seed == sync.np_random_seed == (-1, -1)
+    assert native.np_random[0] is gens[0] and native.np_random[1] is gens[1]

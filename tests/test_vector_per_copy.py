@@ -219,3 +219,19 @@ def test_per_copy_params_of_one_copy_stay_per_copy():
         core.stack_copies([one, core.make_params(t_final=0.01, reference=20.0)])
     s = core.reset(one, 1)
     assert s.piece.tolist() == [0] and not s.piece.flags.writeable  # states share it
+
+
+def test_a_copy_seeded_none_continues_its_sampler_stream():
+    """reset(seed=[s, None]) redraws copy 0 from seed s and copy 1 from where its stream was."""
+    from bcast_env.randomization import sampler_rng
+
+    v = bcast_env.vector_env(2, reference=PerCopy(lambda rng: float(rng.uniform(5, 20))), **SHARED)
+    v.reset(seed=3)
+    first = [r.pieces[0][1] for r in v.params.reference]
+    v.reset(seed=[3, None])
+    second = [r.pieces[0][1] for r in v.params.reference]
+    rng = sampler_rng(4)
+    expected_1 = [float(rng.uniform(5, 20)), float(rng.uniform(5, 20))]
+    assert first == [float(sampler_rng(3).uniform(5, 20)), expected_1[0]]
+    assert second == [first[0], expected_1[1]]
+    assert v.np_random_seed == (3, 4)

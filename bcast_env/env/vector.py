@@ -29,8 +29,14 @@ Autoreset           ``autoreset_mode`` (an ``AutoresetMode`` or its value, e.g. 
                     trajectories for the same seeds.
 Partial resets      the copies advance in lockstep, so ``reset(options={"reset_mask": m})``
                     accepts only an all-True mask (``ValueError`` otherwise)
-Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list seeds each copy),
-                    so copy ``i`` reproduces ``gymnasium.make(id).reset(seed=s + i)`` bit for bit
+Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list seeds each copy;
+                    a copy given None keeps its generators, fresh ones at the first reset),
+                    so copy ``i`` reproduces ``gymnasium.make(id).reset(seed=s + i)`` bit for
+                    bit; ``np_random_seed`` is the tuple of the copies' seeds and
+                    ``np_random`` of their generators, as ``SyncVectorEnv``'s
+Attributes          ``get_attr``, ``set_attr`` and ``call`` as ``SyncVectorEnv``'s, one value per
+                    copy: the copies' seeds, generators and single spaces, else this env's
+                    attribute (one env behind every copy; see :meth:`call`)
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
                     ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64,
                     ``faulted`` (N, m) bool (zeros / False at reset),
@@ -80,6 +86,16 @@ def _autoreset_mode(mode: Any) -> AutoresetMode:
         return AutoresetMode(mode)
     except ValueError:
         raise ValueError(f"autoreset_mode must be one of {allowed}, got {mode!r}") from None
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two values given to ``set_attr`` are the same (arrays elementwise)."""
+    if a is b:
+        return True
+    try:
+        return bool(np.shape(a) == np.shape(b) and np.all(a == b))
+    except (TypeError, ValueError):
+        return False
 
 
 class BroadcastTrackingVectorEnv(VectorEnv):
@@ -147,7 +163,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         #: steps per episode: t_final's, or max_episode_steps if fewer
         self.episode_steps = p.n_steps if max_episode_steps is None else min(p.n_steps, max_episode_steps)
-        self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._rngs: list[np.random.Generator] = []
+        self._seeds: tuple[int, ...] = ()
+        self._set_rngs([seeding.np_random(None) for _ in range(self.num_envs)])
+        self._seeded = False  # reset() has seeded the copies (their generators are their own)
         self._state: EnvState | None = None
         self._autoreset = False  # the episode has ended (the next step or reset starts another)
         self.closed = False
@@ -174,6 +193,92 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         """One generator per copy (observation noise)."""
         return self._rngs
 
+    # per copy and read-only, as SyncVectorEnv's (which the base class types as one value)
+    @property  # type: ignore[misc]
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
+        """Each copy's generator (observation noise), as ``SyncVectorEnv.np_random``; set them
+        with ``set_attr("np_random", generators)``."""
+        return tuple(self._rngs)
+
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:  # type: ignore[override]
+        """Each copy's seed, as ``SyncVectorEnv.np_random_seed``: ``(s, s + 1, ...)`` after
+        ``reset(seed=s)``, the given seeds after ``reset(seed=[...])``, a random seed (from
+        fresh entropy) for a copy seeded with None, -1 after ``set_attr("np_random", ...)``."""
+        return self._seeds
+
+    def _set_rngs(self, pairs: Sequence[tuple[np.random.Generator, int]]) -> None:
+        self._rngs = [g for g, _ in pairs]
+        self._seeds = tuple(int(s) for _, s in pairs)
+
+    # Gymnasium's SyncVectorEnv has these; here one env stands behind all copies.
+    def _per_copy_value(self, name: str) -> tuple[Any, ...] | None:
+        """The attributes that are each copy's own: what a single env of copy ``i`` has."""
+        if name == "np_random":
+            return self.np_random
+        if name == "np_random_seed":
+            return self.np_random_seed
+        if name == "action_space":
+            return (self.single_action_space,) * self.num_envs
+        if name == "observation_space":
+            return (self.single_observation_space,) * self.num_envs
+        return None
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """One answer per copy, as ``SyncVectorEnv.call``: ``np_random``, ``np_random_seed``,
+        ``action_space`` and ``observation_space`` are each copy's (the single spaces); any
+        other attribute is this vector env's, shared by every copy: a method is called once
+        with ``args`` and ``kwargs`` and its result repeated per copy, a value repeated.
+        Raises ``AttributeError`` for an unknown name."""
+        per_copy = self._per_copy_value(name)
+        if per_copy is not None:
+            if args or kwargs:
+                raise TypeError(f"call({name!r}): {name} is an attribute, not a method; got arguments")
+            return per_copy
+        attr = getattr(self, name)
+        value = attr(*args, **kwargs) if callable(attr) else attr
+        return (value,) * self.num_envs
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """One value per copy (``call(name)``, as ``SyncVectorEnv.get_attr``)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set an attribute, as ``SyncVectorEnv.set_attr``: ``values`` is one value for every
+        copy, or a list or tuple of ``num_envs`` values. ``np_random`` takes a
+        ``numpy.random.Generator`` per copy (their seeds become -1, unknown, as in Gymnasium);
+        any other attribute is the vector env's, shared by the copies, so a list must hold one
+        value ``num_envs`` times (``ValueError`` otherwise); ``np_random_seed``,
+        ``action_space`` and ``observation_space`` cannot be set (``AttributeError``)."""
+        N = self.num_envs
+        if not isinstance(values, (list, tuple)):
+            values = [values] * N
+        if len(values) != N:
+            raise ValueError(
+                f"set_attr({name!r}): values must be one value or a list or tuple of num_envs = {N} "
+                f"values, got {len(values)}"
+            )
+        if name == "np_random":
+            for i, g in enumerate(values):
+                if not isinstance(g, np.random.Generator):
+                    raise ParameterTypeError(
+                        f"set_attr('np_random'): value {i} must be a numpy.random.Generator, "
+                        f"got {type(g).__name__}"
+                    )
+            self._set_rngs([(g, -1) for g in values])
+            return
+        if self._per_copy_value(name) is not None:
+            how = (
+                "seed the copies with reset(seed=...)" if name == "np_random_seed" else "fixed by the config"
+            )
+            raise AttributeError(f"set_attr({name!r}): {name} cannot be set ({how})")
+        if not all(_same(v, values[0]) for v in values[1:]):
+            raise ValueError(
+                f"set_attr({name!r}): the {N} copies share one env, so they take one value for "
+                "an attribute; got different values"
+            )
+        setattr(self, name, values[0])
+
     @property
     def core_state(self) -> EnvState | None:
         """The batched :class:`bcast_env.core.EnvState`, None before :meth:`reset`."""
@@ -190,9 +295,19 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             first = check_seed("seed", seed)
             assert first is not None
             seeds = [first + i for i in range(self.num_envs)]
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        # a copy seeded None keeps its generators once seeded (as SyncVectorEnv's copies do);
+        # the first time it gets fresh ones (the construction's draw used sampler_rng(0))
+        keep = [s is None and self._seeded for s in seeds]
+        old = list(zip(self._rngs, self._seeds, strict=True))
+        self._set_rngs(
+            [old[i] if k else seeding.np_random(s) for i, (s, k) in enumerate(zip(seeds, keep, strict=True))]
+        )
         if self._per_copy:
-            self._sampler_rngs = [sampler_rng(s) for s in seeds]
+            self._sampler_rngs = [
+                self._sampler_rngs[i] if k else sampler_rng(s)
+                for i, (s, k) in enumerate(zip(seeds, keep, strict=True))
+            ]
+        self._seeded = True
 
     def _infos(self, u_cmd: np.ndarray, u_applied: np.ndarray, truncated: np.ndarray) -> dict[str, Any]:
         s = self._state
