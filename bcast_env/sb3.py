@@ -161,19 +161,30 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         return self._obs()
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
-    def step_wait(self):
-        if self._state is None or self._actions is None:
-            raise RuntimeError("step() called before reset(); call reset() first")
-        p = self.params
-        u = real_array("actions", self._actions, finite=False)
-        if u.size != self.num_envs:
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {u.shape}")
+        """Check and store the slots' actions: shape ``(num_envs, 1)`` (what SB3's algorithms
+        and ``predict`` pass) or ``(num_envs,)``, real and finite; anything else raises
+        ``ValueError`` (:class:`~bcast_env.validation.ParameterTypeError` for a wrong type)
+        here, before anything is stored."""
+        self._actions = None
+        u = real_array("actions", actions, finite=False)
+        if u.shape not in ((self.num_envs, 1), (self.num_envs,)):
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, 1) or ({self.num_envs},) (one per slot: "
+                f"{self.n_copies} copies x {self.n_agents} agents), got {u.shape}"
+            )
         u = u.reshape(self.n_copies, self.n_agents)
         if not np.isfinite(u).all():
-            raise ValueError("actions must be finite")
-        u = np.clip(u, p.u_min, p.u_max)
+            bad = np.flatnonzero(~np.isfinite(u.reshape(-1)))
+            raise ValueError(f"actions must be finite; got NaN/inf in slots {bad.tolist()[:10]}")
+        self._actions = u
+
+    def step_wait(self):
+        if self._state is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without actions; call step_async(actions) first")
+        p = self.params
+        u = np.clip(self._actions, p.u_min, p.u_max)
         res = core.step(p, self._state, u, self._rngs)
         self._state = res.state
         obs = self._obs()

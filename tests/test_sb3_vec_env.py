@@ -133,3 +133,46 @@ def test_sb3_ppo_trains_a_shared_policy_on_it():
     )
     model.learn(total_timesteps=2 * 16 * 20)
     assert model.num_timesteps == 640 and model._n_updates == 2
+
+
+def test_actions_of_shape_num_envs_1_or_num_envs_only():
+    """SB3's algorithms and predict pass (num_envs, 1); (num_envs,) is accepted too, with the
+    same result; any other shape with num_envs values is refused at step_async."""
+    from bcast_env.sb3 import vec_env
+
+    runs = []
+    for shape in ((5, 1), (5,)):
+        v = vec_env(1, n_agents=5, t_final=1e-3, reference=10.0)
+        v.seed(0)
+        v.reset()
+        u = np.linspace(0.0, 3.0, 5, dtype=np.float32).reshape(shape)
+        runs.append(v.step(u))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert [i["u_applied"] for i in runs[0][3]] == pytest.approx([0.0, 0.75, 1.5, 2.25, 3.0], abs=1e-6)
+    v = vec_env(1, n_agents=5, t_final=1e-3, reference=10.0)
+    v.reset()
+    for bad in ((1, 5), (5, 1, 1), (1, 1, 5), (10,), (2, 5)):
+        with pytest.raises(
+            ValueError,
+            match=rf"actions must have shape \(5, 1\) or \(5,\) \(one per slot: 1 copies x 5 agents\), "
+            rf"got \({bad[0]},",
+        ):
+            v.step_async(np.ones(bad))
+    with pytest.raises(RuntimeError, match=r"step_wait\(\) called without actions"):
+        v.step_wait()  # the refused actions were not stored
+    with pytest.raises(ValueError, match=r"finite; got NaN/inf in slots \[3\]"):
+        v.step(np.array([1.0, 1.0, 1.0, np.inf, 1.0]))
+    assert v.n_steps == 10
+
+
+def test_an_sb3_algorithm_steps_the_vec_env():
+    """PPO's rollout passes (num_envs, 1) actions: a short learn() runs."""
+    from stable_baselines3 import PPO
+
+    from bcast_env.sb3 import vec_env
+
+    v = vec_env(1, n_agents=2, t_final=2e-3, reference=1.0)
+    model = PPO("MlpPolicy", v, n_steps=8, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.learn(16)
+    assert model.num_timesteps == 16
