@@ -105,19 +105,31 @@ class ScheduledGains(BroadcastPolicy):
 
     def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
         super().reset(n_envs, dt, seed)
-        self.switch.dt = self.dt
+        self.switch.set_gains(self.structure.l_ref)  # per agent: fits any number of copies
+        self.switch.reset(n_envs, self.dt, seed)  # the switch holds the phases
         ref = np.broadcast_to(self.structure.l_ref, (n_envs, self.n_agents))
         self.switch.set_gains(ref, ref, ref)
+
+    def act_array(self, e: Any) -> np.ndarray:
+        """The switch's step (eqs. 8-10) with the gains last set: ``e`` (N,) or (N, m) -> ``u``
+        (N, m); the switch checks ``e`` and advances its phases."""
+        return self.switch.act_array(e)
+
+    @property
+    def phi(self) -> np.ndarray | None:
+        """The switch's phases (N, m), or None before :meth:`reset`."""
+        return self.switch.phi
 
     def set_action(self, action: Any) -> None:
         """Set the gains from actions of shape (N, m, 3)."""
         self.switch.set_gains(*self.structure.gains(action))  # (N, m) each, (9) and (A.6)
 
     def own_state(self) -> np.ndarray:
-        """What each agent observes of itself: its phase (N, m)."""
-        if self._phi is None:
+        """What each agent observes of itself: its phase (N, m) (a copy)."""
+        phi = self.switch.phi
+        if phi is None:
             raise RuntimeError("own_state() before reset()")
-        return self._phi
+        return phi
 
     @property
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
