@@ -20,7 +20,9 @@ what a value is     for ``reference``: anything the single env's ``reference=`` 
                     an arbitrary signal (a number, ``(t_start, y_r)`` pairs, ``Levels``,
                     ``PlantGenerated``); for ``faults``: anything ``faults=`` accepts
 checks              every copy's value as the single env checks it (Assumptions 2 and 3); an
-                    ``AssumptionError`` or ``ValueError`` names the copy
+                    ``AssumptionError`` or ``ValueError`` names the copy (a sampler is also
+                    checked at construction with its draw for seed 0: ``copy 0 (drawn with
+                    seed 0): ...``)
 equivalence         copy ``i`` follows exactly the single env built with its reference and
                     faults and seeded ``seed + i`` (tested bit for bit)
 ==================  =========================================================================

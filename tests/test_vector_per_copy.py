@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env import Fault, PerCopy, PlantGenerated
+from bcast_env import Fault, ParameterTypeError, PerCopy, PlantGenerated
 
 SHARED = dict(t_final=0.01, obs_noise_std=0.1, obs_delay=3e-4)
 REFS = [[(0.0, 28.0), (0.005, 10.0)], 10.0, PlantGenerated([(0.0, 20.0), (0.003, 8.0)])]
@@ -235,3 +235,26 @@ def test_a_copy_seeded_none_continues_its_sampler_stream():
     assert first == [float(sampler_rng(3).uniform(5, 20)), expected_1[0]]
     assert second == [first[0], expected_1[1]]
     assert v.np_random_seed == (3, 4)
+
+
+def test_sampler_errors_name_the_copy_at_construction_and_at_reset():
+    """A sampler's value is checked as the list form's: at construction its draw for seed 0
+    (copy 0 of reset(seed=0)), at every reset each copy's draw, the error naming the copy."""
+    nan_level = r"Levels: piece 0 level must be a finite real number, got nan"
+    with pytest.raises(ValueError, match=r"^copy 0 \(drawn with seed 0\): " + nan_level):
+        bcast_env.vector_env(3, reference=PerCopy(lambda rng: [(0.0, np.nan)]), **SHARED)
+    with pytest.raises(ValueError, match=r"^copy 0: " + nan_level):
+        bcast_env.vector_env(3, reference=PerCopy([[(0.0, np.nan)], 5.0, 5.0]), **SHARED)
+    with pytest.raises(ParameterTypeError, match=r"^copy 0 \(drawn with seed 0\): Levels: piece 0 level"):
+        bcast_env.vector_env(2, reference=PerCopy(lambda rng: [(0.0, "5")]), **SHARED)
+    with pytest.raises(bcast_env.AssumptionError, match=r"^copy 0 \(drawn with seed 0\): Assumption 3"):
+        bcast_env.vector_env(2, reference=PerCopy(lambda rng: 40.0), **SHARED)
+    calls = []
+
+    def sampler(rng):  # valid at construction (1 + 3 calls), NaN for the second copy at reset
+        calls.append(None)
+        return [(0.0, np.nan if len(calls) == 6 else 10.0)]
+
+    v = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)
+    with pytest.raises(ValueError, match=r"^copy 1: " + nan_level):
+        v.reset(seed=0)

@@ -70,6 +70,7 @@ from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.dynamics import delay_steps
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
+from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_nonnegative, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
@@ -137,14 +138,20 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 for k, v in self._per_copy.items()
             }
             shared_cfg = {**config, "faults": None}
+            ref = self._per_copy.get("reference")
+            # a sampler's copy 0 is its draw for seed 0 (what reset(seed=0) gives copy 0)
+            where = "copy 0" if ref is None or ref.sampler is None else "copy 0 (drawn with seed 0)"
             if "reference" in probe:
-                shared_cfg["reference"] = probe["reference"]
+                try:  # the value itself (its pieces, numbers and types): an error names the copy
+                    shared_cfg["reference"] = make_reference(probe["reference"])
+                except ValueError as exc:  # ParameterTypeError too, its type kept
+                    raise type(exc)(f"{where}: {exc}") from None
             try:
                 self._shared: EnvParams = core.make_params(**shared_cfg)
             except AssumptionError as exc:
                 if "reference" not in probe or "Assumption 1" in str(exc):
                     raise
-                raise AssumptionError(f"copy 0: {exc}") from None
+                raise AssumptionError(f"{where}: {exc}") from None
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
             self.params: EnvParams = self._with_copies(self._draw())
