@@ -78,10 +78,12 @@ from bcast_env.trajectory import Trajectory
 __all__ = [
     "DefectReport",
     "ErrorStates",
+    "FeedthroughBias",
     "RandomCase",
     "SegmentDefect",
     "action_rounding",
     "asc_crossing_allowance",
+    "asc_feedthrough_bias",
     "cycle_error",
     "cycle_gain",
     "error_states",
@@ -460,7 +462,9 @@ def sampled_feedthrough(traj: Trajectory, plant: Plant) -> np.ndarray:
     ``u_p(t_k)``. Against a policy whose phase step is passive for the broadcast error, the
     defect then gains ``v_k d dt (u_p(t_k) - u_p(t_{k-1}))`` per step, which is this term plus
     a telescoping ``d dt v^2 / 2``. It is ``O(dt)`` in total for a continuous ``sigma`` (ASSC,
-    integral) but ``O(1)`` for a switching one (ASC) that toggles at a rate ``~ 1 / dt``.
+    integral) but ``O(1)`` for a switching one (ASC) that toggles at a rate ``~ 1 / dt``: the
+    sampled image of the supply a sliding ASC agent draws in continuous time, where ``e`` jumps
+    by ``d (U_p - U_n)`` at each switch (:func:`asc_feedthrough_bias`, docs/theorems.md).
     """
     u_p = traj.u.sum(axis=1)
     du = np.diff(np.r_[0.0, u_p])
@@ -926,3 +930,104 @@ def random_cases(seed: int, n: int) -> list[RandomCase]:
             )
         )
     return out
+
+
+# ====================================================================== ASC with feedthrough
+@dataclass(frozen=True)
+class FeedthroughBias:
+    """The sliding equilibrium of one modulating ASC agent on a plant with feedthrough ``d``
+    (:func:`asc_feedthrough_bias`). Errors in output units, inputs in input units."""
+
+    duty: float  #: fraction ``alpha`` of the time the agent is on (at ``U_p``)
+    mean_error: float  #: ``e_bar``: the time average of ``e`` (0 means tracking on average)
+    error_on: float  #: ``e`` while the agent is on (``< 0``)
+    error_off: float  #: ``e`` while it is off (``> 0``)
+    mean_input: float  #: the time average of ``u_p``
+
+
+def asc_feedthrough_bias(
+    plant: Plant,
+    u_r: float,
+    u_min: float,
+    u_max: float,
+    k_upper_on: float,
+    k_upper_off: float,
+    u_others: float = 0.0,
+) -> FeedthroughBias:
+    """Where ASC (8)-(9) settles when one agent modulates and the plant has ``d != 0``.
+
+    With ``d != 0`` the error ``e = c x + d (u_r - u_p)`` (6) jumps by ``d (U_p - U_n)`` each time
+    the modulating agent switches, while ``x`` moves by O(switching period). On the sliding
+    surface ``phi = 0`` the agent is on a fraction ``alpha`` of the time; with ``e_on`` and
+    ``e_off`` the errors on the two sides, (9) gives ``k_upper_on`` on the on side (``phi > 0``,
+    ``e < 0``) and ``k_upper_off`` on the off side, so a bounded phase needs (Filippov)
+
+        alpha k_upper_on e_on + (1 - alpha) k_upper_off e_off = 0,
+        e_on = e_bar - d (1 - alpha) (U_p - U_n),   e_off = e_bar + d alpha (U_p - U_n),
+
+    and the plant's equilibrium under the mean input ``u_others + U_n + alpha (U_p - U_n)``
+    gives ``e_bar = G(0) (u_r - u_others - U_n - alpha (U_p - U_n))``. Eliminating ``alpha``,
+
+        e_bar = d alpha (1 - alpha) (U_p - U_n) (k_upper_on - k_upper_off)
+                / (alpha k_upper_on + (1 - alpha) k_upper_off),
+
+    which is 0 only for ``d = 0`` or ``k_upper_on = k_upper_off``: with the gains (16)
+    (``k_upper_on > k_upper_off``) the mean error is positive and does not shrink with ``dt``
+    (the env's sampled loop pairs each ``e_k`` with the gain of the phase that produced it, so
+    the phase's mean drift is the same sum). ``u_others`` is the constant sum of the other
+    agents' inputs (those at ``U_p`` or ``U_n``). ``alpha`` is the root in (0, 1) of the
+    quadratic above (scipy's ``brentq``).
+
+    Raises ``ValueError`` unless the plant is stable with ``G(0) > 0``, the gains are finite
+    and ``> 0``, ``u_min < u_max``, and ``u_r - u_others`` lies strictly inside
+    ``(u_min, u_max)`` (otherwise the agent does not modulate).
+    """
+    from scipy.optimize import brentq
+
+    vals = {
+        "u_r": u_r,
+        "u_min": u_min,
+        "u_max": u_max,
+        "k_upper_on": k_upper_on,
+        "k_upper_off": k_upper_off,
+        "u_others": u_others,
+    }
+    for name, v in vals.items():
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a finite real, got {v!r}")
+        if not np.isfinite(v):
+            raise ValueError(f"{name} must be a finite real, got {v!r}")
+    for name in ("k_upper_on", "k_upper_off"):
+        if vals[name] <= 0:
+            raise ValueError(f"{name} must be > 0 (eq. 9), got {vals[name]!r}")
+    lo, hi, kon, koff = float(u_min), float(u_max), float(k_upper_on), float(k_upper_off)
+    if not lo < hi:
+        raise ValueError(f"u_min must be < u_max, got u_min = {lo!r}, u_max = {hi!r}")
+    need = float(u_r) - float(u_others)
+    if not lo < need < hi:
+        raise ValueError(
+            f"u_r - u_others = {need!r} must lie strictly inside (u_min, u_max) = ({lo!r}, {hi!r}) "
+            "for the agent to modulate"
+        )
+    if np.any(np.linalg.eigvals(plant.A).real >= 0):
+        raise ValueError("plant must be stable (every eigenvalue of A in the open left half-plane)")
+    g0, d, du = float(plant.dc_gain), float(plant.d), hi - lo
+    if not g0 > 0:
+        raise ValueError(f"plant must have a DC gain G(0) > 0, got {g0!r}")
+
+    def mean_error(a: float) -> float:
+        return g0 * (need - lo - a * du)
+
+    def drift(a: float) -> float:  # the phase's mean drift times (a kon + (1 - a) koff)
+        return mean_error(a) * (a * kon + (1 - a) * koff) - d * a * (1 - a) * du * (kon - koff)
+
+    # drift(0) = G(0) (need - U_n) koff > 0 and drift(1) = G(0) (need - U_p) kon < 0: one root
+    a = float(brentq(drift, 0.0, 1.0, xtol=1e-15, rtol=1e-15))
+    e_bar = mean_error(a)
+    return FeedthroughBias(
+        duty=a,
+        mean_error=e_bar,
+        error_on=e_bar - d * (1 - a) * du,
+        error_off=e_bar + d * a * du,
+        mean_input=float(u_others) + lo + a * du,
+    )

@@ -2,7 +2,7 @@
 
     python examples/theorems.py                    # dt = 1e-4, 1e-5 s (about 25 s)
     python examples/theorems.py --dt 1e-4 1e-5 1e-6   # adds dt = 1e-6 s (about 3 min)
-    python examples/theorems.py --only 1           # one section: 1, 2, 3, random, eq14
+    python examples/theorems.py --only 1           # one section: 1, 2, 3, random, eq14, feedthrough
 
 Every number comes from :mod:`bcast_env.theory` on :func:`bcast_env.rollout` trajectories:
 storages in closed form, ``int v e dt`` exact per step (Van Loan), per constant-reference
@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 import bcast_env
+from bcast_env import metrics
 from bcast_env import theory as th
 from bcast_env.plant import Plant
 from bcast_env.policies import ASC, ASSC, Integral
@@ -361,10 +362,51 @@ def section_eq14() -> None:
     print()
 
 
+def section_feedthrough(dts: list[float]) -> None:
+    print("## ASC with feedthrough d > 0: a bias of the method\n")
+    print("One agent (U_n = 0, U_p = 30, k_lower = k_upper_off = 10) on Plant.paper() with d = 0.2,")
+    print("y_r = 12 (u_r = 10): th.asc_feedthrough_bias against the mean over t in [0.4, 0.6] s.\n")
+    base = Plant.paper()
+    plant = Plant(base.A, base.b, base.c, 0.2)
+    rows = []
+    for kon in (10.0, 12.0, 20.0):
+        pred = th.asc_feedthrough_bias(plant, 12.0 / plant.dc_gain, 0.0, 30.0, kon, 10.0)
+        row = [g(kon), f"{pred.duty:.5f}", f"{pred.mean_error:.5f}"]
+        for dt in dts:
+            env = bcast_env.parallel_env(
+                plant=plant, n_agents=1, u_max=30.0, reference=12.0, t_final=0.6, dt=dt
+            )
+            pol = ASC(k_lower=10.0, k_upper_on=kon, k_upper_off=10.0, u_min=0.0, u_max=30.0)
+            traj = bcast_env.rollout(env, pol)
+            tail = slice(int(round(0.4 / dt)), None)
+            row.append(f"{traj.u[tail].mean() / 30.0:.5f} / {traj.e[tail].mean():.5f}")
+        rows.append(row)
+    head = ["k_upper_on", "duty (pred.)", "mean e (pred.)"] + [f"dt = {d:g}: duty / mean e" for d in dts]
+    print(table(head, rows))
+    print()
+    print("The paper's 10 agents (Condition 1's plant with d, y_r = 10 G(0), so u_r = 10), gains (16)")
+    print("or with k_upper_on = k_lower (symmetric), over t in [0.4, 0.5] s.\n")
+    rows = []
+    for d in (0.0, 0.05, 0.2):
+        plant = Plant(base.A, base.b, base.c, d)
+        for name, over in (("(16)", {}), ("symmetric", {"k_upper_on": bcast_env.paper.k_lower(10)})):
+            row = [g(d), name]
+            for dt in dts:
+                env = bcast_env.parallel_env(plant=plant, reference=10.0 * plant.dc_gain, t_final=0.5, dt=dt)
+                traj = bcast_env.rollout(env, ASC.paper(**over))
+                tail = slice(int(round(0.4 / dt)), None)
+                mod = len(metrics.window_roles(traj, tail)["modulating"])
+                row.append(f"{traj.e[tail].mean():.4f} / {np.abs(traj.e[tail]).mean():.4f} / {mod}")
+            rows.append(row)
+    head = ["d", "gains"] + [f"dt = {d:g}: mean e / mean abs e / modulating" for d in dts]
+    print(table(head, rows))
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dt", type=float, nargs="+", default=[1e-4, 1e-5])
-    ap.add_argument("--only", choices=["1", "2", "3", "random", "eq14"], default=None)
+    ap.add_argument("--only", choices=["1", "2", "3", "random", "eq14", "feedthrough"], default=None)
     args = ap.parse_args()
     t0 = time.perf_counter()
     sections = {
@@ -373,6 +415,7 @@ def main() -> None:
         "3": lambda: section_3(args.dt),
         "random": lambda: section_random(args.dt),
         "eq14": section_eq14,
+        "feedthrough": lambda: section_feedthrough(args.dt),
     }
     for name, fn in sections.items():
         if args.only is None or args.only == name:

@@ -437,7 +437,7 @@ def test_random_case_defect_is_first_order_in_dt(j, policy):
     """dt = 1e-4 vs 1e-5 s over 0.1 s: the rise of ``D - F`` shrinks by >= 5 (measured 9.9-10.6).
     For the d > 0 ASC cases (1, 9) the raw D does *not* shrink (measured 0.065 -> 0.060,
     0.34 -> 0.37; asserted ratio < 1.5): ASC chatters at ~1/dt and each switch adds
-    ``d dt Delta u_p^2 / 2`` through the one-step-old feedthrough of the broadcast e."""
+    ``d dt Delta u_p^2 / 2``, the sliding motion's supply (see the feedthrough tests below)."""
     r = []
     raw = []
     for dt in (1e-4, 1e-5):
@@ -452,3 +452,93 @@ def test_random_case_defect_is_first_order_in_dt(j, policy):
     assert r[0] / r[1] >= 5.0
     if policy == "ASC" and CASES[j].plant.d > 0:
         assert raw[0] / raw[1] < 1.5 and raw[1] > 0.05
+
+
+# ---------------------------------------------------------------- ASC with feedthrough d > 0
+def _feedthrough_plant(d: float) -> Plant:
+    base = Plant.paper()
+    return Plant(base.A, base.b, base.c, d)
+
+
+def _one_agent_asc(plant: Plant, k_upper_on: float, dt: float):
+    """One agent (U_n = 0, U_p = 30, k_lower = k_upper_off = 10), y_r = 12, 0.6 s."""
+    env = bcast_env.parallel_env(plant=plant, n_agents=1, u_max=30.0, reference=12.0, t_final=0.6, dt=dt)
+    pol = ASC(k_lower=10.0, k_upper_on=k_upper_on, k_upper_off=10.0, u_min=0.0, u_max=30.0)
+    traj = bcast_env.rollout(env, pol)
+    tail = slice(int(round(0.4 / dt)), None)
+    return traj.u[tail, 0].mean() / 30.0, traj.e[tail].mean(), traj, pol
+
+
+def test_asc_feedthrough_bias_is_the_limit_of_the_sampled_loop():
+    """d = 0.2, k_upper_on = 12 > k_upper_off = 10: the predicted sliding equilibrium (duty
+    0.32645, mean e 0.24769) is what the env's loop converges to as dt shrinks (measured mean e
+    0.25115 at 1e-4, 0.24809 at 1e-5: first order), so the bias is ASC's, not the sampling's."""
+    plant = _feedthrough_plant(0.2)
+    pred = th.asc_feedthrough_bias(plant, 12.0 / plant.dc_gain, 0.0, 30.0, 12.0, 10.0)
+    assert pred.duty == pytest.approx(0.326453, abs=1e-6)
+    assert pred.mean_error == pytest.approx(0.247686, abs=1e-6)
+    assert pred.error_on < 0 < pred.error_off
+    assert pred.error_off - pred.error_on == pytest.approx(0.2 * 30.0, rel=1e-12)  # the jump d (U_p - U_n)
+    assert pred.mean_input == pytest.approx(12.0 / plant.dc_gain - pred.mean_error / plant.dc_gain, rel=1e-12)
+    errs = []
+    for dt in (1e-4, 1e-5):
+        duty, mean_e, _, _ = _one_agent_asc(plant, 12.0, dt)
+        assert duty == pytest.approx(pred.duty, rel=3e-3)
+        assert mean_e == pytest.approx(pred.mean_error, rel=2e-2)
+        errs.append(abs(mean_e - pred.mean_error))
+    assert errs[1] < errs[0] / 3  # 3.5e-3 -> 4.0e-4
+
+
+def test_asc_feedthrough_bias_vanishes_with_symmetric_gains_or_without_d():
+    """k_upper_on = k_upper_off, or d = 0: no bias (predicted 0; measured |mean e| 1e-3 at dt = 1e-4)."""
+    plant = _feedthrough_plant(0.2)
+    sym = th.asc_feedthrough_bias(plant, 10.0, 0.0, 30.0, 10.0, 10.0)
+    assert sym.mean_error == pytest.approx(0.0, abs=1e-12) and sym.duty == pytest.approx(1 / 3, rel=1e-12)
+    no_d = th.asc_feedthrough_bias(_feedthrough_plant(0.0), 10.0, 0.0, 30.0, 12.0, 10.0)
+    assert no_d.mean_error == pytest.approx(0.0, abs=1e-12) and no_d.error_on == no_d.error_off
+    _, mean_e, _, _ = _one_agent_asc(plant, 10.0, 1e-4)
+    assert abs(mean_e) < 2e-3
+
+
+def test_asc_feedthrough_defect_is_the_sliding_supply():
+    """The defect of (A.3) that does not shrink for d > 0 rises at the rate of the sliding
+    motion's supply ``-(alpha v_on e_on + (1 - alpha) v_off e_off)`` (39.63 per s here; measured
+    39.61 at dt = 1e-4): on the sliding surface V_c stays put while v e < 0 on both sides, so the
+    block is not passive there, in continuous time as in the env."""
+    plant = _feedthrough_plant(0.2)
+    pred = th.asc_feedthrough_bias(plant, 10.0, 0.0, 30.0, 12.0, 10.0)
+    a = pred.duty
+    rate = -(a * (30.0 - 10.0) * pred.error_on + (1 - a) * (0.0 - 10.0) * pred.error_off)
+    assert rate == pytest.approx(39.6298, abs=1e-3)
+    dt = 1e-4
+    _, _, traj, pol = _one_agent_asc(plant, 12.0, dt)
+    D = th.theorem1_defect(traj, plant, pol).segments[0].D
+    i0 = int(round(0.4 / dt))
+    assert (D[-1] - D[i0]) / (traj.t.size - i0) / dt == pytest.approx(rate, rel=2e-3)
+
+
+def test_asc_feedthrough_bias_of_the_paper_agents_does_not_shrink_with_dt():
+    """The paper's 10 agents and gains (16) on Plant.paper() with d = 0.2, y_r = 10 G(0): mean e
+    over [0.4, 0.5] s is 0.100 at dt = 1e-4 and 0.108 at 1e-5 (d = 0: 0.0018, 0.0002)."""
+    plant = _feedthrough_plant(0.2)
+    means = []
+    for dt in (1e-4, 1e-5):
+        env = bcast_env.parallel_env(plant=plant, reference=10.0 * plant.dc_gain, t_final=0.5, dt=dt)
+        traj = bcast_env.rollout(env, ASC.paper())
+        means.append(float(traj.e[int(round(0.4 / dt)) :].mean()))
+    assert means[0] == pytest.approx(0.100, abs=0.005) and means[1] == pytest.approx(0.108, abs=0.005)
+
+
+def test_asc_feedthrough_bias_checks_its_inputs():
+    plant = _feedthrough_plant(0.2)
+    with pytest.raises(ValueError, match=r"u_r - u_others = 40.0 must lie strictly inside \(u_min, u_max\)"):
+        th.asc_feedthrough_bias(plant, 40.0, 0.0, 30.0, 12.0, 10.0)
+    with pytest.raises(ValueError, match=r"k_upper_on must be > 0 \(eq. 9\), got -1.0"):
+        th.asc_feedthrough_bias(plant, 10.0, 0.0, 30.0, -1.0, 10.0)
+    with pytest.raises(ValueError, match="u_r must be a finite real, got nan"):
+        th.asc_feedthrough_bias(plant, float("nan"), 0.0, 30.0, 12.0, 10.0)
+    with pytest.raises(ValueError, match="u_min must be < u_max"):
+        th.asc_feedthrough_bias(plant, 10.0, 30.0, 30.0, 12.0, 10.0)
+    unstable = Plant(np.array([[1.0]]), np.array([1.0]), np.array([1.0]), 0.5)
+    with pytest.raises(ValueError, match="plant must be stable"):
+        th.asc_feedthrough_bias(unstable, 0.1, 0.0, 30.0, 12.0, 10.0)
