@@ -14,7 +14,10 @@ piecewise-constant ``u_r``. Three components cover the paper and beyond:
 
 Levels may be given as outputs (``kind="y_r"``, converted through the DC gain ``G(0)``) or as
 inputs (``kind="u_r"``). Times are in seconds; a switch at ``t`` takes effect at the first step
-``t_k >= t`` of the env's grid (a piece after the first that maps onto step 0 at step 1).
+``t_k >= t`` of the env's grid (a piece after the first that maps onto step 0 at step 1). A
+piece followed by one that maps onto the same step never runs: the later one replaces it,
+with a :class:`~bcast_env.dynamics.TimeGridWarning` naming both pieces and the step
+(:func:`dropped_pieces` lists them).
 Pieces that start after ``t_final`` are accepted and never switch (their times are not
 converted to step counts, so no far-future time overflows).
 """
@@ -22,13 +25,14 @@ converted to step counts, so no far-future time overflows).
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from bcast_env.dynamics import grid_step
+from bcast_env.dynamics import TimeGridWarning, grid_step
 from bcast_env.plant import Plant
 from bcast_env.validation import check_callable, check_choice, check_real, is_real_scalar
 
@@ -43,6 +47,7 @@ __all__ = [
     "Signal",
     "ReferenceSchedule",
     "make_reference",
+    "dropped_pieces",
 ]
 
 
@@ -235,6 +240,58 @@ def _start_steps(times: Sequence[float], dt: float, t_final: float | None = None
     return np.array([grid_step(t, dt, limit) for t in times], dtype=np.int64)
 
 
+def _dropped(starts: np.ndarray, limit: int | None) -> list[tuple[int, int, int]]:
+    """``(j, w, k)`` for each piece ``j`` of the start steps ``starts`` that never runs: a
+    later piece ``w`` (the last one there) takes effect at the same step ``k``."""
+    eff = np.maximum(starts, 1)  # a piece after the first can take effect from step 1
+    eff[0] = 0  # the first piece runs at step 0 whatever follows
+    out = []
+    P = len(starts)
+    w = P - 1
+    for j in range(P - 2, 0, -1):  # from the end: w is the last piece on piece j + 1's step
+        if eff[j + 1] != eff[j]:
+            w = j
+        elif limit is None or eff[j] < limit:  # at ``limit``: after t_final, never runs anyway
+            out.append((j, w, int(eff[j])))
+    return out[::-1]
+
+
+def dropped_pieces(
+    times: Sequence[float], dt: float, t_final: float | None = None
+) -> list[tuple[int, int, int]]:
+    """The reference pieces (start times ``times`` in s, the first 0, increasing) that never
+    run on the step grid ``dt`` of an episode of ``t_final`` s: ``(j, w, k)`` when piece ``j``
+    would start at step ``k`` but a later piece ``w`` (the last one mapped there) starts on the
+    same step and replaces it. Pieces after ``t_final`` are not listed (none of them runs).
+    :meth:`Levels.compile` warns about these (:class:`~bcast_env.dynamics.TimeGridWarning`);
+    a check of the levels that run (Assumption 3) can skip them."""
+    limit = None if t_final is None else grid_step(t_final, dt) + 1
+    return _dropped(_start_steps(times, dt, t_final), limit)
+
+
+def _warn_dropped(
+    name: str,
+    kind: str,
+    pieces: Sequence[tuple[float, float]],
+    dropped: list[tuple[int, int, int]],
+    dt: float,
+) -> None:
+    shown = [
+        f"the piece from t = {pieces[j][0]:g} s ({kind} = {pieces[j][1]:g}) is replaced at step {k} "
+        f"(t = {k * dt:g} s) by the piece from t = {pieces[w][0]:g} s ({kind} = {pieces[w][1]:g})"
+        for j, w, k in dropped[:5]
+    ]
+    more = f"; and {len(dropped) - 5} more" if len(dropped) > 5 else ""
+    n = len(dropped)
+    warnings.warn(
+        f"{name}: {n} reference piece{'s' if n > 1 else ''} never run{'' if n > 1 else 's'}: a "
+        f"later piece starts on the same step of dt = {dt:g} s (a switch at t takes effect at the "
+        f"first step k with k dt >= t): " + "; ".join(shown) + more,
+        TimeGridWarning,
+        stacklevel=5,  # compile, make_params, the env's __init__: its caller
+    )
+
+
 class Reference:
     """Base class of reference components (see module docstring)."""
 
@@ -279,8 +336,14 @@ class Levels(Reference):
         return [(t, float(plant.input_for_output(v))) for t, v in self.pieces]
 
     def compile(self, plant: Plant, dt: float, t_final: float | None = None) -> ReferenceSchedule:
+        """Compile onto the step grid ``dt`` (s); warns (:class:`~bcast_env.dynamics.TimeGridWarning`)
+        when a piece never runs because a later one starts on the same step
+        (:func:`dropped_pieces`)."""
         up = self.u_pieces(plant)
         starts = _start_steps([t for t, _ in up], dt, t_final)
+        dropped = _dropped(starts, None if t_final is None else grid_step(t_final, dt) + 1)
+        if dropped:
+            _warn_dropped(type(self).__name__, self.kind, self.pieces, dropped, dt)
         return ReferenceSchedule.single(starts, [u for _, u in up], self._jump)
 
 
