@@ -13,7 +13,8 @@ function                 definition
 ``overshoot``            peak excursion past the target in the direction of the step,
                          in % of the step ``|y_target - y(segment start)|``
 ``settling_time``        time from the segment start after which ``|y - y_target|`` stays
-                         within 2 % of the step (of ``|y_target|`` for a fault segment)
+                         within 2 % of the step (of ``|y_target|`` for a fault segment or
+                         a step of zero)
 ``ripple``               peak-to-peak of ``y`` over the steady part
 ``mean_input``           time-average of each agent's applied input
 ``active_fraction``      fraction of time each agent's applied input is above ``U_n``
@@ -24,7 +25,15 @@ function                 definition
                          ``off`` (at ``U_n`` throughout) or ``modulating``
 =======================  ==================================================================
 
-A value that does not exist (no settling within the segment, a step of zero) is ``nan``.
+A value that does not exist is ``nan``: a settling or recovery that does not happen within
+the segment, the overshoot of a step of zero (below 1e-9 of the target's scale) or of a fault
+segment. A step of zero still has a settling time, in the band of ``|y_target|``.
+
+The bands are relative: where the scale is zero (``y_target = 0`` in a fault segment or after
+a step of zero for ``settling_time``, ``y_r = 0`` for ``recovery_time``) the band has zero
+width, so the time is ``nan`` unless ``y`` (the moving average of ``e``) is exactly on target
+from some sample on (then the time from which it is). Choose a reference away from 0 to
+measure settling there.
 """
 
 from __future__ import annotations
@@ -127,7 +136,9 @@ def overshoot(traj: Trajectory, seg: Segment) -> float:
 
 def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
     """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
-    the step (times ``|y_target|`` for a fault segment); nan if not settled by the end."""
+    the step (times ``|y_target|`` for a fault segment or a step of at most 1e-9, where a
+    ``y_target`` of 0 leaves a band of zero width); 0.0 if within it from the start, nan if not
+    settled by the end."""
     step = abs(_step_size(traj, seg))
     scale = step if seg.cause != "fault" and step > 1e-9 else abs(seg.y_target)
     err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
@@ -168,7 +179,8 @@ def starts_stops(traj: Trajectory, window: slice | None = None) -> np.ndarray:
 
 def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: float = 0.005) -> float:
     """Time (s) from ``t_fault`` until the moving average of ``e`` over ``window`` s stays
-    within ``band * |y_r|`` until the end of the fault's segment; nan if it never does.
+    within ``band * |y_r|`` until the end of the fault's segment; nan if it never does (with
+    ``y_r = 0`` the band has zero width: nan unless the average is exactly 0).
 
     The moving average makes the measure one of tracking, not of switching chatter.
     """

@@ -120,3 +120,26 @@ def test_recovery_time_uses_the_moving_average():
     assert np.isnan(M.recovery_time(tr3, 0.1))
     with pytest.raises(ValueError, match="outside the trajectory"):
         M.recovery_time(tr, 5.0)
+
+
+def test_zero_step_settles_in_the_band_of_the_target_and_a_zero_target_has_a_zero_band():
+    """The module docstring's rules: a step of zero is measured against 2 % of |y_target|
+    (settled at once here: 0.0, not nan); with y_target = 0 the band has zero width, so a
+    settling or recovery time exists only where y is exactly on target."""
+    near = synthetic([10.0, 10.1, 10.3, 10.1, 10.0], [10.0] * 5, np.zeros((5, 1)))
+    # band 0.2 around 10: k = 2 (10.3) is the last sample outside -> settled from t = 0.3 s
+    assert M.settling_time(near, M.segments(near)[0]) == pytest.approx(0.3, rel=1e-12)
+    dt, T = 0.001, 200
+    zero = np.zeros(T)
+    tiny = np.full(T, 1e-12)  # any deviation from 0 is outside a band of zero width
+    for y, settled in ((zero, 0.0), (tiny, None)):
+        tr = synthetic(y, zero, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
+        seg = M.segments(tr)[1]
+        assert seg.cause == "fault" and seg.y_target == 0.0
+        for value in (M.settling_time(tr, seg), M.recovery_time(tr, 0.1)):
+            assert np.isnan(value) if settled is None else value == settled, value
+    # exactly on a zero target from k = 150 on: recovered 50 ms + the 5-sample window after 0.1 s
+    late = np.where(np.arange(T) < 150, 1e-3, 0.0)
+    tr = synthetic(late, zero, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
+    assert M.settling_time(tr, M.segments(tr)[1]) == pytest.approx(0.05, rel=1e-12)
+    assert M.recovery_time(tr, 0.1) == pytest.approx(0.054, rel=1e-12)
