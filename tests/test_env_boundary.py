@@ -71,7 +71,8 @@ def test_central_step_before_reset_says_reset_was_not_called():
     env.reset(seed=0)
     for _ in range(100):
         env.unwrapped.step(np.ones(10))
-    with pytest.raises(RuntimeError, match=r"step\(\) called after the episode ended"):
+    ended = r"^step\(\) called after the episode ended \(100 steps, t = 0\.01 s\); call reset\(\)$"
+    with pytest.raises(RuntimeError, match=ended):
         env.unwrapped.step(np.ones(10))
     with warnings.catch_warnings():
         warnings.simplefilter("error")

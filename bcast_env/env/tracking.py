@@ -370,7 +370,10 @@ class BroadcastTrackingEnv(ParallelEnv):
         if not self._started:
             raise RuntimeError("step() called before reset(); call reset() first")
         if not self.agents:
-            raise RuntimeError("step() called after the episode ended (t = t_final); call reset()")
+            raise RuntimeError(
+                f"step() called after the episode ended ({self.n_steps} steps, t = {self.t:g} s); "
+                "call reset()"
+            )
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
