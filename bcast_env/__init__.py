@@ -8,6 +8,7 @@ Broadcast Signals Based on Positive Realness": ``m`` agents see only the trackin
 from bcast_env import paper, policies, scenarios
 from bcast_env.agents import agent_name
 from bcast_env.assumptions import AssumptionError, AssumptionWarning
+from bcast_env.dynamics import TimeGridWarning
 from bcast_env.env.central import CentralEnv
 from bcast_env.env.tracking import (
     ActionBoundsWarning,
@@ -76,6 +77,7 @@ __all__ = [
     "SPRCertificate",
     "SPRReport",
     "Signal",
+    "TimeGridWarning",
     "Trajectory",
     "agent_name",
     "check_spr",

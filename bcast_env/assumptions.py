@@ -26,7 +26,7 @@ import numpy as np
 
 from bcast_env.faults import Fault, applied_ranges
 from bcast_env.plant import Plant
-from bcast_env.references import Reference, Signal, signal_value
+from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
 
 __all__ = ["AssumptionError", "AssumptionWarning", "check_all"]
@@ -76,9 +76,12 @@ def check_assumption_3(
     faults: Sequence[Fault],
     t_final: float,
     strict: bool = True,
+    dt: float | None = None,
 ) -> None:
-    """Assumption 3 for every reference piece; warn where faults leave ``u_r`` unreachable.
-    A :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
+    """Assumption 3 for every reference piece that runs; warn where faults leave ``u_r``
+    unreachable. With the step ``dt`` (s), a piece replaced by a later one on the same step
+    never runs and is not checked (:func:`bcast_env.references.dropped_pieces`). A
+    :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
     can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
     tol = 1e-9 * max(1.0, abs(lo), abs(hi))
@@ -105,6 +108,9 @@ def check_assumption_3(
                     stacklevel=3,  # where the env's params are made, as before
                 )
         return
+    if dt is not None:
+        never = {j for j, _, _ in dropped_pieces([t for t, _ in pieces], dt, t_final)}
+        pieces = [p for j, p in enumerate(pieces) if j not in never]
     for t, u_r in pieces:
         if t >= t_final:
             continue
@@ -122,7 +128,7 @@ def check_assumption_3(
     for t in times:
         if t >= t_final:
             continue
-        u_r = pieces[int(np.searchsorted(starts, t, side="right") - 1)][1]
+        u_r = pieces[max(int(np.searchsorted(starts, t, side="right") - 1), 0)][1]
         _, lo_f, hi_f, _ = applied_ranges(u_min, u_max, faults, t)
         lo_s, hi_s = float(lo_f.sum()), float(hi_f.sum())
         if not (lo_s - tol <= u_r <= hi_s + tol):
@@ -144,9 +150,11 @@ def check_all(
     t_final: float,
     strict: bool = True,
     rtol: float = DEFAULT_RTOL,
+    dt: float | None = None,
 ) -> None:
     """Check Assumptions 1-3 (errors when ``strict``, warnings otherwise); ``rtol`` is
-    :func:`bcast_env.check_spr`'s for Assumption 1."""
+    :func:`bcast_env.check_spr`'s for Assumption 1; ``dt`` (s), if given, leaves out of
+    Assumption 3 the reference pieces that never run on its grid."""
     if not strict:
         warnings.warn(
             "check_assumptions=False: Assumption 1-3 violations are reported as warnings and the "
@@ -156,4 +164,4 @@ def check_all(
         )
     check_assumption_1(plant, strict, rtol)
     check_assumption_2(reference, plant)
-    check_assumption_3(reference, plant, u_min, u_max, faults, t_final, strict)
+    check_assumption_3(reference, plant, u_min, u_max, faults, t_final, strict, dt)

@@ -44,7 +44,7 @@ import scipy.linalg
 
 from bcast_env import paper
 from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2, check_assumption_3
-from bcast_env.dynamics import MAX_STEPS, grid_step
+from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
 from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, make_faults
 from bcast_env.plant import Discretization, Plant
 from bcast_env.randomization import PerCopy
@@ -412,16 +412,16 @@ def make_params(
     noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
     noise_shared = check_bool("obs_noise_shared", obs_noise_shared)
     delay = check_nonnegative("obs_delay", obs_delay, unit=" s", maximum=t_final)
-    delay_steps = int(round(delay / dt))
-    if delay_steps > MAX_DELAY_STEPS:
+    n_delay = delay_steps(delay, dt, warn=False)  # the views warn off the grid
+    if n_delay > MAX_DELAY_STEPS:
         raise ValueError(
-            f"obs_delay = {obs_delay!r} s is {delay_steps} steps of dt = {dt!r} s; at most "
+            f"obs_delay = {obs_delay!r} s is {n_delay} steps of dt = {dt!r} s; at most "
             f"MAX_DELAY_STEPS = {MAX_DELAY_STEPS:,} steps are allowed (the delay buffer holds one "
             "value per step)"
         )
     strict = check_bool("check_assumptions", check_assumptions)
     rtol = check_real("spr_rtol", spr_rtol, minimum=0.0, strict_min=True, maximum=1e-3)
-    check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict, rtol=rtol)
+    check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict, rtol=rtol, dt=dt)
     disc = plant.discretize(dt)
     if not (np.isfinite(disc.Ad).all() and np.isfinite(disc.Bd).all()):
         raise ValueError(
@@ -454,7 +454,7 @@ def make_params(
         schedule=schedule,
         faults=fault_list,
         fault_schedule=FaultSchedule.compile(fault_list, dt, t_final),
-        channel=Channel(delay_steps, noise_std, noise_shared),
+        channel=Channel(n_delay, noise_std, noise_shared),
         x0=x0_arr,
         check_assumptions=strict,
     )
@@ -484,7 +484,14 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
             fl = make_faults(f, params.n_agents)
             check_assumption_2(ref, params.plant)
             check_assumption_3(
-                ref, params.plant, params.u_min, params.u_max, fl, params.t_final, params.check_assumptions
+                ref,
+                params.plant,
+                params.u_min,
+                params.u_max,
+                fl,
+                params.t_final,
+                params.check_assumptions,
+                params.dt,
             )
             schedule = ref.compile(params.plant, params.dt, params.t_final)
             bound = error_bound(params.plant, params.x0, params.u_min, params.u_max, fl, ref, schedule)

@@ -58,14 +58,15 @@ def grid_step(t: float, dt: float, limit: int | None = None) -> int:
     return int(np.ceil(q - 1e-9))
 
 
-def delay_steps(delay: float, dt: float, stacklevel: int = 2) -> int:
+def delay_steps(delay: float, dt: float, stacklevel: int = 2, warn: bool = True) -> int:
     """``obs_delay`` (s, finite and ``>= 0``) as a whole number of steps of ``dt``: the nearest,
     ``int(round(delay / dt))`` (halves to even). Warns (:class:`TimeGridWarning`, naming
     ``obs_delay``, ``dt`` and the steps used) when a positive delay rounds to 0 steps (no
-    delay at all) or is not a multiple of ``dt`` within 1e-9 steps."""
+    delay at all) or is not a multiple of ``dt`` within 1e-9 steps; ``warn=False`` only
+    converts (the core, whose views warn at their callers)."""
     q = delay / dt
     steps = int(round(q))
-    if delay > 0 and (steps == 0 or abs(q - steps) > 1e-9 * max(1.0, q)):
+    if warn and delay > 0 and (steps == 0 or abs(q - steps) > 1e-9 * max(1.0, q)):
         if steps == 0:
             what = "0 steps: the observations are not delayed at all"
         else:

@@ -216,3 +216,23 @@ def test_signal_start_beyond_capacity_under_faults_at_t0_warns():
     with pytest.warns(AssumptionWarning) as rec:
         bcast_env.parallel_env(reference=Signal(lambda t: 25.0), t_final=0.01, faults=later)
     assert not [w for w in rec if str(w.message).startswith("Assumption 3")]
+
+
+def test_assumption_3_skips_a_piece_that_never_runs():
+    """dt = 1e-2: the pieces from 0.101 s and 0.104 s both start at step 11, so the level 40
+    (beyond m U_p = 30) never runs: a TimeGridWarning, no AssumptionError; the same level on a
+    step of its own is refused, also for a per-copy reference of the vector env."""
+    from bcast_env.dynamics import TimeGridWarning
+
+    with pytest.warns(TimeGridWarning, match=r"from t = 0.101 s \(y_r = 40\) is replaced at step 11"):
+        env = bcast_env.parallel_env(dt=1e-2, t_final=0.5, reference=[(0, 5), (0.101, 40), (0.104, 8)])
+    assert env.n_steps == 50
+    with pytest.raises(bcast_env.AssumptionError, match="the reference piece from t = 0.2 s needs u_r = 40"):
+        bcast_env.parallel_env(dt=1e-2, t_final=0.5, reference=[(0, 5), (0.101, 8), (0.2, 40)])
+    with pytest.warns(TimeGridWarning):
+        bcast_env.vector_env(
+            2,
+            dt=1e-2,
+            t_final=0.5,
+            reference=bcast_env.PerCopy([[(0, 5), (0.101, 40), (0.104, 8)], [(0, 5), (0.2, 8)]]),
+        )
