@@ -39,6 +39,7 @@ __all__ = [
     "first_order_plant",
     "third_order_plant",
     "perturbed_plant",
+    "feedthrough_plant",
     "many_agents",
     "multiple_faults",
     "assumption_3_violated",
@@ -200,6 +201,23 @@ def perturbed_plant(**overrides: Any) -> dict[str, Any]:
     return _paper_base(
         **{
             "plant": plant,
+            "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
+            "t_final": 1.0,
+            **overrides,
+        }
+    )
+
+
+@_register("feedthrough_plant", "eq. (12) plus feedthrough d = 0.2 (SPR)")
+def feedthrough_plant(**overrides: Any) -> dict[str, Any]:
+    """The paper's plant (12) with a direct feedthrough ``d = 0.2`` (still SPR, DC gain 1.2),
+    ``u_r`` = 28 then 10 at 0.5 s, 1 s. Outside the paper's experiments: with ``d != 0`` ASC's
+    error jumps by ``d U_p`` at each switch and keeps a mean bias at every ``dt``
+    (:func:`bcast_env.theory.asc_feedthrough_bias`); ASSC and the integral controller track."""
+    base = Plant.paper()
+    return _paper_base(
+        **{
+            "plant": Plant(base.A, base.b, base.c, 0.2),
             "reference": Levels([(0.0, 28.0), (0.5, 10.0)], kind="u_r"),
             "t_final": 1.0,
             **overrides,

@@ -37,7 +37,7 @@ def test_presets_read_the_paper_module():
 
 
 def test_scenario_registry_descriptions_sit_with_their_scenarios():
-    assert len(SCENARIOS) == 14
+    assert len(SCENARIOS) == 15
     doc = bcast_env.scenarios.__doc__
     for name, sc in SCENARIOS.items():
         assert isinstance(sc, Scenario) and sc.name == name
