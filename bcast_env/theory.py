@@ -74,6 +74,7 @@ from bcast_env.policies.integral import Integral
 from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
 from bcast_env.spr import check_spr
 from bcast_env.trajectory import Trajectory
+from bcast_env.validation import ParameterTypeError, check_real
 
 __all__ = [
     "DefectReport",
@@ -973,9 +974,9 @@ def asc_feedthrough_bias(
     k_upper_off: float,
     u_others: float = 0.0,
 ) -> FeedthroughBias:
-    """Where ASC (8)-(9) settles when one agent modulates and the plant has ``d != 0``.
+    """Where ASC (8)-(9) settles when one agent modulates and the plant has ``d > 0``.
 
-    With ``d != 0`` the error ``e = c x + d (u_r - u_p)`` (6) jumps by ``d (U_p - U_n)`` each time
+    With ``d > 0`` the error ``e = c x + d (u_r - u_p)`` (6) jumps by ``d (U_p - U_n)`` each time
     the modulating agent switches, while ``x`` moves by O(switching period). On the sliding
     surface ``phi = 0`` the agent is on a fraction ``alpha`` of the time; with ``e_on`` and
     ``e_off`` the errors on the two sides, (9) gives ``k_upper_on`` on the on side (``phi > 0``,
@@ -997,40 +998,38 @@ def asc_feedthrough_bias(
     agents' inputs (those at ``U_p`` or ``U_n``). ``alpha`` is the root in (0, 1) of the
     quadratic above (scipy's ``brentq``).
 
-    Raises ``ValueError`` unless the plant is stable with ``G(0) > 0``, the gains are finite
-    and ``> 0``, ``u_min < u_max``, and ``u_r - u_others`` lies strictly inside
-    ``(u_min, u_max)`` (otherwise the agent does not modulate).
+    Raises ``ValueError`` unless the plant is stable with ``G(0) > 0`` and ``d >= 0`` (for
+    ``d < 0`` the error jumps up at a switch on and there is no sliding mode; such a plant is
+    not SPR), the gains are finite and ``> 0``, ``u_min < u_max``, and ``u_r - u_others``
+    lies strictly inside ``(u_min, u_max)`` (otherwise the agent does not modulate);
+    ``ParameterTypeError`` for a non-number or a ``plant`` that is not a :class:`Plant`.
     """
     from scipy.optimize import brentq
 
-    vals = {
-        "u_r": u_r,
-        "u_min": u_min,
-        "u_max": u_max,
-        "k_upper_on": k_upper_on,
-        "k_upper_off": k_upper_off,
-        "u_others": u_others,
-    }
-    for name, v in vals.items():
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{name} must be a finite real, got {v!r}")
-        if not np.isfinite(v):
-            raise ValueError(f"{name} must be a finite real, got {v!r}")
-    for name in ("k_upper_on", "k_upper_off"):
-        if vals[name] <= 0:
-            raise ValueError(f"{name} must be > 0 (eq. 9), got {vals[name]!r}")
-    lo, hi, kon, koff = float(u_min), float(u_max), float(k_upper_on), float(k_upper_off)
+    if not isinstance(plant, Plant):
+        raise ParameterTypeError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
+    lo, hi = check_real("u_min", u_min), check_real("u_max", u_max)
     if not lo < hi:
         raise ValueError(f"u_min must be < u_max, got u_min = {lo!r}, u_max = {hi!r}")
-    need = float(u_r) - float(u_others)
+    kon = check_real("k_upper_on", k_upper_on, minimum=0.0, strict_min=True, what="a finite real > 0 (eq. 9)")
+    koff = check_real(
+        "k_upper_off", k_upper_off, minimum=0.0, strict_min=True, what="a finite real > 0 (eq. 9)"
+    )
+    need = check_real("u_r", u_r) - check_real("u_others", u_others)
     if not lo < need < hi:
         raise ValueError(
             f"u_r - u_others = {need!r} must lie strictly inside (u_min, u_max) = ({lo!r}, {hi!r}) "
             "for the agent to modulate"
         )
+    d = float(plant.d)
+    if d < 0:
+        raise ValueError(
+            f"plant.d must be >= 0, got {d!r}: with d < 0 the error jumps up when the agent switches "
+            "on, there is no sliding mode (and the plant is not SPR)"
+        )
     if np.any(np.linalg.eigvals(plant.A).real >= 0):
         raise ValueError("plant must be stable (every eigenvalue of A in the open left half-plane)")
-    g0, d, du = float(plant.dc_gain), float(plant.d), hi - lo
+    g0, du = float(plant.dc_gain), hi - lo
     if not g0 > 0:
         raise ValueError(f"plant must have a DC gain G(0) > 0, got {g0!r}")
 

@@ -319,4 +319,4 @@ def test_bench_runs_the_limited_variants_and_the_long_hold_where_they_belong():
     pairs = [args[:2] for fn, args in tasks]
     assert pairs[:4] == [("long_hold", p) for p in ("asc", "assc", "asc_limited", "assc_limited")]
     assert sorted(s for s, p in pairs if p == "asc_limited") == sorted(suite.LIMITED_SCENARIOS)
-    assert len(pairs) == len(set(pairs)) == 14 * 5 + 4 + 2 * 2
+    assert len(pairs) == len(set(pairs)) == 15 * 5 + 4 + 2 * 2

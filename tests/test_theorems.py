@@ -477,14 +477,12 @@ def test_asc_feedthrough_bias_is_the_limit_of_the_sampled_loop():
     pred = th.asc_feedthrough_bias(plant, 12.0 / plant.dc_gain, 0.0, 30.0, 12.0, 10.0)
     assert pred.duty == pytest.approx(0.326453, abs=1e-6)
     assert pred.mean_error == pytest.approx(0.247686, abs=1e-6)
-    assert pred.error_on < 0 < pred.error_off
-    assert pred.error_off - pred.error_on == pytest.approx(0.2 * 30.0, rel=1e-12)  # the jump d (U_p - U_n)
-    assert pred.mean_input == pytest.approx(12.0 / plant.dc_gain - pred.mean_error / plant.dc_gain, rel=1e-12)
     errs = []
     for dt in (1e-4, 1e-5):
-        duty, mean_e, _, _ = _one_agent_asc(plant, 12.0, dt)
+        duty, mean_e, traj, _ = _one_agent_asc(plant, 12.0, dt)
         assert duty == pytest.approx(pred.duty, rel=3e-3)
         assert mean_e == pytest.approx(pred.mean_error, rel=2e-2)
+        assert traj.u[int(round(0.4 / dt)) :, 0].mean() == pytest.approx(pred.mean_input, rel=3e-3)
         errs.append(abs(mean_e - pred.mean_error))
     assert errs[1] < errs[0] / 3  # 3.5e-3 -> 4.0e-4
 
@@ -495,9 +493,31 @@ def test_asc_feedthrough_bias_vanishes_with_symmetric_gains_or_without_d():
     sym = th.asc_feedthrough_bias(plant, 10.0, 0.0, 30.0, 10.0, 10.0)
     assert sym.mean_error == pytest.approx(0.0, abs=1e-12) and sym.duty == pytest.approx(1 / 3, rel=1e-12)
     no_d = th.asc_feedthrough_bias(_feedthrough_plant(0.0), 10.0, 0.0, 30.0, 12.0, 10.0)
-    assert no_d.mean_error == pytest.approx(0.0, abs=1e-12) and no_d.error_on == no_d.error_off
+    assert no_d.mean_error == pytest.approx(0.0, abs=1e-12) and no_d.duty == pytest.approx(1 / 3, rel=1e-12)
     _, mean_e, _, _ = _one_agent_asc(plant, 10.0, 1e-4)
     assert abs(mean_e) < 2e-3
+
+
+def test_asc_feedthrough_bias_solves_the_sliding_conditions_and_grows_with_the_asymmetry():
+    """Over d in {0.05, 0.2, 1}, u_r in {3, 10, 25} (U_p = 30) and k_upper_on in {10.5, 12, 30}
+    (k_upper_off = 10): the duty lies in (0, 1), e_on < 0 < e_off, the phase's mean drift
+    ``alpha k_on e_on + (1 - alpha) k_off e_off`` is 0 (to 1e-9 of its terms), the mean error
+    is G(0) times the input missing from u_r, and it grows with k_upper_on and with d."""
+    for u_r in (3.0, 10.0, 25.0):
+        by_d = []
+        for d in (0.05, 0.2, 1.0):
+            plant = _feedthrough_plant(d)
+            biases = []
+            for kon in (10.5, 12.0, 30.0):
+                p = th.asc_feedthrough_bias(plant, u_r, 0.0, 30.0, kon, 10.0)
+                assert 0.0 < p.duty < 1.0 and p.error_on < 0.0 < p.error_off
+                terms = (p.duty * kon * p.error_on, (1.0 - p.duty) * 10.0 * p.error_off)
+                assert abs(sum(terms)) <= 1e-9 * max(abs(t) for t in terms)
+                assert p.mean_error == pytest.approx(plant.dc_gain * (u_r - p.mean_input), rel=1e-9)
+                biases.append(p.mean_error)
+            assert 0.0 < biases[0] < biases[1] < biases[2]
+            by_d.append(biases[1])
+        assert by_d[0] < by_d[1] < by_d[2]
 
 
 def test_asc_feedthrough_defect_is_the_sliding_supply():
@@ -533,12 +553,18 @@ def test_asc_feedthrough_bias_checks_its_inputs():
     plant = _feedthrough_plant(0.2)
     with pytest.raises(ValueError, match=r"u_r - u_others = 40.0 must lie strictly inside \(u_min, u_max\)"):
         th.asc_feedthrough_bias(plant, 40.0, 0.0, 30.0, 12.0, 10.0)
-    with pytest.raises(ValueError, match=r"k_upper_on must be > 0 \(eq. 9\), got -1.0"):
+    with pytest.raises(ValueError, match=r"k_upper_on must be a finite real > 0 \(eq. 9\), got -1.0"):
         th.asc_feedthrough_bias(plant, 10.0, 0.0, 30.0, -1.0, 10.0)
-    with pytest.raises(ValueError, match="u_r must be a finite real, got nan"):
+    with pytest.raises(ValueError, match="u_r must be a finite real number.*got nan"):
         th.asc_feedthrough_bias(plant, float("nan"), 0.0, 30.0, 12.0, 10.0)
     with pytest.raises(ValueError, match="u_min must be < u_max"):
         th.asc_feedthrough_bias(plant, 10.0, 30.0, 30.0, 12.0, 10.0)
+    with pytest.raises(ValueError, match=r"plant.d must be >= 0, got -0.2: .* no sliding mode"):
+        th.asc_feedthrough_bias(_feedthrough_plant(-0.2), 10.0, 0.0, 30.0, 12.0, 10.0)
+    with pytest.raises(bcast_env.ParameterTypeError, match="plant must be a bcast_env.Plant, got str"):
+        th.asc_feedthrough_bias("plant", 10.0, 0.0, 30.0, 12.0, 10.0)
+    with pytest.raises(bcast_env.ParameterTypeError, match="u_r must be a finite real number"):
+        th.asc_feedthrough_bias(plant, "10", 0.0, 30.0, 12.0, 10.0)
     unstable = Plant(np.array([[1.0]]), np.array([1.0]), np.array([1.0]), 0.5)
     with pytest.raises(ValueError, match="plant must be stable"):
         th.asc_feedthrough_bias(unstable, 0.1, 0.0, 30.0, 12.0, 10.0)

@@ -286,7 +286,7 @@ class ASC(_PhaseSwitching):
     therefore bounded by ``1 / dt`` and the output chatters at that scale.
 
     **Plants with feedthrough.** Theorem 1's ``e -> 0`` needs ``d = 0`` (the paper's plant).
-    For ``d != 0``, ``e`` jumps by ``d (U_p - U_n)`` at each switch. With
+    For ``d > 0``, ``e`` jumps by ``d (U_p - U_n)`` at each switch. With
     ``k_upper_on != k_upper_off`` the mean error then settles at a bias that does not shrink
     with ``dt``, predicted by :func:`bcast_env.theory.asc_feedthrough_bias` (docs/theorems.md).
     """
