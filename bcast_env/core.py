@@ -412,7 +412,7 @@ def make_params(
     noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
     noise_shared = check_bool("obs_noise_shared", obs_noise_shared)
     delay = check_nonnegative("obs_delay", obs_delay, unit=" s", maximum=t_final)
-    n_delay = delay_steps(delay, dt, warn=False)  # the views warn off the grid
+    n_delay = delay_steps(delay, dt)  # warns (at the user's line) off the step grid
     if n_delay > MAX_DELAY_STEPS:
         raise ValueError(
             f"obs_delay = {obs_delay!r} s is {n_delay} steps of dt = {dt!r} s; at most "

@@ -7,11 +7,11 @@ these functions; nothing else implements the dynamics. Arrays follow the batch c
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from bcast_env.callsite import warn_at_caller
 from bcast_env.plant import Discretization, Plant
+from bcast_env.validation import check_nonnegative, check_seconds
 
 __all__ = [
     "zoh_step",
@@ -58,24 +58,24 @@ def grid_step(t: float, dt: float, limit: int | None = None) -> int:
     return int(np.ceil(q - 1e-9))
 
 
-def delay_steps(delay: float, dt: float, stacklevel: int = 2, warn: bool = True) -> int:
-    """``obs_delay`` (s, finite and ``>= 0``) as a whole number of steps of ``dt``: the nearest,
-    ``int(round(delay / dt))`` (halves to even). Warns (:class:`TimeGridWarning`, naming
-    ``obs_delay``, ``dt`` and the steps used) when a positive delay rounds to 0 steps (no
-    delay at all) or is not a multiple of ``dt`` within 1e-9 steps; ``warn=False`` only
-    converts (the core, whose views warn at their callers)."""
+def delay_steps(delay: float, dt: float) -> int:
+    """``obs_delay`` (s, finite and ``>= 0``) as a whole number of steps of ``dt`` (s, > 0): the
+    nearest, ``int(round(delay / dt))`` (halves to even). Warns (:class:`TimeGridWarning`, at
+    the user's line, naming ``obs_delay``, ``dt`` and the steps used) when a positive delay
+    rounds to 0 steps (no delay at all) or is not a multiple of ``dt`` within 1e-9 steps."""
+    delay = check_nonnegative("obs_delay", delay, unit=" s")
+    dt = check_seconds("dt", dt)
     q = delay / dt
     steps = int(round(q))
-    if warn and delay > 0 and (steps == 0 or abs(q - steps) > 1e-9 * max(1.0, q)):
+    if delay > 0 and (steps == 0 or abs(q - steps) > 1e-9 * max(1.0, q)):
         if steps == 0:
             what = "0 steps: the observations are not delayed at all"
         else:
             what = f"{steps} steps ({steps * dt:.6g} s)"
-        warnings.warn(
+        warn_at_caller(
             f"obs_delay = {delay!r} s is {q:.6g} steps of dt = {dt!r} s, not a whole number; "
             f"it is rounded to {what}. Give obs_delay as a multiple of dt",
             TimeGridWarning,
-            stacklevel=stacklevel + 1,
         )
     return steps
 

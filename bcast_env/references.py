@@ -25,13 +25,13 @@ converted to step counts, so no far-future time overflows).
 from __future__ import annotations
 
 import itertools
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import TimeGridWarning, grid_step
 from bcast_env.plant import Plant
 from bcast_env.validation import check_callable, check_choice, check_real, is_real_scalar
@@ -233,11 +233,15 @@ def _validate_pieces(name: str, pieces: Any) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
-def _start_steps(times: Sequence[float], dt: float, t_final: float | None = None) -> np.ndarray:
+def _grid_starts(
+    times: Sequence[float], dt: float, t_final: float | None = None
+) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """The start step of each piece and the pieces that never run (:func:`_dropped`)."""
     # A switch at t takes effect at the first grid point t_k = k dt >= t; one after t_final
     # (step n_steps + 1, never reached) never switches.
     limit = None if t_final is None else grid_step(t_final, dt) + 1
-    return np.array([grid_step(t, dt, limit) for t in times], dtype=np.int64)
+    starts = np.array([grid_step(t, dt, limit) for t in times], dtype=np.int64)
+    return starts, _dropped(starts, limit)
 
 
 def _dropped(starts: np.ndarray, limit: int | None) -> list[tuple[int, int, int]]:
@@ -265,8 +269,7 @@ def dropped_pieces(
     same step and replaces it. Pieces after ``t_final`` are not listed (none of them runs).
     :meth:`Levels.compile` warns about these (:class:`~bcast_env.dynamics.TimeGridWarning`);
     a check of the levels that run (Assumption 3) can skip them."""
-    limit = None if t_final is None else grid_step(t_final, dt) + 1
-    return _dropped(_start_steps(times, dt, t_final), limit)
+    return _grid_starts(times, dt, t_final)[1]
 
 
 def _warn_dropped(
@@ -283,12 +286,11 @@ def _warn_dropped(
     ]
     more = f"; and {len(dropped) - 5} more" if len(dropped) > 5 else ""
     n = len(dropped)
-    warnings.warn(
+    warn_at_caller(
         f"{name}: {n} reference piece{'s' if n > 1 else ''} never run{'' if n > 1 else 's'}: a "
         f"later piece starts on the same step of dt = {dt:g} s (a switch at t takes effect at the "
         f"first step k with k dt >= t): " + "; ".join(shown) + more,
         TimeGridWarning,
-        stacklevel=5,  # compile, make_params, the env's __init__: its caller
     )
 
 
@@ -340,8 +342,7 @@ class Levels(Reference):
         when a piece never runs because a later one starts on the same step
         (:func:`dropped_pieces`)."""
         up = self.u_pieces(plant)
-        starts = _start_steps([t for t, _ in up], dt, t_final)
-        dropped = _dropped(starts, None if t_final is None else grid_step(t_final, dt) + 1)
+        starts, dropped = _grid_starts([t for t, _ in up], dt, t_final)
         if dropped:
             _warn_dropped(type(self).__name__, self.kind, self.pieces, dropped, dt)
         return ReferenceSchedule.single(starts, [u for _, u in up], self._jump)

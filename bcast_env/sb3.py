@@ -28,8 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
-from bcast_env.dynamics import delay_steps
-from bcast_env.validation import check_count, check_nonnegative, check_seed, real_array
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
 
@@ -77,8 +76,6 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         check_count("n_copies", n_copies)
         self.params = core.make_params(**config)
         p = self.params
-        # warns when it is not a whole number of steps (checked by make_params: a real >= 0)
-        delay_steps(check_nonnegative("obs_delay", config.get("obs_delay", 0.0)), p.dt, stacklevel=3)
         m = p.n_agents
         self.n_copies = n_copies = core.check_batch(p, n_copies, "n_copies")
         if n_copies * m > MAX_SLOTS:

@@ -368,21 +368,42 @@ def section_feedthrough(dts: list[float]) -> None:
     print("y_r = 12 (u_r = 10): th.asc_feedthrough_bias against the mean over t in [0.4, 0.6] s.\n")
     base = Plant.paper()
     plant = Plant(base.A, base.b, base.c, 0.2)
-    rows = []
+    rows, slopes = [], []
     for kon in (10.0, 12.0, 20.0):
         pred = th.asc_feedthrough_bias(plant, 12.0 / plant.dc_gain, 0.0, 30.0, kon, 10.0)
+        a = pred.duty  # the sliding supply -(a v_on e_on + (1 - a) v_off e_off), v = u_p - u_r
+        supply = -(a * (30.0 - 10.0) * pred.error_on + (1 - a) * (0.0 - 10.0) * pred.error_off)
         row = [g(kon), f"{pred.duty:.5f}", f"{pred.mean_error:.5f}"]
+        slope = [g(kon), f"{supply:.2f}"]
         for dt in dts:
             env = bcast_env.parallel_env(
                 plant=plant, n_agents=1, u_max=30.0, reference=12.0, t_final=0.6, dt=dt
             )
             pol = ASC(k_lower=10.0, k_upper_on=kon, k_upper_off=10.0, u_min=0.0, u_max=30.0)
             traj = bcast_env.rollout(env, pol)
-            tail = slice(int(round(0.4 / dt)), None)
-            row.append(f"{traj.u[tail].mean() / 30.0:.5f} / {traj.e[tail].mean():.5f}")
+            i0 = int(round(0.4 / dt))
+            row.append(f"{traj.u[i0:].mean() / 30.0:.5f} / {traj.e[i0:].mean():.5f}")
+            D = th.theorem1_defect(traj, plant, pol).segments[0].D
+            slope.append(f"{(D[-1] - D[i0]) / ((traj.t.size - i0) * dt):.2f}")
         rows.append(row)
+        slopes.append(slope)
     head = ["k_upper_on", "duty (pred.)", "mean e (pred.)"] + [f"dt = {d:g}: duty / mean e" for d in dts]
     print(table(head, rows))
+    print()
+    print("The defect D of (A.3) over the same window, slope per s, against the sliding supply:\n")
+    print(table(["k_upper_on", "sliding supply (pred.)"] + [f"dt = {d:g}" for d in dts], slopes))
+    print()
+    print("ASSC and the integral controller (paper presets) on the same plant, y_r = 10 G(0),")
+    print("mean abs e over [0.4, 0.5] s:\n")
+    rows = []
+    for name, make in (("ASSC", ASSC.paper), ("Integral", Integral.paper)):
+        row = [name]
+        for dt in dts:
+            env = bcast_env.parallel_env(plant=plant, reference=10.0 * plant.dc_gain, t_final=0.5, dt=dt)
+            traj = bcast_env.rollout(env, make())
+            row.append(g(float(np.abs(traj.e[int(round(0.4 / dt)) :]).mean())))
+        rows.append(row)
+    print(table(["policy"] + [f"dt = {d:g}" for d in dts], rows))
     print()
     print("The paper's 10 agents (Condition 1's plant with d, y_r = 10 G(0), so u_r = 10), gains (16)")
     print("or with k_upper_on = k_lower (symmetric), over t in [0.4, 0.5] s.\n")

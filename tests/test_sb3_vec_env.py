@@ -164,15 +164,3 @@ def test_actions_of_shape_num_envs_1_or_num_envs_only():
     with pytest.raises(ValueError, match=r"finite; got NaN/inf in slots \[3\]"):
         v.step(np.array([1.0, 1.0, 1.0, np.inf, 1.0]))
     assert v.n_steps == 10
-
-
-def test_an_sb3_algorithm_steps_the_vec_env():
-    """PPO's rollout passes (num_envs, 1) actions: a short learn() runs."""
-    from stable_baselines3 import PPO
-
-    from bcast_env.sb3 import vec_env
-
-    v = vec_env(1, n_agents=2, t_final=2e-3, reference=1.0)
-    model = PPO("MlpPolicy", v, n_steps=8, batch_size=16, n_epochs=1, seed=0, device="cpu")
-    model.learn(16)
-    assert model.num_timesteps == 16

@@ -496,8 +496,12 @@ def test_get_attr_set_attr_and_call_answer_per_copy():
         native.set_attr("tag", [1, 1, 1])
     with pytest.raises(AttributeError, match=r"np_random_seed cannot be set \(seed the copies"):
         native.set_attr("np_random_seed", 3)
-    with pytest.raises(AttributeError, match="action_space cannot be set"):
-        native.set_attr("action_space", v.single_action_space)
+    for name, value in (("action_space", v.single_action_space), ("num_envs", 5), ("autoreset_mode", "x")):
+        with pytest.raises(AttributeError, match=f"{name} is fixed when the vector env is built"):
+            native.set_attr(name, value)
+    with pytest.raises(AttributeError, match="_state is fixed"):
+        native.set_attr("_state", None)
+    assert native.unwrapped.num_envs == 2 and native.unwrapped.autoreset_mode.name == "NEXT_STEP"
     with pytest.raises(ParameterTypeError, match=r"value 1 must be a numpy.random.Generator, got int"):
         native.set_attr("np_random", [np.random.default_rng(0), 3])
     gens = [np.random.default_rng(0), np.random.default_rng(1)]
@@ -505,3 +509,17 @@ def test_get_attr_set_attr_and_call_answer_per_copy():
     sync.set_attr("np_random", gens)
     assert native.np_random_seed == sync.np_random_seed == (-1, -1)
     assert native.np_random[0] is gens[0] and native.np_random[1] is gens[1]
+
+
+def test_generators_set_before_the_first_reset_are_kept_as_sync_vector_envs_are():
+    """set_attr("np_random", gens) before any reset: reset() without a seed keeps them (the
+    copies' noise draws from the given generators), as SyncVectorEnv's copies do."""
+    sync, native = _sync_and_native(t_final=0.01, obs_noise_std=0.1)
+    draws = []
+    for venv in (native, sync):
+        gens = [np.random.default_rng(10), np.random.default_rng(11)]
+        venv.set_attr("np_random", gens)
+        obs, _ = venv.reset()
+        assert venv.unwrapped.np_random[0] is gens[0] or venv.get_attr("np_random")[0] is gens[0]
+        draws.append(obs)
+    np.testing.assert_array_equal(draws[0], draws[1])

@@ -55,6 +55,22 @@ class CentralEnv(gymnasium.Env):
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
 
     @property
+    def np_random(self) -> np.random.Generator:
+        """The generator of the observation noise: the parallel env's (seeded by
+        ``reset(seed=...)``). Setting it (``SyncVectorEnv.set_attr("np_random", ...)``) sets
+        the parallel env's, whose seed becomes -1 (unknown), as in Gymnasium."""
+        return self.par.np_random
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        self.par.np_random, self.par._np_random_seed = value, -1
+
+    @property
+    def np_random_seed(self) -> int:
+        """The seed of :attr:`np_random` (-1 once a generator was set by hand)."""
+        return int(self.par._np_random_seed)
+
+    @property
     def n_steps(self) -> int:
         """Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)``
         up to a 1e-9 slack, so ``t_final`` a multiple of ``dt`` up to rounding gives exactly

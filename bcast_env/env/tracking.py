@@ -47,7 +47,6 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from bcast_env import core, paper
 from bcast_env.agents import agent_names
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
-from bcast_env.dynamics import delay_steps
 from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
 from bcast_env.plant import Plant
 from bcast_env.spr import DEFAULT_RTOL
@@ -266,7 +265,6 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.obs_noise_std = p.channel.noise_std
         self.obs_noise_shared = p.channel.noise_shared
         self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")  # as given (s)
-        delay_steps(self.obs_delay, self.dt, stacklevel=3)  # warns unless a whole number of steps
         n = p.plant.n_states
 
         self.possible_agents = agent_names(self.n_agents)

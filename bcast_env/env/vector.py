@@ -68,12 +68,28 @@ from gymnasium.vector.utils import batch_space
 from bcast_env import core
 from bcast_env.assumptions import AssumptionError
 from bcast_env.core import EnvParams, EnvState
-from bcast_env.dynamics import delay_steps
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
-from bcast_env.validation import ParameterTypeError, check_count, check_nonnegative, check_seed, real_array
+from bcast_env.validation import ParameterTypeError, check_count, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
+
+#: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
+_FIXED_ATTRS = frozenset(
+    {
+        "num_envs",
+        "params",
+        "n_steps",
+        "episode_steps",
+        "autoreset_mode",
+        "metadata",
+        "single_action_space",
+        "single_observation_space",
+        "action_space",
+        "observation_space",
+        "core_state",
+    }
+)
 
 
 def _autoreset_mode(mode: Any) -> AutoresetMode:
@@ -160,8 +176,6 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
             self._sampler_rngs = []
         p = self.params
-        # warns when it is not a whole number of steps (checked by make_params: a real >= 0)
-        delay_steps(check_nonnegative("obs_delay", config.get("obs_delay", 0.0)), p.dt, stacklevel=3)
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
         self.single_action_space = gymnasium.spaces.Box(lo32, hi32, (p.n_agents,), np.float32)
@@ -255,8 +269,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         copy, or a list or tuple of ``num_envs`` values. ``np_random`` takes a
         ``numpy.random.Generator`` per copy (their seeds become -1, unknown, as in Gymnasium);
         any other attribute is the vector env's, shared by the copies, so a list must hold one
-        value ``num_envs`` times (``ValueError`` otherwise); ``np_random_seed``,
-        ``action_space`` and ``observation_space`` cannot be set (``AttributeError``)."""
+        value ``num_envs`` times (``ValueError`` otherwise); ``np_random_seed``, the spaces,
+        the config and what follows from it (``num_envs``, ``params``, ``n_steps``,
+        ``episode_steps``, ``autoreset_mode``, ``metadata``) and private names cannot be set
+        (``AttributeError``)."""
         N = self.num_envs
         if not isinstance(values, (list, tuple)):
             values = [values] * N
@@ -273,7 +289,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                         f"got {type(g).__name__}"
                     )
             self._set_rngs([(g, -1) for g in values])
+            self._seeded = True  # the next reset() without a seed keeps them, as SyncVectorEnv's copies
             return
+        if name.startswith("_") or name in _FIXED_ATTRS:
+            raise AttributeError(
+                f"set_attr({name!r}): {name} is fixed when the vector env is built (build a new "
+                "one to change it)"
+            )
         if self._per_copy_value(name) is not None:
             how = (
                 "seed the copies with reset(seed=...)" if name == "np_random_seed" else "fixed by the config"
