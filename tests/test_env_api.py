@@ -8,7 +8,14 @@ import gymnasium
 import numpy as np
 import pettingzoo
 import pytest
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
+from pettingzoo.test import (
+    api_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+    seed_test,
+    state_test,
+)
 
 import bcast_env
 from bcast_env import broadcast_tracking_v0
@@ -30,6 +37,16 @@ def test_parallel_seed():
 @pytest.mark.filterwarnings("ignore:Agent's m.* observation space value is")
 def test_aec_api():
     api_test(bcast_env.env(**SHORT), num_cycles=50)
+
+
+@pytest.mark.filterwarnings("ignore:Observation is a single number")
+@pytest.mark.filterwarnings("ignore:Agent's m.* observation space value is")
+@pytest.mark.filterwarnings("ignore:Environment's m.* state space value is")
+def test_aec_seed_and_state():
+    """PettingZoo's seed_test (AEC) and state_test (state() within state_space), with
+    observation noise so that the seed matters."""
+    seed_test(lambda: bcast_env.env(obs_noise_std=0.1, **SHORT), num_cycles=50)
+    state_test(bcast_env.env(**SHORT), bcast_env.parallel_env(**SHORT))
 
 
 def test_render_rgb_array():

@@ -117,8 +117,14 @@ def test_advance_takes_e_per_copy_as_act_array_does():
 @pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
 def test_advance_refuses_bad_e(cls):
     pol = cls.paper(n_agents=3, dt=1e-2)
-    with pytest.raises(ValueError, match=r"e must be finite, got \[\[1.0\], \[nan\], \[0.0\]\]"):
+    with pytest.raises(ValueError, match=r"e must be finite, got e\[1, 0\] = nan \(of shape \(3, 1\)\)"):
         pol.advance(np.zeros((3, 3)), np.array([1.0, np.nan, 0.0]))
+    big = np.zeros(100_000)
+    big[[7, 99_999]] = np.inf
+    pol.reset(n_envs=100_000)
+    with pytest.raises(ValueError, match=r"got e\[7, 0\] = inf, e\[99999, 0\] = inf \(of shape") as info:
+        pol.act_array(big)
+    assert len(str(info.value)) < 200  # the first non-finite entries, not the whole batch
     with pytest.raises(ValueError, match=r"e must have shape \(3,\) or \(3, 3\), got \(3, 2\)"):
         pol.advance(np.zeros((3, 3)), np.zeros((3, 2)))
     with pytest.raises(ParameterTypeError, match="e must hold real numbers"):

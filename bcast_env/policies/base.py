@@ -98,7 +98,9 @@ class BroadcastPolicy(ABC):
         elif e_arr.shape != (n_envs, m) and e_arr.shape != (n_envs, 1):
             raise ValueError(f"e must have shape ({n_envs},) or ({n_envs}, {m}), got {e_arr.shape}")
         if not np.isfinite(e_arr).all():
-            raise ValueError(f"e must be finite, got {e_arr.tolist()}")
+            bad = np.argwhere(~np.isfinite(e_arr))[:5]
+            shown = ", ".join(f"e[{', '.join(map(str, ix))}] = {float(e_arr[tuple(ix)])!r}" for ix in bad)
+            raise ValueError(f"e must be finite, got {shown} (of shape {e_arr.shape})")
         return e_arr
 
     def _broadcast_e(self, e: Any) -> np.ndarray:
