@@ -176,3 +176,13 @@ def test_rollout_batch_refuses_negative_seeds_naming_the_entry(seeds, where):
         bcast_env.rollout_batch(_env(), ASC.paper(), seeds)
     with pytest.raises(ValueError, match="seed must be None or an integer >= 0, got -1"):
         bcast_env.rollout(_env(), ASC.paper(), seed=-1)
+
+
+def test_integral_refuses_two_dimensional_gains():
+    """Integral has per-agent gains only: a (3, 4) array is refused by its shape, not read as
+    12 agents."""
+    with pytest.raises(
+        ValueError, match=r"gains must be a scalar or one per agent, shape \(m,\), got shape \(3, 4\)"
+    ):
+        Integral(np.ones((3, 4)))
+    assert Integral(np.ones(4)).n_agents == 4

@@ -80,7 +80,13 @@ class Integral(BroadcastPolicy):
         phi0: Any = 0.0,
         dt: float | None = None,
     ) -> None:
-        m = np.size(real_array("gains", gains, finite=False)) if n_agents is None else n_agents
+        arr = real_array("gains", gains, finite=False)
+        if arr.ndim > 1:
+            raise ValueError(
+                f"gains must be a scalar or one per agent, shape (m,), got shape {arr.shape} "
+                "(the integral controller has no per-copy gains)"
+            )
+        m = np.size(arr) if n_agents is None else n_agents
         super().__init__(m, dt)
         self.gains = per_agent("gains", gains, self.n_agents, positive=True)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
