@@ -67,7 +67,15 @@ class PerCopy:
                 raise ValueError(f"PerCopy: {len(self.values)} values given for {len(rngs)} copies")
             return list(self.values)
         assert self.sampler is not None
-        return [self.sampler(rng) for rng in rngs]
+        out = []
+        for i, rng in enumerate(rngs):
+            try:
+                out.append(self.sampler(rng))
+            except Exception as exc:  # the sampler's own error, its type kept, the copy noted
+                if hasattr(exc, "add_note"):  # Python >= 3.11
+                    exc.add_note(f"PerCopy: raised by the sampler's draw for copy {i}")
+                raise
+        return out
 
     def __repr__(self) -> str:
         what = f"{len(self.values)} values" if self.values is not None else f"sampler {self.sampler!r}"

@@ -1,6 +1,7 @@
 """Per-copy references and faults in the vector env (domain randomisation): every copy is
 the single env built with its own reference and faults, bit for bit."""
 
+import sys
 import warnings
 
 import gymnasium
@@ -258,3 +259,22 @@ def test_sampler_errors_name_the_copy_at_construction_and_at_reset():
     v = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)
     with pytest.raises(ValueError, match=r"^copy 1: " + nan_level):
         v.reset(seed=0)
+
+
+@pytest.mark.skipif(sys.version_info < (3, 11), reason="exception notes need Python 3.11")
+def test_a_sampler_error_keeps_its_type_and_notes_the_copy():
+    """A sampler that raises at a reset: its own exception, with a note naming the copy."""
+    calls: list[int] | None = None  # None while the env is built
+
+    def sampler(rng):
+        if calls is not None:
+            calls.append(1)
+            if len(calls) == 2:  # copy 1 of the reset's draw
+                raise KeyError("no level")
+        return [(0.0, 10.0)]
+
+    venv = bcast_env.vector_env(2, t_final=0.01, reference=bcast_env.PerCopy(sampler))
+    calls = []
+    with pytest.raises(KeyError, match="no level") as info:
+        venv.reset(seed=0)
+    assert "PerCopy: raised by the sampler's draw for copy 1" in info.value.__notes__
