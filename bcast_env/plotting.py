@@ -249,7 +249,12 @@ def plot_paper_figure(
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DPI) -> str:
     """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
-    the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box)."""
+    the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
+    file is written atomically: a temporary file in the same directory, then ``os.replace``,
+    so a reader (or an interrupted run) never sees a partial PNG."""
+    import contextlib
+    import tempfile
+
     _require_matplotlib()
     path_s = os.fspath(path)
     parent = os.path.dirname(path_s)
@@ -259,5 +264,16 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         FigureCanvasAgg(fig)
-    fig.savefig(path_s, format="png", dpi=dpi)
+    fd, tmp = tempfile.mkstemp(dir=parent or ".", prefix=f".{os.path.basename(path_s)}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=dpi)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # the mode open() would give (mkstemp makes 0600)
+        os.replace(tmp, path_s)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     return path_s

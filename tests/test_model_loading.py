@@ -367,7 +367,14 @@ GOOD = TrainConfig().to_json()
         ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
         ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
         ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
-        ({"w_cost": -1}, r"w_cost must be a finite number >= 0\.0, got -1"),
+        ({"w_cost": -1}, r"w_cost must be a number in \[0\.0, 1000000\.0\], got -1"),
+        ({"w_track": 1e308}, r"w_track must be a number in \[0\.0, 1000000\.0\], got 1e\+308"),
+        ({"total_timesteps": 10**30}, r"total_timesteps must be an integer in \[1, 1000000000\]"),
+        ({"env_overrides": {"n_agents": 10**9}}, r"n_agents must be in \[1, 1,000,000\], got 1000000000"),
+        (
+            {"decision_period": 10**12},
+            r"decision_period must be at most the 20000 physics steps of an episode of 'long_condition_1'",
+        ),
         ({"log_std_init": "big"}, r"log_std_init must be a finite number, got 'big'"),
         ({"learning_rate": float("nan")}, r"learning_rate must be a finite number > 0\.0, got nan"),
         ({"gamma": 1.5}, r"gamma must be a number in \[0\.0, 1\.0\], got 1\.5"),
@@ -464,9 +471,9 @@ def _usage_error(capsys, argv) -> str:
 @pytest.mark.parametrize(
     "argv, expected",
     [
-        (["--timesteps", "0"], "argument --timesteps: must be an integer >= 1, got '0'"),
-        (["--timesteps", "-5"], "argument --timesteps: must be an integer >= 1, got '-5'"),
-        (["--timesteps", "1e3"], "argument --timesteps: must be an integer >= 1, got '1e3'"),
+        (["--timesteps", "0"], "argument --timesteps: must be an integer in [1, 1000000000], got '0'"),
+        (["--timesteps", "-5"], "argument --timesteps: must be an integer in [1, 1000000000], got '-5'"),
+        (["--timesteps", "1e3"], "argument --timesteps: must be an integer in [1, 1000000000], got '1e3'"),
         (["--decision-period", "0"], "argument --decision-period: must be an integer >= 1, got '0'"),
         (["--decision-period", "x"], "argument --decision-period: must be an integer >= 1, got 'x'"),
         (
@@ -484,10 +491,21 @@ def _usage_error(capsys, argv) -> str:
             ["--scenario", "paper_condition_1", "--scenario", "many_agents_100"],
             "the training scenarios must have the same number of agents",
         ),
-        (["--w-track", "-1"], "argument --w-track: must be a finite number >= 0, got '-1'"),
-        (["--w-cost", "inf"], "argument --w-cost: must be a finite number >= 0, got 'inf'"),
-        (["--w-switch", "nan"], "argument --w-switch: must be a finite number >= 0, got 'nan'"),
-        (["--w-switch", "lots"], "argument --w-switch: must be a finite number >= 0, got 'lots'"),
+        (["--w-track", "-1"], "argument --w-track: must be a finite number >= 0 and <= 1e+06, got '-1'"),
+        (["--w-cost", "inf"], "argument --w-cost: must be a finite number >= 0 and <= 1e+06, got 'inf'"),
+        (["--w-switch", "nan"], "argument --w-switch: must be a finite number >= 0 and <= 1e+06, got 'nan'"),
+        (
+            ["--w-switch", "lots"],
+            "argument --w-switch: must be a finite number >= 0 and <= 1e+06, got 'lots'",
+        ),
+        (
+            ["--w-track", "1e308"],
+            "argument --w-track: must be a finite number >= 0 and <= 1e+06, got '1e308'",
+        ),
+        (
+            ["--timesteps", "10" * 15],
+            "argument --timesteps: must be an integer in [1, 1000000000], got '1010",
+        ),
         (["--seed", "1.5"], "argument --seed: must be an integer in [0, 4294967295], got '1.5'"),
         (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
         (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
@@ -540,5 +558,58 @@ def test_the_command_line_exits_2_without_a_traceback(tmp_path):
         cwd=pathlib.Path(__file__).resolve().parent.parent,
     )
     assert res.returncode == 2, res.stderr
-    assert "argument --timesteps: must be an integer >= 1, got '-3'" in res.stderr
+    assert "argument --timesteps: must be an integer in [1, 1000000000], got '-3'" in res.stderr
     assert "Traceback" not in res.stderr and not out.exists()
+
+
+def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_model(
+    runs, tmp_path, capsys, monkeypatch
+):
+    """Training into a run directory first removes the previous run's files (an interrupted
+    run leaves its config without a model, which --evaluate refuses), keeps other files, and
+    Ctrl-C is one line on stderr with exit code 130."""
+    out = tmp_path / "run"
+    shutil.copytree(runs["gains"], out)
+    (out / "notes.txt").write_text("mine")
+    (out / "checkpoints").mkdir(exist_ok=True)
+    (out / "checkpoints" / "model_50000_steps.zip").write_bytes(b"old")
+
+    def interrupted(cfg, out_dir, **kw):
+        models.clear_run(out_dir)  # what train() does first
+        models.write_atomic(os.path.join(out_dir, "config.json"), json.dumps(cfg.to_json()))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_cli, "train", interrupted)
+    code = train_cli.main(["--switching", "assc", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 130 and f"bcast-train: interrupted; {out} holds an incomplete run (no model.zip)" in err
+    assert "Traceback" not in err
+    left = sorted(p.name for p in out.iterdir())
+    assert left == ["checkpoints", "config.json", "notes.txt"] and not list((out / "checkpoints").iterdir())
+    err = _usage_error(capsys, ["--evaluate", str(out), "--out", str(tmp_path / "e")])
+    assert "is not a bcast-train run (no model.zip)" in err
+
+
+def test_run_directory_members_of_the_wrong_kind_are_usage_errors(tmp_path, capsys):
+    err = _usage_error(capsys, ["--out", "", "--no-progress"])
+    assert "--out must name a directory, got ''" in err
+    out = tmp_path / "run"
+    (out / "model.zip").mkdir(parents=True)
+    err = _usage_error(capsys, ["--out", str(out), "--no-progress"])
+    assert "model.zip' exists and is not a file (a run writes model.zip there)" in err
+    (out / "model.zip").rmdir()
+    (out / "checkpoints").write_text("x")
+    err = _usage_error(capsys, ["--out", str(out), "--no-progress"])
+    assert "checkpoints' exists and is not a directory" in err
+
+
+def test_an_unwritable_out_is_a_usage_error_even_where_os_access_says_yes(tmp_path, capsys, monkeypatch):
+    """The probe write catches what os.access cannot (read-only mounts, /proc, root)."""
+    import tempfile
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    err = _usage_error(capsys, ["--out", str(tmp_path / "ro"), "--no-progress"])
+    assert f"--out '{tmp_path / 'ro'}' cannot be written: Permission denied" in err

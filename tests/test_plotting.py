@@ -104,6 +104,31 @@ def test_save_figure_png(asc_traj, tmp_path):
     assert (w, h) == (round(fw * 60), round(fh * 60))
 
 
+def test_save_figure_is_atomic(asc_traj, tmp_path, monkeypatch):
+    """A failure while the PNG is written leaves the previous file as it was and no
+    temporary file; a success leaves only the PNG, with the mode open() would give."""
+    import os
+
+    fig = plot_paper_figure(asc_traj)
+    path = tmp_path / "fig.png"
+    path.write_bytes(b"old")
+
+    def broken(*args, **kwargs):
+        args[0].write(b"partial") if hasattr(args[0], "write") else None
+        raise OSError("disk full")
+
+    monkeypatch.setattr(type(fig), "savefig", lambda self, fh, **kw: broken(fh))
+    with pytest.raises(OSError, match="disk full"):
+        save_figure(fig, path, dpi=30)
+    assert path.read_bytes() == b"old" and os.listdir(tmp_path) == ["fig.png"]
+    monkeypatch.undo()
+    save_figure(fig, path, dpi=30)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and os.listdir(tmp_path) == ["fig.png"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
 def _load_example(name: str):
     spec = importlib.util.spec_from_file_location(f"_example_{name}", EXAMPLES / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)

@@ -52,6 +52,8 @@ __all__ = [
     "MODEL_NAME",
     "WEIGHTS_NAME",
     "TrainConfig",
+    "clear_run",
+    "shortest_episode",
     "check_config",
     "config_from_json",
     "load_config",
@@ -73,6 +75,14 @@ MAX_LAYERS = 8
 MAX_WIDTH = 1024
 MAX_WEIGHTS_BYTES = 128 * 2**20
 MAX_CONFIG_BYTES = 2**20
+#: The largest training run (agent-decision samples: days on a 2-core machine) and reward weight
+#: (beyond it the reward leaves float32 range and PPO's losses turn NaN).
+MAX_TIMESTEPS = 10**9
+MAX_WEIGHT = 1e6
+#: What a training run writes into its directory (``checkpoints/`` holds SB3's
+#: ``model_<steps>_steps.zip``); a new run removes a previous run's files first.
+RUN_FILES = (CONFIG_NAME, MODEL_NAME, "monitor.csv", "summary.json", "learning_curve.png")
+CHECKPOINT_DIR = "checkpoints"
 #: Keys ``config.json`` must have: they define the network and how it acts. The other
 #: :class:`TrainConfig` fields only matter for training and default when absent.
 POLICY_KEYS = ("action", "switching", "scenarios", "decision_period", "e_scale", "net_arch")
@@ -227,12 +237,12 @@ _CHECKS: dict[str, Any] = {
     "switching": _choice("asc", "assc"),
     "scenarios": _scenarios,
     "decision_period": _integer(1),
-    "w_track": _number(0.0),
-    "w_cost": _number(0.0),
-    "w_switch": _number(0.0),
+    "w_track": _number(0.0, MAX_WEIGHT),
+    "w_cost": _number(0.0, MAX_WEIGHT),
+    "w_switch": _number(0.0, MAX_WEIGHT),
     "e_scale": _number(0.0, lo_open=True),
     "env_overrides": _overrides,
-    "total_timesteps": _integer(1),
+    "total_timesteps": _integer(1, MAX_TIMESTEPS),
     "seed": _integer(0, 2**32 - 1),  # what numpy's global seeding (SB3 set_random_seed) takes
     "vec_env": _choice("native", "supersuit"),
     "n_envs": _integer(1, 4096),
@@ -281,7 +291,34 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
             ) from None
     if len(set(counts.values())) > 1:
         raise ValueError(f"{where}: scenarios must all have the same number of agents, got {counts}")
-    return next(iter(counts.values()))
+    m = next(iter(counts.values()))
+    if not 1 <= m <= bcast_env.core.MAX_AGENTS:
+        raise ValueError(f"{where}: n_agents must be in [1, {bcast_env.core.MAX_AGENTS:,}], got {m}")
+    return m
+
+
+def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None) -> tuple[str, int]:
+    """The scenario of ``scenarios`` (with ``env_overrides``) with the fewest physics steps per
+    episode, and that number (the first ``k`` with ``k dt >= t_final``)."""
+    from bcast_env.dynamics import grid_step
+    from bcast_env.validation import check_seconds
+
+    steps = {}
+    for name in scenarios:
+        cfg = bcast_env.scenarios.SCENARIOS[name](**(env_overrides or {}))
+        steps[name] = grid_step(check_seconds("t_final", cfg["t_final"]), check_seconds("dt", cfg["dt"]))
+    name = min(steps, key=steps.__getitem__)
+    return name, steps[name]
+
+
+def _check_decision_period(cfg: TrainConfig, where: str) -> None:
+    """A decision is held at most one episode of the shortest training scenario."""
+    name, steps = shortest_episode(cfg.scenarios, cfg.env_overrides)
+    if cfg.decision_period > steps:
+        raise ValueError(
+            f"{where}: decision_period must be at most the {steps} physics steps of an episode of "
+            f"{name!r}, got {cfg.decision_period}"
+        )
 
 
 def _checked_fields(data: dict[str, Any], where: str) -> dict[str, Any]:
@@ -312,6 +349,7 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
         raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
     cfg = TrainConfig(**_checked_fields(data, where))
     _check_phase_limit(cfg, _scenario_agents(cfg, where), where)
+    _check_decision_period(cfg, where)
     return cfg
 
 
@@ -321,6 +359,7 @@ def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
         **_checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
     )
     _check_phase_limit(out, _scenario_agents(out, where), where)
+    _check_decision_period(out, where)
     return out
 
 
@@ -431,6 +470,7 @@ def train(
     cfg = check_config(cfg)
     warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
     os.makedirs(out, exist_ok=True)
+    clear_run(out)  # a run stopped early leaves no model.zip to pair with the new config
     write_atomic(os.path.join(out, CONFIG_NAME), _json_text(cfg.to_json()))
     set_random_seed(cfg.seed)
     venv, m = make_vec_env(cfg)
@@ -447,9 +487,8 @@ def train(
         def _on_training_start(self) -> None:
             self.bar = tqdm(total=cfg.total_timesteps, desc="bcast-train", unit="step", disable=not progress)
 
-        def _on_step(self) -> bool:
-            self.bar.n = min(self.num_timesteps, cfg.total_timesteps)
-            self.bar.refresh()
+        def _on_step(self) -> bool:  # update() keeps tqdm's rate limit (refresh() redraws every step)
+            self.bar.update(min(self.num_timesteps, cfg.total_timesteps) - self.bar.n)
             return True
 
         def _on_training_end(self) -> None:
@@ -485,6 +524,19 @@ def train(
     }
     write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
     return summary
+
+
+def clear_run(out: str) -> None:
+    """Remove a previous run's files from the run directory ``out`` (:data:`RUN_FILES` and
+    SB3's checkpoints ``checkpoints/model_<steps>_steps.zip``); other files stay."""
+    import glob
+
+    for name in RUN_FILES:
+        path = os.path.join(out, name)
+        if os.path.isfile(path) or os.path.islink(path):
+            os.unlink(path)
+    for path in glob.glob(os.path.join(glob.escape(out), CHECKPOINT_DIR, "model_*_steps.zip")):
+        os.unlink(path)
 
 
 def policy_from_model(

@@ -13,7 +13,9 @@ paper's controllers and writes ``evaluation.json`` / ``evaluation.md`` / ``learn
 to ``--out``.
 
 Every argument is checked before anything runs or is written: a bad one ends in a usage
-error (exit code 2) naming the flag, the value and what is allowed. Runs given to
+error (exit code 2) naming the flag, the value and what is allowed. A new run in a directory
+that holds an earlier one first removes the earlier run's files; Ctrl-C ends with one line
+on stderr and exit code 130, leaving no ``model.zip``. Runs given to
 ``--evaluate`` are loaded (config checked, weights checked against it, nothing unpickled)
 before the evaluation starts.
 """
@@ -30,10 +32,15 @@ from collections.abc import Sequence
 import bcast_env
 from baselines.cli import flags_given
 from baselines.gains.models import (
+    CHECKPOINT_DIR,
     CONFIG_NAME,
+    MAX_TIMESTEPS,
+    MAX_WEIGHT,
     MODEL_NAME,
+    RUN_FILES,
     TrainConfig,
     check_config,
+    shortest_episode,
     train,
 )
 
@@ -76,23 +83,23 @@ def _integer(lo: int, hi: int | None = None):
     return parse
 
 
-def _finite(strict: bool):
-    """A parser of finite numbers ``> 0`` (``strict``) or ``>= 0``."""
-    allowed = "> 0" if strict else ">= 0"
+def _finite(strict: bool, hi: float | None = None):
+    """A parser of finite numbers ``> 0`` (``strict``) or ``>= 0``, at most ``hi``."""
+    allowed = ("> 0" if strict else ">= 0") + ("" if hi is None else f" and <= {hi:g}")
 
     def parse(text: str) -> float:
         try:
             v = float(text)
         except ValueError:
             v = math.nan
-        if not math.isfinite(v) or v < 0 or (strict and v == 0):
+        if not math.isfinite(v) or v < 0 or (strict and v == 0) or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(f"must be a finite number {allowed}, got {text!r}")
         return v
 
     return parse
 
 
-_weight = _finite(strict=False)
+_weight = _finite(strict=False, hi=MAX_WEIGHT)
 _positive = _finite(strict=True)
 
 
@@ -104,8 +111,11 @@ def _scenario(text: str) -> str:
     return text
 
 
-def _check_out(p: argparse.ArgumentParser, out: str) -> None:
-    """``--out`` must be a writable directory or creatable as one."""
+def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
+    """``--out`` must be a writable directory or creatable as one; for a training run, its
+    run files must be files (or absent) and ``checkpoints`` a directory (or absent)."""
+    if not out:
+        p.error("--out must name a directory, got ''")
     if os.path.exists(out) and not os.path.isdir(out):
         p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
     probe = os.path.abspath(out)
@@ -117,6 +127,29 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
         p.error(
             f"--out {out!r} is not writable ({probe!r} does not allow writing); give a writable directory"
         )
+    if training:
+        for name in RUN_FILES:
+            path = os.path.join(out, name)
+            if os.path.lexists(path) and not os.path.isfile(path):
+                p.error(f"--out {out!r}: {path!r} exists and is not a file (a run writes {name} there)")
+        ckpt = os.path.join(out, CHECKPOINT_DIR)
+        if os.path.lexists(ckpt) and not os.path.isdir(ckpt):
+            p.error(f"--out {out!r}: {ckpt!r} exists and is not a directory (a run's checkpoints go there)")
+
+
+def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
+    """Create ``--out`` and write and remove a file in it, after every other check: what
+    ``os.access`` cannot tell (read-only mounts, ``/proc``, running as root) is a usage error
+    too, before any work."""
+    import tempfile
+
+    try:
+        os.makedirs(out, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=".bcast-train-probe.")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        p.error(f"--out {out!r} cannot be written: {exc.strerror or exc}")
 
 
 def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
@@ -139,11 +172,6 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
 
 
-def _episode_steps(name: str) -> int:
-    cfg = bcast_env.scenarios.SCENARIOS[name]()
-    return max(1, round(cfg["t_final"] / cfg["dt"]))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     d = TrainConfig()
     p = argparse.ArgumentParser(prog="bcast-train", description=__doc__.split("\n")[0])
@@ -152,9 +180,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--switching", choices=["asc", "assc"], default=d.switching)
     p.add_argument(
         "--timesteps",
-        type=_integer(1),
+        type=_integer(1, MAX_TIMESTEPS),
         default=d.total_timesteps,
-        help=f"agent-decision samples, >= 1 (default {d.total_timesteps})",
+        help=f"agent-decision samples, in [1, {MAX_TIMESTEPS:,}] (default {d.total_timesteps}); "
+        "rounded up to whole rollouts of n_envs x agents x n_steps samples (2,000 by default)",
     )
     p.add_argument(
         "--seed",
@@ -168,9 +197,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=d.decision_period,
         help=f"physics steps a decision is held, >= 1 and at most an episode (default {d.decision_period})",
     )
-    p.add_argument("--w-track", type=_weight, default=d.w_track, help="finite, >= 0")
-    p.add_argument("--w-cost", type=_weight, default=d.w_cost, help="finite, >= 0")
-    p.add_argument("--w-switch", type=_weight, default=d.w_switch, help="finite, >= 0")
+    p.add_argument("--w-track", type=_weight, default=d.w_track, help=f"in [0, {MAX_WEIGHT:g}]")
+    p.add_argument("--w-cost", type=_weight, default=d.w_cost, help=f"in [0, {MAX_WEIGHT:g}]")
+    p.add_argument("--w-switch", type=_weight, default=d.w_switch, help=f"in [0, {MAX_WEIGHT:g}]")
     p.add_argument(
         "--scenario",
         action="append",
@@ -222,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
 
-    _check_out(p, args.out)
+    _check_out(p, args.out, training=not args.evaluate)
     if args.evaluate:
         # an evaluated run uses its own config.json: a training flag would be ignored silently
         training = flags_given(p, args, _TRAINING_FLAGS)
@@ -231,6 +260,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{', '.join(training)} only apply to training, not with --evaluate (a run keeps its config)"
             )
         _check_runs(p, args.evaluate)
+        _probe_out(p, args.out)
         from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 
         tables = evaluate_runs(
@@ -257,10 +287,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
             f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)"
         )
-    shortest = min(scenarios, key=_episode_steps)
-    if args.decision_period > _episode_steps(shortest):
+    shortest, steps = shortest_episode(scenarios)
+    if args.decision_period > steps:
         p.error(
-            f"--decision-period must be at most the {_episode_steps(shortest)} physics steps "
+            f"--decision-period must be at most the {steps} physics steps "
             f"of an episode of {shortest!r}, got {args.decision_period}"
         )
     if args.tensorboard:
@@ -291,7 +321,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except ValueError as exc:  # the flags are checked above; left: --error-limit inside ASSC's ramp
         p.error(str(exc).removeprefix("bcast-train: ").replace("error_limit = ", "--error-limit ", 1))
-    summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
+    _probe_out(p, args.out)
+    try:
+        summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
+    except KeyboardInterrupt:
+        print(
+            f"bcast-train: interrupted; {args.out} holds an incomplete run (no {MODEL_NAME})",
+            file=sys.stderr,
+        )
+        return 130
     from baselines.gains.evaluate import plot_learning_curves
     from bcast_env.plotting import save_figure
 
