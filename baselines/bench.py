@@ -46,7 +46,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from baselines import suite, throughput
-from baselines.cli import flags_given
+from baselines.cli import flags_given, integer_arg, probe_writable
 
 __all__ = ["format_tables", "main", "run_suite"]
 
@@ -344,28 +344,6 @@ MAX_JOBS = 1024
 MAX_SEED = 2**32 - 1
 
 
-def _integer(lo: int, hi: int):
-    allowed = f"an integer in [{lo}, {hi}]"
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
-        return v
-
-    return parse
-
-
-def _probe_writable(directory: str) -> None:
-    """Create and remove a temporary file in ``directory`` (``OSError`` if that fails)."""
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".bcast-bench-probe-", suffix=".tmp")
-    os.close(fd)
-    os.unlink(tmp)
-
-
 def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     """``--out`` must be a writable directory or creatable as one, with no directory where a
     result file goes."""
@@ -381,7 +359,7 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     if not os.path.isdir(probe):
         p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
     try:
-        _probe_writable(probe)
+        probe_writable(probe, ".bcast-bench-probe-")
     except OSError as exc:
         p.error(
             f"--out {out!r} is not writable (cannot create a file in {probe!r}: "
@@ -500,7 +478,7 @@ def _main(argv: Sequence[str] | None) -> int:
     )
     parser.add_argument(
         "--seed",
-        type=_integer(0, MAX_SEED),
+        type=integer_arg(0, MAX_SEED),
         default=0,
         help=f"seed of every random component: env noise, stochastic policy (an integer in [0, {MAX_SEED}])",
     )
@@ -512,7 +490,7 @@ def _main(argv: Sequence[str] | None) -> int:
     )
     parser.add_argument(
         "--jobs",
-        type=_integer(1, MAX_JOBS),
+        type=integer_arg(1, MAX_JOBS),
         default=min(2, os.cpu_count() or 1),
         help="worker processes (default: 2 or the number of CPUs if fewer; at "
         f"most {MAX_JOBS}); the pool is capped at min(JOBS, number of "

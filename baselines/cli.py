@@ -3,9 +3,53 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Collection
+import math
+import os
+import tempfile
+from collections.abc import Callable, Collection
 
-__all__ = ["flags_given"]
+__all__ = ["finite_arg", "flags_given", "integer_arg", "probe_writable"]
+
+
+def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type``: a base-10 integer ``>= lo`` (and ``<= hi``), else a usage error
+    ``must be an integer >= lo`` / ``in [lo, hi]``, repeating the text given."""
+    allowed = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return v
+
+    return parse
+
+
+def finite_arg(strict: bool, hi: float | None = None) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number ``> 0`` (``strict``) or ``>= 0``, at most ``hi``."""
+    allowed = ("> 0" if strict else ">= 0") + ("" if hi is None else f" and <= {hi:g}")
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v) or v < 0 or (strict and v == 0) or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"must be a finite number {allowed}, got {text!r}")
+        return v
+
+    return parse
+
+
+def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:
+    """Create and remove a temporary file in ``directory`` (``OSError`` if that fails): what
+    ``os.access`` cannot tell (read-only mounts, ``/proc``, running as root)."""
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=prefix, suffix=".tmp")
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def flags_given(

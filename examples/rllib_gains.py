@@ -38,6 +38,11 @@ __all__ = ["ENV_NAME", "POLICY_ID", "register", "build_config", "init_ray", "sum
 ENV_NAME = "bcast_gains"
 #: The one policy (RLModule) every agent maps to.
 POLICY_ID = "shared"
+#: Bounds of the command-line flags that size resources: sampling actors, iterations and the
+#: batch (agent steps) held in memory per update.
+MAX_ENV_RUNNERS = 1024
+MAX_ITERATIONS = 1_000_000
+MAX_BATCH = 10_000_000
 
 
 def _make_env(env_config: dict[str, Any]):
@@ -198,24 +203,41 @@ def train(
 
 
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    from baselines.cli import finite_arg, integer_arg
+
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--iterations", type=int, default=5)
+    p.add_argument("--iterations", type=integer_arg(1, MAX_ITERATIONS), default=5)
     p.add_argument(
         "--address", default=None, help="Ray cluster address ('auto', 'ray://host:10001'); default: local Ray"
     )
-    p.add_argument("--env-runners", type=int, default=1, help="sampling actors (0 samples in the driver)")
+    p.add_argument(
+        "--env-runners",
+        type=integer_arg(0, MAX_ENV_RUNNERS),
+        default=1,
+        help=f"sampling actors, in [0, {MAX_ENV_RUNNERS}] (0 samples in the driver)",
+    )
     p.add_argument("--out", default=None, help="checkpoint directory (default: none saved)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--train-batch-size", type=int, default=2000, help="agent steps")
-    p.add_argument("--minibatch-size", type=int, default=500)
+    p.add_argument("--seed", type=integer_arg(0, 2**32 - 1), default=0)
+    p.add_argument(
+        "--train-batch-size",
+        type=integer_arg(1, MAX_BATCH),
+        default=2000,
+        help=f"agent steps, in [1, {MAX_BATCH:,}]",
+    )
+    p.add_argument("--minibatch-size", type=integer_arg(1, MAX_BATCH), default=500)
     p.add_argument(
         "--t-final",
-        type=float,
+        type=finite_arg(strict=True),
         default=None,
         help="episode length in plant seconds (default: the scenarios' 0.4)",
     )
     p.add_argument("--verbose", action="store_true", help="Ray/RLlib warnings too")
     args = p.parse_args(argv)
+    if args.minibatch_size > args.train_batch_size:
+        p.error(
+            f"--minibatch-size {args.minibatch_size} must be at most "
+            f"--train-batch-size {args.train_batch_size}"
+        )
 
     import ray
 

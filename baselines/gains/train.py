@@ -24,13 +24,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 from collections.abc import Sequence
 
 import bcast_env
-from baselines.cli import flags_given
+from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable
 from baselines.gains.models import (
     CHECKPOINT_DIR,
     CONFIG_NAME,
@@ -68,39 +67,9 @@ _TRAINING_FLAGS = frozenset(
 )
 
 
-def _integer(lo: int, hi: int | None = None):
-    allowed = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
-        if v < lo or (hi is not None and v > hi):
-            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
-        return v
-
-    return parse
-
-
-def _finite(strict: bool, hi: float | None = None):
-    """A parser of finite numbers ``> 0`` (``strict``) or ``>= 0``, at most ``hi``."""
-    allowed = ("> 0" if strict else ">= 0") + ("" if hi is None else f" and <= {hi:g}")
-
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not math.isfinite(v) or v < 0 or (strict and v == 0) or (hi is not None and v > hi):
-            raise argparse.ArgumentTypeError(f"must be a finite number {allowed}, got {text!r}")
-        return v
-
-    return parse
-
-
-_weight = _finite(strict=False, hi=MAX_WEIGHT)
-_positive = _finite(strict=True)
+_integer = integer_arg
+_weight = finite_arg(strict=False, hi=MAX_WEIGHT)
+_positive = finite_arg(strict=True)
 
 
 def _scenario(text: str) -> str:
@@ -141,13 +110,9 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
     """Create ``--out`` and write and remove a file in it, after every other check: what
     ``os.access`` cannot tell (read-only mounts, ``/proc``, running as root) is a usage error
     too, before any work."""
-    import tempfile
-
     try:
         os.makedirs(out, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=".bcast-train-probe.")
-        os.close(fd)
-        os.unlink(tmp)
+        probe_writable(out, ".bcast-train-probe-")
     except OSError as exc:
         p.error(f"--out {out!r} cannot be written: {exc.strerror or exc}")
 

@@ -1,0 +1,38 @@
+"""The example scripts' flags that size resources are bounded before anything starts
+(examples/rllib_gains.py checks its flags before it imports Ray, so this runs without it)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "rllib_gains.py"
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("_rllib_gains_cli", EXAMPLE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--env-runners", "-1"], "argument --env-runners: must be an integer in [0, 1024], got '-1'"),
+        (["--env-runners", "5000"], "argument --env-runners: must be an integer in [0, 1024], got '5000'"),
+        (["--iterations", "0"], "argument --iterations: must be an integer in [1, 1000000], got '0'"),
+        (["--train-batch-size", "1e9"], "argument --train-batch-size: must be an integer in [1, 10000000]"),
+        (["--minibatch-size", "0"], "argument --minibatch-size: must be an integer in [1, 10000000]"),
+        (["--seed", "-3"], "argument --seed: must be an integer in [0, 4294967295], got '-3'"),
+        (["--t-final", "nan"], "argument --t-final: must be a finite number > 0, got 'nan'"),
+        (["--minibatch-size", "5000"], "--minibatch-size 5000 must be at most --train-batch-size 2000"),
+    ],
+)
+def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, argv, expected):
+    mod = _example()
+    with pytest.raises(SystemExit) as exc:
+        mod.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
