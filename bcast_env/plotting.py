@@ -19,6 +19,7 @@ one colour in every panel.
 
 from __future__ import annotations
 
+import functools
 import os
 from typing import TYPE_CHECKING, Any
 
@@ -247,11 +248,20 @@ def plot_paper_figure(
     return fig
 
 
+@functools.cache
+def _umask() -> int:
+    """The process's umask, read once (reading it means setting it: not per call)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DPI) -> str:
     """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
     the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
     file is written atomically: a temporary file in the same directory, then ``os.replace``,
-    so a reader (or an interrupted run) never sees a partial PNG."""
+    so a reader (or an interrupted run) never sees a partial PNG; an existing file keeps its
+    mode, and a symbolic link at ``path`` is replaced by the file."""
     import contextlib
     import tempfile
 
@@ -268,10 +278,10 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
     try:
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, format="png", dpi=dpi)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the mode open() would give (mkstemp makes 0600)
-        os.replace(tmp, path_s)
+        # an existing file keeps its mode; a new one gets open()'s (mkstemp makes 0600)
+        mode = os.stat(path_s).st_mode & 0o777 if os.path.isfile(path_s) else 0o666 & ~_umask()
+        os.chmod(tmp, mode)
+        os.replace(tmp, path_s)  # a symbolic link at path is replaced by the file
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

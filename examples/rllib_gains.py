@@ -239,10 +239,18 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
             f"--train-batch-size {args.train_batch_size}"
         )
 
+    env_kwargs = {} if args.t_final is None else {"env_overrides": {"t_final": args.t_final}}
+    if env_kwargs:
+        from baselines.gains.env import GainActionEnv
+
+        try:  # the episode length checked by the env itself, before Ray starts
+            GainActionEnv(**env_kwargs)
+        except ValueError as exc:
+            p.error(f"--t-final {args.t_final!r}: {exc}")
+
     import ray
 
     init_ray(args.address, quiet=not args.verbose)
-    env_kwargs = {} if args.t_final is None else {"env_overrides": {"t_final": args.t_final}}
     config = build_config(
         env_runners=args.env_runners,
         seed=args.seed,

@@ -2,6 +2,7 @@
 (examples/rllib_gains.py checks its flags before it imports Ray, so this runs without it)."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -27,12 +28,15 @@ def _example():
         (["--seed", "-3"], "argument --seed: must be an integer in [0, 4294967295], got '-3'"),
         (["--t-final", "nan"], "argument --t-final: must be a finite number > 0, got 'nan'"),
         (["--minibatch-size", "5000"], "--minibatch-size 5000 must be at most --train-batch-size 2000"),
+        (["--t-final", "1e300"], "--t-final 1e+300: "),
     ],
 )
 def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, argv, expected):
     mod = _example()
+    ray_before = "ray" in sys.modules
     with pytest.raises(SystemExit) as exc:
         mod.main(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
+    assert ("ray" in sys.modules) == ray_before  # the flags were refused before Ray was imported

@@ -574,20 +574,34 @@ def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_mode
     (out / "checkpoints").mkdir(exist_ok=True)
     (out / "checkpoints" / "model_50000_steps.zip").write_bytes(b"old")
 
-    def interrupted(cfg, out_dir, **kw):
-        models.clear_run(out_dir)  # what train() does first
-        models.write_atomic(os.path.join(out_dir, "config.json"), json.dumps(cfg.to_json()))
+    def interrupted(*args, **kwargs):  # Ctrl-C once train() has written the new config
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(train_cli, "train", interrupted)
+    monkeypatch.setattr(models, "make_vec_env", interrupted)
     code = train_cli.main(["--switching", "assc", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err
     assert code == 130 and f"bcast-train: interrupted; {out} holds an incomplete run (no model.zip)" in err
     assert "Traceback" not in err
     left = sorted(p.name for p in out.iterdir())
     assert left == ["checkpoints", "config.json", "notes.txt"] and not list((out / "checkpoints").iterdir())
+    assert json.loads((out / "config.json").read_text())["switching"] == "assc"  # the new run's
     err = _usage_error(capsys, ["--evaluate", str(out), "--out", str(tmp_path / "e")])
     assert "is not a bcast-train run (no model.zip)" in err
+
+
+def test_clear_run_stays_inside_the_run_directory(tmp_path):
+    """A symlinked checkpoints/ is not followed; directories and other files stay."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "model_5_steps.zip").write_bytes(b"keep")
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoints").symlink_to(elsewhere)
+    (out / "model.zip").write_bytes(b"old")
+    (out / "summary.json").mkdir()
+    models.clear_run(str(out))
+    assert (elsewhere / "model_5_steps.zip").read_bytes() == b"keep"
+    assert not (out / "model.zip").exists() and (out / "summary.json").is_dir()
 
 
 def test_run_directory_members_of_the_wrong_kind_are_usage_errors(tmp_path, capsys):
@@ -601,6 +615,15 @@ def test_run_directory_members_of_the_wrong_kind_are_usage_errors(tmp_path, caps
     (out / "checkpoints").write_text("x")
     err = _usage_error(capsys, ["--out", str(out), "--no-progress"])
     assert "checkpoints' exists and is not a directory" in err
+    (out / "checkpoints").unlink()
+    (out / "checkpoints" / "model_1_steps.zip").mkdir(parents=True)
+    err = _usage_error(capsys, ["--out", str(out), "--no-progress"])
+    assert "model_1_steps.zip' is not a file (a run replaces its checkpoints)" in err
+    (out / "checkpoints" / "model_1_steps.zip").rmdir()
+    (out / "checkpoints").rmdir()
+    (out / "checkpoints").symlink_to(tmp_path)
+    err = _usage_error(capsys, ["--out", str(out), "--no-progress"])
+    assert "checkpoints' is a symbolic link" in err
 
 
 def test_an_unwritable_out_is_a_usage_error_even_where_os_access_says_yes(tmp_path, capsys, monkeypatch):
@@ -611,5 +634,6 @@ def test_an_unwritable_out_is_a_usage_error_even_where_os_access_says_yes(tmp_pa
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(tempfile, "mkstemp", refuse)
-    err = _usage_error(capsys, ["--out", str(tmp_path / "ro"), "--no-progress"])
-    assert f"--out '{tmp_path / 'ro'}' cannot be written: Permission denied" in err
+    err = _usage_error(capsys, ["--out", str(tmp_path / "ro" / "run"), "--no-progress"])
+    assert f"--out '{tmp_path / 'ro' / 'run'}' cannot be written: Permission denied" in err
+    assert not (tmp_path / "ro").exists()  # what the probe created is removed again

@@ -113,11 +113,14 @@ def test_save_figure_is_atomic(asc_traj, tmp_path, monkeypatch):
     path = tmp_path / "fig.png"
     path.write_bytes(b"old")
 
-    def broken(*args, **kwargs):
-        args[0].write(b"partial") if hasattr(args[0], "write") else None
+    def broken(self, target, **kwargs):  # writes part of the PNG, wherever it is sent, then fails
+        if hasattr(target, "write"):
+            target.write(b"partial")
+        else:
+            Path(target).write_bytes(b"partial")
         raise OSError("disk full")
 
-    monkeypatch.setattr(type(fig), "savefig", lambda self, fh, **kw: broken(fh))
+    monkeypatch.setattr(type(fig), "savefig", broken)
     with pytest.raises(OSError, match="disk full"):
         save_figure(fig, path, dpi=30)
     assert path.read_bytes() == b"old" and os.listdir(tmp_path) == ["fig.png"]

@@ -313,7 +313,10 @@ def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None
 
 def _check_decision_period(cfg: TrainConfig, where: str) -> None:
     """A decision is held at most one episode of the shortest training scenario."""
-    name, steps = shortest_episode(cfg.scenarios, cfg.env_overrides)
+    try:
+        name, steps = shortest_episode(cfg.scenarios, cfg.env_overrides)
+    except ValueError as exc:
+        raise ValueError(f"{where}: env_overrides {cfg.env_overrides!r}: {exc}") from None
     if cfg.decision_period > steps:
         raise ValueError(
             f"{where}: decision_period must be at most the {steps} physics steps of an episode of "
@@ -501,7 +504,12 @@ def train(
         name_prefix="model",
     )
     start = time.perf_counter()
-    model.learn(total_timesteps=cfg.total_timesteps, callback=[Bar(), ckpt])
+    bar = Bar()
+    try:
+        model.learn(total_timesteps=cfg.total_timesteps, callback=[bar, ckpt])
+    finally:  # also on Ctrl-C: the message after it gets a line of its own
+        if hasattr(bar, "bar"):
+            bar.bar.close()
     wall = time.perf_counter() - start
     fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{MODEL_NAME}.", suffix=".zip")
     os.close(fd)
@@ -535,8 +543,12 @@ def clear_run(out: str) -> None:
         path = os.path.join(out, name)
         if os.path.isfile(path) or os.path.islink(path):
             os.unlink(path)
-    for path in glob.glob(os.path.join(glob.escape(out), CHECKPOINT_DIR, "model_*_steps.zip")):
-        os.unlink(path)
+    ckpt = os.path.join(out, CHECKPOINT_DIR)
+    if os.path.islink(ckpt) or not os.path.isdir(ckpt):  # never reach through a link
+        return
+    for path in glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip")):
+        if os.path.isfile(path) or os.path.islink(path):
+            os.unlink(path)
 
 
 def policy_from_model(

@@ -23,8 +23,10 @@ before the evaluation starts.
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
+import shutil
 import sys
 from collections.abc import Sequence
 
@@ -102,6 +104,12 @@ def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
             if os.path.lexists(path) and not os.path.isfile(path):
                 p.error(f"--out {out!r}: {path!r} exists and is not a file (a run writes {name} there)")
         ckpt = os.path.join(out, CHECKPOINT_DIR)
+        if os.path.islink(ckpt):
+            p.error(f"--out {out!r}: {ckpt!r} is a symbolic link; a run's checkpoints need a directory")
+        old = glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip"))
+        bad = [c for c in old if not os.path.isfile(c)]
+        if bad:
+            p.error(f"--out {out!r}: {bad[0]!r} is not a file (a run replaces its checkpoints)")
         if os.path.lexists(ckpt) and not os.path.isdir(ckpt):
             p.error(f"--out {out!r}: {ckpt!r} exists and is not a directory (a run's checkpoints go there)")
 
@@ -110,10 +118,16 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
     """Create ``--out`` and write and remove a file in it, after every other check: what
     ``os.access`` cannot tell (read-only mounts, ``/proc``, running as root) is a usage error
     too, before any work."""
+    first_new = None  # the outermost directory this probe creates, removed again on failure
+    probe = os.path.abspath(out)
+    while not os.path.lexists(probe):
+        first_new, probe = probe, os.path.dirname(probe)
     try:
         os.makedirs(out, exist_ok=True)
         probe_writable(out, ".bcast-train-probe-")
     except OSError as exc:
+        if first_new is not None:
+            shutil.rmtree(first_new, ignore_errors=True)
         p.error(f"--out {out!r} cannot be written: {exc.strerror or exc}")
 
 
@@ -289,16 +303,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     _probe_out(p, args.out)
     try:
         summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
-    except KeyboardInterrupt:
-        print(
-            f"bcast-train: interrupted; {args.out} holds an incomplete run (no {MODEL_NAME})",
-            file=sys.stderr,
-        )
-        return 130
-    from baselines.gains.evaluate import plot_learning_curves
-    from bcast_env.plotting import save_figure
+        from baselines.gains.evaluate import plot_learning_curves
+        from bcast_env.plotting import save_figure
 
-    save_figure(plot_learning_curves([args.out]), os.path.join(args.out, "learning_curve.png"))
+        save_figure(plot_learning_curves([args.out]), os.path.join(args.out, "learning_curve.png"))
+    except KeyboardInterrupt:
+        has_model = os.path.isfile(os.path.join(args.out, MODEL_NAME))
+        state = (
+            f"{args.out}/{MODEL_NAME} is the run's, or an earlier run's if it was stopped early"
+            if has_model
+            else f"{args.out} holds an incomplete run (no {MODEL_NAME})"
+        )
+        print(f"bcast-train: interrupted; {state}", file=sys.stderr)
+        return 130
     print(json.dumps(summary, indent=1))
     print(f"wrote {args.out}/model.zip, config.json, learning_curve.png")
     return 0
