@@ -137,7 +137,8 @@ def runs_on(scenario: str, policy: str) -> bool:
     return scenario in POLICY_SCENARIOS.get(policy, (scenario,))
 
 
-#: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title).
+#: Runs drawn in the paper's panel layout: (scenario, policy) -> (figure file, title); the
+#: paper's Figs. 6-9 and one run past them.
 PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
     ("paper_condition_1", "integral"): (
         "fig6_integral_condition1.png",
@@ -150,6 +151,11 @@ PAPER_FIGURES: dict[tuple[str, str], tuple[str, str]] = {
     ("paper_condition_1", "asc"): ("fig7_asc_condition1.png", "Fig. 7: ASC, Condition 1"),
     ("paper_condition_2", "asc"): ("fig8_asc_condition2.png", "Fig. 8: ASC, Condition 2"),
     ("paper_condition_1", "assc"): ("fig9_assc_condition1.png", "Fig. 9: ASSC, Condition 1"),
+    # past the paper: a plant with feedthrough, where ASC's error jumps at every switch
+    ("feedthrough_plant", "asc"): (
+        "asc_feedthrough_plant.png",
+        "ASC on eq. (12) plus feedthrough d = 0.2: the error jumps at each switch and does not settle",
+    ),
 }
 
 #: Name of the step-size study in ``--scenario`` / ``--list``.
