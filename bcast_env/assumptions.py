@@ -68,6 +68,13 @@ def check_assumption_2(reference: Reference, plant: Plant) -> None:
         )
 
 
+def _capacity(u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault], t: float) -> tuple[float, float]:
+    """The range ``[lo, hi]`` of the summed input the agents can apply under the faults in
+    effect at ``t`` (s)."""
+    _, lo, hi, _ = applied_ranges(u_min, u_max, faults, t)
+    return float(lo.sum()), float(hi.sum())
+
+
 def check_assumption_3(
     reference: Reference,
     plant: Plant,
@@ -90,8 +97,7 @@ def check_assumption_3(
         if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known
             y0 = signal_value(reference.fn, 0.0)
             u0 = float(plant.input_for_output(y0))
-            _, lo_f, hi_f, _ = applied_ranges(u_min, u_max, faults, 0.0)
-            lo0, hi0 = float(lo_f.sum()), float(hi_f.sum())
+            lo0, hi0 = _capacity(u_min, u_max, faults, 0.0)
             if not (lo0 - tol <= u0 <= hi0 + tol):
                 if (lo0, hi0) == (lo, hi):
                     outside = f"[m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
@@ -129,8 +135,7 @@ def check_assumption_3(
         if t >= t_final:
             continue
         u_r = pieces[max(int(np.searchsorted(starts, t, side="right") - 1), 0)][1]
-        _, lo_f, hi_f, _ = applied_ranges(u_min, u_max, faults, t)
-        lo_s, hi_s = float(lo_f.sum()), float(hi_f.sum())
+        lo_s, hi_s = _capacity(u_min, u_max, faults, t)
         if not (lo_s - tol <= u_r <= hi_s + tol):
             warnings.warn(
                 f"Assumption 3 under faults: from t = {t:g} s the agents can apply only "

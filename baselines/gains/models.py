@@ -52,6 +52,7 @@ __all__ = [
     "MODEL_NAME",
     "WEIGHTS_NAME",
     "TrainConfig",
+    "checkpoint_paths",
     "clear_run",
     "shortest_episode",
     "check_config",
@@ -534,19 +535,21 @@ def train(
     return summary
 
 
-def clear_run(out: str) -> None:
-    """Remove a previous run's files from the run directory ``out`` (:data:`RUN_FILES` and
-    SB3's checkpoints ``checkpoints/model_<steps>_steps.zip``); other files stay."""
+def checkpoint_paths(out: str) -> list[str]:
+    """SB3's checkpoints ``checkpoints/model_<steps>_steps.zip`` of the run directory ``out``
+    (none if ``checkpoints`` is a symbolic link: never reach through one)."""
     import glob
 
-    for name in RUN_FILES:
-        path = os.path.join(out, name)
-        if os.path.isfile(path) or os.path.islink(path):
-            os.unlink(path)
     ckpt = os.path.join(out, CHECKPOINT_DIR)
-    if os.path.islink(ckpt) or not os.path.isdir(ckpt):  # never reach through a link
-        return
-    for path in glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip")):
+    if os.path.islink(ckpt) or not os.path.isdir(ckpt):
+        return []
+    return glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip"))
+
+
+def clear_run(out: str) -> None:
+    """Remove a previous run's files from the run directory ``out`` (:data:`RUN_FILES` and
+    :func:`checkpoint_paths`); other files, and directories, stay."""
+    for path in [os.path.join(out, name) for name in RUN_FILES] + checkpoint_paths(out):
         if os.path.isfile(path) or os.path.islink(path):
             os.unlink(path)
 

@@ -23,7 +23,6 @@ before the evaluation starts.
 from __future__ import annotations
 
 import argparse
-import glob
 import json
 import os
 import shutil
@@ -41,6 +40,7 @@ from baselines.gains.models import (
     RUN_FILES,
     TrainConfig,
     check_config,
+    checkpoint_paths,
     shortest_episode,
     train,
 )
@@ -69,7 +69,6 @@ _TRAINING_FLAGS = frozenset(
 )
 
 
-_integer = integer_arg
 _weight = finite_arg(strict=False, hi=MAX_WEIGHT)
 _positive = finite_arg(strict=True)
 
@@ -106,8 +105,7 @@ def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
         ckpt = os.path.join(out, CHECKPOINT_DIR)
         if os.path.islink(ckpt):
             p.error(f"--out {out!r}: {ckpt!r} is a symbolic link; a run's checkpoints need a directory")
-        old = glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip"))
-        bad = [c for c in old if not os.path.isfile(c)]
+        bad = [c for c in checkpoint_paths(out) if not os.path.isfile(c)]
         if bad:
             p.error(f"--out {out!r}: {bad[0]!r} is not a file (a run replaces its checkpoints)")
         if os.path.lexists(ckpt) and not os.path.isdir(ckpt):
@@ -159,20 +157,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--switching", choices=["asc", "assc"], default=d.switching)
     p.add_argument(
         "--timesteps",
-        type=_integer(1, MAX_TIMESTEPS),
+        type=integer_arg(1, MAX_TIMESTEPS),
         default=d.total_timesteps,
         help=f"agent-decision samples, in [1, {MAX_TIMESTEPS:,}] (default {d.total_timesteps}); "
         "rounded up to whole rollouts of n_envs x agents x n_steps samples (2,000 by default)",
     )
     p.add_argument(
         "--seed",
-        type=_integer(0, SEED_MAX),
+        type=integer_arg(0, SEED_MAX),
         default=d.seed,
         help=f"integer in [0, {SEED_MAX}] (default {d.seed})",
     )
     p.add_argument(
         "--decision-period",
-        type=_integer(1),
+        type=integer_arg(1),
         default=d.decision_period,
         help=f"physics steps a decision is held, >= 1 and at most an episode (default {d.decision_period})",
     )
@@ -208,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument(
         "--n-envs",
-        type=_integer(1, 4096),
+        type=integer_arg(1, 4096),
         default=d.n_envs,
         help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
         f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 4.6x "
@@ -216,7 +214,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument(
         "--n-steps",
-        type=_integer(1, 100_000),
+        type=integer_arg(1, 100_000),
         default=d.n_steps,
         help=f"decisions per slot and rollout, integer in [1, 100000] (default {d.n_steps})",
     )

@@ -296,11 +296,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 f"set_attr({name!r}): {name} is fixed when the vector env is built (build a new "
                 "one to change it)"
             )
-        if self._per_copy_value(name) is not None:
-            how = (
-                "seed the copies with reset(seed=...)" if name == "np_random_seed" else "fixed by the config"
+        if name == "np_random_seed":  # the other per-copy values are np_random or fixed
+            raise AttributeError(
+                f"set_attr({name!r}): {name} cannot be set (seed the copies with reset(seed=...))"
             )
-            raise AttributeError(f"set_attr({name!r}): {name} cannot be set ({how})")
         if not all(_same(v, values[0]) for v in values[1:]):
             raise ValueError(
                 f"set_attr({name!r}): the {N} copies share one env, so they take one value for "
