@@ -19,12 +19,12 @@ one colour in every panel.
 
 from __future__ import annotations
 
-import functools
 import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bcast_env.atomic import replaced_atomically
 from bcast_env.validation import check_count
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -248,23 +248,12 @@ def plot_paper_figure(
     return fig
 
 
-@functools.cache
-def _umask() -> int:
-    """The process's umask, read once (reading it means setting it: not per call)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DPI) -> str:
     """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
     the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
     file is written atomically: a temporary file in the same directory, then ``os.replace``,
     so a reader (or an interrupted run) never sees a partial PNG; an existing file keeps its
     mode, and a symbolic link at ``path`` is replaced by the file."""
-    import contextlib
-    import tempfile
-
     _require_matplotlib()
     path_s = os.fspath(path)
     parent = os.path.dirname(path_s)
@@ -274,16 +263,6 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         FigureCanvasAgg(fig)
-    fd, tmp = tempfile.mkstemp(dir=parent or ".", prefix=f".{os.path.basename(path_s)}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        # an existing file keeps its mode; a new one gets open()'s (mkstemp makes 0600)
-        mode = os.stat(path_s).st_mode & 0o777 if os.path.isfile(path_s) else 0o666 & ~_umask()
-        os.chmod(tmp, mode)
-        os.replace(tmp, path_s)  # a symbolic link at path is replaced by the file
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with replaced_atomically(path_s) as tmp, open(tmp, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
     return path_s

@@ -16,14 +16,12 @@ optimizer state, ``pytorch_variables.pth``) is never read.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import io
 import json
 import math
 import os
 import re
-import tempfile
 import time
 import warnings
 import zipfile
@@ -34,7 +32,6 @@ from typing import Any
 import numpy as np
 
 import bcast_env
-from baselines.files import chmod_default as _chmod_default
 from baselines.files import write_atomic
 from baselines.gains.controller import (
     OBS_DIM,
@@ -45,6 +42,7 @@ from baselines.gains.controller import (
 )
 from baselines.gains.env import GainActionEnv
 from baselines.gains.structure import GainStructure
+from bcast_env.atomic import replaced_atomically
 from bcast_env.costs import CostModel
 
 __all__ = [
@@ -512,16 +510,8 @@ def train(
         if hasattr(bar, "bar"):
             bar.bar.close()
     wall = time.perf_counter() - start
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{MODEL_NAME}.", suffix=".zip")
-    os.close(fd)
-    try:
+    with replaced_atomically(os.path.join(out, MODEL_NAME), suffix=".zip", keep_mode=False) as tmp:
         model.save(tmp)
-        _chmod_default(tmp)
-        os.replace(tmp, os.path.join(out, MODEL_NAME))
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     venv.close()
     physics_steps = model.num_timesteps / m * cfg.decision_period
     summary = {
