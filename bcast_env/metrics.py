@@ -123,12 +123,18 @@ def _step_size(traj: Trajectory, seg: Segment) -> float:
     return seg.y_target - float(traj.y[seg.k0])
 
 
+def _zero_step(step: float, seg: Segment) -> bool:
+    """Whether a step (output units) counts as zero: at most 1e-9 of the target's scale
+    ``max(1, |y_target|)``."""
+    return abs(step) <= 1e-9 * max(1.0, abs(seg.y_target))
+
+
 def overshoot(traj: Trajectory, seg: Segment) -> float:
     """Overshoot in % of the step from ``y`` at the segment start to the target: nan for a
     fault segment (the target does not change there, so there is no step to overshoot) and
     when the step is below 1e-9 of the target's scale."""
     step = _step_size(traj, seg)
-    if seg.cause == "fault" or abs(step) <= 1e-9 * max(1.0, abs(seg.y_target)):
+    if seg.cause == "fault" or _zero_step(step, seg):
         return float("nan")
     excess = (traj.y[seg.k0 : seg.k1] - seg.y_target) * np.sign(step)
     return float(max(0.0, excess.max()) / abs(step) * 100.0)
@@ -136,11 +142,11 @@ def overshoot(traj: Trajectory, seg: Segment) -> float:
 
 def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
     """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
-    the step (times ``|y_target|`` for a fault segment or a step of at most 1e-9, where a
-    ``y_target`` of 0 leaves a band of zero width); 0.0 if within it from the start, nan if not
-    settled by the end."""
+    the step (times ``|y_target|`` for a fault segment or a step of zero, at most 1e-9 of the
+    target's scale as for :func:`overshoot`, where a ``y_target`` of 0 leaves a band of zero
+    width); 0.0 if within it from the start, nan if not settled by the end."""
     step = abs(_step_size(traj, seg))
-    scale = step if seg.cause != "fault" and step > 1e-9 else abs(seg.y_target)
+    scale = abs(seg.y_target) if seg.cause == "fault" or _zero_step(step, seg) else step
     err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
     outside = np.flatnonzero(err > band * scale)
     if outside.size == 0:

@@ -122,6 +122,23 @@ def test_recovery_time_uses_the_moving_average():
         M.recovery_time(tr, 5.0)
 
 
+def test_settling_and_overshoot_share_the_zero_step_rule():
+    """A step of 5e-7 towards a target of 1e4 is below 1e-9 of the target's scale (1e-5): no
+    overshoot, and the settling band is 2 % of |y_target| (200), so y within 100 of the target
+    is settled from the start (a band of 2 % of the step, 1e-8, would never be met)."""
+    y = [1e4 - 5e-7, 1e4 + 100.0, 1e4 - 100.0, 1e4]
+    tr = synthetic(y, [1e4] * 4, np.zeros((4, 1)))
+    seg = M.segments(tr)[0]
+    assert np.isnan(M.overshoot(tr, seg))
+    assert M.settling_time(tr, seg) == 0.0
+    # a step of 2e-5 is above that scale: a real step with its own 2 % band (4e-7), met only
+    # from the last sample (k = 3, exactly on target: t = 0.3 s)
+    y[0] = 1e4 - 2e-5
+    tr = synthetic(y, [1e4] * 4, np.zeros((4, 1)))
+    assert M.overshoot(tr, M.segments(tr)[0]) == pytest.approx(100.0 / 2e-5 * 100.0, rel=1e-6)
+    assert M.settling_time(tr, M.segments(tr)[0]) == pytest.approx(0.3, rel=1e-12)
+
+
 def test_zero_step_settles_in_the_band_of_the_target_and_a_zero_target_has_a_zero_band():
     """The module docstring's rules: a step of zero is measured against 2 % of |y_target|
     (settled at once here: 0.0, not nan); with y_target = 0 the band has zero width, so a
