@@ -56,8 +56,8 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
         fine = (dts <= 1e-4 + 1e-15) & (rip > 0)
         if policy == "asc" and fine.sum() >= 2:
             label += f" (slope {slope(dts[fine], rip[fine]):.2f} for dt <= 1e-4 s)"
-        if np.any(rip <= 1e-12):
-            label += " (0 drawn at 1e-12)"
+        if np.any(rip < 1e-12):  # a floor, not a value: say which it stands for
+            label += " (0 drawn at 1e-12)" if np.all(rip[rip < 1e-12] == 0) else " (< 1e-12 drawn at 1e-12)"
         ax.loglog(dts, np.maximum(rip, 1e-12), "o-", color=POLICY_COLORS.get(policy), label=label)
     ax.axvline(1e-4, color="0.6", ls=":", lw=1)
     ax.text(1e-4, ax.get_ylim()[1], " paper's dt", va="top", fontsize=8, color="0.4")
@@ -73,10 +73,13 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
 def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
     """Mean applied input of each agent in the steady part of each segment: one row of
     panels per scenario, one panel per policy, one group of bars per segment."""
-    policies = list(dict.fromkeys(r["policy"] for r in records))
-    fig = new_figure(3.2 * len(policies), 2.4 * len(scenarios))
+    shown = set(scenarios)
+    # only the policies with a record in these scenarios: no column of empty panels
+    policies = list(dict.fromkeys(r["policy"] for r in records if r["scenario"] in shown))
+    fig = new_figure(max(3.2 * len(policies), 5.0), 2.4 * len(scenarios))
     axes = np.atleast_2d(fig.subplots(len(scenarios), len(policies), squeeze=False))
     for row, scen in enumerate(scenarios):
+        last = None  # the row's last drawn panel carries the legend of its segments
         for col, pol in enumerate(policies):
             ax = axes[row, col]
             rec = next((r for r in records if r["scenario"] == scen and r["policy"] == pol), None)
@@ -101,9 +104,12 @@ def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
                 ax.set_ylabel("mean $u_{pi}$, steady", fontsize=8)
             if row == len(scenarios) - 1:
                 ax.set_xlabel("agent", fontsize=8)
-            if col == len(policies) - 1:
-                ax.legend(fontsize=6, loc="upper right")
-    fig.suptitle("Division of roles: mean input of each agent in each steady state", fontsize=10)
+            last = ax
+        if last is not None:  # outside the panel, right of it: the bars stay visible
+            last.legend(
+                fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), title="segment", title_fontsize=6
+            )
+    fig.suptitle("Division of roles: mean input of each agent\nin each steady state", fontsize=10)
     fig.tight_layout()
     return fig
 

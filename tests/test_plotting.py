@@ -202,3 +202,55 @@ def test_many_agents_get_a_colour_bar_instead_of_a_legend():
     assert spans == [(0.5, 50.5), (0.5, 25.5), (25.5, 50.5)]
     few = plot_paper_figure(_short_traj(policies.ASC.paper(n_agents=20), n_agents=20, reference=10.0))
     assert len(few.get_axes()) == 4 and all(ax.get_legend() is not None for ax in few.get_axes())
+
+
+def _roles_record(scenario: str, policy: str, segments: list[tuple[float, float, float]], m: int = 3) -> dict:
+    segs = [{"t0": t0, "t1": t1, "y_target": y, "mean_input_steady": [3.0] * m} for t0, t1, y in segments]
+    return {"scenario": scenario, "policy": policy, "n_agents": m, "metrics": {"segments": segs}}
+
+
+def test_roles_figure_has_one_column_per_shown_policy_and_a_legend_per_row():
+    """A policy with no record in the scenarios shown gets no column (it was a column of
+    hidden panels, and the legend sat on it); each row names its own segments once, on its
+    last drawn panel, even when a policy lacks that scenario."""
+    from baselines.figures import plot_roles
+
+    records = [
+        _roles_record("a", "asc", [(0.0, 1.0, 10.0), (1.0, 2.0, 5.0)]),
+        _roles_record("a", "assc", [(0.0, 1.0, 10.0), (1.0, 2.0, 5.0)]),
+        _roles_record("b", "asc", [(0.0, 0.5, 8.0)]),
+        _roles_record("c", "limited", [(0.0, 1.0, 10.0)]),  # a scenario not shown
+    ]
+    fig = plot_roles(records, ["a", "b"])
+    visible = [ax for ax in fig.get_axes() if ax.get_visible()]
+    assert [ax.get_title() for ax in visible] == ["a: asc", "a: assc", "b: asc"]
+    assert len(fig.get_axes()) == 4  # 2 scenarios x 2 policies: no column for "limited"
+    legends = {
+        ax.get_title(): [t.get_text() for t in leg.get_texts()]
+        for ax in visible
+        if (leg := ax.get_legend()) is not None
+    }
+    assert legends == {
+        "a: assc": ["0-1 s (y_r 10)", "1-2 s (y_r 5)"],
+        "b: asc": ["0-0.5 s (y_r 8)"],  # row b's last drawn panel: assc has no run there
+    }
+
+
+def test_step_size_legend_says_what_the_floor_stands_for():
+    """Ripples below 1e-12 are drawn at 1e-12 on the log axis; the legend says "0" only when
+    every such value is exactly 0 (ASSC's 5.79e-13 at dt = 1e-3 is not a zero)."""
+    from baselines.figures import plot_step_size_study
+
+    def rec(policy, dt, ripple):
+        return {"policy": policy, "dt": dt, "metrics": {"ripple": ripple}}
+
+    records = [
+        rec("assc", 1e-3, 5.79e-13),
+        rec("assc", 1e-4, 3e-8),
+        rec("integral_free", 1e-3, 0.0),
+        rec("integral_free", 1e-4, 1e-9),
+        rec("integral", 1e-3, 1e-6),
+    ]
+    ax = plot_step_size_study(records).get_axes()[0]
+    labels = sorted(t.get_text() for t in ax.get_legend().get_texts())
+    assert labels == ["ASSC (< 1e-12 drawn at 1e-12)", "INTEGRAL", "INTEGRAL_FREE (0 drawn at 1e-12)"]
