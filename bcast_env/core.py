@@ -422,12 +422,7 @@ def make_params(
     strict = check_bool("check_assumptions", check_assumptions)
     rtol = check_real("spr_rtol", spr_rtol, minimum=0.0, strict_min=True, maximum=1e-3)
     check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict, rtol=rtol, dt=dt)
-    disc = plant.discretize(dt)
-    if not (np.isfinite(disc.Ad).all() and np.isfinite(disc.Bd).all()):
-        raise ValueError(
-            f"dt = {dt!r} s: the exact discretisation expm(A dt) of this plant overflows float64 "
-            "(an unstable plant over a long step); use a smaller dt"
-        )
+    disc = plant.discretize(dt)  # raises ValueError where expm(A dt) is not finite in float64
     schedule = ref.compile(plant, dt, t_final)
     bound = error_bound(plant, x0_arr, lo, hi, fault_list, ref, schedule)
     # A plant that is not Hurwitz (accepted only with check_assumptions=False) has no bound: it

@@ -251,7 +251,9 @@ class Plant:
                  [0, 0, 0, 0], ...]
 
         where ``F = int_0^dt expm([[A, b], [0, 0]] tau) d tau`` gives the state integral.
-        The result is cached per ``dt``.
+        The result is cached per ``dt``. Raises ``ValueError`` when the exponential is not
+        finite in float64: a plant that is not Hurwitz over a long step, or a stable one whose
+        entries of ``A dt`` or ``b dt`` reach about 1e38 (the message says which).
         """
         dt_f = check_seconds("dt", dt)
         key = ("zoh", dt_f)
@@ -265,7 +267,10 @@ class Plant:
         M = np.zeros((2 * (n + 1), 2 * (n + 1)))
         M[: n + 1, : n + 1] = F
         M[: n + 1, n + 1 :] = np.eye(n + 1)
-        E = scipy.linalg.expm(M * dt_f)
+        with np.errstate(over="ignore", invalid="ignore"):  # checked below, with a message
+            E = scipy.linalg.expm(M * dt_f)
+        if not np.isfinite(E).all():
+            raise ValueError(self._expm_failure(dt_f))
         Phi = E[: n + 1, : n + 1]
         Gam = E[: n + 1, n + 1 :]  # int_0^dt expm(F tau) d tau
         Ad = Phi[:n, :n].copy()
@@ -279,6 +284,22 @@ class Plant:
         disc = Discretization(dt=dt_f, Ad=Ad, Bd=Bd, Iy_x=Iy_x, Iy_u=Iy_u)
         self._cache[key] = disc
         return disc
+
+    def _expm_failure(self, dt: float) -> str:
+        """Why the matrix exponential of ``discretize(dt)`` is not finite in float64."""
+        growth = float(np.linalg.eigvals(self.A).real.max())
+        if growth >= 0:
+            return (
+                f"dt = {dt!r} s: the exact discretisation expm(A dt) of this plant overflows float64 "
+                f"(it is not Hurwitz: largest Re(eigenvalue) {growth:.3g} 1/s); use a smaller dt"
+            )
+        scale = float(max(np.abs(self.A).max(), np.abs(self.b).max())) * dt
+        return (
+            f"dt = {dt!r} s: the exact discretisation of this stable plant is not finite in float64: "
+            f"the largest entry of A dt and b dt is {scale:.3g}, and scipy's matrix exponential "
+            "overflows from about 1e38; rescale the model (its time unit, or its states by a "
+            "change of coordinates) so that A dt and b dt stay far below that"
+        )
 
     # ------------------------------------------------------------------ misc
     def __repr__(self) -> str:

@@ -5,7 +5,8 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from bcast_env import Plant
+import bcast_env
+from bcast_env import Plant, check_spr
 from bcast_env.dynamics import output, output_integral, zoh_step
 
 
@@ -123,3 +124,21 @@ def test_singular_A_has_no_dc_gain():
     p = Plant([[0.0]], [1.0], [1.0])
     with pytest.raises(ValueError, match="singular"):
         _ = p.dc_gain
+
+
+def test_discretize_refuses_an_exponential_that_is_not_finite():
+    """scipy's expm returns NaN for entries of M dt beyond about 1e38 (measured: 1e42 * 1e-4
+    gives Ad = 0, Bd = 1; 1e43 * 1e-4 NaN) and inf for an unstable plant over a long step:
+    discretize raises, saying which, instead of returning NaN matrices."""
+    big = Plant([[-1e50]], [1e50], [1.0])  # stable, SPR, DC gain 1: only badly scaled
+    assert check_spr(big).verdict == "spr"
+    with pytest.raises(ValueError, match=r"stable plant is not finite in float64: .* is 1e\+46"):
+        big.discretize(1e-4)
+    with pytest.raises(ValueError, match="stable plant is not finite"):
+        bcast_env.parallel_env(plant=big, reference=5.0)
+    ok = Plant([[-1e42]], [1e42], [1.0]).discretize(1e-4)
+    assert ok.Ad[0, 0] == 0.0 and ok.Bd[0] == pytest.approx(1.0, rel=1e-15)
+    unstable = Plant([[1000.0]], [1.0], [1.0])
+    with pytest.raises(ValueError, match=r"not Hurwitz: largest Re\(eigenvalue\) 1e\+03 1/s\); use a smaller dt"):
+        unstable.discretize(1.0)
+    assert np.isfinite(unstable.discretize(1e-3).Ad).all()
