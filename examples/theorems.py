@@ -38,7 +38,7 @@ def table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def g(x: float) -> str:
-    return f"{x:.4g}"
+    return f"{x + 0.0:.4g}"  # + 0.0: a zero prints as 0, not -0
 
 
 def minus_cum(report: th.DefectReport, per_step: np.ndarray) -> float:
