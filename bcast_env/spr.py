@@ -1051,6 +1051,18 @@ def frequency_test(
     if pts[j_pos][0] <= tau[j_pos]:
         m_, em_, wp, rp = pts[j_pos]
         where = "w -> inf" if not math.isfinite(wp) else "w = {w} rad/s"
+        if math.isinf(em_):  # |G(jw)| computed as 0: mu = Re G / |G| has no value there
+            detail = (
+                "G(jw) itself is 0 there to rounding (a zero of G on the imaginary axis), so the "
+                "normalised margin mu = Re G/|G| is not defined"
+            )
+            tail = "no rtol decides it"
+        else:
+            detail = (
+                f"the normalised margin there, mu = {_fmt(m_)}, is not resolved: |mu| <= "
+                f"max(rtol, rounding bound) = max({_fmt(rtol)}, {_fmt(em_)})"
+            )
+            tail = "a larger rtol refuses such plants outright"
         return FrequencyTest(
             "undecidable",
             m_,
@@ -1059,11 +1071,9 @@ def frequency_test(
             rp,
             axis_t,
             w_eval,
-            f"Re G(jw) touches 0 at {where} (Re G = {{re}}; the normalised margin there, mu = "
-            f"{_fmt(m_)}, is not resolved: |mu| <= max(rtol, rounding bound) = "
-            f"max({_fmt(rtol)}, {_fmt(em_)}); G(s) + G(-s) has a zero on or next to the "
-            "imaginary axis there): positive real but not strictly, or strictly by less than "
-            "this precision resolves; a larger rtol refuses such plants outright",
+            f"Re G(jw) touches 0 at {where} (Re G = {{re}}; {detail}; G(s) + G(-s) has a zero on "
+            "or next to the imaginary axis there): positive real but not strictly, or strictly "
+            f"by less than this precision resolves; {tail}",
         )
     return FrequencyTest(
         "pass",

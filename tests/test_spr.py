@@ -18,6 +18,8 @@ import scipy.optimize
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import bcast_env
+from bcast_env import AssumptionError
 from bcast_env import spr as spr_mod
 from bcast_env.plant import Plant
 from bcast_env.spr import (
@@ -772,3 +774,17 @@ def test_rtol_sets_the_undecidable_band() -> None:
     where = re.search(r"touches 0 at w = (\S+) rad/s", strict.reason)
     assert where is not None and float(where.group(1)) == pytest.approx(1.0, abs=1e-3)
     assert "max(0.001, " in strict.reason  # the tolerance it was judged with
+
+
+def test_a_zero_of_g_on_the_axis_is_named_not_given_an_infinite_bound():
+    """G(s) = s / ((s + 1)(s + 2)) has G(0) = 0: mu = Re G/|G| has no value at w = 0, so the
+    reason says that G itself vanishes there (it printed "max(1e-09, inf)"), and that no rtol
+    decides it (a larger rtol does not: the verdict stays undecidable at rtol = 1e-3)."""
+    plant = Plant.from_tf([1.0, 0.0], [1.0, 3.0, 2.0])
+    for rtol in (1e-9, 1e-3):
+        res = check_spr(plant, rtol=rtol)
+        assert res.verdict == "undecidable"
+        assert "G(jw) itself is 0 there to rounding" in res.reason and "no rtol decides it" in res.reason
+        assert "inf" not in res.reason
+    with pytest.raises(AssumptionError):
+        bcast_env.parallel_env(plant=plant, reference=0.5)
