@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -44,6 +43,7 @@ import scipy.linalg
 
 from bcast_env import paper
 from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2, check_assumption_3
+from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
 from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, make_faults
 from bcast_env.plant import Discretization, Plant
@@ -671,7 +671,7 @@ def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:
     return n
 
 
-def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False, stacklevel: int = 3) -> np.ndarray:
+def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False) -> np.ndarray:
     """Finite commanded inputs ``u`` (N, m) clipped to ``[u_min, u_max]``; values beyond the
     bounds by more than ``params.bound_tol`` warn with :class:`ActionBoundsWarning` (naming
     the first one, with its copy when ``per_copy``). Returns ``u`` itself when it is inside
@@ -685,11 +685,10 @@ def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False, stack
         i, j = np.argwhere(out)[0]
         where = f"copy {i}, agent_{j}" if per_copy else f"agent_{j}"
         unit = "input(s)" if per_copy else "agent(s)"
-        warnings.warn(
+        warn_at_caller(
             f"actions outside [u_min, u_max] clipped for {int(out.sum())} {unit}, e.g. {where}: "
             f"{u[i, j]:.6g} not in [{params.u_min[j]:.6g}, {params.u_max[j]:.6g}]",
             ActionBoundsWarning,
-            stacklevel=stacklevel + 1,
         )
     return np.clip(u, params.u_min, params.u_max)
 

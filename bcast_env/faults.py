@@ -2,6 +2,13 @@
 
 Faults that start after the episode's ``t_final`` are accepted and never fire.
 
+Several faults on one agent take over from each other in time: each is in effect from its
+``t_start`` until the next one's. Two faults on one agent with the same ``t_start`` are
+refused (only one could act). A fault from ``t`` takes effect at the first step ``k`` with
+``k dt >= t``; one that a later fault on the same agent replaces on that same step never acts,
+and compiling it warns (:class:`~bcast_env.dynamics.TimeGridWarning`,
+:func:`shadowed_faults` lists them).
+
 A faulty agent stays in the env: it still observes ``e`` and acts, but the plant receives the
 faulted input. The paper's Condition 2 is ``[Fault(i, 0.2) for i in range(5)]`` (agents 1-5 of
 the paper produce 0 from t = 0.2 s on).
@@ -23,10 +30,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from bcast_env.dynamics import grid_step
+from bcast_env.callsite import warn_at_caller
+from bcast_env.dynamics import TimeGridWarning, grid_step
 from bcast_env.validation import check_choice, check_count, check_real
 
-__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges"]
+__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges", "shadowed_faults"]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -108,7 +116,52 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
         if not 0 <= fault.agent < n_agents:
             raise ValueError(f"faults: agent index {fault.agent} is out of range for n_agents = {n_agents}")
         out.append(fault)
+    seen: dict[tuple[int, float], Fault] = {}
+    for fault in out:
+        key = (fault.agent, fault.t_start)
+        if key in seen:
+            raise ValueError(
+                f"faults: agent {fault.agent} has two faults from t = {fault.t_start:g} s ({seen[key]!r} "
+                f"and {fault!r}); only one can be in effect: give each agent one fault per start time"
+            )
+        seen[key] = fault
     return tuple(sorted(out, key=lambda f: f.t_start))
+
+
+def shadowed_faults(
+    faults: Sequence[Fault], dt: float, t_final: float | None = None
+) -> list[tuple[Fault, Fault, int]]:
+    """The faults that never act on the step grid ``dt`` (s) of an episode of ``t_final`` s:
+    ``(f, g, k)`` when ``f`` would start at step ``k`` but a later fault ``g`` on the same agent
+    (the last one mapped there) starts on the same step and takes over. Faults after
+    ``t_final`` are not listed (none of them acts). :meth:`FaultSchedule.compile` warns about
+    these (:class:`~bcast_env.dynamics.TimeGridWarning`)."""
+    limit = None if t_final is None else grid_step(t_final, dt) + 1
+    by_agent: dict[int, list[tuple[int, Fault]]] = {}
+    for f in sorted(faults, key=lambda f: f.t_start):
+        by_agent.setdefault(f.agent, []).append((grid_step(f.t_start, dt, limit), f))
+    out = []
+    for steps in by_agent.values():
+        for (k, f), (k_next, _) in zip(steps, steps[1:], strict=False):
+            if k == k_next and (limit is None or k < limit):
+                g = next(h for kk, h in reversed(steps) if kk == k)
+                out.append((f, g, k))
+    return out
+
+
+def _warn_shadowed(faults: Sequence[Fault], dt: float, t_final: float | None) -> None:
+    shadowed = shadowed_faults(faults, dt, t_final)
+    if not shadowed:
+        return
+    shown = [f"{f!r} is replaced at step {k} (t = {k * dt:g} s) by {g!r}" for f, g, k in shadowed[:5]]
+    more = f"; and {len(shadowed) - 5} more" if len(shadowed) > 5 else ""
+    n = len(shadowed)
+    warn_at_caller(
+        f"faults: {n} fault{'s' if n > 1 else ''} never act{'' if n > 1 else 's'}: a later fault on "
+        f"the same agent starts on the same step of dt = {dt:g} s (a fault from t takes effect at "
+        "the first step k with k dt >= t): " + "; ".join(shown) + more,
+        TimeGridWarning,
+    )
 
 
 def _compile_rows(
@@ -226,7 +279,10 @@ class FaultSchedule(_CompiledFaults):
 
     @classmethod
     def compile(cls, faults: tuple[Fault, ...], dt: float, t_final: float | None = None) -> FaultSchedule:
-        """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s never fires."""
+        """Start steps on the grid ``dt`` (s); a fault starting after ``t_final`` s never fires.
+        Warns (:class:`~bcast_env.dynamics.TimeGridWarning`) about a fault that never acts
+        because a later one on the same agent starts on the same step (:func:`shadowed_faults`)."""
+        _warn_shadowed(faults, dt, t_final)
         return cls(**_compile_rows([tuple(faults)], dt, t_final), faults=tuple(faults))
 
     def _where(self, live: _Live) -> tuple[Any, np.ndarray]:
@@ -258,7 +314,10 @@ class BatchFaultSchedule(_CompiledFaults):
     def compile(
         cls, faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None = None
     ) -> BatchFaultSchedule:
-        """As :meth:`FaultSchedule.compile`, for every copy's list."""
+        """As :meth:`FaultSchedule.compile`, for every copy's list (the warning does not name
+        the copy: a sampler's copies would repeat it at every reset)."""
+        for fs in faults:
+            _warn_shadowed(fs, dt, t_final)
         return cls(**_compile_rows(faults, dt, t_final), faults=tuple(faults))
 
     def _where(self, live: _Live) -> tuple[Any, np.ndarray]:

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -11,6 +10,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from bcast_env import core
+from bcast_env.callsite import warn_at_caller
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.trajectory import Trajectory
@@ -57,14 +57,13 @@ def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
         i = int(bad[0])
         policy_i = f"[{float(lo[i])!r}, {float(hi[i])!r}]"
         env_i = f"[{float(par.u_min[i])!r}, {float(par.u_max[i])!r}]"
-        warnings.warn(
+        warn_at_caller(
             f"the policy's input bounds differ from the env's for agents {bad[:10].tolist()}"
             f"{' ...' if bad.size > 10 else ''} (agent {i}: policy {policy_i}, env {env_i}); the "
             "env's bounds decide Assumption 3, the clipping of actions and the roles in the "
             "metrics. Give the policy the env's bounds (u_min=env.u_min, u_max=env.u_max) or "
             "the env the policy's.",
             PolicyBoundsWarning,
-            stacklevel=4,  # the caller of rollout / rollout_batch
         )
 
 

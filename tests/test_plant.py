@@ -139,6 +139,7 @@ def test_discretize_refuses_an_exponential_that_is_not_finite():
     ok = Plant([[-1e42]], [1e42], [1.0]).discretize(1e-4)
     assert ok.Ad[0, 0] == 0.0 and ok.Bd[0] == pytest.approx(1.0, rel=1e-15)
     unstable = Plant([[1000.0]], [1.0], [1.0])
-    with pytest.raises(ValueError, match=r"not Hurwitz: largest Re\(eigenvalue\) 1e\+03 1/s\); use a smaller dt"):
+    msg = r"not Hurwitz: largest Re\(eigenvalue\) 1e\+03 1/s\); use a smaller dt"
+    with pytest.raises(ValueError, match=msg):
         unstable.discretize(1.0)
     assert np.isfinite(unstable.discretize(1e-3).Ad).all()

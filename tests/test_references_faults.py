@@ -78,29 +78,26 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
     kinds = ["zero", "stuck", "scale"]
     lists = []
     for _ in range(5):
-        lists.append(
-            make_faults(
-                [
-                    Fault(
-                        int(rng.integers(m)),
-                        float(rng.integers(0, 12)) * dt,
-                        kinds[rng.integers(3)],
-                        float(rng.uniform(0, 2)),
-                    )
-                    for _ in range(int(rng.integers(0, 6)))
-                ],
-                n_agents=m,
+        drawn = {  # one fault per agent and start time (make_faults refuses two)
+            (int(rng.integers(m)), float(rng.integers(0, 12)) * dt): (
+                kinds[rng.integers(3)],
+                float(rng.uniform(0, 2)),
             )
-        )
+            for _ in range(int(rng.integers(0, 6)))
+        }
+        lists.append(make_faults([Fault(a, t, kind, v) for (a, t), (kind, v) in drawn.items()], n_agents=m))
     lists += [
         (),  # no faults
-        make_faults([(1, 0.03, "stuck", 2.0), (1, 0.03, "scale", 0.5), (1, 0.03, "zero")], m),  # one step
+        # three faults of agent 1 on one step (3): the last replaces the others there
+        make_faults([(1, 0.0298, "stuck", 2.0), (1, 0.0299, "scale", 0.5), (1, 0.03, "zero")], m),
         make_faults([(2, 0.05, "scale", 0.7), (3, 99.0, "stuck", 1.0), (2, 0.08, "stuck", 0.1)], m),
     ]
     u = rng.uniform(-1.0, 3.0, (len(lists), m))
     u0 = u.copy()
-    batch = BatchFaultSchedule.compile(lists, dt, t_final=0.12)  # 99 s: after t_final, never fires
-    singles = [FaultSchedule.compile(fs, dt, t_final=0.12) for fs in lists]
+    with pytest.warns(bcast_env.TimeGridWarning, match="2 faults never act"):
+        batch = BatchFaultSchedule.compile(lists, dt, t_final=0.12)  # 99 s: after t_final, never fires
+    with pytest.warns(bcast_env.TimeGridWarning, match="2 faults never act"):
+        singles = [FaultSchedule.compile(fs, dt, t_final=0.12) for fs in lists]
     steps = rng.permutation(np.r_[np.arange(13), np.arange(13)])  # the episode's steps, repeated, any order
     for k in steps.tolist():
         want = np.stack([_applied_in_order(fs, u[i], k, dt) for i, fs in enumerate(lists)])
@@ -236,3 +233,35 @@ def test_assumption_3_skips_a_piece_that_never_runs():
             t_final=0.5,
             reference=bcast_env.PerCopy([[(0, 5), (0.101, 40), (0.104, 8)], [(0, 5), (0.2, 8)]]),
         )
+
+
+def test_two_faults_on_one_agent_at_one_time_are_refused():
+    """Only one could act (the later in the list did, silently)."""
+    with pytest.raises(
+        ValueError, match=r"agent 0 has two faults from t = 0.1 s .* one fault per start time"
+    ):
+        bcast_env.parallel_env(faults=[Fault(0, 0.1, "stuck", 3.0), Fault(0, 0.1, "zero")])
+    bcast_env.parallel_env(reference=10.0, faults=[Fault(0, 0.1, "stuck", 3.0), Fault(1, 0.1, "zero")])  # two agents
+
+
+def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
+    """At dt = 1e-2 s, faults from 0.201 s and 0.202 s on agent 0 both start at step 21: the
+    later one acts from there, the earlier never (shadowed_faults lists it); a fault after
+    t_final is not listed."""
+    from bcast_env.faults import shadowed_faults
+
+    faults = [
+        Fault(0, 0.201, "stuck", 3.0),
+        Fault(0, 0.202),
+        Fault(0, 0.6),
+        Fault(0, 0.6001),
+        Fault(1, 0.201),
+    ]
+    assert shadowed_faults(faults, 1e-2, 0.5) == [(faults[0], faults[1], 21)]
+    assert shadowed_faults(faults, 1e-4, 0.5) == []
+    with pytest.warns(bcast_env.TimeGridWarning, match=r"1 fault never acts: .* replaced at step 21"):
+        env = bcast_env.parallel_env(dt=1e-2, t_final=0.5, faults=faults[:2])
+    env.reset(seed=0)
+    for _ in range(25):
+        *_, infos = env.step({a: 2.0 for a in env.agents})
+    assert infos["agent_0"]["u_applied"] == 0.0  # the zero fault, not the stuck one

@@ -1,17 +1,27 @@
-"""The package's time-grid warnings point at the user's line, whichever entry point built
-the env (the factories, the classes, Gymnasium's make and make_vec, the SB3 vec env)."""
+"""The package's warnings point at the user's line, whichever entry point built the env (the
+factories, the classes, Gymnasium's make and make_vec, the SB3 vec env) or stepped it."""
 
 import warnings
 
 import gymnasium
+import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env import TimeGridWarning
+from bcast_env import AssumptionWarning, Fault, TimeGridWarning
+from bcast_env.core import ActionBoundsWarning
 
-#: obs_delay = 5e-5 s at dt = 1e-2 s rounds to no delay, and the piece from 0.101 s is
-#: replaced on step 11 by the one from 0.104 s: two TimeGridWarnings
-CFG = dict(obs_delay=5e-5, dt=1e-2, t_final=0.5, reference=[(0, 5), (0.101, 20), (0.104, 8)])
+#: obs_delay = 5e-5 s at dt = 1e-2 s rounds to no delay, the piece from 0.101 s is replaced
+#: on step 11 by the one from 0.104 s, and agent 0's fault from 0.201 s by its fault from
+#: 0.202 s: three TimeGridWarnings; agents 0-8 zeroed from 0.3 s leave 3 < u_r = 8: an
+#: AssumptionWarning
+CFG = dict(
+    obs_delay=5e-5,
+    dt=1e-2,
+    t_final=0.5,
+    reference=[(0, 5), (0.101, 20), (0.104, 8)],
+    faults=[Fault(0, 0.201, "stuck", 3.0), Fault(0, 0.202)] + [Fault(i, 0.3) for i in range(1, 9)],
+)
 
 
 def _sb3(**cfg):
@@ -40,5 +50,48 @@ def test_time_grid_warnings_point_at_the_callers_line(name):
         warnings.simplefilter("always")
         ENTRY_POINTS[name]()
     grid = [w for w in rec if issubclass(w.category, TimeGridWarning)]
-    assert sorted(str(w.message).split(" ")[0] for w in grid) == ["Levels:", "obs_delay"]
-    assert {w.filename for w in grid} == {__file__}
+    assert sorted(str(w.message).split(" ")[0] for w in grid) == ["Levels:", "faults:", "obs_delay"]
+    assumption = [w for w in rec if issubclass(w.category, AssumptionWarning)]
+    assert [str(w.message).split(":")[0] for w in assumption] == ["Assumption 3 under faults"]
+    assert {w.filename for w in grid + assumption} == {__file__}
+
+
+STEPPERS = {
+    "parallel_env": lambda env: env.step({a: 5.0 for a in env.agents}),
+    "env": lambda env: [env.step(5.0) for _ in range(10)],  # the plant steps at the last agent's
+    "gymnasium.make": lambda env: env.step(np.full(10, 5.0, np.float32)),
+    "vector_env": lambda env: env.step(np.full((2, 10), 5.0, np.float32)),
+}
+MAKERS = {
+    "parallel_env": bcast_env.parallel_env,
+    "env": bcast_env.env,
+    "gymnasium.make": lambda **c: gymnasium.make(bcast_env.ENV_ID, **c),
+    "vector_env": lambda **c: bcast_env.vector_env(2, **c),
+}
+
+
+@pytest.mark.parametrize("name", list(STEPPERS))
+def test_clipping_warning_points_at_the_step_call(name):
+    env = MAKERS[name](t_final=0.01)
+    env.reset(seed=0)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        STEPPERS[name](env)
+    clipped = [w for w in rec if issubclass(w.category, ActionBoundsWarning)]
+    assert len(clipped) == 1 and clipped[0].filename == __file__
+
+
+def test_policy_warnings_point_at_the_users_line():
+    """SigmaOriginWarning from ASSC.paper (a classmethod inside the package) and
+    PolicyBoundsWarning from rollout."""
+    from bcast_env import PolicyBoundsWarning
+    from bcast_env.policies import ASSC, SigmaOriginWarning
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ASSC.paper(u_min=0.5)
+        bcast_env.rollout(bcast_env.parallel_env(t_final=0.001), ASSC.paper(u_max=2.5))
+    origin = [w for w in rec if issubclass(w.category, SigmaOriginWarning)]
+    bounds = [w for w in rec if issubclass(w.category, PolicyBoundsWarning)]
+    assert len(origin) == 1 and len(bounds) == 1
+    assert {w.filename for w in origin + bounds} == {__file__}

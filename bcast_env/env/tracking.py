@@ -428,7 +428,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         return value
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
-        return core.clip_actions(self.params, u[None], stacklevel=4)[0]
+        return core.clip_actions(self.params, u[None])[0]
 
     def _infos(self, u: np.ndarray, u_applied: np.ndarray, truncated: bool) -> dict[str, dict]:
         """Per-agent infos (see ## Infos)."""

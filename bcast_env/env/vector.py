@@ -401,7 +401,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 "actions must be finite; got NaN/inf in copies "
                 f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}"
             )
-        return core.clip_actions(p, u, per_copy=True, stacklevel=4)
+        return core.clip_actions(p, u, per_copy=True)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._state is None:

@@ -23,12 +23,12 @@ flat at the limit and both ``U_n`` and ``U_p`` stay reachable.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, TypeVar
 
 import numpy as np
 
 from bcast_env import paper
+from bcast_env.callsite import warn_at_caller
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.validation import check_count, per_agent, per_agent_bounds, real_array
 
@@ -383,14 +383,13 @@ class ASSC(_PhaseSwitching):
         off = np.abs(sigma0) > 1e-9 * (self.u_max - self.u_min)
         if np.any(off):  # (10): sigma_c(0) = 0
             idx = np.flatnonzero(off)
-            warnings.warn(
+            warn_at_caller(
                 f"ASSC: sigma(0) != 0 for agents {_few(idx)}: sigma(0) = {_few(sigma0[idx])} "
                 f"(u_min = {_few(self.u_min[idx])}, phi_n = {_few(self.phi_n[idx])}, "
                 f"phi_p = {_few(self.phi_p[idx])}); eq. (10) asks sigma_c(0) = 0 with "
                 "U_n <= 0 < U_p. The ramp passes through the origin when "
                 "phi_n = phi_p * u_min / u_max (u_min <= 0 < u_max)",
                 SigmaOriginWarning,
-                stacklevel=2,
             )
 
     @classmethod
