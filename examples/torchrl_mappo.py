@@ -195,47 +195,37 @@ def train(
     return TrainResult(history=history, policy=actor, initial_params=initial)
 
 
-def _bounded_int(name: str, hi: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if not 1 <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{name} must be in [1, {hi}], got {value}")
-        return value
-
-    return parse
-
-
-def _t_final(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--t-final must be a number of seconds, got {text!r}") from None
-    if not 0.0 < value <= MAX_T_FINAL:
-        raise argparse.ArgumentTypeError(f"--t-final must be in (0, {MAX_T_FINAL}] s, got {value}")
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
+    from baselines.cli import finite_arg, integer_arg
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
         "--iterations",
-        type=_bounded_int("--iterations", MAX_ITERATIONS),
+        type=integer_arg(1, MAX_ITERATIONS),
         default=10,
         help=f"PPO iterations (1..{MAX_ITERATIONS})",
     )
     parser.add_argument(
         "--frames-per-batch",
-        type=_bounded_int("--frames-per-batch", MAX_FRAMES_PER_BATCH),
+        type=integer_arg(1, MAX_FRAMES_PER_BATCH),
         default=4000,
         help=f"env steps collected per iteration (1..{MAX_FRAMES_PER_BATCH})",
     )
-    parser.add_argument("--t-final", type=_t_final, default=0.4, help="episode length (s), default 0.4")
+    parser.add_argument(
+        "--t-final",
+        type=finite_arg(strict=True, hi=MAX_T_FINAL),
+        default=0.4,
+        help=f"episode length (s), in (0, {MAX_T_FINAL:g}], at least one step; default 0.4",
+    )
     parser.add_argument("--ippo", action="store_true", help="per-agent critic (IPPO) instead of MAPPO")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=integer_arg(0, 2**32 - 1), default=0)
     args = parser.parse_args(argv)
+    import bcast_env
+
+    try:  # the episode length checked by the env itself, before TorchRL is imported
+        bcast_env.parallel_env(t_final=args.t_final)
+    except ValueError as exc:
+        parser.error(f"--t-final {args.t_final!r}: {exc}")
     result = train(
         args.iterations, args.frames_per_batch, t_final=args.t_final, mappo=not args.ippo, seed=args.seed
     )

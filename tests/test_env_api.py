@@ -10,6 +10,7 @@ import pettingzoo
 import pytest
 from pettingzoo.test import (
     api_test,
+    bombardment_test,
     parallel_api_test,
     parallel_seed_test,
     render_test,
@@ -47,6 +48,22 @@ def test_aec_seed_and_state():
     observation noise so that the seed matters."""
     seed_test(lambda: bcast_env.env(obs_noise_std=0.1, **SHORT), num_cycles=50)
     state_test(bcast_env.env(**SHORT), bcast_env.parallel_env(**SHORT))
+
+
+def _version(text: str) -> tuple[int, ...]:
+    return tuple(int(p) for p in text.split(".")[:2])
+
+
+@pytest.mark.skipif(
+    _version(pettingzoo.__version__) < (1, 28),
+    reason="PettingZoo < 1.28's bombardment_test asserts that step()'s None is an observation",
+)
+@pytest.mark.filterwarnings("ignore:Observation is a single number")
+def test_aec_bombardment():
+    """PettingZoo's bombardment_test (random actions, every observation in its space), on the
+    AEC env with and without the order-enforcing wrapper, across episode ends."""
+    for make in (bcast_env.env, bcast_env.raw_env):
+        bombardment_test(make(**SHORT), cycles=200)
 
 
 def test_render_rgb_array():

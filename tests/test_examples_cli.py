@@ -1,5 +1,6 @@
 """The example scripts' flags that size resources are bounded before anything starts
-(examples/rllib_gains.py checks its flags before it imports Ray, so this runs without it)."""
+(examples/rllib_gains.py checks its flags before it imports Ray, examples/torchrl_mappo.py
+before TorchRL, so this runs without either)."""
 
 import importlib.util
 import sys
@@ -40,3 +41,30 @@ def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, argv, expecte
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
     assert ("ray" in sys.modules) == ray_before  # the flags were refused before Ray was imported
+
+
+TORCHRL_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_mappo.py"
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
+        (["--iterations", "0"], "argument --iterations: must be an integer in [1, 1000], got '0'"),
+        (["--frames-per-batch", "1e9"], "argument --frames-per-batch: must be an integer in [1, 100000]"),
+        (["--t-final", "20"], "argument --t-final: must be a finite number > 0 and <= 10, got '20'"),
+        (["--t-final", "1e-5"], "--t-final 1e-05: t_final (1e-05) must be >= dt (0.0001)"),
+    ],
+)
+def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, argv, expected):
+    spec = importlib.util.spec_from_file_location("_torchrl_mappo_cli", TORCHRL_EXAMPLE)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    torchrl_before = "torchrl" in sys.modules
+    with pytest.raises(SystemExit) as exc:
+        mod.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+    assert ("torchrl" in sys.modules) == torchrl_before

@@ -241,7 +241,9 @@ def test_two_faults_on_one_agent_at_one_time_are_refused():
         ValueError, match=r"agent 0 has two faults from t = 0.1 s .* one fault per start time"
     ):
         bcast_env.parallel_env(faults=[Fault(0, 0.1, "stuck", 3.0), Fault(0, 0.1, "zero")])
-    bcast_env.parallel_env(reference=10.0, faults=[Fault(0, 0.1, "stuck", 3.0), Fault(1, 0.1, "zero")])  # two agents
+    bcast_env.parallel_env(
+        reference=10.0, faults=[Fault(0, 0.1, "stuck", 3.0), Fault(1, 0.1, "zero")]
+    )  # two agents
 
 
 def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
