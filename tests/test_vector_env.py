@@ -454,6 +454,21 @@ def test_np_random_seed_and_np_random_are_per_copy_as_sync_vector_env():
     assert len(set(fresh.np_random_seed)) == 3
 
 
+def test_seeds_as_a_range_or_an_integer_array_as_sync_vector_env():
+    """SyncVectorEnv takes any sequence of seeds; so does the native env: a range and a 1-D
+    integer array give the observations and seeds of the same list."""
+    sync, native = _sync_and_native(t_final=0.01, obs_noise_std=0.1)
+    for seed in (range(4, 6), np.arange(4, 6), [4, 5]):
+        obs_sync, _ = sync.reset(seed=seed)
+        obs, _ = native.reset(seed=seed)
+        np.testing.assert_array_equal(obs, obs_sync)
+        assert native.np_random_seed == sync.np_random_seed == (4, 5)
+    with pytest.raises(ValueError, match="seed must be an int, None or 2 seeds, got 3"):
+        native.reset(seed=np.arange(3))
+    with pytest.raises(ParameterTypeError, match=r"seed\[0\]"):
+        native.reset(seed=np.array([0.5, 1.5]))
+
+
 def test_a_copy_seeded_none_continues_its_stream_as_in_sync_vector_env():
     """reset(seed=[s, None]): copy 1 goes on with its generator, so its noise is the sync env's."""
     cfg = dict(t_final=0.005, obs_noise_std=0.5, reference=10.0)

@@ -315,7 +315,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def _seed(self, seed: int | Sequence[int | None] | None) -> None:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (list, tuple)):
+        elif isinstance(seed, (list, tuple, range)) or (isinstance(seed, np.ndarray) and seed.ndim == 1):
+            # a sequence of seeds, one per copy (SyncVectorEnv takes ranges and arrays too)
+            seed = seed.tolist() if isinstance(seed, np.ndarray) else list(seed)
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed must be an int, None or {self.num_envs} seeds, got {len(seed)}")
             seeds = [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
