@@ -1,6 +1,6 @@
 """Print the tables of docs/theorems.md: the paper's stability proofs checked along trajectories.
 
-    python examples/theorems.py                    # dt = 1e-4, 1e-5 s (about 25 s)
+    python examples/theorems.py                    # dt = 1e-4, 1e-5 s (about 50 s)
     python examples/theorems.py --dt 1e-4 1e-5 1e-6   # adds dt = 1e-6 s (about 3 min)
     python examples/theorems.py --only 1           # one section: 1, 2, 3, random, eq14, feedthrough
 
