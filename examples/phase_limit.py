@@ -1,6 +1,6 @@
 """Print the tables of docs/phase_limit.md: ASC/ASSC with and without the phase limit.
 
-    python examples/phase_limit.py                   # drift, holds, paper settings, Theorem 1
+    python examples/phase_limit.py                   # drift, holds, paper settings, Theorem 1 (about 90 s)
     python examples/phase_limit.py --only hold       # one section: drift, hold, choice, paper, theorem
     python examples/phase_limit.py --only hold --fine   # the holds at dt / 10 (about 15 min)
     python examples/phase_limit.py --only finding    # Condition 1 held up to 100 s at 1e-4 s
