@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, applied_ranges
+from bcast_env.faults import Fault, applied_ranges, shadowed_faults
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -86,11 +86,15 @@ def check_assumption_3(
 ) -> None:
     """Assumption 3 for every reference piece that runs; warn where faults leave ``u_r``
     unreachable. With the step ``dt`` (s), a piece replaced by a later one on the same step
-    never runs and is not checked (:func:`bcast_env.references.dropped_pieces`). A
+    never runs and is not checked (:func:`bcast_env.references.dropped_pieces`), and a fault
+    replaced so never acts and is not counted (:func:`bcast_env.faults.shadowed_faults`). A
     :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
     can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
     tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+    if dt is not None and faults:  # a fault replaced on its own step never acts: not counted
+        never_act = {id(f) for f, _, _ in shadowed_faults(faults, dt, t_final)}
+        faults = [f for f in faults if id(f) not in never_act]
     pieces = reference.u_pieces(plant)
     if pieces is None:
         if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known

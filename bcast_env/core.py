@@ -510,14 +510,16 @@ def _with_copies(
     refs: Sequence[Reference],
     fls: Sequence[tuple[Fault, ...]],
     schedules: Sequence[ReferenceSchedule],
+    warn: bool = True,
 ) -> EnvParams:
-    """``params`` carrying one checked reference, fault list and schedule per copy."""
+    """``params`` carrying one checked reference, fault list and schedule per copy; ``warn``:
+    whether compiling the faults warns (False where each copy's params already did)."""
     return dataclasses.replace(
         params,
         reference=tuple(refs),
         schedule=ReferenceSchedule.stack(schedules),
         faults=tuple(fls),
-        fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final),
+        fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final, warn=warn),
     )
 
 
@@ -574,6 +576,7 @@ def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
         [c.reference for c in copies],  # type: ignore[misc]
         [c.faults for c in copies],  # type: ignore[misc]
         [c.schedule for c in copies],
+        warn=False,  # each copy's make_params warned
     )
 
 

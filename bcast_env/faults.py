@@ -3,11 +3,11 @@
 Faults that start after the episode's ``t_final`` are accepted and never fire.
 
 Several faults on one agent take over from each other in time: each is in effect from its
-``t_start`` until the next one's. Two faults on one agent with the same ``t_start`` are
-refused (only one could act). A fault from ``t`` takes effect at the first step ``k`` with
-``k dt >= t``; one that a later fault on the same agent replaces on that same step never acts,
-and compiling it warns (:class:`~bcast_env.dynamics.TimeGridWarning`,
-:func:`shadowed_faults` lists them).
+``t_start`` until the next one's. A fault from ``t`` takes effect at the first step ``k`` with
+``k dt >= t``. Of faults on one agent that start on the same step (the same ``t_start``, or
+times that fall on one step), the last one (by time, then by order in the list) acts and the
+others never do; compiling them warns (:class:`~bcast_env.dynamics.TimeGridWarning`;
+:func:`shadowed_faults` lists them), and Assumption 3 leaves them out.
 
 A faulty agent stays in the env: it still observes ``e`` and acts, but the plant receives the
 faulted input. The paper's Condition 2 is ``[Fault(i, 0.2) for i in range(5)]`` (agents 1-5 of
@@ -116,15 +116,6 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
         if not 0 <= fault.agent < n_agents:
             raise ValueError(f"faults: agent index {fault.agent} is out of range for n_agents = {n_agents}")
         out.append(fault)
-    seen: dict[tuple[int, float], Fault] = {}
-    for fault in out:
-        key = (fault.agent, fault.t_start)
-        if key in seen:
-            raise ValueError(
-                f"faults: agent {fault.agent} has two faults from t = {fault.t_start:g} s ({seen[key]!r} "
-                f"and {fault!r}); only one can be in effect: give each agent one fault per start time"
-            )
-        seen[key] = fault
     return tuple(sorted(out, key=lambda f: f.t_start))
 
 
@@ -133,17 +124,20 @@ def shadowed_faults(
 ) -> list[tuple[Fault, Fault, int]]:
     """The faults that never act on the step grid ``dt`` (s) of an episode of ``t_final`` s:
     ``(f, g, k)`` when ``f`` would start at step ``k`` but a later fault ``g`` on the same agent
-    (the last one mapped there) starts on the same step and takes over. Faults after
-    ``t_final`` are not listed (none of them acts). :meth:`FaultSchedule.compile` warns about
-    these (:class:`~bcast_env.dynamics.TimeGridWarning`)."""
-    limit = None if t_final is None else grid_step(t_final, dt) + 1
+    (the last one mapped there: the later ``t_start``, or the later in the list for equal
+    ``t_start``) starts on the same step and takes over. Faults from the episode's last step
+    ``n_steps`` on are not listed (the inputs of steps ``k < n_steps`` are the only ones
+    applied, so none of them acts anyway). :meth:`FaultSchedule.compile` warns about these
+    (:class:`~bcast_env.dynamics.TimeGridWarning`)."""
+    n_steps = None if t_final is None else grid_step(t_final, dt)
+    cap = None if n_steps is None else n_steps + 1  # later times are not converted (no overflow)
     by_agent: dict[int, list[tuple[int, Fault]]] = {}
-    for f in sorted(faults, key=lambda f: f.t_start):
-        by_agent.setdefault(f.agent, []).append((grid_step(f.t_start, dt, limit), f))
+    for f in sorted(faults, key=lambda f: f.t_start):  # stable: equal times keep the list's order
+        by_agent.setdefault(f.agent, []).append((grid_step(f.t_start, dt, cap), f))
     out = []
     for steps in by_agent.values():
         for (k, f), (k_next, _) in zip(steps, steps[1:], strict=False):
-            if k == k_next and (limit is None or k < limit):
+            if k == k_next and (n_steps is None or k < n_steps):
                 g = next(h for kk, h in reversed(steps) if kk == k)
                 out.append((f, g, k))
     return out
@@ -312,11 +306,11 @@ class BatchFaultSchedule(_CompiledFaults):
 
     @classmethod
     def compile(
-        cls, faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None = None
+        cls, faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None = None, warn: bool = True
     ) -> BatchFaultSchedule:
-        """As :meth:`FaultSchedule.compile`, for every copy's list (the warning does not name
-        the copy: a sampler's copies would repeat it at every reset)."""
-        for fs in faults:
+        """As :meth:`FaultSchedule.compile`, for every copy's list; ``warn=False`` for lists
+        already warned about (each copy's own params)."""
+        for fs in faults if warn else ():
             _warn_shadowed(fs, dt, t_final)
         return cls(**_compile_rows(faults, dt, t_final), faults=tuple(faults))
 

@@ -235,15 +235,23 @@ def test_assumption_3_skips_a_piece_that_never_runs():
         )
 
 
-def test_two_faults_on_one_agent_at_one_time_are_refused():
-    """Only one could act (the later in the list did, silently)."""
-    with pytest.raises(
-        ValueError, match=r"agent 0 has two faults from t = 0.1 s .* one fault per start time"
-    ):
-        bcast_env.parallel_env(faults=[Fault(0, 0.1, "stuck", 3.0), Fault(0, 0.1, "zero")])
-    bcast_env.parallel_env(
-        reference=10.0, faults=[Fault(0, 0.1, "stuck", 3.0), Fault(1, 0.1, "zero")]
-    )  # two agents
+def test_two_faults_on_one_agent_at_one_time_warn_and_the_later_acts():
+    """Equal t_start on one agent: the later in the list acts (it did, silently); the env warns
+    as for any fault replaced on its own step, and Assumption 3 counts only the one that acts
+    (agents 0-8 stuck at 3 then zeroed at one time: capacity 3 < 8, one AssumptionWarning)."""
+    pair = [Fault(0, 0.1, "stuck", 3.0), Fault(0, 0.1, "zero")]
+    with pytest.warns(bcast_env.TimeGridWarning, match="1 fault never acts"):
+        env = bcast_env.parallel_env(reference=10.0, faults=pair)
+    env.reset(seed=0)
+    for _ in range(1005):
+        *_, infos = env.step({a: 2.0 for a in env.agents})
+    assert infos["agent_0"]["u_applied"] == 0.0
+    both = [Fault(i, 0.1, "stuck", 3.0) for i in range(9)] + [Fault(i, 0.1, "zero") for i in range(9)]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.parallel_env(reference=8.0, faults=both)
+    assumption = [str(w.message) for w in rec if issubclass(w.category, bcast_env.AssumptionWarning)]
+    assert len(assumption) == 1 and "[0, 3]" in assumption[0], assumption
 
 
 def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
@@ -261,6 +269,16 @@ def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
     ]
     assert shadowed_faults(faults, 1e-2, 0.5) == [(faults[0], faults[1], 21)]
     assert shadowed_faults(faults, 1e-4, 0.5) == []
+    # the inputs of steps k < n_steps are the only ones applied: faults on the last step
+    # n_steps (here 10001: t_final = 1.00005 s) or later never act anyway, and are not listed
+    late = [
+        Fault(0, 1.00006),
+        Fault(0, 1.00008, "stuck", 1.0),
+        Fault(1, 0.99996),
+        Fault(1, 1.0, "stuck", 1.0),
+    ]
+    assert shadowed_faults(late, 1e-4, 1.00005) == [(late[2], late[3], 10000)]
+    assert shadowed_faults(late[2:], 1e-4, 1.0) == []  # step 10000 = n_steps: never applied
     with pytest.warns(bcast_env.TimeGridWarning, match=r"1 fault never acts: .* replaced at step 21"):
         env = bcast_env.parallel_env(dt=1e-2, t_final=0.5, faults=faults[:2])
     env.reset(seed=0)

@@ -278,3 +278,30 @@ def test_a_sampler_error_keeps_its_type_and_notes_the_copy():
     with pytest.raises(KeyError, match="no level") as info:
         venv.reset(seed=0)
     assert "PerCopy: raised by the sampler's draw for copy 1" in info.value.__notes__
+
+
+def test_a_samplers_warnings_show_once_per_vector_env():
+    """Each draw's warning names the values drawn, so the warnings filter lets every one
+    through: a fault sampler whose two faults fall on one step warned for every copy at every
+    reset (169 warnings over 8 copies and 20 resets). Each category now shows once per vector
+    env, at the user's line; fixed per-copy values warn as they are given."""
+
+    def collide(rng):
+        t = float(rng.uniform(0.001, 0.004))
+        return [Fault(0, t), Fault(0, t + 1e-6, "stuck", 0.1)]
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        env = bcast_env.vector_env(8, faults=PerCopy(collide), t_final=0.01)
+        env.reset(seed=0)
+        for _ in range(20):
+            env.reset()
+    grid = [w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]
+    assert len(grid) == 1 and grid[0].filename == __file__
+    assert "later draws of this vector env do not repeat TimeGridWarning" in str(grid[0].message)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.vector_env(
+            2, faults=PerCopy([collide(np.random.default_rng(i)) for i in range(2)]), t_final=0.01
+        )
+    assert len([w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]) == 2  # one per copy

@@ -56,6 +56,7 @@ env.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -67,6 +68,7 @@ from gymnasium.vector.utils import batch_space
 
 from bcast_env import core
 from bcast_env.assumptions import AssumptionError
+from bcast_env.callsite import warn_at_caller
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
@@ -147,6 +149,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
         self._per_copy = {k: config.pop(k) for k in PER_COPY_KEYS if isinstance(config.get(k), PerCopy)}
         self._faults_cfg = config.get("faults")
+        self._warned: set[type[Warning]] = set()  # categories a sampler's draws have shown
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
@@ -200,7 +203,22 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         p = self._shared
         refs = drawn.get("reference", [p.reference] * self.num_envs)
         faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
-        return core.per_copy(p, refs, faults)
+        if not any(v.sampler is not None for v in self._per_copy.values()):
+            return core.per_copy(p, refs, faults)  # fixed values, drawn once: warnings as they come
+        # A sampler draws anew at every reset, and its warnings name the values drawn, so the
+        # warnings filter would let each one through: show each category once per vector env.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            params = core.per_copy(p, refs, faults)
+        for w in caught:
+            if w.category not in self._warned:
+                self._warned.add(w.category)
+                warn_at_caller(
+                    f"{w.message} (a sampler's draw; later draws of this vector env do not repeat "
+                    f"{w.category.__name__})",
+                    w.category,
+                )
+        return params
 
     @property
     def n_steps(self) -> int:

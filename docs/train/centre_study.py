@@ -37,7 +37,7 @@ def centred_gains(self: GainStructure, action):
     def piece(x, lo, c, hi):  # -1 -> lo, 0 -> c, 1 -> hi, log-linear on each half
         return np.exp(np.log(c) + np.where(x < 0, np.log(c) - np.log(lo), np.log(hi) - np.log(c)) * x)
 
-    k_lower = piece(a[..., 0], self.k_min, c_lo, L)
+    k_lower = piece(-a[..., 0], self.k_min, c_lo, L)  # as the structure: a = -1 -> L, a = 1 -> k_min
     k_on = piece(a[..., 1], L, c_hi, self.k_max)
     k_off = piece(a[..., 2], L, c_hi, self.k_max)
     return np.clip(k_lower, self.k_min, L), np.clip(k_on, L, self.k_max), np.clip(k_off, L, self.k_max)
