@@ -3,6 +3,7 @@ config.json and reads only policy.pth with weights_only=True), gives PPO.load's 
 for bit, and bcast-train refuses bad arguments with a usage error before doing anything."""
 
 import base64
+import dataclasses
 import io
 import json
 import os
@@ -28,6 +29,7 @@ from baselines.gains.models import (
     policy_from_model,
     train,
 )
+from bcast_env import AssumptionError, ParameterTypeError
 
 pytestmark = [pytest.mark.requires_sb3, pytest.mark.requires_supersuit, pytest.mark.requires_torch]
 
@@ -577,16 +579,35 @@ def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_mode
     def interrupted(*args, **kwargs):  # Ctrl-C once train() has written the new config
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(models, "make_vec_env", interrupted)
+    monkeypatch.setattr(models, "_ppo", interrupted)
     code = train_cli.main(["--switching", "assc", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err
     assert code == 130 and f"bcast-train: interrupted; {out} holds an incomplete run (no model.zip)" in err
     assert "Traceback" not in err
     left = sorted(p.name for p in out.iterdir())
-    assert left == ["checkpoints", "config.json", "notes.txt"] and not list((out / "checkpoints").iterdir())
+    # the new run's config and its monitor.csv (just its header), no model.zip
+    assert left == ["checkpoints", "config.json", "monitor.csv", "notes.txt"]
+    assert not list((out / "checkpoints").iterdir())
     assert json.loads((out / "config.json").read_text())["switching"] == "assc"  # the new run's
     err = _usage_error(capsys, ["--evaluate", str(out), "--out", str(tmp_path / "e")])
     assert "is not a bcast-train run (no model.zip)" in err
+
+
+@pytest.mark.parametrize(
+    "overrides, error",
+    [({"obs_noise_std": "x"}, ParameterTypeError), ({"reference": 100.0}, AssumptionError)],
+)
+def test_a_config_the_env_refuses_leaves_the_earlier_run(runs, tmp_path, overrides, error):
+    """check_config reads only n_agents, dt and t_final of env_overrides; the envs check the
+    rest. They are built before the earlier run's files are removed, so a config they refuse
+    leaves the run directory as it was (it removed model.zip and left an invalid config)."""
+    out = tmp_path / "run"
+    shutil.copytree(runs["gains"], out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    cfg = dataclasses.replace(models.TrainConfig(), env_overrides=overrides, total_timesteps=1)
+    with pytest.raises(error):
+        models.train(cfg, str(out), progress=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
 
 
 def test_clear_run_stays_inside_the_run_directory(tmp_path):
@@ -637,3 +658,25 @@ def test_an_unwritable_out_is_a_usage_error_even_where_os_access_says_yes(tmp_pa
     err = _usage_error(capsys, ["--out", str(tmp_path / "ro" / "run"), "--no-progress"])
     assert f"--out '{tmp_path / 'ro' / 'run'}' cannot be written: Permission denied" in err
     assert not (tmp_path / "ro").exists()  # what the probe created is removed again
+
+
+def test_policies_act_on_one_torch_thread_and_leave_the_global_count(runs):
+    """The last bits of a network's outputs depend on torch's thread count, and switching
+    agents amplify them (bcast-bench --model and bcast-train --evaluate gave IAE 0.446 and
+    0.452 for one run, with 2 and 1 threads): the loaded policy acts on one thread, whatever
+    the process set, and random_policy no longer sets the process's count."""
+    torch.set_num_threads(2)
+    seen = []
+    net = load_network(str(runs["gains"]))
+    real = net.predict
+
+    def predict(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real(*args, **kwargs)
+
+    policy = policy_from_model(net, load_config(str(runs["gains"])), 10)
+    net.predict = predict
+    bcast_env.rollout(bcast_env.parallel_env(t_final=0.02), policy)
+    assert seen and set(seen) == {1} and torch.get_num_threads() == 2
+    models.random_policy(seed=0)
+    assert torch.get_num_threads() == 2

@@ -16,6 +16,7 @@ optimizer state, ``pytorch_variables.pth``) is never read.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import json
@@ -25,7 +26,7 @@ import re
 import time
 import warnings
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -471,11 +472,11 @@ def train(
 
     cfg = check_config(cfg)
     warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
+    set_random_seed(cfg.seed)
+    venv, m = make_vec_env(cfg)  # builds the envs: a config they refuse leaves ``out`` as it was
     os.makedirs(out, exist_ok=True)
     clear_run(out)  # a run stopped early leaves no model.zip to pair with the new config
     write_atomic(os.path.join(out, CONFIG_NAME), _json_text(cfg.to_json()))
-    set_random_seed(cfg.seed)
-    venv, m = make_vec_env(cfg)
     venv = VecMonitor(venv, filename=os.path.join(out, "monitor.csv"))
     model = _ppo(cfg, venv, tensorboard)
     if tensorboard is None:
@@ -544,15 +545,32 @@ def clear_run(out: str) -> None:
             os.unlink(path)
 
 
+@contextlib.contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    """torch's intra-op threads set to ``n`` inside, restored after (the setting is global)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def policy_from_model(
     model: Any, cfg: TrainConfig, n_agents: int | None = None, u_min: Any = 0.0, u_max: Any = 3.0
 ) -> NetworkPolicy:
-    """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions)."""
+    """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions). The network
+    runs on one torch thread: its outputs' last bits depend on the thread count, and the
+    switching agents amplify them (a run's IAE differed in the third digit between one and two
+    threads), so the same policy acts the same on every machine and in every process."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
     inner = make_agents(GainStructure.paper(m), cfg.action, cfg.switching, u_min, u_max, cfg.error_limit)
 
     def actor(obs: np.ndarray) -> np.ndarray:
-        return model.predict(obs, deterministic=True)[0]
+        with _torch_threads(1):
+            return model.predict(obs, deterministic=True)[0]
 
     return NetworkPolicy(actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale)
 
@@ -706,6 +724,7 @@ def random_policy(
     cfg = TrainConfig(seed=seed, **env_config)
     set_random_seed(seed)
     venv, m = make_vec_env(cfg)
-    model = _ppo(cfg, venv)
+    with _torch_threads(cfg.torch_threads):  # _ppo sets the global count; keep the caller's
+        model = _ppo(cfg, venv)
     venv.close()
     return policy_from_model(model, cfg, n_agents or m, u_min, u_max)
