@@ -32,7 +32,7 @@ import numpy as np
 
 from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import TimeGridWarning, grid_step
-from bcast_env.validation import check_choice, check_count, check_real
+from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
 
 __all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges", "shadowed_faults"]
 
@@ -95,10 +95,15 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
     if isinstance(faults, (Fault, dict)):
         faults = [faults]
     out = []
+    wrong = ParameterTypeError(
+        f"faults must be None or a list of Fault, dict or tuple, got {faults!r:.80} ({type(faults).__name__})"
+    )
+    if isinstance(faults, (str, bytes)):  # iterable, but each character is no fault
+        raise wrong
     try:
         items: Iterable[Any] = list(faults)
-    except TypeError as exc:
-        raise ValueError(f"faults must be a list of Fault, dict or tuple, got {faults!r}") from exc
+    except TypeError:
+        raise wrong from None
     for f in items:
         if isinstance(f, Fault):
             fault = f

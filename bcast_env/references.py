@@ -34,7 +34,7 @@ import numpy as np
 from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import TimeGridWarning, grid_step
 from bcast_env.plant import Plant
-from bcast_env.validation import check_callable, check_choice, check_real, is_real_scalar
+from bcast_env.validation import ParameterTypeError, check_callable, check_choice, check_real, is_real_scalar
 
 #: Largest ``|y_r|`` a :class:`Signal` may return: beyond it ``e`` could leave the float32
 #: range of the observations (3.4e38); a larger value raises ``ValueError`` at that step.
@@ -392,7 +392,8 @@ def make_reference(reference: Any) -> Reference:
         return Signal(reference)
     if isinstance(reference, (list, tuple)) or (isinstance(reference, np.ndarray) and reference.ndim == 2):
         return Levels(reference)
-    raise ValueError(
+    raise ParameterTypeError(
         "reference must be a number (constant y_r), a list of (t_start, y_r) pairs, a "
-        f"bcast_env.references.Reference or a callable y_r(t); got {reference!r}"
+        f"bcast_env.references.Reference or a callable y_r(t); got {reference!r} "
+        f"({type(reference).__name__})"
     )

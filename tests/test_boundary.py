@@ -97,14 +97,10 @@ ENV_KEYWORD_CASES = (
     + _cases("x0", ["ab", [True, False], [1j, 0.0], ["1", "2"], np.array([1, 2], dtype="U1")], PTE)
     + _cases("x0", [[0.0], [0.0, float("nan")], [[0.0, 0.0, 0.0]], [1e36, 0.0]], VE)
     + _cases("reference", [[(0.0, "28")], [(0.0, True)], [("0", 28.0)], [(0.0, 28 + 0j)]], PTE)
+    + _cases("reference", ["high", b"x", True, np.bool_(True), 1 + 0j], PTE)
     + _cases(
         "reference",
         [
-            "high",
-            b"x",
-            True,
-            np.bool_(True),
-            1 + 0j,
             [],
             [(0.1, 10.0)],
             [(0.0, 10.0), (0.0, 5.0)],
@@ -124,6 +120,9 @@ ENV_KEYWORD_CASES = (
             [(0, 0.1, "stuck", True)],
             [(0, 0.1, "stuck", 1j)],
             [dict(agent=np.bool_(False), t_start=0.1)],
+            "zero",  # a string is iterable, but no list of faults
+            True,
+            3.0,
         ],
         PTE,
     )

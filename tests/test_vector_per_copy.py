@@ -305,3 +305,16 @@ def test_a_samplers_warnings_show_once_per_vector_env():
             2, faults=PerCopy([collide(np.random.default_rng(i)) for i in range(2)]), t_final=0.01
         )
     assert len([w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]) == 2  # one per copy
+
+
+def test_a_per_copy_wrong_type_stays_a_parameter_type_error_whichever_copy():
+    """core.per_copy re-raised every ValueError as a plain one naming the copy, so a wrong
+    type in copy 1 lost ParameterTypeError that copy 0 kept (and the single env has)."""
+    bad = [(0.0, "28")]
+    for refs, copy in (([bad, 10.0], 0), ([10.0, bad], 1)):
+        with pytest.raises(ParameterTypeError, match=f"copy {copy}: Levels: piece 0 level"):
+            bcast_env.vector_env(2, reference=PerCopy(refs), **SHARED)
+    with pytest.raises(ParameterTypeError, match="copy 1: Fault: t_start"):
+        bcast_env.vector_env(2, faults=PerCopy([[], [(0, "0.1")]]), **SHARED)
+    with pytest.raises(ParameterTypeError, match="copy 0: faults must be None or a list"):
+        bcast_env.vector_env(2, faults=PerCopy(lambda rng: "zero"), **SHARED)
