@@ -288,6 +288,10 @@ def _renamed(state, old, new):
         (lambda s: {**s, "log_std": 0.5}, r"entries \['log_std'\] are not tensors"),
         (lambda s: {**s, "log_std": torch.full((3,), float("nan"))}, r"non-finite weights in \['log_std'\]"),
         (lambda s: [1, 2], "holds a list, not a state dict"),
+        # finite but extreme: exp(-200) is 0 in float32, a Normal of spread 0 (it failed at the
+        # first decision of a run, a torch traceback in bcast-bench's worker)
+        (lambda s: {**s, "log_std": torch.full((3,), -200.0)}, "the network of policy.pth cannot act"),
+        (lambda s: {k: v * 1e30 for k, v in s.items()}, "cannot act"),  # every weight
     ],
 )
 def test_weights_that_do_not_fit_the_config_are_refused(runs, tmp_path, mutate, match):

@@ -692,7 +692,34 @@ def load_network(path: str, cfg: TrainConfig | None = None):
     _check_weights(file, state, net.state_dict())
     with torch.no_grad():
         net.load_state_dict(state, strict=True)
+    _check_acts(file, net)
     return net
+
+
+#: Observations (scaled e, phi, fixed cost, per-unit cost) a loaded network must act on: at
+#: rest, the paper's start (e = 28 scaled by 10) and a fall in demand, with the paper's costs.
+_PROBE_OBS = np.array(
+    [[0.0, 0.0, 1.0, 1.0], [2.8, 0.0, 1.0, 1.0], [-1.8, 0.5, 2.0, 1.9], [0.1, -0.3, 1.5, 1.45]],
+    dtype=np.float32,
+)
+
+
+def _check_acts(file: str, net: Any) -> None:
+    """Raise ``ValueError`` naming ``file`` if the network cannot give finite actions for
+    :data:`_PROBE_OBS` (weights that are finite but extreme: a ``log_std`` whose exponential is
+    0 in float32, outputs that overflow), instead of failing at the first decision of a run."""
+    with _torch_threads(1):
+        try:
+            action = np.asarray(net.predict(_PROBE_OBS, deterministic=True)[0], dtype=np.float64)
+            dist = net.get_distribution(net.obs_to_tensor(_PROBE_OBS)[0])
+            std = dist.distribution.stddev.detach().numpy()
+        except (ValueError, RuntimeError) as exc:
+            raise ValueError(f"{file}: the network of {WEIGHTS_NAME} cannot act: {exc}"[:600]) from None
+    if not (np.isfinite(action).all() and np.isfinite(std).all() and (std > 0).all()):
+        raise ValueError(
+            f"{file}: the network of {WEIGHTS_NAME} cannot act: its actions or their spread are "
+            "not finite and positive on ordinary observations (extreme weights)"
+        )
 
 
 def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0, u_max: Any = 3.0) -> NetworkPolicy:
