@@ -252,8 +252,9 @@ class Plant:
 
         where ``F = int_0^dt expm([[A, b], [0, 0]] tau) d tau`` gives the state integral.
         The result is cached per ``dt``. Raises ``ValueError`` when the exponential is not
-        finite in float64: a plant that is not Hurwitz over a long step, or a stable one whose
-        entries of ``A dt`` or ``b dt`` reach about 1e38 (the message says which).
+        finite in float64: a mode that grows beyond float64 over one step, or entries of the
+        block matrix too large for scipy's ``expm`` (``|A| dt`` from about 1e38; the message
+        says which).
         """
         dt_f = check_seconds("dt", dt)
         key = ("zoh", dt_f)
@@ -286,19 +287,24 @@ class Plant:
         return disc
 
     def _expm_failure(self, dt: float) -> str:
-        """Why the matrix exponential of ``discretize(dt)`` is not finite in float64."""
+        """Why the matrix exponential of ``discretize(dt)`` is not finite in float64: a mode
+        that grows by more than float64 holds over one step (``Re(lambda) dt`` beyond about
+        709, ``log`` of the largest float), or else entries too large for scipy's scaling and
+        squaring (measured: ``|A| dt`` up to about 1e38 works)."""
         growth = float(np.linalg.eigvals(self.A).real.max())
-        if growth >= 0:
+        if growth * dt > 700.0:
             return (
                 f"dt = {dt!r} s: the exact discretisation expm(A dt) of this plant overflows float64 "
-                f"(it is not Hurwitz: largest Re(eigenvalue) {growth:.3g} 1/s); use a smaller dt"
+                f"(it is not Hurwitz: largest Re(eigenvalue) {growth:.3g} 1/s grows by e^{growth * dt:.3g} "
+                "in one step); use a smaller dt"
             )
-        scale = float(max(np.abs(self.A).max(), np.abs(self.b).max())) * dt
+        a_dt = float(np.abs(self.A).max()) * dt
+        b_dt = float(np.abs(self.b).max()) * dt
         return (
-            f"dt = {dt!r} s: the exact discretisation of this stable plant is not finite in float64: "
-            f"the largest entry of A dt and b dt is {scale:.3g}, and scipy's matrix exponential "
-            "overflows from about 1e38; rescale the model (its time unit, or its states by a "
-            "change of coordinates) so that A dt and b dt stay far below that"
+            f"dt = {dt!r} s: the exact discretisation of this plant is not finite in float64: the "
+            f"largest entries of A dt ({a_dt:.3g}) and b dt ({b_dt:.3g}) are beyond what scipy's "
+            "matrix exponential computes (measured: |A| dt up to about 1e38 works); rescale the "
+            "model (its time unit, or its states by a change of coordinates)"
         )
 
     # ------------------------------------------------------------------ misc

@@ -132,14 +132,22 @@ def test_discretize_refuses_an_exponential_that_is_not_finite():
     discretize raises, saying which, instead of returning NaN matrices."""
     big = Plant([[-1e50]], [1e50], [1.0])  # stable, SPR, DC gain 1: only badly scaled
     assert check_spr(big).verdict == "spr"
-    with pytest.raises(ValueError, match=r"stable plant is not finite in float64: .* is 1e\+46"):
+    with pytest.raises(
+        ValueError, match=r"plant is not finite in float64: the largest entries of A dt \(1e\+46\)"
+    ):
         big.discretize(1e-4)
-    with pytest.raises(ValueError, match="stable plant is not finite"):
+    with pytest.raises(ValueError, match="rescale the model"):
         bcast_env.parallel_env(plant=big, reference=5.0)
     ok = Plant([[-1e42]], [1e42], [1.0]).discretize(1e-4)
     assert ok.Ad[0, 0] == 0.0 and ok.Bd[0] == pytest.approx(1.0, rel=1e-15)
     unstable = Plant([[1000.0]], [1.0], [1.0])
-    msg = r"not Hurwitz: largest Re\(eigenvalue\) 1e\+03 1/s\); use a smaller dt"
+    msg = (
+        r"not Hurwitz: largest Re\(eigenvalue\) 1e\+03 1/s grows by e\^1e\+03 in one step\); use a smaller dt"
+    )
     with pytest.raises(ValueError, match=msg):
         unstable.discretize(1.0)
     assert np.isfinite(unstable.discretize(1e-3).Ad).all()
+    # a stable plant with a huge b: badly scaled, not unstable (b dt = 1e56 still works)
+    assert np.isfinite(Plant([[-1.0]], [1e60], [1.0]).discretize(1e-4).Bd).all()
+    with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+196\)"):
+        Plant([[-1.0]], [1e200], [1.0]).discretize(1e-4)

@@ -95,3 +95,18 @@ def test_policy_warnings_point_at_the_users_line():
     bounds = [w for w in rec if issubclass(w.category, PolicyBoundsWarning)]
     assert len(origin) == 1 and len(bounds) == 1
     assert {w.filename for w in origin + bounds} == {__file__}
+
+
+def test_warnings_raised_while_a_framework_steps_the_env_point_at_the_users_call():
+    """Stepped through SuperSuit's vector env (as SB3 steps it inside model.learn), the
+    clipping warning points at the user's call, not into supersuit/ (frames of the
+    frameworks in bcast_env.callsite.FRAMEWORKS are skipped)."""
+    ss = pytest.importorskip("supersuit")
+    vec = ss.pettingzoo_env_to_vec_env_v1(bcast_env.parallel_env(t_final=0.01))
+    venv = ss.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
+    venv.reset()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        venv.step(np.full((10, 1), 5.0, np.float32))
+    clipped = [w for w in rec if issubclass(w.category, ActionBoundsWarning)]
+    assert len(clipped) == 1 and clipped[0].filename == __file__
