@@ -32,15 +32,14 @@ def _example():
         (["--t-final", "1e300"], "--t-final 1e+300: "),
     ],
 )
-def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, argv, expected):
+def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, monkeypatch, argv, expected):
     mod = _example()
-    ray_before = "ray" in sys.modules
+    monkeypatch.setitem(sys.modules, "ray", None)  # importing Ray now raises ImportError
     with pytest.raises(SystemExit) as exc:
         mod.main(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert expected in err and "Traceback" not in err
-    assert ("ray" in sys.modules) == ray_before  # the flags were refused before Ray was imported
+    assert expected in err and "Traceback" not in err  # refused before Ray was imported
 
 
 TORCHRL_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_mappo.py"
@@ -56,15 +55,14 @@ TORCHRL_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_ma
         (["--t-final", "1e-5"], "--t-final 1e-05: t_final (1e-05) must be >= dt (0.0001)"),
     ],
 )
-def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, argv, expected):
+def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, monkeypatch, argv, expected):
     spec = importlib.util.spec_from_file_location("_torchrl_mappo_cli", TORCHRL_EXAMPLE)
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # its dataclasses look their module up there
+    monkeypatch.setitem(sys.modules, spec.name, mod)  # its dataclasses look their module up there
     spec.loader.exec_module(mod)
-    torchrl_before = "torchrl" in sys.modules
+    monkeypatch.setitem(sys.modules, "torchrl", None)  # importing TorchRL now raises ImportError
     with pytest.raises(SystemExit) as exc:
         mod.main(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
-    assert ("torchrl" in sys.modules) == torchrl_before
