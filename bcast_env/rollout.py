@@ -14,7 +14,7 @@ from bcast_env.callsite import warn_at_caller
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import check_seed
+from bcast_env.validation import ParameterTypeError, check_seed
 
 __all__ = ["Trajectory", "rollout", "rollout_batch", "PolicyBoundsWarning"]
 
@@ -67,6 +67,23 @@ def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
         )
 
 
+
+def _commands(policy: BroadcastPolicy, e_obs: np.ndarray, n: int, m: int) -> np.ndarray:
+    """``policy.act_array(e_obs)`` checked as the env checks actions: a real array of shape
+    ``(n, m)`` (``ParameterTypeError`` for another type or dtype: str, bool and complex would
+    be cast silently), finite, then rounded through float32 as the env's action space is."""
+    out = policy.act_array(e_obs)
+    name = f"{type(policy).__name__}.act_array"
+    if not isinstance(out, np.ndarray) or out.dtype.kind not in "iuf":
+        got = f"an array of dtype {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise ParameterTypeError(f"{name} must return a real array of shape ({n}, {m}), got {got}")
+    if out.shape != (n, m):
+        raise ValueError(f"{name} must return shape ({n}, {m}) (copies, agents), got {out.shape}")
+    cmd = out.astype(np.float32).astype(np.float64)
+    if not np.all(np.isfinite(cmd)):
+        raise ValueError(f"{name} returned non-finite actions: {cmd[~np.isfinite(cmd)][:10].tolist()}")
+    return cmd
+
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
     """Run ``policy`` in the parallel ``env`` from ``reset(seed=seed)`` to truncation.
 
@@ -100,9 +117,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
             phi[k] = policy.phi[0]  # type: ignore[index]  # not None: checked before the loop
         if fast:
             e_obs = par.observed.astype(np.float32).astype(np.float64)
-            cmd = policy.act_array(e_obs[None, :])[0].astype(np.float32).astype(np.float64)
-            if not np.all(np.isfinite(cmd)):
-                raise ValueError(f"policy returned non-finite actions: {cmd.tolist()[:10]}")
+            cmd = _commands(policy, e_obs[None, :], 1, m)[0]
             u[k], _, _ = par.step_array(cmd)
             u_cmd[k] = np.clip(cmd, par.u_min, par.u_max)
         else:
@@ -176,9 +191,7 @@ def rollout_batch(
         if phi is not None:
             phi[:, k] = policy.phi
         e_obs = state.obs.astype(np.float32).astype(np.float64)
-        cmd = policy.act_array(e_obs).astype(np.float32).astype(np.float64)
-        if not np.all(np.isfinite(cmd)):
-            raise ValueError(f"policy returned non-finite actions: {cmd[~np.isfinite(cmd)][:10].tolist()}")
+        cmd = _commands(policy, e_obs, N, m)
         u_cmd[:, k] = core.clip_actions(params, cmd, per_copy=True)
         res = core.step(params, state, u_cmd[:, k], rngs)
         state, u[:, k] = res.state, res.u_applied

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env import metrics
+from bcast_env import ParameterTypeError, metrics
 from bcast_env.faults import Fault
 from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
 
@@ -90,3 +90,49 @@ def test_policy_bounds_other_than_the_envs_warn(run):
         # bounds read back from the float32 action space (0.3 -> 0.30000001192...) are the env's
         env = bcast_env.parallel_env(**dict(cfg, u_max=3.3))
         go(env, ASC.paper(u_max=float(env.action_space("agent_0").high[0])))
+
+
+class _Returns(ASC):
+    """ASC whose act_array returns ``out(shape)`` instead of its inputs."""
+
+    def __init__(self, out):
+        base = ASC.paper()
+        super().__init__(k_lower=base.k_lower, k_upper_on=base.k_upper_on, k_upper_off=base.k_upper_off)
+        self.out = out
+
+    def act_array(self, e):
+        super().act_array(e)
+        return self.out(self.phi.shape)
+
+
+@pytest.mark.parametrize(
+    "out, error, match",
+    [
+        (
+            lambda s: np.full(s, "2.5"),
+            ParameterTypeError,
+            r"real array of shape \(\d+, 10\), got an array of dtype <U3",
+        ),
+        (lambda s: np.full(s, 2.5 + 0j), ParameterTypeError, "dtype complex128"),
+        (lambda s: np.full(s, True), ParameterTypeError, "dtype bool"),
+        (lambda s: [2.5] * s[1], ParameterTypeError, "got list"),
+        (lambda s: None, ParameterTypeError, "got NoneType"),
+        (
+            lambda s: np.full(s[1], 2.5),
+            ValueError,
+            r"must return shape \(\d+, 10\) \(copies, agents\), got \(10,\)",
+        ),
+        (lambda s: np.full((s[0], 1), 2.5), ValueError, r"got \(\d+, 1\)"),
+        (lambda s: np.full(s, np.nan), ValueError, "returned non-finite actions"),
+    ],
+)
+def test_rollout_and_rollout_batch_check_what_a_policy_returns_as_the_env_checks_actions(out, error, match):
+    """The loops cast the policy's output through float32 (the action space): a string or
+    complex array was cast silently (u_commanded 2.5 from "2.5"), and the two loops treated
+    shapes differently (rollout_batch broadcast (N, 1) and (m,), rollout refused them with the
+    shape after indexing). Both now give the env's answer."""
+    env = bcast_env.parallel_env(t_final=0.001)
+    with pytest.raises(error, match=match):
+        bcast_env.rollout(env, _Returns(out))
+    with pytest.raises(error, match=match):
+        bcast_env.rollout_batch(env, _Returns(out), [0, 1])
