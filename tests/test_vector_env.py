@@ -390,7 +390,7 @@ def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
     same.step(np.ones((2, 10), np.float32))
     with pytest.raises(RuntimeError, match="sampler failed"):
         same.step(np.ones((2, 10), np.float32))  # the last step: its reset draws again
-    with pytest.raises(RuntimeError, match="autoreset_mode SAME_STEP; call reset"):
+    with pytest.raises(RuntimeError, match=r"after a reset\(\) that raised; call reset\(\)"):
         same.step(np.ones((2, 10), np.float32))
     long = bcast_env.vector_env(2, t_final=0.002, max_episode_steps=10**9)  # t_final comes first
     assert long.episode_steps == 20

@@ -318,3 +318,30 @@ def test_a_per_copy_wrong_type_stays_a_parameter_type_error_whichever_copy():
         bcast_env.vector_env(2, faults=PerCopy([[], [(0, "0.1")]]), **SHARED)
     with pytest.raises(ParameterTypeError, match="copy 0: faults must be None or a list"):
         bcast_env.vector_env(2, faults=PerCopy(lambda rng: "zero"), **SHARED)
+
+
+def test_a_reset_whose_draw_fails_leaves_no_half_reset_episode():
+    """A sampler that raises at reset(seed=100) mid-episode: the seeds and noise generators
+    were replaced but the old episode went on stepping with them. Now step() refuses until a
+    reset succeeds, and reset(seed=100) again gives what a first reset(seed=100) gives."""
+    calls = {"n": 0, "fail": False}
+
+    def sampler(rng):
+        calls["n"] += 1
+        if calls["fail"]:
+            raise RuntimeError("sampler failed")
+        return float(rng.uniform(5, 20))
+
+    env = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)  # with noise
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.full((3, 10), 1.0, np.float32))
+    calls["fail"] = True
+    with pytest.raises(RuntimeError, match="sampler failed"):
+        env.reset(seed=100)
+    with pytest.raises(RuntimeError, match=r"after a reset\(\) that raised; call reset\(\)"):
+        env.step(np.full((3, 10), 1.0, np.float32))
+    calls["fail"] = False
+    obs, _ = env.reset(seed=100)
+    fresh = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)
+    np.testing.assert_array_equal(obs, fresh.reset(seed=100)[0])

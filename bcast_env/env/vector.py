@@ -150,6 +150,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._per_copy = {k: config.pop(k) for k in PER_COPY_KEYS if isinstance(config.get(k), PerCopy)}
         self._faults_cfg = config.get("faults")
         self._warned: set[type[Warning]] = set()  # categories a sampler's draws have shown
+        self._reset_failed = False  # the last reset() raised: step() asks for another
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
@@ -397,12 +398,17 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                     "advance in lockstep and end their episodes together, so they reset "
                     f"together (got {int(mask.sum())} of {self.num_envs} copies)"
                 )
-        if seed is not None or self._state is None:
-            self._seed(seed)
-        if any(v.sampler is not None for v in self._per_copy.values()):
-            self.params = self._with_copies(self._draw())
         after_last_step = np.full(self.num_envs, self._autoreset)
-        self._state = core.reset(self.params, self.num_envs, self._rngs)
+        try:
+            if seed is not None or self._state is None:
+                self._seed(seed)
+            if any(v.sampler is not None for v in self._per_copy.values()):
+                self.params = self._with_copies(self._draw())
+            self._state = core.reset(self.params, self.num_envs, self._rngs)
+        except BaseException:  # a sampler's bad draw: no half-reset episode goes on
+            self._state, self._reset_failed = None, True
+            raise
+        self._reset_failed = False
         self._autoreset = False
         zeros = np.zeros((self.num_envs, self.params.n_agents))
         return self._obs(), self._infos(zeros, zeros.copy(), after_last_step)
@@ -425,6 +431,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._state is None:
+            if self._reset_failed:
+                raise RuntimeError("step() called after a reset() that raised; call reset()")
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
         if self._autoreset:
