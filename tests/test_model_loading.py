@@ -12,6 +12,7 @@ import pickle
 import shutil
 import subprocess
 import sys
+import warnings
 import zipfile
 
 import numpy as np
@@ -337,6 +338,15 @@ def test_other_broken_model_files_are_refused(runs, tmp_path):
     garbage = _with_weights(runs["gains"], tmp_path / "garbage", b"\x80\x04garbage")
     with pytest.raises(ValueError, match="refused to load policy.pth"):
         load_policy(str(garbage))
+    # a plain pickle (no torch archive): torch's own text says "Re-running torch.load with
+    # weights_only set to False will likely succeed"; the refusal quotes only what it refused
+    raw = _with_weights(runs["gains"], tmp_path / "raw", pickle.dumps({"log_std": _Touch(tmp_path / "ran")}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # torch's note on the pickle protocol stays inside
+        with pytest.raises(ValueError, match=r"weights_only=True: Unsupported operand \d+\)$") as exc:
+            load_policy(str(raw))
+    assert "False" not in str(exc.value) and "trust" not in str(exc.value)
+    assert not (tmp_path / "ran").exists()
     with pytest.raises(FileNotFoundError, match="no model.zip"):
         load_policy(str(tmp_path))
 
@@ -684,3 +694,19 @@ def test_policies_act_on_one_torch_thread_and_leave_the_global_count(runs):
     assert seen and set(seen) == {1} and torch.get_num_threads() == 2
     models.random_policy(seed=0)
     assert torch.get_num_threads() == 2
+
+
+def test_train_config_takes_numpy_numbers_and_refuses_ints_beyond_float():
+    """numpy integers and floats are numbers, as for every seed of the env (np.int64(1) was
+    refused); an int beyond float64 is refused with the message (it raised OverflowError),
+    its value cut to 80 characters."""
+    cfg = models.check_config(
+        dataclasses.replace(TrainConfig(), seed=np.int64(1), learning_rate=np.float32(2e-3))
+    )
+    assert type(cfg.seed) is int and cfg.seed == 1 and type(cfg.learning_rate) is float
+    with pytest.raises(ValueError, match=r"learning_rate must be a finite number > 0.0, got 1000") as exc:
+        models.check_config(dataclasses.replace(TrainConfig(), learning_rate=10**400))
+    assert len(str(exc.value)) < 200
+    for bad in (True, np.bool_(True)):
+        with pytest.raises(ValueError, match="seed must be an integer"):
+            models.check_config(dataclasses.replace(TrainConfig(), seed=bad))

@@ -21,6 +21,7 @@ import dataclasses
 import io
 import json
 import math
+import numbers
 import os
 import re
 import time
@@ -147,7 +148,8 @@ class _Bad(Exception):
 
 
 def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+    """An integer, numpy's included (as every seed of the env takes), never a bool."""
+    return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
 
 
 def _integer(lo: int, hi: int | None = None):
@@ -170,13 +172,19 @@ def _number(lo: float | None = None, hi: float | None = None, lo_open: bool = Fa
         allowed = f"a number in [{lo}, {hi}]"
 
     def check(v: Any) -> float:
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+        if not isinstance(v, numbers.Real) or isinstance(v, (bool, np.bool_)):
             raise _Bad(allowed)
-        if lo is not None and (v < lo or (lo_open and v == lo)):
+        try:
+            x = float(v)
+        except OverflowError:  # an int beyond float64
+            raise _Bad(allowed) from None
+        if not math.isfinite(x):
             raise _Bad(allowed)
-        if hi is not None and v > hi:
+        if lo is not None and (x < lo or (lo_open and x == lo)):
             raise _Bad(allowed)
-        return float(v)
+        if hi is not None and x > hi:
+            raise _Bad(allowed)
+        return x
 
     return check
 
@@ -333,7 +341,7 @@ def _checked_fields(data: dict[str, Any], where: str) -> dict[str, Any]:
         try:
             out[key] = _CHECKS[key](value)
         except _Bad as bad:
-            raise ValueError(f"{where}: {key} must be {bad}, got {value!r}") from None
+            raise ValueError(f"{where}: {key} must be {bad}, got {value!r:.80}") from None
     return out
 
 
@@ -594,10 +602,14 @@ def _build_network(cfg: TrainConfig):
 
 
 def _refusal(exc: BaseException) -> str:
-    """The line of a ``torch.load`` error that says what was refused."""
+    """What a ``torch.load`` error says was refused (its ``WeightsUnpickler error:`` text, on
+    its line or the next), without torch's advice to load with ``weights_only=False``."""
     text = str(exc)
-    m = re.search(r"WeightsUnpickler error: (.*?\.)(\s|$)", text)
-    return m.group(1) if m else (text.strip().splitlines() or [type(exc).__name__])[0][:300]
+    m = re.search(r"WeightsUnpickler error:\s*(.+?)(?:\.\s|\.$|\n|$)", text, re.S)
+    if m:
+        return m.group(1).strip()[:300]
+    first = (text.strip().splitlines() or [type(exc).__name__])[0]
+    return "it holds more than tensors" if "weights_only" in text else first[:300]
 
 
 def _read_weights(file: str) -> dict[str, Any]:
@@ -628,7 +640,9 @@ def _read_weights(file: str) -> dict[str, Any]:
     if len(raw) > MAX_WEIGHTS_BYTES:
         raise ValueError(f"{file}: {WEIGHTS_NAME} is more than {MAX_WEIGHTS_BYTES} bytes")
     try:
-        state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
+        with warnings.catch_warnings():  # torch's note on a file's pickle protocol: refused anyway
+            warnings.filterwarnings("ignore", message="Detected pickle protocol")
+            state = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
     except Exception as exc:  # noqa: BLE001 - weights_only refusals and corrupt files alike
         raise ValueError(
             f"{file}: refused to load {WEIGHTS_NAME}: it is not a plain tensor "
