@@ -60,8 +60,9 @@ class PerCopy:
             if not self.values:
                 raise ValueError("PerCopy: the sequence of per-copy values must not be empty")
 
-    def draw(self, rngs: Sequence[np.random.Generator]) -> list[Any]:
-        """One value per copy: the given ones, or one sampler call per copy with its generator."""
+    def draw(self, rngs: Sequence[np.random.Generator], name: str = "") -> list[Any]:
+        """One value per copy: the given ones, or one sampler call per copy with its generator;
+        ``name`` (the keyword, e.g. ``"faults"``) is named in a sampler's error."""
         if self.values is not None:
             if len(self.values) != len(rngs):
                 raise ValueError(f"PerCopy: {len(self.values)} values given for {len(rngs)} copies")
@@ -73,7 +74,8 @@ class PerCopy:
                 out.append(self.sampler(rng))
             except Exception as exc:  # the sampler's own error, its type kept, the copy noted
                 if hasattr(exc, "add_note"):  # Python >= 3.11
-                    exc.add_note(f"PerCopy: raised by the sampler's draw for copy {i}")
+                    what = f"the {name} sampler's" if name else "the sampler's"
+                    exc.add_note(f"PerCopy: raised by {what} draw for copy {i}")
                 raise
         return out
 

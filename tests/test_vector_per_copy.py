@@ -277,7 +277,7 @@ def test_a_sampler_error_keeps_its_type_and_notes_the_copy():
     calls = []
     with pytest.raises(KeyError, match="no level") as info:
         venv.reset(seed=0)
-    assert "PerCopy: raised by the sampler's draw for copy 1" in info.value.__notes__
+    assert "PerCopy: raised by the reference sampler's draw for copy 1" in info.value.__notes__
 
 
 def test_a_samplers_warnings_show_once_per_vector_env():

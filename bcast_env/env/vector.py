@@ -154,7 +154,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
-                k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)])[0]
+                k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)], k)[0]
                 for k, v in self._per_copy.items()
             }
             shared_cfg = {**config, "faults": None}
@@ -198,7 +198,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def _draw(self) -> dict[str, list[Any]]:
         """This episode's per-copy values (a sampler draws with each copy's own generator)."""
-        return {k: v.draw(self._sampler_rngs) for k, v in self._per_copy.items()}
+        return {k: v.draw(self._sampler_rngs, k) for k, v in self._per_copy.items()}
 
     def _with_copies(self, drawn: dict[str, list[Any]]) -> EnvParams:
         p = self._shared
