@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, applied_ranges, shadowed_faults
+from bcast_env.faults import Fault, applied_ranges, shadowed_positions
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -93,8 +93,8 @@ def check_assumption_3(
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
     tol = 1e-9 * max(1.0, abs(lo), abs(hi))
     if dt is not None and faults:  # a fault replaced on its own step never acts: not counted
-        never_act = {id(f) for f, _, _ in shadowed_faults(faults, dt, t_final)}
-        faults = [f for f in faults if id(f) not in never_act]
+        never_act = {i for i, _, _ in shadowed_positions(faults, dt, t_final)}
+        faults = [f for i, f in enumerate(faults) if i not in never_act]
     pieces = reference.u_pieces(plant)
     if pieces is None:
         if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known

@@ -34,7 +34,15 @@ from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import TimeGridWarning, grid_step
 from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
 
-__all__ = ["Fault", "FaultSchedule", "BatchFaultSchedule", "make_faults", "applied_ranges", "shadowed_faults"]
+__all__ = [
+    "Fault",
+    "FaultSchedule",
+    "BatchFaultSchedule",
+    "make_faults",
+    "applied_ranges",
+    "shadowed_faults",
+    "shadowed_positions",
+]
 
 FaultKind = Literal["zero", "stuck", "scale"]
 _KINDS = ("zero", "stuck", "scale")
@@ -95,15 +103,19 @@ def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
     if isinstance(faults, (Fault, dict)):
         faults = [faults]
     out = []
-    wrong = ParameterTypeError(
-        f"faults must be None or a list of Fault, dict or tuple, got {faults!r:.80} ({type(faults).__name__})"
-    )
+
+    def wrong() -> ParameterTypeError:
+        return ParameterTypeError(
+            "faults must be None or a list of Fault, dict or tuple, got "
+            f"{faults!r:.80} ({type(faults).__name__})"
+        )
+
     if isinstance(faults, (str, bytes)):  # iterable, but each character is no fault
-        raise wrong
+        raise wrong()
     try:
         items: Iterable[Any] = list(faults)
     except TypeError:
-        raise wrong from None
+        raise wrong() from None
     for f in items:
         if isinstance(f, Fault):
             fault = f
@@ -134,18 +146,28 @@ def shadowed_faults(
     ``n_steps`` on are not listed (the inputs of steps ``k < n_steps`` are the only ones
     applied, so none of them acts anyway). :meth:`FaultSchedule.compile` warns about these
     (:class:`~bcast_env.dynamics.TimeGridWarning`)."""
+    return [(faults[i], faults[j], k) for i, j, k in shadowed_positions(faults, dt, t_final)]
+
+
+def shadowed_positions(
+    faults: Sequence[Fault], dt: float, t_final: float | None = None
+) -> list[tuple[int, int, int]]:
+    """:func:`shadowed_faults` as positions in ``faults``: ``(i, j, k)`` for ``faults[i]``
+    replaced at step ``k`` by ``faults[j]`` (positions, so that the same object given twice
+    is two faults)."""
     n_steps = None if t_final is None else grid_step(t_final, dt)
     cap = None if n_steps is None else n_steps + 1  # later times are not converted (no overflow)
-    by_agent: dict[int, list[tuple[int, Fault]]] = {}
-    for f in sorted(faults, key=lambda f: f.t_start):  # stable: equal times keep the list's order
-        by_agent.setdefault(f.agent, []).append((grid_step(f.t_start, dt, cap), f))
+    by_agent: dict[int, list[tuple[int, int]]] = {}
+    order = sorted(range(len(faults)), key=lambda i: faults[i].t_start)  # stable: list order
+    for i in order:
+        by_agent.setdefault(faults[i].agent, []).append((grid_step(faults[i].t_start, dt, cap), i))
     out = []
     for steps in by_agent.values():
-        for (k, f), (k_next, _) in zip(steps, steps[1:], strict=False):
+        for (k, i), (k_next, _) in zip(steps, steps[1:], strict=False):
             if k == k_next and (n_steps is None or k < n_steps):
-                g = next(h for kk, h in reversed(steps) if kk == k)
-                out.append((f, g, k))
-    return out
+                j = next(jj for kk, jj in reversed(steps) if kk == k)
+                out.append((i, j, k))
+    return sorted(out)
 
 
 def _warn_shadowed(faults: Sequence[Fault], dt: float, t_final: float | None) -> None:

@@ -67,7 +67,6 @@ def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
         )
 
 
-
 def _commands(policy: BroadcastPolicy, e_obs: np.ndarray, n: int, m: int) -> np.ndarray:
     """``policy.act_array(e_obs)`` checked as the env checks actions: a real array of shape
     ``(n, m)`` (``ParameterTypeError`` for another type or dtype: str, bool and complex would
@@ -83,6 +82,7 @@ def _commands(policy: BroadcastPolicy, e_obs: np.ndarray, n: int, m: int) -> np.
     if not np.all(np.isfinite(cmd)):
         raise ValueError(f"{name} returned non-finite actions: {cmd[~np.isfinite(cmd)][:10].tolist()}")
     return cmd
+
 
 def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None = None) -> Trajectory:
     """Run ``policy`` in the parallel ``env`` from ``reset(seed=seed)`` to truncation.

@@ -679,7 +679,15 @@ def test_policies_act_on_one_torch_thread_and_leave_the_global_count(runs):
     agents amplify them (bcast-bench --model and bcast-train --evaluate gave IAE 0.446 and
     0.452 for one run, with 2 and 1 threads): the loaded policy acts on one thread, whatever
     the process set, and random_policy no longer sets the process's count."""
+    threads = torch.get_num_threads()
     torch.set_num_threads(2)
+    try:
+        _check_one_thread(runs)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _check_one_thread(runs):
     seen = []
     net = load_network(str(runs["gains"]))
     real = net.predict

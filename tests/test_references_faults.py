@@ -285,3 +285,10 @@ def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
     for _ in range(25):
         *_, infos = env.step({a: 2.0 for a in env.agents})
     assert infos["agent_0"]["u_applied"] == 0.0  # the zero fault, not the stuck one
+
+
+def test_assumption_3_counts_the_same_fault_object_given_twice_once():
+    """Positions, not identities: [f, f] for each agent is two faults on one step, one acts."""
+    faults = [f for i in range(9) for f in [Fault(i, 0.1, "zero")] * 2]
+    with pytest.warns(bcast_env.AssumptionWarning, match=r"Assumption 3 under faults: from t = 0.1 s"):
+        bcast_env.parallel_env(reference=8.0, faults=faults)

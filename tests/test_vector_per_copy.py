@@ -280,31 +280,72 @@ def test_a_sampler_error_keeps_its_type_and_notes_the_copy():
     assert "PerCopy: raised by the reference sampler's draw for copy 1" in info.value.__notes__
 
 
+def _collide(rng):
+    t = float(rng.uniform(0.001, 0.004))
+    return [Fault(0, t), Fault(0, t + 1e-6, "stuck", 0.1)]
+
+
 def test_a_samplers_warnings_show_once_per_vector_env():
     """Each draw's warning names the values drawn, so the warnings filter lets every one
     through: a fault sampler whose two faults fall on one step warned for every copy at every
-    reset (169 warnings over 8 copies and 20 resets). Each category now shows once per vector
+    reset (169 warnings over 8 copies and 20 resets). Each kind now shows once per vector
     env, at the user's line; fixed per-copy values warn as they are given."""
-
-    def collide(rng):
-        t = float(rng.uniform(0.001, 0.004))
-        return [Fault(0, t), Fault(0, t + 1e-6, "stuck", 0.1)]
-
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        env = bcast_env.vector_env(8, faults=PerCopy(collide), t_final=0.01)
+        env = bcast_env.vector_env(8, faults=PerCopy(_collide), t_final=0.01)
         env.reset(seed=0)
         for _ in range(20):
             env.reset()
     grid = [w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]
     assert len(grid) == 1 and grid[0].filename == __file__
-    assert "later draws of this vector env do not repeat TimeGridWarning" in str(grid[0].message)
+    assert str(grid[0].message).startswith("faults: 1 fault never acts")
+    assert "later draws of this vector env do not repeat this warning" in str(grid[0].message)
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
         bcast_env.vector_env(
-            2, faults=PerCopy([collide(np.random.default_rng(i)) for i in range(2)]), t_final=0.01
+            2, faults=PerCopy([_collide(np.random.default_rng(i)) for i in range(2)]), t_final=0.01
         )
     assert len([w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]) == 2  # one per copy
+
+
+def test_the_once_per_env_rule_keeps_kinds_apart_respects_filters_and_leaves_the_warnings_state():
+    """A dropped reference piece and a shadowed fault are both TimeGridWarnings, but two kinds:
+    both show. Under "error" every draw raises (a warning that raised was not shown, so it is
+    not marked). Resets do not reset Python's record of warnings already shown (a
+    catch_warnings block would, and the user's own once-per-line warnings would repeat)."""
+    dropped = PerCopy(lambda rng: [(0, 5), (0.0041, 20), (0.0042, 8)])  # dt = 1e-3: one step
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        env = bcast_env.vector_env(2, faults=PerCopy(_collide), reference=dropped, dt=1e-3, t_final=0.01)
+        env.reset(seed=0)
+    kinds = sorted(
+        str(w.message).split(":")[0] for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)
+    )
+    assert kinds == ["Levels", "faults"]
+    collide = {"on": False}
+    later = bcast_env.vector_env(
+        2, faults=PerCopy(lambda rng: _collide(rng) if collide["on"] else []), reference=10.0, t_final=0.01
+    )
+    collide["on"] = True
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bcast_env.TimeGridWarning)
+        for seed in (1, 2):  # each reset raises: the first one's warning was never shown
+            with pytest.raises(bcast_env.TimeGridWarning, match="faults: 1 fault never acts"):
+                later.reset(seed=seed)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        env = bcast_env.vector_env(2, faults=PerCopy(_collide), t_final=0.01)
+
+    def mine():
+        warnings.warn("user's own warning", UserWarning, stacklevel=1)  # one line: shown once
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("default")
+        for _ in range(3):
+            env.reset()
+            mine()
+        shown = [w for w in rec if str(w.message) == "user's own warning"]
+    assert len(shown) == 1
 
 
 def test_a_per_copy_wrong_type_stays_a_parameter_type_error_whichever_copy():
@@ -345,3 +386,15 @@ def test_a_reset_whose_draw_fails_leaves_no_half_reset_episode():
     obs, _ = env.reset(seed=100)
     fresh = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)
     np.testing.assert_array_equal(obs, fresh.reset(seed=100)[0])
+
+
+def test_a_bad_seed_is_refused_before_anything_changes():
+    """reset(seed=-1) mid-episode raises and the episode goes on (the seed is checked before
+    the reset's try block; only a failure after it ends the episode)."""
+    env = bcast_env.vector_env(2, reference=PerCopy(lambda rng: float(rng.uniform(5, 20))), **SHARED)
+    env.reset(seed=0)
+    env.step(np.full((2, 10), 1.0, np.float32))
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+    obs, *_ = env.step(np.full((2, 10), 1.0, np.float32))
+    assert env.core_state.k == 2 and obs.shape == (2, 1)

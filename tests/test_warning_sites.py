@@ -110,3 +110,21 @@ def test_warnings_raised_while_a_framework_steps_the_env_point_at_the_users_call
         venv.step(np.full((10, 1), 5.0, np.float32))
     clipped = [w for w in rec if issubclass(w.category, ActionBoundsWarning)]
     assert len(clipped) == 1 and clipped[0].filename == __file__
+
+
+def test_frames_of_torch_are_skipped():
+    """TorchRL's collectors step the env under torch's decorators (torch.utils._contextlib):
+    a frame whose module is in torch is skipped, as every package in FRAMEWORKS."""
+    from bcast_env.callsite import FRAMEWORKS
+
+    assert {"torch", "torchrl", "stable_baselines3", "supersuit", "ray"} <= FRAMEWORKS
+    env = bcast_env.parallel_env(t_final=0.01)
+    env.reset(seed=0)
+    scope = {"__name__": "torch.utils._fake", "env": env}
+    code = compile("def step(a):\n    return env.step(a)\n", "/fake/torch/utils/_fake.py", "exec")
+    exec(code, scope)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        scope["step"]({a: 5.0 for a in env.agents})
+    clipped = [w for w in rec if issubclass(w.category, ActionBoundsWarning)]
+    assert len(clipped) == 1 and clipped[0].filename == __file__

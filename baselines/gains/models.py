@@ -24,6 +24,7 @@ import math
 import numbers
 import os
 import re
+import threading
 import time
 import warnings
 import zipfile
@@ -553,17 +554,25 @@ def clear_run(out: str) -> None:
             os.unlink(path)
 
 
+_THREADS_LOCK = threading.RLock()
+
+
 @contextlib.contextmanager
 def _torch_threads(n: int) -> Iterator[None]:
-    """torch's intra-op threads set to ``n`` inside, restored after (the setting is global)."""
+    """torch's intra-op threads set to ``n`` inside, restored after. The setting is global to
+    the process, so one thread at a time holds it (a lock: two actors in two threads would
+    otherwise restore each other's counts)."""
     import torch
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
+    with _THREADS_LOCK:
+        before = torch.get_num_threads()
+        if before != n:
+            torch.set_num_threads(n)
+        try:
+            yield
+        finally:
+            if before != n:
+                torch.set_num_threads(before)
 
 
 def policy_from_model(

@@ -56,7 +56,6 @@ env.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -68,7 +67,7 @@ from gymnasium.vector.utils import batch_space
 
 from bcast_env import core
 from bcast_env.assumptions import AssumptionError
-from bcast_env.callsite import warn_at_caller
+from bcast_env.callsite import collected, warn_at_caller
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
@@ -149,7 +148,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
         self._per_copy = {k: config.pop(k) for k in PER_COPY_KEYS if isinstance(config.get(k), PerCopy)}
         self._faults_cfg = config.get("faults")
-        self._warned: set[type[Warning]] = set()  # categories a sampler's draws have shown
+        self._warned: set[tuple[type[Warning], str]] = set()  # kinds a sampler's draws have shown
         self._reset_failed = False  # the last reset() raised: step() asks for another
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
@@ -166,15 +165,16 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                     shared_cfg["reference"] = make_reference(probe["reference"])
                 except ValueError as exc:  # ParameterTypeError too, its type kept
                     raise type(exc)(f"{where}: {exc}") from None
-            try:
-                self._shared: EnvParams = core.make_params(**shared_cfg)
+            try:  # its warnings wait for the draw's: copy 0's draw repeats the probe's own
+                with collected() as probe_warnings:
+                    self._shared: EnvParams = core.make_params(**shared_cfg)
             except AssumptionError as exc:
                 if "reference" not in probe or "Assumption 1" in str(exc):
                     raise
                 raise AssumptionError(f"{where}: {exc}") from None
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
-            self.params: EnvParams = self._with_copies(self._draw())
+            self.params: EnvParams = self._with_copies(self._draw(), probe_warnings)
         else:
             self._shared = self.params = core.make_params(**config)
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
@@ -200,26 +200,39 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         """This episode's per-copy values (a sampler draws with each copy's own generator)."""
         return {k: v.draw(self._sampler_rngs, k) for k, v in self._per_copy.items()}
 
-    def _with_copies(self, drawn: dict[str, list[Any]]) -> EnvParams:
+    def _with_copies(
+        self, drawn: dict[str, list[Any]], probe: Sequence[tuple[str, type[Warning]]] = ()
+    ) -> EnvParams:
+        """Params with this draw's copies. ``probe``: the construction's warnings about the
+        shared keywords and copy 0's value, shown unless the draw repeats them."""
         p = self._shared
         refs = drawn.get("reference", [p.reference] * self.num_envs)
         faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
-        if not any(v.sampler is not None for v in self._per_copy.values()):
-            return core.per_copy(p, refs, faults)  # fixed values, drawn once: warnings as they come
-        # A sampler draws anew at every reset, and its warnings name the values drawn, so the
-        # warnings filter would let each one through: show each category once per vector env.
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with collected() as caught:
             params = core.per_copy(p, refs, faults)
-        for w in caught:
-            if w.category not in self._warned:
-                self._warned.add(w.category)
-                warn_at_caller(
-                    f"{w.message} (a sampler's draw; later draws of this vector env do not repeat "
-                    f"{w.category.__name__})",
-                    w.category,
-                )
+        repeated = {_kind(m, c) for m, c in caught}
+        for message, category in probe:  # shared keywords (obs_delay, ...): shown as they are
+            if _kind(message, category) not in repeated:
+                warn_at_caller(message, category)
+        if not any(v.sampler is not None for v in self._per_copy.values()):
+            for message, category in caught:  # fixed values, drawn once: every copy's warning
+                warn_at_caller(message, category)
+        else:
+            self._show_once(caught)
         return params
+
+    def _show_once(self, caught: Sequence[tuple[str, type[Warning]]]) -> None:
+        """Show each kind of warning of a sampler's draws once per vector env (the kind: the
+        category and the message's subject before its first colon)."""
+        for message, category in caught:
+            kind = _kind(message, category)
+            if kind not in self._warned:
+                warn_at_caller(
+                    f"{message} (a sampler's draw; later draws of this vector env do not repeat "
+                    "this warning)",
+                    category,
+                )
+                self._warned.add(kind)  # once shown (under -W error it raised: not marked)
 
     @property
     def n_steps(self) -> int:
@@ -331,7 +344,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         """The batched :class:`bcast_env.core.EnvState`, None before :meth:`reset`."""
         return self._state
 
-    def _seed(self, seed: int | Sequence[int | None] | None) -> None:
+    def _seed_list(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        """One checked seed (or None) per copy; raises before anything changes."""
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, (list, tuple, range)) or (isinstance(seed, np.ndarray) and seed.ndim == 1):
@@ -344,6 +358,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             first = check_seed("seed", seed)
             assert first is not None
             seeds = [first + i for i in range(self.num_envs)]
+        return seeds
+
+    def _apply_seeds(self, seeds: list[int | None]) -> None:
         # a copy seeded None keeps its generators once seeded (as SyncVectorEnv's copies do);
         # the first time it gets fresh ones (the construction's draw used sampler_rng(0))
         keep = [s is None and self._seeded for s in seeds]
@@ -399,9 +416,11 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                     f"together (got {int(mask.sum())} of {self.num_envs} copies)"
                 )
         after_last_step = np.full(self.num_envs, self._autoreset)
+        # a bad seed is refused before anything changes (the episode goes on)
+        seeds = self._seed_list(seed) if seed is not None or self._state is None else None
         try:
-            if seed is not None or self._state is None:
-                self._seed(seed)
+            if seeds is not None:
+                self._apply_seeds(seeds)
             if any(v.sampler is not None for v in self._per_copy.values()):
                 self.params = self._with_copies(self._draw())
             self._state = core.reset(self.params, self.num_envs, self._rngs)
@@ -436,7 +455,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
         if self._autoreset:
-            if self.autoreset_mode != AutoresetMode.NEXT_STEP:  # DISABLED, or a failed SAME_STEP reset
+            if self.autoreset_mode != AutoresetMode.NEXT_STEP:  # DISABLED (a failed reset: above)
                 raise RuntimeError(
                     f"step() called after the episode ended ({self.episode_steps} steps) with "
                     f"autoreset_mode {self.autoreset_mode.name}; call reset()"
@@ -467,6 +486,11 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None
+
+
+def _kind(message: str, category: type[Warning]) -> tuple[type[Warning], str]:
+    """A warning's kind: its category and the message's subject before its first colon."""
+    return (category, message.split(":", 1)[0])
 
 
 def vector_env(num_envs: int, **config: Any) -> BroadcastTrackingVectorEnv:
