@@ -290,5 +290,9 @@ def test_a_fault_replaced_on_its_own_step_warns_and_never_acts():
 def test_assumption_3_counts_the_same_fault_object_given_twice_once():
     """Positions, not identities: [f, f] for each agent is two faults on one step, one acts."""
     faults = [f for i in range(9) for f in [Fault(i, 0.1, "zero")] * 2]
-    with pytest.warns(bcast_env.AssumptionWarning, match=r"Assumption 3 under faults: from t = 0.1 s"):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
         bcast_env.parallel_env(reference=8.0, faults=faults)
+    text = {w.category: str(w.message) for w in rec}
+    assert text[bcast_env.TimeGridWarning].startswith("faults: 9 faults never act")
+    assert text[bcast_env.AssumptionWarning].startswith("Assumption 3 under faults: from t = 0.1 s")
