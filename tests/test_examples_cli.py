@@ -8,14 +8,24 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "rllib_gains.py"
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def _example():
-    spec = importlib.util.spec_from_file_location("_rllib_gains_cli", EXAMPLE)
+def _usage_error(monkeypatch, capsys, script: str, framework: str, argv: list[str]) -> str:
+    """``examples/<script>``'s ``main(argv)`` with ``framework`` unimportable (importing it
+    raises ImportError): its exit code must be 2 (argparse's usage error) and its stderr, which
+    is returned, must hold no traceback."""
+    spec = importlib.util.spec_from_file_location(f"_{script[:-3]}_cli", EXAMPLES / script)
     mod = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, mod)  # dataclasses look their module up there
     spec.loader.exec_module(mod)
-    return mod
+    monkeypatch.setitem(sys.modules, framework, None)
+    with pytest.raises(SystemExit) as exc:
+        mod.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return err
 
 
 @pytest.mark.parametrize(
@@ -33,16 +43,7 @@ def _example():
     ],
 )
 def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, monkeypatch, argv, expected):
-    mod = _example()
-    monkeypatch.setitem(sys.modules, "ray", None)  # importing Ray now raises ImportError
-    with pytest.raises(SystemExit) as exc:
-        mod.main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert expected in err and "Traceback" not in err  # refused before Ray was imported
-
-
-TORCHRL_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_mappo.py"
+    assert expected in _usage_error(monkeypatch, capsys, "rllib_gains.py", "ray", argv)
 
 
 @pytest.mark.parametrize(
@@ -56,13 +57,4 @@ TORCHRL_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_ma
     ],
 )
 def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, monkeypatch, argv, expected):
-    spec = importlib.util.spec_from_file_location("_torchrl_mappo_cli", TORCHRL_EXAMPLE)
-    mod = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, mod)  # its dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    monkeypatch.setitem(sys.modules, "torchrl", None)  # importing TorchRL now raises ImportError
-    with pytest.raises(SystemExit) as exc:
-        mod.main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert expected in err and "Traceback" not in err
+    assert expected in _usage_error(monkeypatch, capsys, "torchrl_mappo.py", "torchrl", argv)

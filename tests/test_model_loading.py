@@ -718,3 +718,21 @@ def test_train_config_takes_numpy_numbers_and_refuses_ints_beyond_float():
     for bad in (True, np.bool_(True)):
         with pytest.raises(ValueError, match="seed must be an integer"):
             models.check_config(dataclasses.replace(TrainConfig(), seed=bad))
+
+
+def test_held_out_summary_is_the_evaluation_tables_last_segment(runs, tmp_path):
+    """The seed studies' record (docs/train/*_study.py): per scenario, the last segment's
+    time-sharing gap of evaluate_runs' records, their mean, and the 2 % rule."""
+    from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs, held_out_summary
+
+    rec = held_out_summary(str(runs["gains"]))
+    evaluate_runs([str(runs["gains"])], str(tmp_path / "eval"), progress=False)
+    rows = json.loads((tmp_path / "eval" / "evaluation.json").read_text())
+    mine = {r["scenario"]: r for r in rows if r["policy"].endswith("(gains)")}
+    want = [mine[sc]["metrics"]["segments"][-1]["time_sharing_gap"] for sc in EVAL_SCENARIOS]
+    assert rec["time_sharing_gaps"] == want
+    assert rec["mean_time_sharing_gap"] == pytest.approx(float(np.mean(want)), rel=1e-12)
+    assert rec["mean_iae"] == pytest.approx(
+        float(np.mean([mine[sc]["metrics"]["iae"] for sc in EVAL_SCENARIOS]))
+    )
+    assert rec["learned_roles"] == (rec["mean_time_sharing_gap"] < 0.02)

@@ -19,6 +19,7 @@ from bcast_env.costs import CostModel
 
 __all__ = [
     "EVAL_SCENARIOS",
+    "held_out_summary",
     "evaluate_runs",
     "plot_learning_curves",
     "read_monitor",
@@ -98,6 +99,23 @@ def _run(scenario: str, label: str, make_policy, seed: int) -> dict[str, Any]:
         "dt": env.dt,
         "seed": seed,
         "metrics": suite.evaluate(traj, CostModel.paper_tendencies(env.n_agents)),
+    }
+
+
+def held_out_summary(run_dir: str) -> dict[str, Any]:
+    """The run's policy (deterministic actions, seed 0) on :data:`EVAL_SCENARIOS`: each
+    scenario's time-sharing gap (last reference segment) and the means, and whether the run
+    learned the roles (mean gap below 2 %, the rule of docs/training.md's seed study)."""
+    gaps, iaes = [], []
+    for sc in EVAL_SCENARIOS:
+        rec = _run(sc, "run", lambda env: load_policy(run_dir, env.n_agents, env.u_min, env.u_max), 0)
+        gaps.append(rec["metrics"]["segments"][-1]["time_sharing_gap"])
+        iaes.append(rec["metrics"]["iae"])
+    return {
+        "mean_time_sharing_gap": float(np.mean(gaps)),
+        "time_sharing_gaps": gaps,
+        "mean_iae": float(np.mean(iaes)),
+        "learned_roles": bool(np.mean(gaps) < 0.02),
     }
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 import baselines.gains.models as models
 from baselines.gains.controller import gain_observation
-from baselines.gains.evaluate import EVAL_SCENARIOS, _run
+from baselines.gains.evaluate import held_out_summary
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 
@@ -58,18 +58,10 @@ def main(seed: int, out: str) -> dict:
     GainStructure.gains = centred_gains  # training and the loaded policy both map through it
     cfg = dataclasses.replace(models.TrainConfig(), seed=seed, n_envs=10, n_steps=20)
     models.train(cfg, out, progress=False)
-    gaps, iaes = [], []
-    for sc in EVAL_SCENARIOS:
-        rec = _run(sc, "run", lambda env: models.load_policy(out, env.n_agents, env.u_min, env.u_max), 0)
-        gaps.append(rec["metrics"]["segments"][-1]["time_sharing_gap"])
-        iaes.append(rec["metrics"]["iae"])
     return {
         "config": {"n_envs": 10, "n_steps": 20, "gain_map": "centred"},
         "seed": seed,
-        "mean_time_sharing_gap": float(np.mean(gaps)),
-        "time_sharing_gaps": gaps,
-        "mean_iae": float(np.mean(iaes)),
-        "learned_roles": bool(np.mean(gaps) < 0.02),
+        **held_out_summary(out),
         "corr_index_log_k_upper_on": round(corr_index_log_k_upper_on(out), 2),
     }
 

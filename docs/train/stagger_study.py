@@ -16,7 +16,7 @@ import numpy as np
 
 import baselines.gains.models as models
 from baselines.gains.env import GainActionEnv
-from baselines.gains.evaluate import EVAL_SCENARIOS, _run
+from baselines.gains.evaluate import held_out_summary
 
 EPISODE = 400  # decisions of a default training episode (2 s / 5 ms)
 
@@ -51,18 +51,7 @@ def main(seed: int, out: str) -> dict:
     models.GainActionEnv = StaggeredStart  # the SuperSuit route builds its copies from it
     cfg = dataclasses.replace(models.TrainConfig(), seed=seed, n_envs=10, n_steps=20, vec_env="supersuit")
     models.train(cfg, out, progress=False)
-    gaps, iaes = [], []
-    for sc in EVAL_SCENARIOS:
-        rec = _run(sc, "run", lambda env: models.load_policy(out, env.n_agents, env.u_min, env.u_max), 0)
-        gaps.append(rec["metrics"]["segments"][-1]["time_sharing_gap"])
-        iaes.append(rec["metrics"]["iae"])
-    return {
-        "seed": seed,
-        "mean_time_sharing_gap": float(np.mean(gaps)),
-        "time_sharing_gaps": gaps,
-        "mean_iae": float(np.mean(iaes)),
-        "learned_roles": bool(np.mean(gaps) < 0.02),
-    }
+    return {"seed": seed, **held_out_summary(out)}
 
 
 if __name__ == "__main__":
