@@ -156,7 +156,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)], k)[0]
                 for k, v in self._per_copy.items()
             }
-            shared_cfg = {**config, "faults": None}
+            shared_cfg: dict[str, Any] = {**config, "faults": None}
             ref = self._per_copy.get("reference")
             # a sampler's copy 0 is its draw for seed 0 (what reset(seed=0) gives copy 0)
             where = "copy 0" if ref is None or ref.sampler is None else "copy 0 (drawn with seed 0)"
