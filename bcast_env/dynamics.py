@@ -20,6 +20,7 @@ __all__ = [
     "grid_step",
     "delay_steps",
     "TimeGridWarning",
+    "warn_replaced",
     "MAX_STEPS",
 ]
 
@@ -29,6 +30,20 @@ class TimeGridWarning(UserWarning):
     it in a way that changes what runs: an ``obs_delay`` that is not a whole number of steps
     (rounded to the nearest, possibly to 0 steps: no delay) or a reference piece dropped
     because a later piece starts on the same step. A ``UserWarning``."""
+
+
+def warn_replaced(
+    subject: str, n: int, item: str, verb: str, later: str, rule: str, shown: list[str], dt: float
+) -> None:
+    """Warn (:class:`TimeGridWarning`) that ``n`` items (``item``: what they are) never
+    ``verb``, each replaced on its own step of ``dt`` (s) by a ``later`` one; ``rule`` says when
+    a time takes effect, ``shown`` describes the first five replacements."""
+    more = f"; and {n - 5} more" if n > 5 else ""
+    warn_at_caller(
+        f"{subject}: {n} {item}{'s' if n > 1 else ''} never {verb}{'' if n > 1 else 's'}: a later {later} "
+        f"starts on the same step of dt = {dt:g} s ({rule}): " + "; ".join(shown[:5]) + more,
+        TimeGridWarning,
+    )
 
 
 #: Most steps an episode may have: ``2**53``, the largest count below which every step index

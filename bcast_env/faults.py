@@ -30,8 +30,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from bcast_env.callsite import warn_at_caller
-from bcast_env.dynamics import TimeGridWarning, grid_step
+from bcast_env.dynamics import grid_step, warn_replaced
 from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
 
 __all__ = [
@@ -175,14 +174,8 @@ def _warn_shadowed(faults: Sequence[Fault], dt: float, t_final: float | None) ->
     if not shadowed:
         return
     shown = [f"{f!r} is replaced at step {k} (t = {k * dt:g} s) by {g!r}" for f, g, k in shadowed[:5]]
-    more = f"; and {len(shadowed) - 5} more" if len(shadowed) > 5 else ""
-    n = len(shadowed)
-    warn_at_caller(
-        f"faults: {n} fault{'s' if n > 1 else ''} never act{'' if n > 1 else 's'}: a later fault on "
-        f"the same agent starts on the same step of dt = {dt:g} s (a fault from t takes effect at "
-        "the first step k with k dt >= t): " + "; ".join(shown) + more,
-        TimeGridWarning,
-    )
+    rule = "a fault from t takes effect at the first step k with k dt >= t"
+    warn_replaced("faults", len(shadowed), "fault", "act", "fault on the same agent", rule, shown, dt)
 
 
 def _compile_rows(

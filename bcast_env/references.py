@@ -31,8 +31,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from bcast_env.callsite import warn_at_caller
-from bcast_env.dynamics import TimeGridWarning, grid_step
+from bcast_env.dynamics import grid_step, warn_replaced
 from bcast_env.plant import Plant
 from bcast_env.validation import ParameterTypeError, check_callable, check_choice, check_real, is_real_scalar
 
@@ -284,14 +283,8 @@ def _warn_dropped(
         f"(t = {k * dt:g} s) by the piece from t = {pieces[w][0]:g} s ({kind} = {pieces[w][1]:g})"
         for j, w, k in dropped[:5]
     ]
-    more = f"; and {len(dropped) - 5} more" if len(dropped) > 5 else ""
-    n = len(dropped)
-    warn_at_caller(
-        f"{name}: {n} reference piece{'s' if n > 1 else ''} never run{'' if n > 1 else 's'}: a "
-        f"later piece starts on the same step of dt = {dt:g} s (a switch at t takes effect at the "
-        f"first step k with k dt >= t): " + "; ".join(shown) + more,
-        TimeGridWarning,
-    )
+    rule = "a switch at t takes effect at the first step k with k dt >= t"
+    warn_replaced(name, len(dropped), "reference piece", "run", "piece", rule, shown, dt)
 
 
 class Reference:

@@ -147,7 +147,8 @@ def test_discretize_refuses_an_exponential_that_is_not_finite():
     with pytest.raises(ValueError, match=msg):
         unstable.discretize(1.0)
     assert np.isfinite(unstable.discretize(1e-3).Ad).all()
-    # a stable plant with a huge b: badly scaled, not unstable (b dt = 1e56 still works)
+    # a stable plant with a huge b: badly scaled, not unstable (b dt = 1e56 works; where
+    # scipy's expm stops depends on its version: b dt = 1e196 failed before scipy 1.17, works on 1.17.1)
     assert np.isfinite(Plant([[-1.0]], [1e60], [1.0]).discretize(1e-4).Bd).all()
-    with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+196\)"):
-        Plant([[-1.0]], [1e200], [1.0]).discretize(1e-4)
+    with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+296\)"):
+        Plant([[-1.0]], [1e300], [1.0]).discretize(1e-4)

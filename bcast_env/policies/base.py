@@ -8,7 +8,7 @@ plant's state. Policies hold their integrator state ``phi`` with a leading batch
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -21,12 +21,28 @@ __all__ = ["BroadcastPolicy", "MAX_POLICY_FLOATS"]
 #: Most phases (``n_envs x n_agents``) one policy may hold: 1e8 floats are 800 MB.
 MAX_POLICY_FLOATS = 100_000_000
 
+#: Per-agent parameters are laid out in the phases' shape (:meth:`BroadcastPolicy._table`)
+#: for fewer than this many agents, and for at most this many phases (8 MB per table).
+_TABLE_AGENTS = 256
+_TABLE_FLOATS = 1 << 20
+
 
 def _real(name: str, value: Any) -> np.ndarray:
     """A float64 array as it is (not copied), anything else checked by :func:`real_array`."""
     if isinstance(value, np.ndarray) and value.dtype == np.float64:
         return value
     return real_array(name, value, finite=False)
+
+
+def times_dt(dt: float, *gains: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``dt k`` for each gain ``k`` (a :meth:`BroadcastPolicy._laid_out` builder): forward
+    Euler steps ``phi + (dt K_i) e`` (8), (10), (11)."""
+    return tuple(dt * k for k in gains)
+
+
+def as_given(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The arrays themselves (a :meth:`BroadcastPolicy._laid_out` builder)."""
+    return arrays
 
 
 class BroadcastPolicy(ABC):
@@ -45,6 +61,7 @@ class BroadcastPolicy(ABC):
         self.n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         self.dt = None if dt is None else self._check_dt(dt)
         self._phi: np.ndarray | None = None
+        self._tables: dict[str, tuple[tuple[Any, ...], tuple[Any, ...], tuple[np.ndarray, ...]]] = {}
 
     @staticmethod
     def _check_dt(dt: Any) -> float:
@@ -81,6 +98,39 @@ class BroadcastPolicy(ABC):
         Default: any number can."""
         return None
 
+    def _laid_out(
+        self,
+        slot: str,
+        shape: tuple[int, int],
+        sources: tuple[Any, ...],
+        build: Callable[..., tuple[np.ndarray, ...]],
+    ) -> tuple[np.ndarray, ...]:
+        """``build(*sources)`` (per-agent ``(m,)`` or per-copy ``(N, m)`` arrays derived from
+        ``sources``) as read-only contiguous arrays of the phases' ``shape`` (N, m), made once
+        per shape and sources and reused every step.
+
+        Why: an ``(m,)`` operand broadcast over ``N`` rows makes numpy run one inner loop of
+        ``m`` elements per row, so with few agents and many copies every ``where`` and product
+        pays ``N`` loop starts; on contiguous tables it runs one loop over ``N m`` elements. The
+        tables hold the numbers of the broadcast, so the results keep their bits. Sources are
+        compared by identity (the policies' parameter arrays are read-only, replaced and never
+        changed in place) and kept with the tables, so their identities stay theirs. For one
+        copy (already contiguous), from :data:`_TABLE_AGENTS` agents on (rows long enough) and
+        above :data:`_TABLE_FLOATS` phases (memory) ``build(*sources)`` is returned as it is.
+        """
+        n, m = shape
+        if n == 1 or m >= _TABLE_AGENTS or n * m > _TABLE_FLOATS:
+            return build(*sources)
+        key = (shape, *map(id, sources))
+        hit = self._tables.get(slot)
+        if hit is not None and hit[0] == key:
+            return hit[2]
+        tables = tuple(np.ascontiguousarray(np.broadcast_to(a, shape), np.float64) for a in build(*sources))
+        for t in tables:
+            t.setflags(write=False)
+        self._tables[slot] = (key, sources, tables)
+        return tables
+
     # ----------------------------------------------------------------- acting
     def _require_dt(self) -> None:
         if self.dt is None:
@@ -110,7 +160,7 @@ class BroadcastPolicy(ABC):
             raise RuntimeError(f"{type(self).__name__}: call reset() before act()")
         self._require_dt()
         n_envs, m = self._phi.shape
-        return self._shape_e(real_array("e", e, finite=False), n_envs, m)
+        return self._shape_e(_real("e", e), n_envs, m)
 
     def act_array(self, e: Any) -> np.ndarray:
         """Inputs ``u`` (N, m) at this step from the broadcast error ``e`` (N,) or (N, m).

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from bcast_env import paper
-from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.policies.base import BroadcastPolicy, times_dt
 from bcast_env.validation import check_bool, check_count, per_agent, per_agent_bounds, real_array
 
 __all__ = ["Integral"]
@@ -121,10 +121,14 @@ class Integral(BroadcastPolicy):
         return np.array(self.phi0, dtype=np.float64)
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
+        # the bounds broadcast as (m,) (not laid out as tables): numpy's clip gives -0.0 or +0.0
+        # for a phase of -0.0 depending on the operands' layout, and these are the bits kept
         return np.clip(phi, self.u_min, self.u_max)  # (11) with the input limits
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        nxt = phi + self.dt * self.gains * e  # (11): dphi/dt = K_i e
+        (dt_k,) = self._laid_out("dt gains", phi.shape, (self.dt, self.gains), times_dt)
+        step = dt_k * e
+        nxt = np.add(phi, step, out=step)  # (11): dphi/dt = K_i e, forward Euler phi + (dt K_i) e
         if self.anti_windup:
             nxt = np.clip(nxt, self.u_min, self.u_max)
         return nxt

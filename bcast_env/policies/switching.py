@@ -29,7 +29,7 @@ import numpy as np
 
 from bcast_env import paper
 from bcast_env.callsite import warn_at_caller
-from bcast_env.policies.base import BroadcastPolicy
+from bcast_env.policies.base import BroadcastPolicy, as_given, times_dt
 from bcast_env.validation import check_count, per_agent, per_agent_bounds, real_array
 
 __all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
@@ -81,6 +81,14 @@ def _check_gain_copies(gains: tuple[tuple[str, np.ndarray], ...], n_envs: int, w
                 f"{where.format(n=n_envs)}; per-copy gains need one row per copy, shape "
                 f"({n_envs}, {m}) here (gains of shape (1, {m}) or ({m},) act on every copy)"
             )
+
+
+def _ramp(
+    phi_n: np.ndarray, phi_p: np.ndarray, u_min: np.ndarray, u_max: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """The line (17) as start ``phi_n``, width ``phi_p - phi_n``, floor ``U_n`` and rise
+    ``U_p - U_n``."""
+    return phi_n, phi_p - phi_n, u_min, u_max - u_min
 
 
 def _few(x: np.ndarray, n: int = 4) -> str:
@@ -139,6 +147,7 @@ class _PhaseSwitching(BroadcastPolicy):
             if arr.ndim == 2 and arr.shape[1] == m:
                 if not np.isfinite(arr).all() or (arr <= 0).any():
                     raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()[:2]}...")
+                arr.setflags(write=False)  # replaced by set_gains, never changed in place
                 return arr
             if arr.ndim >= 2:
                 raise ValueError(
@@ -252,7 +261,14 @@ class _PhaseSwitching(BroadcastPolicy):
         return np.array(self.phi0, dtype=np.float64)
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        nxt = phi + self.dt * self.gain(phi, e) * e  # (8)/(10): dphi/dt = K_i(phi_i, e) e
+        # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e, with dt K_i
+        # chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() chooses K_i (9)
+        sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
+        dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
+        step = np.where(phi > 0, dt_kon, dt_koff)
+        step = np.where(phi * e < 0, step, dt_kl)
+        step *= e
+        nxt = np.add(phi, step, out=step)
         if self.phi_limit is None:
             return nxt
         # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
@@ -300,7 +316,8 @@ class ASC(_PhaseSwitching):
         return cls(**{"dt": dt, **cls._paper_kwargs(n_agents, overrides)})
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
-        return np.where(phi > 0, self.u_max, self.u_min)  # (8)
+        hi, lo = self._laid_out("levels", phi.shape, (self.u_max, self.u_min), as_given)
+        return np.where(phi > 0, hi, lo)  # (8)
 
 
 class ASSC(_PhaseSwitching):
@@ -400,5 +417,10 @@ class ASSC(_PhaseSwitching):
         return cls(**{**preset, **cls._paper_kwargs(n_agents, overrides)})
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
-        frac = np.clip((phi - self.phi_n) / (self.phi_p - self.phi_n), 0.0, 1.0)
-        return self.u_min + (self.u_max - self.u_min) * frac  # (10), (17)
+        sources = (self.phi_n, self.phi_p, self.u_min, self.u_max)
+        start, width, floor, rise = self._laid_out("ramp", phi.shape, sources, _ramp)
+        frac = phi - start
+        frac /= width
+        np.clip(frac, 0.0, 1.0, out=frac)
+        frac *= rise
+        return np.add(floor, frac, out=frac)  # (10), (17): u_min + (u_max - u_min) frac

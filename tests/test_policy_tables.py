@@ -1,0 +1,132 @@
+"""The policies' per-agent parameters laid out in the phases' shape (``BroadcastPolicy._laid_out``):
+the same bits as the broadcast formulas, for one copy and for many, and the tables follow every
+change of gains, bounds and ``dt``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bcast_env.policies import ASC, ASSC, Integral
+from bcast_env.policies import base as policy_base
+
+
+def _switching_step(pol, phi, e):
+    """(8)/(10) with (9) written as the broadcast formula: ``phi + dt K(phi, e) e``."""
+    nxt = phi + pol.dt * pol.gain(phi, e) * e
+    return nxt if pol.phi_limit is None else np.clip(nxt, -pol.phi_limit, pol.phi_limit)
+
+
+def _switching_output(pol, phi):
+    if isinstance(pol, ASSC):  # (10), (17)
+        frac = np.clip((phi - pol.phi_n) / (pol.phi_p - pol.phi_n), 0.0, 1.0)
+        return pol.u_min + (pol.u_max - pol.u_min) * frac
+    return np.where(phi > 0, pol.u_max, pol.u_min)  # (8)
+
+
+def _integral_step(pol, phi, e):  # (11)
+    nxt = phi + pol.dt * pol.gains * e
+    return np.clip(nxt, pol.u_min, pol.u_max) if pol.anti_windup else nxt
+
+
+def _same_bits(a, b):
+    return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+def _policies(m):
+    spread = np.linspace(1.0, 2.0, m)
+    return [
+        ASC.paper(m, dt=1e-4),
+        ASC.paper_limited(m, dt=1e-4),
+        ASSC.paper(m, dt=1e-4),
+        ASSC(spread, 1.3 * spread, u_min=-1.0, u_max=2.0, phi_n=-0.025, phi_p=0.05, dt=3e-5),
+        Integral.paper(m, dt=1e-4),
+        Integral.paper_free(m, dt=1e-4),
+    ]
+
+
+@pytest.mark.parametrize("m", [1, 10, 300])  # 300 agents: rows long enough, no tables
+@pytest.mark.parametrize("n_envs", [1, 7, 1000])
+def test_advance_and_output_keep_the_bits_of_the_broadcast_formulas(m, n_envs):
+    rng = np.random.default_rng(m * 1000 + n_envs)
+    for pol in _policies(m):
+        for e_shape in ((n_envs,), (n_envs, m)):
+            phi = rng.standard_normal((n_envs, m)) * 0.05
+            phi[:, 0] = 0.0  # phi = 0 and -0 take the lower gain (phi e = 0)
+            phi[-1, -1] = -0.0
+            e = rng.standard_normal(e_shape) * 10.0 ** rng.uniform(-3, 2, e_shape)
+            e[0] = -0.0
+            e_b = e[:, None] if e.ndim == 1 else e
+            if isinstance(pol, Integral):
+                want_phi, want_u = _integral_step(pol, phi, e_b), np.clip(phi, pol.u_min, pol.u_max)
+            else:
+                want_phi, want_u = _switching_step(pol, phi, e_b), _switching_output(pol, phi)
+            assert _same_bits(pol.advance(phi, e), want_phi), (type(pol).__name__, e_shape)
+            assert _same_bits(pol.output(phi), want_u), (type(pol).__name__, e_shape)
+
+
+@pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
+def test_a_batch_acts_as_its_copies_alone(cls):
+    """N copies (tables) give each copy the bits one copy (no tables) gives, over 300 steps."""
+    n_envs, m = 64, 10
+    rng = np.random.default_rng(3)
+    errors = rng.standard_normal((300, n_envs)) * 5.0
+    batch = cls.paper(m, dt=1e-4)
+    batch.reset(n_envs=n_envs)
+    u_batch = np.stack([batch.act_array(e) for e in errors])
+    for i in (0, 17, 63):
+        one = cls.paper(m, dt=1e-4)
+        one.reset(n_envs=1)
+        u_one = np.stack([one.act_array(e[i : i + 1]) for e in errors])
+        assert _same_bits(u_one[:, 0], u_batch[:, i])
+        assert _same_bits(one.phi[0], batch.phi[i])
+
+
+def test_the_tables_follow_new_gains_bounds_and_dt():
+    n_envs, m = 50, 10
+    rng = np.random.default_rng(4)
+    pol = ASC.paper(m, dt=1e-4)
+    pol.reset(n_envs=n_envs)
+    phi, e = rng.standard_normal((n_envs, m)) * 0.01, rng.standard_normal(n_envs)
+    first = pol.advance(phi, e)
+    assert _same_bits(first, _switching_step(pol, phi, e[:, None]))
+    k = rng.uniform(1.0, 2.0, (n_envs, m))  # per-copy gains, set every decision by a learner
+    pol.set_gains(k, 1.5 * k, 1.2 * k)
+    second = pol.advance(phi, e)
+    assert _same_bits(second, _switching_step(pol, phi, e[:, None]))
+    assert not np.array_equal(first, second)
+    pol.reset(n_envs=n_envs, dt=2e-4)
+    third = pol.advance(phi, e)
+    assert _same_bits(third, _switching_step(pol, phi, e[:, None]))
+    # the step is linear in dt here (every gain is chosen the same way): it doubles to 1 ulp
+    np.testing.assert_allclose(third - phi, 2.0 * (second - phi), rtol=1e-12, atol=0.0)
+    pol.u_max = np.full(m, 5.0)  # bounds replaced (not changed in place): the output follows
+    assert np.array_equal(np.unique(pol.output(phi)), [0.0, 5.0])
+
+
+def test_per_copy_gains_are_read_only():
+    """The tables compare the gains by identity, so the gains cannot change in place; set_gains
+    (which checks eq. 9) replaces them."""
+    pol = ASC.paper(10, dt=1e-4)
+    pol.reset(n_envs=3)
+    k = np.full((3, 10), 2.0)
+    pol.set_gains(k, 3.0 * k, k)
+    assert k.flags.writeable  # the caller's array is copied, not frozen
+    for name in ("k_lower", "k_upper_on", "k_upper_off", "u_min", "u_max"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(pol, name)[0] = 1.0
+
+
+def test_no_tables_above_the_memory_limit(monkeypatch):
+    """Above ``_TABLE_FLOATS`` phases the parameters broadcast (no (N, m) copies are held),
+    with the same bits as below it."""
+    monkeypatch.setattr(policy_base, "_TABLE_FLOATS", 100)
+    rng = np.random.default_rng(5)
+    below, above = ASC.paper(10, dt=1e-4), ASC.paper(10, dt=1e-4)
+    phi_small, e_small = rng.standard_normal((10, 10)) * 0.01, rng.standard_normal(10)
+    phi_big = np.concatenate([phi_small, rng.standard_normal((5, 10))])
+    e_big = np.concatenate([e_small, rng.standard_normal(5)])
+    u_small = below.advance(phi_small, e_small)
+    u_big = above.advance(phi_big, e_big)
+    assert below._tables and not above._tables
+    assert _same_bits(u_small, u_big[:10])
