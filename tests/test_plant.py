@@ -147,8 +147,16 @@ def test_discretize_refuses_an_exponential_that_is_not_finite():
     with pytest.raises(ValueError, match=msg):
         unstable.discretize(1.0)
     assert np.isfinite(unstable.discretize(1e-3).Ad).all()
-    # a stable plant with a huge b: badly scaled, not unstable (b dt = 1e56 works; where
-    # scipy's expm stops depends on its version: b dt = 1e196 failed before scipy 1.17, works on 1.17.1)
+    # a stable plant with a huge b: badly scaled, not unstable (b dt = 1e56 works)
     assert np.isfinite(Plant([[-1.0]], [1e60], [1.0]).discretize(1e-4).Bd).all()
-    with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+296\)"):
-        Plant([[-1.0]], [1e300], [1.0]).discretize(1e-4)
+
+
+def test_discretize_names_the_entries_when_expm_is_not_finite(monkeypatch):
+    """Where scipy's expm stops for a huge b depends on its release (b dt = 1e196 failed before
+    scipy 1.17 and works on 1.17.1, whose limit is not monotonic in b), so the message is
+    checked on an expm that returns inf: a stable plant is called badly scaled, not unstable."""
+    import bcast_env.plant as plant_module
+
+    monkeypatch.setattr(plant_module.scipy.linalg, "expm", lambda M: np.full(M.shape, np.inf))
+    with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+196\).*rescale the model"):
+        Plant([[-1.0]], [1e200], [1.0]).discretize(1e-4)

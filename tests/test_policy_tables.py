@@ -4,6 +4,8 @@ change of gains, bounds and ``dt``."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -33,10 +35,14 @@ def _same_bits(a, b):
     return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
 
 
-def _policies(m):
+def _policies(m, n_envs=1):
     spread = np.linspace(1.0, 2.0, m)
+    rows = np.random.default_rng(m + n_envs).uniform(1.0, 2.0, (n_envs, m))  # per-copy gains
     return [
         ASC.paper(m, dt=1e-4),
+        ASC(rows, 1.4 * rows, rows, dt=1e-4),
+        ASC(rows[:1], 1.2 * rows[:1], 1.1 * rows[:1], dt=1e-4),  # one row for every copy
+        ASSC(rows, 1.3 * rows, dt=1e-4, phi_limit=1.0),
         ASC.paper_limited(m, dt=1e-4),
         ASSC.paper(m, dt=1e-4),
         ASSC(spread, 1.3 * spread, u_min=-1.0, u_max=2.0, phi_n=-0.025, phi_p=0.05, dt=3e-5),
@@ -49,7 +55,7 @@ def _policies(m):
 @pytest.mark.parametrize("n_envs", [1, 7, 1000])
 def test_advance_and_output_keep_the_bits_of_the_broadcast_formulas(m, n_envs):
     rng = np.random.default_rng(m * 1000 + n_envs)
-    for pol in _policies(m):
+    for pol in _policies(m, n_envs):
         for e_shape in ((n_envs,), (n_envs, m)):
             phi = rng.standard_normal((n_envs, m)) * 0.05
             phi[:, 0] = 0.0  # phi = 0 and -0 take the lower gain (phi e = 0)
@@ -82,26 +88,102 @@ def test_a_batch_acts_as_its_copies_alone(cls):
         assert _same_bits(one.phi[0], batch.phi[i])
 
 
-def test_the_tables_follow_new_gains_bounds_and_dt():
+def _frozen(value, m):
+    a = np.full(m, float(value))
+    a.setflags(write=False)
+    return a
+
+
+def test_the_tables_follow_every_change_of_gains_bounds_ramp_and_dt():
+    """Each change comes after a step that filled the tables, and the results follow it."""
     n_envs, m = 50, 10
     rng = np.random.default_rng(4)
-    pol = ASC.paper(m, dt=1e-4)
+    phi, e = rng.standard_normal((n_envs, m)) * 0.03, rng.standard_normal(n_envs)
+    e_b = e[:, None]
+
+    def check(pol):
+        if isinstance(pol, Integral):
+            assert _same_bits(pol.advance(phi, e), _integral_step(pol, phi, e_b))
+        else:
+            assert _same_bits(pol.advance(phi, e), _switching_step(pol, phi, e_b))
+            assert _same_bits(pol.output(phi), _switching_output(pol, phi))
+
+    for pol in (ASC.paper(m, dt=1e-4), ASSC.paper(m, dt=1e-4)):
+        pol.reset(n_envs=n_envs)
+        check(pol)
+        before = (pol.advance(phi, e), pol.output(phi))
+        k = rng.uniform(1.0, 2.0, (n_envs, m))  # per-copy gains, as a learner sets them
+        pol.set_gains(k, 1.5 * k, 1.2 * k)
+        check(pol)
+        assert not np.array_equal(pol.advance(phi, e), before[0])
+        pol.reset(n_envs=n_envs, dt=2e-4)
+        check(pol)
+        pol.u_max = _frozen(5.0, m)  # replaced
+        check(pol)
+        assert pol.output(phi).max() == 5.0
+        if isinstance(pol, ASSC):
+            pol.phi_n, pol.phi_p = _frozen(-0.01, m), _frozen(0.02, m)
+            check(pol)
+        writable = np.full(m, 6.0)  # a writable array is never laid out: in-place changes count
+        pol.u_max = writable
+        check(pol)
+        writable[:] = 7.0
+        check(pol)
+        assert pol.output(phi).max() == 7.0
+    pol = Integral.paper(m, dt=1e-4)
     pol.reset(n_envs=n_envs)
-    phi, e = rng.standard_normal((n_envs, m)) * 0.01, rng.standard_normal(n_envs)
-    first = pol.advance(phi, e)
-    assert _same_bits(first, _switching_step(pol, phi, e[:, None]))
-    k = rng.uniform(1.0, 2.0, (n_envs, m))  # per-copy gains, set every decision by a learner
-    pol.set_gains(k, 1.5 * k, 1.2 * k)
-    second = pol.advance(phi, e)
-    assert _same_bits(second, _switching_step(pol, phi, e[:, None]))
-    assert not np.array_equal(first, second)
-    pol.reset(n_envs=n_envs, dt=2e-4)
-    third = pol.advance(phi, e)
-    assert _same_bits(third, _switching_step(pol, phi, e[:, None]))
-    # the step is linear in dt here (every gain is chosen the same way): it doubles to 1 ulp
-    np.testing.assert_allclose(third - phi, 2.0 * (second - phi), rtol=1e-12, atol=0.0)
-    pol.u_max = np.full(m, 5.0)  # bounds replaced (not changed in place): the output follows
-    assert np.array_equal(np.unique(pol.output(phi)), [0.0, 5.0])
+    check(pol)
+    pol.reset(n_envs=n_envs, dt=3e-4)
+    check(pol)
+    pol.gains = _frozen(4.0, m)
+    check(pol)
+
+
+def test_a_copied_policy_keeps_tables_of_its_own_parameters():
+    n_envs, m = 20, 10
+    rng = np.random.default_rng(6)
+    phi, e = rng.standard_normal((n_envs, m)) * 0.03, rng.standard_normal(n_envs)
+    original = ASC.paper(m, dt=1e-4)
+    original.reset(n_envs=n_envs)
+    first = original.advance(phi, e)
+    twin = copy.deepcopy(original)
+    assert _same_bits(twin.advance(phi, e), first)
+    k = rng.uniform(1.0, 2.0, (n_envs, m))
+    twin.set_gains(k, 2.0 * k, k)
+    assert _same_bits(twin.advance(phi, e), _switching_step(twin, phi, e[:, None]))
+    assert _same_bits(original.advance(phi, e), first)
+
+
+def test_a_subclass_gain_drives_the_phase():
+    """A subclass that overrides gain() (eq. 9) integrates its own gain."""
+
+    class DoubleGain(ASC):
+        def gain(self, phi, e):
+            return 2.0 * super().gain(phi, e)
+
+    n_envs, m = 8, 10
+    rng = np.random.default_rng(7)
+    phi, e = rng.standard_normal((n_envs, m)) * 0.03, rng.standard_normal(n_envs)
+    plain, double = ASC.paper(m, dt=1e-4), DoubleGain(**_paper_kwargs(m))
+    np.testing.assert_allclose(double.advance(phi, e) - phi, 2.0 * (plain.advance(phi, e) - phi), rtol=1e-12)
+
+
+def _paper_kwargs(m):
+    return {**ASC._paper_kwargs(m, {}), "dt": 1e-4}
+
+
+@pytest.mark.filterwarnings("ignore::PendingDeprecationWarning")  # numpy's note on np.matrix
+def test_errors_of_array_subclasses_are_read_as_arrays():
+    """``e`` as ``np.matrix`` or a masked array is converted to a plain array, as before: the
+    matrix acts as (N, 1), the masked array's hidden inf is refused."""
+    pol = ASC.paper(10, dt=1e-4)
+    pol.reset(n_envs=4)
+    want = ASC.paper(10, dt=1e-4)
+    want.reset(n_envs=4)
+    e = np.array([[1.0], [-2.0], [0.5], [3.0]])
+    assert _same_bits(pol.act_array(np.asmatrix(e)), want.act_array(e))
+    with pytest.raises(ValueError, match="e must be finite"):
+        pol.act_array(np.ma.masked_invalid(np.array([1.0, np.inf, 2.0, 3.0])))
 
 
 def test_per_copy_gains_are_read_only():
@@ -130,3 +212,5 @@ def test_no_tables_above_the_memory_limit(monkeypatch):
     u_big = above.advance(phi_big, e_big)
     assert below._tables and not above._tables
     assert _same_bits(u_small, u_big[:10])
+    below.reset(n_envs=1)  # a reset lets go of the tables of the last batch
+    assert not below._tables

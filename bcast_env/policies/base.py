@@ -21,15 +21,16 @@ __all__ = ["BroadcastPolicy", "MAX_POLICY_FLOATS"]
 #: Most phases (``n_envs x n_agents``) one policy may hold: 1e8 floats are 800 MB.
 MAX_POLICY_FLOATS = 100_000_000
 
-#: Per-agent parameters are laid out in the phases' shape (:meth:`BroadcastPolicy._table`)
-#: for fewer than this many agents, and for at most this many phases (8 MB per table).
+#: Per-agent parameters are laid out in the phases' shape (:meth:`BroadcastPolicy._laid_out`)
+#: for fewer than this many agents, and for at most this many phases (8 MB per table; ASC
+#: holds five tables, ASSC seven, Integral one).
 _TABLE_AGENTS = 256
 _TABLE_FLOATS = 1 << 20
 
 
 def _real(name: str, value: Any) -> np.ndarray:
     """A float64 array as it is (not copied), anything else checked by :func:`real_array`."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+    if type(value) is np.ndarray and value.dtype == np.float64:  # not a subclass (matrix, masked)
         return value
     return real_array(name, value, finite=False)
 
@@ -61,7 +62,7 @@ class BroadcastPolicy(ABC):
         self.n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         self.dt = None if dt is None else self._check_dt(dt)
         self._phi: np.ndarray | None = None
-        self._tables: dict[str, tuple[tuple[Any, ...], tuple[Any, ...], tuple[np.ndarray, ...]]] = {}
+        self._tables: dict[str, tuple[tuple[int, int], tuple[Any, ...], tuple[np.ndarray, ...]]] = {}
 
     @staticmethod
     def _check_dt(dt: Any) -> float:
@@ -90,6 +91,7 @@ class BroadcastPolicy(ABC):
         if dt is not None:
             self.dt = dt
         self.np_random = np.random.default_rng(seed)
+        self._tables.clear()
         self._phi = np.tile(self.initial_phi(), (n_envs, 1))
 
     def _check_n_envs(self, n_envs: int, where: str) -> None:
@@ -106,29 +108,38 @@ class BroadcastPolicy(ABC):
         build: Callable[..., tuple[np.ndarray, ...]],
     ) -> tuple[np.ndarray, ...]:
         """``build(*sources)`` (per-agent ``(m,)`` or per-copy ``(N, m)`` arrays derived from
-        ``sources``) as read-only contiguous arrays of the phases' ``shape`` (N, m), made once
-        per shape and sources and reused every step.
+        ``sources``) as read-only contiguous float64 arrays of the phases' ``shape`` (N, m),
+        made once per shape and sources and reused every step.
 
         Why: an ``(m,)`` operand broadcast over ``N`` rows makes numpy run one inner loop of
         ``m`` elements per row, so with few agents and many copies every ``where`` and product
         pays ``N`` loop starts; on contiguous tables it runs one loop over ``N m`` elements. The
-        tables hold the numbers of the broadcast, so the results keep their bits. Sources are
-        compared by identity (the policies' parameter arrays are read-only, replaced and never
-        changed in place) and kept with the tables, so their identities stay theirs. For one
-        copy (already contiguous), from :data:`_TABLE_AGENTS` agents on (rows long enough) and
-        above :data:`_TABLE_FLOATS` phases (memory) ``build(*sources)`` is returned as it is.
+        tables hold the numbers of the broadcast, so the results keep their bits.
+
+        The tables are kept with the sources they were built from and reused while every
+        source is the same object (``is``; a copied policy's tables hold its copied sources).
+        Sources that can change in place are never laid out: a writable array (say one
+        assigned to ``u_max`` by hand) is read every step, as before. The policies' own
+        parameter arrays are read-only (replaced by ``set_gains``, never changed in place).
+        For one copy (already contiguous), from :data:`_TABLE_AGENTS` agents on (rows long
+        enough) and above :data:`_TABLE_FLOATS` phases (memory) nothing is laid out either;
+        ``reset`` drops the tables.
         """
         n, m = shape
-        if n == 1 or m >= _TABLE_AGENTS or n * m > _TABLE_FLOATS:
-            return build(*sources)
-        key = (shape, *map(id, sources))
+        if (
+            n == 1
+            or m >= _TABLE_AGENTS
+            or n * m > _TABLE_FLOATS
+            or any(isinstance(a, np.ndarray) and a.flags.writeable for a in sources)
+        ):
+            return tuple(np.asarray(a, np.float64) for a in build(*sources))
         hit = self._tables.get(slot)
-        if hit is not None and hit[0] == key:
+        if hit is not None and hit[0] == shape and all(a is b for a, b in zip(hit[1], sources, strict=True)):
             return hit[2]
         tables = tuple(np.ascontiguousarray(np.broadcast_to(a, shape), np.float64) for a in build(*sources))
         for t in tables:
             t.setflags(write=False)
-        self._tables[slot] = (key, sources, tables)
+        self._tables[slot] = (shape, sources, tables)
         return tables
 
     # ----------------------------------------------------------------- acting

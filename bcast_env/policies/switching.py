@@ -253,7 +253,8 @@ class _PhaseSwitching(BroadcastPolicy):
         return kw
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m)."""
+        """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
+        that overrides it changes the phase dynamics: the step then integrates its gain."""
         upper = np.where(phi > 0, self.k_upper_on, self.k_upper_off)
         return np.where(phi * e < 0, upper, self.k_lower)
 
@@ -261,14 +262,16 @@ class _PhaseSwitching(BroadcastPolicy):
         return np.array(self.phi0, dtype=np.float64)
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
-        # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e, with dt K_i
-        # chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() chooses K_i (9)
-        sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
-        dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
-        step = np.where(phi > 0, dt_kon, dt_koff)
-        step = np.where(phi * e < 0, step, dt_kl)
-        step *= e
-        nxt = np.add(phi, step, out=step)
+        # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e
+        if type(self).gain is not _PhaseSwitching.gain:  # a subclass's own K_i
+            nxt = phi + self.dt * self.gain(phi, e) * e
+        else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
+            sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
+            dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
+            step = np.where(phi > 0, dt_kon, dt_koff)
+            step = np.where(phi * e < 0, step, dt_kl)
+            step *= e
+            nxt = np.add(phi, step, out=step)
         if self.phi_limit is None:
             return nxt
         # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
