@@ -199,9 +199,13 @@ def test_per_copy_gains_are_read_only():
             getattr(pol, name)[0] = 1.0
 
 
+def _held_floats(pol):
+    return sum(t.size for _, _, tables in pol._tables.values() for t in tables)
+
+
 def test_no_tables_above_the_memory_limit(monkeypatch):
-    """Above ``_TABLE_FLOATS`` phases the parameters broadcast (no (N, m) copies are held),
-    with the same bits as below it."""
+    """Above ``_TABLE_FLOATS`` phases the parameters broadcast (the derived (m,) arrays are
+    kept, no (N, m) copies), with the same bits as below it."""
     monkeypatch.setattr(policy_base, "_TABLE_FLOATS", 100)
     rng = np.random.default_rng(5)
     below, above = ASC.paper(10, dt=1e-4), ASC.paper(10, dt=1e-4)
@@ -210,7 +214,7 @@ def test_no_tables_above_the_memory_limit(monkeypatch):
     e_big = np.concatenate([e_small, rng.standard_normal(5)])
     u_small = below.advance(phi_small, e_small)
     u_big = above.advance(phi_big, e_big)
-    assert below._tables and not above._tables
+    assert _held_floats(below) == 3 * 100 and _held_floats(above) == 3 * 10  # dt times 3 gains
     assert _same_bits(u_small, u_big[:10])
     below.reset(n_envs=1)  # a reset lets go of the tables of the last batch
-    assert not below._tables
+    assert _held_floats(below) == 0

@@ -7,6 +7,7 @@ plant's state. Policies hold their integrator state ``phi`` with a leading batch
 
 from __future__ import annotations
 
+import operator
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -108,39 +109,36 @@ class BroadcastPolicy(ABC):
         build: Callable[..., tuple[np.ndarray, ...]],
     ) -> tuple[np.ndarray, ...]:
         """``build(*sources)`` (per-agent ``(m,)`` or per-copy ``(N, m)`` arrays derived from
-        ``sources``) as read-only contiguous float64 arrays of the phases' ``shape`` (N, m),
-        made once per shape and sources and reused every step.
+        ``sources``, e.g. ``dt`` times each gain) as float64 arrays, built once per phase shape
+        (N, m) and sources and reused every step; for many copies of few agents laid out as
+        read-only contiguous arrays of that shape.
 
         Why: an ``(m,)`` operand broadcast over ``N`` rows makes numpy run one inner loop of
         ``m`` elements per row, so with few agents and many copies every ``where`` and product
         pays ``N`` loop starts; on contiguous tables it runs one loop over ``N m`` elements. The
-        tables hold the numbers of the broadcast, so the results keep their bits.
+        tables hold the numbers of the broadcast, so the results keep their bits. Only for one
+        copy, from :data:`_TABLE_AGENTS` agents on (rows long enough) or above
+        :data:`_TABLE_FLOATS` phases (memory) the derived arrays are kept as built.
 
-        The tables are kept with the sources they were built from and reused while every
-        source is the same object (``is``; a copied policy's tables hold its copied sources).
-        Sources that can change in place are never laid out: a writable array (say one
-        assigned to ``u_max`` by hand) is read every step, as before. The policies' own
-        parameter arrays are read-only (replaced by ``set_gains``, never changed in place).
-        For one copy (already contiguous), from :data:`_TABLE_AGENTS` agents on (rows long
-        enough) and above :data:`_TABLE_FLOATS` phases (memory) nothing is laid out either;
-        ``reset`` drops the tables.
+        What is built is kept with its sources and reused while every source is the same
+        object (``is``; a copied policy's tables hold its copied sources). Sources that can
+        change in place are never kept: a writable array (say one assigned to ``u_max`` by
+        hand) is read every step, as before. The policies' own parameter arrays are read-only
+        (replaced by ``set_gains``, never changed in place). ``reset`` drops what is kept.
         """
-        n, m = shape
-        if (
-            n == 1
-            or m >= _TABLE_AGENTS
-            or n * m > _TABLE_FLOATS
-            or any(isinstance(a, np.ndarray) and a.flags.writeable for a in sources)
-        ):
-            return tuple(np.asarray(a, np.float64) for a in build(*sources))
         hit = self._tables.get(slot)
-        if hit is not None and hit[0] == shape and all(a is b for a, b in zip(hit[1], sources, strict=True)):
+        if hit is not None and hit[0] == shape and all(map(operator.is_, hit[1], sources)):
             return hit[2]
-        tables = tuple(np.ascontiguousarray(np.broadcast_to(a, shape), np.float64) for a in build(*sources))
-        for t in tables:
+        built = tuple(np.asarray(a, np.float64) for a in build(*sources))
+        if any(isinstance(a, np.ndarray) and a.flags.writeable for a in sources):
+            return built
+        n, m = shape
+        if n > 1 and m < _TABLE_AGENTS and n * m <= _TABLE_FLOATS:
+            built = tuple(np.ascontiguousarray(np.broadcast_to(a, shape)) for a in built)
+        for t in built:
             t.setflags(write=False)
-        self._tables[slot] = (shape, sources, tables)
-        return tables
+        self._tables[slot] = (shape, sources, built)
+        return built
 
     # ----------------------------------------------------------------- acting
     def _require_dt(self) -> None:
