@@ -139,7 +139,8 @@ class _PhaseSwitching(BroadcastPolicy):
         gains default to ``k_lower``. Per-copy gains with ``N > 1`` rows must agree in ``N``
         with each other, with ``reset(n_envs=N)`` (checked there, and here after a reset) and
         with the phases given to :meth:`advance`; else ``ValueError``. To change the number of
-        copies, set per-agent gains, ``reset(n_envs=...)``, then the per-copy gains."""
+        copies, set per-agent gains, ``reset(n_envs=...)``, then the per-copy gains. The gains
+        are stored as read-only copies: set new ones here, not by writing into the arrays."""
         m = self.n_agents
 
         def gains(name: str, v: Any) -> np.ndarray:
