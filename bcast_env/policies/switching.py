@@ -83,6 +83,12 @@ def _check_gain_copies(gains: tuple[tuple[str, np.ndarray], ...], n_envs: int, w
             )
 
 
+def _choose_gain(phi: np.ndarray, e: np.ndarray, on: Any, off: Any, lower: Any) -> np.ndarray:
+    """Eq. (9)'s choice, a new (N, m) array: the upper value ``on`` (``phi > 0``) or ``off``
+    where ``phi e < 0``, else ``lower``; of the gains themselves or of ``dt`` times them."""
+    return np.where(phi * e < 0, np.where(phi > 0, on, off), lower)
+
+
 def _ramp(
     phi_n: np.ndarray, phi_p: np.ndarray, u_min: np.ndarray, u_max: np.ndarray
 ) -> tuple[np.ndarray, ...]:
@@ -256,8 +262,7 @@ class _PhaseSwitching(BroadcastPolicy):
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
         that overrides it changes the phase dynamics: the step then integrates its gain."""
-        upper = np.where(phi > 0, self.k_upper_on, self.k_upper_off)
-        return np.where(phi * e < 0, upper, self.k_lower)
+        return _choose_gain(phi, e, self.k_upper_on, self.k_upper_off, self.k_lower)
 
     def initial_phi(self) -> np.ndarray:
         return np.array(self.phi0, dtype=np.float64)
@@ -269,8 +274,7 @@ class _PhaseSwitching(BroadcastPolicy):
         else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
-            step = np.where(phi > 0, dt_kon, dt_koff)
-            step = np.where(phi * e < 0, step, dt_kl)
+            step = _choose_gain(phi, e, dt_kon, dt_koff, dt_kl)
             step *= e
             nxt = np.add(phi, step, out=step)
         if self.phi_limit is None:
