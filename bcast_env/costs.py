@@ -65,10 +65,15 @@ class CostModel:
         s = paper.spread(n_agents)
         return cls(fixed=1.0 + s / 9.0, per_unit=1.0 + 0.1 * s)
 
+    def agent_rates(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:
+        """Each agent's cost rate (cost/s) at applied inputs ``u`` (..., m): ``c_i(u_i)``, its
+        fixed cost while active (``u_i > u_min_i + ROLE_TOL``) plus ``per_unit_i u_i``."""
+        active = u > u_min + ROLE_TOL
+        return active * self.fixed + u * self.per_unit
+
     def rate(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:
         """Cost rate (cost/s) of applied inputs ``u`` (..., m): ``sum_i c_i(u_i)``."""
-        active = u > u_min + ROLE_TOL
-        return (active * self.fixed + u * self.per_unit).sum(axis=-1)
+        return self.agent_rates(u, u_min).sum(axis=-1)
 
 
 @dataclass(frozen=True)

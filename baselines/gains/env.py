@@ -13,8 +13,12 @@ Action (each)       ``Box(-1, 1, (3,), float32)``: ``(s0, s1, s2)`` -> ``(k_lowe
                     k_upper_off)``; values outside [-1, 1] are clipped
 Observation (each)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, the agent's own phase
                     ``phi_i``, its fixed cost and its per-unit cost (nothing from other agents)
-Reward (shared)     ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate / cost_scale +
-                    w_switch * starts/stops per agent)`` over the decision period
+Reward (each)       shared: ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate /
+                    cost_scale + w_switch * starts/stops per agent)`` over the decision period;
+                    with ``w_own = w > 0`` agent ``i``'s is the shared one minus ``w (w_cost
+                    (m c_i - sum_j c_j) / cost_scale + w_switch (s_i - sum_j s_j / m))``, its
+                    own mean cost rate ``c_i`` and starts/stops ``s_i`` against the team's
+                    (:func:`agent_rewards`; the agents' mean is the shared reward)
 Episode end         truncation with the underlying env (``infos[a]["TimeLimit.truncated"]``)
 Infos (each)        the same keys at reset and at every step (:func:`decision_info`):
                     ``mean_abs_error`` (output units), ``mean_cost`` (cost/s) over the decision
@@ -52,8 +56,11 @@ __all__ = [
     "DEFAULT_TRAIN_SCENARIOS",
     "DecisionStats",
     "check_gain_args",
+    "agent_rewards",
     "decision_info",
     "decision_reward",
+    "decision_rewards",
+    "own_weight",
     "run_decision",
 ]
 
@@ -95,6 +102,8 @@ class DecisionStats:
     starts_stops: np.ndarray  # (n,) int
     done: bool
     prev_active: np.ndarray  # (n, m) which agents were active at the last physics step
+    agent_cost: np.ndarray | None = None  # (n, m) each agent's mean cost rate (per_agent=True)
+    agent_switches: np.ndarray | None = None  # (n, m) int, each agent's starts and stops
 
 
 def run_decision(
@@ -105,17 +114,21 @@ def run_decision(
     u_min: np.ndarray,
     decision_period: int,
     prev_active: np.ndarray | None,
+    per_agent: bool = False,
 ) -> DecisionStats:
     """The physics steps of one decision, for the PettingZoo and the batched gain env alike.
 
     ``observe()`` returns what the agents receive (n, m); ``advance(u)`` steps with the
     commanded inputs (n, m) and returns ``(u_applied (n, m), e (n,), done)``. Each step the
     controller acts on the float32 observation it has just received (the env's action dtype
-    round trip), then the step's error and cost are accumulated.
+    round trip), then the step's error and cost are accumulated; with ``per_agent`` also each
+    agent's cost rate and starts/stops (``agent_cost``, ``agent_switches``).
     """
     abs_e: Any = 0.0
     cost: Any = 0.0
     switches: Any = 0
+    agent_cost: Any = 0.0
+    agent_switches: Any = 0
     steps = 0
     done = False
     for _ in range(decision_period):
@@ -123,21 +136,31 @@ def run_decision(
         u_applied, e, done = advance(controller.act_array(e_obs))
         active = u_applied > u_min + ROLE_TOL
         if prev_active is not None:
-            switches = switches + np.sum(active != prev_active, axis=1)
+            changed = active != prev_active
+            switches = switches + np.sum(changed, axis=1)
+            if per_agent:
+                agent_switches = agent_switches + changed
         prev_active = active
         abs_e = abs_e + np.abs(e)
-        cost = cost + cost_model.rate(u_applied, u_min)
+        if per_agent:  # the same sum as cost_model.rate, so the shared reward keeps its bits
+            rates = cost_model.agent_rates(u_applied, u_min)
+            cost = cost + rates.sum(axis=-1)
+            agent_cost = agent_cost + rates
+        else:
+            cost = cost + cost_model.rate(u_applied, u_min)
         steps += 1
         if done:
             break
     assert prev_active is not None  # decision_period >= 1
-    n = prev_active.shape[0]
+    n, m = prev_active.shape
     return DecisionStats(
         np.broadcast_to(abs_e / steps, (n,)).copy(),
         np.broadcast_to(cost / steps, (n,)).copy(),
         np.broadcast_to(np.asarray(switches, dtype=np.int64), (n,)).copy(),
         done,
         prev_active,
+        np.broadcast_to(agent_cost / steps, (n, m)).copy() if per_agent else None,
+        np.broadcast_to(np.asarray(agent_switches, dtype=np.int64), (n, m)).copy() if per_agent else None,
     )
 
 
@@ -156,6 +179,85 @@ def decision_reward(
     return -(
         w_track * mean_abs_e / e_scale + w_cost * mean_cost / cost_scale + w_switch * switches / n_agents
     )
+
+
+def own_weight(w_own: float, decisions_done: int, w_own_decisions: int | None) -> float:
+    """The weight of each agent's own cost and switches in its reward at an env's decision
+    number ``decisions_done`` (0 for the first since the env was built, counted across
+    episodes): ``w_own`` throughout when ``w_own_decisions`` is None, else falling linearly
+    from ``w_own`` to 0 over the first ``w_own_decisions`` decisions and 0 after them."""
+    if w_own_decisions is None:
+        return w_own
+    return w_own * max(0.0, 1.0 - decisions_done / w_own_decisions)
+
+
+def agent_rewards(
+    shared: np.ndarray,
+    agent_cost: np.ndarray,
+    agent_switches: np.ndarray,
+    weight: float,
+    w_cost: float,
+    w_switch: float,
+    cost_scale: float,
+) -> np.ndarray:
+    """Each agent's reward (n, m) of one decision: the shared reward ``shared`` (n,) of
+    :func:`decision_reward` minus ``weight (w_cost (m c_i - sum_j c_j) / cost_scale + w_switch
+    (s_i - sum_j s_j / m))``, with ``c_i`` agent ``i``'s mean cost rate (cost/s) and ``s_i``
+    its starts and stops over the decision (``agent_cost``, ``agent_switches`` (n, m)).
+
+    The extra term sums to zero over the agents, so their mean stays the shared reward; with
+    ``weight = 1`` each agent pays its own cost ``m``-fold and its own switches instead of
+    the team's mean, and shares the tracking term. It tells each agent what its own input
+    costs, which the shared reward leaves to the policy to untangle from the other agents'
+    (docs/training.md: with several env copies per rollout it decides which agents leave
+    first)."""
+    c = np.asarray(agent_cost, dtype=np.float64)
+    sw = np.asarray(agent_switches, dtype=np.float64)
+    m = c.shape[-1]
+    own = w_cost * (m * c - c.sum(axis=-1, keepdims=True)) / cost_scale + w_switch * (
+        sw - sw.sum(axis=-1, keepdims=True) / m
+    )
+    return np.asarray(shared, dtype=np.float64)[..., None] - weight * own
+
+
+def decision_rewards(
+    stats: DecisionStats,
+    w_track: float,
+    w_cost: float,
+    w_switch: float,
+    e_scale: float,
+    cost_scale: float,
+    weight: float = 0.0,
+) -> np.ndarray:
+    """Every agent's reward (n, m) of one decision of ``n`` copies, for both gain envs: the
+    shared :func:`decision_reward` in every column, or with ``weight > 0`` (``stats`` from
+    ``run_decision(..., per_agent=True)``) each agent's :func:`agent_rewards`."""
+    n, m = stats.prev_active.shape
+    shared = decision_reward(
+        stats.mean_abs_error,
+        stats.mean_cost,
+        stats.starts_stops,
+        m,
+        w_track,
+        w_cost,
+        w_switch,
+        e_scale,
+        cost_scale,
+    )
+    if weight > 0:
+        if stats.agent_cost is None or stats.agent_switches is None:
+            raise ValueError("weight > 0 needs the agents' own costs: run_decision(..., per_agent=True)")
+        own = (stats.agent_cost, stats.agent_switches)
+        return agent_rewards(shared, *own, weight, w_cost, w_switch, cost_scale)
+    return np.repeat(np.asarray(shared, dtype=np.float64)[:, None], m, axis=1)
+
+
+def check_own_args(w_own: Any, w_own_decisions: Any) -> tuple[float, int | None]:
+    """``w_own`` (a real in [0, 1]) and ``w_own_decisions`` (None or an integer >= 1), checked
+    for both gain-action envs; ``ValueError``/``ParameterTypeError`` name the parameter."""
+    w = check_real("w_own", w_own, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
+    n = None if w_own_decisions is None else check_count("w_own_decisions", w_own_decisions)
+    return float(w), n
 
 
 def decision_info(
@@ -205,6 +307,12 @@ class GainActionEnv(ParallelEnv):
         Phase limit of the agents (anti-windup, not in the paper): ``phi_limit_i =
         error_limit * L_i`` as :meth:`bcast_env.policies.ASC.paper_limited` (output units x s;
         :func:`~baselines.gains.controller.phase_limit`). Default None: unbounded phases.
+    w_own : float
+        Weight in [0, 1] of each agent's own cost and switches in its reward
+        (:func:`agent_rewards`); default 0: every agent gets the shared reward.
+    w_own_decisions : int, optional
+        ``w_own`` falls linearly to 0 over this env's first ``w_own_decisions`` decisions
+        (counted from construction, across episodes; :func:`own_weight`). Default None: constant.
     """
 
     metadata = {"name": "broadcast_gains_v0", "render_modes": [], "is_parallelizable": True}
@@ -223,6 +331,8 @@ class GainActionEnv(ParallelEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
         error_limit: float | None = None,
+        w_own: float = 0.0,
+        w_own_decisions: int | None = None,
     ) -> None:
         check_gain_args(
             scenarios,
@@ -230,6 +340,8 @@ class GainActionEnv(ParallelEnv):
             switching,
             {"w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale},
         )
+        self.w_own, self.w_own_decisions = check_own_args(w_own, w_own_decisions)
+        self.decisions_done = 0  # decisions since construction (the w_own schedule's clock)
         self.scenarios = tuple(scenarios)
         self.render_mode = None
         self.env_overrides = dict(env_overrides or {})
@@ -331,22 +443,18 @@ class GainActionEnv(ParallelEnv):
             base.u_min,
             self.decision_period,
             self._prev_active,
+            per_agent=self.w_own > 0,
         )
+        weight = own_weight(self.w_own, self.decisions_done, self.w_own_decisions)
+        self.decisions_done += 1
         self._prev_active = stats.prev_active
         done = stats.done
         mean_abs_e, mean_cost = float(stats.mean_abs_error[0]), float(stats.mean_cost[0])
         switches = int(stats.starts_stops[0])
-        reward = decision_reward(
-            mean_abs_e,
-            mean_cost,
-            switches,
-            base.n_agents,
-            self.w_track,
-            self.w_cost,
-            self.w_switch,
-            self.e_scale,
-            self.cost_scale,
-        )
+        per = decision_rewards(
+            stats, self.w_track, self.w_cost, self.w_switch, self.e_scale, self.cost_scale, weight
+        )[0]
+        rewards = {a: float(per[i]) for i, a in enumerate(self.possible_agents)}
         obs = self._observations()
         info = decision_info(base.t, self.scenario_index, done, mean_abs_e, mean_cost, switches)
         agents = self.agents
@@ -355,7 +463,7 @@ class GainActionEnv(ParallelEnv):
             self._ended = True
         return (
             obs,
-            {a: reward for a in agents},
+            {a: rewards[a] for a in agents},
             {a: False for a in agents},
             {a: done for a in agents},
             {a: dict(info) for a in agents},

@@ -123,6 +123,10 @@ class TrainConfig:
     torch_threads: int = 1  # small networks: one thread is fastest and leaves a core to the env
     # phase limit phi_limit_i = error_limit * L_i (anti-windup, as ASC.paper_limited); None: none
     error_limit: float | None = None
+    # weight in [0, 1] of each agent's own cost and switches in its reward (env.agent_rewards);
+    # with w_own_until it falls linearly to 0 over the run's first w_own_until timesteps
+    w_own: float = 0.0
+    w_own_until: int | None = None
 
     def env_kwargs(self) -> dict[str, Any]:
         return {
@@ -136,7 +140,16 @@ class TrainConfig:
             "e_scale": self.e_scale,
             "env_overrides": dict(self.env_overrides),
             "error_limit": self.error_limit,
+            "w_own": self.w_own,
         }
+
+    def own_decisions(self, n_agents: int, n_envs: int | None = None) -> int | None:
+        """``w_own_until`` (timesteps: samples of all slots) as the decisions of one env copy
+        over which ``w_own`` falls to 0 (every copy of ``n_envs`` (default ``self.n_envs``)
+        steps its ``n_agents`` slots together), rounded up; None without a schedule."""
+        if self.w_own_until is None:
+            return None
+        return -(-self.w_own_until // ((n_envs or self.n_envs) * n_agents))
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -266,6 +279,8 @@ _CHECKS: dict[str, Any] = {
     "checkpoint_every": _integer(1),
     "torch_threads": _integer(1),
     "error_limit": _optional(_number(0.0, lo_open=True)),
+    "w_own": _number(0.0, 1.0),
+    "w_own_until": _optional(_integer(1, MAX_TIMESTEPS)),
 }
 assert set(_CHECKS) == {f.name for f in dataclasses.fields(TrainConfig)}
 
@@ -427,16 +442,20 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None):
     episode), ``n_envs`` copies. Both end episodes with ``TimeLimit.truncated`` and
     ``terminal_observation``, so SB3 bootstraps them instead of treating them as terminal."""
     n = n_envs or cfg.n_envs
+    kwargs = {
+        **cfg.env_kwargs(),
+        "w_own_decisions": cfg.own_decisions(_scenario_agents(cfg, "TrainConfig"), n),
+    }
     if cfg.vec_env == "native":
         from baselines.gains.vec_env import GainActionVecEnv
 
-        venv = GainActionVecEnv(n_copies=n, **cfg.env_kwargs())
+        venv = GainActionVecEnv(n_copies=n, **kwargs)
         venv.seed(cfg.seed)
         venv.reset()  # as the SuperSuit route's seeded reset (SB3 resets again at learn)
         return venv, venv.n_agents
     import supersuit as ss
 
-    par = GainActionEnv(**cfg.env_kwargs())
+    par = GainActionEnv(**kwargs)
     vec = ss.pettingzoo_env_to_vec_env_v1(par)
     venv = ss.concat_vec_envs_v1(vec, n, num_cpus=0, base_class="stable_baselines3")
     venv.venv.reset(seed=cfg.seed)  # SuperSuit 3.11's wrapper has no seed(): seed inside

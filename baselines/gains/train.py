@@ -65,6 +65,8 @@ _TRAINING_FLAGS = frozenset(
         "n_envs",
         "n_steps",
         "error_limit",
+        "w_own",
+        "w_own_until",
     }
 )
 
@@ -178,6 +180,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--w-cost", type=_weight, default=d.w_cost, help=f"in [0, {MAX_WEIGHT:g}]")
     p.add_argument("--w-switch", type=_weight, default=d.w_switch, help=f"in [0, {MAX_WEIGHT:g}]")
     p.add_argument(
+        "--w-own",
+        type=finite_arg(strict=False, hi=1.0),
+        default=d.w_own,
+        help=f"weight in [0, 1] of each agent's own cost and switches in its reward (default {d.w_own:g}: "
+        "the shared reward; docs/training.md)",
+    )
+    p.add_argument(
+        "--w-own-until",
+        type=integer_arg(1, MAX_TIMESTEPS),
+        default=d.w_own_until,
+        help=f"--w-own falls linearly to 0 over the first W_OWN_UNTIL timesteps, in [1, {MAX_TIMESTEPS:,}] "
+        "(default: constant)",
+    )
+    p.add_argument(
         "--scenario",
         action="append",
         type=_scenario,
@@ -251,6 +267,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.eval_scenario:
         p.error("--eval-scenario only applies with --evaluate")
+    if args.w_own_until is not None and args.w_own == 0:
+        p.error("--w-own-until schedules --w-own: give --w-own > 0 with it")
     if args.error_limit is not None and args.action != "gains":
         p.error("--error-limit applies to --action gains (the inputs baseline's agents have no phase)")
     scenarios = tuple(args.scenario) if args.scenario else tuple(d.scenarios)
@@ -293,6 +311,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 n_envs=args.n_envs,
                 n_steps=args.n_steps,
                 error_limit=args.error_limit,
+                w_own=args.w_own,
+                w_own_until=args.w_own_until,
             ),
             where="bcast-train",
         )

@@ -23,7 +23,8 @@ Slots               ``num_envs = copies x m`` (copy, then agent): ``copies = n_c
                     ``sampling="episode"``, ``n_copies x len(scenarios)`` with ``"fixed"``
 Observation (slot)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, own phase, own costs
 Action (slot)       ``Box(-1, 1, (3,), float32)`` (gains) or ``(1,)`` (inputs)
-Reward (slot)       the copy's shared reward over the decision period (float32)
+Reward (slot)       the copy's shared reward over the decision period (float32); with
+                    ``w_own > 0`` the slot's agent's own (:func:`~baselines.gains.env.agent_rewards`)
 Episode end         all slots of a copy end together at ``t_final``: ``dones`` True, infos
                     ``TimeLimit.truncated = True`` and ``terminal_observation``; the copy resets
                     at once (SB3's convention) and ``reset_infos`` holds its new info
@@ -45,7 +46,14 @@ import numpy as np
 
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
-from baselines.gains.env import check_gain_args, decision_info, decision_reward, run_decision
+from baselines.gains.env import (
+    check_gain_args,
+    check_own_args,
+    decision_info,
+    decision_rewards,
+    own_weight,
+    run_decision,
+)
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
@@ -103,6 +111,8 @@ class GainActionVecEnv(InProcessVecEnv):
         e_scale: float = 10.0,
         env_overrides: dict[str, Any] | None = None,
         error_limit: float | None = None,
+        w_own: float = 0.0,
+        w_own_decisions: int | None = None,
     ) -> None:
         check_gain_args(
             scenarios,
@@ -110,6 +120,9 @@ class GainActionVecEnv(InProcessVecEnv):
             switching,
             {"w_track": w_track, "w_cost": w_cost, "w_switch": w_switch, "e_scale": e_scale},
         )
+        # each copy's clock as GainActionEnv's: its decisions since construction
+        self.w_own, self.w_own_decisions = check_own_args(w_own, w_own_decisions)
+        self.decisions_done = 0
         self.n_copies = check_count("n_copies", n_copies)
         if sampling not in ("episode", "fixed"):
             raise ValueError(f"sampling must be 'episode' or 'fixed', got {sampling!r}")
@@ -254,14 +267,16 @@ class GainActionVecEnv(InProcessVecEnv):
             raise ValueError("actions must be finite")
         m = self.n_agents
         act = act.reshape(self.n_total, m, self.action_dim)
-        rewards = np.empty(self.n_total)
+        weight = own_weight(self.w_own, self.decisions_done, self.w_own_decisions)
+        self.decisions_done += 1
+        rewards = np.empty((self.n_total, m))
         copy_infos: list[dict[str, Any]] = [{} for _ in range(self.n_total)]
         ended = np.zeros(self.n_total, dtype=bool)
         for g in self.groups:
             if not g.n:
                 continue
             g.controller.set_action(act[g.copies])
-            reward, info, g_done = self._decide(g)
+            reward, info, g_done = self._decide(g, weight)
             rewards[g.copies] = reward
             ended[g.copies] = g_done
             for c, j in enumerate(g.copies):
@@ -287,10 +302,11 @@ class GainActionVecEnv(InProcessVecEnv):
                                 )
             obs = self._observations()
         self._actions = None
-        return obs, np.repeat(rewards, m).astype(np.float32), dones, infos
+        return obs, rewards.reshape(-1).astype(np.float32), dones, infos
 
-    def _decide(self, g: _Group) -> tuple[np.ndarray, list[dict[str, Any]], bool]:
-        """One decision period of group ``g``: physics steps, reward (n,), infos, done."""
+    def _decide(self, g: _Group, weight: float = 0.0) -> tuple[np.ndarray, list[dict[str, Any]], bool]:
+        """One decision period of group ``g``: physics steps, rewards (n, m) (each agent's own
+        with ``weight > 0``, else the copy's shared one in every column), infos, done."""
         p = g.params
 
         def observe() -> np.ndarray:
@@ -304,21 +320,20 @@ class GainActionVecEnv(InProcessVecEnv):
             return res.u_applied, res.e, res.done
 
         stats = run_decision(
-            observe, advance, g.controller, self.cost_model, p.u_min, self.decision_period, g.prev_active
+            observe,
+            advance,
+            g.controller,
+            self.cost_model,
+            p.u_min,
+            self.decision_period,
+            g.prev_active,
+            per_agent=self.w_own > 0,
         )
         g.prev_active = stats.prev_active
         done = stats.done
         mean_abs_e, mean_cost, switches = stats.mean_abs_error, stats.mean_cost, stats.starts_stops
-        reward = decision_reward(
-            mean_abs_e,
-            mean_cost,
-            switches,
-            self.n_agents,
-            self.w_track,
-            self.w_cost,
-            self.w_switch,
-            self.e_scale,
-            self.cost_scale,
+        rewards = decision_rewards(
+            stats, self.w_track, self.w_cost, self.w_switch, self.e_scale, self.cost_scale, weight
         )
         assert g.state is not None  # set by reset()
         t = g.state.k * p.dt
@@ -326,7 +341,7 @@ class GainActionVecEnv(InProcessVecEnv):
             decision_info(t, int(self._scenario_of[j]), False, mean_abs_e[c], mean_cost[c], switches[c])
             for c, j in enumerate(g.copies.tolist())
         ]
-        return reward, infos, done
+        return rewards, infos, done
 
     def close(self) -> None:
         for g in self.groups:
