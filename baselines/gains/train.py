@@ -226,7 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=d.n_envs,
         help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
         f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 4.6x "
-        f"faster than the default but learned the cheap roles in fewer seeds (docs/training.md)",
+        f"faster than the default but learned the cheap roles in fewer seeds, unless each agent "
+        f"pays its own cost at first (--w-own 1 --w-own-until 300000; docs/training.md)",
     )
     p.add_argument(
         "--n-steps",
