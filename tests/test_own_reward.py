@@ -55,6 +55,7 @@ def test_own_weight_schedule():
         ("0.5", None, ParameterTypeError, "w_own must be"),
         (0.5, 0, ValueError, "w_own_decisions must be an integer >= 1, got 0"),
         (0.5, 2.0, ParameterTypeError, "w_own_decisions must be an integer"),
+        (0.0, 5, ValueError, "w_own_decisions = 5 schedules w_own: give w_own > 0 with it, got w_own = 0.0"),
     ],
 )
 def test_bad_own_arguments_are_refused_by_both_envs(w_own, w_own_decisions, exc, text):
@@ -88,7 +89,7 @@ def test_one_costly_agent_the_others_get_the_tracking_term_alone():
     """Only agent 0 costs (1 per s while active), no switch penalty, w_own = 1: every other
     agent's reward is the tracking term -w_track mean|e| / e_scale, agent 0's adds
     w_cost m c_0 / cost_scale with c_0 = the info's mean cost (cost_scale = 1); with
-    w_own = 0 every agent gets the shared reward, the same bits as the default env's."""
+    w_own = 0 every agent gets the shared reward."""
     m = 10
     costs = CostModel(fixed=np.eye(m)[0], per_unit=np.zeros(m))
     kw = dict(scenarios=SC, cost_model=costs, w_switch=0.0)
@@ -101,8 +102,6 @@ def test_one_costly_agent_the_others_get_the_tracking_term_alone():
     np.testing.assert_allclose(own[:, 0], track - 0.5 * m * cost, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(own.mean(axis=1), shared[:, 0], rtol=1e-12)
     assert np.all(shared == shared[:, :1])
-    default, _ = _run(GainActionEnv(scenarios=SC, cost_model=costs, w_switch=0.0, w_own=0.0), 60)
-    np.testing.assert_array_equal(default, shared)
 
 
 def test_the_schedule_runs_across_episodes_and_ends_at_the_shared_reward():
@@ -118,32 +117,40 @@ def test_the_schedule_runs_across_episodes_and_ends_at_the_shared_reward():
     np.testing.assert_array_equal(own[250:], shared[250:])
 
 
-def test_the_native_vec_env_gives_the_pettingzoo_env_s_rewards_bit_for_bit():
-    """3 copies with w_own = 0.7 falling over 250 decisions, against one GainActionEnv with
-    the same actions, through an episode end: the same rewards slot by slot at every
-    decision (float32, as SB3 stores them)."""
+@pytest.mark.parametrize("action", ["gains", "inputs"])
+def test_each_copy_of_the_native_vec_env_gives_its_pettingzoo_env_s_rewards_bit_for_bit(action):
+    """3 copies with w_own = 0.7 falling over 250 decisions, each with its own actions, against
+    three GainActionEnvs seeded s + j (copy j's seed) given copy j's actions, through an
+    episode end: the same rewards slot by slot at every decision (float32, as SB3 stores
+    them), and different rewards across the copies."""
     from baselines.gains.vec_env import GainActionVecEnv
 
-    kw = dict(scenarios=SC, decision_period=20, w_own=0.7, w_own_decisions=250)
+    kw = dict(scenarios=SC, decision_period=20, action=action, w_own=0.7, w_own_decisions=250)
     v = GainActionVecEnv(n_copies=3, **kw)
-    e = GainActionEnv(**kw)
-    v.seed(0)
+    envs = [GainActionEnv(**kw) for _ in range(3)]
+    v.seed(5)
     v.reset()
-    e.reset(seed=0)
+    for j, e in enumerate(envs):
+        e.reset(seed=5 + j)
     rng = np.random.default_rng(1)
-    spread = 0.0
+    spread, across = 0.0, 0.0
     for _ in range(230):
-        if not e.agents:
-            e.reset()
-        a = rng.uniform(-1, 1, (10, 3)).astype(np.float32)
-        v.step_async(np.tile(a, (3, 1)))
+        a = rng.uniform(-1, 1, (3, 10, v.action_dim)).astype(np.float32)
+        v.step_async(a.reshape(30, v.action_dim))
         _, rv, _, _ = v.step_wait()
-        _, re, *_ = e.step({ag: a[i] for i, ag in enumerate(e.possible_agents)})
-        want = np.array([re[ag] for ag in e.possible_agents], dtype=np.float32)
+        want = []
+        for j, e in enumerate(envs):
+            if not e.agents:
+                e.reset()
+            _, re, *_ = e.step({ag: a[j, i] for i, ag in enumerate(e.possible_agents)})
+            want.append([re[ag] for ag in e.possible_agents])
+        want = np.array(want, dtype=np.float32)
         assert rv.dtype == np.float32
-        np.testing.assert_array_equal(rv, np.tile(want, 3))
-        spread = max(spread, float(np.ptp(want)))
-    assert spread > 0.01 and v.decisions_done == e.decisions_done == 230
+        np.testing.assert_array_equal(rv, want.reshape(-1))
+        spread = max(spread, float(np.ptp(want, axis=1).max()))
+        across = max(across, float(np.abs(want[0] - want[1]).max()))
+    assert spread > 0.01 and across > 0.01  # per-agent and per-copy rewards: the check has teeth
+    assert v.decisions_done == envs[0].decisions_done == 230
 
 
 def test_train_config_converts_the_schedule_and_checks_it():
@@ -157,6 +164,10 @@ def test_train_config_converts_the_schedule_and_checks_it():
         check_config(TrainConfig(w_own=2.0))
     with pytest.raises(ValueError, match="w_own_until must be"):
         check_config(TrainConfig(w_own=0.5, w_own_until=0))
+    with pytest.raises(ValueError, match="TrainConfig: w_own_until = 1000 schedules w_own: give w_own > 0"):
+        check_config(TrainConfig(w_own_until=1000))
+    with pytest.raises(ValueError, match="config.json: w_own_until = 1000 schedules w_own"):
+        config_from_json({**TrainConfig().to_json(), "w_own_until": 1000})
     old = {k: v for k, v in TrainConfig().to_json().items() if k not in ("w_own", "w_own_until")}
     loaded = config_from_json(json.loads(json.dumps(old)))  # a run saved before these keys
     assert (loaded.w_own, loaded.w_own_until) == (0.0, None)

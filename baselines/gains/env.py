@@ -102,7 +102,7 @@ class DecisionStats:
     starts_stops: np.ndarray  # (n,) int
     done: bool
     prev_active: np.ndarray  # (n, m) which agents were active at the last physics step
-    agent_cost: np.ndarray | None = None  # (n, m) each agent's mean cost rate (per_agent=True)
+    agent_cost: np.ndarray | None = None  # (n, m) each agent's mean cost rate, cost/s (per_agent=True)
     agent_switches: np.ndarray | None = None  # (n, m) int, each agent's starts and stops
 
 
@@ -246,17 +246,25 @@ def decision_rewards(
     )
     if weight > 0:
         if stats.agent_cost is None or stats.agent_switches is None:
-            raise ValueError("weight > 0 needs the agents' own costs: run_decision(..., per_agent=True)")
+            raise ValueError(
+                f"weight = {weight!r} > 0 needs the agents' own costs in stats: "
+                "run_decision(..., per_agent=True)"
+            )
         own = (stats.agent_cost, stats.agent_switches)
         return agent_rewards(shared, *own, weight, w_cost, w_switch, cost_scale)
     return np.repeat(np.asarray(shared, dtype=np.float64)[:, None], m, axis=1)
 
 
 def check_own_args(w_own: Any, w_own_decisions: Any) -> tuple[float, int | None]:
-    """``w_own`` (a real in [0, 1]) and ``w_own_decisions`` (None or an integer >= 1), checked
-    for both gain-action envs; ``ValueError``/``ParameterTypeError`` name the parameter."""
+    """``w_own`` (a real in [0, 1]) and ``w_own_decisions`` (None or an integer >= 1, only with
+    ``w_own > 0``: it schedules ``w_own``), checked for both gain-action envs;
+    ``ValueError``/``ParameterTypeError`` name the parameter."""
     w = check_real("w_own", w_own, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
     n = None if w_own_decisions is None else check_count("w_own_decisions", w_own_decisions)
+    if n is not None and w == 0:
+        raise ValueError(
+            f"w_own_decisions = {n} schedules w_own: give w_own > 0 with it, got w_own = {w_own!r}"
+        )
     return float(w), n
 
 

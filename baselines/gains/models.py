@@ -145,8 +145,10 @@ class TrainConfig:
 
     def own_decisions(self, n_agents: int, n_envs: int | None = None) -> int | None:
         """``w_own_until`` (timesteps: samples of all slots) as the decisions of one env copy
-        over which ``w_own`` falls to 0 (every copy of ``n_envs`` (default ``self.n_envs``)
-        steps its ``n_agents`` slots together), rounded up; None without a schedule."""
+        over which ``w_own`` falls to 0, rounded up; None without a schedule. ``n_envs``
+        (default ``self.n_envs``) is the number of copies that step their ``n_agents`` slots
+        together, as in :func:`make_vec_env`; a ``GainActionVecEnv(sampling="fixed")`` has
+        ``n_copies x len(scenarios)`` copies."""
         if self.w_own_until is None:
             return None
         return -(-self.w_own_until // ((n_envs or self.n_envs) * n_agents))
@@ -377,6 +379,7 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     cfg = TrainConfig(**_checked_fields(data, where))
     _check_phase_limit(cfg, _scenario_agents(cfg, where), where)
     _check_decision_period(cfg, where)
+    _check_own_schedule(cfg, where)
     return cfg
 
 
@@ -387,7 +390,16 @@ def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
     )
     _check_phase_limit(out, _scenario_agents(out, where), where)
     _check_decision_period(out, where)
+    _check_own_schedule(out, where)
     return out
+
+
+def _check_own_schedule(cfg: TrainConfig, where: str) -> None:
+    """``w_own_until`` schedules ``w_own``: it needs ``w_own > 0``."""
+    if cfg.w_own_until is not None and cfg.w_own == 0:
+        raise ValueError(
+            f"{where}: w_own_until = {cfg.w_own_until} schedules w_own: give w_own > 0 with it, got w_own = 0"
+        )
 
 
 def _check_phase_limit(cfg: TrainConfig, m: int, where: str) -> None:
