@@ -142,12 +142,10 @@ def run_decision(
                 agent_switches = agent_switches + changed
         prev_active = active
         abs_e = abs_e + np.abs(e)
-        if per_agent:  # the same sum as cost_model.rate, so the shared reward keeps its bits
-            rates = cost_model.agent_rates(u_applied, u_min)
-            cost = cost + rates.sum(axis=-1)
+        rates = cost_model.agent_rates(u_applied, u_min)
+        cost = cost + rates.sum(axis=-1)  # cost_model.rate's sum
+        if per_agent:
             agent_cost = agent_cost + rates
-        else:
-            cost = cost + cost_model.rate(u_applied, u_min)
         steps += 1
         if done:
             break
@@ -250,8 +248,9 @@ def decision_rewards(
                 f"weight = {weight!r} > 0 needs the agents' own costs in stats: "
                 "run_decision(..., per_agent=True)"
             )
-        own = (stats.agent_cost, stats.agent_switches)
-        return agent_rewards(shared, *own, weight, w_cost, w_switch, cost_scale)
+        return agent_rewards(
+            shared, stats.agent_cost, stats.agent_switches, weight, w_cost, w_switch, cost_scale
+        )
     return np.repeat(np.asarray(shared, dtype=np.float64)[:, None], m, axis=1)
 
 
@@ -462,7 +461,6 @@ class GainActionEnv(ParallelEnv):
         per = decision_rewards(
             stats, self.w_track, self.w_cost, self.w_switch, self.e_scale, self.cost_scale, weight
         )[0]
-        rewards = {a: float(per[i]) for i, a in enumerate(self.possible_agents)}
         obs = self._observations()
         info = decision_info(base.t, self.scenario_index, done, mean_abs_e, mean_cost, switches)
         agents = self.agents
@@ -471,7 +469,7 @@ class GainActionEnv(ParallelEnv):
             self._ended = True
         return (
             obs,
-            {a: rewards[a] for a in agents},
+            dict(zip(agents, per.tolist(), strict=True)),
             {a: False for a in agents},
             {a: done for a in agents},
             {a: dict(info) for a in agents},
