@@ -664,11 +664,16 @@ def scaling_row(seconds: float = 1.0, repeats: int = 3, agents: Sequence[int] = 
 # ---------------------------------------------------------------- row 5
 
 
-#: Row 5's second configuration, in its details only: ``bcast-train --n-envs 10 --n-steps 20``
-#: keeps the default's PPO schedule (2,000 samples per rollout) with 10 env copies; it trains
-#: faster but learned the cheap division of roles in fewer seeds (docs/training.md), so it is
-#: not the default and not the row's value.
-TRAIN_COPIES_CONFIG: dict[str, Any] = {"n_envs": 10, "n_steps": 20}
+#: Row 5's second configuration, in its details only: the default before the batched,
+#: per-agent-reward one (:data:`baselines.gains.models.FILE_DEFAULTS`: one env copy x 200
+#: decisions, 500-sample batches, the shared reward throughout), the run the target was set on.
+PREVIOUS_DEFAULT: dict[str, Any] = {
+    "n_envs": 1,
+    "n_steps": 200,
+    "batch_size": 500,
+    "w_own": 0.0,
+    "w_own_until": None,
+}
 
 
 def training_row(
@@ -677,8 +682,9 @@ def training_row(
     """Row 5: ``bcast-train``'s default config (``TrainConfig()`` with ``overrides``), trained
     for ``timesteps`` agent decisions on the native SB3 VecEnv and on SuperSuit's route, each
     in a temporary run directory (removed); value and anchor are decisions/s (wall time of
-    ``model.learn``). ``copies`` (default :data:`TRAIN_COPIES_CONFIG`; ``{}`` to skip) is a
-    second configuration timed the same way, reported in the details and the note. Skipped
+    ``model.learn``). ``copies`` (default :data:`PREVIOUS_DEFAULT`; ``{}`` to skip) is a
+    second configuration timed the same way, reported in the details and the note (the
+    default's speed against both of its routes). Skipped
     when the rl extra (stable-baselines3, SuperSuit) is missing."""
     if isinstance(timesteps, bool) or not isinstance(timesteps, (int, np.integer)):
         raise ValueError(f"timesteps must be an integer, got {timesteps!r}")
@@ -699,7 +705,7 @@ def training_row(
             ">= 5",
             f"needs the rl extra (pip install -e '.[rl]'): {exc}",
         )
-    copies = TRAIN_COPIES_CONFIG if copies is None else dict(copies)
+    copies = PREVIOUS_DEFAULT if copies is None else dict(copies)
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     for name, cfg_keys in (("copies", copies), ("overrides", overrides)):
         unknown = sorted(set(cfg_keys) - fields)
@@ -733,11 +739,10 @@ def training_row(
     ratio = native["decisions_per_s"] / ss["decisions_per_s"]
     note = "the full 600k-decision runs: docs/training.md"
     if copies:
-        fast = details[2]["decisions_per_s"]
+        rate = native["decisions_per_s"]
         note = (
-            f"{configs[1][0]}: {fast / details[3]['decisions_per_s']:.2f}x SuperSuit's route with "
-            f"the same copies and {fast / native['decisions_per_s']:.2f}x the default, but fewer "
-            "seeds learn the roles; " + note
+            f"the default is {rate / details[2]['decisions_per_s']:.2f}x {configs[1][0]} natively "
+            f"and {rate / details[3]['decisions_per_s']:.2f}x on SuperSuit's route; " + note
         )
     return Row(
         key="training",

@@ -222,6 +222,7 @@ def test_short_training_improves_the_reward(tmp_path):
         n_envs=1,
         n_steps=100,
         batch_size=500,
+        w_own=0.0,  # the shared reward, which det_return sums
         seed=0,
     )
 
@@ -340,3 +341,23 @@ def test_evaluation_summary_means_per_policy():
     assert s[0]["oracle_gap_scenarios"] == 2 and s[0]["time_sharing_gap_scenarios"] == 3
     assert table[2] == "| a | 3 | 1.000 | +20.0 % (2 of them) | +1.0 % |"
     assert table[3] == "| b | 1 | 3.000 | - | - |"
+
+
+def test_read_monitor_places_each_episode_at_the_step_it_ended(tmp_path):
+    """Rows in the order episodes end (ties in slot order); ``slots`` slots run back to back:
+    the timesteps of all slots when each episode ended."""
+    from baselines.gains.evaluate import read_monitor
+
+    def monitor(lengths):
+        rows = "".join(f"{-float(i)},{n},0.1\n" for i, n in enumerate(lengths))
+        (tmp_path / "monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n' + rows)
+        return read_monitor(str(tmp_path), slots)
+
+    slots = 4  # two rounds of 4 slots ending together after 5 decisions each
+    steps, r = monitor([5] * 8)
+    np.testing.assert_array_equal(steps, [20] * 4 + [40] * 4)
+    np.testing.assert_array_equal(r, -np.arange(8.0))
+    slots = 2  # slot 0 ends at decision 3, slot 1 at 5, slot 0 again at 3 + 4 = 7
+    np.testing.assert_array_equal(monitor([3, 5, 4])[0], [6, 10, 14])
+    slots = 1  # one slot: the cumulative lengths
+    np.testing.assert_array_equal(monitor([3, 5, 4])[0], [3, 8, 12])

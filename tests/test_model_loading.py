@@ -46,9 +46,11 @@ def _torch():
 
 
 DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "train"
-#: A few hundred decisions of PPO (two updates of 100 samples) on a 0.05 s episode: seconds.
+#: A few hundred decisions of PPO (two epochs of two 100-sample batches, one env copy) on a
+#: 0.05 s episode: seconds.
 QUICK = {
     "total_timesteps": 200,
+    "n_envs": 1,
     "n_steps": 20,
     "batch_size": 100,
     "n_epochs": 2,
@@ -526,6 +528,7 @@ def _usage_error(capsys, argv) -> str:
         (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295], got '-1'"),
         (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
         (["--action", "torques"], "argument --action: invalid choice: 'torques'"),
+        (["--batch-size", "1"], "argument --batch-size: must be an integer in [2, 10000000], got '1'"),
         (["--eval-scenario", "paper_condition_1"], "--eval-scenario only applies with --evaluate"),
     ],
 )
@@ -718,6 +721,9 @@ def test_train_config_takes_numpy_numbers_and_refuses_ints_beyond_float():
     for bad in (True, np.bool_(True)):
         with pytest.raises(ValueError, match="seed must be an integer"):
             models.check_config(dataclasses.replace(TrainConfig(), seed=bad))
+    # SB3's PPO normalises advantages over each minibatch and asserts batch_size > 1
+    with pytest.raises(ValueError, match=r"TrainConfig: batch_size must be an integer >= 2, got 1"):
+        models.check_config(dataclasses.replace(TrainConfig(), batch_size=1))
 
 
 def test_held_out_summary_is_the_evaluation_tables_last_segment(runs, tmp_path):

@@ -154,23 +154,36 @@ def test_each_copy_of_the_native_vec_env_gives_its_pettingzoo_env_s_rewards_bit_
 
 
 def test_train_config_converts_the_schedule_and_checks_it():
-    from baselines.gains.models import TrainConfig, check_config, config_from_json
+    from baselines.gains.models import FILE_DEFAULTS, TrainConfig, check_config, config_from_json
 
     cfg = TrainConfig(n_envs=10, w_own=1.0, w_own_until=1000)
     assert cfg.own_decisions(10) == 10 and cfg.own_decisions(10, n_envs=1) == 100
     assert dataclasses.replace(cfg, w_own_until=1001).own_decisions(10) == 11
-    assert TrainConfig().own_decisions(10) is None
+    # the default: own cost at weight 1 falling to 0 over 75,000 samples = 188 decisions of each of 40 copies
+    assert (TrainConfig().w_own, TrainConfig().own_decisions(10)) == (1.0, 188)  # rounded up
+    assert TrainConfig(w_own_until=None).own_decisions(10) is None  # a constant weight
+    assert TrainConfig(w_own=0.0).own_decisions(10) is None  # the shared reward: nothing to schedule
     with pytest.raises(ValueError, match="TrainConfig: w_own must be a number in \\[0.0, 1.0\\], got 2.0"):
         check_config(TrainConfig(w_own=2.0))
     with pytest.raises(ValueError, match="w_own_until must be"):
         check_config(TrainConfig(w_own=0.5, w_own_until=0))
-    with pytest.raises(ValueError, match="TrainConfig: w_own_until = 1000 schedules w_own: give w_own > 0"):
-        check_config(TrainConfig(w_own_until=1000))
-    with pytest.raises(ValueError, match="config.json: w_own_until = 1000 schedules w_own"):
-        config_from_json({**TrainConfig().to_json(), "w_own_until": 1000})
-    old = {k: v for k, v in TrainConfig().to_json().items() if k not in ("w_own", "w_own_until")}
-    loaded = config_from_json(json.loads(json.dumps(old)))  # a run saved before these keys
-    assert (loaded.w_own, loaded.w_own_until) == (0.0, None)
+    # a weight falling from 0 to 0 is the shared reward: the schedule is dropped, not refused
+    assert check_config(TrainConfig(w_own=0.0)).w_own_until is None
+    assert (
+        config_from_json({**TrainConfig().to_json(), "w_own": 0.0, "w_own_until": 1000}).w_own_until is None
+    )
+    assert check_config(TrainConfig(w_own=0.5)).w_own_until == 75_000
+    # a run saved before these keys, or before their defaults changed, loads as what it ran
+    old = {k: v for k, v in TrainConfig().to_json().items() if k not in FILE_DEFAULTS}
+    loaded = config_from_json(json.loads(json.dumps(old)))
+    assert (loaded.w_own, loaded.w_own_until, loaded.n_envs, loaded.n_steps, loaded.batch_size) == (
+        0.0,
+        None,
+        1,
+        200,
+        500,
+    )
+    assert set(FILE_DEFAULTS) <= {f.name for f in dataclasses.fields(TrainConfig)}
 
 
 def test_make_vec_env_gives_each_copy_its_share_of_the_schedule():
@@ -186,8 +199,20 @@ def test_cli_refuses_bad_own_flags(capsys, tmp_path):
 
     for argv, text in [
         (["--w-own", "1.5"], "--w-own: must be a finite number >= 0 and <= 1, got '1.5'"),
-        (["--w-own-until", "1000"], "--w-own-until schedules --w-own: give --w-own > 0 with it"),
-        (["--w-own", "0.5", "--w-own-until", "0"], "--w-own-until"),
+        (
+            ["--w-own", "0", "--w-own-until", "1000"],
+            "--w-own-until schedules --w-own: give --w-own > 0 with it",
+        ),
+        (
+            ["--w-own", "0", "--w-own-until", "none"],
+            "--w-own-until schedules --w-own: give --w-own > 0 with it",
+        ),
+        (
+            ["--w-own", "0.5", "--w-own-until", "0"],
+            "--w-own-until: must be an integer in [1, 1000000000] or 'none', got '0'",
+        ),
+        (["--w-own-until", "never"], "--w-own-until: must be an integer in [1, 1000000000] or 'none'"),
+        (["--evaluate", "runs/x", "--w-own-until", "none"], "only apply to training"),
         (["--evaluate", "runs/x", "--w-own", "0.5"], "only apply to training"),
     ]:
         with pytest.raises(SystemExit) as exc:
@@ -195,3 +220,22 @@ def test_cli_refuses_bad_own_flags(capsys, tmp_path):
         assert exc.value.code == 2
         assert text in capsys.readouterr().err, argv
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, want",
+    [
+        ([], (1.0, 75_000)),
+        (["--w-own", "0"], (0.0, None)),
+        (["--w-own", "0.5", "--w-own-until", "none"], (0.5, None)),
+        (["--w-own-until", "4000"], (1.0, 4000)),
+    ],
+)
+def test_cli_writes_the_own_schedule_it_was_given(tmp_path, argv, want):
+    from baselines.gains.train import main
+
+    out = tmp_path / "run"
+    assert main([*argv, "--timesteps", "1", "--no-progress", "--out", str(out)]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["w_own"], cfg["w_own_until"]) == want
+    assert (cfg["n_envs"], cfg["n_steps"], cfg["batch_size"]) == (40, 5, 1000)  # the default schedule

@@ -173,8 +173,15 @@ def test_training_row_runs_both_routes_briefly():
         throughput.training_row(timesteps=40, copies={"n_copies": 2})
     with pytest.raises(ValueError, match="both set \\['n_steps'\\]"):
         throughput.training_row(timesteps=40, copies={"n_steps": 2}, n_steps=4)
-    fast = row.details[2]["decisions_per_s"] / row.details[3]["decisions_per_s"]
-    assert row.note.startswith(f"n_envs=2 n_steps=2: {fast:.2f}x SuperSuit's route")
+    rate = row.details[0]["decisions_per_s"]
+    a, b = rate / row.details[2]["decisions_per_s"], rate / row.details[3]["decisions_per_s"]
+    assert row.note.startswith(
+        f"the default is {a:.2f}x n_envs=2 n_steps=2 natively and {b:.2f}x on SuperSuit's"
+    )
+    # by default the second configuration is the previous default, as config files without the keys load
+    from baselines.gains.models import FILE_DEFAULTS
+
+    assert throughput.PREVIOUS_DEFAULT == FILE_DEFAULTS
 
 
 def test_run_all_writes_json_and_markdown(tmp_path):

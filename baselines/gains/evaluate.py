@@ -4,6 +4,7 @@ metrics and oracles, against the paper's controllers; learning curves."""
 from __future__ import annotations
 
 import csv
+import heapq
 import json
 import os
 import warnings
@@ -41,10 +42,15 @@ EVAL_SCENARIOS = (
 )
 
 
-def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(timesteps, episode_return)`` from a run's ``monitor.csv`` (one row per agent
-    episode; timesteps are cumulative agent decisions). ``ValueError`` names the file and the
-    line of a malformed row."""
+def read_monitor(run_dir: str, slots: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``(timesteps, episode_return)`` from a run's ``monitor.csv``, one row per agent
+    episode: ``timesteps`` (agent decisions of all slots) when the episode ended, for
+    ``slots`` VecEnv slots (copies x agents) that start together and run their episodes back
+    to back, rows written in the order the episodes end (ties in slot order, as SB3's
+    ``VecMonitor`` writes them). Each row goes to the slot whose episode began first, which
+    is exact when the slots' episodes end together (training scenarios of one episode
+    length, as the native VecEnv requires). ``ValueError`` names the file and the line of a
+    malformed row."""
     file = os.path.join(run_dir, "monitor.csv")
     with open(file, newline="") as fh:
         rows = list(csv.reader(fh))[2:]  # a JSON header line, then the column names
@@ -54,28 +60,51 @@ def read_monitor(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
             r[i], n[i] = float(row[0]), float(row[1])
         except (IndexError, ValueError):
             raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got {row[:3]!r}") from None
-    return np.cumsum(n), r
+    starts = [(0.0, k) for k in range(slots)]  # (decision the slot's episode began, slot): a heap
+    ends = np.empty(len(rows))
+    for i, length in enumerate(n):
+        start, k = heapq.heappop(starts)
+        ends[i] = start + length
+        heapq.heappush(starts, (ends[i], k))
+    return ends * slots, r
 
 
 def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
-    """Mean episode return (moving average over ``window`` agent episodes, i.e. 20 episodes
-    of 10 agents) against training timesteps, one line per run. Episodes alternate between
-    training scenarios of different difficulty, so single episodes scatter widely."""
+    """Mean episode return against training timesteps, one line per run: at each step where
+    episodes ended, the mean over the last ``window`` agent episodes (20 episodes of 10
+    agents), or over all the episodes that ended there if more. Episodes alternate between
+    training scenarios of different difficulty, so single episodes scatter widely. With
+    ``w_own > 0`` each agent's return holds its own cost against the team's, terms whose mean
+    over an episode's agents is 0: whole episodes (all of a copy's agents end together)
+    average to the shared team return. The run's slots (``n_envs`` copies x agents) all end
+    their episodes at once in the default config, so a run of 40 copies has a point every
+    40 x 10 x 400 = 160,000 timesteps."""
     from baselines.figures import new_figure
 
     fig = new_figure(6.5, 4.0)
     ax = fig.subplots()
     for run in run_dirs:
-        steps, r = read_monitor(run)
+        cfg = load_config(run)
+        m = load_policy(run).n_agents
+        steps, r = read_monitor(run, slots=cfg.n_envs * m)
         if r.size == 0:
             continue
-        w = max(1, min(window, r.size))
-        avg = np.convolve(r, np.ones(w) / w, mode="valid")
-        cfg = load_config(run)
+        last = np.flatnonzero(np.append(steps[1:] != steps[:-1], True))  # each step's last row
+        first = np.concatenate(([0], last[:-1] + 1))
+        w = np.maximum(min(window, r.size), last - first + 1)
+        total = np.concatenate(([0.0], np.cumsum(r)))
+        keep = last + 1 >= w
+        lo = last + 1 - w
+        avg = (total[last + 1] - total[np.maximum(lo, 0)]) / w
         kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
-        ax.plot(steps[w - 1 :], avg, label=f"{os.path.basename(run.rstrip('/'))} ({kind})")
+        ax.plot(
+            steps[last][keep],
+            avg[keep],
+            marker="o" if keep.sum() < 20 else None,
+            label=f"{os.path.basename(run.rstrip('/'))} ({kind}, {cfg.n_envs} x {m} slots)",
+        )
     ax.set_xlabel("training timesteps (agent decisions)")
-    ax.set_ylabel("episode return (shared team reward)")
+    ax.set_ylabel("episode return, mean over agents")
     ax.set_title("PPO learning curves")
     ax.grid(alpha=0.3)
     if ax.lines:

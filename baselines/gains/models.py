@@ -1,5 +1,11 @@
-"""Training the gain learner with SB3 PPO (parameter sharing through SuperSuit), saving,
-loading, and turning a model into a :mod:`bcast_env` policy.
+"""Training the gain learner with SB3 PPO (parameter sharing over every agent of every env
+copy, on the native batched VecEnv or through SuperSuit), saving, loading, and turning a
+model into a :mod:`bcast_env` policy.
+
+:class:`TrainConfig`'s defaults are ``bcast-train``'s default run: 40 env copies x 5
+decisions per rollout, minibatches of 1,000, each agent's own cost in its reward at first
+(``w_own = 1`` falling to 0 over the first 75,000 of 600,000 timesteps). A ``config.json``
+without some of those keys was written before them and loads with :data:`FILE_DEFAULTS`.
 
 A run directory holds ``config.json`` (everything needed to rebuild env and policy),
 ``model.zip``, ``monitor.csv`` (episode returns for the learning curve), ``checkpoints/`` and,
@@ -88,6 +94,16 @@ CHECKPOINT_DIR = "checkpoints"
 #: Keys ``config.json`` must have: they define the network and how it acts. The other
 #: :class:`TrainConfig` fields only matter for training and default when absent.
 POLICY_KEYS = ("action", "switching", "scenarios", "decision_period", "e_scale", "net_arch")
+#: The value a ``config.json`` without the key was trained with: the fields' defaults before
+#: the batched, per-agent-reward default (a run written before a field existed, or before its
+#: default changed, loads as what it ran). Every other missing key takes TrainConfig's default.
+FILE_DEFAULTS: dict[str, Any] = {
+    "n_envs": 1,
+    "n_steps": 200,
+    "batch_size": 500,
+    "w_own": 0.0,
+    "w_own_until": None,
+}
 
 
 @dataclass
@@ -110,9 +126,11 @@ class TrainConfig:
     # and copy); "supersuit": SuperSuit's per-agent vector env over GainActionEnv. With the same
     # seed and n_envs = 1 both give the same training run, bit for bit.
     vec_env: str = "native"
-    n_envs: int = 1  # copies of the multi-agent env (each contributes n_agents samples)
-    n_steps: int = 200
-    batch_size: int = 500
+    # 40 copies (each contributes n_agents samples) x 5 decisions: 2,000 samples per rollout,
+    # the physics of the copies batched in one core step (docs/training.md has the seed study)
+    n_envs: int = 40
+    n_steps: int = 5
+    batch_size: int = 1000
     n_epochs: int = 10
     learning_rate: float = 1e-3
     gamma: float = 0.9  # the gains act within a few decisions; a short horizon learns faster
@@ -124,9 +142,11 @@ class TrainConfig:
     # phase limit phi_limit_i = error_limit * L_i (anti-windup, as ASC.paper_limited); None: none
     error_limit: float | None = None
     # weight in [0, 1] of each agent's own cost and switches in its reward (env.agent_rewards);
-    # with w_own_until it falls linearly to 0 over the run's first w_own_until timesteps
-    w_own: float = 0.0
-    w_own_until: int | None = None
+    # with w_own_until it falls linearly to 0 over the run's first w_own_until timesteps (None:
+    # constant). Each agent first learns what its own cost asks, then the team's reward refines
+    # it; with w_own = 0 the reward is the shared one throughout and w_own_until is dropped.
+    w_own: float = 1.0
+    w_own_until: int | None = 75_000
 
     def env_kwargs(self) -> dict[str, Any]:
         return {
@@ -148,8 +168,9 @@ class TrainConfig:
         over which ``w_own`` falls to 0, rounded up; None without a schedule. ``n_envs``
         (default ``self.n_envs``) is the number of copies that step their ``n_agents`` slots
         together, as in :func:`make_vec_env`; a ``GainActionVecEnv(sampling="fixed")`` has
-        ``n_copies x len(scenarios)`` copies."""
-        if self.w_own_until is None:
+        ``n_copies x len(scenarios)`` copies. None too with ``w_own = 0`` (no weight to
+        schedule)."""
+        if self.w_own_until is None or self.w_own == 0:
             return None
         return -(-self.w_own_until // ((n_envs or self.n_envs) * n_agents))
 
@@ -271,7 +292,7 @@ _CHECKS: dict[str, Any] = {
     "vec_env": _choice("native", "supersuit"),
     "n_envs": _integer(1, 4096),
     "n_steps": _integer(1),
-    "batch_size": _integer(1),
+    "batch_size": _integer(2),  # SB3 PPO normalises advantages over a minibatch: at least 2
     "n_epochs": _integer(1),
     "learning_rate": _number(0.0, lo_open=True),
     "gamma": _number(0.0, 1.0),
@@ -365,9 +386,10 @@ def _checked_fields(data: dict[str, Any], where: str) -> dict[str, Any]:
 
 def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     """A :class:`TrainConfig` from the parsed ``config.json`` ``data``, checked strictly:
-    an object with known keys only (:data:`POLICY_KEYS` required, the others default), each
-    value of its field's type and range. ``ValueError`` names ``where``, the key and the
-    value otherwise."""
+    an object with known keys only (:data:`POLICY_KEYS` required, the others default: to
+    :data:`FILE_DEFAULTS` where a field's default changed, else to TrainConfig's), each value
+    of its field's type and range. ``ValueError`` names ``where``, the key and the value
+    otherwise."""
     if not isinstance(data, dict):
         raise ValueError(
             f"{where}: must be a JSON object of TrainConfig fields, got "  # noqa: TRY004
@@ -376,30 +398,31 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     missing = [k for k in POLICY_KEYS if k not in data]
     if missing:
         raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
-    cfg = TrainConfig(**_checked_fields(data, where))
+    cfg = TrainConfig(**_own_schedule({**FILE_DEFAULTS, **_checked_fields(data, where)}))
     _check_phase_limit(cfg, _scenario_agents(cfg, where), where)
     _check_decision_period(cfg, where)
-    _check_own_schedule(cfg, where)
     return cfg
 
 
 def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
     """``cfg`` with every field checked as in :func:`config_from_json` (normalised copy)."""
     out = TrainConfig(
-        **_checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
+        **_own_schedule(
+            _checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
+        )
     )
     _check_phase_limit(out, _scenario_agents(out, where), where)
     _check_decision_period(out, where)
-    _check_own_schedule(out, where)
     return out
 
 
-def _check_own_schedule(cfg: TrainConfig, where: str) -> None:
-    """``w_own_until`` schedules ``w_own``: it needs ``w_own > 0``."""
-    if cfg.w_own_until is not None and cfg.w_own == 0:
-        raise ValueError(
-            f"{where}: w_own_until = {cfg.w_own_until} schedules w_own: give w_own > 0 with it, got w_own = 0"
-        )
+def _own_schedule(fields: dict[str, Any]) -> dict[str, Any]:
+    """``fields`` with ``w_own_until`` dropped (None) when ``w_own`` is 0: a weight falling
+    from 0 to 0 is the shared reward throughout, so ``TrainConfig(w_own=0.0)`` needs no
+    second field and its ``config.json`` shows no schedule."""
+    if fields.get("w_own", TrainConfig.w_own) == 0:
+        return {**fields, "w_own_until": None}
+    return fields
 
 
 def _check_phase_limit(cfg: TrainConfig, m: int, where: str) -> None:

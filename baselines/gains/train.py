@@ -28,6 +28,7 @@ import os
 import shutil
 import sys
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import bcast_env
 from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable
@@ -64,6 +65,7 @@ _TRAINING_FLAGS = frozenset(
         "vec_env",
         "n_envs",
         "n_steps",
+        "batch_size",
         "error_limit",
         "w_own",
         "w_own_until",
@@ -73,6 +75,26 @@ _TRAINING_FLAGS = frozenset(
 
 _weight = finite_arg(strict=False, hi=MAX_WEIGHT)
 _positive = finite_arg(strict=True)
+
+
+class _OwnUntil(NamedTuple):
+    """``--w-own-until`` as given: ``value`` None for ``none`` (a constant ``--w-own``)."""
+
+    value: int | None
+
+
+_own_until_int = integer_arg(1, MAX_TIMESTEPS)
+
+
+def _own_until(text: str) -> _OwnUntil:
+    if text.strip().lower() == "none":
+        return _OwnUntil(None)
+    try:
+        return _OwnUntil(_own_until_int(text))
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer in [1, {MAX_TIMESTEPS}] or 'none', got {text!r}"
+        ) from None
 
 
 def _scenario(text: str) -> str:
@@ -183,15 +205,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--w-own",
         type=finite_arg(strict=False, hi=1.0),
         default=d.w_own,
-        help=f"weight in [0, 1] of each agent's own cost and switches in its reward (default {d.w_own:g}: "
-        "the shared reward; docs/training.md)",
+        help=f"weight in [0, 1] of each agent's own cost and switches in its reward (default {d.w_own:g}; "
+        "0: the shared team reward throughout; docs/training.md)",
     )
     p.add_argument(
         "--w-own-until",
-        type=integer_arg(1, MAX_TIMESTEPS),
-        default=d.w_own_until,
-        help=f"--w-own falls linearly to 0 over the first W_OWN_UNTIL timesteps, in [1, {MAX_TIMESTEPS:,}] "
-        "(default: constant)",
+        type=_own_until,
+        default=None,
+        help=f"--w-own falls linearly to 0 over the first W_OWN_UNTIL timesteps, an integer in "
+        f"[1, {MAX_TIMESTEPS:,}] or 'none' for a constant weight (default {d.w_own_until} with "
+        "--w-own > 0)",
     )
     p.add_argument(
         "--scenario",
@@ -224,16 +247,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--n-envs",
         type=integer_arg(1, 4096),
         default=d.n_envs,
-        help=f"env copies, integer in [1, 4096] (default {d.n_envs}); "
-        f"with --n-steps, sets the samples per PPO rollout. 10 copies x 20 steps train 4.6x "
-        f"faster than the default but learned the cheap roles in fewer seeds, unless each agent "
-        f"pays its own cost at first (--w-own 1 --w-own-until 300000; docs/training.md)",
+        help=f"env copies, integer in [1, 4096] (default {d.n_envs}), stepped as one batch; "
+        "with --n-steps, sets the samples per PPO rollout. What the copies and the own-cost "
+        "reward do to learning: docs/training.md's seed study",
     )
     p.add_argument(
         "--n-steps",
         type=integer_arg(1, 100_000),
         default=d.n_steps,
         help=f"decisions per slot and rollout, integer in [1, 100000] (default {d.n_steps})",
+    )
+    p.add_argument(
+        "--batch-size",
+        type=integer_arg(2, 10_000_000),
+        default=d.batch_size,
+        help=f"PPO minibatch, samples, integer in [2, 10000000] (default {d.batch_size}: two per "
+        "rollout of the default copies and steps)",
     )
     p.add_argument(
         "--error-limit",
@@ -270,6 +299,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--eval-scenario only applies with --evaluate")
     if args.w_own_until is not None and args.w_own == 0:
         p.error("--w-own-until schedules --w-own: give --w-own > 0 with it")
+    own_until = d.w_own_until if args.w_own_until is None else args.w_own_until.value
     if args.error_limit is not None and args.action != "gains":
         p.error("--error-limit applies to --action gains (the inputs baseline's agents have no phase)")
     scenarios = tuple(args.scenario) if args.scenario else tuple(d.scenarios)
@@ -311,9 +341,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 vec_env=args.vec_env,
                 n_envs=args.n_envs,
                 n_steps=args.n_steps,
+                batch_size=args.batch_size,
                 error_limit=args.error_limit,
                 w_own=args.w_own,
-                w_own_until=args.w_own_until,
+                w_own_until=own_until,
             ),
             where="bcast-train",
         )
