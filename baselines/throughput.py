@@ -664,27 +664,16 @@ def scaling_row(seconds: float = 1.0, repeats: int = 3, agents: Sequence[int] = 
 # ---------------------------------------------------------------- row 5
 
 
-#: Row 5's second configuration, in its details only: the default before the batched,
-#: per-agent-reward one (:data:`baselines.gains.models.FILE_DEFAULTS`: one env copy x 200
-#: decisions, 500-sample batches, the shared reward throughout), the run the target was set on.
-PREVIOUS_DEFAULT: dict[str, Any] = {
-    "n_envs": 1,
-    "n_steps": 200,
-    "batch_size": 500,
-    "w_own": 0.0,
-    "w_own_until": None,
-}
-
-
 def training_row(
     timesteps: int = DEFAULT_TRAIN_TIMESTEPS, copies: dict[str, Any] | None = None, **overrides: Any
 ) -> Row:
     """Row 5: ``bcast-train``'s default config (``TrainConfig()`` with ``overrides``), trained
     for ``timesteps`` agent decisions on the native SB3 VecEnv and on SuperSuit's route, each
     in a temporary run directory (removed); value and anchor are decisions/s (wall time of
-    ``model.learn``). ``copies`` (default :data:`PREVIOUS_DEFAULT`; ``{}`` to skip) is a
-    second configuration timed the same way, reported in the details and the note (the
-    default's speed against both of its routes). Skipped
+    ``model.learn``). ``copies`` (default: the previous default,
+    :data:`baselines.gains.models.FILE_DEFAULTS`, one env copy x 200 decisions on the shared
+    reward; ``{}`` to skip) is a second configuration timed the same way, reported in the
+    details and the note (the default's speed against both of its routes). Skipped
     when the rl extra (stable-baselines3, SuperSuit) is missing."""
     if isinstance(timesteps, bool) or not isinstance(timesteps, (int, np.integer)):
         raise ValueError(f"timesteps must be an integer, got {timesteps!r}")
@@ -695,7 +684,7 @@ def training_row(
         import stable_baselines3  # noqa: F401
         import supersuit  # noqa: F401
 
-        from baselines.gains.models import TrainConfig, train
+        from baselines.gains.models import FILE_DEFAULTS, TrainConfig, train
     except ImportError as exc:
         return Row.skipped(
             "training",
@@ -705,7 +694,7 @@ def training_row(
             ">= 5",
             f"needs the rl extra (pip install -e '.[rl]'): {exc}",
         )
-    copies = PREVIOUS_DEFAULT if copies is None else dict(copies)
+    copies = dict(FILE_DEFAULTS) if copies is None else dict(copies)
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     for name, cfg_keys in (("copies", copies), ("overrides", overrides)):
         unknown = sorted(set(cfg_keys) - fields)

@@ -162,7 +162,7 @@ def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path, monkeypatch):
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     monkeypatch.delenv("SB3_LOGDIR", raising=False)
-    cfg = TrainConfig(total_timesteps=2000, n_steps=100, batch_size=500, seed=0)
+    cfg = TrainConfig(total_timesteps=2000, n_envs=1, n_steps=100, batch_size=500, seed=0)  # two rollouts
     train(cfg, str(tmp_path / "run"), progress=False)
     assert [p.name for p in scratch.glob("SB3-*")] == []  # no log directory outside the run dir
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2())
@@ -348,16 +348,40 @@ def test_read_monitor_places_each_episode_at_the_step_it_ended(tmp_path):
     the timesteps of all slots when each episode ended."""
     from baselines.gains.evaluate import read_monitor
 
-    def monitor(lengths):
+    def monitor(lengths, slots):
         rows = "".join(f"{-float(i)},{n},0.1\n" for i, n in enumerate(lengths))
         (tmp_path / "monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n' + rows)
         return read_monitor(str(tmp_path), slots)
 
-    slots = 4  # two rounds of 4 slots ending together after 5 decisions each
-    steps, r = monitor([5] * 8)
-    np.testing.assert_array_equal(steps, [20] * 4 + [40] * 4)
-    np.testing.assert_array_equal(r, -np.arange(8.0))
-    slots = 2  # slot 0 ends at decision 3, slot 1 at 5, slot 0 again at 3 + 4 = 7
-    np.testing.assert_array_equal(monitor([3, 5, 4])[0], [6, 10, 14])
-    slots = 1  # one slot: the cumulative lengths
-    np.testing.assert_array_equal(monitor([3, 5, 4])[0], [3, 8, 12])
+    steps, r = monitor([5] * 10, slots=4)  # rounds of 4 slots ending together every 5 decisions
+    np.testing.assert_array_equal(steps, [20] * 4 + [40] * 4 + [60] * 2)
+    np.testing.assert_array_equal(r, -np.arange(10.0))
+    np.testing.assert_array_equal(monitor([3, 5, 4], slots=1)[0], [3, 8, 12])  # one slot: cumulative
+    with pytest.warns(UserWarning, match="episodes of 2 lengths in 4 slots; .* cumulative lengths"):
+        steps, _ = monitor([2, 2, 2, 2, 5, 5], slots=4)  # which slot ended is not in the file
+    np.testing.assert_array_equal(steps, np.cumsum([2, 2, 2, 2, 5, 5]))
+
+
+def test_learning_curve_is_the_windowed_mean_at_each_step_episodes_ended():
+    from baselines.gains.evaluate import learning_curve
+
+    rng = np.random.default_rng(0)
+    for steps in (
+        np.repeat([4.0, 8.0, 12.0, 16.0], 10),
+        np.repeat([160.0, 320.0, 480.0], 400),
+        np.arange(1.0, 500.0),
+    ):
+        r = rng.normal(size=steps.size)
+        for window in (1, 15, 200, 10_000):
+            x, y = learning_curve(steps, r, window)
+            want_x, want_y = [], []
+            for s in np.unique(steps):
+                upto = r[steps <= s]
+                w = max(min(window, r.size), int((steps == s).sum()))
+                if upto.size >= w:
+                    want_x.append(s)
+                    want_y.append(upto[-w:].mean())
+            np.testing.assert_array_equal(x, want_x)
+            np.testing.assert_allclose(y, want_y, rtol=1e-12, atol=1e-12)
+            assert x.size > 0  # at least the last step
+    assert learning_curve(np.empty(0), np.empty(0))[0].size == 0

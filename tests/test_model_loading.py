@@ -124,11 +124,23 @@ def test_loading_builds_no_env_and_leaves_the_torch_rng_alone(runs, monkeypatch)
     assert torch.equal(torch.rand(3), expected)
 
 
-@pytest.mark.parametrize("kind", ["gains", "inputs"])
+@pytest.mark.parametrize("kind", ["gains", "inputs", "previous"])
 def test_the_committed_runs_load(kind):
     run = DOCS / kind
     if not (run / "model.zip").is_file():
         pytest.skip("docs/train not present")
+    cfg = load_config(str(run))
+    if kind == "previous":  # a config.json written before w_own: it loads as it was trained
+        assert "w_own" not in json.loads((run / "config.json").read_text())
+        assert {k: getattr(cfg, k) for k in models.FILE_DEFAULTS} == models.FILE_DEFAULTS
+    else:
+        assert (cfg.n_envs, cfg.n_steps, cfg.batch_size, cfg.w_own, cfg.w_own_until) == (
+            40,
+            5,
+            1000,
+            1.0,
+            75_000,
+        )
     net = load_network(str(run))  # read-only use of the committed files
     assert (
         dict(net.state_dict()).keys()
@@ -529,6 +541,10 @@ def _usage_error(capsys, argv) -> str:
         (["--seed", "abc"], "argument --seed: must be an integer in [0, 4294967295], got 'abc'"),
         (["--action", "torques"], "argument --action: invalid choice: 'torques'"),
         (["--batch-size", "1"], "argument --batch-size: must be an integer in [2, 10000000], got '1'"),
+        (
+            ["--n-envs", "1"],
+            "--batch-size 1000 is larger than a rollout of 50 samples (n_envs 1 x 10 agents x n_steps 5)",
+        ),
         (["--eval-scenario", "paper_condition_1"], "--eval-scenario only applies with --evaluate"),
     ],
 )
@@ -721,6 +737,18 @@ def test_train_config_takes_numpy_numbers_and_refuses_ints_beyond_float():
     for bad in (True, np.bool_(True)):
         with pytest.raises(ValueError, match="seed must be an integer"):
             models.check_config(dataclasses.replace(TrainConfig(), seed=bad))
+    # a minibatch larger than a rollout (SB3 would warn and train on the whole rollout)
+    with pytest.raises(
+        ValueError,
+        match=r"batch_size = 1000 is larger than a rollout of 50 samples \(n_envs 1 x 10 agents x n_steps 5",
+    ):
+        models.check_config(dataclasses.replace(TrainConfig(), n_envs=1))
+    with pytest.raises(ValueError, match=r"config.json: batch_size = 1000 is larger than a rollout of 50"):
+        models.config_from_json({**TrainConfig().to_json(), "n_envs": 1})
+    # a w_own_until without w_own in a file: a file without w_own was trained on the shared reward
+    short = {k: v for k, v in TrainConfig().to_json().items() if k != "w_own"}
+    with pytest.raises(ValueError, match=r"config.json: w_own_until = 75000 without w_own .*: give w_own"):
+        models.config_from_json(short)
     # SB3's PPO normalises advantages over each minibatch and asserts batch_size > 1
     with pytest.raises(ValueError, match=r"TrainConfig: batch_size must be an integer >= 2, got 1"):
         models.check_config(dataclasses.replace(TrainConfig(), batch_size=1))

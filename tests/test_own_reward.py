@@ -204,10 +204,6 @@ def test_cli_refuses_bad_own_flags(capsys, tmp_path):
             "--w-own-until schedules --w-own: give --w-own > 0 with it",
         ),
         (
-            ["--w-own", "0", "--w-own-until", "none"],
-            "--w-own-until schedules --w-own: give --w-own > 0 with it",
-        ),
-        (
             ["--w-own", "0.5", "--w-own-until", "0"],
             "--w-own-until: must be an integer in [1, 1000000000] or 'none', got '0'",
         ),
@@ -227,6 +223,7 @@ def test_cli_refuses_bad_own_flags(capsys, tmp_path):
     [
         ([], (1.0, 75_000)),
         (["--w-own", "0"], (0.0, None)),
+        (["--w-own", "0", "--w-own-until", "none"], (0.0, None)),  # nothing scheduled either way
         (["--w-own", "0.5", "--w-own-until", "none"], (0.5, None)),
         (["--w-own-until", "4000"], (1.0, 4000)),
     ],

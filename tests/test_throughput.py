@@ -178,10 +178,6 @@ def test_training_row_runs_both_routes_briefly():
     assert row.note.startswith(
         f"the default is {a:.2f}x n_envs=2 n_steps=2 natively and {b:.2f}x on SuperSuit's"
     )
-    # by default the second configuration is the previous default, as config files without the keys load
-    from baselines.gains.models import FILE_DEFAULTS
-
-    assert throughput.PREVIOUS_DEFAULT == FILE_DEFAULTS
 
 
 def test_run_all_writes_json_and_markdown(tmp_path):

@@ -4,7 +4,6 @@ metrics and oracles, against the paper's controllers; learning curves."""
 from __future__ import annotations
 
 import csv
-import heapq
 import json
 import os
 import warnings
@@ -23,6 +22,7 @@ __all__ = [
     "held_out_summary",
     "evaluate_runs",
     "plot_learning_curves",
+    "learning_curve",
     "read_monitor",
     "summarize",
     "summary_table",
@@ -47,10 +47,11 @@ def read_monitor(run_dir: str, slots: int = 1) -> tuple[np.ndarray, np.ndarray]:
     episode: ``timesteps`` (agent decisions of all slots) when the episode ended, for
     ``slots`` VecEnv slots (copies x agents) that start together and run their episodes back
     to back, rows written in the order the episodes end (ties in slot order, as SB3's
-    ``VecMonitor`` writes them). Each row goes to the slot whose episode began first, which
-    is exact when the slots' episodes end together (training scenarios of one episode
-    length, as the native VecEnv requires). ``ValueError`` names the file and the line of a
-    malformed row."""
+    ``VecMonitor`` writes them). This is exact when all episodes have one length (the native
+    VecEnv requires it of its training scenarios); with episodes of several lengths the rows
+    do not say which slot ended, and each is placed at the cumulative length of the episodes
+    before it (exact for one slot) with a ``UserWarning`` for ``slots > 1``. ``ValueError``
+    names the file and the line of a malformed row."""
     file = os.path.join(run_dir, "monitor.csv")
     with open(file, newline="") as fh:
         rows = list(csv.reader(fh))[2:]  # a JSON header line, then the column names
@@ -60,24 +61,44 @@ def read_monitor(run_dir: str, slots: int = 1) -> tuple[np.ndarray, np.ndarray]:
             r[i], n[i] = float(row[0]), float(row[1])
         except (IndexError, ValueError):
             raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got {row[:3]!r}") from None
-    starts = [(0.0, k) for k in range(slots)]  # (decision the slot's episode began, slot): a heap
-    ends = np.empty(len(rows))
-    for i, length in enumerate(n):
-        start, k = heapq.heappop(starts)
-        ends[i] = start + length
-        heapq.heappush(starts, (ends[i], k))
-    return ends * slots, r
+    if slots == 1 or np.unique(n).size > 1:
+        if slots > 1:
+            warnings.warn(
+                f"{file}: episodes of {np.unique(n).size} lengths in {slots} slots; the learning "
+                "curve places them at their cumulative lengths (approximate)",
+                UserWarning,
+                stacklevel=2,
+            )
+        return np.cumsum(n), r
+    # one length L: the k-th row of each slot-round of `slots` rows ended at decision (k + 1) L
+    return (np.arange(n.size) // slots + 1) * n * slots, r
+
+
+def learning_curve(
+    steps: np.ndarray, returns: np.ndarray, window: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(timesteps, mean return)``: at each distinct value of ``steps`` (non-decreasing, as
+    :func:`read_monitor` gives them), the mean of the last ``window`` returns up to it, or of
+    all the returns that end there if more; steps with fewer than ``window`` returns so far
+    are left out (all but the last if the run has fewer than ``window`` in all)."""
+    if returns.size == 0:
+        return np.empty(0), np.empty(0)
+    last = np.flatnonzero(np.append(steps[1:] != steps[:-1], True))  # each step's last row
+    first = np.concatenate(([0], last[:-1] + 1))
+    w = np.maximum(min(window, returns.size), last - first + 1)
+    total = np.concatenate(([0.0], np.cumsum(returns)))
+    keep = last + 1 >= w
+    return steps[last][keep], (total[last + 1][keep] - total[(last + 1 - w)[keep]]) / w[keep]
 
 
 def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
-    """Mean episode return against training timesteps, one line per run: at each step where
-    episodes ended, the mean over the last ``window`` agent episodes (20 episodes of 10
-    agents), or over all the episodes that ended there if more. Episodes alternate between
-    training scenarios of different difficulty, so single episodes scatter widely. With
-    ``w_own > 0`` each agent's return holds its own cost against the team's, terms whose mean
-    over an episode's agents is 0: whole episodes (all of a copy's agents end together)
-    average to the shared team return. The run's slots (``n_envs`` copies x agents) all end
-    their episodes at once in the default config, so a run of 40 copies has a point every
+    """Mean episode return against training timesteps, one line per run
+    (:func:`learning_curve` of :func:`read_monitor`). Episodes alternate between training
+    scenarios of different difficulty, so single episodes scatter widely. With ``w_own > 0``
+    each agent's return holds its own cost against the team's, terms whose mean over an
+    episode's agents is 0: whole episodes (all of a copy's agents end together) average to
+    the shared team return. The run's slots (``n_envs`` copies x agents) all end their
+    episodes at once in the default config, so a run of 40 copies has a point every
     40 x 10 x 400 = 160,000 timesteps."""
     from baselines.figures import new_figure
 
@@ -86,21 +107,14 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
     for run in run_dirs:
         cfg = load_config(run)
         m = load_policy(run).n_agents
-        steps, r = read_monitor(run, slots=cfg.n_envs * m)
-        if r.size == 0:
+        x, y = learning_curve(*read_monitor(run, slots=cfg.n_envs * m), window=window)
+        if x.size == 0:
             continue
-        last = np.flatnonzero(np.append(steps[1:] != steps[:-1], True))  # each step's last row
-        first = np.concatenate(([0], last[:-1] + 1))
-        w = np.maximum(min(window, r.size), last - first + 1)
-        total = np.concatenate(([0.0], np.cumsum(r)))
-        keep = last + 1 >= w
-        lo = last + 1 - w
-        avg = (total[last + 1] - total[np.maximum(lo, 0)]) / w
         kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
         ax.plot(
-            steps[last][keep],
-            avg[keep],
-            marker="o" if keep.sum() < 20 else None,
+            x,
+            y,
+            marker="o" if x.size < 20 else None,
             label=f"{os.path.basename(run.rstrip('/'))} ({kind}, {cfg.n_envs} x {m} slots)",
         )
     ax.set_xlabel("training timesteps (agent decisions)")

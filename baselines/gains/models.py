@@ -398,9 +398,16 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
     missing = [k for k in POLICY_KEYS if k not in data]
     if missing:
         raise ValueError(f"{where}: missing key(s) {missing} (required: {list(POLICY_KEYS)})")
+    if data.get("w_own_until") is not None and "w_own" not in data:
+        raise ValueError(
+            f"{where}: w_own_until = {data['w_own_until']!r} without w_own (a file without w_own "
+            "was trained on the shared reward): give w_own"
+        )
     cfg = TrainConfig(**_own_schedule({**FILE_DEFAULTS, **_checked_fields(data, where)}))
-    _check_phase_limit(cfg, _scenario_agents(cfg, where), where)
+    m = _scenario_agents(cfg, where)
+    _check_phase_limit(cfg, m, where)
     _check_decision_period(cfg, where)
+    _check_rollout(cfg, m, where)
     return cfg
 
 
@@ -411,9 +418,22 @@ def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
             _checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
         )
     )
-    _check_phase_limit(out, _scenario_agents(out, where), where)
+    m = _scenario_agents(out, where)
+    _check_phase_limit(out, m, where)
     _check_decision_period(out, where)
+    _check_rollout(out, m, where)
     return out
+
+
+def _check_rollout(cfg: TrainConfig, m: int, where: str) -> None:
+    """A PPO minibatch of at most one rollout (``n_envs x m x n_steps`` samples): SB3 would
+    otherwise warn and train on one minibatch of the whole rollout."""
+    rollout = cfg.n_envs * m * cfg.n_steps
+    if cfg.batch_size > rollout:
+        raise ValueError(
+            f"{where}: batch_size = {cfg.batch_size} is larger than a rollout of {rollout} samples "
+            f"(n_envs {cfg.n_envs} x {m} agents x n_steps {cfg.n_steps}); give batch_size <= {rollout}"
+        )
 
 
 def _own_schedule(fields: dict[str, Any]) -> dict[str, Any]:

@@ -261,8 +261,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--batch-size",
         type=integer_arg(2, 10_000_000),
         default=d.batch_size,
-        help=f"PPO minibatch, samples, integer in [2, 10000000] (default {d.batch_size}: two per "
-        "rollout of the default copies and steps)",
+        help=f"PPO minibatch, samples, integer in [2, 10000000] and at most a rollout of n_envs x "
+        f"agents x n_steps samples (default {d.batch_size}: two per rollout of the default copies and steps)",
     )
     p.add_argument(
         "--error-limit",
@@ -297,7 +297,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.eval_scenario:
         p.error("--eval-scenario only applies with --evaluate")
-    if args.w_own_until is not None and args.w_own == 0:
+    if args.w_own_until is not None and args.w_own_until.value is not None and args.w_own == 0:
         p.error("--w-own-until schedules --w-own: give --w-own > 0 with it")
     own_until = d.w_own_until if args.w_own_until is None else args.w_own_until.value
     if args.error_limit is not None and args.action != "gains":
@@ -348,8 +348,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             ),
             where="bcast-train",
         )
-    except ValueError as exc:  # the flags are checked above; left: --error-limit inside ASSC's ramp
-        p.error(str(exc).removeprefix("bcast-train: ").replace("error_limit = ", "--error-limit ", 1))
+    except ValueError as exc:
+        # the flags are checked above; left: --error-limit inside ASSC's ramp, a rollout below --batch-size
+        msg = str(exc).removeprefix("bcast-train: ")
+        p.error(
+            msg.replace("error_limit = ", "--error-limit ", 1).replace("batch_size = ", "--batch-size ", 1)
+        )
     _probe_out(p, args.out)
     try:
         summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)

@@ -56,7 +56,10 @@ def corr_index_log_k_upper_on(out: str) -> float:
 
 def main(seed: int, out: str) -> dict:
     GainStructure.gains = centred_gains  # training and the loaded policy both map through it
-    cfg = dataclasses.replace(models.TrainConfig(), seed=seed, n_envs=10, n_steps=20)
+    # the previous default (one copy, the shared reward) with 10 copies, as the study ran
+    cfg = dataclasses.replace(
+        models.TrainConfig(), **{**models.FILE_DEFAULTS, "n_envs": 10, "n_steps": 20}, seed=seed
+    )
     models.train(cfg, out, progress=False)
     return {
         "config": {"n_envs": 10, "n_steps": 20, "gain_map": "centred"},

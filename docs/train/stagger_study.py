@@ -49,7 +49,13 @@ class StaggeredStart(GainActionEnv):
 
 def main(seed: int, out: str) -> dict:
     models.GainActionEnv = StaggeredStart  # the SuperSuit route builds its copies from it
-    cfg = dataclasses.replace(models.TrainConfig(), seed=seed, n_envs=10, n_steps=20, vec_env="supersuit")
+    # the previous default (one copy, the shared reward) with 10 copies, as the study ran
+    cfg = dataclasses.replace(
+        models.TrainConfig(),
+        **{**models.FILE_DEFAULTS, "n_envs": 10, "n_steps": 20},
+        seed=seed,
+        vec_env="supersuit",
+    )
     models.train(cfg, out, progress=False)
     return {"seed": seed, **held_out_summary(out)}
 
