@@ -403,26 +403,23 @@ def config_from_json(data: Any, where: str = CONFIG_NAME) -> TrainConfig:
             f"{where}: w_own_until = {data['w_own_until']!r} without w_own (a file without w_own "
             "was trained on the shared reward): give w_own"
         )
-    cfg = TrainConfig(**_own_schedule({**FILE_DEFAULTS, **_checked_fields(data, where)}))
+    return _config(_own_schedule({**FILE_DEFAULTS, **_checked_fields(data, where)}), where)
+
+
+def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
+    """``cfg`` with every field checked as in :func:`config_from_json` (normalised copy)."""
+    fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}
+    return _config(_own_schedule(_checked_fields(fields, where)), where)
+
+
+def _config(fields: dict[str, Any], where: str) -> TrainConfig:
+    """The config of checked ``fields``, with the checks that need several fields."""
+    cfg = TrainConfig(**fields)
     m = _scenario_agents(cfg, where)
     _check_phase_limit(cfg, m, where)
     _check_decision_period(cfg, where)
     _check_rollout(cfg, m, where)
     return cfg
-
-
-def check_config(cfg: TrainConfig, where: str = "TrainConfig") -> TrainConfig:
-    """``cfg`` with every field checked as in :func:`config_from_json` (normalised copy)."""
-    out = TrainConfig(
-        **_own_schedule(
-            _checked_fields({f.name: getattr(cfg, f.name) for f in dataclasses.fields(TrainConfig)}, where)
-        )
-    )
-    m = _scenario_agents(out, where)
-    _check_phase_limit(out, m, where)
-    _check_decision_period(out, where)
-    _check_rollout(out, m, where)
-    return out
 
 
 def _check_rollout(cfg: TrainConfig, m: int, where: str) -> None:
@@ -437,10 +434,10 @@ def _check_rollout(cfg: TrainConfig, m: int, where: str) -> None:
 
 
 def _own_schedule(fields: dict[str, Any]) -> dict[str, Any]:
-    """``fields`` with ``w_own_until`` dropped (None) when ``w_own`` is 0: a weight falling
-    from 0 to 0 is the shared reward throughout, so ``TrainConfig(w_own=0.0)`` needs no
-    second field and its ``config.json`` shows no schedule."""
-    if fields.get("w_own", TrainConfig.w_own) == 0:
+    """Every field of a config, with ``w_own_until`` dropped (None) when ``w_own`` is 0: a
+    weight falling from 0 to 0 is the shared reward throughout, so ``TrainConfig(w_own=0.0)``
+    needs no second field and its ``config.json`` shows no schedule."""
+    if fields["w_own"] == 0:
         return {**fields, "w_own_until": None}
     return fields
 
