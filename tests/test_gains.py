@@ -241,6 +241,17 @@ def test_short_training_improves_the_reward(tmp_path):
     train(cfg, str(tmp_path / "run"), progress=False)
     after = det_return(PPO.load(str(tmp_path / "run" / "model.zip")))
     assert after > before + 20.0, (before, after)
+    # the run's learning curve starts at the untrained network and ends at model.zip. It acts
+    # on all agents' observations in one batch, det_return on one at a time: the network's
+    # last bits differ between the two and the switching agents amplify them (measured:
+    # -358.4 against -356.5 at the end), so 1 %
+    from baselines.gains.curve import read_curve
+
+    curve = read_curve(str(tmp_path / "run"))
+    assert curve.timesteps[0] == 0 and curve.timesteps[-1] == 40_000
+    assert curve.returns[0, 0] == pytest.approx(before, rel=0.01)
+    assert curve.returns[-1, 0] == pytest.approx(after, rel=0.01)
+    assert curve.returns[-1, 0] > curve.returns[0, 0] + 20.0
 
 
 def test_rollout_records_the_phases_of_a_network_policy():

@@ -92,37 +92,64 @@ def learning_curve(
 
 
 def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
-    """Mean episode return against training timesteps, one line per run
-    (:func:`learning_curve` of :func:`read_monitor`). Episodes alternate between training
-    scenarios of different difficulty, so single episodes scatter widely. With ``w_own > 0``
-    each agent's return holds its own cost against the team's, terms whose mean over an
-    episode's agents is 0: whole episodes (all of a copy's agents end together) average to
-    the shared team return. The run's slots (``n_envs`` copies x agents) all end their
-    episodes at once in the default config, so a run of 40 copies has a point every
-    40 x 10 x 400 = 160,000 timesteps."""
+    """Episode return against training timesteps, one colour per run: the deterministic
+    return of the run's checkpoints on its training scenarios with the shared reward
+    (:mod:`baselines.gains.curve`'s ``eval_curve.csv``; a line) and the training episodes'
+    returns (:func:`learning_curve` of :func:`read_monitor`; crosses, or the only line of a
+    run written before ``eval_curve.csv``). Training episodes alternate between scenarios of
+    different difficulty, explore, and, with ``w_own > 0``, hold each agent's own cost
+    against the team's (terms whose mean over an episode's agents is 0, so whole episodes
+    average to the shared team return). The slots (``n_envs`` copies x agents) all end their
+    episodes at once in the default config: 40 copies give a cross every 40 x 10 x 400 =
+    160,000 timesteps."""
     from baselines.figures import new_figure
+    from baselines.gains.curve import read_curve
 
     fig = new_figure(6.5, 4.0)
     ax = fig.subplots()
-    for run in run_dirs:
+    for i, run in enumerate(run_dirs):
         cfg = load_config(run)
         m = load_policy(run).n_agents
+        name = os.path.basename(run.rstrip("/"))
+        kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
+        colour = f"C{i % 10}"
+        curve = read_curve(run)
+        if curve is not None and curve.timesteps.size:
+            ax.plot(
+                curve.timesteps,
+                curve.mean_return,
+                color=colour,
+                marker="o",
+                markersize=3,
+                label=f"{name} ({kind}): checkpoints, deterministic",
+            )
         x, y = learning_curve(*read_monitor(run, slots=cfg.n_envs * m), window=window)
         if x.size == 0:
             continue
-        kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
-        ax.plot(
-            x,
-            y,
-            marker="o" if x.size < 20 else None,
-            label=f"{os.path.basename(run.rstrip('/'))} ({kind}, {cfg.n_envs} x {m} slots)",
-        )
+        if curve is None:
+            ax.plot(
+                x,
+                y,
+                color=colour,
+                marker="o" if x.size < 20 else None,
+                label=f"{name} ({kind}): training episodes ({cfg.n_envs} x {m} slots)",
+            )
+        else:
+            ax.plot(
+                x,
+                y,
+                color=colour,
+                linestyle="none",
+                marker="x",
+                markersize=7,
+                label=f"{name}: training episodes",
+            )
     ax.set_xlabel("training timesteps (agent decisions)")
-    ax.set_ylabel("episode return, mean over agents")
+    ax.set_ylabel("episode return (shared reward; mean over agents)")
     ax.set_title("PPO learning curves")
     ax.grid(alpha=0.3)
     if ax.lines:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     else:
         ax.text(0.5, 0.5, "no finished episode yet", ha="center", transform=ax.transAxes)
     fig.tight_layout()

@@ -8,8 +8,10 @@ decisions per rollout, minibatches of 1,000, each agent's own cost in its reward
 without some of those keys was written before them and loads with :data:`FILE_DEFAULTS`.
 
 A run directory holds ``config.json`` (everything needed to rebuild env and policy),
-``model.zip``, ``monitor.csv`` (episode returns for the learning curve), ``checkpoints/`` and,
-if asked, TensorBoard logs.
+``model.zip``, ``monitor.csv`` (the training episodes' returns), ``checkpoints/`` (the
+untrained network and one every ``checkpoint_every`` timesteps), ``eval_curve.csv`` (their
+deterministic returns: :mod:`baselines.gains.curve`), ``summary.json``,
+``learning_curve.png`` and, if asked, TensorBoard logs.
 
 Loading a run never unpickles anything. :func:`load_policy` validates ``config.json`` field
 by field (:func:`config_from_json`), rebuilds the actor-critic network from it exactly as
@@ -66,6 +68,7 @@ __all__ = [
     "config_from_json",
     "load_config",
     "load_network",
+    "network_from_file",
     "load_policy",
     "make_vec_env",
     "policy_from_model",
@@ -89,7 +92,7 @@ MAX_TIMESTEPS = 10**9
 MAX_WEIGHT = 1e6
 #: What a training run writes into its directory (``checkpoints/`` holds SB3's
 #: ``model_<steps>_steps.zip``); a new run removes a previous run's files first.
-RUN_FILES = (CONFIG_NAME, MODEL_NAME, "monitor.csv", "summary.json", "learning_curve.png")
+RUN_FILES = (CONFIG_NAME, MODEL_NAME, "monitor.csv", "summary.json", "eval_curve.csv", "learning_curve.png")
 CHECKPOINT_DIR = "checkpoints"
 #: Keys ``config.json`` must have: they define the network and how it acts. The other
 #: :class:`TrainConfig` fields only matter for training and default when absent.
@@ -545,7 +548,7 @@ def train(
 ) -> dict[str, Any]:
     """Train PPO on the gain-action env; write the run directory ``out``; return a summary
     (wall time, timesteps, throughput in physics steps per second)."""
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor
     from tqdm.auto import tqdm
@@ -577,16 +580,31 @@ def train(
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    n_par = venv.num_envs
-    ckpt = CheckpointCallback(
-        save_freq=max(1, cfg.checkpoint_every // n_par),
-        save_path=os.path.join(out, "checkpoints"),
-        name_prefix="model",
-    )
+    class Checkpoints(BaseCallback):
+        """``checkpoints/model_<steps>_steps.zip`` (SB3's names): the network trained on
+        ``steps`` timesteps, saved when a rollout starts (after the previous update), from
+        the untrained network on, at the first rollout start at or after each multiple of
+        ``checkpoint_every``.
+        (SB3's ``CheckpointCallback`` saves inside a rollout, before its update: its
+        ``model_<N>_steps`` has been trained on one rollout less than ``N``.)"""
+
+        def _init_callback(self) -> None:
+            self.next_save = 0
+            os.makedirs(os.path.join(out, CHECKPOINT_DIR), exist_ok=True)
+
+        def _on_rollout_start(self) -> None:
+            steps = self.model.num_timesteps
+            if steps >= self.next_save:
+                self.model.save(os.path.join(out, CHECKPOINT_DIR, f"model_{steps}_steps.zip"))
+                self.next_save = (steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+
+        def _on_step(self) -> bool:
+            return True
+
     start = time.perf_counter()
     bar = Bar()
     try:
-        model.learn(total_timesteps=cfg.total_timesteps, callback=[bar, ckpt])
+        model.learn(total_timesteps=cfg.total_timesteps, callback=[bar, Checkpoints()])
     finally:  # also on Ctrl-C: the message after it gets a line of its own
         if hasattr(bar, "bar"):
             bar.bar.close()
@@ -595,12 +613,17 @@ def train(
         model.save(tmp)
     venv.close()
     physics_steps = model.num_timesteps / m * cfg.decision_period
+    from baselines.gains.curve import checkpoint_returns, write_curve
+
+    curve_start = time.perf_counter()
+    write_curve(out, checkpoint_returns(out, final_steps=int(model.num_timesteps), progress=progress))
     summary = {
         "wall_time_s": wall,
         "timesteps": int(model.num_timesteps),
         "n_agents": m,
         "physics_steps_per_s": physics_steps / wall,
         "decisions_per_s": model.num_timesteps / wall,
+        "curve_time_s": time.perf_counter() - curve_start,
     }
     write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
     return summary
@@ -775,12 +798,19 @@ def load_network(path: str, cfg: TrainConfig | None = None):
     ``path``: rebuilt from ``cfg`` (default: the run's checked ``config.json``), weights from
     ``model.zip``'s ``policy.pth`` (``weights_only=True``); nothing is unpickled. Its
     ``predict(obs, deterministic=True)`` is what ``PPO.load(...).predict`` returned."""
-    import torch
 
     file = os.path.join(path, MODEL_NAME)
     if not os.path.isfile(file):
         raise FileNotFoundError(f"no {MODEL_NAME} in {path!r} (a bcast-train run directory)")
-    cfg = load_config(path) if cfg is None else cfg
+    return network_from_file(file, load_config(path) if cfg is None else cfg)
+
+
+def network_from_file(file: str, cfg: TrainConfig):
+    """The actor-critic of ``cfg`` with the weights of the SB3 zip ``file`` (a run's
+    ``model.zip`` or one of its checkpoints), read and checked as :func:`load_network` does
+    (nothing unpickled)."""
+    import torch
+
     state = _read_weights(file)
     net = _build_network(cfg)
     _check_weights(file, state, net.state_dict())

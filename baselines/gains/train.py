@@ -7,7 +7,8 @@ Examples::
     bcast-train --timesteps 20000 --seed 3 --tensorboard runs/tb --out /tmp/quick
 
 The run directory gets ``config.json``, ``model.zip``, ``monitor.csv``, ``summary.json``,
-``checkpoints/`` and ``learning_curve.png``. ``bcast-train --evaluate DIR`` (repeatable)
+``checkpoints/``, ``eval_curve.csv`` (the checkpoints' deterministic returns,
+:mod:`baselines.gains.curve`) and ``learning_curve.png``. ``bcast-train --evaluate DIR`` (repeatable)
 evaluates saved runs on the held-out scenarios (or those of ``--eval-scenario``) against the
 paper's controllers and writes ``evaluation.json`` / ``evaluation.md`` / ``learning_curve.png``
 to ``--out``.

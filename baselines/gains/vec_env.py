@@ -31,8 +31,8 @@ Episode end         all slots of a copy end together at ``t_final``: ``dones`` T
 Infos (slot)        :class:`~baselines.gains.env.GainActionEnv`'s keys at every step and in
                     ``reset_infos`` (``TimeLimit.truncated`` True there after an episode end)
 Seeding             ``seed(s)`` then ``reset()``: copy ``j`` (in slot order) is seeded
-                    ``s + j`` (its scenario draws and observation noise); without a seed,
-                    fresh entropy
+                    ``s + j`` (its scenario draws and observation noise), or ``s[j]`` for a
+                    list of per-copy seeds; without a seed, fresh entropy
 ==================  ===========================================================================
 """
 
@@ -233,14 +233,26 @@ class GainActionVecEnv(InProcessVecEnv):
         return p
 
     # ----------------------------------------------------------------- VecEnv API
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+    def seed(self, seed: int | Sequence[int] | None = None) -> Sequence[int | None]:
         """Seed copy ``j`` with ``seed + j`` at the next :meth:`reset` (SB3's ``seed`` numbers
-        slots; here the copy's first slot carries its seed)."""
+        slots; here the copy's first slot carries its seed), or with ``seed[j]`` given one
+        non-negative integer per copy (copies that should draw the same noise)."""
         if seed is None:
             seed = int(np.random.randint(0, 2**31 - 1))
+        if isinstance(seed, (Sequence, np.ndarray)):
+            per_copy = list(seed)
+            if len(per_copy) != self.n_total or not all(
+                isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in per_copy
+            ):
+                raise ValueError(
+                    f"seed: one non-negative integer per copy ({self.n_total}) or one integer, "
+                    f"got {seed!r:.200}"
+                )
+        else:
+            per_copy = [int(seed) + j for j in range(self.n_total)]
         self._seeds = [None] * self.num_envs
-        for j in range(self.n_total):
-            self._seeds[j * self.n_agents] = int(seed) + j
+        for j, s in enumerate(per_copy):
+            self._seeds[j * self.n_agents] = int(s)
         return self._seeds
 
     def reset(self) -> np.ndarray:
