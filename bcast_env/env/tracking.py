@@ -59,6 +59,7 @@ __all__ = [
     "env",
     "raw_env",
     "BroadcastTrackingAEC",
+    "BroadcastTrackingOrderEnforcing",
     "PAPER_REFERENCE",
 ]
 
@@ -366,12 +367,13 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def _check_running(self) -> None:
         if not self._started:
-            raise RuntimeError("step() called before reset(); call reset() first")
+            raise RuntimeError(_before_reset("step()"))
         if not self.agents:
-            raise RuntimeError(
-                f"step() called after the episode ended ({self.n_steps} steps, t = {self.t:g} s); "
-                "call reset()"
-            )
+            raise RuntimeError(self._ended("step()"))
+
+    def _ended(self, call: str) -> str:
+        """The message for ``call`` made after the episode ended."""
+        return f"{call} called after the episode ended ({self.n_steps} steps, t = {self.t:g} s); call reset()"
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -506,6 +508,11 @@ def parallel_env(**config: Any) -> BroadcastTrackingEnv:
 _DTYPE = operator.attrgetter("dtype")
 
 
+def _before_reset(call: str) -> str:
+    """The message for ``call`` made before the first ``reset``."""
+    return f"{call} called before reset(); call reset() first"
+
+
 def _all_real(values: list[Any]) -> bool:
     """Whether every value is a real-dtype array, or every value a real scalar (no bool, str,
     complex hiding in a batch that numpy would upcast); C-level passes over the values."""
@@ -524,9 +531,30 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
     check the bad action would be stored and only the last agent's ``step`` would fail, and
     then every later one, until ``reset``.) A truncated agent's action must be ``None``
     (``ValueError`` otherwise). Finite actions outside the bounds are clipped, with
-    :class:`ActionBoundsWarning`, when the plant steps."""
+    :class:`ActionBoundsWarning`, when the plant steps.
+
+    ``step``, ``last`` and ``observe`` before the first ``reset``, and ``step`` and ``last``
+    once no agent is left (every truncated agent has had its ``step(None)``), raise
+    ``RuntimeError`` saying to call ``reset()``; ``observe`` after the end still gives the
+    final observation."""
+
+    def __init__(self, parallel_env: BroadcastTrackingEnv) -> None:
+        super().__init__(parallel_env)
+        self._aec_started = False  # reset() has run: agent_selection and the dicts exist
+
+    def _check_running(self, call: str) -> None:
+        """``RuntimeError`` for ``call`` before the first ``reset`` or once no agent is left."""
+        if not self._aec_started:
+            raise RuntimeError(_before_reset(call))
+        if not self.agents:
+            raise RuntimeError(self.env.unwrapped._ended(call))
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        super().reset(seed=seed, options=options)
+        self._aec_started = True
 
     def step(self, action: Any) -> None:
+        self._check_running("step()")
         agent = self.agent_selection
         if not (self.terminations[agent] or self.truncations[agent]):
             self.env.unwrapped._action_value(agent, action)
@@ -536,13 +564,54 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
             )
         super().step(action)
 
+    def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        self._check_running("last()")
+        return super().last(observe)
+
+    def observe(self, agent: str) -> np.ndarray:
+        if not self._aec_started:
+            raise RuntimeError(_before_reset("observe()"))
+        return super().observe(agent)
+
+
+class BroadcastTrackingOrderEnforcing(OrderEnforcingWrapper):
+    """PettingZoo's :class:`~pettingzoo.utils.wrappers.OrderEnforcingWrapper` around
+    :class:`BroadcastTrackingAEC`, with ``step``, ``last`` and ``observe`` before ``reset``,
+    and ``step`` and ``last`` once no agent is left, raising the wrapped env's
+    ``RuntimeError`` (PettingZoo's wrapper raises ``AssertionError`` or ``AttributeError``
+    before ``reset`` and only warns at a ``step`` after the end, ignoring the action)."""
+
+    env: BroadcastTrackingAEC
+
+    def step(self, action: Any) -> None:
+        if not self._has_reset:
+            raise RuntimeError(_before_reset("step()"))
+        if not self.agents:
+            self.env._check_running("step()")
+        super().step(action)
+
+    def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if not self._has_reset:
+            raise RuntimeError(_before_reset("last()"))
+        if not self.agents:
+            self.env._check_running("last()")
+        return super().last(observe)
+
+    def observe(self, agent: str) -> Any:
+        if not self._has_reset:
+            raise RuntimeError(_before_reset("observe()"))
+        return super().observe(agent)
+
+    def __str__(self) -> str:
+        return str(self.env) if hasattr(self, "metadata") else repr(self)  # as PettingZoo's
+
 
 def raw_env(**config: Any) -> BroadcastTrackingAEC:
     """The AEC form without the order-enforcing wrapper."""
     return BroadcastTrackingAEC(BroadcastTrackingEnv(**config))
 
 
-def env(**config: Any):
+def env(**config: Any) -> BroadcastTrackingOrderEnforcing:
     """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted); each
     action is checked at its own ``step`` (:class:`BroadcastTrackingAEC`)."""
-    return OrderEnforcingWrapper(BroadcastTrackingAEC(BroadcastTrackingEnv(**config)))
+    return BroadcastTrackingOrderEnforcing(BroadcastTrackingAEC(BroadcastTrackingEnv(**config)))

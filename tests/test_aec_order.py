@@ -1,0 +1,109 @@
+"""The AEC env, with and without the order-enforcing wrapper: ``step``, ``last`` and
+``observe`` before ``reset``, and ``step`` and ``last`` once no agent is left, raise
+``RuntimeError`` in the parallel env's words; the normal protocol (``step(None)`` for each
+truncated agent while agents remain) and PettingZoo's api_test and seed_test are unchanged."""
+
+import re
+
+import numpy as np
+import pytest
+from pettingzoo.test import api_test, seed_test
+
+import bcast_env
+
+SHORT = dict(t_final=0.001)  # 10 steps
+MAKERS = pytest.mark.parametrize("make", [bcast_env.raw_env, bcast_env.env], ids=["raw_env", "env"])
+BEFORE = "called before reset(); call reset() first"
+ENDED = re.escape("called after the episode ended (10 steps, t = 0.001 s); call reset()")
+
+
+def _run_episode(aec) -> None:
+    for agent in aec.agent_iter():
+        _, _, term, trunc, _ = aec.last()
+        aec.step(None if term or trunc else aec.action_space(agent).sample())
+
+
+@MAKERS
+def test_before_reset(make):
+    aec = make(**SHORT)
+    with pytest.raises(RuntimeError, match=re.escape(f"step() {BEFORE}")):
+        aec.step(np.ones(1, np.float32))
+    with pytest.raises(RuntimeError, match=re.escape(f"last() {BEFORE}")):
+        aec.last()
+    with pytest.raises(RuntimeError, match=re.escape(f"observe() {BEFORE}")):
+        aec.observe("agent_0")
+    aec.reset(seed=0)  # nothing was changed: the env runs
+    _run_episode(aec)
+    assert aec.agents == []
+
+
+def test_same_words_as_parallel():
+    par = bcast_env.parallel_env(**SHORT)
+    with pytest.raises(RuntimeError) as par_before:
+        par.step({})
+    for make in (bcast_env.raw_env, bcast_env.env):
+        with pytest.raises(RuntimeError) as aec_before:
+            make(**SHORT).step(None)
+        assert str(aec_before.value) == str(par_before.value)
+    par.reset(seed=0)
+    while par.agents:
+        par.step({a: np.ones(1, np.float32) for a in par.agents})
+    with pytest.raises(RuntimeError) as par_ended:
+        par.step({})
+    for make in (bcast_env.raw_env, bcast_env.env):
+        aec = make(**SHORT)
+        aec.reset(seed=0)
+        _run_episode(aec)
+        with pytest.raises(RuntimeError) as aec_ended:
+            aec.step(None)
+        assert str(aec_ended.value) == str(par_ended.value)
+
+
+@MAKERS
+@pytest.mark.parametrize(
+    "action", [None, np.array([np.nan]), np.ones(1, np.float32)], ids=["None", "nan", "valid"]
+)
+def test_after_end(make, action):
+    aec = make(**SHORT)
+    aec.reset(seed=0)
+    _run_episode(aec)
+    final = aec.observe("agent_0")  # observe after the end: the final observation, as before
+    with pytest.raises(RuntimeError, match=f"step\\(\\) {ENDED}"):
+        aec.step(action)
+    with pytest.raises(RuntimeError, match=f"last\\(\\) {ENDED}"):
+        aec.last()
+    np.testing.assert_array_equal(aec.observe("agent_0"), final)
+    aec.reset(seed=0)  # a reset continues
+    fresh = make(**SHORT)
+    fresh.reset(seed=0)
+    np.testing.assert_array_equal(aec.last()[0], fresh.last()[0])
+
+
+@MAKERS
+def test_dead_steps_while_agents_remain(make):
+    """At the last plant step every agent is truncated; each ``step(None)`` retires one and
+    the others stay (the AEC protocol), only the step after the last one raises."""
+    aec = make(**SHORT)
+    aec.reset(seed=0)
+    while not any(aec.truncations.values()):
+        aec.step(np.ones(1, np.float32))
+    n = len(aec.agents)
+    assert n == 10
+    for left in range(n - 1, -1, -1):
+        assert aec.last()[3]
+        aec.step(None)
+        assert len(aec.agents) == left
+    with pytest.raises(RuntimeError, match=ENDED):
+        aec.step(None)
+
+
+@pytest.mark.filterwarnings("ignore:Observation is a single number")
+@pytest.mark.filterwarnings("ignore:Agent's m.* observation space value is")
+@MAKERS
+def test_pettingzoo_api_and_seed(make):
+    api_test(make(t_final=0.01), num_cycles=50)
+    seed_test(lambda: make(obs_noise_std=0.1, t_final=0.01), num_cycles=50)
+
+
+def test_wrapper_str_unchanged():
+    assert str(bcast_env.env(**SHORT)) == str(bcast_env.raw_env(**SHORT)) == "broadcast_tracking_v0"
