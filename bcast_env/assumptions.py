@@ -54,7 +54,11 @@ def check_assumption_1(plant: Plant, strict: bool = True, rtol: float = DEFAULT_
     if report is None:
         report = plant._cache[key] = check_spr(plant, rtol=rtol)
     if not report.is_spr:
-        _fail(f"Assumption 1 violated: the plant is not strictly positive real: {report.reason}", strict)
+        if report.verdict == "undecidable":  # marginal: neither shown SPR nor shown not SPR
+            what = "the plant is not shown strictly positive real (the test is undecidable at this precision)"
+        else:
+            what = "the plant is not strictly positive real"
+        _fail(f"Assumption 1 violated: {what}: {report.reason}", strict)
 
 
 def check_assumption_2(reference: Reference, plant: Plant) -> None:

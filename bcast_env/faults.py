@@ -16,7 +16,7 @@ the paper produce 0 from t = 0.2 s on).
 ==========  =================================================  ============================
 kind        applied input from ``t_start`` on                   ``value``
 ==========  =================================================  ============================
-``zero``    0 (Condition 2)                                     unused
+``zero``    0 (Condition 2)                                     0 (the default; no other)
 ``stuck``   the constant ``value``                              stuck input level
 ``scale``   ``value * u_pi`` (a weakened/strengthened actuator) scale factor (>= 0)
 ==========  =================================================  ============================
@@ -63,6 +63,11 @@ class Fault:
         v = check_real("Fault: value", self.value)
         if kind == "scale" and v < 0:
             raise ValueError(f"Fault: value must be >= 0 for a scale fault (a scale factor), got {v}")
+        if kind == "zero" and v != 0:
+            raise ValueError(
+                f"Fault: value must be 0 for a zero fault (the input is 0; a fault that holds "
+                f"{v} is kind='stuck'), got {v}"
+            )
         object.__setattr__(self, "agent", agent)
         object.__setattr__(self, "t_start", t)
         object.__setattr__(self, "value", v)

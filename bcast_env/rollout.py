@@ -38,6 +38,18 @@ def _parallel(env: BroadcastTrackingEnv, policy: BroadcastPolicy) -> BroadcastTr
         raise TypeError(
             f"rollout needs the parallel env (bcast_env.parallel_env(...)), got {type(env).__name__}"
         )
+    if isinstance(policy, type):
+        raise ParameterTypeError(
+            f"policy must be a bcast_env policy, got the class {policy.__name__}: build one "
+            f"(e.g. {policy.__name__}.paper() or {policy.__name__}(...))"
+        )
+    missing = [a for a in ("n_agents", "reset", "act_array") if not hasattr(policy, a)]
+    if missing:
+        raise ParameterTypeError(
+            f"policy must be a bcast_env policy (a BroadcastPolicy such as "
+            f"bcast_env.policies.ASC.paper(), with n_agents, reset and act_array), got "
+            f"{type(policy).__name__} {policy!r:.80} (no {', '.join(missing)})"
+        )
     if policy.n_agents != par.n_agents:
         raise ValueError(f"policy has {policy.n_agents} agents but the env has {par.n_agents}")
     _check_bounds(par, policy)
@@ -92,7 +104,9 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     When ``env`` is the env itself (not wrapped), the episode runs on its array path, which
     skips packing observation and action dicts but goes through the same step, input checks
     and float32 observations/actions, so the trajectory is identical to stepping with dicts.
-    A wrapped parallel env is stepped through its public ``step``. Raises ``ValueError`` if the
+    A wrapped parallel env is stepped through its public ``step``. Raises
+    :class:`~bcast_env.validation.ParameterTypeError` if ``policy`` is not a policy (no
+    ``n_agents``, ``reset``, ``act_array``: a name such as ``"asc"``), ``ValueError`` if the
     policy's number of agents differs from the env's; warns with :class:`PolicyBoundsWarning`
     if its input bounds (``u_min``/``u_max``) differ from the env's.
     """
@@ -165,10 +179,17 @@ def rollout_batch(
 
     Returns one :class:`Trajectory` per seed; their arrays are views of ``(N, T)`` and
     ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
-    Raises ``ValueError`` for an empty or non-integer seed list or a negative seed, and for a
-    policy whose per-copy gains do not have ``len(seeds)`` rows; bounds as :func:`rollout`.
+    Raises ``ValueError`` for an empty or non-integer seed list or a negative seed
+    (:class:`~bcast_env.validation.ParameterTypeError`, a ``ValueError``, for ``seeds`` that
+    is no sequence), and for a policy whose per-copy gains do not have ``len(seeds)`` rows;
+    bounds as :func:`rollout`.
     """
     par = _parallel(env, policy)
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, (Sequence, np.ndarray, range)):
+        raise ParameterTypeError(
+            "seeds must be a non-empty sequence of ints (one per copy), got "
+            f"{type(seeds).__name__} {seeds!r:.80}"
+        )
     seeds = list(seeds)
     bad = [s for s in seeds if isinstance(s, bool) or not isinstance(s, (int, np.integer))]
     if not seeds or bad:

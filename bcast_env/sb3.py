@@ -28,6 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
+from bcast_env.env.vector import FIXED_ATTRS
 from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
@@ -46,6 +47,15 @@ class InProcessVecEnv(VecEnv):
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set an attribute of the one env behind every slot (``indices`` None or all slots).
+        Private names and what the config fixes (:data:`bcast_env.env.vector.FIXED_ATTRS`:
+        ``params``, ``dt``, ``u_max``, ``n_agents``, the spaces, ...; and ``n_copies``) raise
+        ``AttributeError``: a new value would not change what the copies step with."""
+        if attr_name.startswith("_") or attr_name in FIXED_ATTRS or attr_name == "n_copies":
+            raise AttributeError(
+                f"set_attr({attr_name!r}): {attr_name} is fixed when the VecEnv is built (build a "
+                "new one to change it)"
+            )
         slots = set(self._get_indices(indices))
         if slots and slots != set(range(self.num_envs)):
             raise ValueError(
@@ -73,14 +83,15 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
     each agent one SB3 slot."""
 
     def __init__(self, n_copies: int = 1, **config: Any) -> None:
-        check_count("n_copies", n_copies)
+        name = "n_copies (vec_env's num_envs)"
+        check_count(name, n_copies)
         self.params = core.make_params(**config)
         p = self.params
         m = p.n_agents
-        self.n_copies = n_copies = core.check_batch(p, n_copies, "n_copies")
+        self.n_copies = n_copies = core.check_batch(p, n_copies, name)
         if n_copies * m > MAX_SLOTS:
             raise ValueError(
-                f"n_copies = {n_copies} with {m} agents gives {n_copies * m} slots; "
+                f"{name} = {n_copies} with {m} agents gives {n_copies * m} slots; "
                 f"at most {MAX_SLOTS} are allowed"
             )
         if np.ptp(p.u_min) > 0 or np.ptp(p.u_max) > 0:
@@ -204,5 +215,8 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
 
 
 def vec_env(num_envs: int = 1, **config: Any) -> BroadcastSB3VecEnv:
-    """``num_envs`` copies of the env as one SB3 ``VecEnv`` with a slot per (copy, agent)."""
+    """``num_envs`` copies of the env (``num_envs`` as in Gymnasium's ``make_vec``: copies) as
+    one SB3 ``VecEnv`` with a slot per (copy, agent), :class:`BroadcastSB3VecEnv` with
+    ``n_copies=num_envs``; the result's ``num_envs`` is SB3's, the slots: ``num_envs x m``."""
+    check_count("num_envs", num_envs)
     return BroadcastSB3VecEnv(num_envs, **config)

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ __all__ = [
     "check_count",
     "check_bool",
     "check_seed",
+    "check_options",
     "check_choice",
     "real_array",
     "per_agent",
@@ -161,6 +162,14 @@ def check_bool(name: str, value: Any) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ParameterTypeError(f"{name} must be True or False (bool), got {_show(value)}")
     return bool(value)
+
+
+def check_options(value: Any) -> Mapping[str, Any] | None:
+    """``reset``'s ``options``: ``None`` or a mapping (keys an env does not use are ignored,
+    as Gymnasium's envs ignore them); :class:`ParameterTypeError` otherwise."""
+    if value is None or isinstance(value, Mapping):
+        return value
+    raise ParameterTypeError(f"options must be None or a dict, got {type(value).__name__} {_show(value)}")
 
 
 def check_seed(name: str, value: Any) -> int | None:

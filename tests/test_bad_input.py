@@ -278,3 +278,98 @@ def test_policy_dict_adapter_errors():
     obs["agent_2"] = np.zeros(2, np.float32)
     with pytest.raises(ValueError, match=r"agent_2 must hold one value \(e\), got shape \(2,\)"):
         pol.act(obs)
+
+
+# ---------------------------------------------------------------- entry points' argument types
+def test_rollout_refuses_what_is_not_a_policy_and_rollout_batch_seeds_that_are_no_sequence():
+    from bcast_env.validation import ParameterTypeError
+
+    env = bcast_env.parallel_env(**SHORT)
+    for policy in ("asc", None, ASC):  # a name, nothing, the class itself
+        with pytest.raises(
+            ParameterTypeError,
+            match=r"policy must be a bcast_env policy(, got the class ASC: build one| .* got (str|NoneType))",
+        ):
+            bcast_env.rollout(env, policy)
+    for seeds in (None, 5, "01"):
+        with pytest.raises(ParameterTypeError, match="seeds must be a non-empty sequence of ints"):
+            bcast_env.rollout_batch(env, ASC.paper(), seeds)
+    a, b = bcast_env.rollout_batch(env, ASC.paper(), range(2))  # a range is a sequence
+    np.testing.assert_array_equal(a.y, bcast_env.rollout(env, ASC.paper(), seed=0).y)
+
+
+@pytest.mark.parametrize("options", [5, [("reset_mask", True)], "reset_mask"])
+def test_reset_options_that_are_no_dict_raise_in_every_view(options):
+    import gymnasium
+
+    from bcast_env.validation import ParameterTypeError
+
+    for env in (
+        bcast_env.parallel_env(**SHORT),
+        bcast_env.vector_env(2, **SHORT),
+        gymnasium.make(bcast_env.ENV_ID, **SHORT),
+        bcast_env.env(**SHORT),
+    ):
+        with pytest.raises(ParameterTypeError, match=r"options must be None or a dict, got"):
+            env.reset(seed=0, options=options)
+        env.reset(seed=0, options={"unknown": 1})  # keys a view does not use are ignored
+
+
+def test_render_mode_of_the_wrong_type_is_a_type_error_and_the_central_view_wants_shape_m():
+    import gymnasium
+
+    from bcast_env.validation import ParameterTypeError
+
+    with pytest.raises(
+        ParameterTypeError, match=r"render_mode must be None or one of \['human', 'rgb_array'\], got 1"
+    ):
+        bcast_env.parallel_env(render_mode=1)
+    with pytest.raises(ValueError, match="got 'ansi'") as info:
+        bcast_env.parallel_env(render_mode="ansi")
+    assert not isinstance(info.value, ParameterTypeError)
+    central = gymnasium.make(bcast_env.ENV_ID, **SHORT)
+    central.reset(seed=0)
+    for shape in ((1, 10), (10, 1), (5,)):
+        with pytest.raises(
+            ValueError, match=rf"action must have shape \(10,\) \(one input per agent\), got \({shape[0]}, ?"
+        ):
+            central.step(np.ones(shape))
+    central.step(np.ones(10))
+
+
+def test_vector_env_set_attr_refuses_the_config_it_was_built_from():
+    v = bcast_env.vector_env(2, **SHORT)
+    for name in (
+        "dt",
+        "u_max",
+        "u_min",
+        "n_agents",
+        "t_final",
+        "plant",
+        "reference",
+        "faults",
+        "obs_delay",
+        "render_mode",
+    ):
+        with pytest.raises(
+            AttributeError, match=rf"set_attr\('{name}'\): {name} is fixed when the vector env is built"
+        ):
+            v.set_attr(name, 1.0)
+    v.set_attr("tag", "run 3")  # a name of the user's own
+    assert v.get_attr("tag") == ("run 3", "run 3")
+
+
+def test_a_zero_fault_takes_no_value_and_an_undecidable_plant_is_not_called_not_spr():
+    with pytest.raises(ValueError, match=r"value must be 0 for a zero fault .* kind='stuck'\), got 5.0"):
+        Fault(0, 0.1, "zero", 5.0)
+    assert Fault(0, 0.1, "zero").value == 0.0 and Fault(0, 0.1, "zero", -0.0).value == 0.0
+    marginal = Plant.from_tf([1.0, 1.0], [1.0, 0.0, 1.0])  # poles +-j: undecidable
+    assert bcast_env.check_spr(marginal).verdict == "undecidable"
+    with pytest.raises(
+        AssumptionError, match=r"the plant is not shown strictly positive real \(the test is undecidable"
+    ):
+        bcast_env.parallel_env(plant=marginal)
+    with pytest.raises(
+        AssumptionError, match="Assumption 1 violated: the plant is not strictly positive real: "
+    ):
+        bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, -1.0]))  # unstable: not SPR

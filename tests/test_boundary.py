@@ -229,8 +229,13 @@ def test_every_view_rejects_through_make_params(view, keyword, value, exc):
         (lambda: bcast_env.vector_env(2.0, **SHORT), PTE, "num_envs"),
         (lambda: bcast_env.vector_env(0, **SHORT), VE, "num_envs"),
         (lambda: bcast_env.vector_env(10**8, **SHORT), VE, "num_envs"),
-        pytest.param(lambda: vec_env(True, **SHORT), PTE, "n_copies", marks=pytest.mark.requires_sb3),
-        pytest.param(lambda: vec_env(10**8, **SHORT), VE, "n_copies", marks=pytest.mark.requires_sb3),
+        pytest.param(lambda: vec_env(True, **SHORT), PTE, "num_envs must be", marks=pytest.mark.requires_sb3),
+        pytest.param(
+            lambda: vec_env(10**8, **SHORT),
+            VE,
+            "n_copies (vec_env's num_envs) = ",
+            marks=pytest.mark.requires_sb3,
+        ),
         (lambda: core.reset(core.make_params(**SHORT), 10**8), VE, "n = 100000000"),
     ],
 )

@@ -85,7 +85,8 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
             )
             for _ in range(int(rng.integers(0, 6)))
         }
-        lists.append(make_faults([Fault(a, t, kind, v) for (a, t), (kind, v) in drawn.items()], n_agents=m))
+        faults = [Fault(a, t, kind, 0.0 if kind == "zero" else v) for (a, t), (kind, v) in drawn.items()]
+        lists.append(make_faults(faults, n_agents=m))
     lists += [
         (),  # no faults
         # three faults of agent 1 on one step (3): the last replaces the others there

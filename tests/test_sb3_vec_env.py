@@ -65,7 +65,7 @@ def test_seeds_noise_and_boundary_errors():
     assert not np.array_equal(a, c) and not np.array_equal(a[:10], a[10:20])
     with pytest.raises(ValueError, match="same bounds"):
         vec_env(1, n_agents=2, u_max=[1.0, 2.0], reference=1.0)
-    with pytest.raises(ValueError, match="n_copies"):
+    with pytest.raises(ValueError, match="num_envs"):  # vec_env's own name for the copies
         vec_env(0)
     v = vec_env(1)
     with pytest.raises(RuntimeError, match="reset"):
@@ -164,3 +164,20 @@ def test_actions_of_shape_num_envs_1_or_num_envs_only():
     with pytest.raises(ValueError, match=r"finite; got NaN/inf in slots \[3\]"):
         v.step(np.array([1.0, 1.0, 1.0, np.inf, 1.0]))
     assert v.n_steps == 10
+
+
+def test_vec_env_names_num_envs_and_set_attr_refuses_the_config():
+    from bcast_env.sb3 import vec_env
+    from bcast_env.validation import ParameterTypeError
+
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1, got 0"):
+        vec_env(0)
+    with pytest.raises(ParameterTypeError, match="num_envs must be an integer"):
+        vec_env(2.0)
+    v = vec_env(2, **CFG)
+    assert v.num_envs == 20  # SB3's num_envs: slots, copies x agents
+    for name in ("params", "dt", "n_copies", "n_agents", "_state", "observation_space"):
+        with pytest.raises(
+            AttributeError, match=rf"set_attr\('{name}'\): {name} is fixed when the VecEnv is built"
+        ):
+            v.set_attr(name, 1)

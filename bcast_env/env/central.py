@@ -101,7 +101,7 @@ class CentralEnv(gymnasium.Env):
         self.par._check_running()  # before reset(), or after the episode ended: RuntimeError
         u = real_array("action", action, finite=False)
         m = self.par.n_agents
-        if u.shape not in ((m,), (1, m)) and not (m == 1 and u.shape == ()):
+        if u.shape != (m,) and not (m == 1 and u.shape == ()):
             raise ValueError(f"action must have shape ({m},) (one input per agent), got {u.shape}")
         u = u.reshape(m)
         if not np.all(np.isfinite(u)):

@@ -50,7 +50,7 @@ from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvS
 from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
 from bcast_env.plant import Plant
 from bcast_env.spr import DEFAULT_RTOL
-from bcast_env.validation import check_nonnegative, check_seed, real_array
+from bcast_env.validation import ParameterTypeError, check_nonnegative, check_options, check_seed, real_array
 
 __all__ = [
     "BroadcastTrackingEnv",
@@ -234,7 +234,8 @@ class BroadcastTrackingEnv(ParallelEnv):
         if render_mode is not None and (
             not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
         ):
-            raise ValueError(
+            error = ValueError if isinstance(render_mode, str) else ParameterTypeError
+            raise error(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         self.params: EnvParams = make_params(
@@ -448,6 +449,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         after_last_step = self._started and not self.agents  # see ## Infos: TimeLimit.truncated
+        check_options(options)
         seed = check_seed("seed", seed)
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)

@@ -56,6 +56,7 @@ env.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -71,12 +72,12 @@ from bcast_env.callsite import collected, warn_at_caller
 from bcast_env.core import EnvParams, EnvState
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
-from bcast_env.validation import ParameterTypeError, check_count, check_seed, real_array
+from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
 
 __all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
-_FIXED_ATTRS = frozenset(
+FIXED_ATTRS = frozenset(
     {
         "num_envs",
         "params",
@@ -89,7 +90,12 @@ _FIXED_ATTRS = frozenset(
         "action_space",
         "observation_space",
         "core_state",
+        "render_mode",
     }
+    # the config (EnvParams' fields: dt, u_min, u_max, n_agents, plant, ...) and the
+    # observation channel's keywords: setting one would change nothing the copies step with
+    | {f.name for f in dataclasses.fields(EnvParams)}
+    | {"obs_noise_std", "obs_noise_shared", "obs_delay", "spr_rtol", "channel"}
 )
 
 
@@ -302,9 +308,12 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         ``numpy.random.Generator`` per copy (their seeds become -1, unknown, as in Gymnasium);
         any other attribute is the vector env's, shared by the copies, so a list must hold one
         value ``num_envs`` times (``ValueError`` otherwise); ``np_random_seed``, the spaces,
-        the config and what follows from it (``num_envs``, ``params``, ``n_steps``,
-        ``episode_steps``, ``autoreset_mode``, ``metadata``) and private names cannot be set
-        (``AttributeError``)."""
+        the config (every :class:`~bcast_env.core.EnvParams` field: ``dt``, ``u_min``,
+        ``u_max``, ``n_agents``, ``plant``, ``reference``, ``faults``, ...; the observation
+        channel's keywords) and what follows from it (``num_envs``, ``params``, ``n_steps``,
+        ``episode_steps``, ``autoreset_mode``, ``metadata``, ``render_mode``) and private names
+        cannot be set (``AttributeError``): a new value would not change what the copies
+        step with. Other names are set on the vector env."""
         N = self.num_envs
         if not isinstance(values, (list, tuple)):
             values = [values] * N
@@ -323,7 +332,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             self._set_rngs([(g, -1) for g in values])
             self._seeded = True  # the next reset() without a seed keeps them, as SyncVectorEnv's copies
             return
-        if name.startswith("_") or name in _FIXED_ATTRS:
+        if name.startswith("_") or name in FIXED_ATTRS:
             raise AttributeError(
                 f"set_attr({name!r}): {name} is fixed when the vector env is built (build a new "
                 "one to change it)"
@@ -402,8 +411,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every copy. ``options``: ``reset_mask`` (N,) bool must be all True (the
         copies advance in lockstep; see the module table); other keys are ignored."""
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
+        opts = check_options(options)
+        if opts and "reset_mask" in opts:
+            mask = np.asarray(opts["reset_mask"])
             if mask.shape != (self.num_envs,) or mask.dtype != bool:
                 raise ValueError(
                     f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "

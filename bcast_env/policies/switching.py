@@ -356,7 +356,8 @@ class ASSC(_PhaseSwitching):
                         same with ``phi_limit = 0.2 k_lower``
     Paper's domain      (10): ``U_n <= 0 < U_p``, ``phi_n <= 0 < phi_p``, ``sigma_c(0) = 0``;
                         for the line (17) that is ``U_n phi_p = U_p phi_n``
-    Outside it          accepted: any ``U_n < U_p``, ``phi_n < phi_p``; ``sigma`` is the
+    Outside it          accepted: any ``U_n <= U_p`` (equal: a constant input),
+                        ``phi_n < phi_p``; ``sigma`` is the
                         clipped line above, continuous and non-decreasing from ``U_n``
                         to ``U_p``, with ``sigma(0) = U_n`` if ``phi_n >= 0``, ``U_p`` if
                         ``phi_p <= 0``, else ``(U_n phi_p - U_p phi_n) / (phi_p - phi_n)``;
