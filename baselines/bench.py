@@ -516,9 +516,9 @@ def _main(argv: Sequence[str] | None) -> int:
                 parser.error(f"--out {args.out!r}: {name!r} there is a directory; bcast-bench writes a file")
         return throughput.run_cli(args, argv)
     # the suite would ignore the throughput flags: refuse them rather than drop them
-    ignored = flags_given(parser, args, throughput.FLAG_DESTS)
+    ignored = flags_given(parser, argv, throughput.FLAG_DESTS)
     if ignored:
-        parser.error(f"{', '.join(ignored)} only apply with --throughput")
+        parser.error(f"{', '.join(ignored)} only appl{'ies' if len(ignored) == 1 else 'y'} with --throughput")
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():

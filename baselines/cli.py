@@ -6,7 +6,7 @@ import argparse
 import math
 import os
 import tempfile
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Sequence
 
 __all__ = ["finite_arg", "flags_given", "integer_arg", "probe_writable"]
 
@@ -52,10 +52,34 @@ def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:
     os.unlink(tmp)
 
 
+_NOT_GIVEN = object()
+
+
 def flags_given(
-    parser: argparse.ArgumentParser, args: argparse.Namespace, dests: Collection[str]
+    parser: argparse.ArgumentParser, argv: Sequence[str] | None, dests: Collection[str]
 ) -> list[str]:
     """The flags (first option string, in the parser's order) among the destinations
-    ``dests`` whose parsed values differ from their defaults: those a user gave."""
-    given = [a for a in parser._actions if a.dest in dests and getattr(args, a.dest) != a.default]
+    ``dests`` that ``argv`` (``None``: ``sys.argv[1:]``, as ``parse_args``) gives, at any
+    value, their default included: ``argv`` is parsed again with those defaults replaced by
+    a marker (an empty list for ``append`` flags), which only a given flag overwrites. Call
+    it after ``parser.parse_args(argv)`` has succeeded."""
+    actions = [a for a in parser._actions if a.dest in dests and a.option_strings]
+    saved = [a.default for a in actions]
+    appends = (argparse._AppendAction, argparse._AppendConstAction, argparse._ExtendAction)
+    try:
+        for a in actions:
+            a.default = [] if isinstance(a, appends) else _NOT_GIVEN
+        seen, _ = parser.parse_known_args(argv)
+    finally:
+        for a, default in zip(actions, saved, strict=True):
+            a.default = default
+    given = [
+        a
+        for a in actions
+        if (
+            len(getattr(seen, a.dest)) > 0
+            if isinstance(a, appends)
+            else getattr(seen, a.dest) is not _NOT_GIVEN
+        )
+    ]
     return [a.option_strings[0] for a in given]

@@ -248,6 +248,9 @@ def test_empty_or_dangling_out_and_throughput_flags_are_usage_errors(tmp_path, c
     assert "is a broken symbolic link" in _usage_error(capsys, [*SMALL, "--out", str(link)])
     err = _usage_error(capsys, [*SMALL, "--train-row", "--seconds", "5", "--out", str(tmp_path / "o")])
     assert "--seconds, --train-row only apply with --throughput" in err
+    # a flag given at its default value is still given (and still ignored by the suite)
+    err = _usage_error(capsys, [*SMALL, "--seconds", "1", "--out", str(tmp_path / "o")])
+    assert "--seconds only applies with --throughput" in err
 
 
 def test_a_named_policy_that_runs_nowhere_is_noted(tmp_path, capsys):
@@ -573,3 +576,26 @@ def test_stochastic_switching_rates_follow_the_error():
     np.testing.assert_array_equal(pol.on[0], on)
     with pytest.raises(ValueError, match="gain_on must be a finite number >= 0"):
         StochasticOnOff(gain_on=-1.0)
+
+
+def test_flags_given_sees_flags_at_their_default_abbreviated_and_appended():
+    import argparse
+
+    from baselines.cli import flags_given
+
+    p = argparse.ArgumentParser()
+    p.add_argument("--n-envs", type=int, default=40)
+    p.add_argument("--scenario", action="append")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", default="runs")
+    dests = {"n_envs", "scenario", "quiet"}
+    for argv, want in [
+        ([], []),
+        (["--out", "x"], []),  # not among dests
+        (["--n-envs", "40"], ["--n-envs"]),  # the default value, given
+        (["--n-env=40"], ["--n-envs"]),  # argparse's abbreviation
+        (["--scenario", "a", "--quiet"], ["--scenario", "--quiet"]),
+    ]:
+        p.parse_args(argv)
+        assert flags_given(p, argv, dests) == want, argv
+    assert p.get_default("n_envs") == 40 and p.get_default("scenario") is None  # restored

@@ -208,8 +208,13 @@ def test_cli_refuses_bad_own_flags(capsys, tmp_path):
             "--w-own-until: must be an integer in [1, 1000000000] or 'none', got '0'",
         ),
         (["--w-own-until", "never"], "--w-own-until: must be an integer in [1, 1000000000] or 'none'"),
-        (["--evaluate", "runs/x", "--w-own-until", "none"], "only apply to training"),
-        (["--evaluate", "runs/x", "--w-own", "0.5"], "only apply to training"),
+        (["--evaluate", "runs/x", "--w-own-until", "none"], "--w-own-until only applies to training"),
+        (["--evaluate", "runs/x", "--w-own", "0.5"], "--w-own only applies to training"),
+        (["--evaluate", "runs/x", "--w-own", "1"], "--w-own only applies to training"),  # the default value
+        (
+            ["--evaluate", "runs/x", "--n-envs", "40", "--scenario", "long_condition_1"],
+            "--scenario, --n-envs only apply",
+        ),
     ]:
         with pytest.raises(SystemExit) as exc:
             main([*argv, "--out", str(tmp_path / "run")])

@@ -278,10 +278,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     _check_out(p, args.out, training=not args.evaluate)
     if args.evaluate:
         # an evaluated run uses its own config.json: a training flag would be ignored silently
-        training = flags_given(p, args, _TRAINING_FLAGS)
+        training = flags_given(p, argv, _TRAINING_FLAGS)
         if training:
             p.error(
-                f"{', '.join(training)} only apply to training, not with --evaluate (a run keeps its config)"
+                f"{', '.join(training)} only appl{'ies' if len(training) == 1 else 'y'} to training, "
+                "not with --evaluate (a run keeps its config)"
             )
         _check_runs(p, args.evaluate)
         _probe_out(p, args.out)
