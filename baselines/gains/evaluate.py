@@ -109,7 +109,7 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
     ax = fig.subplots()
     for i, run in enumerate(run_dirs):
         cfg = load_config(run)
-        m = load_policy(run).n_agents
+        m = cfg.n_agents()
         name = os.path.basename(run.rstrip("/"))
         kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
         colour = f"C{i % 10}"

@@ -177,6 +177,11 @@ class TrainConfig:
             return None
         return -(-self.w_own_until // ((n_envs or self.n_envs) * n_agents))
 
+    def n_agents(self) -> int:
+        """The number of agents of the training scenarios (with ``env_overrides``);
+        ``ValueError`` if they differ."""
+        return _scenario_agents(self, "TrainConfig")
+
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["scenarios"], d["net_arch"] = list(self.scenarios), list(self.net_arch)
