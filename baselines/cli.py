@@ -61,25 +61,25 @@ def flags_given(
     """The flags (first option string, in the parser's order) among the destinations
     ``dests`` that ``argv`` (``None``: ``sys.argv[1:]``, as ``parse_args``) gives, at any
     value, their default included: ``argv`` is parsed again with those defaults replaced by
-    a marker (an empty list for ``append`` flags), which only a given flag overwrites. Call
-    it after ``parser.parse_args(argv)`` has succeeded."""
+    a marker (an empty list for ``append`` flags, 0 for ``count`` flags), which only a given
+    flag overwrites. Flags that share a destination (``--x`` / ``--no-x``) are reported
+    together when one is given. Call it after ``parser.parse_args(argv)`` has succeeded."""
     actions = [a for a in parser._actions if a.dest in dests and a.option_strings]
     saved = [a.default for a in actions]
     appends = (argparse._AppendAction, argparse._AppendConstAction, argparse._ExtendAction)
+    counts = argparse._CountAction
     try:
         for a in actions:
-            a.default = [] if isinstance(a, appends) else _NOT_GIVEN
+            a.default = [] if isinstance(a, appends) else 0 if isinstance(a, counts) else _NOT_GIVEN
         seen, _ = parser.parse_known_args(argv)
     finally:
         for a, default in zip(actions, saved, strict=True):
             a.default = default
-    given = [
-        a
-        for a in actions
-        if (
-            len(getattr(seen, a.dest)) > 0
-            if isinstance(a, appends)
-            else getattr(seen, a.dest) is not _NOT_GIVEN
-        )
-    ]
-    return [a.option_strings[0] for a in given]
+
+    def given(a: argparse.Action) -> bool:
+        value = getattr(seen, a.dest)
+        if isinstance(a, appends):
+            return len(value) > 0
+        return value > 0 if isinstance(a, counts) else value is not _NOT_GIVEN
+
+    return [a.option_strings[0] for a in actions if given(a)]

@@ -713,7 +713,7 @@ def training_row(
                 TrainConfig(), total_timesteps=int(timesteps), vec_env=route, **{**overrides, **extra}
             )
             with tempfile.TemporaryDirectory(prefix="bcast-throughput-") as out:
-                summary = train(cfg, out, progress=False)
+                summary = train(cfg, out, progress=False, curve=False)  # row 5 times training
             details.append(
                 {
                     "config": label,

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -181,13 +181,13 @@ def rollout_batch(
     ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
     Raises ``ValueError`` for an empty or non-integer seed list or a negative seed
     (:class:`~bcast_env.validation.ParameterTypeError`, a ``ValueError``, for ``seeds`` that
-    is no sequence), and for a policy whose per-copy gains do not have ``len(seeds)`` rows;
+    is not iterable, or a string), and for a policy whose per-copy gains do not have ``len(seeds)`` rows;
     bounds as :func:`rollout`.
     """
     par = _parallel(env, policy)
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, (Sequence, np.ndarray, range)):
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise ParameterTypeError(
-            "seeds must be a non-empty sequence of ints (one per copy), got "
+            "seeds must be a non-empty iterable of ints (one per copy), got "
             f"{type(seeds).__name__} {seeds!r:.80}"
         )
     seeds = list(seeds)

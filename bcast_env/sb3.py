@@ -43,15 +43,19 @@ class InProcessVecEnv(VecEnv):
     its answer per requested slot; ``set_attr`` sets it for every slot, and raises
     ``ValueError`` when asked to set it for only some)."""
 
+    #: Names :meth:`set_attr` refuses besides private ones: what the config fixes.
+    fixed_attrs: frozenset[str] = FIXED_ATTRS | {"n_copies"}
+
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         """Set an attribute of the one env behind every slot (``indices`` None or all slots).
         Private names and what the config fixes (:data:`bcast_env.env.vector.FIXED_ATTRS`:
-        ``params``, ``dt``, ``u_max``, ``n_agents``, the spaces, ...; and ``n_copies``) raise
-        ``AttributeError``: a new value would not change what the copies step with."""
-        if attr_name.startswith("_") or attr_name in FIXED_ATTRS or attr_name == "n_copies":
+        ``params``, ``dt``, ``u_max``, ``n_agents``, the spaces, ...; and ``n_copies``:
+        :attr:`fixed_attrs`, which a subclass extends) raise ``AttributeError``: a new value
+        would not change what the copies step with."""
+        if attr_name.startswith("_") or attr_name in self.fixed_attrs:
             raise AttributeError(
                 f"set_attr({attr_name!r}): {attr_name} is fixed when the VecEnv is built (build a "
                 "new one to change it)"

@@ -292,9 +292,9 @@ def test_rollout_refuses_what_is_not_a_policy_and_rollout_batch_seeds_that_are_n
         ):
             bcast_env.rollout(env, policy)
     for seeds in (None, 5, "01"):
-        with pytest.raises(ParameterTypeError, match="seeds must be a non-empty sequence of ints"):
+        with pytest.raises(ParameterTypeError, match="seeds must be a non-empty iterable of ints"):
             bcast_env.rollout_batch(env, ASC.paper(), seeds)
-    a, b = bcast_env.rollout_batch(env, ASC.paper(), range(2))  # a range is a sequence
+    a, b = bcast_env.rollout_batch(env, ASC.paper(), (s for s in range(2)))  # any iterable
     np.testing.assert_array_equal(a.y, bcast_env.rollout(env, ASC.paper(), seed=0).y)
 
 
@@ -313,6 +313,12 @@ def test_reset_options_that_are_no_dict_raise_in_every_view(options):
         with pytest.raises(ParameterTypeError, match=r"options must be None or a dict, got"):
             env.reset(seed=0, options=options)
         env.reset(seed=0, options={"unknown": 1})  # keys a view does not use are ignored
+    central = gymnasium.make(bcast_env.ENV_ID, **SHORT)
+    central.reset(seed=3)
+    before = central.unwrapped.np_random.bit_generator.state
+    with pytest.raises(ParameterTypeError):
+        central.reset(seed=4, options=options)
+    assert central.unwrapped.np_random.bit_generator.state == before  # refused before reseeding
 
 
 def test_render_mode_of_the_wrong_type_is_a_type_error_and_the_central_view_wants_shape_m():

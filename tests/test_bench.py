@@ -587,14 +587,16 @@ def test_flags_given_sees_flags_at_their_default_abbreviated_and_appended():
     p.add_argument("--n-envs", type=int, default=40)
     p.add_argument("--scenario", action="append")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("-v", "--verbose", action="count")
     p.add_argument("--out", default="runs")
-    dests = {"n_envs", "scenario", "quiet"}
+    dests = {"n_envs", "scenario", "quiet", "verbose"}
     for argv, want in [
         ([], []),
         (["--out", "x"], []),  # not among dests
         (["--n-envs", "40"], ["--n-envs"]),  # the default value, given
         (["--n-env=40"], ["--n-envs"]),  # argparse's abbreviation
         (["--scenario", "a", "--quiet"], ["--scenario", "--quiet"]),
+        (["-vv"], ["-v"]),
     ]:
         p.parse_args(argv)
         assert flags_given(p, argv, dests) == want, argv

@@ -221,3 +221,16 @@ def test_both_gain_envs_give_one_info_schema_at_reset_and_at_every_step():
         assert bool(dones.all()) is last
         check(infos[4], last)  # at the end: the reset's info merged over the last step's
     assert "terminal_observation" in infos[4]
+
+
+def test_set_attr_refuses_what_the_scenarios_fix_and_sets_the_reward_weights():
+    from baselines.gains.vec_env import GainActionVecEnv
+
+    v = GainActionVecEnv(scenarios=("paper_condition_1",), decision_period=20)
+    for name in ("scenarios", "sampling", "n_total", "structure", "cost_model", "dt", "n_agents", "_params"):
+        with pytest.raises(
+            AttributeError, match=rf"set_attr\('{name}'\): {name} is fixed when the VecEnv is built"
+        ):
+            v.set_attr(name, 1)
+    v.set_attr("w_cost", 0.25)  # read at every decision
+    assert v.get_attr("w_cost", indices=[0]) == [0.25]

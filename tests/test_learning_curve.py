@@ -102,13 +102,29 @@ def test_curve_file_round_trips_and_malformed_files_name_file_and_line(tmp_path)
         ([good[0], "0,-1.875"], "line 2: expected an integer and 3 numbers"),
         ([good[0], "x,-1.875,-1.5,-2.25"], "line 2: expected an integer"),
         ([good[0], "0,nan,nan,nan"], "line 2: returns must be finite"),
-        ([good[0], good[2], good[1]], "line 3: timesteps must increase from >= 0, got 0"),
+        ([good[0], good[2], good[1]], "line 3: timesteps must increase, from >= 0 to <= 1000000000, got 0"),
+        (
+            [good[0], "10000000000,-1.875,-1.5,-2.25"],
+            "line 2: timesteps must increase, from >= 0 to <= 1000000000",
+        ),
+        ([good[0], "1_0,-1.875,-1.5,-2.25"], "line 2: expected an integer"),
+        ([good[0], "-5,-1.875,-1.5,-2.25"], "line 2: expected an integer"),
+        ([good[0], "0,inf,inf,-2.25"], "line 2: returns must be finite"),
+        (["timesteps,mean_return,a,a"], "line 1: scenario names must be distinct and not empty"),
+        (["timesteps,mean_return,"], "line 1: scenario names must be distinct and not empty"),
         ([good[0], "0,-1.0,-1.5,-2.25"], "line 2: mean_return -1.0 is not the mean"),
     ]:
         (tmp_path / C.CURVE_NAME).write_text("\n".join(lines) + "\n")
         with pytest.raises(ValueError, match=msg) as info:
             C.read_curve(str(tmp_path))
         assert C.CURVE_NAME in str(info.value)
+    for raw, msg in [
+        (b"\xff\xfe timesteps", "not a CSV file"),
+        (b"#" * (C.MAX_CURVE_BYTES + 1), "larger than"),
+    ]:
+        (tmp_path / C.CURVE_NAME).write_bytes(raw)
+        with pytest.raises(ValueError, match=msg):
+            C.read_curve(str(tmp_path))
 
 
 def test_per_copy_seeds_are_checked_and_equal_seed_plus_j():
@@ -151,3 +167,99 @@ def test_the_figure_draws_the_checkpoints_as_a_line_and_the_training_episodes_as
     (line,) = plot_learning_curves([str(old)]).axes[0].lines
     np.testing.assert_array_equal(line.get_ydata(), y)
     assert "training episodes" in line.get_label()
+
+
+def test_with_noise_every_checkpoint_sees_the_same_draw_and_a_batch_gives_each_its_alone_bits():
+    """Two networks, one of them twice, on the noisy broadcast: the copies of one network in
+    a batch get the same return, and each network's return is the one it gets alone."""
+    from baselines.gains.models import _build_network
+
+    cfg = TrainConfig(scenarios=("noisy_broadcast",), env_overrides={"t_final": 0.05}, decision_period=25)
+    torch = pytest.importorskip("torch")
+    torch.manual_seed(0)
+    a, b = _build_network(cfg), _build_network(cfg)
+    with torch.no_grad():  # _build_network's weights are fixed by a forked generator: perturb one
+        for p in b.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    batch = C._episode_returns(cfg, [a, b, a], seed=4)
+    assert batch[0, 0] == batch[2, 0] != batch[1, 0]
+    assert C._episode_returns(cfg, [b], seed=4)[0, 0] == batch[1, 0]
+    assert C._episode_returns(cfg, [a], seed=5)[0, 0] != batch[0, 0]  # the noise is the seed's
+
+
+def test_checkpoints_fall_at_the_first_rollout_start_after_each_multiple_and_leave_training_alone(tmp_path):
+    """Rollouts of 1,000 samples, a checkpoint every 1,500: saved at 0, 2,000 and 3,000
+    (rollout starts at or after 0, 1,500, 3,000); the weights are those of a plain
+    PPO.learn without callbacks; summary.json is written before the curve."""
+    import json
+
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    from baselines.gains.models import _ppo, make_vec_env
+
+    cfg = TrainConfig(
+        scenarios=("paper_condition_1",),
+        total_timesteps=4000,
+        n_envs=1,
+        n_steps=100,
+        batch_size=500,
+        checkpoint_every=1500,
+        seed=1,
+    )
+    summary = train(cfg, str(tmp_path / "run"), progress=False)
+    names = sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir())
+    assert names == ["model_0_steps.zip", "model_2000_steps.zip", "model_3000_steps.zip"]
+    np.testing.assert_array_equal(C.read_curve(str(tmp_path / "run")).timesteps, [0, 2000, 3000, 4000])
+    assert json.loads((tmp_path / "run" / "summary.json").read_text()) == summary
+    set_random_seed(cfg.seed)
+    venv, _ = make_vec_env(cfg)
+    plain = _ppo(cfg, venv).learn(total_timesteps=cfg.total_timesteps)
+    trained = network_from_file(str(tmp_path / "run" / "model.zip"), cfg).state_dict()
+    for key, value in plain.policy.state_dict().items():
+        assert torch.equal(value, trained[key]), key
+
+
+def test_a_curve_that_cannot_be_made_warns_and_keeps_the_run(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("checkpoints/model_0_steps.zip: not a readable zip archive")
+
+    monkeypatch.setattr(C, "checkpoint_returns", broken)
+    cfg = TrainConfig(
+        scenarios=("paper_condition_1",), total_timesteps=800, n_envs=1, n_steps=80, batch_size=400
+    )
+    with pytest.warns(UserWarning, match="no learning curve: checkpoints/model_0_steps.zip: not a readable"):
+        summary = train(cfg, str(tmp_path / "run"), progress=False)
+    assert "curve_time_s" not in summary and (tmp_path / "run" / "summary.json").is_file()
+    assert not (tmp_path / "run" / C.CURVE_NAME).exists() and (tmp_path / "run" / "model.zip").is_file()
+    # a run without model_0_steps.zip (SB3's checkpoints) warns when its curve is computed
+    (tmp_path / "run" / "checkpoints" / "model_0_steps.zip").rename(
+        tmp_path / "run" / "checkpoints" / "model_5_steps.zip"
+    )
+    monkeypatch.undo()
+    with pytest.warns(UserWarning, match="no checkpoints/model_0_steps.zip: a run written before it"):
+        C.checkpoint_returns(str(tmp_path / "run"))
+
+
+def test_evaluate_refuses_a_malformed_or_foreign_curve_before_evaluating(run, tmp_path, capsys):
+    import shutil
+
+    from baselines.gains import train as train_cli
+
+    bad = tmp_path / "bad"
+    shutil.copytree(run, bad)
+    with open(bad / C.CURVE_NAME, "a") as fh:
+        fh.write("0,1,2\n")
+    foreign = tmp_path / "foreign"
+    shutil.copytree(run, foreign)
+    C.write_curve(str(foreign), C.CheckpointReturns(np.array([0]), ("long_condition_1",), np.array([[-1.0]])))
+    for r, msg in [
+        (bad, "cannot be loaded: .*eval_curve.csv, line 5: expected an integer"),
+        (foreign, "a curve of another run"),
+    ]:
+        with pytest.raises(SystemExit):
+            train_cli.main(["--evaluate", str(r), "--out", str(tmp_path / "out"), "--no-progress"])
+        import re
+
+        assert re.search(msg, capsys.readouterr().err), msg
+    assert not (tmp_path / "out").exists()

@@ -3,16 +3,21 @@ on the run's training scenarios, with the shared reward.
 
 Training episodes make a sparse and noisy curve: the copies of the default run end their
 episodes together every 160,000 timesteps, and each episode's scenario is drawn at random.
-``bcast-train`` therefore saves the untrained network (``checkpoints/model_0_steps.zip``) beside
-SB3's checkpoints (every ``checkpoint_every`` timesteps) and, after training, plays one
-episode of every training scenario with each of them and with the final model (actions
-``predict(obs, deterministic=True)``, one torch thread), all checkpoints as copies of one
+``bcast-train`` therefore saves checkpoints of the network trained on ``N`` timesteps
+(``checkpoints/model_<N>_steps.zip``, from the untrained one, ``N = 0``, on, every
+``checkpoint_every`` timesteps) and, after training, plays one episode of every training
+scenario with each of them and with the final model (actions ``predict(obs,
+deterministic=True)``, one torch thread), all checkpoints as copies of one
 :class:`~baselines.gains.vec_env.GainActionVecEnv` (``sampling="fixed"``, at most
-:data:`MAX_BATCH` at a time). The return is the episode's sum of the shared reward (``w_own =
-0``, whatever the run trained with), which every agent of a copy receives, so it is on the
-scale of the training episodes' returns. The copies of scenario ``s`` are all seeded ``seed +
-s``: every checkpoint sees the same noise. The batched physics gives each copy the bits it
-would have alone.
+:data:`MAX_BATCH` at a time and at most its ``MAX_SLOTS`` slots). The return is the
+episode's sum of the shared reward (``w_own = 0``, whatever the run trained with), which every
+agent of a copy receives, so it is on the scale of the training episodes' returns. The copies
+of scenario ``s`` are all seeded ``seed + s`` (``GainActionVecEnv.seed``; with broadcast noise
+that generator is the noise stream itself, not ``GainActionEnv.reset(seed)``'s, which draws a
+noise seed from it first): every checkpoint sees the same noise. The batched physics gives
+each copy the bits it would have alone. Runs written before ``model_0_steps.zip`` existed
+have SB3's checkpoints, trained on one rollout less than their names say
+(:func:`checkpoint_returns` warns).
 
 ``eval_curve.csv`` (:data:`CURVE_NAME`), written atomically into the run directory:
 
@@ -32,6 +37,7 @@ import io
 import math
 import os
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -39,6 +45,7 @@ import numpy as np
 
 from baselines.files import write_atomic
 from baselines.gains.models import (
+    MAX_TIMESTEPS,
     MODEL_NAME,
     TrainConfig,
     checkpoint_paths,
@@ -96,10 +103,21 @@ def checkpoint_returns(
     that is not an SB3 zip of the run's network; nothing unpickled)."""
     from tqdm.auto import tqdm
 
+    from baselines.gains.vec_env import MAX_SLOTS
+
     cfg = load_config(run_dir)
     points = _points(run_dir, final_steps)
+    if points and points[0][0] != 0:
+        warnings.warn(
+            f"{run_dir}: no checkpoints/model_0_steps.zip: a run written before it, whose "
+            "checkpoints (SB3's) were trained on one rollout less than their names say",
+            UserWarning,
+            stacklevel=2,
+        )
     returns = np.empty((len(points), len(cfg.scenarios)))
-    batches = [points[i : i + MAX_BATCH] for i in range(0, len(points), MAX_BATCH)]
+    per_net = len(cfg.scenarios) * cfg.n_agents()  # slots of one network's copies
+    size = max(1, min(MAX_BATCH, MAX_SLOTS // per_net))
+    batches = [points[i : i + size] for i in range(0, len(points), size)]
     with tqdm(total=len(points), desc="learning curve", unit="checkpoint", disable=not progress) as bar:
         start = 0
         for batch in batches:
@@ -154,10 +172,11 @@ def write_curve(run_dir: str, curve: CheckpointReturns) -> str:
 
 def read_curve(run_dir: str) -> CheckpointReturns | None:
     """The curve in ``run_dir``'s ``eval_curve.csv``, or None without one (runs written
-    before it). ``ValueError`` names the file and line of anything malformed: a header that
-    is not ``timesteps,mean_return,<scenarios>``, a row of the wrong length, a number that
-    is not finite, timesteps that are not increasing non-negative integers, or a mean that
-    is not its row's."""
+    before it). ``ValueError`` names the file and line of anything malformed: a file over
+    :data:`MAX_CURVE_BYTES` or not UTF-8 CSV, a header that is not
+    ``timesteps,mean_return,<scenarios>`` (names distinct, not empty), a row of the wrong
+    length, timesteps that are not increasing decimal integers in ``[0, MAX_TIMESTEPS]``, a
+    return that is not a finite number, or a mean that is not its row's."""
     file = os.path.join(run_dir, CURVE_NAME)
     if not os.path.isfile(file):
         return None
@@ -173,11 +192,15 @@ def read_curve(run_dir: str) -> CheckpointReturns | None:
         got = rows[0][:4] if rows else []
         raise ValueError(f"{file}, line 1: expected 'timesteps,mean_return,<scenarios>', got {got!r}")
     scenarios = tuple(rows[0][2:])
+    if "" in scenarios or len(set(scenarios)) < len(scenarios):
+        raise ValueError(
+            f"{file}, line 1: scenario names must be distinct and not empty, got {scenarios[:8]!r}"
+        )
     steps: list[int] = []
     returns: list[list[float]] = []
     for line, row in enumerate(rows[1:], start=2):
         try:
-            if len(row) != len(rows[0]):
+            if len(row) != len(rows[0]) or not (row[0].isascii() and row[0].isdigit()):
                 raise ValueError
             s, mean, values = int(row[0]), float(row[1]), [float(x) for x in row[2:]]
         except ValueError:
@@ -186,8 +209,10 @@ def read_curve(run_dir: str) -> CheckpointReturns | None:
             ) from None
         if not all(math.isfinite(x) for x in (mean, *values)):
             raise ValueError(f"{file}, line {line}: returns must be finite, got {row[:4]!r}")
-        if s < 0 or (steps and s <= steps[-1]):
-            raise ValueError(f"{file}, line {line}: timesteps must increase from >= 0, got {s}")
+        if s > MAX_TIMESTEPS or (steps and s <= steps[-1]):
+            raise ValueError(
+                f"{file}, line {line}: timesteps must increase, from >= 0 to <= {MAX_TIMESTEPS}, got {s}"
+            )
         if not math.isclose(mean, sum(values) / len(values), rel_tol=1e-9, abs_tol=1e-9):
             raise ValueError(f"{file}, line {line}: mean_return {mean} is not the mean of {values[:4]}")
         steps.append(s)

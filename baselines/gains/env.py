@@ -49,7 +49,7 @@ from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import ROLE_TOL
-from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
+from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_options, check_real
 
 __all__ = [
     "GainActionEnv",
@@ -402,6 +402,7 @@ class GainActionEnv(ParallelEnv):
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        check_options(options)
         if seed is not None:
             self.np_random, _ = gymnasium.utils.seeding.np_random(seed)
         index = int(self.np_random.integers(len(self.scenarios)))

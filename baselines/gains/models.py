@@ -90,8 +90,9 @@ MAX_CONFIG_BYTES = 2**20
 #: (beyond it the reward leaves float32 range and PPO's losses turn NaN).
 MAX_TIMESTEPS = 10**9
 MAX_WEIGHT = 1e6
-#: What a training run writes into its directory (``checkpoints/`` holds SB3's
-#: ``model_<steps>_steps.zip``); a new run removes a previous run's files first.
+#: What a training run writes into its directory (``checkpoints/`` holds
+#: ``model_<steps>_steps.zip``, in SB3's format and names); a new run removes a previous
+#: run's files first.
 RUN_FILES = (CONFIG_NAME, MODEL_NAME, "monitor.csv", "summary.json", "eval_curve.csv", "learning_curve.png")
 CHECKPOINT_DIR = "checkpoints"
 #: Keys ``config.json`` must have: they define the network and how it acts. The other
@@ -549,10 +550,20 @@ def _ppo(cfg: TrainConfig, venv, tensorboard: str | None = None):
 
 
 def train(
-    cfg: TrainConfig, out: str, progress: bool = True, tensorboard: str | None = None
+    cfg: TrainConfig,
+    out: str,
+    progress: bool = True,
+    tensorboard: str | None = None,
+    curve: bool = True,
 ) -> dict[str, Any]:
     """Train PPO on the gain-action env; write the run directory ``out``; return a summary
-    (wall time, timesteps, throughput in physics steps per second)."""
+    (wall time, timesteps, throughput in physics steps per second; ``curve_time_s``).
+
+    With ``curve`` (default), the learning curve of the checkpoints
+    (:mod:`baselines.gains.curve`) is computed after ``summary.json`` is written and goes to
+    ``eval_curve.csv``; ``summary.json`` is then rewritten with its time. If it fails (a
+    checkpoint that cannot be read), the run keeps its model and summary and a
+    ``UserWarning`` says why."""
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor
@@ -600,7 +611,9 @@ def train(
         def _on_rollout_start(self) -> None:
             steps = self.model.num_timesteps
             if steps >= self.next_save:
-                self.model.save(os.path.join(out, CHECKPOINT_DIR, f"model_{steps}_steps.zip"))
+                path = os.path.join(out, CHECKPOINT_DIR, f"model_{steps}_steps.zip")
+                with replaced_atomically(path, suffix=".zip", keep_mode=False) as tmp:
+                    self.model.save(tmp)
                 self.next_save = (steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
 
         def _on_step(self) -> bool:
@@ -618,24 +631,30 @@ def train(
         model.save(tmp)
     venv.close()
     physics_steps = model.num_timesteps / m * cfg.decision_period
-    from baselines.gains.curve import checkpoint_returns, write_curve
-
-    curve_start = time.perf_counter()
-    write_curve(out, checkpoint_returns(out, final_steps=int(model.num_timesteps), progress=progress))
-    summary = {
+    summary: dict[str, Any] = {
         "wall_time_s": wall,
         "timesteps": int(model.num_timesteps),
         "n_agents": m,
         "physics_steps_per_s": physics_steps / wall,
         "decisions_per_s": model.num_timesteps / wall,
-        "curve_time_s": time.perf_counter() - curve_start,
     }
     write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
+    if curve:
+        from baselines.gains.curve import checkpoint_returns, write_curve
+
+        curve_start = time.perf_counter()
+        try:
+            write_curve(out, checkpoint_returns(out, final_steps=int(model.num_timesteps), progress=progress))
+        except (OSError, ValueError) as exc:
+            warnings.warn(f"{out}: no learning curve: {exc}", UserWarning, stacklevel=2)
+        else:
+            summary["curve_time_s"] = time.perf_counter() - curve_start
+            write_atomic(os.path.join(out, "summary.json"), json.dumps(summary, indent=1))
     return summary
 
 
 def checkpoint_paths(out: str) -> list[str]:
-    """SB3's checkpoints ``checkpoints/model_<steps>_steps.zip`` of the run directory ``out``
+    """The checkpoints ``checkpoints/model_<steps>_steps.zip`` of the run directory ``out``
     (none if ``checkpoints`` is a symbolic link: never reach through one)."""
     import glob
 

@@ -156,8 +156,9 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
 
 def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
     """Every ``--evaluate`` directory is a run whose policy loads."""
+    from baselines.gains.curve import CURVE_NAME, read_curve
     from baselines.gains.evaluate import read_monitor
-    from baselines.gains.models import load_policy
+    from baselines.gains.models import load_config, load_policy
 
     for run in runs:
         if not os.path.isdir(run):
@@ -169,9 +170,16 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             p.error(f"--evaluate {run!r} has no monitor.csv (needed for the learning curve)")
         try:
             load_policy(run)
+            cfg = load_config(run)
             read_monitor(run)
+            curve = read_curve(run)
         except (OSError, ValueError) as exc:
             p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
+        if curve is not None and curve.scenarios != tuple(cfg.scenarios):
+            p.error(
+                f"--evaluate {run!r}: its {CURVE_NAME} has scenarios {list(curve.scenarios)}, its "
+                f"{CONFIG_NAME} {list(cfg.scenarios)} (a curve of another run?)"
+            )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

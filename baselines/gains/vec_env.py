@@ -95,6 +95,24 @@ class GainActionVecEnv(InProcessVecEnv):
     """See the module docstring; keywords as :class:`~baselines.gains.env.GainActionEnv`,
     plus ``n_copies`` (copies of each scenario)."""
 
+    #: ``set_attr`` refuses these too: the scenarios, their batches and the agents' structure
+    #: are built once (the reward weights and ``decision_period`` are read at every step and
+    #: may be set).
+    fixed_attrs = InProcessVecEnv.fixed_attrs | {
+        "scenarios",
+        "sampling",
+        "n_total",
+        "action_dim",
+        "groups",
+        "merged",
+        "structure",
+        "cost_model",
+        "cost_scale",
+        "switching",
+        "action",
+        "error_limit",
+    }
+
     def __init__(
         self,
         scenarios: Sequence[str] = ("long_condition_1", "long_condition_2"),

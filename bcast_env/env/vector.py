@@ -74,7 +74,7 @@ from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
 
-__all__ = ["BroadcastTrackingVectorEnv", "vector_env"]
+__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "vector_env"]
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
 FIXED_ATTRS = frozenset(
