@@ -28,7 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
-from bcast_env.env.vector import FIXED_ATTRS
+from bcast_env.env.vector import FIXED_ATTRS, check_settable
 from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
@@ -55,11 +55,7 @@ class InProcessVecEnv(VecEnv):
         ``params``, ``dt``, ``u_max``, ``n_agents``, the spaces, ...; and ``n_copies``:
         :attr:`fixed_attrs`, which a subclass extends) raise ``AttributeError``: a new value
         would not change what the copies step with."""
-        if attr_name.startswith("_") or attr_name in self.fixed_attrs:
-            raise AttributeError(
-                f"set_attr({attr_name!r}): {attr_name} is fixed when the VecEnv is built (build a "
-                "new one to change it)"
-            )
+        check_settable(attr_name, self.fixed_attrs, "VecEnv")
         slots = set(self._get_indices(indices))
         if slots and slots != set(range(self.num_envs)):
             raise ValueError(

@@ -2,6 +2,8 @@
 network's deterministic return, the same as a PettingZoo gain env's episode played with it;
 batching the checkpoints changes no bit; the CSV is checked when read."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -96,6 +98,10 @@ def test_curve_file_round_trips_and_malformed_files_name_file_and_line(tmp_path)
     np.testing.assert_array_equal(back.timesteps, curve.timesteps)
     np.testing.assert_array_equal(back.returns, curve.returns)  # repr: every bit
     assert back.scenarios == ("a", "b")
+    assert C.read_curve(str(tmp_path), scenarios=["a", "b"]).scenarios == ("a", "b")
+    for other in (["b", "a"], ["a"], ["a", "b", "c"]):
+        with pytest.raises(ValueError, match=r"eval_curve.csv has scenarios \['a', 'b'\], the run's config"):
+            C.read_curve(str(tmp_path), scenarios=other)
     good = open(path).read().splitlines()
     for lines, msg in [
         (["steps,mean,a"], "line 1: expected 'timesteps,mean_return,<scenarios>'"),
@@ -125,6 +131,21 @@ def test_curve_file_round_trips_and_malformed_files_name_file_and_line(tmp_path)
         (tmp_path / C.CURVE_NAME).write_bytes(raw)
         with pytest.raises(ValueError, match=msg):
             C.read_curve(str(tmp_path))
+
+
+def test_checkpoint_steps_reads_decimal_steps_in_numeric_order(tmp_path):
+    from baselines.gains.models import checkpoint_paths, checkpoint_steps
+
+    ckpt = tmp_path / "checkpoints"
+    ckpt.mkdir()
+    for name in ("model_10_steps", "model_2_steps", "model_x_steps", "model_0_steps", "other"):
+        (ckpt / f"{name}.zip").write_bytes(b"")
+    assert len(checkpoint_paths(str(tmp_path))) == 4  # what clear_run removes: the glob
+    assert [(s, os.path.basename(p)) for s, p in checkpoint_steps(str(tmp_path))] == [
+        (0, "model_0_steps.zip"),
+        (2, "model_2_steps.zip"),
+        (10, "model_10_steps.zip"),
+    ]
 
 
 def test_per_copy_seeds_are_checked_and_equal_seed_plus_j():

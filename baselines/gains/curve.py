@@ -36,7 +36,6 @@ import csv
 import io
 import math
 import os
-import re
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,12 +44,14 @@ import numpy as np
 
 from baselines.files import write_atomic
 from baselines.gains.models import (
+    CONFIG_NAME,
     MAX_TIMESTEPS,
     MODEL_NAME,
     TrainConfig,
-    checkpoint_paths,
+    checkpoint_steps,
     load_config,
     network_from_file,
+    torch_threads,
 )
 
 __all__ = ["CURVE_NAME", "MAX_BATCH", "CheckpointReturns", "checkpoint_returns", "read_curve", "write_curve"]
@@ -60,8 +61,6 @@ CURVE_NAME = "eval_curve.csv"
 MAX_BATCH = 32
 #: The largest ``eval_curve.csv`` :func:`read_curve` reads (a run's has a line per checkpoint).
 MAX_CURVE_BYTES = 16 * 2**20
-
-_STEPS = re.compile(r"model_(\d+)_steps\.zip\Z")
 
 
 @dataclass(frozen=True)
@@ -82,11 +81,7 @@ class CheckpointReturns:
 def _points(run_dir: str, final_steps: int | None) -> list[tuple[int, str]]:
     """``(timesteps, file)`` of the run's checkpoints, and of ``model.zip`` at
     ``final_steps`` unless a checkpoint has those steps, in order of timesteps."""
-    points = {}
-    for path in checkpoint_paths(run_dir):
-        match = _STEPS.search(os.path.basename(path))
-        if match and os.path.isfile(path):
-            points[int(match.group(1))] = path
+    points = {steps: path for steps, path in checkpoint_steps(run_dir) if os.path.isfile(path)}
     model = os.path.join(run_dir, MODEL_NAME)
     if final_steps is not None and final_steps not in points and os.path.isfile(model):
         points[int(final_steps)] = model
@@ -132,7 +127,6 @@ def checkpoint_returns(
 def _episode_returns(cfg: TrainConfig, nets: Sequence, seed: int) -> np.ndarray:
     """(K, S): the return of one episode of each scenario for each of the K networks, the
     K x S copies (copy ``s K + k``: scenario ``s``, network ``k``) in one vector env."""
-    from baselines.gains.models import _torch_threads
     from baselines.gains.vec_env import GainActionVecEnv
 
     k, n_scen = len(nets), len(cfg.scenarios)
@@ -142,7 +136,7 @@ def _episode_returns(cfg: TrainConfig, nets: Sequence, seed: int) -> np.ndarray:
     m, dim = env.n_agents, env.action_dim
     total = np.zeros((n_scen, k, m))
     running = np.ones((n_scen, k, m), dtype=bool)
-    with _torch_threads(1):
+    with torch_threads(1):
         while running.any():
             per_net = obs.reshape(n_scen, k, m, -1)
             actions = np.empty((n_scen, k, m, dim), dtype=np.float32)
@@ -170,13 +164,15 @@ def write_curve(run_dir: str, curve: CheckpointReturns) -> str:
     return path
 
 
-def read_curve(run_dir: str) -> CheckpointReturns | None:
+def read_curve(run_dir: str, scenarios: Sequence[str] | None = None) -> CheckpointReturns | None:
     """The curve in ``run_dir``'s ``eval_curve.csv``, or None without one (runs written
     before it). ``ValueError`` names the file and line of anything malformed: a file over
     :data:`MAX_CURVE_BYTES` or not UTF-8 CSV, a header that is not
     ``timesteps,mean_return,<scenarios>`` (names distinct, not empty), a row of the wrong
     length, timesteps that are not increasing decimal integers in ``[0, MAX_TIMESTEPS]``, a
-    return that is not a finite number, or a mean that is not its row's."""
+    return that is not a finite number, or a mean that is not its row's. With
+    ``scenarios`` (the run's ``TrainConfig.scenarios``), a curve of other scenarios is a
+    ``ValueError`` too: a curve of another run."""
     file = os.path.join(run_dir, CURVE_NAME)
     if not os.path.isfile(file):
         return None
@@ -191,10 +187,13 @@ def read_curve(run_dir: str) -> CheckpointReturns | None:
     if not rows or rows[0][:2] != ["timesteps", "mean_return"] or len(rows[0]) < 3:
         got = rows[0][:4] if rows else []
         raise ValueError(f"{file}, line 1: expected 'timesteps,mean_return,<scenarios>', got {got!r}")
-    scenarios = tuple(rows[0][2:])
-    if "" in scenarios or len(set(scenarios)) < len(scenarios):
+    names = tuple(rows[0][2:])
+    if "" in names or len(set(names)) < len(names):
+        raise ValueError(f"{file}, line 1: scenario names must be distinct and not empty, got {names[:8]!r}")
+    if scenarios is not None and names != tuple(scenarios):
         raise ValueError(
-            f"{file}, line 1: scenario names must be distinct and not empty, got {scenarios[:8]!r}"
+            f"{file} has scenarios {list(names)}, the run's {CONFIG_NAME} {list(scenarios)} "
+            "(a curve of another run?)"
         )
     steps: list[int] = []
     returns: list[list[float]] = []
@@ -219,6 +218,6 @@ def read_curve(run_dir: str) -> CheckpointReturns | None:
         returns.append(values)
     return CheckpointReturns(
         np.array(steps, dtype=np.int64),
-        scenarios,
-        np.array(returns, dtype=np.float64).reshape(-1, len(scenarios)),
+        names,
+        np.array(returns, dtype=np.float64).reshape(-1, len(names)),
     )

@@ -113,12 +113,7 @@ def plot_learning_curves(run_dirs: Sequence[str], window: int = 200):
         name = os.path.basename(run.rstrip("/"))
         kind = f"gains, {cfg.switching}" if cfg.action == "gains" else "inputs"
         colour = f"C{i % 10}"
-        curve = read_curve(run)
-        if curve is not None and curve.scenarios != tuple(cfg.scenarios):
-            raise ValueError(
-                f"{run}: eval_curve.csv has scenarios {list(curve.scenarios)}, config.json "
-                f"{list(cfg.scenarios)} (a curve of another run?)"
-            )
+        curve = read_curve(run, scenarios=cfg.scenarios)
         if curve is not None and curve.timesteps.size == 0:
             curve = None  # a header only: drawn as a run without a curve
         if curve is not None:

@@ -62,6 +62,8 @@ __all__ = [
     "WEIGHTS_NAME",
     "TrainConfig",
     "checkpoint_paths",
+    "checkpoint_steps",
+    "torch_threads",
     "clear_run",
     "shortest_episode",
     "check_config",
@@ -664,6 +666,20 @@ def checkpoint_paths(out: str) -> list[str]:
     return glob.glob(os.path.join(glob.escape(ckpt), "model_*_steps.zip"))
 
 
+_CHECKPOINT_STEPS = re.compile(r"model_(\d+)_steps\.zip\Z")
+
+
+def checkpoint_steps(out: str) -> list[tuple[int, str]]:
+    """``(timesteps, path)`` of the checkpoints of :func:`checkpoint_paths` whose names give
+    their timesteps as a decimal integer (``model_<steps>_steps.zip``), in order of timesteps."""
+    found = []
+    for path in checkpoint_paths(out):
+        match = _CHECKPOINT_STEPS.search(os.path.basename(path))
+        if match:
+            found.append((int(match.group(1)), path))
+    return sorted(found)
+
+
 def clear_run(out: str) -> None:
     """Remove a previous run's files from the run directory ``out`` (:data:`RUN_FILES` and
     :func:`checkpoint_paths`); other files, and directories, stay."""
@@ -676,7 +692,7 @@ _THREADS_LOCK = threading.RLock()
 
 
 @contextlib.contextmanager
-def _torch_threads(n: int) -> Iterator[None]:
+def torch_threads(n: int) -> Iterator[None]:
     """torch's intra-op threads set to ``n`` inside, restored after. The setting is global to
     the process, so one thread at a time holds it (a lock: two actors in two threads would
     otherwise restore each other's counts)."""
@@ -704,7 +720,7 @@ def policy_from_model(
     inner = make_agents(GainStructure.paper(m), cfg.action, cfg.switching, u_min, u_max, cfg.error_limit)
 
     def actor(obs: np.ndarray) -> np.ndarray:
-        with _torch_threads(1):
+        with torch_threads(1):
             return model.predict(obs, deterministic=True)[0]
 
     return NetworkPolicy(actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale)
@@ -856,7 +872,7 @@ def _check_acts(file: str, net: Any) -> None:
     """Raise ``ValueError`` naming ``file`` if the network cannot give finite actions for
     :data:`_PROBE_OBS` (weights that are finite but extreme: a ``log_std`` whose exponential is
     0 in float32, outputs that overflow), instead of failing at the first decision of a run."""
-    with _torch_threads(1):
+    with torch_threads(1):
         try:
             action = np.asarray(net.predict(_PROBE_OBS, deterministic=True)[0], dtype=np.float64)
             dist = net.get_distribution(net.obs_to_tensor(_PROBE_OBS)[0])
@@ -899,7 +915,7 @@ def random_policy(
     cfg = TrainConfig(seed=seed, **env_config)
     set_random_seed(seed)
     venv, m = make_vec_env(cfg)
-    with _torch_threads(cfg.torch_threads):  # _ppo sets the global count; keep the caller's
+    with torch_threads(cfg.torch_threads):  # _ppo sets the global count; keep the caller's
         model = _ppo(cfg, venv)
     venv.close()
     return policy_from_model(model, cfg, n_agents or m, u_min, u_max)

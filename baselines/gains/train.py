@@ -156,7 +156,7 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
 
 def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
     """Every ``--evaluate`` directory is a run whose policy loads."""
-    from baselines.gains.curve import CURVE_NAME, read_curve
+    from baselines.gains.curve import read_curve
     from baselines.gains.evaluate import read_monitor
     from baselines.gains.models import load_config, load_policy
 
@@ -172,14 +172,9 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             load_policy(run)
             cfg = load_config(run)
             read_monitor(run)
-            curve = read_curve(run)
+            read_curve(run, scenarios=cfg.scenarios)
         except (OSError, ValueError) as exc:
             p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
-        if curve is not None and curve.scenarios != tuple(cfg.scenarios):
-            p.error(
-                f"--evaluate {run!r}: its {CURVE_NAME} has scenarios {list(curve.scenarios)}, its "
-                f"{CONFIG_NAME} {list(cfg.scenarios)} (a curve of another run?)"
-            )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

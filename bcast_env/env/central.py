@@ -31,7 +31,7 @@ import gymnasium
 import numpy as np
 
 from bcast_env.env.tracking import BroadcastTrackingEnv
-from bcast_env.validation import check_options, check_seed, real_array
+from bcast_env.validation import check_seed, real_array
 
 __all__ = ["CentralEnv"]
 
@@ -78,10 +78,8 @@ class CentralEnv(gymnasium.Env):
         return self.par.n_steps
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        check_options(options)  # before anything is reseeded
-        seed = check_seed("seed", seed)
-        super().reset(seed=seed)
-        obs, infos = self.par.reset(seed=seed, options=options)
+        obs, infos = self.par.reset(seed=seed, options=options)  # checks both before reseeding
+        super().reset(seed=check_seed("seed", seed))
         zeros = np.zeros(self.par.n_agents)
         after_last_step = infos[self.par.possible_agents[0]]["TimeLimit.truncated"]
         return obs[self.par.possible_agents[0]], self._info(zeros, zeros, after_last_step)

@@ -544,10 +544,14 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
         super().__init__(parallel_env)
         self._aec_started = False  # reset() has run: agent_selection and the dicts exist
 
-    def _check_running(self, call: str) -> None:
-        """``RuntimeError`` for ``call`` before the first ``reset`` or once no agent is left."""
+    def _check_started(self, call: str) -> None:
+        """``RuntimeError`` for ``call`` before the first ``reset``."""
         if not self._aec_started:
             raise RuntimeError(_before_reset(call))
+
+    def _check_running(self, call: str) -> None:
+        """``RuntimeError`` for ``call`` before the first ``reset`` or once no agent is left."""
+        self._check_started(call)
         if not self.agents:
             raise RuntimeError(self.env.unwrapped._ended(call))
 
@@ -571,8 +575,7 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
         return super().last(observe)
 
     def observe(self, agent: str) -> np.ndarray:
-        if not self._aec_started:
-            raise RuntimeError(_before_reset("observe()"))
+        self._check_started("observe()")
         return super().observe(agent)
 
 
@@ -585,23 +588,22 @@ class BroadcastTrackingOrderEnforcing(OrderEnforcingWrapper):
 
     env: BroadcastTrackingAEC
 
+    # PettingZoo's checks run first, so the wrapped env's are called ahead of them (the
+    # wrapper's own ``agents`` cannot be read before ``reset``)
+
     def step(self, action: Any) -> None:
-        if not self._has_reset:
-            raise RuntimeError(_before_reset("step()"))
-        if not self.agents:
+        if not self._has_reset or not self.agents:
             self.env._check_running("step()")
         super().step(action)
 
     def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if not self._has_reset:
-            raise RuntimeError(_before_reset("last()"))
-        if not self.agents:
+        if not self._has_reset or not self.agents:
             self.env._check_running("last()")
         return super().last(observe)
 
     def observe(self, agent: str) -> Any:
         if not self._has_reset:
-            raise RuntimeError(_before_reset("observe()"))
+            self.env._check_started("observe()")
         return super().observe(agent)
 
     def __str__(self) -> str:

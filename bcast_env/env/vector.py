@@ -74,7 +74,7 @@ from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
 
-__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "vector_env"]
+__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "check_settable", "vector_env"]
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
 FIXED_ATTRS = frozenset(
@@ -97,6 +97,16 @@ FIXED_ATTRS = frozenset(
     | {f.name for f in dataclasses.fields(EnvParams)}
     | {"obs_noise_std", "obs_noise_shared", "obs_delay", "spr_rtol", "channel"}
 )
+
+
+def check_settable(name: str, fixed: frozenset[str], what: str) -> None:
+    """Refuse ``set_attr(name, ...)`` on ``what`` (e.g. "vector env") when ``name`` is
+    private or in ``fixed`` (``AttributeError``): a new value would not change what the
+    copies step with."""
+    if name.startswith("_") or name in fixed:
+        raise AttributeError(
+            f"set_attr({name!r}): {name} is fixed when the {what} is built (build a new one to change it)"
+        )
 
 
 def _autoreset_mode(mode: Any) -> AutoresetMode:
@@ -332,11 +342,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             self._set_rngs([(g, -1) for g in values])
             self._seeded = True  # the next reset() without a seed keeps them, as SyncVectorEnv's copies
             return
-        if name.startswith("_") or name in FIXED_ATTRS:
-            raise AttributeError(
-                f"set_attr({name!r}): {name} is fixed when the vector env is built (build a new "
-                "one to change it)"
-            )
+        check_settable(name, FIXED_ATTRS, "vector env")
         if name == "np_random_seed":  # the other per-copy values are np_random or fixed
             raise AttributeError(
                 f"set_attr({name!r}): {name} cannot be set (seed the copies with reset(seed=...))"
