@@ -33,16 +33,21 @@ __all__ = ["AssumptionError", "AssumptionWarning", "check_all"]
 
 
 class AssumptionError(ValueError):
-    """A paper assumption is violated; the message names the assumption and the numbers."""
+    """A paper assumption is violated; the message names the assumption and the numbers,
+    and :attr:`assumption` is its number (1, 2 or 3; None if not given)."""
+
+    def __init__(self, message: str, assumption: int | None = None) -> None:
+        super().__init__(message)
+        self.assumption = assumption
 
 
 class AssumptionWarning(UserWarning):
     """A paper assumption does not hold; the env still runs but tracking is not guaranteed."""
 
 
-def _fail(msg: str, strict: bool) -> None:
+def _fail(msg: str, strict: bool, assumption: int) -> None:
     if strict:
-        raise AssumptionError(msg)
+        raise AssumptionError(msg, assumption)
     warn_at_caller(msg + " (check_assumptions=False: continuing)", AssumptionWarning)
 
 
@@ -58,7 +63,7 @@ def check_assumption_1(plant: Plant, strict: bool = True, rtol: float = DEFAULT_
             what = "the plant is not shown strictly positive real (the test is undecidable at this precision)"
         else:
             what = "the plant is not strictly positive real"
-        _fail(f"Assumption 1 violated: {what}: {report.reason}", strict)
+        _fail(f"Assumption 1 violated: {what}: {report.reason}", strict, 1)
 
 
 def check_assumption_2(reference: Reference, plant: Plant) -> None:
@@ -131,6 +136,7 @@ def check_assumption_3(
                 f"Assumption 3 violated: the reference piece from t = {t:g} s needs u_r = {u_r:.6g}, "
                 f"outside [m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents",
                 strict,
+                3,
             )
     if not faults:
         return

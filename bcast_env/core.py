@@ -495,8 +495,10 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
                     f"its reference and faults can drive |e| to {bound:.3g}, beyond the float32 "
                     f"range of the observations ({FLOAT32_MAX:.3g}) (bcast_env.core.error_bound)"
                 )
-        except (AssumptionError, ParameterTypeError) as exc:  # the type kept, the copy named
-            raise type(exc)(f"copy {i}: {exc}") from None
+        except AssumptionError as exc:  # the kind kept, the copy named
+            raise AssumptionError(f"copy {i}: {exc}", exc.assumption) from None
+        except ParameterTypeError as exc:
+            raise ParameterTypeError(f"copy {i}: {exc}") from None
         except ValueError as exc:
             raise ValueError(f"copy {i}: {exc}") from None
         refs.append(ref)

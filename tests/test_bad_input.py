@@ -53,7 +53,7 @@ def test_constructor_rejects(kwargs, exc, match):
 def test_non_spr_plant_raises_assumption_1():
     with pytest.raises(AssumptionError, match="Assumption 1") as info:
         bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, 2.0, 1.0]), reference=1.0)
-    assert isinstance(info.value, ValueError)
+    assert isinstance(info.value, ValueError) and info.value.assumption == 1
     assert "relative degree" in str(info.value)
 
 
@@ -63,8 +63,9 @@ def test_nan_plant_is_rejected_at_the_plant():
 
 
 def test_unreachable_reference_raises_assumption_3_with_numbers():
-    with pytest.raises(AssumptionError, match=r"Assumption 3.*u_r = 40.*\[0, 30\]"):
+    with pytest.raises(AssumptionError, match=r"Assumption 3.*u_r = 40.*\[0, 30\]") as info:
         bcast_env.parallel_env(reference=40.0)
+    assert info.value.assumption == 3
     with pytest.raises(AssumptionError, match="Assumption 3"):
         bcast_env.parallel_env(reference=-1.0)
 

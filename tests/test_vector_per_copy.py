@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import bcast_env
-from bcast_env import Fault, ParameterTypeError, PerCopy, PlantGenerated
+from bcast_env import Fault, ParameterTypeError, PerCopy, Plant, PlantGenerated
 
 SHARED = dict(t_final=0.01, obs_noise_std=0.1, obs_delay=3e-4)
 REFS = [[(0.0, 28.0), (0.005, 10.0)], 10.0, PlantGenerated([(0.0, 20.0), (0.003, 8.0)])]
@@ -112,8 +112,16 @@ def test_make_vec_passes_per_copy_values_to_the_vector_entry_point():
 
 
 def test_per_copy_errors_name_the_copy_and_the_keyword():
-    with pytest.raises(bcast_env.AssumptionError, match=r"copy 2: Assumption 3"):
+    with pytest.raises(bcast_env.AssumptionError, match=r"copy 2: Assumption 3") as info:
         bcast_env.vector_env(3, reference=PerCopy([10.0, 20.0, 35.0]), **SHARED)
+    assert info.value.assumption == 3  # the number survives the copy's name
+    with pytest.raises(bcast_env.AssumptionError, match=r"^copy 0: Assumption 3") as info:
+        bcast_env.vector_env(2, reference=PerCopy([35.0, 10.0]), **SHARED)
+    assert info.value.assumption == 3
+    non_spr = Plant.from_tf([1.0], [1.0, 2.0, 1.0])
+    with pytest.raises(bcast_env.AssumptionError, match=r"^Assumption 1") as info:  # the plant's: no copy
+        bcast_env.vector_env(2, plant=non_spr, reference=PerCopy([5.0, 10.0]), **SHARED)
+    assert info.value.assumption == 1
     with pytest.raises(ValueError, match="2 values given for 3 copies"):
         bcast_env.vector_env(3, reference=PerCopy([10.0, 20.0]), **SHARED)
     with pytest.raises(ValueError, match="copy 1: .*not signals"):

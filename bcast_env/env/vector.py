@@ -185,9 +185,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 with collected() as probe_warnings:
                     self._shared: EnvParams = core.make_params(**shared_cfg)
             except AssumptionError as exc:
-                if "reference" not in probe or "Assumption 1" in str(exc):
+                if "reference" not in probe or exc.assumption == 1:  # the plant's: no copy's
                     raise
-                raise AssumptionError(f"{where}: {exc}") from None
+                raise AssumptionError(f"{where}: {exc}", exc.assumption) from None
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
             self.params: EnvParams = self._with_copies(self._draw(), probe_warnings)
