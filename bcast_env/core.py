@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -75,6 +76,7 @@ __all__ = [
     "EnvState",
     "StepResult",
     "make_params",
+    "check_keywords",
     "per_copy",
     "stack_copies",
     "reset",
@@ -338,6 +340,22 @@ def _paper_plant() -> Plant:
     return Plant.paper()
 
 
+def check_keywords(config: Any, where: str) -> None:
+    """``ParameterTypeError`` (a ``TypeError``) naming ``where`` (the call, e.g.
+    ``"bcast_env.vector_env"``), the first key of ``config`` that is not a keyword of
+    :func:`make_params`, the closest keyword, and all of them."""
+    import difflib
+
+    for key in config:
+        if key not in _CONFIG_KEYWORDS:
+            close = difflib.get_close_matches(str(key), _CONFIG_KEYWORDS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ParameterTypeError(
+                f"{where}() got an unexpected keyword argument {key!r}{hint}; the env's keywords "
+                f"are {', '.join(_CONFIG_KEYWORDS)}"
+            )
+
+
 def make_params(
     plant: Plant | None = None,
     n_agents: int = paper.N_AGENTS,
@@ -453,6 +471,10 @@ def make_params(
         x0=x0_arr,
         check_assumptions=strict,
     )
+
+
+#: The keywords of :func:`make_params`: an env config.
+_CONFIG_KEYWORDS = tuple(inspect.signature(make_params).parameters)
 
 
 def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]) -> EnvParams:

@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from bcast_env import paper
 from bcast_env.validation import check_real, check_seconds, real_array
@@ -147,8 +146,19 @@ class Plant:
                 f"Plant.from_tf: improper transfer function (deg num {num_a.size - 1} > "
                 f"deg den {den_a.size - 1})"
             )
-        A, B, C, D = scipy.signal.tf2ss(num_a, den_a)
-        return cls(A, B[:, 0], C[0], float(D[0, 0]))
+        # The controllable canonical form of scipy.signal.tf2ss, built here: tf2ss drops
+        # leading numerator coefficients below an absolute 1e-14 (with only a BadCoefficients
+        # warning), which changes the plant for small units (num = 1e-15 (s + 1)).
+        n = den_a.size - 1
+        a = den_a / den_a[0]
+        bnum = np.concatenate([np.zeros(n + 1 - num_a.size), num_a]) / den_a[0]
+        A = np.zeros((n, n))
+        A[0, :] = -a[1:]
+        A[1:, :-1] = np.eye(n - 1)
+        B = np.zeros(n)
+        B[0] = 1.0
+        C = bnum[1:] - bnum[0] * a[1:]
+        return cls(A, B, C, float(bnum[0]))
 
     @classmethod
     def paper(
@@ -184,10 +194,12 @@ class Plant:
     def _equilibrium_direction(self) -> np.ndarray:
         key = "x_eq_dir"
         if key not in self._cache:
-            if np.linalg.cond(self.A) > 1e14:
+            cond = float(np.linalg.cond(self.A))
+            if not cond <= 1e14:
                 raise ValueError(
-                    "Plant: A is singular (an integrator or a pole at s = 0), so the plant has no "
-                    "DC gain and no equilibrium for a constant input"
+                    f"Plant: A is singular or too ill-conditioned to invert (cond(A) = {cond:.3g} "
+                    "> 1e14: an integrator or a pole at s = 0, or time constants 1e14 apart), so "
+                    "the plant has no DC gain and no equilibrium for a constant input"
                 )
             lu = scipy.linalg.lu_factor(self.A, check_finite=False)
             self._cache[key] = -scipy.linalg.lu_solve(lu, self.b)  # x_eq = -A^-1 b u
@@ -204,8 +216,15 @@ class Plant:
     def input_for_output(self, y: float | np.ndarray) -> np.ndarray | float:
         """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``."""
         g0 = self.dc_gain
-        if abs(g0) < 1e-12:
-            raise ValueError("Plant: DC gain is 0, so no constant input produces a nonzero output")
+        # Relative to the size of its two terms, so that units do not matter (G = 1e-13/(s+1)
+        # has a DC gain; c = -d A^-1 b cancelling to rounding does not).
+        scale = abs(self.d) + float(np.linalg.norm(self.c) * np.linalg.norm(self._equilibrium_direction()))
+        if g0 == 0.0 or abs(g0) <= 1e-12 * scale:
+            raise ValueError(
+                f"Plant: DC gain G(0) = d - c A^-1 b = {g0:.6g} is 0 to working precision "
+                f"(against |d| + |c| |A^-1 b| = {scale:.6g}), so no constant input produces a "
+                "nonzero output; give the reference as u_r (Levels(..., kind='u_r'))"
+            )
         return np.asarray(y, dtype=np.float64) / g0
 
     def transfer(self, s: complex | np.ndarray) -> np.ndarray:

@@ -80,11 +80,18 @@ class InProcessVecEnv(VecEnv):
 
 class BroadcastSB3VecEnv(InProcessVecEnv):
     """``n_copies`` copies of the env (keywords as :class:`~bcast_env.BroadcastTrackingEnv`),
-    each agent one SB3 slot."""
+    each agent one SB3 slot. ``render_mode`` must be None: the slots are not rendered
+    (render a single env instead), as in the Gymnasium vector env."""
 
-    def __init__(self, n_copies: int = 1, **config: Any) -> None:
+    def __init__(self, n_copies: int = 1, render_mode: str | None = None, **config: Any) -> None:
+        if render_mode is not None:
+            raise ValueError(
+                "render_mode must be None for the SB3 VecEnv (render a single env instead), "
+                f"got {render_mode!r}"
+            )
         name = "n_copies (vec_env's num_envs)"
         check_count(name, n_copies)
+        core.check_keywords(config, "bcast_env.sb3.vec_env")
         self.params = core.make_params(**config)
         p = self.params
         m = p.n_agents

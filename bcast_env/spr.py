@@ -695,9 +695,7 @@ def feedthrough_test(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, rho:
             cb,
             cab,
             math.nan,
-            f"G(s) is identically zero (c (sI - A)^-1 b = 0 and d = 0: |c| = "
-            f"{_fmt(float(np.linalg.norm(c)))}, |b| = {_fmt(float(np.linalg.norm(b)))}), so "
-            "Re G(jw) = 0",
+            f"G(s) is identically zero ({'b' if not np.any(b) else 'c'} = 0 and d = 0), so Re G(jw) = 0",
         )
     if d > 0:
         return FeedthroughTest("pass", cb, cab, math.nan, f"d = {_fmt(d)} > 0")

@@ -380,3 +380,20 @@ def test_a_zero_fault_takes_no_value_and_an_undecidable_plant_is_not_called_not_
         AssumptionError, match="Assumption 1 violated: the plant is not strictly positive real: "
     ):
         bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, -1.0]))  # unstable: not SPR
+
+
+@pytest.mark.parametrize("make", ["bcast_env.vector_env", "bcast_env.sb3.vec_env"])
+def test_unknown_keywords_name_the_call_and_the_closest_keyword(make):
+    import bcast_env.sb3
+
+    build = bcast_env.vector_env if make == "bcast_env.vector_env" else bcast_env.sb3.vec_env
+    expected = (
+        rf"^{make}\(\) got an unexpected keyword argument 'refernce' \(did you mean 'reference'\?\); "
+        r"the env's keywords are plant, n_agents, .*spr_rtol$"
+    )
+    with pytest.raises(TypeError, match=expected):
+        build(2, refernce=5.0)
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match=r"unexpected keyword argument 'foo'; the env's keywords"
+    ):
+        build(2, foo=1)

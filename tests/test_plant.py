@@ -122,8 +122,12 @@ def test_discretize_rejects_bad_dt(dt):
 
 def test_singular_A_has_no_dc_gain():
     p = Plant([[0.0]], [1.0], [1.0])
-    with pytest.raises(ValueError, match="singular"):
+    with pytest.raises(ValueError, match=r"singular or too ill-conditioned to invert \(cond\(A\) = inf"):
         _ = p.dc_gain
+    # invertible, but time constants 1e15 apart: the message says why, not "singular" alone
+    stiff = Plant(np.diag([-1e-3, -1e12]), [1e-3, 1e12], [1.0, 1.0], 0.0)
+    with pytest.raises(ValueError, match=r"cond\(A\) = 1e\+15 > 1e14: .*time constants 1e14 apart"):
+        _ = stiff.dc_gain
 
 
 def test_discretize_refuses_an_exponential_that_is_not_finite():
@@ -160,3 +164,42 @@ def test_discretize_names_the_entries_when_expm_is_not_finite(monkeypatch):
     monkeypatch.setattr(plant_module.scipy.linalg, "expm", lambda M: np.full(M.shape, np.inf))
     with pytest.raises(ValueError, match=r"A dt \(0\.0001\) and b dt \(1e\+196\).*rescale the model"):
         Plant([[-1.0]], [1e200], [1.0]).discretize(1e-4)
+
+
+def test_from_tf_matches_tf2ss_and_keeps_small_coefficients():
+    """``from_tf`` is scipy's controllable canonical form, without tf2ss's absolute 1e-14
+    cut of leading numerator coefficients (which changed ``1e-15 / (s + 2)`` into a relative
+    degree 2 plant and dropped a small ``d``)."""
+    import scipy.signal
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 6))
+        den = np.r_[rng.uniform(0.5, 2.0), rng.normal(size=n)]
+        num = rng.normal(size=int(rng.integers(1, n + 2)))
+        p = Plant.from_tf(num, den)
+        A, B, C, D = scipy.signal.tf2ss(num, den)
+        np.testing.assert_allclose(p.A, A, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(p.b, B[:, 0], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(p.c, C[0], rtol=1e-12, atol=1e-14)
+        assert p.d == pytest.approx(float(D[0, 0]), rel=1e-12, abs=1e-14)
+    s = np.array([0.0, 1j, 10j, 1e3j])
+    small = [([1e-15, 1e-15], [1.0, 3.0, 2.0]), ([1.0, 5.0], [1e14, 1e14]), ([1e-15, 5e-15], [1.0, 1.0])]
+    for num, den in small:
+        p = Plant.from_tf(num, den)
+        np.testing.assert_allclose(p.transfer(s), np.polyval(num, s) / np.polyval(den, s), rtol=1e-12)
+    assert check_spr(Plant.from_tf([1e-15, 1e-15], [1.0, 3.0, 2.0])).verdict == "spr"  # 1e-15 / (s + 2)
+    assert Plant.from_tf([1.0, 5.0], [1e14, 1e14]).d == pytest.approx(1e-14)
+
+
+def test_input_for_output_is_unit_invariant():
+    """The zero-DC-gain test is relative: ``1e-13 / (s + 1)`` has a DC gain, an exact
+    cancellation has none (and the message gives the value)."""
+    for scale in (1e-13, 1e-20, 1e20):
+        p = Plant([[-1.0]], [scale], [1.0], 0.0)
+        assert p.input_for_output(2.0 * scale) == pytest.approx(2.0, rel=1e-12)
+        env = bcast_env.parallel_env(plant=p, reference=10.0 * scale)
+        assert env.reset(seed=0)[1]["agent_0"]["u_r"] == pytest.approx(10.0, rel=1e-12)
+    cancel = Plant(np.diag([-1.0, -1.0]), [1.0, 1.0], [1.0, -1.0], 0.0)
+    with pytest.raises(ValueError, match=r"DC gain G\(0\) = d - c A\^-1 b = 0 "):
+        cancel.input_for_output(1.0)

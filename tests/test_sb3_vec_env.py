@@ -181,3 +181,13 @@ def test_vec_env_names_num_envs_and_set_attr_refuses_the_config():
             AttributeError, match=rf"set_attr\('{name}'\): {name} is fixed when the VecEnv is built"
         ):
             v.set_attr(name, 1)
+
+
+def test_render_mode_none_is_accepted_and_a_render_mode_refused():
+    # the keywords are the single env's: a config shared between views may carry render_mode=None
+    from bcast_env.sb3 import vec_env
+
+    venv = vec_env(1, t_final=0.001, render_mode=None)
+    assert venv.render_mode is None and venv.reset().shape == (10, 1)
+    with pytest.raises(ValueError, match="render_mode must be None"):
+        vec_env(1, t_final=0.001, render_mode="rgb_array")

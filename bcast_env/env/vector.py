@@ -159,6 +159,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         else:
             max_episode_steps = None
         check_count("num_envs", num_envs)
+        core.check_keywords(config, "bcast_env.vector_env")
         for key, value in config.items():
             if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
                 raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
