@@ -20,6 +20,11 @@ kind        applied input from ``t_start`` on                   ``value``
 ``stuck``   the constant ``value``                              stuck input level
 ``scale``   ``value * u_pi`` (a weakened/strengthened actuator) scale factor (>= 0)
 ==========  =================================================  ============================
+
+A faulted input is not held to the agent's bounds ``[U_n, U_p]``: an actuator stuck at 5
+with ``U_p = 3``, or scaled by 3, applies 5 or ``3 u_pi``, and Assumption 3's capacity
+check (:func:`applied_ranges`) counts what the faults can apply. ``stuck`` with no ``value``
+holds 0, the same input as ``zero``.
 """
 
 from __future__ import annotations

@@ -327,3 +327,25 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
         assert set(info) == step_keys and info["TimeLimit.truncated"] is (k == 2) is trunc
     _, info = cen.reset()
     assert set(info) == step_keys and info["TimeLimit.truncated"] is True
+
+
+def test_spec_json_round_trips_plain_keywords_and_refuses_a_reference_object_it_flattened():
+    """Gymnasium writes keyword objects as the dicts of their fields: faults come back as
+    faults, a Levels reference as a dict that the env refuses by name (docs/clients.md)."""
+    from gymnasium.envs.registration import EnvSpec
+
+    from bcast_env import Fault, Levels
+
+    cfg = dict(reference=[(0.0, 5.0), (0.004, 8.0)], faults=[Fault(0, 0.002, "stuck", 1.5)], t_final=0.01)
+    env = gymnasium.make(bcast_env.ENV_ID, **cfg)
+    back = gymnasium.make(EnvSpec.from_json(env.spec.to_json()))
+    assert back.unwrapped.par.params.faults == env.unwrapped.par.params.faults == tuple(cfg["faults"])
+    u = np.full(10, 2.0, dtype=np.float32)
+    runs = []
+    for e in (env, back):
+        e.reset(seed=3)
+        runs.append([e.step(u)[0][0] for _ in range(60)])
+    np.testing.assert_array_equal(runs[0], runs[1])  # bit for bit, both reference pieces
+    flat = gymnasium.make(bcast_env.ENV_ID, reference=Levels([(0.0, 5.0)]), t_final=0.01).spec.to_json()
+    with pytest.raises(bcast_env.ParameterTypeError, match=r"^reference must be .*got \{'pieces'"):
+        gymnasium.make(EnvSpec.from_json(flat))

@@ -179,10 +179,11 @@ def test_from_tf_matches_tf2ss_and_keeps_small_coefficients():
         num = rng.normal(size=int(rng.integers(1, n + 2)))
         p = Plant.from_tf(num, den)
         A, B, C, D = scipy.signal.tf2ss(num, den)
-        np.testing.assert_allclose(p.A, A, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(p.b, B[:, 0], rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(p.c, C[0], rtol=1e-12, atol=1e-14)
-        assert p.d == pytest.approx(float(D[0, 0]), rel=1e-12, abs=1e-14)
+        # the same operations as tf2ss: the same bits (scenario plants and their numbers unchanged)
+        np.testing.assert_array_equal(p.A, A)
+        np.testing.assert_array_equal(p.b, B[:, 0])
+        np.testing.assert_array_equal(p.c, C[0])
+        assert p.d == float(D[0, 0])
     s = np.array([0.0, 1j, 10j, 1e3j])
     small = [([1e-15, 1e-15], [1.0, 3.0, 2.0]), ([1.0, 5.0], [1e14, 1e14]), ([1e-15, 5e-15], [1.0, 1.0])]
     for num, den in small:

@@ -28,6 +28,18 @@ def test_reset_refuses_per_copy_gains_for_another_number_of_copies(cls):
     assert pol.act_array([1.0, 1.0, 1.0]).shape == (3, 10)
 
 
+@pytest.mark.parametrize(
+    "make, name",
+    [(lambda g: ASC(g), "k_lower"), (lambda g: ASSC(g), "k_lower"), (lambda g: Integral(g), "gains")],
+)
+@pytest.mark.parametrize("gains", [[], [[]], np.zeros((3, 0))])
+def test_no_gains_name_the_gains_not_n_agents(make, name, gains):
+    if name == "gains" and np.ndim(gains) == 2:
+        gains = np.zeros(0)  # Integral has no per-copy gains
+    with pytest.raises(ValueError, match=rf"^{name} must give one gain per agent \(at least one\), got"):
+        make(gains)
+
+
 def test_set_gains_after_reset_refuses_another_number_of_copies():
     pol = ASC.paper(n_agents=2, dt=1e-3)
     pol.reset(n_envs=3)

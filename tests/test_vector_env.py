@@ -526,6 +526,36 @@ def test_get_attr_set_attr_and_call_answer_per_copy():
     assert native.np_random[0] is gens[0] and native.np_random[1] is gens[1]
 
 
+def test_state_is_each_copys_single_env_state_and_call_state_answers_as_sync_vector_env():
+    from bcast_env import PerCopy
+
+    cfg = dict(t_final=0.01, obs_noise_std=0.1, obs_delay=3e-4, faults=[bcast_env.Fault(0, 0.002)])
+    native = bcast_env.vector_env(3, reference=PerCopy([5.0, 10.0, 15.0]), **cfg)
+    with pytest.raises(RuntimeError, match=r"state\(\) called before reset\(\)"):
+        native.state()
+    native.reset(seed=7)
+    singles = [gymnasium.make(bcast_env.ENV_ID, reference=r, **cfg).unwrapped for r in (5.0, 10.0, 15.0)]
+    for i, env in enumerate(singles):
+        env.reset(seed=7 + i)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        u = rng.uniform(0.0, 3.0, size=(3, 10)).astype(np.float32)
+        native.step(u)
+        for i, env in enumerate(singles):
+            env.step(u[i])
+    state = native.state()
+    assert state.shape == (3, 4) and state.dtype == np.float64
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(state[i], env.state())  # bit for bit
+    per_copy = native.call("state")
+    assert isinstance(per_copy, tuple) and len(per_copy) == 3
+    np.testing.assert_array_equal(np.stack(per_copy), state)
+    state[0, 0] = 99.0  # a copy: the env's state is not changed through it
+    assert native.state()[0, 0] != 99.0
+    with pytest.raises(AttributeError, match="state is fixed"):
+        native.set_attr("state", None)
+
+
 def test_generators_set_before_the_first_reset_are_kept_as_sync_vector_envs_are():
     """set_attr("np_random", gens) before any reset: reset() without a seed keeps them (the
     copies' noise draws from the given generators), as SyncVectorEnv's copies do."""

@@ -35,8 +35,10 @@ Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list se
                     bit; ``np_random_seed`` is the tuple of the copies' seeds and
                     ``np_random`` of their generators, as ``SyncVectorEnv``'s
 Attributes          ``get_attr``, ``set_attr`` and ``call`` as ``SyncVectorEnv``'s, one value per
-                    copy: the copies' seeds, generators and single spaces, else this env's
-                    attribute (one env behind every copy; see :meth:`call`)
+                    copy: the copies' seeds, generators, single spaces and states, else this
+                    env's attribute (one env behind every copy; see :meth:`call`)
+State               ``state()``: (N, 2 n) float64, row ``i`` the plant then reference state of
+                    copy ``i`` (the single env's ``state()``; ``call("state")`` gives the rows)
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
                     ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64,
                     ``faulted`` (N, m) bool (zeros / False at reset),
@@ -90,6 +92,7 @@ FIXED_ATTRS = frozenset(
         "action_space",
         "observation_space",
         "core_state",
+        "state",
         "render_mode",
     }
     # the config (EnvParams' fields: dt, u_min, u_max, n_agents, plant, ...) and the
@@ -296,10 +299,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """One answer per copy, as ``SyncVectorEnv.call``: ``np_random``, ``np_random_seed``,
-        ``action_space`` and ``observation_space`` are each copy's (the single spaces); any
+        ``action_space``, ``observation_space`` (the single spaces) and ``state`` (the rows of
+        :meth:`state`) are each copy's; any
         other attribute is this vector env's, shared by every copy: a method is called once
         with ``args`` and ``kwargs`` and its result repeated per copy, a value repeated.
         Raises ``AttributeError`` for an unknown name."""
+        if name == "state":  # a method whose answer is each copy's: its row
+            return tuple(self.state(*args, **kwargs))
         per_copy = self._per_copy_value(name)
         if per_copy is not None:
             if args or kwargs:
@@ -354,6 +360,14 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 "an attribute; got different values"
             )
         setattr(self, name, values[0])
+
+    def state(self) -> np.ndarray:
+        """Each copy's plant state ``x_p`` then reference state ``x_r``, shape ``(N, 2 n)``,
+        float64 (row ``i``: what the single env of copy ``i`` gives from ``state()``).
+        ``RuntimeError`` before :meth:`reset`."""
+        if self._state is None:
+            raise RuntimeError("state() called before reset(); call reset() first")
+        return self._state.x.reshape(self.num_envs, -1).copy()
 
     @property
     def core_state(self) -> EnvState | None:

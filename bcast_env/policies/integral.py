@@ -86,6 +86,8 @@ class Integral(BroadcastPolicy):
                 f"gains must be a scalar or one per agent, shape (m,), got shape {arr.shape} "
                 "(the integral controller has no per-copy gains)"
             )
+        if n_agents is None and arr.size == 0:
+            raise ValueError(f"gains must give one gain per agent (at least one), got {gains!r:.60}")
         m = np.size(arr) if n_agents is None else n_agents
         super().__init__(m, dt)
         self.gains = per_agent("gains", gains, self.n_agents, positive=True)

@@ -125,6 +125,8 @@ class _PhaseSwitching(BroadcastPolicy):
         if n_agents is None:  # m from the gains: the last axis of per-copy (N, m) gains
             kl = real_array("k_lower", k_lower, finite=False)
             n_agents = kl.shape[-1] if kl.ndim == 2 else kl.size
+            if n_agents == 0:
+                raise ValueError(f"k_lower must give one gain per agent (at least one), got {k_lower!r:.60}")
         super().__init__(n_agents, dt)
         self.set_gains(k_lower, k_upper_on, k_upper_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
