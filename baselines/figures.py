@@ -52,7 +52,7 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
         rs = sorted((r for r in records if r["policy"] == policy), key=lambda r: r["dt"])
         dts = np.array([r["dt"] for r in rs])
         rip = np.array([r["metrics"]["ripple"] for r in rs])
-        label = policy.upper()
+        label = policy  # the bench's policy name, as in the other figures
         fine = (dts <= 1e-4 + 1e-15) & (rip > 0)
         if policy == "asc" and fine.sum() >= 2:
             label += f" (slope {slope(dts[fine], rip[fine]):.2f} for dt <= 1e-4 s)"
@@ -63,7 +63,7 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
     ax.text(1e-4, ax.get_ylim()[1], " paper's dt", va="top", fontsize=8, color="0.4")
     ax.set_xlabel("step dt [s]")
     ax.set_ylabel("steady-state ripple of $y_p$ (peak to peak)")
-    ax.set_title("Switching chatter against the step size (y_r = 10, steady state)")
+    ax.set_title("Switching chatter against the step size ($y_r = 10$, steady state)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -131,7 +131,7 @@ def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]
                 ax.scatter(rank, u, s=4, alpha=0.5, color=color, label=rec["policy"])
             else:
                 ax.plot(rank, u, lw=1.6, color=color, label=rec["policy"])
-        ax.set_title(f"{scen} (y_r = 10, steady)", fontsize=9)
+        ax.set_title(f"{scen} ($y_r = 10$, steady)", fontsize=9)
         ax.set_xlabel("agent (1 = most prone to be active)")
         ax.set_ylabel("mean $u_{pi}$")
         ax.legend(fontsize=8)

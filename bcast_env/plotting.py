@@ -20,11 +20,13 @@ one colour in every panel.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bcast_env.atomic import replaced_atomically
+from bcast_env.dynamics import grid_step
 from bcast_env.validation import check_count
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -77,6 +79,52 @@ def agent_colors(n_agents: int) -> list[Any]:
         return [cmap(i) for i in range(n_agents)]
     cmap = mpl.colormaps["viridis"]
     return [cmap(x) for x in np.linspace(0.0, 0.95, n_agents)]
+
+
+def _agents_label(agents: Sequence[int]) -> str:
+    """Paper-style 1-based label for the 0-based indices ``agents``: "agent 3",
+    "agents 1–5", "agents 1, 4, 7" (or "6 agents" for more than three runs)."""
+    idx = sorted(set(agents))
+    runs: list[tuple[int, int]] = []
+    for i in idx:
+        if runs and i == runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], i)
+        else:
+            runs.append((i, i))
+    if len(runs) == 1:
+        return _agent_range_label(*runs[0])
+    if len(runs) > 3:
+        return f"{len(idx)} agents"
+    parts = [f"{a + 1}" if a == b else f"{a + 1}–{b + 1}" for a, b in runs]
+    return "agents " + ", ".join(parts)
+
+
+def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarray) -> None:
+    """A dashed grey vertical line in every panel at each time a fault takes effect (the
+    first step ``k`` with ``k dt >= t_start``) within the plotted span, and in panel (a) which
+    agents it hits. Lines are collections (``vlines``), not ``Line2D``: a panel's lines stay
+    its signals."""
+    if not traj.faults or not t.size:
+        return
+    end = float(t[-1] + traj.dt)
+    starts: dict[float, list[int]] = {}
+    for f in traj.faults:
+        at = grid_step(f.t_start, traj.dt, limit=t.size + 1) * traj.dt  # where it takes effect
+        if float(t[0]) <= at < end:
+            starts.setdefault(at, []).append(f.agent)
+    for ax in axes:
+        for at in starts:
+            ax.vlines(at, 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9)
+    for at, agents in starts.items():
+        axes[0].annotate(
+            f" fault: {_agents_label(agents)}",
+            (at, 1.0),
+            xycoords=("data", "axes fraction"),
+            va="top",
+            ha="left",
+            fontsize=8,
+            color="0.3",
+        )
 
 
 def _agent_range_label(first: int, last: int) -> str:
@@ -163,7 +211,10 @@ def plot_paper_figure(
         then one or two input panels of the applied inputs ``traj.u`` (after faults). Agent
         ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel; a
         panel of more than :data:`MAX_LEGEND_AGENTS` agents has a colour bar of the agent
-        index (one more axes) instead of a legend.
+        index (one more axes) instead of a legend. Each time a fault of ``traj.faults``
+        takes effect within the plotted span (its first step ``k`` with ``k dt >= t_start``)
+        is a dashed grey vertical line in every panel, and panel (a) names the agents it
+        hits ("fault: agents 1-5").
     """
     _require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -239,6 +290,7 @@ def plot_paper_figure(
         )
         _agent_key(fig, ax, colors, rng)
 
+    _mark_faults(axes, traj, t)
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.5)
         ax.margins(x=0.0)

@@ -36,6 +36,37 @@ def _line(ax, label):
     return lines[0]
 
 
+def test_faults_are_marked_where_they_take_effect_in_every_panel_and_named_in_the_first():
+    from matplotlib.collections import LineCollection
+
+    from bcast_env import Fault
+
+    faults = [Fault(i, 0.01) for i in range(5)] + [Fault(7, 0.01523, "stuck", 1.0), Fault(9, 5.0)]
+    with pytest.warns(bcast_env.AssumptionWarning, match="Assumption 3 under faults"):
+        traj = _short_traj(faults=faults)  # half the agents off cannot reach y_r = 28 / G(0)
+    axes = plot_paper_figure(traj).get_axes()
+    for ax in axes:
+        marks = [c for c in ax.collections if isinstance(c, LineCollection)]
+        # 0.01 s and the first step at or after 0.01523 s (dt = 1e-4: 0.0153); 5 s is past the end
+        xs = sorted(float(seg[0][0]) for c in marks for seg in c.get_segments())
+        np.testing.assert_allclose(xs, [0.01, 0.0153], rtol=0, atol=1e-12)
+    # the marks are no lines of the panels
+    assert {ln.get_label() for ln in axes[2].get_lines()} == {f"agent {i}" for i in range(1, 6)}
+    notes = sorted(t.get_text() for t in axes[0].texts)
+    assert notes == [" fault: agent 8", " fault: agents 1\u20135"]
+    unfaulted = plot_paper_figure(_short_traj()).axes[0]
+    assert not any(isinstance(c, LineCollection) for c in unfaulted.collections) and not unfaulted.texts
+
+
+def test_agents_label_compresses_runs():
+    from bcast_env.plotting import _agents_label
+
+    assert _agents_label([2]) == "agent 3"
+    assert _agents_label([4, 0, 1, 2, 3]) == "agents 1\u20135"
+    assert _agents_label([0, 3, 4, 6]) == "agents 1, 4\u20135, 7"
+    assert _agents_label([0, 2, 4, 6, 8]) == "5 agents"
+
+
 def test_layout_with_phases(asc_traj):
     from matplotlib.figure import Figure
 
@@ -253,4 +284,4 @@ def test_step_size_legend_says_what_the_floor_stands_for():
     ]
     ax = plot_step_size_study(records).get_axes()[0]
     labels = sorted(t.get_text() for t in ax.get_legend().get_texts())
-    assert labels == ["ASSC (< 1e-12 drawn at 1e-12)", "INTEGRAL", "INTEGRAL_FREE (0 drawn at 1e-12)"]
+    assert labels == ["assc (< 1e-12 drawn at 1e-12)", "integral", "integral_free (0 drawn at 1e-12)"]
