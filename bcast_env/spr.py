@@ -504,10 +504,12 @@ class HurwitzTest:
     """Result of :func:`hurwitz_test`.
 
     ``verdict`` is ``"pass"`` (Hurwitz), ``"fail"`` (an eigenvalue with ``Re >`` its rounding
-    bound) or ``"undecidable"``. ``eigenvalues`` are those of the given ``A`` (same units);
-    ``margin`` is ``h = -max Re eig / max |eig|``; ``bound`` the largest first-order rounding
-    bound of an eigenvalue near the axis, relative to ``max |eig|``; ``how`` says what proved it
-    (``"eigenvalues"`` or ``"Lyapunov"``); ``reason`` is a sentence.
+    bound, or ``A`` exactly singular) or ``"undecidable"``. ``eigenvalues`` are those of the
+    given ``A`` (same units); ``margin`` is ``h = -max Re eig / max |eig|``; ``bound`` the
+    largest first-order rounding bound of an eigenvalue near the axis, relative to
+    ``max |eig|``; ``how`` says what proved it (``"eigenvalues"``, ``"Lyapunov"`` or
+    ``"exact determinant"``: an eigenvalue within rounding of 0 and ``det A = 0`` in exact
+    rational arithmetic of the entries, for orders up to 20); ``reason`` is a sentence.
     """
 
     verdict: str
@@ -557,6 +559,30 @@ def _lyapunov_certifies(A: np.ndarray) -> bool:
         return False
 
 
+#: Largest order for which an undecided Hurwitz test checks exact singularity (rational
+#: elimination: cheap up to here, the orders ``check_spr`` is validated for).
+_EXACT_SINGULAR_MAX_N = 20
+
+
+def _exactly_singular(A: np.ndarray) -> bool:
+    """Whether ``det A = 0`` exactly for the floating-point entries of ``A`` (Gaussian
+    elimination in rationals: no rounding, so a pole exactly at 0 is told apart from one
+    rounding cannot place)."""
+    rows = [[Fraction(float(x)) for x in row] for row in A]
+    n = len(rows)
+    for col in range(n):
+        pivot = next((r for r in range(col, n) if rows[r][col] != 0), None)
+        if pivot is None:
+            return True
+        rows[col], rows[pivot] = rows[pivot], rows[col]
+        p = rows[col][col]
+        for r in range(col + 1, n):
+            f = rows[r][col] / p
+            if f:
+                rows[r] = [a - f * b for a, b in zip(rows[r], rows[col], strict=True)]
+    return False
+
+
 def hurwitz_test(A: np.ndarray) -> HurwitzTest:
     """Decide whether ``A`` is Hurwitz, from ``A`` alone, with rounding bounds.
 
@@ -565,7 +591,8 @@ def hurwitz_test(A: np.ndarray) -> HurwitzTest:
     each is known to ``delta_i = 10 n eps ||A||_F / s_i`` (first order). ``A`` is Hurwitz if
     every ``Re lambda_i < -delta_i``, or, failing that, if a Lyapunov solution proves it
     (:func:`_lyapunov_certifies`); it is not Hurwitz if some ``Re lambda_i > delta_i`` (or
-    ``A = 0``); otherwise undecidable.
+    ``A = 0``, or, with an eigenvalue near the axis, ``det A = 0`` exactly: a pole at 0);
+    otherwise undecidable.
     """
     A = np.asarray(A, dtype=np.float64)
     n = A.shape[0]
@@ -641,6 +668,17 @@ def hurwitz_test(A: np.ndarray) -> HurwitzTest:
             bound,
             "Lyapunov",
             f"A Hurwitz (max Re eig = {_fmt(max_re)}, proved by a Lyapunov solution)",
+        )
+    if n <= _EXACT_SINGULAR_MAX_N and _exactly_singular(A):
+        return HurwitzTest(
+            "fail",
+            eig_given,
+            max_re,
+            h,
+            bound,
+            "exact determinant",
+            "A is not Hurwitz: A is singular (det A = 0 in exact arithmetic of its entries), so "
+            "it has an eigenvalue at s = 0 (an integrator, or a pole at 0 that a zero may cancel)",
         )
     return HurwitzTest(
         "undecidable",

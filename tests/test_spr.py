@@ -788,3 +788,27 @@ def test_a_zero_of_g_on_the_axis_is_named_not_given_an_infinite_bound():
         assert "inf" not in res.reason
     with pytest.raises(AssumptionError):
         bcast_env.parallel_env(plant=plant, reference=0.5)
+
+
+@pytest.mark.parametrize(
+    "num, den", [([1.0], [1.0, 1.0, 0.0]), ([1.0, 1.0], [1.0, 0.0, 0.0]), ([1.0], [1.0, 2.0, 1.0, 0.0])]
+)
+def test_a_pole_exactly_at_zero_is_decided_not_spr_by_the_exact_determinant(num, den):
+    from bcast_env.spr import hurwitz_test
+
+    plant = Plant.from_tf(num, den)
+    report = check_spr(plant)
+    assert report.verdict == "not_spr" and "det A = 0 in exact arithmetic" in report.reason
+    assert hurwitz_test(plant.A).how == "exact determinant"
+
+
+def test_poles_on_the_axis_off_zero_stay_undecidable_and_exact_singularity_is_exact():
+    from bcast_env.spr import _exactly_singular
+
+    assert check_spr(Plant.from_tf([1.0], [1.0, 0.0, 1.0])).verdict == "undecidable"  # s = +-j
+    assert _exactly_singular(np.array([[1.0, 2.0], [0.5, 1.0]]))
+    assert _exactly_singular(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -2.0, -3.0]]))
+    # numerically singular (cond about 1e16), but 0.1, ..., 0.9 as doubles make det != 0
+    near = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6], [0.7, 0.8, 0.9]])
+    assert np.linalg.cond(near) > 1e15 and not _exactly_singular(near)
+    assert not _exactly_singular(np.diag([1e-300, 1e300]))
