@@ -340,19 +340,23 @@ def _paper_plant() -> Plant:
     return Plant.paper()
 
 
-def check_keywords(config: Any, where: str) -> None:
-    """``ParameterTypeError`` (a ``TypeError``) naming ``where`` (the call, e.g.
-    ``"bcast_env.vector_env"``), the first key of ``config`` that is not a keyword of
-    :func:`make_params`, the closest keyword, and all of them."""
+def check_keywords(config: Any, where: str, own: Sequence[str] = ()) -> None:
+    """``ParameterTypeError`` (a ``TypeError``) naming ``where`` (the class built, e.g.
+    ``"BroadcastTrackingVectorEnv"``, whichever function built it), the first key of
+    ``config`` that is not a keyword of :func:`make_params`, the closest keyword, and all of
+    them; ``own`` are the call's own keywords (taken before ``config``: suggested and
+    listed, never in ``config``)."""
     import difflib
 
+    allowed = (*_CONFIG_KEYWORDS, *own)
     for key in config:
         if key not in _CONFIG_KEYWORDS:
-            close = difflib.get_close_matches(str(key), _CONFIG_KEYWORDS, n=1)
+            close = difflib.get_close_matches(str(key), allowed, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
+            mine = f"; its own are {', '.join(own)}" if own else ""
             raise ParameterTypeError(
                 f"{where}() got an unexpected keyword argument {key!r}{hint}; the env's keywords "
-                f"are {', '.join(_CONFIG_KEYWORDS)}"
+                f"are {', '.join(_CONFIG_KEYWORDS)}{mine}"
             )
 
 

@@ -194,7 +194,7 @@ class Plant:
     def _equilibrium_direction(self) -> np.ndarray:
         key = "x_eq_dir"
         if key not in self._cache:
-            cond = float(np.linalg.cond(self.A))
+            cond = self._cache["cond"] = float(np.linalg.cond(self.A))
             if not cond <= 1e14:
                 raise ValueError(
                     f"Plant: A is singular or too ill-conditioned to invert (cond(A) = {cond:.3g} "
@@ -217,12 +217,15 @@ class Plant:
         """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``."""
         g0 = self.dc_gain
         # Relative to the size of its two terms, so that units do not matter (G = 1e-13/(s+1)
-        # has a DC gain; c = -d A^-1 b cancelling to rounding does not).
+        # has a DC gain), and to the rounding of A^-1 b (first order: n eps cond(A) of it), so
+        # that c = -d A^-1 b cancelling to rounding does not, however A is conditioned.
         scale = abs(self.d) + float(np.linalg.norm(self.c) * np.linalg.norm(self._equilibrium_direction()))
-        if g0 == 0.0 or abs(g0) <= 1e-12 * scale:
+        tol = 10.0 * self.n_states * np.finfo(np.float64).eps * max(self._cache["cond"], 1.0) * scale
+        if g0 == 0.0 or abs(g0) <= tol:
             raise ValueError(
                 f"Plant: DC gain G(0) = d - c A^-1 b = {g0:.6g} is 0 to working precision "
-                f"(against |d| + |c| |A^-1 b| = {scale:.6g}), so no constant input produces a "
+                f"(within {tol:.3g}, the rounding of |d| + |c| |A^-1 b| = {scale:.6g} with "
+                f"cond(A) = {self._cache['cond']:.3g}), so no constant input produces a "
                 "nonzero output; give the reference as u_r (Levels(..., kind='u_r'))"
             )
         return np.asarray(y, dtype=np.float64) / g0

@@ -99,10 +99,15 @@ def _agents_label(agents: Sequence[int]) -> str:
     return "agents " + ", ".join(parts)
 
 
+#: Fault times named in panel (a) of :func:`plot_paper_figure`; later ones are only marked.
+_MAX_FAULT_LABELS = 3
+
+
 def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarray) -> None:
     """A dashed grey vertical line in every panel at each time a fault takes effect (the
     first step ``k`` with ``k dt >= t_start``) within the plotted span, and in panel (a) which
-    agents it hits. Lines are collections (``vlines``), not ``Line2D``: a panel's lines stay
+    agents it hits, for the first :data:`_MAX_FAULT_LABELS` times (a note counts the rest).
+    Lines are collections (``vlines``), not ``Line2D``: a panel's lines stay
     its signals."""
     if not traj.faults or not t.size:
         return
@@ -115,13 +120,27 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
     for ax in axes:
         for at in starts:
             ax.vlines(at, 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9)
-    for at, agents in starts.items():
+    times = sorted(starts)
+    span = end - float(t[0])
+    for j, at in enumerate(times[:_MAX_FAULT_LABELS]):
+        right = at - float(t[0]) > 0.7 * span  # late: the label runs left, inside the axes
+        text = f"fault: {_agents_label(starts[at])}"
         axes[0].annotate(
-            f" fault: {_agents_label(agents)}",
-            (at, 1.0),
+            f"{text} " if right else f" {text}",
+            (at, 1.0 - 0.11 * j),  # staggered: labels of close times do not overlap
             xycoords=("data", "axes fraction"),
             va="top",
-            ha="left",
+            ha="right" if right else "left",
+            fontsize=8,
+            color="0.3",
+        )
+    if len(times) > _MAX_FAULT_LABELS:
+        axes[0].annotate(
+            f"{len(times)} fault times (dashed), the first {_MAX_FAULT_LABELS} labelled ",
+            (1.0, 0.02),
+            xycoords="axes fraction",
+            va="bottom",
+            ha="right",
             fontsize=8,
             color="0.3",
         )

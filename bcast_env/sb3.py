@@ -91,7 +91,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
             )
         name = "n_copies (vec_env's num_envs)"
         check_count(name, n_copies)
-        core.check_keywords(config, "bcast_env.sb3.vec_env")
+        core.check_keywords(config, "BroadcastSB3VecEnv", ("render_mode",))
         self.params = core.make_params(**config)
         p = self.params
         m = p.n_agents

@@ -107,3 +107,16 @@ def test_pettingzoo_api_and_seed(make):
 
 def test_wrapper_str_unchanged():
     assert str(bcast_env.env(**SHORT)) == str(bcast_env.raw_env(**SHORT)) == "broadcast_tracking_v0"
+
+
+@pytest.mark.parametrize("call", ["step", "last", "observe"])
+def test_the_wrapper_refuses_before_its_own_reset_when_the_wrapped_env_was_reset(call):
+    e = bcast_env.env(t_final=1e-3)
+    e.env.reset(seed=0)  # the raw AEC env only: PettingZoo's wrapper has not been reset
+    with pytest.raises(RuntimeError, match=rf"^{call}\(\) called before reset\(\); call reset\(\) first"):
+        if call == "step":
+            e.step(np.array([1.0], np.float32))
+        elif call == "last":
+            e.last()
+        else:
+            e.observe("agent_0")

@@ -2,6 +2,7 @@
 
 import warnings
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -382,14 +383,14 @@ def test_a_zero_fault_takes_no_value_and_an_undecidable_plant_is_not_called_not_
         bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, -1.0]))  # unstable: not SPR
 
 
-@pytest.mark.parametrize("make", ["bcast_env.vector_env", "bcast_env.sb3.vec_env"])
+@pytest.mark.parametrize("make", ["BroadcastTrackingVectorEnv", "BroadcastSB3VecEnv"])
 def test_unknown_keywords_name_the_call_and_the_closest_keyword(make):
     import bcast_env.sb3
 
-    build = bcast_env.vector_env if make == "bcast_env.vector_env" else bcast_env.sb3.vec_env
+    build = bcast_env.vector_env if make == "BroadcastTrackingVectorEnv" else bcast_env.sb3.vec_env
     expected = (
         rf"^{make}\(\) got an unexpected keyword argument 'refernce' \(did you mean 'reference'\?\); "
-        r"the env's keywords are plant, n_agents, .*spr_rtol$"
+        r"the env's keywords are plant, n_agents, .*spr_rtol; its own are .*render_mode.*$"
     )
     with pytest.raises(TypeError, match=expected):
         build(2, refernce=5.0)
@@ -397,3 +398,18 @@ def test_unknown_keywords_name_the_call_and_the_closest_keyword(make):
         bcast_env.ParameterTypeError, match=r"unexpected keyword argument 'foo'; the env's keywords"
     ):
         build(2, foo=1)
+
+
+def test_unknown_keywords_suggest_and_list_the_calls_own_keywords():
+    with pytest.raises(
+        bcast_env.ParameterTypeError,
+        match=r"'max_episode_step' \(did you mean 'max_episode_steps'\?\);.*; its own are render_mode, "
+        r"max_episode_steps, autoreset_mode$",
+    ):
+        bcast_env.vector_env(2, max_episode_step=10)
+    with pytest.raises(
+        TypeError, match=r"^BroadcastTrackingVectorEnv\(\) got an unexpected keyword argument 'refernce'"
+    ):
+        gymnasium.make_vec(
+            bcast_env.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", refernce=5.0
+        )

@@ -204,3 +204,21 @@ def test_input_for_output_is_unit_invariant():
     cancel = Plant(np.diag([-1.0, -1.0]), [1.0, 1.0], [1.0, -1.0], 0.0)
     with pytest.raises(ValueError, match=r"DC gain G\(0\) = d - c A\^-1 b = 0 "):
         cancel.input_for_output(1.0)
+
+
+def test_zero_dc_gain_test_is_relative_to_the_rounding_of_a_inverse_b():
+    """A well-determined small G(0) behind a large d is a DC gain; an exact zero at s = 0
+    that rounding in an ill-conditioned A leaves at 1e-21 is not."""
+    big_d = Plant.from_tf([1e6, 1.0], [1.0, 1e6])  # G(0) = 1e-6, d = 1e6
+    assert big_d.input_for_output(1e-6) == pytest.approx(1.0, rel=1e-4)
+    roots = [
+        -71.16582919713773,
+        -49.06659032462287,
+        -959.4551203494718,
+        -8549.56268257887,
+        -100.76795557168437,
+    ]
+    zero_at_0 = Plant.from_tf([0.142, 1.901, 2.205, 0.075, 0.0], np.poly(roots))
+    assert zero_at_0.dc_gain != 0.0  # rounding: 1.3e-21
+    with pytest.raises(ValueError, match=r"is 0 to working precision .*cond\(A\) = 2\.89e\+12"):
+        zero_at_0.input_for_output(1.0)

@@ -52,8 +52,14 @@ def test_faults_are_marked_where_they_take_effect_in_every_panel_and_named_in_th
         np.testing.assert_allclose(xs, [0.01, 0.0153], rtol=0, atol=1e-12)
     # the marks are no lines of the panels
     assert {ln.get_label() for ln in axes[2].get_lines()} == {f"agent {i}" for i in range(1, 6)}
-    notes = sorted(t.get_text() for t in axes[0].texts)
-    assert notes == [" fault: agent 8", " fault: agents 1\u20135"]
+    notes = [(t.get_text(), t.get_horizontalalignment()) for t in axes[0].texts]
+    # the late one (0.0153 of 0.02 s) runs left, inside the axes
+    assert notes == [(" fault: agents 1\u20135", "left"), ("fault: agent 8 ", "right")]
+    many = [Fault(i, 0.002 * (i + 1)) for i in range(6)]
+    with pytest.warns(bcast_env.AssumptionWarning):
+        texts = [t.get_text() for t in plot_paper_figure(_short_traj(faults=many)).axes[0].texts]
+    assert texts[:3] == [" fault: agent 1", " fault: agent 2", " fault: agent 3"]
+    assert texts[3:] == ["6 fault times (dashed), the first 3 labelled "]
     unfaulted = plot_paper_figure(_short_traj()).axes[0]
     assert not any(isinstance(c, LineCollection) for c in unfaulted.collections) and not unfaulted.texts
 

@@ -588,22 +588,26 @@ class BroadcastTrackingOrderEnforcing(OrderEnforcingWrapper):
 
     env: BroadcastTrackingAEC
 
-    # PettingZoo's checks run first, so the wrapped env's are called ahead of them (the
-    # wrapper's own ``agents`` cannot be read before ``reset``)
+    # PettingZoo's checks run first, so ours are called ahead of them (the wrapper's own
+    # ``agents`` cannot be read before ``reset``). The wrapper's ``reset`` is what counts: the
+    # wrapped env may have been reset directly, and PettingZoo's wrapper still refuses then.
+
+    def _check(self, call: str, running: bool = True) -> None:
+        if not self._has_reset:
+            raise RuntimeError(_before_reset(call))
+        if running and not self.agents:
+            self.env._check_running(call)
 
     def step(self, action: Any) -> None:
-        if not self._has_reset or not self.agents:
-            self.env._check_running("step()")
+        self._check("step()")
         super().step(action)
 
     def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if not self._has_reset or not self.agents:
-            self.env._check_running("last()")
+        self._check("last()")
         return super().last(observe)
 
     def observe(self, agent: str) -> Any:
-        if not self._has_reset:
-            self.env._check_started("observe()")
+        self._check("observe()", running=False)
         return super().observe(agent)
 
     def __str__(self) -> str:

@@ -162,7 +162,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         else:
             max_episode_steps = None
         check_count("num_envs", num_envs)
-        core.check_keywords(config, "bcast_env.vector_env")
+        core.check_keywords(
+            config, "BroadcastTrackingVectorEnv", ("render_mode", "max_episode_steps", "autoreset_mode")
+        )
         for key, value in config.items():
             if isinstance(value, PerCopy) and key not in PER_COPY_KEYS:
                 raise ValueError(f"{key}: only {' and '.join(PER_COPY_KEYS)} can be given per copy (PerCopy)")
