@@ -214,7 +214,10 @@ class Plant:
         return u_arr[..., None] * self._equilibrium_direction()
 
     def input_for_output(self, y: float | np.ndarray) -> np.ndarray | float:
-        """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``."""
+        """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``
+        (eq. 14's equilibrium). ``ValueError`` when ``G(0)`` is 0 to working precision:
+        ``|G(0)| <= 10 n eps cond(A) (|d| + |c| |A^-1 b|)``, the rounding of its two terms
+        (a zero of ``G`` at ``s = 0``; the reference must then be given as ``u_r``)."""
         g0 = self.dc_gain
         # Relative to the size of its two terms, so that units do not matter (G = 1e-13/(s+1)
         # has a DC gain), and to the rounding of A^-1 b (first order: n eps cond(A) of it), so
