@@ -315,6 +315,10 @@ class Levels(Reference):
 
     pieces: tuple[tuple[float, float], ...]
     kind: Literal["y_r", "u_r"]
+    #: Whether the reference state jumps to each new equilibrium (True: ``Levels``) or the
+    #: plant's dynamics carry it (False: :class:`PlantGenerated`). A field, so that
+    #: ``dataclasses.asdict`` (and Gymnasium's ``EnvSpec.to_json``) tells the two apart.
+    jumps: bool = field(init=False, repr=False)
 
     _jump = True
 
@@ -324,6 +328,7 @@ class Levels(Reference):
         check_choice(f"{type(self).__name__}: kind", kind, ("y_r", "u_r"))
         object.__setattr__(self, "pieces", _validate_pieces(type(self).__name__, pieces))
         object.__setattr__(self, "kind", kind)
+        object.__setattr__(self, "jumps", type(self)._jump)
 
     def u_pieces(self, plant: Plant) -> list[tuple[float, float]]:
         if self.kind == "u_r":
@@ -338,7 +343,7 @@ class Levels(Reference):
         starts, dropped = _grid_starts([t for t, _ in up], dt, t_final)
         if dropped:
             _warn_dropped(type(self).__name__, self.kind, self.pieces, dropped, dt)
-        return ReferenceSchedule.single(starts, [u for _, u in up], self._jump)
+        return ReferenceSchedule.single(starts, [u for _, u in up], self.jumps)
 
 
 class PlantGenerated(Levels):
@@ -373,12 +378,25 @@ class Signal(Reference):
         return ReferenceSchedule.single([0], [float(plant.input_for_output(y0))], False, self.fn)
 
 
+_LEVELS_FIELDS = frozenset({"pieces", "kind", "jumps"})
+
+
 def make_reference(reference: Any) -> Reference:
     """Accept a number (constant ``y_r``), a list (or 2-D array) of ``(t_start, y_r)`` pairs, a
-    :class:`Reference`, or a callable ``y_r(t)`` (a :class:`Signal`; the env's Assumption 2
-    check warns about it)."""
+    :class:`Reference`, a callable ``y_r(t)`` (a :class:`Signal`; the env's Assumption 2
+    check warns about it), or the fields of a :class:`Levels` or :class:`PlantGenerated` as
+    a dict (``{"pieces": ..., "kind": ..., "jumps": ...}``, what ``dataclasses.asdict`` and
+    Gymnasium's ``EnvSpec.to_json`` write; ``jumps`` tells the two apart)."""
     if isinstance(reference, Reference):
         return reference
+    if isinstance(reference, dict):
+        if set(reference) != _LEVELS_FIELDS or not isinstance(reference["jumps"], bool):
+            raise ParameterTypeError(
+                "reference as a dict must hold the fields of a Levels or PlantGenerated: "
+                f"pieces, kind and jumps (a bool), got {reference!r:.120}"
+            )
+        cls = Levels if reference["jumps"] else PlantGenerated
+        return cls(reference["pieces"], reference["kind"])
     if is_real_scalar(reference):
         return Levels(check_real("reference", reference))
     if callable(reference):
@@ -387,6 +405,7 @@ def make_reference(reference: Any) -> Reference:
         return Levels(reference)
     raise ParameterTypeError(
         "reference must be a number (constant y_r), a list of (t_start, y_r) pairs, a "
-        f"bcast_env.references.Reference or a callable y_r(t); got {reference!r} "
+        "bcast_env.references.Reference, its fields as a dict, or a callable y_r(t); got "
+        f"{reference!r} "
         f"({type(reference).__name__})"
     )

@@ -329,23 +329,39 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
     assert set(info) == step_keys and info["TimeLimit.truncated"] is True
 
 
-def test_spec_json_round_trips_plain_keywords_and_refuses_a_reference_object_it_flattened():
-    """Gymnasium writes keyword objects as the dicts of their fields: faults come back as
-    faults, a Levels reference as a dict that the env refuses by name (docs/clients.md)."""
+@pytest.mark.parametrize("kind", ["list", "Levels", "PlantGenerated"])
+def test_spec_json_round_trips_the_reference_and_faults_bit_for_bit(kind):
+    """Gymnasium writes keyword dataclasses as dicts of their fields: faults come back as
+    faults, a Levels or PlantGenerated reference as its fields, ``jumps`` telling which."""
     from gymnasium.envs.registration import EnvSpec
 
-    from bcast_env import Fault, Levels
+    from bcast_env import Fault, Levels, PlantGenerated
 
-    cfg = dict(reference=[(0.0, 5.0), (0.004, 8.0)], faults=[Fault(0, 0.002, "stuck", 1.5)], t_final=0.01)
+    pieces = [(0.0, 5.0), (0.004, 8.0)]
+    reference = {"list": pieces, "Levels": Levels(pieces), "PlantGenerated": PlantGenerated(pieces)}[kind]
+    cfg = dict(reference=reference, faults=[Fault(0, 0.002, "stuck", 1.5)], t_final=0.01)
     env = gymnasium.make(bcast_env.ENV_ID, **cfg)
     back = gymnasium.make(EnvSpec.from_json(env.spec.to_json()))
     assert back.unwrapped.par.params.faults == env.unwrapped.par.params.faults == tuple(cfg["faults"])
+    assert back.unwrapped.par.params.reference == env.unwrapped.par.params.reference
     u = np.full(10, 2.0, dtype=np.float32)
     runs = []
     for e in (env, back):
         e.reset(seed=3)
-        runs.append([e.step(u)[0][0] for _ in range(60)])
-    np.testing.assert_array_equal(runs[0], runs[1])  # bit for bit, both reference pieces
-    flat = gymnasium.make(bcast_env.ENV_ID, reference=Levels([(0.0, 5.0)]), t_final=0.01).spec.to_json()
-    with pytest.raises(bcast_env.ParameterTypeError, match=r"^reference must be .*got \{'pieces'"):
-        gymnasium.make(EnvSpec.from_json(flat))
+        runs.append([e.step(u)[:2] for _ in range(60)])  # e and reward: both pieces, the fault
+    for j in (0, 1):  # e, then the reward
+        np.testing.assert_array_equal(
+            np.array([np.asarray(x[j]).item() for x in runs[0]]),
+            np.array([np.asarray(x[j]).item() for x in runs[1]]),
+        )
+    assert len({float(r) for _, r in runs[0]}) > 30  # the episode moves
+
+
+def test_a_reference_dict_must_hold_the_fields_of_levels():
+    from bcast_env.references import make_reference
+
+    for bad in ({"pieces": [(0.0, 5.0)], "kind": "y_r"}, {"pieces": [(0.0, 5.0)], "kind": "y_r", "jumps": 1}):
+        with pytest.raises(bcast_env.ParameterTypeError, match=r"^reference as a dict must hold the fields"):
+            make_reference(bad)
+    with pytest.raises(ValueError, match="kind"):
+        make_reference({"pieces": [(0.0, 5.0)], "kind": "x", "jumps": True})
