@@ -216,18 +216,25 @@ class Plant:
     def input_for_output(self, y: float | np.ndarray) -> np.ndarray | float:
         """Constant input that holds the output at ``y`` in steady state: ``u = y / G(0)``
         (eq. 14's equilibrium). ``ValueError`` when ``G(0)`` is 0 to working precision:
-        ``|G(0)| <= 10 n eps cond(A) (|d| + |c| |A^-1 b|)``, the rounding of its two terms
-        (a zero of ``G`` at ``s = 0``; the reference must then be given as ``u_r``)."""
+        ``|G(0)| <= 10 n eps (|d| + |c|.|A^-1 b| + |c A^-1| P|L||U| |A^-1 b|)``, the rounding
+        of its terms and of the solve ``A = P L U`` (a zero of ``G`` at ``s = 0``; the
+        reference must then be given as ``u_r``)."""
         g0 = self.dc_gain
-        # Relative to the size of its two terms, so that units do not matter (G = 1e-13/(s+1)
-        # has a DC gain), and to the rounding of A^-1 b (first order: n eps cond(A) of it), so
-        # that c = -d A^-1 b cancelling to rounding does not, however A is conditioned.
-        scale = abs(self.d) + float(np.linalg.norm(self.c) * np.linalg.norm(self._equilibrium_direction()))
-        tol = 10.0 * self.n_states * np.finfo(np.float64).eps * max(self._cache["cond"], 1.0) * scale
+        # Against the rounding of its two terms, so that units and state coordinates do not
+        # matter (G = 1e-13/(s+1) has a DC gain, and so has 1/(s+1) + 1e8/(s+1e8) realised
+        # diagonally): the dot product's own rounding, |c|.|x|, and the LU solve's,
+        # |c A^-1| P|L||U| |x| (first order, the backward error of Gaussian elimination
+        # weighted by the adjoint), so that c = -d A^-1 b cancelling to rounding does not.
+        x = self._equilibrium_direction()
+        perm, low, up = scipy.linalg.lu(self.A)
+        adj = np.linalg.solve(self.A.T, self.c)
+        scale = abs(self.d) + float(np.abs(self.c) @ np.abs(x))
+        solve = float(np.abs(adj) @ (perm @ (np.abs(low) @ (np.abs(up) @ np.abs(x)))))
+        tol = 10.0 * self.n_states * np.finfo(np.float64).eps * (scale + solve)
         if g0 == 0.0 or abs(g0) <= tol:
             raise ValueError(
                 f"Plant: DC gain G(0) = d - c A^-1 b = {g0:.6g} is 0 to working precision "
-                f"(within {tol:.3g}, the rounding of |d| + |c| |A^-1 b| = {scale:.6g} with "
+                f"(within {tol:.3g}, the rounding of d, c A^-1 b and the solve for A^-1 b, "
                 f"cond(A) = {self._cache['cond']:.3g}), so no constant input produces a "
                 "nonzero output; give the reference as u_r (Levels(..., kind='u_r'))"
             )

@@ -133,6 +133,7 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
             ha="right" if right else "left",
             fontsize=8,
             color="0.3",
+            bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 0.3},  # over y_r and other marks
         )
     if len(times) > _MAX_FAULT_LABELS:
         axes[0].annotate(

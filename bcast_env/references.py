@@ -328,6 +328,11 @@ class Levels(Reference):
         check_choice(f"{type(self).__name__}: kind", kind, ("y_r", "u_r"))
         object.__setattr__(self, "pieces", _validate_pieces(type(self).__name__, pieces))
         object.__setattr__(self, "kind", kind)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        # Also run by the __init__ that @dataclass generates for a subclass with fields of
+        # its own, which sets no init=False field.
         object.__setattr__(self, "jumps", type(self)._jump)
 
     def u_pieces(self, plant: Plant) -> list[tuple[float, float]]:

@@ -365,3 +365,18 @@ def test_a_reference_dict_must_hold_the_fields_of_levels():
             make_reference(bad)
     with pytest.raises(ValueError, match="kind"):
         make_reference({"pieces": [(0.0, 5.0)], "kind": "x", "jumps": True})
+
+
+def test_a_dataclass_subclass_of_plant_generated_keeps_its_jumps():
+    import dataclasses
+
+    from bcast_env import PlantGenerated
+
+    @dataclasses.dataclass(frozen=True)
+    class Tagged(PlantGenerated):
+        tag: str = "x"
+
+    r = Tagged(pieces=((0.0, 5.0),), kind="y_r", tag="a")
+    assert r.jumps is False and dataclasses.asdict(r)["jumps"] is False
+    env = bcast_env.parallel_env(reference=r, t_final=0.01)
+    env.reset(seed=0)

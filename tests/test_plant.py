@@ -222,3 +222,9 @@ def test_zero_dc_gain_test_is_relative_to_the_rounding_of_a_inverse_b():
     assert zero_at_0.dc_gain != 0.0  # rounding: 1.3e-21
     with pytest.raises(ValueError, match=r"is 0 to working precision .*cond\(A\) = 2\.89e\+12"):
         zero_at_0.input_for_output(1.0)
+
+
+def test_a_well_determined_dc_gain_is_accepted_in_any_state_coordinates():
+    """1/(s+1) + 1e8/(s+1e8), realised diagonally: G(0) = 2 exactly, cond(A) = 1e8."""
+    p = Plant(np.diag([-1.0, -1e8]), [1.0, 1.0], [1.0, 1e8], 0.0)
+    assert p.input_for_output(2.0) == pytest.approx(1.0, rel=1e-15)
