@@ -383,11 +383,15 @@ def test_a_zero_fault_takes_no_value_and_an_undecidable_plant_is_not_called_not_
         bcast_env.parallel_env(plant=Plant.from_tf([1.0], [1.0, -1.0]))  # unstable: not SPR
 
 
-@pytest.mark.parametrize("make", ["BroadcastTrackingVectorEnv", "BroadcastSB3VecEnv"])
+@pytest.mark.parametrize(
+    "make",
+    ["BroadcastTrackingVectorEnv", pytest.param("BroadcastSB3VecEnv", marks=pytest.mark.requires_sb3)],
+)
 def test_unknown_keywords_name_the_call_and_the_closest_keyword(make):
-    import bcast_env.sb3
-
-    build = bcast_env.vector_env if make == "BroadcastTrackingVectorEnv" else bcast_env.sb3.vec_env
+    if make == "BroadcastTrackingVectorEnv":
+        build = bcast_env.vector_env
+    else:
+        from bcast_env.sb3 import vec_env as build
     expected = (
         rf"^{make}\(\) got an unexpected keyword argument 'refernce' \(did you mean 'reference'\?\); "
         r"the env's keywords are plant, n_agents, .*spr_rtol; its own are .*render_mode.*$"
