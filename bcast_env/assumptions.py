@@ -40,6 +40,10 @@ class AssumptionError(ValueError):
         super().__init__(message)
         self.assumption = assumption
 
+    def prefixed(self, where: str) -> AssumptionError:
+        """The same error with ``where`` (e.g. ``"copy 2"``) before its message."""
+        return AssumptionError(f"{where}: {self}", self.assumption)
+
 
 class AssumptionWarning(UserWarning):
     """A paper assumption does not hold; the env still runs but tracking is not guaranteed."""

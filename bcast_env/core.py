@@ -522,7 +522,7 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
                     f"range of the observations ({FLOAT32_MAX:.3g}) (bcast_env.core.error_bound)"
                 )
         except AssumptionError as exc:  # the kind kept, the copy named
-            raise AssumptionError(f"copy {i}: {exc}", exc.assumption) from None
+            raise exc.prefixed(f"copy {i}") from None
         except ParameterTypeError as exc:
             raise ParameterTypeError(f"copy {i}: {exc}") from None
         except ValueError as exc:

@@ -28,7 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
-from bcast_env.env.vector import FIXED_ATTRS, check_settable
+from bcast_env.env.vector import FIXED_ATTRS, check_settable, check_unrendered
 from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
@@ -84,11 +84,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
     (render a single env instead), as in the Gymnasium vector env."""
 
     def __init__(self, n_copies: int = 1, render_mode: str | None = None, **config: Any) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                "render_mode must be None for the SB3 VecEnv (render a single env instead), "
-                f"got {render_mode!r}"
-            )
+        check_unrendered(render_mode, "SB3 VecEnv")
         name = "n_copies (vec_env's num_envs)"
         check_count(name, n_copies)
         core.check_keywords(config, "BroadcastSB3VecEnv", ("render_mode",))

@@ -76,7 +76,7 @@ from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
 
-__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "check_settable", "vector_env"]
+__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "check_settable", "check_unrendered", "vector_env"]
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
 FIXED_ATTRS = frozenset(
@@ -100,6 +100,15 @@ FIXED_ATTRS = frozenset(
     | {f.name for f in dataclasses.fields(EnvParams)}
     | {"obs_noise_std", "obs_noise_shared", "obs_delay", "spr_rtol", "channel"}
 )
+
+
+def check_unrendered(render_mode: Any, what: str) -> None:
+    """Refuse a ``render_mode`` other than None for ``what`` (e.g. "vector env"), whose
+    copies are not rendered (``ValueError``; render a single env instead)."""
+    if render_mode is not None:
+        raise ValueError(
+            f"render_mode must be None for the {what} (render a single env instead), got {render_mode!r}"
+        )
 
 
 def check_settable(name: str, fixed: frozenset[str], what: str) -> None:
@@ -148,11 +157,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **config: Any,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode must be None for the vector env (render a single env "
-                f"instead), got {render_mode!r}"
-            )
+        check_unrendered(render_mode, "vector env")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         if max_episode_steps is not None and not (
@@ -193,7 +198,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             except AssumptionError as exc:
                 if "reference" not in probe or exc.assumption == 1:  # the plant's: no copy's
                     raise
-                raise AssumptionError(f"{where}: {exc}", exc.assumption) from None
+                raise exc.prefixed(where) from None
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
             self.params: EnvParams = self._with_copies(self._draw(), probe_warnings)
