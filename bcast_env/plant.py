@@ -201,7 +201,7 @@ class Plant:
                     "> 1e14: an integrator or a pole at s = 0, or time constants 1e14 apart), so "
                     "the plant has no DC gain and no equilibrium for a constant input"
                 )
-            lu = scipy.linalg.lu_factor(self.A, check_finite=False)
+            lu = self._cache["lu"] = scipy.linalg.lu_factor(self.A, check_finite=False)
             self._cache[key] = -scipy.linalg.lu_solve(lu, self.b)  # x_eq = -A^-1 b u
         return self._cache[key]
 
@@ -226,10 +226,16 @@ class Plant:
         # |c A^-1| P|L||U| |x| (first order, the backward error of Gaussian elimination
         # weighted by the adjoint), so that c = -d A^-1 b cancelling to rounding does not.
         x = self._equilibrium_direction()
-        perm, low, up = scipy.linalg.lu(self.A)
-        adj = np.linalg.solve(self.A.T, self.c)
+        lu, piv = self._cache["lu"]  # A[rows] = L U, L unit lower, U upper, in one matrix
+        adj = scipy.linalg.lu_solve((lu, piv), self.c, trans=1)  # c A^-1, from A^T
+        rows = np.arange(self.n_states)
+        for i, p in enumerate(piv):  # LAPACK's row interchanges, in order
+            rows[[i, p]] = rows[[p, i]]
+        u_x = np.abs(np.triu(lu)) @ np.abs(x)  # |U| |x|
+        p_lu_x = np.empty_like(u_x)
+        p_lu_x[rows] = u_x + np.abs(np.tril(lu, -1)) @ u_x  # P |L||U| |x|, |L| = I + |strict L|
         scale = abs(self.d) + float(np.abs(self.c) @ np.abs(x))
-        solve = float(np.abs(adj) @ (perm @ (np.abs(low) @ (np.abs(up) @ np.abs(x)))))
+        solve = float(np.abs(adj) @ p_lu_x)
         tol = 10.0 * self.n_states * np.finfo(np.float64).eps * (scale + solve)
         if g0 == 0.0 or abs(g0) <= tol:
             raise ValueError(
