@@ -278,7 +278,9 @@ def run_scenario(
     while building the env (e.g. the Assumption-3 scenario's) are recorded in the record's
     ``"warnings"`` list. A scenario with a warm-up adds ``"warmup"``: its ``dt``, ``t_final``,
     final ``y``, final phases ``phi_end`` and the largest ``|phi|`` of each agent over it
-    (``max_abs_phi``, None for a policy without phases).
+    (``max_abs_phi``, None for a policy without phases). A policy without phases (the
+    stochastic one) starts the measured run from its own initial state, and the record's
+    ``"warnings"`` says so.
     """
     start = time.perf_counter()
     sc = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
@@ -295,6 +297,14 @@ def run_scenario(
             phi_end = warm_pol.phi
             if phi_end is not None:
                 overrides["phi0"] = phi_end[0]
+            else:  # recorded in "warnings": only the plant state carries over
+                warnings.warn(
+                    f"scenario {sc.name!r}: policy {policy!r} has no phases, so the measured run "
+                    "starts from the policy's initial state after the warm-up (only the plant "
+                    "state x0 carries over)",
+                    UserWarning,
+                    stacklevel=2,
+                )
             warm = {
                 "dt": warm_env.dt,
                 "t_final": warm_env.t_final,

@@ -620,37 +620,53 @@ def in_bounds(params: EnvParams, u: np.ndarray) -> bool:
     return bool((u >= params.u_min).all()) and bool((u <= params.u_max).all())
 
 
+def _lyapunov(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, float, float] | None:
+    """``(P, lambda_min(P), lambda_max(P), |P b|)`` with ``A^T P + P A = -I``, or None when
+    the solve does not give a finite positive definite ``P``."""
+    with np.errstate(all="ignore"):
+        try:
+            P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
+            P = 0.5 * (P + P.T)
+            lam = np.linalg.eigvalsh(P)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+    if not (np.isfinite(P).all() and np.isfinite(lam).all() and lam[0] > 0):
+        return None
+    return P, float(lam[0]), float(lam[-1]), float(np.linalg.norm(P @ b))
+
+
 def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
     """Bound on ``|x(t)|`` for all ``t >= 0`` from ``x(0) = x0`` with ``|u(t)| <= u_abs``, for a
     Hurwitz ``A`` (inf otherwise): with ``A^T P + P A = -I``, ``V = x^T P x`` has
     ``dV/dt <= -|x|^2 + 2 |P b| |x| u_abs < 0`` outside ``|x| <= rho = 2 |P b| u_abs``, so
     ``V <= max(V(x0), lambda_max(P) rho^2)`` and ``|x| <= sqrt(V_max / lambda_min(P))``. The
-    exact ZOH samples are samples of this continuous trajectory."""
+    exact ZOH samples are samples of this continuous trajectory. When the Lyapunov solve
+    fails on ``A`` as given (badly scaled states: a companion form of order 8 or more), the
+    bound is taken in balanced coordinates ``z = T^-1 x`` (``T`` diagonal,
+    ``scipy.linalg.matrix_balance``) and ``|x| <= max |T_ii| |z|``."""
     key = "lyapunov_P"
     cache = plant._cache
     if key not in cache:
-        P = None
+        entry = None
+        scale = None
         if np.linalg.eigvals(plant.A).real.max() < 0:
-            with np.errstate(all="ignore"):
-                try:
-                    P = scipy.linalg.solve_continuous_lyapunov(plant.A.T, -np.eye(plant.n_states))
-                    P = 0.5 * (P + P.T)
-                    lam = np.linalg.eigvalsh(P)
-                    if not (np.isfinite(P).all() and lam[0] > 0):
-                        P = None
-                except (np.linalg.LinAlgError, ValueError):
-                    P = None
-        cache[key] = (
-            None if P is None else (P, float(lam[0]), float(lam[-1]), float(np.linalg.norm(P @ plant.b)))
-        )
+            entry = _lyapunov(plant.A, plant.b)
+            if entry is None:
+                with np.errstate(all="ignore"):
+                    balanced, T = scipy.linalg.matrix_balance(plant.A, permute=False)
+                scale = np.diag(T).copy()
+                entry = _lyapunov(balanced, plant.b / scale)
+        cache[key] = None if entry is None else (*entry, scale)
     entry = cache[key]
     if entry is None:
         return math.inf
-    P, lam_min, lam_max, pb = entry
+    P, lam_min, lam_max, pb, scale = entry
+    z0 = x0 if scale is None else x0 / scale
     with np.errstate(all="ignore"):
         rho = 2.0 * pb * u_abs
-        v_max = max(float(x0 @ P @ x0), lam_max * rho * rho)
-        return math.sqrt(v_max / lam_min) if math.isfinite(v_max) else math.inf
+        v_max = max(float(z0 @ P @ z0), lam_max * rho * rho)
+        bound = math.sqrt(v_max / lam_min) if math.isfinite(v_max) else math.inf
+        return bound if scale is None else bound * float(np.abs(scale).max())
 
 
 def error_bound(
@@ -793,13 +809,24 @@ def step(
 ) -> StepResult:
     """Advance every copy one step ``dt`` with commanded inputs ``u`` (N, m), held (ZOH).
 
-    ``u`` must be finite and inside ``[u_min, u_max]`` (the views validate and clip). Faults
+    ``u`` must be a real array of shape ``(N, m)`` (else ``ValueError``, or
+    ``ParameterTypeError`` for another type), finite and inside ``[u_min, u_max]`` (not
+    checked here: the views validate and clip; :func:`clip_actions` does it for a loop of your
+    own). Faults
     map it to the applied inputs; the plant receives their sum (eq. 3); the reference advances
     itself (a jump to the new equilibrium at a level switch for ``Levels``, its own dynamics
     for ``PlantGenerated``, a function of time for ``Signal``).
     """
     if state.k >= params.n_steps:
         raise RuntimeError(f"step at k = {state.k}: the episode ended at {params.n_steps} steps")
+    n_copies, m = state.x.shape[0], params.n_agents
+    if not isinstance(u, np.ndarray) or u.shape != (n_copies, m) or u.dtype.kind not in "iuf":
+        # a wrong width would otherwise be summed as it is ((N, 3) for 10 agents: 3 inputs)
+        want = f"core.step: u must be a real array of shape ({n_copies}, {m}) (copies, agents)"
+        if not isinstance(u, np.ndarray) or u.dtype.kind not in "iuf":
+            got = f"dtype {u.dtype}" if isinstance(u, np.ndarray) else type(u).__name__
+            raise ParameterTypeError(f"{want}, got {got}")
+        raise ValueError(f"{want}, got shape {u.shape}")
     sch, disc, plant = params.schedule, params.disc, params.plant
     u_applied = params.fault_schedule.apply(u, state.k)
     N = u_applied.shape[0]

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from bcast_env import paper
 from bcast_env.validation import check_real, check_seconds, real_array
@@ -71,7 +72,7 @@ class Discretization:
     Iy_u: float
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Plant:
     """A frozen single-input single-output LTI plant ``(A, b, c, d)``, eq. (1).
 
@@ -102,6 +103,13 @@ class Plant:
     d: float = 0.0
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
+    def __init__(self, A: ArrayLike, b: ArrayLike, c: ArrayLike, d: float = 0.0) -> None:
+        # written out so that the hints say what is accepted (any real array-like, stored
+        # as read-only float64 arrays), not what is stored
+        for name, value in (("A", A), ("b", b), ("c", c), ("d", d), ("_cache", {})):
+            object.__setattr__(self, name, value)
+        self.__post_init__()
+
     def __post_init__(self) -> None:
         A = _as_finite("A", self.A, 2)
         b = _as_finite("b", self.b, 1)
@@ -130,7 +138,9 @@ class Plant:
     def from_tf(cls, num: Sequence[float] | np.ndarray, den: Sequence[float] | np.ndarray) -> Plant:
         """Build a plant from transfer-function coefficients (highest power of ``s`` first).
 
-        The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`.
+        The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`;
+        where that form is badly scaled (``cond(A) > 1e14``, from about order 8) its states are
+        balanced by an exact diagonal similarity (:func:`scipy.linalg.matrix_balance`).
         ``den`` must be nonzero in its leading coefficient and the transfer function proper.
         """
         num_a = _as_finite("num", num, 1)
@@ -158,6 +168,14 @@ class Plant:
         B = np.zeros(n)
         B[0] = 1.0
         C = bnum[1:] - bnum[0] * a[1:]
+        if not np.linalg.cond(A) <= 1e14:
+            # High orders: the companion form's states differ in scale by up to the product of
+            # the poles (cond(A) = 1.8e14 at order 8 with poles in [-200, -1], 1.7e28 at order
+            # 12), enough to lose the output to rounding (1 % of y at order 12). A diagonal
+            # similarity by powers of 2 (exact) balances it; the transfer function is the same.
+            A, T = scipy.linalg.matrix_balance(A, permute=False)
+            t = np.diag(T)
+            B, C = B / t, C * t
         return cls(A, B, C, float(bnum[0]))
 
     @classmethod
@@ -195,11 +213,21 @@ class Plant:
         key = "x_eq_dir"
         if key not in self._cache:
             cond = self._cache["cond"] = float(np.linalg.cond(self.A))
-            if not cond <= 1e14:
+            # cond(A) also measures the scaling of the states, which a diagonal similarity
+            # removes without changing the plant: a companion form (Plant.from_tf) of order 8
+            # with poles in [-200, -1] has cond(A) = 1.8e14 but 1.7e3 balanced, and its
+            # A^-1 b is exact to rounding. Only a matrix ill-conditioned in every diagonal
+            # scaling (a pole at s = 0, time constants 1e14 apart) is refused.
+            balanced = cond
+            if not cond <= 1e14 and np.isfinite(cond):
+                scaled, _ = scipy.linalg.matrix_balance(self.A, permute=False)
+                balanced = float(np.linalg.cond(scaled))
+            if not balanced <= 1e14:
                 raise ValueError(
                     f"Plant: A is singular or too ill-conditioned to invert (cond(A) = {cond:.3g} "
-                    "> 1e14: an integrator or a pole at s = 0, or time constants 1e14 apart), so "
-                    "the plant has no DC gain and no equilibrium for a constant input"
+                    "> 1e14: an integrator or a pole at s = 0, or time constants 1e14 apart; "
+                    f"{balanced:.3g} with its states balanced), so the plant has no DC gain and "
+                    "no equilibrium for a constant input"
                 )
             lu = self._cache["lu"] = scipy.linalg.lu_factor(self.A, check_finite=False)
             self._cache[key] = -scipy.linalg.lu_solve(lu, self.b)  # x_eq = -A^-1 b u

@@ -11,7 +11,8 @@
 keywords            ``reference`` and ``faults`` of :func:`bcast_env.vector_env` (and of
                     ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``)
 values              ``PerCopy(sequence)``: entry ``i`` is copy ``i``'s value, fixed for every
-                    episode; the sequence has one entry per copy
+                    episode; the sequence (or a numpy array, along its first axis) has one
+                    entry per copy
 sampler             ``PerCopy(fn)``: ``fn(rng)`` returns one copy's value; it is called for
                     every copy at every reset with a generator of that copy's own, seeded
                     from the copy's seed (``seed + i``) apart from its noise generator, so the
@@ -45,10 +46,18 @@ class PerCopy:
     """A value given per copy of a vector env: a sequence (one entry per copy) or a sampler
     ``fn(rng) -> value`` drawn for every copy at every reset (see the module docstring)."""
 
-    def __init__(self, values_or_sampler: Sequence[Any] | Callable[[np.random.Generator], Any]) -> None:
+    def __init__(
+        self, values_or_sampler: Sequence[Any] | np.ndarray | Callable[[np.random.Generator], Any]
+    ) -> None:
         if callable(values_or_sampler):
             self.sampler: Callable[[np.random.Generator], Any] | None = values_or_sampler
             self.values: tuple[Any, ...] | None = None
+        elif isinstance(values_or_sampler, np.ndarray) and values_or_sampler.ndim >= 1:
+            # an array: entry i (along the first axis) is copy i's value, e.g. one level each
+            self.sampler = None
+            self.values = tuple(values_or_sampler)
+            if not self.values:
+                raise ValueError("PerCopy: the array of per-copy values must not be empty")
         elif isinstance(values_or_sampler, (str, bytes)) or not isinstance(values_or_sampler, Sequence):
             raise ValueError(
                 "PerCopy takes a sequence (one value per copy) or a sampler fn(rng) -> value, "

@@ -5,6 +5,7 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
+import scipy.linalg
 
 import bcast_env
 from bcast_env import ActionBoundsWarning, AssumptionError, AssumptionWarning, Fault, Plant
@@ -417,3 +418,31 @@ def test_unknown_keywords_suggest_and_list_the_calls_own_keywords():
         gymnasium.make_vec(
             bcast_env.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", refernce=5.0
         )
+
+
+@pytest.mark.parametrize(
+    ("u", "exc", "text"),
+    [
+        (
+            np.ones((4, 3)),
+            ValueError,
+            r"u must be a real array of shape \(4, 10\) \(copies, agents\), got shape \(4, 3\)",
+        ),
+        (np.ones(4), ValueError, r"got shape \(4,\)"),
+        (np.ones((3, 10)), ValueError, r"got shape \(3, 10\)"),
+        ([[1.0] * 10] * 4, bcast_env.ParameterTypeError, "got list"),
+        (np.full((4, 10), "1"), bcast_env.ParameterTypeError, "got dtype <U1"),
+    ],
+)
+def test_core_step_refuses_inputs_of_another_shape(u, exc, text):
+    """``core.step`` (the arrays-only API of the README): an input of 3 columns for 10 agents
+    was summed as it is (3 inputs drove the plant, no error); (4,) and (3, 10) crashed inside
+    numpy ("not enough values to unpack", "could not broadcast")."""
+    params = bcast_env.core.make_params(t_final=0.01)
+    state = bcast_env.core.reset(params, n=4)
+    with pytest.raises(exc, match=text):
+        bcast_env.core.step(params, state, u)
+    y = bcast_env.core.step(params, state, np.ones((4, 10), np.float32)).state.y
+    p = Plant.paper()  # from rest, u_p = 10 held for dt: y = c int_0^dt e^(A s) b ds 10
+    want = 10.0 * p.c @ scipy.linalg.expm(np.block([[p.A, p.b[:, None]], [np.zeros((1, 3))]]) * 1e-4)[:2, 2]
+    np.testing.assert_allclose(y, want, rtol=1e-12)

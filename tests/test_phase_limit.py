@@ -320,3 +320,20 @@ def test_bench_runs_the_limited_variants_and_the_long_hold_where_they_belong():
     assert pairs[:4] == [("long_hold", p) for p in ("asc", "assc", "asc_limited", "assc_limited")]
     assert sorted(s for s, p in pairs if p == "asc_limited") == sorted(suite.LIMITED_SCENARIOS)
     assert len(pairs) == len(set(pairs)) == 15 * 5 + 4 + 2 * 2
+
+
+def test_a_warm_up_with_a_policy_without_phases_says_what_carries_over():
+    """The stochastic policy has no phases (its state is which units are on): after a warm-up
+    only the plant state carries over, and the record's warnings say so; a phase policy
+    carries its phases (phi0 = the warm-up's last phases) and gets no such warning."""
+    sc = hold_scenario(0.2)
+    rec = suite.run_scenario(sc, "stochastic")
+    (note,) = (w for w in rec["warnings"] if "has no phases" in w)
+    assert "'stochastic'" in note and "only the plant state x0 carries over" in note
+    assert rec["warmup"]["phi_end"] is None and rec["warmup"]["max_abs_phi"] is None
+    asc = suite.run_scenario(sc, "asc")
+    assert not any("has no phases" in w for w in asc["warnings"])
+    assert len(asc["warmup"]["phi_end"]) == 10
+    # the warm-ups track the held y_r = 28 (measured y_end 27.00 and 27.61 at dt = 1e-3 s)
+    for r in (rec, asc):
+        assert abs(r["warmup"]["y_end"] - 28.0) < 1.5

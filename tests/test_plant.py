@@ -228,3 +228,77 @@ def test_a_well_determined_dc_gain_is_accepted_in_any_state_coordinates():
     """1/(s+1) + 1e8/(s+1e8), realised diagonally: G(0) = 2 exactly, cond(A) = 1e8."""
     p = Plant(np.diag([-1.0, -1e8]), [1.0, 1.0], [1.0, 1e8], 0.0)
     assert p.input_for_output(2.0) == pytest.approx(1.0, rel=1e-15)
+
+
+def _modal_response(poles, residues, u, dt):
+    """The exact ZOH samples of ``sum_i r_i / (s - p_i)`` (one decoupled mode per pole)."""
+    a = np.exp(poles * dt)
+    g = np.expm1(poles * dt) / poles
+    x = np.zeros(len(poles))
+    y = np.empty(len(u))
+    for k, uk in enumerate(u):
+        y[k] = residues @ x
+        x = a * x + g * uk
+    return y
+
+
+@pytest.mark.parametrize("n", [8, 10, 12, 20])
+def test_a_high_order_transfer_function_is_a_usable_plant(n):
+    """``sum_i 1 / (s + p_i)``, ``p_i`` evenly in [1, 15 n] 1/s, from ``Plant.from_tf``: SPR, with
+    its DC gain ``sum 1/p_i`` (the companion form's cond(A) is 1.8e14 at n = 8, 1e80 at n = 20:
+    refused before as "singular or too ill-conditioned"), an env builds, and its output
+    matches the exact modal ZOH response to 1e-12 (1 % off at n = 12 in the unbalanced form)."""
+    import scipy.signal
+
+    poles = -np.linspace(1.0, 15.0 * n, n)
+    num, den = scipy.signal.invres(np.ones(n), poles, [])
+    p = Plant.from_tf(num, den)
+    assert check_spr(p).is_spr
+    assert p.dc_gain == pytest.approx(np.sum(-1.0 / poles), rel=1e-13)
+    w = np.logspace(-1, 4, 11)
+    want = scipy.signal.freqs(num, den, w)[1]
+    np.testing.assert_allclose(p.transfer(1j * w), want, rtol=1e-13)
+    env = bcast_env.parallel_env(plant=p, reference=2.0, n_agents=4, u_max=2.0, dt=1e-3, t_final=0.2)
+    pol = bcast_env.policies.Integral(gains=[5.0, 4.0, 3.0, 2.0], u_max=2.0)
+    traj = bcast_env.rollout(env, pol, seed=0)
+    y = _modal_response(poles, np.ones(n), traj.u.sum(axis=1), 1e-3)
+    np.testing.assert_allclose(traj.y, y, rtol=0, atol=1e-12)
+
+
+def test_a_badly_scaled_realisation_has_a_dc_gain_and_an_env():
+    """A companion form given as ``Plant(A, b, c)`` (not through from_tf): cond(A) = 1.8e14
+    from the scaling of its states alone (1.7e3 balanced), so its DC gain is computed (to
+    1e-15) and the env's error bound is finite (taken in balanced coordinates)."""
+    import scipy.signal
+
+    poles = -np.linspace(1.0, 200.0, 8)
+    num, den = scipy.signal.invres(np.ones(8), poles, [])
+    A, b, c, d = scipy.signal.tf2ss(num, den)
+    p = Plant(A, b[:, 0], c[0], float(d[0, 0]))
+    assert np.linalg.cond(p.A) > 1e14
+    assert p.dc_gain == pytest.approx(np.sum(-1.0 / poles), rel=1e-15)
+    params = bcast_env.core.make_params(plant=p, reference=2.0, n_agents=4, u_max=2.0, dt=1e-3, t_final=0.01)
+    bound = bcast_env.core.error_bound(
+        p, params.x0, params.u_min, params.u_max, (), params.reference, params.schedule
+    )
+    # |y_p| <= 8 x G(0) = 10.9 in steady state; the bound is conservative by the condition of
+    # P and of the balancing (measured 2.1e16), finite and far inside float32 (3.4e38)
+    assert 11.0 < bound < 1e20
+
+
+def test_plant_takes_array_likes_and_says_so_in_its_hints():
+    """``Plant([[-1.0]], [1.0], [1.0])`` is typed as accepted (``ArrayLike``, not the stored
+    ``ndarray``, which made a type checker refuse lists), stored read-only float64; the
+    dataclass's ``replace`` and pickling keep working."""
+    import dataclasses
+    import pickle
+    import typing
+
+    hints = typing.get_type_hints(Plant.__init__)
+    assert all(hints[k] == np.typing.ArrayLike for k in ("A", "b", "c")) and hints["d"] is float
+    p = Plant([[-2.0]], [1.0], [3.0], 0.5)
+    assert p.A.dtype == np.float64 and not p.A.flags.writeable
+    assert p.dc_gain == pytest.approx(2.0, rel=1e-15)  # 0.5 + 3 / 2
+    q = dataclasses.replace(p, d=0.0)
+    assert q.dc_gain == pytest.approx(1.5, rel=1e-15) and q._cache is not p._cache
+    assert pickle.loads(pickle.dumps(p)).dc_gain == pytest.approx(2.0, rel=1e-15)

@@ -198,3 +198,47 @@ def test_integral_refuses_two_dimensional_gains():
     ):
         Integral(np.ones((3, 4)))
     assert Integral(np.ones(4)).n_agents == 4
+
+
+# ====================================================================== a policy of one's own
+class _OwnPolicy(bcast_env.policies.BroadcastPolicy):
+    """A subclass as a user writes one: an integrator with its own initial phases."""
+
+    def __init__(self, phi0):
+        super().__init__(10)
+        self.phi0 = phi0
+
+    def initial_phi(self):
+        return self.phi0
+
+    def _advance(self, phi, e):
+        return phi + self.dt * e
+
+    def _output(self, phi):
+        return np.clip(phi, 0.0, 3.0)
+
+
+@pytest.mark.parametrize(
+    ("phi0", "text"),
+    [
+        (0.0, r"_OwnPolicy.initial_phi\(\) must return one phase per agent, shape \(10,\), got shape \(\)"),
+        (np.zeros(3), r"shape \(10,\), got shape \(3,\)"),
+        (np.full(10, np.nan), r"_OwnPolicy.initial_phi\(\) must be finite, got \[nan"),
+    ],
+)
+def test_a_subclass_initial_phi_of_the_wrong_shape_is_refused_at_reset(phi0, text):
+    """Before: a scalar gave phases (N, 1) and then "e must have shape (1,) or (1, 1), got
+    (1, 10)" at the first act; length 3 a numpy broadcast error inside rollout; NaN an error
+    about the actions only later."""
+    pol = _OwnPolicy(phi0)
+    with pytest.raises(ValueError, match=text):
+        pol.reset(dt=1e-4)
+    with pytest.raises(ValueError, match=text):
+        bcast_env.rollout(_env(0.001), pol)
+
+
+def test_a_subclass_with_per_agent_initial_phases_runs():
+    """phi0 = 1 for every agent: the first input is 1 + dt e(0) = 1 + 1e-4 x 28 (to float32)."""
+    traj = bcast_env.rollout(_env(0.001), _OwnPolicy(np.ones(10)))
+    np.testing.assert_allclose(traj.u[0], 1.0028, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(traj.phi[0], 1.0)

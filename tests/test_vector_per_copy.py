@@ -406,3 +406,20 @@ def test_a_bad_seed_is_refused_before_anything_changes():
         env.reset(seed=-1)
     obs, *_ = env.step(np.full((2, 10), 1.0, np.float32))
     assert env.core_state.k == 2 and obs.shape == (2, 1)
+
+
+def test_per_copy_values_may_be_a_numpy_array():
+    """``PerCopy(np.array([...]))``: entry ``i`` along the first axis is copy ``i``'s value,
+    as for a list (refused before: "PerCopy takes a sequence ..., got ndarray")."""
+    levels = np.array([10.0, 12.5, 20.0])
+    v = bcast_env.vector_env(3, reference=PerCopy(levels), t_final=0.01)
+    w = bcast_env.vector_env(3, reference=PerCopy(levels.tolist()), t_final=0.01)
+    _, info = v.reset(seed=0)
+    _, winfo = w.reset(seed=0)
+    np.testing.assert_allclose(info["y_ref"], levels, rtol=1e-15)  # DC gain 1: y_r = the level
+    np.testing.assert_array_equal(info["y_ref"], winfo["y_ref"])
+    np.testing.assert_array_equal(info["u_r"], winfo["u_r"])
+    with pytest.raises(ValueError, match="3 values given for 4 copies"):
+        bcast_env.vector_env(4, reference=PerCopy(levels), t_final=0.01)
+    with pytest.raises(ValueError, match="must not be empty"):
+        PerCopy(np.array([]))

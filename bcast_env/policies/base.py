@@ -93,7 +93,20 @@ class BroadcastPolicy(ABC):
             self.dt = dt
         self.np_random = np.random.default_rng(seed)
         self._tables.clear()
-        self._phi = np.tile(self.initial_phi(), (n_envs, 1))
+        self._phi = np.tile(self._initial_phi_checked(), (n_envs, 1))
+
+    def _initial_phi_checked(self) -> np.ndarray:
+        """:meth:`initial_phi` checked: finite, shape ``(n_agents,)`` (a subclass's override
+        returning a scalar or another length would give phases of the wrong width)."""
+        name = f"{type(self).__name__}.initial_phi()"
+        phi0 = real_array(name, self.initial_phi(), finite=False)
+        if phi0.shape != (self.n_agents,):
+            raise ValueError(
+                f"{name} must return one phase per agent, shape ({self.n_agents},), got shape {phi0.shape}"
+            )
+        if not np.isfinite(phi0).all():
+            raise ValueError(f"{name} must be finite, got {phi0[~np.isfinite(phi0)][:10].tolist()}")
+        return phi0
 
     def _check_n_envs(self, n_envs: int, where: str) -> None:
         """Raise ``ValueError`` if the policy's parameters cannot act on ``n_envs`` copies;
