@@ -254,3 +254,24 @@ def test_per_copy_gains_through_set_gains():
         pol.set_gains([[1.0, 2.0], [1.0, 2.0]], k_upper_on=[[1.0, 1.0], [1.0, 1.0]])
     with pytest.raises(ValueError, match="k_lower must be finite and > 0"):
         pol.set_gains([[1.0, -2.0], [1.0, 2.0]])
+
+
+def test_asc_is_invariant_to_one_factor_on_all_its_gains():
+    """ASC's output (8) and gain choice (9) read only the signs of phi_i and e, so halving every
+    gain halves every phase (exactly: a power of 2) and leaves the trajectory bit for bit the
+    same (docs/benchmark.md); reversing the gains' order reverses the roles."""
+    env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(t_final=0.3))
+    ref = bcast_env.rollout(env, ASC.paper(), seed=0)
+    half = ASC.paper()
+    half.set_gains(half.k_lower / 2, half.k_upper_on / 2, half.k_upper_off / 2)
+    got = bcast_env.rollout(env, half, seed=0)
+    np.testing.assert_array_equal(got.y, ref.y)
+    np.testing.assert_array_equal(got.u, ref.u)
+    np.testing.assert_array_equal(got.phi, ref.phi / 2)
+    rev = ASC.paper()
+    rev.set_gains(rev.k_lower[::-1], rev.k_upper_on[::-1], rev.k_upper_off[::-1])
+    flipped = bcast_env.rollout(bcast_env.parallel_env(reference=20.0, t_final=0.2), rev, seed=0)
+    plain = bcast_env.rollout(bcast_env.parallel_env(reference=20.0, t_final=0.2), ASC.paper(), seed=0)
+    for traj, want in ((plain, [0, 1, 2, 3, 4, 5]), (flipped, [4, 5, 6, 7, 8, 9])):
+        on = np.flatnonzero(traj.u[-200:].min(axis=0) > 0)  # on over the last 20 ms
+        assert on.tolist() == want
