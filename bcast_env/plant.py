@@ -238,7 +238,7 @@ class Plant:
 
         ``u`` may be a scalar (returns shape (n,)) or an array (returns shape ``u.shape + (n,)``).
         """
-        u_arr = np.asarray(u, dtype=np.float64)
+        u_arr = real_array("Plant.equilibrium: u", u)
         return u_arr[..., None] * self._equilibrium_direction()
 
     def input_for_output(self, y: float | np.ndarray) -> np.ndarray | float:
@@ -247,6 +247,15 @@ class Plant:
         ``|G(0)| <= 10 n eps (|d| + |c|.|A^-1 b| + |c A^-1| P|L||U| |A^-1 b|)``, the rounding
         of its terms and of the solve ``A = P L U`` (a zero of ``G`` at ``s = 0``; the
         reference must then be given as ``u_r``)."""
+        y_arr = real_array("Plant.input_for_output: y", y)
+        g0 = self._cache.get("g0_nonzero")
+        if g0 is None:  # checked once (a Signal reference asks at every step)
+            g0 = self._cache["g0_nonzero"] = self._nonzero_dc_gain()
+        return y_arr / g0
+
+    def _nonzero_dc_gain(self) -> float:
+        """``G(0)``, or ``ValueError`` when it is 0 to working precision (see
+        :meth:`input_for_output`)."""
         g0 = self.dc_gain
         # Against the rounding of its two terms, so that units and state coordinates do not
         # matter (G = 1e-13/(s+1) has a DC gain, and so has 1/(s+1) + 1e8/(s+1e8) realised
@@ -272,7 +281,7 @@ class Plant:
                 f"cond(A) = {self._cache['cond']:.3g}), so no constant input produces a "
                 "nonzero output; give the reference as u_r (Levels(..., kind='u_r'))"
             )
-        return np.asarray(y, dtype=np.float64) / g0
+        return g0
 
     def transfer(self, s: complex | np.ndarray) -> np.ndarray:
         """Evaluate ``G(s) = c (sI - A)^-1 b + d`` at complex ``s`` (scalar or array).

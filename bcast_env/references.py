@@ -201,7 +201,10 @@ def signal_value(fn: Callable[[float], float], t: float) -> float:
     name = f"reference: y_r({t:g} s)"
     if not is_real_scalar(value):
         check_real(name, value)  # raises, naming the type
-    level = float(value)
+    try:
+        level = float(value)
+    except OverflowError:  # an int (or Fraction) beyond the float range
+        raise ValueError(f"{name} = {value!r:.40}, must be finite (beyond the float64 range)") from None
     if not np.isfinite(level):
         raise ValueError(f"{name} = {level}, must be finite")
     if abs(level) > MAX_SIGNAL:

@@ -446,3 +446,66 @@ def test_core_step_refuses_inputs_of_another_shape(u, exc, text):
     p = Plant.paper()  # from rest, u_p = 10 held for dt: y = c int_0^dt e^(A s) b ds 10
     want = 10.0 * p.c @ scipy.linalg.expm(np.block([[p.A, p.b[:, None]], [np.zeros((1, 3))]]) * 1e-4)[:2, 2]
     np.testing.assert_allclose(y, want, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- extreme values (fuzz audit)
+@pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
+def test_a_step_dt_k_beyond_float64_is_refused_instead_of_turning_the_phase_nan(cls):
+    """dt K = inf (legal gain 1e308, dt = 10 s): phi + inf x 0 would be NaN, and ASC would
+    read a NaN phase as off. The phases themselves are not checked per step (docs)."""
+    gains = "gains" if cls is Integral else "k_lower"
+    pol = cls(**{gains: 1e308}, n_agents=1, dt=10.0)  # dt K = inf: phi + inf * 0 would be NaN
+    pol.reset()
+    with pytest.raises(ValueError, match=r"dt = 10.0 s times a gain 1e\+308 overflows float64"):
+        pol.act_array(np.array([0.0]))
+
+
+def test_a_signal_value_beyond_the_float_range_is_a_value_error_naming_the_reference():
+    with pytest.warns(AssumptionWarning):
+        with pytest.raises(ValueError, match=r"reference: y_r\(0 s\) = 1148130695.*must be finite"):
+            bcast_env.parallel_env(reference=lambda t: 2**2000, **SHORT)
+
+
+def test_a_ragged_reset_mask_is_refused_naming_the_option():
+    env = bcast_env.vector_env(2, **SHORT)
+    match = r"options\['reset_mask'\] must be a bool array of shape \(2,\), got \[\[True"
+    with pytest.raises(ValueError, match=match):
+        env.reset(options={"reset_mask": [[True], [True, True]]})
+
+
+def test_the_spaces_of_many_agents_are_built_when_read():
+    env = bcast_env.parallel_env(n_agents=1000, u_max=np.linspace(1.0, 2.0, 1000), reference=10.0, **SHORT)
+    assert env.action_spaces._built == {}  # nothing built before a space is read
+    assert env.action_space("agent_999").high[0] == np.float32(2.0)
+    assert env.action_space("agent_999") is env.action_spaces["agent_999"]  # kept once built
+    assert len(env.observation_spaces) == 1000 and list(env.observation_spaces)[:2] == ["agent_0", "agent_1"]
+    with pytest.raises(KeyError, match="agent_1000"):
+        env.action_space("agent_1000")
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        (dict(n_steps=10**6), r"a rollout of 400000000 samples .* too large \(at most MAX_ROLLOUT"),
+        (dict(torch_threads=2**70), r"torch_threads must be an integer in \[1, 1024\], got 11805916207"),
+    ],
+)
+def test_a_train_config_that_sizes_a_resource_beyond_the_limits_is_refused(fields, match):
+    from baselines.gains.models import TrainConfig, check_config
+
+    with pytest.raises(ValueError, match=match):
+        check_config(TrainConfig(**fields))
+
+
+@pytest.mark.parametrize("bad", [None, "1", True, 1j, [1.0, None]])
+def test_plant_equilibrium_and_input_for_output_refuse_what_is_not_real(bad):
+    """``None`` had given NaN, strings and bools were converted, complex raised an unnamed
+    ``TypeError``; each now names the method and the argument."""
+    p = Plant.paper()
+    for method, arg in ((p.equilibrium, "u"), (p.input_for_output, "y")):
+        with pytest.raises(bcast_env.ParameterTypeError, match=rf"Plant.{method.__name__}: {arg} must"):
+            method(bad)
+    with pytest.raises(ValueError, match=r"Plant.input_for_output: y must be finite, got nan"):
+        p.input_for_output(float("nan"))
+    assert p.input_for_output(28.0) == pytest.approx(28.0, rel=1e-12)  # DC gain 1
+    np.testing.assert_allclose(p.equilibrium([0.0, 2.0])[1], [0.0, 2.0 / 4900], rtol=1e-15)

@@ -92,6 +92,11 @@ MAX_CONFIG_BYTES = 2**20
 #: (beyond it the reward leaves float32 range and PPO's losses turn NaN).
 MAX_TIMESTEPS = 10**9
 MAX_WEIGHT = 1e6
+#: The largest PPO rollout (``n_envs x agents x n_steps`` samples; SB3's buffers hold several
+#: floats per sample) and torch thread count a config may ask for (``bcast-train`` caps its
+#: flags at the same rollout).
+MAX_ROLLOUT = 10_000_000
+MAX_TORCH_THREADS = 1024
 #: What a training run writes into its directory (``checkpoints/`` holds
 #: ``model_<steps>_steps.zip``, in SB3's format and names); a new run removes a previous
 #: run's files first.
@@ -311,7 +316,7 @@ _CHECKS: dict[str, Any] = {
     "net_arch": _net_arch,
     "log_std_init": _number(),
     "checkpoint_every": _integer(1),
-    "torch_threads": _integer(1),
+    "torch_threads": _integer(1, MAX_TORCH_THREADS),
     "error_limit": _optional(_number(0.0, lo_open=True)),
     "w_own": _number(0.0, 1.0),
     "w_own_until": _optional(_integer(1, MAX_TIMESTEPS)),
@@ -434,9 +439,15 @@ def _config(fields: dict[str, Any], where: str) -> TrainConfig:
 
 
 def _check_rollout(cfg: TrainConfig, m: int, where: str) -> None:
-    """A PPO minibatch of at most one rollout (``n_envs x m x n_steps`` samples): SB3 would
+    """A rollout (``n_envs x m x n_steps`` samples) of at most :data:`MAX_ROLLOUT` samples
+    (SB3 allocates its buffers for it), and a PPO minibatch of at most one rollout: SB3 would
     otherwise warn and train on one minibatch of the whole rollout."""
     rollout = cfg.n_envs * m * cfg.n_steps
+    if rollout > MAX_ROLLOUT:
+        raise ValueError(
+            f"{where}: a rollout of {rollout} samples (n_envs {cfg.n_envs} x {m} agents x n_steps "
+            f"{cfg.n_steps}) is too large (at most MAX_ROLLOUT = {MAX_ROLLOUT:,})"
+        )
     if cfg.batch_size > rollout:
         raise ValueError(
             f"{where}: batch_size = {cfg.batch_size} is larger than a rollout of {rollout} samples "

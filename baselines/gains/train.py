@@ -36,6 +36,7 @@ from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable
 from baselines.gains.models import (
     CHECKPOINT_DIR,
     CONFIG_NAME,
+    MAX_ROLLOUT,
     MAX_TIMESTEPS,
     MAX_WEIGHT,
     MODEL_NAME,
@@ -313,10 +314,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(f"--scenario: the training scenarios must have the same number of agents, got {agents}")
     m = next(iter(agents.values()))
     copies = args.n_envs
-    if copies * m * args.n_steps > 10_000_000:
+    if copies * m * args.n_steps > MAX_ROLLOUT:
         p.error(
             f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
-            f"{copies * m * args.n_steps} samples is too large (at most 10,000,000)"
+            f"{copies * m * args.n_steps} samples is too large (at most {MAX_ROLLOUT:,})"
         )
     shortest, steps = shortest_episode(scenarios)
     if args.decision_period > steps:

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numbers
 import operator
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import gymnasium
@@ -272,15 +273,12 @@ class BroadcastTrackingEnv(ParallelEnv):
         self.possible_agents = agent_names(self.n_agents)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        lo32 = self.u_min.astype(np.float32)
-        hi32 = self.u_max.astype(np.float32)
-        self.observation_spaces = {
-            a: gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32) for a in self.possible_agents
-        }
-        self.action_spaces = {
-            a: gymnasium.spaces.Box(lo32[i], hi32[i], (1,), np.float32)
-            for i, a in enumerate(self.possible_agents)
-        }
+        # {agent: Box}, each built when first read (see _AgentSpaces: 1e6 agents eagerly are
+        # ~70 s and ~3 GB of Box objects)
+        self.observation_spaces = _AgentSpaces(self.possible_agents, self._index)
+        self.action_spaces = _AgentSpaces(
+            self.possible_agents, self._index, self.u_min.astype(np.float32), self.u_max.astype(np.float32)
+        )
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
         self._started = False
         self._renderer: TrackingRenderer | None = None
@@ -500,6 +498,44 @@ class BroadcastTrackingEnv(ParallelEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+class _AgentSpaces(Mapping[str, gymnasium.spaces.Box]):
+    """The env's ``{agent: Box((1,), float32)}`` (``observation_spaces``, ``action_spaces``),
+    read-only, each space built the first time it is read and then kept (the same object at
+    every read, as PettingZoo's ``api_test`` asks). Built eagerly, one ``Box`` per agent costs
+    about 70 us and 3 KB: at ``MAX_AGENTS`` = 1e6 agents, a minute and 3 GB before ``reset``.
+    ``low``/``high``: float32 bounds per agent (``None``: unbounded, the observations)."""
+
+    def __init__(
+        self,
+        agents: list[str],
+        index: dict[str, int],
+        low: np.ndarray | None = None,
+        high: np.ndarray | None = None,
+    ) -> None:
+        self._agents, self._index, self._low, self._high = agents, index, low, high
+        self._built: dict[str, gymnasium.spaces.Box] = {}
+
+    def __getitem__(self, agent: str) -> gymnasium.spaces.Box:
+        space = self._built.get(agent)
+        if space is None:
+            i = self._index[agent]  # KeyError for a name that is no agent of this env
+            if self._low is None or self._high is None:
+                space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+            else:
+                space = gymnasium.spaces.Box(self._low[i], self._high[i], (1,), np.float32)
+            self._built[agent] = space
+        return space
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._agents)
+
+    def __len__(self) -> int:
+        return len(self._agents)
+
+    def __repr__(self) -> str:
+        return f"{{{', '.join(f'{a!r}: {self[a]!r}' for a in self._agents[:3])}{', ...' * (len(self) > 3)}}}"
 
 
 def parallel_env(**config: Any) -> BroadcastTrackingEnv:

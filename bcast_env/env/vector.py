@@ -441,7 +441,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         copies advance in lockstep; see the module table); other keys are ignored."""
         opts = check_options(options)
         if opts and "reset_mask" in opts:
-            mask = np.asarray(opts["reset_mask"])
+            try:
+                mask = np.asarray(opts["reset_mask"])
+            except (TypeError, ValueError):  # a ragged list: no array
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got {opts['reset_mask']!r:.80} (not an array)"
+                ) from None
             if mask.shape != (self.num_envs,) or mask.dtype != bool:
                 raise ValueError(
                     f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "

@@ -38,8 +38,18 @@ def _real(name: str, value: Any) -> np.ndarray:
 
 def times_dt(dt: float, *gains: np.ndarray) -> tuple[np.ndarray, ...]:
     """``dt k`` for each gain ``k`` (a :meth:`BroadcastPolicy._laid_out` builder): forward
-    Euler steps ``phi + (dt K_i) e`` (8), (10), (11)."""
-    return tuple(dt * k for k in gains)
+    Euler steps ``phi + (dt K_i) e`` (8), (10), (11). ``ValueError`` when a product
+    overflows float64 (``inf``, which times ``e = 0`` would make the phase NaN)."""
+    with np.errstate(over="ignore"):
+        out = tuple(dt * np.asarray(k, dtype=np.float64) for k in gains)
+    for k, g in zip(out, gains, strict=True):
+        if not np.isfinite(k).all():
+            big = float(np.asarray(g, dtype=np.float64)[~np.isfinite(k)].ravel()[0])
+            raise ValueError(
+                f"dt = {dt!r} s times a gain {big!r} overflows float64 (the Euler step dt K e "
+                "of the phase would be inf, or NaN for e = 0); use a smaller dt or smaller gains"
+            )
+    return out
 
 
 def as_given(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
