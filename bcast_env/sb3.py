@@ -46,6 +46,19 @@ class InProcessVecEnv(VecEnv):
     #: Names :meth:`set_attr` refuses besides private ones: what the config fixes.
     fixed_attrs: frozenset[str] = FIXED_ATTRS | {"n_copies"}
 
+    def _get_indices(self, indices: Any) -> list[int]:
+        """SB3's slot indices (None: all; an int; an iterable of ints), each checked as
+        ``DummyVecEnv``'s list of envs checks it: ``IndexError`` outside ``[-num_envs,
+        num_envs)``, ``TypeError`` for what is not an integer (negative ones count from the
+        end, as there)."""
+        picked = list(super()._get_indices(indices))
+        for i in picked:
+            if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+                raise TypeError(f"indices must be integers (slots), got {i!r:.40} in {indices!r:.80}")
+            if not -self.num_envs <= i < self.num_envs:
+                raise IndexError(f"indices: slot {i} is out of range for {self.num_envs} slots")
+        return [int(i) % self.num_envs for i in picked]
+
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 

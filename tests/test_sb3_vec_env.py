@@ -1,5 +1,6 @@
 """bcast_env.sb3: the SuperSuit route's numbers on the batched core, without SuperSuit."""
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -113,6 +114,31 @@ def test_env_method_calls_the_one_env_once():
     with pytest.raises(ValueError, match=r"share one env.*not for slots \[3\]"):
         v.set_attr("tag", 5, indices=[3])
     assert v.tag == 4
+
+
+def test_slot_indices_are_checked_as_dummy_vec_env_checks_them():
+    """Out-of-range slots raise ``IndexError`` (they were answered as if they existed),
+    negative ones count from the end, and a non-integer is a ``TypeError``, as a
+    ``DummyVecEnv``'s list of envs does."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from bcast_env.sb3 import vec_env
+
+    v = vec_env(2, t_final=1e-3)  # 20 slots
+    dummy = DummyVecEnv([lambda: gymnasium.make("CartPole-v1")] * 2)
+    for env, n in ((v, 20), (dummy, 2)):
+        with pytest.raises(IndexError):
+            env.get_attr("render_mode", indices=[n])
+        with pytest.raises(TypeError):
+            env.get_attr("render_mode", indices=["0"])
+        assert len(env.env_is_wrapped(gymnasium.Wrapper, indices=-1)) == 1  # the last slot
+    with pytest.raises(IndexError, match=r"indices: slot 20 is out of range for 20 slots"):
+        v.env_method("reset", indices=[3, 20])
+    with pytest.raises(IndexError, match="slot -21"):
+        v.set_attr("tag", 1, indices=[-21])
+    assert v.get_attr("n_copies", indices=[-1, 19]) == [2, 2]
+    with pytest.raises(ValueError, match=r"not for slots \[19\]"):
+        v.set_attr("tag", 5, indices=-1)
 
 
 def test_sb3_ppo_trains_a_shared_policy_on_it():
