@@ -294,9 +294,12 @@ class Plant:
         shape = np.shape(s)
         s_arr = np.asarray(s)
         if s_arr.dtype.kind not in "iufc" or isinstance(s, (bool, np.bool_)):
+            big = s_arr.dtype == object and s_arr.size > 0
+            big = big and all(type(v) is int for v in s_arr.ravel())  # beyond int64
+            beyond = " (an int beyond int64: give it as a float)" if big else ""
             raise ValueError(
                 f"Plant.transfer: s must be numbers (int, float or complex), got {s!r:.80} "
-                f"of dtype {s_arr.dtype}"
+                f"of dtype {s_arr.dtype}{beyond}"
             )
         s_flat = np.atleast_1d(s_arr.astype(np.complex128)).reshape(-1)
         if not np.all(np.isfinite(s_flat)):

@@ -509,3 +509,13 @@ def test_plant_equilibrium_and_input_for_output_refuse_what_is_not_real(bad):
         p.input_for_output(float("nan"))
     assert p.input_for_output(28.0) == pytest.approx(28.0, rel=1e-12)  # DC gain 1
     np.testing.assert_allclose(p.equilibrium([0.0, 2.0])[1], [0.0, 2.0 / 4900], rtol=1e-15)
+
+
+def test_plant_transfer_names_an_int_beyond_int64():
+    """``transfer(2**70)`` said "must be numbers (int, ...)" of an int; it now says why."""
+    p = Plant.paper()
+    with pytest.raises(ValueError, match=r"dtype object \(an int beyond int64: give it as a float\)"):
+        p.transfer(2**70)
+    with pytest.raises(ValueError, match=r"got None of dtype object$"):
+        p.transfer(None)
+    assert p.transfer(float(2**70)) == pytest.approx(75.0 / 2**70, rel=1e-12)  # G ~ beta1 / s
