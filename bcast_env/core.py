@@ -34,6 +34,7 @@ import dataclasses
 import functools
 import inspect
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -623,7 +624,8 @@ def in_bounds(params: EnvParams, u: np.ndarray) -> bool:
 def _lyapunov(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, float, float] | None:
     """``(P, lambda_min(P), lambda_max(P), |P b|)`` with ``A^T P + P A = -I``, or None when
     the solve does not give a finite positive definite ``P``."""
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # scipy's "perturbing the coefficients": judged below
         try:
             P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
             P = 0.5 * (P + P.T)

@@ -9,6 +9,7 @@ with ``x_p`` in R^n and scalar ``u_p``, ``y_p``. Time is in seconds throughout.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -140,7 +141,9 @@ class Plant:
 
         The realisation is the controllable canonical form of :func:`scipy.signal.tf2ss`;
         where that form is badly scaled (``cond(A) > 1e14``, from about order 8) its states are
-        balanced by an exact diagonal similarity (:func:`scipy.linalg.matrix_balance`).
+        balanced by an exact diagonal similarity (:func:`scipy.linalg.matrix_balance`), and
+        ``x0`` and ``state()`` are then in those balanced coordinates (``A``, ``b``, ``c`` of
+        the plant returned).
         ``den`` must be nonzero in its leading coefficient and the transfer function proper.
         """
         num_a = _as_finite("num", num, 1)
@@ -170,9 +173,10 @@ class Plant:
         C = bnum[1:] - bnum[0] * a[1:]
         if not np.linalg.cond(A) <= 1e14:
             # High orders: the companion form's states differ in scale by up to the product of
-            # the poles (cond(A) = 1.8e14 at order 8 with poles in [-200, -1], 1.7e28 at order
-            # 12), enough to lose the output to rounding (1 % of y at order 12). A diagonal
-            # similarity by powers of 2 (exact) balances it; the transfer function is the same.
+            # the poles (cond(A) = 1.8e14 at order 8 with poles in [-200, -1], 3.4e24 at order
+            # 12), enough to lose the output to rounding (measured on those poles: 1e-4 of y at
+            # order 12, 3 % at order 16). A diagonal similarity by powers of 2 (exact) balances
+            # it; the transfer function is the same.
             A, T = scipy.linalg.matrix_balance(A, permute=False)
             t = np.diag(T)
             B, C = B / t, C * t
@@ -213,16 +217,26 @@ class Plant:
         key = "x_eq_dir"
         if key not in self._cache:
             cond = self._cache["cond"] = float(np.linalg.cond(self.A))
-            # cond(A) also measures the scaling of the states, which a diagonal similarity
-            # removes without changing the plant: a companion form (Plant.from_tf) of order 8
-            # with poles in [-200, -1] has cond(A) = 1.8e14 but 1.7e3 balanced, and its
-            # A^-1 b is exact to rounding. Only a matrix ill-conditioned in every diagonal
-            # scaling (a pole at s = 0, time constants 1e14 apart) is refused.
-            balanced = cond
-            if not cond <= 1e14 and np.isfinite(cond):
-                scaled, _ = scipy.linalg.matrix_balance(self.A, permute=False)
-                balanced = float(np.linalg.cond(scaled))
-            if not balanced <= 1e14:
+            if not cond <= 1e14:
+                # cond(A) also measures the scaling of the states, which a diagonal similarity
+                # removes without changing the plant (a companion form of order 8 with poles in
+                # [-200, -1]: cond(A) = 1.8e14, 1.7e3 balanced). Such a realisation is refused
+                # all the same, naming the cure: its A^-1 b is exact, but the simulation in its
+                # coordinates loses the output to rounding (measured: 3 % of y at order 16,
+                # against 4e-16 balanced). Plant.from_tf balances what it builds.
+                balanced = cond
+                if np.isfinite(cond):
+                    scaled, _ = scipy.linalg.matrix_balance(self.A, permute=False)
+                    balanced = float(np.linalg.cond(scaled))
+                if balanced <= 1e14:
+                    raise ValueError(
+                        f"Plant: A is badly scaled (cond(A) = {cond:.3g} > 1e14, but "
+                        f"{balanced:.3g} with its states balanced): simulated in these "
+                        "coordinates the output is lost to rounding; balance the realisation "
+                        "(A2, T = scipy.linalg.matrix_balance(A, permute=False); t = diag(T); "
+                        "Plant(A2, b / t, c * t, d): the same transfer function) or build it "
+                        "with Plant.from_tf, which does"
+                    )
                 raise ValueError(
                     f"Plant: A is singular or too ill-conditioned to invert (cond(A) = {cond:.3g} "
                     "> 1e14: an integrator or a pole at s = 0, or time constants 1e14 apart; "
@@ -238,6 +252,8 @@ class Plant:
 
         ``u`` may be a scalar (returns shape (n,)) or an array (returns shape ``u.shape + (n,)``).
         """
+        if type(u) is float and math.isfinite(u):  # a Signal's level, at every step
+            return u * self._equilibrium_direction()
         u_arr = real_array("Plant.equilibrium: u", u)
         return u_arr[..., None] * self._equilibrium_direction()
 
@@ -247,11 +263,12 @@ class Plant:
         ``|G(0)| <= 10 n eps (|d| + |c|.|A^-1 b| + |c A^-1| P|L||U| |A^-1 b|)``, the rounding
         of its terms and of the solve ``A = P L U`` (a zero of ``G`` at ``s = 0``; the
         reference must then be given as ``u_r``)."""
-        y_arr = real_array("Plant.input_for_output: y", y)
         g0 = self._cache.get("g0_nonzero")
-        if g0 is None:  # checked once (a Signal reference asks at every step)
+        if g0 is None:  # checked once per plant
             g0 = self._cache["g0_nonzero"] = self._nonzero_dc_gain()
-        return y_arr / g0
+        if type(y) is float and math.isfinite(y):  # a Signal's value, at every step
+            return y / g0
+        return real_array("Plant.input_for_output: y", y) / g0
 
     def _nonzero_dc_gain(self) -> float:
         """``G(0)``, or ``ValueError`` when it is 0 to working precision (see

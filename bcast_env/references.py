@@ -33,7 +33,14 @@ import numpy as np
 
 from bcast_env.dynamics import grid_step, warn_replaced
 from bcast_env.plant import Plant
-from bcast_env.validation import ParameterTypeError, check_callable, check_choice, check_real, is_real_scalar
+from bcast_env.validation import (
+    ParameterTypeError,
+    check_callable,
+    check_choice,
+    check_real,
+    is_real_scalar,
+    short_repr,
+)
 
 #: Largest ``|y_r|`` a :class:`Signal` may return: beyond it ``e`` could leave the float32
 #: range of the observations (3.4e38); a larger value raises ``ValueError`` at that step.
@@ -204,7 +211,9 @@ def signal_value(fn: Callable[[float], float], t: float) -> float:
     try:
         level = float(value)
     except OverflowError:  # an int (or Fraction) beyond the float range
-        raise ValueError(f"{name} = {value!r:.40}, must be finite (beyond the float64 range)") from None
+        raise ValueError(
+            f"{name} = {short_repr(value, 40)}, must be finite (beyond the float64 range)"
+        ) from None
     if not np.isfinite(level):
         raise ValueError(f"{name} = {level}, must be finite")
     if abs(level) > MAX_SIGNAL:

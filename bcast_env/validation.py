@@ -63,12 +63,20 @@ class ParameterTypeError(TypeError, ValueError):
     needed, a float where a count is needed, ...). A ``TypeError`` and a ``ValueError``."""
 
 
+def short_repr(value: Any, width: int = 80) -> str:
+    """``repr(value)`` cut to ``width`` characters; an int beyond Python's int-to-str limit
+    (4,300 digits, where ``repr`` itself raises ``ValueError``) shown by its size."""
+    try:
+        text = repr(value)
+    except ValueError:
+        size = f" of {value.bit_length()} bits" if isinstance(value, int) else ""
+        text = f"<{type(value).__name__}{size}>"
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _show(value: Any) -> str:
     """``value`` for a message: its repr (at most 80 characters) and its type."""
-    text = repr(value)
-    if len(text) > 80:
-        text = text[:77] + "..."
-    return f"{text} ({type(value).__name__})"
+    return f"{short_repr(value)} ({type(value).__name__})"
 
 
 def is_real_scalar(value: Any) -> bool:

@@ -466,6 +466,33 @@ def test_a_signal_value_beyond_the_float_range_is_a_value_error_naming_the_refer
             bcast_env.parallel_env(reference=lambda t: 2**2000, **SHORT)
 
 
+def test_an_int_beyond_the_int_to_str_limit_is_named_by_its_size():
+    """10**5000 has more than Python's 4,300-digit limit, where ``repr`` itself raises
+    ("Exceeds the limit (4300 digits) for integer string conversion"): the errors still
+    name the reference or the method, and show the int by its size."""
+    with pytest.warns(AssumptionWarning):
+        with pytest.raises(ValueError, match=r"reference: y_r\(0 s\) = <int of 16610 bits>, must be finite"):
+            bcast_env.parallel_env(reference=lambda t: 10**5000, **SHORT)
+    refused = r"Plant.input_for_output: y must be a rectangular .* <int of 16610 bits>"
+    with pytest.raises(ValueError, match=refused):
+        Plant.paper().input_for_output(10**5000)
+
+
+def test_a_signal_reference_state_is_the_equilibrium_of_its_level_bit_for_bit():
+    """A ``Signal`` sets ``x_r`` at every step through the fast path of ``equilibrium`` and
+    ``input_for_output`` for a finite float: the same bits as their checked path."""
+    with pytest.warns(AssumptionWarning, match="Assumption 2"):
+        params = bcast_env.core.make_params(reference=lambda t: 20.0 + 100.0 * t, t_final=0.01)
+    state = bcast_env.core.reset(params, n=3)
+    for _ in range(5):
+        state = bcast_env.core.step(params, state, np.ones((3, 10))).state
+    level = 20.0 + 100.0 * (state.k * params.dt)
+    p = params.plant  # through the checked path (a numpy scalar is not a float)
+    want = p.equilibrium(p.input_for_output(np.float64(level)))
+    assert type(level) is float and type(p.input_for_output(np.float64(level))) is np.float64
+    np.testing.assert_array_equal(state.x[:, 1], np.broadcast_to(want, (3, 2)))
+
+
 def test_a_ragged_reset_mask_is_refused_naming_the_option():
     env = bcast_env.vector_env(2, **SHORT)
     match = r"options\['reset_mask'\] must be a bool array of shape \(2,\), got \[\[True"

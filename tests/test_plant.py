@@ -245,9 +245,11 @@ def _modal_response(poles, residues, u, dt):
 @pytest.mark.parametrize("n", [8, 10, 12, 20])
 def test_a_high_order_transfer_function_is_a_usable_plant(n):
     """``sum_i 1 / (s + p_i)``, ``p_i`` evenly in [1, 15 n] 1/s, from ``Plant.from_tf``: SPR, with
-    its DC gain ``sum 1/p_i`` (the companion form's cond(A) is 1.8e14 at n = 8, 1e80 at n = 20:
-    refused before as "singular or too ill-conditioned"), an env builds, and its output
-    matches the exact modal ZOH response to 1e-12 (1 % off at n = 12 in the unbalanced form)."""
+    its DC gain ``sum 1/p_i`` (the companion form's cond(A) is 5.6e12 at n = 8, kept as it is
+    but with no Lyapunov bound on |e| but in balanced coordinates; 9.6e16 at n = 10 and 5e60
+    at n = 20, balanced: refused before as "singular or too ill-conditioned"), an env builds,
+    and its output matches the exact modal ZOH response to 1e-12 (the unbalanced form is
+    5e-10 off at n = 12)."""
     import scipy.signal
 
     poles = -np.linspace(1.0, 15.0 * n, n)
@@ -265,25 +267,56 @@ def test_a_high_order_transfer_function_is_a_usable_plant(n):
     np.testing.assert_allclose(traj.y, y, rtol=0, atol=1e-12)
 
 
-def test_a_badly_scaled_realisation_has_a_dc_gain_and_an_env():
-    """A companion form given as ``Plant(A, b, c)`` (not through from_tf): cond(A) = 1.8e14
-    from the scaling of its states alone (1.7e3 balanced), so its DC gain is computed (to
-    1e-15) and the env's error bound is finite (taken in balanced coordinates)."""
+def test_a_badly_scaled_realisation_is_refused_naming_the_cure():
+    """A companion form of order 16 given as ``Plant(A, b, c)`` (not through from_tf):
+    cond(A) = 4e39 from the scaling of its states alone (4.9e3 balanced). Its A^-1 b is
+    exact, but simulated in these coordinates its output was 3 % off the exact modal ZOH
+    response (measured at dt = 1e-4 s), so it is refused as before, with the balancing
+    that cures it; the balanced plant tracks the exact response to 1e-12."""
     import scipy.signal
 
-    poles = -np.linspace(1.0, 200.0, 8)
-    num, den = scipy.signal.invres(np.ones(8), poles, [])
+    poles = -np.linspace(1.0, 200.0, 16)
+    num, den = scipy.signal.invres(np.ones(16), poles, [])
     A, b, c, d = scipy.signal.tf2ss(num, den)
     p = Plant(A, b[:, 0], c[0], float(d[0, 0]))
-    assert np.linalg.cond(p.A) > 1e14
-    assert p.dc_gain == pytest.approx(np.sum(-1.0 / poles), rel=1e-15)
-    params = bcast_env.core.make_params(plant=p, reference=2.0, n_agents=4, u_max=2.0, dt=1e-3, t_final=0.01)
-    bound = bcast_env.core.error_bound(
-        p, params.x0, params.u_min, params.u_max, (), params.reference, params.schedule
-    )
-    # |y_p| <= 8 x G(0) = 10.9 in steady state; the bound is conservative by the condition of
-    # P and of the balancing (measured 2.1e16), finite and far inside float32 (3.4e38)
-    assert 11.0 < bound < 1e20
+    assert np.linalg.cond(p.A) > 1e39
+    scaled = r"A is badly scaled \(cond\(A\) = 4.\d+e\+39 > 1e14, but 4.\d+e\+03"
+    with pytest.raises(ValueError, match=scaled):
+        p.input_for_output(1.0)
+    with pytest.raises(ValueError, match="badly scaled"):
+        bcast_env.parallel_env(plant=p, reference=2.0, n_agents=4, u_max=2.0, dt=1e-4, t_final=0.01)
+    A2, T = scipy.linalg.matrix_balance(p.A, permute=False)  # the cure the message names
+    t = np.diag(T)
+    q = Plant(A2, p.b / t, p.c * t, p.d)
+    assert q.dc_gain == pytest.approx(np.sum(-1.0 / poles), rel=1e-14)
+    env = bcast_env.parallel_env(plant=q, reference=2.0, n_agents=4, u_max=2.0, dt=1e-4, t_final=0.05)
+    traj = bcast_env.rollout(env, bcast_env.policies.Integral(gains=[5.0, 4.0, 3.0, 2.0], u_max=2.0), seed=0)
+    y = _modal_response(poles, np.ones(16), traj.u.sum(axis=1), 1e-4)
+    np.testing.assert_allclose(traj.y, y, rtol=0, atol=1e-12)
+
+
+def test_the_dc_gain_tolerance_is_the_lu_backward_error_bound():
+    """The tolerance of :meth:`Plant.input_for_output` (``10 n eps (|d| + |c|.|x| + |c A^-1|
+    P|L||U| |x|)``, ``x = -A^-1 b``) from the cached LU factor equals the formula written
+    with ``scipy.linalg.lu``'s explicit ``P, L, U`` (to the 3 digits the message prints), on
+    an A whose pivoting is a 4-cycle: a wrong unpacking of LAPACK's interchanges (none, or
+    inverted), ``A`` for ``A^T`` in ``c A^-1`` or ``|L|`` left out each move it by 30 % or more."""
+    import re
+
+    rng = np.random.default_rng(4)
+    A = rng.standard_normal((4, 4)) * np.array([[1.0], [1e3], [1e-2], [30.0]]) - 40.0 * np.eye(4)
+    b = rng.standard_normal(4)
+    c = rng.standard_normal(4)
+    c = c / (c @ np.linalg.solve(A, b))  # c A^-1 b = 1 = d: G(0) = 0 up to rounding
+    P, L, U = scipy.linalg.lu(A)
+    assert not np.array_equal(P @ P, np.eye(4))  # not an involution: inverting P is seen
+    with pytest.raises(ValueError, match="is 0 to working precision") as info:
+        Plant(A, b, c, 1.0).input_for_output(1.0)
+    tol = float(re.search(r"within ([0-9.e+-]+)", str(info.value)).group(1))
+    x = -np.linalg.solve(A, b)
+    solve = np.abs(np.linalg.solve(A.T, c)) @ (P @ (np.abs(L) @ (np.abs(U) @ np.abs(x))))
+    want = 10 * 4 * np.finfo(np.float64).eps * (1.0 + np.abs(c) @ np.abs(x) + solve)
+    assert tol == pytest.approx(want, rel=5e-3)
 
 
 def test_plant_takes_array_likes_and_says_so_in_its_hints():

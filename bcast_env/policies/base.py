@@ -40,6 +40,10 @@ def times_dt(dt: float, *gains: np.ndarray) -> tuple[np.ndarray, ...]:
     """``dt k`` for each gain ``k`` (a :meth:`BroadcastPolicy._laid_out` builder): forward
     Euler steps ``phi + (dt K_i) e`` (8), (10), (11). ``ValueError`` when a product
     overflows float64 (``inf``, which times ``e = 0`` would make the phase NaN)."""
+    # Finite gains times dt <= 1 s cannot overflow: no check (this runs at every step for
+    # gains assigned by hand as writable arrays).
+    if dt <= 1.0:
+        return tuple(dt * k for k in gains)
     with np.errstate(over="ignore"):
         out = tuple(dt * np.asarray(k, dtype=np.float64) for k in gains)
     for k, g in zip(out, gains, strict=True):
