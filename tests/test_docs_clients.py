@@ -34,7 +34,8 @@ def _installed(module: str) -> bool:
 
 
 def test_every_client_has_a_block():
-    assert sorted(_extra(b) for b in BLOCKS) == ["", "", "rl", "rl", "rl", "rllib", "torchrl", "torchrl"]
+    extras = ["", "", "rl", "rl", "rl", "rllib", "rllib", "torchrl", "torchrl"]
+    assert sorted(_extra(b) for b in BLOCKS) == extras
 
 
 @pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version")

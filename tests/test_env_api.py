@@ -2,6 +2,8 @@
 
 import copy
 import pickle
+import subprocess
+import sys
 import warnings
 
 import gymnasium
@@ -208,6 +210,31 @@ def test_gymnasium_make_and_check_env():
         assert not terminated
     assert steps == 100
     assert info["u_applied"].shape == (10,)
+
+
+_FRESH_MAKE = """
+import gymnasium, sys
+try:
+    gymnasium.make_vec(sys.argv[1], num_envs=2, vectorization_mode="vector_entry_point", t_final=0.01)
+except gymnasium.error.NamespaceNotFound:
+    print("not found")
+else:
+    print("made", "bcast_env" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize(
+    "env_id, out", [(bcast_env.ENV_ID, "not found"), ("bcast_env:" + bcast_env.ENV_ID, "made True")]
+)
+def test_a_fresh_process_makes_the_env_from_the_module_prefixed_id(env_id, out):
+    """What an RLlib remote env runner does (docs/clients.md, RLlib): ``make_vec`` of the id in
+    a process that has not imported bcast_env. Gymnasium 1.x loads no plugins, so the bare id
+    is unknown there; ``"bcast_env:" + ENV_ID`` imports the package, which registers it."""
+    res = subprocess.run(
+        [sys.executable, "-c", _FRESH_MAKE, env_id], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == out
 
 
 @pytest.mark.requires_sb3
