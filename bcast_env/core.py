@@ -814,10 +814,9 @@ def step(
     ``u`` must be a real array of shape ``(N, m)`` (else ``ValueError``, or
     ``ParameterTypeError`` for another type), finite and inside ``[u_min, u_max]`` (not
     checked here: the views validate and clip; :func:`clip_actions` does it for a loop of your
-    own). Faults
-    map it to the applied inputs; the plant receives their sum (eq. 3); the reference advances
-    itself (a jump to the new equilibrium at a level switch for ``Levels``, its own dynamics
-    for ``PlantGenerated``, a function of time for ``Signal``).
+    own). Faults map it to the applied inputs; the plant receives their sum (eq. 3); the
+    reference advances itself (a jump to the new equilibrium at a level switch for
+    ``Levels``, its own dynamics for ``PlantGenerated``, a function of time for ``Signal``).
     """
     if state.k >= params.n_steps:
         raise RuntimeError(f"step at k = {state.k}: the episode ended at {params.n_steps} steps")
