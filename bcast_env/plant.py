@@ -19,7 +19,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from bcast_env import paper
-from bcast_env.validation import check_real, check_seconds, real_array
+from bcast_env.validation import check_real, check_seconds, real_array, short_repr
 
 __all__ = ["Plant", "Discretization", "resolvent_b"]
 
@@ -233,9 +233,9 @@ class Plant:
                         f"Plant: A is badly scaled (cond(A) = {cond:.3g} > 1e14, but "
                         f"{balanced:.3g} with its states balanced): simulated in these "
                         "coordinates the output is lost to rounding; balance the realisation "
-                        "(A2, T = scipy.linalg.matrix_balance(A, permute=False); t = diag(T); "
-                        "Plant(A2, b / t, c * t, d): the same transfer function) or build it "
-                        "with Plant.from_tf, which does"
+                        "(A2, T = scipy.linalg.matrix_balance(A, permute=False); t = np.diag(T); "
+                        "Plant(A2, np.ravel(b) / t, np.ravel(c) * t, d): the same transfer "
+                        "function) or build it with Plant.from_tf, which does"
                     )
                 raise ValueError(
                     f"Plant: A is singular or too ill-conditioned to invert (cond(A) = {cond:.3g} "
@@ -315,7 +315,7 @@ class Plant:
             big = big and all(type(v) is int for v in s_arr.ravel())  # beyond int64
             beyond = " (an int beyond int64: give it as a float)" if big else ""
             raise ValueError(
-                f"Plant.transfer: s must be numbers (int, float or complex), got {s!r:.80} "
+                f"Plant.transfer: s must be numbers (int, float or complex), got {short_repr(s)} "
                 f"of dtype {s_arr.dtype}{beyond}"
             )
         s_flat = np.atleast_1d(s_arr.astype(np.complex128)).reshape(-1)

@@ -29,7 +29,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
 from bcast_env.env.vector import FIXED_ATTRS, check_settable, check_unrendered
-from bcast_env.validation import check_count, check_seed, real_array
+from bcast_env.validation import check_count, check_seed, real_array, short_repr
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
 
@@ -56,9 +56,10 @@ class InProcessVecEnv(VecEnv):
         picked = list(super()._get_indices(indices))
         for i in picked:
             if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
-                raise TypeError(f"indices must be integers (slots), got {i!r:.40} in {indices!r:.80}")
+                shown = f"{short_repr(i, 40)} in {short_repr(indices)}"
+                raise TypeError(f"indices must be integers (slots), got {shown}")
             if not -self.num_envs <= i < self.num_envs:
-                raise IndexError(f"indices: slot {i} is out of range for {self.num_envs} slots")
+                raise IndexError(f"indices: slot {short_repr(i)} is out of range for {self.num_envs} slots")
         return [int(i) % self.num_envs for i in picked]
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:

@@ -124,13 +124,13 @@ def check_real(
     except OverflowError:  # an int beyond the float range
         v = math.inf if value > 0 else -math.inf
     if finite and not math.isfinite(v):
-        raise ValueError(f"{name} must be {desc}, got {value!r}")
+        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
     if math.isnan(v):
-        raise ValueError(f"{name} must be {desc}, got {value!r}")
+        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
     if minimum is not None and (v <= minimum if strict_min else v < minimum):
-        raise ValueError(f"{name} must be {desc}, got {value!r}")
+        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
     if maximum is not None and (v >= maximum if strict_max else v > maximum):
-        raise ValueError(f"{name} must be {desc}, got {value!r}")
+        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
     return v
 
 
@@ -161,7 +161,7 @@ def check_count(name: str, value: Any, minimum: int = 1, maximum: int | None = N
         )
     v = int(value)
     if v < minimum or (maximum is not None and v > maximum):
-        raise ValueError(f"{name} must be {what}, got {value!r}")
+        raise ValueError(f"{name} must be {what}, got {short_repr(value)}")
     return v
 
 
@@ -190,7 +190,7 @@ def check_seed(name: str, value: Any) -> int | None:
             f"got {_show(value)}"
         )
     if value < 0:
-        raise ValueError(f"{name} must be None or an integer >= 0, got {value!r}")
+        raise ValueError(f"{name} must be None or an integer >= 0, got {short_repr(value)}")
     return int(value)
 
 

@@ -460,6 +460,38 @@ def test_a_step_dt_k_beyond_float64_is_refused_instead_of_turning_the_phase_nan(
         pol.act_array(np.array([0.0]))
 
 
+@pytest.mark.parametrize("cls", [ASC, ASSC, Integral])
+@pytest.mark.parametrize("bad", [np.inf, np.nan])
+def test_a_gain_assigned_by_hand_that_is_not_finite_is_refused_at_any_dt(cls, bad):
+    """A gain assigned by hand (not through ``set_gains``, which checks it) is read at every
+    step; at dt <= 1 s as well as above, a NaN or inf gain is refused instead of turning the
+    phase NaN (ASC reads a NaN phase as off). A list of finite gains still works."""
+    gains = "gains" if cls is Integral else "k_lower"
+    pol = cls(**{gains: 1.0}, n_agents=2, dt=1e-4)
+    pol.reset()
+    pol.act_array(np.array([1.0]))
+    setattr(pol, gains, [2.0, 2.0])  # a list: as a writable array of the same numbers
+    pol.act_array(np.array([1.0]))
+    writable = np.array([1.0, 1.0])
+    setattr(pol, gains, writable)
+    pol.act_array(np.array([1.0]))
+    writable[1] = bad  # changed in place after a step
+    with pytest.raises(ValueError, match=rf"a gain is {bad!r}, must be finite"):
+        pol.act_array(np.array([0.0]))
+
+
+def test_ints_beyond_the_int_to_str_limit_are_named_by_their_size_in_the_scalar_checks():
+    """``check_real``, ``check_count``, ``Plant.transfer`` and the SB3 slot indices formatted
+    the value with ``repr``, which raises "Exceeds the limit (4300 digits)" for 10**5000."""
+    big = r"<int of 16610 bits>"
+    with pytest.raises(ValueError, match=rf"t_final must be .*, got {big}"):
+        bcast_env.parallel_env(t_final=10**5000)
+    with pytest.raises(ValueError, match=rf"n_agents must be .*, got {big}"):
+        bcast_env.parallel_env(n_agents=10**5000)
+    with pytest.raises(ValueError, match=rf"Plant.transfer: s must be numbers .*, got {big}"):
+        Plant.paper().transfer(10**5000)
+
+
 def test_a_signal_value_beyond_the_float_range_is_a_value_error_naming_the_reference():
     with pytest.warns(AssumptionWarning):
         with pytest.raises(ValueError, match=r"reference: y_r\(0 s\) = 1148130695.*must be finite"):

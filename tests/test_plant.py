@@ -272,7 +272,10 @@ def test_a_badly_scaled_realisation_is_refused_naming_the_cure():
     cond(A) = 4e39 from the scaling of its states alone (4.9e3 balanced). Its A^-1 b is
     exact, but simulated in these coordinates its output was 3 % off the exact modal ZOH
     response (measured at dt = 1e-4 s), so it is refused as before, with the balancing
-    that cures it; the balanced plant tracks the exact response to 1e-12."""
+    that cures it (run as the message writes it, on tf2ss's column ``b`` and row ``c``); the
+    balanced plant tracks the exact response to 1e-12."""
+    import re
+
     import scipy.signal
 
     poles = -np.linspace(1.0, 200.0, 16)
@@ -285,9 +288,16 @@ def test_a_badly_scaled_realisation_is_refused_naming_the_cure():
         p.input_for_output(1.0)
     with pytest.raises(ValueError, match="badly scaled"):
         bcast_env.parallel_env(plant=p, reference=2.0, n_agents=4, u_max=2.0, dt=1e-4, t_final=0.01)
-    A2, T = scipy.linalg.matrix_balance(p.A, permute=False)  # the cure the message names
-    t = np.diag(T)
-    q = Plant(A2, p.b / t, p.c * t, p.d)
+    with pytest.raises(ValueError) as refused:
+        Plant(A, b, c, float(d[0, 0])).input_for_output(1.0)  # tf2ss's column b and row c, as given
+    # the cure as the message writes it, run on those arrays
+    cure = re.search(r"balance the realisation \((.*)\: the same", str(refused.value)).group(1)
+    *steps, last = cure.split("; ")
+    scope = {"np": np, "scipy": scipy, "Plant": Plant, "A": A, "b": b, "c": c, "d": float(d[0, 0])}
+    for statement in steps:
+        exec(statement, scope)
+    q = eval(last, scope)
+    np.testing.assert_array_equal(q.A, scope["A2"])
     assert q.dc_gain == pytest.approx(np.sum(-1.0 / poles), rel=1e-14)
     env = bcast_env.parallel_env(plant=q, reference=2.0, n_agents=4, u_max=2.0, dt=1e-4, t_final=0.05)
     traj = bcast_env.rollout(env, bcast_env.policies.Integral(gains=[5.0, 4.0, 3.0, 2.0], u_max=2.0), seed=0)

@@ -139,6 +139,8 @@ def test_slot_indices_are_checked_as_dummy_vec_env_checks_them():
     assert v.get_attr("n_copies", indices=[-1, 19]) == [2, 2]
     with pytest.raises(ValueError, match=r"not for slots \[19\]"):
         v.set_attr("tag", 5, indices=-1)
+    with pytest.raises(IndexError, match=r"slot <int of 16610 bits> is out of range"):
+        v.get_attr("n_copies", indices=[10**5000])  # beyond repr's 4,300 digits
 
 
 def test_sb3_ppo_trains_a_shared_policy_on_it():

@@ -7,6 +7,7 @@ plant's state. Policies hold their integrator state ``phi`` with a leading batch
 
 from __future__ import annotations
 
+import math
 import operator
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
@@ -39,16 +40,21 @@ def _real(name: str, value: Any) -> np.ndarray:
 def times_dt(dt: float, *gains: np.ndarray) -> tuple[np.ndarray, ...]:
     """``dt k`` for each gain ``k`` (a :meth:`BroadcastPolicy._laid_out` builder): forward
     Euler steps ``phi + (dt K_i) e`` (8), (10), (11). ``ValueError`` when a product
-    overflows float64 (``inf``, which times ``e = 0`` would make the phase NaN)."""
-    # Finite gains times dt <= 1 s cannot overflow: no check (this runs at every step for
-    # gains assigned by hand as writable arrays).
-    if dt <= 1.0:
-        return tuple(dt * k for k in gains)
+    overflows float64 (``inf``, which times ``e = 0`` would make the phase NaN) or a gain is
+    not finite."""
+    # Finite gains times dt <= 1 s cannot overflow, but the gains are not always finite here:
+    # one assigned by hand (a writable array, read at every step, or a list) has not been
+    # checked by set_gains, and a NaN or inf gain would make the phase NaN all the same.
     with np.errstate(over="ignore"):
         out = tuple(dt * np.asarray(k, dtype=np.float64) for k in gains)
     for k, g in zip(out, gains, strict=True):
         if not np.isfinite(k).all():
             big = float(np.asarray(g, dtype=np.float64)[~np.isfinite(k)].ravel()[0])
+            if not math.isfinite(big):
+                raise ValueError(
+                    f"a gain is {big!r}, must be finite (assigned by hand? set_gains checks "
+                    "them): the Euler step dt K e of the phase would be inf or NaN"
+                )
             raise ValueError(
                 f"dt = {dt!r} s times a gain {big!r} overflows float64 (the Euler step dt K e "
                 "of the phase would be inf, or NaN for e = 0); use a smaller dt or smaller gains"
