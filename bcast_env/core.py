@@ -48,7 +48,7 @@ from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2
 from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
 from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, make_faults
-from bcast_env.plant import Discretization, Plant
+from bcast_env.plant import Discretization, Plant, balance
 from bcast_env.randomization import PerCopy
 from bcast_env.references import (
     MAX_SIGNAL,
@@ -645,7 +645,7 @@ def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
     exact ZOH samples are samples of this continuous trajectory. When the Lyapunov solve
     fails on ``A`` as given (badly scaled states: a companion form of order 8 or more), the
     bound is taken in balanced coordinates ``z = T^-1 x`` (``T`` diagonal,
-    ``scipy.linalg.matrix_balance``) and ``|x| <= max |T_ii| |z|``."""
+    ``plant.balance``) and ``|x| <= max |T_ii| |z|``."""
     key = "lyapunov_P"
     cache = plant._cache
     if key not in cache:
@@ -654,9 +654,7 @@ def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
         if np.linalg.eigvals(plant.A).real.max() < 0:
             entry = _lyapunov(plant.A, plant.b)
             if entry is None:
-                with np.errstate(all="ignore"):
-                    balanced, T = scipy.linalg.matrix_balance(plant.A, permute=False)
-                scale = np.diag(T).copy()
+                balanced, scale = balance(plant.A)
                 entry = _lyapunov(balanced, plant.b / scale)
         cache[key] = None if entry is None else (*entry, scale)
     entry = cache[key]

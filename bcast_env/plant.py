@@ -21,7 +21,15 @@ from numpy.typing import ArrayLike
 from bcast_env import paper
 from bcast_env.validation import check_real, check_seconds, real_array, short_repr
 
-__all__ = ["Plant", "Discretization", "resolvent_b"]
+__all__ = ["Plant", "Discretization", "resolvent_b", "balance"]
+
+
+def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T^-1 A T, t)`` with ``T = diag(t)`` the diagonal similarity by powers of 2 (exact)
+    that :func:`scipy.linalg.matrix_balance` (no permutation) chooses: the same plant in
+    states ``z = x / t`` is ``(T^-1 A T, b / t, c t, d)``."""
+    balanced, T = scipy.linalg.matrix_balance(A, permute=False)
+    return balanced, np.diag(T).copy()
 
 
 def resolvent_b(A: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -177,8 +185,7 @@ class Plant:
             # 12), enough to lose the output to rounding (measured on those poles: 1e-4 of y at
             # order 12, 3 % at order 16). A diagonal similarity by powers of 2 (exact) balances
             # it; the transfer function is the same.
-            A, T = scipy.linalg.matrix_balance(A, permute=False)
-            t = np.diag(T)
+            A, t = balance(A)
             B, C = B / t, C * t
         return cls(A, B, C, float(bnum[0]))
 
@@ -226,8 +233,7 @@ class Plant:
                 # against 4e-16 balanced). Plant.from_tf balances what it builds.
                 balanced = cond
                 if np.isfinite(cond):
-                    scaled, _ = scipy.linalg.matrix_balance(self.A, permute=False)
-                    balanced = float(np.linalg.cond(scaled))
+                    balanced = float(np.linalg.cond(balance(self.A)[0]))
                 if balanced <= 1e14:
                     raise ValueError(
                         f"Plant: A is badly scaled (cond(A) = {cond:.3g} > 1e14, but "
