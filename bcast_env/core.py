@@ -38,7 +38,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import scipy.linalg
@@ -68,6 +68,7 @@ from bcast_env.validation import (
     check_seconds,
     per_agent_bounds,
     real_array,
+    short_repr,
 )
 
 __all__ = [
@@ -712,8 +713,9 @@ def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:
     per_copy = params.n_agents + params.channel.delay_steps + 1 + 2 * params.plant.n_states + 8
     if n * per_copy > MAX_BATCH_FLOATS:
         raise ValueError(
-            f"{name} = {n} copies of {per_copy} floats each (agents, delay buffer, states) exceed "
-            f"MAX_BATCH_FLOATS = {MAX_BATCH_FLOATS:,}: at most {MAX_BATCH_FLOATS // per_copy:,} copies"
+            f"{name} = {short_repr(n)} copies of {per_copy} floats each (agents, delay buffer, "
+            f"states) exceed MAX_BATCH_FLOATS = {MAX_BATCH_FLOATS:,}: "
+            f"at most {MAX_BATCH_FLOATS // per_copy:,} copies"
         )
     return n
 
@@ -804,6 +806,17 @@ def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | N
     )
 
 
+def _refuse_input(u: Any, n_copies: int, m: int) -> NoReturn:
+    """Raise for a ``core.step`` input that is not a real ``(n_copies, m)`` array:
+    ``ParameterTypeError`` for another type or dtype, ``ValueError`` for another shape."""
+    want = f"core.step: u must be a real array of shape ({n_copies}, {m}) (copies, agents)"
+    if not isinstance(u, np.ndarray):
+        raise ParameterTypeError(f"{want}, got {type(u).__name__}")
+    if u.dtype.kind not in "iuf":
+        raise ParameterTypeError(f"{want}, got dtype {u.dtype}")
+    raise ValueError(f"{want}, got shape {u.shape}")
+
+
 def step(
     params: EnvParams, state: EnvState, u: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
 ) -> StepResult:
@@ -821,11 +834,7 @@ def step(
     n_copies, m = state.x.shape[0], params.n_agents
     if not isinstance(u, np.ndarray) or u.shape != (n_copies, m) or u.dtype.kind not in "iuf":
         # a wrong width would otherwise be summed as it is ((N, 3) for 10 agents: 3 inputs)
-        want = f"core.step: u must be a real array of shape ({n_copies}, {m}) (copies, agents)"
-        if not isinstance(u, np.ndarray) or u.dtype.kind not in "iuf":
-            got = f"dtype {u.dtype}" if isinstance(u, np.ndarray) else type(u).__name__
-            raise ParameterTypeError(f"{want}, got {got}")
-        raise ValueError(f"{want}, got shape {u.shape}")
+        _refuse_input(u, n_copies, m)
     sch, disc, plant = params.schedule, params.disc, params.plant
     u_applied = params.fault_schedule.apply(u, state.k)
     N = u_applied.shape[0]

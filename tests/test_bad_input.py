@@ -420,6 +420,15 @@ def test_unknown_keywords_suggest_and_list_the_calls_own_keywords():
         )
 
 
+def test_a_batch_size_beyond_the_int_to_str_limit_is_named_by_its_size():
+    """A copy count of 10**5000 (beyond Python's 4,300-digit ``repr`` limit) is refused by the
+    batch cap with the count shown by its size, not with int-to-str's "Exceeds the limit"."""
+    params = bcast_env.core.make_params(t_final=0.01)
+    text = r"^n = <int of 16610 bits> copies of \d+ floats each .* at most [\d,]+ copies$"
+    with pytest.raises(ValueError, match=text):
+        bcast_env.core.reset(params, n=10**5000)
+
+
 @pytest.mark.parametrize(
     ("u", "exc", "text"),
     [

@@ -33,16 +33,21 @@ def test_asc_roles_at_a_ten_times_finer_step():
 
 SOAK_STEPS = 10_000_000  # 1000 s at dt = 1e-4 s
 SOAK_WINDOW = 20_000  # steps traced by tracemalloc per window (tracing slows a step ~5x)
+SOAK_TRACED = (0.15, 0.55, 0.95)  # where the traced windows start, as fractions of the episode
 
 
-def soak(n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000) -> dict:
+def soak(
+    n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000, traced: tuple[float, ...] = SOAK_TRACED
+) -> dict:
     """One episode of ``n_steps`` steps (dt = 1e-4 s) through the env's array path with ASSC:
     ten reference levels (a switch every tenth of the episode), a zero, a scale and a stuck
     fault (the capacity stays above every level: 23.5 at the end), noise (std 0.01) and a
     0.2 ms delay on the broadcast. Memory is traced by
-    tracemalloc over three windows of SOAK_WINDOW steps (after the first tenth, in the middle,
-    at the end): the memory still allocated at a window's end that was allocated inside it
-    is what the steps keep. Returns the measurements (``progress(k, measurements)`` is called
+    tracemalloc over windows of SOAK_WINDOW steps starting at the fractions ``traced`` of the
+    episode (by default early, in the middle and at the end, each in the middle of a reference
+    piece, away from the switches and faults, whose one-off work would otherwise be counted):
+    the memory still allocated at a window's end that was allocated inside it is what the
+    steps keep. Returns the measurements (``progress(k, measurements)`` is called
     every ``every`` steps if given)."""
     dt = 1e-4
     t_final = n_steps * dt
@@ -63,7 +68,7 @@ def soak(n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000) -> dict
     env.reset(seed=0)
     pol = ASSC.paper(dt=dt)
     pol.reset(seed=0)
-    windows = {n_steps // 10, n_steps // 2, n_steps - SOAK_WINDOW}
+    windows = {int(f * n_steps) for f in traced}
     kept, peaks = [], []
     max_abs_e = 0.0
     settled_max = 0.0  # max |e| over the last 10 % of each reference piece
@@ -104,9 +109,11 @@ def soak(n_steps: int = SOAK_STEPS, progress=None, every: int = 500_000) -> dict
 def test_soak_ten_million_steps():
     """1e7 steps (1000 s): the episode ends on time, every value stays finite, |e| stays below
     the largest reference jump plus overshoot and settles between switches, and the steps keep no memory:
-    each traced window of 2e4 steps ends with under 8 kB still allocated from inside it, the
-    same within 1 kB at the start and the end (measured in docs/reliability.md: 1.8-2.2 kB;
-    30 min on the shared 2-core machine)."""
+    each traced window of 2e4 steps ends with under 8 kB still allocated from inside it (a
+    leak of 0.4 B per step would exceed it), the same within 1 kB early and at the end
+    (measured in docs/reliability.md; 20-30 min on the shared 2-core machine). The windows lie
+    inside reference pieces: a window that began at a switch also counted the switch's one-off
+    work (2.9 kB against 1.7 kB at the end in one CI run)."""
     r = soak()
     assert r["steps"] == SOAK_STEPS
     assert r["t"] == pytest.approx(1000.0, rel=1e-12)
@@ -114,6 +121,16 @@ def test_soak_ten_million_steps():
     assert r["max_abs_e"] < 25.0  # the largest jump is 25 - 5 = 20 (plus noise and overshoot)
     assert r["settled_max"] < 0.05  # measured 0.0125, with noise 0.01 on the broadcast and the faults
     assert len(r["kept"]) == 3
-    assert max(r["kept"]) < 8_000, r["kept"]  # measured 1880, 2168, 2248 bytes
+    assert max(r["kept"]) < 8_000, r["kept"]  # measured in docs/reliability.md
     assert max(r["peaks"]) < 1_000_000, r["peaks"]
     assert math.isclose(r["kept"][0], r["kept"][-1], abs_tol=1_000), r["kept"]
+
+
+def test_the_soak_traces_inside_reference_pieces_away_from_switches_and_faults():
+    """Each traced window of the soak lies strictly inside a reference piece (switches every
+    tenth of the episode, faults at 0.3, 0.5 and 0.7): a window that met one counted its
+    one-off work as memory the steps keep."""
+    events = [i / 10 for i in range(11)]
+    for f in SOAK_TRACED:
+        start, end = f, f + SOAK_WINDOW / SOAK_STEPS
+        assert all(not (start - 0.01 <= t <= end + 0.01) for t in events), (f, start, end)
