@@ -1,4 +1,9 @@
-"""Test configuration: the Agg backend, and the ``requires_*`` markers.
+"""Test configuration: the Agg backend, Hypothesis's profiles, and the ``requires_*`` markers.
+
+Hypothesis runs the ``deterministic`` profile unless told otherwise: the same examples on every
+run and no example database, so a run of the suite (CI's included) cannot turn red on examples
+it has never met before. ``pytest --hypothesis-profile=explore`` draws fresh random examples
+(and keeps failures in ``.hypothesis/``) for a search beyond them.
 
 A test (or a module, with ``pytestmark``) marked ``requires_sb3`` etc. is skipped with the
 reason "needs the `rl` extra (stable_baselines3)" when the package does not import; the
@@ -15,6 +20,15 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+try:
+    from hypothesis import settings as _hypothesis_settings
+except ImportError:  # the test extra brings it; without it the fuzz modules fail to import
+    pass
+else:
+    _hypothesis_settings.register_profile("deterministic", derandomize=True, database=None)
+    _hypothesis_settings.register_profile("explore", derandomize=False)
+    _hypothesis_settings.load_profile("deterministic")
 
 #: marker -> (modules it needs, where they come from)
 REQUIREMENTS: dict[str, tuple[tuple[str, ...], str]] = {
