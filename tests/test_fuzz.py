@@ -13,7 +13,8 @@ What may happen, and nothing else:
 * a step with a bad action raises ``ValueError`` or ``KeyError`` and changes nothing (the next
   valid step proceeds from the same time).
 
-The profile is derandomized (the same examples on every run) with no deadline.
+The examples are derandomized by the suite's default Hypothesis profile (the same examples on
+every run; ``--hypothesis-profile=explore`` draws fresh ones, tests/conftest.py); no deadline.
 """
 
 from __future__ import annotations
@@ -35,8 +36,6 @@ from bcast_env.dynamics import TimeGridWarning
 FUZZ = settings(
     max_examples=60,
     deadline=None,
-    derandomize=True,
-    database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 
