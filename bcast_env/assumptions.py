@@ -19,12 +19,13 @@ can study violations on purpose.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, applied_ranges, shadowed_positions
+from bcast_env.faults import Fault, applied_ranges, applied_ranges_at, shadowed_positions
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -145,13 +146,11 @@ def check_assumption_3(
     if not faults:
         return
     # Capacity of the agents under the faults in effect, on every interval where it is constant.
-    times = sorted({t for t, _ in pieces} | {f.t_start for f in faults})
+    times = [t for t in sorted({t for t, _ in pieces} | {f.t_start for f in faults}) if t < t_final]
     starts = [t for t, _ in pieces]
-    for t in times:
-        if t >= t_final:
-            continue
-        u_r = pieces[max(int(np.searchsorted(starts, t, side="right") - 1), 0)][1]
-        lo_s, hi_s = _capacity(u_min, u_max, faults, t)
+    for t, (_, lo_t, hi_t, _) in zip(times, applied_ranges_at(u_min, u_max, faults, times), strict=True):
+        u_r = pieces[max(bisect.bisect_right(starts, t) - 1, 0)][1]
+        lo_s, hi_s = float(lo_t.sum()), float(hi_t.sum())
         if not (lo_s - tol <= u_r <= hi_s + tol):
             warn_at_caller(
                 f"Assumption 3 under faults: from t = {t:g} s the agents can apply only "

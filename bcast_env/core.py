@@ -47,7 +47,7 @@ from bcast_env import paper
 from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2, check_assumption_3
 from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
-from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, make_faults
+from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, applied_at_bounds, make_faults
 from bcast_env.plant import Discretization, Plant, balance
 from bcast_env.randomization import PerCopy
 from bcast_env.references import (
@@ -688,9 +688,10 @@ def error_bound(
     (``Signal`` values are capped at ``MAX_SIGNAL``). Conservative by the condition number
     of ``P``."""
     reach = np.maximum(np.abs(u_min), np.abs(u_max))
-    for f in faults:  # what a fault can make of any command in [u_min, u_max]
+    at_min, at_max = applied_at_bounds(u_min, u_max, faults)
+    for j, f in enumerate(faults):  # what a fault can make of any command in [u_min, u_max]
         i = f.agent
-        reach[i] = max(reach[i], abs(f.applied(u_min[i])), abs(f.applied(u_max[i])))
+        reach[i] = max(reach[i], abs(float(at_min[j])), abs(float(at_max[j])))
     u_abs = float(reach.sum())
     c_norm, d_abs = float(np.linalg.norm(plant.c)), abs(plant.d)
     with np.errstate(all="ignore"):

@@ -43,7 +43,9 @@ __all__ = [
     "FaultSchedule",
     "BatchFaultSchedule",
     "make_faults",
+    "applied_at_bounds",
     "applied_ranges",
+    "applied_ranges_at",
     "shadowed_faults",
     "shadowed_positions",
 ]
@@ -85,9 +87,10 @@ class Fault:
     def applied(self, u: Any) -> Any:
         """The applied input for commanded ``u`` (a number or an array): the module's table,
         by :func:`_applied_input`, the one definition of the fault semantics (also used by
-        :class:`BatchFaultSchedule`, and through this method by :meth:`FaultSchedule.apply`
-        and :func:`applied_ranges`: the Assumption 3 check and the cost oracle). A float for
-        a number, an array of ``u``'s shape otherwise."""
+        :class:`BatchFaultSchedule`, through this method by :meth:`FaultSchedule.apply`, and
+        by :func:`applied_at_bounds` for :func:`applied_ranges`, the Assumption 3 check, the
+        a-priori error bound and the cost oracle). A float for a number, an array of ``u``'s
+        shape otherwise."""
         out = _applied_input(_KIND_CODE[self.kind], self.value, u)
         return float(out) if out.ndim == 0 else out
 
@@ -349,6 +352,20 @@ class BatchFaultSchedule(_CompiledFaults):
         return (live.copy, live.agent)
 
 
+def applied_at_bounds(
+    u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault]
+) -> tuple[np.ndarray, np.ndarray]:
+    """What each fault makes of its agent's commanded ``U_n`` and ``U_p``: two arrays with one
+    entry per fault of ``faults``, in their order, by :func:`_applied_input` (one call each)."""
+    n = len(faults)
+    agents = np.fromiter((f.agent for f in faults), dtype=np.intp, count=n)
+    kinds = np.fromiter((_KIND_CODE[f.kind] for f in faults), dtype=np.intp, count=n)
+    values = np.fromiter((f.value for f in faults), dtype=np.float64, count=n)
+    lo = np.asarray(u_min, dtype=float)[agents]
+    hi = np.asarray(u_max, dtype=float)[agents]
+    return _applied_input(kinds, values, lo), _applied_input(kinds, values, hi)
+
+
 def applied_ranges(
     u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault], t: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -359,14 +376,29 @@ def applied_ranges(
     inputs it can reach, and whether a fault pins it to one value (``zero``, ``stuck``).
     Faults apply in time order, so a later fault on an agent overrides an earlier one.
     """
-    off = np.array(u_min, dtype=float)
-    lo, hi = off.copy(), np.array(u_max, dtype=float)
-    pinned = np.zeros(off.size, dtype=bool)
-    for f in sorted(faults, key=lambda f: f.t_start):
-        if f.t_start > t:
-            continue
-        i = f.agent
-        off[i] = lo[i] = f.applied(u_min[i])
-        hi[i] = f.applied(u_max[i])
-        pinned[i] = f.pinned
-    return off, lo, hi, pinned
+    return applied_ranges_at(u_min, u_max, faults, (t,))[0]
+
+
+def applied_ranges_at(
+    u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault], times: Iterable[float]
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`applied_ranges` at each of ``times`` (s), in their order; the faults' applied
+    inputs (:func:`applied_at_bounds`) are computed once for all of them."""
+    faults = list(faults)
+    at_min, at_max = applied_at_bounds(u_min, u_max, faults)
+    order = sorted(range(len(faults)), key=lambda j: faults[j].t_start)
+    out = []
+    for t in times:
+        off = np.array(u_min, dtype=float)
+        lo, hi = off.copy(), np.array(u_max, dtype=float)
+        pinned = np.zeros(off.size, dtype=bool)
+        for j in order:
+            f = faults[j]
+            if f.t_start > t:
+                continue
+            i = f.agent
+            off[i] = lo[i] = at_min[j]
+            hi[i] = at_max[j]
+            pinned[i] = f.pinned
+        out.append((off, lo, hi, pinned))
+    return out

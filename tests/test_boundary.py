@@ -584,7 +584,7 @@ def test_error_bound_holds_on_the_paper_conditions():
 
 
 def test_large_but_bounded_configs_run_finite():
-    """x0 = 1e30 is accepted (bound 2e33 < 3.4e38) and the episode stays finite."""
+    """x0 = 1e30 is accepted (bound 4.9e33 < 3.4e38) and the episode stays finite."""
     env = bcast_env.parallel_env(x0=[1e30, 0.0], t_final=0.005)
     obs, _ = env.reset()
     rewards = []

@@ -297,3 +297,42 @@ def test_assumption_3_counts_the_same_fault_object_given_twice_once():
     text = {w.category: str(w.message) for w in rec}
     assert text[bcast_env.TimeGridWarning].startswith("faults: 9 faults never act")
     assert text[bcast_env.AssumptionWarning].startswith("Assumption 3 under faults: from t = 0.1 s")
+
+
+def test_the_capacity_ranges_at_many_times_are_the_ranges_at_each_time_from_each_faults_table():
+    """``applied_ranges_at`` (the Assumption 3 check's path: each fault's applied inputs
+    computed once) gives, at every time, what each fault's own ``applied`` gives when the
+    faults in effect are applied in time order (a later fault on an agent overriding an
+    earlier one), exactly; ``applied_at_bounds`` is each fault's table at ``U_n`` and ``U_p``."""
+    from bcast_env.faults import applied_at_bounds, applied_ranges, applied_ranges_at
+
+    u_min = np.array([-0.5, 0.0, 0.25, 0.0])
+    u_max = np.array([3.0, 2.5, 1.75, 4.0])
+    faults = [
+        Fault(2, 0.3, "scale", 0.3),
+        Fault(0, 0.1, "stuck", 5.0),
+        Fault(2, 0.2, "zero"),
+        Fault(1, 0.2, "scale", 1.7),
+        Fault(0, 0.4, "scale", 0.5),
+    ]
+    at_min, at_max = applied_at_bounds(u_min, u_max, faults)
+    assert at_min.tolist() == [f.applied(u_min[f.agent]) for f in faults]
+    assert at_max.tolist() == [f.applied(u_max[f.agent]) for f in faults]
+    times = [0.0, 0.1, 0.2, 0.25, 0.3, 0.4, 1.0]
+    for t, (off, lo, hi, pinned) in zip(times, applied_ranges_at(u_min, u_max, faults, times), strict=True):
+        want_lo, want_hi, want_pin = u_min.copy(), u_max.copy(), np.zeros(4, bool)
+        for f in sorted(faults, key=lambda f: f.t_start):
+            if f.t_start <= t:
+                want_lo[f.agent] = f.applied(u_min[f.agent])
+                want_hi[f.agent] = f.applied(u_max[f.agent])
+                want_pin[f.agent] = f.kind in ("zero", "stuck")
+        assert off.tolist() == lo.tolist() == want_lo.tolist(), t
+        assert hi.tolist() == want_hi.tolist() and pinned.tolist() == want_pin.tolist(), t
+        single = applied_ranges(u_min, u_max, faults, t)
+        assert all(np.array_equal(a, b) for a, b in zip(single, (off, lo, hi, pinned), strict=True))
+    # at t = 0.4: agent 0 scaled by 0.5 (the stuck fault replaced), 1 scaled by 1.7, 2 scaled by 0.3
+    off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, 0.4)
+    np.testing.assert_allclose(hi, [1.5, 4.25, 0.525, 4.0], rtol=1e-15)
+    assert pinned.tolist() == [False, False, False, False]
+    off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, 0.25)
+    assert hi.tolist() == [5.0, 2.5 * 1.7, 0.0, 4.0] and pinned.tolist() == [True, False, True, False]

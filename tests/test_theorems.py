@@ -157,7 +157,7 @@ def test_eq_14_15_equilibrium_of_the_controllable_form():
 def test_theorem1_asc_defect_rises_only_by_a_first_order_term(dt, rise, w_rise):
     """ASC on Condition 1 with ``V_c`` of (A.3), ``L_i = k_lower_i``, proportional shares.
     The defect ``D = V_c - int v e`` rises by at most 4.819e-3 (dt = 1e-4 s) and 4.945e-4
-    (1e-5 s) (4.958e-5 at 1e-6 s, slow test); asserted to 3 %. Each step's increment is
+    (1e-5 s) (4.957e-5 at 1e-6 s, slow test); asserted to 3 %. Each step's increment is
     ``q_k + r_k``: the phase step against the sampled error (``q_k <= 0`` except at zero
     crossings against k_upper, which stay within their allowance) and the sampling of e over
     the held step (``r_k``); the rise stays below ``sum max(q, 0) + sum max(r, 0)``.
@@ -189,11 +189,11 @@ def test_theorem1_asc_defect_shrinks_linearly_with_dt():
 
 @pytest.mark.slow
 def test_theorem1_asc_defect_at_dt_1e_6():
-    """dt = 1e-6 s: largest rise 4.958e-5 (asserted to 3 %), 1e-5 / 1e-6 ratio >= 5
+    """dt = 1e-6 s: largest rise 4.957e-5 (asserted to 3 %), 1e-5 / 1e-6 ratio >= 5
     (measured 9.97); W rises by 3.09e-6 (to 10 %)."""
     traj, pol, ph, st = run_paper("ASC", 1e-6)
     rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
-    assert rep.largest_rise == pytest.approx(4.958e-5, rel=0.03)
+    assert rep.largest_rise == pytest.approx(4.957e-5, rel=0.03)
     t5 = run_paper("ASC", 1e-5)
     r5 = th.theorem1_defect(t5[0], PLANT, t5[1], states=t5[3], phases=t5[2])
     assert r5.largest_rise / rep.largest_rise >= 5.0
