@@ -1,7 +1,7 @@
 """Print the tables of docs/theorems.md: the paper's stability proofs checked along trajectories.
 
-    python examples/theorems.py                    # dt = 1e-4, 1e-5 s (about 50 s)
-    python examples/theorems.py --dt 1e-4 1e-5 1e-6   # adds dt = 1e-6 s (about 3 min)
+    python examples/theorems.py                    # dt = 1e-4, 1e-5 s (50-100 s)
+    python examples/theorems.py --dt 1e-4 1e-5 1e-6   # adds dt = 1e-6 s (about 14 min)
     python examples/theorems.py --only 1           # one section: 1, 2, 3, random, eq14, feedthrough
 
 Every number comes from :mod:`bcast_env.theory` on :func:`bcast_env.rollout` trajectories:
