@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, applied_ranges, applied_ranges_at, shadowed_positions
+from bcast_env.faults import Fault, applied_ranges_at, shadowed_positions
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -81,11 +81,14 @@ def check_assumption_2(reference: Reference, plant: Plant) -> None:
         )
 
 
-def _capacity(u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault], t: float) -> tuple[float, float]:
+def _capacities(
+    u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault], times: Sequence[float]
+) -> list[tuple[float, float]]:
     """The range ``[lo, hi]`` of the summed input the agents can apply under the faults in
-    effect at ``t`` (s)."""
-    _, lo, hi, _ = applied_ranges(u_min, u_max, faults, t)
-    return float(lo.sum()), float(hi.sum())
+    effect at each of ``times`` (s)."""
+    return [
+        (float(lo.sum()), float(hi.sum())) for _, lo, hi, _ in applied_ranges_at(u_min, u_max, faults, times)
+    ]
 
 
 def check_assumption_3(
@@ -114,7 +117,7 @@ def check_assumption_3(
         if isinstance(reference, Signal):  # no pieces: its value at t = 0 is known
             y0 = signal_value(reference.fn, 0.0)
             u0 = float(plant.input_for_output(y0))
-            lo0, hi0 = _capacity(u_min, u_max, faults, 0.0)
+            ((lo0, hi0),) = _capacities(u_min, u_max, faults, [0.0])
             if not (lo0 - tol <= u0 <= hi0 + tol):
                 if (lo0, hi0) == (lo, hi):
                     outside = f"[m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
@@ -148,9 +151,8 @@ def check_assumption_3(
     # Capacity of the agents under the faults in effect, on every interval where it is constant.
     times = [t for t in sorted({t for t, _ in pieces} | {f.t_start for f in faults}) if t < t_final]
     starts = [t for t, _ in pieces]
-    for t, (_, lo_t, hi_t, _) in zip(times, applied_ranges_at(u_min, u_max, faults, times), strict=True):
+    for t, (lo_s, hi_s) in zip(times, _capacities(u_min, u_max, faults, times), strict=True):
         u_r = pieces[max(bisect.bisect_right(starts, t) - 1, 0)][1]
-        lo_s, hi_s = float(lo_t.sum()), float(hi_t.sum())
         if not (lo_s - tol <= u_r <= hi_s + tol):
             warn_at_caller(
                 f"Assumption 3 under faults: from t = {t:g} s the agents can apply only "
