@@ -52,17 +52,16 @@ def _require_matplotlib() -> Any:
     return matplotlib
 
 
-def split_agents(n_agents: int, agents_split: int | None = 5) -> int:
+def split_agents(n_agents: int, agents_split: int | None = None) -> int:
     """Number of agents in the first input panel.
 
-    The paper's layout (``m = 10``) puts agents 1-5 in one panel and 6-10 in the next, so for
-    ``m = 10`` this is ``agents_split`` (5 by default). For any other ``m`` (or when
-    ``agents_split`` is None) the agents are split into the first half, ``ceil(m / 2)``, and
-    the rest. Raises ``ValueError`` if the split leaves the first panel empty or is larger
-    than ``m``.
+    ``agents_split`` as given, for any ``m``; None (default) splits the agents into the first
+    half, ``ceil(m / 2)``, and the rest, which for the paper's ``m = 10`` is its layout
+    (agents 1-5 in one panel, 6-10 in the next). Raises ``ValueError`` if ``agents_split``
+    leaves the first panel empty or is larger than ``m``.
     """
     m = check_count("n_agents", n_agents)
-    if agents_split is None or m != 10:
+    if agents_split is None:
         return (m + 1) // 2
     k = check_count("agents_split", agents_split)
     if not 1 <= k <= m:
@@ -200,7 +199,7 @@ def _agent_key(fig: Any, ax: Any, colors: list[Any], agents: range) -> None:
 def plot_paper_figure(
     traj: Trajectory,
     title: str | None = None,
-    agents_split: int | None = 5,
+    agents_split: int | None = None,
     *,
     show_phase: bool | None = None,
 ) -> Figure:
@@ -214,9 +213,9 @@ def plot_paper_figure(
         Figure title (drawn above panel (a)).
     agents_split : int or None
         Number of agents in the first input panel (solid lines); the rest are drawn dotted in
-        the next panel. Used as given for the paper's ``m = 10`` (default 5: agents 1-5 and
-        6-10); for any other ``m``, or when None, the agents are split into the first half and
-        the rest (see :func:`split_agents`). With one agent there is a single input panel.
+        the next panel, or a single panel when it is ``m``. None (default) splits them into
+        the first half and the rest: agents 1-5 and 6-10 for the paper's ``m = 10`` (see
+        :func:`split_agents`). With one agent there is a single input panel.
     show_phase : bool or None
         Whether to draw the phase panel ``phi_i``. None (default) draws it whenever
         ``traj.phi`` is not None. The paper's Fig. 6 (integral controller) has no phase panel;

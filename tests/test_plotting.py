@@ -119,12 +119,21 @@ def test_split_for_other_agent_counts():
     assert split_agents(10, 3) == 3
     assert split_agents(7) == 4
     assert split_agents(1) == 1
-    with pytest.raises(ValueError):
-        split_agents(10, 11)
+    assert split_agents(6, 2) == 2  # an explicit split is used for any m, not only m = 10
+    assert split_agents(6, 6) == 6
+    for m, bad in [(10, 11), (6, 99), (6, 0)]:
+        with pytest.raises(ValueError, match="agents_split"):
+            split_agents(m, bad)
     traj = _short_traj(policies.ASC.paper(n_agents=4), n_agents=4, reference=10.0)
     axes = plot_paper_figure(traj).get_axes()
     assert len(axes) == 4
     assert {ln.get_label() for ln in axes[3].get_lines()} == {"agent 3", "agent 4"}
+    axes = plot_paper_figure(traj, agents_split=1).get_axes()
+    assert {ln.get_label() for ln in axes[2].get_lines()} == {"agent 1"}
+    assert {ln.get_label() for ln in axes[3].get_lines()} == {"agent 2", "agent 3", "agent 4"}
+    assert len(plot_paper_figure(traj, agents_split=4).get_axes()) == 3  # one input panel
+    with pytest.raises(ValueError, match="agents_split"):
+        plot_paper_figure(traj, agents_split=99)
 
 
 def test_save_figure_png(asc_traj, tmp_path):
