@@ -33,7 +33,7 @@ from scipy.sparse import csr_array
 
 from bcast_env import paper
 from bcast_env.faults import Fault, applied_ranges
-from bcast_env.metrics import ROLE_TOL
+from bcast_env.metrics import active_inputs, role_tol
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import check_count, per_agent, real_array
 
@@ -65,15 +65,20 @@ class CostModel:
         s = paper.spread(n_agents)
         return cls(fixed=1.0 + s / 9.0, per_unit=1.0 + 0.1 * s)
 
-    def agent_rates(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:
-        """Each agent's cost rate (cost/s) at applied inputs ``u`` (..., m): ``c_i(u_i)``, its
-        fixed cost while active (``u_i > u_min_i + ROLE_TOL``) plus ``per_unit_i u_i``."""
-        active = u > u_min + ROLE_TOL
+    def agent_rates(
+        self, u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, *, active: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Each agent's cost rate (cost/s) at applied inputs ``u`` (..., m) under bounds
+        ``u_min``/``u_max`` (m,): ``c_i(u_i)``, its fixed cost while active (above ``U_n`` by
+        more than :func:`bcast_env.metrics.role_tol`) plus ``per_unit_i u_i``. ``active``, if
+        given, is that test already made (``active_inputs(u, u_min, u_max)``)."""
+        if active is None:
+            active = active_inputs(u, u_min, u_max)
         return active * self.fixed + u * self.per_unit
 
-    def rate(self, u: np.ndarray, u_min: np.ndarray) -> np.ndarray:
+    def rate(self, u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
         """Cost rate (cost/s) of applied inputs ``u`` (..., m): ``sum_i c_i(u_i)``."""
-        return self.agent_rates(u, u_min).sum(axis=-1)
+        return self.agent_rates(u, u_min, u_max).sum(axis=-1)
 
 
 @dataclass(frozen=True)
@@ -130,7 +135,7 @@ def oracle_split(
     z_lo = np.zeros(m)
     z_hi = np.ones(m)
     # a stuck agent pays the fixed cost if its stuck value is above U_n; a zeroed one never
-    stuck_on = pinned & (off > u_min + ROLE_TOL)
+    stuck_on = pinned & (off > u_min + role_tol(u_min, u_max))
     z_lo[stuck_on] = 1.0
     z_hi[pinned & ~stuck_on] = 0.0
     bounds = scipy.optimize.Bounds(
@@ -171,4 +176,4 @@ def running_cost(traj: Trajectory, model: CostModel, window: slice | None = None
     if model.n_agents != traj.n_agents:
         raise ValueError(f"cost model has {model.n_agents} agents but the trajectory has {traj.n_agents}")
     u = traj.u if window is None else traj.u[window]
-    return float(model.rate(u, traj.u_min).mean())
+    return float(model.rate(u, traj.u_min, traj.u_max).mean())

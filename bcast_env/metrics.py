@@ -59,11 +59,34 @@ __all__ = [
     "recovery_time",
     "roles",
     "window_roles",
-    "ROLE_TOL",
+    "ROLE_RTOL",
+    "role_tol",
+    "active_inputs",
 ]
 
-#: Inputs within this distance (input units) of ``U_n`` / ``U_p`` count as at the bound.
-ROLE_TOL = 1e-6
+#: Inputs within this fraction of an agent's span ``U_p - U_n`` of a bound (plus the float32
+#: rounding of the bound, :func:`role_tol`) count as at the bound.
+ROLE_RTOL = 1e-6
+
+#: One float32 ulp relative to a value (2^-23): actions pass through the float32 action space,
+#: so an agent "at U_p" applies ``float32(U_p)``, up to half of this below ``U_p``.
+_FLOAT32_ULP = 2.0**-23
+
+
+def role_tol(u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+    """Distance (input units) within which an applied input counts as at ``U_n`` or ``U_p``,
+    per agent: ``ROLE_RTOL (U_p - U_n) + 2^-23 max(|U_n|, |U_p|)``, the span's share and the
+    float32 rounding of the bounds. Relative, so that the roles do not depend on the units of
+    the input (3e-6 for the paper's ``[0, 3]``)."""
+    lo, hi = np.asarray(u_min, dtype=np.float64), np.asarray(u_max, dtype=np.float64)
+    return ROLE_RTOL * (hi - lo) + _FLOAT32_ULP * np.maximum(np.abs(lo), np.abs(hi))
+
+
+def active_inputs(u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+    """Which applied inputs ``u`` (..., m) are active: above ``U_n`` by more than
+    :func:`role_tol`, a boolean array of ``u``'s shape."""
+    lo = np.asarray(u_min, dtype=np.float64)
+    return np.asarray(u) > lo + role_tol(lo, u_max)
 
 
 @dataclass(frozen=True)
@@ -169,7 +192,7 @@ def mean_input(traj: Trajectory, window: slice | None = None) -> np.ndarray:
 
 def _active(traj: Trajectory, window: slice | None = None) -> np.ndarray:
     u = traj.u if window is None else traj.u[window]
-    return u > traj.u_min + ROLE_TOL
+    return active_inputs(u, traj.u_min, traj.u_max)
 
 
 def active_fraction(traj: Trajectory, window: slice | None = None) -> np.ndarray:
@@ -221,8 +244,9 @@ def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
     several modulating agents split their share depends on the discretisation.
     """
     u = traj.u[window]
-    on = np.all(u >= traj.u_max - ROLE_TOL, axis=0)
-    off = np.all(u <= traj.u_min + ROLE_TOL, axis=0)
+    tol = role_tol(traj.u_min, traj.u_max)
+    on = np.all(u >= traj.u_max - tol, axis=0)
+    off = np.all(u <= traj.u_min + tol, axis=0)
     return {
         "on": np.flatnonzero(on).tolist(),
         "off": np.flatnonzero(off & ~on).tolist(),

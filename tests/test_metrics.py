@@ -101,6 +101,46 @@ def test_roles_in_the_steady_part():
     assert M.roles(tr, seg, tail=0.5) == {"on": [0], "off": [1], "modulating": [2, 3]}
 
 
+def test_role_tolerance_is_relative_to_the_bounds():
+    # the paper's [0, 3]: 1e-6 of the span plus one float32 ulp of U_p
+    np.testing.assert_allclose(M.role_tol(np.zeros(2), np.full(2, 3.0)), 3e-6 + 3 * 2.0**-23, rtol=1e-15)
+    for scale in (1e-7, 1.0, 15.2, 1e7):
+        lo, hi = 0.0, 3.0 * scale
+        at_hi = float(np.float32(hi))  # what an "on" agent applies through the float32 actions
+        u = np.array([[at_hi, lo, 0.5 * hi, hi * (1 - 1e-5)]] * 4)
+        tr = synthetic([10] * 4, [10] * 4, u, u_min=lo, u_max=hi)
+        assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [0], "off": [1], "modulating": [2, 3]}, scale
+        assert M.active_fraction(tr).tolist() == [1.0, 0.0, 1.0, 1.0], scale
+        # a tiny input just above U_n (1e-5 of the span) is active at every scale
+        assert M.active_inputs(np.array([lo + 1e-5 * hi]), np.array([lo]), np.array([hi])).tolist() == [True]
+
+
+@pytest.mark.parametrize("scale", [1e-7, 15.2, 1e7])
+def test_roles_of_asc_do_not_depend_on_the_units_of_the_input(scale):
+    """Condition 1 in other units (U_p = 3 scale, y_r scaled alike; the errors and phases scale
+    too, and ASC switches on the phases' signs): the same roles, active fractions and
+    starts/stops as in the paper's units. With the earlier absolute tolerance of 1e-6,
+    U_p = 45.6 had no agent "on" (float32(45.6) is 1.5e-6 below it) and U_p = 3e-7 had every
+    agent both on and off."""
+    import bcast_env
+    from bcast_env.policies import ASC
+
+    def run(s):
+        cfg = bcast_env.scenarios.paper_condition_1(u_max=3.0 * s, reference=[(0.0, 28.0 * s), (0.2, 10.0 * s)])
+        tr = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper(u_max=3.0 * s))
+        seg = M.segments(tr)[-1]
+        return M.roles(tr, seg), M.active_fraction(tr), M.starts_stops(tr)
+
+    roles, frac, switches = run(scale)
+    roles1, frac1, switches1 = run(1.0)
+    assert roles == roles1 == {"on": [0, 1, 2], "off": [4, 5, 6, 7, 8, 9], "modulating": [3]}
+    np.testing.assert_allclose(frac, frac1, atol=0.02)
+    # agents 3 (modulating after the switch), 8 and 9 (modulating before it) chatter: their
+    # counts follow the inputs' last bits (an "on" agent applies float32(U_p), not U_p)
+    steady = [0, 1, 2, 4, 5, 6, 7]
+    assert switches[steady].tolist() == switches1[steady].tolist() == [0, 2, 4, 3, 3, 3, 3]
+
+
 def test_recovery_time_uses_the_moving_average():
     dt = 0.001
     T = 200

@@ -48,7 +48,7 @@ import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
-from bcast_env.metrics import ROLE_TOL
+from bcast_env.metrics import role_tol
 from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_options, check_real
 
 __all__ = [
@@ -112,6 +112,7 @@ def run_decision(
     controller: ScheduledGains | HeldInputs,
     cost_model: CostModel,
     u_min: np.ndarray,
+    u_max: np.ndarray,
     decision_period: int,
     prev_active: np.ndarray | None,
     per_agent: bool = False,
@@ -131,10 +132,11 @@ def run_decision(
     agent_switches: Any = 0
     steps = 0
     done = False
+    above = u_min + role_tol(u_min, u_max)  # active_inputs' threshold, once per decision
     for _ in range(decision_period):
         e_obs = observe().astype(np.float32).astype(np.float64)
         u_applied, e, done = advance(controller.act_array(e_obs))
-        active = u_applied > u_min + ROLE_TOL
+        active = u_applied > above
         if prev_active is not None:
             changed = active != prev_active
             switches = switches + np.sum(changed, axis=1)
@@ -142,7 +144,7 @@ def run_decision(
                 agent_switches = agent_switches + changed
         prev_active = active
         abs_e = abs_e + np.abs(e)
-        rates = cost_model.agent_rates(u_applied, u_min)
+        rates = cost_model.agent_rates(u_applied, u_min, u_max, active=active)
         cost = cost + rates.sum(axis=-1)  # cost_model.rate's sum
         if per_agent:
             agent_cost = agent_cost + rates
@@ -449,6 +451,7 @@ class GainActionEnv(ParallelEnv):
             self.controller,
             self.cost_model,
             base.u_min,
+            base.u_max,
             self.decision_period,
             self._prev_active,
             per_agent=self.w_own > 0,

@@ -355,6 +355,7 @@ class GainActionVecEnv(InProcessVecEnv):
             g.controller,
             self.cost_model,
             p.u_min,
+            p.u_max,
             self.decision_period,
             g.prev_active,
             per_agent=self.w_own > 0,
