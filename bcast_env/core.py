@@ -86,6 +86,7 @@ __all__ = [
     "observe",
     "reward",
     "clip_actions",
+    "WarnOnce",
     "in_bounds",
     "ActionBoundsWarning",
     "FLOAT32_MAX",
@@ -117,7 +118,8 @@ MAX_BATCH_FLOATS = 100_000_000
 
 
 class ActionBoundsWarning(UserWarning):
-    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds."""
+    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds (each env, vector
+    env and :func:`bcast_env.rollout` call warns the first time only)."""
 
 
 #: From this many copies on, :func:`_zoh` computes one output component at a time (1-D
@@ -721,25 +723,43 @@ def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:
     return n
 
 
-def clip_actions(params: EnvParams, u: np.ndarray, per_copy: bool = False) -> np.ndarray:
+class WarnOnce:
+    """A flag an env (or one :func:`bcast_env.rollout`) holds so that :func:`clip_actions`
+    warns the first time only: an unsquashed Gaussian policy sends out-of-bounds actions at
+    almost every step, and a warning whose text names the values would print every time."""
+
+    __slots__ = ("warned",)
+
+    def __init__(self) -> None:
+        self.warned = False
+
+
+def clip_actions(
+    params: EnvParams, u: np.ndarray, per_copy: bool = False, once: WarnOnce | None = None
+) -> np.ndarray:
     """Finite commanded inputs ``u`` (N, m) clipped to ``[u_min, u_max]``; values beyond the
     bounds by more than ``params.bound_tol`` warn with :class:`ActionBoundsWarning` (naming
-    the first one, with its copy when ``per_copy``). Returns ``u`` itself when it is inside
-    the bounds (:func:`in_bounds`), else a clipped copy."""
+    the first one, with its copy when ``per_copy``), only the first time for a given ``once``
+    (every time without one). Returns ``u`` itself when it is inside the bounds
+    (:func:`in_bounds`), else a clipped copy."""
     if in_bounds(params, u):
         return u
-    tol = params.bound_tol
-    lo, hi = params.u_min - tol, params.u_max + tol
-    if not ((u >= lo).all() and (u <= hi).all()):
-        out = (u < lo) | (u > hi)
-        i, j = np.argwhere(out)[0]
-        where = f"copy {i}, agent_{j}" if per_copy else f"agent_{j}"
-        unit = "input(s)" if per_copy else "agent(s)"
-        warn_at_caller(
-            f"actions outside [u_min, u_max] clipped for {int(out.sum())} {unit}, e.g. {where}: "
-            f"{u[i, j]:.6g} not in [{params.u_min[j]:.6g}, {params.u_max[j]:.6g}]",
-            ActionBoundsWarning,
-        )
+    if once is None or not once.warned:
+        tol = params.bound_tol
+        lo, hi = params.u_min - tol, params.u_max + tol
+        if not ((u >= lo).all() and (u <= hi).all()):
+            out = (u < lo) | (u > hi)
+            i, j = np.argwhere(out)[0]
+            where = f"copy {i}, agent_{j}" if per_copy else f"agent_{j}"
+            unit = "input(s)" if per_copy else "agent(s)"
+            later = "" if once is None else "; later actions out of bounds are clipped without a warning"
+            warn_at_caller(
+                f"actions outside [u_min, u_max] clipped for {int(out.sum())} {unit}, e.g. {where}: "
+                f"{u[i, j]:.6g} not in [{params.u_min[j]:.6g}, {params.u_max[j]:.6g}]{later}",
+                ActionBoundsWarning,
+            )
+            if once is not None:
+                once.warned = True
     return np.clip(u, params.u_min, params.u_max)
 
 

@@ -207,13 +207,14 @@ def rollout_batch(
     y, y_ref, u_r = np.empty((N, T)), np.empty((N, T)), np.empty((N, T))
     u, u_cmd = np.empty((N, T, m)), np.empty((N, T, m))
     phi = np.empty((N, T, m)) if policy.phi is not None else None
+    once = core.WarnOnce()  # ActionBoundsWarning once per batch
     for k in range(T):
         y[:, k], y_ref[:, k], u_r[:, k] = state.y, state.y_ref, state.u_r
         if phi is not None:
             phi[:, k] = policy.phi
         e_obs = state.obs.astype(np.float32).astype(np.float64)
         cmd = _commands(policy, e_obs, N, m)
-        u_cmd[:, k] = core.clip_actions(params, cmd, per_copy=True)
+        u_cmd[:, k] = core.clip_actions(params, cmd, per_copy=True, once=once)
         res = core.step(params, state, u_cmd[:, k], rngs)
         state, u[:, k] = res.state, res.u_applied
     return [

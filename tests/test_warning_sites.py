@@ -81,6 +81,48 @@ def test_clipping_warning_points_at_the_step_call(name):
     assert len(clipped) == 1 and clipped[0].filename == __file__
 
 
+@pytest.mark.parametrize("name", list(STEPPERS))
+def test_clipping_warns_once_per_env(name):
+    """An unsquashed Gaussian policy sends out-of-bounds actions at nearly every step: each
+    env warns the first time only (the text names the values, so Python's own once-per-line
+    filter would show every step's), a new env warns again."""
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # two envs: one warning each
+        env = MAKERS[name](t_final=0.01)
+        env.reset(seed=0)
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            for _ in range(20):
+                a = rng.normal(1.5, 3.0)
+                if name == "parallel_env":
+                    env.step({ag: a for ag in env.agents})
+                elif name == "env":
+                    env.step(a)
+                elif name == "gymnasium.make":
+                    env.step(np.full(10, a, np.float32))
+                else:
+                    env.step(np.full((2, 10), a, np.float32))
+        clipped = [w for w in rec if issubclass(w.category, ActionBoundsWarning)]
+        assert len(clipped) == 1, [str(w.message) for w in clipped]
+        assert "later actions out of bounds are clipped without a warning" in str(clipped[0].message)
+
+
+def test_clip_actions_without_a_flag_warns_every_time():
+    from bcast_env import core
+
+    p = core.make_params(t_final=0.01)
+    once = core.WarnOnce()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        for _ in range(3):
+            out = core.clip_actions(p, np.full((1, 10), 5.0))
+            np.testing.assert_array_equal(out, np.full((1, 10), 3.0))
+        for _ in range(3):
+            core.clip_actions(p, np.full((1, 10), -5.0), once=once)
+    assert len([w for w in rec if issubclass(w.category, ActionBoundsWarning)]) == 4
+    assert once.warned
+
+
 def test_policy_warnings_point_at_the_users_line():
     """SigmaOriginWarning from ASSC.paper (a classmethod inside the package) and
     PolicyBoundsWarning from rollout."""

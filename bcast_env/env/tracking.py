@@ -79,7 +79,8 @@ class BroadcastTrackingEnv(ParallelEnv):
     ## Action Space
 
     Each agent: ``Box(u_min_i, u_max_i, (1,), float32)``, its commanded input ``u_pi``. A finite
-    action outside the bounds is clipped to them with an :class:`ActionBoundsWarning`; NaN/inf,
+    action outside the bounds is clipped to them, with an :class:`ActionBoundsWarning` the first
+    time for this env (later ones are clipped without a warning); NaN/inf,
     a wrong shape, or a missing or unknown agent key raises ``ValueError`` / ``KeyError``.
     Scalars and arrays of shape ``()`` are accepted as well as shape ``(1,)``.
 
@@ -281,6 +282,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         )
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
         self._started = False
+        self._bounds_once = core.WarnOnce()  # ActionBoundsWarning once per env
         self._renderer: TrackingRenderer | None = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._reset_state()
@@ -429,7 +431,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         return value
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
-        return core.clip_actions(self.params, u[None])[0]
+        return core.clip_actions(self.params, u[None], once=self._bounds_once)[0]
 
     def _infos(self, u: np.ndarray, u_applied: np.ndarray, truncated: bool) -> dict[str, dict]:
         """Per-agent infos (see ## Infos)."""

@@ -52,8 +52,8 @@ Per-copy config     ``reference`` and ``faults`` may be :class:`~bcast_env.rando
 ==================  ===========================================================================
 
 Invalid actions raise ``ValueError`` (non-numeric, wrong shape, NaN/inf); finite actions
-outside the bounds are clipped with :class:`~bcast_env.ActionBoundsWarning`, as in the single
-env.
+outside the bounds are clipped, with an :class:`~bcast_env.ActionBoundsWarning` the first time
+for this vector env, as in the single env.
 """
 
 from __future__ import annotations
@@ -177,6 +177,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._faults_cfg = config.get("faults")
         self._warned: set[tuple[type[Warning], str]] = set()  # kinds a sampler's draws have shown
         self._reset_failed = False  # the last reset() raised: step() asks for another
+        self._bounds_once = core.WarnOnce()  # ActionBoundsWarning once per vector env
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
@@ -490,7 +491,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 "actions must be finite; got NaN/inf in copies "
                 f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}"
             )
-        return core.clip_actions(p, u, per_copy=True)
+        return core.clip_actions(p, u, per_copy=True, once=self._bounds_once)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._state is None:
