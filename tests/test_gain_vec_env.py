@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from baselines.gains.env import GainActionEnv
+from bcast_env.validation import ParameterTypeError
 
 pytestmark = pytest.mark.requires_sb3
 
@@ -142,9 +143,23 @@ def test_bad_input_is_refused_at_the_boundary():
     with pytest.raises(ValueError, match="shape"):
         v.step_async(np.zeros((3, 3)))
         v.step_wait()
-    with pytest.raises(ValueError, match="finite"):
-        v.step_async(np.full((10, 3), np.nan))
+    nan = np.zeros((10, 3))
+    nan[4, 1] = np.nan
+    with pytest.raises(ValueError, match=r"finite; got NaN/inf in slots \[4\]"):
+        v.step_async(nan)
         v.step_wait()
+    # (num_envs,) only for a one-dimensional action: with 3 gains per agent it is a shape error
+    with pytest.raises(ValueError, match=r"shape \(10, 3\) \(slots"):
+        v.step_async(np.zeros(10))
+        v.step_wait()
+    # not real numbers: refused by type, as the core envs refuse them
+    for bad in (np.array([["1", "0", "0"]] * 10), np.zeros((10, 3), bool), [[None] * 3] * 10):
+        with pytest.raises(ParameterTypeError, match="actions must (be|hold) real numbers"):
+            v.step_async(bad)
+            v.step_wait()
+    for bad_seed, err in [(-1, ValueError), (1.5, ParameterTypeError), (True, ParameterTypeError)]:
+        with pytest.raises(err, match="seed"):
+            v.seed(bad_seed)
 
 
 def test_sb3_ppo_learns_on_it():

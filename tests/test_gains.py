@@ -290,6 +290,25 @@ def test_gain_env_rejects_bad_actions():
     acts["agent_99"] = np.zeros(3)
     with pytest.raises(KeyError, match="unknown"):
         env.step(acts)
+    # not real numbers (strings, bools), another shape of three numbers, NaN: refused, naming the agent
+    from bcast_env.validation import ParameterTypeError
+
+    for bad, err, msg in [
+        (["1", "0", "0"], ParameterTypeError, "action for agent_2 must (be|hold) real numbers"),
+        ([True, False, True], ParameterTypeError, "action for agent_2 must (be|hold) real numbers"),
+        (np.zeros((3, 1)), ValueError, r"agent_2 must have shape \(3,\), got shape \(3, 1\)"),
+        ([0.0, np.nan, 0.0], ValueError, "action for agent_2 must be finite"),
+    ]:
+        acts = {a: np.zeros(3) for a in env.agents}
+        acts["agent_2"] = bad
+        with pytest.raises(err, match=msg):
+            env.step(acts)
+    for bad_seed, err in [(-1, ValueError), (1.5, ParameterTypeError)]:
+        with pytest.raises(err, match="seed"):
+            env.reset(seed=bad_seed)
+    fresh = GainActionEnv(env_overrides={"t_final": 0.01})
+    with pytest.raises(RuntimeError, match="before reset"):
+        fresh.step({a: np.zeros(3) for a in fresh.possible_agents})
 
 
 def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):

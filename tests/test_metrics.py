@@ -109,7 +109,9 @@ def test_role_tolerance_is_relative_to_the_bounds():
         at_hi = float(np.float32(hi))  # what an "on" agent applies through the float32 actions
         u = np.array([[at_hi, lo, 0.5 * hi, hi * (1 - 1e-5)]] * 4)
         tr = synthetic([10] * 4, [10] * 4, u, u_min=lo, u_max=hi)
-        assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [0], "off": [1], "modulating": [2, 3]}, scale
+        assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [0], "off": [1], "modulating": [2, 3]}, (
+            scale
+        )
         assert M.active_fraction(tr).tolist() == [1.0, 0.0, 1.0, 1.0], scale
         # a tiny input just above U_n (1e-5 of the span) is active at every scale
         assert M.active_inputs(np.array([lo + 1e-5 * hi]), np.array([lo]), np.array([hi])).tolist() == [True]
@@ -126,7 +128,9 @@ def test_roles_of_asc_do_not_depend_on_the_units_of_the_input(scale):
     from bcast_env.policies import ASC
 
     def run(s):
-        cfg = bcast_env.scenarios.paper_condition_1(u_max=3.0 * s, reference=[(0.0, 28.0 * s), (0.2, 10.0 * s)])
+        cfg = bcast_env.scenarios.paper_condition_1(
+            u_max=3.0 * s, reference=[(0.0, 28.0 * s), (0.2, 10.0 * s)]
+        )
         tr = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper(u_max=3.0 * s))
         seg = M.segments(tr)[-1]
         return M.roles(tr, seg), M.active_fraction(tr), M.starts_stops(tr)

@@ -49,7 +49,15 @@ from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import role_tol
-from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_options, check_real
+from bcast_env.validation import (
+    ParameterTypeError,
+    check_choice,
+    check_count,
+    check_options,
+    check_real,
+    check_seed,
+    real_array,
+)
 
 __all__ = [
     "GainActionEnv",
@@ -377,6 +385,7 @@ class GainActionEnv(ParallelEnv):
         self.possible_agents = list(self.base.possible_agents)
         self.agents: list[str] = []
         self._ended = False  # the last episode reached its last step (reset infos say so)
+        self._started = False  # reset() has been called
         self._obs_space = {
             a: gymnasium.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32) for a in self.possible_agents
         }
@@ -405,6 +414,7 @@ class GainActionEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         check_options(options)
+        seed = check_seed("seed", seed)
         if seed is not None:
             self.np_random, _ = gymnasium.utils.seeding.np_random(seed)
         index = int(self.np_random.integers(len(self.scenarios)))
@@ -416,12 +426,15 @@ class GainActionEnv(ParallelEnv):
         self._prev_active: np.ndarray | None = None
         self.scenario, self.scenario_index = name, index
         self.agents = self.possible_agents[:]
+        self._started = True
         after_last_step, self._ended = self._ended, False
         info = decision_info(0.0, index, after_last_step)
         return self._observations(), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
+            if not self._started:
+                raise RuntimeError("step() called before reset(); call reset() first")
             raise RuntimeError("step() called after the episode ended; call reset()")
         missing = [a for a in self.agents if a not in actions]
         unknown = [a for a in actions if a not in self._obs_space]
@@ -430,12 +443,13 @@ class GainActionEnv(ParallelEnv):
         adim = self.controller.action_dim
         rows = []
         for a in self.possible_agents:
-            try:
-                arr = np.asarray(actions[a], dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"action for {a} must be numeric, got {actions[a]!r}") from exc
-            if arr.size != adim:
-                raise ValueError(f"action for {a} must have shape ({adim},), got {arr.shape}")
+            # real numbers only (not str, bool or complex), finite, of the action space's shape
+            arr = real_array(f"action for {a}", actions[a])
+            if arr.shape != (adim,) and not (adim == 1 and arr.shape == ()):
+                raise ValueError(
+                    f"action for {a} must have shape ({adim},){' (or be a scalar)' if adim == 1 else ''}, "
+                    f"got shape {arr.shape}"
+                )
             rows.append(arr.reshape(adim))
         act = np.stack(rows)
         self.controller.set_action(act[None])

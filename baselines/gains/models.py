@@ -903,6 +903,11 @@ def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0, u_max:
 
     Safe on untrusted runs: see :func:`load_network` (no unpickling; ``ValueError`` naming
     the file and what is wrong for a bad config or weights that do not fit it)."""
+    if os.path.isfile(path):
+        raise ValueError(
+            f"path must be a bcast-train run directory (holding {CONFIG_NAME} and {MODEL_NAME}), "
+            f"got the file {path!r}; pass {os.path.dirname(path) or '.'!r}"
+        )
     if not os.path.isfile(os.path.join(path, MODEL_NAME)):
         raise FileNotFoundError(f"no {MODEL_NAME} in {path!r} (a bcast-train run directory)")
     cfg = load_config(path)

@@ -58,7 +58,7 @@ from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
 from bcast_env.sb3 import InProcessVecEnv
-from bcast_env.validation import check_count
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["GainActionVecEnv", "MAX_SLOTS"]
 
@@ -267,7 +267,9 @@ class GainActionVecEnv(InProcessVecEnv):
                     f"got {seed!r:.200}"
                 )
         else:
-            per_copy = [int(seed) + j for j in range(self.n_total)]
+            first = check_seed("seed", seed)
+            assert first is not None  # None was replaced above
+            per_copy = [first + j for j in range(self.n_total)]
         self._seeds = [None] * self.num_envs
         for j, s in enumerate(per_copy):
             self._seeds[j * self.n_agents] = int(s)
@@ -290,11 +292,17 @@ class GainActionVecEnv(InProcessVecEnv):
     def step_wait(self):
         if not self._started or self._actions is None:
             raise RuntimeError("step() called before reset(); call reset() first")
-        act = np.asarray(self._actions, dtype=np.float64)
-        if act.shape not in ((self.num_envs, self.action_dim), (self.num_envs,)):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {self.action_dim}), got {act.shape}")
+        act = real_array("actions", self._actions, finite=False)  # not str, bool or complex
+        shapes = [(self.num_envs, self.action_dim)] + ([(self.num_envs,)] if self.action_dim == 1 else [])
+        if act.shape not in shapes:
+            also = f" or ({self.num_envs},)" if self.action_dim == 1 else ""
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, {self.action_dim}){also} (slots x action "
+                f"dimension), got {act.shape}"
+            )
         if not np.all(np.isfinite(act)):
-            raise ValueError("actions must be finite")
+            bad = np.flatnonzero(~np.all(np.isfinite(act.reshape(self.num_envs, -1)), axis=1))
+            raise ValueError(f"actions must be finite; got NaN/inf in slots {bad[:10].tolist()}")
         m = self.n_agents
         act = act.reshape(self.n_total, m, self.action_dim)
         weight = own_weight(self.w_own, self.decisions_done, self.w_own_decisions)
