@@ -8,7 +8,14 @@ import pytest
 import scipy.linalg
 
 import bcast_env
-from bcast_env import ActionBoundsWarning, AssumptionError, AssumptionWarning, Fault, Plant
+from bcast_env import (
+    ActionBoundsWarning,
+    AssumptionError,
+    AssumptionWarning,
+    Fault,
+    Plant,
+    broadcast_tracking_v0,
+)
 from bcast_env.policies import ASC, ASSC, Integral
 
 SHORT = dict(t_final=0.01)
@@ -403,6 +410,30 @@ def test_unknown_keywords_name_the_call_and_the_closest_keyword(make):
         bcast_env.ParameterTypeError, match=r"unexpected keyword argument 'foo'; the env's keywords"
     ):
         build(2, foo=1)
+
+
+@pytest.mark.parametrize(
+    "where, build",
+    [
+        ("parallel_env", lambda **c: bcast_env.parallel_env(**c)),
+        ("env", lambda **c: bcast_env.env(**c)),
+        ("raw_env", lambda **c: broadcast_tracking_v0.raw_env(**c)),
+        ("CentralEnv", lambda **c: gymnasium.make(bcast_env.ENV_ID, **c)),
+        (
+            "CentralEnv",
+            lambda **c: gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2, vectorization_mode="sync", **c),
+        ),
+    ],
+)
+def test_every_view_names_an_unknown_keyword_and_the_closest(where, build):
+    """The single-env views refuse a misspelt keyword as the vector envs do (a bare Python
+    TypeError from the class's signature before)."""
+    with pytest.raises(
+        bcast_env.ParameterTypeError,
+        match=rf"^{where}\(\) got an unexpected keyword argument 'n_agent' \(did you mean 'n_agents'\?\); "
+        r"the env's keywords are plant, n_agents, .*spr_rtol; its own are render_mode\b",  # gymnasium adds
+    ):
+        build(n_agent=3)
 
 
 def test_unknown_keywords_suggest_and_list_the_calls_own_keywords():

@@ -101,6 +101,18 @@ def test_infos_have_one_schema_at_reset_and_every_step():
     assert np.all(info0["u_commanded"] == 0.0) and not info0["faulted"].any()
 
 
+def test_step_after_close_says_so_and_reset_starts_again():
+    v = bcast_env.vector_env(2, t_final=1e-3)
+    v.reset(seed=0)
+    v.close()
+    assert v.closed
+    with pytest.raises(RuntimeError, match=r"step\(\) called after close\(\); call reset\(\)"):
+        v.step(np.zeros((2, 10), np.float32))
+    obs, _ = v.reset(seed=0)
+    assert obs.shape == (2, 1)
+    v.step(np.zeros((2, 10), np.float32))
+
+
 def test_vector_env_rejects_bad_actions_and_warns_on_clipping():
     v = bcast_env.vector_env(2, t_final=1e-3)
     with pytest.raises(RuntimeError, match="before reset"):

@@ -30,6 +30,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from bcast_env import core
 from bcast_env.env.tracking import BroadcastTrackingEnv
 from bcast_env.validation import check_seed, real_array
 
@@ -42,6 +43,7 @@ class CentralEnv(gymnasium.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+        core.check_keywords(config, "CentralEnv", ("render_mode",))
         self.par = BroadcastTrackingEnv(render_mode=render_mode, **config)
         if render_mode is not None and render_mode not in self.par.metadata["render_modes"]:
             raise ImportError(f"render_mode={render_mode!r} needs matplotlib: pip install 'bcast-env[plot]'")

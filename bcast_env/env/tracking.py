@@ -540,8 +540,14 @@ class _AgentSpaces(Mapping[str, gymnasium.spaces.Box]):
         return f"{{{', '.join(f'{a!r}: {self[a]!r}' for a in self._agents[:3])}{', ...' * (len(self) > 3)}}}"
 
 
+def _check_keywords(config: dict[str, Any], where: str) -> None:
+    """:func:`core.check_keywords` for a factory taking the env's keywords and ``render_mode``."""
+    core.check_keywords([k for k in config if k != "render_mode"], where, ("render_mode",))
+
+
 def parallel_env(**config: Any) -> BroadcastTrackingEnv:
     """The PettingZoo parallel env; keywords as :class:`BroadcastTrackingEnv`."""
+    _check_keywords(config, "parallel_env")
     return BroadcastTrackingEnv(**config)
 
 
@@ -654,10 +660,12 @@ class BroadcastTrackingOrderEnforcing(OrderEnforcingWrapper):
 
 def raw_env(**config: Any) -> BroadcastTrackingAEC:
     """The AEC form without the order-enforcing wrapper."""
+    _check_keywords(config, "raw_env")
     return BroadcastTrackingAEC(BroadcastTrackingEnv(**config))
 
 
 def env(**config: Any) -> BroadcastTrackingOrderEnforcing:
     """The PettingZoo AEC env (agents act in turn; the plant steps when all have acted); each
     action is checked at its own ``step`` (:class:`BroadcastTrackingAEC`)."""
+    _check_keywords(config, "env")
     return BroadcastTrackingOrderEnforcing(BroadcastTrackingAEC(BroadcastTrackingEnv(**config)))

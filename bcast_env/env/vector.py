@@ -497,6 +497,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         if self._state is None:
             if self._reset_failed:
                 raise RuntimeError("step() called after a reset() that raised; call reset()")
+            if self.closed:
+                raise RuntimeError("step() called after close(); call reset() to start again")
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
         if self._autoreset:
