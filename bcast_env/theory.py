@@ -63,7 +63,7 @@ from __future__ import annotations
 import itertools
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -610,8 +610,8 @@ class SegmentDefect:
     stop: int
     u_r: float
     u_share: np.ndarray
-    D: np.ndarray
-    storage: np.ndarray
+    D: np.ndarray = field(repr=False)  # one value per sample: left out of the printed form
+    storage: np.ndarray = field(repr=False)
     rise: float
 
 
