@@ -405,9 +405,13 @@ def make_params(
             )
     if plant is None:
         plant = _paper_plant()
+    if not isinstance(plant, Plant) and type(plant).__module__.split(".")[0] in ("scipy", "control"):
+        plant = Plant.from_lti(plant)  # a scipy.signal or python-control system
     if not isinstance(plant, Plant):
         raise ParameterTypeError(
-            f"plant must be a bcast_env.Plant, got {type(plant).__name__} ({plant!r:.60})"
+            f"plant must be a bcast_env.Plant (Plant(A, b, c, d), Plant.from_tf(num, den)) or a "
+            f"continuous-time SISO system of scipy.signal or python-control, got "
+            f"{type(plant).__name__} ({plant!r:.60})"
         )
     m = check_count("n_agents", n_agents, maximum=MAX_AGENTS)
     lo, hi = per_agent_bounds(u_min, u_max, m)

@@ -19,7 +19,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from bcast_env import paper
-from bcast_env.validation import check_real, check_seconds, real_array, short_repr
+from bcast_env.validation import ParameterTypeError, check_real, check_seconds, real_array, short_repr
 
 __all__ = ["Plant", "Discretization", "resolvent_b", "balance"]
 
@@ -188,6 +188,67 @@ class Plant:
             A, t = balance(A)
             B, C = B / t, C * t
         return cls(A, B, C, float(bnum[0]))
+
+    @classmethod
+    def from_lti(cls, system: Any) -> Plant:
+        """Build a plant from a continuous-time SISO system of scipy or python-control.
+
+        ``system`` is a :class:`scipy.signal.TransferFunction`, ``StateSpace`` or
+        ``ZerosPolesGain`` (or another ``scipy.signal.lti``), or any object with the same
+        attributes: state-space matrices ``A, B, C, D`` (python-control's ``StateSpace``) are
+        taken as given; a transfer function's ``num``/``den`` (python-control's nested
+        ``num[0][0]`` too) go through :meth:`from_tf`; ``zeros``/``poles``/``gain`` through
+        their polynomials. A discrete-time system (``dt`` set and not 0) is refused: the env
+        discretises the plant itself, exactly, at its own ``dt``. Raises ``ValueError`` for a
+        system of more than one input or output, ``ParameterTypeError`` for another object.
+        """
+        dt = getattr(system, "dt", None)
+        if dt is not None and dt is not False and not (np.isscalar(dt) and dt == 0):
+            raise ValueError(
+                f"Plant.from_lti: the system must be continuous-time (the env discretises it "
+                f"exactly at its own dt), got a discrete-time system with dt = {dt!r}"
+            )
+        if all(hasattr(system, k) for k in ("A", "B", "C", "D")):
+            A = real_array("Plant.from_lti: A", np.asarray(system.A), finite=False)
+            B = real_array("Plant.from_lti: B", np.asarray(system.B), finite=False)
+            C = real_array("Plant.from_lti: C", np.asarray(system.C), finite=False)
+            D = real_array("Plant.from_lti: D", np.asarray(system.D), finite=False)
+            n = A.shape[0] if A.ndim == 2 else 0
+            if B.reshape(n, -1).shape[1] != 1 or C.reshape(-1, n).shape[0] != 1 or D.size != 1:
+                raise ValueError(
+                    f"Plant.from_lti: the plant must have one input and one output (SISO), got B "
+                    f"{B.shape}, C {C.shape}, D {D.shape}"
+                )
+            return cls(A, B.reshape(n), C.reshape(n), float(D.reshape(-1)[0]))
+        if hasattr(system, "num") and hasattr(system, "den"):
+            num, den = system.num, system.den
+            if isinstance(num, list) and num and isinstance(num[0], list):  # python-control: [out][in]
+                if len(num) != 1 or len(num[0]) != 1:
+                    raise ValueError(
+                        f"Plant.from_lti: the plant must have one input and one output (SISO), got "
+                        f"{len(num)} outputs and {len(num[0])} inputs"
+                    )
+                num, den = num[0][0], den[0][0]
+            num_a = np.asarray(num)
+            if num_a.ndim > 1 and num_a.shape[0] != 1:
+                raise ValueError(
+                    f"Plant.from_lti: the plant must have one output (SISO), got num of shape {num_a.shape}"
+                )
+            return cls.from_tf(num_a.reshape(-1), np.asarray(den).reshape(-1))
+        if all(hasattr(system, k) for k in ("zeros", "poles", "gain")):
+            num_c = np.poly(np.asarray(system.zeros, dtype=np.complex128)) * system.gain
+            den_c = np.poly(np.asarray(system.poles, dtype=np.complex128))
+            for c in (num_c, den_c):
+                if np.max(np.abs(c.imag), initial=0.0) > 1e-9 * np.max(np.abs(c)):
+                    raise ValueError(
+                        "Plant.from_lti: zeros and poles must come in conjugate pairs (a real plant)"
+                    )
+            return cls.from_tf(num_c.real, den_c.real)
+        raise ParameterTypeError(
+            "Plant.from_lti: system must be a continuous-time SISO system with A, B, C, D, with "
+            f"num and den, or with zeros, poles and gain (scipy.signal.lti, python-control), got "
+            f"{type(system).__name__}"
+        )
 
     @classmethod
     def paper(

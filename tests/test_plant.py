@@ -345,3 +345,64 @@ def test_plant_takes_array_likes_and_says_so_in_its_hints():
     q = dataclasses.replace(p, d=0.0)
     assert q.dc_gain == pytest.approx(1.5, rel=1e-15) and q._cache is not p._cache
     assert pickle.loads(pickle.dumps(p)).dc_gain == pytest.approx(2.0, rel=1e-15)
+
+
+def test_from_lti_takes_scipy_and_python_control_systems():
+    """Each form of the paper's plant (12) gives its transfer function (to rounding); the env
+    takes a scipy system as its plant directly, with the trajectory of Plant.from_tf's."""
+    import scipy.signal as sg
+
+    from bcast_env.policies import ASC
+
+    num, den = [75.0, 4900.0], [1.0, 98.0, 4900.0]
+    ref = Plant.from_tf(num, den)
+    P = Plant.paper()
+    s = 1j * np.array([0.1, 10.0, 70.0, 1e3])
+    tf = sg.TransferFunction(num, den)
+    z, p, k = sg.tf2zpk(num, den)
+
+    class ControlTF:  # python-control's TransferFunction: num[out][in], dt = 0 continuous
+        __module__ = "control.xferfcn"
+        dt = 0
+
+        def __init__(self):
+            self.num, self.den = [[np.array(num)]], [[np.array(den)]]
+
+    class ControlSS:
+        __module__ = "control.statesp"
+        dt = 0
+        A, B, C, D = P.A, P.b[:, None], P.c[None, :], np.zeros((1, 1))
+
+    for system in (
+        tf,
+        sg.StateSpace(P.A, P.b[:, None], P.c[None, :], [[0.0]]),
+        sg.ZerosPolesGain(z, p, k),
+        ControlTF(),
+        ControlSS(),
+    ):
+        plant = Plant.from_lti(system)
+        np.testing.assert_allclose(
+            plant.transfer(s), ref.transfer(s), rtol=1e-12, err_msg=type(system).__name__
+        )
+    assert Plant.from_lti(tf) == ref  # a transfer function goes through from_tf: the same plant
+    env = bcast_env.parallel_env(plant=tf, t_final=0.05)
+    assert env.plant == ref
+    a = bcast_env.rollout(env, ASC.paper())
+    b = bcast_env.rollout(bcast_env.parallel_env(plant=ref, t_final=0.05), ASC.paper())
+    np.testing.assert_array_equal(a.y, b.y)
+    assert bcast_env.parallel_env(plant=ControlTF(), t_final=0.05).plant == ref
+
+
+def test_from_lti_refuses_discrete_mimo_and_other_objects():
+    import scipy.signal as sg
+
+    from bcast_env.validation import ParameterTypeError
+
+    with pytest.raises(ValueError, match=r"continuous-time .* dt = 0.1"):
+        Plant.from_lti(sg.dlti([1.0], [1.0, -0.5], dt=0.1))
+    with pytest.raises(ValueError, match=r"one input and one output \(SISO\)"):
+        Plant.from_lti(sg.StateSpace(-np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+    with pytest.raises(ParameterTypeError, match="got str"):
+        Plant.from_lti("1/(s+1)")
+    with pytest.raises(ParameterTypeError, match=r"plant must be a bcast_env.Plant .* got tuple"):
+        bcast_env.parallel_env(plant=([1.0], [1.0, 1.0]))

@@ -161,7 +161,8 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     | Argument            | Default                 | Meaning                                           |
     |---------------------|-------------------------|---------------------------------------------------|
-    | ``plant``           | ``Plant.paper()``       | SISO plant, eq. (12) by default                   |
+    | ``plant``           | ``Plant.paper()``       | SISO plant, eq. (12) by default; a ``Plant`` or a |
+    |                     |                         | scipy / python-control system (``from_lti``)      |
     | ``n_agents``        | 10                      | number of agents ``m``                            |
     | ``u_min``           | 0.0                     | ``U_n``: scalar or one per agent                  |
     | ``u_max``           | 3.0                     | ``U_p``: scalar or one per agent                  |
