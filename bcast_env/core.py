@@ -34,6 +34,7 @@ import dataclasses
 import functools
 import inspect
 import math
+import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -118,8 +119,9 @@ MAX_BATCH_FLOATS = 100_000_000
 
 
 class ActionBoundsWarning(UserWarning):
-    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds (each env, vector
-    env and :func:`bcast_env.rollout` call warns the first time only)."""
+    """A finite action outside ``[u_min, u_max]`` was clipped to the bounds (each env and
+    vector env warns the first time only; :func:`bcast_env.rollout` and
+    :func:`bcast_env.rollout_batch` count as steps of their env)."""
 
 
 #: From this many copies on, :func:`_zoh` computes one output component at a time (1-D
@@ -364,8 +366,19 @@ def check_keywords(config: Any, where: str, own: Sequence[str] = ()) -> None:
             )
 
 
+def _is_lti(system: object) -> bool:
+    """Whether ``system`` is a scipy.signal ``lti``/``dlti`` (scipy.signal is imported once
+    such a system exists: nothing is imported here) or a python-control system."""
+    signal = sys.modules.get("scipy.signal")
+    if signal is not None:
+        kinds = (signal.lti, signal.dlti, signal.TransferFunction, signal.StateSpace, signal.ZerosPolesGain)
+        if isinstance(system, kinds):
+            return True
+    return type(system).__module__.split(".")[0] == "control"
+
+
 def make_params(
-    plant: Plant | None = None,
+    plant: Plant | Any = None,
     n_agents: int = paper.N_AGENTS,
     u_min: Any = paper.U_N,
     u_max: Any = paper.U_P,
@@ -405,7 +418,7 @@ def make_params(
             )
     if plant is None:
         plant = _paper_plant()
-    if not isinstance(plant, Plant) and type(plant).__module__.split(".")[0] in ("scipy", "control"):
+    if not isinstance(plant, Plant) and _is_lti(plant):
         plant = Plant.from_lti(plant)  # a scipy.signal or python-control system
     if not isinstance(plant, Plant):
         raise ParameterTypeError(
@@ -728,8 +741,8 @@ def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:
 
 
 class WarnOnce:
-    """A flag an env (or one :func:`bcast_env.rollout`) holds so that :func:`clip_actions`
-    warns the first time only: an unsquashed Gaussian policy sends out-of-bounds actions at
+    """A flag an env holds (``env.bounds_warning``) so that :func:`clip_actions` warns the
+    first time only: an unsquashed Gaussian policy sends out-of-bounds actions at
     almost every step, and a warning whose text names the values would print every time."""
 
     __slots__ = ("warned",)

@@ -77,7 +77,7 @@ def role_tol(u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
     """Distance (input units) within which an applied input counts as at ``U_n`` or ``U_p``,
     per agent: ``ROLE_RTOL (U_p - U_n) + 2^-23 max(|U_n|, |U_p|)``, the span's share and the
     float32 rounding of the bounds. Relative, so that the roles do not depend on the units of
-    the input (3e-6 for the paper's ``[0, 3]``)."""
+    the input (3.4e-6 for the paper's ``[0, 3]``)."""
     lo, hi = np.asarray(u_min, dtype=np.float64), np.asarray(u_max, dtype=np.float64)
     return ROLE_RTOL * (hi - lo) + _FLOAT32_ULP * np.maximum(np.abs(lo), np.abs(hi))
 

@@ -203,7 +203,7 @@ class Plant:
         system of more than one input or output, ``ParameterTypeError`` for another object.
         """
         dt = getattr(system, "dt", None)
-        if dt is not None and dt is not False and not (np.isscalar(dt) and dt == 0):
+        if dt is not None and dt is not False and not (np.ndim(dt) == 0 and dt == 0):
             raise ValueError(
                 f"Plant.from_lti: the system must be continuous-time (the env discretises it "
                 f"exactly at its own dt), got a discrete-time system with dt = {dt!r}"
@@ -213,11 +213,17 @@ class Plant:
             B = real_array("Plant.from_lti: B", np.asarray(system.B), finite=False)
             C = real_array("Plant.from_lti: C", np.asarray(system.C), finite=False)
             D = real_array("Plant.from_lti: D", np.asarray(system.D), finite=False)
-            n = A.shape[0] if A.ndim == 2 else 0
-            if B.reshape(n, -1).shape[1] != 1 or C.reshape(-1, n).shape[0] != 1 or D.size != 1:
+            n = A.shape[0] if A.ndim == 2 and A.shape[0] == A.shape[1] else 0
+            if n == 0:
                 raise ValueError(
-                    f"Plant.from_lti: the plant must have one input and one output (SISO), got B "
-                    f"{B.shape}, C {C.shape}, D {D.shape}"
+                    f"Plant.from_lti: A must be square with at least one state (a dynamic plant), "
+                    f"got shape {A.shape}"
+                )
+            if B.shape not in ((n,), (n, 1)) or C.shape not in ((n,), (1, n)) or D.size != 1:
+                raise ValueError(
+                    f"Plant.from_lti: the plant must have one input and one output (SISO): B of "
+                    f"shape ({n}, 1), C ({n},) or (1, {n}), D one number; got B {B.shape}, C "
+                    f"{C.shape}, D {D.shape}"
                 )
             return cls(A, B.reshape(n), C.reshape(n), float(D.reshape(-1)[0]))
         if hasattr(system, "num") and hasattr(system, "den"):
@@ -236,7 +242,10 @@ class Plant:
                 )
             return cls.from_tf(num_a.reshape(-1), np.asarray(den).reshape(-1))
         if all(hasattr(system, k) for k in ("zeros", "poles", "gain")):
-            num_c = np.poly(np.asarray(system.zeros, dtype=np.complex128)) * system.gain
+            gain = np.asarray(system.gain)
+            if gain.dtype.kind == "c" and gain.imag != 0:
+                raise ValueError(f"Plant.from_lti: the gain must be real (a real plant), got {system.gain!r}")
+            num_c = np.poly(np.asarray(system.zeros, dtype=np.complex128)) * gain.real
             den_c = np.poly(np.asarray(system.poles, dtype=np.complex128))
             for c in (num_c, den_c):
                 if np.max(np.abs(c.imag), initial=0.0) > 1e-9 * np.max(np.abs(c)):

@@ -207,7 +207,7 @@ def rollout_batch(
     y, y_ref, u_r = np.empty((N, T)), np.empty((N, T)), np.empty((N, T))
     u, u_cmd = np.empty((N, T, m)), np.empty((N, T, m))
     phi = np.empty((N, T, m)) if policy.phi is not None else None
-    once = core.WarnOnce()  # ActionBoundsWarning once per batch
+    once = par.bounds_warning  # ActionBoundsWarning once per env, as its own steps
     for k in range(T):
         y[:, k], y_ref[:, k], u_r[:, k] = state.y, state.y_ref, state.u_r
         if phi is not None:

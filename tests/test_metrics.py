@@ -115,6 +115,17 @@ def test_role_tolerance_is_relative_to_the_bounds():
         assert M.active_fraction(tr).tolist() == [1.0, 0.0, 1.0, 1.0], scale
         # a tiny input just above U_n (1e-5 of the span) is active at every scale
         assert M.active_inputs(np.array([lo + 1e-5 * hi]), np.array([lo]), np.array([hi])).tolist() == [True]
+    # bounds away from 0 and negative ones: the span's share plus the float32 rounding of the
+    # larger bound; per agent, broadcast over (T, m)
+    lo, hi = np.array([-2.0, 100.0, 5.0]), np.array([-1.0, 103.0, 5.0])  # the last agent has no span
+    tol = M.role_tol(lo, hi)
+    np.testing.assert_allclose(tol, [1e-6 + 2 * 2.0**-23, 3e-6 + 103 * 2.0**-23, 5 * 2.0**-23], rtol=1e-15)
+    u = np.array([[-1.0 - 2e-7, float(np.float32(103.0 - 1e-5)), 5.0], [-2.0 + 2e-6, 100.0 + 5e-5, 5.0]])
+    assert M.active_inputs(u, lo, hi).tolist() == [[True, True, False], [True, True, False]]
+    tr = synthetic([10] * 2, [10] * 2, u[:, :2], u_min=lo[:2], u_max=hi[:2])
+    assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [], "off": [], "modulating": [0, 1]}
+    tr1 = synthetic([10] * 2, [10] * 2, np.array([[-1.0 + 1e-7], [-1.0]]), u_min=-2.0, u_max=-1.0)
+    assert M.roles(tr1, M.segments(tr1)[0], tail=1.0) == {"on": [0], "off": [], "modulating": []}
 
 
 @pytest.mark.parametrize("scale", [1e-7, 15.2, 1e7])

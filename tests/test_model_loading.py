@@ -124,6 +124,18 @@ def test_loading_builds_no_env_and_leaves_the_torch_rng_alone(runs, monkeypatch)
     assert torch.equal(torch.rand(3), expected)
 
 
+def test_a_file_instead_of_a_run_directory_is_named(runs, tmp_path):
+    run = runs["gains"]
+    with pytest.raises(
+        ValueError, match=rf"run directory .* got the file .*model.zip'; pass its folder '{run}'"
+    ):
+        load_policy(str(run / "model.zip"))
+    other = tmp_path / "notes.txt"
+    other.write_text("x")
+    with pytest.raises(ValueError, match=r"got the file .*notes.txt'$"):  # no folder suggested
+        load_policy(str(other))
+
+
 @pytest.mark.parametrize("kind", ["gains", "inputs", "previous"])
 def test_the_committed_runs_load(kind):
     run = DOCS / kind

@@ -404,5 +404,36 @@ def test_from_lti_refuses_discrete_mimo_and_other_objects():
         Plant.from_lti(sg.StateSpace(-np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
     with pytest.raises(ParameterTypeError, match="got str"):
         Plant.from_lti("1/(s+1)")
+    with pytest.raises(ValueError, match="the gain must be real"):
+        Plant.from_lti(sg.ZerosPolesGain([], [-1.0], 1 + 1j))
+    P = Plant.paper()
+    with pytest.raises(ValueError, match=r"got B \(1, 2\)"):  # a transposed B is not read as a column
+        Plant.from_lti(type("SS", (), {"A": P.A, "B": P.b[None, :], "C": P.c[None, :], "D": 0.0})())
+
+    class Control:  # python-control's timebase: None (unspecified) and 0 continuous, True or dt > 0 discrete
+        __module__ = "control.statesp"
+        A, B, C, D = P.A, P.b[:, None], P.c[None, :], np.zeros((1, 1))
+
+        def __init__(self, dt):
+            self.dt = dt
+
+    for dt in (None, 0, 0.0, np.asarray(0.0)):
+        assert Plant.from_lti(Control(dt)) == P
+    for dt in (True, 0.01):
+        with pytest.raises(ValueError, match="continuous-time"):
+            bcast_env.parallel_env(plant=Control(dt))
+    static = Control(0)
+    static.A, static.B, static.C = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
+    with pytest.raises(ValueError, match="at least one state"):
+        Plant.from_lti(static)
+    with pytest.raises(ValueError, match="continuous-time"):  # a scipy dlti given to the env
+        bcast_env.parallel_env(plant=sg.dlti([1.0], [1.0, -0.5], dt=0.1))
+
+    class MyLti(sg.TransferFunction):  # a subclass of scipy's lti is taken as one
+        __module__ = "mylab.models"
+
+    assert bcast_env.parallel_env(plant=MyLti([75.0, 4900.0], [1.0, 98.0, 4900.0])).plant == Plant.from_tf(
+        [75.0, 4900.0], [1.0, 98.0, 4900.0]
+    )
     with pytest.raises(ParameterTypeError, match=r"plant must be a bcast_env.Plant .* got tuple"):
         bcast_env.parallel_env(plant=([1.0], [1.0, 1.0]))

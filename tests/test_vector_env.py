@@ -109,8 +109,12 @@ def test_step_after_close_says_so_and_reset_starts_again():
     with pytest.raises(RuntimeError, match=r"step\(\) called after close\(\); call reset\(\)"):
         v.step(np.zeros((2, 10), np.float32))
     obs, _ = v.reset(seed=0)
-    assert obs.shape == (2, 1)
+    assert obs.shape == (2, 1) and not v.closed
     v.step(np.zeros((2, 10), np.float32))
+    v.close()  # closes again (gymnasium's close() returns early while closed is True)
+    assert v.closed
+    with pytest.raises(RuntimeError, match="after close"):
+        v.step(np.zeros((2, 10), np.float32))
 
 
 def test_vector_env_rejects_bad_actions_and_warns_on_clipping():

@@ -107,6 +107,33 @@ def test_clipping_warns_once_per_env(name):
         assert "later actions out of bounds are clipped without a warning" in str(clipped[0].message)
 
 
+def test_rollouts_count_as_steps_of_their_env_and_a_pickled_copy_warns_on_its_own():
+    import pickle
+
+    from bcast_env.policies import ASC
+
+    class Over(ASC):  # every command 5 above ASC's: out of [0, 3]
+        def act_array(self, e):
+            return super().act_array(e) + 5.0
+
+    def count(run):
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            run()
+        return len([w for w in rec if issubclass(w.category, ActionBoundsWarning)])
+
+    env = bcast_env.parallel_env(t_final=0.01)
+    copy = pickle.loads(pickle.dumps(env))  # before any warning
+    assert count(lambda: bcast_env.rollout(env, Over.paper())) == 1
+    assert count(lambda: bcast_env.rollout(env, Over.paper())) == 0
+    assert count(lambda: bcast_env.rollout_batch(env, Over.paper(), [0, 1])) == 0
+    warned = pickle.loads(pickle.dumps(env))  # after: the copy has a fresh flag
+    assert count(lambda: bcast_env.rollout_batch(warned, Over.paper(), [0, 1])) == 1
+    assert count(lambda: bcast_env.rollout_batch(copy, Over.paper(), [0, 1])) == 1
+    env.bounds_warning.warned = False  # to see the next one
+    assert count(lambda: bcast_env.rollout(env, Over.paper())) == 1
+
+
 def test_clip_actions_without_a_flag_warns_every_time():
     from bcast_env import core
 

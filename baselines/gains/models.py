@@ -904,9 +904,10 @@ def load_policy(path: str, n_agents: int | None = None, u_min: Any = 0.0, u_max:
     Safe on untrusted runs: see :func:`load_network` (no unpickling; ``ValueError`` naming
     the file and what is wrong for a bad config or weights that do not fit it)."""
     if os.path.isfile(path):
+        hint = f"; pass its folder {os.path.dirname(path) or '.'!r}"
         raise ValueError(
             f"path must be a bcast-train run directory (holding {CONFIG_NAME} and {MODEL_NAME}), "
-            f"got the file {path!r}; pass {os.path.dirname(path) or '.'!r}"
+            f"got the file {path!r}{hint if os.path.basename(path) in (CONFIG_NAME, MODEL_NAME) else ''}"
         )
     if not os.path.isfile(os.path.join(path, MODEL_NAME)):
         raise FileNotFoundError(f"no {MODEL_NAME} in {path!r} (a bcast-train run directory)")

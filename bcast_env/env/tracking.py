@@ -217,7 +217,7 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def __init__(
         self,
-        plant: Plant | None = None,
+        plant: Plant | Any = None,
         n_agents: int = paper.N_AGENTS,
         u_min: Any = paper.U_N,
         u_max: Any = paper.U_P,
@@ -283,7 +283,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         )
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2 * n,), np.float64)
         self._started = False
-        self._bounds_once = core.WarnOnce()  # ActionBoundsWarning once per env
+        #: the flag that shows :class:`ActionBoundsWarning` once for this env (its step,
+        #: ``rollout`` and ``rollout_batch``); ``bounds_warning.warned = False`` shows the next
+        self.bounds_warning = core.WarnOnce()
         self._renderer: TrackingRenderer | None = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._reset_state()
@@ -432,7 +434,7 @@ class BroadcastTrackingEnv(ParallelEnv):
         return value
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
-        return core.clip_actions(self.params, u[None], once=self._bounds_once)[0]
+        return core.clip_actions(self.params, u[None], once=self.bounds_warning)[0]
 
     def _infos(self, u: np.ndarray, u_applied: np.ndarray, truncated: bool) -> dict[str, dict]:
         """Per-agent infos (see ## Infos)."""
@@ -500,6 +502,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None
+        state["bounds_warning"] = core.WarnOnce()  # a copy (SuperSuit's clones) warns on its own
         return state
 
 

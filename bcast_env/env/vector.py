@@ -177,7 +177,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._faults_cfg = config.get("faults")
         self._warned: set[tuple[type[Warning], str]] = set()  # kinds a sampler's draws have shown
         self._reset_failed = False  # the last reset() raised: step() asks for another
-        self._bounds_once = core.WarnOnce()  # ActionBoundsWarning once per vector env
+        #: the flag that shows :class:`ActionBoundsWarning` once for this vector env
+        self.bounds_warning = core.WarnOnce()
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
@@ -474,6 +475,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             raise
         self._reset_failed = False
         self._autoreset = False
+        self.closed = False  # a reset after close() opens the env again (close() then works again)
         zeros = np.zeros((self.num_envs, self.params.n_agents))
         return self._obs(), self._infos(zeros, zeros.copy(), after_last_step)
 
@@ -491,7 +493,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 "actions must be finite; got NaN/inf in copies "
                 f"{np.flatnonzero(~np.all(np.isfinite(u), axis=1)).tolist()[:10]}"
             )
-        return core.clip_actions(p, u, per_copy=True, once=self._bounds_once)
+        return core.clip_actions(p, u, per_copy=True, once=self.bounds_warning)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._state is None:
