@@ -331,6 +331,12 @@ def test_train_cli_runs_and_checks_its_arguments(tmp_path, capsys):
             ["--error-limit", "0.01", "--switching", "assc"],
             "--error-limit 0.01 (phi_limit = error_limit * L_i)",
         ),
+        (  # the native VecEnv steps its scenarios in lockstep: one episode length
+            ["--scenario", "paper_condition_1", "--scenario", "long_condition_1"],
+            "--scenario: the native VecEnv (--vec-env native) steps the training scenarios in lockstep "
+            "and needs episodes of one length, got physics steps {'paper_condition_1': 4000, "
+            "'long_condition_1': 20000}",
+        ),
     ]:
         capsys.readouterr()
         with pytest.raises(SystemExit):

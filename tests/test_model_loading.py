@@ -278,6 +278,31 @@ def test_evaluation_labels_runs_that_share_a_directory_name_by_path(runs, tmp_pa
     assert f"| {a} (gains) | 1 |" in table and f"| {b} (gains) | 1 |" in table  # one row each
 
 
+def test_a_run_given_twice_is_evaluated_once_and_the_outputs_are_checked_first(runs, tmp_path, capsys):
+    import json
+
+    from baselines.gains import train as train_cli
+    from baselines.gains.evaluate import evaluate_runs
+
+    run = str(runs["gains"])
+    table = evaluate_runs(
+        [run, run + "/"], str(tmp_path / "eval"), scenarios=("paper_condition_1",), progress=False
+    )
+    labels = [r["policy"] for r in json.loads((tmp_path / "eval" / "evaluation.json").read_text())]
+    assert labels.count("gains (gains)") == 1  # DIR and DIR/ are one run
+    assert "| gains (gains) | 1 |" in table
+    # an output that cannot be written is a usage error before any evaluation
+    out = tmp_path / "blocked"
+    (out / "evaluation.json").mkdir(parents=True)
+    with pytest.raises(SystemExit) as exc:
+        train_cli.main(["--evaluate", run, "--eval-scenario", "paper_condition_1", "--out", str(out)])
+    assert exc.value.code == 2
+    assert (
+        "evaluation.json' exists and is not a file (--evaluate writes evaluation.json there)"
+        in capsys.readouterr().err
+    )
+
+
 def test_a_pickled_object_in_policy_pth_is_refused(runs, tmp_path, capsys):
     marker = tmp_path / "ran"
     state = _state(runs["gains"])
@@ -782,3 +807,10 @@ def test_held_out_summary_is_the_evaluation_tables_last_segment(runs, tmp_path):
         float(np.mean([mine[sc]["metrics"]["iae"] for sc in EVAL_SCENARIOS]))
     )
     assert rec["learned_roles"] == (rec["mean_time_sharing_gap"] < 0.02)
+
+
+def test_out_as_a_broken_symbolic_link_is_named(tmp_path, capsys):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere")
+    err = _usage_error(capsys, ["--timesteps", "10", "--out", str(link)])
+    assert f"--out '{link}' is a broken symbolic link" in err

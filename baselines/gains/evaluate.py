@@ -17,6 +17,9 @@ from baselines import suite
 from baselines.gains.models import load_config, load_policy, random_policy, write_atomic
 from bcast_env.costs import CostModel
 
+#: What ``--evaluate`` writes to its ``--out``: the records, the tables, the learning curves.
+EVALUATION_FILES = ("evaluation.json", "evaluation.md", "learning_curve.png")
+
 __all__ = [
     "EVAL_SCENARIOS",
     "held_out_summary",
@@ -257,7 +260,8 @@ def evaluate_runs(
     """Evaluate each run (deterministic actions) and the reference controllers on
     ``scenarios``; write ``evaluation.json``, ``evaluation.md`` (one row per scenario and
     policy, then the means per policy: :func:`summary_table`) and ``learning_curve.png`` to
-    ``out``; return the Markdown tables."""
+    ``out``; return the Markdown tables. A run given twice (``runs/gains`` and
+    ``runs/gains/``) is evaluated once."""
     from tqdm.auto import tqdm
 
     from bcast_env.plotting import save_figure
@@ -271,7 +275,8 @@ def evaluate_runs(
             lambda env: random_policy(seed=seed, n_agents=env.n_agents, u_min=env.u_min, u_max=env.u_max),
         )
     )
-    names = [os.path.basename(os.path.normpath(run)) for run in run_dirs]
+    run_dirs = list(dict.fromkeys(os.path.normpath(run) for run in run_dirs))
+    names = [os.path.basename(run) for run in run_dirs]
     for run, name in zip(run_dirs, names, strict=True):
         cfg = load_config(run)
         if names.count(name) > 1:  # runs/s0/gains and runs/s1/gains: label by path
@@ -283,7 +288,7 @@ def evaluate_runs(
         for label, make in makers:
             records.append(_run(scen, label, make, seed))
     os.makedirs(out, exist_ok=True)
-    write_atomic(os.path.join(out, "evaluation.json"), json.dumps(records, indent=1))
+    write_atomic(os.path.join(out, EVALUATION_FILES[0]), json.dumps(records, indent=1))
     lines = [
         "| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
         "|---|---|---|---|---|---|---|---|",
@@ -298,7 +303,7 @@ def evaluate_runs(
             f" {_pct(last['time_sharing_gap'])} |"
         )
     table = "\n".join(lines) + "\n\n" + summary_table(records) + "\n"
-    write_atomic(os.path.join(out, "evaluation.md"), table)
+    write_atomic(os.path.join(out, EVALUATION_FILES[1]), table)
     if run_dirs:
-        save_figure(plot_learning_curves(run_dirs), os.path.join(out, "learning_curve.png"))
+        save_figure(plot_learning_curves(run_dirs), os.path.join(out, EVALUATION_FILES[2]))
     return table

@@ -360,9 +360,9 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
     return m
 
 
-def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None) -> tuple[str, int]:
-    """The scenario of ``scenarios`` (with ``env_overrides``) with the fewest physics steps per
-    episode, and that number (the first ``k`` with ``k dt >= t_final``)."""
+def episode_steps(scenarios: Sequence[str], env_overrides: dict | None = None) -> dict[str, int]:
+    """Physics steps per episode of each of ``scenarios`` (with ``env_overrides``): the first
+    ``k`` with ``k dt >= t_final``."""
     from bcast_env.dynamics import grid_step
     from bcast_env.validation import check_seconds
 
@@ -370,6 +370,13 @@ def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None
     for name in scenarios:
         cfg = bcast_env.scenarios.SCENARIOS[name](**(env_overrides or {}))
         steps[name] = grid_step(check_seconds("t_final", cfg["t_final"]), check_seconds("dt", cfg["dt"]))
+    return steps
+
+
+def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None) -> tuple[str, int]:
+    """The scenario of ``scenarios`` (with ``env_overrides``) with the fewest physics steps per
+    episode, and that number (:func:`episode_steps`)."""
+    steps = episode_steps(scenarios, env_overrides)
     name = min(steps, key=steps.__getitem__)
     return name, steps[name]
 

@@ -44,6 +44,7 @@ from baselines.gains.models import (
     TrainConfig,
     check_config,
     checkpoint_paths,
+    episode_steps,
     shortest_episode,
     train,
 )
@@ -112,6 +113,8 @@ def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
     run files must be files (or absent) and ``checkpoints`` a directory (or absent)."""
     if not out:
         p.error("--out must name a directory, got ''")
+    if os.path.islink(out) and not os.path.exists(out):
+        p.error(f"--out {out!r} is a broken symbolic link; give a directory (existing or new)")
     if os.path.exists(out) and not os.path.isdir(out):
         p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
     probe = os.path.abspath(out)
@@ -123,6 +126,13 @@ def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
         p.error(
             f"--out {out!r} is not writable ({probe!r} does not allow writing); give a writable directory"
         )
+    if not training:
+        from baselines.gains.evaluate import EVALUATION_FILES
+
+        for name in EVALUATION_FILES:
+            path = os.path.join(out, name)
+            if os.path.lexists(path) and not os.path.isfile(path):
+                p.error(f"--out {out!r}: {path!r} exists and is not a file (--evaluate writes {name} there)")
     if training:
         for name in RUN_FILES:
             path = os.path.join(out, name)
@@ -318,6 +328,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(
             f"--n-envs {args.n_envs} x --n-steps {args.n_steps}: a rollout of "
             f"{copies * m * args.n_steps} samples is too large (at most {MAX_ROLLOUT:,})"
+        )
+    lengths = episode_steps(scenarios)
+    if args.vec_env == "native" and len(set(lengths.values())) > 1:
+        p.error(
+            "--scenario: the native VecEnv (--vec-env native) steps the training scenarios in "
+            f"lockstep and needs episodes of one length, got physics steps {lengths}; give "
+            "scenarios of one length, or --vec-env supersuit"
         )
     shortest, steps = shortest_episode(scenarios)
     if args.decision_period > steps:
