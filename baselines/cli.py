@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import tempfile
 from collections.abc import Callable, Collection, Sequence
 
 __all__ = ["finite_arg", "flags_given", "integer_arg", "probe_writable"]
+
+_INTEGER = re.compile(r"[+-]?[0-9]+")
 
 
 def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
@@ -17,10 +20,10 @@ def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
     allowed = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
 
     def parse(text: str) -> int:
-        try:
-            v = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+        # ASCII digits only: int() would also read "1_0", " 3" and other scripts' digits
+        if not _INTEGER.fullmatch(text):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        v = int(text, 10)
         if v < lo or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
         return v

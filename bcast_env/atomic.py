@@ -26,7 +26,12 @@ def replaced_atomically(path: str, suffix: str = ".tmp", keep_mode: bool = True)
     the block ends without an error it replaces ``path`` (``os.replace``: a symbolic link at
     ``path`` is replaced by the file), with an existing file's mode if ``keep_mode``, else
     the mode ``open()`` would give. On any error, ``KeyboardInterrupt`` included, the
-    temporary file is removed and ``path`` is left as it was."""
+    temporary file is removed and ``path`` is left as it was. Raises ``ValueError`` for an
+    empty ``path`` and ``IsADirectoryError`` for a directory, before anything is written."""
+    if not path:
+        raise ValueError("path must name a file, got ''")
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path!r} is a directory; give a file name")
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{os.path.basename(path)}.", suffix=suffix)
     os.close(fd)

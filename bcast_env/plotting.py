@@ -324,9 +324,16 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
     the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
     file is written atomically: a temporary file in the same directory, then ``os.replace``,
     so a reader (or an interrupted run) never sees a partial PNG; an existing file keeps its
-    mode, and a symbolic link at ``path`` is replaced by the file."""
+    mode, and a symbolic link at ``path`` is replaced by the file. ``ValueError`` for a path
+    not ending in ``.png`` (PNG bytes in ``x.pdf`` would mislead), ``IsADirectoryError`` for a
+    directory, both before anything is written."""
     _require_matplotlib()
     path_s = os.fspath(path)
+    if not path_s.lower().endswith(".png"):
+        raise ValueError(
+            f"save_figure writes PNG: path must end in .png, got {path_s!r} (for another format "
+            "call fig.savefig)"
+        )
     parent = os.path.dirname(path_s)
     if parent:
         os.makedirs(parent, exist_ok=True)

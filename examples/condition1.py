@@ -9,6 +9,7 @@ see only the broadcast error e = y_r - y_p and each switches between U_n = 0 and
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -22,6 +23,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="ASC on the paper's Condition 1 (Fig. 7)")
     parser.add_argument("--out", default="figures/condition1_asc.png", help="PNG to write")
     args = parser.parse_args(argv)
+    if not args.out.lower().endswith(".png") or os.path.isdir(args.out):
+        parser.error(f"--out must name a PNG file (ending in .png), got {args.out!r}")
+    parent = os.path.dirname(os.path.abspath(args.out))
+    while not os.path.lexists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        parser.error(f"--out {args.out!r}: {parent!r} is not a directory")
 
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1())
     traj = bcast_env.rollout(env, bcast_env.policies.ASC.paper(), seed=0)

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 import bcast_env
+from baselines.cli import integer_arg
 from bcast_env import Fault, PerCopy
 
 
@@ -33,9 +34,9 @@ def faults(rng: np.random.Generator) -> list[Fault]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n-envs", type=int, default=4096, choices=range(1, 65537), metavar="[1, 65536]")
-    ap.add_argument("--steps", type=int, default=1000, choices=range(1, 4001), metavar="[1, 4000]")
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    ap.add_argument("--n-envs", type=integer_arg(1, 65536), default=4096, help="copies, in [1, 65536]")
+    ap.add_argument("--steps", type=integer_arg(1, 4000), default=1000, help="steps per timing, in [1, 4000]")
     args = ap.parse_args(argv)
     n = args.n_envs
     cases = {

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -26,6 +25,7 @@ from functools import cache
 import numpy as np
 
 import bcast_env
+from bcast_env.atomic import replaced_atomically
 from bcast_env.metrics import window_roles
 from bcast_env.policies import ASC, ASSC, Integral
 
@@ -132,14 +132,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     for dt in step_sizes:
         if not (1e-7 <= dt <= 1e-3):
             ap.error(f"--dt must be in [1e-7, 1e-3] s, got {dt:g}")
+    if args.out is not None:  # checked before the runs (minutes at dt = 1e-6)
+        parent = os.path.dirname(os.path.abspath(args.out))
+        if not args.out or os.path.isdir(args.out):
+            ap.error(f"--out must name a file, got {args.out!r}")
+        if os.path.lexists(parent) and not os.path.isdir(parent):
+            ap.error(f"--out {args.out!r}: {parent!r} is not a directory")
     md = table(step_sizes)
     sys.stdout.write(md)
     if args.out:
-        d = os.path.dirname(os.path.abspath(args.out))
-        os.makedirs(d, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=d, delete=False, suffix=".tmp") as f:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with replaced_atomically(args.out) as tmp, open(tmp, "w") as f:  # no half-written table
             f.write(md)
-        os.replace(f.name, args.out)  # atomic: no half-written table
     return 0
 
 

@@ -248,7 +248,10 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         except ValueError as exc:
             p.error(f"--t-final {args.t_final!r}: {exc}")
 
-    import ray
+    try:
+        import ray
+    except ImportError:
+        p.error("this example needs Ray RLlib: pip install -e '.[rllib]' (docs/clients.md)")
 
     init_ray(args.address, quiet=not args.verbose)
     config = build_config(

@@ -1,7 +1,7 @@
 """The throughput benchmark (``bcast-bench --throughput``; the code is baselines/throughput.py).
 
-python examples/throughput.py                          # the table, about 1 min
-python examples/throughput.py --out docs/bench         # also throughput.json/.md there
+python examples/throughput.py                  # the table, bench-out/throughput.json/.md; about 1 min
+python examples/throughput.py --out docs/bench # the files in docs/bench instead
 python examples/throughput.py --train-row              # row 5, minutes
 """
 

@@ -8,8 +8,9 @@ agent's observation; per agent for IPPO), ``ClipPPOLoss`` with GAE, and TorchRL 
 single-process ``Collector`` (formerly ``SyncDataCollector``).
 
 The observation is the broadcast error ``e = y_r - y_p`` (output units, tens at the paper's
-reference), scaled by ``--obs-scale`` before the networks; the reward is the team reward
-``-|e|`` per step (float32 in TorchRL), scaled by ``--reward-scale`` for the loss only.
+reference), scaled by ``obs_scale`` (a keyword of :func:`train`, 0.05) before the networks;
+the reward is the team reward ``-|e|`` per step (float32 in TorchRL), scaled by
+``reward_scale`` (0.1) for the loss only.
 
     python examples/torchrl_mappo.py --iterations 20 --frames-per-batch 4000
 

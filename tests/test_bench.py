@@ -601,3 +601,18 @@ def test_flags_given_sees_flags_at_their_default_abbreviated_and_appended():
         p.parse_args(argv)
         assert flags_given(p, argv, dests) == want, argv
     assert p.get_default("n_envs") == 40 and p.get_default("scenario") is None  # restored
+
+
+def test_integer_flags_take_ascii_digits_only():
+    """``int()`` also reads "1_0", surrounding spaces and other scripts' digits; a flag does not."""
+    import argparse
+
+    from baselines.cli import integer_arg
+
+    parse = integer_arg(0, 100)
+    assert [parse(t) for t in ("10", "+5", "-0", "007")] == [10, 5, 0, 7]
+    for text in ("1_0", " 3", "3 ", "\u0663", "3.0", "", "0x1f", "1e2"):
+        with pytest.raises(argparse.ArgumentTypeError, match=r"must be an integer in \[0, 100\], got "):
+            parse(text)
+    with pytest.raises(argparse.ArgumentTypeError, match=r"got '101'"):
+        parse("101")

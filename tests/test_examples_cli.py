@@ -58,3 +58,35 @@ def test_rllib_example_flags_are_bounded_before_ray_starts(capsys, monkeypatch, 
 )
 def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, monkeypatch, argv, expected):
     assert expected in _usage_error(monkeypatch, capsys, "torchrl_mappo.py", "torchrl", argv)
+
+
+@pytest.mark.parametrize(
+    "script, argv, expected",
+    [
+        ("rllib_gains.py", [], "this example needs Ray RLlib: pip install -e '.[rllib]'"),
+        (
+            "domain_randomisation.py",
+            ["--n-envs", "0"],
+            "argument --n-envs: must be an integer in [1, 65536], got '0'",
+        ),
+        (
+            "domain_randomisation.py",
+            ["--steps", "1_0"],
+            "argument --steps: must be an integer in [1, 4000], got '1_0'",
+        ),
+        ("theorems.py", ["--dt", "0"], "--dt must be in [1e-7, 1e-3] s, got 0"),
+        ("fidelity.py", ["--dt", "1e-3", "--out", "."], "--out must name a file, got '.'"),
+        ("condition1.py", ["--out", "fig.pdf"], "--out must name a PNG file (ending in .png), got 'fig.pdf'"),
+        (
+            "paper_figures.py",
+            ["--out", "README.md"],
+            "--out must be a directory (existing or new), got 'README.md'",
+        ),
+    ],
+)
+def test_example_flags_are_usage_errors_before_any_work(capsys, monkeypatch, script, argv, expected):
+    """One line naming the flag, the value and what is allowed (argparse had listed all 65,536
+    allowed values of --n-envs); an output path that cannot be written is refused first."""
+    monkeypatch.chdir(EXAMPLES.parent)
+    err = _usage_error(monkeypatch, capsys, script, "ray", argv)
+    assert expected in err and len(err) < 1000

@@ -150,6 +150,18 @@ def test_save_figure_png(asc_traj, tmp_path):
     assert (w, h) == (round(fw * 60), round(fh * 60))
 
 
+def test_save_figure_refuses_other_formats_an_empty_path_and_a_directory(asc_traj, tmp_path, monkeypatch):
+    fig = plot_paper_figure(asc_traj)
+    monkeypatch.chdir(tmp_path)
+    for bad in ("", "fig.pdf", "fig"):
+        with pytest.raises(ValueError, match="must end in .png"):
+            save_figure(fig, bad)
+    (tmp_path / "d.png").mkdir()
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        save_figure(fig, tmp_path / "d.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.png"] and not any((tmp_path / "d.png").iterdir())
+
+
 def test_save_figure_is_atomic(asc_traj, tmp_path, monkeypatch):
     """A failure while the PNG is written leaves the previous file as it was and no
     temporary file; a success leaves only the PNG, with the mode open() would give."""
