@@ -412,6 +412,11 @@ def _check_models(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             p.error(f"--model {run!r} cannot be loaded: {exc}")
 
 
+def _count(n: int, noun: str) -> str:
+    """``"1 run"``, ``"103 runs"``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _workers_text(workers: int) -> str:
     return "1 process" if workers == 1 else f"{workers} worker processes"
 
@@ -508,8 +513,13 @@ def _main(argv: Sequence[str] | None) -> int:
             for f, v in (("--scenario", args.scenario), ("--policy", args.policy), ("--model", args.model))
             if v
         ]
-        if given or args.list:
-            parser.error(f"--throughput runs on its own; drop {', '.join(given) or '--list'}")
+        given += flags_given(parser, argv, ("seed", "jobs", "no_figures"))  # the suite's, unused here
+        if args.list:
+            given.append("--list")
+        if given:
+            parser.error(f"--throughput runs on its own; drop {', '.join(given)}")
+        if not args.train_row and flags_given(parser, argv, ("train_timesteps",)):
+            parser.error("--train-timesteps only applies with --train-row")
         _check_out(parser, args.out)
         for name in throughput.RESULT_FILES:
             if os.path.isdir(os.path.join(args.out, name)):
@@ -522,7 +532,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():
-            print(f"  {name:24s} {sc.description}")
+            only = "" if sc.policies is None else f" (only {', '.join(sc.policies)})"
+            print(f"  {name:24s} {sc.description}{only}")
         print(
             f"  {suite.STEP_SIZE_STUDY:24s} steady ripple against dt = 1e-3 .. 1e-6 s"
             f" ({', '.join(suite.STUDY_POLICIES)})"
@@ -542,8 +553,13 @@ def _main(argv: Sequence[str] | None) -> int:
     _check_models(parser, runs)
     policies += [suite.MODEL_PREFIX + run for run in runs]
     tasks = suite_tasks(scenarios, policies, args.seed)
-    skipped = [q for q in dict.fromkeys(args.policy or []) if not any(suite.runs_on(s, q) for s in scenarios)]
-    if tasks and skipped:  # a policy asked for by name that runs nowhere here is said so
+    asked = [*dict.fromkeys(args.policy or []), *(suite.MODEL_PREFIX + run for run in runs)]
+    skipped = [
+        q.replace(suite.MODEL_PREFIX, "--model ", 1)
+        for q in asked
+        if not any(suite.runs_on(s, q) for s in scenarios)
+    ]
+    if tasks and skipped:  # a policy or model asked for that runs nowhere here is said so
         print(
             f"bcast-bench: note: {', '.join(skipped)} not run: not applicable to --scenario "
             f"{', '.join(scenarios)} (bcast-bench --list says where each policy runs)",
@@ -584,7 +600,7 @@ def _main(argv: Sequence[str] | None) -> int:
         figures = [] if args.no_figures else [os.path.basename(f) for f in write_figures(records, staging)]
         tables = format_tables(records)
         header = (
-            f"# bcast-bench results\n\n{len(records)} runs, seed {args.seed}, "
+            f"# bcast-bench results\n\n{_count(len(records), 'run')}, seed {args.seed}, "
             f"{elapsed:.1f} s on {_workers_text(workers)}\n\n"
         )
         with open(os.path.join(staging, "results.md"), "w") as fh:
@@ -612,8 +628,9 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         print(tables)
         print(
-            f"{len(records)} runs in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
-            f"{args.out}/results.json, results.md" + (f" and {len(figures)} figures" if figures else "")
+            f"{_count(len(records), 'run')} in {elapsed:.1f} s on {_workers_text(workers)}; wrote "
+            f"{os.path.join(args.out, 'results.json')}, results.md"
+            + (f" and {_count(len(figures), 'figure')}" if figures else "")
         )
     except KeyboardInterrupt:
         print(f"bcast-bench: interrupted; the results were written to {args.out}", file=sys.stderr)

@@ -726,6 +726,11 @@ def training_row(
             )
     native, ss = details[:2]
     ratio = native["decisions_per_s"] / ss["decisions_per_s"]
+    if native["timesteps"] != timesteps:  # SB3 trains whole rollouts: say what was trained
+        title = (
+            f"bcast-train default config, {int(native['timesteps']):,} decisions ({int(timesteps):,} "
+            "asked, whole rollouts), native SB3 VecEnv"
+        )
     note = "the full 600k-decision runs: docs/training.md"
     if copies:
         rate = native["decisions_per_s"]

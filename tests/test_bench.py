@@ -5,6 +5,7 @@ import errno
 import json
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -123,7 +124,7 @@ def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, m
     printed = capsys.readouterr().out
     cpus = os.cpu_count() or 1
     assert f"1 task on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" in printed
-    assert "1 runs in" in printed and "on 1 process; wrote" in printed
+    assert "1 run in" in printed and "on 1 process; wrote" in printed
     assert json.loads((out / "results.json").read_text())["workers"] == 1
     assert "on 1 process" in (out / "results.md").read_text()
     # two tasks, eight CPUs, --jobs 64: a pool of two
@@ -262,6 +263,12 @@ def test_a_named_policy_that_runs_nowhere_is_noted(tmp_path, capsys):
     assert [r["policy"] for r in json.loads((out / "results.json").read_text())["runs"]] == ["asc"]
 
 
+def test_list_names_the_scenarios_that_run_only_some_policies(capsys):
+    assert bench.main(["--list"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("long_hold ")]
+    assert len(lines) == 1 and lines[0].endswith("(only asc, assc, asc_limited, assc_limited)")
+
+
 @pytest.mark.requires_torch
 @pytest.mark.requires_sb3
 def test_one_model_given_twice_is_one_run(tmp_path, capsys, monkeypatch):
@@ -271,6 +278,30 @@ def test_one_model_given_twice_is_one_run(tmp_path, capsys, monkeypatch):
     run = str(ROOT / "docs" / "train" / "gains")
     bench.main([*SMALL, "--model", run, "--model", run + "/", "--no-figures", "--out", str(tmp_path / "o")])
     assert seen == [["asc", "model:" + run]]
+
+
+@pytest.mark.requires_torch
+@pytest.mark.requires_sb3
+def test_a_model_on_a_scenario_that_runs_only_some_policies_is_noted(tmp_path, capsys, monkeypatch):
+    """long_hold runs only ASC and ASSC (with and without the limit): a --model given with it
+    is said not to run, as a --policy would be."""
+    seen = []
+    monkeypatch.setattr(bench, "run_suite", lambda scenarios, policies, **kw: seen.append(policies) or [])
+    run = str(ROOT / "docs" / "train" / "gains")
+    bench.main(
+        [
+            "--scenario",
+            "long_hold",
+            "--policy",
+            "asc",
+            "--model",
+            run,
+            "--no-figures",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
+    assert f"note: --model {run} not run: not applicable to --scenario long_hold" in capsys.readouterr().err
 
 
 def test_bad_model_runs_are_usage_errors_before_any_run(tmp_path, capsys, no_runs):
@@ -509,7 +540,7 @@ def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, j
     assert stderr.replace("\r", "\n").strip().splitlines()[-1] == (
         "bcast-bench: interrupted; no results written, the output folder is as it was"
     )
-    assert "runs in" not in stdout
+    assert re.search(r"\d+ runs? in ", stdout) is None  # no summary line
     assert waited < 3, waited  # the running tasks were not waited for (measured 0.3 s)
     assert _listing(out) == before  # results.json byte-identical, no new figures
     left = _group_members(proc.pid)  # the workers were killed, not orphaned

@@ -232,6 +232,13 @@ def test_cli_runs_and_writes(tmp_path, monkeypatch, capsys):
         (["--n-envs", "100000000"], "--n-envs"),
         (["--train-timesteps", "10000000"], "--train-timesteps"),
         (["--scenario", "paper_condition_1"], "--throughput runs on its own"),
+        # the suite's own flags would be ignored: refused, as the suite refuses these
+        (
+            ["--seed", "5", "--jobs", "1", "--no-figures"],
+            "--throughput runs on its own; drop --seed, --jobs, --no-figures",
+        ),
+        (["--seed", "0"], "--throughput runs on its own; drop --seed"),  # at its default value too
+        (["--train-timesteps", "5000"], "--train-timesteps only applies with --train-row"),
     ],
 )
 def test_cli_rejects_bad_sizes_before_running(flags, message, tmp_path, capsys):
