@@ -532,8 +532,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.list:
         print("scenarios:")
         for name, sc in suite.SCENARIOS.items():
-            only = "" if sc.policies is None else f" (only {', '.join(sc.policies)})"
-            print(f"  {name:24s} {sc.description}{only}")
+            limit = "" if sc.policies is None else f" (only {', '.join(sc.policies)})"
+            print(f"  {name:24s} {sc.description}{limit}")
         print(
             f"  {suite.STEP_SIZE_STUDY:24s} steady ripple against dt = 1e-3 .. 1e-6 s"
             f" ({', '.join(suite.STUDY_POLICIES)})"

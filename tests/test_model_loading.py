@@ -814,3 +814,22 @@ def test_out_as_a_broken_symbolic_link_is_named(tmp_path, capsys):
     link.symlink_to(tmp_path / "nowhere")
     err = _usage_error(capsys, ["--timesteps", "10", "--out", str(link)])
     assert f"--out '{link}' is a broken symbolic link" in err
+
+
+def test_evaluate_does_not_write_into_an_evaluated_run(runs, tmp_path, capsys, monkeypatch):
+    run = str(runs["gains"])
+    err = _usage_error(capsys, ["--evaluate", run, "--out", run + "/"])
+    assert f"--out '{run}/' is the evaluated run '{run}': its learning_curve.png would be replaced" in err
+    # without --out the tables go to runs/eval, not to the default run directory runs/gains
+    seen = {}
+
+    def fake(run_dirs, out, **kw):
+        seen["out"] = out
+        return ""
+
+    import baselines.gains.evaluate as evaluate
+
+    monkeypatch.setattr(evaluate, "evaluate_runs", fake)
+    monkeypatch.chdir(tmp_path)
+    assert train_cli.main(["--evaluate", run, "--no-progress"]) == 0
+    assert seen["out"] == "runs/eval"

@@ -190,10 +190,25 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     d = TrainConfig()
-    p = argparse.ArgumentParser(prog="bcast-train", description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="runs/gains", help="run directory (default runs/gains)")
-    p.add_argument("--action", choices=["gains", "inputs"], default=d.action)
-    p.add_argument("--switching", choices=["asc", "assc"], default=d.switching)
+    p = argparse.ArgumentParser(prog="bcast-train", description=__doc__.split("\n")[0].replace("``", ""))
+    p.add_argument(
+        "--out",
+        default=None,
+        help="run directory (default runs/gains); with --evaluate, where the tables go (default runs/eval)",
+    )
+    p.add_argument(
+        "--action",
+        choices=["gains", "inputs"],
+        default=d.action,
+        help="what the agents learn: their gains (the paper's switching law) or their inputs "
+        f"directly (default {d.action})",
+    )
+    p.add_argument(
+        "--switching",
+        choices=["asc", "assc"],
+        default=d.switching,
+        help=f"with --action gains: the switching law the gains drive (default {d.switching})",
+    )
     p.add_argument(
         "--timesteps",
         type=integer_arg(1, MAX_TIMESTEPS),
@@ -286,8 +301,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="phase limit phi_limit_i = ERROR_LIMIT * L_i of the agents (anti-windup, as "
         "ASC.paper_limited; output units x s, finite, > 0; default: none, as in the paper)",
     )
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = "runs/eval" if args.evaluate else "runs/gains"
+    if args.evaluate:
+        same = [
+            r
+            for r in args.evaluate
+            if os.path.normpath(os.path.abspath(r)) == os.path.normpath(os.path.abspath(args.out))
+        ]
+        if same:
+            p.error(
+                f"--out {args.out!r} is the evaluated run {same[0]!r}: its learning_curve.png would "
+                "be replaced; give another directory (default runs/eval)"
+            )
 
     _check_out(p, args.out, training=not args.evaluate)
     if args.evaluate:
