@@ -421,3 +421,17 @@ def test_learning_curve_is_the_windowed_mean_at_each_step_episodes_ended():
             np.testing.assert_allclose(y, want_y, rtol=1e-12, atol=1e-12)
             assert x.size > 0  # at least the last step
     assert learning_curve(np.empty(0), np.empty(0))[0].size == 0
+
+
+def test_train_progress_bar_counts_the_decisions_trained(tmp_path, capsys):
+    """PPO trains whole rollouts (the default: 5 decisions of 800 slots, 4000 per rollout):
+    2001 asked is 4000 trained, and the bar ends at 4000/4000, not at 2001 of 2001."""
+    import json
+
+    from baselines.gains import train as train_cli
+
+    out = tmp_path / "run"
+    assert train_cli.main(["--timesteps", "2001", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.replace("\r", "\n")
+    assert json.loads((out / "summary.json").read_text())["timesteps"] == 4000
+    assert "4000/4000" in err and "2001/2001" not in err

@@ -607,10 +607,13 @@ def train(
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=cfg.total_timesteps, desc="bcast-train", unit="step", disable=not progress)
+            # PPO trains whole rollouts (n_steps decisions of every slot): what it will train
+            rollout = model.n_steps * model.n_envs
+            self.total = -(-cfg.total_timesteps // rollout) * rollout
+            self.bar = tqdm(total=self.total, desc="bcast-train", unit="step", disable=not progress)
 
         def _on_step(self) -> bool:  # update() keeps tqdm's rate limit (refresh() redraws every step)
-            self.bar.update(min(self.num_timesteps, cfg.total_timesteps) - self.bar.n)
+            self.bar.update(min(self.num_timesteps, self.total) - self.bar.n)
             return True
 
         def _on_training_end(self) -> None:
