@@ -9,9 +9,11 @@ import re
 import tempfile
 from collections.abc import Callable, Collection, Sequence
 
-__all__ = ["finite_arg", "flags_given", "integer_arg", "probe_writable"]
+__all__ = ["INTEGER_TEXT", "finite_arg", "flags_given", "integer_arg", "probe_writable"]
 
-_INTEGER = re.compile(r"[+-]?[0-9]+")
+#: An integer flag's text: ASCII digits with an optional sign, at most 4300 of them (int()'s
+#: limit for a string; any bounded flag fails its range check long before)
+INTEGER_TEXT = re.compile(r"[+-]?[0-9]{1,4300}")
 
 
 def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
@@ -21,9 +23,9 @@ def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
 
     def parse(text: str) -> int:
         # ASCII digits only: int() would also read "1_0", " 3" and other scripts' digits
-        if not _INTEGER.fullmatch(text):
+        if not INTEGER_TEXT.fullmatch(text):
             raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
-        v = int(text, 10)
+        v = int(text, 10)  # at most 4300 digits (the regex): within int()'s limit
         if v < lo or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
         return v

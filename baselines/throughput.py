@@ -53,6 +53,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
+from baselines.cli import INTEGER_TEXT
 from baselines.files import write_atomic
 from bcast_env import core
 from bcast_env.policies import ASC
@@ -923,6 +924,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
         def parse(text: str) -> float:
             try:
+                if integer and not INTEGER_TEXT.fullmatch(text):  # as baselines.cli.integer_arg
+                    raise ValueError(text)
                 v: float = int(text) if integer else float(text)
             except ValueError:
                 raise argparse.ArgumentTypeError(

@@ -28,8 +28,8 @@ def replaced_atomically(path: str, suffix: str = ".tmp", keep_mode: bool = True)
     the mode ``open()`` would give. On any error, ``KeyboardInterrupt`` included, the
     temporary file is removed and ``path`` is left as it was. Raises ``ValueError`` for an
     empty ``path`` and ``IsADirectoryError`` for a directory, before anything is written."""
-    if not path:
-        raise ValueError("path must name a file, got ''")
+    if not path or path.endswith(os.sep):
+        raise ValueError(f"path must name a file, got {path!r}")
     if os.path.isdir(path):
         raise IsADirectoryError(f"{path!r} is a directory; give a file name")
     d = os.path.dirname(os.path.abspath(path))

@@ -133,10 +133,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not (1e-7 <= dt <= 1e-3):
             ap.error(f"--dt must be in [1e-7, 1e-3] s, got {dt:g}")
     if args.out is not None:  # checked before the runs (minutes at dt = 1e-6)
-        parent = os.path.dirname(os.path.abspath(args.out))
-        if not args.out or os.path.isdir(args.out):
+        if not args.out or args.out.endswith(os.sep) or os.path.isdir(args.out):
             ap.error(f"--out must name a file, got {args.out!r}")
-        if os.path.lexists(parent) and not os.path.isdir(parent):
+        parent = os.path.dirname(os.path.abspath(args.out))
+        while not os.path.lexists(parent):  # the deepest part that exists must be a directory
+            parent = os.path.dirname(parent)
+        if not os.path.isdir(parent):
             ap.error(f"--out {args.out!r}: {parent!r} is not a directory")
     md = table(step_sizes)
     sys.stdout.write(md)

@@ -642,7 +642,7 @@ def test_integer_flags_take_ascii_digits_only():
 
     parse = integer_arg(0, 100)
     assert [parse(t) for t in ("10", "+5", "-0", "007")] == [10, 5, 0, 7]
-    for text in ("1_0", " 3", "3 ", "\u0663", "3.0", "", "0x1f", "1e2"):
+    for text in ("1_0", " 3", "3 ", "\u0663", "3.0", "", "0x1f", "1e2", "9" * 5000):
         with pytest.raises(argparse.ArgumentTypeError, match=r"must be an integer in \[0, 100\], got "):
             parse(text)
     with pytest.raises(argparse.ArgumentTypeError, match=r"got '101'"):

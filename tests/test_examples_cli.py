@@ -76,6 +76,8 @@ def test_torchrl_example_flags_are_usage_errors_before_torchrl_starts(capsys, mo
         ),
         ("theorems.py", ["--dt", "0"], "--dt must be in [1e-7, 1e-3] s, got 0"),
         ("fidelity.py", ["--dt", "1e-3", "--out", "."], "--out must name a file, got '.'"),
+        ("fidelity.py", ["--dt", "1e-3", "--out", "newdir/"], "--out must name a file, got 'newdir/'"),
+        ("fidelity.py", ["--dt", "1e-3", "--out", "README.md/sub/t.md"], "README.md' is not a directory"),
         ("condition1.py", ["--out", "fig.pdf"], "--out must name a PNG file (ending in .png), got 'fig.pdf'"),
         (
             "paper_figures.py",

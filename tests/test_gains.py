@@ -424,8 +424,8 @@ def test_learning_curve_is_the_windowed_mean_at_each_step_episodes_ended():
 
 
 def test_train_progress_bar_counts_the_decisions_trained(tmp_path, capsys):
-    """PPO trains whole rollouts (the default: 5 decisions of 800 slots, 4000 per rollout):
-    2001 asked is 4000 trained, and the bar ends at 4000/4000, not at 2001 of 2001."""
+    """PPO trains whole rollouts (the default: 5 decisions of 400 slots, 2000 per rollout):
+    2001 asked is two rollouts, 4000 trained, and the bar ends at 4000/4000, not at 2001."""
     import json
 
     from baselines.gains import train as train_cli

@@ -817,9 +817,24 @@ def test_out_as_a_broken_symbolic_link_is_named(tmp_path, capsys):
 
 
 def test_evaluate_does_not_write_into_an_evaluated_run(runs, tmp_path, capsys, monkeypatch):
+    import shutil
+
     run = str(runs["gains"])
     err = _usage_error(capsys, ["--evaluate", run, "--out", run + "/"])
-    assert f"--out '{run}/' is the evaluated run '{run}': its learning_curve.png would be replaced" in err
+    assert (
+        f"--out '{run}/' holds a bcast-train run (config.json and model.zip): --evaluate would replace" in err
+    )
+    # through a symbolic link, and a run that is not being evaluated, alike
+    other = tmp_path / "other"
+    shutil.copytree(run, other)
+    link = tmp_path / "link"
+    link.symlink_to(other)
+    for out in (link, other):
+        err = _usage_error(capsys, ["--evaluate", run, "--out", str(out)])
+        assert f"--out '{out}' holds a bcast-train run" in err
+    # a missing run is named as missing, not as the output
+    err = _usage_error(capsys, ["--evaluate", str(tmp_path / "nope"), "--out", str(tmp_path / "nope")])
+    assert "is not a directory; give a bcast-train run directory" in err
     # without --out the tables go to runs/eval, not to the default run directory runs/gains
     seen = {}
 

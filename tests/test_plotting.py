@@ -159,6 +159,11 @@ def test_save_figure_refuses_other_formats_an_empty_path_and_a_directory(asc_tra
     (tmp_path / "d.png").mkdir()
     with pytest.raises(IsADirectoryError, match="is a directory"):
         save_figure(fig, tmp_path / "d.png")
+    from bcast_env.atomic import replaced_atomically
+
+    for bad in ("", "new/"):
+        with pytest.raises(ValueError, match="path must name a file"), replaced_atomically(bad):
+            pass
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.png"] and not any((tmp_path / "d.png").iterdir())
 
 

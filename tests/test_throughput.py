@@ -239,6 +239,12 @@ def test_cli_runs_and_writes(tmp_path, monkeypatch, capsys):
         ),
         (["--seed", "0"], "--throughput runs on its own; drop --seed"),  # at its default value too
         (["--train-timesteps", "5000"], "--train-timesteps only applies with --train-row"),
+        (["--repeats", "1_0"], "argument --repeats: must be an integer in [1, "),  # ASCII digits only
+        (["--n-envs", " 4"], "argument --n-envs: must be an integer in ["),
+        (
+            ["--train-row", "--train-timesteps", "\u0661\u0660\u0660\u0660\u0660"],
+            "--train-timesteps: must be an integer",
+        ),
     ],
 )
 def test_cli_rejects_bad_sizes_before_running(flags, message, tmp_path, capsys):

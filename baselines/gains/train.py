@@ -11,7 +11,7 @@ The run directory gets ``config.json``, ``model.zip``, ``monitor.csv``, ``summar
 :mod:`baselines.gains.curve`) and ``learning_curve.png``. ``bcast-train --evaluate DIR`` (repeatable)
 evaluates saved runs on the held-out scenarios (or those of ``--eval-scenario``) against the
 paper's controllers and writes ``evaluation.json`` / ``evaluation.md`` / ``learning_curve.png``
-to ``--out``.
+to ``--out`` (default ``runs/eval``; a folder that holds a run is refused).
 
 Every argument is checked before anything runs or is written: a bad one ends in a usage
 error (exit code 2) naming the flag, the value and what is allowed. A new run in a directory
@@ -165,6 +165,17 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
         p.error(f"--out {out!r} cannot be written: {exc.strerror or exc}")
 
 
+def _check_not_a_run(p: argparse.ArgumentParser, out: str) -> None:
+    """``--evaluate``'s ``--out`` must not hold a run (evaluated or not, through any symbolic
+    link): the evaluation would replace the run's ``learning_curve.png``."""
+    held = [n for n in (CONFIG_NAME, MODEL_NAME) if os.path.isfile(os.path.join(out, n))]
+    if held:
+        p.error(
+            f"--out {out!r} holds a bcast-train run ({' and '.join(held)}): --evaluate would "
+            "replace its learning_curve.png; give another directory (default runs/eval)"
+        )
+
+
 def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
     """Every ``--evaluate`` directory is a run whose policy loads."""
     from baselines.gains.curve import read_curve
@@ -305,17 +316,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.out is None:
         args.out = "runs/eval" if args.evaluate else "runs/gains"
-    if args.evaluate:
-        same = [
-            r
-            for r in args.evaluate
-            if os.path.normpath(os.path.abspath(r)) == os.path.normpath(os.path.abspath(args.out))
-        ]
-        if same:
-            p.error(
-                f"--out {args.out!r} is the evaluated run {same[0]!r}: its learning_curve.png would "
-                "be replaced; give another directory (default runs/eval)"
-            )
 
     _check_out(p, args.out, training=not args.evaluate)
     if args.evaluate:
@@ -327,6 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "not with --evaluate (a run keeps its config)"
             )
         _check_runs(p, args.evaluate)
+        _check_not_a_run(p, args.out)
         _probe_out(p, args.out)
         from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 
