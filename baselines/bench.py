@@ -580,7 +580,7 @@ def _main(argv: Sequence[str] | None) -> int:
     workers = worker_count(args.jobs, len(tasks))
     capped = (
         ""
-        if workers == args.jobs
+        if workers == args.jobs or not flags_given(parser, argv, ("jobs",))  # a cap of the default: not news
         else (
             f" (--jobs {args.jobs} capped: min(--jobs, tasks, CPUs) = "
             f"min({args.jobs}, {len(tasks)}, {os.cpu_count() or 1}))"

@@ -118,6 +118,15 @@ def test_worker_count_is_min_of_jobs_tasks_and_cpus(monkeypatch):
     assert bench.worker_count(8, 5) == 1
 
 
+def test_the_default_jobs_capped_is_not_reported_as_a_cap(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(bench, "run_suite", lambda scenarios, policies, **kw: [])
+    bench.main(
+        ["--scenario", "paper_condition_1", "--policy", "asc", "--no-figures", "--out", str(tmp_path / "o")]
+    )
+    printed = capsys.readouterr().out
+    assert "bcast-bench: 1 task on 1 process\n" in printed and "(--jobs" not in printed
+
+
 def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, monkeypatch):
     out = tmp_path / "b"
     assert bench.main([*SMALL, "--jobs", "64", "--no-figures", "--out", str(out)]) == 0

@@ -156,6 +156,12 @@ def test_training_row_runs_both_routes_briefly():
     assert (native["route"], ss["route"]) == ("native", "supersuit")
     assert native["config"] == ss["config"] == "default n_steps=4 batch_size=20 n_epochs=1"
     assert native["timesteps"] == ss["timesteps"] >= 40
+    # PPO trains whole rollouts (4 decisions of every slot): the title says what was trained
+    assert native["timesteps"] > 40
+    assert row.title == (
+        f"bcast-train default config, {native['timesteps']:,} decisions (40 asked, whole "
+        "rollouts), native SB3 VecEnv"
+    )
     assert row.ratio == pytest.approx(native["decisions_per_s"] / ss["decisions_per_s"], rel=1e-12)
     assert native["decisions_per_s"] == pytest.approx(native["timesteps"] / native["wall_time_s"], rel=1e-9)
     with pytest.raises(ValueError, match="timesteps"):
