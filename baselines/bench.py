@@ -46,7 +46,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from baselines import suite, throughput
-from baselines.cli import flags_given, integer_arg, probe_writable
+from baselines.cli import deepest_existing, flags_given, integer_arg, probe_writable
 
 __all__ = ["format_tables", "main", "run_suite"]
 
@@ -353,9 +353,7 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
         p.error(f"--out {out!r} is a broken symbolic link; give a directory (existing or new)")
     if os.path.lexists(out) and not os.path.isdir(out):
         p.error(f"--out {out!r} is an existing file; give a directory (existing or new)")
-    probe = os.path.abspath(out)
-    while not os.path.lexists(probe):
-        probe = os.path.dirname(probe)
+    probe = deepest_existing(out)
     if not os.path.isdir(probe):
         p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
     try:

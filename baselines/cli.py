@@ -9,7 +9,7 @@ import re
 import tempfile
 from collections.abc import Callable, Collection, Sequence
 
-__all__ = ["INTEGER_TEXT", "finite_arg", "flags_given", "integer_arg", "probe_writable"]
+__all__ = ["INTEGER_TEXT", "deepest_existing", "finite_arg", "flags_given", "integer_arg", "probe_writable"]
 
 #: An integer flag's text: ASCII digits with an optional sign, at most 4300 of them (int()'s
 #: limit for a string; any bounded flag fails its range check long before)
@@ -47,6 +47,15 @@ def finite_arg(strict: bool, hi: float | None = None) -> Callable[[str], float]:
         return v
 
     return parse
+
+
+def deepest_existing(path: str) -> str:
+    """The longest leading part of ``path`` (made absolute) that exists (a symbolic link counts,
+    broken or not): what must be a directory for ``path`` to be creatable."""
+    probe = os.path.abspath(path)
+    while not os.path.lexists(probe):
+        probe = os.path.dirname(probe)
+    return probe
 
 
 def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:

@@ -33,7 +33,7 @@ from scipy.sparse import csr_array
 
 from bcast_env import paper
 from bcast_env.faults import Fault, applied_ranges
-from bcast_env.metrics import active_inputs, role_tol
+from bcast_env.metrics import active_inputs
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import check_count, per_agent, real_array
 
@@ -135,7 +135,7 @@ def oracle_split(
     z_lo = np.zeros(m)
     z_hi = np.ones(m)
     # a stuck agent pays the fixed cost if its stuck value is above U_n; a zeroed one never
-    stuck_on = pinned & (off > u_min + role_tol(u_min, u_max))
+    stuck_on = pinned & active_inputs(off, u_min, u_max)
     z_lo[stuck_on] = 1.0
     z_hi[pinned & ~stuck_on] = 0.0
     bounds = scipy.optimize.Bounds(

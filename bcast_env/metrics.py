@@ -61,6 +61,7 @@ __all__ = [
     "window_roles",
     "ROLE_RTOL",
     "role_tol",
+    "active_above",
     "active_inputs",
 ]
 
@@ -82,11 +83,17 @@ def role_tol(u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
     return ROLE_RTOL * (hi - lo) + _FLOAT32_ULP * np.maximum(np.abs(lo), np.abs(hi))
 
 
+def active_above(u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+    """The input above which an agent is active, per agent: ``U_n + role_tol`` (input units);
+    computed once, it serves many steps (the gain env's decision loop)."""
+    lo = np.asarray(u_min, dtype=np.float64)
+    return lo + role_tol(lo, u_max)
+
+
 def active_inputs(u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
     """Which applied inputs ``u`` (..., m) are active: above ``U_n`` by more than
-    :func:`role_tol`, a boolean array of ``u``'s shape."""
-    lo = np.asarray(u_min, dtype=np.float64)
-    return np.asarray(u) > lo + role_tol(lo, u_max)
+    :func:`role_tol` (:func:`active_above`), a boolean array of ``u``'s shape."""
+    return np.asarray(u) > active_above(u_min, u_max)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import bcast_env
+from baselines.cli import deepest_existing
 from bcast_env.plotting import plot_paper_figure, save_figure
 
 
@@ -25,9 +26,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.out.lower().endswith(".png") or os.path.isdir(args.out):
         parser.error(f"--out must name a PNG file (ending in .png), got {args.out!r}")
-    parent = os.path.dirname(os.path.abspath(args.out))
-    while not os.path.lexists(parent):
-        parent = os.path.dirname(parent)
+    parent = deepest_existing(os.path.dirname(os.path.abspath(args.out)))
     if not os.path.isdir(parent):
         parser.error(f"--out {args.out!r}: {parent!r} is not a directory")
 

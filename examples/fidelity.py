@@ -25,6 +25,7 @@ from functools import cache
 import numpy as np
 
 import bcast_env
+from baselines.cli import deepest_existing
 from bcast_env.atomic import replaced_atomically
 from bcast_env.metrics import window_roles
 from bcast_env.policies import ASC, ASSC, Integral
@@ -135,9 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is not None:  # checked before the runs (minutes at dt = 1e-6)
         if not args.out or args.out.endswith(os.sep) or os.path.isdir(args.out):
             ap.error(f"--out must name a file, got {args.out!r}")
-        parent = os.path.dirname(os.path.abspath(args.out))
-        while not os.path.lexists(parent):  # the deepest part that exists must be a directory
-            parent = os.path.dirname(parent)
+        parent = deepest_existing(os.path.dirname(os.path.abspath(args.out)))
         if not os.path.isdir(parent):
             ap.error(f"--out {args.out!r}: {parent!r} is not a directory")
     md = table(step_sizes)

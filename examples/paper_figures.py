@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import bcast_env
+from baselines.cli import deepest_existing
 from bcast_env import policies, scenarios
 from bcast_env.plotting import plot_paper_figure, save_figure
 
@@ -127,10 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--which", choices=[*FIGURES, "all"], default="all", help="which figure to make (default: all)"
     )
     args = parser.parse_args(argv)
-    probe = os.path.abspath(args.out or ".")
-    while not os.path.lexists(probe):  # the deepest part of --out that exists must be a directory
-        probe = os.path.dirname(probe)
-    if not args.out or not os.path.isdir(probe):
+    if not args.out or not os.path.isdir(deepest_existing(args.out)):
         parser.error(f"--out must be a directory (existing or new), got {args.out!r}")
     keys = list(FIGURES) if args.which == "all" else [args.which]
     rows = [make_figure(k, args.out) for k in _progress(keys)]

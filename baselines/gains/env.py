@@ -48,7 +48,7 @@ import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
-from bcast_env.metrics import role_tol
+from bcast_env.metrics import active_above
 from bcast_env.validation import (
     ParameterTypeError,
     check_choice,
@@ -140,7 +140,7 @@ def run_decision(
     agent_switches: Any = 0
     steps = 0
     done = False
-    above = u_min + role_tol(u_min, u_max)  # active_inputs' threshold, once per decision
+    above = active_above(u_min, u_max)  # active_inputs' threshold, once per decision
     for _ in range(decision_period):
         e_obs = observe().astype(np.float32).astype(np.float64)
         u_applied, e, done = advance(controller.act_array(e_obs))
