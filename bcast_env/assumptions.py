@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, applied_ranges_at, shadowed_positions
+from bcast_env.faults import Fault, FaultTable, applied_ranges_at, shadowed_positions
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -91,6 +91,36 @@ def _capacities(
     ]
 
 
+def _capacity_tol(lo: float, hi: float) -> float:
+    """How far ``u_r`` may lie outside a summed range ``[lo, hi]`` (input units) and pass."""
+    return 1e-9 * max(1.0, abs(lo), abs(hi))
+
+
+def assumption_3_clear(
+    levels: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, faults: FaultTable
+) -> np.ndarray:
+    """Which copies :func:`check_assumption_3` would pass without an error or a warning,
+    shown for all copies at once: ``levels`` (C, P) holds every input level ``u_r`` of copy
+    ``c``'s reference in row ``c`` (a :class:`~bcast_env.references.ReferenceSchedule`'s
+    ``u_r``) and ``faults`` its faults (copies ``0..C-1``). A copy is clear when every level
+    lies in ``[m U_n, m U_p]`` and in the summed range every agent reaches whichever of its
+    faults is in effect (:meth:`~bcast_env.faults.FaultTable.guaranteed`), with a margin for
+    the rounding of the sums. A sufficient test (every level, every fault, any step ``dt``):
+    a copy it does not clear may still pass :func:`check_assumption_3`, which decides it."""
+    n_copies, m = levels.shape[0], len(u_min)
+    lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
+    tol = _capacity_tol(lo, hi)
+    clear = ((levels >= lo - tol) & (levels <= hi + tol)).all(axis=1)
+    g_lo, g_hi = faults.guaranteed(u_min, u_max, n_copies)
+    # the summed ranges and these sums round differently: a margin of a few ulps of the largest
+    # magnitudes summed (m terms), so that a level cleared here passes the check's own sums
+    size = faults.reach(u_min, u_max, n_copies).sum(axis=1) + tol
+    margin = 4.0 * (m + 2) * np.finfo(float).eps * size
+    low = g_lo.sum(axis=1) + margin - tol
+    high = g_hi.sum(axis=1) - margin + tol
+    return clear & ((levels >= low[:, None]) & (levels <= high[:, None])).all(axis=1)
+
+
 def check_assumption_3(
     reference: Reference,
     plant: Plant,
@@ -108,7 +138,7 @@ def check_assumption_3(
     :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
     can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
-    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+    tol = _capacity_tol(lo, hi)
     if dt is not None and faults:  # a fault replaced on its own step never acts: not counted
         never_act = {i for i, _, _ in shadowed_positions(faults, dt, t_final)}
         faults = [f for i, f in enumerate(faults) if i not in never_act]

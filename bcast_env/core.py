@@ -45,17 +45,16 @@ import numpy as np
 import scipy.linalg
 
 from bcast_env import paper
-from bcast_env.assumptions import AssumptionError, check_all, check_assumption_2, check_assumption_3
+from bcast_env.assumptions import AssumptionError, assumption_3_clear, check_all, check_assumption_3
 from bcast_env.callsite import warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
-from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, applied_at_bounds, make_faults
+from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, FaultTable, make_faults
 from bcast_env.plant import Discretization, Plant, balance
 from bcast_env.randomization import PerCopy
 from bcast_env.references import (
     MAX_SIGNAL,
     Reference,
     ReferenceSchedule,
-    Signal,
     make_reference,
 )
 from bcast_env.spr import DEFAULT_RTOL
@@ -97,6 +96,7 @@ __all__ = [
     "MAX_BATCH_FLOATS",
     "check_batch",
     "error_bound",
+    "error_bounds",
 ]
 
 #: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
@@ -467,11 +467,8 @@ def make_params(
     check_all(plant, ref, lo, hi, fault_list, t_final, strict=strict, rtol=rtol, dt=dt)
     disc = plant.discretize(dt)  # raises ValueError where expm(A dt) is not finite in float64
     schedule = ref.compile(plant, dt, t_final)
-    bound = error_bound(plant, x0_arr, lo, hi, fault_list, ref, schedule)
-    # A plant that is not Hurwitz (accepted only with check_assumptions=False) has no bound: it
-    # may diverge, and step then raises the documented FloatingPointError.
-    hurwitz = bool(np.linalg.eigvals(plant.A).real.max() < 0)
-    if hurwitz and not bound + 40.0 * noise_std <= FLOAT32_MAX:
+    bound = float(error_bounds(plant, x0_arr, lo, hi, FaultTable.of([fault_list]), schedule)[0])
+    if _beyond_float32(plant, np.array([bound]), noise_std)[0]:
         raise ValueError(
             f"this configuration can drive |e| to {bound:.3g} (+ 40 obs_noise_std = "
             f"{40.0 * noise_std:.3g}), beyond the float32 range of the observations "
@@ -517,56 +514,95 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
         raise ValueError(
             f"per_copy: references and faults must have one entry per copy, got {n} and {len(faults)}"
         )
-    refs, fls, schedules = [], [], []
+    plant, m = params.plant, params.n_agents
+    refs: list[Reference] = []
+    fls: list[tuple[Fault, ...]] = []
+    schedules: list[ReferenceSchedule] = []
+    failed: tuple[int, Exception] | None = None
     for i, (r, f) in enumerate(zip(references, faults, strict=True)):
         try:
-            ref = make_reference(r)
-            if ref.u_pieces(params.plant) is None:
-                raise ValueError("per-copy references must be levels (Levels or PlantGenerated), not signals")
-            fl = make_faults(f, params.n_agents)
-            check_assumption_2(ref, params.plant)
-            check_assumption_3(
-                ref,
-                params.plant,
-                params.u_min,
-                params.u_max,
-                fl,
-                params.t_final,
-                params.check_assumptions,
-                params.dt,
-            )
-            schedule = ref.compile(params.plant, params.dt, params.t_final)
-            bound = error_bound(params.plant, params.x0, params.u_min, params.u_max, fl, ref, schedule)
-            if not bound + 40.0 * params.channel.noise_std <= FLOAT32_MAX:
-                raise ValueError(
-                    f"its reference and faults can drive |e| to {bound:.3g}, beyond the float32 "
-                    f"range of the observations ({FLOAT32_MAX:.3g}) (bcast_env.core.error_bound)"
-                )
-        except AssumptionError as exc:  # the kind kept, the copy named
-            raise exc.prefixed(f"copy {i}") from None
-        except ParameterTypeError as exc:
-            raise ParameterTypeError(f"copy {i}: {exc}") from None
-        except ValueError as exc:
-            raise ValueError(f"copy {i}: {exc}") from None
+            if i and r is references[i - 1]:  # one object for many copies: read and compiled once
+                ref, schedule = refs[-1], schedules[-1]
+            else:
+                ref = make_reference(r)
+                if ref.u_pieces(plant) is None:  # a signal (levels satisfy Assumption 2)
+                    raise ValueError(
+                        "per-copy references must be levels (Levels or PlantGenerated), not signals"
+                    )
+                schedule = ref.compile(plant, params.dt, params.t_final)
+            fl = fls[-1] if i and f is faults[i - 1] else make_faults(f, m)
+        except (ParameterTypeError, ValueError) as exc:
+            failed = (i, exc)  # raised once the copies before it are checked
+            break
         refs.append(ref)
         fls.append(fl)
         schedules.append(schedule)
-    return _with_copies(params, refs, fls, schedules)
+    stacked = ReferenceSchedule.stack(schedules) if schedules else None
+    if stacked is not None:
+        _check_copies(params, refs, fls, stacked)
+    if failed is not None:
+        raise _named(*failed)
+    assert stacked is not None
+    return _with_copies(params, refs, fls, stacked)
+
+
+def _named(i: int, exc: Exception) -> Exception:
+    """``exc`` (an ``AssumptionError``, ``ParameterTypeError`` or ``ValueError``) naming copy
+    ``i``, its kind kept."""
+    if isinstance(exc, AssumptionError):
+        return exc.prefixed(f"copy {i}")
+    return type(exc)(f"copy {i}: {exc}")
+
+
+def _check_copies(
+    params: EnvParams, refs: Sequence[Reference], fls: Sequence[tuple[Fault, ...]], stacked: ReferenceSchedule
+) -> None:
+    """Assumption 3 and the float32 range of ``|e|`` for every copy, raising for the first
+    copy (by index) that fails, as :func:`make_params` would for it. Both are tested for all
+    copies at once (:func:`~bcast_env.assumptions.assumption_3_clear`, :func:`error_bounds`);
+    a copy that the batched test of Assumption 3 does not clear gets the full check (its
+    errors and warnings)."""
+    table = FaultTable.of(fls)
+    u_min, u_max = params.u_min, params.u_max
+    clear = assumption_3_clear(stacked.u_r, u_min, u_max, table)
+    bounds = error_bounds(params.plant, params.x0, u_min, u_max, table, stacked)
+    beyond = _beyond_float32(params.plant, bounds, params.channel.noise_std)
+    for i in np.flatnonzero(~clear | beyond).tolist():
+        if not clear[i]:
+            try:
+                check_assumption_3(
+                    refs[i],
+                    params.plant,
+                    u_min,
+                    u_max,
+                    fls[i],
+                    params.t_final,
+                    params.check_assumptions,
+                    params.dt,
+                )
+            except (AssumptionError, ValueError) as exc:
+                raise _named(i, exc) from None
+        if beyond[i]:
+            raise ValueError(
+                f"copy {i}: its reference and faults can drive |e| to {bounds[i]:.3g}, beyond the "
+                f"float32 range of the observations ({FLOAT32_MAX:.3g}) (bcast_env.core.error_bound)"
+            )
 
 
 def _with_copies(
     params: EnvParams,
     refs: Sequence[Reference],
     fls: Sequence[tuple[Fault, ...]],
-    schedules: Sequence[ReferenceSchedule],
+    schedule: ReferenceSchedule,
     warn: bool = True,
 ) -> EnvParams:
-    """``params`` carrying one checked reference, fault list and schedule per copy; ``warn``:
-    whether compiling the faults warns (False where each copy's params already did)."""
+    """``params`` carrying one checked reference and fault list per copy and their stacked
+    ``schedule`` (:meth:`ReferenceSchedule.stack`); ``warn``: whether compiling the faults
+    warns (False where each copy's params already did)."""
     return dataclasses.replace(
         params,
         reference=tuple(refs),
-        schedule=ReferenceSchedule.stack(schedules),
+        schedule=schedule,
         faults=tuple(fls),
         fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final, warn=warn),
     )
@@ -624,7 +660,7 @@ def stack_copies(copies: Sequence[EnvParams]) -> EnvParams:
         first,
         [c.reference for c in copies],  # type: ignore[misc]
         [c.faults for c in copies],  # type: ignore[misc]
-        [c.schedule for c in copies],
+        ReferenceSchedule.stack([c.schedule for c in copies]),
         warn=False,  # each copy's make_params warned
     )
 
@@ -657,15 +693,9 @@ def _lyapunov(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, float, f
     return P, float(lam[0]), float(lam[-1]), float(np.linalg.norm(P @ b))
 
 
-def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
-    """Bound on ``|x(t)|`` for all ``t >= 0`` from ``x(0) = x0`` with ``|u(t)| <= u_abs``, for a
-    Hurwitz ``A`` (inf otherwise): with ``A^T P + P A = -I``, ``V = x^T P x`` has
-    ``dV/dt <= -|x|^2 + 2 |P b| |x| u_abs < 0`` outside ``|x| <= rho = 2 |P b| u_abs``, so
-    ``V <= max(V(x0), lambda_max(P) rho^2)`` and ``|x| <= sqrt(V_max / lambda_min(P))``. The
-    exact ZOH samples are samples of this continuous trajectory. When the Lyapunov solve
-    fails on ``A`` as given (badly scaled states: a companion form of order 8 or more), the
-    bound is taken in balanced coordinates ``z = T^-1 x`` (``T`` diagonal,
-    ``plant.balance``) and ``|x| <= max |T_ii| |z|``."""
+def _lyapunov_entry(plant: Plant) -> tuple[np.ndarray, float, float, float, np.ndarray | None] | None:
+    """``(P, lambda_min, lambda_max, |P b|, scale)`` of :func:`_state_bounds` for ``plant``
+    (cached on the immutable plant), or None when ``A`` is not Hurwitz or no ``P`` is found."""
     key = "lyapunov_P"
     cache = plant._cache
     if key not in cache:
@@ -677,16 +707,62 @@ def _state_bound(plant: Plant, x0: np.ndarray, u_abs: float) -> float:
                 balanced, scale = balance(plant.A)
                 entry = _lyapunov(balanced, plant.b / scale)
         cache[key] = None if entry is None else (*entry, scale)
-    entry = cache[key]
+    return cache[key]
+
+
+def _state_bounds(plant: Plant, x0: np.ndarray, u_abs: np.ndarray) -> np.ndarray:
+    """Bounds (C,) on ``|x(t)|`` for all ``t >= 0`` from ``x(0) = x0[c]`` (C, n) with
+    ``|u(t)| <= u_abs[c]``, for a Hurwitz ``A`` (inf otherwise): with ``A^T P + P A = -I``,
+    ``V = x^T P x`` has ``dV/dt <= -|x|^2 + 2 |P b| |x| u_abs < 0`` outside
+    ``|x| <= rho = 2 |P b| u_abs``, so ``V <= max(V(x0), lambda_max(P) rho^2)`` and
+    ``|x| <= sqrt(V_max / lambda_min(P))``. The exact ZOH samples are samples of this
+    continuous trajectory. When the Lyapunov solve fails on ``A`` as given (badly scaled
+    states: a companion form of order 8 or more), the bound is taken in balanced coordinates
+    ``z = T^-1 x`` (``T`` diagonal, ``plant.balance``) and ``|x| <= max |T_ii| |z|``. Every
+    copy's bound is the same arithmetic on its own row (elementwise)."""
+    entry = _lyapunov_entry(plant)
     if entry is None:
-        return math.inf
+        return np.full(u_abs.shape, math.inf)
     P, lam_min, lam_max, pb, scale = entry
     z0 = x0 if scale is None else x0 / scale
     with np.errstate(all="ignore"):
+        v0 = _dot(z0, P[0]) * z0[:, 0]  # z^T P z, one row at a time
+        for i in range(1, P.shape[0]):
+            v0 = v0 + _dot(z0, P[i]) * z0[:, i]
         rho = 2.0 * pb * u_abs
-        v_max = max(float(z0 @ P @ z0), lam_max * rho * rho)
-        bound = math.sqrt(v_max / lam_min) if math.isfinite(v_max) else math.inf
+        v_max = np.maximum(v0, lam_max * rho * rho)
+        bound = np.sqrt(v_max / lam_min)
+        bound[~np.isfinite(v_max)] = math.inf
         return bound if scale is None else bound * float(np.abs(scale).max())
+
+
+def error_bounds(
+    plant: Plant,
+    x0: np.ndarray,
+    u_min: np.ndarray,
+    u_max: np.ndarray,
+    faults: FaultTable,
+    schedule: ReferenceSchedule,
+) -> np.ndarray:
+    """:func:`error_bound` for every row of ``schedule`` at once: copy ``c`` has the reference
+    levels of row ``c`` and the faults of ``faults.copy == c`` (C,) (output units; inf where
+    none is available)."""
+    n_copies = schedule.n_rows
+    u_abs = faults.reach(u_min, u_max, n_copies).sum(axis=1)
+    c_norm, d_abs = float(np.linalg.norm(plant.c)), abs(plant.d)
+    with np.errstate(all="ignore"):
+        x0s = np.broadcast_to(np.asarray(x0, dtype=float), (n_copies, plant.n_states))
+        y_p = c_norm * _state_bounds(plant, x0s, u_abs) + d_abs * u_abs
+        if schedule.signal is not None:
+            y_r = np.full(n_copies, MAX_SIGNAL)
+        else:
+            ur_abs = np.abs(schedule.u_r).max(axis=1)
+            # each row's reference starts at its first level's equilibrium
+            x_bound = _state_bounds(plant, plant.equilibrium(schedule.u_r[:, 0]), ur_abs)
+            y_r = c_norm * x_bound + d_abs * ur_abs
+        total = y_p + y_r
+    total[~np.isfinite(total)] = math.inf
+    return total
 
 
 def error_bound(
@@ -702,29 +778,22 @@ def error_bound(
     when none is available (a plant that is not Hurwitz, possible only with
     ``check_assumptions=False``; such a plant may diverge and ``step`` then raises the
     documented ``FloatingPointError``). ``|y_p| <= |c| X + |d| U`` with the state bound ``X``
-    of :func:`_state_bound` (the input's magnitude ``U`` is the sum over agents of the largest
+    of :func:`_state_bounds` (the input's magnitude ``U`` is the sum over agents of the largest
     applied input any fault allows); ``y_r`` likewise from its first equilibrium and levels
     (``Signal`` values are capped at ``MAX_SIGNAL``). Conservative by the condition number
-    of ``P``."""
-    reach = np.maximum(np.abs(u_min), np.abs(u_max))
-    at_min, at_max = applied_at_bounds(u_min, u_max, faults)
-    for j, f in enumerate(faults):  # what a fault can make of any command in [u_min, u_max]
-        i = f.agent
-        reach[i] = max(reach[i], abs(float(at_min[j])), abs(float(at_max[j])))
-    u_abs = float(reach.sum())
-    c_norm, d_abs = float(np.linalg.norm(plant.c)), abs(plant.d)
-    with np.errstate(all="ignore"):
-        y_p = c_norm * _state_bound(plant, x0, u_abs) + d_abs * u_abs
-        if isinstance(reference, Signal):
-            y_r = MAX_SIGNAL
-        else:
-            ur_abs = float(np.abs(schedule.u_r).max())
-            x_bound = max(  # every row's first equilibrium (one row unless per copy)
-                _state_bound(plant, plant.equilibrium(u0), ur_abs) for u0 in schedule.u_r[:, 0]
-            )
-            y_r = c_norm * x_bound + d_abs * ur_abs
-    total = y_p + y_r
-    return total if math.isfinite(total) else math.inf
+    of ``P``. ``reference`` is the one ``schedule`` was compiled from (one row); for many
+    copies at once, :func:`error_bounds`."""
+    return float(error_bounds(plant, x0, u_min, u_max, FaultTable.of([faults]), schedule).max())
+
+
+def _beyond_float32(plant: Plant, bounds: np.ndarray, noise_std: float) -> np.ndarray:
+    """Which copies' bound on ``|e|`` (plus 40 noise standard deviations) leaves the float32
+    range of the observations. A plant that is not Hurwitz (accepted only with
+    ``check_assumptions=False``) has no bound: it may diverge, and ``step`` then raises the
+    documented ``FloatingPointError``; no copy is refused for it."""
+    if not np.linalg.eigvals(plant.A).real.max() < 0:
+        return np.zeros(bounds.shape, dtype=bool)
+    return ~(bounds + 40.0 * noise_std <= FLOAT32_MAX)
 
 
 def check_batch(params: EnvParams, n: Any, name: str = "n") -> int:

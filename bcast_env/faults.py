@@ -42,6 +42,7 @@ __all__ = [
     "Fault",
     "FaultSchedule",
     "BatchFaultSchedule",
+    "FaultTable",
     "make_faults",
     "applied_at_bounds",
     "applied_ranges",
@@ -200,29 +201,28 @@ def _compile_rows(
     fault starting after ``t_final`` s gets step ``n_steps + 1`` and never fires (its time is
     not converted, so it cannot overflow)."""
     limit = None if t_final is None else grid_step(t_final, dt) + 1
-    rows = [
-        (i, f.agent, grid_step(f.t_start, dt, limit), _KIND_CODE[f.kind], f.value)
-        for i, fs in enumerate(faults)
-        for f in sorted(fs, key=lambda f: f.t_start)
-    ]
-    if not rows:
-        e = np.zeros(0, dtype=np.int64)
-        return {"copy": e, "agent": e, "start": e, "until": e, "kind": e, "value": np.zeros(0)}
-    copy, agent, start, kind, value = (np.array(col) for col in zip(*rows, strict=True))
-    until = np.full(len(rows), np.iinfo(np.int64).max, dtype=np.int64)
-    last: dict[tuple[int, int], int] = {}
-    for r, (c, a) in enumerate(zip(copy.tolist(), agent.tolist(), strict=True)):
-        if (c, a) in last:
-            until[last[(c, a)]] = start[r]
-        last[(c, a)] = r
-    order = np.argsort(start, kind="stable")
+    table = FaultTable.of(faults)
+    flat = [f for fs in faults for f in fs]
+    t = np.fromiter((f.t_start for f in flat), dtype=np.float64, count=len(flat))
+    # each copy's faults by start time (stable: list order for equal times), copy by copy
+    order = np.argsort(t, kind="stable")
+    order = order[np.argsort(table.copy[order], kind="stable")]
+    copy, agent = table.copy[order], table.agent[order]
+    start = np.array([grid_step(float(v), dt, limit) for v in t[order]], dtype=np.int64)
+    # a fault is in effect until the next one (in that order) on its copy and agent starts
+    until = np.full(order.size, np.iinfo(np.int64).max, dtype=np.int64)
+    key = copy * (int(agent.max(initial=0)) + 1) + agent
+    by_input = np.argsort(key, kind="stable")  # the order above within each (copy, agent)
+    same = (copy[by_input[1:]] == copy[by_input[:-1]]) & (agent[by_input[1:]] == agent[by_input[:-1]])
+    until[by_input[:-1][same]] = start[by_input[1:][same]]
+    final = np.argsort(start, kind="stable")
     return {
-        "copy": copy[order].astype(np.int64),
-        "agent": agent[order].astype(np.int64),
-        "start": start[order].astype(np.int64),
-        "until": until[order],
-        "kind": kind[order].astype(np.int64),
-        "value": value[order].astype(np.float64),
+        "copy": copy[final].astype(np.int64),
+        "agent": agent[final].astype(np.int64),
+        "start": start[final],
+        "until": until[final],
+        "kind": table.kind[order][final].astype(np.int64),
+        "value": table.value[order][final].astype(np.float64),
     }
 
 
@@ -352,18 +352,66 @@ class BatchFaultSchedule(_CompiledFaults):
         return (live.copy, live.agent)
 
 
+@dataclass(frozen=True)
+class FaultTable:
+    """The faults of one or more copies as rows, in list order: ``copy`` (its copy's index),
+    ``agent``, ``kind`` (the code of :func:`_applied_input`) and ``value``, each (F,). No step
+    grid: what the checks of Assumption 3 and the a-priori error bound need, for every copy
+    at once (:meth:`of`)."""
+
+    copy: np.ndarray
+    agent: np.ndarray
+    kind: np.ndarray
+    value: np.ndarray
+
+    @classmethod
+    def of(cls, faults: Sequence[Sequence[Fault]]) -> FaultTable:
+        """The rows of ``faults[i]`` (copy ``i``'s faults, validated :class:`Fault` objects)."""
+        n = sum(len(fs) for fs in faults)
+        flat = [f for fs in faults for f in fs]
+        return cls(
+            copy=np.repeat(np.arange(len(faults), dtype=np.intp), [len(fs) for fs in faults]),
+            agent=np.fromiter((f.agent for f in flat), dtype=np.intp, count=n),
+            kind=np.fromiter((_KIND_CODE[f.kind] for f in flat), dtype=np.intp, count=n),
+            value=np.fromiter((f.value for f in flat), dtype=np.float64, count=n),
+        )
+
+    def at_bounds(self, u_min: np.ndarray, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What each fault makes of its agent's commanded ``U_n`` and ``U_p`` (F,), by
+        :func:`_applied_input` (one call each)."""
+        lo = np.asarray(u_min, dtype=float)[self.agent]
+        hi = np.asarray(u_max, dtype=float)[self.agent]
+        return _applied_input(self.kind, self.value, lo), _applied_input(self.kind, self.value, hi)
+
+    def reach(self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int) -> np.ndarray:
+        """``(n_copies, m)``: the largest magnitude of input each agent of each copy can apply,
+        commanding anything in ``[U_n, U_p]`` with or without any of its faults in effect."""
+        reach = np.tile(np.maximum(np.abs(u_min), np.abs(u_max)), (n_copies, 1))
+        at_min, at_max = self.at_bounds(u_min, u_max)
+        np.maximum.at(reach, (self.copy, self.agent), np.maximum(np.abs(at_min), np.abs(at_max)))
+        return reach
+
+    def guaranteed(
+        self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each ``(n_copies, m)``: the range of applied inputs each agent of each
+        copy reaches whichever of its faults (or none) is in effect, the largest lower and the
+        smallest upper end over them (``lo > hi`` where no input is common to all)."""
+        lo = np.tile(np.asarray(u_min, dtype=float), (n_copies, 1))
+        hi = np.tile(np.asarray(u_max, dtype=float), (n_copies, 1))
+        at_min, at_max = self.at_bounds(u_min, u_max)
+        np.maximum.at(lo, (self.copy, self.agent), at_min)
+        np.minimum.at(hi, (self.copy, self.agent), at_max)
+        return lo, hi
+
+
 def applied_at_bounds(
     u_min: np.ndarray, u_max: np.ndarray, faults: Sequence[Fault]
 ) -> tuple[np.ndarray, np.ndarray]:
     """What each fault makes of its agent's commanded ``U_n`` and ``U_p``: two arrays with one
-    entry per fault of ``faults``, in their order, by :func:`_applied_input` (one call each)."""
-    n = len(faults)
-    agents = np.fromiter((f.agent for f in faults), dtype=np.intp, count=n)
-    kinds = np.fromiter((_KIND_CODE[f.kind] for f in faults), dtype=np.intp, count=n)
-    values = np.fromiter((f.value for f in faults), dtype=np.float64, count=n)
-    lo = np.asarray(u_min, dtype=float)[agents]
-    hi = np.asarray(u_max, dtype=float)[agents]
-    return _applied_input(kinds, values, lo), _applied_input(kinds, values, hi)
+    entry per fault of ``faults``, in their order, by :func:`_applied_input` (one call each;
+    :meth:`FaultTable.at_bounds` of one copy)."""
+    return FaultTable.of([faults]).at_bounds(u_min, u_max)
 
 
 def applied_ranges(

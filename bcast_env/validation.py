@@ -116,20 +116,20 @@ def check_real(
     """A real scalar as a Python float, with optional range ``minimum <= value <= maximum``
     (``strict_*`` for open ends). ``unit`` (e.g. ``" s"``) and ``what`` (the whole description,
     e.g. ``"a finite positive number of seconds"``) only shape the message."""
-    desc = what or _describe(finite, minimum, maximum, strict_min, strict_max, unit)
-    if not is_real_scalar(value):
+    if type(value) is not float and not is_real_scalar(value):  # a float is one (the common case)
+        desc = what or _describe(finite, minimum, maximum, strict_min, strict_max, unit)
         raise ParameterTypeError(f"{name} must be {desc} ({_REJECTED}), got {_show(value)}")
     try:
         v = float(value)
     except OverflowError:  # an int beyond the float range
         v = math.inf if value > 0 else -math.inf
-    if finite and not math.isfinite(v):
-        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
-    if math.isnan(v):
-        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
-    if minimum is not None and (v <= minimum if strict_min else v < minimum):
-        raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
-    if maximum is not None and (v >= maximum if strict_max else v > maximum):
+    if (
+        (finite and not math.isfinite(v))
+        or math.isnan(v)
+        or (minimum is not None and (v <= minimum if strict_min else v < minimum))
+        or (maximum is not None and (v >= maximum if strict_max else v > maximum))
+    ):
+        desc = what or _describe(finite, minimum, maximum, strict_min, strict_max, unit)
         raise ValueError(f"{name} must be {desc}, got {short_repr(value)}")
     return v
 
