@@ -913,6 +913,10 @@ def reset(params: EnvParams, n: int = 1, rngs: Sequence[np.random.Generator] | N
     )
 
 
+#: The dtype of the views' inputs (numpy's float64 dtype is one object).
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _refuse_input(u: Any, n_copies: int, m: int) -> NoReturn:
     """Raise for a ``core.step`` input that is not a real ``(n_copies, m)`` array:
     ``ParameterTypeError`` for another type or dtype, ``ValueError`` for another shape."""
@@ -930,8 +934,9 @@ def step(
     """Advance every copy one step ``dt`` with commanded inputs ``u`` (N, m), held (ZOH).
 
     ``u`` must be a real array of shape ``(N, m)`` (else ``ValueError``, or
-    ``ParameterTypeError`` for another type), finite and inside ``[u_min, u_max]`` (not
-    checked here: the views validate and clip; :func:`clip_actions` does it for a loop of your
+    ``ParameterTypeError`` for another type; another dtype than float64, or another layout
+    than C order, is converted to a float64 C-ordered copy first), finite and inside
+    ``[u_min, u_max]`` (not checked here: the views validate and clip; :func:`clip_actions` does it for a loop of your
     own). Faults map it to the applied inputs; the plant receives their sum (eq. 3); the
     reference advances itself (a jump to the new equilibrium at a level switch for
     ``Levels``, its own dynamics for ``PlantGenerated``, a function of time for ``Signal``).
@@ -942,6 +947,11 @@ def step(
     if not isinstance(u, np.ndarray) or u.shape != (n_copies, m) or u.dtype.kind not in "iuf":
         # a wrong width would otherwise be summed as it is ((N, 3) for 10 agents: 3 inputs)
         _refuse_input(u, n_copies, m)
+    if u.dtype is not _FLOAT64 or not u.flags.c_contiguous:
+        # the views give float64 rows in C order; so does every other caller here, or the fault
+        # table would run in the input's dtype (an int stuck at 1.5 holds 1) and the sum of a
+        # column-major batch would not have the bits of its rows (numpy sums those in pairs)
+        u = np.ascontiguousarray(u, dtype=np.float64)
     sch, disc, plant = params.schedule, params.disc, params.plant
     u_applied = params.fault_schedule.apply(u, state.k)
     N = u_applied.shape[0]

@@ -6,7 +6,8 @@ module imports it, ``bcast_env`` itself does not.
 Slots               ``num_envs = n_copies x m``: copy, then agent (``agent_0`` first)
 Observation (slot)  ``Box(-inf, inf, (1,), float32)``: the broadcast error the agent receives
 Action (slot)       ``Box(U_n, U_p, (1,), float32)``: the agent's input (the agents must share
-                    their bounds; out-of-bounds values are clipped, as SB3 does anyway)
+                    their bounds; out-of-bounds values are clipped, as SB3's algorithms do
+                    anyway, with an ``ActionBoundsWarning`` the first time, as the other views)
 Reward (slot)       the copy's shared ``-|e(t_{k+1})|`` (float32)
 Episode end         every slot of every copy after ``n_steps`` steps (``t_final``'s:
                     ``ceil(t_final / dt)`` up to a 1e-9 slack): ``dones`` True, infos
@@ -127,6 +128,8 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         self._rngs = [np.random.default_rng() for _ in range(n_copies)]
         self._state: core.EnvState | None = None
         self._actions: np.ndarray | None = None
+        #: Out-of-bounds actions warn the first time only (``bounds_warning.warned = False`` again)
+        self.bounds_warning = core.WarnOnce()
 
     @property
     def n_steps(self) -> int:
@@ -211,7 +214,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() called without actions; call step_async(actions) first")
         p = self.params
-        u = np.clip(self._actions, p.u_min, p.u_max)
+        u = core.clip_actions(p, self._actions, per_copy=True, once=self.bounds_warning)
         res = core.step(p, self._state, u, self._rngs)
         self._state = res.state
         obs = self._obs()

@@ -618,3 +618,37 @@ def test_plant_transfer_names_an_int_beyond_int64():
     with pytest.raises(ValueError, match=r"got None of dtype object$"):
         p.transfer(None)
     assert p.transfer(float(2**70)) == pytest.approx(75.0 / 2**70, rel=1e-12)  # G ~ beta1 / s
+
+
+def test_core_step_takes_any_real_dtype_and_layout_as_the_float64_rows_the_views_give():
+    """An int input ran the fault table in ints (stuck at 1.5 applied 1, half of 3 applied 1),
+    a float32 one summed in float32, and a column-major batch of 2-31 copies was summed
+    with other bits than its rows (numpy's reduction of a Fortran-ordered array does not
+    sum each row pairwise): each now steps as its float64 C-ordered copy, bit for bit."""
+    from bcast_env import Fault
+
+    params = bcast_env.core.make_params(
+        t_final=0.01, reference=10.0, faults=[Fault(0, 0.0, "stuck", 1.5), Fault(1, 0.0, "scale", 0.5)]
+    )
+    state = bcast_env.core.reset(params, n=3)
+    res = bcast_env.core.step(params, state, np.full((3, 10), 3))
+    assert res.u_applied.dtype == np.float64 and res.u_applied[0, :3].tolist() == [1.5, 1.5, 3.0]
+    u = np.random.default_rng(0).uniform(0, 3, (3, 10))
+    want = bcast_env.core.step(params, state, u).state
+    for given in (np.asfortranarray(u), u.T.copy().T):  # column-major, the same numbers
+        assert not given.flags.c_contiguous
+        np.testing.assert_array_equal(bcast_env.core.step(params, state, given).state.x, want.x)
+    u32 = u.astype(np.float32)
+    np.testing.assert_array_equal(
+        bcast_env.core.step(params, state, u32).state.x,
+        bcast_env.core.step(params, state, u32.astype(np.float64)).state.x,
+    )
+    # the vector env (it converts to float64 keeping the layout) and a single env agree
+    v = bcast_env.vector_env(2, t_final=0.005)
+    p = bcast_env.parallel_env(t_final=0.005)
+    v.reset(seed=0)
+    p.reset(seed=0)
+    for a in np.random.default_rng(1).uniform(0, 3, (50, 2, 10)):
+        v.step(np.asfortranarray(a))
+        p.step({f"agent_{i}": a[0, i : i + 1] for i in range(10)})
+    np.testing.assert_array_equal(v.state()[0], p.state())

@@ -1,5 +1,7 @@
 """bcast_env.sb3: the SuperSuit route's numbers on the batched core, without SuperSuit."""
 
+import warnings
+
 import gymnasium
 import numpy as np
 import pytest
@@ -219,3 +221,24 @@ def test_render_mode_none_is_accepted_and_a_render_mode_refused():
     assert venv.render_mode is None and venv.reset().shape == (10, 1)
     with pytest.raises(ValueError, match="render_mode must be None"):
         vec_env(1, t_final=0.001, render_mode="rgb_array")
+
+
+def test_out_of_bounds_actions_are_clipped_with_one_warning_per_vec_env():
+    """As the other views: the first out-of-bounds action warns (naming its copy and agent),
+    later ones are clipped silently until ``bounds_warning.warned = False``; the clipped
+    inputs are what the plant receives."""
+    from bcast_env.sb3 import vec_env
+
+    env = vec_env(2, t_final=1e-3, reference=10.0)
+    env.reset()
+    a = np.full((20, 1), 1.5, np.float32)
+    a[13] = 4.0  # copy 1, agent_3
+    with pytest.warns(bcast_env.ActionBoundsWarning, match=r"copy 1, agent_3: 4 not in \[0, 3\]"):
+        _, _, _, infos = env.step(a)
+    assert infos[13]["u_commanded"] == 3.0 and infos[13]["u_applied"] == 3.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.step(a)  # clipped, no second warning
+    env.bounds_warning.warned = False
+    with pytest.warns(bcast_env.ActionBoundsWarning):
+        env.step(a)
