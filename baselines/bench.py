@@ -179,6 +179,15 @@ def suite_tasks(scenarios: Sequence[str], policies: Sequence[str], seed: int = 0
     return tasks
 
 
+def task_runs(task: tuple[Any, tuple]) -> int:
+    """How many runs (records) a task of :func:`suite_tasks` makes: one, or one per step size
+    of its policy's step-size study."""
+    fn, args = task
+    if fn is _task_study:
+        return len(suite.STUDY_POLICIES.get(args[0], suite.STEP_SIZES))
+    return 1
+
+
 def worker_count(jobs: int, n_tasks: int) -> int:
     """Worker processes for ``n_tasks`` tasks with ``--jobs jobs``: ``min(jobs, n_tasks,
     os.cpu_count())``, at least 1. One worker means the tasks run in this process."""
@@ -584,8 +593,9 @@ def _main(argv: Sequence[str] | None) -> int:
             f"min({args.jobs}, {len(tasks)}, {os.cpu_count() or 1}))"
         )
     )
-    n = len(tasks)
-    print(f"bcast-bench: {n} task{'s' * (n != 1)} on {_workers_text(workers)}{capped}", flush=True)
+    n, n_runs = len(tasks), sum(map(task_runs, tasks))
+    what = f"{n_runs} run{'s' * (n_runs != 1)}" + ("" if n_runs == n else f" ({n} tasks)")
+    print(f"bcast-bench: {what} on {_workers_text(workers)}{capped}", flush=True)
 
     start = time.perf_counter()
     records = run_suite(scenarios, policies, seed=args.seed, jobs=workers)

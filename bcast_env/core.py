@@ -936,10 +936,11 @@ def step(
     ``u`` must be a real array of shape ``(N, m)`` (else ``ValueError``, or
     ``ParameterTypeError`` for another type; another dtype than float64, or another layout
     than C order, is converted to a float64 C-ordered copy first), finite and inside
-    ``[u_min, u_max]`` (not checked here: the views validate and clip; :func:`clip_actions` does it for a loop of your
-    own). Faults map it to the applied inputs; the plant receives their sum (eq. 3); the
-    reference advances itself (a jump to the new equilibrium at a level switch for
-    ``Levels``, its own dynamics for ``PlantGenerated``, a function of time for ``Signal``).
+    ``[u_min, u_max]`` (not checked here: the views validate and clip; :func:`clip_actions`
+    does it for a loop of your own). Faults map it to the applied inputs; the plant receives
+    their sum (eq. 3); the reference advances itself (a jump to the new equilibrium at a level
+    switch for ``Levels``, its own dynamics for ``PlantGenerated``, a function of time for
+    ``Signal``).
     """
     if state.k >= params.n_steps:
         raise RuntimeError(f"step at k = {state.k}: the episode ended at {params.n_steps} steps")

@@ -124,7 +124,7 @@ def test_the_default_jobs_capped_is_not_reported_as_a_cap(tmp_path, capsys, monk
         ["--scenario", "paper_condition_1", "--policy", "asc", "--no-figures", "--out", str(tmp_path / "o")]
     )
     printed = capsys.readouterr().out
-    assert "bcast-bench: 1 task on 1 process\n" in printed and "(--jobs" not in printed
+    assert "bcast-bench: 1 run on 1 process\n" in printed and "(--jobs" not in printed
 
 
 def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, monkeypatch):
@@ -132,7 +132,7 @@ def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, m
     assert bench.main([*SMALL, "--jobs", "64", "--no-figures", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     cpus = os.cpu_count() or 1
-    assert f"1 task on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" in printed
+    assert f"1 run on 1 process (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 1, {cpus}))" in printed
     assert "1 run in" in printed and "on 1 process; wrote" in printed
     assert json.loads((out / "results.json").read_text())["workers"] == 1
     assert "on 1 process" in (out / "results.md").read_text()
@@ -167,8 +167,7 @@ def test_jobs_is_capped_and_the_output_says_how_many_workers(tmp_path, capsys, m
     assert sizes == [2]
     printed = capsys.readouterr().out
     assert (
-        "2 tasks on 2 worker processes (--jobs 64 capped: min(--jobs, tasks, CPUs) = "
-        "min(64, 2, 8))" in printed
+        "2 runs on 2 worker processes (--jobs 64 capped: min(--jobs, tasks, CPUs) = min(64, 2, 8))" in printed
     )
     assert json.loads((out / "results.json").read_text())["workers"] == 2
 
@@ -534,7 +533,7 @@ def test_ctrl_c_during_the_runs_exits_130_and_leaves_the_old_results(tmp_path, j
     )
     try:
         first = proc.stdout.readline()
-        assert first.startswith("bcast-bench: 2 tasks on "), first
+        assert first.startswith("bcast-bench: 2 runs on "), first
         time.sleep(0.5)  # the runs have started (2 x ~6 s of work)
         t0 = time.perf_counter()
         os.killpg(proc.pid, signal.SIGINT)
@@ -656,3 +655,12 @@ def test_integer_flags_take_ascii_digits_only():
             parse(text)
     with pytest.raises(argparse.ArgumentTypeError, match=r"got '101'"):
         parse("101")
+
+
+def test_the_run_count_announced_is_the_records_the_default_suite_writes():
+    """The first line counts runs, not tasks (a policy's step-size study is one task of
+    several runs): the default suite's count is the number of records in docs/bench."""
+    tasks = bench.suite_tasks([*suite.SCENARIOS, suite.STEP_SIZE_STUDY], list(suite.POLICIES))
+    runs = json.loads((ROOT / "docs" / "bench" / "results.json").read_text())["runs"]
+    assert sum(map(bench.task_runs, tasks)) == len(runs) == 103
+    assert len(tasks) == 87
