@@ -343,9 +343,16 @@ class BatchFaultSchedule(_CompiledFaults):
     ) -> BatchFaultSchedule:
         """As :meth:`FaultSchedule.compile`, for every copy's list; ``warn=False`` for lists
         already warned about (each copy's own params)."""
-        for fs in faults if warn else ():
-            _warn_shadowed(fs, dt, t_final)
-        return cls(**_compile_rows(faults, dt, t_final), faults=tuple(faults))
+        rows = _compile_rows(faults, dt, t_final)
+        if warn:
+            # a fault never acts where the next one on its copy and agent starts on its step
+            # (before the last step): the copies of :func:`shadowed_faults`, warned about each
+            replaced = rows["until"] == rows["start"]
+            if t_final is not None:
+                replaced &= rows["start"] < grid_step(t_final, dt)
+            for c in np.unique(rows["copy"][replaced]).tolist():
+                _warn_shadowed(faults[c], dt, t_final)
+        return cls(**rows, faults=tuple(faults))
 
     def _where(self, live: _Live) -> tuple[Any, np.ndarray]:
         """:meth:`apply` takes ``u`` (N, m): each fault is on one copy's input."""
