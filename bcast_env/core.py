@@ -564,8 +564,9 @@ def _check_copies(
     errors and warnings)."""
     table = FaultTable.of(fls)
     u_min, u_max = params.u_min, params.u_max
-    clear = assumption_3_clear(stacked.u_r, u_min, u_max, table)
-    bounds = error_bounds(params.plant, params.x0, u_min, u_max, table, stacked)
+    with np.errstate(all="ignore"):  # a fault value near the float range: an inf is judged below
+        clear = assumption_3_clear(stacked.u_r, u_min, u_max, table)
+        bounds = error_bounds(params.plant, params.x0, u_min, u_max, table, stacked)
     beyond = _beyond_float32(params.plant, bounds, params.channel.noise_std)
     for i in np.flatnonzero(~clear | beyond).tolist():
         if not clear[i]:
@@ -757,8 +758,12 @@ def error_bounds(
             y_r = np.full(n_copies, MAX_SIGNAL)
         else:
             ur_abs = np.abs(schedule.u_r).max(axis=1)
-            # each row's reference starts at its first level's equilibrium
-            x_bound = _state_bounds(plant, plant.equilibrium(schedule.u_r[:, 0]), ur_abs)
+            # each row's reference starts at its first level's equilibrium; a level beyond the
+            # float range (y_r / G(0) overflowed) has no bound
+            u0 = schedule.u_r[:, 0]
+            finite = np.isfinite(u0)
+            x_bound = _state_bounds(plant, plant.equilibrium(np.where(finite, u0, 0.0)), ur_abs)
+            x_bound[~finite] = math.inf
             y_r = c_norm * x_bound + d_abs * ur_abs
         total = y_p + y_r
     total[~np.isfinite(total)] = math.inf
@@ -781,8 +786,8 @@ def error_bound(
     of :func:`_state_bounds` (the input's magnitude ``U`` is the sum over agents of the largest
     applied input any fault allows); ``y_r`` likewise from its first equilibrium and levels
     (``Signal`` values are capped at ``MAX_SIGNAL``). Conservative by the condition number
-    of ``P``. ``reference`` is the one ``schedule`` was compiled from (one row); for many
-    copies at once, :func:`error_bounds`."""
+    of ``P``. ``schedule`` is the one compiled from ``reference`` (one row; whether it is a
+    signal is read from it); for many copies at once, :func:`error_bounds`."""
     return float(error_bounds(plant, x0, u_min, u_max, FaultTable.of([faults]), schedule).max())
 
 
@@ -949,9 +954,9 @@ def step(
         # a wrong width would otherwise be summed as it is ((N, 3) for 10 agents: 3 inputs)
         _refuse_input(u, n_copies, m)
     if u.dtype is not _FLOAT64 or not u.flags.c_contiguous:
-        # the views give float64 rows in C order; so does every other caller here, or the fault
-        # table would run in the input's dtype (an int stuck at 1.5 holds 1) and the sum of a
-        # column-major batch would not have the bits of its rows (numpy sums those in pairs)
+        # as the views give them: else the fault table would run in the input's dtype (an int
+        # stuck at 1.5 holds 1) and the sum of a column-major batch would not have the bits of
+        # its rows (numpy sums C-ordered rows in pairs)
         u = np.ascontiguousarray(u, dtype=np.float64)
     sch, disc, plant = params.schedule, params.disc, params.plant
     u_applied = params.fault_schedule.apply(u, state.k)

@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     rate: dict[str, float] = {k: 0.0 for k in envs}
     reset_s: dict[str, float] = {k: np.inf for k in envs}
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)  # some draws exceed capacity
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)  # a draw may exceed capacity
         for rep in range(3):
             for name, env in envs.items():
                 t0 = time.perf_counter()

@@ -659,8 +659,8 @@ def test_integer_flags_take_ascii_digits_only():
 
 def test_the_run_count_announced_is_the_records_the_default_suite_writes():
     """The first line counts runs, not tasks (a policy's step-size study is one task of
-    several runs): the default suite's count is the number of records in docs/bench."""
+    several runs): the default suite's count is the one its results page reports."""
     tasks = bench.suite_tasks([*suite.SCENARIOS, suite.STEP_SIZE_STUDY], list(suite.POLICIES))
-    runs = json.loads((ROOT / "docs" / "bench" / "results.json").read_text())["runs"]
-    assert sum(map(bench.task_runs, tasks)) == len(runs) == 103
-    assert len(tasks) == 87
+    header = (ROOT / "docs" / "bench" / "results.md").read_text().splitlines()[2]
+    assert header.startswith("103 runs, seed 0")  # the summary line of the default suite's run
+    assert sum(map(bench.task_runs, tasks)) == 103 and len(tasks) == 87

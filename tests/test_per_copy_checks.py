@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -76,9 +77,20 @@ def test_the_batched_test_clears_the_usual_copies_and_leaves_the_rest_to_the_ful
         check_assumption_3(ref, params.plant, lo, hi, cond2, 0.4, True, params.dt)
 
 
-def test_batched_error_bounds_are_each_copys_own_bound_bit_for_bit():
+@pytest.mark.parametrize(
+    ("plant", "x0"),
+    [
+        (Plant.paper(), [0.3, -0.2]),
+        (Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0]), [0.3, -0.2, 0.1]),  # order 3
+    ],
+)
+def test_batched_error_bounds_are_each_copys_own_bound_bit_for_bit(plant, x0):
+    """40 copies at once against each copy's single-env params: the same bits; and against
+    the bound written out with matrix products (eq.: sqrt(max(x0' P x0, lambda_max rho^2) /
+    lambda_min) |c| + |d| U for the plant, likewise from the first equilibrium for y_r)."""
     rng = np.random.default_rng(3)
-    base = core.make_params(t_final=0.1, x0=[0.3, -0.2])
+    cfg = dict(plant=plant, t_final=0.1, x0=x0, u_max=3.0 / plant.dc_gain * Plant.paper().dc_gain)
+    base = core.make_params(**cfg)
     refs, fls = [], []
     for _ in range(40):
         refs.append(bcast_env.PlantGenerated([(0.0, rng.uniform(1, 25)), (0.05, rng.uniform(1, 25))]))
@@ -92,15 +104,28 @@ def test_batched_error_bounds_are_each_copys_own_bound_bit_for_bit():
     bounds = core.error_bounds(
         base.plant, base.x0, base.u_min, base.u_max, FaultTable.of(stacked.faults), stacked.schedule
     )
+    singles = [core.make_params(**cfg, reference=r, faults=f) for r, f in zip(refs, fls, strict=True)]
     own = [
-        core.error_bound(p.plant, p.x0, p.u_min, p.u_max, p.faults, p.reference, p.schedule)
-        for p in (
-            core.make_params(t_final=0.1, x0=[0.3, -0.2], reference=r, faults=f)
-            for r, f in zip(refs, fls, strict=True)
-        )
+        core.error_bound(p.plant, p.x0, p.u_min, p.u_max, p.faults, p.reference, p.schedule) for p in singles
     ]
     assert bounds.tolist() == own  # exactly
     assert len(set(own)) > 30  # the copies differ
+    P = scipy.linalg.solve_continuous_lyapunov(plant.A.T, -np.eye(plant.n_states))
+    lam = np.linalg.eigvalsh(0.5 * (P + P.T))
+    pb, c_norm = np.linalg.norm(P @ plant.b), np.linalg.norm(plant.c)
+
+    def state_bound(z, u_abs):
+        return np.sqrt(max(z @ P @ z, lam[-1] * (2 * pb * u_abs) ** 2) / lam[0])
+
+    for p, got in zip(singles, own, strict=True):
+        reach = np.full(10, max(abs(p.u_min[0]), abs(p.u_max[0])))
+        for f in p.faults:
+            reach[f.agent] = max(reach[f.agent], f.value * p.u_max[0])
+        u_r = p.schedule.u_r[0]
+        y_p = c_norm * state_bound(np.asarray(x0), reach.sum()) + abs(plant.d) * reach.sum()
+        ur_abs = np.abs(u_r).max()
+        y_r = c_norm * state_bound(plant.equilibrium(u_r[0]), ur_abs) + abs(plant.d) * ur_abs
+        assert got == pytest.approx(y_p + y_r, rel=1e-12)
 
 
 def test_per_copy_names_the_first_failing_copy_whatever_fails():
@@ -144,3 +169,19 @@ def test_one_object_given_for_many_copies_is_read_once_and_each_copy_gets_it():
     assert params.schedule.u_r[:, 0].tolist() == [params.schedule.u_r[0, 0]] * 3 + [
         pytest.approx(12.0 / params.plant.dc_gain)
     ]
+
+
+def test_a_first_level_beyond_the_float_range_is_the_copys_assumption_3_error_in_its_turn():
+    """y_r = 1e308 with G(0) = 0.1 needs u_r = inf: the batched bound has none for that copy
+    (it refused the whole batch with an unnamed error from ``Plant.equilibrium``), and the
+    copy before it, needing u_r = 400, is still the one named."""
+    plant = Plant.from_tf([1.0], [1.0, 10.0])
+    with pytest.raises(AssumptionError, match=r"^copy 1: Assumption 3 violated.*u_r = 400"):
+        bcast_env.vector_env(3, plant=plant, t_final=0.1, reference=bcast_env.PerCopy([1.0, 40.0, 1e308]))
+    with pytest.raises(AssumptionError, match=r"^copy 0: Assumption 3 violated.*u_r = inf"):
+        core.per_copy(core.make_params(plant=plant, t_final=0.1, reference=1.0), [1e308, 1.0], [[], []])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AssumptionWarning)
+        loose = core.make_params(plant=plant, t_final=0.1, reference=1.0, check_assumptions=False)
+        with pytest.raises(ValueError, match=r"^copy 0: its reference and faults can drive \|e\| to inf"):
+            core.per_copy(loose, [1e308, 1.0], [[], []])
