@@ -214,8 +214,9 @@ def rollout_batch(
             phi[:, k] = policy.phi
         e_obs = state.obs.astype(np.float32).astype(np.float64)
         cmd = _commands(policy, e_obs, N, m)
-        u_cmd[:, k] = core.clip_actions(params, cmd, per_copy=True, once=once)
-        res = core.step(params, state, u_cmd[:, k], rngs)
+        cmd = core.clip_actions(params, cmd, per_copy=True, once=once)
+        u_cmd[:, k] = cmd
+        res = core.step(params, state, cmd, rngs)  # the rows as given (u_cmd[:, k] is strided)
         state, u[:, k] = res.state, res.u_applied
     return [
         Trajectory(
