@@ -61,8 +61,14 @@ def _check_bounds(par: BroadcastTrackingEnv, policy: BroadcastPolicy) -> None:
     lo, hi = getattr(policy, "u_min", None), getattr(policy, "u_max", None)
     if lo is None or hi is None:
         return
-    lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (par.n_agents,))
-    hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (par.n_agents,))
+    try:
+        lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (par.n_agents,))
+        hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (par.n_agents,))
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"the policy's u_min and u_max must be numbers, scalars or one per agent ({par.n_agents},), "
+            f"got shapes {np.shape(lo)} and {np.shape(hi)}"
+        ) from None
     tol = par.params.bound_tol  # float32 round trips of the bounds (e.g. from the action space) pass
     bad = np.flatnonzero((np.abs(lo - par.u_min) > tol) | (np.abs(hi - par.u_max) > tol))
     if bad.size:

@@ -1,6 +1,8 @@
 """The policies' boundary: per-copy gains against the batch size, the public ``advance`` /
 ``output`` and ``rollout_batch``'s seeds get clear errors, never a wrong shape or a numpy crash."""
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -242,3 +244,137 @@ def test_a_subclass_with_per_agent_initial_phases_runs():
     traj = bcast_env.rollout(_env(0.001), _OwnPolicy(np.ones(10)))
     np.testing.assert_allclose(traj.u[0], 1.0028, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(traj.phi[0], 1.0)
+
+
+# ---------------------------------------------------------------- policy authors (audit)
+def test_a_copied_or_unpickled_policy_keeps_read_only_gains_and_builds_its_own_tables():
+    """A copy's gains were writable, and writing into them changed nothing (the copied tables
+    still matched by identity): now they are read-only as the original's, and a copy steps
+    as the original, bit for bit."""
+    import copy
+    import pickle
+
+    for policy in (ASC.paper(dt=1e-4), ASSC.paper(dt=1e-4)):
+        policy.reset(n_envs=3)
+        policy.act_array(np.array([1.0, -2.0, 0.5]))
+        for twin in (copy.deepcopy(policy), pickle.loads(pickle.dumps(policy))):
+            assert not twin.k_lower.flags.writeable and not twin.u_max.flags.writeable
+            with pytest.raises(ValueError, match="read-only"):
+                twin.k_lower[:] = 100.0
+            e = np.array([0.3, -0.1, 2.0])
+            np.testing.assert_array_equal(twin.act_array(e), copy.deepcopy(policy).act_array(e))
+
+
+def test_parameters_that_can_change_in_place_are_read_every_step():
+    """A list, a writable array and a read-only view of a writable array assigned by hand are
+    read at each step (a list was kept in the tables, and edits to it were ignored)."""
+    for n in (1, 4):
+        p = ASC.paper(dt=1e-4)
+        p.reset(n_envs=n)
+        p._phi = np.ones((n, 10))  # every agent on
+        p.u_max = [3.0] * 10
+        assert p.act_array(np.ones(n))[0, 0] == 3.0
+        p.u_max[0] = 1.0
+        assert p.act_array(np.ones(n))[0, 0] == 1.0
+        base = np.full(10, 3.0)
+        p.u_max = np.broadcast_to(base, (10,))  # read-only, but its base is not
+        assert p.act_array(np.ones(n))[0, 0] == 3.0
+        base[0] = 2.0
+        assert p.act_array(np.ones(n))[0, 0] == 2.0
+
+
+def test_a_gain_override_that_makes_the_phase_not_finite_is_refused_at_the_step():
+    class NanGain(ASC):
+        def gain(self, phi, e):
+            return np.full(phi.shape, np.nan)
+
+    g = NanGain.paper(dt=1e-4)
+    g.reset()
+    with pytest.raises(ValueError, match=r"NanGain.gain gives a phase that is not finite: copy 0, agent 0"):
+        g.act_array(1.0)
+
+    class Doubled(ASC):
+        def gain(self, phi, e):
+            return 2.0 * super().gain(phi, e)
+
+    d, a = Doubled.paper(dt=1e-4), ASC.paper(dt=1e-4)
+    d.reset()
+    a.reset()
+    d.act_array(0.5)
+    a.act_array(0.5)
+    np.testing.assert_allclose(d.phi, 2.0 * a.phi, rtol=1e-15)  # phi_1 = dt 2K e from 0
+
+
+@pytest.mark.parametrize("value", [2**70, Fraction(1, 2), np.array(0.2), np.float32(0.5)])
+def test_phi_limit_and_error_limit_take_the_real_numbers_every_parameter_takes(value):
+    p = ASC.paper(phi_limit=value)
+    np.testing.assert_allclose(p.phi_limit, float(value), rtol=1e-15)
+    if value != 2**70:
+        q = ASC.paper_limited(error_limit=value)
+        np.testing.assert_allclose(q.phi_limit, float(value) * q.k_lower, rtol=1e-15)
+
+
+@pytest.mark.parametrize("value", ["a", True, 1j, "0.2", None])
+def test_phi_limit_and_error_limit_of_another_type_are_parameter_type_errors(value):
+    if value is not None:
+        with pytest.raises(ParameterTypeError, match="phi_limit"):
+            ASC.paper(phi_limit=value)
+    with pytest.raises(ParameterTypeError, match="error_limit"):
+        ASC.paper_limited(error_limit=value)
+
+
+def test_an_error_limit_whose_phase_limit_overflows_names_error_limit():
+    with pytest.raises(ValueError, match=r"error_limit = 1e\+308 times k_lower overflows"):
+        ASC.paper_limited(error_limit=1e308)
+    with pytest.raises(ValueError, match="phi_limit must be None or a finite real > 0.*agents"):
+        ASC.paper(phi_limit=[1.0] * 9 + [-1.0])
+
+
+def test_gains_of_zero_copies_are_refused_when_set():
+    with pytest.raises(ValueError, match=r"k_lower must have at least one row \(copy\), got shape \(0, 4\)"):
+        ASC(np.ones((0, 4)), n_agents=4)
+    p = ASC.paper(n_agents=4)
+    with pytest.raises(ValueError, match="at least one row"):
+        p.set_gains(np.ones((0, 4)))
+
+
+def test_an_assc_subclass_may_set_its_own_attributes_after_super_init():
+    class Scaled(ASSC):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.scale = 0.5
+
+        def _output(self, phi):
+            return self.scale * super()._output(phi)
+
+    s = Scaled.paper(dt=1e-4)
+    s.reset()
+    s._phi = np.full((1, 10), 1.0)  # beyond the ramp: U_p
+    np.testing.assert_array_equal(s.act_array(0.0), np.full((1, 10), 1.5))
+
+
+def test_rollout_names_policy_bounds_of_another_shape():
+    p = ASC.paper()
+    p.u_max = np.full((2, 10), 3.0)
+    with pytest.raises(
+        ValueError, match=r"the policy's u_min and u_max must be .* got shapes \(10,\) and \(2, 10\)"
+    ):
+        bcast_env.rollout(bcast_env.parallel_env(t_final=0.001), p)
+
+
+def test_the_own_policy_example_of_the_controllers_page_runs_and_its_gain_changes_the_run(capsys):
+    """docs/controllers.md "Writing your own": both subclasses run through ``rollout``;
+    halving the gains while |e| > 5 changes the output at 0.05 s (24.09 against ASC's)."""
+    import pathlib
+    import re
+
+    page = pathlib.Path(__file__).resolve().parents[1] / "docs" / "controllers.md"
+    block = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)[-1]
+    assert "class Cautious(ASC)" in block
+    namespace: dict = {}
+    exec(compile(block, "controllers.md", "exec"), namespace)
+    bang, cautious = map(float, capsys.readouterr().out.split())
+    assert bang == pytest.approx(27.868840044792726, rel=1e-9)
+    assert cautious == pytest.approx(24.08944646191628, rel=1e-9)
+    asc = bcast_env.rollout(bcast_env.parallel_env(t_final=0.05), ASC.paper()).y[-1]
+    assert abs(asc - cautious) > 0.1

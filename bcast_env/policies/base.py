@@ -52,14 +52,27 @@ def times_dt(dt: float, *gains: np.ndarray) -> tuple[np.ndarray, ...]:
             big = float(np.asarray(g, dtype=np.float64)[~np.isfinite(k)].ravel()[0])
             if not math.isfinite(big):
                 raise ValueError(
-                    f"a gain is {big!r}, must be finite (assigned by hand? set_gains checks "
-                    "them): the Euler step dt K e of the phase would be inf or NaN"
+                    f"a gain is {big!r}, must be finite (assigned by hand? the constructor and "
+                    "set_gains check them): the Euler step dt K e of the phase would be inf or NaN"
                 )
             raise ValueError(
                 f"dt = {dt!r} s times a gain {big!r} overflows float64 (the Euler step dt K e "
                 "of the phase would be inf, or NaN for e = 0); use a smaller dt or smaller gains"
             )
     return out
+
+
+def _fixed(source: Any) -> bool:
+    """Whether ``source`` cannot change in place: a number, or a read-only array none of whose
+    bases is writable (a read-only view of a writable array changes with it)."""
+    if source is None or isinstance(source, (int, float, complex, np.number, np.bool_)):
+        return True
+    a = source
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return a is None and isinstance(source, np.ndarray)
 
 
 def as_given(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -88,6 +101,28 @@ class BroadcastPolicy(ABC):
     @staticmethod
     def _check_dt(dt: Any) -> float:
         return check_seconds("dt", dt)
+
+    # ----------------------------------------------------------------- copies
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickling and ``copy.deepcopy``: the state without the built tables (rebuilt from the
+        copy's own parameters) and with the names of the read-only parameter arrays."""
+        state = self.__dict__.copy()
+        state["_tables"] = {}
+        state["_read_only"] = tuple(
+            k for k, v in self.__dict__.items() if isinstance(v, np.ndarray) and not v.flags.writeable
+        )
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """The copy's parameter arrays read-only as the original's (numpy's copies are
+        writable), so that writing into a copy's gains raises as in the original."""
+        state = dict(state)
+        read_only = state.pop("_read_only", ())
+        self.__dict__.update(state)
+        for k in read_only:
+            v = self.__dict__.get(k)
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
 
     # ----------------------------------------------------------------- state
     @property
@@ -154,16 +189,17 @@ class BroadcastPolicy(ABC):
         :data:`_TABLE_FLOATS` phases (memory) the derived arrays are kept as built.
 
         What is built is kept with its sources and reused while every source is the same
-        object (``is``; a copied policy's tables hold its copied sources). Sources that can
-        change in place are never kept: a writable array (say one assigned to ``u_max`` by
-        hand) is read every step, as before. The policies' own parameter arrays are read-only
-        (replaced by ``set_gains``, never changed in place). ``reset`` drops what is kept.
+        object (``is``). Sources that can change in place are never kept (:func:`_fixed`): a
+        writable array (say one assigned to ``u_max`` by hand), a read-only view of one, or a
+        list is read every step, as before. The policies' own parameter arrays are read-only
+        (replaced by ``set_gains``, never changed in place), in a copy or unpickled policy too
+        (:meth:`__setstate__`). ``reset`` and copying drop what is kept.
         """
         hit = self._tables.get(slot)
         if hit is not None and hit[0] == shape and all(map(operator.is_, hit[1], sources)):
             return hit[2]
         built = tuple(np.asarray(a, np.float64) for a in build(*sources))
-        if any(isinstance(a, np.ndarray) and a.flags.writeable for a in sources):
+        if not all(map(_fixed, sources)):
             return built
         n, m = shape
         if n > 1 and m < _TABLE_AGENTS and n * m <= _TABLE_FLOATS:

@@ -30,7 +30,7 @@ import numpy as np
 from bcast_env import paper
 from bcast_env.callsite import warn_at_caller
 from bcast_env.policies.base import BroadcastPolicy, as_given, times_dt
-from bcast_env.validation import check_count, per_agent, per_agent_bounds, real_array
+from bcast_env.validation import check_count, check_real, per_agent, per_agent_bounds, real_array
 
 __all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
 
@@ -47,26 +47,14 @@ def _phase_limit(value: Any, n_agents: int) -> np.ndarray | None:
     bools, strings and complex numbers are rejected. Returns None or a read-only ``(m,)``."""
     if value is None:
         return None
-    allowed = "None or a finite real > 0, scalar or one per agent"
-    try:
-        arr = np.asarray(value)
-        has_bool = any(isinstance(v, (bool, np.bool_)) for v in np.asarray(value, dtype=object).ravel())
-    except (TypeError, ValueError) as exc:  # ragged sequences
-        raise ValueError(f"phi_limit must be {allowed}, got {value!r}") from exc
-    if has_bool or arr.dtype.kind not in "iuf":  # b (bool), U/S (str), O (object), c (complex)
-        raise ValueError(f"phi_limit must be {allowed}, got {value!r}")
-    arr = arr.astype(np.float64)
-    if arr.ndim == 0:
-        arr = np.full(n_agents, float(arr))
-    if arr.shape != (n_agents,):
-        raise ValueError(
-            f"phi_limit must be a scalar or have shape ({n_agents},) (one per agent), got shape {arr.shape}"
-        )
-    bad = ~np.isfinite(arr) | (arr <= 0)
+    arr = per_agent("phi_limit", value, n_agents)  # the real numbers every parameter takes
+    bad = arr <= 0
     if np.any(bad):
         idx = np.flatnonzero(bad)
-        raise ValueError(f"phi_limit must be {allowed}; agents {_few(idx)} have {_few(arr[idx])}")
-    arr.setflags(write=False)
+        raise ValueError(
+            f"phi_limit must be None or a finite real > 0, scalar or one per agent; agents "
+            f"{_few(idx)} have {_few(arr[idx])}"
+        )
     return arr
 
 
@@ -154,6 +142,8 @@ class _PhaseSwitching(BroadcastPolicy):
         def gains(name: str, v: Any) -> np.ndarray:
             arr = real_array(name, v, finite=False)
             if arr.ndim == 2 and arr.shape[1] == m:
+                if arr.shape[0] == 0:
+                    raise ValueError(f"{name} must have at least one row (copy), got shape {arr.shape}")
                 if not np.isfinite(arr).all() or (arr <= 0).any():
                     raise ValueError(f"{name} must be finite and > 0, got {arr.tolist()[:2]}...")
                 arr.setflags(write=False)  # replaced by set_gains, never changed in place
@@ -213,13 +203,13 @@ class _PhaseSwitching(BroadcastPolicy):
         (largest ``|phi| / k_lower`` 0.220 for ASC, 0.228 for ASSC at ``dt = 1e-4`` s) and
         keeps its roles, IAE within 1 %; after a long hold the roles are kept and the step is
         not slowed down (docs/phase_limit.md)."""
-        if (
-            isinstance(error_limit, (bool, np.bool_))
-            or not isinstance(error_limit, (int, float, np.integer, np.floating))
-            or not np.isfinite(error_limit)
-            or error_limit <= 0
-        ):
-            raise ValueError(f"error_limit must be a finite real > 0 (output units x s), got {error_limit!r}")
+        error_limit = check_real(
+            "error_limit",
+            error_limit,
+            minimum=0.0,
+            strict_min=True,
+            what="a finite real > 0 (output units x s)",
+        )
         kw = cls._paper_kwargs(n_agents, overrides)
         if np.ndim(kw["k_lower"]) == 2 and "phi_limit" not in overrides:
             raise ValueError(
@@ -227,7 +217,13 @@ class _PhaseSwitching(BroadcastPolicy):
                 f"* k_lower is one per agent), got per-copy k_lower of shape {np.shape(kw['k_lower'])}; "
                 "use paper(k_lower=..., phi_limit=...) with a scalar or (m,) phi_limit"
             )
-        limit = float(error_limit) * np.asarray(kw["k_lower"], dtype=np.float64)
+        with np.errstate(over="ignore"):
+            limit = error_limit * np.asarray(kw["k_lower"], dtype=np.float64)
+        if "phi_limit" not in overrides and not np.isfinite(limit).all():
+            raise ValueError(
+                f"error_limit = {error_limit!r} times k_lower overflows float64 (phi_limit = "
+                "error_limit k_lower must be finite); use a smaller error_limit"
+            )
         return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
 
     @classmethod
@@ -272,7 +268,17 @@ class _PhaseSwitching(BroadcastPolicy):
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e
         if type(self).gain is not _PhaseSwitching.gain:  # a subclass's own K_i
-            nxt = phi + self.dt * self.gain(phi, e) * e
+            assert self.dt is not None  # act_array and advance check it first
+            with np.errstate(all="ignore"):  # judged below: a NaN phase would read as "off"
+                nxt = phi + self.dt * np.asarray(self.gain(phi, e), dtype=np.float64) * e
+            if not np.isfinite(nxt).all():
+                i, j = np.argwhere(~np.isfinite(nxt))[0]
+                raise ValueError(
+                    f"{type(self).__name__}.gain gives a phase that is not finite: copy {i}, agent {j} "
+                    f"reaches phi = {nxt[i, j]!r} from phi = {phi[i, j]!r} (dt = {self.dt!r} s, "
+                    f"e = {e[i, min(j, e.shape[1] - 1)]!r}); the gain must be finite, dt K e within "
+                    "float64"
+                )
         else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
@@ -407,7 +413,7 @@ class ASSC(_PhaseSwitching):
                     f"{_few(self.phi_limit[idx])} with phi_n = {_few(self.phi_n[idx])}, "
                     f"phi_p = {_few(self.phi_p[idx])}"
                 )
-        sigma0 = self._output(np.zeros((1, self.n_agents)))[0]
+        sigma0 = ASSC._output(self, np.zeros((1, self.n_agents)))[0]  # (10)'s, not a subclass's
         off = np.abs(sigma0) > 1e-9 * (self.u_max - self.u_min)
         if np.any(off):  # (10): sigma_c(0) = 0
             idx = np.flatnonzero(off)
