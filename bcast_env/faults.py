@@ -398,6 +398,17 @@ class FaultTable:
         np.maximum.at(reach, (self.copy, self.agent), np.maximum(np.abs(at_min), np.abs(at_max)))
         return reach
 
+    def extent(self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each ``(n_copies, m)``: the widest range of applied inputs each agent of
+        each copy can reach, commanding anything in ``[U_n, U_p]`` with or without any of its
+        faults (a stuck value or a scaled bound outside ``[U_n, U_p]`` widens it)."""
+        lo = np.tile(np.asarray(u_min, dtype=float), (n_copies, 1))
+        hi = np.tile(np.asarray(u_max, dtype=float), (n_copies, 1))
+        at_min, at_max = self.at_bounds(u_min, u_max)
+        np.minimum.at(lo, (self.copy, self.agent), at_min)
+        np.maximum.at(hi, (self.copy, self.agent), at_max)
+        return lo, hi
+
     def guaranteed(
         self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int
     ) -> tuple[np.ndarray, np.ndarray]:

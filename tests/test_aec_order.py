@@ -120,3 +120,35 @@ def test_the_wrapper_refuses_before_its_own_reset_when_the_wrapped_env_was_reset
             e.last()
         else:
             e.observe("agent_0")
+
+
+def test_an_action_buffer_reused_across_the_agents_steps_gives_each_agent_its_own_value():
+    """PettingZoo's conversion keeps the action objects until the plant steps: a buffer
+    reused for three agents reached the plant three times with its last value, and a NaN
+    written into an accepted action failed the last agent's step, and every retry, until
+    reset. The env keeps the checked values."""
+    env = bcast_env.env(t_final=1e-3, n_agents=3, u_max=20.0, reference=5.0)
+    env.reset(seed=0)
+    buf = np.zeros(1, np.float32)
+    for v in (0.0, 1.0, 2.0):
+        buf[0] = v
+        env.step(buf)
+    assert [env.infos[a]["u_commanded"] for a in env.possible_agents] == [0.0, 1.0, 2.0]
+    a0 = np.array([1.0])
+    env.step(a0)
+    a0[0] = np.nan  # after it was accepted
+    env.step(np.array([1.0]))
+    env.step(np.array([1.0]))
+    assert env.infos["agent_0"]["u_commanded"] == 1.0
+
+
+def test_a_failed_first_reset_leaves_the_env_not_reset_with_the_documented_error():
+    env = bcast_env.env()
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+    for call in (lambda: env.step(np.ones(1, np.float32)), env.last):
+        with pytest.raises(RuntimeError, match=r"call reset\(\)"):
+            call()
+    env.reset(seed=0)
+    assert env.last()[1] == 0.0 and type(env.last()[1]) is float  # a float from the start
+    assert all(type(r) is float for r in env.rewards.values())

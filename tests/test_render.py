@@ -296,3 +296,23 @@ def test_human_mode_draws_the_same_history(n_agents):
     assert y_line.get_xdata()[-1] == pytest.approx(0.01, rel=1e-12)
     env.close()
     assert env._renderer is None
+
+
+@pytest.mark.parametrize(
+    ("fault", "hi"), [(("stuck", 5.0), 5.0), (("stuck", 50.0), 50.0), (("scale", 2.0), 6.0)]
+)
+def test_the_input_panel_spans_what_the_faults_apply(fault, hi):
+    """A stuck value or a scaled bound beyond U_p = 3 was drawn at the panel's top edge
+    (clipped without a sign): the panel's range reaches it, and the frames differ."""
+    frames = []
+    for f in ([(0, 0.0, *fault)], []):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", bcast_env.AssumptionWarning)  # stuck at 50: above u_r
+            env = bcast_env.parallel_env(t_final=0.01, render_mode="rgb_array", faults=f, reference=5.0)
+        env.reset(seed=0)
+        for _ in range(50):
+            env.step({a: np.full(1, 3.0, np.float32) for a in env.agents})
+        frames.append(env.render())
+        lo_hi = env._history.u_range()
+        assert lo_hi == ((0.0, hi) if f else (0.0, 3.0))
+    assert not np.array_equal(*frames)

@@ -49,6 +49,7 @@ from bcast_env import core, paper
 from bcast_env.agents import agent_names
 from bcast_env.core import PAPER_REFERENCE, ActionBoundsWarning, EnvParams, EnvState, make_params
 from bcast_env.env.render import RenderHistory, TrackingRenderer, available_render_modes
+from bcast_env.faults import FaultTable
 from bcast_env.plant import Plant
 from bcast_env.spr import DEFAULT_RTOL
 from bcast_env.validation import ParameterTypeError, check_nonnegative, check_options, check_seed, real_array
@@ -302,8 +303,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         self._state: EnvState = core.reset(self.params, 1, [self.np_random])
         if self.render_mode is not None:  # bounded: one summary per pixel column (render.py)
             if self._history is None:
-                p = self.params
-                self._history = RenderHistory(p.n_steps, p.dt, p.u_min, p.u_max)
+                p = self.params  # the input panel spans what the faults can apply, too
+                lo, hi = FaultTable.of([p.copy_faults(0)]).extent(p.u_min, p.u_max, 1)
+                self._history = RenderHistory(p.n_steps, p.dt, lo[0], hi[0])
             self._history.reset(self.y, self.y_ref)
 
     @property
@@ -605,13 +607,19 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
         super().reset(seed=seed, options=options)
+        # rewards are floats from the start (PettingZoo's conversion starts them at the int 0)
+        self.rewards = dict.fromkeys(self.agents, 0.0)
+        self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
         self._aec_started = True
 
     def step(self, action: Any) -> None:
         self._check_running("step()")
         agent = self.agent_selection
         if not (self.terminations[agent] or self.truncations[agent]):
-            self.env.unwrapped._action_value(agent, action)
+            # the checked value, not the caller's object: PettingZoo's conversion keeps the
+            # action until the last agent's step, and a buffer reused (or changed) in between
+            # would reach the plant as its later contents
+            action = self.env.unwrapped._action_value(agent, action)
         elif action is not None:
             raise ValueError(
                 f"{agent} is truncated (the episode ended): its action must be None, got {action!r:.60}"
@@ -641,7 +649,8 @@ class BroadcastTrackingOrderEnforcing(OrderEnforcingWrapper):
     # wrapped env may have been reset directly, and PettingZoo's wrapper still refuses then.
 
     def _check(self, call: str, running: bool = True) -> None:
-        if not self._has_reset:
+        # PettingZoo's wrapper sets _has_reset before the reset it wraps runs (and may fail)
+        if not (self._has_reset and self.env._aec_started):
             raise RuntimeError(_before_reset(call))
         if running and not self.agents:
             self.env._check_running(call)
