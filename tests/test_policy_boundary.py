@@ -378,3 +378,22 @@ def test_the_own_policy_example_of_the_controllers_page_runs_and_its_gain_change
     assert cautious == pytest.approx(24.08944646191628, rel=1e-9)
     asc = bcast_env.rollout(bcast_env.parallel_env(t_final=0.05), ASC.paper()).y[-1]
     assert abs(asc - cautious) > 0.1
+
+
+def test_dt_and_phi_limit_assigned_by_hand_are_checked():
+    """A negative ``dt`` integrated the phases backwards and a negative or NaN ``phi_limit``
+    pinned them, silently."""
+    p = ASC.paper(dt=1e-4)
+    for bad in (-1e-4, 0.0, float("nan")):
+        with pytest.raises(ValueError, match="dt must be a finite positive number of seconds"):
+            p.dt = bad
+    with pytest.raises(ParameterTypeError, match="dt"):
+        p.dt = "1e-4"
+    assert p.dt == 1e-4
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="phi_limit"):
+            p.phi_limit = bad
+    p.phi_limit = 0.5
+    np.testing.assert_array_equal(p.phi_limit, np.full(10, 0.5))
+    p.phi_limit = None
+    assert p.phi_limit is None

@@ -94,13 +94,23 @@ class BroadcastPolicy(ABC):
 
     def __init__(self, n_agents: int, dt: float | None = None) -> None:
         self.n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
-        self.dt = None if dt is None else self._check_dt(dt)
+        self.dt = dt
         self._phi: np.ndarray | None = None
         self._tables: dict[str, tuple[tuple[int, int], tuple[Any, ...], tuple[np.ndarray, ...]]] = {}
 
     @staticmethod
     def _check_dt(dt: Any) -> float:
         return check_seconds("dt", dt)
+
+    @property
+    def dt(self) -> float | None:
+        """The step (s) the phases are integrated over; None until given. Checked when set
+        (a finite time > 0): a negative step would integrate the phases backwards."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: Any) -> None:
+        self._dt = None if value is None else self._check_dt(value)
 
     # ----------------------------------------------------------------- copies
     def __getstate__(self) -> dict[str, Any]:
@@ -117,6 +127,9 @@ class BroadcastPolicy(ABC):
         """The copy's parameter arrays read-only as the original's (numpy's copies are
         writable), so that writing into a copy's gains raises as in the original."""
         state = dict(state)
+        for name in ("dt", "phi_limit"):  # stored under a private name since they are checked
+            if name in state:
+                state["_" + name] = state.pop(name)
         read_only = state.pop("_read_only", ())
         self.__dict__.update(state)
         for k in read_only:

@@ -119,7 +119,7 @@ class _PhaseSwitching(BroadcastPolicy):
         self.set_gains(k_lower, k_upper_on, k_upper_off)
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
-        self.phi_limit = _phase_limit(phi_limit, self.n_agents)
+        self._phi_limit = _phase_limit(phi_limit, self.n_agents)
         if self.phi_limit is not None and np.any(np.abs(self.phi0) > self.phi_limit):
             idx = np.flatnonzero(np.abs(self.phi0) > self.phi_limit)
             raise ValueError(
@@ -256,6 +256,16 @@ class _PhaseSwitching(BroadcastPolicy):
         }
         kw.update({k: v for k, v in overrides.items() if k != "k_lower"})
         return kw
+
+    @property
+    def phi_limit(self) -> np.ndarray | None:
+        """The phase limit (phase units) per agent ``(m,)``, or None; checked when set (None or
+        finite reals > 0; for :class:`ASSC` the constructor also checks it lies beyond the ramp)."""
+        return self._phi_limit
+
+    @phi_limit.setter
+    def phi_limit(self, value: Any) -> None:
+        self._phi_limit = _phase_limit(value, self.n_agents)
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
