@@ -152,3 +152,6 @@ def test_a_failed_first_reset_leaves_the_env_not_reset_with_the_documented_error
     env.reset(seed=0)
     assert env.last()[1] == 0.0 and type(env.last()[1]) is float  # a float from the start
     assert all(type(r) is float for r in env.rewards.values())
+    for _ in range(13):  # a cycle and three agents of the next (PettingZoo clears rewards there)
+        env.step(np.ones(1, np.float32))
+        assert all(type(r) is float for r in env.rewards.values())

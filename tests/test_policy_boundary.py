@@ -257,12 +257,18 @@ def test_a_copied_or_unpickled_policy_keeps_read_only_gains_and_builds_its_own_t
     for policy in (ASC.paper(dt=1e-4), ASSC.paper(dt=1e-4)):
         policy.reset(n_envs=3)
         policy.act_array(np.array([1.0, -2.0, 0.5]))
-        for twin in (copy.deepcopy(policy), pickle.loads(pickle.dumps(policy))):
+        for twin in (
+            copy.deepcopy(policy),
+            pickle.loads(pickle.dumps(policy)),
+            pickle.loads(pickle.dumps(policy, protocol=5)),  # arrays on the pickle's bytes
+        ):
+            assert twin._tables == {}  # built anew from the copy's own arrays
             assert not twin.k_lower.flags.writeable and not twin.u_max.flags.writeable
             with pytest.raises(ValueError, match="read-only"):
                 twin.k_lower[:] = 100.0
             e = np.array([0.3, -0.1, 2.0])
             np.testing.assert_array_equal(twin.act_array(e), copy.deepcopy(policy).act_array(e))
+            assert twin._tables  # kept for the next steps (read-only arrays, bytes buffers)
 
 
 def test_parameters_that_can_change_in_place_are_read_every_step():
@@ -296,6 +302,15 @@ def test_a_gain_override_that_makes_the_phase_not_finite_is_refused_at_the_step(
     class Doubled(ASC):
         def gain(self, phi, e):
             return 2.0 * super().gain(phi, e)
+
+    class InfGain(ASC):  # inf phases clipped to the limit are finite: allowed, as before
+        def gain(self, phi, e):
+            return np.full(phi.shape, np.inf)
+
+    limited = InfGain.paper_limited(dt=1e-4)
+    limited.reset()
+    limited.act_array(1.0)
+    np.testing.assert_array_equal(limited.phi[0], limited.phi_limit)
 
     d, a = Doubled.paper(dt=1e-4), ASC.paper(dt=1e-4)
     d.reset()
@@ -397,3 +412,26 @@ def test_dt_and_phi_limit_assigned_by_hand_are_checked():
     np.testing.assert_array_equal(p.phi_limit, np.full(10, 0.5))
     p.phi_limit = None
     assert p.phi_limit is None
+
+
+def test_a_subclass_with_its_own_dt_or_phi_limit_attribute_copies_as_it_is():
+    import copy
+
+    from bcast_env.policies import BroadcastPolicy
+
+    class Clamped(BroadcastPolicy):
+        def __init__(self, n, dt=None):
+            super().__init__(n, dt)
+            self.phi_limit = 1.0  # its own attribute, not ASC's checked property
+
+        def _advance(self, phi, e):
+            return np.clip(phi + self.dt * e, -self.phi_limit, self.phi_limit)
+
+        def _output(self, phi):
+            return phi
+
+    p = Clamped(3, 1e-4)
+    q = copy.deepcopy(p)
+    assert q.phi_limit == 1.0 and q.dt == 1e-4
+    q.reset()
+    np.testing.assert_allclose(q.act_array(2.0), np.full((1, 3), 2e-4), rtol=1e-15)

@@ -626,6 +626,11 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
             )
         super().step(action)
 
+    def _clear_rewards(self) -> None:
+        """Rewards are floats all through the cycle (PettingZoo's own clears them to the int 0)."""
+        for agent in self.rewards:
+            self.rewards[agent] = 0.0
+
     def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         self._check_running("last()")
         return super().last(observe)

@@ -67,12 +67,14 @@ def _fixed(source: Any) -> bool:
     bases is writable (a read-only view of a writable array changes with it)."""
     if source is None or isinstance(source, (int, float, complex, np.number, np.bool_)):
         return True
-    a = source
+    if not isinstance(source, np.ndarray):
+        return False  # a list or another container that can change in place
+    a: Any = source
     while isinstance(a, np.ndarray):
         if a.flags.writeable:
             return False
         a = a.base
-    return a is None and isinstance(source, np.ndarray)
+    return a is None or isinstance(a, bytes)  # bytes: a pickle's buffer (protocol 5), immutable
 
 
 def as_given(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -127,10 +129,11 @@ class BroadcastPolicy(ABC):
         """The copy's parameter arrays read-only as the original's (numpy's copies are
         writable), so that writing into a copy's gains raises as in the original."""
         state = dict(state)
-        for name in ("dt", "phi_limit"):  # stored under a private name since they are checked
-            if name in state:
+        for name in ("dt", "phi_limit"):  # an older pickle's, before they were checked properties
+            if name in state and isinstance(getattr(type(self), name, None), property):
                 state["_" + name] = state.pop(name)
         read_only = state.pop("_read_only", ())
+        state["_tables"] = {}  # rebuilt from this copy's own parameters (an older pickle's too)
         self.__dict__.update(state)
         for k in read_only:
             v = self.__dict__.get(k)

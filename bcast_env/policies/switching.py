@@ -265,7 +265,7 @@ class _PhaseSwitching(BroadcastPolicy):
 
     @phi_limit.setter
     def phi_limit(self, value: Any) -> None:
-        self._phi_limit = _phase_limit(value, self.n_agents)
+        self._phi_limit = None if value is None else _phase_limit(value, self.n_agents)
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
@@ -277,28 +277,28 @@ class _PhaseSwitching(BroadcastPolicy):
 
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e
-        if type(self).gain is not _PhaseSwitching.gain:  # a subclass's own K_i
+        own_gain = type(self).gain is not _PhaseSwitching.gain
+        if own_gain:  # a subclass's own K_i
             assert self.dt is not None  # act_array and advance check it first
-            with np.errstate(all="ignore"):  # judged below: a NaN phase would read as "off"
-                nxt = phi + self.dt * np.asarray(self.gain(phi, e), dtype=np.float64) * e
-            if not np.isfinite(nxt).all():
-                i, j = np.argwhere(~np.isfinite(nxt))[0]
-                raise ValueError(
-                    f"{type(self).__name__}.gain gives a phase that is not finite: copy {i}, agent {j} "
-                    f"reaches phi = {nxt[i, j]!r} from phi = {phi[i, j]!r} (dt = {self.dt!r} s, "
-                    f"e = {e[i, min(j, e.shape[1] - 1)]!r}); the gain must be finite, dt K e within "
-                    "float64"
-                )
+            nxt = phi + self.dt * self.gain(phi, e) * e
         else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
             step = _choose_gain(phi, e, dt_kon, dt_koff, dt_kl)
             step *= e
             nxt = np.add(phi, step, out=step)
-        if self.phi_limit is None:
-            return nxt
-        # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
-        return np.clip(nxt, -self.phi_limit, self.phi_limit)
+        if self.phi_limit is not None:
+            # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
+            nxt = np.clip(nxt, -self.phi_limit, self.phi_limit)
+        if own_gain and not np.isfinite(nxt).all():  # a NaN phase would read as "off"
+            i, j = np.argwhere(~np.isfinite(nxt))[0]
+            raise ValueError(
+                f"{type(self).__name__}.gain gives a phase that is not finite: copy {i}, agent {j} "
+                f"reaches phi = {nxt[i, j]!r} from phi = {phi[i, j]!r} (dt = {self.dt!r} s, "
+                f"e = {e[i, min(j, e.shape[1] - 1)]!r}); the gain must be finite, dt K e within "
+                "float64"
+            )
+        return nxt
 
 
 class ASC(_PhaseSwitching):
