@@ -390,24 +390,24 @@ class FaultTable:
         hi = np.asarray(u_max, dtype=float)[self.agent]
         return _applied_input(self.kind, self.value, lo), _applied_input(self.kind, self.value, hi)
 
-    def reach(self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int) -> np.ndarray:
-        """``(n_copies, m)``: the largest magnitude of input each agent of each copy can apply,
-        commanding anything in ``[U_n, U_p]`` with or without any of its faults in effect."""
-        reach = np.tile(np.maximum(np.abs(u_min), np.abs(u_max)), (n_copies, 1))
+    def _folded(
+        self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int, lo_op: np.ufunc, hi_op: np.ufunc
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each ``(n_copies, m)``: every agent's ``U_n`` and ``U_p`` folded by
+        ``lo_op`` and ``hi_op`` (``np.minimum``/``np.maximum``) with what each of its faults
+        makes of them (:meth:`at_bounds`)."""
+        lo = np.tile(np.asarray(u_min, dtype=float), (n_copies, 1))
+        hi = np.tile(np.asarray(u_max, dtype=float), (n_copies, 1))
         at_min, at_max = self.at_bounds(u_min, u_max)
-        np.maximum.at(reach, (self.copy, self.agent), np.maximum(np.abs(at_min), np.abs(at_max)))
-        return reach
+        lo_op.at(lo, (self.copy, self.agent), at_min)
+        hi_op.at(hi, (self.copy, self.agent), at_max)
+        return lo, hi
 
     def extent(self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)``, each ``(n_copies, m)``: the widest range of applied inputs each agent of
         each copy can reach, commanding anything in ``[U_n, U_p]`` with or without any of its
         faults (a stuck value or a scaled bound outside ``[U_n, U_p]`` widens it)."""
-        lo = np.tile(np.asarray(u_min, dtype=float), (n_copies, 1))
-        hi = np.tile(np.asarray(u_max, dtype=float), (n_copies, 1))
-        at_min, at_max = self.at_bounds(u_min, u_max)
-        np.minimum.at(lo, (self.copy, self.agent), at_min)
-        np.maximum.at(hi, (self.copy, self.agent), at_max)
-        return lo, hi
+        return self._folded(u_min, u_max, n_copies, np.minimum, np.maximum)
 
     def guaranteed(
         self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int
@@ -415,12 +415,15 @@ class FaultTable:
         """``(lo, hi)``, each ``(n_copies, m)``: the range of applied inputs each agent of each
         copy reaches whichever of its faults (or none) is in effect, the largest lower and the
         smallest upper end over them (``lo > hi`` where no input is common to all)."""
-        lo = np.tile(np.asarray(u_min, dtype=float), (n_copies, 1))
-        hi = np.tile(np.asarray(u_max, dtype=float), (n_copies, 1))
-        at_min, at_max = self.at_bounds(u_min, u_max)
-        np.maximum.at(lo, (self.copy, self.agent), at_min)
-        np.minimum.at(hi, (self.copy, self.agent), at_max)
-        return lo, hi
+        return self._folded(u_min, u_max, n_copies, np.maximum, np.minimum)
+
+    def reach(self, u_min: np.ndarray, u_max: np.ndarray, n_copies: int) -> np.ndarray:
+        """``(n_copies, m)``: the largest magnitude of input each agent of each copy can apply,
+        commanding anything in ``[U_n, U_p]`` with or without any of its faults in effect: the
+        larger magnitude of the ends of :meth:`extent` (a fault maps ``U_n <= U_p`` to
+        ``at_min <= at_max``, so the extremes of all these values are those ends)."""
+        lo, hi = self.extent(u_min, u_max, n_copies)
+        return np.maximum(np.abs(lo), np.abs(hi))
 
 
 def applied_at_bounds(
