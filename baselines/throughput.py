@@ -90,7 +90,8 @@ MIN_TRAIN_TIMESTEPS = 1
 MAX_TRAIN_TIMESTEPS = 200_000  # agent decisions per route in row 5 (600,000 is the full run)
 
 #: Default sizes of rows 3 and 4.
-COMPILED_SIZES: tuple[tuple[int, int], ...] = ((1_000, 10), (10_000, 10))  # (N, m): N m = 1e4, 1e5
+#: Row 3: many copies of the paper's 10 agents (N m = 1e4, 1e5) and one env of 1e5 agents.
+COMPILED_SIZES: tuple[tuple[int, int], ...] = ((1_000, 10), (10_000, 10), (1, 100_000))  # (N, m)
 SCALING_AGENTS: tuple[int, ...] = (10, 1_000, 10_000, 100_000)
 #: Row 4's target is on this range of m (the issue's "from 1e3 to 1e5").
 SCALING_RANGE = (1_000, 100_000)
@@ -560,10 +561,10 @@ def compiled_loop_row(
             }
         )
     worst = min(details, key=lambda r: r["ratio"])
-    sizes_text = ", ".join(format(r["agents"], ",") for r in details)
+    sizes_text = ", ".join(f"{r['N']:,} x {r['m']:,}" for r in details)
     return Row(
         key="compiled_loop",
-        title=f"{title}, N * m = {sizes_text}",
+        title=f"{title}, N x m = {sizes_text}",
         unit="agent-steps/s",
         value=worst["numpy_agent_steps_per_s"],
         anchor_title=anchor_title,

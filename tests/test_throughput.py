@@ -82,6 +82,7 @@ def test_compiled_loop_row_or_its_reason():
         return
     _check_row(row, "compiled_loop", ">= 0.5")
     assert [(d["N"], d["m"]) for d in row.details] == [(3, 4), (2, 10)]
+    assert row.title.endswith("N x m = 3 x 4, 2 x 10")
     for d in row.details:
         assert _rate_ok(d["numpy_agent_steps_per_s"]) and _rate_ok(d["numba_agent_steps_per_s"])
         assert d["ratio"] == pytest.approx(
