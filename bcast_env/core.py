@@ -452,6 +452,11 @@ def make_params(
             ) from exc
         if x0_arr.shape != (n,):
             raise ValueError(f"x0 must be {n} finite numbers (the plant state), got {x0!r:.80}")
+    # read-only, as the bounds and the plant's matrices: the bound on |e| below is checked for
+    # this x0, and every view's x0 is this array (env.x0[0] = 1e30 would start the next episode
+    # from a state no check has seen)
+    x0_arr = np.array(x0_arr, dtype=np.float64)  # our own copy: never the caller's array
+    x0_arr.setflags(write=False)
     noise_std = check_nonnegative("obs_noise_std", obs_noise_std)
     noise_shared = check_bool("obs_noise_shared", obs_noise_shared)
     delay = check_nonnegative("obs_delay", obs_delay, unit=" s", maximum=t_final)

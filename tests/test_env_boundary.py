@@ -53,6 +53,24 @@ def test_n_steps_is_read_only():
         bcast_env.vector_env(1, t_final=0.01).n_steps = 5
 
 
+def test_x0_is_read_only_in_every_view_and_the_callers_array_stays_writable():
+    """The error bound is checked for the configured x0 at construction; an in-place write to
+    env.x0 (the params' array) used to start the next episode from a state no check had seen."""
+    x0 = np.zeros(2)
+    env = bcast_env.parallel_env(x0=x0, t_final=0.01)
+    assert x0.flags.writeable and env.x0 is not x0
+    with pytest.raises(ValueError, match="read-only"):
+        env.x0[0] = 1e30
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.state()[:2], [0.0, 0.0])
+    for params in (
+        bcast_env.core.make_params(),
+        bcast_env.vector_env(2, t_final=0.01).params,
+        gymnasium.make(bcast_env.ENV_ID, t_final=0.01).unwrapped.par.params,
+    ):
+        assert not params.x0.flags.writeable
+
+
 def test_the_step_count_example_of_docs_env_md_runs():
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
     block = next(b for b in blocks if "max_episode_steps=n" in b)
