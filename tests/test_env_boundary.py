@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import bcast_env
+from bcast_env.env.tracking import CONFIG_ATTRS
 
 DOC = pathlib.Path(__file__).resolve().parents[1] / "docs" / "env.md"
 
@@ -51,6 +52,40 @@ def test_n_steps_is_read_only():
         env.n_steps = 5
     with pytest.raises(AttributeError):
         bcast_env.vector_env(1, t_final=0.01).n_steps = 5
+    with pytest.raises(AttributeError, match="n_steps is fixed when the env is built"):
+        bcast_env.parallel_env(t_final=0.01).n_steps = 5
+    with pytest.raises(AttributeError, match="n_steps is fixed when the env is built"):
+        bcast_env.env(t_final=0.01).unwrapped.n_steps = 5
+
+
+@pytest.mark.parametrize("name", CONFIG_ATTRS)
+def test_config_attributes_are_read_only_in_the_single_views(name):
+    """The parallel env's config names were plain attributes: env.n_steps = 5 made rollout
+    return 5 steps of a 100-step episode, env.dt = 1e-3 put a wrong info["t"], and
+    SyncVectorEnv.set_attr("t_final", ...) was accepted on an outer wrapper and changed
+    nothing, where the native vector env refuses it."""
+    cfg = dict(t_final=0.01, obs_delay=2e-4)
+    par = bcast_env.parallel_env(**cfg)
+    before = getattr(par, name)
+    with pytest.raises(AttributeError, match=f"{name} is fixed when the env is built"):
+        setattr(par, name, 5)
+    assert getattr(par, name) is before
+    central = gymnasium.make(bcast_env.ENV_ID, **cfg)
+    assert np.array_equal(central.get_wrapper_attr(name), before) or name in ("plant", "reference")
+    sync = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2, vectorization_mode="sync", **cfg)
+    with pytest.raises(AttributeError, match=f"{name} is fixed when the env is built"):
+        sync.set_attr(name, 5)
+    with pytest.raises(AttributeError, match=f"{name} is fixed when the vector env is built"):
+        bcast_env.vector_env(2, **cfg).set_attr(name, 5)
+
+
+def test_rollout_and_infos_follow_the_params_after_a_refused_assignment():
+    env = bcast_env.parallel_env(t_final=0.01)
+    for name, value in (("n_steps", 5), ("dt", 1e-3)):
+        with pytest.raises(AttributeError):
+            setattr(env, name, value)
+    traj = bcast_env.rollout(env, bcast_env.policies.ASC.paper())
+    assert len(traj.t) == 100 and traj.t[-1] == pytest.approx(99e-4, rel=1e-12)
 
 
 def test_x0_is_read_only_in_every_view_and_the_callers_array_stays_writable():

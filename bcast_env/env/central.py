@@ -31,7 +31,7 @@ import gymnasium
 import numpy as np
 
 from bcast_env import core
-from bcast_env.env.tracking import BroadcastTrackingEnv
+from bcast_env.env.tracking import CONFIG_ATTRS, BroadcastTrackingEnv, _refuse_config
 from bcast_env.validation import check_seed, real_array
 
 __all__ = ["CentralEnv"]
@@ -71,13 +71,6 @@ class CentralEnv(gymnasium.Env):
     def np_random_seed(self) -> int:
         """The seed of :attr:`np_random` (-1 once a generator was set by hand)."""
         return int(self.par._np_random_seed)
-
-    @property
-    def n_steps(self) -> int:
-        """Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)``
-        up to a 1e-9 slack, so ``t_final`` a multiple of ``dt`` up to rounding gives exactly
-        ``t_final / dt``); the value ``max_episode_steps`` must have to match ``t_final``."""
-        return self.par.n_steps
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, infos = self.par.reset(seed=seed, options=options)  # checks both before reseeding
@@ -121,3 +114,23 @@ class CentralEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.par.close()
+
+
+def _forwarded(name: str) -> property:
+    """The parallel env's read-only config attribute ``name``, read-only here too: so that
+    ``SyncVectorEnv.set_attr(name, ...)`` raises, as the native vector env's does, instead of
+    setting an attribute on the outermost wrapper that nothing reads."""
+
+    def fget(self: CentralEnv) -> Any:
+        return getattr(self.par, name)
+
+    def fset(self: CentralEnv, value: Any) -> None:
+        _refuse_config(name)
+
+    doc = getattr(BroadcastTrackingEnv, name).__doc__
+    return property(fget, fset, doc=doc)
+
+
+for _name in CONFIG_ATTRS:  # n_steps: the value max_episode_steps must have to match t_final
+    setattr(CentralEnv, _name, _forwarded(_name))
+del _name

@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import numbers
 import operator
-from collections.abc import Iterator, Mapping
-from typing import Any
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, NoReturn
 
 import gymnasium
 import numpy as np
@@ -64,6 +64,46 @@ __all__ = [
     "BroadcastTrackingOrderEnforcing",
     "PAPER_REFERENCE",
 ]
+
+
+#: The config's names that every single view reads from its params and refuses to set
+#: (:class:`BroadcastTrackingEnv`'s properties; the central view forwards them).
+CONFIG_ATTRS = (
+    "plant",
+    "n_agents",
+    "u_min",
+    "u_max",
+    "dt",
+    "t_final",
+    "n_steps",
+    "reference",
+    "faults",
+    "x0",
+    "check_assumptions",
+    "obs_noise_std",
+    "obs_noise_shared",
+    "obs_delay",
+)
+
+
+def _refuse_config(name: str) -> NoReturn:
+    raise AttributeError(
+        f"{name} is fixed when the env is built (its params are built and checked from the "
+        "config once; build a new env to change it)"
+    )
+
+
+def _config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> property:
+    """A read-only attribute of the env, read from its ``params`` (``AttributeError`` on
+    assignment, naming it)."""
+
+    def fget(self: Any) -> Any:
+        return get(self.params)
+
+    def fset(self: Any, value: Any) -> None:
+        _refuse_config(name)
+
+    return property(fget, fset, doc=doc)
 
 
 class BroadcastTrackingEnv(ParallelEnv):
@@ -264,13 +304,9 @@ class BroadcastTrackingEnv(ParallelEnv):
         # over ``metadata["render_modes"]`` (PettingZoo's render_test) exercise
         self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
         self._history: RenderHistory | None = None
-        self.plant, self.n_agents, self.u_min, self.u_max = p.plant, p.n_agents, p.u_min, p.u_max
-        self.dt, self.t_final, self.n_steps = p.dt, p.t_final, p.n_steps
-        self.reference, self.faults, self.x0 = p.reference, p.faults, p.x0
-        self.check_assumptions = p.check_assumptions
-        self.obs_noise_std = p.channel.noise_std
-        self.obs_noise_shared = p.channel.noise_shared
-        self.obs_delay = check_nonnegative("obs_delay", obs_delay, unit=" s")  # as given (s)
+        # the config's names (CONFIG_ATTRS) are read-only properties over ``params``; obs_delay
+        # is kept as given (s), under its own name (so pickles of earlier versions load)
+        self.__dict__["obs_delay"] = check_nonnegative("obs_delay", obs_delay, unit=" s")
         n = p.plant.n_states
 
         self.possible_agents = agent_names(self.n_agents)
@@ -290,6 +326,42 @@ class BroadcastTrackingEnv(ParallelEnv):
         self._renderer: TrackingRenderer | None = None
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._reset_state()
+
+    # ------------------------------------------------------------------ config
+    # read-only: the env steps with ``params``, built and checked from the config once; a new
+    # value would change nothing the env steps with (``rollout`` would have run ``n_steps = 5``
+    # steps of a 100-step episode, ``info["t"]`` would have used a new ``dt``)
+    plant = _config_attr("plant", "The plant (a :class:`~bcast_env.Plant`).", lambda p: p.plant)
+    n_agents = _config_attr("n_agents", "Number of agents ``m``.", lambda p: p.n_agents)
+    u_min = _config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
+    u_max = _config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
+    dt = _config_attr("dt", "Step (s).", lambda p: p.dt)
+    t_final = _config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
+    n_steps = _config_attr(
+        "n_steps",
+        "Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)`` up "
+        "to a 1e-9 slack).",
+        lambda p: p.n_steps,
+    )
+    reference = _config_attr("reference", "The reference (a reference object).", lambda p: p.reference)
+    faults = _config_attr("faults", "The faults (a tuple of :class:`~bcast_env.Fault`).", lambda p: p.faults)
+    x0 = _config_attr("x0", "Initial plant state (n,), read-only array.", lambda p: p.x0)
+    check_assumptions = _config_attr(
+        "check_assumptions", "Whether violated assumptions raise.", lambda p: p.check_assumptions
+    )
+    obs_noise_std = _config_attr("obs_noise_std", "Observation noise std.", lambda p: p.channel.noise_std)
+    obs_noise_shared = _config_attr(
+        "obs_noise_shared", "One noise draw for all agents.", lambda p: p.channel.noise_shared
+    )
+
+    @property
+    def obs_delay(self) -> float:
+        """Broadcast delay (s), as given (``params.channel.delay_steps`` is the rounded one)."""
+        return self.__dict__["obs_delay"]
+
+    @obs_delay.setter
+    def obs_delay(self, value: Any) -> None:
+        _refuse_config("obs_delay")
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
