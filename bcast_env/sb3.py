@@ -127,6 +127,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         super().__init__(n_copies * m, obs_space, act_space)
         self._rngs = [np.random.default_rng() for _ in range(n_copies)]
         self._state: core.EnvState | None = None
+        self._closed = False  # close() ran (step() says so until the next reset())
         self._actions: np.ndarray | None = None
         #: Out-of-bounds actions warn the first time only (``bounds_warning.warned = False`` again)
         self.bounds_warning = core.WarnOnce()
@@ -185,6 +186,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
         self._reset_seeds()
         self._reset_options()
         self._state = core.reset(self.params, self.n_copies, self._rngs)
+        self._closed = False
         zeros = np.zeros((self.n_copies, self.n_agents))
         # TimeLimit.truncated False: step_wait resets at an episode end, so reset() never follows one
         self.reset_infos = self._slot_infos(zeros, zeros, False)
@@ -210,6 +212,8 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
 
     def step_wait(self):
         if self._state is None:
+            if self._closed:
+                raise RuntimeError("step() called after close(); call reset() to start again")
             raise RuntimeError("step() called before reset(); call reset() first")
         if self._actions is None:
             raise RuntimeError("step_wait() called without actions; call step_async(actions) first")
@@ -234,6 +238,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
 
     def close(self) -> None:
         self._state = None
+        self._closed = True
 
 
 def vec_env(num_envs: int = 1, **config: Any) -> BroadcastSB3VecEnv:

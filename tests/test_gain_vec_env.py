@@ -249,3 +249,19 @@ def test_set_attr_refuses_what_the_scenarios_fix_and_sets_the_reward_weights():
             v.set_attr(name, 1)
     v.set_attr("w_cost", 0.25)  # read at every decision
     assert v.get_attr("w_cost", indices=[0]) == [0.25]
+
+
+def test_step_after_close_says_so_and_reset_starts_again():
+    """step() after close() failed with a bare AssertionError inside the decision loop."""
+    from baselines.gains.vec_env import GainActionVecEnv
+
+    v = GainActionVecEnv(scenarios=("paper_condition_1",), decision_period=20)
+    v.seed(0)
+    first = v.reset()
+    v.close()
+    closed = r"^step\(\) called after close\(\); call reset\(\) to start again$"
+    with pytest.raises(RuntimeError, match=closed):
+        v.step(np.zeros((10, 3)))
+    v.seed(0)
+    np.testing.assert_array_equal(v.reset(), first)
+    assert v.step(np.zeros((10, 3)))[0].shape == (10, 4)

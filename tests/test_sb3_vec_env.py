@@ -242,3 +242,21 @@ def test_out_of_bounds_actions_are_clipped_with_one_warning_per_vec_env():
     env.bounds_warning.warned = False
     with pytest.warns(bcast_env.ActionBoundsWarning):
         env.step(a)
+
+
+def test_step_after_close_says_so_and_reset_starts_again():
+    """As the Gymnasium vector env: step() after close() said "before reset()"."""
+    from bcast_env.sb3 import vec_env
+
+    v = vec_env(1, t_final=1e-3)
+    with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+        v.step(np.ones((10, 1)))
+    v.seed(0)
+    first = v.reset()
+    v.close()
+    closed = r"^step\(\) called after close\(\); call reset\(\) to start again$"
+    with pytest.raises(RuntimeError, match=closed):
+        v.step(np.ones((10, 1)))
+    v.seed(0)
+    np.testing.assert_array_equal(v.reset(), first)
+    assert v.step(np.ones((10, 1)))[0].shape == (10, 1)

@@ -202,6 +202,7 @@ class GainActionVecEnv(InProcessVecEnv):
         super().__init__(slots, obs_space, act_space)
         self._actions: np.ndarray | None = None
         self._started = False
+        self._closed = False  # close() ran (step() says so until the next reset())
 
     # ----------------------------------------------------------------- helpers
     def _group_obs(self, g: _Group) -> np.ndarray:
@@ -284,12 +285,15 @@ class GainActionVecEnv(InProcessVecEnv):
         self._reset_options()
         self._start_episodes()
         self._started = True
+        self._closed = False
         return self._observations()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
     def step_wait(self):
+        if self._closed:  # the groups' states are gone (an AssertionError in _decide before)
+            raise RuntimeError("step() called after close(); call reset() to start again")
         if not self._started or self._actions is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         act = real_array("actions", self._actions, finite=False)  # not str, bool or complex
@@ -385,3 +389,4 @@ class GainActionVecEnv(InProcessVecEnv):
     def close(self) -> None:
         for g in self.groups:
             g.state = None
+        self._closed = True
