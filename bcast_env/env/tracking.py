@@ -383,7 +383,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     @property
     def t(self) -> float:
         """Current time (s)."""
-        return self._state.k * self.dt
+        return self._state.k * self.params.dt
 
     @property
     def y(self) -> float:
@@ -425,7 +425,7 @@ class BroadcastTrackingEnv(ParallelEnv):
             arr = np.array(u, dtype=np.float64)  # a copy: what is returned never aliases ``u``
         else:
             arr = real_array("u", u, finite=False)  # a new array, the type checked
-        if arr.shape != (self.n_agents,):
+        if arr.shape != (self.params.n_agents,):
             raise ValueError(f"u must have shape ({self.n_agents},) (one input per agent), got {arr.shape}")
         if not core.in_bounds(self.params, arr[None]):  # else finite and nothing to clip
             if not np.all(np.isfinite(arr)):
@@ -456,7 +456,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
-        m = self.n_agents
+        m = self.params.n_agents
         if len(actions) == m:  # fast path: every agent acts with a (1,) or () inside the bounds
             try:  # m reads of m keys: the keys are exactly the agents' (a KeyError otherwise)
                 values = [actions[a] for a in self.possible_agents]
@@ -538,8 +538,8 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         obs32 = self._state.obs[0].astype(np.float32)
-        if len(self.agents) == self.n_agents:  # every agent live: its row of obs32, a (1,) view
-            return dict(zip(self.agents, obs32.reshape(self.n_agents, 1), strict=True))
+        if len(self.agents) == self.params.n_agents:  # every agent live: its row of obs32, a (1,) view
+            return dict(zip(self.agents, obs32.reshape(self.params.n_agents, 1), strict=True))
         return {a: obs32[self._index[a] : self._index[a] + 1] for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
