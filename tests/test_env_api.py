@@ -96,6 +96,11 @@ def test_spaces_are_cached_and_match_spec():
     assert float(a2.low[0]) == 0.5 and float(a2.high[0]) == 3.0
     assert env.possible_agents == ["agent_0", "agent_1", "agent_2", "agent_3"]
     assert env.metadata["name"] == "broadcast_tracking_v0"
+    # .copy() as a dict's: a plain dict of the same (cached) spaces
+    spaces = env.action_spaces.copy()
+    assert type(spaces) is dict and list(spaces) == env.possible_agents
+    assert spaces["agent_2"] is a2 and float(spaces["agent_3"].low[0]) == 0.0
+    assert env.observation_spaces.copy()["agent_1"] is env.observation_space("agent_1")
 
 
 def test_reset_observation_is_initial_error_and_state():

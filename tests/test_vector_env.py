@@ -31,6 +31,11 @@ def test_make_vec_builds_the_native_vector_env_with_declared_autoreset():
         v = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", **CFG)
     assert isinstance(v.unwrapped, bcast_env.BroadcastTrackingVectorEnv)
     assert v.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+    assert v.unwrapped.autoreset_mode is v.metadata["autoreset_mode"]
+    # fixed: an assigned mode changed the stepping but not the metadata Gymnasium's wrappers read
+    with pytest.raises(AttributeError, match="autoreset_mode is fixed"):
+        v.unwrapped.autoreset_mode = gymnasium.vector.AutoresetMode.SAME_STEP
+    assert v.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert v.action_space.shape == (3, 10) and v.observation_space.shape == (3, 1)
     assert v.single_action_space == gymnasium.spaces.Box(0.0, 3.0, (10,), np.float32)
     # the default mode for this id is the vector entry point too

@@ -614,6 +614,10 @@ class _AgentSpaces(Mapping[str, gymnasium.spaces.Box]):
     def __len__(self) -> int:
         return len(self._agents)
 
+    def copy(self) -> dict[str, gymnasium.spaces.Box]:
+        """A plain ``dict`` of every agent's space (as ``dict.copy``; builds them all)."""
+        return {a: self[a] for a in self._agents}
+
     def __repr__(self) -> str:
         return f"{{{', '.join(f'{a!r}: {self[a]!r}' for a in self._agents[:3])}{', ...' * (len(self) > 3)}}}"
 

@@ -149,6 +149,19 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """What happens at an episode end (``metadata["autoreset_mode"]``, which Gymnasium's
+        wrappers read); fixed when the env is built (``AttributeError`` on assignment)."""
+        return self.metadata["autoreset_mode"]
+
+    @autoreset_mode.setter
+    def autoreset_mode(self, value: Any) -> None:
+        raise AttributeError(
+            "autoreset_mode is fixed when the vector env is built (Gymnasium's wrappers read it "
+            "from metadata); build a new one with autoreset_mode=..."
+        )
+
     def __init__(
         self,
         num_envs: int,
@@ -158,8 +171,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         **config: Any,
     ) -> None:
         check_unrendered(render_mode, "vector env")
-        self.autoreset_mode = _autoreset_mode(autoreset_mode)
-        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
+        self.metadata = {**type(self).metadata, "autoreset_mode": _autoreset_mode(autoreset_mode)}
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps == -1
         ):  # -1: no step limit, as gymnasium.make's max_episode_steps=-1 (no TimeLimit)
