@@ -414,6 +414,28 @@ def test_dt_and_phi_limit_assigned_by_hand_are_checked():
     assert p.phi_limit is None
 
 
+def test_phi_limit_assigned_by_hand_gets_the_constructors_checks():
+    """The setter checked only ``> 0``: an ASSC limit inside the ramp (0.01 < phi_p = 0.06)
+    capped every agent at 0.5 of U_p = 3 on Condition 1 (y reached 5 against y_r = 28) and a
+    limit below ``|phi0|`` was taken, both refused by the constructor."""
+    p = ASSC.paper()
+    for bad in (0.01, 0.06):
+        with pytest.raises(ValueError, match="phi_limit must lie beyond the ramp"):
+            p.phi_limit = bad
+    assert p.phi_limit is None
+    p.phi_limit = 0.07
+    np.testing.assert_array_equal(p.phi_limit, np.full(10, 0.07))
+    q = ASSC.paper(phi_n=-0.02, u_min=-1.0)
+    with pytest.raises(ValueError, match="beyond the ramp"):
+        q.phi_limit = 0.02  # -phi_limit >= phi_n
+    a = ASC.paper(phi0=0.5)
+    with pytest.raises(ValueError, match="phi0 must lie in"):
+        a.phi_limit = 0.1
+    assert a.phi_limit is None
+    a.phi_limit = 0.5
+    np.testing.assert_array_equal(a.phi_limit, np.full(10, 0.5))
+
+
 def test_a_subclass_with_its_own_dt_or_phi_limit_attribute_copies_as_it_is():
     import copy
 

@@ -120,12 +120,7 @@ class _PhaseSwitching(BroadcastPolicy):
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
         self._phi_limit = _phase_limit(phi_limit, self.n_agents)
-        if self.phi_limit is not None and np.any(np.abs(self.phi0) > self.phi_limit):
-            idx = np.flatnonzero(np.abs(self.phi0) > self.phi_limit)
-            raise ValueError(
-                f"phi0 must lie in [-phi_limit, phi_limit]; agents {_few(idx)} have "
-                f"phi0 = {_few(self.phi0[idx])} with phi_limit = {_few(self.phi_limit[idx])}"
-            )
+        self._check_phi_limit(self._phi_limit)
 
     def set_gains(self, k_lower: Any, k_upper_on: Any = None, k_upper_off: Any = None) -> None:
         """Set the gains of (9) (1/s per unit of e): each a scalar, one per agent ``(m,)``, or
@@ -259,13 +254,32 @@ class _PhaseSwitching(BroadcastPolicy):
 
     @property
     def phi_limit(self) -> np.ndarray | None:
-        """The phase limit (phase units) per agent ``(m,)``, or None; checked when set (None or
-        finite reals > 0; for :class:`ASSC` the constructor also checks it lies beyond the ramp)."""
+        """The phase limit (phase units) per agent ``(m,)``, or None; checked when set, as in the
+        constructor: None or finite reals > 0 with ``|phi0| <= phi_limit``, and for :class:`ASSC`
+        beyond the ramp (``-phi_limit < phi_n``, ``phi_p < phi_limit``)."""
         return self._phi_limit
 
     @phi_limit.setter
     def phi_limit(self, value: Any) -> None:
-        self._phi_limit = None if value is None else _phase_limit(value, self.n_agents)
+        if value is None:
+            self._phi_limit = None
+            return
+        limit = _phase_limit(value, self.n_agents)
+        self._check_phi_limit(limit)  # as the constructor: phi0 inside, (ASSC) the ramp inside
+        self._phi_limit = limit
+
+    def _check_phi_limit(self, limit: np.ndarray | None) -> None:
+        """``ValueError`` unless ``|phi0| <= limit`` for every agent (skipped while ``phi0`` is
+        not yet set); :class:`ASSC` adds that the limit lies beyond its ramp."""
+        phi0 = getattr(self, "phi0", None)
+        if limit is None or phi0 is None:
+            return
+        if np.any(np.abs(phi0) > limit):
+            idx = np.flatnonzero(np.abs(phi0) > limit)
+            raise ValueError(
+                f"phi0 must lie in [-phi_limit, phi_limit]; agents {_few(idx)} have "
+                f"phi0 = {_few(phi0[idx])} with phi_limit = {_few(limit[idx])}"
+            )
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
@@ -413,16 +427,7 @@ class ASSC(_PhaseSwitching):
                 f"phi_p must be > phi_n for every agent, got phi_n={self.phi_n.tolist()}, "
                 f"phi_p={self.phi_p.tolist()}"
             )
-        if self.phi_limit is not None:
-            inside = (self.phi_limit <= self.phi_p) | (-self.phi_limit >= self.phi_n)
-            if np.any(inside):
-                idx = np.flatnonzero(inside)
-                raise ValueError(
-                    f"phi_limit must lie beyond the ramp [phi_n, phi_p] (-phi_limit < phi_n and "
-                    f"phi_p < phi_limit); agents {_few(idx)} have phi_limit = "
-                    f"{_few(self.phi_limit[idx])} with phi_n = {_few(self.phi_n[idx])}, "
-                    f"phi_p = {_few(self.phi_p[idx])}"
-                )
+        self._check_phi_limit(self.phi_limit)
         sigma0 = ASSC._output(self, np.zeros((1, self.n_agents)))[0]  # (10)'s, not a subclass's
         off = np.abs(sigma0) > 1e-9 * (self.u_max - self.u_min)
         if np.any(off):  # (10): sigma_c(0) = 0
@@ -434,6 +439,23 @@ class ASSC(_PhaseSwitching):
                 "U_n <= 0 < U_p. The ramp passes through the origin when "
                 "phi_n = phi_p * u_min / u_max (u_min <= 0 < u_max)",
                 SigmaOriginWarning,
+            )
+
+    def _check_phi_limit(self, limit: np.ndarray | None) -> None:
+        """As :class:`ASC`'s, and the limit beyond the ramp (skipped while ``phi_n``, ``phi_p``
+        are not yet set), so that the clamped phase still reaches both ``U_n`` and ``U_p``."""
+        super()._check_phi_limit(limit)
+        phi_n, phi_p = getattr(self, "phi_n", None), getattr(self, "phi_p", None)
+        if limit is None or phi_n is None or phi_p is None:
+            return
+        inside = (limit <= phi_p) | (-limit >= phi_n)
+        if np.any(inside):
+            idx = np.flatnonzero(inside)
+            raise ValueError(
+                f"phi_limit must lie beyond the ramp [phi_n, phi_p] (-phi_limit < phi_n and "
+                f"phi_p < phi_limit); agents {_few(idx)} have phi_limit = "
+                f"{_few(limit[idx])} with phi_n = {_few(phi_n[idx])}, "
+                f"phi_p = {_few(phi_p[idx])}"
             )
 
     @classmethod
