@@ -92,8 +92,11 @@ def _capacities(
 
 
 def _capacity_tol(lo: float, hi: float) -> float:
-    """How far ``u_r`` may lie outside a summed range ``[lo, hi]`` (input units) and pass."""
-    return 1e-9 * max(1.0, abs(lo), abs(hi))
+    """How far ``u_r`` may lie outside a summed range ``[lo, hi]`` (input units) and pass:
+    ``1e-9`` of the range's scale, relative so that it does not depend on the input's units
+    (an absolute floor of 1e-9 let ``u_r = 2.5`` times what faulted agents of ``U_p = 3e-10``
+    can apply pass without a warning)."""
+    return 1e-9 * max(abs(lo), abs(hi))
 
 
 def assumption_3_clear(

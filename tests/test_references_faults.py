@@ -137,6 +137,22 @@ def test_stuck_at_u_p_fault_counts_toward_capacity():
         bcast_env.parallel_env(reference=10.0, faults=[Fault(i, 0.1, "stuck", 3.0) for i in range(9)])
 
 
+@pytest.mark.parametrize("scale", [1.0, 1e-6, 1e-10])
+def test_assumption_3_tolerance_is_relative_to_the_input_units(scale):
+    """The tolerance had an absolute floor of 1e-9 input units: with U_p = 3e-10 per agent and
+    8 of 10 agents failed, u_r = 1.5e-9 (2.5 times the 6e-10 the healthy two can apply) built
+    without a warning, and u_r = 3.9e-9 (1.3 times m U_p) without the error."""
+    faults = [Fault(i, 0.1) for i in range(8)]
+    with pytest.warns(AssumptionWarning, match="Assumption 3 under faults"):
+        bcast_env.parallel_env(u_max=3.0 * scale, reference=15.0 * scale, faults=faults, t_final=0.2)
+    with pytest.raises(bcast_env.AssumptionError, match="Assumption 3 violated"):
+        bcast_env.parallel_env(u_max=3.0 * scale, reference=39.0 * scale, t_final=0.2)
+    with warnings.catch_warnings():  # at capacity, as in the paper's units: silent
+        warnings.simplefilter("error", AssumptionWarning)
+        bcast_env.parallel_env(u_max=3.0 * scale, reference=30.0 * scale, t_final=0.2)
+        bcast_env.parallel_env(u_max=3.0 * scale, reference=6.0 * scale, faults=faults, t_final=0.2)
+
+
 def test_stacked_reference_schedule_follows_each_row_at_every_step():
     """One implementation for a shared and a per-copy reference: the stacked schedule's row
     ``i`` switches at the same steps, to the same levels, with the same state jumps as copy
