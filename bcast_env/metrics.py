@@ -26,8 +26,9 @@ function                 definition
 =======================  ==================================================================
 
 A value that does not exist is ``nan``: a settling or recovery that does not happen within
-the segment, the overshoot of a step of zero (below 1e-9 of the target's scale) or of a fault
-segment. A step of zero still has a settling time, in the band of ``|y_target|``.
+the segment, the overshoot of a step of zero (below 1e-9 of ``max(|y_target|, |y_start|)``,
+whatever the output's units) or of a fault segment. A step of zero still has a settling
+time, in the band of ``|y_target|``.
 
 The bands are relative: where the scale is zero (``y_target = 0`` in a fault segment or after
 a step of zero for ``settling_time``, ``y_r = 0`` for ``recovery_time``) the band has zero
@@ -155,8 +156,10 @@ def _step_size(traj: Trajectory, seg: Segment) -> float:
 
 def _zero_step(step: float, seg: Segment) -> bool:
     """Whether a step (output units) counts as zero: at most 1e-9 of the target's scale
-    ``max(1, |y_target|)``."""
-    return abs(step) <= 1e-9 * max(1.0, abs(seg.y_target))
+    ``max(|y_target|, |y_start|)`` (``y_start = y_target - step``), relative so that it does
+    not depend on the output's units (an absolute floor of 1, as before, made every step of an
+    output in units below 1e-9 a step of zero: no overshoot, the wrong settling band)."""
+    return abs(step) <= 1e-9 * max(abs(seg.y_target), abs(seg.y_target - step))
 
 
 def overshoot(traj: Trajectory, seg: Segment) -> float:

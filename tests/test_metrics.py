@@ -194,6 +194,19 @@ def test_settling_and_overshoot_share_the_zero_step_rule():
     assert M.settling_time(tr, M.segments(tr)[0]) == pytest.approx(0.3, rel=1e-12)
 
 
+@pytest.mark.parametrize("scale", [1.0, 1e-11, 1e-20])
+def test_overshoot_and_settling_do_not_depend_on_the_output_units(scale):
+    """The zero-step rule had an absolute floor (1e-9 max(1, |y_target|)): a step from 0 to
+    2.8e-10 counted as zero, so its overshoot was nan and its settling band 2 % of |y_target|
+    instead of the step's (the paper's plant with c scaled by 1e-11 under ASC: overshoots
+    nan, nan and settling 0.173 s for 0.150 s in the paper's units)."""
+    y = np.array([0.0, 20.0, 33.0, 27.0, 28.2, 28.0]) * scale
+    tr = synthetic(y, np.full(6, 28.0 * scale), np.zeros((6, 1)))
+    seg = M.segments(tr)[0]
+    assert M.overshoot(tr, seg) == pytest.approx(5.0 / 28.0 * 100.0, rel=1e-9)
+    assert M.settling_time(tr, seg) == pytest.approx(0.4, rel=1e-12)  # 28.2: inside 2 % of 28
+
+
 def test_zero_step_settles_in_the_band_of_the_target_and_a_zero_target_has_a_zero_band():
     """The module docstring's rules: a step of zero is measured against 2 % of |y_target|
     (settled at once here: 0.0, not nan); with y_target = 0 the band has zero width, so a
