@@ -436,6 +436,21 @@ def test_phi_limit_assigned_by_hand_gets_the_constructors_checks():
     np.testing.assert_array_equal(a.phi_limit, np.full(10, 0.5))
 
 
+def test_paper_limited_names_error_limit_when_the_derived_limit_is_refused():
+    """With k_lower scaled down (as docs/controllers.md advises for other units) the limit
+    0.2 k_lower falls inside ASSC's ramp; the error named only phi_limit, which the caller
+    never gave."""
+    k_lower = 0.1 * (2.0 - 0.2 * np.arange(10))
+    with pytest.raises(
+        ValueError,
+        match=r"^error_limit = 0.2 \(phi_limit = error_limit \* k_lower\): phi_limit must lie beyond",
+    ):
+        ASSC.paper_limited(k_lower=k_lower)
+    ASSC.paper_limited(k_lower=k_lower, error_limit=5.0)  # limits 1.0 .. 0.1: beyond 0.06
+    with pytest.raises(ValueError, match=r"^phi_limit must lie beyond the ramp"):
+        ASSC.paper_limited(phi_limit=0.01)  # given: named as given
+
+
 def test_a_subclass_with_its_own_dt_or_phi_limit_attribute_copies_as_it_is():
     import copy
 

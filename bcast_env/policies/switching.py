@@ -219,7 +219,17 @@ class _PhaseSwitching(BroadcastPolicy):
                 f"error_limit = {error_limit!r} times k_lower overflows float64 (phi_limit = "
                 "error_limit k_lower must be finite); use a smaller error_limit"
             )
-        return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
+        if "phi_limit" in overrides:
+            return cls.paper(n_agents, dt, **overrides)
+        try:
+            return cls.paper(n_agents, dt, **{"phi_limit": limit, **overrides})
+        except ValueError as exc:
+            if "phi_limit" not in str(exc):
+                raise
+            # the limit is derived: name what the caller gave (as the gain learner does)
+            raise ValueError(
+                f"error_limit = {error_limit!r} (phi_limit = error_limit * k_lower): {exc}"
+            ) from None
 
     @classmethod
     def _paper_kwargs(cls, n_agents: int, overrides: dict[str, Any]) -> dict[str, Any]:
