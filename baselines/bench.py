@@ -104,15 +104,15 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
                 f"| {r['scenario']} | {r['policy']} | {r['n_agents']} | {mt['iae']:.3f} | "
                 f"{mt['max_abs_error']:.3g} | {_fmt(first['overshoot_pct'], '.1f')} | "
                 f"{_fmt(last['settling_time_s'], '.3f')} | {last['ripple']:.3g} | "
-                f"{_fmt(rec, '.3f')} | {len(roles['on'])} / {len(roles['modulating'])} / "
-                f"{len(roles['off'])} | {last['running_cost']:.2f} | {gap} | "
+                f"{_fmt(rec, '.3f')} | {suite.role_counts(roles)} | {last['running_cost']:.2f} | {gap} | "
                 f"{_pct(last['time_sharing_gap'])} |"
             )
         lines += [
             "",
             (
                 "Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
-                " settling (2 %), ripple (peak to peak over the last quarter), roles and"
+                " settling (2 %), ripple (peak to peak over the last quarter), roles (agents"
+                " under a fault, + k faulted, take none) and"
                 " running cost (cost/s) of the last segment; recovery = the slowest over the"
                 " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="
                 " cost above the cheapest static split (MILP; * = time limit hit, best split"
@@ -123,8 +123,11 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
         ]
         small = [r for r in runs if r["n_agents"] <= 10]
         lines += [
-            ("| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) | oracle active |"),
-            "|---|---|---|---|---|---|---|---|",
+            (
+                "| scenario | policy | segment | y_r | on (U_p) | modulating | off (U_n) | faulted |"
+                " oracle active |"
+            ),
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for r in small:
             for s in r["metrics"]["segments"]:
@@ -132,7 +135,8 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
                 lines.append(
                     f"| {r['scenario']} | {r['policy']} | {s['t0']:g}-{s['t1']:g} s ({s['cause']})"
                     f" | {s['y_target']:.3g} | {_agents(ro['on'])} | {_agents(ro['modulating'])} |"
-                    f" {_agents(ro['off'])} | {_agents(s['oracle_active'])} |"
+                    f" {_agents(ro['off'])} | {_agents(ro.get('faulted', []))} |"
+                    f" {_agents(s['oracle_active'])} |"
                 )
         lines.append("")
     if study:

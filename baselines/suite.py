@@ -36,6 +36,7 @@ __all__ = [
     "STEP_SIZE_STUDY",
     "STUDY_POLICIES",
     "evaluate",
+    "role_counts",
     "long_hold_step",
     "long_hold_warmup",
     "make_policy",
@@ -218,6 +219,15 @@ def _gap(cost: float, oracle) -> float | None:
     if not oracle.feasible or not oracle.cost > 0:
         return None
     return (cost - oracle.cost) / oracle.cost
+
+
+def role_counts(roles: dict[str, list[int]]) -> str:
+    """A table cell of :func:`bcast_env.metrics.roles`: ``on / modulating / off`` counts, and
+    ``+ k faulted`` when ``k`` agents are under a fault (in no role; older records have no
+    ``faulted`` key)."""
+    cell = f"{len(roles['on'])} / {len(roles['modulating'])} / {len(roles['off'])}"
+    k = len(roles.get("faulted", ()))
+    return f"{cell} + {k} faulted" if k else cell
 
 
 def evaluate(traj: Trajectory, cost_model: CostModel) -> dict[str, Any]:

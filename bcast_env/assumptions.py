@@ -99,6 +99,13 @@ def _capacity_tol(lo: float, hi: float) -> float:
     return 1e-9 * max(abs(lo), abs(hi))
 
 
+def _span_name(u_min: np.ndarray, u_max: np.ndarray) -> str:
+    """How a message names the summed range: ``[m U_n, m U_p]`` for bounds shared by every
+    agent, ``[sum U_n, sum U_p]`` for bounds per agent."""
+    shared = np.all(u_min == u_min[0]) and np.all(u_max == u_max[0]) if len(u_min) else True
+    return "[m U_n, m U_p]" if shared else "[sum U_n, sum U_p]"
+
+
 def assumption_3_clear(
     levels: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, faults: FaultTable
 ) -> np.ndarray:
@@ -142,6 +149,7 @@ def check_assumption_3(
     can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
     tol = _capacity_tol(lo, hi)
+    span = _span_name(u_min, u_max)
     if dt is not None and faults:  # a fault replaced on its own step never acts: not counted
         never_act = {i for i, _, _ in shadowed_positions(faults, dt, t_final)}
         faults = [f for i, f in enumerate(faults) if i not in never_act]
@@ -153,11 +161,11 @@ def check_assumption_3(
             ((lo0, hi0),) = _capacities(u_min, u_max, faults, [0.0])
             if not (lo0 - tol <= u0 <= hi0 + tol):
                 if (lo0, hi0) == (lo, hi):
-                    outside = f"[m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
+                    outside = f"{span} = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
                 else:
                     outside = (
                         f"[{lo0:.6g}, {hi0:.6g}], what the {len(u_min)} agents can apply under the "
-                        f"faults in effect at t = 0 ([m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] without them)"
+                        f"faults in effect at t = 0 ({span} = [{lo:.6g}, {hi:.6g}] without them)"
                     )
                 warn_at_caller(
                     f"Assumption 3: the signal reference starts at y_r(0) = {y0:.6g}, which needs "
@@ -175,7 +183,7 @@ def check_assumption_3(
         if not (lo - tol <= u_r <= hi + tol):
             _fail(
                 f"Assumption 3 violated: the reference piece from t = {t:g} s needs u_r = {u_r:.6g}, "
-                f"outside [m U_n, m U_p] = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents",
+                f"outside {span} = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents",
                 strict,
                 3,
             )

@@ -22,7 +22,8 @@ function                 definition
 ``recovery_time``        time from a fault until the 5 ms moving average of ``e`` stays within
                          2 % of ``|y_r|`` for the rest of the segment
 ``roles``                per agent in the steady part: ``on`` (at ``U_p`` throughout),
-                         ``off`` (at ``U_n`` throughout) or ``modulating``
+                         ``off`` (at ``U_n`` throughout) or ``modulating``; ``faulted``
+                         (a fault in effect), whose applied input is the fault's, not a role
 =======================  ==================================================================
 
 A value that does not exist is ``nan``: a settling or recovery that does not happen within
@@ -60,6 +61,7 @@ __all__ = [
     "recovery_time",
     "roles",
     "window_roles",
+    "faulted_agents",
     "ROLE_RTOL",
     "role_tol",
     "active_above",
@@ -242,23 +244,44 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
 
 def roles(traj: Trajectory, seg: Segment, tail: float = 0.25) -> dict[str, list[int]]:
     """Agents (0-based) ``on`` (at ``U_p`` throughout the steady part), ``off`` (at ``U_n``
-    throughout) and ``modulating`` (anything else)."""
+    throughout), ``modulating`` (anything else) and ``faulted`` (see :func:`window_roles`)."""
     return window_roles(traj, seg.steady(tail))
+
+
+def faulted_agents(traj: Trajectory, window: slice) -> np.ndarray:
+    """Which agents (bool, (m,)) have a fault of ``traj.faults`` in effect at some sample of
+    ``window`` (a fault from ``t_start`` acts from the first step ``k`` with ``k dt >=
+    t_start`` on, :func:`~bcast_env.dynamics.grid_step`)."""
+    m = traj.n_agents
+    hit = np.zeros(m, dtype=bool)
+    ks = range(*window.indices(len(traj.t)))
+    if len(ks) == 0:
+        return hit
+    last = max(ks[0], ks[-1])
+    for f in traj.faults:
+        if f.agent < m and grid_step(f.t_start, traj.dt, limit=len(traj.t)) <= last:
+            hit[f.agent] = True
+    return hit
 
 
 def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
     """Agents (0-based) ``on`` (at ``U_p`` at every sample of ``window``), ``off`` (at ``U_n``
-    throughout) and ``modulating`` (anything else: switching or at an intermediate value).
+    throughout), ``modulating`` (anything else: switching or at an intermediate value) and
+    ``faulted``: a fault in effect at some sample of ``window`` (:func:`faulted_agents`). A
+    faulted agent's applied input is what its fault makes of it (0, stuck, scaled), not a role
+    it took, so it is in ``faulted`` only (an agent stuck at ``U_p`` is not ``on``).
 
     These sets, and the sum of the inputs, are what the continuous-time law fixes; how
     several modulating agents split their share depends on the discretisation.
     """
     u = traj.u[window]
     tol = role_tol(traj.u_min, traj.u_max)
-    on = np.all(u >= traj.u_max - tol, axis=0)
-    off = np.all(u <= traj.u_min + tol, axis=0)
+    faulted = faulted_agents(traj, window)
+    on = np.all(u >= traj.u_max - tol, axis=0) & ~faulted
+    off = np.all(u <= traj.u_min + tol, axis=0) & ~faulted
     return {
         "on": np.flatnonzero(on).tolist(),
         "off": np.flatnonzero(off & ~on).tolist(),
-        "modulating": np.flatnonzero(~on & ~off).tolist(),
+        "modulating": np.flatnonzero(~on & ~off & ~faulted).tolist(),
+        "faulted": np.flatnonzero(faulted).tolist(),
     }

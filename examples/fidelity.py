@@ -6,7 +6,8 @@
 
 For every claim the table gives the roles in the claim's window (1-based agents, as in the
 paper): ``on`` = at ``U_p`` at every sample, ``off`` = at ``U_n`` at every sample, ``mod`` =
-anything else (switching, or at an intermediate value), with the mean ``|e|`` and the
+anything else (switching, or at an intermediate value), ``faulted`` = under a fault (its
+input is the fault's: in no role; shown where there is one), with the mean ``|e|`` and the
 peak-to-peak of ``y`` in the window. The roles and the sum of the inputs are what the
 continuous-time law fixes; how several modulating agents split their share depends on the
 discretisation and is not reported. A role that changes between dt = 1e-4 and the limit is a
@@ -94,8 +95,9 @@ def describe(traj: bcast_env.Trajectory, window: tuple[float, float]) -> str:
     k0, k1 = (int(round(t / traj.dt)) for t in window)
     r = window_roles(traj, slice(k0, k1))
     e, y = traj.e[k0:k1], traj.y[k0:k1]
+    faulted = f" · faulted {_ranges(r['faulted'])}" if r["faulted"] else ""  # in no role
     return (
-        f"on {_ranges(r['on'])} · mod {_ranges(r['modulating'])} · off {_ranges(r['off'])}"
+        f"on {_ranges(r['on'])} · mod {_ranges(r['modulating'])} · off {_ranges(r['off'])}{faulted}"
         f" · \\|e\\| {np.abs(e).mean():.3g} · ptp y {np.ptp(y):.3g}"
     )
 

@@ -52,8 +52,7 @@ def hold(
 
 def row(label: str, rec: dict) -> list[str]:
     seg = rec["metrics"]["segments"][-1]
-    ro = seg["roles"]
-    roles = f"{len(ro['on'])} / {len(ro['modulating'])} / {len(ro['off'])}"
+    roles = suite.role_counts(seg["roles"])
     return [
         label,
         rec["policy"],

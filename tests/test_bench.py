@@ -54,7 +54,8 @@ def test_cli_reduced_suite_writes_json_table_and_figures(tmp_path, capsys):
     c2 = next(r for r in runs if r["scenario"] == "paper_condition_2" and r["policy"] == "asc")
     fault_seg = c2["metrics"]["segments"][1]
     assert fault_seg["cause"] == "fault" and fault_seg["t0"] == pytest.approx(0.2)
-    assert fault_seg["roles"]["off"][:5] == [0, 1, 2, 3, 4]  # the faulted agents
+    assert fault_seg["roles"]["faulted"] == [0, 1, 2, 3, 4]  # the failed agents: no role
+    assert not set(fault_seg["roles"]["off"]) & {0, 1, 2, 3, 4}
     assert fault_seg["oracle_active"] == [5, 6, 7, 8]  # cheapest healthy agents 6-9
     assert fault_seg["recovery_time_s"] is not None and fault_seg["recovery_time_s"] < 0.2
     # Assumption 3 violated: warned, saturated at m U_p = 30, no crash and no oracle

@@ -97,8 +97,8 @@ def test_roles_in_the_steady_part():
     u = np.array([[3, 0, 1.5, 0]] * 6 + [[3, 0, 0.0, 3]] * 2, float)  # last quarter: 2 rows
     tr = synthetic([10] * 8, [10] * 8, u)
     seg = M.segments(tr)[0]
-    assert M.roles(tr, seg) == {"on": [0, 3], "off": [1, 2], "modulating": []}
-    assert M.roles(tr, seg, tail=0.5) == {"on": [0], "off": [1], "modulating": [2, 3]}
+    assert M.roles(tr, seg) == {"on": [0, 3], "off": [1, 2], "modulating": [], "faulted": []}
+    assert M.roles(tr, seg, tail=0.5) == {"on": [0], "off": [1], "modulating": [2, 3], "faulted": []}
 
 
 def test_role_tolerance_is_relative_to_the_bounds():
@@ -109,9 +109,12 @@ def test_role_tolerance_is_relative_to_the_bounds():
         at_hi = float(np.float32(hi))  # what an "on" agent applies through the float32 actions
         u = np.array([[at_hi, lo, 0.5 * hi, hi * (1 - 1e-5)]] * 4)
         tr = synthetic([10] * 4, [10] * 4, u, u_min=lo, u_max=hi)
-        assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [0], "off": [1], "modulating": [2, 3]}, (
-            scale
-        )
+        assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {
+            "on": [0],
+            "off": [1],
+            "modulating": [2, 3],
+            "faulted": [],
+        }, scale
         assert M.active_fraction(tr).tolist() == [1.0, 0.0, 1.0, 1.0], scale
         # a tiny input just above U_n (1e-5 of the span) is active at every scale
         assert M.active_inputs(np.array([lo + 1e-5 * hi]), np.array([lo]), np.array([hi])).tolist() == [True]
@@ -123,9 +126,60 @@ def test_role_tolerance_is_relative_to_the_bounds():
     u = np.array([[-1.0 - 2e-7, float(np.float32(103.0 - 1e-5)), 5.0], [-2.0 + 2e-6, 100.0 + 5e-5, 5.0]])
     assert M.active_inputs(u, lo, hi).tolist() == [[True, True, False], [True, True, False]]
     tr = synthetic([10] * 2, [10] * 2, u[:, :2], u_min=lo[:2], u_max=hi[:2])
-    assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {"on": [], "off": [], "modulating": [0, 1]}
+    assert M.roles(tr, M.segments(tr)[0], tail=1.0) == {
+        "on": [],
+        "off": [],
+        "modulating": [0, 1],
+        "faulted": [],
+    }
     tr1 = synthetic([10] * 2, [10] * 2, np.array([[-1.0 + 1e-7], [-1.0]]), u_min=-2.0, u_max=-1.0)
-    assert M.roles(tr1, M.segments(tr1)[0], tail=1.0) == {"on": [0], "off": [], "modulating": []}
+    assert M.roles(tr1, M.segments(tr1)[0], tail=1.0) == {
+        "on": [0],
+        "off": [],
+        "modulating": [],
+        "faulted": [],
+    }
+
+
+def test_agents_under_a_fault_take_no_role():
+    """A fault in effect at some sample of the window puts the agent in ``faulted`` only: a
+    zeroed agent at U_n = 0 is not "off", one stuck at U_p not "on", a scaled one not
+    "modulating". A fault from t = 0.45 s acts from step 5, one from 0.65 s from step 7 (the last;
+    dt = 0.1 s, k dt >= t_start)."""
+    from bcast_env import Fault
+
+    u = np.array([[3, 0, 1.5, 3, 0]] * 8, float)
+    faults = (Fault(0, 0.45, "stuck", 3.0), Fault(1, 0.0), Fault(2, 0.2, "scale", 0.5), Fault(3, 0.65))
+    tr = synthetic([10] * 8, [10] * 8, u, faults=faults)
+    assert M.faulted_agents(tr, slice(0, 5)).tolist() == [False, True, True, False, False]
+    assert M.faulted_agents(tr, slice(0, 6)).tolist() == [True, True, True, False, False]
+    assert M.faulted_agents(tr, slice(7, 8)).tolist() == [True, True, True, True, False]
+    assert M.faulted_agents(tr, slice(3, 3)).tolist() == [False] * 5  # an empty window
+    assert M.window_roles(tr, slice(0, 5)) == {"on": [0, 3], "off": [4], "modulating": [], "faulted": [1, 2]}
+    assert M.window_roles(tr, slice(6, 7)) == {"on": [3], "off": [4], "modulating": [], "faulted": [0, 1, 2]}
+    assert M.window_roles(tr, slice(None)) == {
+        "on": [],
+        "off": [4],
+        "modulating": [],
+        "faulted": [0, 1, 2, 3],
+    }
+
+
+def test_condition_2_roles_name_the_failed_agents_faulted_whatever_u_min():
+    """The paper's Condition 2: agents 1-5 fail at 0.2 s. With U_n = 0 they apply U_n and read
+    "off" by value; with U_n = -1 they apply 0, inside the span, and read "modulating". Both are
+    the fault's input, not a role: they are ``faulted``, and the healthy agents keep theirs."""
+    import bcast_env
+    from bcast_env.policies import ASSC
+
+    for u_min, policy in ((0.0, ASSC.paper()), (-1.0, ASSC.paper(u_min=-1.0, phi_n=-0.02))):
+        env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_2(u_min=u_min))
+        tr = bcast_env.rollout(env, policy)
+        ro = M.roles(tr, M.segments(tr)[-1])
+        assert ro["faulted"] == [0, 1, 2, 3, 4], u_min
+        assert not set(ro["on"] + ro["off"] + ro["modulating"]) & set(ro["faulted"])
+        assert sorted(ro["on"] + ro["off"] + ro["modulating"]) == [5, 6, 7, 8, 9]
+        assert M.roles(tr, M.segments(tr)[0])["faulted"] == []  # before 0.2 s: no fault yet
 
 
 @pytest.mark.parametrize("scale", [1e-7, 15.2, 1e7])
@@ -148,7 +202,7 @@ def test_roles_of_asc_do_not_depend_on_the_units_of_the_input(scale):
 
     roles, frac, switches = run(scale)
     roles1, frac1, switches1 = run(1.0)
-    assert roles == roles1 == {"on": [0, 1, 2], "off": [4, 5, 6, 7, 8, 9], "modulating": [3]}
+    assert roles == roles1 == {"on": [0, 1, 2], "off": [4, 5, 6, 7, 8, 9], "modulating": [3], "faulted": []}
     np.testing.assert_allclose(frac, frac1, atol=0.02)
     # agents 3 (modulating after the switch), 8 and 9 (modulating before it) chatter: their
     # counts follow the inputs' last bits (an "on" agent applies float32(U_p), not U_p)

@@ -223,7 +223,7 @@ def test_long_hold_winds_asc_up_and_the_limit_removes_the_slowdown():
     assert iae_l <= 1.30 * iae_sl  # measured 1.23
     assert set_l <= 1.15 * set_sl  # measured 1.06
     assert iae_sl == pytest.approx(iae_s, rel=0.05)  # measured -1.9 %
-    expected = {"on": [0, 1, 2], "modulating": [3], "off": [4, 5, 6, 7, 8, 9]}
+    expected = {"on": [0, 1, 2], "modulating": [3], "off": [4, 5, 6, 7, 8, 9], "faulted": []}
     for roles in (roles_s, roles_w, roles_sl, roles_l):
         assert roles == expected
 

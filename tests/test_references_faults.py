@@ -115,8 +115,13 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
 def test_assumption_3_with_per_agent_bounds():
     # capacities 1 + 2 + 3 = 6 >= u_r = 5.5: fine; 6.5 is not
     bcast_env.parallel_env(n_agents=3, u_max=[1.0, 2.0, 3.0], reference=5.5, t_final=0.01)
-    with pytest.raises(bcast_env.AssumptionError, match=r"u_r = 6.5.*\[0, 6\]"):
+    # per-agent bounds: the summed range is named as a sum, not as m U_p
+    with pytest.raises(
+        bcast_env.AssumptionError, match=r"u_r = 6.5, outside \[sum U_n, sum U_p\] = \[0, 6\]"
+    ):
         bcast_env.parallel_env(n_agents=3, u_max=[1.0, 2.0, 3.0], reference=6.5, t_final=0.01)
+    with pytest.raises(bcast_env.AssumptionError, match=r"outside \[m U_n, m U_p\] = \[0, 6\] for 3 agents"):
+        bcast_env.parallel_env(n_agents=3, u_max=2.0, reference=6.5, t_final=0.01)
 
 
 def test_levels_after_the_episode_are_not_checked():

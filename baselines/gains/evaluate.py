@@ -298,8 +298,8 @@ def evaluate_runs(
         ro = last["roles"]
         lines.append(
             f"| {r['scenario']} | {r['policy']} | {r['metrics']['iae']:.3f} | "
-            f"{last['ripple']:.3g} | {len(ro['on'])} / {len(ro['modulating'])} / "
-            f"{len(ro['off'])} | {last['running_cost']:.2f} | {_pct(last['oracle_gap'])} |"
+            f"{last['ripple']:.3g} | {suite.role_counts(ro)} | {last['running_cost']:.2f} | "
+            f"{_pct(last['oracle_gap'])} |"
             f" {_pct(last['time_sharing_gap'])} |"
         )
     table = "\n".join(lines) + "\n\n" + summary_table(records) + "\n"
