@@ -186,11 +186,11 @@ def _agent_key(fig: Any, ax: Any, colors: list[Any], agents: range) -> None:
     mpl = _require_matplotlib()
     first, last = agents[0] + 1, agents[-1] + 1
     cmap = mpl.colors.ListedColormap([colors[i] for i in agents])
+    # next to its panel where the legends of the other panels start (an inset in the panel's
+    # coordinates): a colour bar placed by the layout sat beyond those legends, far from it
+    cax = ax.inset_axes((1.01, 0.0, 0.015, 1.0))
     bar = fig.colorbar(
-        mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(first - 0.5, last + 0.5), cmap=cmap),
-        ax=ax,
-        pad=0.01,
-        fraction=0.04,
+        mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(first - 0.5, last + 0.5), cmap=cmap), cax=cax
     )
     bar.set_label("agent", fontsize=8)
     bar.ax.tick_params(labelsize=7)

@@ -247,16 +247,23 @@ def test_missing_matplotlib_message(monkeypatch, asc_traj):
 
 def test_many_agents_get_a_colour_bar_instead_of_a_legend():
     """Past MAX_LEGEND_AGENTS agents a panel's legend would overflow: the phase and input
-    panels of 50 agents carry a colour bar of the agent index (one more axes each) and no
-    legend; 20 agents still get legends."""
+    panels of 50 agents carry a colour bar of the agent index (an inset axes each, next to its
+    panel) and no legend; 20 agents still get legends."""
     from bcast_env.plotting import MAX_LEGEND_AGENTS
 
     assert MAX_LEGEND_AGENTS == 20
     traj = _short_traj(policies.ASC.paper(n_agents=50), n_agents=50, reference=10.0)
     fig = plot_paper_figure(traj)
-    axes = fig.get_axes()
-    assert len(axes) == 4 + 3  # output, phase, two input panels, three colour bars
-    panels, bars = axes[:4], axes[4:]
+    panels = fig.get_axes()
+    assert len(panels) == 4  # output, phase, two input panels
+    bars = [c for ax in panels for c in ax.child_axes]  # three colour bars
+    assert len(bars) == 3 and [len(ax.child_axes) for ax in panels] == [0, 1, 1, 1]
+    # each bar just right of its panel (the layout placed them beyond the other panels' legends)
+    fig.canvas.draw()
+    for ax in panels[1:]:
+        panel, bar = ax.get_window_extent(), ax.child_axes[0].get_window_extent()
+        assert 0 <= bar.x0 - panel.x1 <= 0.02 * panel.width
+        assert bar.y0 == pytest.approx(panel.y0, abs=1.0) and bar.y1 == pytest.approx(panel.y1, abs=1.0)
     assert panels[0].get_legend() is not None  # y_p and y_r
     assert all(ax.get_legend() is None for ax in panels[1:])
     assert [b.get_ylabel() for b in bars] == ["agent"] * 3
