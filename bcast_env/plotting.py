@@ -230,10 +230,10 @@ def plot_paper_figure(
         then one or two input panels of the applied inputs ``traj.u`` (after faults). Agent
         ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel; a
         panel of more than :data:`MAX_LEGEND_AGENTS` agents has a colour bar of the agent
-        index (one more axes) instead of a legend. Each time a fault of ``traj.faults``
-        takes effect within the plotted span (its first step ``k`` with ``k dt >= t_start``)
-        is a dashed grey vertical line in every panel, and panel (a) names the agents it
-        hits ("fault: agents 1-5").
+        index (an inset axes of the panel, in its ``child_axes``) instead of a legend. Each
+        time a fault of ``traj.faults`` takes effect within the plotted span (its first step
+        ``k`` with ``k dt >= t_start``) is a dashed grey vertical line in every panel, and
+        panel (a) names the agents it hits ("fault: agents 1-5").
     """
     _require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
