@@ -199,6 +199,23 @@ def test_render_history_keeps_columns_not_steps():
     assert (top.lo, top.hi) == pytest.approx((-0.1, 2.1), abs=1e-12)
 
 
+@pytest.mark.parametrize("scale", [1.0, 1e-13, 1e13])
+def test_panels_span_their_values_in_any_units(scale):
+    """The top panel spans y_p and y_r widened by 5 % whatever the output's units (with an
+    absolute floor, outputs of size 1e-12 varying by 1e-13 were drawn flat in [lo - 1, hi + 1]);
+    the input panel spans [0, U_p] so widened; an all-zero range is widened by 1."""
+    h = RenderHistory(10, 1e-3, np.full(2, 2.0 * scale), np.full(2, 2.0 * scale))
+    h.reset(10.0 * scale, 11.0 * scale)
+    for k in range(1, 11):
+        h.record(k, (10.0 + 0.1 * k) * scale, 11.0 * scale, np.full(2, 2.0 * scale))
+    top, bottom = frame_panels(h)
+    assert (top.lo, top.hi) == pytest.approx((9.95 * scale, 11.05 * scale), rel=1e-12)
+    assert (bottom.lo, bottom.hi) == pytest.approx((-0.1 * scale, 2.1 * scale), rel=1e-12)
+    zero = RenderHistory(10, 1e-3, np.zeros(2), np.zeros(2))
+    zero.reset(0.0, 0.0)
+    assert [(p.lo, p.hi) for p in frame_panels(zero)] == [(-1.0, 1.0), (-1.0, 1.0)]
+
+
 def test_render_history_rejects_bad_sizes():
     with pytest.raises(ValueError, match="n_steps must be >= 1, got 0"):
         RenderHistory(0, 1e-4, np.zeros(2), np.ones(2))

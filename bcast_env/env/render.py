@@ -240,11 +240,14 @@ class Panel:
 
 
 def _padded(lo: float, hi: float) -> tuple[float, float]:
+    """``[lo, hi]`` widened by :data:`_PAD` of its span; a span of (nearly) zero, relative to
+    the values' size in whatever units, by :data:`_PAD` of that size (by 1 at zero)."""
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return -1.0, 1.0
-    span = hi - lo
-    if span <= 1e-12 * max(1.0, abs(lo), abs(hi)):
-        return lo - 1.0, hi + 1.0
+    span, size = hi - lo, max(abs(lo), abs(hi))
+    if span <= 1e-12 * size or span == 0.0:
+        pad = _PAD * size if size > 0.0 else 1.0
+        return lo - pad, hi + pad
     return lo - _PAD * span, hi + _PAD * span
 
 
@@ -252,8 +255,8 @@ def frame_panels(history: RenderHistory, series: dict[str, np.ndarray] | None = 
     """The two panels of the frame with their value ranges.
 
     Top: ``[lo, hi]`` of every ``y_p`` and ``y_r`` shown, widened by 5 % of the span on each
-    side (by 1 each side when the span is 0). Bottom: :meth:`RenderHistory.u_range` widened by
-    5 %.
+    side (by 5 % of the values' size when the span is 0, by 1 at 0). Bottom:
+    :meth:`RenderHistory.u_range` widened by 5 %.
     """
     s = history.series() if series is None else series
     vals = np.concatenate([s["y"][:, :2].ravel(), s["y_ref"][:, :2].ravel()])
