@@ -100,6 +100,9 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
     each agent one SB3 slot. ``render_mode`` must be None: the slots are not rendered
     (render a single env instead), as in the Gymnasium vector env."""
 
+    #: Whether close() ran; a class default so that pickles made before the flag load and step.
+    _closed = False
+
     def __init__(self, n_copies: int = 1, render_mode: str | None = None, **config: Any) -> None:
         check_unrendered(render_mode, "SB3 VecEnv")
         name = "n_copies (vec_env's num_envs)"

@@ -265,3 +265,16 @@ def test_step_after_close_says_so_and_reset_starts_again():
     v.seed(0)
     np.testing.assert_array_equal(v.reset(), first)
     assert v.step(np.zeros((10, 3)))[0].shape == (10, 4)
+
+
+def test_a_pickle_made_before_the_closed_flag_steps():
+    """Pickles of c57fc77 have no ``_closed``: step() raised AttributeError."""
+    import pickle
+
+    from baselines.gains.vec_env import GainActionVecEnv
+
+    v = GainActionVecEnv(scenarios=("paper_condition_1",), decision_period=20)
+    v.seed(0)
+    v.reset()
+    del v.__dict__["_closed"]  # as an older pickle's state
+    assert pickle.loads(pickle.dumps(v)).step(np.zeros((10, 3)))[0].shape == (10, 4)

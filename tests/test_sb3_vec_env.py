@@ -260,3 +260,20 @@ def test_step_after_close_says_so_and_reset_starts_again():
     v.seed(0)
     np.testing.assert_array_equal(v.reset(), first)
     assert v.step(np.ones((10, 1)))[0].shape == (10, 1)
+
+
+def test_a_pickle_made_before_the_closed_flag_steps():
+    """Pickles of c57fc77 have no ``_closed``: step() raised AttributeError instead of
+    stepping (or saying "before reset()")."""
+    import pickle
+
+    from bcast_env.sb3 import vec_env
+
+    v = vec_env(2, n_agents=3, reference=0.5)
+    del v.__dict__["_closed"]  # as an older pickle's state
+    old = pickle.loads(pickle.dumps(v))
+    with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+        old.step(np.ones((6, 1)))
+    old.reset()
+    del old.__dict__["_closed"]
+    assert pickle.loads(pickle.dumps(old)).step(np.ones((6, 1)))[0].shape == (6, 1)

@@ -112,6 +112,8 @@ class GainActionVecEnv(InProcessVecEnv):
         "action",
         "error_limit",
     }
+    #: Whether close() ran; a class default so that pickles made before the flag load and step.
+    _closed = False
 
     def __init__(
         self,
