@@ -91,12 +91,14 @@ def _capacities(
     ]
 
 
-def _capacity_tol(lo: float, hi: float) -> float:
+def _capacity_tol(u_min: np.ndarray, u_max: np.ndarray) -> float:
     """How far ``u_r`` may lie outside a summed range ``[lo, hi]`` (input units) and pass:
-    ``1e-9`` of the range's scale, relative so that it does not depend on the input's units
-    (an absolute floor of 1e-9 let ``u_r = 2.5`` times what faulted agents of ``U_p = 3e-10``
-    can apply pass without a warning)."""
-    return 1e-9 * max(abs(lo), abs(hi))
+    ``1e-9`` of the bounds' scale ``max(sum |U_n|, sum |U_p|)``, relative so that it does not
+    depend on the input's units (an absolute floor of 1e-9 let ``u_r = 2.5`` times what faulted
+    agents of ``U_p = 3e-10`` can apply pass without a warning), and of the terms' magnitudes
+    rather than of the sums', which may cancel (``U_n = U_p = (-0.1, -0.2, 0.3)`` sums to
+    ``-5.6e-17``, not 0: ``u_r = 0`` must pass)."""
+    return 1e-9 * max(float(np.sum(np.abs(u_min))), float(np.sum(np.abs(u_max))))
 
 
 def _span_name(u_min: np.ndarray, u_max: np.ndarray) -> str:
@@ -119,7 +121,7 @@ def assumption_3_clear(
     a copy it does not clear may still pass :func:`check_assumption_3`, which decides it."""
     n_copies, m = levels.shape[0], len(u_min)
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
-    tol = _capacity_tol(lo, hi)
+    tol = _capacity_tol(u_min, u_max)
     clear = ((levels >= lo - tol) & (levels <= hi + tol)).all(axis=1)
     g_lo, g_hi = faults.guaranteed(u_min, u_max, n_copies)
     # the summed ranges and these sums round differently: a margin of a few ulps of the largest
@@ -148,7 +150,7 @@ def check_assumption_3(
     :class:`Signal` has no pieces: its value at ``t = 0`` is checked against what the agents
     can apply under the faults in effect at ``t = 0``, with a warning."""
     lo, hi = float(np.sum(u_min)), float(np.sum(u_max))
-    tol = _capacity_tol(lo, hi)
+    tol = _capacity_tol(u_min, u_max)
     span = _span_name(u_min, u_max)
     if dt is not None and faults:  # a fault replaced on its own step never acts: not counted
         never_act = {i for i, _, _ in shadowed_positions(faults, dt, t_final)}

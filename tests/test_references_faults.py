@@ -357,3 +357,19 @@ def test_the_capacity_ranges_at_many_times_are_the_ranges_at_each_time_from_each
     assert pinned.tolist() == [False, False, False, False]
     off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, 0.25)
     assert hi.tolist() == [5.0, 2.5 * 1.7, 0.0, 4.0] and pinned.tolist() == [True, False, True, False]
+
+
+def test_assumption_3_tolerance_is_relative_to_the_bounds_not_their_cancelling_sums():
+    """``U_n = U_p = (-0.1, -0.2, 0.3)`` sums to -5.6e-17 in float64, not 0: with a tolerance
+    relative to the sums (5.6e-26) ``u_r = 0`` raised, and the batched test did not clear it."""
+    from bcast_env.assumptions import assumption_3_clear
+    from bcast_env.faults import FaultTable
+
+    bounds = [-0.1, -0.2, 0.3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bcast_env.parallel_env(n_agents=3, u_min=bounds, u_max=bounds, reference=0.0, t_final=0.01)
+    u = np.array(bounds)
+    assert assumption_3_clear(np.zeros((1, 1)), u, u, FaultTable.of([()])).tolist() == [True]
+    with pytest.raises(bcast_env.AssumptionError, match="Assumption 3 violated"):  # still relative
+        bcast_env.parallel_env(n_agents=3, u_min=bounds, u_max=bounds, reference=1e-6, t_final=0.01)
