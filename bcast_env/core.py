@@ -68,6 +68,7 @@ from bcast_env.validation import (
     check_seconds,
     per_agent_bounds,
     real_array,
+    restore_read_only,
     short_repr,
 )
 
@@ -284,6 +285,11 @@ class EnvParams:
     channel: Channel
     x0: np.ndarray  # (n,) initial plant state
     check_assumptions: bool = True
+
+    def __setstate__(self, state: dict) -> None:
+        """Copies (pickle, ``copy.deepcopy``) keep the bounds and ``x0``
+        read-only, as :func:`make_params` made them (an older pickle's too)."""
+        restore_read_only(self, state, ("u_min", "u_max", "x0"))
 
     def copy_faults(self, i: int) -> tuple[Fault, ...]:
         """The faults of copy ``i`` (the shared list unless :func:`per_copy` set one per copy)."""

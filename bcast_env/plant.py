@@ -19,7 +19,14 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from bcast_env import paper
-from bcast_env.validation import ParameterTypeError, check_real, check_seconds, real_array, short_repr
+from bcast_env.validation import (
+    ParameterTypeError,
+    check_real,
+    check_seconds,
+    real_array,
+    restore_read_only,
+    short_repr,
+)
 
 __all__ = ["Plant", "Discretization", "resolvent_b", "balance"]
 
@@ -79,6 +86,9 @@ class Discretization:
     Bd: np.ndarray
     Iy_x: np.ndarray
     Iy_u: float
+
+    def __setstate__(self, state: dict) -> None:
+        restore_read_only(self, state, ("Ad", "Bd", "Iy_x"))  # copies keep them read-only
 
 
 @dataclass(frozen=True, eq=False, init=False)

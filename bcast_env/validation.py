@@ -292,3 +292,14 @@ def check_callable(name: str, value: Any) -> Callable[..., Any]:
     if not callable(value):
         raise ParameterTypeError(f"{name} must be callable, got {_show(value)}")
     return value
+
+
+def restore_read_only(obj: Any, state: dict[str, Any], names: Sequence[str]) -> None:
+    """``__setstate__`` of a frozen dataclass whose arrays ``names`` are read-only: ``state``
+    into ``obj.__dict__`` and those arrays read-only again (pickle's and ``copy.deepcopy``'s
+    arrays are writable, so ``copy.deepcopy(env).x0[0] = 1e30`` would have been taken)."""
+    obj.__dict__.update(state)
+    for name in names:
+        v = state.get(name)
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)

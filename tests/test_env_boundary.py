@@ -189,3 +189,21 @@ def test_the_rounded_obs_delay_is_the_delay_that_runs():
     assert runs[0] == runs[1]
     assert runs[0][4:] == runs[2][:5]  # exactly: the same e, four steps late
     assert runs[0][:4] == [runs[2][0]] * 4  # e(0) until the delay has passed
+
+
+def test_copies_of_an_env_keep_x0_and_the_bounds_read_only():
+    """pickle's and deepcopy's arrays are writable: copy.deepcopy(env).x0[0] = 1e30 (or a
+    an unpickled env's) changed its params, the state the construction's checks had not seen."""
+    import copy
+    import pickle
+
+    env = bcast_env.parallel_env(t_final=0.01)
+    env.reset(seed=0)
+    start = env.state()
+    for clone in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        p = clone.params
+        for arr in (p.x0, p.u_min, p.u_max, p.disc.Ad, p.disc.Bd, p.disc.Iy_x):
+            with pytest.raises(ValueError, match="read-only"):
+                arr[0] = 1e30
+        clone.reset(seed=0)
+        np.testing.assert_array_equal(clone.state(), start)
