@@ -269,7 +269,10 @@ def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
     throughout), ``modulating`` (anything else: switching or at an intermediate value) and
     ``faulted``: a fault in effect at some sample of ``window`` (:func:`faulted_agents`). A
     faulted agent's applied input is what its fault makes of it (0, stuck, scaled), not a role
-    it took, so it is in ``faulted`` only (an agent stuck at ``U_p`` is not ``on``).
+    it took, so it is in ``faulted`` only (an agent stuck at ``U_p`` is not ``on``). (The
+    envs' ``info["faulted"]`` is another test, per step: the applied input differs from the
+    commanded one; an agent stuck at the value it commands is faulted here, not there.)
+    ``window`` is a slice of the samples.
 
     These sets, and the sum of the inputs, are what the continuous-time law fixes; how
     several modulating agents split their share depends on the discretisation.

@@ -29,7 +29,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
-from bcast_env.env.vector import FIXED_ATTRS, check_settable, check_unrendered
+from bcast_env.env.vector import AFTER_CLOSE, FIXED_ATTRS, check_settable, check_unrendered
 from bcast_env.validation import check_count, check_seed, real_array, short_repr
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
@@ -216,7 +216,7 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
     def step_wait(self):
         if self._state is None:
             if self._closed:
-                raise RuntimeError("step() called after close(); call reset() to start again")
+                raise RuntimeError(AFTER_CLOSE)
             raise RuntimeError("step() called before reset(); call reset() first")
         if self._actions is None:
             raise RuntimeError("step_wait() called without actions; call step_async(actions) first")

@@ -71,7 +71,12 @@ def test_config_attributes_are_read_only_in_the_single_views(name):
         setattr(par, name, 5)
     assert getattr(par, name) is before
     central = gymnasium.make(bcast_env.ENV_ID, **cfg)
-    assert np.array_equal(central.get_wrapper_attr(name), before) or name in ("plant", "reference")
+    inner = central.unwrapped  # the central view forwards its parallel env's, read-only
+    assert central.get_wrapper_attr(name) is getattr(inner.par, name)
+    if name not in ("plant", "reference"):  # objects built anew by the second env
+        assert np.array_equal(getattr(inner, name), before)
+    with pytest.raises(AttributeError, match=f"{name} is fixed when the env is built"):
+        setattr(inner, name, 5)
     sync = gymnasium.make_vec(bcast_env.ENV_ID, num_envs=2, vectorization_mode="sync", **cfg)
     with pytest.raises(AttributeError, match=f"{name} is fixed when the env is built"):
         sync.set_attr(name, 5)
@@ -86,6 +91,9 @@ def test_rollout_and_infos_follow_the_params_after_a_refused_assignment():
             setattr(env, name, value)
     traj = bcast_env.rollout(env, bcast_env.policies.ASC.paper())
     assert len(traj.t) == 100 and traj.t[-1] == pytest.approx(99e-4, rel=1e-12)
+    env.reset(seed=0)
+    infos = env.step({a: np.ones(1, np.float32) for a in env.agents})[4]
+    assert infos["agent_0"]["t"] == pytest.approx(1e-4, rel=1e-12)  # dt = 1e-4 s, as built
 
 
 def test_x0_is_read_only_in_every_view_and_the_callers_array_stays_writable():

@@ -57,6 +57,7 @@ from baselines.gains.env import (
 from baselines.gains.structure import GainStructure
 from bcast_env import core
 from bcast_env.costs import CostModel
+from bcast_env.env.vector import AFTER_CLOSE
 from bcast_env.sb3 import InProcessVecEnv
 from bcast_env.validation import check_count, check_seed, real_array
 
@@ -295,7 +296,7 @@ class GainActionVecEnv(InProcessVecEnv):
 
     def step_wait(self):
         if self._closed:  # the groups' states are gone (an AssertionError in _decide before)
-            raise RuntimeError("step() called after close(); call reset() to start again")
+            raise RuntimeError(AFTER_CLOSE)
         if not self._started or self._actions is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         act = real_array("actions", self._actions, finite=False)  # not str, bool or complex

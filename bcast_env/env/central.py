@@ -25,13 +25,14 @@ the ``plot`` extra when the env is made, and ``metadata["render_modes"]`` lists 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium
 import numpy as np
 
 from bcast_env import core
-from bcast_env.env.tracking import CONFIG_ATTRS, BroadcastTrackingEnv, _refuse_config
+from bcast_env.env.tracking import CONFIG_ATTRS, BroadcastTrackingEnv, read_only_config
 from bcast_env.validation import check_seed, real_array
 
 __all__ = ["CentralEnv"]
@@ -116,21 +117,12 @@ class CentralEnv(gymnasium.Env):
         self.par.close()
 
 
-def _forwarded(name: str) -> property:
-    """The parallel env's read-only config attribute ``name``, read-only here too: so that
-    ``SyncVectorEnv.set_attr(name, ...)`` raises, as the native vector env's does, instead of
-    setting an attribute on the outermost wrapper that nothing reads."""
-
-    def fget(self: CentralEnv) -> Any:
-        return getattr(self.par, name)
-
-    def fset(self: CentralEnv, value: Any) -> None:
-        _refuse_config(name)
-
-    doc = getattr(BroadcastTrackingEnv, name).__doc__
-    return property(fget, fset, doc=doc)
+def _forward(name: str) -> Callable[[CentralEnv], Any]:
+    """The getter of ``name`` from the parallel env."""
+    return lambda self: getattr(self.par, name)
 
 
 for _name in CONFIG_ATTRS:  # n_steps: the value max_episode_steps must have to match t_final
-    setattr(CentralEnv, _name, _forwarded(_name))
-del _name
+    _doc = getattr(BroadcastTrackingEnv, _name).__doc__
+    setattr(CentralEnv, _name, read_only_config(_name, _forward(_name), _doc))
+del _name, _doc

@@ -93,17 +93,21 @@ def _refuse_config(name: str) -> NoReturn:
     )
 
 
-def _config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> property:
-    """A read-only attribute of the env, read from its ``params`` (``AttributeError`` on
-    assignment, naming it)."""
-
-    def fget(self: Any) -> Any:
-        return get(self.params)
+def read_only_config(name: str, fget: Callable[[Any], Any], doc: str | None) -> property:
+    """A config attribute ``name`` read by ``fget(env)`` that refuses assignment
+    (``AttributeError`` naming it): the single views' (over their params) and the central
+    view's (forwarded from its parallel env, so that ``SyncVectorEnv.set_attr`` raises as the
+    native vector env's does instead of setting an attribute nothing reads)."""
 
     def fset(self: Any, value: Any) -> None:
         _refuse_config(name)
 
     return property(fget, fset, doc=doc)
+
+
+def _config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> property:
+    """A read-only attribute of the env, read from its ``params``."""
+    return read_only_config(name, lambda self: get(self.params), doc)
 
 
 class BroadcastTrackingEnv(ParallelEnv):
@@ -354,14 +358,11 @@ class BroadcastTrackingEnv(ParallelEnv):
         "obs_noise_shared", "One noise draw for all agents.", lambda p: p.channel.noise_shared
     )
 
-    @property
-    def obs_delay(self) -> float:
-        """Broadcast delay (s), as given (``params.channel.delay_steps`` is the rounded one)."""
-        return self.__dict__["obs_delay"]
-
-    @obs_delay.setter
-    def obs_delay(self, value: Any) -> None:
-        _refuse_config("obs_delay")
+    obs_delay = read_only_config(
+        "obs_delay",
+        lambda self: self.__dict__["obs_delay"],
+        "Broadcast delay (s), as given (``params.channel.delay_steps`` is the rounded one).",
+    )
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
@@ -575,6 +576,9 @@ class BroadcastTrackingEnv(ParallelEnv):
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
+        for name in CONFIG_ATTRS:  # an older version's plain attributes (the properties hide them)
+            if name != "obs_delay":  # kept as given, under its own name
+                state.pop(name, None)
         state["_renderer"] = None
         state["bounds_warning"] = core.WarnOnce()  # a copy (SuperSuit's clones) warns on its own
         return state

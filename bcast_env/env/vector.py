@@ -76,7 +76,17 @@ from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
 
-__all__ = ["BroadcastTrackingVectorEnv", "FIXED_ATTRS", "check_settable", "check_unrendered", "vector_env"]
+__all__ = [
+    "AFTER_CLOSE",
+    "BroadcastTrackingVectorEnv",
+    "FIXED_ATTRS",
+    "check_settable",
+    "check_unrendered",
+    "vector_env",
+]
+
+#: What ``step()`` after ``close()`` raises (``RuntimeError``) in every vector env of the package.
+AFTER_CLOSE = "step() called after close(); call reset() to start again"
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
 FIXED_ATTRS = frozenset(
@@ -512,7 +522,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             if self._reset_failed:
                 raise RuntimeError("step() called after a reset() that raised; call reset()")
             if self.closed:
-                raise RuntimeError("step() called after close(); call reset() to start again")
+                raise RuntimeError(AFTER_CLOSE)
             raise RuntimeError("step() called before reset(); call reset() first")
         N = self.num_envs
         if self._autoreset:
