@@ -246,6 +246,20 @@ def test_a_copy_seeded_none_continues_its_sampler_stream():
     assert v.np_random_seed == (3, 4)
 
 
+def test_generators_set_before_the_first_reset_leave_each_copy_its_own_draws():
+    """set_attr("np_random", ...) before any reset, then reset(): the copies' samplers draw
+    from fresh generators of their own (as a first reset() gives), not all from the
+    construction's seed-0 stream (every copy the same value, the same in every run)."""
+    draws = []
+    for _ in range(2):
+        v = bcast_env.vector_env(4, reference=PerCopy(lambda rng: float(rng.uniform(5, 20))), **SHARED)
+        v.set_attr("np_random", [np.random.default_rng(i) for i in range(4)])
+        v.reset()
+        draws.append([r.pieces[0][1] for r in v.params.reference])
+        assert v.np_random_seed == (-1,) * 4
+    assert len(set(draws[0])) == 4 and draws[0] != draws[1]
+
+
 def test_sampler_errors_name_the_copy_at_construction_and_at_reset():
     """A sampler's value is checked as the list form's: at construction its draw for seed 0
     (copy 0 of reset(seed=0)), at every reset each copy's draw, the error naming the copy."""

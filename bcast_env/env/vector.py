@@ -353,7 +353,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def set_attr(self, name: str, values: Any) -> None:
         """Set an attribute, as ``SyncVectorEnv.set_attr``: ``values`` is one value for every
         copy, or a list or tuple of ``num_envs`` values. ``np_random`` takes a
-        ``numpy.random.Generator`` per copy (their seeds become -1, unknown, as in Gymnasium);
+        ``numpy.random.Generator`` per copy (their seeds become -1, unknown, as in Gymnasium; set
+        before the first reset, the copies' samplers get fresh generators, as a first
+        ``reset()`` gives them, and later ones keep theirs);
         any other attribute is the vector env's, shared by the copies, so a list must hold one
         value ``num_envs`` times (``ValueError`` otherwise); ``np_random_seed``, the spaces,
         the config (every :class:`~bcast_env.core.EnvParams` field: ``dt``, ``u_min``,
@@ -378,6 +380,11 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                         f"got {type(g).__name__}"
                     )
             self._set_rngs([(g, -1) for g in values])
+            if self._per_copy and not self._seeded:
+                # the samplers' generators are still the construction's (seed 0, one stream for
+                # every copy): fresh ones, as a first reset() would give, else every copy would
+                # draw the same values, the same in every run
+                self._sampler_rngs = [sampler_rng(None) for _ in range(N)]
             self._seeded = True  # the next reset() without a seed keeps them, as SyncVectorEnv's copies
             return
         check_settable(name, FIXED_ATTRS, "vector env")
