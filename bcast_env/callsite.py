@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
-__all__ = ["warn_at_caller", "collected", "FRAMEWORKS"]
+__all__ = ["warn_at_caller", "collected", "CopyWarnings", "FRAMEWORKS"]
 
 #: Top-level packages whose frames a warning skips: this package and the libraries through
 #: which users build and step its envs (torch: TorchRL's collectors run under its decorators).
@@ -71,3 +71,60 @@ def collected() -> Iterator[list[tuple[str, type[Warning]]]]:
         yield sink
     finally:
         _COLLECTOR.reset(token)
+
+
+class CopyWarnings:
+    """The package's warnings raised for the copies of a batch (``with w.copy(i): ...``),
+    shown by :meth:`show` once per message, naming the copies that raised it
+    (``copy 17: ...``, ``copies 0, 1, 2, 3, 4 and 507 more: ...``), as the batch's errors
+    name their copy."""
+
+    def __init__(self) -> None:
+        self._pairs: dict[int, list[tuple[str, type[Warning]]]] = {}
+
+    def copy(self, i: int) -> _CopySink:
+        """Take the warnings raised inside (``with w.copy(i): ...``) as copy ``i``'s."""
+        return _CopySink(self._pairs, i)
+
+    def same_as(self, i: int, j: int) -> None:
+        """Copy ``i`` raised what copy ``j`` has raised so far (one value read for both)."""
+        if self._pairs.get(j):
+            self._pairs.setdefault(i, []).extend(self._pairs[j])
+
+    def show(self) -> None:
+        """Show each message once with its copies (:func:`warn_at_caller`), then forget them."""
+        grouped: dict[tuple[str, type[Warning]], list[int]] = {}
+        for i in sorted(self._pairs):
+            for pair in dict.fromkeys(self._pairs[i]):
+                grouped.setdefault(pair, []).append(i)
+        self._pairs = {}
+        for (message, category), copies in grouped.items():
+            warn_at_caller(f"{copies_named(copies)}: {message}", category)
+
+
+class _CopySink:
+    """:meth:`CopyWarnings.copy`: :func:`collected` for one copy, without a generator (it
+    runs for every copy of every reset)."""
+
+    __slots__ = ("_pairs", "_i", "_sink", "_token")
+
+    def __init__(self, pairs: dict[int, list[tuple[str, type[Warning]]]], i: int) -> None:
+        self._pairs, self._i = pairs, i
+
+    def __enter__(self) -> None:
+        self._sink: list[tuple[str, type[Warning]]] = []
+        self._token = _COLLECTOR.set(self._sink)
+
+    def __exit__(self, *exc: object) -> None:
+        _COLLECTOR.reset(self._token)
+        if self._sink:
+            self._pairs.setdefault(self._i, []).extend(self._sink)
+
+
+def copies_named(copies: list[int]) -> str:
+    """``copy 3``, ``copies 0, 4`` or ``copies 0, 1, 2, 3, 4 and 7 more`` (no colon: a
+    warning's subject is what follows)."""
+    if len(copies) == 1:
+        return f"copy {copies[0]}"
+    shown = ", ".join(str(i) for i in copies[:5])
+    return f"copies {shown}" + (f" and {len(copies) - 5} more" if len(copies) > 5 else "")

@@ -30,6 +30,7 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import inspect
@@ -46,7 +47,7 @@ import scipy.linalg
 
 from bcast_env import paper
 from bcast_env.assumptions import AssumptionError, assumption_3_clear, check_all, check_assumption_3
-from bcast_env.callsite import warn_at_caller
+from bcast_env.callsite import CopyWarnings, warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
 from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, FaultTable, make_faults
 from bcast_env.plant import Discretization, Plant, balance
@@ -525,6 +526,16 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
         raise ValueError(
             f"per_copy: references and faults must have one entry per copy, got {n} and {len(faults)}"
         )
+    warned = CopyWarnings()  # each copy's warnings, shown once per message naming the copies
+    try:
+        return _per_copy(params, references, faults, warned)
+    finally:  # also those of the copies checked before an error
+        warned.show()
+
+
+def _per_copy(
+    params: EnvParams, references: Sequence[Any], faults: Sequence[Any], warned: CopyWarnings
+) -> EnvParams:
     plant, m = params.plant, params.n_agents
     refs: list[Reference] = []
     fls: list[tuple[Fault, ...]] = []
@@ -534,13 +545,15 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
         try:
             if i and r is references[i - 1]:  # one object for many copies: read and compiled once
                 ref, schedule = refs[-1], schedules[-1]
+                warned.same_as(i, i - 1)  # its warnings (a dropped piece) are this copy's too
             else:
                 ref = make_reference(r)
                 if ref.u_pieces(plant) is None:  # a signal (levels satisfy Assumption 2)
                     raise ValueError(
                         "per-copy references must be levels (Levels or PlantGenerated), not signals"
                     )
-                schedule = ref.compile(plant, params.dt, params.t_final)
+                with warned.copy(i):
+                    schedule = ref.compile(plant, params.dt, params.t_final)
             fl = fls[-1] if i and f is faults[i - 1] else make_faults(f, m)
         except (ParameterTypeError, ValueError) as exc:
             failed = (i, exc)  # raised once the copies before it are checked
@@ -550,11 +563,11 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
         schedules.append(schedule)
     stacked = ReferenceSchedule.stack(schedules) if schedules else None
     if stacked is not None:
-        _check_copies(params, refs, fls, stacked)
+        _check_copies(params, refs, fls, stacked, warned)
     if failed is not None:
         raise _named(*failed)
     assert stacked is not None
-    return _with_copies(params, refs, fls, stacked)
+    return _with_copies(params, refs, fls, stacked, by_copy=warned)
 
 
 def _named(i: int, exc: Exception) -> Exception:
@@ -566,7 +579,11 @@ def _named(i: int, exc: Exception) -> Exception:
 
 
 def _check_copies(
-    params: EnvParams, refs: Sequence[Reference], fls: Sequence[tuple[Fault, ...]], stacked: ReferenceSchedule
+    params: EnvParams,
+    refs: Sequence[Reference],
+    fls: Sequence[tuple[Fault, ...]],
+    stacked: ReferenceSchedule,
+    warned: CopyWarnings | None = None,
 ) -> None:
     """Assumption 3 and the float32 range of ``|e|`` for every copy, raising for the first
     copy (by index) that fails, as :func:`make_params` would for it. Both are tested for all
@@ -582,16 +599,17 @@ def _check_copies(
     for i in np.flatnonzero(~clear | beyond).tolist():
         if not clear[i]:
             try:
-                check_assumption_3(
-                    refs[i],
-                    params.plant,
-                    u_min,
-                    u_max,
-                    fls[i],
-                    params.t_final,
-                    params.check_assumptions,
-                    params.dt,
-                )
+                with warned.copy(i) if warned is not None else contextlib.nullcontext():
+                    check_assumption_3(
+                        refs[i],
+                        params.plant,
+                        u_min,
+                        u_max,
+                        fls[i],
+                        params.t_final,
+                        params.check_assumptions,
+                        params.dt,
+                    )
             except (AssumptionError, ValueError) as exc:
                 raise _named(i, exc) from None
         if beyond[i]:
@@ -607,6 +625,7 @@ def _with_copies(
     fls: Sequence[tuple[Fault, ...]],
     schedule: ReferenceSchedule,
     warn: bool = True,
+    by_copy: CopyWarnings | None = None,
 ) -> EnvParams:
     """``params`` carrying one checked reference and fault list per copy and their stacked
     ``schedule`` (:meth:`ReferenceSchedule.stack`); ``warn``: whether compiling the faults
@@ -616,7 +635,7 @@ def _with_copies(
         reference=tuple(refs),
         schedule=schedule,
         faults=tuple(fls),
-        fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final, warn=warn),
+        fault_schedule=BatchFaultSchedule.compile(fls, params.dt, params.t_final, warn=warn, by_copy=by_copy),
     )
 
 

@@ -30,11 +30,13 @@ holds 0, the same input as ``zero``.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from bcast_env.callsite import CopyWarnings
 from bcast_env.dynamics import grid_step, warn_replaced
 from bcast_env.validation import ParameterTypeError, check_choice, check_count, check_real
 
@@ -339,10 +341,16 @@ class BatchFaultSchedule(_CompiledFaults):
 
     @classmethod
     def compile(
-        cls, faults: Sequence[tuple[Fault, ...]], dt: float, t_final: float | None = None, warn: bool = True
+        cls,
+        faults: Sequence[tuple[Fault, ...]],
+        dt: float,
+        t_final: float | None = None,
+        warn: bool = True,
+        by_copy: CopyWarnings | None = None,
     ) -> BatchFaultSchedule:
         """As :meth:`FaultSchedule.compile`, for every copy's list; ``warn=False`` for lists
-        already warned about (each copy's own params)."""
+        already warned about (each copy's own params); ``by_copy`` takes each copy's warnings
+        (to name the copies)."""
         rows = _compile_rows(faults, dt, t_final)
         if warn:
             # a fault never acts where the next one on its copy and agent starts on its step
@@ -351,7 +359,8 @@ class BatchFaultSchedule(_CompiledFaults):
             if t_final is not None:
                 replaced &= rows["start"] < grid_step(t_final, dt)
             for c in np.unique(rows["copy"][replaced]).tolist():
-                _warn_shadowed(faults[c], dt, t_final)
+                with by_copy.copy(c) if by_copy is not None else nullcontext():
+                    _warn_shadowed(faults[c], dt, t_final)
         return cls(**rows, faults=tuple(faults))
 
     def _where(self, live: _Live) -> tuple[Any, np.ndarray]:

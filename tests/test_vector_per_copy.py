@@ -320,7 +320,7 @@ def test_a_samplers_warnings_show_once_per_vector_env():
             env.reset()
     grid = [w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]
     assert len(grid) == 1 and grid[0].filename == __file__
-    assert str(grid[0].message).startswith("faults: 1 fault never acts")
+    assert str(grid[0].message).startswith("copies 0, 1, 2, 3, 4 and 3 more: faults: 1 fault never acts")
     assert "later draws of this vector env do not repeat this warning" in str(grid[0].message)
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
@@ -328,6 +328,29 @@ def test_a_samplers_warnings_show_once_per_vector_env():
             2, faults=PerCopy([_collide(np.random.default_rng(i)) for i in range(2)]), t_final=0.01
         )
     assert len([w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]) == 2  # one per copy
+
+
+def test_per_copy_warnings_name_their_copies_once_per_message():
+    """A warning of one copy's value names that copy, as its error would (the fault lists of
+    copies 17 and 20 leave u_r = 20 unreachable); one value given for every copy warns once,
+    naming them (not 512 identical warnings that name none)."""
+    faults = [[]] * 32
+    faults[17] = [Fault(a, 0.0, "zero") for a in range(5)]
+    faults[20] = list(faults[17])
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.vector_env(32, reference=20.0, faults=PerCopy(faults), t_final=0.01)
+    assert [str(w.message)[:43] for w in rec] == ["copies 17, 20: Assumption 3 under faults: f"]
+    faults[20] = faults[20][:4]  # capacity 18 < 20: another message, its own copy
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.vector_env(32, reference=20.0, faults=PerCopy(faults), t_final=0.01)
+    assert sorted(str(w.message)[:8] for w in rec) == ["copy 17:", "copy 20:"]
+    ref = [(0.0, 10.0), (1e-5, 12.0), (2e-5, 14.0)]  # the second never runs on the grid of 1e-4 s
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.vector_env(512, reference=PerCopy([ref] * 512), t_final=0.01)
+    assert [str(w.message)[:48] for w in rec] == ["copies 0, 1, 2, 3, 4 and 507 more: Levels: 1 ref"]
 
 
 def test_the_once_per_env_rule_keeps_kinds_apart_respects_filters_and_leaves_the_warnings_state():
@@ -340,8 +363,10 @@ def test_the_once_per_env_rule_keeps_kinds_apart_respects_filters_and_leaves_the
         warnings.simplefilter("always")
         env = bcast_env.vector_env(2, faults=PerCopy(_collide), reference=dropped, dt=1e-3, t_final=0.01)
         env.reset(seed=0)
-    kinds = sorted(
-        str(w.message).split(":")[0] for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)
+    kinds = sorted(  # after the copies they name: "copies 0, 1: Levels: ..."
+        str(w.message).split(": ")[1].split(":")[0]
+        for w in rec
+        if issubclass(w.category, bcast_env.TimeGridWarning)
     )
     assert kinds == ["Levels", "faults"]
     collide = {"on": False}

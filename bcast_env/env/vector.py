@@ -567,7 +567,10 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
 
 def _kind(message: str, category: type[Warning]) -> tuple[type[Warning], str]:
-    """A warning's kind: its category and the message's subject before its first colon."""
+    """A warning's kind: its category and the message's subject before its first colon
+    (after the copies a per-copy warning names: ``copy 3: Levels: ...`` is ``Levels``)."""
+    if message.startswith(("copy ", "copies ")) and ": " in message:
+        message = message.split(": ", 1)[1]
     return (category, message.split(":", 1)[0])
 
 
