@@ -74,7 +74,8 @@ class PerCopy:
         ``name`` (the keyword, e.g. ``"faults"``) is named in a sampler's error."""
         if self.values is not None:
             if len(self.values) != len(rngs):
-                raise ValueError(f"PerCopy: {len(self.values)} values given for {len(rngs)} copies")
+                what = f"{name}: " if name else ""
+                raise ValueError(f"{what}PerCopy: {len(self.values)} values given for {len(rngs)} copies")
             return list(self.values)
         assert self.sampler is not None
         out = []

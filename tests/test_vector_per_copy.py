@@ -462,3 +462,9 @@ def test_per_copy_values_may_be_a_numpy_array():
         bcast_env.vector_env(4, reference=PerCopy(levels), t_final=0.01)
     with pytest.raises(ValueError, match="must not be empty"):
         PerCopy(np.array([]))
+
+
+@pytest.mark.parametrize("key, value", [("reference", 10.0), ("faults", [])])
+def test_a_per_copy_list_of_the_wrong_length_names_its_keyword(key, value):
+    with pytest.raises(ValueError, match=rf"^{key}: PerCopy: 3 values given for 4 copies"):
+        bcast_env.vector_env(4, t_final=0.01, **{key: PerCopy([value] * 3)})
