@@ -468,3 +468,9 @@ def test_per_copy_values_may_be_a_numpy_array():
 def test_a_per_copy_list_of_the_wrong_length_names_its_keyword(key, value):
     with pytest.raises(ValueError, match=rf"^{key}: PerCopy: 3 values given for 4 copies"):
         bcast_env.vector_env(4, t_final=0.01, **{key: PerCopy([value] * 3)})
+
+
+def test_per_copy_faults_with_a_shared_signal_reference_say_so():
+    """Not "copy 0: per-copy references must be levels": no reference was given per copy."""
+    with pytest.raises(ValueError, match=r"^faults: PerCopy faults need a reference of levels"):
+        bcast_env.vector_env(2, reference=lambda t: 10.0 + t, faults=PerCopy([[], []]), t_final=0.01)

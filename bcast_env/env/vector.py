@@ -223,6 +223,12 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 if "reference" not in probe or exc.assumption == 1:  # the plant's: no copy's
                     raise
                 raise exc.prefixed(where) from None
+            if "reference" not in probe and self._shared.schedule.signal is not None:
+                raise ValueError(
+                    "faults: PerCopy faults need a reference of levels (a number, (t_start, y_r) "
+                    "pairs, Levels or PlantGenerated); the shared reference is a signal y_r(t), "
+                    "which the per-copy schedules cannot hold"
+                )
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
             self.params: EnvParams = self._with_copies(self._draw(), probe_warnings)
