@@ -320,7 +320,9 @@ def test_a_samplers_warnings_show_once_per_vector_env():
             env.reset()
     grid = [w for w in rec if issubclass(w.category, bcast_env.TimeGridWarning)]
     assert len(grid) == 1 and grid[0].filename == __file__
-    assert str(grid[0].message).startswith("copies 0, 1, 2, 3, 4 and 3 more: faults: 1 fault never acts")
+    assert str(grid[0].message).startswith(
+        "copies 0, 1, 2, 3, 4 and 3 more (drawn with seed 0): faults: 1 fault never acts"
+    )
     assert "later draws of this vector env do not repeat this warning" in str(grid[0].message)
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
@@ -404,7 +406,8 @@ def test_a_per_copy_wrong_type_stays_a_parameter_type_error_whichever_copy():
             bcast_env.vector_env(2, reference=PerCopy(refs), **SHARED)
     with pytest.raises(ParameterTypeError, match="copy 1: Fault: t_start"):
         bcast_env.vector_env(2, faults=PerCopy([[], [(0, "0.1")]]), **SHARED)
-    with pytest.raises(ParameterTypeError, match="copy 0: faults must be None or a list"):
+    seed0 = r"copy 0 \(drawn with seed 0\): faults must be None or a list"
+    with pytest.raises(ParameterTypeError, match=seed0):
         bcast_env.vector_env(2, faults=PerCopy(lambda rng: "zero"), **SHARED)
 
 
@@ -474,3 +477,15 @@ def test_per_copy_faults_with_a_shared_signal_reference_say_so():
     """Not "copy 0: per-copy references must be levels": no reference was given per copy."""
     with pytest.raises(ValueError, match=r"^faults: PerCopy faults need a reference of levels"):
         bcast_env.vector_env(2, reference=lambda t: 10.0 + t, faults=PerCopy([[], []]), t_final=0.01)
+
+
+def test_a_faults_samplers_construction_draw_is_named_as_drawn_with_seed_0():
+    """As the reference sampler's: the construction checks the draw for seed 0 (every copy's),
+    and its errors and warnings say so rather than naming copies of an episode."""
+    with pytest.raises(ValueError, match=r"^copy 0 \(drawn with seed 0\): faults: agent index 12"):
+        bcast_env.vector_env(3, faults=PerCopy(lambda rng: [(12, 0.001)]), t_final=0.01)
+    zero_all = PerCopy(lambda rng: [Fault(a, 0.0, "zero") for a in range(10)])
+    seed0 = r"^copies 0, 1, 2 \(drawn with seed 0\): Assumption 3"
+    with pytest.warns(bcast_env.AssumptionWarning, match=seed0):
+        env = bcast_env.vector_env(3, reference=20.0, faults=zero_all, t_final=0.01)
+    env.reset(seed=5)  # the kind was shown once: the episode's draw does not repeat it

@@ -59,6 +59,7 @@ for this vector env, as in the single env.
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -231,7 +232,8 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                 )
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
-            self.params: EnvParams = self._with_copies(self._draw(), probe_warnings)
+            sampled = any(v.sampler is not None for v in self._per_copy.values())
+            self.params: EnvParams = self._with_copies(self._draw(), probe_warnings, seed0=sampled)
         else:
             self._shared = self.params = core.make_params(**config)
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
@@ -258,15 +260,29 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         return {k: v.draw(self._sampler_rngs, k) for k, v in self._per_copy.items()}
 
     def _with_copies(
-        self, drawn: dict[str, list[Any]], probe: Sequence[tuple[str, type[Warning]]] = ()
+        self,
+        drawn: dict[str, list[Any]],
+        probe: Sequence[tuple[str, type[Warning]]] = (),
+        seed0: bool = False,
     ) -> EnvParams:
         """Params with this draw's copies. ``probe``: the construction's warnings about the
-        shared keywords and copy 0's value, shown unless the draw repeats them."""
+        shared keywords and copy 0's value, shown unless the draw repeats them. ``seed0``: the
+        construction's draw, a sampler's for seed 0, which its errors and warnings say."""
         p = self._shared
         refs = drawn.get("reference", [p.reference] * self.num_envs)
         faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
         with collected() as caught:
-            params = core.per_copy(p, refs, faults)
+            try:
+                params = core.per_copy(p, refs, faults)
+            except ValueError as exc:  # ParameterTypeError and AssumptionError too
+                if not seed0 or not _COPIES.match(str(exc)):
+                    raise
+                message = _drawn_with_seed_0(str(exc))
+                if isinstance(exc, AssumptionError):
+                    raise AssumptionError(message, exc.assumption) from None
+                raise type(exc)(message) from None
+        if seed0:
+            caught = [(_drawn_with_seed_0(m), c) for m, c in caught]
         repeated = {_kind(m, c) for m, c in caught}
         for message, category in probe:  # shared keywords (obs_delay, ...): shown as they are
             if _kind(message, category) not in repeated:
@@ -570,6 +586,15 @@ class BroadcastTrackingVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None
+
+
+#: The copies an error or warning of :func:`bcast_env.core.per_copy` names ("copy 3: ...").
+_COPIES = re.compile(r"^(cop(?:y|ies) [^:(]*): ")
+
+
+def _drawn_with_seed_0(message: str) -> str:
+    """``copy 0: ...`` as ``copy 0 (drawn with seed 0): ...`` (the construction's draw)."""
+    return _COPIES.sub(r"\1 (drawn with seed 0): ", message, count=1)
 
 
 def _kind(message: str, category: type[Warning]) -> tuple[type[Warning], str]:
