@@ -400,7 +400,7 @@ def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
 
     def failing(rng):
         draws.append(1)
-        if len(draws) > 5:  # the construction's 3 draws and the first reset's 2 pass
+        if len(draws) > 3:  # the construction's draw and the first reset's 2 pass
             raise RuntimeError("sampler failed")
         return 10.0
 

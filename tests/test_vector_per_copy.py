@@ -274,11 +274,13 @@ def test_sampler_errors_name_the_copy_at_construction_and_at_reset():
         bcast_env.vector_env(2, reference=PerCopy(lambda rng: 40.0), **SHARED)
     calls = []
 
-    def sampler(rng):  # valid at construction (1 + 3 calls), NaN for the second copy at reset
+    def sampler(rng):  # valid at construction, NaN for the second copy at reset
         calls.append(None)
-        return [(0.0, np.nan if len(calls) == 6 else 10.0)]
+        return [(0.0, np.nan if len(calls) == 3 else 10.0)]
 
     v = bcast_env.vector_env(3, reference=PerCopy(sampler), **SHARED)
+    assert len(calls) == 1  # every copy's construction draw is the one for seed 0: drawn once
+    assert len({id(r) for r in v.params.reference}) == 1
     with pytest.raises(ValueError, match=r"^copy 1: " + nan_level):
         v.reset(seed=0)
 

@@ -233,7 +233,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
             self.num_envs = core.check_batch(self._shared, num_envs, "num_envs")
             self._sampler_rngs = [sampler_rng(0) for _ in range(self.num_envs)]
             sampled = any(v.sampler is not None for v in self._per_copy.values())
-            self.params: EnvParams = self._with_copies(self._draw(), probe_warnings, seed0=sampled)
+            # every copy's construction draw is the sampler's for seed 0, the probe's: one object
+            # for all copies, read and checked once (core.per_copy), not num_envs equal draws
+            drawn = {
+                k: [probe[k]] * self.num_envs if v.sampler is not None else v.draw(self._sampler_rngs, k)
+                for k, v in self._per_copy.items()
+            }
+            self.params: EnvParams = self._with_copies(drawn, probe_warnings, seed0=sampled)
         else:
             self._shared = self.params = core.make_params(**config)
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
