@@ -69,9 +69,10 @@ class PerCopy:
             if not self.values:
                 raise ValueError("PerCopy: the sequence of per-copy values must not be empty")
 
-    def draw(self, rngs: Sequence[np.random.Generator], name: str = "") -> list[Any]:
+    def draw(self, rngs: Sequence[np.random.Generator], name: str = "", copy0: str = "copy 0") -> list[Any]:
         """One value per copy: the given ones, or one sampler call per copy with its generator;
-        ``name`` (the keyword, e.g. ``"faults"``) is named in a sampler's error."""
+        ``name`` (the keyword, e.g. ``"faults"``) is named in a sampler's error, and copy 0 as
+        ``copy0`` (the vector env's construction: ``"copy 0 (drawn with seed 0)"``)."""
         if self.values is not None:
             if len(self.values) != len(rngs):
                 what = f"{name}: " if name else ""
@@ -85,7 +86,7 @@ class PerCopy:
             except Exception as exc:  # the sampler's own error, its type kept, the copy noted
                 if hasattr(exc, "add_note"):  # Python >= 3.11
                     what = f"the {name} sampler's" if name else "the sampler's"
-                    exc.add_note(f"PerCopy: raised by {what} draw for copy {i}")
+                    exc.add_note(f"PerCopy: raised by {what} draw for {copy0 if i == 0 else f'copy {i}'}")
                 raise
         return out
 

@@ -303,6 +303,15 @@ def test_a_sampler_error_keeps_its_type_and_notes_the_copy():
         venv.reset(seed=0)
     assert "PerCopy: raised by the reference sampler's draw for copy 1" in info.value.__notes__
 
+    def broken(rng):
+        raise KeyError("no level")
+
+    with pytest.raises(KeyError, match="no level") as info:  # at construction: the seed-0 draw
+        bcast_env.vector_env(2, t_final=0.01, faults=bcast_env.PerCopy(broken))
+    assert info.value.__notes__ == [
+        "PerCopy: raised by the faults sampler's draw for copy 0 (drawn with seed 0)"
+    ]
+
 
 def _collide(rng):
     t = float(rng.uniform(0.001, 0.004))

@@ -205,13 +205,13 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         if self._per_copy:
             # validate now: the shared keywords with copy 0's reference, the batch size, every copy
             probe = {
-                k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)], k)[0]
+                k: v.values[0] if v.values is not None else v.draw([sampler_rng(0)], k, SEED_0_DRAW)[0]
                 for k, v in self._per_copy.items()
             }
             shared_cfg: dict[str, Any] = {**config, "faults": None}
             ref = self._per_copy.get("reference")
             # a sampler's copy 0 is its draw for seed 0 (what reset(seed=0) gives copy 0)
-            where = "copy 0" if ref is None or ref.sampler is None else "copy 0 (drawn with seed 0)"
+            where = "copy 0" if ref is None or ref.sampler is None else SEED_0_DRAW
             if "reference" in probe:
                 try:  # the value itself (its pieces, numbers and types): an error names the copy
                     shared_cfg["reference"] = make_reference(probe["reference"])
@@ -593,6 +593,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         self._state = None
 
+
+#: How the construction's draw of copy 0 is named (a sampler's draw for seed 0).
+SEED_0_DRAW = "copy 0 (drawn with seed 0)"
 
 #: The copies an error or warning of :func:`bcast_env.core.per_copy` names ("copy 3: ...").
 _COPIES = re.compile(r"^(cop(?:y|ies) [^:(]*): ")
