@@ -268,7 +268,7 @@ def test_step_after_close_says_so_and_reset_starts_again():
 
 
 def test_a_pickle_made_before_the_closed_flag_steps():
-    """Pickles of c57fc77 have no ``_closed``: step() raised AttributeError."""
+    """Pickles made before the flag existed have no ``_closed``: step() raised AttributeError."""
     import pickle
 
     from baselines.gains.vec_env import GainActionVecEnv

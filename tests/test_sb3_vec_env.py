@@ -263,7 +263,7 @@ def test_step_after_close_says_so_and_reset_starts_again():
 
 
 def test_a_pickle_made_before_the_closed_flag_steps():
-    """Pickles of c57fc77 have no ``_closed``: step() raised AttributeError instead of
+    """Pickles made before the flag existed have no ``_closed``: step() raised AttributeError instead of
     stepping (or saying "before reset()")."""
     import pickle
 
