@@ -76,10 +76,11 @@ def collected() -> Iterator[list[tuple[str, type[Warning]]]]:
 class CopyWarnings:
     """The package's warnings raised for the copies of a batch (``with w.copy(i): ...``),
     shown by :meth:`show` once per message, naming the copies that raised it
-    (``copy 17: ...``, ``copies 0, 1, 2, 3, 4 and 507 more: ...``), as the batch's errors
-    name their copy."""
+    (``copy 17: ...``, ``copies 0, 1, 2, 3, 4 and 507 more: ...``, then ``note`` if given),
+    as the batch's errors name their copy."""
 
-    def __init__(self) -> None:
+    def __init__(self, note: str = "") -> None:
+        self.note = note
         self._pairs: dict[int, list[tuple[str, type[Warning]]]] = {}
 
     def copy(self, i: int) -> _CopySink:
@@ -99,7 +100,7 @@ class CopyWarnings:
                 grouped.setdefault(pair, []).append(i)
         self._pairs = {}
         for (message, category), copies in grouped.items():
-            warn_at_caller(f"{copies_named(copies)}: {message}", category)
+            warn_at_caller(f"{copies_named(copies)}{self.note}: {message}", category)
 
 
 class _CopySink:

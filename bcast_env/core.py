@@ -30,7 +30,6 @@ batch seeded ``s, s + 1, ...`` reproduces single envs seeded the same way.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import inspect
@@ -511,7 +510,9 @@ def make_params(
 _CONFIG_KEYWORDS = tuple(inspect.signature(make_params).parameters)
 
 
-def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]) -> EnvParams:
+def per_copy(
+    params: EnvParams, references: Sequence[Any], faults: Sequence[Any], note: str = ""
+) -> EnvParams:
     """``params`` with one reference and one fault list per copy (domain randomisation).
 
     ``references[i]`` (a number, ``(t_start, y_r)`` pairs, :class:`Levels` or
@@ -519,14 +520,15 @@ def per_copy(params: EnvParams, references: Sequence[Any], faults: Sequence[Any]
     are copy ``i``'s, checked as :func:`make_params` checks them (Assumptions 2 and 3 per
     copy, the error naming the copy). The result must be stepped with ``N = len(references)``
     copies; copy ``i`` then follows exactly the single env built with that reference and those
-    faults (same plant, bounds, grid and channel).
+    faults (same plant, bounds, grid and channel). ``note`` follows each copy's name in the
+    errors and warnings (the vector env's construction: ``" (drawn with seed 0)"``).
     """
     n = len(references)
     if n < 1 or len(faults) != n:
         raise ValueError(
             f"per_copy: references and faults must have one entry per copy, got {n} and {len(faults)}"
         )
-    warned = CopyWarnings()  # each copy's warnings, shown once per message naming the copies
+    warned = CopyWarnings(note)  # each copy's warnings, shown once per message naming the copies
     try:
         return _per_copy(params, references, faults, warned)
     finally:  # also those of the copies checked before an error
@@ -565,17 +567,17 @@ def _per_copy(
     if stacked is not None:
         _check_copies(params, refs, fls, stacked, warned)
     if failed is not None:
-        raise _named(*failed)
+        raise _named(*failed, warned.note)
     assert stacked is not None
     return _with_copies(params, refs, fls, stacked, by_copy=warned)
 
 
-def _named(i: int, exc: Exception) -> Exception:
+def _named(i: int, exc: Exception, note: str = "") -> Exception:
     """``exc`` (an ``AssumptionError``, ``ParameterTypeError`` or ``ValueError``) naming copy
-    ``i``, its kind kept."""
+    ``i`` (and ``note``, :func:`per_copy`), its kind kept."""
     if isinstance(exc, AssumptionError):
-        return exc.prefixed(f"copy {i}")
-    return type(exc)(f"copy {i}: {exc}")
+        return exc.prefixed(f"copy {i}{note}")
+    return type(exc)(f"copy {i}{note}: {exc}")
 
 
 def _check_copies(
@@ -583,7 +585,7 @@ def _check_copies(
     refs: Sequence[Reference],
     fls: Sequence[tuple[Fault, ...]],
     stacked: ReferenceSchedule,
-    warned: CopyWarnings | None = None,
+    warned: CopyWarnings,
 ) -> None:
     """Assumption 3 and the float32 range of ``|e|`` for every copy, raising for the first
     copy (by index) that fails, as :func:`make_params` would for it. Both are tested for all
@@ -599,7 +601,7 @@ def _check_copies(
     for i in np.flatnonzero(~clear | beyond).tolist():
         if not clear[i]:
             try:
-                with warned.copy(i) if warned is not None else contextlib.nullcontext():
+                with warned.copy(i):
                     check_assumption_3(
                         refs[i],
                         params.plant,
@@ -611,11 +613,12 @@ def _check_copies(
                         params.dt,
                     )
             except (AssumptionError, ValueError) as exc:
-                raise _named(i, exc) from None
+                raise _named(i, exc, warned.note) from None
         if beyond[i]:
             raise ValueError(
-                f"copy {i}: its reference and faults can drive |e| to {bounds[i]:.3g}, beyond the "
-                f"float32 range of the observations ({FLOAT32_MAX:.3g}) (bcast_env.core.error_bound)"
+                f"copy {i}{warned.note}: its reference and faults can drive |e| to {bounds[i]:.3g}, "
+                f"beyond the float32 range of the observations ({FLOAT32_MAX:.3g}) "
+                "(bcast_env.core.error_bound)"
             )
 
 

@@ -295,9 +295,10 @@ def check_callable(name: str, value: Any) -> Callable[..., Any]:
 
 
 def restore_read_only(obj: Any, state: dict[str, Any], names: Sequence[str]) -> None:
-    """``__setstate__`` of a frozen dataclass whose arrays ``names`` are read-only: ``state``
-    into ``obj.__dict__`` and those arrays read-only again (pickle's and ``copy.deepcopy``'s
-    arrays are writable, so ``copy.deepcopy(env).x0[0] = 1e30`` would have been taken)."""
+    """``__setstate__`` of an object (a frozen dataclass, a policy) whose arrays ``names`` are
+    read-only: ``state`` into ``obj.__dict__`` and those arrays read-only again (pickle's and
+    ``copy.deepcopy``'s arrays are writable, so ``copy.deepcopy(env).x0[0] = 1e30`` would
+    have been taken)."""
     obj.__dict__.update(state)
     for name in names:
         v = state.get(name)

@@ -59,7 +59,6 @@ for this vector env, as in the single env.
 from __future__ import annotations
 
 import dataclasses
-import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -278,17 +277,7 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         refs = drawn.get("reference", [p.reference] * self.num_envs)
         faults = drawn.get("faults", [self._faults_cfg] * self.num_envs)
         with collected() as caught:
-            try:
-                params = core.per_copy(p, refs, faults)
-            except ValueError as exc:  # ParameterTypeError and AssumptionError too
-                if not seed0 or not _COPIES.match(str(exc)):
-                    raise
-                message = _drawn_with_seed_0(str(exc))
-                if isinstance(exc, AssumptionError):
-                    raise AssumptionError(message, exc.assumption) from None
-                raise type(exc)(message) from None
-        if seed0:
-            caught = [(_drawn_with_seed_0(m), c) for m, c in caught]
+            params = core.per_copy(p, refs, faults, note=SEED_0 if seed0 else "")
         repeated = {_kind(m, c) for m, c in caught}
         for message, category in probe:  # shared keywords (obs_delay, ...): shown as they are
             if _kind(message, category) not in repeated:
@@ -594,16 +583,9 @@ class BroadcastTrackingVectorEnv(VectorEnv):
         self._state = None
 
 
-#: How the construction's draw of copy 0 is named (a sampler's draw for seed 0).
-SEED_0_DRAW = "copy 0 (drawn with seed 0)"
-
-#: The copies an error or warning of :func:`bcast_env.core.per_copy` names ("copy 3: ...").
-_COPIES = re.compile(r"^(cop(?:y|ies) [^:(]*): ")
-
-
-def _drawn_with_seed_0(message: str) -> str:
-    """``copy 0: ...`` as ``copy 0 (drawn with seed 0): ...`` (the construction's draw)."""
-    return _COPIES.sub(r"\1 (drawn with seed 0): ", message, count=1)
+#: What follows a copy's name for the construction's draw (a sampler's draw for seed 0).
+SEED_0 = " (drawn with seed 0)"
+SEED_0_DRAW = "copy 0" + SEED_0
 
 
 def _kind(message: str, category: type[Warning]) -> tuple[type[Warning], str]:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from bcast_env.agents import agent_name
-from bcast_env.validation import check_count, check_seconds, check_seed, real_array
+from bcast_env.validation import check_count, check_seconds, check_seed, real_array, restore_read_only
 
 __all__ = ["BroadcastPolicy", "MAX_POLICY_FLOATS"]
 
@@ -134,11 +134,7 @@ class BroadcastPolicy(ABC):
                 state["_" + name] = state.pop(name)
         read_only = state.pop("_read_only", ())
         state["_tables"] = {}  # rebuilt from this copy's own parameters (an older pickle's too)
-        self.__dict__.update(state)
-        for k in read_only:
-            v = self.__dict__.get(k)
-            if isinstance(v, np.ndarray):
-                v.setflags(write=False)
+        restore_read_only(self, state, read_only)
 
     # ----------------------------------------------------------------- state
     @property
