@@ -95,6 +95,7 @@ __all__ = [
     "MAX_AGENTS",
     "MAX_DELAY_STEPS",
     "MAX_BATCH_FLOATS",
+    "CHANNEL_KEYWORDS",
     "check_batch",
     "error_bound",
     "error_bounds",
@@ -102,6 +103,10 @@ __all__ = [
 
 #: The paper's Condition 1 reference: ``y_r = 28`` for ``t < 0.2`` s, then 10 (Section IV.A).
 PAPER_REFERENCE: tuple[tuple[float, float], ...] = paper.CONDITION_1_REFERENCE
+
+#: :func:`make_params`' keywords of the broadcast channel (:class:`Channel`), held in
+#: ``EnvParams.channel`` rather than as fields of their own.
+CHANNEL_KEYWORDS = ("obs_noise_std", "obs_noise_shared", "obs_delay")
 
 #: Largest magnitude an observation can have and still be a finite float32.
 FLOAT32_MAX = _FLOAT32_MAX

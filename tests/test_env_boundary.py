@@ -84,6 +84,20 @@ def test_config_attributes_are_read_only_in_the_single_views(name):
         bcast_env.vector_env(2, **cfg).set_attr(name, 5)
 
 
+def test_config_attributes_are_every_keyword_of_the_config():
+    """Every keyword of the env's config (make_params' but spr_rtol, a tolerance of the
+    check), and n_steps (t_final / dt), is a read-only name of the single views, and the
+    vector env refuses to set each."""
+    import inspect
+
+    from bcast_env.env.vector import FIXED_ATTRS
+
+    keywords = set(inspect.signature(bcast_env.core.make_params).parameters) - {"spr_rtol"}
+    assert set(CONFIG_ATTRS) == keywords | {"n_steps"}
+    assert len(CONFIG_ATTRS) == len(keywords) + 1  # no name twice
+    assert keywords | {"spr_rtol", "channel"} <= FIXED_ATTRS
+
+
 def test_rollout_and_infos_follow_the_params_after_a_refused_assignment():
     env = bcast_env.parallel_env(t_final=0.01)
     for name, value in (("n_steps", 5), ("dt", 1e-3)):

@@ -80,9 +80,7 @@ CONFIG_ATTRS = (
     "faults",
     "x0",
     "check_assumptions",
-    "obs_noise_std",
-    "obs_noise_shared",
-    "obs_delay",
+    *core.CHANNEL_KEYWORDS,
 )
 
 

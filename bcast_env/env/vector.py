@@ -108,7 +108,7 @@ FIXED_ATTRS = frozenset(
     # the config (EnvParams' fields: dt, u_min, u_max, n_agents, plant, ...) and the
     # observation channel's keywords: setting one would change nothing the copies step with
     | {f.name for f in dataclasses.fields(EnvParams)}
-    | {"obs_noise_std", "obs_noise_shared", "obs_delay", "spr_rtol", "channel"}
+    | {*core.CHANNEL_KEYWORDS, "spr_rtol"}
 )
 
 
