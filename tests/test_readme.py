@@ -1,6 +1,8 @@
 """Every Python block in the README runs as written, in order (later blocks reuse names)."""
 
+import contextlib
 import importlib.util
+import io
 import pathlib
 import re
 
@@ -36,4 +38,25 @@ def test_docs_python_blocks_run(page):
         pytest.skip(f"{page.name} needs {', '.join(missing)} (not installed)")
     namespace: dict = {}
     for i, block in enumerate(blocks):
-        exec(compile(block, f"{page.name} python block {i}", "exec"), namespace)
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            exec(compile(block, f"{page.name} python block {i}", "exec"), namespace)
+        printed = out.getvalue().splitlines()
+        for line in stated_outputs(block):
+            assert line in printed, f"{page.name} python block {i} states {line!r}, printed {printed}"
+
+
+def stated_outputs(block: str) -> list[str]:
+    """The outputs a block states: each comment line ``# ...`` right below a ``print(...)``
+    line, without the ``# `` (the printed line, exactly)."""
+    lines = block.splitlines()
+    return [
+        line[2:]
+        for prev, line in zip(lines, lines[1:], strict=False)
+        if line.startswith("# ") and prev.lstrip().startswith("print(")
+    ]
+
+
+def test_stated_outputs_are_read():
+    block = "print(1)\n# 1\nx = 2  # not output\nprint(x)\n# 2\n# a remark\n"
+    assert stated_outputs(block) == ["1", "2"]
