@@ -8,7 +8,7 @@ import pytest
 
 import bcast_env
 from bcast_env import paper
-from bcast_env.policies import ASC, ASSC, Integral, StochasticOnOff
+from bcast_env.policies import ASC, ASSC, BroadcastPolicy, Integral, StochasticOnOff
 from bcast_env.validation import ParameterTypeError
 
 CLASSES = [ASC, ASSC]
@@ -472,3 +472,67 @@ def test_a_subclass_with_its_own_dt_or_phi_limit_attribute_copies_as_it_is():
     assert q.phi_limit == 1.0 and q.dt == 1e-4
     q.reset()
     np.testing.assert_allclose(q.act_array(2.0), np.full((1, 3), 2e-4), rtol=1e-15)
+
+
+# ====================================================================== a policy's own _advance
+class _Phases(BroadcastPolicy):
+    """A policy of one's own whose ``_advance`` returns ``make(phi, e)``."""
+
+    def __init__(self, make, n_agents=10):
+        super().__init__(n_agents)
+        self.make = make
+
+    def _advance(self, phi, e):
+        return self.make(phi, e)
+
+    def _output(self, phi):
+        return np.where(phi > 0, 3.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    "make, text",
+    [
+        (
+            lambda phi, e: phi[:, :3] + e[:, :1],
+            r"_Phases._advance must return the phases in their shape \(1, 10\).*got shape \(1, 3\)",
+        ),
+        (lambda phi, e: (phi + e)[0], r"_Phases._advance must return .*\(1, 10\).*got shape \(10,\)"),
+        (
+            lambda phi, e: phi + np.nan * e,
+            r"_Phases._advance returned a phase that is not finite: copy 0, agent 0 has phi = nan",
+        ),
+        (
+            lambda phi, e: phi + np.where(np.arange(10) == 7, np.inf, 0.0),
+            r"copy 0, agent 7 has phi = inf \(from phi = 0.0\)",
+        ),
+    ],
+)
+def test_an_own_advance_of_the_wrong_shape_or_not_finite_is_named_at_the_step(make, text):
+    # before: the wrong shapes crashed inside numpy (could not broadcast ...) or output
+    # (10,) inputs; the NaN phases ran silently with every agent off
+    with pytest.raises(ValueError, match=text):
+        bcast_env.rollout(_env(), _Phases(make))
+    pol = _Phases(make)
+    pol.reset(dt=1e-4)
+    with pytest.raises(ValueError, match=text):
+        pol.act_array([1.0])
+    with pytest.raises(ValueError, match=text):
+        pol.advance(np.zeros((1, 10)), [1.0])
+
+
+def test_an_own_advance_returning_a_list_runs_as_the_array():
+    as_list = _Phases(lambda phi, e: (phi + e).tolist())
+    as_array = _Phases(lambda phi, e: phi + e)
+    a, b = (bcast_env.rollout(_env(), p) for p in (as_list, as_array))
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.phi, b.phi)
+    assert abs(a.phi[-1, 0] - b.phi[-1, 0]) == 0.0 and np.isfinite(a.phi).all()
+
+
+def test_the_package_policies_skip_the_per_step_check_and_subclasses_that_keep_their_advance_do_too():
+    class Output(ASC):  # _advance is ASC's: not checked again
+        def _output(self, phi):
+            return super()._output(phi)
+
+    assert not ASC._check_advanced and not Integral._check_advanced and not Output._check_advanced
+    assert _Phases._check_advanced

@@ -94,6 +94,16 @@ class BroadcastPolicy(ABC):
         None it must be given to :meth:`reset`; :func:`bcast_env.rollout` passes the env's.
     """
 
+    #: Whether :meth:`act_array` and :meth:`advance` check what ``_advance`` returns (shape
+    #: ``(N, m)``, real, finite): True for a subclass whose ``_advance`` is defined outside
+    #: this project (set by ``__init_subclass__``); the package's own are not checked per step.
+    _check_advanced: bool = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        owner = next((k for k in cls.__mro__ if "_advance" in k.__dict__), cls)
+        cls._check_advanced = not owner.__module__.startswith(("bcast_env.", "baselines."))
+
     def __init__(self, n_agents: int, dt: float | None = None) -> None:
         self.n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         self.dt = dt
@@ -269,8 +279,28 @@ class BroadcastPolicy(ABC):
         """
         e_b = self._broadcast_e(e)
         assert self._phi is not None  # set by reset(), checked above
-        self._phi = self._advance(self._phi, e_b)
+        nxt = self._advance(self._phi, e_b)
+        self._phi = self._advanced(nxt, self._phi) if self._check_advanced else nxt
         return self._output(self._phi)
+
+    def _advanced(self, nxt: Any, phi: np.ndarray) -> np.ndarray:
+        """A subclass's ``_advance(phi, e)`` result checked: a real array of the phases' shape
+        ``(N, m)``, finite (a NaN phase would read as an input silently). ``ValueError`` (or
+        :class:`~bcast_env.validation.ParameterTypeError`) naming the hook otherwise."""
+        name = f"{type(self).__name__}._advance"
+        arr = real_array(f"{name} (the new phases)", nxt, finite=False)
+        if arr.shape != phi.shape:
+            raise ValueError(
+                f"{name} must return the phases in their shape {phi.shape} (copies, agents), "
+                f"got shape {arr.shape}"
+            )
+        if not np.isfinite(arr).all():
+            i, j = np.argwhere(~np.isfinite(arr))[0]
+            raise ValueError(
+                f"{name} returned a phase that is not finite: copy {i}, agent {j} has "
+                f"phi = {float(arr[i, j])!r} (from phi = {float(phi[i, j])!r})"
+            )
+        return arr
 
     def act(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """PettingZoo adapter: ``{"agent_i": obs}`` -> ``{"agent_i": float32 array (1,)}`` (N = 1)."""
@@ -326,7 +356,8 @@ class BroadcastPolicy(ABC):
         arr = self._check_phi(phi)
         n_envs = arr.shape[0]
         self._check_n_envs(n_envs, "phi has {n} rows (copies)")
-        return self._advance(arr, self._shape_e(_real("e", e), n_envs, self.n_agents))
+        nxt = self._advance(arr, self._shape_e(_real("e", e), n_envs, self.n_agents))
+        return self._advanced(nxt, arr) if self._check_advanced else nxt
 
     @abstractmethod
     def _output(self, phi: np.ndarray) -> np.ndarray:
