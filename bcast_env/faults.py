@@ -13,13 +13,19 @@ A faulty agent stays in the env: it still observes ``e`` and acts, but the plant
 faulted input. The paper's Condition 2 is ``[Fault(i, 0.2) for i in range(5)]`` (agents 1-5 of
 the paper produce 0 from t = 0.2 s on).
 
-==========  =================================================  ============================
-kind        applied input from ``t_start`` on                   ``value``
-==========  =================================================  ============================
-``zero``    0 (Condition 2)                                     0 (the default; no other)
-``stuck``   the constant ``value``                              stuck input level
-``scale``   ``value * u_pi`` (a weakened/strengthened actuator) scale factor (>= 0)
-==========  =================================================  ============================
+===========  =================================================  ============================
+kind         applied input from ``t_start`` on                   ``value``
+===========  =================================================  ============================
+``zero``     0 (Condition 2)                                     0 (the default; no other)
+``stuck``    the constant ``value``                              stuck input level
+``scale``    ``value * u_pi`` (a weakened/strengthened actuator) scale factor (>= 0)
+``recover``  ``u_pi`` again: ends the agent's earlier fault      0 (the default; no other)
+===========  =================================================  ============================
+
+``recover`` is no fault: from its ``t_start`` the agent is healthy again (the envs'
+``info["faulted"]`` is False, and :func:`bcast_env.metrics.faulted_agents` no longer counts
+it), until a later fault on it. ``[Fault(0, 0.2), Fault(0, 0.3, "recover")]``: agent 0
+produces 0 over ``[0.2, 0.3)`` s and its own input before and after.
 
 A faulted input is not held to the agent's bounds ``[U_n, U_p]``: an actuator stuck at 5
 with ``U_p = 3``, or scaled by 3, applies 5 or ``3 u_pi``, and Assumption 3's capacity
@@ -53,13 +59,14 @@ __all__ = [
     "shadowed_positions",
 ]
 
-FaultKind = Literal["zero", "stuck", "scale"]
-_KINDS = ("zero", "stuck", "scale")
+FaultKind = Literal["zero", "stuck", "scale", "recover"]
+_KINDS = ("zero", "stuck", "scale", "recover")
 
 
 @dataclass(frozen=True)
 class Fault:
-    """Agent ``agent`` (0-based index) has fault ``kind`` from ``t_start`` (s) on."""
+    """Agent ``agent`` (0-based index) has fault ``kind`` from ``t_start`` (s) on (until a
+    later fault on it; ``kind="recover"`` ends a fault: the module's table)."""
 
     agent: int
     t_start: float
@@ -77,6 +84,11 @@ class Fault:
             raise ValueError(
                 f"Fault: value must be 0 for a zero fault (the input is 0; a fault that holds "
                 f"{v} is kind='stuck'), got {v}"
+            )
+        if kind == "recover" and v != 0:
+            raise ValueError(
+                f"Fault: value must be 0 for kind='recover' (the agent applies its own input "
+                f"again; a weakened actuator is kind='scale'), got {v}"
             )
         object.__setattr__(self, "agent", agent)
         object.__setattr__(self, "t_start", t)
@@ -99,15 +111,16 @@ class Fault:
 
 
 #: ``kind`` as the integer code of :func:`_applied_input`.
-_KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2}
+_KIND_CODE = {"zero": 0, "stuck": 1, "scale": 2, "recover": 3}
 
 
 def _applied_input(kind: Any, value: Any, u: Any) -> np.ndarray:
     """The module's table, elementwise: applied input for commanded ``u`` under faults of
-    kind code ``kind`` (0 zero, 1 stuck, 2 scale; :data:`_KIND_CODE`) with ``value``
-    (arrays broadcast together): 0, ``value``, or ``value * u``. Unchecked (codes come from
+    kind code ``kind`` (0 zero, 1 stuck, 2 scale, 3 recover; :data:`_KIND_CODE`) with ``value``
+    (arrays broadcast together): 0, ``value``, ``value * u``, or ``u``. Unchecked (codes come from
     validated :class:`Fault` objects): any other code is read as scale."""
-    return np.where(kind == 0, 0.0, np.where(kind == 1, value, np.multiply(value, u)))
+    scaled = np.where(kind == 3, u, np.multiply(value, u))
+    return np.where(kind == 0, 0.0, np.where(kind == 1, value, scaled))
 
 
 def make_faults(faults: Any, n_agents: int) -> tuple[Fault, ...]:
@@ -272,7 +285,8 @@ class _CompiledFaults:
         if i not in self._intervals:
             lo = float(bounds[i - 1]) if i > 0 else -np.inf
             hi = float(bounds[i]) if i < bounds.size else np.inf
-            on = (self.start <= k) & (self.until > k)
+            # a recovery row is in effect too (it ends the fault before it) but changes nothing
+            on = (self.start <= k) & (self.until > k) & (self.kind != _KIND_CODE["recover"])
             kind, value = self.kind[on], self.value[on]
             fixed = _applied_input(kind, value, 0.0) if np.all(kind != _KIND_CODE["scale"]) else None
             self._intervals[i] = _Live(lo, hi, self.copy[on], self.agent[on], kind, value, fixed)

@@ -373,3 +373,91 @@ def test_assumption_3_tolerance_is_relative_to_the_bounds_not_their_cancelling_s
     assert assumption_3_clear(np.zeros((1, 1)), u, u, FaultTable.of([()])).tolist() == [True]
     with pytest.raises(bcast_env.AssumptionError, match="Assumption 3 violated"):  # still relative
         bcast_env.parallel_env(n_agents=3, u_min=bounds, u_max=bounds, reference=1e-6, t_final=0.01)
+
+
+# ---------------------------------------------------------------- recovery from a fault
+def _fail_and_recover(**extra):
+    faults = [Fault(0, 0.2, "zero"), Fault(0, 0.3, "recover")]
+    return bcast_env.parallel_env(reference=[(0.0, 28.0), (0.2, 10.0)], faults=faults, **extra)
+
+
+def test_a_recover_fault_ends_the_earlier_fault_on_its_step():
+    from bcast_env import metrics
+    from bcast_env.policies import ASC
+
+    tr = bcast_env.rollout(_fail_and_recover(), ASC.paper())
+    k2, k3 = 2000, 3000  # 0.2 s and 0.3 s at dt = 1e-4 s
+    np.testing.assert_array_equal(tr.u[:k2, 0], tr.u_commanded[:k2, 0])
+    assert np.all(tr.u[k2:k3, 0] == 0.0)
+    np.testing.assert_array_equal(tr.u[k3:, 0], tr.u_commanded[k3:, 0])
+    # after it recovers agent 0 is on again (the cheapest of the paper's gains (16)):
+    # measured roles 3 / 1 / 6 over the last segment, as without the fault
+    segs = metrics.segments(tr)
+    assert [(s.t0, s.cause) for s in segs] == [(0.0, "start"), (0.2, "reference"), (0.3, "fault")]
+    assert metrics.roles(tr, segs[1])["faulted"] == [0]
+    last = metrics.roles(tr, segs[2])
+    assert last["faulted"] == [] and last["on"] == [0, 1, 2] and last["modulating"] == [3]
+    assert abs(tr.u[k3:, 0].mean() - 3.0) <= 1e-12
+    assert metrics.faulted_agents(tr, slice(k2, k3)).tolist() == [True] + [False] * 9
+    assert not metrics.faulted_agents(tr, slice(k3, None)).any()
+
+
+def test_a_recover_fault_reports_healthy_in_the_infos_and_alone_changes_nothing():
+    from bcast_env.policies import ASC
+
+    env = _fail_and_recover()
+    obs, _ = env.reset(seed=0)
+    pol = ASC.paper()
+    pol.reset(dt=env.dt)
+    flags = []
+    while env.agents:
+        obs, _, _, _, infos = env.step(pol.act(obs))
+        flags.append(infos["agent_0"]["faulted"])
+    # faulted over [0.2, 0.3) s only: agent 0 commands U_p there (measured), the plant gets 0
+    assert np.flatnonzero(flags).tolist() == list(range(2000, 3000))
+    plain = bcast_env.rollout(bcast_env.parallel_env(reference=[(0.0, 28.0), (0.2, 10.0)]), ASC.paper())
+    healed = bcast_env.rollout(
+        bcast_env.parallel_env(reference=[(0.0, 28.0), (0.2, 10.0)], faults=[Fault(3, 0.1, "recover")]),
+        ASC.paper(),
+    )
+    np.testing.assert_array_equal(plain.y, healed.y)
+
+
+def test_a_recover_fault_per_copy_in_the_vector_env_is_the_single_envs():
+    from bcast_env import PerCopy
+
+    faults = [[Fault(0, 0.002), Fault(0, 0.004, "recover")], [Fault(1, 0.001, "stuck", 3.0)]]
+    config = {"reference": 10.0, "t_final": 0.006}
+    venv = bcast_env.vector_env(2, faults=PerCopy(faults), **config)
+    venv.reset(seed=0)
+    u_vec = []
+    for _ in range(60):
+        _, _, _, _, info = venv.step(np.full((2, 10), 3.0, np.float32))
+        u_vec.append(info["u_applied"].copy())
+    u_vec = np.array(u_vec)
+    for c in range(2):
+        env = bcast_env.parallel_env(faults=faults[c], **config)
+        env.reset(seed=c)
+        for k in range(60):
+            u, _, _ = env.step_array(np.full(10, 3.0))
+            np.testing.assert_array_equal(u, u_vec[k, c])
+    assert (
+        u_vec[19, 0, 0] == 3.0
+        and u_vec[20, 0, 0] == 0.0
+        and u_vec[39, 0, 0] == 0.0
+        and u_vec[40, 0, 0] == 3.0
+    )
+
+
+def test_a_recover_fault_takes_no_value_and_assumption_3_counts_only_the_faulted_time():
+    with pytest.raises(ValueError, match="value must be 0 for kind='recover'"):
+        Fault(0, 0.1, "recover", 0.5)
+    faults = [Fault(i, 0.1) for i in range(3)] + [Fault(i, 0.2, "recover") for i in range(3)]
+    with pytest.warns(AssumptionWarning, match=r"from t = 0.1 s the agents can apply only \[0, 21\]"):
+        bcast_env.parallel_env(reference=28.0, faults=faults)
+    from bcast_env.faults import applied_ranges
+
+    lo_u, hi_u = np.zeros(10), np.full(10, 3.0)
+    assert applied_ranges(lo_u, hi_u, faults, 0.15)[2][:3].tolist() == [0.0, 0.0, 0.0]
+    off, lo, hi, pinned = applied_ranges(lo_u, hi_u, faults, 0.25)
+    assert hi.tolist() == [3.0] * 10 and not pinned.any()
