@@ -384,8 +384,8 @@ def test_the_own_policy_example_of_the_controllers_page_runs_and_its_gain_change
     import re
 
     page = pathlib.Path(__file__).resolve().parents[1] / "docs" / "controllers.md"
-    block = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)[-1]
-    assert "class Cautious(ASC)" in block
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    (block,) = [b for b in blocks if "class Cautious(ASC)" in b]
     namespace: dict = {}
     exec(compile(block, "controllers.md", "exec"), namespace)
     bang, cautious = map(float, capsys.readouterr().out.split())

@@ -47,16 +47,18 @@ def test_docs_python_blocks_run(page):
 
 
 def stated_outputs(block: str) -> list[str]:
-    """The outputs a block states: each comment line ``# ...`` right below a ``print(...)``
-    line, without the ``# `` (the printed line, exactly)."""
-    lines = block.splitlines()
-    return [
-        line[2:]
-        for prev, line in zip(lines, lines[1:], strict=False)
-        if line.startswith("# ") and prev.lstrip().startswith("print(")
-    ]
+    """The outputs a block states: the comment lines ``# ...`` right below a ``print(...)``
+    line (one or more in a row), without the ``# `` (each a printed line, exactly)."""
+    out: list[str] = []
+    after_print = False
+    for line in block.splitlines():
+        if after_print and line.startswith("# "):
+            out.append(line[2:])
+            continue
+        after_print = line.lstrip().startswith("print(")
+    return out
 
 
 def test_stated_outputs_are_read():
-    block = "print(1)\n# 1\nx = 2  # not output\nprint(x)\n# 2\n# a remark\n"
-    assert stated_outputs(block) == ["1", "2"]
+    block = "print(1)\n# 1\nx = 2  # not output\nprint(x)\n# 2\n# 3\n\n# a remark\n"
+    assert stated_outputs(block) == ["1", "2", "3"]
