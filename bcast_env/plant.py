@@ -52,10 +52,18 @@ def resolvent_b(A: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.linalg.solve(M, rhs)[..., 0]
 
 
-def _as_finite(name: str, value: Any, ndim: int) -> np.ndarray:
+def _as_finite(name: str, value: Any, ndim: int, *, poly: bool = False) -> np.ndarray:
     """Convert ``value`` to a float64 array of ``ndim`` dims, rejecting NaN/inf and bad types
-    (strings, bools, complex numbers: see :mod:`bcast_env.validation`)."""
+    (strings, bools, complex numbers: see :mod:`bcast_env.validation`). ``poly``: polynomial
+    coefficients, 1-D or one row ``(1, k)``; a column or several rows (in
+    :func:`scipy.signal.tf2ss`, one numerator per output) is refused, not flattened."""
     arr = real_array(f"Plant: {name}", value, finite=False)
+    if poly and arr.ndim == 2 and arr.shape[0] != 1:
+        raise ValueError(
+            f"Plant.from_tf: {name} must be one polynomial (1-D, or one row of shape (1, k)), got "
+            f"shape {arr.shape}: {arr.shape[0]} rows are {arr.shape[0]} outputs, and the plant is "
+            "SISO"
+        )
     if ndim == 2 and arr.ndim == 0:
         arr = arr.reshape(1, 1)
     if ndim == 1 and arr.ndim == 0:
@@ -164,8 +172,8 @@ class Plant:
         the plant returned).
         ``den`` must be nonzero in its leading coefficient and the transfer function proper.
         """
-        num_a = _as_finite("num", num, 1)
-        den_a = _as_finite("den", den, 1)
+        num_a = _as_finite("num", num, 1, poly=True)
+        den_a = _as_finite("den", den, 1, poly=True)
         den_a = np.trim_zeros(den_a, "f")
         num_a = np.trim_zeros(num_a, "f")
         if den_a.size < 2:

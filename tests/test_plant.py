@@ -114,6 +114,26 @@ def test_from_tf_rejects_improper_and_static():
         Plant.from_tf([1.0], [2.0])
 
 
+@pytest.mark.parametrize(
+    "num, den, name, shape",
+    [
+        ([[1.0], [2.0]], [1.0, 1.0], "num", r"\(2, 1\)"),  # two outputs in scipy's tf2ss, was (s + 2)/(s + 1)
+        ([[1.0, 2.0], [3.0, 4.0]], [1.0, 1.0], "num", r"\(2, 2\)"),
+        ([1.0], [[1.0], [1.0]], "den", r"\(2, 1\)"),  # was 1/(s + 1)
+    ],
+)
+def test_from_tf_refuses_several_rows_of_coefficients_instead_of_flattening_them(num, den, name, shape):
+    with pytest.raises(ValueError, match=rf"{name} must be one polynomial .*got shape {shape}.*SISO"):
+        Plant.from_tf(num, den)
+
+
+def test_from_tf_takes_one_row_of_coefficients_as_the_polynomial():
+    row, flat = Plant.from_tf([[1.0, 3.0]], [[1.0, 3.0, 2.0]]), Plant.from_tf([1.0, 3.0], [1.0, 3.0, 2.0])
+    for s in (0.0, 1j, 10j):  # G(s) = (s + 3) / ((s + 1)(s + 2)): G(0) = 1.5
+        assert abs(row.transfer(s) - flat.transfer(s)) <= 1e-15 * abs(flat.transfer(s))
+    assert abs(row.transfer(0.0) - 1.5) <= 1e-12
+
+
 @pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan, np.inf])
 def test_discretize_rejects_bad_dt(dt):
     with pytest.raises(ValueError, match="dt must be a finite positive"):
