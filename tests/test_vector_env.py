@@ -589,3 +589,29 @@ def test_generators_set_before_the_first_reset_are_kept_as_sync_vector_envs_are(
         assert venv.unwrapped.np_random[0] is gens[0] or venv.get_attr("np_random")[0] is gens[0]
         draws.append(obs)
     np.testing.assert_array_equal(draws[0], draws[1])
+
+
+def test_the_vector_env_has_the_shared_config_of_the_single_env_for_a_scripted_policy():
+    from bcast_env.policies import ASC
+
+    config = {"dt": 2e-4, "t_final": 0.05, "n_agents": 4, "u_max": [1.0, 2.0, 3.0, 4.0], "reference": 3.0}
+    venv = bcast_env.vector_env(3, **config)
+    single = bcast_env.parallel_env(**config)
+    for name in ("dt", "t_final", "n_agents"):
+        assert getattr(venv, name) == getattr(single, name)
+        assert venv.get_attr(name) == (getattr(single, name),) * 3
+        with pytest.raises(AttributeError, match=name):
+            setattr(venv, name, 1)
+    np.testing.assert_array_equal(venv.u_max, [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(venv.u_min, np.zeros(4))
+    assert venv.plant.dc_gain == single.plant.dc_gain == 1.0  # the paper's plant (12)
+    sync, _ = _sync_and_native(n=3, **config)
+    assert sync.get_attr("dt") == venv.get_attr("dt") == (2e-4,) * 3  # as Gymnasium's SyncVectorEnv
+    # the loop the attributes are for: ASC on every copy, as rollout runs it on one
+    policy = ASC.paper(n_agents=venv.n_agents, u_min=venv.u_min, u_max=venv.u_max)
+    obs, _ = venv.reset(seed=0)
+    policy.reset(n_envs=venv.num_envs, dt=venv.dt)
+    for _ in range(venv.n_steps - 1):
+        obs, _, _, _, info = venv.step(policy.act_array(obs))
+    traj = bcast_env.rollout(single, ASC.paper(n_agents=4, u_min=0.0, u_max=[1.0, 2.0, 3.0, 4.0]), seed=None)
+    np.testing.assert_allclose(info["y"], traj.y[-1], rtol=0, atol=1e-12)
