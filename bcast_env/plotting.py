@@ -105,17 +105,18 @@ _MAX_FAULT_LABELS = 3
 def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarray) -> None:
     """A dashed grey vertical line in every panel at each time a fault takes effect (the
     first step ``k`` with ``k dt >= t_start``) within the plotted span, and in panel (a) which
-    agents it hits, for the first :data:`_MAX_FAULT_LABELS` times (a note counts the rest).
+    agents it hits ("fault: agent 1", and "recovered: agent 1" for a ``recover`` fault), for
+    the first :data:`_MAX_FAULT_LABELS` times (a note counts the rest).
     Lines are collections (``vlines``), not ``Line2D``: a panel's lines stay
     its signals."""
     if not traj.faults or not t.size:
         return
     end = float(t[-1] + traj.dt)
-    starts: dict[float, list[int]] = {}
+    starts: dict[float, dict[bool, list[int]]] = {}  # time -> recovered? -> agents
     for f in traj.faults:
         at = grid_step(f.t_start, traj.dt, limit=t.size + 1) * traj.dt  # where it takes effect
         if float(t[0]) <= at < end:
-            starts.setdefault(at, []).append(f.agent)
+            starts.setdefault(at, {}).setdefault(f.kind == "recover", []).append(f.agent)
     for ax in axes:
         for at in starts:
             ax.vlines(at, 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9)
@@ -123,7 +124,10 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
     span = end - float(t[0])
     for j, at in enumerate(times[:_MAX_FAULT_LABELS]):
         right = at - float(t[0]) > 0.7 * span  # late: the label runs left, inside the axes
-        text = f"fault: {_agents_label(starts[at])}"
+        text = "; ".join(
+            f"{'recovered' if healed else 'fault'}: {_agents_label(agents)}"
+            for healed, agents in sorted(starts[at].items())
+        )
         axes[0].annotate(
             f"{text} " if right else f" {text}",
             (at, 1.0 - 0.11 * j),  # staggered: labels of close times do not overlap

@@ -64,6 +64,15 @@ def test_faults_are_marked_where_they_take_effect_in_every_panel_and_named_in_th
     assert not any(isinstance(c, LineCollection) for c in unfaulted.collections) and not unfaulted.texts
 
 
+def test_a_recovery_is_labelled_recovered_not_fault():
+    from bcast_env import Fault
+
+    faults = [Fault(0, 0.005), Fault(0, 0.01, "recover"), Fault(3, 0.01, "zero")]
+    texts = [t.get_text() for t in plot_paper_figure(_short_traj(faults=faults)).axes[0].texts]
+    # before: " fault: agent 1" at 0.01 s for agent 1's recovery
+    assert texts == [" fault: agent 1", " fault: agent 4; recovered: agent 1"]
+
+
 def test_agents_label_compresses_runs():
     from bcast_env.plotting import _agents_label
 
