@@ -333,12 +333,13 @@ class FaultSchedule(_CompiledFaults):
         return (Ellipsis, live.agent)
 
     def active(self, t: float, n_agents: int) -> dict[int, Fault]:
-        """The fault in effect for each agent at time ``t`` (s)."""
+        """The fault in effect for each agent at time ``t`` (s); an agent whose last fault by
+        then is a ``recover`` is healthy and not listed."""
         act: dict[int, Fault] = {}
         for f in self.faults:
             if f.t_start <= t and f.agent < n_agents:
                 act[f.agent] = f
-        return act
+        return {i: f for i, f in act.items() if f.kind != "recover"}
 
 
 @dataclass(frozen=True)

@@ -449,6 +449,14 @@ def test_a_recover_fault_per_copy_in_the_vector_env_is_the_single_envs():
     )
 
 
+def test_schedule_active_leaves_out_a_recovered_agent():
+    sched = FaultSchedule.compile(
+        (Fault(0, 0.2), Fault(1, 0.1, "stuck", 2.0), Fault(0, 0.3, "recover")), 1e-4
+    )
+    assert sorted(sched.active(0.25, 3)) == [0, 1]
+    assert sched.active(0.35, 3) == {1: Fault(1, 0.1, "stuck", 2.0)}
+
+
 def test_a_recover_fault_takes_no_value_and_assumption_3_counts_only_the_faulted_time():
     with pytest.raises(ValueError, match="value must be 0 for kind='recover'"):
         Fault(0, 0.1, "recover", 0.5)
