@@ -68,7 +68,9 @@ def test_a_recovery_is_labelled_recovered_not_fault():
     from bcast_env import Fault
 
     faults = [Fault(0, 0.005), Fault(0, 0.01, "recover"), Fault(3, 0.01, "zero")]
-    texts = [t.get_text() for t in plot_paper_figure(_short_traj(faults=faults)).axes[0].texts]
+    reference = [(0.0, 10.0)]  # in reach of the nine healthy agents (Assumption 3)
+    fig = plot_paper_figure(_short_traj(faults=faults, reference=reference))
+    texts = [t.get_text() for t in fig.axes[0].texts]
     # before: " fault: agent 1" at 0.01 s for agent 1's recovery
     assert texts == [" fault: agent 1", " fault: agent 4; recovered: agent 1"]
 

@@ -103,8 +103,10 @@ def read_only_config(name: str, fget: Callable[[Any], Any], doc: str | None) -> 
     return property(fget, fset, doc=doc)
 
 
-def _config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> property:
-    """A read-only attribute of the env, read from its ``params``."""
+def config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> property:
+    """A read-only attribute of an env that holds its config as ``params``
+    (:class:`~bcast_env.core.EnvParams`), read by ``get(params)`` (:func:`read_only_config`;
+    the single views' and the vector env's shared config)."""
     return read_only_config(name, lambda self: get(self.params), doc)
 
 
@@ -333,26 +335,26 @@ class BroadcastTrackingEnv(ParallelEnv):
     # read-only: the env steps with ``params``, built and checked from the config once; a new
     # value would change nothing the env steps with (``rollout`` would have run ``n_steps = 5``
     # steps of a 100-step episode, ``info["t"]`` would have used a new ``dt``)
-    plant = _config_attr("plant", "The plant (a :class:`~bcast_env.Plant`).", lambda p: p.plant)
-    n_agents = _config_attr("n_agents", "Number of agents ``m``.", lambda p: p.n_agents)
-    u_min = _config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
-    u_max = _config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
-    dt = _config_attr("dt", "Step (s).", lambda p: p.dt)
-    t_final = _config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
-    n_steps = _config_attr(
+    plant = config_attr("plant", "The plant (a :class:`~bcast_env.Plant`).", lambda p: p.plant)
+    n_agents = config_attr("n_agents", "Number of agents ``m``.", lambda p: p.n_agents)
+    u_min = config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
+    u_max = config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
+    dt = config_attr("dt", "Step (s).", lambda p: p.dt)
+    t_final = config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
+    n_steps = config_attr(
         "n_steps",
         "Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)`` up "
         "to a 1e-9 slack).",
         lambda p: p.n_steps,
     )
-    reference = _config_attr("reference", "The reference (a reference object).", lambda p: p.reference)
-    faults = _config_attr("faults", "The faults (a tuple of :class:`~bcast_env.Fault`).", lambda p: p.faults)
-    x0 = _config_attr("x0", "Initial plant state (n,), read-only array.", lambda p: p.x0)
-    check_assumptions = _config_attr(
+    reference = config_attr("reference", "The reference (a reference object).", lambda p: p.reference)
+    faults = config_attr("faults", "The faults (a tuple of :class:`~bcast_env.Fault`).", lambda p: p.faults)
+    x0 = config_attr("x0", "Initial plant state (n,), read-only array.", lambda p: p.x0)
+    check_assumptions = config_attr(
         "check_assumptions", "Whether violated assumptions raise.", lambda p: p.check_assumptions
     )
-    obs_noise_std = _config_attr("obs_noise_std", "Observation noise std.", lambda p: p.channel.noise_std)
-    obs_noise_shared = _config_attr(
+    obs_noise_std = config_attr("obs_noise_std", "Observation noise std.", lambda p: p.channel.noise_std)
+    obs_noise_shared = config_attr(
         "obs_noise_shared", "One noise draw for all agents.", lambda p: p.channel.noise_shared
     )
 
