@@ -47,6 +47,7 @@ from typing import Any
 
 from baselines import suite, throughput
 from baselines.cli import deepest_existing, flags_given, integer_arg, probe_writable
+from bcast_env import metrics
 
 __all__ = ["format_tables", "main", "run_suite"]
 
@@ -95,8 +96,8 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
         for r in runs:
             mt = r["metrics"]
             first, last = mt["segments"][0], mt["segments"][-1]
-            recs = [s["recovery_time_s"] for s in mt["segments"] if s["cause"] == "fault"]
-            # the slowest recovery over the faults; "-" if one of them never recovered
+            recs = [s["recovery_time_s"] for s in mt["segments"] if s["cause"] in metrics.FAULT_CAUSES]
+            # the slowest recovery over the faults (and recoveries); "-" if one never recovered
             rec = "n/a" if not recs else (None if None in recs else max(recs))
             roles = last["roles"]
             gap = _pct(last["oracle_gap"]) + ("" if last["oracle_optimal"] else " *")

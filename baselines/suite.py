@@ -261,7 +261,7 @@ def evaluate(traj: Trajectory, cost_model: CostModel) -> dict[str, Any]:
             "time_sharing_cost": _nan_to_none(shared.cost),
             "time_sharing_gap": _gap(cost, shared),
         }
-        if seg.cause == "fault":
+        if seg.cause in metrics.FAULT_CAUSES:
             rec["recovery_time_s"] = _nan_to_none(metrics.recovery_time(traj, seg.t0))
             rec["max_abs_error_after_fault"] = float(np.abs(traj.e[seg.k0 : seg.k1]).max())
         seg_records.append(rec)

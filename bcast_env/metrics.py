@@ -2,7 +2,8 @@
 
 Used by the benchmark (``bcast-bench``) and by the RL evaluation. Times are in seconds, errors
 in output units. A *segment* is an interval between events: the start, a reference switch
-(a change of ``u_r``) or the start of a fault; its *steady part* is its last quarter.
+(a change of ``u_r``), the start of a fault or a recovery (a ``recover`` fault); its *steady
+part* is its last quarter.
 
 =======================  ==================================================================
 function                 definition
@@ -13,13 +14,13 @@ function                 definition
 ``overshoot``            peak excursion past the target in the direction of the step,
                          in % of the step ``|y_target - y(segment start)|``
 ``settling_time``        time from the segment start after which ``|y - y_target|`` stays
-                         within 2 % of the step (of ``|y_target|`` for a fault segment or
-                         a step of zero)
+                         within 2 % of the step (of ``|y_target|`` for a fault or recovery
+                         segment or a step of zero)
 ``ripple``               peak-to-peak of ``y`` over the steady part
 ``mean_input``           time-average of each agent's applied input
 ``active_fraction``      fraction of time each agent's applied input is above ``U_n``
 ``starts_stops``         number of switches between inactive and active, per agent
-``recovery_time``        time from a fault until the 5 ms moving average of ``e`` stays within
+``recovery_time``        time from a fault (or recovery) until the 5 ms moving average of ``e`` stays within
                          2 % of ``|y_r|`` for the rest of the segment
 ``roles``                per agent in the steady part: ``on`` (at ``U_p`` throughout),
                          ``off`` (at ``U_n`` throughout) or ``modulating``; ``faulted``
@@ -62,11 +63,16 @@ __all__ = [
     "roles",
     "window_roles",
     "faulted_agents",
+    "FAULT_CAUSES",
     "ROLE_RTOL",
     "role_tol",
     "active_above",
     "active_inputs",
 ]
+
+#: Segment causes of a change in what the agents can apply, with no step of the reference:
+#: a fault, and a recovery (a ``recover`` fault ending one).
+FAULT_CAUSES = frozenset({"fault", "recover"})
 
 #: Inputs within this fraction of an agent's span ``U_p - U_n`` of a bound (plus the float32
 #: rounding of the bound, :func:`role_tol`) count as at the bound.
@@ -107,7 +113,7 @@ class Segment:
     k1: int
     t0: float
     t1: float
-    cause: str  # "start", "reference" or "fault"
+    cause: str  # "start", "reference", "fault" or "recover" (FAULT_CAUSES: no step of y_r)
     y_target: float  # y_r at the end of the segment
 
     def steady(self, tail: float = 0.25) -> slice:
@@ -127,7 +133,9 @@ def ise(traj: Trajectory) -> float:
 
 
 def segments(traj: Trajectory) -> list[Segment]:
-    """Event intervals: split at every change of ``u_r`` and at every fault start."""
+    """Event intervals: split at every change of ``u_r`` and at every fault start; a cut's
+    cause is ``"reference"`` where ``u_r`` changes, else ``"fault"``, or ``"recover"`` where
+    every fault starting on that step is a ``recover``."""
     T = len(traj.t)
     cuts = {0: "start"}
     for k in (np.flatnonzero(np.diff(traj.u_r) != 0) + 1).tolist():
@@ -135,7 +143,9 @@ def segments(traj: Trajectory) -> list[Segment]:
     for f in traj.faults:
         k = grid_step(f.t_start, traj.dt, limit=T)
         if 0 < k < T:
-            cuts.setdefault(k, "fault")
+            cause = "recover" if f.kind == "recover" else "fault"
+            if cuts.get(k, "recover") == "recover":  # a fault on the step outranks a recovery
+                cuts[k] = cause
     ks = sorted(cuts)
     out = []
     for k0, k1 in zip(ks, ks[1:] + [T], strict=True):
@@ -166,10 +176,11 @@ def _zero_step(step: float, seg: Segment) -> bool:
 
 def overshoot(traj: Trajectory, seg: Segment) -> float:
     """Overshoot in % of the step from ``y`` at the segment start to the target: nan for a
-    fault segment (the target does not change there, so there is no step to overshoot) and
+    fault or recovery segment (:data:`FAULT_CAUSES`: the target does not change there, so
+    there is no step to overshoot) and
     when the step is below 1e-9 of the target's scale."""
     step = _step_size(traj, seg)
-    if seg.cause == "fault" or _zero_step(step, seg):
+    if seg.cause in FAULT_CAUSES or _zero_step(step, seg):
         return float("nan")
     excess = (traj.y[seg.k0 : seg.k1] - seg.y_target) * np.sign(step)
     return float(max(0.0, excess.max()) / abs(step) * 100.0)
@@ -177,11 +188,11 @@ def overshoot(traj: Trajectory, seg: Segment) -> float:
 
 def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
     """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
-    the step (times ``|y_target|`` for a fault segment or a step of zero, at most 1e-9 of the
+    the step (times ``|y_target|`` for a fault or recovery segment or a step of zero, at most 1e-9 of the
     target's scale as for :func:`overshoot`, where a ``y_target`` of 0 leaves a band of zero
     width); 0.0 if within it from the start, nan if not settled by the end."""
     step = abs(_step_size(traj, seg))
-    scale = abs(seg.y_target) if seg.cause == "fault" or _zero_step(step, seg) else step
+    scale = abs(seg.y_target) if seg.cause in FAULT_CAUSES or _zero_step(step, seg) else step
     err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
     outside = np.flatnonzero(err > band * scale)
     if outside.size == 0:

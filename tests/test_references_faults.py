@@ -393,8 +393,23 @@ def test_a_recover_fault_ends_the_earlier_fault_on_its_step():
     # after it recovers agent 0 is on again (the cheapest of the paper's gains (16)):
     # measured roles 3 / 1 / 6 over the last segment, as without the fault
     segs = metrics.segments(tr)
-    assert [(s.t0, s.cause) for s in segs] == [(0.0, "start"), (0.2, "reference"), (0.3, "fault")]
+    assert [(s.t0, s.cause) for s in segs] == [(0.0, "start"), (0.2, "reference"), (0.3, "recover")]
     assert metrics.roles(tr, segs[1])["faulted"] == [0]
+    # no step of y_r at a recovery: no overshoot, and settling within 2 % of |y_r| = 10
+    # (0.2), not of the 0.29 between y at the recovery and y_r (measured: 0.068 s)
+    rec = segs[2]
+    assert np.isnan(metrics.overshoot(tr, rec))
+    settle = metrics.settling_time(tr, rec)
+    assert 0.0 < settle < 0.1
+    k_in = rec.k0 + round(settle / tr.dt)
+    assert np.abs(tr.y[k_in : rec.k1] - 10.0).max() <= 0.2
+    assert np.abs(tr.y[k_in - 1] - 10.0) > 0.2
+    # a fault on the same step as a recovery makes it a fault event
+    both = [*_fail_and_recover().faults, Fault(1, 0.3, "zero")]
+    tr2 = bcast_env.rollout(
+        bcast_env.parallel_env(reference=[(0.0, 28.0), (0.2, 10.0)], faults=both), ASC.paper()
+    )
+    assert [s.cause for s in metrics.segments(tr2)] == ["start", "reference", "fault"]
     last = metrics.roles(tr, segs[2])
     assert last["faulted"] == [] and last["on"] == [0, 1, 2] and last["modulating"] == [3]
     assert abs(tr.u[k3:, 0].mean() - 3.0) <= 1e-12
