@@ -44,6 +44,11 @@ def _parallel(env: BroadcastTrackingEnv, policy: BroadcastPolicy) -> BroadcastTr
             f"(e.g. {policy.__name__}.paper() or {policy.__name__}(...))"
         )
     missing = [a for a in ("n_agents", "reset", "act_array") if not hasattr(policy, a)]
+    if missing and isinstance(policy, BroadcastPolicy):
+        try:
+            policy.n_agents  # noqa: B018 -- a subclass whose __init__ skipped the base class's
+        except AttributeError as exc:
+            raise ParameterTypeError(f"policy: {exc}") from None
     if missing:
         raise ParameterTypeError(
             f"policy must be a bcast_env policy (a BroadcastPolicy such as "

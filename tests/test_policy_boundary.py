@@ -203,6 +203,33 @@ def test_integral_refuses_two_dimensional_gains():
 
 
 # ====================================================================== a policy of one's own
+def test_a_subclass_that_skips_the_base_init_is_told_so():
+    """An __init__ without super().__init__ failed with a bare AttributeError ('_phi',
+    'n_agents') at the first reset or step."""
+
+    class NoBase(bcast_env.policies.BroadcastPolicy):
+        def __init__(self):
+            self.k = 1.0
+
+        def _advance(self, phi, e):
+            return phi + self.k * e
+
+        def _output(self, phi):
+            return np.clip(phi, 0.0, 3.0)
+
+    told = r"NoBase has no (n_agents|_phi): its __init__ must call super\(\).__init__\(n_agents, dt\)"
+    p = NoBase()
+    with pytest.raises(AttributeError, match=told):
+        p.reset(1, dt=1e-4)
+    with pytest.raises(AttributeError, match=told):
+        p.act_array(np.zeros(1))
+    with pytest.raises(ParameterTypeError, match="policy: " + told):
+        bcast_env.rollout(bcast_env.parallel_env(t_final=1e-3), p)
+    with pytest.raises(AttributeError, match="^'NoBase' object has no attribute 'other'$"):
+        p.other  # noqa: B018 -- any other name: Python's own message
+    assert not hasattr(ASC.paper(), "other") and ASC.paper().n_agents == 10
+
+
 class _OwnPolicy(bcast_env.policies.BroadcastPolicy):
     """A subclass as a user writes one: an integrator with its own initial phases."""
 

@@ -110,6 +110,16 @@ class BroadcastPolicy(ABC):
         self._phi: np.ndarray | None = None
         self._tables: dict[str, tuple[tuple[int, int], tuple[Any, ...], tuple[np.ndarray, ...]]] = {}
 
+    def __getattr__(self, name: str) -> Any:
+        # only for a name not found: a subclass whose __init__ skipped the base class's
+        if name in ("n_agents", "_dt", "_phi", "_tables") and "_tables" not in vars(self):
+            raise AttributeError(
+                f"{type(self).__name__} has no {name}: its __init__ must call "
+                "super().__init__(n_agents, dt) (BroadcastPolicy's), which sets the number of "
+                "agents, the step and the phases"
+            )
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     @staticmethod
     def _check_dt(dt: Any) -> float:
         return check_seconds("dt", dt)
