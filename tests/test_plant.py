@@ -40,6 +40,16 @@ def test_equilibrium_is_derived_not_printed():
     assert p.input_for_output(28.0) == pytest.approx(28.0, rel=1e-12)
 
 
+def test_output_adds_the_direct_feedthrough():
+    # G(s) = (s + 2) / (s + 1) = 1 + 1 / (s + 1): d = 1 and G(0) = 2 (read off the coefficients)
+    p = Plant.from_tf([1.0, 2.0], [1.0, 1.0])
+    assert p.d == pytest.approx(1.0, rel=1e-12)
+    # at the equilibrium of u = 3 the output is G(0) u = 6, eq. (1) with dx/dt = 0
+    assert float(output(p, p.equilibrium(3.0), 3.0)) == pytest.approx(6.0, rel=1e-12)
+    # from rest only the direct term acts: y = d u = 3
+    assert float(output(p, np.zeros(1), 3.0)) == pytest.approx(3.0, rel=1e-12)
+
+
 def test_zoh_matches_matrix_exponential_and_is_cached():
     p = Plant.paper()
     dt = 1e-3
