@@ -276,21 +276,25 @@ def test_aec_steps_plant_after_all_agents_acted():
     assert obs1[0] == o["agent_0"][0] and obs1[0] != obs0[0]
 
 
-def test_broadcast_delay_shows_the_error_of_d_steps_ago():
-    cfg = dict(t_final=0.01, dt=1e-4)
+@pytest.mark.parametrize("m", [10, 2048])
+def test_broadcast_delay_shows_the_error_of_d_steps_ago(m):
+    """10 agents, and 2048 (from 2048 inputs on the agents receive a view of the delay
+    buffer, core._VIEW_FROM): the plant input is 20 in both."""
+    cfg = dict(t_final=0.01, dt=1e-4, n_agents=m)
     ref = bcast_env.parallel_env(**cfg)
     delayed = bcast_env.parallel_env(obs_delay=5e-4, **cfg)  # 5 steps
     o_ref, _ = ref.reset()
     o_del, _ = delayed.reset()
     history = [float(o_ref["agent_0"][0])]
     for k in range(20):
-        acts = {a: np.array([2.0], np.float32) for a in ref.agents}
+        acts = {a: np.array([20.0 / m], np.float32) for a in ref.agents}
         o_ref, r_ref, *_ = ref.step(acts)
         o_del, r_del, *_ = delayed.step(acts)
         history.append(float(o_ref["agent_0"][0]))
         assert r_ref == r_del  # the reward is the true error
         expected = history[max(0, k + 1 - 5)]
         assert float(o_del["agent_3"][0]) == pytest.approx(expected, abs=1e-6)
+        assert float(o_del[f"agent_{m - 1}"][0]) == pytest.approx(expected, abs=1e-6)
 
 
 def test_observation_noise_is_seeded_shared_or_per_agent():
