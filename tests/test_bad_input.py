@@ -172,6 +172,15 @@ def test_out_of_bounds_action_is_clipped_with_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ActionBoundsWarning)
         env.step(_acts(env, np.float32(3.0)))
+    # beyond the tolerance 1e-6 max(1, |U_p|) = 3e-6 of the bounds (and float32 rounding at 3,
+    # 2.4e-7): 1e-4 above U_p = 3 warns and is clipped to 3 (a new env: each warns once)
+    env = bcast_env.parallel_env(**SHORT)
+    env.reset()
+    acts = _acts(env, 1.0)
+    acts["agent_1"] = np.array([3.0 + 1e-4])
+    with pytest.warns(ActionBoundsWarning, match="agent_1"):
+        _, _, _, _, infos = env.step(acts)
+    assert infos["agent_1"]["u_applied"] == 3.0
 
 
 def test_central_view_bad_actions():
