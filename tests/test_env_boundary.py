@@ -27,11 +27,19 @@ def _episode(env):
 
 @pytest.mark.parametrize(
     ("dt", "t_final", "steps"),
-    [(3e-4, 1e-3, 4), (1e-4, 0.4, 4000), (1e-3, 0.01, 10), (3e-4, 0.9, 3000), (3e-4, 9e-4, 3)],
+    [
+        (3e-4, 1e-3, 4),
+        (1e-4, 0.4, 4000),
+        (1e-3, 0.01, 10),
+        (3e-4, 0.9, 3000),
+        (3e-4, 9e-4, 3),
+        (1e-4, 1e-4, 1),
+    ],
 )
 def test_n_steps_is_the_first_grid_step_at_or_after_t_final_in_every_view(dt, t_final, steps):
     """ceil(t_final / dt) up to a 1e-9 slack (0.9 / 3e-4 = 3000.0000000000005 gives 3000, not 3001),
-    the same in every view and equal to the steps an episode runs."""
+    the same in every view and equal to the steps an episode runs; t_final = dt (the shortest
+    episode allowed, t_final >= dt) is one step."""
     cfg = dict(dt=dt, t_final=t_final)
     env = gymnasium.make(bcast_env.ENV_ID, **cfg)
     assert env.unwrapped.n_steps == env.get_wrapper_attr("n_steps") == steps
