@@ -208,6 +208,16 @@ def test_row_sums_are_numpys_sum_bit_for_bit():
         assert core._PAIRWISE_OK[m], m  # the column path was used, not the fallback
 
 
+def test_row_sums_fall_back_to_numpys_sum_where_the_column_path_would_differ(monkeypatch):
+    """A numpy whose summation order the column path does not reproduce (recorded as
+    core._PAIRWISE_OK[m] = False) gets u.sum(axis=-1) itself: every agent's input counted."""
+    m = 10
+    monkeypatch.setitem(core._PAIRWISE_OK, m, False)
+    u = np.arange(1.0, 1.0 + core._COLUMNS_FROM * m).reshape(core._COLUMNS_FROM, m)
+    # row i holds 10 i + 1 .. 10 i + 10: its sum is 100 i + 55, exact in float64
+    np.testing.assert_array_equal(core._row_sums(u), 100.0 * np.arange(core._COLUMNS_FROM) + 55.0)
+
+
 def _vec(mode, n, **cfg):
     kwargs = {"vector_kwargs": {"context": "spawn"}} if mode == "async" else {}
     with warnings.catch_warnings():
