@@ -24,11 +24,16 @@ def _solve_piecewise(plant, x0, inputs, dt):
     return np.array(xs)
 
 
-# 1/(s+1) + 1/(s+2) + 1/(s+3) is SPR (a sum of SPR terms)
+# 1/(s+1) + 1/(s+2) + 1/(s+3) is SPR (a sum of SPR terms); (s+2)/(s+1) = 1 + 1/(s+1) is SPR
+# with a direct term d = 1
 @pytest.mark.parametrize(
     "plant",
-    [Plant.paper(), Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])],
-    ids=["paper", "third-order"],
+    [
+        Plant.paper(),
+        Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0]),
+        Plant.from_tf([1.0, 2.0], [1.0, 1.0]),
+    ],
+    ids=["paper", "third-order", "biproper"],
 )
 def test_env_output_matches_solve_ivp_for_a_known_input_sequence(plant):
     rng = np.random.default_rng(42)
@@ -38,11 +43,16 @@ def test_env_output_matches_solve_ivp_for_a_known_input_sequence(plant):
     env = bcast_env.parallel_env(
         plant=plant, n_agents=m, dt=dt, t_final=n_steps * dt, reference=ref, faults=[(1, 0.1, "scale", 0.5)]
     )
-    env.reset()
-    y_env = []
+    obs, _ = env.reset()
+    # at rest with no input applied yet y_p(0) = 0, so e(0) = y_r = G(0) u_r (float32 rounding)
+    assert float(obs["agent_0"][0]) == pytest.approx(ref, rel=1e-6)
+    y_env, y_ref = [], []
     for k in range(n_steps):
         obs, _, _, _, infos = env.step({f"agent_{i}": u_cmd[k, i : i + 1] for i in range(m)})
         y_env.append(infos["agent_0"]["y"])
+        y_ref.append(infos["agent_0"]["y_ref"])
+    # the reference holds the equilibrium of u_r = 4: y_r = c x_r + d u_r = G(0) u_r, eq. (5)
+    np.testing.assert_allclose(y_ref, ref, rtol=1e-12)
     applied = u_cmd.copy()
     applied[int(round(0.1 / dt)) :, 1] *= 0.5  # the fault, from t = 0.1 s on
     xs = _solve_piecewise(plant, np.zeros(plant.n_states), applied.sum(axis=1), dt)
