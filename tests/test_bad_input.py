@@ -167,11 +167,18 @@ def test_out_of_bounds_action_is_clipped_with_warning():
         _, _, _, _, infos = env.step(acts)
     assert infos["agent_2"]["u_applied"] == 3.0
     assert infos["agent_4"]["u_applied"] == 0.0
-    # within float32 rounding of the bounds: no warning
+    # within the tolerance 1e-6 max(1, |U_n|, |U_p|) = 3e-6 of the bounds: clipped without a
+    # warning (a new env: the one above has shown its one warning), 2e-6 above U_p = 3 and 1e-7
+    # below U_n = 0
+    env = bcast_env.parallel_env(**SHORT)
     env.reset()
     with warnings.catch_warnings():
         warnings.simplefilter("error", ActionBoundsWarning)
         env.step(_acts(env, np.float32(3.0)))
+        _, _, _, _, infos = env.step(_acts(env, 3.0 + 2e-6))
+        assert infos["agent_0"]["u_applied"] == 3.0
+        _, _, _, _, infos = env.step(_acts(env, -1e-7))
+        assert infos["agent_0"]["u_applied"] == 0.0
     # beyond the tolerance 1e-6 max(1, |U_p|) = 3e-6 of the bounds (and float32 rounding at 3,
     # 2.4e-7): 1e-4 above U_p = 3 warns and is clipped to 3 (a new env: each warns once)
     env = bcast_env.parallel_env(**SHORT)
