@@ -190,6 +190,17 @@ def test_out_of_bounds_action_is_clipped_with_warning():
     assert infos["agent_1"]["u_applied"] == 3.0
 
 
+def test_the_bounds_are_a_closed_interval_and_inputs_on_them_pass_unchanged():
+    """core.in_bounds is U_n <= u <= U_p (the ends included); clip_actions returns
+    such an input itself, without a copy or a warning."""
+    params = bcast_env.core.make_params(**SHORT)
+    for u in (np.zeros((2, 10)), np.full((2, 10), 3.0), np.linspace(0.0, 3.0, 20).reshape(2, 10)):
+        assert bcast_env.core.in_bounds(params, u)
+        assert bcast_env.core.clip_actions(params, u) is u
+    assert not bcast_env.core.in_bounds(params, np.full((2, 10), np.nextafter(3.0, 4.0)))
+    assert not bcast_env.core.in_bounds(params, np.full((2, 10), -1e-300))
+
+
 def test_central_view_bad_actions():
     env = bcast_env.CentralEnv(**SHORT)
     env.reset()
