@@ -421,6 +421,17 @@ def test_from_lti_takes_scipy_and_python_control_systems():
     b = bcast_env.rollout(bcast_env.parallel_env(plant=ref, t_final=0.05), ASC.paper())
     np.testing.assert_array_equal(a.y, b.y)
     assert bcast_env.parallel_env(plant=ControlTF(), t_final=0.05).plant == ref
+    # a direct term: 1 + 1 / (s + 1) = (s + 2) / (s + 1) in each form, d = 1, G(0) = 2
+    expected = (s + 2.0) / (s + 1.0)
+    for system in (
+        sg.StateSpace([[-1.0]], [[1.0]], [[1.0]], [[1.0]]),
+        sg.TransferFunction([1.0, 2.0], [1.0, 1.0]),
+        sg.ZerosPolesGain([-2.0], [-1.0], 1.0),
+    ):
+        plant = Plant.from_lti(system)
+        assert plant.d == pytest.approx(1.0, rel=1e-12), type(system).__name__
+        assert plant.dc_gain == pytest.approx(2.0, rel=1e-12), type(system).__name__
+        np.testing.assert_allclose(plant.transfer(s), expected, rtol=1e-12, err_msg=type(system).__name__)
 
 
 def test_from_lti_refuses_discrete_mimo_and_other_objects():
