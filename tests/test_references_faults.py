@@ -56,6 +56,9 @@ def test_fault_schedule_applies_in_time_order():
     batched = sched.apply(np.ones((4, 3)), 30)
     assert batched.shape == (4, 3) and np.all(batched[:, 1] == 0.0)
     assert sorted(sched.active(0.25, 3)) == [0, 1]
+    # a fault is in effect from its t_start on, that instant included
+    assert sched.active(0.1, 3) == {0: faults[0]} and sched.active(0.3, 3)[1] == faults[2]
+    assert sched.active(0.0999, 3) == {}
 
 
 def _applied_in_order(faults, u, k, dt):
