@@ -7,7 +7,7 @@ import pytest
 
 import bcast_env
 from bcast_env import AssumptionWarning, Fault, Levels, Plant, PlantGenerated
-from bcast_env.faults import FaultSchedule, make_faults
+from bcast_env.faults import FaultSchedule, FaultTable, make_faults
 from bcast_env.references import make_reference
 
 
@@ -366,7 +366,6 @@ def test_assumption_3_tolerance_is_relative_to_the_bounds_not_their_cancelling_s
     """``U_n = U_p = (-0.1, -0.2, 0.3)`` sums to -5.6e-17 in float64, not 0: with a tolerance
     relative to the sums (5.6e-26) ``u_r = 0`` raised, and the batched test did not clear it."""
     from bcast_env.assumptions import assumption_3_clear
-    from bcast_env.faults import FaultTable
 
     bounds = [-0.1, -0.2, 0.3]
     with warnings.catch_warnings():
@@ -487,3 +486,14 @@ def test_a_recover_fault_takes_no_value_and_assumption_3_counts_only_the_faulted
     assert applied_ranges(lo_u, hi_u, faults, 0.15)[2][:3].tolist() == [0.0, 0.0, 0.0]
     off, lo, hi, pinned = applied_ranges(lo_u, hi_u, faults, 0.25)
     assert hi.tolist() == [3.0] * 10 and not pinned.any()
+
+
+def test_fault_reach_is_the_largest_magnitude_of_either_end():
+    """FaultTable.reach, the input magnitude behind the a-priori bound on |e|: max(|lo|, |hi|)
+    over each agent's reachable applied inputs, the faults' included (hand-computed)."""
+    u_min, u_max = np.array([-5.0, 0.0, -1.0]), np.array([3.0, 3.0, 2.0])
+    healthy = FaultTable.of([()]).reach(u_min, u_max, 1)
+    np.testing.assert_array_equal(healthy, [[5.0, 3.0, 2.0]])  # |U_n| = 5 > U_p = 3 for agent 0
+    # agent 1 scaled by 2 reaches [0, 6]; agent 2 stuck at -4 reaches [-4, 2]
+    faulted = FaultTable.of([(Fault(1, 0.1, "scale", 2.0), Fault(2, 0.2, "stuck", -4.0))])
+    np.testing.assert_array_equal(faulted.reach(u_min, u_max, 1), [[5.0, 6.0, 4.0]])
