@@ -478,10 +478,32 @@ def test_per_copy_values_may_be_a_numpy_array():
         PerCopy(np.array([]))
 
 
+@pytest.mark.parametrize("n", [3, 5])
 @pytest.mark.parametrize("key, value", [("reference", 10.0), ("faults", [])])
-def test_a_per_copy_list_of_the_wrong_length_names_its_keyword(key, value):
-    with pytest.raises(ValueError, match=rf"^{key}: PerCopy: 3 values given for 4 copies"):
-        bcast_env.vector_env(4, t_final=0.01, **{key: PerCopy([value] * 3)})
+def test_a_per_copy_list_of_the_wrong_length_names_its_keyword(key, value, n):
+    """Fewer values than copies, and more: both refused."""
+    with pytest.raises(ValueError, match=rf"^{key}: PerCopy: {n} values given for 4 copies"):
+        bcast_env.vector_env(4, t_final=0.01, **{key: PerCopy([value] * n)})
+
+
+def test_a_copys_sampler_generator_is_its_seed_spawned_with_key_1():
+    """After reset(seed=s) copy i's sampler draws from SeedSequence(s + i, spawn_key=(1,)), as
+    randomization's module docstring says: apart from the noise, reproducible from the seed."""
+    drawn = []
+
+    def level(rng):
+        drawn.append(float(rng.uniform(5.0, 26.0)))
+        return drawn[-1]
+
+    v = bcast_env.vector_env(3, reference=PerCopy(level), t_final=0.01)
+    drawn.clear()  # the draw checked at construction
+    _, info = v.reset(seed=7)
+    want = [
+        np.random.default_rng(np.random.SeedSequence(7 + i, spawn_key=(1,))).uniform(5.0, 26.0)
+        for i in range(3)
+    ]
+    assert drawn == want
+    np.testing.assert_allclose(info["y_ref"], want, rtol=1e-12)  # DC gain 1: y_r(0) is the level
 
 
 def test_per_copy_faults_with_a_shared_signal_reference_say_so():
