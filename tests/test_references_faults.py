@@ -497,3 +497,18 @@ def test_fault_reach_is_the_largest_magnitude_of_either_end():
     # agent 1 scaled by 2 reaches [0, 6]; agent 2 stuck at -4 reaches [-4, 2]
     faulted = FaultTable.of([(Fault(1, 0.1, "scale", 2.0), Fault(2, 0.2, "stuck", -4.0))])
     np.testing.assert_array_equal(faulted.reach(u_min, u_max, 1), [[5.0, 6.0, 4.0]])
+
+
+def test_a_signal_reports_u_r_as_its_start_level_over_the_dc_gain_throughout():
+    """The info ``u_r`` of a Signal is ``y_r(0) / G(0)`` at reset and at every step (its one
+    piece); G(s) = (3 s^2 + 12 s + 11) / ((s + 1)(s + 2)(s + 3)) has G(0) = 11 / 6."""
+    plant = Plant.from_tf([3.0, 12.0, 11.0], [1.0, 6.0, 11.0, 6.0])
+    with pytest.warns(AssumptionWarning, match="Assumption 2"):
+        env = bcast_env.parallel_env(plant=plant, reference=lambda t: 10.0 + 100.0 * t, t_final=0.001)
+    _, infos = env.reset()
+    want = 10.0 * 6.0 / 11.0
+    assert infos["agent_0"]["u_r"] == pytest.approx(want, rel=1e-12)
+    for k in range(1, 4):
+        _, _, _, _, infos = env.step({a: np.array([1.0], np.float32) for a in env.agents})
+        assert infos["agent_0"]["u_r"] == pytest.approx(want, rel=1e-12)
+        assert infos["agent_0"]["y_ref"] == pytest.approx(10.0 + 100.0 * k * 1e-4, rel=1e-12)
