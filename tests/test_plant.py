@@ -50,6 +50,26 @@ def test_output_adds_the_direct_feedthrough():
     assert float(output(p, np.zeros(1), 3.0)) == pytest.approx(3.0, rel=1e-12)
 
 
+def test_input_for_output_divides_by_the_dc_gain_for_numbers_and_arrays():
+    # G(s) = (s + 2) / (s + 1): G(0) = 2, so y = 4 and 6 need u = 2 and 3 (eq. 14's equilibrium)
+    p = Plant.from_tf([1.0, 2.0], [1.0, 1.0])
+    assert p.input_for_output(4.0) == pytest.approx(2.0, rel=1e-12)
+    np.testing.assert_allclose(p.input_for_output(np.array([4.0, 6.0])), [2.0, 3.0], rtol=1e-12)
+    np.testing.assert_allclose(p.input_for_output([[4.0], [-6.0]]), [[2.0], [-3.0]], rtol=1e-12)
+
+
+def test_output_integral_counts_the_direct_term():
+    # G(s) = 1 + 1 / (s + 1): dx/dt = -x + u, y = x + u, so from x0 with u held
+    # y(t) = 2 u + (x0 - u) e^-t and int_0^dt y = 2 u dt + (x0 - u) (1 - e^-dt)
+    p = Plant.from_tf([1.0, 2.0], [1.0, 1.0])
+    dt, x0, u = 0.1, 0.5, 2.0
+    want = 2.0 * u * dt + (x0 - u) * (1.0 - np.exp(-dt))
+    assert float(output_integral(p.discretize(dt), np.array([x0]), u)) == pytest.approx(want, rel=1e-12)
+    assert float(zoh_step(p.discretize(dt), np.array([x0]), u)[0]) == pytest.approx(
+        u + (x0 - u) * np.exp(-dt), rel=1e-12
+    )
+
+
 def test_zoh_matches_matrix_exponential_and_is_cached():
     p = Plant.paper()
     dt = 1e-3
