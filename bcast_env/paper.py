@@ -11,7 +11,9 @@ name                        value                                       source
                             beta0 = 4900`` (DC gain 1)
 ``N_AGENTS``                10                                          Section IV
 ``U_N``, ``U_P``            0, 3 (input levels of every agent)          Section IV
-``DT``, ``T_FINAL``         1e-4 s, 0.4 s (the figures' step and span)  Section IV.A
+``T_FINAL``                 0.4 s (the figures' span)                   Condition 1
+``DT``                      1e-4 s (the package's step; the paper       --
+                            prints none)
 ``CONDITION_1_REFERENCE``   ``y_r = 28`` for ``t < 0.2`` s, then 10      Condition 1
 ``CONDITION_2_REFERENCE``   ``y_r = 10``                                Condition 2
 ``CONDITION_2_FAULTS``      agents 1-5 (``agent_0 .. agent_4``) produce  Condition 2
@@ -57,8 +59,10 @@ N_AGENTS = 10
 #: Input levels ``U_n`` and ``U_p`` of every agent (Section IV).
 U_N = 0.0
 U_P = 3.0
-#: Step (s) and duration (s) of the paper's simulations (Section IV.A).
+#: Step (s) of the simulations: the paper does not print its step size; 1e-4 s is the package's
+#: choice (docs/fidelity.md measures how the results move with it).
 DT = 1e-4
+#: Duration (s) of the paper's simulations: Condition 1 runs over ``0 <= t < 0.4`` s.
 T_FINAL = 0.4
 #: Condition 1: ``(t_start, y_r)`` pieces, ``y_r = 28`` then 10 from 0.2 s.
 CONDITION_1_REFERENCE: tuple[tuple[float, float], ...] = ((0.0, 28.0), (0.2, 10.0))
