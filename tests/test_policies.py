@@ -275,3 +275,24 @@ def test_asc_is_invariant_to_one_factor_on_all_its_gains():
     for traj, want in ((plain, [0, 1, 2, 3, 4, 5]), (flipped, [4, 5, 6, 7, 8, 9])):
         on = np.flatnonzero(traj.u[-200:].min(axis=0) > 0)  # on over the last 20 ms
         assert on.tolist() == want
+
+
+def test_stochastic_units_switch_on_and_off_at_the_rates_of_the_error():
+    """Over one step an OFF unit turns ON with probability ``1 - exp(-gain_on max(e, 0) dt)``
+    and an ON unit turns OFF with ``1 - exp(-gain_off max(-e, 0) dt)`` (StochasticOnOff's
+    docstring). With 40,000 independent units the fraction that switched is binomial: its
+    standard deviation is below 1.5e-3 here, and the tolerance is 5 of them (7.5e-3)."""
+    m, dt, tol = 40_000, 1e-3, 7.5e-3
+    paper_units = StochasticOnOff.paper(n_agents=m, dt=dt)  # gain_on = gain_off = 20 per unit e and s
+    assert (paper_units.gain_on, paper_units.gain_off) == (20.0, 20.0)
+    paper_units.reset(seed=0)
+    u = paper_units.act_array(np.array([5.0]))[0]
+    assert set(np.unique(u)) == {0.0, 3.0}  # U_n, U_p
+    assert np.mean(u == 3.0) == pytest.approx(1.0 - np.exp(-20.0 * 5.0 * dt), abs=tol)  # 0.0952
+    # turning off follows gain_off, not gain_on: all units ON first (p_on = 1 - exp(-100))
+    units = StochasticOnOff(n_agents=m, gain_on=1e4, gain_off=30.0, dt=dt)
+    units.reset(seed=1)
+    assert np.all(units.act_array(np.array([10.0])) == 3.0)
+    still_on = np.mean(units.act_array(np.array([-2.0])) == 3.0)
+    assert still_on == pytest.approx(np.exp(-30.0 * 2.0 * dt), abs=tol)  # 0.9418
+    assert units.on[0].mean() == still_on
