@@ -36,6 +36,18 @@ def test_presets_read_the_paper_module():
     np.testing.assert_allclose(cm.per_unit, 1 + 0.1 * paper.spread(10), rtol=1e-15)
 
 
+def test_the_default_episode_is_condition_1s_span():
+    """Condition 1 sets y_r = 28 for 0 <= t < 0.2 s and 10 for 0.2 <= t < 0.4 s: the episode
+    ends at 0.4 s, with as many steps after the switch as before it (Condition 2's faults start
+    at the same 0.2 s)."""
+    assert paper.T_FINAL == pytest.approx(0.4, abs=1e-15)
+    env = bcast_env.parallel_env()
+    n_steps = round(env.t_final / env.dt)
+    switch = round(paper.CONDITION_1_REFERENCE[1][0] / env.dt)
+    assert n_steps == 2 * switch == round(0.4 / paper.DT)
+    assert paper.CONDITION_2_FAULT_TIME == pytest.approx(0.2, abs=1e-15)
+
+
 def test_scenario_registry_descriptions_sit_with_their_scenarios():
     assert len(SCENARIOS) == 15
     doc = bcast_env.scenarios.__doc__
