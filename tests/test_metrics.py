@@ -53,6 +53,21 @@ def test_segments_split_at_reference_switches_and_faults():
     assert segs[1].t0 == pytest.approx(0.6) and segs[1].t1 == pytest.approx(0.9)
 
 
+def test_a_segments_target_is_y_r_at_its_end_for_a_reference_that_moves():
+    """A plant-generated reference (Assumption 2) moves after a change of u_r: y_r at the
+    segment's start is still the old level, the target is y_r at its last sample."""
+    y_ref = [2.0, 2.0, 2.0, 2.0, 2.4, 3.2, 3.8, 4.0]
+    u_r = [2.0] * 4 + [4.0] * 4  # y_r = G(0) u_r with G(0) = 1 once settled
+    y = [0.0, 1.5, 2.0, 2.0, 2.1, 3.0, 4.4, 4.0]
+    tr = synthetic(y, y_ref, np.zeros((8, 1)), u_r=u_r)
+    first, second = M.segments(tr)
+    assert (second.k0, second.cause, second.y_target) == (4, "reference", 4.0)
+    # step from y(t_4) = 2.1 to 4.0 (1.9), peak 4.4: overshoot 0.4 / 1.9 = 21.05 %
+    assert M.overshoot(tr, second) == pytest.approx(100 * 0.4 / 1.9, rel=1e-12)
+    # 2 % of 1.9 = 0.038: last sample outside is k = 6 (4.4) -> settled from 0.3 s after t_4
+    assert M.settling_time(tr, second) == pytest.approx(0.3, rel=1e-12)
+
+
 def test_overshoot_settling_ripple_by_hand():
     tr = synthetic(Y, R, U)
     first, second = M.segments(tr)
