@@ -156,6 +156,22 @@ def test_role_tolerance_is_relative_to_the_bounds():
     }
 
 
+def test_a_role_holds_at_every_sample_within_the_tolerance_and_the_last_agent_can_be_faulted():
+    """``on``/``off`` need U_p/U_n at every sample of the window, to within :func:`role_tol`
+    (4.66e-6 for [-1.3, 3]: 1e-6 x 4.3 + 3 x 2^-23): an agent at ``float32(-1.3)`` (4.8e-8
+    above U_n, the float32 action of an agent at U_n) is off; one that leaves U_p for a single
+    sample of 20 modulates. A fault on the last agent counts as any other."""
+    lo, hi = -1.3, 3.0
+    at_lo = float(np.float32(lo))
+    assert 0.0 < at_lo - lo < 1e-7
+    u = np.array([[hi, at_lo, hi, hi]] * 20)
+    u[7, 2] = lo  # one sample off
+    tr = synthetic([10] * 20, [10] * 20, u, u_min=lo, u_max=hi, faults=[Fault(3, 0.0)])
+    assert M.role_tol(np.array([lo]), np.array([hi]))[0] == pytest.approx(4.3e-6 + 3 * 2.0**-23, rel=1e-12)
+    assert M.window_roles(tr, slice(None)) == {"on": [0], "off": [1], "modulating": [2], "faulted": [3]}
+    assert M.faulted_agents(tr, slice(None)).tolist() == [False, False, False, True]
+
+
 def test_agents_under_a_fault_take_no_role():
     """A fault in effect at some sample of the window puts the agent in ``faulted`` only: a
     zeroed agent at U_n = 0 is not "off", one stuck at U_p not "on", a scaled one not
