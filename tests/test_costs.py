@@ -92,6 +92,9 @@ def test_time_sharing_oracle_is_the_lp_relaxation():
     eff = model.fixed / 3.0 + model.per_unit
     assert shared.cost == pytest.approx(3 * eff[:3].sum() + 1.0 * eff[3], rel=1e-9)
     assert shared.cost < static.cost
+    np.testing.assert_allclose(shared.u, [3.0, 3.0, 3.0, 1.0] + [0.0] * 6, atol=1e-9)
+    # agent 4 is on a third of the time (duty 1/3): active, as every agent with a nonzero duty
+    assert shared.active.tolist() == [True] * 4 + [False] * 6
 
 
 def test_asc_reaches_the_time_sharing_optimum_in_steady_state():
