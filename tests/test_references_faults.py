@@ -127,6 +127,18 @@ def test_assumption_3_with_per_agent_bounds():
         bcast_env.parallel_env(n_agents=3, u_max=2.0, reference=6.5, t_final=0.01)
 
 
+def test_assumption_3_bounds_u_r_from_below_and_checks_every_piece_that_runs():
+    """Assumption 3 is ``m U_n <= u_r <= m U_p`` for every piece from t = 0 to t_final: the
+    paper's plant has G(0) = 1, so y_r = 8 needs u_r = 8 < m U_n = 10 with U_n = 1, and y_r = -5
+    needs u_r = -5 < 0; a piece from 0.3 s of a 0.4 s episode runs for 0.1 s and is checked."""
+    with pytest.raises(bcast_env.AssumptionError, match=r"u_r = 8, outside \[m U_n, m U_p\] = \[10, 30\]"):
+        bcast_env.parallel_env(u_min=1.0, reference=8.0, t_final=0.01)
+    with pytest.raises(bcast_env.AssumptionError, match=r"u_r = -5, outside \[m U_n, m U_p\] = \[0, 30\]"):
+        bcast_env.parallel_env(reference=-5.0, t_final=0.01)
+    with pytest.raises(bcast_env.AssumptionError, match=r"piece from t = 0.3 s needs u_r = 40"):
+        bcast_env.parallel_env(reference=[(0.0, 10.0), (0.3, 40.0)], t_final=0.4)
+
+
 def test_levels_after_the_episode_are_not_checked():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
