@@ -161,6 +161,8 @@ CASES = [
     ("hf_condition_fails", Plant.from_tf([1.0, 1.0], [1.0, 1.0, 1.0]), False, "-cAb = 0 <= 0"),
     ("relative_degree_2", Plant.from_tf([1.0], [1.0, 2.0, 1.0]), False, "relative degree >= 2"),
     ("negative_cb", Plant.from_tf([-1.0], [1.0, 1.0]), False, "c b = -1 < 0"),
+    # (-s - 5)/(s + 1)^2: c b = -1 < 0 although -cAb = b1 a1 - b0 = -2 + 5 = 3 > 0
+    ("negative_cb_hf_positive", Plant.from_tf([-1.0, -5.0], [1.0, 2.0, 1.0]), False, "c b = -1 < 0"),
     ("d_negative", Plant([[-1.0]], [1.0], [1.0], -0.1), False, "d < 0"),
     ("non_minimum_phase", Plant.from_tf([1.0, -1.0], [1.0, 2.0, 1.0]), False, "Re G(jw) = -1 <= 0"),
     ("narrow_dip", _dip_plant(), False, "<= 0 at w = 10.0"),
@@ -189,8 +191,12 @@ def test_paper_plant_numbers() -> None:
     assert r.hf_limit == pytest.approx(2450.0, rel=1e-12)
     assert r.max_re_eig == pytest.approx(-49.0, rel=1e-9)
     assert r.imag_axis_zeros == ()
-    # Re G(jw) |den|^2 = 4900^2 + 2450 w^2 > 0: the normalised margin is O(1)
-    assert r.min_re_normalised > 0.1
+    # Re G(jw) |den|^2 = 4900^2 + 2450 w^2 > 0: the normalised margin is O(1); on a dense grid
+    # (0 and 1e-3..1e9 rad/s) mu(w) = Re G/|G| sqrt(1 + w^2/rho^2), rho = |eig| = sqrt(4900) = 70,
+    # is 1 at w = 0, peaks at 1.10 near 50 rad/s and above ~60 rad/s falls to its infimum, the
+    # limit -cAb/(c b rho) = 2450/(75 * 70) = 0.4667 as w -> inf (0.46671 at 1e4 rad/s)
+    assert r.min_re_normalised == pytest.approx(2450.0 / (75.0 * 70.0), rel=1e-9)
+    assert r.w_min == np.inf
     # P b = c^T with l = 0 (d = 0): the first column of P is c^T / b_1 = (75, 4900)
     np.testing.assert_allclose(r.certificate.P @ p.b, p.c, rtol=1e-12, atol=0)
     assert r.certificate.w == 0.0 and not np.any(r.certificate.l)
