@@ -769,6 +769,26 @@ def test_no_exception_on_extreme_finite_plants() -> None:
     assert verdicts >= {"not_spr", "undecidable"}
 
 
+@pytest.mark.parametrize(("delta", "verdict"), [(5e-3, "not_spr"), (5e-4, "undecidable")])
+def test_rtol_sets_the_undecidable_band_below_zero_too(delta: float, verdict: str) -> None:
+    """G = d + 1/(s^2 + 0.2 s + 1): Re of the resonance is smallest, -25/11, at w = sqrt(1.2)
+    (by hand: y/(y^2 + 0.04 y + 0.04) is largest at y = w^2 - 1 = 0.2), so d = (25/11)(1 - delta)
+    puts min Re G at -delta 25/11 < 0 where |G| ~ 2.49. The normalised margin (dense grid) is
+    -6.8e-3 for delta = 5e-3 and -6.8e-4 for 5e-4: not SPR at the default rtol, and with
+    rtol = 1e-3 clearly negative (not SPR) or inside the band (undecidable)."""
+    d = 25.0 / 11.0 * (1.0 - delta)
+    p = Plant.from_tf([d, 0.2 * d, d + 1.0], [1.0, 0.2, 1.0])
+    w = np.r_[0.0, np.geomspace(1e-3, 1e3, 400001)]
+    g = d + 1.0 / ((1j * w) ** 2 + 0.2j * w + 1.0)
+    mu = float(np.min(g.real / np.abs(g) * np.sqrt(1.0 + w**2)))  # rho = |eig| = 1
+    assert -1.4 * delta < mu < -1.3 * delta  # ~ -delta (25/11) sqrt(2.2) / 2.49 = -1.357 delta
+    assert check_spr(p).verdict == "not_spr"
+    r = check_spr(p, rtol=1e-3)
+    assert r.verdict == verdict, r.reason
+    assert r.min_re_normalised == pytest.approx(mu, rel=1e-4)
+    assert r.w_min == pytest.approx(np.sqrt(1.2), rel=1e-3)
+
+
 def test_rtol_sets_the_undecidable_band() -> None:
     """(s^2 + 2 zeta s + 1)/(s+1)^2 has mu ~ 2 sqrt(2 zeta): SPR at the default rtol for
     zeta = 1e-9 (mu = 8.9e-5), undecidable with rtol = 1e-3, with the margin in the reason."""
