@@ -549,6 +549,12 @@ def test_hurwitz_test_uses_A_alone_with_rounding_bounds() -> None:
         assert h.max_re_eig == pytest.approx(-49.0 * scale, rel=1e-12)
     fail = hurwitz_test(np.array([[-1.0, 5.0], [0.0, 1e-3]]))
     assert fail.verdict == "fail" and "eigenvalue 0.001 has Re >= 0" in fail.reason
+    # a mode at +1e-13 next to one at -1: 22 times its rounding bound 10 n eps = 4.4e-15
+    # (relative to max |eig|; diagonal A: eigenvalue condition numbers 1), so decided unstable
+    tiny = hurwitz_test(np.diag([-1.0, 1e-13]))
+    assert tiny.verdict == "fail" and "eigenvalue 1e-13 has Re >= 0" in tiny.reason
+    assert tiny.bound == pytest.approx(10 * 2 * np.finfo(float).eps, rel=1e-12, abs=0)
+    assert check_spr(Plant(np.diag([-1.0, 1e-13]), [1.0, 1.0], [1.0, 1.0], 0.0)).verdict == "not_spr"
     assert hurwitz_test(np.zeros((2, 2))).verdict == "fail"
     lossless = hurwitz_test(np.array([[0.0, 1.0], [-1.0, 0.0]]))  # +-j: within rounding of 0
     assert lossless.verdict == "undecidable" and "not Hurwitz to working precision" in (lossless.reason)
