@@ -167,7 +167,8 @@ def test_a_role_holds_at_every_sample_within_the_tolerance_and_the_last_agent_ca
     u = np.array([[hi, at_lo, hi, hi]] * 20)
     u[7, 2] = lo  # one sample off
     tr = synthetic([10] * 20, [10] * 20, u, u_min=lo, u_max=hi, faults=[Fault(3, 0.0)])
-    assert M.role_tol(np.array([lo]), np.array([hi]))[0] == pytest.approx(4.3e-6 + 3 * 2.0**-23, rel=1e-12)
+    tol = M.role_tol(np.array([lo]), np.array([hi]))[0]
+    assert tol == pytest.approx(4.3e-6 + 3 * 2.0**-23, rel=1e-12, abs=0)
     assert M.window_roles(tr, slice(None)) == {"on": [0], "off": [1], "modulating": [2], "faulted": [3]}
     assert M.faulted_agents(tr, slice(None)).tolist() == [False, False, False, True]
 

@@ -673,6 +673,27 @@ def test_to_given_coordinates_rejects_a_wrong_certificate() -> None:
     assert cert is None and rr["pb"] > 1e-6
 
 
+def test_to_given_coordinates_accepts_residuals_up_to_1e_9_only() -> None:
+    """Eq. (2) is accepted when every relative residual is at most 1e-9. Scaling the paper
+    plant's P and Q by 1 + eps keeps A^T P + P A = -Q exact (d = 0, l = 0) and moves P b off
+    c^T by eps c: a relative residual eps |c| / ((1 + eps) |P| |b| + |c|), 2.9e-9 for
+    eps = 3e-7, 9.6e-11 for eps = 1e-8 (P's norm in the given coordinates, by hand)."""
+    p = Plant.paper()
+    nrm = normalise(p)
+    built = build_certificate(nrm.A, nrm.b, nrm.c, nrm.d, np.geomspace(1e-3, 1e3, 50))
+    assert built is not None
+    (Pn, Qn, ln, wn), _how = built
+    exact, _ = to_given_coordinates((Pn, Qn, ln, wn), nrm, p)
+    assert exact is not None and exact.residual < 1e-15
+    P_norm, c_norm = np.linalg.norm(exact.P), np.linalg.norm(p.c)  # |b| = 1
+    for eps, accepted in ((1e-8, True), (3e-7, False)):
+        want = eps * c_norm / ((1 + eps) * P_norm + c_norm)
+        cert, rr = to_given_coordinates((Pn * (1 + eps), Qn * (1 + eps), ln, wn), nrm, p)
+        assert rr["pb"] == pytest.approx(want, rel=1e-5, abs=0)
+        assert (cert is not None) is accepted, rr
+    assert 1e-9 < 3e-7 * c_norm / ((1 + 3e-7) * P_norm + c_norm) < 1e-8
+
+
 def test_no_certificate_means_not_spr() -> None:
     """Outside the envelope (stiffness ratio 1e9 under a similarity of condition 1e3) the
     frequency test passes but no certificate verifiable in float64 exists in the given
@@ -793,6 +814,22 @@ def test_rtol_sets_the_undecidable_band_below_zero_too(delta: float, verdict: st
     assert r.verdict == verdict, r.reason
     assert r.min_re_normalised == pytest.approx(mu, rel=1e-4)
     assert r.w_min == pytest.approx(np.sqrt(1.2), rel=1e-3)
+
+
+@pytest.mark.parametrize(("delta", "verdict"), [(-4e-9, "spr"), (4e-9, "not_spr")])
+def test_the_default_rtol_decides_margins_five_times_it(delta: float, verdict: str) -> None:
+    """The same family with min Re G = -delta 25/11 = -+9.1e-9 at w* = sqrt(1.2), where
+    Im G = -0.2 sqrt(1.2) / 0.088 = -2.49 (by hand): the margin there is
+    Re G / |Im G| sqrt(1 + w*^2) = -+5.4e-9, decided at the default rtol = 1e-9 (rounding bound
+    ~2e-13) and undecidable with rtol = 1e-8."""
+    d = 25.0 / 11.0 * (1.0 - delta)
+    p = Plant.from_tf([d, 0.2 * d, d + 1.0], [1.0, 0.2, 1.0])
+    r = check_spr(p)
+    assert r.verdict == verdict, r.reason
+    im = 0.2 * np.sqrt(1.2) / 0.088
+    assert r.min_re_normalised == pytest.approx(-delta * 25.0 / 11.0 / im * np.sqrt(2.2), rel=1e-3, abs=0)
+    assert r.margin_error < 1e-12
+    assert check_spr(p, rtol=1e-8).verdict == "undecidable"
 
 
 def test_rtol_sets_the_undecidable_band() -> None:
