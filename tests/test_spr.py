@@ -692,6 +692,11 @@ def test_to_given_coordinates_accepts_residuals_up_to_1e_9_only() -> None:
         assert rr["pb"] == pytest.approx(want, rel=1e-5, abs=0)
         assert (cert is not None) is accepted, rr
     assert 1e-9 < 3e-7 * c_norm / ((1 + 3e-7) * P_norm + c_norm) < 1e-8
+    # P and Q count as positive definite when their Jacobi-scaled smallest eigenvalue is above
+    # 1e-13 (the module's acceptance rule): 5e-13 passes, 5e-14 does not
+    rr = exact.residuals(p)
+    for name in ("P_min_eig_scaled", "Q_min_eig_scaled"):
+        assert spr_mod._accept({**rr, name: 5e-13}) and not spr_mod._accept({**rr, name: 5e-14})
 
 
 def test_no_certificate_means_not_spr() -> None:
