@@ -589,6 +589,10 @@ def test_feedthrough_test_uses_exact_signs() -> None:
     p = Plant.paper()
     ft = feedthrough_test(p.A, p.b, p.c, 0.0, 70.0)
     assert ft.cb == 75.0 and ft.cAb == -2450.0 and ft.hf_margin == pytest.approx(2450 / 75 / 70)
+    # d < 0 ends the test at this step: no high-frequency limit is reported (d > 0: d itself)
+    neg = check_spr(Plant([[-1.0]], [1.0], [1.0], -0.1))
+    assert neg.verdict == "not_spr" and np.isnan(neg.hf_limit) and "d < 0: d = -0.1" in neg.reason
+    assert check_spr(Plant([[-1.0]], [1.0], [1.0], 0.1)).hf_limit == 0.1
 
 
 def test_frequency_response_keeps_relative_accuracy_at_high_frequency() -> None:
