@@ -448,10 +448,11 @@ def test_bad_plant_type_raises_naming_argument() -> None:
         check_spr(None)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("rtol", [0.0, -1e-9, float("nan"), float("inf"), 0.5, "1e-9", True])
+@pytest.mark.parametrize("rtol", [0.0, -1e-9, float("nan"), float("inf"), 0.5, 2e-3, "1e-9", True])
 def test_bad_rtol_raises_naming_argument(rtol: object) -> None:
-    with pytest.raises(ValueError, match="rtol"):
+    with pytest.raises(ValueError, match=r"rtol must be a finite float in \(0, 1e-3\]"):
         check_spr(Plant.paper(), rtol=rtol)  # type: ignore[arg-type]
+    assert check_spr(Plant.paper(), rtol=1e-3).is_spr  # the largest rtol allowed
 
 
 def test_report_and_certificate_are_frozen_and_consistent() -> None:
