@@ -125,6 +125,23 @@ def test_shares_are_inside_the_bounds_and_add_up():
         th.reference_shares(6.5, lo, hi)
 
 
+@pytest.mark.parametrize("name", ["ASC", "ASSC", "Integral"])
+def test_theory_sigma_is_the_policies_switching_function(name):
+    """theory.sigma is (8), (10)/(17) or the saturation of (11), the function the policy itself
+    applies, including the boundary points: ASC gives U_n at phi = 0 ((8): U_n for phi <= 0),
+    ASSC 0 at phi_n = 0 and U_p = 3 at phi_p = 0.06, the clamped integrator U_n and U_p at
+    its ends; and sigma_integral is its exact integral from 0 (ASSC: 3 phi^2 / (2 0.06) on the
+    ramp, 0.09 + 3 (phi - 0.06) beyond it)."""
+    pol = PAPER[name](n_agents=3)
+    phi = np.array([-4.0, -1e-300, 0.0, 1e-300, 0.015, 0.06, 0.5, 3.0, 7.0])
+    grid = np.repeat(phi[:, None], 3, axis=1)
+    np.testing.assert_array_equal(th.sigma(pol, grid), pol.output(grid))
+    assert th.sigma(pol, np.zeros(3)).tolist() == [0.0] * 3
+    if name == "ASSC":
+        ramp = np.array([[0.03] * 3, [0.1] * 3])
+        np.testing.assert_allclose(th.sigma_integral(pol, ramp)[:, 0], [0.0225, 0.21], rtol=1e-12)
+
+
 def test_plant_storage_dissipates_at_least_the_supply_exactly_per_step():
     """From eq. (2): ``d/dt x'Px/2 <= e u = -v e``; over a step with ``u`` held the exact
     integral gives ``x_{k+1}'Px_{k+1}/2 - x_k'Px_k/2 <= -v_k int e dt``. Asserted on every step
