@@ -142,6 +142,39 @@ def test_theory_sigma_is_the_policies_switching_function(name):
         np.testing.assert_allclose(th.sigma_integral(pol, ramp)[:, 0], [0.0225, 0.21], rtol=1e-12)
 
 
+def test_sampled_feedthrough_is_the_non_telescoping_part_of_the_stale_feedthrough():
+    """Per step, the stale feedthrough adds ``v_k d dt (u_p(t_k) - u_p(t_{k-1}))`` to a defect
+    (``u_p(t_{-1}) = 0``); with ``u_r`` constant, ``v_k (v_k - v_{k-1}) = (v_k - v_{k-1})^2 / 2 +
+    (v_k^2 - v_{k-1}^2) / 2``, a square plus a telescoping sum. By hand for u_p = 3, 3, 0, 6 with
+    d = 0.5, dt = 0.1 s: (d dt / 2) (3, 0, -3, 6)^2 = 0.225, 0, 0.225, 0.9."""
+    from bcast_env import Trajectory
+
+    u = np.array([[3.0, 0.0], [1.0, 2.0], [0.0, 0.0], [3.0, 3.0]])
+    T, dt, u_r = 4, 0.1, 2.0
+    z = np.zeros(T)
+    traj = Trajectory(
+        t=np.arange(T) * dt,
+        y=z,
+        y_ref=z,
+        e=z,
+        u=u,
+        u_commanded=u,
+        phi=None,
+        u_r=np.full(T, u_r),
+        dt=dt,
+        u_min=np.zeros(2),
+        u_max=np.full(2, 3.0),
+        faults=(),
+    )
+    plant = Plant([[-1.0]], [1.0], [1.0], 0.5)
+    F = th.sampled_feedthrough(traj, plant)
+    np.testing.assert_allclose(F, [0.225, 0.0, 0.225, 0.9], rtol=1e-12)
+    v = u.sum(axis=1) - u_r
+    v_prev = np.r_[-u_r, v[:-1]]  # u_p(t_{-1}) = 0
+    gain = v * 0.5 * dt * (v - v_prev)
+    np.testing.assert_allclose(gain, F + 0.5 * 0.5 * dt * (v**2 - v_prev**2), rtol=1e-12, atol=1e-15)
+
+
 def test_plant_storage_dissipates_at_least_the_supply_exactly_per_step():
     """From eq. (2): ``d/dt x'Px/2 <= e u = -v e``; over a step with ``u`` held the exact
     integral gives ``x_{k+1}'Px_{k+1}/2 - x_k'Px_k/2 <= -v_k int e dt``. Asserted on every step
