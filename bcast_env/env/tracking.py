@@ -56,6 +56,7 @@ from bcast_env.validation import ParameterTypeError, check_nonnegative, check_op
 
 __all__ = [
     "BroadcastTrackingEnv",
+    "SharedConfig",
     "ActionBoundsWarning",
     "parallel_env",
     "env",
@@ -110,7 +111,22 @@ def config_attr(name: str, doc: str, get: Callable[[EnvParams], Any]) -> propert
     return read_only_config(name, lambda self: get(self.params), doc)
 
 
-class BroadcastTrackingEnv(ParallelEnv):
+class SharedConfig:
+    """The config attributes of an env that steps with ``params``
+    (:class:`~bcast_env.core.EnvParams`), read-only: the single env's and the vector env's
+    (every copy's; a scripted policy needs ``dt`` and the bounds)."""
+
+    params: EnvParams
+
+    plant = config_attr("plant", "The plant (a :class:`~bcast_env.Plant`).", lambda p: p.plant)
+    n_agents = config_attr("n_agents", "Number of agents ``m``.", lambda p: p.n_agents)
+    u_min = config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
+    u_max = config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
+    dt = config_attr("dt", "Step (s).", lambda p: p.dt)
+    t_final = config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
+
+
+class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
     """Multi-agent tracking with a broadcast error signal (Amano, Jimbo, Fujimoto).
 
     ## Description
@@ -335,12 +351,7 @@ class BroadcastTrackingEnv(ParallelEnv):
     # read-only: the env steps with ``params``, built and checked from the config once; a new
     # value would change nothing the env steps with (``rollout`` would have run ``n_steps = 5``
     # steps of a 100-step episode, ``info["t"]`` would have used a new ``dt``)
-    plant = config_attr("plant", "The plant (a :class:`~bcast_env.Plant`).", lambda p: p.plant)
-    n_agents = config_attr("n_agents", "Number of agents ``m``.", lambda p: p.n_agents)
-    u_min = config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
-    u_max = config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
-    dt = config_attr("dt", "Step (s).", lambda p: p.dt)
-    t_final = config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
+    # (plant, n_agents, u_min, u_max, dt, t_final: SharedConfig's)
     n_steps = config_attr(
         "n_steps",
         "Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)`` up "

@@ -72,7 +72,7 @@ from bcast_env import core
 from bcast_env.assumptions import AssumptionError
 from bcast_env.callsite import collected, warn_at_caller
 from bcast_env.core import EnvParams, EnvState
-from bcast_env.env.tracking import config_attr
+from bcast_env.env.tracking import SharedConfig
 from bcast_env.randomization import PER_COPY_KEYS, PerCopy, sampler_rng
 from bcast_env.references import make_reference
 from bcast_env.validation import ParameterTypeError, check_count, check_options, check_seed, real_array
@@ -155,7 +155,7 @@ def _same(a: Any, b: Any) -> bool:
         return False
 
 
-class BroadcastTrackingVectorEnv(VectorEnv):
+class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
     """``num_envs`` copies of the central view (keywords as :class:`BroadcastTrackingEnv`)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -302,15 +302,6 @@ class BroadcastTrackingVectorEnv(VectorEnv):
                     category,
                 )
                 self._warned.add(kind)  # once shown (under -W error it raised: not marked)
-
-    # the config every copy shares, read-only as the single envs' (a scripted policy needs
-    # dt and the bounds: ``policy.reset(n_envs=venv.num_envs, dt=venv.dt)``)
-    plant = config_attr("plant", "The plant (a :class:`~bcast_env.Plant`), every copy's.", lambda p: p.plant)
-    n_agents = config_attr("n_agents", "Number of agents ``m`` of every copy.", lambda p: p.n_agents)
-    u_min = config_attr("u_min", "Lower input bounds ``U_n`` (m,), read-only array.", lambda p: p.u_min)
-    u_max = config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
-    dt = config_attr("dt", "Step (s).", lambda p: p.dt)
-    t_final = config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
 
     @property
     def n_steps(self) -> int:
