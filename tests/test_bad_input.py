@@ -644,7 +644,7 @@ def test_plant_transfer_names_an_int_beyond_int64():
         p.transfer(2**70)
     with pytest.raises(ValueError, match=r"got None of dtype object$"):
         p.transfer(None)
-    assert p.transfer(float(2**70)) == pytest.approx(75.0 / 2**70, rel=1e-12)  # G ~ beta1 / s
+    assert p.transfer(float(2**70)) == pytest.approx(75.0 / 2**70, rel=1e-12, abs=0)  # G ~ beta1 / s
 
 
 def test_core_step_takes_any_real_dtype_and_layout_as_the_float64_rows_the_views_give():

@@ -240,7 +240,7 @@ def test_from_tf_matches_tf2ss_and_keeps_small_coefficients():
         p = Plant.from_tf(num, den)
         np.testing.assert_allclose(p.transfer(s), np.polyval(num, s) / np.polyval(den, s), rtol=1e-12)
     assert check_spr(Plant.from_tf([1e-15, 1e-15], [1.0, 3.0, 2.0])).verdict == "spr"  # 1e-15 / (s + 2)
-    assert Plant.from_tf([1.0, 5.0], [1e14, 1e14]).d == pytest.approx(1e-14)
+    assert Plant.from_tf([1.0, 5.0], [1e14, 1e14]).d == pytest.approx(1e-14, rel=1e-12, abs=0)
 
 
 def test_input_for_output_is_unit_invariant():
@@ -376,7 +376,7 @@ def test_the_dc_gain_tolerance_is_the_lu_backward_error_bound():
     x = -np.linalg.solve(A, b)
     solve = np.abs(np.linalg.solve(A.T, c)) @ (P @ (np.abs(L) @ (np.abs(U) @ np.abs(x))))
     want = 10 * 4 * np.finfo(np.float64).eps * (1.0 + np.abs(c) @ np.abs(x) + solve)
-    assert tol == pytest.approx(want, rel=5e-3)
+    assert tol == pytest.approx(want, rel=5e-3, abs=0)
 
 
 def test_plant_takes_array_likes_and_says_so_in_its_hints():

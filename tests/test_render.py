@@ -209,8 +209,8 @@ def test_panels_span_their_values_in_any_units(scale):
     for k in range(1, 11):
         h.record(k, (10.0 + 0.1 * k) * scale, 11.0 * scale, np.full(2, 2.0 * scale))
     top, bottom = frame_panels(h)
-    assert (top.lo, top.hi) == pytest.approx((9.95 * scale, 11.05 * scale), rel=1e-12)
-    assert (bottom.lo, bottom.hi) == pytest.approx((-0.1 * scale, 2.1 * scale), rel=1e-12)
+    assert (top.lo, top.hi) == pytest.approx((9.95 * scale, 11.05 * scale), rel=1e-12, abs=0)
+    assert (bottom.lo, bottom.hi) == pytest.approx((-0.1 * scale, 2.1 * scale), rel=1e-12, abs=0)
     zero = RenderHistory(10, 1e-3, np.zeros(2), np.zeros(2))
     zero.reset(0.0, 0.0)
     assert [(p.lo, p.hi) for p in frame_panels(zero)] == [(-1.0, 1.0), (-1.0, 1.0)]

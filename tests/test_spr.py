@@ -543,11 +543,11 @@ def test_normalise_is_unit_free() -> None:
 
 def test_hurwitz_test_uses_A_alone_with_rounding_bounds() -> None:
     assert hurwitz_test(np.diag([-1e6, -1e-3])).verdict == "pass"  # stiff: h = 1e-9
-    assert hurwitz_test(np.diag([-1e6, -1e-3])).margin == pytest.approx(1e-9, rel=1e-12)
+    assert hurwitz_test(np.diag([-1e6, -1e-3])).margin == pytest.approx(1e-9, rel=1e-12, abs=0)
     for scale in (1e-300, 1e-100, 1.0, 1e100, 1e300):  # the verdict and margin scale out
         h = hurwitz_test(scale * Plant.paper().A)
         assert h.verdict == "pass" and h.margin == pytest.approx(0.7, rel=1e-12)
-        assert h.max_re_eig == pytest.approx(-49.0 * scale, rel=1e-12)
+        assert h.max_re_eig == pytest.approx(-49.0 * scale, rel=1e-12, abs=0)
     fail = hurwitz_test(np.array([[-1.0, 5.0], [0.0, 1e-3]]))
     assert fail.verdict == "fail" and "eigenvalue 0.001 has Re >= 0" in fail.reason
     # a mode at +1e-13 next to one at -1: 22 times its rounding bound 10 n eps = 4.4e-15
@@ -755,7 +755,7 @@ def test_stiff_plants_are_spr() -> None:
         p = Plant(np.diag([-1e6, -1e-3]), [1.0, 1.0], c, d)
         r = check_spr(p)
         assert r.is_spr, r.reason
-        assert r.hurwitz_margin == pytest.approx(1e-9, rel=1e-12)
+        assert r.hurwitz_margin == pytest.approx(1e-9, rel=1e-12, abs=0)
         _assert_certificate(p, r)
 
 
