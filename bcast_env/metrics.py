@@ -20,8 +20,8 @@ function                 definition
 ``mean_input``           time-average of each agent's applied input
 ``active_fraction``      fraction of time each agent's applied input is above ``U_n``
 ``starts_stops``         number of switches between inactive and active, per agent
-``recovery_time``        time from a fault (or recovery) until the 5 ms moving average of ``e`` stays within
-                         2 % of ``|y_r|`` for the rest of the segment
+``recovery_time``        time from a fault (or recovery) until the 5 ms moving average of
+                         ``e`` stays within 2 % of ``|y_r|`` for the rest of the segment
 ``roles``                per agent in the steady part: ``on`` (at ``U_p`` throughout),
                          ``off`` (at ``U_n`` throughout) or ``modulating``; ``faulted``
                          (a fault in effect), whose applied input is the fault's, not a role
@@ -177,8 +177,7 @@ def _zero_step(step: float, seg: Segment) -> bool:
 def overshoot(traj: Trajectory, seg: Segment) -> float:
     """Overshoot in % of the step from ``y`` at the segment start to the target: nan for a
     fault or recovery segment (:data:`FAULT_CAUSES`: the target does not change there, so
-    there is no step to overshoot) and
-    when the step is below 1e-9 of the target's scale."""
+    there is no step to overshoot) and when the step is below 1e-9 of the target's scale."""
     step = _step_size(traj, seg)
     if seg.cause in FAULT_CAUSES or _zero_step(step, seg):
         return float("nan")
@@ -188,9 +187,9 @@ def overshoot(traj: Trajectory, seg: Segment) -> float:
 
 def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
     """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
-    the step (times ``|y_target|`` for a fault or recovery segment or a step of zero, at most 1e-9 of the
-    target's scale as for :func:`overshoot`, where a ``y_target`` of 0 leaves a band of zero
-    width); 0.0 if within it from the start, nan if not settled by the end."""
+    the step (times ``|y_target|`` for a fault or recovery segment or a step of zero, at
+    most 1e-9 of the target's scale as for :func:`overshoot`, where a ``y_target`` of 0 leaves
+    a band of zero width); 0.0 if within it from the start, nan if not settled by the end."""
     step = abs(_step_size(traj, seg))
     scale = abs(seg.y_target) if seg.cause in FAULT_CAUSES or _zero_step(step, seg) else step
     err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
