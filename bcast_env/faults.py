@@ -57,6 +57,7 @@ __all__ = [
     "applied_ranges_at",
     "shadowed_faults",
     "shadowed_positions",
+    "faulted_between",
 ]
 
 FaultKind = Literal["zero", "stuck", "scale", "recover"]
@@ -239,6 +240,20 @@ def _compile_rows(
         "kind": table.kind[order][final].astype(np.int64),
         "value": table.value[order][final].astype(np.float64),
     }
+
+
+def faulted_between(faults: Sequence[Fault], n_agents: int, dt: float, first: int, last: int) -> np.ndarray:
+    """Which agents (bool, ``(n_agents,)``) have a fault other than ``recover`` in effect at
+    some step ``k`` in ``[first, last]`` on the grid ``dt`` (s): a fault acts from its start
+    step until a later fault on the agent starts (the rows of :func:`_compile_rows`, as the
+    envs apply them; one replaced on its own step never acts)."""
+    rows = _compile_rows([tuple(faults)], dt, (last + 1) * dt)
+    start, until = rows["start"], rows["until"]
+    on = (rows["kind"] != _KIND_CODE["recover"]) & (start <= last) & (until > first) & (start < until)
+    hit = np.zeros(n_agents, dtype=bool)
+    agents = rows["agent"][on]
+    hit[agents[agents < n_agents]] = True
+    return hit
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bcast_env.dynamics import grid_step
+from bcast_env.faults import faulted_between
 from bcast_env.trajectory import Trajectory
 
 __all__ = [
@@ -263,25 +264,11 @@ def faulted_agents(traj: Trajectory, window: slice) -> np.ndarray:
     ``window`` (a fault from ``t_start`` acts from the first step ``k`` with ``k dt >=
     t_start`` on, :func:`~bcast_env.dynamics.grid_step`, until a later fault on the agent
     takes over; a ``recover`` fault is no fault: the agent is healthy from it on)."""
-    m = traj.n_agents
-    hit = np.zeros(m, dtype=bool)
     ks = range(*window.indices(len(traj.t)))
     if len(ks) == 0:
-        return hit
+        return np.zeros(traj.n_agents, dtype=bool)
     first, last = min(ks[0], ks[-1]), max(ks[0], ks[-1])
-    by_agent: dict[int, list[tuple[int, str]]] = {}
-    for f in sorted(traj.faults, key=lambda f: f.t_start):  # stable: list order on ties
-        if f.agent < m:
-            k = grid_step(f.t_start, traj.dt, limit=len(traj.t))
-            by_agent.setdefault(f.agent, []).append((k, f.kind))
-    for agent, steps in by_agent.items():
-        ends = [k for k, _ in steps[1:]] + [len(traj.t) + 1]
-        # fault j is in effect over [start_j, start_{j+1}) (empty when the next one starts on its step)
-        hit[agent] = any(
-            kind != "recover" and k0 <= last and k1 > first and k0 < k1
-            for (k0, kind), k1 in zip(steps, ends, strict=True)
-        )
-    return hit
+    return faulted_between(traj.faults, traj.n_agents, traj.dt, first, last)
 
 
 def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
