@@ -1087,7 +1087,10 @@ def frequency_test(
     if pts[j_pos][0] <= tau[j_pos]:
         m_, em_, wp, rp = pts[j_pos]
         where = "w -> inf" if not math.isfinite(wp) else "w = {w} rad/s"
-        if math.isinf(em_):  # |G(jw)| computed as 0: mu = Re G / |G| has no value there
+        # |mu| <= sqrt(1 + w^2/rho^2) always: a rounding bound that large means |G(jw)| is not
+        # resolved from 0 (err >= |G|), and inf that |G(jw)| was computed as 0
+        wt = math.sqrt(1.0 + (wp / rho) ** 2) if rho > 0 and math.isfinite(wp) else 1.0
+        if math.isinf(em_) or em_ >= wt:  # mu = Re G / |G| has no value there
             detail = (
                 "G(jw) itself is 0 there to rounding (a zero of G on the imaginary axis), so the "
                 "normalised margin mu = Re G/|G| is not defined"

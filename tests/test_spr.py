@@ -869,6 +869,22 @@ def test_a_zero_of_g_on_the_axis_is_named_not_given_an_infinite_bound():
         bcast_env.parallel_env(plant=plant, reference=0.5)
 
 
+def test_a_zero_of_g_at_a_nonzero_frequency_is_named_too():
+    """(s^2 + 1)/(s^2 + s + 1) has G(j1) = 0: |G(j1)| is rounding, not 0, so the margin's
+    bound there (about 48) exceeded its whole range (|mu| <= sqrt(1 + w^2/rho^2) = 1.41) and
+    the reason quoted "max(1e-09, 48.4)"; it now says that G vanishes at w = 1 rad/s. A zero
+    just off the axis, (s^2 + 1.0001)/(s^2 + s + 1), is decided not SPR with its margin."""
+    plant = Plant.from_tf([1.0, 0.0, 1.0], [1.0, 1.0, 1.0])
+    res = check_spr(plant)
+    assert res.verdict == "undecidable" and res.margin_error > np.sqrt(2.0)
+    assert "G(jw) itself is 0 there to rounding" in res.reason and "no rtol decides it" in res.reason
+    where = re.search(r"touches 0 at w = (\S+) rad/s", res.reason)
+    assert where is not None and float(where.group(1)) == pytest.approx(1.0, rel=1e-6)
+    assert "rounding bound" not in res.reason
+    near = check_spr(Plant.from_tf([1.0, 0.0, 1.0001], [1.0, 1.0, 1.0]))
+    assert near.verdict == "not_spr" and near.min_re_normalised == pytest.approx(-1.41e-4, rel=1e-2)
+
+
 @pytest.mark.parametrize(
     "num, den", [([1.0], [1.0, 1.0, 0.0]), ([1.0, 1.0], [1.0, 0.0, 0.0]), ([1.0], [1.0, 2.0, 1.0, 0.0])]
 )
