@@ -115,7 +115,10 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     When ``env`` is the env itself (not wrapped), the episode runs on its array path, which
     skips packing observation and action dicts but goes through the same step, input checks
     and float32 observations/actions, so the trajectory is identical to stepping with dicts.
-    A wrapped parallel env is stepped through its public ``step``. Raises
+    A wrapped parallel env is stepped through its public ``step``, which must advance the env by
+    one step (``dt`` s) per call, since the trajectory has one row per step: a wrapper that
+    steps it otherwise (one that repeats actions, such as SuperSuit's ``frame_skip_v0``, or
+    steps at ``reset``) raises ``ValueError`` at its first such call. Raises
     :class:`~bcast_env.validation.ParameterTypeError` if ``policy`` is not a policy (no
     ``n_agents``, ``reset``, ``act_array``: a name such as ``"asc"``), ``ValueError`` if the
     policy's number of agents differs from the env's; warns with :class:`PolicyBoundsWarning`
@@ -125,6 +128,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     seed = check_seed("seed", seed)
     env_seed, pol_seed = _split_seed(seed)
     obs, infos = env.reset(seed=env_seed)
+    _check_steps(env, par, 0, "reset()")
     policy.reset(n_envs=1, dt=par.dt, seed=pol_seed)
     T, m = par.n_steps, par.n_agents
     t = np.empty(T)
@@ -147,6 +151,7 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
             u_cmd[k] = np.clip(cmd, par.u_min, par.u_max)
         else:
             obs, _, _, _, infos = env.step(policy.act(obs))
+            _check_steps(env, par, k + 1, f"step() number {k + 1}")
             for i, a in enumerate(names):
                 u[k, i] = infos[a]["u_applied"]
                 u_cmd[k, i] = infos[a]["u_commanded"]
@@ -165,6 +170,19 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
         faults=par.params.copy_faults(0),
         reference_jumps=_jumps(par.params, 0),
     )
+
+
+def _check_steps(env: ParallelEnv, par: BroadcastTrackingEnv, k: int, call: str) -> None:
+    """Raise ``ValueError`` unless the env under ``env`` has taken ``k`` steps after ``call``."""
+    done = par.core_state.k
+    if done != k:
+        raise ValueError(
+            f"env: rollout records one row per step of the env, so each step() of a wrapped env "
+            f"must advance it by one step, but after {call} of {type(env).__name__} the env had "
+            f"taken {done} steps, not {k} (a wrapper that repeats actions, such as SuperSuit's "
+            "frame_skip_v0, or steps at reset); roll out the unwrapped env, or step the wrapper "
+            "in a loop of your own"
+        )
 
 
 def _jumps(params: core.EnvParams, i: int) -> bool | None:

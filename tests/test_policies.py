@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import bcast_env
 from bcast_env import paper as paper_constants
@@ -156,8 +157,6 @@ def test_rollout_records_phases_and_applied_inputs():
 
 
 def test_rollout_array_path_equals_dict_path():
-    from pettingzoo.utils.wrappers import BaseParallelWrapper
-
     cfg = bcast_env.scenarios.paper_condition_2(t_final=0.25, obs_noise_std=0.2)
     fast = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASSC.paper(), seed=7)
     wrapped = BaseParallelWrapper(bcast_env.parallel_env(**cfg))  # forces the dict path
@@ -165,6 +164,43 @@ def test_rollout_array_path_equals_dict_path():
     for name in ("y", "y_ref", "e", "u", "u_commanded", "phi", "u_r", "t"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
     assert fast.faults == slow.faults and fast.u_max.tolist() == [3.0] * 10
+
+
+class _Repeat(BaseParallelWrapper):
+    """Steps the env ``times`` times per step() with the same actions (SuperSuit's
+    ``frame_skip_v0`` does so), and ``at_reset`` times after reset() (with inputs 1)."""
+
+    def __init__(self, env, times=1, at_reset=0):
+        super().__init__(env)
+        self.times, self.at_reset = times, at_reset
+
+    def reset(self, seed=None, options=None):
+        out = self.env.reset(seed=seed, options=options)
+        for _ in range(self.at_reset):
+            out = self.env.step({a: np.ones(1, np.float32) for a in self.env.agents})[::4]
+        return out
+
+    def step(self, actions):
+        for _ in range(self.times):
+            out = self.env.step(actions)
+        return out
+
+
+@pytest.mark.parametrize(
+    "times, at_reset, call",
+    [(2, 0, r"step\(\) number 1 .* 2 steps, not 1"), (1, 3, r"reset\(\) .* 3 steps, not 0")],
+)
+def test_rollout_refuses_a_wrapper_that_does_not_step_the_env_once_per_step(times, at_reset, call):
+    """One row of the trajectory per step of the env: a wrapper that steps it twice per call
+    (as SuperSuit's frame_skip_v0 does) would otherwise run into the env's end halfway
+    (RuntimeError 'step() called after the episode ended'), and one that steps at reset would
+    shift every row unnoticed."""
+    env = _Repeat(bcast_env.parallel_env(t_final=0.01), times, at_reset)
+    with pytest.raises(ValueError, match="env: rollout records one row per step .*" + call):
+        bcast_env.rollout(env, ASC.paper(), seed=0)
+    ref = bcast_env.rollout(bcast_env.parallel_env(t_final=0.01), ASC.paper(), seed=0)
+    ok = bcast_env.rollout(_Repeat(bcast_env.parallel_env(t_final=0.01)), ASC.paper(), seed=0)
+    np.testing.assert_array_equal(ok.y, ref.y)  # stepping once per call: the same, bit for bit
 
 
 def test_integral_variants_on_condition_1_match_fig_6_only_when_literal():
