@@ -34,7 +34,7 @@ def _installed(module: str) -> bool:
 
 
 def test_every_client_has_a_block():
-    extras = ["", "", "rl", "rl", "rl", "rllib", "rllib", "torchrl", "torchrl"]
+    extras = ["", "", "rl", "rl", "rl", "rl", "rllib", "rllib", "torchrl", "torchrl"]
     assert sorted(_extra(b) for b in BLOCKS) == extras
 
 
