@@ -383,6 +383,49 @@ def test_max_episode_steps_at_t_final_gives_sync_infos_exactly():
     sync.close()
 
 
+@pytest.mark.filterwarnings("ignore:.*precision lowered by casting to float32")  # RescaleAction's Box
+@pytest.mark.parametrize("mode", list(gymnasium.vector.AutoresetMode))
+def test_gymnasiums_vector_wrapper_stacks_give_the_numbers_they_give_on_sync_vector_env(mode):
+    """A stack of Gymnasium's vector wrappers (episode statistics, observation and reward
+    normalisation, rescaled and clipped actions; NormalizeObservation only in NEXT_STEP, the
+    one mode it takes) on the native env and on SyncVectorEnv of the single view: the same
+    observations, rewards, truncations and infos, bit for bit (tolerance 0), across two
+    episode ends, episode returns and lengths included (not their wall times)."""
+    from gymnasium.wrappers import vector as vw
+
+    N, cfg = 2, dict(CFG, t_final=2e-3)  # 20 steps per episode
+    disabled = mode == gymnasium.vector.AutoresetMode.DISABLED
+
+    def stack(v):
+        v = vw.RecordEpisodeStatistics(v)
+        if mode == gymnasium.vector.AutoresetMode.NEXT_STEP:
+            v = vw.NormalizeObservation(v)
+        return vw.ClipAction(vw.RescaleAction(vw.NormalizeReward(v), -1.0, 1.0))
+
+    native = stack(_vec("vector_entry_point", N, autoreset_mode=mode, **cfg))
+    sync = stack(_vec("sync", N, vector_kwargs={"autoreset_mode": mode}, **cfg))
+    rng = np.random.default_rng(2)
+    resets = [v.reset(seed=4) for v in (native, sync)]
+    np.testing.assert_array_equal(resets[0][0], resets[1][0])
+    episodes = 0
+    for k in range(45):
+        a = rng.uniform(-1.2, 1.2, (N, 10)).astype(np.float32)  # some beyond the rescaled bounds
+        out = [v.step(a) for v in (native, sync)]
+        for i in range(4):
+            np.testing.assert_array_equal(out[0][i], out[1][i], err_msg=f"{mode}, step {k}, item {i}")
+        infos = [{key: val for key, val in o[4].items() if key not in ("episode", "_episode")} for o in out]
+        _assert_infos_equal(infos[0], infos[1], f"{mode}, step {k}")
+        if "episode" in out[1][4]:
+            episodes += 1
+            got, want = (o[4]["episode"] for o in out)
+            np.testing.assert_array_equal(got["r"], want["r"])
+            np.testing.assert_array_equal(got["l"], want["l"])
+        if disabled and out[0][3].all():
+            resets = [v.reset() for v in (native, sync)]
+            np.testing.assert_array_equal(resets[0][0], resets[1][0])
+    assert episodes == 2
+
+
 def test_vector_env_checks_reset_mask_max_episode_steps_and_autoreset_mode():
     v = bcast_env.vector_env(3, t_final=0.002)
     v.reset(seed=0)
