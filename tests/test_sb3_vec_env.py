@@ -165,6 +165,41 @@ def test_sb3_ppo_trains_a_shared_policy_on_it():
     assert model.num_timesteps == 640 and model._n_updates == 2
 
 
+def test_vec_normalize_and_a_saved_model_carry_over_to_another_number_of_copies(tmp_path):
+    """The SB3 workflow over VecNormalize(VecMonitor(vec_env)): train on 2 copies, save the
+    model and the normalisation statistics, load both onto 3 copies (PPO.load(path, env=...);
+    set_env needs the model's num_envs, SB3's rule) and train on. The same seeds give the same
+    weights and statistics, bit for bit (tolerance 0), in a second run."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from bcast_env.sb3 import vec_env
+
+    cfg = dict(t_final=2e-3, obs_noise_std=0.1)
+
+    def run(tag):
+        venv = VecNormalize(VecMonitor(vec_env(2, **cfg)))
+        kw = dict(n_steps=8, batch_size=40, n_epochs=1, device="cpu", policy_kwargs=dict(net_arch=[8]))
+        model = PPO("MlpPolicy", venv, seed=0, **kw).learn(160)
+        model.save(tmp_path / f"model{tag}")
+        venv.save(tmp_path / f"stats{tag}.pkl")
+        more = VecNormalize.load(str(tmp_path / f"stats{tag}.pkl"), VecMonitor(vec_env(3, **cfg)))
+        np.testing.assert_array_equal(more.obs_rms.mean, venv.obs_rms.mean)
+        with pytest.raises(AssertionError, match="number of environments"):
+            model.set_env(more)
+        loaded = PPO.load(tmp_path / f"model{tag}", env=more, seed=1, device="cpu")
+        assert loaded.n_envs == 30 and loaded.num_timesteps == 160
+        loaded.learn(240, reset_num_timesteps=False)
+        assert loaded.num_timesteps == 160 + 240
+        weights = torch.cat([p.detach().flatten() for p in loaded.policy.parameters()]).numpy()
+        return weights, more.obs_rms.mean.copy(), more.ret_rms.var.copy()
+
+    first, second = run("a"), run("b")
+    for got, want in zip(first, second, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
 def test_actions_of_shape_num_envs_1_or_num_envs_only():
     """SB3's algorithms and predict pass (num_envs, 1); (num_envs,) is accepted too, with the
     same result; any other shape with num_envs values is refused at step_async."""
