@@ -155,3 +155,39 @@ def test_a_failed_first_reset_leaves_the_env_not_reset_with_the_documented_error
     for _ in range(13):  # a cycle and three agents of the next (PettingZoo clears rewards there)
         env.step(np.ones(1, np.float32))
         assert all(type(r) is float for r in env.rewards.values())
+
+
+def test_pettingzoos_conversions_and_wrappers_give_the_parallel_envs_numbers():
+    """The parallel env against PettingZoo's round trips of it (``aec_to_parallel`` of the AEC
+    env, of ``parallel_to_aec`` of the parallel env, of the AEC env under
+    ``ClipOutOfBoundsWrapper`` and ``AssertOutOfBoundsWrapper``): the same observations,
+    rewards, truncations and applied inputs, bit for bit (tolerance 0), with shared noise and a
+    fault, over a whole episode and the next reset, for the same seed and actions."""
+    from pettingzoo.utils.conversions import aec_to_parallel, parallel_to_aec
+    from pettingzoo.utils.wrappers import AssertOutOfBoundsWrapper, ClipOutOfBoundsWrapper
+
+    cfg = dict(SHORT, obs_noise_std=0.2, faults=[bcast_env.Fault(2, 4e-4, "stuck", 1.0)])
+    makers = {
+        "parallel_env": lambda: bcast_env.parallel_env(**cfg),
+        "aec_to_parallel(env)": lambda: aec_to_parallel(bcast_env.env(**cfg)),
+        "round trip": lambda: aec_to_parallel(parallel_to_aec(bcast_env.parallel_env(**cfg))),
+        "clip": lambda: aec_to_parallel(ClipOutOfBoundsWrapper(bcast_env.raw_env(**cfg))),
+        "assert": lambda: aec_to_parallel(AssertOutOfBoundsWrapper(bcast_env.raw_env(**cfg))),
+    }
+    runs = {}
+    for name, make in makers.items():
+        env, rng, rows = make(), np.random.default_rng(1), []
+        obs, _ = env.reset(seed=5)
+        rows.append([obs[a][0] for a in env.possible_agents])
+        while env.agents:
+            acts = {a: rng.uniform(0.0, 3.0, 1).astype(np.float32) for a in env.agents}
+            obs, rew, term, trunc, info = env.step(acts)
+            for a in env.possible_agents:
+                rows.append([obs[a][0], rew[a], term[a], trunc[a], info[a]["u_applied"]])
+        obs, _ = env.reset()  # the next episode's noise continues the seeded stream
+        rows.append([obs[a][0] for a in env.possible_agents])
+        runs[name] = rows
+    want = runs.pop("parallel_env")
+    assert len(want) == 2 + 10 * 10
+    for name, got in runs.items():
+        assert got == want, name
