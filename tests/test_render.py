@@ -333,3 +333,26 @@ def test_the_input_panel_spans_what_the_faults_apply(fault, hi):
         lo_hi = env._history.u_range()
         assert lo_hi == ((0.0, hi) if f else (0.0, 3.0))
     assert not np.array_equal(*frames)
+
+
+def test_rgb_array_list_collects_the_single_views_frames_without_moviepy():
+    """``gymnasium.make(..., render_mode="rgb_array_list")`` (Gymnasium's RenderCollection over
+    the env's rgb_array mode, docs/rendering.md): one frame at reset and one per step, each the
+    frame ``rgb_array`` draws at that step, exactly (tolerance 0); ``render()`` hands them over
+    and starts a new list."""
+    env = gymnasium.make(bcast_env.ENV_ID, t_final=1e-3, render_mode="rgb_array_list")
+    ref = gymnasium.make(bcast_env.ENV_ID, t_final=1e-3, render_mode="rgb_array")
+    want = []
+    for e in (env, ref):
+        e.reset(seed=0)
+    want.append(ref.render())
+    for _ in range(3):
+        for e in (env, ref):
+            e.step(np.full(10, 2.0, np.float32))
+        want.append(ref.render())
+    frames = env.render()
+    assert len(frames) == 4 and frames[0].shape == (480, 640, 3) and frames[0].dtype == np.uint8
+    for got, w in zip(frames, want, strict=True):
+        np.testing.assert_array_equal(got, w)
+    assert not np.array_equal(frames[0], frames[3])  # the curves grew
+    assert env.render() == []
