@@ -16,6 +16,8 @@ Episode end         every slot of every copy after ``n_steps`` steps (``t_final`
 Seeding             ``seed(s)`` then ``reset()``: copy ``j`` gets ``s + j`` (its noise stream)
 Infos (slot)        ``t``, ``y``, ``y_ref``, ``u_r``, ``u_commanded``, ``u_applied``, ``faulted``,
                     ``TimeLimit.truncated``, as the parallel env's
+Config              ``dt``, ``t_final`` (s), ``n_agents``, ``u_min``, ``u_max``, ``plant``,
+                    ``n_steps``: read-only, as the single env's
 ==================  ===========================================================================
 """
 
@@ -29,6 +31,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
+from bcast_env.env.tracking import SharedConfig
 from bcast_env.env.vector import AFTER_CLOSE, FIXED_ATTRS, check_settable, check_unrendered
 from bcast_env.validation import check_count, check_seed, real_array, short_repr
 
@@ -95,10 +98,13 @@ class InProcessVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
-class BroadcastSB3VecEnv(InProcessVecEnv):
+class BroadcastSB3VecEnv(SharedConfig, InProcessVecEnv):
     """``n_copies`` copies of the env (keywords as :class:`~bcast_env.BroadcastTrackingEnv`),
     each agent one SB3 slot. ``render_mode`` must be None: the slots are not rendered
-    (render a single env instead), as in the Gymnasium vector env."""
+    (render a single env instead), as in the Gymnasium vector env. The shared config is
+    read-only as the single env's (``dt`` in s, ``t_final`` in s, ``n_agents``, ``u_min``,
+    ``u_max``, ``plant``; also through ``get_attr``), so a scripted policy runs on the slots
+    with ``policy.reset(n_envs=venv.n_copies, dt=venv.dt)``."""
 
     #: Whether close() ran; a class default so that pickles made before the flag load and step.
     _closed = False
@@ -123,7 +129,6 @@ class BroadcastSB3VecEnv(InProcessVecEnv):
                 "action space for all slots); got u_min "
                 f"{p.u_min.tolist()[:5]}..., u_max {p.u_max.tolist()[:5]}..."
             )
-        self.n_agents = m
         self.render_mode = None
         obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (1,), np.float32)
         act_space = gymnasium.spaces.Box(np.float32(p.u_min[0]), np.float32(p.u_max[0]), (1,), np.float32)

@@ -248,6 +248,41 @@ def test_vec_env_names_num_envs_and_set_attr_refuses_the_config():
             v.set_attr(name, 1)
 
 
+def test_the_shared_config_is_read_only_and_runs_a_scripted_policy_on_the_slots():
+    """As the single env and the Gymnasium vector env: ``dt``, ``t_final``, ``n_agents``,
+    ``u_min``, ``u_max``, ``plant`` (read-only; also through get_attr), so that ASC runs on the
+    slots with ``reset(n_envs=n_copies, dt=venv.dt)`` and gives rollout's outputs and inputs,
+    bit for bit (tolerance 0), in each copy."""
+    from bcast_env.policies import ASC
+    from bcast_env.sb3 import vec_env
+
+    cfg = dict(t_final=2e-3, u_max=2.9, reference=10.0, faults=[bcast_env.Fault(2, 5e-4)])
+    venv, single = vec_env(2, **cfg), bcast_env.parallel_env(**cfg)
+    for name in ("dt", "t_final", "n_agents", "plant"):
+        assert getattr(venv, name) == getattr(single, name), name
+        assert venv.get_attr(name, [0, 19]) == [getattr(single, name)] * 2, name
+        with pytest.raises(AttributeError, match=f"{name} is fixed"):
+            setattr(venv, name, 1)
+    for name in ("u_min", "u_max"):
+        np.testing.assert_array_equal(getattr(venv, name), getattr(single, name))
+        assert not getattr(venv, name).flags.writeable
+    assert venv.dt == 1e-4 and venv.t_final == 2e-3 and venv.u_max.tolist() == [2.9] * 10
+    want = bcast_env.rollout(single, ASC.paper(u_max=2.9))
+    policy = ASC.paper(u_max=2.9)
+    policy.reset(n_envs=venv.n_copies, dt=venv.dt)
+    obs = venv.reset()
+    y, u = [], []
+    for _ in range(venv.n_steps):
+        act = policy.act_array(obs.reshape(venv.n_copies, venv.n_agents).astype(np.float64))
+        obs, _, _, infos = venv.step(act.reshape(venv.num_envs, 1))
+        y.append([infos[c * 10]["y"] for c in range(2)])
+        u.append([[infos[c * 10 + i]["u_applied"] for i in range(10)] for c in range(2)])
+    y, u = np.array(y), np.array(u)
+    for c in range(2):
+        np.testing.assert_array_equal(y[:-1, c], want.y[1:])  # the output after each step
+        np.testing.assert_array_equal(u[:, c], want.u)
+
+
 def test_render_mode_none_is_accepted_and_a_render_mode_refused():
     # the keywords are the single env's: a config shared between views may carry render_mode=None
     from bcast_env.sb3 import vec_env
