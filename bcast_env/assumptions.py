@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bcast_env.callsite import warn_at_caller
-from bcast_env.faults import Fault, FaultTable, applied_ranges_at, shadowed_positions
+from bcast_env.faults import Fault, FaultTable, shadowed_positions, sweep_ranges
 from bcast_env.plant import Plant
 from bcast_env.references import Reference, Signal, dropped_pieces, signal_value
 from bcast_env.spr import DEFAULT_RTOL, check_spr
@@ -86,9 +86,10 @@ def _capacities(
 ) -> list[tuple[float, float]]:
     """The range ``[lo, hi]`` of the summed input the agents can apply under the faults in
     effect at each of ``times`` (s)."""
-    return [
-        (float(lo.sum()), float(hi.sum())) for _, lo, hi, _ in applied_ranges_at(u_min, u_max, faults, times)
-    ]
+    out: list[tuple[float, float]] = [(0.0, 0.0)] * len(times)
+    for pos, _, lo, hi, _ in sweep_ranges(u_min, u_max, faults, times):  # no (m,) arrays kept per time
+        out[pos] = (float(lo.sum()), float(hi.sum()))
+    return out
 
 
 def _capacity_tol(u_min: np.ndarray, u_max: np.ndarray) -> float:

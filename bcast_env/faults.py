@@ -35,7 +35,8 @@ holds 0, the same input as ``zero``.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -55,6 +56,7 @@ __all__ = [
     "applied_at_bounds",
     "applied_ranges",
     "applied_ranges_at",
+    "sweep_ranges",
     "shadowed_faults",
     "shadowed_positions",
     "faulted_between",
@@ -192,10 +194,10 @@ def shadowed_positions(
         by_agent.setdefault(faults[i].agent, []).append((grid_step(faults[i].t_start, dt, cap), i))
     out = []
     for steps in by_agent.values():
+        last = dict(steps)  # step -> the last fault (in this order) on it: the one that acts
         for (k, i), (k_next, _) in zip(steps, steps[1:], strict=False):
             if k == k_next and (n_steps is None or k < n_steps):
-                j = next(jj for kk, jj in reversed(steps) if kk == k)
-                out.append((i, j, k))
+                out.append((i, last[k], k))
     return sorted(out)
 
 
@@ -491,22 +493,42 @@ def applied_ranges_at(
     u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault], times: Iterable[float]
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`applied_ranges` at each of ``times`` (s), in their order; the faults' applied
-    inputs (:func:`applied_at_bounds`) are computed once for all of them."""
+    inputs (:func:`applied_at_bounds`) are computed once for all of them, and the faults in
+    effect are swept once in time order (:func:`sweep_ranges`: ``O(len(faults) + len(times)
+    m)``, not a pass over every fault at every time)."""
+    times = list(times)
+    out: list[Any] = [None] * len(times)
+    for pos, off, lo, hi, pinned in sweep_ranges(u_min, u_max, faults, times):
+        out[pos] = (off.copy(), lo.copy(), hi.copy(), pinned.copy())
+    return out
+
+
+def sweep_ranges(
+    u_min: np.ndarray, u_max: np.ndarray, faults: Iterable[Fault], times: Sequence[float]
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """The ranges of :func:`applied_ranges` at each of ``times`` (s), by time: yields ``(pos,
+    off, lo, hi, pinned)`` for ``times[pos]``, from the earliest time to the latest (a NaN
+    time last, with every fault in effect, as :func:`applied_ranges` has it). The four arrays
+    are the sweep's own, overwritten at the next yield: copy what you keep. Each fault is
+    applied once, in time order (a later fault on an agent overriding an earlier one), when
+    the sweep passes its ``t_start``, so the work is ``O(len(faults) + len(times))`` Python
+    steps and no array is allocated per time (the capacity check of Assumption 3 reads
+    thousands of fault times)."""
     faults = list(faults)
     at_min, at_max = applied_at_bounds(u_min, u_max, faults)
     order = sorted(range(len(faults)), key=lambda j: faults[j].t_start)
-    out = []
-    for t in times:
-        off = np.array(u_min, dtype=float)
-        lo, hi = off.copy(), np.array(u_max, dtype=float)
-        pinned = np.zeros(off.size, dtype=bool)
-        for j in order:
+    off = np.array(u_min, dtype=float)
+    lo, hi = off.copy(), np.array(u_max, dtype=float)
+    pinned = np.zeros(off.size, dtype=bool)
+    n = 0  # faults applied: those of order[:n], every fault with t_start <= the current time
+    for pos in sorted(range(len(times)), key=lambda p: (math.isnan(times[p]), times[p])):
+        t = times[pos]
+        while n < len(order) and not faults[order[n]].t_start > t:
+            j = order[n]
             f = faults[j]
-            if f.t_start > t:
-                continue
             i = f.agent
             off[i] = lo[i] = at_min[j]
             hi[i] = at_max[j]
             pinned[i] = f.pinned
-        out.append((off, lo, hi, pinned))
-    return out
+            n += 1
+        yield pos, off, lo, hi, pinned

@@ -374,6 +374,82 @@ def test_the_capacity_ranges_at_many_times_are_the_ranges_at_each_time_from_each
     assert hi.tolist() == [5.0, 2.5 * 1.7, 0.0, 4.0] and pinned.tolist() == [True, False, True, False]
 
 
+def _ranges_at_each_time(u_min, u_max, faults, t):
+    """The ranges at ``t`` by a pass over every fault (what ``applied_ranges`` must give)."""
+    off, hi, pinned = np.array(u_min, dtype=float), np.array(u_max, dtype=float), np.zeros(len(u_min), bool)
+    for f in sorted(faults, key=lambda f: f.t_start):
+        if not f.t_start > t:  # a NaN time: every fault in effect
+            off[f.agent], hi[f.agent] = f.applied(u_min[f.agent]), f.applied(u_max[f.agent])
+            pinned[f.agent] = f.pinned
+    return off, off.copy(), hi, pinned
+
+
+def test_the_capacity_sweep_gives_each_times_ranges_in_any_order_of_times():
+    """``applied_ranges_at`` sweeps the faults once in time order (``sweep_ranges``) and gives,
+    for times in any order (repeated, NaN), the ranges of a pass over every fault at each
+    time, bit for bit; the sweep yields each time once, earliest first, NaN last."""
+    from bcast_env.faults import applied_ranges_at, sweep_ranges
+
+    rng = np.random.default_rng(3)
+    kinds = ("zero", "stuck", "scale", "recover")
+    for _ in range(300):
+        m = int(rng.integers(1, 5))
+        faults = []
+        for _ in range(int(rng.integers(0, 10))):
+            kind = kinds[int(rng.integers(4))]
+            value = float(rng.uniform(0, 3)) if kind in ("stuck", "scale") else 0.0
+            t = float(rng.choice([0.0, 0.1, 0.2, rng.uniform(0, 0.5)]))
+            faults.append(Fault(int(rng.integers(m)), t, kind, value))
+        u_min, u_max = rng.uniform(-1, 0, m), rng.uniform(1, 3, m)
+        times = [
+            float(t) for t in rng.choice([0.0, 0.05, 0.1, 0.2, 1.0, np.nan], size=int(rng.integers(0, 7)))
+        ]
+        got = applied_ranges_at(u_min, u_max, faults, times)
+        assert len(got) == len(times)
+        for t, ranges in zip(times, got, strict=True):
+            want = _ranges_at_each_time(u_min, u_max, faults, t)
+            assert all(a.dtype == b.dtype and np.array_equal(a, b) for a, b in zip(ranges, want, strict=True))
+        visited = [pos for pos, *_ in sweep_ranges(u_min, u_max, faults, times)]
+        assert sorted(visited) == list(range(len(times)))
+        seen = [times[p] for p in visited]
+        finite = [t for t in seen if not np.isnan(t)]
+        assert finite == sorted(finite) and seen[len(finite) :] == [t for t in times if np.isnan(t)]
+
+
+def test_assumption_3_with_hundreds_of_faults_checks_every_fault_time():
+    """Assumption 3 under 400 faults (one capacity per fault time, from one sweep): the
+    warnings name the times where the summed capacity falls short, as a check at each time."""
+    from bcast_env.assumptions import check_assumption_3
+
+    rng = np.random.default_rng(5)
+    m = 20
+    faults = [
+        Fault(int(rng.integers(m)), float(t), str(rng.choice(["zero", "recover"])))
+        for t in rng.uniform(0, 0.4, 400)
+    ]
+    u_min, u_max = np.zeros(m), np.full(m, 3.0)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        check_assumption_3(Levels(50.0, kind="u_r"), Plant.paper(), u_min, u_max, faults, 0.4)
+    warned = sorted(float(str(w.message).split("from t = ")[1].split(" s")[0]) for w in rec)
+    times = sorted({0.0} | {f.t_start for f in faults})
+    short = [t for t in times if _ranges_at_each_time(u_min, u_max, faults, t)[2].sum() < 50.0]
+    assert short and warned == pytest.approx(short, rel=1e-5, abs=0)
+
+
+def test_shadowed_faults_of_many_same_step_pairs_name_the_one_that_acts():
+    """Thousands of faults on one agent, two on each step: each first is replaced by the
+    second of its step (the last fault mapped there), as one scan of the agent's faults finds."""
+    from bcast_env.faults import shadowed_positions
+
+    faults = [Fault(0, (k // 2) * 1e-3, "stuck", float(k)) for k in range(4000)]
+    assert shadowed_positions(faults, 1e-3) == [(k, k + 1, k // 2) for k in range(0, 4000, 2)]
+    triples = [Fault(1, (k // 3) * 1e-3) for k in range(300)]  # three on a step: the third acts
+    assert shadowed_positions(triples, 1e-3) == sorted(
+        (k + d, k + 2, k // 3) for k in range(0, 300, 3) for d in (0, 1)
+    )
+
+
 def test_assumption_3_tolerance_is_relative_to_the_bounds_not_their_cancelling_sums():
     """``U_n = U_p = (-0.1, -0.2, 0.3)`` sums to -5.6e-17 in float64, not 0: with a tolerance
     relative to the sums (5.6e-26) ``u_r = 0`` raised, and the batched test did not clear it."""
