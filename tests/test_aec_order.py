@@ -7,9 +7,11 @@ import re
 
 import numpy as np
 import pytest
+from pettingzoo import AECEnv
 from pettingzoo.test import api_test, seed_test
 
 import bcast_env
+from bcast_env.env.tracking import BroadcastTrackingAEC
 
 SHORT = dict(t_final=0.001)  # 10 steps
 MAKERS = pytest.mark.parametrize("make", [bcast_env.raw_env, bcast_env.env], ids=["raw_env", "env"])
@@ -191,3 +193,56 @@ def test_pettingzoos_conversions_and_wrappers_give_the_parallel_envs_numbers():
     assert len(want) == 2 + 10 * 10
     for name, got in runs.items():
         assert got == want, name
+
+
+class _PettingZooDeadStep(BroadcastTrackingAEC):
+    """The AEC env with PettingZoo's own ``_was_dead_step`` and a clear of every reward at each
+    call (float zeros): what the env's own ``O(1)`` dead step must reproduce."""
+
+    def _was_dead_step(self, action):
+        AECEnv._was_dead_step(self, action)
+
+    def _clear_rewards(self):
+        for agent in self.rewards:
+            self.rewards[agent] = 0.0
+
+
+def _aec_trace(aec, seed):
+    """Everything an AEC loop sees, at every turn: the selection, ``last()``, the agents and
+    the four dicts (``repr``: 0.0 and -0.0, floats and ints differ)."""
+    aec.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    trace = []
+    for agent in aec.agent_iter():
+        obs, reward, term, trunc, info = aec.last()
+        trace.append(
+            repr((agent, obs, reward, term, trunc, info, list(aec.agents), aec.rewards))
+            + repr((aec._cumulative_rewards, aec.terminations, aec.truncations))
+        )
+        aec.step(None if term or trunc else rng.uniform(-1, 4, 1).astype(np.float32))
+    trace.append(repr((aec.agent_selection, aec.agents, aec.rewards, aec.infos)))
+    return trace
+
+
+@pytest.mark.parametrize("n_agents", [1, 2, 7, 40])
+def test_ending_an_episode_retires_the_agents_as_pettingzoos_dead_step_does(n_agents):
+    """The last cycle's truncated agents leave one per ``step(None)``: the env's dead step (one
+    truncated agent found and one clear of the rewards per agent, not a pass over every agent
+    left) gives PettingZoo's selections, ``last()`` values, agents and dicts at every turn, over
+    episodes back to back and after a reset in the middle of the ending."""
+    config = dict(
+        n_agents=n_agents, t_final=0.0005, reference=0.9 * n_agents, faults=[(0, 0.0002, "stuck", 0.9)]
+    )
+    ours = bcast_env.raw_env(**config)
+    theirs = _PettingZooDeadStep(bcast_env.parallel_env(**config))
+    with pytest.warns(bcast_env.ActionBoundsWarning):
+        for seed in (0, 1):
+            assert _aec_trace(ours, seed) == _aec_trace(theirs, seed)
+    for aec in (ours, theirs):  # a reset with truncated agents still to leave
+        aec.reset(seed=2)
+        for _ in range(n_agents * 5 + n_agents // 2):
+            aec.step(None if aec.truncations[aec.agent_selection] else np.ones(1, np.float32))
+    assert repr((ours.agent_selection, ours.agents, ours.rewards)) == repr(
+        (theirs.agent_selection, theirs.agents, theirs.rewards)
+    )
+    assert _aec_trace(ours, 3) == _aec_trace(theirs, 3)

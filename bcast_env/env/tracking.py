@@ -681,9 +681,13 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
     ``RuntimeError`` saying to call ``reset()``; ``observe`` after the end still gives the
     final observation."""
 
+    agent_selection: str  # PettingZoo's AECEnv's (set at reset)
+    _skip_agent_selection: str | None  # PettingZoo's: the selection the dead steps interrupt
+
     def __init__(self, parallel_env: BroadcastTrackingEnv) -> None:
         super().__init__(parallel_env)
         self._aec_started = False  # reset() has run: agent_selection and the dicts exist
+        self._cleared_rewards: dict[str, float] | None = None  # the rewards dict last cleared
 
     def _check_started(self, call: str) -> None:
         """``RuntimeError`` for ``call`` before the first ``reset``."""
@@ -700,6 +704,7 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
         super().reset(seed=seed, options=options)
         # rewards are floats from the start (PettingZoo's conversion starts them at the int 0)
         self.rewards = dict.fromkeys(self.agents, 0.0)
+        self._cleared_rewards = self.rewards
         self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
         self._aec_started = True
 
@@ -718,9 +723,44 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
         super().step(action)
 
     def _clear_rewards(self) -> None:
-        """Rewards are floats all through the cycle (PettingZoo's own clears them to the int 0)."""
+        """Rewards are floats all through the cycle (PettingZoo's own clears them to the int 0).
+        A ``rewards`` dict already cleared is left as it is: the last cycle's truncated agents
+        each clear it as they leave (:meth:`_was_dead_step`), and a pass over the agents left at
+        each of them made ending an episode of ``m`` agents ``O(m^2)``."""
+        if getattr(self, "_cleared_rewards", None) is self.rewards:  # new at reset, after each cycle
+            return
         for agent in self.rewards:
             self.rewards[agent] = 0.0
+        self._cleared_rewards = self.rewards
+
+    def _was_dead_step(self, action: Any) -> None:
+        """PettingZoo's ``_was_dead_step`` (retire the selected truncated agent, select the
+        next truncated one, or the agent that was selected before them once none is left, and
+        clear the rewards), with the same effect in ``O(1)`` per agent when the next
+        truncated agent is the first left, as after this env's last step (PettingZoo's lists
+        every truncated agent left at each one: ``O(m^2)`` to end an episode, 11 s for 10,000
+        agents)."""
+        if action is not None:
+            raise ValueError("when an agent is dead, the only valid action is None")
+        agent = self.agent_selection
+        assert self.terminations[agent] or self.truncations[agent], f"{agent} is not dead: not removed"
+        del self.terminations[agent]
+        del self.truncations[agent]
+        del self.rewards[agent]
+        del self._cumulative_rewards[agent]
+        del self.infos[agent]
+        self.agents.remove(agent)
+        dead = next((a for a in self.agents if self.terminations[a] or self.truncations[a]), None)
+        skip = getattr(self, "_skip_agent_selection", None)
+        if dead is not None:
+            if skip is None:
+                self._skip_agent_selection = self.agent_selection
+            self.agent_selection = dead
+        else:
+            if skip is not None:
+                self.agent_selection = skip
+            self._skip_agent_selection = None
+        self._clear_rewards()
 
     def last(self, observe: bool = True) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         self._check_running("last()")
