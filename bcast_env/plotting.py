@@ -107,7 +107,7 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
     first step ``k`` with ``k dt >= t_start``) within the plotted span, and in panel (a) which
     agents it hits ("fault: agent 1", and "recovered: agent 1" for a ``recover`` fault), for
     the first :data:`_MAX_FAULT_LABELS` times (a note counts the rest).
-    Lines are collections (``vlines``), not ``Line2D``: a panel's lines stay
+    The marks are one collection per panel (``vlines``), not ``Line2D``: a panel's lines stay
     its signals."""
     if not traj.faults or not t.size:
         return
@@ -117,9 +117,10 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
         at = grid_step(f.t_start, traj.dt, limit=t.size + 1) * traj.dt  # where it takes effect
         if float(t[0]) <= at < end:
             starts.setdefault(at, {}).setdefault(f.kind == "recover", []).append(f.agent)
-    for ax in axes:
-        for at in starts:
-            ax.vlines(at, 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9)
+    for ax in axes:  # one collection of every time per panel (one each: 1,000 fault times took 3 s)
+        ax.vlines(
+            list(starts), 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9
+        )
     times = sorted(starts)
     span = end - float(t[0])
     for j, at in enumerate(times[:_MAX_FAULT_LABELS]):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,34 @@ def test_faults_are_marked_where_they_take_effect_in_every_panel_and_named_in_th
     assert texts[3:] == ["6 fault times (dashed), the first 3 labelled "]
     unfaulted = plot_paper_figure(_short_traj()).axes[0]
     assert not any(isinstance(c, LineCollection) for c in unfaulted.collections) and not unfaulted.texts
+
+
+def test_many_fault_times_are_one_collection_per_panel_drawn_as_one_mark_each():
+    """Every fault time of a panel is a segment of one collection (not a collection each: a
+    thousand fault times were 4,000 artists), and the frame is, pixel for pixel, the one drawn
+    with a dashed mark per time."""
+    from matplotlib.collections import LineCollection
+
+    from bcast_env import Fault
+
+    faults = [Fault(i % 10, 0.0003 * (i + 1), "recover" if i % 3 else "zero") for i in range(60)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bcast_env.AssumptionWarning)
+        traj = _short_traj(faults=faults)
+    fig, ref = plot_paper_figure(traj), plot_paper_figure(traj)
+    for ax, ref_ax in zip(fig.get_axes(), ref.get_axes(), strict=True):
+        (marks,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+        xs = [float(seg[0][0]) for seg in marks.get_segments()]
+        assert len(xs) == len(set(xs)) == 60
+        (ref_marks,) = [c for c in ref_ax.collections if isinstance(c, LineCollection)]
+        ref_marks.remove()
+        for x in xs:
+            ref_ax.vlines(
+                x, 0, 1, transform=ref_ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9
+            )
+    fig.canvas.draw()
+    ref.canvas.draw()
+    assert np.array_equal(np.asarray(fig.canvas.buffer_rgba()), np.asarray(ref.canvas.buffer_rgba()))
 
 
 def test_a_recovery_is_labelled_recovered_not_fault():
