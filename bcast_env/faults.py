@@ -60,6 +60,7 @@ __all__ = [
     "shadowed_faults",
     "shadowed_positions",
     "faulted_between",
+    "FaultIntervals",
 ]
 
 FaultKind = Literal["zero", "stuck", "scale", "recover"]
@@ -249,13 +250,38 @@ def faulted_between(faults: Sequence[Fault], n_agents: int, dt: float, first: in
     some step ``k`` in ``[first, last]`` on the grid ``dt`` (s): a fault acts from its start
     step until a later fault on the agent starts (the rows of :func:`_compile_rows`, as the
     envs apply them; one replaced on its own step never acts)."""
-    rows = _compile_rows([tuple(faults)], dt, (last + 1) * dt)
-    start, until = rows["start"], rows["until"]
-    on = (rows["kind"] != _KIND_CODE["recover"]) & (start <= last) & (until > first) & (start < until)
-    hit = np.zeros(n_agents, dtype=bool)
-    agents = rows["agent"][on]
-    hit[agents[agents < n_agents]] = True
-    return hit
+    return FaultIntervals.of(faults, dt, last + 1).faulted_between(n_agents, first, last)
+
+
+@dataclass(frozen=True)
+class FaultIntervals:
+    """The steps over which each fault of one list acts on the grid ``dt``, compiled once for
+    any number of windows of an episode of ``n_steps`` steps (:func:`faulted_between` for
+    every window ``[first, last]`` with ``last < n_steps``): the agents, the start steps and
+    the ``until`` steps (the start of a later fault on the agent) of the faults other than
+    ``recover``, from :func:`_compile_rows`. A fault from step ``n_steps`` on is capped at
+    ``n_steps + 1`` (never in such a window), so every window gets the answer of the faults
+    compiled for it alone."""
+
+    agent: np.ndarray
+    start: np.ndarray
+    until: np.ndarray
+
+    @classmethod
+    def of(cls, faults: Sequence[Fault], dt: float, n_steps: int) -> FaultIntervals:
+        """The intervals of ``faults`` on the grid ``dt`` (s) of an episode of ``n_steps`` steps."""
+        rows = _compile_rows([tuple(faults)], dt, n_steps * dt)
+        on = rows["kind"] != _KIND_CODE["recover"]
+        return cls(agent=rows["agent"][on], start=rows["start"][on], until=rows["until"][on])
+
+    def faulted_between(self, n_agents: int, first: int, last: int) -> np.ndarray:
+        """Which agents (bool, ``(n_agents,)``) have a fault in effect at some step ``k`` in
+        ``[first, last]`` (``last < n_steps``): ``O(len(faults))`` array operations."""
+        on = (self.start <= last) & (self.until > first) & (self.start < self.until)
+        hit = np.zeros(n_agents, dtype=bool)
+        agents = self.agent[on]
+        hit[agents[agents < n_agents]] = True
+        return hit
 
 
 @dataclass(frozen=True)

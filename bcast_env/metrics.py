@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bcast_env.dynamics import grid_step
-from bcast_env.faults import faulted_between
+from bcast_env.faults import Fault, FaultIntervals
 from bcast_env.trajectory import Trajectory
 
 __all__ = [
@@ -104,6 +104,40 @@ def active_inputs(u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
     """Which applied inputs ``u`` (..., m) are active: above ``U_n`` by more than
     :func:`role_tol` (:func:`active_above`), a boolean array of ``u``'s shape."""
     return np.asarray(u) > active_above(u_min, u_max)
+
+
+@dataclass(frozen=True)
+class _CompiledFaults:
+    """A trajectory's faults on its step grid, for many windows or segments: the key (the
+    faults tuple itself, ``dt``, the number of samples) and what is derived from it."""
+
+    faults: tuple[Fault, ...]
+    dt: float
+    n_steps: int
+    steps: np.ndarray  # each fault's first step (grid_step, limit n_steps), sorted
+    intervals: FaultIntervals
+
+
+_compiled: list[_CompiledFaults] = []  # the last trajectory's (one entry)
+
+
+def _compiled_faults(traj: Trajectory) -> _CompiledFaults:
+    """``traj``'s faults compiled once for every window of it: kept for the next call on the
+    same faults tuple (immutable, held here, so the test by identity is exact), ``dt`` and
+    length. The metrics run per segment, and a trajectory of thousands of faults has
+    thousands of segments: compiled at each call, ``roles`` and ``recovery_time`` over them
+    were ``O(faults^2)`` Python steps."""
+    T = len(traj.t)
+    faults = traj.faults
+    if _compiled:
+        c = _compiled[0]
+        if c.faults is faults and c.dt == traj.dt and c.n_steps == T:
+            return c
+    steps = np.sort(np.array([grid_step(f.t_start, traj.dt, limit=T) for f in faults], dtype=np.int64))
+    c = _CompiledFaults(tuple(faults), traj.dt, T, steps, FaultIntervals.of(faults, traj.dt, T))
+    if type(faults) is tuple:  # a list (a hand-made trajectory) may change: not kept
+        _compiled[:] = [c]
+    return c
 
 
 @dataclass(frozen=True)
@@ -236,16 +270,25 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
 
     The moving average makes the measure one of tracking, not of switching chatter.
     """
-    k_f = grid_step(t_fault, traj.dt, limit=len(traj.t))
-    seg = next((s for s in segments(traj) if s.k0 <= k_f < s.k1), None)
-    if seg is None:
+    T = len(traj.t)
+    k_f = grid_step(t_fault, traj.dt, limit=T)
+    if not 0 <= k_f < T:
         raise ValueError(f"t_fault = {t_fault} s is outside the trajectory [0, {traj.t_final}) s")
+    # the end of the segment holding k_f (segments(traj)'s): the next cut after k_f, a change
+    # of u_r or a fault's first step, found without building every segment
+    changes = np.flatnonzero(np.diff(traj.u_r[k_f:]) != 0)
+    k1 = k_f + 1 + int(changes[0]) if changes.size else T
+    steps = _compiled_faults(traj).steps
+    after = steps[np.searchsorted(steps, k_f, side="right") :]
+    if after.size and after[0] < k1:
+        k1 = int(after[0])  # < T: a fault's step at or after T cuts nothing
+    y_target = float(traj.y_ref[k1 - 1])
     w = max(1, int(round(window / traj.dt)))
-    e = traj.e[k_f : seg.k1]
+    e = traj.e[k_f:k1]
     if e.size < w:
         return float("nan")
     avg = np.convolve(e, np.ones(w) / w, mode="valid")  # avg[j] = mean(e[j : j + w])
-    outside = np.flatnonzero(np.abs(avg) > band * abs(seg.y_target))
+    outside = np.flatnonzero(np.abs(avg) > band * abs(y_target))
     if outside.size == 0:
         return 0.0
     if outside[-1] == avg.size - 1:
@@ -268,7 +311,7 @@ def faulted_agents(traj: Trajectory, window: slice) -> np.ndarray:
     if len(ks) == 0:
         return np.zeros(traj.n_agents, dtype=bool)
     first, last = min(ks[0], ks[-1]), max(ks[0], ks[-1])
-    return faulted_between(traj.faults, traj.n_agents, traj.dt, first, last)
+    return _compiled_faults(traj).intervals.faulted_between(traj.n_agents, first, last)
 
 
 def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:

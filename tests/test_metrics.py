@@ -314,3 +314,77 @@ def test_zero_step_settles_in_the_band_of_the_target_and_a_zero_target_has_a_zer
     tr = synthetic(late, zero, np.zeros((T, 1)), dt=dt, faults=[Fault(0, 0.1)])
     assert M.settling_time(tr, M.segments(tr)[1]) == pytest.approx(0.05, rel=1e-12)
     assert M.recovery_time(tr, 0.1) == pytest.approx(0.054, rel=1e-12)
+
+
+def _recovery_by_segments(traj, t_fault, band=0.02, window=0.005):
+    """``recovery_time`` from its definition over ``segments``: the moving average of ``e``
+    from the fault's step to the end of the segment holding it."""
+    from bcast_env.dynamics import grid_step
+
+    k_f = grid_step(t_fault, traj.dt, limit=len(traj.t))
+    seg = next(s for s in M.segments(traj) if s.k0 <= k_f < s.k1)
+    w = max(1, int(round(window / traj.dt)))
+    e = traj.e[k_f : seg.k1]
+    if e.size < w:
+        return float("nan")
+    avg = np.convolve(e, np.ones(w) / w, mode="valid")
+    outside = np.flatnonzero(np.abs(avg) > band * abs(seg.y_target))
+    if outside.size == 0:
+        return 0.0
+    return float("nan") if outside[-1] == avg.size - 1 else float((outside[-1] + w) * traj.dt)
+
+
+def _faulted_by_hand(traj, window):
+    """Which agents a fault other than ``recover`` acts on at some sample of ``window``,
+    sample by sample: the last fault started (by time, then list order) on the agent."""
+    from bcast_env.dynamics import grid_step
+
+    hit = np.zeros(traj.n_agents, bool)
+    T = len(traj.t)
+    starts = sorted((grid_step(f.t_start, traj.dt, limit=T + 1), j, f) for j, f in enumerate(traj.faults))
+    for k in range(*window.indices(T)):
+        now = {}
+        for k0, _, f in starts:
+            if k0 <= k:
+                now[f.agent] = f
+        for agent, f in now.items():
+            if f.kind != "recover" and agent < traj.n_agents:
+                hit[agent] = True
+    return hit
+
+
+def test_metrics_over_every_segment_of_hundreds_of_faults_are_each_segments_own():
+    """A trajectory of 300 faults and recoveries (about as many segments): each segment's
+    roles, and each fault's recovery time, are what the definitions give segment by segment
+    (the faults are compiled once for all the calls on the trajectory); a second trajectory
+    in between, and a list of faults changed between calls, give their own answers."""
+    rng = np.random.default_rng(11)
+    T, m, dt = 3000, 4, 1e-3
+    u_r = np.repeat([10.0, 6.0, 8.0], T // 3)
+    y = u_r + rng.normal(0.0, 0.05, T) + np.where(rng.random(T) < 0.01, 1.0, 0.0)
+    u = rng.choice([0.0, 1.5, 3.0], (T, m), p=[0.45, 0.1, 0.45])
+    times = np.sort(rng.choice(np.arange(T) * dt, 300, replace=False))
+    faults = [
+        Fault(int(rng.integers(m)), float(t), "recover" if rng.random() < 0.5 else "zero") for t in times
+    ]
+    traj = synthetic(y, u_r, u, dt=dt, faults=faults)
+    other = synthetic(y[:100], u_r[:100], u[:100], dt=dt, faults=faults[:5])
+    segs = M.segments(traj)
+    assert len(segs) > 250
+    for seg in segs[::7]:
+        window = seg.steady()
+        assert M.faulted_agents(traj, window).tolist() == _faulted_by_hand(traj, window).tolist()
+        assert (
+            M.faulted_agents(other, slice(0, 100)).tolist() == _faulted_by_hand(other, slice(0, 100)).tolist()
+        )
+    for seg in segs:
+        if seg.cause in M.FAULT_CAUSES:
+            got, want = M.recovery_time(traj, seg.t0), _recovery_by_segments(traj, seg.t0)
+            assert got == want or (np.isnan(got) and np.isnan(want)), seg
+    listed = synthetic(y, u_r, u, dt=dt, faults=())
+    object.__setattr__(listed, "faults", [Fault(0, 0.5)])
+    assert M.faulted_agents(listed, slice(600, 700)).tolist() == [True, False, False, False]
+    listed.faults[0] = Fault(1, 0.5)  # a list may change between calls: not compiled for good
+    assert M.faulted_agents(listed, slice(600, 700)).tolist() == [False, True, False, False]
+    with pytest.raises(ValueError, match="outside the trajectory"):
+        M.recovery_time(traj, T * dt)
