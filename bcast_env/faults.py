@@ -284,6 +284,14 @@ class FaultIntervals:
         return hit
 
 
+#: How many rows of live sets (faults in effect over an interval of steps) a compiled
+#: schedule keeps for the next episode, about 40 bytes each: a vector env of 1,024 copies with
+#: 10 faults each at random times has about 4,000 intervals of about 5,000 live rows, which
+#: kept every one were 570 MB for one schedule (a sampler's schedule is compiled anew at every
+#: reset, so it used none of them again).
+CACHED_LIVE_ROWS = 1 << 20
+
+
 @dataclass(frozen=True)
 class _Live:
     """The faults in effect over an interval of steps ``[lo, hi)``: their rows' ``copy``,
@@ -314,6 +322,10 @@ class _CompiledFaults:
     _bounds: np.ndarray = field(init=False, compare=False, repr=False)
     _intervals: dict[int, _Live] = field(default_factory=dict, init=False, compare=False, repr=False)
     _last: list[_Live | None] = field(default_factory=lambda: [None], init=False, compare=False, repr=False)
+    #: Rows of the live sets kept in ``_intervals`` (a class default, so that pickles made
+    #: before the count load); from ``CACHED_LIVE_ROWS`` on, a new live set is used while its
+    #: interval lasts and computed again when it comes back (the next episode).
+    _cached_rows = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_bounds", np.unique(np.concatenate([self.start, self.until])))
@@ -325,15 +337,18 @@ class _CompiledFaults:
             return last if last.agent.size else None
         bounds = self._bounds
         i = int(np.searchsorted(bounds, k, side="right"))
-        if i not in self._intervals:
+        live = self._intervals.get(i)
+        if live is None:
             lo = float(bounds[i - 1]) if i > 0 else -np.inf
             hi = float(bounds[i]) if i < bounds.size else np.inf
             # a recovery row is in effect too (it ends the fault before it) but changes nothing
             on = (self.start <= k) & (self.until > k) & (self.kind != _KIND_CODE["recover"])
             kind, value = self.kind[on], self.value[on]
             fixed = _applied_input(kind, value, 0.0) if np.all(kind != _KIND_CODE["scale"]) else None
-            self._intervals[i] = _Live(lo, hi, self.copy[on], self.agent[on], kind, value, fixed)
-        live = self._intervals[i]
+            live = _Live(lo, hi, self.copy[on], self.agent[on], kind, value, fixed)
+            if self._cached_rows + live.agent.size <= CACHED_LIVE_ROWS:
+                self._intervals[i] = live
+                object.__setattr__(self, "_cached_rows", self._cached_rows + live.agent.size)
         self._last[0] = live
         return live if live.agent.size else None
 

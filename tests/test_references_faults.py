@@ -70,11 +70,17 @@ def _applied_in_order(faults, u, k, dt):
     return out
 
 
-def test_fault_schedules_match_the_table_at_every_step_in_any_order():
-    """The compiled schedules (live set cached per interval, pinned values precomputed) give
-    what applying each fault in time order gives, bit for bit, whatever order the steps come
-    in; the batch schedule gives every copy its own list's result."""
+@pytest.mark.parametrize("cached_rows", [None, 0, 3])
+def test_fault_schedules_match_the_table_at_every_step_in_any_order(cached_rows, monkeypatch):
+    """The compiled schedules (live set cached per interval, up to ``CACHED_LIVE_ROWS`` rows
+    in all, pinned values precomputed) give what applying each fault in time order gives, bit
+    for bit, whatever order the steps come in, with every live set kept, none or a few; the
+    batch schedule gives every copy its own list's result."""
+    from bcast_env import faults as faults_module
     from bcast_env.faults import BatchFaultSchedule
+
+    if cached_rows is not None:
+        monkeypatch.setattr(faults_module, "CACHED_LIVE_ROWS", cached_rows)
 
     rng = np.random.default_rng(3)
     dt, m = 0.01, 4
@@ -111,6 +117,9 @@ def test_fault_schedules_match_the_table_at_every_step_in_any_order():
                 sch.apply(u[i : i + 1], k), want[i : i + 1], err_msg=f"copy {i}, k = {k}"
             )
     np.testing.assert_array_equal(u, u0)  # the commanded inputs are never written to
+    cap = faults_module.CACHED_LIVE_ROWS
+    for sch in [batch, *singles]:  # the rows kept, counted, within the cap
+        assert sch._cached_rows == sum(live.agent.size for live in sch._intervals.values()) <= cap
     assert any(f.kind == "scale" for fs in lists for f in fs)
     assert batch.apply(u, 3)[-2, 1] == 0.0  # of three faults at one step, the last listed wins
 
