@@ -27,7 +27,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -82,6 +82,9 @@ class ReferenceSchedule:
     signal: Callable[[float], float] | None = None
     per_copy: bool = False
     events: frozenset[int] = field(init=False)
+    #: :meth:`piece_at` by binary search (set at construction; a class default, so that
+    #: pickles made before it load and count the pieces)
+    _search: ClassVar[_PieceSearch | None] = None
 
     def __post_init__(self) -> None:
         starts, levels, jump = self.start_steps, self.u_r, self.jump
@@ -105,6 +108,7 @@ class ReferenceSchedule:
         pad = np.iinfo(np.int64).max
         events = frozenset(max(int(k), 1) for k in starts[:, 1:].ravel() if k != pad)
         object.__setattr__(self, "events", events)
+        object.__setattr__(self, "_search", _PieceSearch.of(starts))
 
     @classmethod
     def single(
@@ -147,7 +151,11 @@ class ReferenceSchedule:
         """The piece (C,) of each row active at step ``k`` (the first at step 0), read-only."""
         if k <= 0:
             return self.initial_piece()
-        piece = (self.start_steps <= k).sum(axis=1) - 1
+        search = self._search
+        if search is not None and k < search.limit:
+            piece = search.pieces(k)
+        else:
+            piece = (self.start_steps <= k).sum(axis=1) - 1
         piece.flags.writeable = False  # states share it until the next switch
         return piece
 
@@ -200,6 +208,48 @@ class ReferenceSchedule:
         level = signal_value(self.signal, k * dt)
         x_r[:] = plant.equilibrium(plant.input_for_output(level))
         return np.full(y_r.shape, level)
+
+
+#: Pieces per row from which :meth:`ReferenceSchedule.piece_at` searches (``O(C log(C P))``)
+#: instead of counting (``O(C P)``, faster for few pieces); a switch of a reference of 1e5
+#: pieces cost about 120 us counted, on every step that starts a piece.
+SEARCH_PIECES = 64
+
+
+@dataclass(frozen=True)
+class _PieceSearch:
+    """The rows' start steps as one sorted key array, for the active piece of every row by
+    one ``searchsorted``: row ``i``'s steps, capped at ``limit`` (one past the last real
+    start step), are offset by ``i (limit + 1)``, so the keys of the rows do not overlap. For
+    ``0 < k < limit`` the number of keys of row ``i`` at or below ``i (limit + 1) + k`` is
+    the number of its pieces started by step ``k``: what :meth:`ReferenceSchedule.piece_at`
+    counts."""
+
+    keys: np.ndarray  # (C P,)
+    offsets: np.ndarray  # (C,): i (limit + 1)
+    base: np.ndarray  # (C,): i P + 1
+    limit: int
+
+    @classmethod
+    def of(cls, starts: np.ndarray) -> _PieceSearch | None:
+        """The search over ``starts`` (C, P), or None where counting serves (fewer than
+        :data:`SEARCH_PIECES` pieces) or the search would not count the same (a row not in
+        order, a negative step, keys beyond int64)."""
+        C, P = starts.shape
+        real = starts[starts != np.iinfo(np.int64).max]
+        if P < SEARCH_PIECES or not real.size or int(real.min()) < 0 or np.any(np.diff(starts, axis=1) < 0):
+            return None
+        limit = int(real.max()) + 1
+        if C * (limit + 1) >= 2**62:
+            return None
+        offsets = np.arange(C, dtype=np.int64) * (limit + 1)
+        keys = (np.minimum(starts, limit) + offsets[:, None]).ravel()
+        return cls(keys, offsets, np.arange(C, dtype=np.int64) * P + 1, limit)
+
+    def pieces(self, k: int) -> np.ndarray:
+        """The active piece (C,) of every row at step ``0 < k < limit``: its last piece that
+        starts at or before ``k``."""
+        return np.searchsorted(self.keys, self.offsets + k, side="right") - self.base
 
 
 def signal_value(fn: Callable[[float], float], t: float) -> float:

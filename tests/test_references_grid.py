@@ -89,3 +89,52 @@ def test_plant_generated_u_r_levels_and_per_copy_samplers_warn_too():
         Levels([(0, 1), (0.101, 2), (0.102, 3), (0.104, 1.5)]).compile(plant, 1e-2)  # no t_final
     with pytest.warns(TimeGridWarning, match=r"y_r = 20\) is replaced at step 11"):
         bcast_env.vector_env(2, reference=PerCopy(lambda rng: [(0, 5), (0.101, 20), (0.104, 8)]), **CFG)
+
+
+def test_the_active_piece_of_many_pieces_is_searched_and_is_the_counted_one(monkeypatch):
+    """From ``SEARCH_PIECES`` pieces a row on, the active piece is found by one binary search
+    over every row's start steps: at every step (before, on and after each start, pieces
+    replaced on one step, rows padded past their last piece) it is the last piece started,
+    as counting them gives; a single env of 300 levels and a vector env of per-copy
+    references of 100 levels run the same bits as with the count."""
+    from bcast_env import references
+    from bcast_env.references import ReferenceSchedule
+
+    rng = np.random.default_rng(2)
+    pad = np.iinfo(np.int64).max
+    for _ in range(50):
+        C, P = int(rng.integers(1, 5)), int(rng.integers(references.SEARCH_PIECES, 150))
+        starts = np.sort(rng.integers(0, int(rng.choice([8, 500])), (C, P)), axis=1)
+        starts[:, 0] = 0
+        starts[0, int(rng.integers(1, P)) :] = pad
+        sched = ReferenceSchedule(starts, rng.random((C, P)), np.ones(C, bool), per_copy=True)
+        assert sched._search is not None
+        for k in [*range(sched._search.limit + 2), 2**40]:
+            want = (starts <= k).sum(axis=1) - 1 if k > 0 else np.zeros(C, np.int64)
+            got = sched.piece_at(k)
+            assert got.dtype == want.dtype and got.tolist() == want.tolist(), k
+
+    times = np.r_[0.0, np.sort(rng.choice(np.arange(1, 400), 299, replace=False)) * 1e-3]
+    levels = [(float(t), float(rng.uniform(5, 25))) for t in times]
+
+    def copy_levels(rng):
+        return [(0.0, 10.0)] + [
+            (float(t), float(rng.uniform(5, 25))) for t in np.sort(rng.uniform(0, 0.4, 99))
+        ]
+
+    def runs():
+        single = bcast_env.parallel_env(reference=levels, dt=1e-3, t_final=0.4)
+        single.reset(seed=0)
+        ys = [single.step_array(np.full(10, 1.5))[0].tolist() + [single.y_ref, single.y] for _ in range(400)]
+        venv = bcast_env.vector_env(8, reference=PerCopy(copy_levels), dt=1e-3, t_final=0.4)
+        venv.reset(seed=0)
+        for _ in range(400):
+            _, _, _, _, info = venv.step(np.full((8, 10), 1.5))
+            ys.append(info["y_ref"].tolist() + info["y"].tolist())
+        return ys
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TimeGridWarning)
+        searched = runs()
+        monkeypatch.setattr(references, "SEARCH_PIECES", 10**9)  # counted
+        assert runs() == searched
