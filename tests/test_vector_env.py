@@ -668,3 +668,63 @@ def test_the_vector_env_has_the_shared_config_of_the_single_env_for_a_scripted_p
         obs, _, _, _, info = venv.step(policy.act_array(obs))
     traj = bcast_env.rollout(single, ASC.paper(n_agents=4, u_min=0.0, u_max=[1.0, 2.0, 3.0, 4.0]), seed=None)
     np.testing.assert_allclose(info["y"], traj.y[-1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "n_copies, delay_steps, m, noise",
+    [(1, 5000, 3, 0.05), (64, 70, 3, 0.05), (8, 600, 3, 0.05), (8, 600, 300, 0.0)],
+)
+def test_a_long_delay_runs_on_a_tape_with_the_bits_of_a_buffer_copied_each_step(
+    n_copies, delay_steps, m, noise, monkeypatch
+):
+    """Delay buffers from ``_TAPE_FROM`` floats on are windows of one append-only tape (one
+    column written a step, a new tape when it is full): the observations are those of a
+    buffer copied at every step, bit for bit, over several tapes, with noise; a state
+    stepped twice (a branch) gives each branch its own buffer, earlier states' buffers keep
+    their values, and a pickled state continues exactly (with noise, and without: 2,400
+    inputs receive a view of the tape's column)."""
+    import pickle
+
+    dt = 1e-4
+    params = core.make_params(
+        n_agents=m,
+        reference=[(0.0, 5.0), (0.3, 2.0)],
+        dt=dt,
+        t_final=0.8,
+        obs_delay=delay_steps * dt,
+        obs_noise_std=noise,
+    )
+    steps = delay_steps + 2 * (delay_steps // 4 + 64) + 40  # past the first tape and the next
+    u = np.full((n_copies, m), 1.0)
+
+    def run(start, n):
+        rngs = [np.random.default_rng(i) for i in range(n_copies)]
+        state, seen = start or core.reset(params, n_copies, rngs), []
+        for _ in range(n):
+            state = core.step(params, state, u, rngs).state
+            seen.append(state.obs.copy())
+        return state, np.array(seen)
+
+    _, taped = run(None, steps)
+    with monkeypatch.context() as mp:
+        mp.setattr(core, "_TAPE_FROM", 10**12)  # a buffer copied each step
+        _, copied = run(None, steps)
+    assert n_copies * (delay_steps + 1) >= core._TAPE_FROM
+    np.testing.assert_array_equal(taped, copied)
+
+    rngs = [np.random.default_rng(0) for _ in range(n_copies)]
+    mid = core.reset(params, n_copies, rngs)
+    for _ in range(delay_steps + 30):
+        mid = core.step(params, mid, u, rngs).state
+    before = mid.buffer.copy()
+    assert mid.tape is not None and not mid.buffer.flags.writeable
+    a = core.step(params, mid, u, rngs).state
+    b = core.step(params, mid, 2.0 * u, rngs).state  # the same state again: a branch
+    c = core.step(params, a, u, rngs).state
+    np.testing.assert_array_equal(mid.buffer, before)
+    np.testing.assert_array_equal(a.buffer[:, :-1], before[:, 1:])
+    np.testing.assert_array_equal(b.buffer[:, :-1], before[:, 1:])
+    assert not np.array_equal(a.buffer[:, -1], b.buffer[:, -1])
+    np.testing.assert_array_equal(c.buffer[:, :-2], before[:, 2:])
+    again = pickle.loads(pickle.dumps(mid))
+    np.testing.assert_array_equal(core.step(params, again, u, rngs).state.buffer, a.buffer)
