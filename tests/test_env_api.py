@@ -416,3 +416,37 @@ def test_a_dataclass_subclass_of_plant_generated_keeps_its_jumps():
     assert r.jumps is False and dataclasses.asdict(r)["jumps"] is False
     env = bcast_env.parallel_env(reference=r, t_final=0.01)
     env.reset(seed=0)
+
+
+def test_the_central_view_reads_arrays_not_the_parallel_envs_dicts(monkeypatch):
+    """The central view's reset and step build none of the parallel env's per-agent dicts
+    (for 1e5 agents its reset built 1e5 info dicts to read one value), and give agent_0's
+    observation and the infos of the parallel env stepped with the same inputs, bit for bit,
+    with a noise draw per agent."""
+    cfg = dict(n_agents=50, reference=100.0, obs_noise_std=0.3, obs_noise_shared=False, t_final=0.002)
+    central = gymnasium.make(bcast_env.ENV_ID, **cfg).unwrapped
+    par = bcast_env.parallel_env(**cfg)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the central view built the parallel env's dicts")
+
+    monkeypatch.setattr(central.par, "_obs_dict", refuse)
+    monkeypatch.setattr(central.par, "_infos", refuse)
+    rng = np.random.default_rng(0)
+    for episode in range(2):  # the second reset follows the last step: TimeLimit.truncated
+        obs, info = central.reset(seed=7)
+        p_obs, p_infos = par.reset(seed=7)
+        assert obs.dtype == np.float32 and obs.shape == (1,) and obs.tolist() == p_obs["agent_0"].tolist()
+        assert info["TimeLimit.truncated"] == p_infos["agent_0"]["TimeLimit.truncated"] == (episode == 1)
+        done = False
+        while not done:
+            u = rng.uniform(0.0, 3.0, 50).astype(np.float32)
+            obs, reward, _, done, info = central.step(u)
+            p_obs, p_rew, _, _, p_infos = par.step(
+                {a: u[i : i + 1] for i, a in enumerate(par.possible_agents)}
+            )
+            assert obs.tolist() == p_obs["agent_0"].tolist() and reward == p_rew["agent_0"]
+            assert info["u_applied"].tolist() == [p_infos[a]["u_applied"] for a in par.possible_agents]
+            assert (info["t"], info["y"], info["TimeLimit.truncated"]) == tuple(
+                p_infos["agent_0"][k] for k in ("t", "y", "TimeLimit.truncated")
+            )

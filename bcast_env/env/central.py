@@ -74,11 +74,16 @@ class CentralEnv(gymnasium.Env):
         return int(self.par._np_random_seed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        obs, infos = self.par.reset(seed=seed, options=options)  # checks both before reseeding
+        # the parallel env's reset without its m observation and info dicts (checks both
+        # before reseeding); every agent observes the same e: agent_0's is the observation
+        after_last_step = self.par._restart(seed, options)
         super().reset(seed=check_seed("seed", seed))
         zeros = np.zeros(self.par.n_agents)
-        after_last_step = infos[self.par.possible_agents[0]]["TimeLimit.truncated"]
-        return obs[self.par.possible_agents[0]], self._info(zeros, zeros, after_last_step)
+        return self._observation(), self._info(zeros, zeros, after_last_step)
+
+    def _observation(self) -> np.ndarray:
+        """The broadcast error agent_0 receives, ``(1,)`` float32 (not a copy of all ``m``)."""
+        return self.par.core_state.obs[0, :1].astype(np.float32)
 
     def _info(self, u: np.ndarray, u_applied: np.ndarray, done: bool) -> dict[str, Any]:
         return {
@@ -103,8 +108,7 @@ class CentralEnv(gymnasium.Env):
             raise ValueError(f"action must be finite, got {u.tolist()[:10]}")
         u_applied, reward, done = self.par.step_array(u)  # clips (with a warning) and steps
         info = self._info(np.clip(u, self.par.u_min, self.par.u_max), u_applied, done)
-        obs = self.par.observed[:1].astype(np.float32)
-        return obs, reward, False, done, info
+        return self._observation(), reward, False, done, info
 
     def state(self) -> np.ndarray:
         """Plant and reference state, as :meth:`BroadcastTrackingEnv.state`."""

@@ -537,6 +537,14 @@ class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        after_last_step = self._restart(seed, options)
+        zeros = np.zeros(self.n_agents)
+        return self._obs_dict(), self._infos(zeros, zeros, after_last_step)
+
+    def _restart(self, seed: int | None, options: dict | None) -> bool:
+        """:meth:`reset` without its dicts (the central view reads arrays): check ``options``
+        and ``seed``, reseed, start the episode; returns whether it follows the last step of
+        an episode (the infos' ``TimeLimit.truncated``)."""
         after_last_step = self._started and not self.agents  # see ## Infos: TimeLimit.truncated
         check_options(options)
         seed = check_seed("seed", seed)
@@ -545,8 +553,7 @@ class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
         self._reset_state()
         self._started = True
         self.agents = self.possible_agents[:]
-        zeros = np.zeros(self.n_agents)
-        return self._obs_dict(), self._infos(zeros, zeros, after_last_step)
+        return after_last_step
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         obs32 = self._state.obs[0].astype(np.float32)
