@@ -233,6 +233,16 @@ def _dot(x: np.ndarray, c: np.ndarray) -> np.ndarray:
 _TAPE_FROM = 4096
 
 
+def _tape_spare(width: int) -> int:
+    """Columns a new tape holds past a delay buffer of ``width`` columns (``delay + 1``
+    steps): a quarter of it, at least one, so that a tape is at most ``1.25 width + 1``
+    columns (a copy of the ``width - 1`` columns every ``width // 4`` steps, about 4 floats a
+    copy a step). A fixed floor of 64 spare columns held 33 times the buffer for a delay of
+    one step (4 GB instead of 120 MB at :data:`MAX_BATCH_FLOATS`), and a branch (a state
+    stepped again) starts a tape of its own."""
+    return max(1, width // 4)
+
+
 class _Tape:
     """Append-only columns of true errors ``data`` (N, capacity), ``end`` of them written: the
     delay buffers of successive steps are windows of it. :meth:`claim` gives the next column
@@ -313,7 +323,7 @@ class Channel:
             if col is not None:
                 tape.tape.data[:, col] = e
                 return tape.tape.window(tape.start + 1, width), TapeWindow(tape.tape, tape.start + 1)
-        data = np.empty((buffer.shape[0], width + max(64, width // 4)))
+        data = np.empty((buffer.shape[0], width + _tape_spare(width)))
         data[:, : width - 1] = buffer[:, 1:]
         data[:, width - 1] = e
         fresh = _Tape(data, width)

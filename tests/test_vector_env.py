@@ -694,7 +694,7 @@ def test_a_long_delay_runs_on_a_tape_with_the_bits_of_a_buffer_copied_each_step(
         obs_delay=delay_steps * dt,
         obs_noise_std=noise,
     )
-    steps = delay_steps + 2 * (delay_steps // 4 + 64) + 40  # past the first tape and the next
+    steps = delay_steps + 2 * (core._tape_spare(delay_steps + 1) + 1) + 40  # past two tapes
     u = np.full((n_copies, m), 1.0)
 
     def run(start, n):
@@ -728,3 +728,26 @@ def test_a_long_delay_runs_on_a_tape_with_the_bits_of_a_buffer_copied_each_step(
     np.testing.assert_array_equal(c.buffer[:, :-2], before[:, 2:])
     again = pickle.loads(pickle.dumps(mid))
     np.testing.assert_array_equal(core.step(params, again, u, rngs).state.buffer, a.buffer)
+
+
+@pytest.mark.parametrize("delay_steps", [1, 2, 7, 40, 1000])
+def test_a_tape_holds_at_most_a_quarter_more_than_its_delay_buffer(delay_steps):
+    """A tape is at most ``1.25 (delay + 1) + 1`` columns, for short delays too: with a delay
+    of one step over many copies a floor of spare columns held 33 times the buffer (and every
+    branch starts a tape of its own); the observations stay those of a buffer copied each
+    step over several tapes."""
+    dt = 1e-3
+    params = core.make_params(n_agents=10, dt=dt, t_final=3.0, obs_delay=delay_steps * dt)
+    n_copies = -(-core._TAPE_FROM // (delay_steps + 1))
+    u = np.full((n_copies, 10), 0.5)
+    state = core.reset(params, n_copies)
+    width = delay_steps + 1
+    for _ in range(2 * width + 3):
+        prev = state
+        state = core.step(params, prev, u).state
+        assert state.tape is not None
+        held = state.buffer.base
+        assert held.shape[0] == n_copies and held.shape[1] <= 1.25 * width + 1
+        np.testing.assert_array_equal(state.buffer[:, :-1], prev.buffer[:, 1:])
+    branch = core.step(params, prev, 2.0 * u).state  # a state stepped again: a new tape
+    assert branch.buffer.base is not state.buffer.base and branch.buffer.base.shape[1] <= 1.25 * width + 1
