@@ -280,6 +280,19 @@ class TapeWindow:
     tape: _Tape
     start: int
 
+    def holds(self, buffer: np.ndarray, width: int) -> bool:
+        """Whether ``buffer`` is this window of ``width`` columns itself: every row of the
+        tape, from column ``start`` on. A view of part of it (some copies' rows, another
+        order, carried with this window into a state by ``dataclasses.replace``) is not: the
+        next column of the tape holds an error of every copy of the tape, in its order."""
+        data = self.tape.data
+        return (
+            buffer.base is data
+            and buffer.shape == (data.shape[0], width)
+            and buffer.strides == data.strides
+            and buffer.ctypes.data == data.ctypes.data + self.start * data.strides[1]
+        )
+
 
 @dataclass(frozen=True)
 class Channel:
@@ -318,7 +331,7 @@ class Channel:
         if self.delay_steps == 0 or buffer.size < _TAPE_FROM:
             return self.push(buffer, e), None
         width = self.delay_steps + 1
-        if tape is not None and buffer.base is tape.tape.data:
+        if tape is not None and tape.holds(buffer, width):
             col = tape.tape.claim(tape.start + width)
             if col is not None:
                 tape.tape.data[:, col] = e

@@ -751,3 +751,34 @@ def test_a_tape_holds_at_most_a_quarter_more_than_its_delay_buffer(delay_steps):
         np.testing.assert_array_equal(state.buffer[:, :-1], prev.buffer[:, 1:])
     branch = core.step(params, prev, 2.0 * u).state  # a state stepped again: a new tape
     assert branch.buffer.base is not state.buffer.base and branch.buffer.base.shape[1] <= 1.25 * width + 1
+
+
+def test_a_state_made_of_some_copies_of_a_taped_state_steps_as_a_buffer_copied_each_step(monkeypatch):
+    """A state built from rows of a state on a tape (``dataclasses.replace``, which carries
+    the tape's window along) steps as with a buffer copied each step: fewer copies raised a
+    broadcast ``ValueError``, the copies in another order received each other's errors."""
+    import dataclasses
+
+    dt = 1e-3
+    params = core.make_params(n_agents=10, dt=dt, t_final=0.5, obs_delay=40 * dt, obs_noise_std=0.0)
+    n = 4 * core._TAPE_FROM // 41
+    u = np.linspace(0.0, 1.0, n)[:, None] * np.ones((1, 10))
+    state = core.reset(params, n)
+    for _ in range(45):
+        state = core.step(params, state, u).state
+    assert state.tape is not None and state.tape.start + 41 < state.tape.tape.data.shape[1]  # room left
+
+    def rows(s, idx):
+        return dataclasses.replace(
+            s, piece=s.piece[idx], x=s.x[idx], y=s.y[idx], y_ref=s.y_ref[idx], u_r=s.u_r[idx],
+            buffer=s.buffer[idx], obs=s.obs[idx],
+        )  # fmt: skip
+
+    for idx in (slice(0, n // 2), slice(None, None, -1), slice(1, None)):
+        got = core.step(params, rows(state, idx), u[idx]).state
+        with monkeypatch.context() as mp:
+            mp.setattr(core, "_TAPE_FROM", 10**12)  # a buffer copied each step
+            want = core.step(params, rows(state, idx), u[idx]).state
+        np.testing.assert_array_equal(got.buffer, want.buffer)
+        np.testing.assert_array_equal(got.obs, want.obs)
+    np.testing.assert_array_equal(core.step(params, state, u).state.buffer[:, :-1], state.buffer[:, 1:])
