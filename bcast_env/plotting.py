@@ -117,7 +117,8 @@ def _mark_faults(axes: Sequence[Any] | np.ndarray, traj: Trajectory, t: np.ndarr
         at = grid_step(f.t_start, traj.dt, limit=t.size + 1) * traj.dt  # where it takes effect
         if float(t[0]) <= at < end:
             starts.setdefault(at, {}).setdefault(f.kind == "recover", []).append(f.agent)
-    for ax in axes:  # one collection of every time per panel (one each: 1,000 fault times took 3 s)
+    for ax in axes if starts else ():  # one collection of every time per panel (one each: 1,000
+        # fault times took 3 s); none where no fault takes effect in the span, as without faults
         ax.vlines(
             list(starts), 0, 1, transform=ax.get_xaxis_transform(), colors="0.45", linestyles="--", lw=0.9
         )

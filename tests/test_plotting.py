@@ -63,6 +63,9 @@ def test_faults_are_marked_where_they_take_effect_in_every_panel_and_named_in_th
     assert texts[3:] == ["6 fault times (dashed), the first 3 labelled "]
     unfaulted = plot_paper_figure(_short_traj()).axes[0]
     assert not any(isinstance(c, LineCollection) for c in unfaulted.collections) and not unfaulted.texts
+    # faults that take effect after the plotted span only: no marks, as without faults
+    for ax in plot_paper_figure(_short_traj(faults=[Fault(3, 0.02), Fault(4, 5.0)])).axes:
+        assert not any(isinstance(c, LineCollection) for c in ax.collections) and not ax.texts
 
 
 def test_many_fault_times_are_one_collection_per_panel_drawn_as_one_mark_each():
