@@ -266,17 +266,25 @@ class FaultIntervals:
     agent: np.ndarray
     start: np.ndarray
     until: np.ndarray
+    n_steps: int  # the episode's steps: windows end before it
 
     @classmethod
     def of(cls, faults: Sequence[Fault], dt: float, n_steps: int) -> FaultIntervals:
         """The intervals of ``faults`` on the grid ``dt`` (s) of an episode of ``n_steps`` steps."""
         rows = _compile_rows([tuple(faults)], dt, n_steps * dt)
         on = rows["kind"] != _KIND_CODE["recover"]
-        return cls(agent=rows["agent"][on], start=rows["start"][on], until=rows["until"][on])
+        return cls(agent=rows["agent"][on], start=rows["start"][on], until=rows["until"][on], n_steps=n_steps)
 
     def faulted_between(self, n_agents: int, first: int, last: int) -> np.ndarray:
         """Which agents (bool, ``(n_agents,)``) have a fault in effect at some step ``k`` in
-        ``[first, last]`` (``last < n_steps``): ``O(len(faults))`` array operations."""
+        ``[first, last]``: ``O(len(faults))`` array operations. Raises ``ValueError`` for
+        ``last >= n_steps`` (a fault from step ``n_steps`` on is capped at ``n_steps + 1``,
+        which such a window would count as in effect)."""
+        if not last < self.n_steps:
+            raise ValueError(
+                f"last = {last!r} must be a step before n_steps = {self.n_steps} (the episode these "
+                f"intervals were compiled for; FaultIntervals.of(faults, dt, last + 1) for a longer one)"
+            )
         on = (self.start <= last) & (self.until > first) & (self.start < self.until)
         hit = np.zeros(n_agents, dtype=bool)
         agents = self.agent[on]

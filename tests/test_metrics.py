@@ -388,3 +388,23 @@ def test_metrics_over_every_segment_of_hundreds_of_faults_are_each_segments_own(
     assert M.faulted_agents(listed, slice(600, 700)).tolist() == [False, True, False, False]
     with pytest.raises(ValueError, match="outside the trajectory"):
         M.recovery_time(traj, T * dt)
+
+
+def test_fault_intervals_refuse_a_window_past_the_episode_they_were_compiled_for():
+    """``FaultIntervals.of(faults, dt, n_steps)`` answers windows that end before step
+    ``n_steps`` as ``faulted_between`` does; a later fault is capped at ``n_steps + 1``, so a
+    window past the episode (which would count it in effect) raises ``ValueError`` naming
+    ``last`` instead of answering True."""
+    from bcast_env.faults import FaultIntervals, faulted_between
+
+    faults = [Fault(0, 0.03), Fault(1, 0.002)]
+    dt, n_steps = 1e-3, 10
+    intervals = FaultIntervals.of(faults, dt, n_steps)
+    for first, last in [(0, 1), (0, 2), (3, 9), (9, 9)]:
+        assert (
+            intervals.faulted_between(2, first, last).tolist()
+            == faulted_between(faults, 2, dt, first, last).tolist()
+        )
+    assert faulted_between(faults, 2, dt, 0, 20).tolist() == [False, True]  # step 30 > 20
+    with pytest.raises(ValueError, match=r"last = 20 must be a step before n_steps = 10"):
+        intervals.faulted_between(2, 0, 20)
