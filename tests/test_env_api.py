@@ -23,6 +23,7 @@ from pettingzoo.test import (
 import bcast_env
 from bcast_env import broadcast_tracking_v0
 from bcast_env.policies import ASC
+from bcast_env.validation import ParameterTypeError
 
 SHORT = dict(t_final=0.01)  # 100 steps: enough for the API checks
 
@@ -363,6 +364,35 @@ def test_info_schema_is_fixed_at_reset_every_step_and_the_end():
         assert set(info) == step_keys and info["TimeLimit.truncated"] is (k == 2) is trunc
     _, info = cen.reset()
     assert set(info) == step_keys and info["TimeLimit.truncated"] is True
+
+
+def test_reset_array_is_reset_without_the_dicts():
+    """``reset_array`` starts the episode ``reset`` starts (the same observations, bit for bit,
+    with noise, for the same seed; the same checks of seed and options) and returns the
+    ``TimeLimit.truncated`` that ``reset``'s infos carry: False at the first reset and mid-
+    episode, True after the last step."""
+    cfg = dict(t_final=3e-4, reference=10.0, obs_noise_std=0.3)
+    a, b = bcast_env.parallel_env(**cfg), bcast_env.parallel_env(**cfg)
+    obs, infos = a.reset(seed=4)
+    assert b.reset_array(seed=4) is False is infos["agent_0"]["TimeLimit.truncated"]
+    assert np.array_equal(b.observed, a.observed) and a.observed[0] != 10.0  # noisy, the same
+    assert np.array_equal(b.observed.astype(np.float32), [obs[x][0] for x in a.possible_agents])
+    assert b.agents == b.possible_agents and (b.t, b.y, b.y_ref) == (a.t, a.y, a.y_ref)
+    for _ in range(3):
+        a.step({x: np.ones(1, np.float32) for x in a.agents})
+        b.step_array(np.ones(10))
+    assert not b.agents and np.array_equal(a.observed, b.observed)
+    obs, infos = a.reset()
+    assert b.reset_array() is True is infos["agent_0"]["TimeLimit.truncated"]
+    assert np.array_equal(b.observed, a.observed)  # the noise stream goes on
+    assert np.array_equal(b.observed.astype(np.float32), [obs[x][0] for x in a.possible_agents])
+    b.step_array(np.ones(10))
+    assert b.reset_array() is False  # mid-episode
+    with pytest.raises(ValueError, match="seed"):
+        b.reset_array(seed=-1)
+    with pytest.raises(ParameterTypeError, match="options must be None or a dict"):
+        b.reset_array(options=[1])
+    assert b.reset_array(options={"unused": 1}) is False  # keys it does not use are ignored
 
 
 @pytest.mark.parametrize("kind", ["list", "Levels", "PlantGenerated"])

@@ -76,7 +76,7 @@ class CentralEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         # the parallel env's reset without its m observation and info dicts (checks both
         # before reseeding); every agent observes the same e: agent_0's is the observation
-        after_last_step = self.par._restart(seed, options)
+        after_last_step = self.par.reset_array(seed, options)
         super().reset(seed=check_seed("seed", seed))
         zeros = np.zeros(self.par.n_agents)
         return self._observation(), self._info(zeros, zeros, after_last_step)

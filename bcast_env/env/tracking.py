@@ -537,14 +537,16 @@ class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        after_last_step = self._restart(seed, options)
+        after_last_step = self.reset_array(seed, options)
         zeros = np.zeros(self.n_agents)
         return self._obs_dict(), self._infos(zeros, zeros, after_last_step)
 
-    def _restart(self, seed: int | None, options: dict | None) -> bool:
-        """:meth:`reset` without its dicts (the central view reads arrays): check ``options``
-        and ``seed``, reseed, start the episode; returns whether it follows the last step of
-        an episode (the infos' ``TimeLimit.truncated``)."""
+    def reset_array(self, seed: int | None = None, options: dict | None = None) -> bool:
+        """Array path of :meth:`reset`: the same checks of ``seed`` and ``options``, the same
+        reseeding and the same new episode, without building the ``m`` observation and info
+        dicts (read :attr:`observed` and the attributes ``t``, ``y``, ``y_ref``, ``u_r``).
+        Returns whether this reset follows the last step of an episode, the
+        ``TimeLimit.truncated`` that :meth:`reset`'s infos carry (see ## Infos)."""
         after_last_step = self._started and not self.agents  # see ## Infos: TimeLimit.truncated
         check_options(options)
         seed = check_seed("seed", seed)
