@@ -35,7 +35,7 @@ from bcast_env import paper
 from bcast_env.faults import Fault, applied_ranges
 from bcast_env.metrics import active_inputs
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import check_count, per_agent, real_array
+from bcast_env.validation import check_count, check_seconds, per_agent, real_array
 
 __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
 
@@ -103,15 +103,21 @@ def oracle_split(
     model: CostModel,
     faults: Sequence[Fault] = (),
     t: float = np.inf,
-    time_limit: float = 2.0,
+    time_limit: float | None = None,
     time_sharing: bool = False,
+    node_limit: int | None = 100,
 ) -> OracleSplit:
     """Cheapest split of ``u_r`` among the agents under their bounds and the faults in
     effect at time ``t`` (s): the exact unit-commitment MILP of the module docstring.
 
-    Solved with HiGHS through :func:`scipy.optimize.milp` to a relative gap of 1e-9 or until
-    ``time_limit`` (s); for hundreds of agents with nearly equal costs the limit can be hit,
-    and the result says so (``optimal`` False, ``lower_bound`` the proven bound).
+    Solved with HiGHS through :func:`scipy.optimize.milp` to a relative gap of 1e-9, or until
+    ``node_limit`` branch-and-bound nodes (default 100; ``None`` for no limit) or
+    ``time_limit`` seconds of wall-clock time (default ``None``: no limit) are spent. For
+    hundreds of agents with nearly equal costs a limit can be hit, and the result says so
+    (``optimal`` False, ``lower_bound`` the proven bound). The node limit keeps the answer
+    the same on every machine and under any load; a time limit does not (the bound it
+    proves depends on how far the search got). The benchmark's 1,000-agent scenario stops at
+    the node limit: about 5 s of search for a proven gap under 0.1 %.
 
     With ``time_sharing=True`` the commitments ``z_i`` relax to duty fractions in ``[0, 1]``
     (the LP relaxation): the cheapest *time-average* cost when agents may switch on and off,
@@ -119,6 +125,11 @@ def oracle_split(
     controller can beat the static split and at best reach this bound; ``active`` then marks
     agents with a nonzero duty.
     """
+    options: dict[str, float] = {"mip_rel_gap": 1e-9}
+    if time_limit is not None:
+        options["time_limit"] = check_seconds("time_limit", time_limit)
+    if node_limit is not None:
+        options["node_limit"] = check_count("node_limit", node_limit)
     m = model.n_agents
     u_min = np.broadcast_to(np.asarray(u_min, float), (m,))
     u_max = np.broadcast_to(np.asarray(u_max, float), (m,))
@@ -148,7 +159,7 @@ def oracle_split(
         constraints=scipy.optimize.LinearConstraint(A, lb_con, ub_con),
         integrality=integrality,
         bounds=bounds,
-        options={"time_limit": float(time_limit), "mip_rel_gap": 1e-9},
+        options=options,
     )
     if res.x is None:
         return OracleSplit(

@@ -116,3 +116,45 @@ def test_cost_model_validation():
     traj = bcast_env.rollout(env, ASC.paper())
     with pytest.raises(ValueError, match="cost model has 3 agents but the trajectory has 10"):
         running_cost(traj, CostModel.paper_tendencies(3))
+
+
+def _near_equal_costs(m: int = 100):
+    """100 agents whose costs differ by at most 20 %: HiGHS needs a few nodes to close it."""
+    rng = np.random.default_rng(0)
+    u_max = rng.uniform(0.9, 1.1, m)
+    model = CostModel(rng.uniform(0.9, 1.1, m), rng.uniform(0.9, 1.1, m))
+    return 0.537 * u_max.sum(), u_max, model
+
+
+def test_node_limit_stops_the_search_with_a_proven_bound_and_the_same_answer_every_time():
+    u_r, u_max, model = _near_equal_costs()
+    full = oracle_split(u_r, 0.0, u_max, model, node_limit=None)
+    assert full.optimal
+    cut = [oracle_split(u_r, 0.0, u_max, model, node_limit=1) for _ in range(2)]
+    assert not cut[0].optimal and cut[0].feasible
+    # a feasible split no cheaper than the optimum, a bound no dearer (to HiGHS's 1e-9 gap)
+    assert cut[0].cost >= full.cost * (1 - 1e-9)
+    assert cut[0].lower_bound <= full.cost * (1 + 1e-9)
+    assert cut[0].lower_bound < cut[0].cost
+    assert cut[0].u.sum() == pytest.approx(u_r, rel=1e-9)
+    # a node limit, unlike a time limit, gives the same numbers on every call
+    assert (cut[1].cost, cut[1].lower_bound) == (cut[0].cost, cut[0].lower_bound)
+    np.testing.assert_array_equal(cut[1].u, cut[0].u)
+    # the default limit of 100 nodes closes this one
+    assert oracle_split(u_r, 0.0, u_max, model).cost == pytest.approx(full.cost, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"node_limit": 0}, "node_limit must be an integer >= 1"),
+        ({"node_limit": 2.0}, "node_limit must be an integer >= 1"),
+        ({"node_limit": True}, "node_limit must be an integer >= 1"),
+        ({"time_limit": 0.0}, "time_limit must be a finite positive number of seconds"),
+        ({"time_limit": float("nan")}, "time_limit must be a finite positive number of seconds"),
+        ({"time_limit": "2"}, "time_limit must be a finite positive number of seconds"),
+    ],
+)
+def test_oracle_limits_are_checked(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        oracle_split(1.0, 0.0, 3.0, CostModel.paper_tendencies(2), **kwargs)
