@@ -180,30 +180,59 @@ def check_assumption_3(
     if dt is not None:
         never = {j for j, _, _ in dropped_pieces([t for t, _ in pieces], dt, t_final)}
         pieces = [p for j, p in enumerate(pieces) if j not in never]
-    for t, u_r in pieces:
-        if t >= t_final:
-            continue
-        if not (lo - tol <= u_r <= hi + tol):
-            _fail(
-                f"Assumption 3 violated: the reference piece from t = {t:g} s needs u_r = {u_r:.6g}, "
-                f"outside {span} = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents",
-                strict,
-                3,
-            )
+    outside = [(t, u_r) for t, u_r in pieces if t < t_final and not (lo - tol <= u_r <= hi + tol)]
+    if outside:  # one report for all of them, naming the first in full
+        t, u_r = outside[0]
+        _fail(
+            f"Assumption 3 violated: the reference piece from t = {t:g} s needs u_r = {u_r:.6g}, "
+            f"outside {span} = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
+            + _and_later([t for t, _ in outside[1:]], "piece"),
+            strict,
+            3,
+        )
     if not faults:
         return
     # Capacity of the agents under the faults in effect, on every interval where it is constant.
     times = [t for t in sorted({t for t, _ in pieces} | {f.t_start for f in faults}) if t < t_final]
     starts = [t for t, _ in pieces]
+    short = []  # (t, lo, hi, u_r) where the agents cannot apply u_r
     for t, (lo_s, hi_s) in zip(times, _capacities(u_min, u_max, faults, times), strict=True):
         u_r = pieces[max(bisect.bisect_right(starts, t) - 1, 0)][1]
         if not (lo_s - tol <= u_r <= hi_s + tol):
-            warn_at_caller(
-                f"Assumption 3 under faults: from t = {t:g} s the agents can apply only "
-                f"[{lo_s:.6g}, {hi_s:.6g}] in sum, but the reference needs u_r = {u_r:.6g}; the "
-                "output will saturate and cannot track",
-                AssumptionWarning,
-            )
+            short.append((t, lo_s, hi_s, u_r))
+    if short:  # one warning for all of them, naming the first in full
+        t, lo_s, hi_s, u_r = short[0]
+        warn_at_caller(
+            f"Assumption 3 under faults: from t = {t:g} s the agents can apply only "
+            f"[{lo_s:.6g}, {hi_s:.6g}] in sum, but the reference needs u_r = {u_r:.6g}; the "
+            "output will saturate and cannot track"
+            + _and_later([t for t, *_ in short[1:]], "time")
+            + (
+                ""
+                if len(short) == 1
+                else f", the last from t = {short[-1][0]:g} s: "
+                f"[{short[-1][1]:.6g}, {short[-1][2]:.6g}] for u_r = {short[-1][3]:.6g}"
+            ),
+            AssumptionWarning,
+        )
+
+
+#: later times listed by :func:`_and_later` before it only counts them
+LISTED_TIMES = 3
+
+
+def _and_later(times: Sequence[float], what: str) -> str:
+    """``"; the same at 2 later times (t = 0.5, 0.7 s)"``: the rest of a report that names
+    its first case in full (at most :data:`LISTED_TIMES` times listed), or ``""``."""
+    if not times:
+        return ""
+    shown = ", ".join(f"{t:g}" for t in times[:LISTED_TIMES])
+    more = ", ..." if len(times) > LISTED_TIMES else ""
+    plural = "s" if len(times) > 1 else ""
+    count = f"{len(times):,}"
+    if what == "piece":
+        return f"; so do {count} later piece{plural} (from t = {shown}{more} s)"
+    return f"; the same at {count} later time{plural} (t = {shown}{more} s)"
 
 
 def check_all(

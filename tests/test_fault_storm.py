@@ -87,9 +87,9 @@ def test_fault_storm(seed):
             f"seed {seed}: capacity [{lo:.3f}, {hi:.3f}] holds u_r = 10, tail |e| = {tail:.4f}"
         )
     else:
-        # the warning names the final capacity; e settles at the shortfall
-        last = capacity_warnings[-1]
-        got = [float(x) for x in re.findall(r"\[([-\d.e+]+), ([-\d.e+]+)\]", last)[0]]
+        # one warning, its last range the final capacity; e settles at the shortfall
+        (warning,) = capacity_warnings
+        got = [float(x) for x in re.findall(r"\[([-\d.e+]+), ([-\d.e+]+)\]", warning)[-1]]
         assert got == pytest.approx([lo, hi], rel=1e-5)  # printed with 6 significant digits
         shortfall = U_R - hi if hi < U_R else U_R - lo
         assert traj.e[-1] == pytest.approx(shortfall, abs=5e-3)

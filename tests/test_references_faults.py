@@ -1,5 +1,6 @@
 """Reference components, fault schedules and the Assumption 1-3 checks."""
 
+import re
 import warnings
 
 import numpy as np
@@ -440,10 +441,18 @@ def test_assumption_3_with_hundreds_of_faults_checks_every_fault_time():
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
         check_assumption_3(Levels(50.0, kind="u_r"), Plant.paper(), u_min, u_max, faults, 0.4)
-    warned = sorted(float(str(w.message).split("from t = ")[1].split(" s")[0]) for w in rec)
     times = sorted({0.0} | {f.t_start for f in faults})
     short = [t for t in times if _ranges_at_each_time(u_min, u_max, faults, t)[2].sum() < 50.0]
-    assert short and warned == pytest.approx(short, rel=1e-5, abs=0)
+    assert len(short) > 4
+    (message,) = [str(w.message) for w in rec]  # one warning: the first, the count, the last
+    first, count, listed, last = re.fullmatch(
+        r"Assumption 3 under faults: from t = (\S+) s .* the same at (\d+) later times "
+        r"\(t = (\S+, \S+, \S+), \.\.\. s\), the last from t = (\S+) s: .*",
+        message,
+    ).groups()
+    assert int(count) == len(short) - 1
+    got = [float(first), *(float(t) for t in listed.split(", ")), float(last)]
+    assert got == pytest.approx([*short[:4], short[-1]], rel=1e-5, abs=0)  # printed with %g
 
 
 def test_shadowed_faults_of_many_same_step_pairs_name_the_one_that_acts():
@@ -609,3 +618,34 @@ def test_a_signal_reports_u_r_as_its_start_level_over_the_dc_gain_throughout():
         _, _, _, _, infos = env.step({a: np.array([1.0], np.float32) for a in env.agents})
         assert infos["agent_0"]["u_r"] == pytest.approx(want, rel=1e-12)
         assert infos["agent_0"]["y_ref"] == pytest.approx(10.0 + 100.0 * k * 1e-4, rel=1e-12)
+
+
+def test_assumption_3_reports_every_failing_time_in_one_warning_naming_the_first():
+    """Thousands of faults that each leave ``u_r`` out of reach give one warning (the first
+    case in full, the count and the first later times), not one per fault time; the same for
+    reference pieces outside the agents' range under ``check_assumptions=False``, and the
+    strict error names the later pieces too."""
+    # agent 9 off from 0.1 s; then agents 8, 7, ..., 1 each off 0.1 s later: u_r = 8 needs
+    # more than the 7, 6, ... agents left from t = 0.3 s on (3 each), 7 times in all
+    faults = [Fault(9 - j, 0.1 * (j + 1), "zero") for j in range(9)]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.parallel_env(reference=20.0, faults=faults, t_final=2.0)
+    got = [str(w.message) for w in rec if issubclass(w.category, AssumptionWarning)]
+    assert got == [
+        "Assumption 3 under faults: from t = 0.4 s the agents can apply only [0, 18] in sum, but "
+        "the reference needs u_r = 20; the output will saturate and cannot track; the same at "
+        "5 later times (t = 0.5, 0.6, 0.7, ... s), the last from t = 0.9 s: [0, 3] for u_r = 20"
+    ]
+    levels = [(0.1 * j, 40.0 + j) for j in range(2000)]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        bcast_env.parallel_env(reference=levels, t_final=200.0, check_assumptions=False)
+    got = [str(w.message) for w in rec if "Assumption 3" in str(w.message)]
+    assert got == [
+        "Assumption 3 violated: the reference piece from t = 0 s needs u_r = 40, outside "
+        "[m U_n, m U_p] = [0, 30] for 10 agents; so do 1,999 later pieces (from t = 0.1, 0.2, "
+        "0.3, ... s) (check_assumptions=False: continuing)"
+    ]
+    with pytest.raises(bcast_env.AssumptionError, match=r"so do 1 later piece \(from t = 0.2 s\)$"):
+        bcast_env.parallel_env(reference=[(0.0, 8.0), (0.1, 40.0), (0.2, 41.0)])
