@@ -180,13 +180,13 @@ def check_assumption_3(
     if dt is not None:
         never = {j for j, _, _ in dropped_pieces([t for t, _ in pieces], dt, t_final)}
         pieces = [p for j, p in enumerate(pieces) if j not in never]
-    outside = [(t, u_r) for t, u_r in pieces if t < t_final and not (lo - tol <= u_r <= hi + tol)]
-    if outside:  # one report for all of them, naming the first in full
-        t, u_r = outside[0]
+    beyond = [(t, u_r) for t, u_r in pieces if t < t_final and not (lo - tol <= u_r <= hi + tol)]
+    if beyond:  # one report for all of them, naming the first in full
+        t, u_r = beyond[0]
         _fail(
             f"Assumption 3 violated: the reference piece from t = {t:g} s needs u_r = {u_r:.6g}, "
             f"outside {span} = [{lo:.6g}, {hi:.6g}] for {len(u_min)} agents"
-            + _and_later([t for t, _ in outside[1:]], "piece"),
+            + _and_later([t for t, _ in beyond[1:]], "piece"),
             strict,
             3,
         )
@@ -195,7 +195,7 @@ def check_assumption_3(
     # Capacity of the agents under the faults in effect, on every interval where it is constant.
     times = [t for t in sorted({t for t, _ in pieces} | {f.t_start for f in faults}) if t < t_final]
     starts = [t for t, _ in pieces]
-    short = []  # (t, lo, hi, u_r) where the agents cannot apply u_r
+    short: list[tuple[float, float, float, float]] = []  # (t, lo, hi, u_r) out of reach
     for t, (lo_s, hi_s) in zip(times, _capacities(u_min, u_max, faults, times), strict=True):
         u_r = pieces[max(bisect.bisect_right(starts, t) - 1, 0)][1]
         if not (lo_s - tol <= u_r <= hi_s + tol):
