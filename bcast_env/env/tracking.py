@@ -736,7 +736,7 @@ class BroadcastTrackingAEC(parallel_to_aec_wrapper):
         A ``rewards`` dict already cleared is left as it is: the last cycle's truncated agents
         each clear it as they leave (:meth:`_was_dead_step`), and a pass over the agents left at
         each of them made ending an episode of ``m`` agents ``O(m^2)``."""
-        if getattr(self, "_cleared_rewards", None) is self.rewards:  # new at reset, after each cycle
+        if self._cleared_rewards is self.rewards:  # new at reset, after each cycle
             return
         for agent in self.rewards:
             self.rewards[agent] = 0.0
