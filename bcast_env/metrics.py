@@ -48,6 +48,7 @@ import numpy as np
 from bcast_env.dynamics import grid_step
 from bcast_env.faults import Fault, FaultIntervals
 from bcast_env.trajectory import Trajectory
+from bcast_env.validation import check_real
 
 __all__ = [
     "Segment",
@@ -152,9 +153,24 @@ class Segment:
     y_target: float  # y_r at the end of the segment
 
     def steady(self, tail: float = 0.25) -> slice:
-        """The last ``tail`` fraction of the segment (at least one sample)."""
+        """The last ``tail`` fraction of the segment (at least one sample); ``tail`` in
+        ``(0, 1]``, else ``ValueError`` (a ``tail`` above 1 would reach into the segments
+        before, one of 0 or below would still give the last sample)."""
+        tail = _check_tail(tail)
         n = self.k1 - self.k0
         return slice(self.k1 - max(1, int(round(tail * n))), self.k1)
+
+
+def _check_tail(tail: float) -> float:
+    """``tail`` checked: a fraction of a segment in ``(0, 1]``."""
+    what = "a fraction in (0, 1] of the segment"
+    return check_real("tail", tail, minimum=0.0, strict_min=True, maximum=1.0, what=what)
+
+
+def _check_band(band: float) -> float:
+    """``band`` checked: a finite real ``>= 0`` (a fraction of the band's scale)."""
+    what = "a finite real >= 0 (a fraction of the step or of |y_r|)"
+    return check_real("band", band, minimum=0.0, what=what)
 
 
 def iae(traj: Trajectory) -> float:
@@ -224,7 +240,9 @@ def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
     """Time (s) from the segment start until ``|y - y_target|`` stays within ``band`` times
     the step (times ``|y_target|`` for a fault or recovery segment or a step of zero, at
     most 1e-9 of the target's scale as for :func:`overshoot`, where a ``y_target`` of 0 leaves
-    a band of zero width); 0.0 if within it from the start, nan if not settled by the end."""
+    a band of zero width); 0.0 if within it from the start, nan if not settled by the end.
+    ``band`` must be a finite real ``>= 0``, else ``ValueError``."""
+    band = _check_band(band)
     step = abs(_step_size(traj, seg))
     scale = abs(seg.y_target) if seg.cause in FAULT_CAUSES or _zero_step(step, seg) else step
     err = np.abs(traj.y[seg.k0 : seg.k1] - seg.y_target)
@@ -237,7 +255,8 @@ def settling_time(traj: Trajectory, seg: Segment, band: float = 0.02) -> float:
 
 
 def ripple(traj: Trajectory, seg: Segment, tail: float = 0.25) -> float:
-    """Peak-to-peak of ``y`` over the segment's last ``tail`` fraction (output units)."""
+    """Peak-to-peak of ``y`` over the segment's last ``tail`` fraction (output units);
+    ``tail`` in ``(0, 1]`` (:meth:`Segment.steady`)."""
     return float(np.ptp(traj.y[seg.steady(tail)]))
 
 
@@ -269,7 +288,12 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
     ``y_r = 0`` the band has zero width: nan unless the average is exactly 0).
 
     The moving average makes the measure one of tracking, not of switching chatter.
+    ``t_fault`` (s) must be a real number, ``band`` a finite real ``>= 0`` and ``window`` a
+    finite time ``> 0`` (s); else ``ValueError`` (``ParameterTypeError`` for a non-number).
     """
+    t_fault = check_real("t_fault", t_fault, finite=False, unit=" s")
+    band = _check_band(band)
+    window = check_real("window", window, minimum=0.0, strict_min=True, what="a finite time > 0 s")
     T = len(traj.t)
     k_f = grid_step(t_fault, traj.dt, limit=T)
     if not 0 <= k_f < T:
@@ -298,7 +322,8 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
 
 def roles(traj: Trajectory, seg: Segment, tail: float = 0.25) -> dict[str, list[int]]:
     """Agents (0-based) ``on`` (at ``U_p`` throughout the steady part), ``off`` (at ``U_n``
-    throughout), ``modulating`` (anything else) and ``faulted`` (see :func:`window_roles`)."""
+    throughout), ``modulating`` (anything else) and ``faulted`` (see :func:`window_roles`),
+    over the segment's last ``tail`` fraction, ``tail`` in ``(0, 1]`` (:meth:`Segment.steady`)."""
     return window_roles(traj, seg.steady(tail))
 
 

@@ -263,6 +263,38 @@ def test_recovery_time_uses_the_moving_average():
         M.recovery_time(tr, 5.0)
 
 
+def test_tail_band_and_window_are_checked_not_read_silently():
+    """A tail above 1 read the segments before (ripple 8 of the whole run instead of 0.1 of
+    the last quarter), a NaN band gave a settling time of 0.0 s (settled at once) and a
+    negative one nan, a NaN tail or window crashed in ``round``: each now raises naming it."""
+    tr = synthetic(Y, R, U)
+    seg = M.segments(tr)[-1]  # k = 6..12, y_r = 4
+    assert M.ripple(tr, seg, tail=1.0) == pytest.approx(9.0 - 3.95, abs=1e-12)
+    assert M.ripple(tr, seg, tail=0.5) == pytest.approx(4.05 - 4.0, abs=1e-12)
+    for tail in (0.0, -0.25, 1.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"tail must be a fraction in \(0, 1\]"):
+            M.ripple(tr, seg, tail=tail)
+        with pytest.raises(ValueError, match="tail must be"):
+            M.roles(tr, seg, tail=tail)
+        with pytest.raises(ValueError, match="tail must be"):
+            seg.steady(tail)
+    with pytest.raises(ValueError, match="tail must be"):
+        M.ripple(tr, seg, tail="0.25")  # a ParameterTypeError, also a ValueError
+    for band in (-0.02, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"band must be a finite real >= 0"):
+            M.settling_time(tr, seg, band=band)
+        with pytest.raises(ValueError, match="band must be"):
+            M.recovery_time(tr, 0.6, band=band)
+    assert M.settling_time(tr, seg, band=0.02) == pytest.approx(0.2, abs=1e-12)  # 9, 4.5 outside 0.1
+    for window in (0.0, -0.005, float("nan")):
+        with pytest.raises(ValueError, match=r"window must be a finite time > 0 s"):
+            M.recovery_time(tr, 0.6, window=window)
+    with pytest.raises(ValueError, match="t_fault must be"):
+        M.recovery_time(tr, "0.6")
+    with pytest.raises(ValueError, match="t_fault must be"):
+        M.recovery_time(tr, float("nan"))
+
+
 def test_settling_and_overshoot_share_the_zero_step_rule():
     """A step of 5e-7 towards a target of 1e4 is below 1e-9 of the target's scale (1e-5): no
     overshoot, and the settling band is 2 % of |y_target| (200), so y within 100 of the target
