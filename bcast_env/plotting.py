@@ -27,7 +27,7 @@ import numpy as np
 
 from bcast_env.atomic import replaced_atomically
 from bcast_env.dynamics import grid_step
-from bcast_env.validation import check_count
+from bcast_env.validation import check_bool, check_count, check_real
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -226,7 +226,8 @@ def plot_paper_figure(
         Whether to draw the phase panel ``phi_i``. None (default) draws it whenever
         ``traj.phi`` is not None. The paper's Fig. 6 (integral controller) has no phase panel;
         pass ``show_phase=False`` to reproduce it. ``True`` with ``traj.phi is None`` raises
-        ``ValueError``.
+        ``ValueError``; anything but None, True and False (``"False"``, 0, 1) raises
+        :class:`~bcast_env.validation.ParameterTypeError`.
 
     Returns
     -------
@@ -252,7 +253,7 @@ def plot_paper_figure(
     m = u.shape[1]
     if show_phase is None:
         show_phase = traj.phi is not None
-    elif show_phase and traj.phi is None:
+    elif check_bool("show_phase", show_phase) and traj.phi is None:
         raise ValueError("show_phase=True but the trajectory has no phases (traj.phi is None)")
     k = split_agents(m, agents_split)
     groups = [range(0, k)] + ([range(k, m)] if k < m else [])
@@ -325,15 +326,17 @@ def plot_paper_figure(
     return fig
 
 
-def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DPI) -> str:
+def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: float = DEFAULT_DPI) -> str:
     """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
     the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
     file is written atomically: a temporary file in the same directory, then ``os.replace``,
     so a reader (or an interrupted run) never sees a partial PNG; an existing file keeps its
     mode, and a symbolic link at ``path`` is replaced by the file. ``ValueError`` for a path
     not ending in ``.png`` (PNG bytes in ``x.pdf`` would mislead), ``IsADirectoryError`` for a
-    directory, both before anything is written."""
+    directory, both before anything is written; ``dpi`` (pixels per inch) must be a finite
+    real ``> 0``, else ``ValueError`` before anything is written."""
     _require_matplotlib()
+    dpi = check_real("dpi", dpi, minimum=0.0, strict_min=True, what="a finite real > 0 (pixels per inch)")
     path_s = os.fspath(path)
     if not path_s.lower().endswith(".png"):
         raise ValueError(

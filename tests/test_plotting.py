@@ -259,6 +259,23 @@ def test_paper_figures_main_writes_fig7(tmp_path, capsys):
     assert "fig7_asc_condition1.png" in out and "IAE" in out
 
 
+def test_show_phase_and_dpi_are_checked(asc_traj, tmp_path):
+    """``show_phase="False"`` drew the phase panel (a truthy string), and a NaN dpi crashed in
+    matplotlib ("cannot convert float NaN to integer"), a dpi of 0 named no value."""
+    assert len(plot_paper_figure(asc_traj, show_phase=False).axes) == 3
+    assert len(plot_paper_figure(asc_traj, show_phase=np.bool_(True)).axes) == 4
+    for bad in ("False", "yes", 0, 1, 1.0):
+        with pytest.raises(ValueError, match=r"show_phase must be True or False \(bool\), got"):
+            plot_paper_figure(asc_traj, show_phase=bad)
+    fig = plot_paper_figure(asc_traj)
+    for dpi in (0, -5, float("nan"), float("inf"), "120"):
+        with pytest.raises(ValueError, match=r"dpi must be a finite real > 0 \(pixels per inch\)"):
+            save_figure(fig, tmp_path / "fig.png", dpi=dpi)
+    assert list(tmp_path.iterdir()) == []  # refused before anything is written
+    save_figure(fig, tmp_path / "fig.png", dpi=30.5)
+    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_segment_tail_errors():
     mod = _load_example("paper_figures")
     traj = _short_traj(reference=[(0.0, 28.0), (0.01, 10.0)])
