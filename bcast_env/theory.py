@@ -588,10 +588,16 @@ def plant_storage(plant: Plant, x: np.ndarray) -> np.ndarray:
 
 
 def largest_rise(D: np.ndarray) -> float:
-    """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series."""
+    """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series; ``ValueError`` for a series
+    that is not 1-D or not finite (a NaN would make the rise NaN)."""
     D = np.asarray(D, dtype=np.float64)
+    if D.ndim != 1:
+        raise ValueError(f"largest_rise: D must be a 1-D series, got shape {D.shape}")
     if D.size == 0:
         return 0.0
+    if not np.isfinite(D).all():
+        k = int(np.flatnonzero(~np.isfinite(D))[0])
+        raise ValueError(f"largest_rise: D must be finite, got D[{k}] = {float(D[k])!r}")
     return float(np.max(D - np.minimum.accumulate(D)))
 
 
@@ -790,8 +796,27 @@ def open_loop_supply(
 def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, dt: float) -> np.ndarray:
     """One cycle of a held error that moves a phase up by ``swing`` with gain ``k_lower`` and
     back down with gain ``k_upper`` (eq. 9, ``phi > 0``): ``+amplitude`` for ``n_up`` steps, then
-    ``-amplitude`` for ``n_down`` steps, ``n_up k_lower = n_down k_upper`` (rounded)."""
+    ``-amplitude`` for ``n_down`` steps, ``n_up k_lower = n_down k_upper`` (rounded).
+
+    ``k_lower`` (1/s per unit of e), ``amplitude`` (output units), ``swing`` (phase units) and
+    ``dt`` (s) must be finite reals ``> 0`` and ``k_upper >= k_lower`` (eq. 9), with a
+    ``swing`` of at least half a step ``k_lower amplitude dt``; else ``ValueError``."""
+    k_lower = check_real("cycle_error: k_lower", k_lower, minimum=0.0, strict_min=True)
+    k_upper = check_real(
+        "cycle_error: k_upper",
+        k_upper,
+        minimum=k_lower,
+        what=f"a finite real >= k_lower = {k_lower:g} (eq. 9)",
+    )
+    amplitude = check_real("cycle_error: amplitude", amplitude, minimum=0.0, strict_min=True)
+    swing = check_real("cycle_error: swing", swing, minimum=0.0, strict_min=True)
+    dt = check_real("cycle_error: dt", dt, minimum=0.0, strict_min=True, unit=" s")
     n_up = round(swing / (k_lower * amplitude * dt))
+    if n_up < 1:
+        raise ValueError(
+            f"cycle_error: swing = {swing:g} is less than half of one step k_lower amplitude dt = "
+            f"{k_lower * amplitude * dt:g} (phase units): the cycle would have no steps"
+        )
     n_down = round(n_up * k_lower / k_upper)
     return np.r_[np.full(n_up, amplitude), np.full(n_down, -amplitude)]
 
@@ -808,10 +833,33 @@ def cycle_gain(
     any storage of ``phi`` gains (and the supply ``int v_i e`` loses) per cycle of a phase that
     rises with ``k_lower`` and falls with ``k_upper`` between ``phi_low`` and ``phi_high``
     (A.25, A.31). Positive when the cycle lies where ``sigma < u_ri`` and ``k_upper > k_lower``.
-    ``k_upper`` defaults to the agent's ``k_upper_on`` (eq. 9 for ``phi > 0``, ``e < 0``)."""
-    kl = float(policy.k_lower[agent])
-    ku = float(policy.k_upper_on[agent]) if k_upper is None else float(k_upper)
+    ``k_upper`` defaults to the agent's ``k_upper_on`` (eq. 9 for ``phi > 0``, ``e < 0``).
+
+    ``policy`` must be an :class:`ASC` or :class:`ASSC` with per-agent gains, ``agent`` one of
+    its agents (0-based), ``u_share`` and ``phi_low < phi_high`` finite reals and ``k_upper``
+    (if given) a finite real ``>= k_lower`` (eq. 9); else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for a wrong type)."""
+    if not isinstance(policy, (ASC, ASSC)):
+        raise ParameterTypeError(f"cycle_gain: policy must be an ASC or ASSC, got {type(policy).__name__}")
     m = policy.n_agents
+    if np.ndim(policy.k_lower) != 1 or np.ndim(policy.k_upper_on) != 1:
+        raise ValueError("cycle_gain: the policy must have per-agent gains (m,), not per-copy gains (N, m)")
+    if isinstance(agent, (bool, np.bool_)) or not isinstance(agent, (int, np.integer)):
+        raise ParameterTypeError(f"cycle_gain: agent must be an integer in [0, {m - 1}], got {agent!r}")
+    if not 0 <= agent < m:
+        raise ValueError(f"cycle_gain: agent must be in [0, {m - 1}] for {m} agents, got {agent}")
+    u_share = check_real("cycle_gain: u_share", u_share)
+    phi_low = check_real("cycle_gain: phi_low", phi_low)
+    phi_high = check_real("cycle_gain: phi_high", phi_high)
+    if not phi_low < phi_high:
+        raise ValueError(f"cycle_gain: phi_low must be < phi_high, got [{phi_low:g}, {phi_high:g}]")
+    kl = float(policy.k_lower[agent])
+    if k_upper is None:
+        ku = float(policy.k_upper_on[agent])
+    else:
+        ku = check_real(
+            "cycle_gain: k_upper", k_upper, minimum=kl, what=f"a finite real >= k_lower = {kl:g} (eq. 9)"
+        )
     lim = policy.phi_limit
     if lim is not None and (phi_low < -lim[agent] or phi_high > lim[agent]):
         raise ValueError(

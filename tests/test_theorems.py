@@ -328,6 +328,47 @@ def test_theorem2_assc_block_alone_is_not_passive_when_k_upper_exceeds_k_lower(d
     assert supply[-1] == pytest.approx(-20 * gain, rel=0.01)
 
 
+def test_cycle_helpers_and_largest_rise_check_their_arguments():
+    """``cycle_error`` with ``amplitude = 0`` raised ZeroDivisionError, a negative amplitude
+    numpy's "negative dimensions", ``k_upper < k_lower`` (against eq. 9) gave a cycle that
+    does not return; ``cycle_gain`` with an agent out of range raised IndexError and
+    ``phi_low > phi_high`` returned -0.0; ``largest_rise`` of a series with a NaN was NaN.
+    Each now raises ``ValueError`` naming the argument; good arguments give the same numbers
+    (the cycle of the open-loop test: 300 steps up, 100 down at dt = 1e-4)."""
+    cyc = th.cycle_error(1.0, 3.0, 1.0, 0.03, 1e-4)
+    assert (np.sum(cyc > 0), np.sum(cyc < 0)) == (300, 100)
+    for args, name in (
+        ((1.0, 3.0, 0.0, 0.03, 1e-4), "amplitude"),
+        ((1.0, 3.0, -1.0, 0.03, 1e-4), "amplitude"),
+        ((1.0, 3.0, 1.0, 0.03, float("nan")), "dt"),
+        ((0.0, 3.0, 1.0, 0.03, 1e-4), "k_lower"),
+        ((3.0, 1.0, 1.0, 0.03, 1e-4), r"k_upper must be a finite real >= k_lower = 3 \(eq. 9\)"),
+        ((1.0, 3.0, 1.0, -0.03, 1e-4), "swing"),
+        ((1.0, 3.0, 1.0, 1e-6, 1e-4), "swing = 1e-06 is less than half of one step"),
+    ):
+        with pytest.raises(ValueError, match=f"cycle_error: {name}"):
+            th.cycle_error(*args)
+    pol = ASSC(k_lower=[1.0], k_upper_on=[3.0])
+    assert th.cycle_gain(pol, 0, 2.4, 0.01, 0.04) == pytest.approx(0.023, rel=1e-12)
+    with pytest.raises(ValueError, match=r"cycle_gain: agent must be in \[0, 0\] for 1 agents, got 3"):
+        th.cycle_gain(pol, 3, 2.4, 0.01, 0.04)
+    with pytest.raises(ValueError, match="cycle_gain: agent must be an integer"):
+        th.cycle_gain(pol, 0.0, 2.4, 0.01, 0.04)
+    with pytest.raises(ValueError, match=r"cycle_gain: phi_low must be < phi_high, got \[0.04, 0.01\]"):
+        th.cycle_gain(pol, 0, 2.4, 0.04, 0.01)
+    with pytest.raises(ValueError, match="cycle_gain: u_share must be"):
+        th.cycle_gain(pol, 0, float("nan"), 0.01, 0.04)
+    with pytest.raises(ValueError, match=r"cycle_gain: k_upper must be a finite real >= k_lower = 1"):
+        th.cycle_gain(pol, 0, 2.4, 0.01, 0.04, k_upper=0.5)
+    with pytest.raises(ValueError, match="cycle_gain: policy must be an ASC or ASSC"):
+        th.cycle_gain(Integral.paper(n_agents=1), 0, 2.4, 0.01, 0.04)
+    assert th.largest_rise(np.array([0.0, 1.0, -1.0, 2.0, 0.5])) == 3.0
+    with pytest.raises(ValueError, match=r"largest_rise: D must be finite, got D\[1\] = nan"):
+        th.largest_rise(np.array([0.0, np.nan, 1.0]))
+    with pytest.raises(ValueError, match="largest_rise: D must be a 1-D series"):
+        th.largest_rise(np.zeros((2, 2)))
+
+
 @pytest.mark.parametrize(
     "overrides, reference",
     [
