@@ -685,7 +685,7 @@ def passivity_defect(
 
 
 def theorem1_defect(traj: Trajectory, plant: Plant, policy: ASC | ASSC, **kw: Any) -> DefectReport:
-    """Theorem 1 (A.1): defect of ``V_c`` (A.3) against ``int v e`` (A.9). ``kw`` as
+    """Theorem 1 (Appendix A.1): defect of ``V_c`` (A.3) against ``int v e`` (A.9). ``kw`` as
     :func:`passivity_defect`."""
     return passivity_defect(traj, plant, policy, lambda p, us, _: storage_a3(policy, p, us), **kw)
 
@@ -760,7 +760,7 @@ def theorem3_defect(
     storage: Literal["sector", "a40"] = "sector",
     **kw: Any,
 ) -> DefectReport:
-    """Theorem 3 (A.3): defect of the integral controller's storage against ``int v e``.
+    """Theorem 3 (Appendix A.3): defect of the integral controller's storage against ``int v e``.
 
     ``storage="a40"``: ``(sum u_pi - u_r)^2 / (2 K_s)`` of (A.40), valid only without saturation.
     ``storage="sector"``: :func:`storage_integral` (``sum (phi_i - u_ri)^2 / (2 K_i)`` for the
