@@ -74,7 +74,7 @@ from bcast_env.policies.integral import Integral
 from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
 from bcast_env.spr import check_spr
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import ParameterTypeError, check_real
+from bcast_env.validation import ParameterTypeError, check_real, real_array
 
 __all__ = [
     "DefectReport",
@@ -212,15 +212,33 @@ def _lower_gain(policy: BroadcastPolicy) -> np.ndarray:
     raise TypeError(f"theory: no gains for {type(policy).__name__}")
 
 
+def _phases_arr(phi: Any, m: int) -> np.ndarray:
+    """``phi`` as float64 phases ``(..., m)`` (one per agent on the last axis), finite; else
+    ``ValueError`` (a wrong width broadcast inside numpy, a NaN phase gave a NaN storage)."""
+    if type(phi) is np.ndarray and phi.dtype == np.float64:
+        arr = phi  # as it is, not copied (trajectories' phases)
+    else:
+        arr = real_array("theory: phi", phi, finite=False)
+    if arr.ndim == 0 or arr.shape[-1] != m:
+        raise ValueError(
+            f"theory: phi must hold one phase per agent on its last axis, shape (..., {m}), got shape "
+            f"{arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError(f"theory: phi must be finite, got {arr[~np.isfinite(arr)][:5].tolist()}")
+    return arr
+
+
 def sigma(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
     """``u_pi = sigma_i(phi_i)`` of eq. (8), (10)/(17) or the saturation of (11); shape of ``phi``
-    (``(..., m)``), input units."""
-    return _sigma_of(policy).value(np.asarray(phi, dtype=np.float64))
+    (``(..., m)``), input units. Here and in the storages below ``phi`` must be finite with
+    ``m = n_agents`` on its last axis, else ``ValueError``."""
+    return _sigma_of(policy).value(_phases_arr(phi, policy.n_agents))
 
 
 def sigma_integral(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
     """``int_0^phi_i sigma_i(s) ds`` per agent, exact (input units x phase units), ``(..., m)``."""
-    return _sigma_of(policy).integral(np.asarray(phi, dtype=np.float64))
+    return _sigma_of(policy).integral(_phases_arr(phi, policy.n_agents))
 
 
 def share_phase(policy: BroadcastPolicy, u_share: np.ndarray) -> np.ndarray:
@@ -501,7 +519,7 @@ def storage_a3(policy: BroadcastPolicy, phi: np.ndarray, u_share: np.ndarray) ->
     """``V_c = sum_i int_0^phi_i (sigma_i(s) - u_ri) / L_i ds`` with ``L_i = k_lower_i`` (A.3),
     shape ``phi.shape[:-1]`` (input x phase units x s). ``>= 0`` for ASC (A.11)-(A.12); not in
     general for ASSC (A.14)-(A.16)."""
-    phi = np.asarray(phi, dtype=np.float64)
+    phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
     per = (sigma_integral(policy, phi) - us * phi) / _lower_gain(policy)
     return per.sum(axis=-1)
@@ -520,7 +538,7 @@ def storage_u(
     elsewhere, so ``V_ui = int_0^p (u_ri - sigma) ds`` with ``p = phi`` clipped to that interval:
     ``>= 0`` for any non-decreasing ``sigma`` and ``U_n <= u_ri <= U_p``.
     """
-    phi = np.asarray(phi, dtype=np.float64)
+    phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
     pr = share_phase(policy, us)
     if form == "corrected":
@@ -538,7 +556,7 @@ def storage_a17(
     """``V_ci = int_0^phi_i (sigma_i(s) - u~_ri(s)) / L_i ds`` of (A.17) per agent,
     ``L_i = k_lower_i``; shape ``phi.shape``. Equal to ``[int_0^phi (sigma - u_ri) ds + V_ui] /
     L_i`` (A.3 plus A.24). The sum over agents is ``V_c`` of (A.22)."""
-    phi = np.asarray(phi, dtype=np.float64)
+    phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
     return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (_lower_gain(policy))
 
@@ -564,7 +582,7 @@ def storage_integral(policy: Integral, phi: np.ndarray, u_share: np.ndarray) -> 
     """
     if not isinstance(policy, Integral):
         raise TypeError(f"storage_integral: policy must be an Integral, got {type(policy).__name__}")
-    phi = np.asarray(phi, dtype=np.float64)
+    phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
     per = (
         sigma_integral(policy, phi) - sigma_integral(policy, np.broadcast_to(us, phi.shape)) - us * (phi - us)

@@ -369,6 +369,37 @@ def test_cycle_helpers_and_largest_rise_check_their_arguments():
         th.largest_rise(np.zeros((2, 2)))
 
 
+def test_storages_check_the_phases():
+    """A phase array of the wrong width crashed in numpy's broadcasting ("operands could not be
+    broadcast together with shapes (10,) (3,9)") and a NaN phase gave a NaN storage; both raise
+    ``ValueError`` naming phi. Good phases give the closed forms: ASC with ``u_ri = 1`` and
+    ``phi = 0.1`` for every agent stores ``sum_i (3 - 1) 0.1 / k_lower_i``."""
+    asc, assc, integ = ASC.paper(), ASSC.paper(), Integral.paper()
+    us = np.ones(10)
+    expected = float(np.sum(2.0 * 0.1 / asc.k_lower))
+    assert th.storage_a3(asc, np.full((1, 10), 0.1), us)[0] == pytest.approx(expected, rel=1e-12)
+    assert th.storage_a3(asc, [0.1] * 10, us) == pytest.approx(expected, rel=1e-12)
+    calls = (
+        lambda phi: th.sigma(assc, phi),
+        lambda phi: th.sigma_integral(assc, phi),
+        lambda phi: th.storage_a3(asc, phi, us),
+        lambda phi: th.storage_u(assc, phi, us),
+        lambda phi: th.storage_a17(assc, phi, us),
+        lambda phi: th.storage_a40(integ, phi, 10.0),
+        lambda phi: th.storage_integral(integ, phi, us),
+    )
+    for call in calls:
+        wrong_width = r"one phase per agent on its last axis, shape \(\.\.\., 10\), got shape \(3, 9\)"
+        with pytest.raises(ValueError, match="theory: phi must hold " + wrong_width):
+            call(np.zeros((3, 9)))
+        with pytest.raises(ValueError, match="theory: phi must hold one phase per agent"):
+            call(0.0)
+        with pytest.raises(ValueError, match=r"theory: phi must be finite, got \[nan\]"):
+            call(np.r_[np.nan, np.zeros(9)])
+        with pytest.raises(ValueError, match="theory: phi must hold real numbers"):
+            call(["0"] * 10)
+
+
 @pytest.mark.parametrize(
     "overrides, reference",
     [
