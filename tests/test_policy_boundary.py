@@ -347,6 +347,44 @@ def test_a_gain_override_that_makes_the_phase_not_finite_is_refused_at_the_step(
     np.testing.assert_allclose(d.phi, 2.0 * a.phi, rtol=1e-15)  # phi_1 = dt 2K e from 0
 
 
+def test_a_gain_override_of_the_wrong_shape_or_type_is_refused_naming_the_hook():
+    """A gain of 11 values for 10 agents crashed inside numpy ("operands could not be broadcast
+    together"), a string raised numpy's TypeError, and a complex gain made the phases complex
+    (only a ComplexWarning from the rollout); each now raises ``ValueError`` naming the hook.
+    Gains of every shape that broadcasts to the phases act as before: ``(m,)``, ``(N, 1)``, a
+    scalar or a list give ``phi_1 = dt K e`` (here 1e-4 x 2 x 0.5 = 1e-4)."""
+
+    def override(value):
+        class Own(ASC):
+            def gain(self, phi, e):
+                return value(phi) if callable(value) else value
+
+        p = Own.paper(dt=1e-4)
+        p.reset(n_envs=2)
+        return p
+
+    for good in (2.0, [2.0] * 10, np.full(10, 2.0), np.full((2, 1), 2.0), np.full((2, 10), 2.0), np.int64(2)):
+        p = override(good)
+        p.act_array(np.full(2, 0.5))
+        np.testing.assert_allclose(p.phi, 1e-4, rtol=1e-15)
+    for bad, shape in (
+        (np.ones(11), r"\(11,\)"),
+        (np.ones((3, 10)), r"\(3, 10\)"),
+        (np.ones((2, 10, 1)), r"\(2, 10, 1\)"),
+    ):
+        with pytest.raises(
+            ValueError,
+            match=r"Own.gain must return gains that broadcast to the phases' shape \(2, 10\).*got shape "
+            + shape,
+        ):
+            override(bad).act_array(np.full(2, 0.5))
+    for bad in ("a", np.ones(10, dtype=complex), [1j] * 10, None):
+        with pytest.raises(ParameterTypeError, match=r"Own.gain \(K_i of eq. 9\) must"):
+            override(bad).act_array(np.full(2, 0.5))
+    with pytest.raises(ValueError, match="Own.gain must return gains that broadcast"):
+        override(np.ones(11)).advance(np.zeros((1, 10)), np.ones(1))
+
+
 @pytest.mark.parametrize("value", [2**70, Fraction(1, 2), np.array(0.2), np.float32(0.5)])
 def test_phi_limit_and_error_limit_take_the_real_numbers_every_parameter_takes(value):
     p = ASC.paper(phi_limit=value)

@@ -296,6 +296,28 @@ class _PhaseSwitching(BroadcastPolicy):
         that overrides it changes the phase dynamics: the step then integrates its gain."""
         return _choose_gain(phi, e, self.k_upper_on, self.k_upper_off, self.k_lower)
 
+    def _own_gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """A subclass's :meth:`gain` checked: real numbers (1/s per unit of e) whose shape
+        broadcasts to the phases' ``(N, m)`` (a scalar, ``(m,)``, ``(N, 1)``, ``(N, m)``);
+        else ``ValueError`` (:class:`~bcast_env.validation.ParameterTypeError` for strings,
+        bools or complex numbers) naming the hook. A wrong shape crashed inside numpy, and a
+        complex gain made the phases complex."""
+        name = f"{type(self).__name__}.gain"
+        k = self.gain(phi, e)
+        if not (type(k) is np.ndarray and k.dtype == np.float64):
+            k = real_array(f"{name} (K_i of eq. 9)", k, finite=False)
+        try:
+            fits = np.broadcast_shapes(k.shape, phi.shape) == phi.shape
+        except ValueError:
+            fits = False
+        if not fits:
+            raise ValueError(
+                f"{name} must return gains that broadcast to the phases' shape {phi.shape} "
+                f"(copies, agents): a scalar, ({phi.shape[1]},), ({phi.shape[0]}, 1) or "
+                f"{phi.shape}; got shape {k.shape}"
+            )
+        return k
+
     def initial_phi(self) -> np.ndarray:
         return np.array(self.phi0, dtype=np.float64)
 
@@ -304,7 +326,7 @@ class _PhaseSwitching(BroadcastPolicy):
         own_gain = type(self).gain is not _PhaseSwitching.gain
         if own_gain:  # a subclass's own K_i
             assert self.dt is not None  # act_array and advance check it first
-            nxt = phi + self.dt * self.gain(phi, e) * e
+            nxt = phi + self.dt * self._own_gain(phi, e) * e
         else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
