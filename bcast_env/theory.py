@@ -244,8 +244,9 @@ def sigma_integral(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
 def share_phase(policy: BroadcastPolicy, u_share: np.ndarray) -> np.ndarray:
     """``sigma_i^-1(u_ri)`` of (A.18)/(A.19), shape (m,). Where the preimage is an interval (the
     flat parts of ``sigma``, or ASC's jump at 0) the point closest to 0 is returned; the storages
-    below do not depend on that choice because ``sigma = u_ri`` on the interval."""
-    return _sigma_of(policy).share_phase(np.asarray(u_share, dtype=np.float64))
+    below do not depend on that choice because ``sigma = u_ri`` on the interval. ``u_share``
+    must be finite, one per agent ``(m,)``, else ``ValueError``."""
+    return _sigma_of(policy).share_phase(_shares_arr(u_share, policy.n_agents))
 
 
 # ====================================================================== shares, segments
@@ -509,9 +510,13 @@ def sampled_feedthrough(traj: Trajectory, plant: Plant) -> np.ndarray:
 
 # ====================================================================== storages
 def _shares_arr(u_share: np.ndarray, m: int) -> np.ndarray:
-    arr = np.asarray(u_share, dtype=np.float64)
+    """``u_share`` as float64 shares ``(m,)`` of (A.1), finite; else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for strings, bools, complex numbers)."""
+    arr = real_array("theory: u_share", u_share, finite=False)
     if arr.shape != (m,):
         raise ValueError(f"theory: u_share must have shape ({m},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"theory: u_share must be finite, got {arr.tolist()[:10]}")
     return arr
 
 

@@ -398,6 +398,20 @@ def test_storages_check_the_phases():
             call(np.r_[np.nan, np.zeros(9)])
         with pytest.raises(ValueError, match="theory: phi must hold real numbers"):
             call(["0"] * 10)
+    # a NaN share gave NaN storages (and, through the clipped phase, a message naming phi)
+    bad = np.r_[1.0, 1.0, 1.0, np.nan, np.ones(6)]
+    phi = np.zeros((1, 10))
+    for call in (
+        lambda: th.share_phase(assc, bad),
+        lambda: th.storage_a3(asc, phi, bad),
+        lambda: th.storage_u(assc, phi, bad),
+        lambda: th.storage_a17(assc, phi, bad),
+        lambda: th.storage_integral(integ, phi, bad),
+    ):
+        with pytest.raises(ValueError, match=r"theory: u_share must be finite, got \[1.0, 1.0, 1.0, nan"):
+            call()
+    with pytest.raises(ValueError, match="theory: u_share must hold real numbers"):
+        th.storage_a3(asc, phi, ["1"] * 10)
 
 
 @pytest.mark.parametrize(
