@@ -255,7 +255,8 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
 
     ``theta = (u_r - sum U_n) / (sum U_p - sum U_n)`` is one fraction for all agents, so every
     share lies in ``[U_n^i, U_p^i]`` (as the proof of Theorem 1 requires) and the shares add up
-    to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3.
+    to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3 (beyond 1e-12 of the
+    bounds' scale, whatever the input's units) or is not a finite real number.
     """
     lo = np.asarray(u_min, dtype=np.float64)
     hi = np.asarray(u_max, dtype=np.float64)
@@ -265,10 +266,11 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
         )
     if not (np.isfinite(lo).all() and np.isfinite(hi).all() and np.all(lo <= hi)):
         raise ValueError("u_min and u_max must be finite with u_min <= u_max for every agent")
-    if isinstance(u_r, (bool, np.bool_)) or not np.isfinite(u_r):
-        raise ValueError(f"u_r must be a finite real, got {u_r!r}")
+    u_r = check_real("u_r", u_r, what="a finite real")
     s_lo, s_hi = float(lo.sum()), float(hi.sum())
-    tol = 1e-12 * max(1.0, abs(s_lo), abs(s_hi))
+    # relative to the bounds' terms, not with an absolute floor of 1: in small units (U_p =
+    # 3e-14 for 10 agents) a floor let u_r = 1e-12 pass, and its shares added up to 3e-13
+    tol = 1e-12 * max(float(np.abs(lo).sum()), float(np.abs(hi).sum()))
     if not (s_lo - tol <= u_r <= s_hi + tol):
         raise ValueError(
             f"Assumption 3 violated: u_r = {u_r} is outside [sum U_n, sum U_p] = [{s_lo}, {s_hi}],"

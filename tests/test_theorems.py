@@ -125,6 +125,26 @@ def test_shares_are_inside_the_bounds_and_add_up():
         th.reference_shares(6.5, lo, hi)
 
 
+@pytest.mark.parametrize("scale", [1e-14, 1.0, 1e12])
+def test_shares_refuse_an_unreachable_u_r_in_any_units(scale):
+    """With an absolute tolerance floor of 1e-12, ten agents of U_p = 3e-14 (capacity 3e-13)
+    got u_r = 1e-12 passed as inside Assumption 3, with shares of 0 (the bounds counted as
+    equal) that add up to 0, not u_r. The tolerance is now relative to the bounds: in every
+    unit u_r = 10/3 of the capacity is refused, the capacity itself (and 1e-13 beyond it)
+    gives shares at U_p that add up to u_r to 1e-12, and a string u_r is refused by name."""
+    lo, hi = np.zeros(10), np.full(10, 3.0 * scale)
+    with pytest.raises(ValueError, match="Assumption 3 violated"):
+        th.reference_shares(100.0 * scale, lo, hi)
+    for u_r in (30.0 * scale, 30.0 * scale * (1 + 1e-13), 12.0 * scale):
+        us = th.reference_shares(u_r, lo, hi)
+        assert abs(us.sum() - u_r) <= 1e-12 * 30.0 * scale
+        assert np.all((us >= lo) & (us <= hi))
+    np.testing.assert_allclose(th.reference_shares(12.0 * scale, lo, hi), 1.2 * scale, rtol=1e-14)
+    assert th.reference_shares(0.0, np.zeros(3), np.zeros(3)).tolist() == [0.0] * 3
+    with pytest.raises(ValueError, match="u_r must be a finite real"):
+        th.reference_shares("1", lo, hi)
+
+
 @pytest.mark.parametrize("name", ["ASC", "ASSC", "Integral"])
 def test_theory_sigma_is_the_policies_switching_function(name):
     """theory.sigma is (8), (10)/(17) or the saturation of (11), the function the policy itself
@@ -699,7 +719,7 @@ def test_asc_feedthrough_bias_checks_its_inputs():
         th.asc_feedthrough_bias(_feedthrough_plant(-0.2), 10.0, 0.0, 30.0, 12.0, 10.0)
     with pytest.raises(bcast_env.ParameterTypeError, match="plant must be a bcast_env.Plant, got str"):
         th.asc_feedthrough_bias("plant", 10.0, 0.0, 30.0, 12.0, 10.0)
-    with pytest.raises(bcast_env.ParameterTypeError, match="u_r must be a finite real number"):
+    with pytest.raises(bcast_env.ParameterTypeError, match="u_r must be a finite real"):
         th.asc_feedthrough_bias(plant, "10", 0.0, 30.0, 12.0, 10.0)
     unstable = Plant(np.array([[1.0]]), np.array([1.0]), np.array([1.0]), 0.5)
     with pytest.raises(ValueError, match="plant must be stable"):
