@@ -288,10 +288,10 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
     ``y_r = 0`` the band has zero width: nan unless the average is exactly 0).
 
     The moving average makes the measure one of tracking, not of switching chatter.
-    ``t_fault`` (s) must be a real number, ``band`` a finite real ``>= 0`` and ``window`` a
+    ``t_fault`` (s) must be a finite real number, ``band`` a finite real ``>= 0`` and ``window`` a
     finite time ``> 0`` (s); else ``ValueError`` (``ParameterTypeError`` for a non-number).
     """
-    t_fault = check_real("t_fault", t_fault, finite=False, unit=" s")
+    t_fault = check_real("t_fault", t_fault, what="a finite real number of seconds")
     band = _check_band(band)
     window = check_real("window", window, minimum=0.0, strict_min=True, what="a finite time > 0 s")
     T = len(traj.t)

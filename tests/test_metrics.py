@@ -291,8 +291,9 @@ def test_tail_band_and_window_are_checked_not_read_silently():
             M.recovery_time(tr, 0.6, window=window)
     with pytest.raises(ValueError, match="t_fault must be"):
         M.recovery_time(tr, "0.6")
-    with pytest.raises(ValueError, match="t_fault must be"):
-        M.recovery_time(tr, float("nan"))
+    for t_fault in (float("nan"), float("-inf"), float("inf")):  # -inf: OverflowError in grid_step
+        with pytest.raises(ValueError, match=r"t_fault must be a finite real number of seconds, got"):
+            M.recovery_time(tr, t_fault)
 
 
 def test_settling_and_overshoot_share_the_zero_step_rule():
