@@ -34,7 +34,6 @@ import dataclasses
 import functools
 import inspect
 import math
-import sys
 import threading
 import warnings
 from collections.abc import Sequence
@@ -50,7 +49,7 @@ from bcast_env.assumptions import AssumptionError, assumption_3_clear, check_all
 from bcast_env.callsite import CopyWarnings, warn_at_caller
 from bcast_env.dynamics import MAX_STEPS, delay_steps, grid_step
 from bcast_env.faults import BatchFaultSchedule, Fault, FaultSchedule, FaultTable, make_faults
-from bcast_env.plant import Discretization, Plant, balance
+from bcast_env.plant import Discretization, Plant, as_plant, balance
 from bcast_env.randomization import PerCopy
 from bcast_env.references import (
     MAX_SIGNAL,
@@ -472,17 +471,6 @@ def check_keywords(config: Any, where: str, own: Sequence[str] = ()) -> None:
             )
 
 
-def _is_lti(system: object) -> bool:
-    """Whether ``system`` is a scipy.signal ``lti``/``dlti`` (scipy.signal is imported once
-    such a system exists: nothing is imported here) or a python-control system."""
-    signal = sys.modules.get("scipy.signal")
-    if signal is not None:
-        kinds = (signal.lti, signal.dlti, signal.TransferFunction, signal.StateSpace, signal.ZerosPolesGain)
-        if isinstance(system, kinds):
-            return True
-    return type(system).__module__.split(".")[0] == "control"
-
-
 def make_params(
     plant: Plant | Any = None,
     n_agents: int = paper.N_AGENTS,
@@ -524,14 +512,7 @@ def make_params(
             )
     if plant is None:
         plant = _paper_plant()
-    if not isinstance(plant, Plant) and _is_lti(plant):
-        plant = Plant.from_lti(plant)  # a scipy.signal or python-control system
-    if not isinstance(plant, Plant):
-        raise ParameterTypeError(
-            f"plant must be a bcast_env.Plant (Plant(A, b, c, d), Plant.from_tf(num, den)) or a "
-            f"continuous-time SISO system of scipy.signal or python-control, got "
-            f"{type(plant).__name__} ({plant!r:.60})"
-        )
+    plant = as_plant(plant)  # a scipy.signal or python-control system converted
     m = check_count("n_agents", n_agents, maximum=MAX_AGENTS)
     lo, hi = per_agent_bounds(u_min, u_max, m)
     dt = check_seconds("dt", dt)

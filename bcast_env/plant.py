@@ -10,6 +10,7 @@ with ``x_p`` in R^n and scalar ``u_p``, ``y_p``. Time is in seconds throughout.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,7 +29,7 @@ from bcast_env.validation import (
     short_repr,
 )
 
-__all__ = ["Plant", "Discretization", "resolvent_b", "balance"]
+__all__ = ["Plant", "Discretization", "resolvent_b", "balance", "as_plant"]
 
 
 def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -523,3 +524,30 @@ class Plant:
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+
+def _is_lti(system: object) -> bool:
+    """Whether ``system`` is a scipy.signal ``lti``/``dlti`` (scipy.signal is imported once
+    such a system exists: nothing is imported here) or a python-control system."""
+    signal = sys.modules.get("scipy.signal")
+    if signal is not None:
+        kinds = (signal.lti, signal.dlti, signal.TransferFunction, signal.StateSpace, signal.ZerosPolesGain)
+        if isinstance(system, kinds):
+            return True
+    return type(system).__module__.split(".")[0] == "control"
+
+
+def as_plant(plant: Any, where: str = "") -> Plant:
+    """``plant`` itself if it is a :class:`Plant`, :meth:`Plant.from_lti` of it if it is a
+    scipy.signal or python-control system (continuous-time SISO, else ``ValueError``), else
+    :class:`~bcast_env.validation.ParameterTypeError` naming ``plant`` (after ``where``, e.g.
+    ``"check_spr: "``). What every function that takes a plant accepts."""
+    if isinstance(plant, Plant):
+        return plant
+    if _is_lti(plant):
+        return Plant.from_lti(plant)
+    raise ParameterTypeError(
+        f"{where}plant must be a bcast_env.Plant (Plant(A, b, c, d), Plant.from_tf(num, den)) or a "
+        f"continuous-time SISO system of scipy.signal or python-control, got "
+        f"{type(plant).__name__} ({plant!r:.60})"
+    )

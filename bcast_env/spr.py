@@ -95,7 +95,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from bcast_env.plant import Plant
+from bcast_env.plant import Plant, as_plant
 
 __all__ = [
     "DEFAULT_RTOL",
@@ -1733,11 +1733,7 @@ def to_given_coordinates(
 
 
 # ====================================================================== check_spr
-def _check_args(plant: Any, rtol: Any) -> float:
-    if not isinstance(plant, Plant):
-        raise TypeError(
-            f"check_spr: plant must be a bcast_env.plant.Plant, got {type(plant).__name__} ({plant!r:.80})"
-        )
+def _check_args(rtol: Any) -> float:
     if (
         isinstance(rtol, bool)
         or not isinstance(rtol, (int, float, np.floating))
@@ -1748,7 +1744,7 @@ def _check_args(plant: Any, rtol: Any) -> float:
     return float(rtol)
 
 
-def check_spr(plant: Plant, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
+def check_spr(plant: Plant | Any, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
     """Decide whether ``plant`` is strictly positive real (Assumption 1, eq. (2) of the paper).
 
     Steps (module docstring for the definitions and the measured envelope):
@@ -1768,7 +1764,8 @@ def check_spr(plant: Plant, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
     Parameters
     ----------
     plant : Plant
-        The plant (1).
+        The plant (1), or a continuous-time SISO system of scipy.signal or python-control
+        (checked as :meth:`Plant.from_lti` of it, as the envs take it).
     rtol : float, keyword-only
         Width of the undecidable band of the normalised margin ``mu``, in (0, 1e-3]
         (default 1e-9). A larger value refuses plants closer to the boundary.
@@ -1784,7 +1781,8 @@ def check_spr(plant: Plant, *, rtol: float = DEFAULT_RTOL) -> SPRReport:
     >>> check_spr(Plant.from_tf([1.0], [1.0, -1.0])).is_spr
     False
     """
-    rtol = _check_args(plant, rtol)
+    plant = as_plant(plant, "check_spr: ")
+    rtol = _check_args(rtol)
     try:
         # scipy's solvers warn (RuntimeWarning) on the near-singular problems that the steps
         # detect and report themselves; keep the report the one place that says so

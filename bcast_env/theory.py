@@ -68,7 +68,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from bcast_env.plant import Plant
+from bcast_env.plant import Plant, as_plant
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.policies.integral import Integral
 from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
@@ -1075,12 +1075,12 @@ def asc_feedthrough_bias(
     ``d < 0`` the error jumps up at a switch on and there is no sliding mode; such a plant is
     not SPR), the gains are finite and ``> 0``, ``u_min < u_max``, and ``u_r - u_others``
     lies strictly inside ``(u_min, u_max)`` (otherwise the agent does not modulate);
-    ``ParameterTypeError`` for a non-number or a ``plant`` that is not a :class:`Plant`.
+    ``ParameterTypeError`` for a non-number or a ``plant`` that is not a :class:`Plant` (or
+    a scipy.signal or python-control system, taken as :meth:`Plant.from_lti` of it).
     """
     from scipy.optimize import brentq
 
-    if not isinstance(plant, Plant):
-        raise ParameterTypeError(f"plant must be a bcast_env.Plant, got {type(plant).__name__}")
+    plant = as_plant(plant)
     lo, hi = check_real("u_min", u_min), check_real("u_max", u_max)
     if not lo < hi:
         raise ValueError(f"u_min must be < u_max, got u_min = {lo!r}, u_max = {hi!r}")

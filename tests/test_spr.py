@@ -442,10 +442,35 @@ def test_invariance_under_similarity_and_gain(seed: int, gain: float, cond_exp: 
 
 # ---------------------------------------------------------------------------- API
 def test_bad_plant_type_raises_naming_argument() -> None:
-    with pytest.raises(TypeError, match="plant must be"):
+    with pytest.raises(TypeError, match=r"check_spr: plant must be a bcast_env.Plant .* got list"):
         check_spr([[-1.0]])  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="plant must be"):
+    with pytest.raises(TypeError, match="check_spr: plant must be"):
         check_spr(None)  # type: ignore[arg-type]
+
+
+def test_check_spr_takes_the_systems_the_env_takes() -> None:
+    """A scipy.signal or python-control system is checked as ``Plant.from_lti`` of it, as
+    ``parallel_env(plant=...)`` takes it (it raised ``TypeError``); a discrete-time one is
+    refused by ``from_lti``'s message."""
+    import scipy.signal as sg
+
+    num, den = [75.0, 4900.0], [1.0, 98.0, 4900.0]  # the paper's plant (12)
+
+    class ControlTF:  # python-control's TransferFunction: num[out][in], dt = 0 continuous
+        __module__ = "control.xferfcn"
+        dt = 0
+
+        def __init__(self) -> None:
+            self.num, self.den = [[np.array(num)]], [[np.array(den)]]
+
+    want = check_spr(Plant.from_tf(num, den))
+    for system in (sg.TransferFunction(num, den), sg.ZerosPolesGain(*sg.tf2zpk(num, den)), ControlTF()):
+        got = check_spr(system)  # type: ignore[arg-type]
+        assert got.is_spr and got.verdict == "spr", type(system).__name__
+        assert got.min_re == pytest.approx(want.min_re, rel=1e-9), type(system).__name__
+    assert not check_spr(sg.TransferFunction([1.0], [1.0, -1.0])).is_spr  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="Plant.from_lti: the system must be continuous-time"):
+        check_spr(sg.TransferFunction(num, den, dt=0.1))  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("rtol", [0.0, -1e-9, float("nan"), float("inf"), 0.5, 2e-3, "1e-9", True])

@@ -717,7 +717,7 @@ def test_asc_feedthrough_bias_checks_its_inputs():
         th.asc_feedthrough_bias(plant, 10.0, 30.0, 30.0, 12.0, 10.0)
     with pytest.raises(ValueError, match=r"plant.d must be >= 0, got -0.2: .* no sliding mode"):
         th.asc_feedthrough_bias(_feedthrough_plant(-0.2), 10.0, 0.0, 30.0, 12.0, 10.0)
-    with pytest.raises(bcast_env.ParameterTypeError, match="plant must be a bcast_env.Plant, got str"):
+    with pytest.raises(bcast_env.ParameterTypeError, match=r"plant must be a bcast_env.Plant \(.*got str"):
         th.asc_feedthrough_bias("plant", 10.0, 0.0, 30.0, 12.0, 10.0)
     with pytest.raises(bcast_env.ParameterTypeError, match="u_r must be a finite real"):
         th.asc_feedthrough_bias(plant, "10", 0.0, 30.0, 12.0, 10.0)
