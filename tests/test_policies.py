@@ -126,26 +126,6 @@ def test_integral_anti_windup_clamps_the_integrator():
     assert u_free == [3.0, 3.0, 3.0]
 
 
-def test_clamped_integral_refuses_a_start_outside_the_bounds():
-    """With ``anti_windup=True`` the integrator lives in ``[U_n, U_p]`` (``u_pi = phi_i``): a
-    ``phi0`` outside is refused, naming the first agent and the count (it was clamped only
-    after the first step); the free integrator takes any finite start, the bounds included."""
-    with pytest.raises(
-        ValueError,
-        match=r"phi0 must lie in \[u_min, u_max\] with anti_windup=True .* got phi0 = -1.0 outside "
-        r"\[0.0, 3.0\] for agent 8 \(2 agents in all\); use anti_windup=False",
-    ):
-        Integral.paper(phi0=[0, 0, 0, 0, 0, 0, 0, 0, -1, 4])
-    with pytest.raises(ValueError, match=r"phi0 = 3.5 outside \[0.0, 3.0\] for agent 0;"):
-        Integral(gains=[1.0], phi0=3.5)
-    free = Integral.paper(phi0=10.0, anti_windup=False, dt=1e-4)
-    free.reset()
-    assert free.act_array(np.zeros(1))[0, 0] == 3.0  # output clipped, phase kept
-    assert free.phi[0, 0] == 10.0
-    edge = Integral.paper(phi0=[0.0] * 5 + [3.0] * 5)
-    np.testing.assert_array_equal(edge.phi0, [0.0] * 5 + [3.0] * 5)
-
-
 def test_array_and_dict_interfaces_agree_and_batching_is_independent():
     a, b = ASSC.paper(dt=1e-4), ASSC.paper(dt=1e-4)
     a.reset(n_envs=1)

@@ -38,11 +38,10 @@ class Integral(BroadcastPolicy):
     that the upper and lower limits of the input were imposed. With ``anti_windup=True``
     (default) the integrator state is clamped to ``[U_n, U_p]`` after every step (conditional
     integration), so ``u_pi = phi_i`` and an agent leaves saturation as soon as ``e`` changes
-    sign; ``phi0`` must lie there too (else ``ValueError``). With ``anti_windup=False`` (the
-    literal variant) ``phi_i`` integrates freely and only the output is clipped; after a long
-    saturation the agent stays saturated until the integral of ``e`` has unwound. From
-    ``phi_i(0) = 0`` the literal variant gives ``u_pi(t) = sat(K_i int_0^t e)``: every agent's
-    input is a scaled copy of one signal.
+    sign. With ``anti_windup=False`` (the literal variant) ``phi_i`` integrates freely and only
+    the output is clipped; after a long saturation the agent stays saturated until the integral
+    of ``e`` has unwound. From ``phi_i(0) = 0`` the literal variant gives
+    ``u_pi(t) = sat(K_i int_0^t e)``: every agent's input is a scaled copy of one signal.
 
     **Which one is the paper's Fig. 6.** Measured on Condition 1 at ``dt = 1e-4`` s (both
     variants are identical up to 0.2 s, when ``e > 0`` throughout and ``y`` reaches only 26.6):
@@ -95,16 +94,6 @@ class Integral(BroadcastPolicy):
         self.u_min, self.u_max = per_agent_bounds(u_min, u_max, self.n_agents)
         self.anti_windup = check_bool("anti_windup", anti_windup)
         self.phi0 = per_agent("phi0", phi0, self.n_agents)
-        outside = np.flatnonzero((self.phi0 < self.u_min) | (self.phi0 > self.u_max))
-        if self.anti_windup and outside.size:
-            i = int(outside[0])
-            raise ValueError(
-                f"phi0 must lie in [u_min, u_max] with anti_windup=True (the integrator is "
-                f"clamped there, u_pi = phi_i), got phi0 = {float(self.phi0[i])!r} outside "
-                f"[{float(self.u_min[i])!r}, {float(self.u_max[i])!r}] for agent {i}"
-                + (f" ({outside.size} agents in all)" if outside.size > 1 else "")
-                + "; use anti_windup=False for a free integrator"
-            )
 
     @classmethod
     def paper(cls, n_agents: int = 10, dt: float | None = None, **overrides: Any) -> Integral:
