@@ -38,7 +38,8 @@ class Integral(BroadcastPolicy):
     that the upper and lower limits of the input were imposed. With ``anti_windup=True``
     (default) the integrator state is clamped to ``[U_n, U_p]`` after every step (conditional
     integration), so ``u_pi = phi_i`` and an agent leaves saturation as soon as ``e`` changes
-    sign. With ``anti_windup=False`` (the literal variant) ``phi_i`` integrates freely and only
+    sign (a ``phi0`` outside ``[U_n, U_p]``, say the default 0 under ``U_n > 0``, applies the
+    nearer bound and is clamped after the first step). With ``anti_windup=False`` (the literal variant) ``phi_i`` integrates freely and only
     the output is clipped; after a long saturation the agent stays saturated until the integral
     of ``e`` has unwound. From ``phi_i(0) = 0`` the literal variant gives
     ``u_pi(t) = sat(K_i int_0^t e)``: every agent's input is a scaled copy of one signal.
