@@ -126,6 +126,19 @@ def test_integral_anti_windup_clamps_the_integrator():
     assert u_free == [3.0, 3.0, 3.0]
 
 
+def test_clamped_integral_started_outside_its_bounds_applies_the_nearer_bound():
+    """The default ``phi0 = 0`` under ``U_n = 1``: the first input is ``U_n`` and the phase is
+    clamped into ``[U_n, U_p]`` after the first step (0 + 0.01 * 10 * 1 = 0.1 -> 1.0); the free
+    integrator keeps its phase (0.1) with the same clipped input."""
+    clamp = Integral(gains=[10.0], u_min=1.0, u_max=3.0, dt=0.01)
+    free = Integral(gains=[10.0], u_min=1.0, u_max=3.0, dt=0.01, anti_windup=False)
+    for pol in (clamp, free):
+        pol.reset()
+        assert pol.act_array(np.array([1.0]))[0, 0] == 1.0
+    assert clamp.phi[0, 0] == 1.0
+    assert free.phi[0, 0] == pytest.approx(0.1, rel=1e-15)
+
+
 def test_array_and_dict_interfaces_agree_and_batching_is_independent():
     a, b = ASSC.paper(dt=1e-4), ASSC.paper(dt=1e-4)
     a.reset(n_envs=1)

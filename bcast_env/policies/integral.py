@@ -39,10 +39,11 @@ class Integral(BroadcastPolicy):
     (default) the integrator state is clamped to ``[U_n, U_p]`` after every step (conditional
     integration), so ``u_pi = phi_i`` and an agent leaves saturation as soon as ``e`` changes
     sign (a ``phi0`` outside ``[U_n, U_p]``, say the default 0 under ``U_n > 0``, applies the
-    nearer bound and is clamped after the first step). With ``anti_windup=False`` (the literal variant) ``phi_i`` integrates freely and only
-    the output is clipped; after a long saturation the agent stays saturated until the integral
-    of ``e`` has unwound. From ``phi_i(0) = 0`` the literal variant gives
-    ``u_pi(t) = sat(K_i int_0^t e)``: every agent's input is a scaled copy of one signal.
+    nearer bound and is clamped after the first step). With ``anti_windup=False`` (the
+    literal variant) ``phi_i`` integrates freely and only the output is clipped; after a long
+    saturation the agent stays saturated until the integral of ``e`` has unwound. From
+    ``phi_i(0) = 0`` the literal variant gives ``u_pi(t) = sat(K_i int_0^t e)``: every agent's
+    input is a scaled copy of one signal.
 
     **Which one is the paper's Fig. 6.** Measured on Condition 1 at ``dt = 1e-4`` s (both
     variants are identical up to 0.2 s, when ``e > 0`` throughout and ``y`` reaches only 26.6):
