@@ -43,6 +43,7 @@ REQUIREMENTS: dict[str, tuple[tuple[str, ...], str]] = {
         "sympy and mpmath (installed with torch, e.g. by the `rl` extra)",
     ),
     "requires_torchrl": (("torchrl", "tensordict"), "torchrl and tensordict"),
+    "requires_control": (("control",), "python-control (the `test` extra)"),
 }
 
 _missing_cache: dict[str, str | None] = {}

@@ -498,3 +498,40 @@ def test_from_lti_refuses_discrete_mimo_and_other_objects():
     )
     with pytest.raises(ParameterTypeError, match=r"plant must be a bcast_env.Plant .* got tuple"):
         bcast_env.parallel_env(plant=([1.0], [1.0, 1.0]))
+
+
+@pytest.mark.requires_control
+def test_python_control_systems_are_taken_by_every_function_that_takes_a_plant():
+    """python-control's own ``tf``, ``zpk`` and ``ss`` (not stand-ins): the plant, the env,
+    ``check_spr`` and the theory's bias of (12) give what the Plant of the same transfer
+    function gives; discrete-time and MIMO systems are refused by name."""
+    import control
+
+    from bcast_env import theory
+    from bcast_env.policies import ASC
+
+    num, den = [75.0, 4900.0], [1.0, 98.0, 4900.0]  # the paper's plant (12)
+    ref = Plant.from_tf(num, den)
+    s = 1j * np.array([0.1, 10.0, 70.0, 1e3])
+    G = control.tf(num, den)
+    zpk = control.zpk([-4900.0 / 75.0], np.roots(den), 75.0)
+    for system in (G, control.ss(G), zpk):
+        plant = Plant.from_lti(system)
+        np.testing.assert_allclose(plant.transfer(s), ref.transfer(s), rtol=1e-12, err_msg=repr(system))
+    assert Plant.from_lti(G) == ref  # a transfer function goes through from_tf: the same plant
+    env = bcast_env.parallel_env(plant=G, t_final=0.05)
+    assert env.plant == ref
+    np.testing.assert_array_equal(
+        bcast_env.rollout(env, ASC.paper()).y,
+        bcast_env.rollout(bcast_env.parallel_env(plant=ref, t_final=0.05), ASC.paper()).y,
+    )
+    assert bcast_env.check_spr(G).is_spr and bcast_env.check_spr(control.ss(G)).is_spr
+    assert bcast_env.check_spr(G).min_re == bcast_env.check_spr(ref).min_re
+    feedthrough = control.tf([1.0, 2.0], [1.0, 1.0])  # 1 + 1/(s+1), d = 1
+    assert theory.asc_feedthrough_bias(feedthrough, 10.0, 0.0, 30.0, 12.0, 10.0) == (
+        theory.asc_feedthrough_bias(Plant.from_tf([1.0, 2.0], [1.0, 1.0]), 10.0, 0.0, 30.0, 12.0, 10.0)
+    )
+    with pytest.raises(ValueError, match=r"continuous-time .* dt = 0.1"):
+        bcast_env.parallel_env(plant=control.tf([1.0], [1.0, -0.5], 0.1))
+    with pytest.raises(ValueError, match=r"one input and one output \(SISO\)"):
+        bcast_env.check_spr(control.tf([[[1.0], [1.0]]], [[[1.0, 1.0], [1.0, 2.0]]]))
