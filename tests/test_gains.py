@@ -155,6 +155,23 @@ def test_gain_env_passes_the_parallel_api_and_truncates_for_bootstrapping():
     assert rew["agent_0"] < 0
 
 
+def test_gain_env_render_warns_and_returns_none_and_close_closes_the_base(monkeypatch):
+    """No render modes: render() warns through gymnasium's logger and returns None (it raised
+    PettingZoo's bare NotImplementedError); close() closes the tracking env underneath."""
+    import gymnasium
+
+    env = GainActionEnv(env_overrides={"t_final": 0.01})
+    env.reset(seed=0)
+    warned = []
+    monkeypatch.setattr(gymnasium.logger, "warn", lambda msg, *a, **k: warned.append(msg))
+    assert env.render() is None
+    assert len(warned) == 1 and "no render modes" in warned[0]
+    closed = []
+    monkeypatch.setattr(env.base, "close", lambda: closed.append(True))
+    env.close()
+    assert closed == [True]
+
+
 def test_saved_model_loads_and_reproduces_its_evaluation(tmp_path, monkeypatch):
     import tempfile
 

@@ -496,3 +496,14 @@ class GainActionEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         """Underlying env state (plant, reference) then every agent's phase (or input)."""
         return np.concatenate([self.base.state(), self.controller.own_state()[0]])
+
+    def render(self) -> None:
+        """Nothing to draw (``metadata["render_modes"]`` is empty, ``render_mode`` None): a
+        warning and None, as Gymnasium and :class:`bcast_env.BroadcastTrackingEnv` do without a
+        render mode (PettingZoo's base raised a bare ``NotImplementedError``). Render the
+        tracking env itself to watch a run: :attr:`base`."""
+        gymnasium.logger.warn(f"{type(self).__name__}.render(): this env has no render modes; nothing to render")
+
+    def close(self) -> None:
+        """Close the underlying tracking env (its renderer, if any)."""
+        self.base.close()
