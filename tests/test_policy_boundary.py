@@ -1,6 +1,7 @@
 """The policies' boundary: per-copy gains against the batch size, the public ``advance`` /
 ``output`` and ``rollout_batch``'s seeds get clear errors, never a wrong shape or a numpy crash."""
 
+import warnings
 from fractions import Fraction
 
 import numpy as np
@@ -601,3 +602,36 @@ def test_the_package_policies_skip_the_per_step_check_and_subclasses_that_keep_t
 
     assert not ASC._check_advanced and not Integral._check_advanced and not Output._check_advanced
     assert _Phases._check_advanced
+
+
+def test_a_gain_override_at_or_below_zero_warns_once_and_is_integrated_as_given():
+    """Eq. (9) needs K_i > 0; a subclass returning K <= 0 gets one GainSignWarning naming the
+    first copy and agent and the count, and its phase still moves by dt K e (here -1e-4 x 2 x
+    0.5 = -1e-4 for agent 3); a positive override does not warn."""
+    from bcast_env.policies import GainSignWarning
+
+    class Reversed(ASC):
+        def gain(self, phi, e):
+            k = super().gain(phi, e).copy()
+            k[:, 3] = -2.0
+            k[1, 5] = 0.0
+            return k
+
+    p = Reversed.paper(dt=1e-4)
+    p.reset(n_envs=2)
+    first = r"Reversed.gain returned K = -2.0 <= 0 for copy 0, agent 3 \(3 of 20 gains"
+    with pytest.warns(GainSignWarning, match=first):
+        p.act_array(np.full(2, 0.5))
+    np.testing.assert_allclose(p.phi[:, 3], -1e-4, rtol=1e-15)
+    assert p.phi[1, 5] == 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GainSignWarning)
+        p.act_array(np.full(2, 0.5))  # once per policy
+
+        class Doubled(ASC):
+            def gain(self, phi, e):
+                return 2.0 * super().gain(phi, e)
+
+        d = Doubled.paper(dt=1e-4)
+        d.reset()
+        d.act_array(0.5)

@@ -502,7 +502,8 @@ class GainActionEnv(ParallelEnv):
         warning and None, as Gymnasium and :class:`bcast_env.BroadcastTrackingEnv` do without a
         render mode (PettingZoo's base raised a bare ``NotImplementedError``). Render the
         tracking env itself to watch a run: :attr:`base`."""
-        gymnasium.logger.warn(f"{type(self).__name__}.render(): this env has no render modes; nothing to render")
+        name = type(self).__name__
+        gymnasium.logger.warn(f"{name}.render(): this env has no render modes; nothing to render")
 
     def close(self) -> None:
         """Close the underlying tracking env (its renderer, if any)."""

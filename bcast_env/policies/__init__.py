@@ -21,7 +21,7 @@ PettingZoo observation dicts (``act(obs) -> actions``).
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.policies.integral import Integral
 from bcast_env.policies.stochastic import StochasticOnOff
-from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
+from bcast_env.policies.switching import ASC, ASSC, GainSignWarning, SigmaOriginWarning
 
 __all__ = [
     "BroadcastPolicy",
@@ -29,5 +29,6 @@ __all__ = [
     "ASC",
     "ASSC",
     "StochasticOnOff",
+    "GainSignWarning",
     "SigmaOriginWarning",
 ]

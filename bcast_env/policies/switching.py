@@ -32,9 +32,16 @@ from bcast_env.callsite import warn_at_caller
 from bcast_env.policies.base import BroadcastPolicy, as_given, times_dt
 from bcast_env.validation import check_count, check_real, per_agent, per_agent_bounds, real_array
 
-__all__ = ["ASC", "ASSC", "SigmaOriginWarning"]
+__all__ = ["ASC", "ASSC", "GainSignWarning", "SigmaOriginWarning"]
 
 _P = TypeVar("_P", bound="_PhaseSwitching")
+
+
+class GainSignWarning(UserWarning):
+    """A subclass's :meth:`ASC.gain` / :meth:`ASSC.gain` returned a gain ``K_i <= 0``: eq. (9)
+    and the theorems need ``K_i > 0`` (``k_lower > 0``, ``k_upper >= k_lower``); with ``K_i <= 0``
+    the phase stops or runs away from the error. Issued once per policy, then the step goes
+    on with the gains as given (a research variant may mean them)."""
 
 
 class SigmaOriginWarning(UserWarning):
@@ -96,6 +103,9 @@ def _few(x: np.ndarray, n: int = 4) -> str:
 
 class _PhaseSwitching(BroadcastPolicy):
     """Phase dynamics (8)/(10) with the variable gain (9); subclasses define ``sigma``."""
+
+    #: Whether a :class:`GainSignWarning` was issued for this policy (set on the instance).
+    _warned_gain_sign: bool = False
 
     def __init__(
         self,
@@ -293,7 +303,9 @@ class _PhaseSwitching(BroadcastPolicy):
 
     def gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """``K_i(phi_i, e)`` of eq. (9) with the two-sided upper gain, shape (N, m). A subclass
-        that overrides it changes the phase dynamics: the step then integrates its gain."""
+        that overrides it changes the phase dynamics: the step then integrates its gain, checked
+        every step (real, broadcasting to ``(N, m)``: else ``ValueError``; a gain ``<= 0``:
+        :class:`GainSignWarning`, once per policy)."""
         return _choose_gain(phi, e, self.k_upper_on, self.k_upper_off, self.k_lower)
 
     def _own_gain(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -315,6 +327,17 @@ class _PhaseSwitching(BroadcastPolicy):
                 f"{name} must return gains that broadcast to the phases' shape {phi.shape} "
                 f"(copies, agents): a scalar, ({phi.shape[1]},), ({phi.shape[0]}, 1) or "
                 f"{phi.shape}; got shape {k.shape}"
+            )
+        if not self._warned_gain_sign and (k <= 0).any():
+            self._warned_gain_sign = True
+            where = np.argwhere(np.broadcast_to(k, phi.shape) <= 0)
+            i, j = where[0]
+            value = float(np.broadcast_to(k, phi.shape)[i, j])
+            warn_at_caller(
+                f"{name} returned K = {value!r} <= 0 for copy {i}, agent {j} ({len(where)} of "
+                f"{phi.size} gains this step): eq. (9) and the theorems need K_i > 0; the phases "
+                "integrate the gains as given (warned once per policy)",
+                GainSignWarning,
             )
         return k
 
