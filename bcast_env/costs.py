@@ -85,8 +85,10 @@ class CostModel:
 class OracleSplit:
     """The cheapest split: ``cost`` (cost/s), ``u`` (m,), ``active`` (m,) bool; ``feasible``
     is False (and ``cost`` nan) when no split reaches ``u_r`` within the ranges.
-    ``optimal`` is True when the MILP was solved to optimality; otherwise (time limit, large
-    ``m``) ``cost`` is the best split found and ``lower_bound`` the solver's proven bound."""
+    ``optimal`` is True when the MILP was solved to optimality; otherwise (a node or time
+    limit, large ``m``) ``cost`` is the best split found and ``lower_bound`` the solver's
+    proven bound, or, when the limit came before any split was found, ``cost`` and ``u`` are
+    nan with ``feasible`` still True (a split exists: ``u_r`` lies within the ranges)."""
 
     cost: float
     u: np.ndarray
@@ -94,6 +96,10 @@ class OracleSplit:
     feasible: bool
     optimal: bool = True
     lower_bound: float = float("nan")
+
+
+#: The largest ``node_limit`` :func:`oracle_split` takes (HiGHS reads it as a C int).
+NODE_LIMIT_MAX = 2**31 - 1
 
 
 def oracle_split(
@@ -112,7 +118,8 @@ def oracle_split(
 
     Solved with HiGHS through :func:`scipy.optimize.milp` to a relative gap of 1e-9, or until
     ``node_limit`` branch-and-bound nodes (default 100; ``None`` for no limit) or
-    ``time_limit`` seconds of wall-clock time (default ``None``: no limit) are spent. For
+    ``time_limit`` seconds of wall-clock time (default ``None`` or ``inf``: no limit) are
+    spent (``node_limit`` at most :data:`NODE_LIMIT_MAX`). For
     hundreds of agents with nearly equal costs a limit can be hit, and the result says so
     (``optimal`` False, ``lower_bound`` the proven bound). The node limit keeps the answer
     the same on every machine and under any load; a time limit does not (the bound it
@@ -126,10 +133,10 @@ def oracle_split(
     agents with a nonzero duty.
     """
     options: dict[str, float] = {"mip_rel_gap": 1e-9}
-    if time_limit is not None:
-        options["time_limit"] = check_seconds("time_limit", time_limit)
-    if node_limit is not None:
-        options["node_limit"] = check_count("node_limit", node_limit)
+    if time_limit is not None and not (isinstance(time_limit, (int, float)) and time_limit == np.inf):
+        options["time_limit"] = check_seconds("time_limit", time_limit)  # inf: no limit, as None
+    if node_limit is not None:  # HiGHS takes a C int
+        options["node_limit"] = check_count("node_limit", node_limit, maximum=NODE_LIMIT_MAX)
     m = model.n_agents
     u_min = np.broadcast_to(np.asarray(u_min, float), (m,))
     u_max = np.broadcast_to(np.asarray(u_max, float), (m,))
@@ -161,13 +168,15 @@ def oracle_split(
         bounds=bounds,
         options=options,
     )
-    if res.x is None:
+    if res.x is None:  # infeasible (status 2), or a limit before the first split (status 1)
+        bound = getattr(res, "mip_dual_bound", None)
         return OracleSplit(
             cost=float("nan"),
             u=np.full(m, np.nan),
             active=np.zeros(m, bool),
-            feasible=False,
+            feasible=res.status != 2,
             optimal=res.status == 2,
+            lower_bound=float(bound + const) if res.status != 2 and bound is not None else float("nan"),
         )
     v, z = res.x[:m], (res.x[m:] if time_sharing else np.round(res.x[m:]))
     u = off + v

@@ -307,7 +307,7 @@ def recovery_time(traj: Trajectory, t_fault: float, band: float = 0.02, window: 
     if after.size and after[0] < k1:
         k1 = int(after[0])  # < T: a fault's step at or after T cuts nothing
     y_target = float(traj.y_ref[k1 - 1])
-    w = max(1, int(round(window / traj.dt)))
+    w = max(1, int(round(min(window / traj.dt, T + 1.0))))  # longer than any segment: T + 1
     e = traj.e[k_f:k1]
     if e.size < w:
         return float("nan")

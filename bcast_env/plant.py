@@ -541,7 +541,9 @@ def as_plant(plant: Any, where: str = "") -> Plant:
     """``plant`` itself if it is a :class:`Plant`, :meth:`Plant.from_lti` of it if it is a
     scipy.signal or python-control system (continuous-time SISO, else ``ValueError``), else
     :class:`~bcast_env.validation.ParameterTypeError` naming ``plant`` (after ``where``, e.g.
-    ``"check_spr: "``). What every function that takes a plant accepts."""
+    ``"check_spr: "``). What the envs, :func:`~bcast_env.check_spr`, the theory functions
+    (:mod:`bcast_env.theory`) and Assumptions 1 and 2's checks accept for a plant; the
+    lower-level :mod:`bcast_env.dynamics` helpers take a :class:`Plant`."""
     if isinstance(plant, Plant):
         return plant
     if _is_lti(plant):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -326,7 +326,9 @@ def plot_paper_figure(
     return fig
 
 
-def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: float = DEFAULT_DPI) -> str:
+def save_figure(
+    fig: Figure, path: str | os.PathLike[str], dpi: float | Literal["figure"] = DEFAULT_DPI
+) -> str:
     """Write ``fig`` to ``path`` as PNG at ``dpi`` (creating parent directories) and return
     the path as a string. The PNG is ``figsize * dpi`` pixels (no tight bounding box). The
     file is written atomically: a temporary file in the same directory, then ``os.replace``,
@@ -334,9 +336,14 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: float = DEFAULT_
     mode, and a symbolic link at ``path`` is replaced by the file. ``ValueError`` for a path
     not ending in ``.png`` (PNG bytes in ``x.pdf`` would mislead), ``IsADirectoryError`` for a
     directory, both before anything is written; ``dpi`` (pixels per inch) must be a finite
-    real ``> 0``, else ``ValueError`` before anything is written."""
+    real ``> 0`` or ``"figure"`` (the figure's own dpi, as matplotlib's ``savefig``), else
+    ``ValueError`` before anything is written."""
     _require_matplotlib()
-    dpi = check_real("dpi", dpi, minimum=0.0, strict_min=True, what="a finite real > 0 (pixels per inch)")
+    if isinstance(dpi, str) and dpi == "figure":
+        dpi = float(fig.dpi)
+    dpi = check_real(
+        "dpi", dpi, minimum=0.0, strict_min=True, what='a finite real > 0 (pixels per inch) or "figure"'
+    )
     path_s = os.fspath(path)
     if not path_s.lower().endswith(".png"):
         raise ValueError(

@@ -68,6 +68,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from bcast_env.assumptions import capacity_tol
 from bcast_env.plant import Plant, as_plant
 from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.policies.integral import Integral
@@ -255,8 +256,9 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
 
     ``theta = (u_r - sum U_n) / (sum U_p - sum U_n)`` is one fraction for all agents, so every
     share lies in ``[U_n^i, U_p^i]`` (as the proof of Theorem 1 requires) and the shares add up
-    to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3 (beyond 1e-12 of the
-    bounds' scale, whatever the input's units) or is not a finite real number.
+    to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3 (beyond the env's own
+    tolerance, 1e-9 of the bounds' scale whatever the input's units:
+    :func:`bcast_env.assumptions.capacity_tol`) or is not a finite real number.
     """
     lo = np.asarray(u_min, dtype=np.float64)
     hi = np.asarray(u_max, dtype=np.float64)
@@ -268,9 +270,10 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
         raise ValueError("u_min and u_max must be finite with u_min <= u_max for every agent")
     u_r = check_real("u_r", u_r, what="a finite real")
     s_lo, s_hi = float(lo.sum()), float(hi.sum())
-    # relative to the bounds' terms, not with an absolute floor of 1: in small units (U_p =
-    # 3e-14 for 10 agents) a floor let u_r = 1e-12 pass, and its shares added up to 3e-13
-    tol = 1e-12 * max(float(np.abs(lo).sum()), float(np.abs(hi).sum()))
+    # the env's tolerance (a reference the env takes has shares), relative to the bounds'
+    # terms, not an absolute floor: in small units (U_p = 3e-14 for 10 agents) a floor of
+    # 1e-12 let u_r = 1e-12 pass, and its shares added up to 3e-13
+    tol = capacity_tol(lo, hi)
     if not (s_lo - tol <= u_r <= s_hi + tol):
         raise ValueError(
             f"Assumption 3 violated: u_r = {u_r} is outside [sum U_n, sum U_p] = [{s_lo}, {s_hi}],"
@@ -358,6 +361,7 @@ def error_states(
     unknown. The rebuilt ``y_p`` and ``y_r`` must match the recorded ones to ``rtol``
     (relative to the largest ``|y|``), else ``ValueError`` (wrong plant, initial state or reference kind).
     """
+    plant = as_plant(plant, "error_states: ")
     if traj.faults:
         raise ValueError(
             "theory: trajectories with faults are outside Theorems 1-3 (a faulty agent's input "
@@ -505,6 +509,7 @@ def sampled_feedthrough(traj: Trajectory, plant: Plant) -> np.ndarray:
     sampled image of the supply a sliding ASC agent draws in continuous time, where ``e`` jumps
     by ``d (U_p - U_n)`` at each switch (:func:`asc_feedthrough_bias`, docs/theorems.md).
     """
+    plant = as_plant(plant, "sampled_feedthrough: ")
     u_p = traj.u.sum(axis=1)
     du = np.diff(np.r_[0.0, u_p])
     return 0.5 * plant.d * traj.dt * du * du
@@ -573,6 +578,7 @@ def storage_a40(policy: Integral, phi: np.ndarray, u_r: float) -> np.ndarray:
     shape ``phi.shape[:-1]``. Its derivative is ``v e`` (A.41) only while no agent saturates."""
     if not isinstance(policy, Integral):
         raise TypeError(f"storage_a40: policy must be an Integral, got {type(policy).__name__}")
+    u_r = check_real("storage_a40: u_r", u_r, what="a finite real (input units)")
     u_p = sigma(policy, phi).sum(axis=-1)
     return (u_p - u_r) ** 2 / (2.0 * float(np.sum(policy.gains)))
 
@@ -604,6 +610,7 @@ def plant_storage(plant: Plant, x: np.ndarray) -> np.ndarray:
     storage of the error system (6) decreases at least as fast as ``int v e`` grows. Raises
     ``ValueError`` for a plant that is not SPR.
     """
+    plant = as_plant(plant, "plant_storage: ")
     rep = check_spr(plant)
     if not rep.is_spr or rep.certificate is None:
         raise ValueError(f"plant_storage: the plant is not SPR ({rep.reason})")
@@ -614,8 +621,9 @@ def plant_storage(plant: Plant, x: np.ndarray) -> np.ndarray:
 
 def largest_rise(D: np.ndarray) -> float:
     """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series; ``ValueError`` for a series
-    that is not 1-D or not finite (a NaN would make the rise NaN)."""
-    D = np.asarray(D, dtype=np.float64)
+    that is not 1-D or not finite (a NaN would make the rise NaN), or not real numbers
+    (:class:`~bcast_env.validation.ParameterTypeError`: strings, bools, complex)."""
+    D = real_array("largest_rise: D", D, finite=False)
     if D.ndim != 1:
         raise ValueError(f"largest_rise: D must be a 1-D series, got shape {D.shape}")
     if D.size == 0:
@@ -689,6 +697,7 @@ def passivity_defect(
     ``W``). ``phases`` (T + 1, m) default :func:`trajectory_phases`; ``states`` default
     :func:`error_states` (``error_kwargs`` are passed to it).
     """
+    plant = as_plant(plant, "passivity_defect: ")
     st = error_states(traj, plant, **error_kwargs) if states is None else states
     ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
     if ph.shape != (len(traj.t) + 1, traj.n_agents):
@@ -825,7 +834,8 @@ def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, 
 
     ``k_lower`` (1/s per unit of e), ``amplitude`` (output units), ``swing`` (phase units) and
     ``dt`` (s) must be finite reals ``> 0`` and ``k_upper >= k_lower`` (eq. 9), with a
-    ``swing`` of at least half a step ``k_lower amplitude dt``; else ``ValueError``."""
+    ``swing`` of at least half a step ``k_lower amplitude dt`` and a ``k_upper`` that leaves
+    at least one step down (below ``2 n_up k_lower``); else ``ValueError``."""
     k_lower = check_real("cycle_error: k_lower", k_lower, minimum=0.0, strict_min=True)
     k_upper = check_real(
         "cycle_error: k_upper",
@@ -843,6 +853,12 @@ def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, 
             f"{k_lower * amplitude * dt:g} (phase units): the cycle would have no steps"
         )
     n_down = round(n_up * k_lower / k_upper)
+    if n_down < 1:
+        raise ValueError(
+            f"cycle_error: k_upper = {k_upper:g} makes n_up k_lower / k_upper = "
+            f"{n_up * k_lower / k_upper:g} steps down (n_up = {n_up} steps up), which rounds "
+            "to none: the cycle would not return; k_upper must be below 2 n_up k_lower"
+        )
     return np.r_[np.full(n_up, amplitude), np.full(n_down, -amplitude)]
 
 

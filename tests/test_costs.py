@@ -153,8 +153,37 @@ def test_node_limit_stops_the_search_with_a_proven_bound_and_the_same_answer_eve
         ({"time_limit": 0.0}, "time_limit must be a finite positive number of seconds"),
         ({"time_limit": float("nan")}, "time_limit must be a finite positive number of seconds"),
         ({"time_limit": "2"}, "time_limit must be a finite positive number of seconds"),
+        ({"time_limit": -np.inf}, "time_limit must be a finite positive number of seconds"),
+        ({"node_limit": 2**31}, "node_limit must be an integer >= 1 and <= 2,147,483,647"),
     ],
 )
 def test_oracle_limits_are_checked(kwargs, match):
     with pytest.raises((ValueError, TypeError), match=match):
         oracle_split(1.0, 0.0, 3.0, CostModel.paper_tendencies(2), **kwargs)
+
+
+def test_an_infinite_time_limit_is_no_limit():
+    """``time_limit=inf`` (HiGHS's own default) means no limit, as None does."""
+    u_r, u_max, model = _near_equal_costs()
+    a = oracle_split(u_r, 0.0, u_max, model, time_limit=np.inf)
+    b = oracle_split(u_r, 0.0, u_max, model)
+    assert (a.cost, a.optimal, a.lower_bound) == (b.cost, b.optimal, b.lower_bound)
+
+
+def test_a_limit_before_the_first_split_is_not_reported_as_infeasible(monkeypatch):
+    """HiGHS stopped by a limit before any split was found (status 1, no x): the split is
+    unknown (cost and u nan, not optimal) but one exists (feasible True); an infeasible
+    problem (status 2) still says feasible False. It said feasible False for both."""
+    import scipy.optimize
+
+    u_r, u_max, model = _near_equal_costs(10)
+    for status, feasible in ((1, True), (2, False)):
+        res = scipy.optimize.OptimizeResult(x=None, status=status, fun=None, mip_dual_bound=3.0)
+        monkeypatch.setattr(scipy.optimize, "milp", lambda *a, res=res, **k: res)
+        out = oracle_split(u_r, 0.0, u_max, model)
+        assert out.feasible is feasible and np.isnan(out.cost) and np.isnan(out.u).all()
+        assert out.optimal is (status == 2)
+        if status == 1:  # the solver's proven bound is kept
+            assert out.lower_bound == 3.0
+        else:
+            assert np.isnan(out.lower_bound)

@@ -289,6 +289,8 @@ def test_tail_band_and_window_are_checked_not_read_silently():
     for window in (0.0, -0.005, float("nan")):
         with pytest.raises(ValueError, match=r"window must be a finite time > 0 s"):
             M.recovery_time(tr, 0.6, window=window)
+    # a window longer than the segment: no moving average, nan (1e305 s overflowed in int())
+    assert np.isnan(M.recovery_time(tr, 0.6, window=1e305))
     with pytest.raises(ValueError, match="t_fault must be"):
         M.recovery_time(tr, "0.6")
     for t_fault in (float("nan"), float("-inf"), float("inf")):  # -inf: OverflowError in grid_step

@@ -8,6 +8,7 @@ import scipy.linalg
 import bcast_env
 from bcast_env import Plant, check_spr
 from bcast_env.dynamics import output, output_integral, zoh_step
+from bcast_env.validation import ParameterTypeError
 
 
 def test_paper_plant_is_eq_12():
@@ -503,7 +504,8 @@ def test_from_lti_refuses_discrete_mimo_and_other_objects():
 @pytest.mark.requires_control
 def test_python_control_systems_are_taken_by_every_function_that_takes_a_plant():
     """python-control's own ``tf``, ``zpk`` and ``ss`` (not stand-ins): the plant, the env,
-    ``check_spr`` and the theory's bias of (12) give what the Plant of the same transfer
+    ``check_spr``, the theory functions (the bias of (12), the error states, the storages and
+    Theorem 1's defect) and the assumptions' checks give what the Plant of the same transfer
     function gives; discrete-time and MIMO systems are refused by name."""
     import control
 
@@ -531,7 +533,26 @@ def test_python_control_systems_are_taken_by_every_function_that_takes_a_plant()
     assert theory.asc_feedthrough_bias(feedthrough, 10.0, 0.0, 30.0, 12.0, 10.0) == (
         theory.asc_feedthrough_bias(Plant.from_tf([1.0, 2.0], [1.0, 1.0]), 10.0, 0.0, 30.0, 12.0, 10.0)
     )
+    # the theory functions and the assumptions' checks take it too (they raised AttributeError)
+    pol = ASC.paper()
+    traj = bcast_env.rollout(env, pol)
+    assert (
+        theory.theorem1_defect(traj, G, pol).largest_rise
+        == theory.theorem1_defect(traj, ref, pol).largest_rise
+    )
+    np.testing.assert_array_equal(theory.error_states(traj, G).x_end, theory.error_states(traj, ref).x_end)
+    np.testing.assert_array_equal(theory.sampled_feedthrough(traj, G), theory.sampled_feedthrough(traj, ref))
+    x = np.array([[0.1, -0.2], [1.0, 2.0]])
+    np.testing.assert_array_equal(theory.plant_storage(G, x), theory.plant_storage(ref, x))
+    from bcast_env import assumptions
+
+    assumptions.check_assumption_1(G)
+    assumptions.check_all(G, env.reference, env.u_min, env.u_max, (), 0.05)
+    with pytest.raises(assumptions.AssumptionError, match="Assumption 1 violated"):
+        assumptions.check_assumption_1(control.tf([1.0], [1.0, 3.0, 2.0]))  # relative degree 2
     with pytest.raises(ValueError, match=r"continuous-time .* dt = 0.1"):
         bcast_env.parallel_env(plant=control.tf([1.0], [1.0, -0.5], 0.1))
     with pytest.raises(ValueError, match=r"one input and one output \(SISO\)"):
         bcast_env.check_spr(control.tf([[[1.0], [1.0]]], [[[1.0, 1.0], [1.0, 2.0]]]))
+    with pytest.raises(ParameterTypeError, match=r"error_states: plant must be a bcast_env.Plant"):
+        theory.error_states(traj, "G")

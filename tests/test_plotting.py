@@ -268,12 +268,19 @@ def test_show_phase_and_dpi_are_checked(asc_traj, tmp_path):
         with pytest.raises(ValueError, match=r"show_phase must be True or False \(bool\), got"):
             plot_paper_figure(asc_traj, show_phase=bad)
     fig = plot_paper_figure(asc_traj)
-    for dpi in (0, -5, float("nan"), float("inf"), "120"):
-        with pytest.raises(ValueError, match=r"dpi must be a finite real > 0 \(pixels per inch\)"):
+    for dpi in (0, -5, float("nan"), float("inf"), "120", "Figure"):
+        with pytest.raises(
+            ValueError, match=r"dpi must be a finite real > 0 \(pixels per inch\) or \"figure\""
+        ):
             save_figure(fig, tmp_path / "fig.png", dpi=dpi)
     assert list(tmp_path.iterdir()) == []  # refused before anything is written
     save_figure(fig, tmp_path / "fig.png", dpi=30.5)
     assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+    # "figure": the figure's own dpi, as matplotlib's savefig takes it (PNG width figsize x dpi)
+    fig.set_dpi(20.0)
+    save_figure(fig, tmp_path / "own.png", dpi="figure")
+    width = int.from_bytes((tmp_path / "own.png").read_bytes()[16:20], "big")  # the IHDR width
+    assert width == round(fig.get_figwidth() * 20.0)
 
 
 def test_segment_tail_errors():

@@ -365,6 +365,11 @@ def test_cycle_helpers_and_largest_rise_check_their_arguments():
         ((3.0, 1.0, 1.0, 0.03, 1e-4), r"k_upper must be a finite real >= k_lower = 3 \(eq. 9\)"),
         ((1.0, 3.0, 1.0, -0.03, 1e-4), "swing"),
         ((1.0, 3.0, 1.0, 1e-6, 1e-4), "swing = 1e-06 is less than half of one step"),
+        ((1.0, 1000.0, 1.0, 0.03, 1e-4), r"k_upper = 1000 makes n_up k_lower / k_upper = 0.3 steps down"),
+        (
+            (1.0, 600.0, 1.0, 0.03, 1e-4),
+            r"k_upper = 600 .* = 0.5 steps down \(n_up = 300 steps up\), which rounds",
+        ),
     ):
         with pytest.raises(ValueError, match=f"cycle_error: {name}"):
             th.cycle_error(*args)
@@ -387,6 +392,36 @@ def test_cycle_helpers_and_largest_rise_check_their_arguments():
         th.largest_rise(np.array([0.0, np.nan, 1.0]))
     with pytest.raises(ValueError, match="largest_rise: D must be a 1-D series"):
         th.largest_rise(np.zeros((2, 2)))
+    for bad in (["a"], [True, False, True]):  # numpy's message, and a rise of 1.0 from bools
+        with pytest.raises(ValueError, match="largest_rise: D must (be|hold) real numbers"):
+            th.largest_rise(bad)
+    assert th.cycle_error(1.0, 599.0, 1.0, 0.03, 1e-4).tolist() == [1.0] * 300 + [-1.0]  # 0.501: one
+
+
+def test_storage_a40_checks_u_r():
+    """A NaN u_r gave a NaN storage and a string crashed in numpy; both name u_r now. A good
+    one gives (A.40): (sum u_pi - u_r)^2 / (2 K_s) with every agent at 0, K_s = sum K_i."""
+    integ = Integral.paper()
+    expected = 10.0**2 / (2.0 * float(np.sum(integ.gains)))
+    assert th.storage_a40(integ, np.zeros(10), 10.0) == pytest.approx(expected, rel=1e-14)
+    for bad in (float("nan"), "1"):
+        with pytest.raises(ValueError, match="storage_a40: u_r must be a finite real"):
+            th.storage_a40(integ, np.zeros(10), bad)
+
+
+def test_shares_take_every_reference_the_env_takes():
+    """The env takes u_r within 1e-9 of the bounds' scale beyond sum U_p (30 + 1e-8 for the
+    paper's ten agents of U_p = 3); the shares allowed only 1e-12, so Theorem 1's defect of
+    such a run raised "Assumption 3 violated". One tolerance now serves both; 2e-8 beyond is
+    refused by both."""
+    env = bcast_env.parallel_env(reference=30.0 + 1e-8, t_final=0.01)
+    pol = ASC.paper()
+    rep = th.theorem1_defect(bcast_env.rollout(env, pol), env.plant, pol)
+    np.testing.assert_allclose(rep.segments[0].u_share, 3.0, rtol=1e-15)
+    with pytest.raises(bcast_env.AssumptionError, match="Assumption 3"):
+        bcast_env.parallel_env(reference=30.0 + 1e-7, t_final=0.01)
+    with pytest.raises(ValueError, match="Assumption 3 violated"):
+        th.reference_shares(30.0 + 1e-7, np.zeros(10), np.full(10, 3.0))
 
 
 def test_storages_check_the_phases():
