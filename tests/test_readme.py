@@ -1,4 +1,4 @@
-"""Every Python block in the README runs as written, in order (later blocks reuse names)."""
+"""Every Python block in the README runs as written, each on its own (a reader copies one)."""
 
 import contextlib
 import importlib.util
@@ -14,12 +14,16 @@ BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 @pytest.mark.requires_supersuit
 def test_readme_python_blocks_run():
+    """Each block in a fresh namespace: a block that used a name from an earlier one (the
+    hand-written loop, the plant example, the vector env) raised NameError when run alone."""
     assert len(BLOCKS) >= 4
-    namespace: dict = {}
+    spaces = []
     for i, block in enumerate(BLOCKS):
+        namespace: dict = {}
         exec(compile(block, f"README python block {i}", "exec"), namespace)
-    traj = namespace["traj"]  # the fault example's trajectory
-    assert traj.u.shape == (10000, 20)
+        spaces.append(namespace)
+    traj = next(ns["traj"] for ns in spaces if "Fault" in ns)  # the block that imports Fault
+    assert traj.u.shape == (10000, 20)  # the fault example's trajectory
     assert abs(traj.e[-1000:]).mean() < 0.3  # measured 0.12 with the faults
 
 
