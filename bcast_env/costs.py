@@ -88,7 +88,8 @@ class OracleSplit:
     ``optimal`` is True when the MILP was solved to optimality; otherwise (a node or time
     limit, large ``m``) ``cost`` is the best split found and ``lower_bound`` the solver's
     proven bound, or, when the limit came before any split was found, ``cost`` and ``u`` are
-    nan with ``feasible`` still True (a split exists: ``u_r`` lies within the ranges)."""
+    nan, ``feasible`` says whether ``u_r`` lies within the summed ranges (then a split
+    exists) and ``lower_bound`` is the solver's bound if it reports one (else nan)."""
 
     cost: float
     u: np.ndarray
@@ -100,6 +101,17 @@ class OracleSplit:
 
 #: The largest ``node_limit`` :func:`oracle_split` takes (HiGHS reads it as a C int).
 NODE_LIMIT_MAX = 2**31 - 1
+
+
+def _is_plus_inf(value: Any) -> bool:
+    """Whether ``value`` is a real number equal to ``+inf`` (a float, numpy scalar or 0-d
+    array; not a bool or string)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        return False
+    try:
+        return bool(np.ndim(value) == 0 and np.isreal(value) and float(value) == np.inf)
+    except (TypeError, ValueError):
+        return False
 
 
 def oracle_split(
@@ -133,8 +145,8 @@ def oracle_split(
     agents with a nonzero duty.
     """
     options: dict[str, float] = {"mip_rel_gap": 1e-9}
-    if time_limit is not None and not (isinstance(time_limit, (int, float)) and time_limit == np.inf):
-        options["time_limit"] = check_seconds("time_limit", time_limit)  # inf: no limit, as None
+    if time_limit is not None and not _is_plus_inf(time_limit):  # inf: no limit, as None
+        options["time_limit"] = check_seconds("time_limit", time_limit)
     if node_limit is not None:  # HiGHS takes a C int
         options["node_limit"] = check_count("node_limit", node_limit, maximum=NODE_LIMIT_MAX)
     m = model.n_agents
@@ -169,14 +181,21 @@ def oracle_split(
         options=options,
     )
     if res.x is None:  # infeasible (status 2), or a limit before the first split (status 1)
+        if res.status not in (1, 2):
+            raise RuntimeError(f"oracle_split: HiGHS failed (status {res.status}): {res.message}")
+        # a split exists iff u_r - sum off lies in [0, sum of the free spans] (any such v
+        # with z_i = 1 wherever v_i > 0 is one)
+        reach = float(np.where(pinned, 0.0, span).sum())
+        tol = 1e-9 * max(float(np.abs(off).sum()) + reach, 1e-300)
+        exists = res.status == 1 and -tol <= u_r - float(off.sum()) <= reach + tol
         bound = getattr(res, "mip_dual_bound", None)
         return OracleSplit(
             cost=float("nan"),
             u=np.full(m, np.nan),
             active=np.zeros(m, bool),
-            feasible=res.status != 2,
+            feasible=bool(exists),
             optimal=res.status == 2,
-            lower_bound=float(bound + const) if res.status != 2 and bound is not None else float("nan"),
+            lower_bound=float(bound + const) if exists and bound is not None else float("nan"),
         )
     v, z = res.x[:m], (res.x[m:] if time_sharing else np.round(res.x[m:]))
     u = off + v

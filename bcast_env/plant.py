@@ -542,7 +542,7 @@ def as_plant(plant: Any, where: str = "") -> Plant:
     scipy.signal or python-control system (continuous-time SISO, else ``ValueError``), else
     :class:`~bcast_env.validation.ParameterTypeError` naming ``plant`` (after ``where``, e.g.
     ``"check_spr: "``). What the envs, :func:`~bcast_env.check_spr`, the theory functions
-    (:mod:`bcast_env.theory`) and Assumptions 1 and 2's checks accept for a plant; the
+    (:mod:`bcast_env.theory`) and the assumptions' checks accept for a plant; the
     lower-level :mod:`bcast_env.dynamics` helpers take a :class:`Plant`."""
     if isinstance(plant, Plant):
         return plant

@@ -339,11 +339,10 @@ def save_figure(
     real ``> 0`` or ``"figure"`` (the figure's own dpi, as matplotlib's ``savefig``), else
     ``ValueError`` before anything is written."""
     _require_matplotlib()
-    if isinstance(dpi, str) and dpi == "figure":
-        dpi = float(fig.dpi)
-    dpi = check_real(
-        "dpi", dpi, minimum=0.0, strict_min=True, what='a finite real > 0 (pixels per inch) or "figure"'
-    )
+    if not (isinstance(dpi, str) and dpi == "figure"):  # "figure": savefig's own reading of it
+        dpi = check_real(
+            "dpi", dpi, minimum=0.0, strict_min=True, what='a finite real > 0 (pixels per inch) or "figure"'
+        )
     path_s = os.fspath(path)
     if not path_s.lower().endswith(".png"):
         raise ValueError(

@@ -573,13 +573,22 @@ def storage_a17(
     return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (_lower_gain(policy))
 
 
-def storage_a40(policy: Integral, phi: np.ndarray, u_r: float) -> np.ndarray:
+def storage_a40(policy: Integral, phi: np.ndarray, u_r: float | np.ndarray) -> np.ndarray:
     """``V_c = (sum_i u_pi - u_r)^2 / (2 K_s)``, ``K_s = sum K_i``, ``u_pi = sat(phi_i)`` (A.40);
-    shape ``phi.shape[:-1]``. Its derivative is ``v e`` (A.41) only while no agent saturates."""
+    shape ``phi.shape[:-1]``; ``u_r`` (input units) finite, one value or one per row of
+    ``phi``. Its derivative is ``v e`` (A.41) only while no agent saturates."""
     if not isinstance(policy, Integral):
         raise TypeError(f"storage_a40: policy must be an Integral, got {type(policy).__name__}")
-    u_r = check_real("storage_a40: u_r", u_r, what="a finite real (input units)")
+    u_r_arr = real_array("storage_a40: u_r", u_r)
     u_p = sigma(policy, phi).sum(axis=-1)
+    try:
+        np.broadcast_shapes(u_r_arr.shape, u_p.shape)
+    except ValueError:
+        raise ValueError(
+            f"storage_a40: u_r must be a finite real or one per phase row, shape {u_p.shape}; got "
+            f"shape {u_r_arr.shape}"
+        ) from None
+    u_r = u_r_arr
     return (u_p - u_r) ** 2 / (2.0 * float(np.sum(policy.gains)))
 
 
@@ -623,7 +632,13 @@ def largest_rise(D: np.ndarray) -> float:
     """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series; ``ValueError`` for a series
     that is not 1-D or not finite (a NaN would make the rise NaN), or not real numbers
     (:class:`~bcast_env.validation.ParameterTypeError`: strings, bools, complex)."""
-    D = real_array("largest_rise: D", D, finite=False)
+    D = np.asarray(D)  # any array-like (a range, an array.array, a pandas Series)
+    if D.dtype.kind not in "iuf":
+        raise ParameterTypeError(
+            f"largest_rise: D must be real numbers (an integer or floating series; not str, bool or "
+            f"complex), got dtype {D.dtype}"
+        )
+    D = D.astype(np.float64, copy=False)
     if D.ndim != 1:
         raise ValueError(f"largest_rise: D must be a 1-D series, got shape {D.shape}")
     if D.size == 0:

@@ -163,27 +163,41 @@ def test_oracle_limits_are_checked(kwargs, match):
 
 
 def test_an_infinite_time_limit_is_no_limit():
-    """``time_limit=inf`` (HiGHS's own default) means no limit, as None does."""
+    """``time_limit=inf`` (HiGHS's own default) means no limit, as None does, as a float, a
+    numpy scalar or a 0-d array."""
     u_r, u_max, model = _near_equal_costs()
-    a = oracle_split(u_r, 0.0, u_max, model, time_limit=np.inf)
     b = oracle_split(u_r, 0.0, u_max, model)
-    assert (a.cost, a.optimal, a.lower_bound) == (b.cost, b.optimal, b.lower_bound)
+    for inf in (np.inf, np.float32(np.inf), np.array(np.inf)):
+        a = oracle_split(u_r, 0.0, u_max, model, time_limit=inf)
+        assert (a.cost, a.optimal, a.lower_bound) == (b.cost, b.optimal, b.lower_bound)
 
 
 def test_a_limit_before_the_first_split_is_not_reported_as_infeasible(monkeypatch):
     """HiGHS stopped by a limit before any split was found (status 1, no x): the split is
-    unknown (cost and u nan, not optimal) but one exists (feasible True); an infeasible
-    problem (status 2) still says feasible False. It said feasible False for both."""
+    unknown (cost and u nan, not optimal), ``feasible`` says whether u_r is within the summed
+    range (then a split exists) and the solver's bound is kept when it reports one; an
+    infeasible problem (status 2) says feasible False; another failure raises. It said
+    feasible False for every status."""
     import scipy.optimize
 
     u_r, u_max, model = _near_equal_costs(10)
-    for status, feasible in ((1, True), (2, False)):
-        res = scipy.optimize.OptimizeResult(x=None, status=status, fun=None, mip_dual_bound=3.0)
+    cases = (
+        (1, u_r, 3.0, True),  # inside the range: a split exists, the bound kept
+        (1, u_r, None, True),  # HiGHS gives no bound before a time limit's first split
+        (1, 1.01 * u_max.sum(), 3.0, False),  # beyond sum U_p: none exists
+        (2, u_r, None, False),
+    )
+    for status, target, bound, feasible in cases:
+        res = scipy.optimize.OptimizeResult(x=None, status=status, fun=None, mip_dual_bound=bound)
         monkeypatch.setattr(scipy.optimize, "milp", lambda *a, res=res, **k: res)
-        out = oracle_split(u_r, 0.0, u_max, model)
+        out = oracle_split(target, 0.0, u_max, model)
         assert out.feasible is feasible and np.isnan(out.cost) and np.isnan(out.u).all()
         assert out.optimal is (status == 2)
-        if status == 1:  # the solver's proven bound is kept
+        if feasible and bound is not None:
             assert out.lower_bound == 3.0
         else:
             assert np.isnan(out.lower_bound)
+    res = scipy.optimize.OptimizeResult(x=None, status=4, fun=None, message="HiGHS error")
+    monkeypatch.setattr(scipy.optimize, "milp", lambda *a, **k: res)
+    with pytest.raises(RuntimeError, match=r"oracle_split: HiGHS failed \(status 4\): HiGHS error"):
+        oracle_split(u_r, 0.0, u_max, model)

@@ -13,7 +13,7 @@ import pytest
 
 import bcast_env
 from bcast_env import policies, scenarios
-from bcast_env.plotting import plot_paper_figure, save_figure, split_agents
+from bcast_env.plotting import DEFAULT_DPI, plot_paper_figure, save_figure, split_agents
 
 pytestmark = pytest.mark.requires_matplotlib
 
@@ -276,11 +276,15 @@ def test_show_phase_and_dpi_are_checked(asc_traj, tmp_path):
     assert list(tmp_path.iterdir()) == []  # refused before anything is written
     save_figure(fig, tmp_path / "fig.png", dpi=30.5)
     assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
-    # "figure": the figure's own dpi, as matplotlib's savefig takes it (PNG width figsize x dpi)
+    # "figure": what matplotlib's savefig makes of it (the figure's original dpi), to the pixel
     fig.set_dpi(20.0)
     save_figure(fig, tmp_path / "own.png", dpi="figure")
-    width = int.from_bytes((tmp_path / "own.png").read_bytes()[16:20], "big")  # the IHDR width
-    assert width == round(fig.get_figwidth() * 20.0)
+    fig.savefig(tmp_path / "direct.png", format="png", dpi="figure")
+
+    def width(name):
+        return int.from_bytes((tmp_path / name).read_bytes()[16:20], "big")  # the IHDR width
+
+    assert width("own.png") == width("direct.png") == round(fig.get_figwidth() * DEFAULT_DPI)
 
 
 def test_segment_tail_errors():

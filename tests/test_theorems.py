@@ -392,9 +392,13 @@ def test_cycle_helpers_and_largest_rise_check_their_arguments():
         th.largest_rise(np.array([0.0, np.nan, 1.0]))
     with pytest.raises(ValueError, match="largest_rise: D must be a 1-D series"):
         th.largest_rise(np.zeros((2, 2)))
-    for bad in (["a"], [True, False, True]):  # numpy's message, and a rise of 1.0 from bools
-        with pytest.raises(ValueError, match="largest_rise: D must (be|hold) real numbers"):
+    for bad in (["a"], [True, False, True], np.array([1j])):  # numpy's message; a rise from bools
+        with pytest.raises(ValueError, match="largest_rise: D must be real numbers"):
             th.largest_rise(bad)
+    import array
+
+    assert th.largest_rise(range(5)) == 4.0  # array-likes as before
+    assert th.largest_rise(array.array("d", [1.0, 0.0, 2.0])) == 2.0
     assert th.cycle_error(1.0, 599.0, 1.0, 0.03, 1e-4).tolist() == [1.0] * 300 + [-1.0]  # 0.501: one
 
 
@@ -405,8 +409,19 @@ def test_storage_a40_checks_u_r():
     expected = 10.0**2 / (2.0 * float(np.sum(integ.gains)))
     assert th.storage_a40(integ, np.zeros(10), 10.0) == pytest.approx(expected, rel=1e-14)
     for bad in (float("nan"), "1"):
-        with pytest.raises(ValueError, match="storage_a40: u_r must be a finite real"):
+        with pytest.raises(ValueError, match="storage_a40: u_r must be"):
             th.storage_a40(integ, np.zeros(10), bad)
+    # one u_r per row of phases, as before the check
+    u_rs = np.array([10.0, 12.0, 15.0])
+    np.testing.assert_allclose(
+        th.storage_a40(integ, np.zeros((3, 10)), u_rs),
+        u_rs**2 / (2.0 * float(np.sum(integ.gains))),
+        rtol=1e-14,
+    )
+    with pytest.raises(
+        ValueError, match=r"storage_a40: u_r must be a finite real or one per phase row, shape \(3,\)"
+    ):
+        th.storage_a40(integ, np.zeros((3, 10)), np.ones(4))
 
 
 def test_shares_take_every_reference_the_env_takes():

@@ -358,7 +358,8 @@ class BroadcastPolicy(ABC):
     def advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         """The phases (N, m) after one step ``dt`` (s) from phases ``phi`` (N, m) with errors
         ``e`` (output units): ``(N,)`` or ``(N, 1)`` one per copy (the broadcast), or ``(N, m)``
-        one per agent, as :meth:`act_array` takes them. No state is changed.
+        one per agent, as :meth:`act_array` takes them. The phases are not changed (a
+        :class:`~bcast_env.policies.GainSignWarning` is still issued once per policy).
 
         Raises ``ValueError`` for a non-finite or misshapen ``phi`` or ``e`` (or parameters
         that do not fit ``N`` copies), ``RuntimeError`` if ``dt`` is not set."""

@@ -328,7 +328,7 @@ class _PhaseSwitching(BroadcastPolicy):
                 f"(copies, agents): a scalar, ({phi.shape[1]},), ({phi.shape[0]}, 1) or "
                 f"{phi.shape}; got shape {k.shape}"
             )
-        if not self._warned_gain_sign and (k <= 0).any():
+        if not self._warned_gain_sign and k.min() <= 0:  # one reduction (NaN: caught later)
             self._warned_gain_sign = True
             where = np.argwhere(np.broadcast_to(k, phi.shape) <= 0)
             i, j = where[0]
