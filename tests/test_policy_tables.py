@@ -218,3 +218,32 @@ def test_no_tables_above_the_memory_limit(monkeypatch):
     assert _same_bits(u_small, u_big[:10])
     below.reset(n_envs=1)  # a reset lets go of the tables of the last batch
     assert _held_floats(below) == 0
+
+
+@pytest.mark.parametrize("m", [3, 10, 300])
+def test_one_copy_with_one_error_keeps_the_bits_of_the_broadcast_formula(m):
+    """One copy whose agents all receive one error (the single env's case) chooses the gain by
+    one comparison against the threshold of :func:`_product_threshold` instead of the sign of
+    ``phi e``; the phases are the broadcast formula's to the bit, for errors of every size
+    (down to subnormals, where ``phi e`` underflows to -0.0 and takes the lower gain) and
+    phases at and around each threshold, zeros of both signs included."""
+    from bcast_env.policies.switching import _product_threshold
+
+    rng = np.random.default_rng(m)
+    sizes = [3.0, 0.6, 0.5, 0.4, 1e-3, 1e-150, 1e-300, 1e-310, 5e-324]
+    for pol in _policies(m)[:7]:  # the switching policies (one copy: the first rows)
+        for size in sizes:
+            for e in (size, -size):
+                t = _product_threshold(size)
+                near = [t, np.nextafter(t, 0.0), np.nextafter(t, 1.0), 2.0 * t, 0.0, -0.0]
+                phi = rng.standard_normal((1, m)) * 0.05
+                picks = rng.choice(len(near), m)
+                signs = rng.choice([-1.0, 1.0], m)
+                mixed = np.where(rng.random(m) < 0.6, signs * np.array(near)[picks], phi[0])
+                phi = mixed[None, :]
+                want = _switching_step(pol, phi, np.array([[e]]))
+                assert _same_bits(pol.advance(phi, np.array([e])), want), (type(pol).__name__, e)
+    for size in sizes:  # the threshold: the smallest positive double with a nonzero product
+        t = _product_threshold(size)
+        below = float(np.nextafter(t, 0.0))
+        assert t * size != 0.0 and (below == 0.0 or below * size == 0.0), size

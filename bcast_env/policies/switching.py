@@ -23,6 +23,7 @@ flat at the limit and both ``U_n`` and ``U_p`` stay reachable.
 
 from __future__ import annotations
 
+import math
 from typing import Any, TypeVar
 
 import numpy as np
@@ -82,6 +83,42 @@ def _choose_gain(phi: np.ndarray, e: np.ndarray, on: Any, off: Any, lower: Any) 
     """Eq. (9)'s choice, a new (N, m) array: the upper value ``on`` (``phi > 0``) or ``off``
     where ``phi e < 0``, else ``lower``; of the gains themselves or of ``dt`` times them."""
     return np.where(phi * e < 0, np.where(phi > 0, on, off), lower)
+
+
+#: The smallest positive double (subnormal), 2**-1074.
+_TINY = 5e-324
+
+
+def _product_threshold(e_abs: float) -> float:
+    """The smallest positive double ``t`` whose product with ``e_abs`` (> 0, finite) does not
+    round to zero: for a phase ``phi`` and an error ``e`` with ``|e| = e_abs``, ``phi e`` is
+    nonzero (and has the sign of ``phi e``) exactly when ``|phi| >= t``. ``_TINY`` for
+    ``e_abs > 0.5`` (no product of a nonzero phase underflows); larger for smaller errors.
+    Rounding is monotone in ``t``, so the set of such ``t`` is ``[t, inf)``."""
+    if _TINY * e_abs != 0.0:
+        return _TINY
+    # exactly, the boundary is 2**-1075 / e_abs; with e_abs = f 2**k (frexp, f in [0.5, 1))
+    # that is ldexp(1 / f, -1075 - k), correctly rounded by ldexp, then a step or two of
+    # nextafter settles it on the product's own rounding
+    f, k = math.frexp(e_abs)
+    t = math.ldexp(1.0 / f, -1075 - k)
+    while t * e_abs == 0.0:
+        t = math.nextafter(t, math.inf)
+    while (below := math.nextafter(t, 0.0)) > 0.0 and below * e_abs != 0.0:
+        t = below
+    return t
+
+
+def _one_error_gain(phi: np.ndarray, e: float, on: Any, off: Any, lower: Any) -> np.ndarray:
+    """:func:`_choose_gain` for one error ``e`` (nonzero, finite) shared by every phase, in one
+    comparison and one ``where`` instead of two and two: with ``e < 0``, ``phi e < 0`` is
+    ``phi >= t`` and then ``phi > 0`` (the upper ``on``); with ``e > 0`` it is ``phi <= -t``,
+    ``phi < 0`` (``off``); ``t`` (:func:`_product_threshold`) keeps a product that underflows
+    to -0.0 on the lower gain, as the product itself does. The same array, bit for bit."""
+    t = _product_threshold(abs(e))
+    if e < 0:
+        return np.where(phi >= t, on, lower)
+    return np.where(phi <= -t, off, lower)
 
 
 def _ramp(
@@ -353,7 +390,10 @@ class _PhaseSwitching(BroadcastPolicy):
         else:  # dt K_i chosen among dt k_upper_on, dt k_upper_off, dt k_lower as gain() does (9)
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
-            step = _choose_gain(phi, e, dt_kon, dt_koff, dt_kl)
+            if e.shape == (1, 1) and e[0, 0] != 0:  # one copy, one error for every agent
+                step = _one_error_gain(phi, float(e[0, 0]), dt_kon, dt_koff, dt_kl)
+            else:
+                step = _choose_gain(phi, e, dt_kon, dt_koff, dt_kl)
             step *= e
             nxt = np.add(phi, step, out=step)
         if self.phi_limit is not None:
