@@ -109,12 +109,19 @@ def _product_threshold(e_abs: float) -> float:
     return t
 
 
-def _one_error_gain(phi: np.ndarray, e: float, on: Any, off: Any, lower: Any) -> np.ndarray:
+def _one_error_gain(
+    phi: np.ndarray, e: float, on: Any, off: Any, lower: Any, off_is_lower: bool = False
+) -> np.ndarray:
     """:func:`_choose_gain` for one error ``e`` (nonzero, finite) shared by every phase, in one
     comparison and one ``where`` instead of two and two: with ``e < 0``, ``phi e < 0`` is
     ``phi >= t`` and then ``phi > 0`` (the upper ``on``); with ``e > 0`` it is ``phi <= -t``,
     ``phi < 0`` (``off``); ``t`` (:func:`_product_threshold`) keeps a product that underflows
-    to -0.0 on the lower gain, as the product itself does. The same array, bit for bit."""
+    to -0.0 on the lower gain, as the product itself does. With ``off_is_lower`` (the values of
+    ``off`` are those of ``lower``, as in the paper's (16)) and ``e > 0`` every agent takes
+    ``lower`` itself: no comparison at all. The same values, bit for bit; the result may be
+    one of the tables (read it, do not write it)."""
+    if e > 0 and off_is_lower:
+        return lower
     t = _product_threshold(abs(e))
     if e < 0:
         return np.where(phi >= t, on, lower)
@@ -381,6 +388,17 @@ class _PhaseSwitching(BroadcastPolicy):
     def initial_phi(self) -> np.ndarray:
         return np.array(self.phi0, dtype=np.float64)
 
+    def _equal_tables(self, shape: tuple[int, int], a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether tables ``a`` and ``b`` hold the same values (``k_upper_off = k_lower``, the
+        paper's (16)), found once per pair of tables and kept with them (dropped with the
+        tables by ``reset`` and copies)."""
+        hit = self._tables.get("equal off, lower")
+        if hit is not None and hit[0] == shape and hit[1][0] is a and hit[1][1] is b:
+            return bool(hit[2][0])
+        same = bool(np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b)))
+        self._tables["equal off, lower"] = (shape, (a, b), (np.array(same),))
+        return same
+
     def _advance(self, phi: np.ndarray, e: np.ndarray) -> np.ndarray:
         # (8)/(10): dphi/dt = K_i(phi_i, e) e, forward Euler: phi + (dt K_i) e
         own_gain = type(self).gain is not _PhaseSwitching.gain
@@ -391,10 +409,15 @@ class _PhaseSwitching(BroadcastPolicy):
             sources = (self.dt, self.k_upper_on, self.k_upper_off, self.k_lower)
             dt_kon, dt_koff, dt_kl = self._laid_out("dt gains", phi.shape, sources, times_dt)
             if e.shape == (1, 1) and e[0, 0] != 0:  # one copy, one error for every agent
-                step = _one_error_gain(phi, float(e[0, 0]), dt_kon, dt_koff, dt_kl)
+                same = self._equal_tables(phi.shape, dt_koff, dt_kl)
+                gain = _one_error_gain(phi, float(e[0, 0]), dt_kon, dt_koff, dt_kl, same)
+                # in place unless gain is a table: one new (N, m) array either way (a second
+                # one, freed at once, can make the allocator return the memory to the system
+                # and fault it back in on the next step: 5x slower at m = 1e5)
+                step = np.multiply(gain, e) if gain is dt_kl else np.multiply(gain, e, out=gain)
             else:
                 step = _choose_gain(phi, e, dt_kon, dt_koff, dt_kl)
-            step *= e
+                step *= e
             nxt = np.add(phi, step, out=step)
         if self.phi_limit is not None:
             # anti-windup: the Euler step projected onto [-phi_limit_i, phi_limit_i] (not in the paper)
