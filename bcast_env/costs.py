@@ -32,6 +32,7 @@ import scipy.optimize
 from scipy.sparse import csr_array
 
 from bcast_env import paper
+from bcast_env.assumptions import capacity_tol
 from bcast_env.faults import Fault, applied_ranges
 from bcast_env.metrics import active_inputs
 from bcast_env.trajectory import Trajectory
@@ -186,7 +187,7 @@ def oracle_split(
         # a split exists iff u_r - sum off lies in [0, sum of the free spans] (any such v
         # with z_i = 1 wherever v_i > 0 is one)
         reach = float(np.where(pinned, 0.0, span).sum())
-        tol = 1e-9 * max(float(np.abs(off).sum()) + reach, 1e-300)
+        tol = capacity_tol(u_min, u_max)  # the env's Assumption-3 tolerance
         exists = res.status == 1 and -tol <= u_r - float(off.sum()) <= reach + tol
         bound = getattr(res, "mip_dual_bound", None)
         return OracleSplit(

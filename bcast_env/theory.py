@@ -632,13 +632,8 @@ def largest_rise(D: np.ndarray) -> float:
     """``max_{k0 <= k1} D[k1] - D[k0]`` (>= 0) of a 1-D series; ``ValueError`` for a series
     that is not 1-D or not finite (a NaN would make the rise NaN), or not real numbers
     (:class:`~bcast_env.validation.ParameterTypeError`: strings, bools, complex)."""
-    D = np.asarray(D)  # any array-like (a range, an array.array, a pandas Series)
-    if D.dtype.kind not in "iuf":
-        raise ParameterTypeError(
-            f"largest_rise: D must be real numbers (an integer or floating series; not str, bool or "
-            f"complex), got dtype {D.dtype}"
-        )
-    D = D.astype(np.float64, copy=False)
+    # any array-like (a range, an array.array, a pandas Series), then real_array's dtype check
+    D = real_array("largest_rise: D", np.asarray(D), finite=False)
     if D.ndim != 1:
         raise ValueError(f"largest_rise: D must be a 1-D series, got shape {D.shape}")
     if D.size == 0:
