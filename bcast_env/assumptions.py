@@ -13,6 +13,11 @@ assumption     what is checked                                  when it fails
                                                                  for the healthy agents, a warning
 =============  ===============================================  ==================================
 
+``Levels`` passes Assumption 2 as the paper's Condition 1 does, piece by piece: at a switch
+its reference state jumps to the new level's equilibrium (eq. 14), so ``y_r`` is the plant's
+response to ``u_r`` within each piece, not across the switches; ``PlantGenerated`` is that
+response throughout (the theory checks read ``Trajectory.reference_jumps``).
+
 ``check_assumptions=False`` in the env skips the errors (they become warnings), so a researcher
 can study violations on purpose.
 """

@@ -23,6 +23,7 @@ exactly, with :func:`scipy.optimize.milp`. Faulted agents enter with their appli
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,10 +34,18 @@ from scipy.sparse import csr_array
 
 from bcast_env import paper
 from bcast_env.assumptions import capacity_tol
-from bcast_env.faults import Fault, applied_ranges
-from bcast_env.metrics import active_inputs
+from bcast_env.faults import Fault, applied_ranges, make_faults
+from bcast_env.metrics import active_inputs, trajectory_bounds, window_inputs
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import check_count, check_seconds, per_agent, real_array
+from bcast_env.validation import (
+    ParameterTypeError,
+    check_count,
+    check_real,
+    check_seconds,
+    per_agent,
+    per_agent_bounds,
+    real_array,
+)
 
 __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
 
@@ -44,14 +53,26 @@ __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
 @dataclass(frozen=True, init=False)
 class CostModel:
     """Per-agent cost rates: ``fixed`` (cost/s while active) and ``per_unit`` (cost/s per unit
-    of input), both arrays of shape (m,) with entries >= 0."""
+    of input), both arrays of shape (m,) with entries >= 0; each a scalar (every agent's) or
+    one per agent, ``m`` being ``n_agents`` or else the size of the one given per agent."""
 
     fixed: np.ndarray
     per_unit: np.ndarray
 
     def __init__(self, fixed: Any, per_unit: Any, n_agents: int | None = None) -> None:
-        m = np.size(real_array("fixed", fixed, finite=False)) if n_agents is None else n_agents
-        m = check_count("n_agents", m)
+        if n_agents is None:  # from the one given per agent: a scalar is every agent's
+            shapes = [
+                np.shape(real_array(k, v, finite=False))
+                for k, v in (("fixed", fixed), ("per_unit", per_unit))
+            ]
+            given = {shape for shape in shapes if shape != ()}
+            if len(given) > 1:
+                raise ValueError(
+                    "fixed and per_unit must each be a scalar or one per agent, the same agents: "
+                    f"got shapes {shapes[0]} and {shapes[1]}"
+                )
+            n_agents = math.prod(given.pop()) if given else 1
+        m = check_count("n_agents", n_agents)
         object.__setattr__(self, "fixed", per_agent("fixed", fixed, m, nonnegative=True))
         object.__setattr__(self, "per_unit", per_agent("per_unit", per_unit, m, nonnegative=True))
 
@@ -144,15 +165,26 @@ def oracle_split(
     paying ``fixed_i`` only for the fraction of time they are on. An ON/OFF switching
     controller can beat the static split and at best reach this bound; ``active`` then marks
     agents with a nonzero duty.
+
+    The arguments are checked as the env checks its own: ``u_min``/``u_max`` a scalar or one
+    per agent of ``model`` with ``U_n <= U_p``, ``u_r`` a finite real, ``t`` a real time or
+    ``inf``, ``faults`` what the env's ``faults`` keyword takes (agents below ``m``); else
+    ``ValueError`` (``ParameterTypeError`` for a wrong type).
     """
     options: dict[str, float] = {"mip_rel_gap": 1e-9}
     if time_limit is not None and not _is_plus_inf(time_limit):  # inf: no limit, as None
         options["time_limit"] = check_seconds("time_limit", time_limit)
     if node_limit is not None:  # HiGHS takes a C int
         options["node_limit"] = check_count("node_limit", node_limit, maximum=NODE_LIMIT_MAX)
+    if not isinstance(model, CostModel):
+        raise ParameterTypeError(f"model must be a CostModel, got {type(model).__name__}")
     m = model.n_agents
-    u_min = np.broadcast_to(np.asarray(u_min, float), (m,))
-    u_max = np.broadcast_to(np.asarray(u_max, float), (m,))
+    u_r = check_real("u_r", u_r, what="a finite real number (input units)")
+    u_min, u_max = per_agent_bounds(u_min, u_max, m)
+    t = check_real("t", t, finite=False, what="a real time in s (inf: every fault in effect)")
+    if math.isnan(t):
+        raise ValueError("t must be a real time in s (inf: every fault in effect), got nan")
+    faults = make_faults(faults, m)  # as the env takes them; agents checked against m
     off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, t)
     # variables x = [v_0..v_{m-1}, z_0..z_{m-1}], u_i = off_i + v_i
     span = hi - off
@@ -212,8 +244,9 @@ def oracle_split(
 
 
 def running_cost(traj: Trajectory, model: CostModel, window: slice | None = None) -> float:
-    """Time-average cost rate (cost/s) of the applied inputs over ``window`` (default all)."""
+    """Time-average cost rate (cost/s) of the applied inputs over ``window`` (default all);
+    ``ValueError`` for a window of no samples."""
     if model.n_agents != traj.n_agents:
         raise ValueError(f"cost model has {model.n_agents} agents but the trajectory has {traj.n_agents}")
-    u = traj.u if window is None else traj.u[window]
-    return float(model.rate(u, traj.u_min, traj.u_max).mean())
+    u = window_inputs(traj, window)
+    return float(model.rate(u, *trajectory_bounds(traj)).mean())

@@ -70,6 +70,8 @@ __all__ = [
     "role_tol",
     "active_above",
     "active_inputs",
+    "window_inputs",
+    "trajectory_bounds",
 ]
 
 #: Segment causes of a change in what the agents can apply, with no step of the reference:
@@ -260,24 +262,46 @@ def ripple(traj: Trajectory, seg: Segment, tail: float = 0.25) -> float:
     return float(np.ptp(traj.y[seg.steady(tail)]))
 
 
-def mean_input(traj: Trajectory, window: slice | None = None) -> np.ndarray:
-    """Time-average of each agent's applied input over ``window`` (default: all), shape (m,)."""
+def window_inputs(traj: Trajectory, window: slice | None) -> np.ndarray:
+    """The applied inputs ``traj.u`` over ``window`` (a slice of the samples; None: all),
+    (T_w, m); ``ValueError`` when the window holds no sample (an average or a role over no
+    samples has no value)."""
     u = traj.u if window is None else traj.u[window]
-    return u.mean(axis=0)
+    if u.shape[0] == 0:
+        raise ValueError(f"window = {window!r} selects none of the trajectory's {len(traj.t)} samples")
+    return u
+
+
+def trajectory_bounds(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The agents' bounds ``(u_min, u_max)`` (m,) of ``traj``; ``ValueError`` for a trajectory
+    built without them (``Trajectory``'s default: empty arrays)."""
+    if traj.u_min.size == 0 or traj.u_max.size == 0:
+        raise ValueError(
+            "this metric needs the agents' bounds: the trajectory has no u_min/u_max "
+            "(give Trajectory(..., u_min=..., u_max=...), one per agent)"
+        )
+    return traj.u_min, traj.u_max
+
+
+def mean_input(traj: Trajectory, window: slice | None = None) -> np.ndarray:
+    """Time-average of each agent's applied input over ``window`` (default: all), shape (m,);
+    ``ValueError`` for a window of no samples."""
+    return window_inputs(traj, window).mean(axis=0)
 
 
 def _active(traj: Trajectory, window: slice | None = None) -> np.ndarray:
-    u = traj.u if window is None else traj.u[window]
-    return active_inputs(u, traj.u_min, traj.u_max)
+    return active_inputs(window_inputs(traj, window), *trajectory_bounds(traj))
 
 
 def active_fraction(traj: Trajectory, window: slice | None = None) -> np.ndarray:
-    """Fraction of samples where each agent's applied input exceeds ``U_n``, shape (m,)."""
+    """Fraction of samples where each agent's applied input exceeds ``U_n``, shape (m,);
+    ``ValueError`` for a window of no samples."""
     return _active(traj, window).mean(axis=0)
 
 
 def starts_stops(traj: Trajectory, window: slice | None = None) -> np.ndarray:
-    """Number of transitions between inactive (``u = U_n``) and active, per agent (m,)."""
+    """Number of transitions between inactive (``u = U_n``) and active, per agent (m,);
+    ``ValueError`` for a window of no samples."""
     act = _active(traj, window)
     return np.sum(act[1:] != act[:-1], axis=0)
 
@@ -347,16 +371,18 @@ def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
     it took, so it is in ``faulted`` only (an agent stuck at ``U_p`` is not ``on``). (The
     envs' ``info["faulted"]`` is another test, per step: the applied input differs from the
     commanded one; an agent stuck at the value it commands is faulted here, not there.)
-    ``window`` is a slice of the samples.
+    ``window`` is a slice of the samples, at least one (else ``ValueError``: every agent
+    would be "on" throughout no samples).
 
     These sets, and the sum of the inputs, are what the continuous-time law fixes; how
     several modulating agents split their share depends on the discretisation.
     """
-    u = traj.u[window]
-    tol = role_tol(traj.u_min, traj.u_max)
+    u = window_inputs(traj, window)
+    u_min, u_max = trajectory_bounds(traj)
+    tol = role_tol(u_min, u_max)
     faulted = faulted_agents(traj, window)
-    on = np.all(u >= traj.u_max - tol, axis=0) & ~faulted
-    off = np.all(u <= traj.u_min + tol, axis=0) & ~faulted
+    on = np.all(u >= u_max - tol, axis=0) & ~faulted
+    off = np.all(u <= u_min + tol, axis=0) & ~faulted
     return {
         "on": np.flatnonzero(on).tolist(),
         "off": np.flatnonzero(off & ~on).tolist(),

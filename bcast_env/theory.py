@@ -529,7 +529,8 @@ def _shares_arr(u_share: np.ndarray, m: int) -> np.ndarray:
 
 def storage_a3(policy: BroadcastPolicy, phi: np.ndarray, u_share: np.ndarray) -> np.ndarray:
     """``V_c = sum_i int_0^phi_i (sigma_i(s) - u_ri) / L_i ds`` with ``L_i = k_lower_i`` (A.3),
-    shape ``phi.shape[:-1]`` (input x phase units x s). ``>= 0`` for ASC (A.11)-(A.12); not in
+    shape ``phi.shape[:-1]`` (input x output x s, as :func:`step_supply`: the phase is
+    dimensionless, ``K_i`` in 1/s per unit of ``e``). ``>= 0`` for ASC (A.11)-(A.12); not in
     general for ASSC (A.14)-(A.16)."""
     phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
@@ -567,7 +568,8 @@ def storage_a17(
 ) -> np.ndarray:
     """``V_ci = int_0^phi_i (sigma_i(s) - u~_ri(s)) / L_i ds`` of (A.17) per agent,
     ``L_i = k_lower_i``; shape ``phi.shape``. Equal to ``[int_0^phi (sigma - u_ri) ds + V_ui] /
-    L_i`` (A.3 plus A.24). The sum over agents is ``V_c`` of (A.22)."""
+    L_i`` (A.3 plus A.24). The sum over agents is ``V_c`` of (A.22). Units input x output x s,
+    as :func:`storage_a3`."""
     phi = _phases_arr(phi, policy.n_agents)
     us = _shares_arr(u_share, policy.n_agents)
     return (sigma_integral(policy, phi) - us * phi + storage_u(policy, phi, us, form)) / (_lower_gain(policy))
@@ -775,7 +777,8 @@ def theorem2_excess(
 def theorem2_cu(policy: ASSC | ASC) -> float:
     """``C_u = m kh Delta_u phi_m`` of (A.36)/(A.37): ``kh = 1 / min_i k_lower_i`` (the upper
     bound of ``1 / K_i``), ``Delta_u = max_i U_p^i - min_i U_n^i`` (A.35), ``phi_m = max_i
-    max(|phi_p_i|, |phi_n_i|)`` (0 for ASC). Units input x phase x s."""
+    max(|phi_p_i|, |phi_n_i|)`` (0 for ASC). Units input x output x s, those of the
+    storages and of :func:`step_supply` (the phase is dimensionless)."""
     if not isinstance(policy, (ASC, ASSC)):
         raise TypeError(f"theorem2_cu takes an ASC or ASSC policy (Theorem 2), got {type(policy).__name__}")
     m = policy.n_agents

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bcast_env.faults import Fault
+from bcast_env.validation import ParameterTypeError, check_seconds
 
 __all__ = ["Trajectory"]
 
@@ -45,6 +46,39 @@ class Trajectory:
     u_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
     faults: tuple[Fault, ...] = ()
     reference_jumps: bool | None = None
+
+    def __post_init__(self) -> None:
+        """Shapes checked (at least one sample, one agent; ``dt`` a finite time > 0 s), so
+        that a hand-built trajectory fails here, naming the field, not inside a metric."""
+        check_seconds("Trajectory.dt", self.dt)
+        for name in ("t", "y", "y_ref", "e", "u_r", "u", "u_commanded", "u_min", "u_max"):
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray) or value.dtype.kind not in "iuf":
+                got = f"dtype {value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__
+                raise ParameterTypeError(f"Trajectory.{name} must be a real numpy array, got {got}")
+        T = self.t.shape[0] if self.t.ndim == 1 else 0
+        if self.t.ndim != 1 or T == 0:
+            raise ValueError(
+                f"Trajectory.t must have shape (T,) with T >= 1 samples, got shape {self.t.shape}"
+            )
+        if self.u.ndim != 2 or self.u.shape[0] != T or self.u.shape[1] == 0:
+            raise ValueError(
+                f"Trajectory.u must have shape ({T}, m) with m >= 1 agents, got shape {self.u.shape}"
+            )
+        m = self.u.shape[1]
+        shapes = {"y": (T,), "y_ref": (T,), "e": (T,), "u_r": (T,), "u_commanded": (T, m)}
+        if self.phi is not None:
+            shapes["phi"] = (T, m)
+        for name, want in shapes.items():
+            got = np.shape(getattr(self, name))
+            if got != want:
+                raise ValueError(
+                    f"Trajectory.{name} must have shape {want} (T = {T}, m = {m}), got shape {got}"
+                )
+        for name in ("u_min", "u_max"):  # (0,): not given (the metrics that need bounds say so)
+            got = getattr(self, name).shape
+            if got not in ((m,), (0,)):
+                raise ValueError(f"Trajectory.{name} must have shape ({m},) (one per agent), got shape {got}")
 
     @property
     def n_agents(self) -> int:

@@ -110,12 +110,45 @@ def test_asc_reaches_the_time_sharing_optimum_in_steady_state():
 def test_cost_model_validation():
     with pytest.raises(ValueError, match="fixed must be >= 0"):
         CostModel([-1.0, 1.0], [1.0, 1.0])
-    with pytest.raises(ValueError, match=r"per_unit must be a scalar or have shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"the same agents: got shapes \(2,\) and \(3,\)"):
         CostModel([1.0, 1.0], [1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match=r"per_unit must be a scalar or have shape \(2,\)"):
+        CostModel([1.0, 1.0], [1.0, 1.0, 1.0], n_agents=2)
+    with pytest.raises(ValueError, match=r"fixed must be a scalar or have shape \(4,\)"):
+        CostModel([[1.0, 1.0], [1.0, 1.0]], 1.0)  # a (2, 2) table is not one per agent
     env = bcast_env.parallel_env(t_final=0.01)
     traj = bcast_env.rollout(env, ASC.paper())
     with pytest.raises(ValueError, match="cost model has 3 agents but the trajectory has 10"):
         running_cost(traj, CostModel.paper_tendencies(3))
+    # m from whichever is given per agent (a scalar fixed cost is every agent's)
+    model = CostModel(1.0, [1.0, 2.0, 3.0])
+    assert model.n_agents == 3 and model.fixed.tolist() == [1.0] * 3
+
+
+@pytest.mark.parametrize(
+    "args, kwargs, error, match",
+    [
+        ((5.0, [0.0, 0.0], 3.0), {}, ValueError, r"u_min must be a scalar or have shape \(10,\)"),
+        (
+            (5.0, [2.0] + [0.0] * 9, [1.0] + [3.0] * 9),
+            {},
+            ValueError,
+            r"u_min must be <= u_max.*agents \[0\]",
+        ),
+        ((float("nan"), 0.0, 3.0), {}, ValueError, "u_r must be a finite real number"),
+        (("5", 0.0, 3.0), {}, TypeError, "u_r must be a finite real number"),
+        ((5.0, 0.0, 3.0), {"t": float("nan")}, ValueError, "t must be a real time"),
+        ((5.0, 0.0, 3.0), {"faults": [Fault(12, 0.0, "zero")]}, ValueError, "agent"),
+    ],
+)
+def test_oracle_checks_its_arguments_as_the_env_does(args, kwargs, error, match):
+    """A bad bound, demand, time or fault raises naming it (a NaN demand or U_n > U_p had
+    given feasible=False, a bound of the wrong length a numpy broadcast error, an agent
+    beyond m an IndexError)."""
+    with pytest.raises(error, match=match):
+        oracle_split(*args, CostModel.paper_tendencies(10), **kwargs)
+    with pytest.raises(TypeError, match="model must be a CostModel, got dict"):
+        oracle_split(5.0, 0.0, 3.0, {"fixed": 1.0})
 
 
 def _near_equal_costs(m: int = 100):

@@ -443,3 +443,53 @@ def test_fault_intervals_refuse_a_window_past_the_episode_they_were_compiled_for
     assert faulted_between(faults, 2, dt, 0, 20).tolist() == [False, True]  # step 30 > 20
     with pytest.raises(ValueError, match=r"last = 20 must be a step before n_steps = 10"):
         intervals.faulted_between(2, 0, 20)
+
+
+def test_a_trajectory_without_samples_or_of_mismatched_shapes_is_refused_by_field():
+    """Trajectory checks its shapes on construction, so a hand-built one fails naming the
+    field rather than inside a metric (an empty one made ``segments`` raise IndexError and the
+    averages return nan with numpy's RuntimeWarning)."""
+    z, u0 = np.zeros(0), np.zeros((0, 2))
+    with pytest.raises(ValueError, match=r"Trajectory.t must have shape \(T,\) with T >= 1"):
+        Trajectory(t=z, y=z, y_ref=z, e=z, u=u0, u_commanded=u0, phi=None, u_r=z, dt=0.1)
+    tr = synthetic(Y, R, U)
+    fields = {k: getattr(tr, k) for k in tr.__dataclass_fields__}
+    for name, bad, match in [
+        ("y", np.zeros(11), r"Trajectory.y must have shape \(12,\)"),
+        ("u_commanded", np.zeros((12, 3)), r"Trajectory.u_commanded must have shape \(12, 2\)"),
+        ("phi", np.zeros((12, 3)), r"Trajectory.phi must have shape \(12, 2\)"),
+        ("u_max", np.zeros(3), r"Trajectory.u_max must have shape \(2,\)"),
+        ("u", np.zeros((12, 0)), r"Trajectory.u must have shape \(12, m\) with m >= 1"),
+        ("dt", 0.0, "Trajectory.dt"),
+        ("dt", float("nan"), "Trajectory.dt"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            Trajectory(**{**fields, name: bad})
+    with pytest.raises(TypeError, match=r"Trajectory.e must be a real numpy array, got list"):
+        Trajectory(**{**fields, "e": list(tr.e)})
+    with pytest.raises(TypeError, match=r"Trajectory.y_ref must be a real numpy array, got dtype complex128"):
+        Trajectory(**{**fields, "y_ref": tr.y_ref + 0j})
+
+
+def test_a_window_of_no_samples_and_missing_bounds_raise_naming_what_is_missing():
+    """Averages and roles over no samples have no value: ``window_roles`` had called every
+    agent "on" (``all`` of nothing is True) and ``mean_input`` returned nan; the metrics that
+    read the bounds say so when the trajectory has none (the field's default)."""
+    from bcast_env.costs import CostModel, running_cost
+
+    tr = synthetic(Y, R, U)
+    for f in (M.window_roles, M.mean_input, M.active_fraction, M.starts_stops):
+        with pytest.raises(
+            ValueError, match=r"window = slice\(3, 3, None\) selects none of the trajectory's 12"
+        ):
+            f(tr, slice(3, 3))
+    with pytest.raises(ValueError, match="selects none"):
+        running_cost(tr, CostModel(1.0, 1.0, n_agents=2), slice(12, None))
+    assert M.window_roles(tr, slice(0, 1)) == {"on": [0], "off": [1], "modulating": [], "faulted": []}
+    np.testing.assert_array_equal(M.faulted_agents(tr, slice(3, 3)), [False, False])  # none in effect
+    fields = {k: getattr(tr, k) for k in tr.__dataclass_fields__}
+    bare = Trajectory(**{**fields, "u_min": np.zeros(0), "u_max": np.zeros(0)})
+    np.testing.assert_allclose(M.mean_input(bare), U.mean(axis=0), rtol=1e-15)  # no bounds needed
+    for call in (lambda: M.active_fraction(bare), lambda: M.window_roles(bare, slice(0, 4))):
+        with pytest.raises(ValueError, match="needs the agents' bounds"):
+            call()

@@ -326,6 +326,23 @@ def test_asc_is_invariant_to_one_factor_on_all_its_gains():
         assert on.tolist() == want
 
 
+@pytest.mark.parametrize("scale", ["reversed", "tripled", "constant"])
+def test_asc_preset_with_another_k_lower_keeps_the_papers_inputs(scale):
+    """A factor per agent on all three gains scales that agent's phase only (from phi0 = 0),
+    and ASC.paper(k_lower=...) keeps (16)'s ratios, so the paper's inputs come out for any
+    k_lower (docs/controllers.md); ASSC's ramp of fixed width phi_p does depend on it."""
+    env = bcast_env.parallel_env(t_final=0.3)  # Condition 1: both levels
+    ref = bcast_env.rollout(env, ASC.paper(), seed=0)
+    k = paper_constants.k_lower(10)
+    k_lower = {"reversed": k[::-1], "tripled": 3.0 * k, "constant": np.full(10, 0.37)}[scale]
+    got = bcast_env.rollout(env, ASC.paper(k_lower=k_lower), seed=0)
+    assert (got.u != ref.u).sum() == 0  # the same input at every step of every agent
+    np.testing.assert_allclose(got.y, ref.y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.phi, ref.phi * (k_lower / k), rtol=1e-9, atol=1e-12)
+    assc = bcast_env.rollout(env, ASSC.paper(k_lower=k_lower), seed=0)
+    assert np.abs(assc.y - bcast_env.rollout(env, ASSC.paper(), seed=0).y).max() > 0.1
+
+
 def test_stochastic_units_switch_on_and_off_at_the_rates_of_the_error():
     """Over one step an OFF unit turns ON with probability ``1 - exp(-gain_on max(e, 0) dt)``
     and an ON unit turns OFF with ``1 - exp(-gain_off max(-e, 0) dt)`` (StochasticOnOff's

@@ -459,6 +459,12 @@ class ASC(_PhaseSwitching):
     The phase is integrated by forward Euler with the env's ``dt``; the switching frequency is
     therefore bounded by ``1 / dt`` and the output chatters at that scale.
 
+    **Gain ratios.** (8) reads only the sign of ``phi_i``, and scaling an agent's three gains
+    by one factor ``c > 0`` scales its phase by ``c`` (from ``phi0 = 0``, a phase limit
+    scaled with them), so only the ratios ``k_upper_on / k_lower`` and ``k_upper_off /
+    k_lower`` shape the trajectory: :meth:`paper` with another ``k_lower`` (keeping (16)'s
+    ratios) gives the paper's inputs; change the upper gains to change the roles.
+
     **Plants with feedthrough.** Theorem 1's ``e -> 0`` needs ``d = 0`` (the paper's plant).
     For ``d > 0``, ``e`` jumps by ``d (U_p - U_n)`` at each switch. With
     ``k_upper_on != k_upper_off`` the mean error then settles at a bias that does not shrink
