@@ -32,7 +32,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from bcast_env import core
 from bcast_env.env.tracking import SharedConfig
-from bcast_env.env.vector import AFTER_CLOSE, FIXED_ATTRS, check_settable, check_unrendered
+from bcast_env.env.vector import AFTER_CLOSE, FIXED_ATTRS, WHOLE_ENV_METHODS, check_settable, check_unrendered
 from bcast_env.validation import check_count, check_seed, real_array, short_repr
 
 __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
@@ -44,8 +44,10 @@ MAX_SLOTS = 1_000_000
 class InProcessVecEnv(VecEnv):
     """An SB3 ``VecEnv`` whose slots all live in this process, in one object: attribute and
     method calls go to that object, once (``env_method`` calls the method once and repeats
-    its answer per requested slot; ``set_attr`` sets it for every slot, and raises
-    ``ValueError`` when asked to set it for only some)."""
+    its answer per requested slot, and refuses ``reset``, ``step``, ``close``, ``render``,
+    ``step_async`` and ``step_wait``, which act on every slot at once: ``ValueError``;
+    ``set_attr`` sets it for every slot, and raises ``ValueError`` when asked to set it for
+    only some)."""
 
     #: Names :meth:`set_attr` refuses besides private ones: what the config fixes.
     fixed_attrs: frozenset[str] = FIXED_ATTRS | {"n_copies"}
@@ -88,7 +90,13 @@ class InProcessVecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
     ) -> list[Any]:
-        slots = list(self._get_indices(indices))
+        slots = list(self._get_indices(indices))  # checked first, as DummyVecEnv's
+        if method_name in WHOLE_ENV_METHODS | {"step_async", "step_wait"}:
+            raise ValueError(
+                f"env_method({method_name!r}): {method_name} acts on every slot at once (one env "
+                f"stands behind all slots, not one env each as in DummyVecEnv); call the VecEnv's "
+                f"own {method_name}() instead"
+            )
         if not slots:
             return []
         answer = getattr(self, method_name)(*method_args, **method_kwargs)  # once: one env behind all slots
@@ -115,6 +123,7 @@ class BroadcastSB3VecEnv(SharedConfig, InProcessVecEnv):
         check_count(name, n_copies)
         core.check_keywords(config, "BroadcastSB3VecEnv", ("render_mode",))
         self.params = core.make_params(**config)
+        self._keep_obs_delay(config.get("obs_delay", 0.0))
         p = self.params
         m = p.n_agents
         self.n_copies = n_copies = core.check_batch(p, n_copies, name)

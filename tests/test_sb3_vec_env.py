@@ -116,6 +116,30 @@ def test_env_method_calls_the_one_env_once():
     with pytest.raises(ValueError, match=r"share one env.*not for slots \[3\]"):
         v.set_attr("tag", 5, indices=[3])
     assert v.tag == 4
+    # a DummyVecEnv's env_method("reset") resets that env alone; here it would reset every slot
+    v.reset()
+    for name in ("reset", "step", "close", "render", "step_async", "step_wait"):
+        with pytest.raises(ValueError, match=rf"env_method\('{name}'\): {name} acts on every slot at once"):
+            v.env_method(name, indices=[0])
+    assert v.step(np.zeros((20, 1)))[0].shape == (20, 1)  # still open, nothing reset
+
+
+def test_the_whole_config_reads_as_the_single_envs():
+    """``get_attr`` of every config name answers as the single env's attribute (half of them
+    raised ``AttributeError``); ``obs_delay`` as given, in s."""
+    from bcast_env.env.tracking import CONFIG_ATTRS
+    from bcast_env.sb3 import vec_env
+
+    cfg = dict(
+        t_final=1e-3, reference=20.0, obs_delay=3e-4, obs_noise_std=0.1, faults=[(2, 5e-4)], x0=[1.0, 0.0]
+    )
+    v, single = vec_env(2, **cfg), bcast_env.parallel_env(**cfg)
+    for name in CONFIG_ATTRS:
+        got, want = v.get_attr(name, indices=[5])[0], getattr(single, name)
+        assert np.array_equal(got, want) if isinstance(want, np.ndarray) else got == want, name
+    assert v.obs_delay == 3e-4 and v.faults == (bcast_env.Fault(2, 5e-4),)
+    with pytest.raises(AttributeError, match="obs_delay is fixed"):
+        v.set_attr("obs_delay", 0.0)
 
 
 def test_slot_indices_are_checked_as_dummy_vec_env_checks_them():

@@ -598,6 +598,43 @@ def test_get_attr_set_attr_and_call_answer_per_copy():
     sync.set_attr("np_random", gens)
     assert native.np_random_seed == sync.np_random_seed == (-1, -1)
     assert native.np_random[0] is gens[0] and native.np_random[1] is gens[1]
+    # every config name reads as SyncVectorEnv's copies answer it (half raised AttributeError)
+    from bcast_env.env.tracking import CONFIG_ATTRS
+
+    for name in CONFIG_ATTRS:
+        got, want = native.get_attr(name), sync.get_attr(name)
+        assert len(got) == 2 and all(
+            np.array_equal(a, b) if isinstance(b, np.ndarray) else a == b
+            for a, b in zip(got, want, strict=True)
+        ), name
+    # reset, step, close and render act on every copy at once here, not on one sub-env each
+    for name in ("reset", "step", "close", "render"):
+        with pytest.raises(ValueError, match=rf"call\('{name}'\): {name} acts on every copy at once"):
+            native.call(name)
+    assert native.step(np.ones((2, 10), np.float32))[0].shape == (2, 1)  # not closed, not reset
+
+
+def test_per_copy_references_and_faults_read_per_copy_and_infos_do_not_alias():
+    from bcast_env import PerCopy
+
+    refs, faults = [5.0, 10.0, 15.0], [[], [(0, 0.1)], []]
+    v = bcast_env.vector_env(3, t_final=0.01, reference=PerCopy(refs), faults=PerCopy(faults))
+    singles = [
+        bcast_env.parallel_env(t_final=0.01, reference=r, faults=f) for r, f in zip(refs, faults, strict=True)
+    ]
+    assert v.get_attr("reference") == tuple(s.reference for s in singles)
+    assert v.get_attr("faults") == tuple(s.faults for s in singles)
+    v.reset(seed=0)
+    info = v.step(np.ones((3, 10)))[4]
+    assert not np.shares_memory(info["u_applied"], info["u_commanded"])  # no fault acts yet
+    info["u_applied"][0, 0] = -1.0
+    assert info["u_commanded"][0, 0] == 1.0
+    v.close()
+    with pytest.raises(RuntimeError, match=r"state\(\) called after close\(\)"):
+        v.state()
+    central = gymnasium.make(bcast_env.ENV_ID)
+    info = central.reset(seed=0)[1]
+    assert not np.shares_memory(info["u_applied"], info["u_commanded"])
 
 
 def test_state_is_each_copys_single_env_state_and_call_state_answers_as_sync_vector_env():

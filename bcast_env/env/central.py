@@ -79,7 +79,7 @@ class CentralEnv(gymnasium.Env):
         after_last_step = self.par.reset_array(seed, options)
         super().reset(seed=check_seed("seed", seed))
         zeros = np.zeros(self.par.n_agents)
-        return self._observation(), self._info(zeros, zeros, after_last_step)
+        return self._observation(), self._info(zeros, zeros.copy(), after_last_step)
 
     def _observation(self) -> np.ndarray:
         """The broadcast error agent_0 receives, ``(1,)`` float32 (not a copy of all ``m``)."""

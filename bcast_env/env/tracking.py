@@ -124,6 +124,37 @@ class SharedConfig:
     u_max = config_attr("u_max", "Upper input bounds ``U_p`` (m,), read-only array.", lambda p: p.u_max)
     dt = config_attr("dt", "Step (s).", lambda p: p.dt)
     t_final = config_attr("t_final", "Episode length (s).", lambda p: p.t_final)
+    reference = config_attr(
+        "reference",
+        "The reference (a reference object; a vector env with per-copy references holds a tuple, "
+        "one per copy, and ``get_attr`` gives each copy its own).",
+        lambda p: p.reference,
+    )
+    faults = config_attr(
+        "faults",
+        "The faults (a tuple of :class:`~bcast_env.Fault`; a vector env with per-copy faults "
+        "holds one tuple per copy, and ``get_attr`` gives each copy its own).",
+        lambda p: p.faults,
+    )
+    x0 = config_attr("x0", "Initial plant state (n,), read-only array.", lambda p: p.x0)
+    check_assumptions = config_attr(
+        "check_assumptions", "Whether violated assumptions raise.", lambda p: p.check_assumptions
+    )
+    obs_noise_std = config_attr("obs_noise_std", "Observation noise std.", lambda p: p.channel.noise_std)
+    obs_noise_shared = config_attr(
+        "obs_noise_shared", "One noise draw for all agents.", lambda p: p.channel.noise_shared
+    )
+    obs_delay = read_only_config(
+        "obs_delay",
+        # as given, kept under its own name (an env pickled without it: the rounded delay)
+        lambda self: self.__dict__.get("obs_delay", self.params.channel.delay_steps * self.params.dt),
+        "Broadcast delay (s), as given (``params.channel.delay_steps`` is the rounded one).",
+    )
+
+    def _keep_obs_delay(self, obs_delay: Any) -> None:
+        """Keep ``obs_delay`` (s) as the config gave it, under its own name (so pickles of
+        earlier versions load); ``make_params`` has checked it."""
+        self.__dict__["obs_delay"] = check_nonnegative("obs_delay", obs_delay, unit=" s")
 
 
 class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
@@ -325,8 +356,8 @@ class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
         self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
         self._history: RenderHistory | None = None
         # the config's names (CONFIG_ATTRS) are read-only properties over ``params``; obs_delay
-        # is kept as given (s), under its own name (so pickles of earlier versions load)
-        self.__dict__["obs_delay"] = check_nonnegative("obs_delay", obs_delay, unit=" s")
+        # is kept as given (s)
+        self._keep_obs_delay(obs_delay)
         n = p.plant.n_states
 
         self.possible_agents = agent_names(self.n_agents)
@@ -351,28 +382,13 @@ class BroadcastTrackingEnv(SharedConfig, ParallelEnv):
     # read-only: the env steps with ``params``, built and checked from the config once; a new
     # value would change nothing the env steps with (``rollout`` would have run ``n_steps = 5``
     # steps of a 100-step episode, ``info["t"]`` would have used a new ``dt``)
-    # (plant, n_agents, u_min, u_max, dt, t_final: SharedConfig's)
+    # (plant, n_agents, u_min, u_max, dt, t_final, reference, faults, x0, check_assumptions and
+    # the channel's keywords: SharedConfig's)
     n_steps = config_attr(
         "n_steps",
         "Steps per episode: the first ``k`` with ``k dt >= t_final`` (``ceil(t_final / dt)`` up "
         "to a 1e-9 slack).",
         lambda p: p.n_steps,
-    )
-    reference = config_attr("reference", "The reference (a reference object).", lambda p: p.reference)
-    faults = config_attr("faults", "The faults (a tuple of :class:`~bcast_env.Fault`).", lambda p: p.faults)
-    x0 = config_attr("x0", "Initial plant state (n,), read-only array.", lambda p: p.x0)
-    check_assumptions = config_attr(
-        "check_assumptions", "Whether violated assumptions raise.", lambda p: p.check_assumptions
-    )
-    obs_noise_std = config_attr("obs_noise_std", "Observation noise std.", lambda p: p.channel.noise_std)
-    obs_noise_shared = config_attr(
-        "obs_noise_shared", "One noise draw for all agents.", lambda p: p.channel.noise_shared
-    )
-
-    obs_delay = read_only_config(
-        "obs_delay",
-        lambda self: self.__dict__["obs_delay"],
-        "Broadcast delay (s), as given (``params.channel.delay_steps`` is the rounded one).",
     )
 
     # ------------------------------------------------------------------ spaces

@@ -35,8 +35,11 @@ Seeding             ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (a list se
                     bit; ``np_random_seed`` is the tuple of the copies' seeds and
                     ``np_random`` of their generators, as ``SyncVectorEnv``'s
 Attributes          ``get_attr``, ``set_attr`` and ``call`` as ``SyncVectorEnv``'s, one value per
-                    copy: the copies' seeds, generators, single spaces and states, else this
-                    env's attribute (one env behind every copy; see :meth:`call`)
+                    copy: the copies' seeds, generators, single spaces, references, faults and
+                    states, else this env's attribute (one env behind every copy; see
+                    :meth:`call`); the whole config is readable (``get_attr("obs_delay")``, as
+                    the single env's); ``call`` refuses ``reset``, ``step``, ``close`` and
+                    ``render``, which act on every copy at once here
 State               ``state()``: (N, 2 n) float64, row ``i`` the plant then reference state of
                     copy ``i`` (the single env's ``state()``; ``call("state")`` gives the rows)
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
@@ -81,6 +84,7 @@ __all__ = [
     "AFTER_CLOSE",
     "BroadcastTrackingVectorEnv",
     "FIXED_ATTRS",
+    "WHOLE_ENV_METHODS",
     "check_settable",
     "check_unrendered",
     "vector_env",
@@ -88,6 +92,10 @@ __all__ = [
 
 #: What ``step()`` after ``close()`` raises (``RuntimeError``) in every vector env of the package.
 AFTER_CLOSE = "step() called after close(); call reset() to start again"
+
+#: Methods that act on every copy of an in-process vector env at once, which its ``call``
+#: (and the SB3 VecEnv's ``env_method``) refuse: a sub-env's would act on that copy alone.
+WHOLE_ENV_METHODS = frozenset({"reset", "step", "close", "render"})
 
 #: Attributes ``set_attr`` refuses: built from the config, the env's invariants rest on them.
 FIXED_ATTRS = frozenset(
@@ -245,6 +253,7 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
             self.num_envs = core.check_batch(self.params, num_envs, "num_envs")
             self._sampler_rngs = []
         p = self.params
+        self._keep_obs_delay(config.get("obs_delay", 0.0))
         self.render_mode = None
         lo32, hi32 = p.u_min.astype(np.float32), p.u_max.astype(np.float32)
         self.single_action_space = gymnasium.spaces.Box(lo32, hi32, (p.n_agents,), np.float32)
@@ -344,15 +353,28 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
             return (self.single_action_space,) * self.num_envs
         if name == "observation_space":
             return (self.single_observation_space,) * self.num_envs
+        if name == "reference" and isinstance(self.params.reference, tuple):  # PerCopy references
+            return self.params.reference
+        if name == "faults":  # each copy's tuple (the shared one unless PerCopy)
+            return tuple(self.params.copy_faults(i) for i in range(self.num_envs))
         return None
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """One answer per copy, as ``SyncVectorEnv.call``: ``np_random``, ``np_random_seed``,
-        ``action_space``, ``observation_space`` (the single spaces) and ``state`` (the rows of
+        ``action_space``, ``observation_space`` (the single spaces), ``reference`` and
+        ``faults`` (each copy's, per-copy ones included) and ``state`` (the rows of
         :meth:`state`) are each copy's; any
         other attribute is this vector env's, shared by every copy: a method is called once
         with ``args`` and ``kwargs`` and its result repeated per copy, a value repeated.
-        Raises ``AttributeError`` for an unknown name."""
+        ``reset``, ``step``, ``close`` and ``render`` act on every copy at once here, not on
+        one copy as a sub-env's would, so ``call`` refuses them (``ValueError``: call the
+        vector env's own). Raises ``AttributeError`` for an unknown name."""
+        if name in WHOLE_ENV_METHODS:
+            raise ValueError(
+                f"call({name!r}): {name} acts on every copy at once (one env stands behind all "
+                f"copies, not one sub-env each as in SyncVectorEnv); call the vector env's own "
+                f"{name}() instead"
+            )
         if name == "state":  # a method whose answer is each copy's: its row
             return tuple(self.state(*args, **kwargs))
         per_copy = self._per_copy_value(name)
@@ -420,8 +442,10 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
     def state(self) -> np.ndarray:
         """Each copy's plant state ``x_p`` then reference state ``x_r``, shape ``(N, 2 n)``,
         float64 (row ``i``: what the single env of copy ``i`` gives from ``state()``).
-        ``RuntimeError`` before :meth:`reset`."""
+        ``RuntimeError`` before :meth:`reset` and after :meth:`close`."""
         if self._state is None:
+            if self.closed:
+                raise RuntimeError("state() called after close(); call reset() to start again")
             raise RuntimeError("state() called before reset(); call reset() first")
         return self._state.x.reshape(self.num_envs, -1).copy()
 
@@ -471,7 +495,9 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
             "y_ref": s.y_ref.copy(),
             "u_r": s.u_r.copy(),
             "u_commanded": u_cmd,
-            "u_applied": u_applied,
+            # without a fault the core gives the input itself back: an array of its own, so that
+            # a wrapper editing one info in place does not change the other (as SyncVectorEnv's)
+            "u_applied": u_applied.copy() if u_applied is u_cmd else u_applied,
             "faulted": np.zeros(u_cmd.shape, dtype=bool) if u_applied is u_cmd else u_applied != u_cmd,
             "TimeLimit.truncated": truncated,
         }
