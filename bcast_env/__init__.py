@@ -22,7 +22,7 @@ from bcast_env.faults import Fault
 from bcast_env.plant import Discretization, Plant
 from bcast_env.randomization import PerCopy
 from bcast_env.references import Levels, PlantGenerated, Reference, Signal
-from bcast_env.rollout import PolicyBoundsWarning, rollout, rollout_batch
+from bcast_env.rollout import MAX_TRAJECTORY_FLOATS, PolicyBoundsWarning, rollout, rollout_batch
 from bcast_env.spr import SPRCertificate, SPRReport, check_spr
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import ParameterTypeError
@@ -59,6 +59,7 @@ _register()
 
 __all__ = [
     "ENV_ID",
+    "MAX_TRAJECTORY_FLOATS",
     "ActionBoundsWarning",
     "AssumptionError",
     "AssumptionWarning",

@@ -42,13 +42,14 @@ measure settling there.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from bcast_env.dynamics import grid_step
 from bcast_env.faults import Fault, FaultIntervals
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import check_real
+from bcast_env.validation import ParameterTypeError, check_real
 
 __all__ = [
     "Segment",
@@ -262,11 +263,22 @@ def ripple(traj: Trajectory, seg: Segment, tail: float = 0.25) -> float:
     return float(np.ptp(traj.y[seg.steady(tail)]))
 
 
+def _check_window(window: Any) -> slice:
+    """``window`` checked: a slice of the samples (an int or a list would index other rows
+    than a window: ``-1`` the last sample alone); ``ParameterTypeError`` otherwise."""
+    if not isinstance(window, slice):
+        raise ParameterTypeError(
+            f"window must be a slice of the samples (slice(k0, k1), Segment.steady()) or None, "
+            f"got {type(window).__name__} {window!r:.40}"
+        )
+    return window
+
+
 def window_inputs(traj: Trajectory, window: slice | None) -> np.ndarray:
     """The applied inputs ``traj.u`` over ``window`` (a slice of the samples; None: all),
     (T_w, m); ``ValueError`` when the window holds no sample (an average or a role over no
     samples has no value)."""
-    u = traj.u if window is None else traj.u[window]
+    u = traj.u if window is None else traj.u[_check_window(window)]
     if u.shape[0] == 0:
         raise ValueError(f"window = {window!r} selects none of the trajectory's {len(traj.t)} samples")
     return u
@@ -356,7 +368,7 @@ def faulted_agents(traj: Trajectory, window: slice) -> np.ndarray:
     ``window`` (a fault from ``t_start`` acts from the first step ``k`` with ``k dt >=
     t_start`` on, :func:`~bcast_env.dynamics.grid_step`, until a later fault on the agent
     takes over; a ``recover`` fault is no fault: the agent is healthy from it on)."""
-    ks = range(*window.indices(len(traj.t)))
+    ks = range(*_check_window(window).indices(len(traj.t)))
     if len(ks) == 0:
         return np.zeros(traj.n_agents, dtype=bool)
     first, last = min(ks[0], ks[-1]), max(ks[0], ks[-1])

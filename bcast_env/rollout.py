@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -16,7 +17,14 @@ from bcast_env.policies.base import BroadcastPolicy
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import ParameterTypeError, check_seed
 
-__all__ = ["Trajectory", "rollout", "rollout_batch", "PolicyBoundsWarning"]
+__all__ = ["Trajectory", "rollout", "rollout_batch", "PolicyBoundsWarning", "MAX_TRAJECTORY_FLOATS"]
+
+#: Most float64 values the trajectories of one :func:`rollout` or :func:`rollout_batch` may
+#: hold, ``N T (3 m + 4)`` for ``N`` copies of ``T`` steps and ``m`` agents (the applied and
+#: commanded inputs and the phases, ``(T, m)`` each, and four ``(T,)`` series): 1e9 floats are
+#: 8 GB. Checked before anything is allocated; a longer record is a loop of your own over
+#: :func:`bcast_env.core.step`, or ``rollout_batch`` over chunks of the seeds.
+MAX_TRAJECTORY_FLOATS = 1_000_000_000
 
 
 class PolicyBoundsWarning(UserWarning):
@@ -122,10 +130,13 @@ def rollout(env: BroadcastTrackingEnv, policy: BroadcastPolicy, seed: int | None
     :class:`~bcast_env.validation.ParameterTypeError` if ``policy`` is not a policy (no
     ``n_agents``, ``reset``, ``act_array``: a name such as ``"asc"``), ``ValueError`` if the
     policy's number of agents differs from the env's; warns with :class:`PolicyBoundsWarning`
-    if its input bounds (``u_min``/``u_max``) differ from the env's.
+    if its input bounds (``u_min``/``u_max``) differ from the env's; ``ValueError`` for an
+    episode longer than :data:`MAX_TRAJECTORY_FLOATS` holds (before anything is allocated).
     """
     par = _parallel(env, policy)
     seed = check_seed("seed", seed)
+    if _floats_per_copy(par.params) > MAX_TRAJECTORY_FLOATS:
+        _refuse_size(par.params, 1)
     env_seed, pol_seed = _split_seed(seed)
     obs, infos = env.reset(seed=env_seed)
     _check_steps(env, par, 0, "reset()")
@@ -185,6 +196,25 @@ def _check_steps(env: ParallelEnv, par: BroadcastTrackingEnv, k: int, call: str)
         )
 
 
+def _floats_per_copy(params: core.EnvParams) -> int:
+    """The floats one copy's trajectory holds: ``T (3 m + 4)`` (see :data:`MAX_TRAJECTORY_FLOATS`)."""
+    return params.n_steps * (3 * params.n_agents + 4)
+
+
+def _refuse_size(params: core.EnvParams, n_copies: int | str) -> None:
+    """Raise ``ValueError`` for a record beyond :data:`MAX_TRAJECTORY_FLOATS` (``n_copies``:
+    a count, or a description such as "more than 123")."""
+    T, m = params.n_steps, params.n_agents
+    floats = _floats_per_copy(params) * n_copies if isinstance(n_copies, int) else None
+    size = f" = {floats:.3g} floats ({floats * 8 / 1e9:.3g} GB)" if floats is not None else ""
+    raise ValueError(
+        f"rollout would record N T (3 m + 4){size} for N = {n_copies} copies of T = {T} steps "
+        f"and m = {m} agents, more than MAX_TRAJECTORY_FLOATS = {MAX_TRAJECTORY_FLOATS:.0e} "
+        "(8 GB): shorten t_final, raise dt, use fewer seeds (rollout_batch over chunks of "
+        "them), or step bcast_env.core in a loop of your own that keeps what you need"
+    )
+
+
 def _jumps(params: core.EnvParams, i: int) -> bool | None:
     """Whether copy ``i``'s reference state jumps at a level switch (None for a signal)."""
     sch = params.schedule
@@ -208,18 +238,30 @@ def rollout_batch(
 
     Returns one :class:`Trajectory` per seed; their arrays are views of ``(N, T)`` and
     ``(N, T, m)`` blocks (``np.stack([tr.y for tr in trajs])`` is a copy of the batch).
-    Raises ``ValueError`` for an empty or non-integer seed list or a negative seed
+    Raises ``ValueError`` for an empty or non-integer seed list or a negative seed, and for
+    more copies than :data:`MAX_TRAJECTORY_FLOATS` holds (before anything is allocated)
     (:class:`~bcast_env.validation.ParameterTypeError`, a ``ValueError``, for ``seeds`` that
     is not iterable, or a string), and for a policy whose per-copy gains do not have ``len(seeds)`` rows;
     bounds as :func:`rollout`.
     """
     par = _parallel(env, policy)
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+    if (
+        isinstance(seeds, (str, bytes))
+        or not isinstance(seeds, Iterable)
+        or (isinstance(seeds, np.ndarray) and seeds.ndim != 1)
+    ):
         raise ParameterTypeError(
-            "seeds must be a non-empty iterable of ints (one per copy), got "
+            "seeds must be a non-empty iterable of ints (one per copy; an array of them 1-D), got "
             f"{type(seeds).__name__} {seeds!r:.80}"
         )
-    seeds = list(seeds)
+    # at most one seed past what MAX_TRAJECTORY_FLOATS allows is read (an endless iterator too)
+    most = MAX_TRAJECTORY_FLOATS // _floats_per_copy(par.params)
+    given = seeds
+    seeds = list(itertools.islice(given, most + 1))
+    if len(seeds) > most:
+        _refuse_size(
+            par.params, len(given) if isinstance(given, (Sequence, np.ndarray)) else f"more than {most}"
+        )
     bad = [s for s in seeds if isinstance(s, bool) or not isinstance(s, (int, np.integer))]
     if not seeds or bad:
         raise ValueError(f"seeds must be a non-empty sequence of ints, got {seeds[:5]!r}")

@@ -493,3 +493,17 @@ def test_a_window_of_no_samples_and_missing_bounds_raise_naming_what_is_missing(
     for call in (lambda: M.active_fraction(bare), lambda: M.window_roles(bare, slice(0, 4))):
         with pytest.raises(ValueError, match="needs the agents' bounds"):
             call()
+
+
+@pytest.mark.parametrize("window", [-1, 3, [0, 1], np.arange(3), 0.5])
+def test_a_window_that_is_not_a_slice_is_refused_by_name(window):
+    """An int indexed one row (``-1``: the last sample alone, silently), a float raised numpy's
+    IndexError, ``window_roles`` an AttributeError about ``indices``."""
+    from bcast_env.costs import CostModel, running_cost
+
+    tr = synthetic(Y, R, U)
+    calls = [M.mean_input, M.active_fraction, M.starts_stops, M.window_roles, M.faulted_agents]
+    calls.append(lambda t, w: running_cost(t, CostModel(1.0, 1.0, n_agents=2), w))
+    for f in calls:
+        with pytest.raises(TypeError, match=r"window must be a slice of the samples .* or None, got"):
+            f(tr, window)

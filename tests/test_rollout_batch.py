@@ -59,6 +59,44 @@ def test_bad_seeds_raise_naming_seeds(seeds):
         bcast_env.rollout_batch(env, ASC.paper(), seeds)
 
 
+def test_a_0d_array_of_seeds_is_refused_by_name():
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match=r"seeds must be .*an array of them 1-D\), got ndarray"
+    ):
+        bcast_env.rollout_batch(bcast_env.parallel_env(t_final=0.01), ASC.paper(), np.array(3))
+    trajs = bcast_env.rollout_batch(bcast_env.parallel_env(t_final=1e-3), ASC.paper(), np.arange(2))
+    assert len(trajs) == 2 and trajs[1].y.shape == (10,)
+
+
+def test_records_beyond_max_trajectory_floats_are_refused_before_allocating(monkeypatch):
+    """A record of N T (3 m + 4) floats above the cap raises ValueError naming the sizes (numpy
+    had raised MemoryError, or the kernel killed the process on arrays allocated lazily); an
+    endless iterator of seeds is read only one seed past the cap."""
+    import importlib
+    import itertools
+
+    rollout_module = importlib.import_module("bcast_env.rollout")  # bcast_env.rollout is the function
+
+    assert bcast_env.MAX_TRAJECTORY_FLOATS == 10**9
+    long = bcast_env.parallel_env(t_final=1e6)  # 1e10 steps of the default dt
+    with pytest.raises(
+        ValueError, match=r"= 3.4e\+11 floats \(2.72e\+03 GB\) for N = 1 copies of T = 10000000000 steps"
+    ):
+        bcast_env.rollout(long, ASC.paper())
+    env = bcast_env.parallel_env(t_final=1e-3)  # T = 10, 34 floats a step: 340 a copy
+    monkeypatch.setattr(rollout_module, "MAX_TRAJECTORY_FLOATS", 1000)
+    assert len(bcast_env.rollout_batch(env, ASC.paper(), range(2))) == 2  # 680 floats
+    with pytest.raises(
+        ValueError, match=r"= 1.02e\+03 floats .* for N = 3 copies of T = 10 steps and m = 10"
+    ):
+        bcast_env.rollout_batch(env, ASC.paper(), range(3))
+    with pytest.raises(ValueError, match=r"for N = more than 2 copies"):
+        bcast_env.rollout_batch(env, ASC.paper(), itertools.count())
+    monkeypatch.setattr(rollout_module, "MAX_TRAJECTORY_FLOATS", 339)
+    with pytest.raises(ValueError, match=r"for N = 1 copies"):
+        bcast_env.rollout(env, ASC.paper())
+
+
 def test_agent_count_mismatch_raises():
     env = bcast_env.parallel_env(n_agents=4, reference=10.0, t_final=0.01)
     with pytest.raises(ValueError, match="policy has 10 agents but the env has 4"):
