@@ -38,7 +38,9 @@ from bcast_env.faults import Fault, applied_ranges, make_faults
 from bcast_env.metrics import active_inputs, trajectory_bounds, window_inputs
 from bcast_env.trajectory import Trajectory
 from bcast_env.validation import (
+    MAX_POLICY_FLOATS,
     ParameterTypeError,
+    check_bool,
     check_count,
     check_real,
     check_seconds,
@@ -54,7 +56,9 @@ __all__ = ["CostModel", "OracleSplit", "oracle_split", "running_cost"]
 class CostModel:
     """Per-agent cost rates: ``fixed`` (cost/s while active) and ``per_unit`` (cost/s per unit
     of input), both arrays of shape (m,) with entries >= 0; each a scalar (every agent's) or
-    one per agent, ``m`` being ``n_agents`` or else the size of the one given per agent."""
+    one per agent, ``m`` being ``n_agents`` or else the size of the one given per agent.
+    ``m`` must be an integer in ``[1, MAX_POLICY_FLOATS]`` (1e8, the policies' limit), else
+    ``ValueError`` (:class:`~bcast_env.validation.ParameterTypeError` for a float or bool)."""
 
     fixed: np.ndarray
     per_unit: np.ndarray
@@ -72,7 +76,7 @@ class CostModel:
                     f"got shapes {shapes[0]} and {shapes[1]}"
                 )
             n_agents = math.prod(given.pop()) if given else 1
-        m = check_count("n_agents", n_agents)
+        m = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         object.__setattr__(self, "fixed", per_agent("fixed", fixed, m, nonnegative=True))
         object.__setattr__(self, "per_unit", per_agent("per_unit", per_unit, m, nonnegative=True))
 
@@ -83,7 +87,8 @@ class CostModel:
     @classmethod
     def paper_tendencies(cls, n_agents: int = 10) -> CostModel:
         """Agent 1 cheapest: ``fixed_i = 1 + s_i / 9`` and ``per_unit_i = 1 + 0.1 s_i`` with the
-        paper's spread ``s_i = i - 1`` for 10 agents (see :func:`bcast_env.paper.spread`)."""
+        paper's spread ``s_i = i - 1`` for 10 agents (see :func:`bcast_env.paper.spread`, which
+        checks ``n_agents``: an integer in ``[1, MAX_POLICY_FLOATS]``)."""
         s = paper.spread(n_agents)
         return cls(fixed=1.0 + s / 9.0, per_unit=1.0 + 0.1 * s)
 
@@ -168,14 +173,15 @@ def oracle_split(
 
     The arguments are checked as the env checks its own: ``u_min``/``u_max`` a scalar or one
     per agent of ``model`` with ``U_n <= U_p``, ``u_r`` a finite real, ``t`` a real time or
-    ``inf``, ``faults`` what the env's ``faults`` keyword takes (agents below ``m``); else
-    ``ValueError`` (``ParameterTypeError`` for a wrong type).
+    ``inf``, ``faults`` what the env's ``faults`` keyword takes (agents below ``m``),
+    ``time_sharing`` a bool; else ``ValueError`` (``ParameterTypeError`` for a wrong type).
     """
     options: dict[str, float] = {"mip_rel_gap": 1e-9}
     if time_limit is not None and not _is_plus_inf(time_limit):  # inf: no limit, as None
         options["time_limit"] = check_seconds("time_limit", time_limit)
     if node_limit is not None:  # HiGHS takes a C int
         options["node_limit"] = check_count("node_limit", node_limit, maximum=NODE_LIMIT_MAX)
+    time_sharing = check_bool("time_sharing", time_sharing)  # a truthy "no" ran the LP relaxation
     if not isinstance(model, CostModel):
         raise ParameterTypeError(f"model must be a CostModel, got {type(model).__name__}")
     m = model.n_agents

@@ -2,7 +2,8 @@
 
 Every preset of the package (``Plant.paper``, the env's defaults, ``ASC.paper``, ``ASSC.paper``,
 ``Integral.paper``, the scenarios, the cost tendencies and the gain learner's reference gains)
-reads its numbers from here. Nothing in this module depends on the rest of the package.
+reads its numbers from here. Nothing in this module depends on the rest of the package but
+the argument checks of :mod:`bcast_env.validation`.
 
 ==========================  ==========================================  =================
 name                        value                                       source
@@ -26,12 +27,16 @@ name                        value                                       source
 ==========================  ==========================================  =================
 
 ``s_i = i - 1`` for the paper's 10 agents; :func:`spread` spreads it over ``[0, 9]`` for any
-``m`` (exact for ``m = 10``), so the presets keep the paper's range of tendencies.
+``m`` (exact for ``m = 10``), so the presets keep the paper's range of tendencies. The functions
+of ``m`` take a count ``1 <= m <= MAX_POLICY_FLOATS`` (1e8, the most agents a policy takes),
+else ``ValueError`` (:class:`~bcast_env.validation.ParameterTypeError` for a float or bool).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from bcast_env.validation import MAX_POLICY_FLOATS, check_count
 
 __all__ = [
     "PLANT",
@@ -82,23 +87,31 @@ def spread(n_agents: int) -> np.ndarray:
     The paper's gains (16) for ``m = 10`` are ``5 (2 - 0.2 s_i)`` and ``1 + 0.2 s_i`` with
     ``s_i = i - 1``; spreading ``s_i`` over ``[0, 9]`` keeps them positive and keeps the same
     tendency range for any ``m``, and equals the paper's values exactly for ``m = 10``.
+
+    ``n_agents`` must be an integer in ``[1, MAX_POLICY_FLOATS]`` (1e8, as the policies'
+    constructors), else ``ValueError`` naming it (a float such as 2.5 had given a spread past
+    9 and negative gains (16); 1e11 agents a numpy ``MemoryError``).
     """
+    n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
     if n_agents == 1:
         return np.zeros(1)
     return np.arange(n_agents) * (9.0 / (n_agents - 1))
 
 
 def k_lower(n_agents: int) -> np.ndarray:
-    """Eq. (16): ``k_lower_i = 5 (2 - 0.2 s_i)`` (1/s per unit of e), shape (m,)."""
+    """Eq. (16): ``k_lower_i = 5 (2 - 0.2 s_i)`` (1/s per unit of e), shape (m,); ``n_agents``
+    checked as in :func:`spread`."""
     return 5.0 * (2.0 - 0.2 * spread(n_agents))
 
 
 def k_upper_on(n_agents: int) -> np.ndarray:
     """Eq. (16): ``k_upper_i = k_lower_i (1 + 0.2 s_i)`` when ``phi_i > 0`` and ``e < 0``;
-    the upper gain for ``phi_i <= 0`` and ``e >= 0`` is ``k_lower_i``."""
+    the upper gain for ``phi_i <= 0`` and ``e >= 0`` is ``k_lower_i``. ``n_agents`` checked as in
+    :func:`spread`."""
     return k_lower(n_agents) * (1.0 + 0.2 * spread(n_agents))
 
 
 def integral_gains(n_agents: int) -> np.ndarray:
-    """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))`` of the integral controller (11), shape (m,)."""
+    """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))`` of the integral controller (11), shape (m,)
+    (1/s per unit of e); ``n_agents`` checked as in :func:`spread`."""
     return 5.0 * (2.0 - 0.2 * spread(n_agents))

@@ -57,6 +57,12 @@ _REJECTED = "str, bytes, bool and complex are not accepted"
 #: Largest finite float32 (the dtype of actions and observations).
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
+#: Most phases (``n_envs x n_agents``) one policy may hold: 1e8 floats are 800 MB. Also the
+#: most agents of every per-agent preset (:mod:`bcast_env.paper`'s gains, the policies'
+#: ``paper`` presets, :class:`bcast_env.costs.CostModel`). Re-exported by
+#: :mod:`bcast_env.policies.base`.
+MAX_POLICY_FLOATS = 100_000_000
+
 
 class ParameterTypeError(TypeError, ValueError):
     """An argument of the wrong type (a string, bool or complex number where a real number is

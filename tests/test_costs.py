@@ -195,6 +195,22 @@ def test_oracle_limits_are_checked(kwargs, match):
         oracle_split(1.0, 0.0, 3.0, CostModel.paper_tendencies(2), **kwargs)
 
 
+@pytest.mark.parametrize("value", ["no", "False", 0, 1, None, np.array([True])])
+def test_time_sharing_must_be_a_bool(value):
+    """``time_sharing="no"`` is truthy and ran the LP relaxation; a non-bool is refused now,
+    and ``numpy.bool_`` is taken as the bool it is: for u_r = 5 the MILP puts agents 1 and 2
+    on (3 + 2 units: 1 + 10/9 fixed plus 3 + 2.2 per unit = 7.3111 cost/s), the relaxation
+    is cheaper (6.9407, the cost the string "no" had given)."""
+    model = CostModel.paper_tendencies(10)
+    with pytest.raises(bcast_env.ParameterTypeError, match=r"time_sharing must be True or False \(bool\)"):
+        oracle_split(5.0, 0.0, 3.0, model, time_sharing=value)
+    exact = oracle_split(5.0, 0.0, 3.0, model, time_sharing=np.False_)
+    shared = oracle_split(5.0, 0.0, 3.0, model, time_sharing=np.True_)
+    assert exact.cost == oracle_split(5.0, 0.0, 3.0, model).cost == pytest.approx(1 + 10 / 9 + 5.2, rel=1e-9)
+    assert exact.active.tolist() == [True, True] + [False] * 8
+    assert shared.cost == pytest.approx(6.9407407407, rel=1e-9)
+
+
 def test_an_infinite_time_limit_is_no_limit():
     """``time_limit=inf`` (HiGHS's own default) means no limit, as None does, as a float, a
     numpy scalar or a 0-d array."""

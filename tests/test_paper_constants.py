@@ -75,3 +75,58 @@ def test_agent_name_is_one_rule():
         == [bcast_env.agent_name(i) for i in range(3)]
         == ["agent_0", "agent_1", "agent_2"]
     )
+
+
+def test_the_gains_of_m_agents_refuse_a_non_count_by_name():
+    """``paper.k_lower(2.5)`` returned [10, 4, -2] (a negative gain (16)), ``spread(0)`` an
+    empty spread and ``spread(10**11)`` a numpy MemoryError: each function of ``m`` now takes
+    a count in [1, MAX_POLICY_FLOATS] (the policies' own limit) and names ``n_agents``."""
+    from bcast_env.policies.base import MAX_POLICY_FLOATS
+
+    assert MAX_POLICY_FLOATS == 10**8
+    for fn in (paper.spread, paper.k_lower, paper.k_upper_on, paper.integral_gains):
+        for bad in (2.5, 10.0, True, "10", None):
+            with pytest.raises(bcast_env.ParameterTypeError, match="n_agents must be an integer >= 1"):
+                fn(bad)
+        for bad in (0, -1, 10**11, 10**30):
+            with pytest.raises(
+                ValueError, match=rf"n_agents must be an integer >= 1 and <= 100,000,000, got {bad}$"
+            ):
+                fn(bad)
+    np.testing.assert_array_equal(paper.spread(np.int64(3)), [0.0, 4.5, 9.0])
+    assert paper.spread(1).tolist() == [0.0] and paper.k_lower(2).tolist() == [10.0, pytest.approx(1.0)]
+
+
+@pytest.mark.parametrize(
+    "make",
+    [ASC.paper, ASSC.paper, Integral.paper, Integral.paper_free, ASC.paper_limited, ASSC.paper_limited],
+    ids=["ASC", "ASSC", "Integral", "Integral_free", "ASC_limited", "ASSC_limited"],
+)
+def test_the_presets_check_n_agents_before_building_arrays(make):
+    """The presets built the gains (16) before the constructor's check: 10**11 agents gave a
+    numpy MemoryError, 10**30 numpy's "Maximum allowed size exceeded". They refuse them now
+    with the message of the plain constructor at its limit (MAX_POLICY_FLOATS = 1e8)."""
+    with pytest.raises(ValueError) as plain:
+        Integral(1.0, n_agents=10**8 + 1)
+    assert str(plain.value) == "n_agents must be an integer >= 1 and <= 100,000,000, got 100000001"
+    for n in (10**8 + 1, 10**11, 10**30):
+        with pytest.raises(ValueError) as preset:
+            make(n_agents=n)
+        assert str(preset.value) == str(plain.value).replace("100000001", str(n))
+    with pytest.raises(bcast_env.ParameterTypeError, match=r"n_agents must be .*got 2.5 \(float\)"):
+        make(n_agents=2.5)
+    assert make(n_agents=3).n_agents == 3
+
+
+def test_the_cost_model_takes_as_many_agents_as_a_policy():
+    """``CostModel.paper_tendencies(1.5)`` made 2 agents and ``CostModel(1, 1, n_agents=10**11)``
+    raised numpy's MemoryError; both name n_agents now (the same limit as the policies)."""
+    with pytest.raises(bcast_env.ParameterTypeError, match=r"n_agents must be an integer >= 1 .*got 1.5"):
+        CostModel.paper_tendencies(1.5)
+    with pytest.raises(ValueError, match="n_agents must be an integer >= 1 and <= 100,000,000, got 0"):
+        CostModel.paper_tendencies(0)
+    for n in (10**8 + 1, 10**11, 10**30):
+        with pytest.raises(ValueError, match=f"n_agents must be an integer >= 1 and <= 100,000,000, got {n}"):
+            CostModel(1.0, 1.0, n_agents=n)
+    model = CostModel.paper_tendencies(2)
+    assert model.fixed.tolist() == [1.0, 2.0] and model.per_unit.tolist() == [1.0, pytest.approx(1.9)]

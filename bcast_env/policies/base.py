@@ -16,12 +16,19 @@ from typing import Any
 import numpy as np
 
 from bcast_env.agents import agent_name
-from bcast_env.validation import check_count, check_seconds, check_seed, real_array, restore_read_only
+from bcast_env.validation import (
+    MAX_POLICY_FLOATS,
+    check_count,
+    check_seconds,
+    check_seed,
+    real_array,
+    restore_read_only,
+)
 
 __all__ = ["BroadcastPolicy", "MAX_POLICY_FLOATS"]
 
-#: Most phases (``n_envs x n_agents``) one policy may hold: 1e8 floats are 800 MB.
-MAX_POLICY_FLOATS = 100_000_000
+# MAX_POLICY_FLOATS (bcast_env.validation): most phases (n_envs x n_agents) one policy may
+# hold, 1e8 floats (800 MB); defined there so that bcast_env.paper can use it too.
 
 #: Per-agent parameters are laid out in the phases' shape (:meth:`BroadcastPolicy._laid_out`)
 #: for fewer than this many agents, and for at most this many phases (8 MB per table; ASC

@@ -9,7 +9,14 @@ import numpy as np
 
 from bcast_env import paper
 from bcast_env.policies.base import BroadcastPolicy, times_dt
-from bcast_env.validation import check_bool, check_count, per_agent, per_agent_bounds, real_array
+from bcast_env.validation import (
+    MAX_POLICY_FLOATS,
+    check_bool,
+    check_count,
+    per_agent,
+    per_agent_bounds,
+    real_array,
+)
 
 __all__ = ["Integral"]
 
@@ -102,9 +109,10 @@ class Integral(BroadcastPolicy):
         """Section IV.B: ``K_i = 5 (2 - 0.2 (i - 1))``, ``U_p = 3``, ``U_n = 0``, ``phi_i(0) = 0``.
 
         For ``n_agents != 10`` the gains are spread the same way over the agents
-        (:func:`bcast_env.paper.spread`).
+        (:func:`bcast_env.paper.spread`). ``n_agents`` must be an integer in ``[1,
+        MAX_POLICY_FLOATS]`` (1e8, the constructor's limit), checked before the gains are built.
         """
-        n_agents = check_count("n_agents", n_agents)
+        n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         kw: dict[str, Any] = {
             "gains": paper.integral_gains(n_agents),  # Section IV.B
             "n_agents": n_agents,

@@ -31,7 +31,14 @@ import numpy as np
 from bcast_env import paper
 from bcast_env.callsite import warn_at_caller
 from bcast_env.policies.base import BroadcastPolicy, as_given, times_dt
-from bcast_env.validation import check_count, check_real, per_agent, per_agent_bounds, real_array
+from bcast_env.validation import (
+    MAX_POLICY_FLOATS,
+    check_count,
+    check_real,
+    per_agent,
+    per_agent_bounds,
+    real_array,
+)
 
 __all__ = ["ASC", "ASSC", "GainSignWarning", "SigmaOriginWarning"]
 
@@ -289,8 +296,9 @@ class _PhaseSwitching(BroadcastPolicy):
     def _paper_kwargs(cls, n_agents: int, overrides: dict[str, Any]) -> dict[str, Any]:
         """The preset's keywords with ``overrides``; an overridden ``k_lower`` keeps the
         structure of (16) for the upper gains not given: ``k_upper_on_i = k_lower_i (1 + 0.2
-        s_i)`` and ``k_upper_off_i = k_lower_i``."""
-        n_agents = check_count("n_agents", n_agents)
+        s_i)`` and ``k_upper_off_i = k_lower_i``. ``n_agents`` is checked first, with the
+        constructors' limit (``1 .. MAX_POLICY_FLOATS``), before any array is built."""
+        n_agents = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         given = overrides.get("k_lower")
         if given is not None and np.ndim(given) == 2:  # per copy and agent (N, m): set_gains checks it
             k_lower = real_array("k_lower", given, finite=False)
@@ -476,7 +484,8 @@ class ASC(_PhaseSwitching):
         """Section IV.C: gains (16) (spread over ``n_agents``, exact for 10), U_p = 3, U_n = 0.
         Keywords override the preset's; an overridden ``k_lower`` keeps (16)'s structure for
         the upper gains not given (``k_upper_on = k_lower (1 + 0.2 s_i)``, ``k_upper_off =
-        k_lower``)."""
+        k_lower``). ``n_agents`` must be an integer in ``[1, MAX_POLICY_FLOATS]`` (1e8, the
+        constructor's limit), checked before the gains are built."""
         return cls(**{"dt": dt, **cls._paper_kwargs(n_agents, overrides)})
 
     def _output(self, phi: np.ndarray) -> np.ndarray:
