@@ -61,6 +61,7 @@ noisy broadcast shows up as a defect that does not shrink with ``dt``.
 from __future__ import annotations
 
 import itertools
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -75,9 +76,20 @@ from bcast_env.policies.integral import Integral
 from bcast_env.policies.switching import ASC, ASSC, SigmaOriginWarning
 from bcast_env.spr import check_spr
 from bcast_env.trajectory import Trajectory
-from bcast_env.validation import ParameterTypeError, check_real, real_array
+from bcast_env.validation import (
+    MAX_POLICY_FLOATS,
+    ParameterTypeError,
+    check_bool,
+    check_callable,
+    check_count,
+    check_real,
+    check_seed,
+    real_array,
+)
 
 __all__ = [
+    "MAX_CYCLE_STEPS",
+    "MAX_RANDOM_CASES",
     "DefectReport",
     "ErrorStates",
     "FeedthroughBias",
@@ -121,6 +133,13 @@ __all__ = [
 ]
 
 Form = Literal["corrected", "printed"]
+
+#: Most steps up (``n_up``) of one :func:`cycle_error` cycle; the cycle has at most twice as
+#: many floats (16 MB), and :func:`open_loop_supply` steps through each in Python.
+MAX_CYCLE_STEPS = 1_000_000
+#: Most cases one :func:`random_cases` call draws (each an SPR test and a few small arrays,
+#: about 40 ms: a few minutes at the maximum).
+MAX_RANDOM_CASES = 10_000
 
 
 # ====================================================================== sigma
@@ -230,6 +249,25 @@ def _phases_arr(phi: Any, m: int) -> np.ndarray:
     return arr
 
 
+def _given_phases(where: str, phases: Any, traj: Trajectory) -> np.ndarray:
+    """``phases`` of ``traj`` as float64 ``(T + 1, m)`` (the samples ``t_0 .. t_T``), finite;
+    else ``ValueError`` naming ``where`` (a wrong length broadcast inside numpy, a NaN phase
+    gave NaN terms)."""
+    if type(phases) is np.ndarray and phases.dtype == np.float64:
+        arr = phases  # as it is, not copied
+    else:
+        arr = real_array(f"{where}: phases", phases, finite=False)
+    want = (len(traj.t) + 1, traj.n_agents)
+    if arr.shape != want:
+        raise ValueError(
+            f"{where}: phases must be (T + 1, m) = {want} (the samples t_0 .. t_T of the "
+            f"trajectory), got shape {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{where}: phases must be finite, got {arr[~np.isfinite(arr)][:5].tolist()}")
+    return arr
+
+
 def sigma(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:
     """``u_pi = sigma_i(phi_i)`` of eq. (8), (10)/(17) or the saturation of (11); shape of ``phi``
     (``(..., m)``), input units. Here and in the storages below ``phi`` must be finite with
@@ -258,10 +296,11 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
     share lies in ``[U_n^i, U_p^i]`` (as the proof of Theorem 1 requires) and the shares add up
     to ``u_r``. Raises ``ValueError`` if ``u_r`` violates Assumption 3 (beyond the env's own
     tolerance, 1e-9 of the bounds' scale whatever the input's units:
-    :func:`bcast_env.assumptions.capacity_tol`) or is not a finite real number.
+    :func:`bcast_env.assumptions.capacity_tol`) or is not a finite real number, or unless
+    ``u_min``/``u_max`` are finite real bounds of one shape (m,) with ``u_min <= u_max``.
     """
-    lo = np.asarray(u_min, dtype=np.float64)
-    hi = np.asarray(u_max, dtype=np.float64)
+    lo = real_array("reference_shares: u_min", u_min, finite=False)
+    hi = real_array("reference_shares: u_max", u_max, finite=False)
     if lo.ndim != 1 or lo.shape != hi.shape:
         raise ValueError(
             f"u_min and u_max must be one bound per agent, shape (m,) each, got {lo.shape} and {hi.shape}"
@@ -287,8 +326,17 @@ def reference_shares(u_r: float, u_min: np.ndarray, u_max: np.ndarray) -> np.nda
 
 def reference_segments(u_r: np.ndarray) -> list[tuple[int, int]]:
     """Constant-reference segments ``[(a, b), ...]`` of the step-indexed ``u_r`` (T,):
-    ``u_r[a:b]`` is constant and differs from ``u_r[b]``."""
-    u = np.asarray(u_r, dtype=np.float64)
+    ``u_r[a:b]`` is constant and differs from ``u_r[b]``. ``u_r`` must be a finite 1-D series
+    of real numbers with at least one step, else ``ValueError`` (a NaN made a segment of every
+    step, a 2-D array was read flattened)."""
+    u = real_array("reference_segments: u_r", u_r, finite=False)
+    if u.ndim != 1 or u.size == 0:
+        raise ValueError(
+            f"reference_segments: u_r must be a 1-D series with at least one step, got shape {u.shape}"
+        )
+    if not np.isfinite(u).all():
+        k = int(np.flatnonzero(~np.isfinite(u))[0])
+        raise ValueError(f"reference_segments: u_r must be finite, got u_r[{k}] = {float(u[k])!r}")
     cuts = np.flatnonzero(u[1:] != u[:-1]) + 1
     edges = np.r_[0, cuts, u.size]
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
@@ -360,8 +408,13 @@ def error_states(
     trajectory's own ``reference_jumps`` (set by :func:`~bcast_env.rollout`), True if
     unknown. The rebuilt ``y_p`` and ``y_r`` must match the recorded ones to ``rtol``
     (relative to the largest ``|y|``), else ``ValueError`` (wrong plant, initial state or reference kind).
+    ``rtol`` must be a finite real > 0 (a NaN passed every comparison) and ``reference_jumps``
+    None or a bool.
     """
     plant = as_plant(plant, "error_states: ")
+    rtol = check_real("error_states: rtol", rtol, minimum=0.0, strict_min=True)
+    if reference_jumps is not None:
+        reference_jumps = check_bool("error_states: reference_jumps", reference_jumps)
     if traj.faults:
         raise ValueError(
             "theory: trajectories with faults are outside Theorems 1-3 (a faulty agent's input "
@@ -374,7 +427,7 @@ def error_states(
     if x_p0 is None:
         xp = np.zeros(n)
     else:
-        xp = np.array(x_p0, dtype=np.float64).reshape(-1)
+        xp = real_array("x_p0", x_p0, finite=False).reshape(-1)
         if xp.shape != (n,) or not np.isfinite(xp).all():
             raise ValueError(
                 f"x_p0 must be finite with {n} entries (the plant's states), got {np.asarray(x_p0).tolist()}"
@@ -460,8 +513,9 @@ def action_rounding(traj: Trajectory, policy: BroadcastPolicy, phases: np.ndarra
     """``(sum_i sigma_i(phi_{k+1}) - sum_i u_k,i) dt e_obs_k`` per step (T,): what the env's
     float32 actions move the supply away from the phase step's own ``v`` (0 when ``U_n``,
     ``U_p`` and the ramp values are float32 numbers, as for the paper's 0 and 3). Part of the
-    allowance for ``q_k`` of :func:`step_terms`; units as the supply."""
-    ph = np.asarray(phases, dtype=np.float64)
+    allowance for ``q_k`` of :func:`step_terms`; units as the supply. ``phases`` (T + 1, m)
+    must be finite (:func:`trajectory_phases`), else ``ValueError``."""
+    ph = _given_phases("action_rounding", phases, traj)
     e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
     diff = sigma(policy, ph[1:]).sum(axis=1) - traj.u.sum(axis=1)
     return diff * traj.dt * e_obs
@@ -475,11 +529,12 @@ def asc_crossing_allowance(traj: Trajectory, policy: ASC, phases: np.ndarray) ->
     one going from ``phi_k <= 0`` to ``phi_{k+1} > 0`` at most ``(U_p - u_ri) phi_{k+1} (1/L -
     1/K)``; every other step has ``q_k <= 0``. Each term is ``<= (U_p - U_n) dt |e| (K/L -
     1)``, and a step that crosses without overshoot (``K = L``) adds nothing. Units as the
-    supply.
+    supply. ``phases`` (T + 1, m) must be finite (:func:`trajectory_phases`), else
+    ``ValueError``.
     """
     if not isinstance(policy, ASC):
         raise TypeError(f"asc_crossing_allowance: policy must be an ASC, got {type(policy).__name__}")
-    ph = np.asarray(phases, dtype=np.float64)
+    ph = _given_phases("asc_crossing_allowance", phases, traj)
     e_obs = np.asarray(traj.e, dtype=np.float32).astype(np.float64)
     p0, p1 = ph[:-1], ph[1:]
     K = policy.gain(p0, e_obs[:, None])
@@ -577,21 +632,21 @@ def storage_a17(
 
 def storage_a40(policy: Integral, phi: np.ndarray, u_r: float | np.ndarray) -> np.ndarray:
     """``V_c = (sum_i u_pi - u_r)^2 / (2 K_s)``, ``K_s = sum K_i``, ``u_pi = sat(phi_i)`` (A.40);
-    shape ``phi.shape[:-1]``; ``u_r`` (input units) finite, one value or one per row of
-    ``phi``. Its derivative is ``v e`` (A.41) only while no agent saturates."""
+    shape ``phi.shape[:-1]``; ``u_r`` (input units) finite, one value (shape ``()``) or one
+    per row of ``phi`` (shape ``phi.shape[:-1]``), else ``ValueError``. Its derivative is
+    ``v e`` (A.41) only while no agent saturates."""
     if not isinstance(policy, Integral):
         raise TypeError(f"storage_a40: policy must be an Integral, got {type(policy).__name__}")
     u_r_arr = real_array("storage_a40: u_r", u_r)
+    phi = _phases_arr(phi, policy.n_agents)
     u_p = sigma(policy, phi).sum(axis=-1)
-    try:
-        np.broadcast_shapes(u_r_arr.shape, u_p.shape)
-    except ValueError:
+    # exactly a scalar or one per row: broadcasting let two u_r for one row give two storages
+    if u_r_arr.shape not in ((), u_p.shape):
         raise ValueError(
-            f"storage_a40: u_r must be a finite real or one per phase row, shape {u_p.shape}; got "
-            f"shape {u_r_arr.shape}"
-        ) from None
-    u_r = u_r_arr
-    return (u_p - u_r) ** 2 / (2.0 * float(np.sum(policy.gains)))
+            f"storage_a40: u_r must be a finite real or one per phase row, shape {u_p.shape} (phi of "
+            f"shape {phi.shape}); got shape {u_r_arr.shape}"
+        )
+    return (u_p - u_r_arr) ** 2 / (2.0 * float(np.sum(policy.gains)))
 
 
 def storage_integral(policy: Integral, phi: np.ndarray, u_share: np.ndarray) -> np.ndarray:
@@ -618,15 +673,26 @@ def plant_storage(plant: Plant, x: np.ndarray) -> np.ndarray:
     """``x^T P x / 2`` with ``P`` of the eq. (2) certificate of :func:`bcast_env.check_spr`.
 
     From (2), ``d/dt x^T P x = -x^T Q x - (l x + w u)^2 + 2 e u <= 2 e u = -2 v e``, so this
-    storage of the error system (6) decreases at least as fast as ``int v e`` grows. Raises
-    ``ValueError`` for a plant that is not SPR.
+    storage of the error system (6) decreases at least as fast as ``int v e`` grows. ``x``
+    holds error states ``(..., n)`` (``n`` the plant's states on the last axis), finite; the
+    result has shape ``x.shape[:-1]``. Raises ``ValueError`` for a plant that is not SPR or an
+    ``x`` of another shape or not finite (:class:`~bcast_env.validation.ParameterTypeError`
+    for strings, bools, complex numbers).
     """
     plant = as_plant(plant, "plant_storage: ")
+    x = real_array("plant_storage: x", x, finite=False)
+    n = plant.n_states
+    if x.ndim == 0 or x.shape[-1] != n:
+        raise ValueError(
+            f"plant_storage: x must hold the plant's {n} states on its last axis, shape (..., {n}), "
+            f"got shape {x.shape}"
+        )
+    if not np.isfinite(x).all():
+        raise ValueError(f"plant_storage: x must be finite, got {x[~np.isfinite(x)][:5].tolist()}")
     rep = check_spr(plant)
     if not rep.is_spr or rep.certificate is None:
         raise ValueError(f"plant_storage: the plant is not SPR ({rep.reason})")
     P = rep.certificate.P
-    x = np.asarray(x, dtype=np.float64)
     return 0.5 * np.einsum("...i,ij,...j->...", x, P, x)
 
 
@@ -707,13 +773,32 @@ def passivity_defect(
     ``subtract_supply`` the defect is ``V(t) - V(t_a) - int_{t_a}^t v e dt`` (A.9 / A.38 form);
     with ``add_plant_storage`` the plant's ``x^T P x / 2`` is added to ``V`` (the total storage
     ``W``). ``phases`` (T + 1, m) default :func:`trajectory_phases`; ``states`` default
-    :func:`error_states` (``error_kwargs`` are passed to it).
+    :func:`error_states` (``error_kwargs`` are passed to it). Checked: ``storage`` callable,
+    ``subtract_supply``/``add_plant_storage`` bools, ``states`` an :class:`ErrorStates` of the
+    trajectory's ``T`` steps, ``phases`` finite of shape (T + 1, m); else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for a wrong type).
     """
     plant = as_plant(plant, "passivity_defect: ")
-    st = error_states(traj, plant, **error_kwargs) if states is None else states
-    ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
-    if ph.shape != (len(traj.t) + 1, traj.n_agents):
-        raise ValueError(f"theory: phases must be (T + 1, m), got {ph.shape}")
+    storage = check_callable("passivity_defect: storage", storage)
+    subtract_supply = check_bool("passivity_defect: subtract_supply", subtract_supply)
+    add_plant_storage = check_bool("passivity_defect: add_plant_storage", add_plant_storage)
+    if states is None:
+        st = error_states(traj, plant, **error_kwargs)
+    elif not isinstance(states, ErrorStates):
+        raise ParameterTypeError(
+            f"passivity_defect: states must be None or an ErrorStates (error_states(traj, plant)), "
+            f"got {type(states).__name__}"
+        )
+    elif len(states.u) != len(traj.t):
+        raise ValueError(
+            f"passivity_defect: states has {len(states.u)} steps but the trajectory {len(traj.t)}; "
+            "pass error_states of this trajectory"
+        )
+    else:
+        st = states
+    ph = (
+        trajectory_phases(traj, policy) if phases is None else _given_phases("passivity_defect", phases, traj)
+    )
     supply = step_supply(st)
     segs = []
     for a, b in reference_segments(traj.u_r):
@@ -754,8 +839,9 @@ def theorem2_vu(
     traj: Trajectory, policy: ASSC | ASC, form: Form = "corrected", phases: np.ndarray | None = None
 ) -> np.ndarray:
     """``V_ui`` (A.24) along the trajectory, (T + 1, m); sample ``k`` uses the shares of the
-    reference active over step ``min(k, T - 1)``."""
-    ph = trajectory_phases(traj, policy) if phases is None else np.asarray(phases, dtype=float)
+    reference active over step ``min(k, T - 1)``. ``phases`` (T + 1, m) default
+    :func:`trajectory_phases`; if given, finite of that shape, else ``ValueError``."""
+    ph = trajectory_phases(traj, policy) if phases is None else _given_phases("theorem2_vu", phases, traj)
     out = np.empty_like(ph)
     for a, b in reference_segments(traj.u_r):
         us = reference_shares(float(traj.u_r[a]), policy.u_min, policy.u_max)
@@ -794,8 +880,16 @@ def theorem2_cu(policy: ASSC | ASC) -> float:
 def vu_variation(vu: np.ndarray) -> tuple[float, float]:
     """For ``V_ui`` samples (K, m): ``(sum_i sum_k max(V_ui[k+1] - V_ui[k], 0),
     max_{k0 <= k1} sum_i (V_ui[k1] - V_ui[k0]))`` — the integral of the positive part of
-    ``dV_ui/dt`` in (A.33) and the largest net change it is equated with in (A.34)."""
-    vu = np.asarray(vu, dtype=np.float64)
+    ``dV_ui/dt`` in (A.33) and the largest net change it is equated with in (A.34). ``vu`` must
+    be finite real numbers of shape (K, m) (:func:`theorem2_vu`), else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for strings, bools, complex numbers)."""
+    vu = real_array("vu_variation: vu", vu, finite=False)
+    if vu.ndim != 2:
+        raise ValueError(
+            f"vu_variation: vu must be V_ui samples of shape (K, m) (theorem2_vu), got shape {vu.shape}"
+        )
+    if not np.isfinite(vu).all():
+        raise ValueError(f"vu_variation: vu must be finite, got {vu[~np.isfinite(vu)][:5].tolist()}")
     dv = np.diff(vu, axis=0)
     return float(np.maximum(dv, 0.0).sum()), largest_rise(vu.sum(axis=1))
 
@@ -827,8 +921,28 @@ def open_loop_supply(
     """Drive ``G_ce`` alone with a given piecewise-constant error ``e`` (K,) (output units) and
     return its phases (K + 1, m) and the cumulative supply ``int_0^{t_k} v e dt`` (K + 1,),
     exact for the held ``e`` (``v = sum_i u_pi - u_r``, eq. 7). Passivity of ``G_ce`` requires
-    the supply to stay above ``-V_c(0)`` for every input ``e``."""
-    e = np.asarray(e, dtype=np.float64).reshape(-1)
+    the supply to stay above ``-V_c(0)`` for every input ``e``.
+
+    ``policy`` must be a :class:`~bcast_env.policies.BroadcastPolicy` (it is reset), ``e``
+    finite real numbers (read flattened) with ``(K + 1) m <= MAX_POLICY_FLOATS`` (the phases
+    returned), ``u_r`` (input units) a finite real and ``dt`` (s) what the policy's ``reset``
+    takes; else ``ValueError`` (:class:`~bcast_env.validation.ParameterTypeError` for a
+    wrong type)."""
+    if not isinstance(policy, BroadcastPolicy):
+        raise ParameterTypeError(
+            f"open_loop_supply: policy must be a BroadcastPolicy, got {type(policy).__name__}"
+        )
+    e = real_array("open_loop_supply: e", e, finite=False).reshape(-1)
+    if not np.isfinite(e).all():
+        k = int(np.flatnonzero(~np.isfinite(e))[0])
+        raise ValueError(f"open_loop_supply: e must be finite, got e[{k}] = {float(e[k])!r}")
+    u_r = check_real("open_loop_supply: u_r", u_r, what="a finite real number (input units)")
+    if (e.size + 1) * policy.n_agents > MAX_POLICY_FLOATS:
+        raise ValueError(
+            f"open_loop_supply: {e.size} errors for {policy.n_agents} agents make (K + 1) m = "
+            f"{(e.size + 1) * policy.n_agents:,} phases, more than MAX_POLICY_FLOATS = "
+            f"{MAX_POLICY_FLOATS:,}"
+        )
     policy.reset(n_envs=1, dt=dt)
     phi = np.empty((e.size + 1, policy.n_agents))
     phi[0] = _phase_row(policy)
@@ -847,8 +961,10 @@ def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, 
 
     ``k_lower`` (1/s per unit of e), ``amplitude`` (output units), ``swing`` (phase units) and
     ``dt`` (s) must be finite reals ``> 0`` and ``k_upper >= k_lower`` (eq. 9), with a
-    ``swing`` of at least half a step ``k_lower amplitude dt`` and a ``k_upper`` that leaves
-    at least one step down (below ``2 n_up k_lower``); else ``ValueError``."""
+    ``swing`` of at least half a step ``k_lower amplitude dt``, at most
+    :data:`MAX_CYCLE_STEPS` (1e6) steps up (``n_up = swing / (k_lower amplitude dt)``,
+    rounded) and a ``k_upper`` that leaves at least one step down (below ``2 n_up k_lower``);
+    else ``ValueError``."""
     k_lower = check_real("cycle_error: k_lower", k_lower, minimum=0.0, strict_min=True)
     k_upper = check_real(
         "cycle_error: k_upper",
@@ -859,11 +975,19 @@ def cycle_error(k_lower: float, k_upper: float, amplitude: float, swing: float, 
     amplitude = check_real("cycle_error: amplitude", amplitude, minimum=0.0, strict_min=True)
     swing = check_real("cycle_error: swing", swing, minimum=0.0, strict_min=True)
     dt = check_real("cycle_error: dt", dt, minimum=0.0, strict_min=True, unit=" s")
-    n_up = round(swing / (k_lower * amplitude * dt))
+    step = k_lower * amplitude * dt  # phase units per step up; 0.0 if the product underflows
+    n_steps = swing / step if step > 0 else math.inf
+    if not math.isfinite(n_steps) or round(n_steps) > MAX_CYCLE_STEPS:
+        raise ValueError(
+            f"cycle_error: swing / (k_lower amplitude dt) = {swing:g} / ({k_lower:g} x {amplitude:g} "
+            f"x {dt:g}) = {n_steps:.7g} steps up, more than MAX_CYCLE_STEPS = {MAX_CYCLE_STEPS:,}: "
+            "use a smaller swing or a larger k_lower, amplitude or dt"
+        )
+    n_up = round(n_steps)
     if n_up < 1:
         raise ValueError(
             f"cycle_error: swing = {swing:g} is less than half of one step k_lower amplitude dt = "
-            f"{k_lower * amplitude * dt:g} (phase units): the cycle would have no steps"
+            f"{step:g} (phase units): the cycle would have no steps"
         )
     n_down = round(n_up * k_lower / k_upper)
     if n_down < 1:
@@ -928,6 +1052,15 @@ def cycle_gain(
 
 
 # ====================================================================== random cases
+def _check_rng(where: str, rng: Any) -> None:
+    """``ParameterTypeError`` unless ``rng`` is a :class:`numpy.random.Generator`."""
+    if not isinstance(rng, np.random.Generator):
+        raise ParameterTypeError(
+            f"{where}: rng must be a numpy.random.Generator (numpy.random.default_rng(seed)), "
+            f"got {type(rng).__name__}"
+        )
+
+
 def random_spr_plant(
     rng: np.random.Generator, order: int, feedthrough: bool = False, max_tries: int = 200
 ) -> Plant:
@@ -937,9 +1070,15 @@ def random_spr_plant(
     imaginary part in [0, 150]; zeros real in [-300, -5]; numerator of degree ``order - 1``
     normalised to DC gain in [0.5, 2]; with ``feedthrough`` a ``d`` in [0.05, 0.5] x the DC gain.
     Draws until accepted (``RuntimeError`` after ``max_tries``).
+
+    ``rng`` must be a :class:`numpy.random.Generator`, ``order`` an integer 1, 2 or 3,
+    ``feedthrough`` a bool and ``max_tries`` an integer ``>= 1``; else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for a wrong type).
     """
-    if order not in (1, 2, 3):
-        raise ValueError(f"random_spr_plant: order must be 1, 2 or 3, got {order}")
+    _check_rng("random_spr_plant", rng)
+    order = check_count("random_spr_plant: order", order, minimum=1, maximum=3)
+    feedthrough = check_bool("random_spr_plant: feedthrough", feedthrough)
+    max_tries = check_count("random_spr_plant: max_tries", max_tries)
     for _ in range(max_tries):
         poles: list[complex] = []
         while len(poles) < order:
@@ -967,13 +1106,36 @@ def random_tendencies(
 ) -> dict[str, np.ndarray]:
     """Random gains satisfying (9): ``k_lower`` log-uniform in [1, 10] x ``gain_scale`` (1/s per
     unit of e), ``k_upper_on = k_lower (1 + U[0, 2])``, ``k_upper_off = k_lower (1 + U[0, 1])``
-    (so ``0 < k_lower <= k_upper``). Returns keyword arguments for :class:`ASC`/:class:`ASSC`."""
-    k_lower = gain_scale * np.exp(rng.uniform(0.0, np.log(10.0), size=n_agents))
-    return {
-        "k_lower": k_lower,
-        "k_upper_on": k_lower * (1.0 + rng.uniform(0.0, 2.0, size=n_agents)),
-        "k_upper_off": k_lower * (1.0 + rng.uniform(0.0, 1.0, size=n_agents)),
-    }
+    (so ``0 < k_lower <= k_upper``). Returns keyword arguments for :class:`ASC`/:class:`ASSC`.
+
+    ``rng`` must be a :class:`numpy.random.Generator`, ``n_agents`` an integer in ``[1,
+    MAX_POLICY_FLOATS]`` (the policies' limit) and ``gain_scale`` a finite real ``> 0`` small
+    enough for the gains (at most ``30 gain_scale``) to be finite floats; else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for a wrong type). A NaN scale had
+    given NaN gains and a negative one negative gains.
+    """
+    _check_rng("random_tendencies", rng)
+    n_agents = check_count("random_tendencies: n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
+    gain_scale = check_real(
+        "random_tendencies: gain_scale",
+        gain_scale,
+        minimum=0.0,
+        strict_min=True,
+        what="a finite real > 0 (1/s per unit of e)",
+    )
+    with np.errstate(over="ignore"):
+        k_lower = gain_scale * np.exp(rng.uniform(0.0, np.log(10.0), size=n_agents))
+        gains = {
+            "k_lower": k_lower,
+            "k_upper_on": k_lower * (1.0 + rng.uniform(0.0, 2.0, size=n_agents)),
+            "k_upper_off": k_lower * (1.0 + rng.uniform(0.0, 1.0, size=n_agents)),
+        }
+    if not all(np.isfinite(g).all() for g in gains.values()):
+        raise ValueError(
+            f"random_tendencies: gain_scale = {gain_scale:g} makes gains beyond the float64 range "
+            "(k_upper_on is up to 30 gain_scale); use a smaller gain_scale"
+        )
+    return gains
 
 
 @dataclass(frozen=True)
@@ -1019,8 +1181,12 @@ class RandomCase:
         return Integral(self.integral_gains, u_min=self.u_min, u_max=self.u_max)
 
 
-def random_cases(seed: int, n: int) -> list[RandomCase]:
+def random_cases(seed: int | None, n: int) -> list[RandomCase]:
     """``n`` random cases from ``numpy.random.default_rng(seed)``.
+
+    ``seed`` must be None (fresh entropy) or an integer ``>= 0`` and ``n`` an integer in
+    ``[0, MAX_RANDOM_CASES]`` (1e4; ``n = 0`` gives no cases), else ``ValueError``
+    (:class:`~bcast_env.validation.ParameterTypeError` for a float, bool or string).
 
     Case ``j``: plant order ``1 + j % 3``, a feedthrough ``d > 0`` for odd ``j``
     (:func:`random_spr_plant`); ``m`` uniform in 2..12; ``U_n = 0`` for ``j % 4`` in {0, 1},
@@ -1029,6 +1195,8 @@ def random_cases(seed: int, n: int) -> list[RandomCase]:
     :func:`random_tendencies` with ``gain_scale = 1 / G(0)``; ``phi_n`` in [-0.03, 0],
     ``phi_p`` in [0.02, 0.1] per agent; integral gains ``5 k_lower``.
     """
+    seed = check_seed("random_cases: seed", seed)
+    n = check_count("random_cases: n", n, minimum=0, maximum=MAX_RANDOM_CASES)
     rng = np.random.default_rng(seed)
     out = []
     for j in range(n):

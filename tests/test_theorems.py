@@ -807,3 +807,253 @@ def test_a_defect_report_prints_its_numbers_not_its_sample_arrays():
     text = repr(report)
     assert "rise=" in text and "u_r=28.0" in text
     assert "D=" not in text and "storage=" not in text and len(text) < 400  # ... not in the repr
+
+
+def test_random_cases_check_the_count_and_the_seed():
+    """``random_cases(0, 10**30)`` ran without end, ``random_cases(0, -1)`` returned [] and a
+    negative seed raised from numpy's bit generator; the count is an integer in [0,
+    MAX_RANDOM_CASES] and the seed None or an integer >= 0, each named. Good arguments draw
+    the same cases as before (the first two of the 14 above, for a numpy seed too)."""
+    assert th.MAX_RANDOM_CASES == 10_000
+    for bad in (-1, 10_001, 10**30):
+        with pytest.raises(
+            ValueError, match=rf"random_cases: n must be an integer >= 0 and <= 10,000, got {bad}$"
+        ):
+            th.random_cases(0, bad)
+    for bad in (2.0, True, "2", None):
+        with pytest.raises(bcast_env.ParameterTypeError, match="random_cases: n must be an integer >= 0"):
+            th.random_cases(0, bad)
+    with pytest.raises(ValueError, match=r"random_cases: seed must be None or an integer >= 0, got -1$"):
+        th.random_cases(-1, 1)
+    for bad in (1.5, "0", True):
+        with pytest.raises(
+            bcast_env.ParameterTypeError, match="random_cases: seed must be None or an integer"
+        ):
+            th.random_cases(bad, 1)
+    assert th.random_cases(0, 0) == []
+    first = th.random_cases(np.int64(2024), 2)
+    for got, want in zip(first, CASES[:2], strict=True):
+        assert got.u_r == want.u_r and got.n_agents == want.n_agents
+        np.testing.assert_array_equal(got.plant.A, want.plant.A)
+        np.testing.assert_array_equal(got.gains["k_lower"], want.gains["k_lower"])
+    assert len(th.random_cases(None, 1)) == 1
+
+
+def test_random_tendencies_and_plants_check_their_arguments():
+    """``random_tendencies(rng, nan)`` raised inside numpy, ``gain_scale=nan`` gave NaN gains and
+    ``gain_scale=-1`` negative ones; ``random_spr_plant`` took a float order into numpy and an
+    int for ``rng`` raised AttributeError. Each is named now. Good arguments give the gains of
+    the same draws: ``k_lower`` in [1, 10] x gain_scale, the upper gains within (9)."""
+    rng = np.random.default_rng(7)
+    with pytest.raises(bcast_env.ParameterTypeError, match="random_tendencies: n_agents must be an integer"):
+        th.random_tendencies(rng, float("nan"))
+    with pytest.raises(
+        ValueError, match="random_tendencies: n_agents must be an integer >= 1 and <= 100,000,000"
+    ):
+        th.random_tendencies(rng, 0)
+    for bad in (float("nan"), -1.0, 0.0, float("inf")):
+        with pytest.raises(
+            ValueError, match=r"random_tendencies: gain_scale must be a finite real > 0 \(1/s per unit of e\)"
+        ):
+            th.random_tendencies(rng, 3, bad)
+    with pytest.raises(bcast_env.ParameterTypeError, match="random_tendencies: gain_scale must be"):
+        th.random_tendencies(rng, 3, "1")
+    with pytest.raises(
+        ValueError, match="random_tendencies: gain_scale = 1e[+]308 makes gains beyond the float64"
+    ):
+        th.random_tendencies(rng, 3, 1e308)
+    for fn in (lambda r: th.random_tendencies(r, 3), lambda r: th.random_spr_plant(r, 2)):
+        with pytest.raises(
+            bcast_env.ParameterTypeError, match=r"rng must be a numpy.random.Generator .*got int"
+        ):
+            fn(0)
+    g = th.random_tendencies(np.random.default_rng(7), 50, 2.0)
+    draws = np.random.default_rng(7)
+    k = 2.0 * np.exp(draws.uniform(0.0, np.log(10.0), size=50))
+    np.testing.assert_array_equal(g["k_lower"], k)
+    np.testing.assert_array_equal(g["k_upper_on"], k * (1.0 + draws.uniform(0.0, 2.0, size=50)))
+    assert np.all((g["k_lower"] >= 2.0) & (g["k_lower"] <= 20.0))
+    assert np.all((g["k_upper_off"] >= g["k_lower"]) & (g["k_upper_off"] <= 2.0 * g["k_lower"]))
+    for bad in (0, 4):
+        with pytest.raises(ValueError, match="random_spr_plant: order must be an integer >= 1 and <= 3"):
+            th.random_spr_plant(rng, bad)
+    for bad in (2.0, True):
+        with pytest.raises(bcast_env.ParameterTypeError, match="random_spr_plant: order must be an integer"):
+            th.random_spr_plant(rng, bad)
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match=r"random_spr_plant: feedthrough must be True or False"
+    ):
+        th.random_spr_plant(rng, 2, feedthrough="no")
+    with pytest.raises(ValueError, match="random_spr_plant: max_tries must be an integer >= 1, got 0"):
+        th.random_spr_plant(rng, 2, max_tries=0)
+
+
+def test_cycle_error_caps_the_steps_of_a_cycle():
+    """``cycle_error(1e-300, 1, 1, 0.06, 1e-4)`` raised numpy's "Maximum allowed dimension
+    exceeded" and moderate arguments allocated gigabytes (an underflowing ``k_lower amplitude
+    dt`` raised ZeroDivisionError). At most MAX_CYCLE_STEPS = 1e6 steps up are taken; more
+    raise ``ValueError`` naming the arguments that make them."""
+    assert th.MAX_CYCLE_STEPS == 1_000_000
+    with pytest.raises(
+        ValueError,
+        match=r"cycle_error: swing / \(k_lower amplitude dt\) = 0.06 / \(1e-300 x 1 x 0.0001\) = "
+        r"6e\+302 steps up, more than MAX_CYCLE_STEPS = 1,000,000",
+    ):
+        th.cycle_error(1e-300, 1.0, 1.0, 0.06, 1e-4)
+    with pytest.raises(ValueError, match=r"\(1e-300 x 1e-300 x 0.0001\) = inf steps up"):
+        th.cycle_error(1e-300, 1.0, 1e-300, 0.06, 1e-4)
+    with pytest.raises(ValueError, match=r"= 1000001 steps up, more than MAX_CYCLE_STEPS"):
+        th.cycle_error(1.0, 1e5, 1.0, 100.0001, 1e-4)
+    at_limit = th.cycle_error(1.0, 1e5, 1.0, 100.0, 1e-4)  # 1e6 steps up, 10 down
+    assert (int(np.sum(at_limit > 0)), int(np.sum(at_limit < 0))) == (1_000_000, 10)
+
+
+def test_vu_variation_and_plant_storage_check_their_arrays():
+    """``vu_variation(1.0)`` and ``plant_storage(plant, 1.0)`` raised numpy's diff and einsum
+    errors; the arrays' shapes, types and finiteness are named now. Good ones give the same
+    numbers: the positive part of dV_ui and the largest net rise, and ``x^T P x / 2``."""
+    for bad, shape in ((1.0, r"\(\)"), (np.zeros(3), r"\(3,\)"), (np.zeros((2, 2, 2)), r"\(2, 2, 2\)")):
+        with pytest.raises(
+            ValueError, match=rf"vu_variation: vu must be V_ui samples of shape \(K, m\) .*got shape {shape}"
+        ):
+            th.vu_variation(bad)
+    with pytest.raises(ValueError, match=r"vu_variation: vu must be finite, got \[nan\]"):
+        th.vu_variation([[0.0, 0.0], [np.nan, 1.0]])
+    with pytest.raises(bcast_env.ParameterTypeError, match="vu_variation: vu must hold real numbers"):
+        th.vu_variation([["a"]])
+    assert th.vu_variation([[0.0, 0.0], [1.0, -1.0], [0.5, 0.0]]) == (2.0, 0.5)
+    plant = Plant.paper()
+    for bad, shape in ((1.0, r"\(\)"), (np.zeros(3), r"\(3,\)"), (np.zeros((4, 1)), r"\(4, 1\)")):
+        with pytest.raises(
+            ValueError,
+            match=rf"plant_storage: x must hold the plant's 2 states .*\(\.\.\., 2\), got shape {shape}",
+        ):
+            th.plant_storage(plant, bad)
+    with pytest.raises(ValueError, match=r"plant_storage: x must be finite, got \[inf\]"):
+        th.plant_storage(plant, [np.inf, 0.0])
+    with pytest.raises(bcast_env.ParameterTypeError, match="plant_storage: x must hold real numbers"):
+        th.plant_storage(plant, ["1", "0"])
+    P = bcast_env.check_spr(plant).certificate.P
+    x = np.array([[1.0, 2.0], [0.0, -3.0], [0.5, 0.5]])
+    np.testing.assert_allclose(th.plant_storage(plant, x), 0.5 * np.sum(x @ P * x, axis=1), rtol=1e-14)
+    assert th.plant_storage(plant, [1.0, 2.0]) == pytest.approx(0.5 * x[0] @ P @ x[0], rel=1e-14)
+
+
+def test_open_loop_supply_checks_u_r_e_and_the_policy():
+    """``u_r = nan`` gave a NaN supply and a string error crashed in numpy; a policy that is
+    not one raised AttributeError; more than MAX_POLICY_FLOATS phases (K + 1) m are refused
+    before they are allocated. A good
+    ``u_r`` of any real type gives the float's supply."""
+    pol = ASSC(k_lower=[1.0], k_upper_on=[3.0], phi_n=0.0, phi_p=0.06, u_min=0.0, u_max=3.0, phi0=0.01)
+    with pytest.raises(
+        ValueError, match=r"open_loop_supply: u_r must be a finite real number \(input units\), got nan"
+    ):
+        th.open_loop_supply(pol, np.ones(3), float("nan"), 1e-4)
+    with pytest.raises(bcast_env.ParameterTypeError, match="open_loop_supply: u_r must be"):
+        th.open_loop_supply(pol, np.ones(3), "2.4", 1e-4)
+    with pytest.raises(ValueError, match=r"open_loop_supply: e must be finite, got e\[1\] = nan"):
+        th.open_loop_supply(pol, [1.0, np.nan], 2.4, 1e-4)
+    with pytest.raises(bcast_env.ParameterTypeError, match="open_loop_supply: e must hold real numbers"):
+        th.open_loop_supply(pol, ["1"], 2.4, 1e-4)
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match="open_loop_supply: policy must be a BroadcastPolicy, got str"
+    ):
+        th.open_loop_supply("ASSC", [1.0], 2.4, 1e-4)
+    with pytest.raises(
+        ValueError,
+        match=r"open_loop_supply: 10000 errors for 10000 agents make \(K \+ 1\) m = 100,010,000 phases",
+    ):
+        th.open_loop_supply(ASC(1.0, n_agents=10_000), np.zeros(10_000), 1.0, 1e-4)
+    cyc = th.cycle_error(1.0, 3.0, 1.0, 0.03, 1e-4)
+    phi, supply = th.open_loop_supply(pol, cyc, 2.4, 1e-4)
+    from fractions import Fraction
+
+    phi32, supply32 = th.open_loop_supply(pol, cyc, Fraction(12, 5), 1e-4)
+    np.testing.assert_array_equal(phi32, phi)
+    np.testing.assert_array_equal(supply32, supply)
+    assert supply[-1] == pytest.approx(-0.023, rel=0.01)  # one cycle's loss (the test above)
+
+
+def test_storage_a40_takes_u_r_as_a_scalar_or_one_per_phase_row():
+    """Broadcasting let ``u_r = [1, 2]`` with one row of phases give two storages and
+    ``u_r = []`` give none; ``u_r`` must now have shape () or ``phi.shape[:-1]``."""
+    integ = Integral.paper()
+    k_s = float(np.sum(integ.gains))
+    row = r"storage_a40: u_r must be a finite real or one per phase row, shape \(\) "
+    row += r"\(phi of shape \(10,\)\); got shape"
+    for bad, shape in (([1.0, 2.0], r"\(2,\)"), ([], r"\(0,\)"), ([10.0], r"\(1,\)")):
+        with pytest.raises(ValueError, match=rf"{row} {shape}"):
+            th.storage_a40(integ, np.zeros(10), bad)
+    with pytest.raises(
+        ValueError, match=r"one per phase row, shape \(3,\) \(phi of shape \(3, 10\)\); got shape \(1,\)"
+    ):
+        th.storage_a40(integ, np.zeros((3, 10)), [10.0])
+    assert th.storage_a40(integ, np.zeros(10), np.array(10.0)) == pytest.approx(50.0 / k_s, rel=1e-14)
+    assert th.storage_a40(integ, np.zeros((1, 10)), [10.0]).tolist() == [pytest.approx(50.0 / k_s, rel=1e-14)]
+    np.testing.assert_allclose(
+        th.storage_a40(integ, np.zeros((2, 3, 10)), np.full((2, 3), 2.0)), 2.0 / k_s, rtol=1e-14
+    )
+
+
+def test_the_other_theory_functions_name_bad_arguments():
+    """The rest of the module's public functions, a quick pass for the same classes: a NaN
+    ``rtol`` passed ``error_states``' check of the rebuilt outputs, a NaN ``u_r`` made a
+    segment of every step and a 2-D one was read flattened, truthy strings were taken as
+    booleans, strings crashed in numpy and phases of the wrong length broadcast there."""
+    cfg = bcast_env.scenarios.paper_condition_1(dt=1e-3, t_final=0.02)
+    pol = ASC.paper()
+    traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol)
+    plant = cfg["plant"]
+    assert th.reference_segments([1.0, 1.0, 2.0]) == [(0, 2), (2, 3)]
+    with pytest.raises(ValueError, match=r"reference_segments: u_r must be finite, got u_r\[1\] = nan"):
+        th.reference_segments([1.0, np.nan, np.nan])
+    for bad, shape in ((np.ones((2, 2)), r"\(2, 2\)"), ([], r"\(0,\)")):
+        with pytest.raises(
+            ValueError, match=rf"reference_segments: u_r must be a 1-D series .*got shape {shape}"
+        ):
+            th.reference_segments(bad)
+    with pytest.raises(bcast_env.ParameterTypeError, match="reference_shares: u_max must hold real numbers"):
+        th.reference_shares(1.0, [0.0], ["3"])
+    with pytest.raises(ValueError, match="error_states: rtol must be a finite real number > 0, got nan"):
+        th.error_states(traj, plant, x_p0=np.ones(2), rtol=float("nan"))  # this x_p0 had passed
+    with pytest.raises(ValueError, match="the rebuilt outputs differ from the trajectory's"):
+        th.error_states(traj, plant, x_p0=np.ones(2))
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match="error_states: reference_jumps must be True or False"
+    ):
+        th.error_states(traj, plant, reference_jumps="no")
+    with pytest.raises(bcast_env.ParameterTypeError, match="x_p0 must hold real numbers"):
+        th.error_states(traj, plant, x_p0=["0", "0"])
+    st = th.error_states(traj, plant)
+    ph = th.trajectory_phases(traj, pol)
+    storage = lambda p, us, _: th.storage_a3(pol, p, us)  # noqa: E731
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match="passivity_defect: subtract_supply must be True or False"
+    ):
+        th.passivity_defect(traj, plant, pol, storage, subtract_supply="no", states=st, phases=ph)
+    with pytest.raises(bcast_env.ParameterTypeError, match="passivity_defect: add_plant_storage must be"):
+        th.passivity_defect(traj, plant, pol, storage, add_plant_storage=1, states=st, phases=ph)
+    with pytest.raises(bcast_env.ParameterTypeError, match="passivity_defect: storage must be callable"):
+        th.passivity_defect(traj, plant, pol, "a3", states=st, phases=ph)
+    with pytest.raises(
+        bcast_env.ParameterTypeError, match="passivity_defect: states must be None or an ErrorStates"
+    ):
+        th.passivity_defect(traj, plant, pol, storage, states={}, phases=ph)
+    short = th.ErrorStates(st.x_start[:5], st.x_end[:5], st.u[:5], st.e_int[:5])
+    with pytest.raises(ValueError, match="passivity_defect: states has 5 steps but the trajectory 20"):
+        th.passivity_defect(traj, plant, pol, storage, states=short, phases=ph)
+    calls = (
+        ("passivity_defect", lambda p: th.passivity_defect(traj, plant, pol, storage, states=st, phases=p)),
+        ("theorem2_vu", lambda p: th.theorem2_vu(traj, pol, phases=p)),
+        ("action_rounding", lambda p: th.action_rounding(traj, pol, p)),
+        ("asc_crossing_allowance", lambda p: th.asc_crossing_allowance(traj, pol, p)),
+    )
+    for name, call in calls:
+        with pytest.raises(
+            ValueError, match=rf"{name}: phases must be \(T \+ 1, m\) = \(21, 10\) .*got shape \(20, 10\)"
+        ):
+            call(ph[:-1])
+        with pytest.raises(ValueError, match=rf"{name}: phases must be finite, got \[nan\]"):
+            call(np.where((np.arange(21)[:, None] == 3) & (np.arange(10) == 4), np.nan, ph))
+    rep = th.passivity_defect(traj, plant, pol, storage, states=st, phases=ph.tolist())  # a list as the array
+    assert rep.largest_rise == th.theorem1_defect(traj, plant, pol).largest_rise
