@@ -46,7 +46,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from baselines import suite, throughput
-from baselines.cli import deepest_existing, flags_given, integer_arg, probe_writable
+from baselines.cli import deepest_existing, flags_given, integer_arg, probe_writable, write_failed
 from bcast_env import metrics
 
 __all__ = ["format_tables", "main", "run_suite"]
@@ -635,8 +635,7 @@ def _main(argv: Sequence[str] | None) -> int:
             with contextlib.suppress(OSError):
                 os.rmdir(args.out)
         if isinstance(exc, OSError):  # a full disk, a permission lost during the runs
-            print(f"bcast-bench: error: could not write the results to {args.out!r}: {exc}", file=sys.stderr)
-            return 1
+            return write_failed("bcast-bench", args.out, exc)
         raise
     try:
         print(tables)

@@ -6,10 +6,21 @@ import argparse
 import math
 import os
 import re
+import sys
 import tempfile
 from collections.abc import Callable, Collection, Sequence
 
-__all__ = ["INTEGER_TEXT", "deepest_existing", "finite_arg", "flags_given", "integer_arg", "probe_writable"]
+from baselines.files import ResultsNotWritten
+
+__all__ = [
+    "INTEGER_TEXT",
+    "deepest_existing",
+    "finite_arg",
+    "flags_given",
+    "integer_arg",
+    "probe_writable",
+    "write_failed",
+]
 
 #: An integer flag's text: ASCII digits with an optional sign, at most 4300 of them (int()'s
 #: limit for a string; any bounded flag fails its range check long before)
@@ -64,6 +75,18 @@ def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=prefix, suffix=".tmp")
     os.close(fd)
     os.unlink(tmp)
+
+
+def write_failed(prog: str, out: str, exc: OSError, detail: str = "") -> int:
+    """Report on one line of stderr that ``prog`` could not write its results to the folder
+    ``out`` and why (``exc``, or the cause of a :class:`~baselines.files.ResultsNotWritten`),
+    then ``detail`` (what the folder holds now) if given; return 1, the command's exit code.
+    What every command says when a write fails after its work (a full disk, a permission
+    lost meanwhile), instead of a traceback."""
+    reason = exc.reason if isinstance(exc, ResultsNotWritten) else exc
+    tail = f"; {detail}" if detail else ""
+    print(f"{prog}: error: could not write the results to {out!r}: {reason}{tail}", file=sys.stderr)
+    return 1
 
 
 _NOT_GIVEN = object()

@@ -1,12 +1,26 @@
-"""Atomic file writes for the command-line tools: readers see the old file or the new one."""
+"""File access for the command-line tools: atomic writes (readers see the old file or the new
+one) and size-capped reads of the CSV files they are handed."""
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 
 from bcast_env.atomic import replaced_atomically
 
-__all__ = ["write_atomic"]
+__all__ = ["ResultsNotWritten", "read_csv_rows", "write_atomic"]
+
+
+class ResultsNotWritten(OSError):
+    """Writing a command's results into the folder ``out`` failed; ``reason`` is the
+    ``OSError`` that stopped it (a full disk, a permission lost while the command ran).
+    Raised instead of that error where the command also reads files, so that a failure to
+    write is told apart from one to read."""
+
+    def __init__(self, out: str, reason: OSError) -> None:
+        super().__init__(str(reason))
+        self.out, self.reason = out, reason
 
 
 def write_atomic(path: str, text: str) -> None:
@@ -17,3 +31,23 @@ def write_atomic(path: str, text: str) -> None:
         fh.write(text)
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def read_csv_rows(file: str, max_bytes: int, what: str) -> list[list[str]]:
+    """The rows of the UTF-8 CSV file ``file`` of at most ``max_bytes`` bytes (read no
+    further). ``ValueError`` naming the file for a larger one (``not {what}``), one that is not
+    UTF-8, and, with the line, one the ``csv`` module refuses (a field over its field size
+    limit, 131,072 characters by default); ``OSError`` if it cannot be read."""
+    with open(file, "rb") as fh:
+        raw = fh.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ValueError(f"{file}: larger than {max_bytes} bytes; not {what}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{file}: not a CSV file ({exc})") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        return list(reader)
+    except csv.Error as exc:
+        raise ValueError(f"{file}, line {reader.line_num}: not a CSV file ({exc})") from None

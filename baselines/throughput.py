@@ -53,7 +53,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
-from baselines.cli import INTEGER_TEXT
+from baselines.cli import INTEGER_TEXT, write_failed
 from baselines.files import write_atomic
 from bcast_env import core
 from bcast_env.policies import ASC
@@ -977,7 +977,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_cli(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:
-    """``bcast-bench --throughput``: run, print the table and write the files to ``args.out``."""
+    """``bcast-bench --throughput``: run, print the table and write the files to ``args.out``;
+    returns the exit code: 1, with one line on stderr (as the suite's), if the files cannot
+    be written (an ``--out`` this run created is removed again)."""
     from tqdm.auto import tqdm
 
     command = "bcast-bench " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -1000,7 +1002,14 @@ def run_cli(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:
         bar.update(bar.total - bar.n)
     finally:
         bar.close()
-    paths = write_results(result, args.out, command.strip())
+    created = not os.path.lexists(args.out)
+    try:
+        paths = write_results(result, args.out, command.strip())
+    except OSError as exc:  # a full disk, a permission lost while the benchmark ran
+        if created:  # an --out this run made is not left behind (empty)
+            with contextlib.suppress(OSError):
+                os.rmdir(args.out)
+        return write_failed("bcast-bench", args.out, exc)
     print(f"Machine: {machine_line(result['machine'])}")
     print(format_table(result))
     print(f"wrote {', '.join(paths)}")

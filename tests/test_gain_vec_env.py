@@ -278,3 +278,83 @@ def test_a_pickle_made_before_the_closed_flag_steps():
     v.reset()
     del v.__dict__["_closed"]  # as an older pickle's state
     assert pickle.loads(pickle.dumps(v)).step(np.zeros((10, 3)))[0].shape == (10, 4)
+
+
+@pytest.mark.parametrize(
+    "kw, error, match",
+    [
+        # TrainConfig's MAX_WEIGHT = 1e6: w_track = 1e308 gave reward -inf (a numpy overflow)
+        ({"w_track": 1e308}, ValueError, r"w_track must be a finite number in \[0, 1e\+06\], got 1e\+308"),
+        ({"w_cost": 1e6 * (1 + 1e-12)}, ValueError, r"w_cost must be a finite number in \[0, 1e\+06\]"),
+        ({"w_switch": -0.1}, ValueError, r"w_switch must be a finite number in \[0, 1e\+06\], got -0\.1"),
+        ({"w_track": float("nan")}, ValueError, r"w_track must be a finite number in \[0, 1e\+06\], got nan"),
+        ({"w_cost": "1"}, ParameterTypeError, r"w_cost must be a finite number in \[0, 1e\+06\]"),
+        # below 1, e / e_scale overflows float32 for the largest errors the env observes
+        (
+            {"e_scale": 1e-300},
+            ValueError,
+            r"e_scale must be a finite number >= 1 \(output units; .*got 1e-300",
+        ),
+        ({"e_scale": 0.5}, ValueError, r"e_scale must be a finite number >= 1 .*, got 0\.5"),
+        ({"e_scale": float("inf")}, ValueError, r"e_scale must be a finite number >= 1"),
+        # at most an episode of the shortest scenario, as TrainConfig (4000 steps: 0.4 s at 1e-4 s)
+        (
+            {"decision_period": 10**30},
+            ValueError,
+            r"decision_period must be at most the 4000 physics steps of an episode of "
+            r"'paper_condition_1', got 1000000000000000000000000000000$",
+        ),
+        (
+            {"decision_period": 201, "env_overrides": {"t_final": 0.02}},
+            ValueError,
+            r"decision_period must be at most the 200 physics steps of an episode of "
+            r"'paper_condition_1', got 201",
+        ),
+        ({"decision_period": 20.0}, ParameterTypeError, r"decision_period must be an integer >= 1"),
+        ({"decision_period": 0}, ValueError, r"decision_period must be an integer >= 1, got 0"),
+    ],
+)
+def test_both_gain_envs_bound_the_weights_the_error_scale_and_the_decision_period(kw, error, match):
+    from baselines.gains.vec_env import GainActionVecEnv
+
+    for cls in (GainActionEnv, GainActionVecEnv):
+        with pytest.raises(error, match=match):
+            cls(scenarios=("paper_condition_1",), **kw)
+
+
+def test_the_gain_envs_take_the_bounds_themselves():
+    """The largest weights, the smallest e_scale and a decision held for a whole episode."""
+    import warnings
+
+    from baselines.gains.controller import NetworkPolicy, make_agents
+    from baselines.gains.env import MAX_WEIGHT
+    from baselines.gains.models import MAX_WEIGHT as TRAIN_MAX_WEIGHT
+    from baselines.gains.structure import GainStructure
+    from baselines.gains.vec_env import GainActionVecEnv
+    from bcast_env.costs import CostModel
+
+    assert MAX_WEIGHT == TRAIN_MAX_WEIGHT == 1e6
+    kw = dict(
+        scenarios=("paper_condition_1",),
+        env_overrides={"t_final": 0.02},
+        decision_period=200,  # the whole 0.02 s episode: one decision
+        w_track=MAX_WEIGHT,
+        w_cost=MAX_WEIGHT,
+        w_switch=MAX_WEIGHT,
+        e_scale=1.0,
+    )
+    env, venv = GainActionEnv(**kw), GainActionVecEnv(**kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no numpy overflow
+        env.reset(seed=0)
+        _, rewards, _, truncated, _ = env.step({a: np.zeros(3) for a in env.agents})
+        venv.seed(0)
+        venv.reset()
+        _, vec_rewards, dones, _ = venv.step(np.zeros((venv.num_envs, 3)))
+    assert all(truncated.values()) and dones.all()  # one decision ends the episode
+    r = np.array(list(rewards.values()))
+    assert np.isfinite(r).all() and (r < 0).all()
+    np.testing.assert_allclose(vec_rewards, r.astype(np.float32), rtol=1e-6)  # the vec env's float32
+    inner = make_agents(GainStructure.paper(10), "gains", "asc", 0.0, 3.0)
+    with pytest.raises(ValueError, match=r"e_scale must be a finite number >= 1"):
+        NetworkPolicy(lambda obs: obs[:, :3], inner, CostModel.paper_tendencies(10), e_scale=1e-300)

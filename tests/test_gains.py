@@ -415,6 +415,85 @@ def test_read_monitor_places_each_episode_at_the_step_it_ended(tmp_path):
     np.testing.assert_array_equal(steps, np.cumsum([2, 2, 2, 2, 5, 5]))
 
 
+HEADER = '#{"t_start": 0}\nr,l,t\n'
+
+
+@pytest.mark.parametrize(
+    "rows, match",
+    [
+        # a field beyond the csv module's limit: a traceback from _csv before
+        (f'"{1:0200000d}",400,1\n', r"line 3: not a CSV file \(field larger than field limit"),
+        ("-1.5,400,0.1\nnan,400,1\n", r"line 4: the return r must be finite and at most 3\.403e\+38 .*'nan'"),
+        ("inf,400,2\n", r"line 3: the return r must be finite .*, got 'inf'"),
+        ("-1e39,400,2\n", r"line 3: the return r must be finite .*, got '-1e39'"),  # beyond float32
+        ("1.0,-400,2\n", r"line 3: expected a return, an integer length and a time \(3 fields\)"),
+        ("1.0,0,2\n", r"line 3: the episode length l must be an integer in \[1, 1000000000\] .*'0'"),
+        ("1.0,400.5,2\n", r"line 3: expected a return, an integer length"),
+        ("1.0,4000000000,2\n", r"line 3: the episode length l must be an integer in \[1, 1000000000\]"),
+        (f"1.0,{'9' * 5000},2\n", r"line 3: expected a return, an integer length"),  # int()'s limit
+        ("1.0,400,0\n", r"line 3: the time t must be a finite number of seconds > 0, got '0'"),
+        ("1.0,400,-3\n", r"line 3: the time t must be a finite number of seconds > 0, got '-3'"),
+        ("1.0,400,nan\n", r"line 3: the time t must be a finite number of seconds > 0, got 'nan'"),
+        ("1.0,400\n", r"line 3: expected a return, an integer length and a time \(3 fields\)"),
+        ("1.0,400,1,9\n", r"line 3: expected a return, an integer length and a time \(3 fields\)"),
+    ],
+)
+def test_read_monitor_names_the_file_and_line_of_a_bad_row(tmp_path, rows, match):
+    from baselines.gains.evaluate import read_monitor
+
+    (tmp_path / "monitor.csv").write_text(HEADER + rows)
+    with pytest.raises(ValueError, match=match) as exc:
+        read_monitor(str(tmp_path))
+    assert str(exc.value).startswith(str(tmp_path / "monitor.csv"))
+    assert len(str(exc.value)) < 400  # a long field is cut, not repeated
+
+
+def test_read_monitor_checks_the_header_and_caps_the_file(tmp_path, monkeypatch):
+    from baselines.gains import evaluate
+
+    file = tmp_path / "monitor.csv"
+    for text in ("", "r,l,t\n1.0,400,1\n", '#{"t_start": 0}\nreturn,len,time\n'):
+        file.write_text(text)
+        with pytest.raises(
+            ValueError, match=r"monitor\.csv, lines 1-2: expected SB3's '#<json>' line and 'r,l,t'"
+        ):
+            evaluate.read_monitor(str(tmp_path))
+    file.write_bytes(b'#{"t_start": 0}\nr,l,t\n\xff,400,1\n')
+    with pytest.raises(ValueError, match=r"monitor\.csv: not a CSV file \('utf-8' codec"):
+        evaluate.read_monitor(str(tmp_path))
+    assert evaluate.MAX_MONITOR_BYTES == 16 * 2**20  # eval_curve.csv's cap
+    text = HEADER + "-1.5,400,0.25\n" * 10
+    file.write_text(text)
+    monkeypatch.setattr(evaluate, "MAX_MONITOR_BYTES", len(text))
+    steps, r = evaluate.read_monitor(str(tmp_path))  # at the cap: read
+    np.testing.assert_array_equal(steps, 400.0 * np.arange(1, 11))
+    np.testing.assert_array_equal(r, np.full(10, -1.5))
+    monkeypatch.setattr(evaluate, "MAX_MONITOR_BYTES", len(text) - 1)
+    with pytest.raises(
+        ValueError, match=rf"monitor\.csv: larger than {len(text) - 1} bytes; not a monitor\.csv"
+    ):
+        evaluate.read_monitor(str(tmp_path))
+    with pytest.raises(ValueError, match="slots must be an integer >= 1"):
+        evaluate.read_monitor(str(tmp_path), slots=0)
+
+
+def test_the_gain_observation_stays_finite_at_the_smallest_e_scale():
+    """e_scale >= E_SCALE_MIN = 1: e / e_scale is a finite float32 for the largest error the
+    env can observe (|e| = 3.4e38); below it the observation overflowed to inf."""
+    from baselines.gains.controller import E_SCALE_MIN, check_e_scale, gain_observation
+    from bcast_env.costs import CostModel
+    from bcast_env.validation import FLOAT32_MAX
+
+    e = np.array([[FLOAT32_MAX] * 10, [-FLOAT32_MAX] * 10, [0.0] * 10])
+    with np.errstate(all="raise"):
+        obs = gain_observation(e, np.zeros((3, 10)), CostModel.paper_tendencies(10), E_SCALE_MIN)
+    assert obs.dtype == np.float32 and np.isfinite(obs).all()
+    np.testing.assert_array_equal(obs[:, 0, 0], np.float32([FLOAT32_MAX, -FLOAT32_MAX, 0.0]))
+    assert check_e_scale(1) == 1.0 and check_e_scale(np.float32(10)) == 10.0
+    with pytest.raises(ValueError, match=r"e_scale must be a finite number >= 1 \(output units"):
+        check_e_scale(0.5)
+
+
 def test_learning_curve_is_the_windowed_mean_at_each_step_episodes_ended():
     from baselines.gains.evaluate import learning_curve
 

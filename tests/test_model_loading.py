@@ -433,7 +433,10 @@ GOOD = TrainConfig().to_json()
         ({"decision_period": 0}, r"decision_period must be an integer >= 1, got 0"),
         ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
         ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
-        ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
+        ({"e_scale": 0}, r"e_scale must be a finite number >= 1\.0, got 0"),
+        # e / e_scale overflowed float32 at every decision (|e| up to 3.4e38: e_scale >= 1)
+        ({"e_scale": 1e-300}, r"e_scale must be a finite number >= 1\.0, got 1e-300"),
+        ({"e_scale": 0.999}, r"e_scale must be a finite number >= 1\.0, got 0\.999"),
         ({"w_cost": -1}, r"w_cost must be a number in \[0\.0, 1000000\.0\], got -1"),
         ({"w_track": 1e308}, r"w_track must be a number in \[0\.0, 1000000\.0\], got 1e\+308"),
         ({"total_timesteps": 10**30}, r"total_timesteps must be an integer in \[1, 1000000000\]"),
@@ -612,6 +615,22 @@ def test_bad_out_and_evaluate_directories_are_usage_errors(runs, tmp_path, capsy
     (broken / "monitor.csv").write_text("#{}\nr,l,t\n1.0,oops,2\n")
     err = _usage_error(capsys, ["--evaluate", str(broken), "--out", str(tmp_path / "e")])
     assert "monitor.csv, line 3" in err
+    monitor = (runs["gains"] / "monitor.csv").read_text()
+    for row, reason in [
+        # a field beyond the csv module's limit: a traceback (_csv.Error) with exit code 1 before
+        (f'"{1:0200000d}",400,1', "not a CSV file (field larger than field limit (131072))"),
+        ("nan,400,1", "the return r must be finite and at most 3.403e+38 in magnitude, got 'nan'"),
+        (
+            "inf,-400,2",
+            "expected a return, an integer length and a time (3 fields), got ['inf', '-400', '2']",
+        ),
+    ]:
+        (broken / "monitor.csv").write_text(monitor + row + "\n")
+        err = _usage_error(capsys, ["--evaluate", str(broken), "--out", str(tmp_path / "e")])
+        line = len(monitor.splitlines()) + 1
+        assert (
+            f"--evaluate '{broken}' cannot be loaded: {broken / 'monitor.csv'}, line {line}: {reason}" in err
+        )
     assert not (tmp_path / "e").exists()
     # not writable (as root os.access says yes to everything: ask a stub)
     monkeypatch.setattr(train_cli.os, "access", lambda *a, **k: False)
@@ -661,6 +680,72 @@ def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_mode
     assert json.loads((out / "config.json").read_text())["switching"] == "assc"  # the new run's
     err = _usage_error(capsys, ["--evaluate", str(out), "--out", str(tmp_path / "e")])
     assert "is not a bcast-train run (no model.zip)" in err
+
+
+def _full_disk(monkeypatch, names):
+    """``os.replace`` inside ``bcast_env.atomic`` fails with ENOSPC for files named ``names``."""
+    import errno
+
+    from bcast_env import atomic
+
+    real = os.replace
+
+    def replace(src, dst):
+        if os.path.basename(dst) in names:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(src, dst)
+
+    monkeypatch.setattr(atomic.os, "replace", replace)
+
+
+class _Untrained:
+    """What train() needs of an SB3 model, without training: it saves a placeholder."""
+
+    num_timesteps = 0
+
+    def set_logger(self, logger):
+        pass
+
+    def learn(self, total_timesteps, callback):
+        pass
+
+    def save(self, path):
+        pathlib.Path(path).write_bytes(b"model")
+
+
+def test_a_failed_final_write_of_a_training_run_is_one_line_and_exit_code_1(tmp_path, capsys, monkeypatch):
+    """ENOSPC when model.zip replaces its temporary file: "could not write the results"
+    and what the run directory holds, as bcast-bench says it, not a traceback."""
+    monkeypatch.setattr(models, "_ppo", lambda *args, **kwargs: _Untrained())
+    _full_disk(monkeypatch, {"model.zip"})
+    out = tmp_path / "run"
+    flags = ["--n-envs", "1", "--n-steps", "20", "--batch-size", "20", "--no-progress"]
+    assert train_cli.main([*flags, "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == (
+        f"bcast-train: error: could not write the results to '{out}': [Errno 28] "
+        f"{os.strerror(28)}; {out} holds an incomplete run (no model.zip)"
+    )
+    assert "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["config.json", "monitor.csv"]  # no temporary file
+
+
+def test_a_failed_write_of_an_evaluation_is_one_line_and_exit_code_1(runs, tmp_path, capsys, monkeypatch):
+    """The runs are read, then evaluation.json cannot replace its temporary file (ENOSPC):
+    one line, exit code 1; the earlier results stay, no temporary file is left."""
+    out = tmp_path / "eval"
+    out.mkdir()
+    (out / "evaluation.json").write_text("old")
+    _full_disk(monkeypatch, {"evaluation.json"})
+    argv = ["--evaluate", str(runs["gains"]), "--eval-scenario", "paper_condition_1", "--out", str(out)]
+    assert train_cli.main([*argv, "--no-progress"]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines()[-1] == (
+        f"bcast-train: error: could not write the results to '{out}': [Errno 28] {os.strerror(28)}"
+    )
+    assert "Traceback" not in captured.err and "| scenario |" not in captured.out
+    assert sorted(p.name for p in out.iterdir()) == ["evaluation.json"]
+    assert (out / "evaluation.json").read_text() == "old"
 
 
 @pytest.mark.parametrize(

@@ -27,10 +27,27 @@ __all__ = [
     "phase_limit",
     "make_agents",
     "OBS_DIM",
+    "E_SCALE_MIN",
+    "check_e_scale",
 ]
 
 #: Per-agent observation: (e / e_scale, phi_i, fixed cost_i, per-unit cost_i).
 OBS_DIM = 4
+#: The smallest error scale (output units): the env's observed errors are finite float32
+#: (``|e| <= 3.4e38``), so ``e / e_scale`` with ``e_scale >= 1`` is one too, for every error.
+E_SCALE_MIN = 1.0
+
+
+def check_e_scale(e_scale: Any) -> float:
+    """The error scale ``e_scale`` (output units) of the observations ``e / e_scale`` and the
+    tracking reward: a finite real ``>= E_SCALE_MIN`` (1), so that no error the env can
+    observe overflows the float32 observation; ``ParameterTypeError``/``ValueError`` name it."""
+    return check_real(
+        "e_scale",
+        e_scale,
+        minimum=E_SCALE_MIN,
+        what=f"a finite number >= {E_SCALE_MIN:g} (output units; e / e_scale must stay a finite float32)",
+    )
 
 
 def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel, e_scale: float) -> np.ndarray:
@@ -211,6 +228,7 @@ class NetworkPolicy(BroadcastPolicy):
     :class:`ScheduledGains`, inputs for :class:`HeldInputs`).
 
     With :class:`ScheduledGains` the gains satisfy (A.6) whatever ``actor`` returns.
+    ``e_scale`` (output units) is checked by :func:`check_e_scale` (at least 1).
     """
 
     def __init__(
@@ -229,7 +247,7 @@ class NetworkPolicy(BroadcastPolicy):
         self.inner = inner
         self.cost_model = cost_model
         self.decision_period = check_count("decision_period", decision_period)
-        self.e_scale = float(e_scale)
+        self.e_scale = check_e_scale(e_scale)
         self._step = 0
 
     @property

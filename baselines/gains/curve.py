@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.files import write_atomic
+from baselines.files import read_csv_rows, write_atomic
 from baselines.gains.models import (
     CONFIG_NAME,
     MAX_TIMESTEPS,
@@ -176,14 +176,7 @@ def read_curve(run_dir: str, scenarios: Sequence[str] | None = None) -> Checkpoi
     file = os.path.join(run_dir, CURVE_NAME)
     if not os.path.isfile(file):
         return None
-    with open(file, "rb") as fh:
-        raw = fh.read(MAX_CURVE_BYTES + 1)
-    if len(raw) > MAX_CURVE_BYTES:
-        raise ValueError(f"{file}: larger than {MAX_CURVE_BYTES} bytes; not a learning curve")
-    try:
-        rows = list(csv.reader(io.StringIO(raw.decode("utf-8"))))
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise ValueError(f"{file}: not a CSV file ({exc})") from None
+    rows = read_csv_rows(file, MAX_CURVE_BYTES, "a learning curve")
     if not rows or rows[0][:2] != ["timesteps", "mean_return"] or len(rows[0]) < 3:
         got = rows[0][:4] if rows else []
         raise ValueError(f"{file}, line 1: expected 'timesteps,mean_return,<scenarios>', got {got!r}")

@@ -45,7 +45,14 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
-from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
+from baselines.gains.controller import (
+    OBS_DIM,
+    HeldInputs,
+    ScheduledGains,
+    check_e_scale,
+    gain_observation,
+    make_agents,
+)
 from baselines.gains.structure import GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.metrics import active_above
@@ -57,13 +64,17 @@ from bcast_env.validation import (
     check_real,
     check_seed,
     real_array,
+    short_repr,
 )
 
 __all__ = [
     "GainActionEnv",
     "DEFAULT_TRAIN_SCENARIOS",
     "DecisionStats",
+    "MAX_WEIGHT",
+    "check_decision_period",
     "check_gain_args",
+    "episode_steps",
     "agent_rewards",
     "decision_info",
     "decision_reward",
@@ -74,10 +85,18 @@ __all__ = [
 
 #: Scenarios a training episode is drawn from by default (evaluation holds out the others).
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
+#: The largest reward weight (``w_track``, ``w_cost``, ``w_switch``; ``TrainConfig``'s
+#: too): beyond it the reward leaves float32 range and PPO's losses turn NaN.
+MAX_WEIGHT = 1e6
 
 
 def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weights: dict[str, float]) -> None:
-    """The boundary checks shared by the gain-action envs (PettingZoo and SB3 VecEnv)."""
+    """The boundary checks shared by the gain-action envs (PettingZoo and SB3 VecEnv): the
+    scenarios, ``action``, ``switching`` and ``weights``: the reward weights ``w_track``,
+    ``w_cost``, ``w_switch`` finite reals in ``[0, MAX_WEIGHT]`` (as
+    :class:`~baselines.gains.models.TrainConfig`'s), ``e_scale`` as
+    :func:`~baselines.gains.controller.check_e_scale` (at least 1, output units).
+    ``ParameterTypeError``/``ValueError`` name the parameter."""
     if isinstance(scenarios, str) or not isinstance(scenarios, (list, tuple)):
         raise ParameterTypeError(
             f"scenarios must be a list or tuple of scenario names, got {scenarios!r:.80}"
@@ -91,13 +110,40 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weigh
     check_choice("action", action, ("gains", "inputs"))
     check_choice("switching", switching, ("asc", "assc"))
     for name, w in weights.items():
-        check_real(
-            name,
-            w,
-            minimum=0.0,
-            strict_min=name == "e_scale",
-            what=f"a finite number {'>' if name == 'e_scale' else '>='} 0",
+        if name == "e_scale":
+            check_e_scale(w)
+        else:
+            check_real(
+                name, w, minimum=0.0, maximum=MAX_WEIGHT, what=f"a finite number in [0, {MAX_WEIGHT:g}]"
+            )
+
+
+def episode_steps(scenarios: Sequence[str], env_overrides: dict | None = None) -> dict[str, int]:
+    """Physics steps per episode of each of ``scenarios`` (with ``env_overrides``): the first
+    ``k`` with ``k dt >= t_final``."""
+    from bcast_env.dynamics import grid_step
+    from bcast_env.validation import check_seconds
+
+    steps = {}
+    for name in scenarios:
+        cfg = bcast_env.scenarios.SCENARIOS[name](**(env_overrides or {}))
+        steps[name] = grid_step(check_seconds("t_final", cfg["t_final"]), check_seconds("dt", cfg["dt"]))
+    return steps
+
+
+def check_decision_period(decision_period: Any, steps: dict[str, int]) -> int:
+    """``decision_period`` (physics steps a decision is held): an integer ``>= 1`` and at
+    most the episode of the shortest scenario, ``steps`` mapping each scenario to its
+    physics steps per episode (:func:`episode_steps`), as ``TrainConfig`` checks it;
+    ``ParameterTypeError``/``ValueError`` name it, the scenario and its steps."""
+    period = check_count("decision_period", decision_period)
+    name = min(steps, key=steps.__getitem__)
+    if period > steps[name]:
+        raise ValueError(
+            f"decision_period must be at most the {steps[name]} physics steps of an episode of "
+            f"{name!r}, got {short_repr(decision_period)}"
         )
+    return period
 
 
 @dataclass(frozen=True)
@@ -304,7 +350,8 @@ class GainActionEnv(ParallelEnv):
     scenarios : sequence of str
         Scenario names drawn per episode (default :data:`DEFAULT_TRAIN_SCENARIOS`).
     decision_period : int
-        Physics steps a gain action is held (default 20, i.e. 2 ms at dt = 1e-4 s).
+        Physics steps a gain action is held (default 20, i.e. 2 ms at dt = 1e-4 s): at least 1
+        and at most an episode of the shortest scenario (:func:`check_decision_period`).
     switching : "asc" or "assc"
     action : "gains" or "inputs"
         ``"inputs"`` is the unstructured baseline: each agent's action ``(1,)`` in [-1, 1] is its
@@ -315,9 +362,11 @@ class GainActionEnv(ParallelEnv):
     cost_model : CostModel, optional
         Default :meth:`CostModel.paper_tendencies`.
     w_track, w_cost, w_switch : float
-        Reward weights (defaults 1.0, 0.5, 0.05).
+        Reward weights (defaults 1.0, 0.5, 0.05), each in ``[0, MAX_WEIGHT]`` (1e6).
     e_scale : float
-        Error scale for the observation and the reward (output units, default 10).
+        Error scale for the observation and the reward (output units, default 10), at least
+        ``E_SCALE_MIN`` = 1 so that ``e / e_scale`` is a finite float32 for every error the env
+        observes (:func:`~baselines.gains.controller.check_e_scale`).
     env_overrides : dict
         Keywords passed to every scenario (e.g. ``{"t_final": 0.2}``).
     error_limit : float, optional
@@ -362,12 +411,15 @@ class GainActionEnv(ParallelEnv):
         self.scenarios = tuple(scenarios)
         self.render_mode = None
         self.env_overrides = dict(env_overrides or {})
-        self.decision_period = check_count("decision_period", decision_period)
+        check_count("decision_period", decision_period)  # its type before the scenarios are built
         self.switching = switching
         self.w_track, self.w_cost, self.w_switch = float(w_track), float(w_cost), float(w_switch)
         self.e_scale = float(e_scale)
         self.np_random, _ = gymnasium.utils.seeding.np_random(None)
         self.base = self._make_base(self.scenarios[0])
+        self.decision_period = check_decision_period(
+            decision_period, episode_steps(self.scenarios, self.env_overrides)
+        )
         m = self.base.n_agents
         self.structure = structure or GainStructure.paper(m)
         self.cost_model = cost_model or CostModel.paper_tendencies(m)

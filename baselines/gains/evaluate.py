@@ -3,8 +3,8 @@ metrics and oracles, against the paper's controllers; learning curves."""
 
 from __future__ import annotations
 
-import csv
 import json
+import math
 import os
 import warnings
 from collections.abc import Sequence
@@ -14,14 +14,22 @@ import numpy as np
 
 import bcast_env
 from baselines import suite
-from baselines.gains.models import load_config, load_policy, random_policy, write_atomic
+from baselines.files import ResultsNotWritten, read_csv_rows
+from baselines.gains.curve import MAX_CURVE_BYTES
+from baselines.gains.models import MAX_TIMESTEPS, load_config, load_policy, random_policy, write_atomic
 from bcast_env.costs import CostModel
+from bcast_env.validation import FLOAT32_MAX, check_count, short_repr
 
 #: What ``--evaluate`` writes to its ``--out``: the records, the tables, the learning curves.
 EVALUATION_FILES = ("evaluation.json", "evaluation.md", "learning_curve.png")
 
+#: The largest ``monitor.csv`` :func:`read_monitor` reads (bytes), ``eval_curve.csv``'s cap:
+#: some 600,000 training episodes (a default run writes 1,200 rows, 31 kB).
+MAX_MONITOR_BYTES = MAX_CURVE_BYTES
+
 __all__ = [
     "EVAL_SCENARIOS",
+    "MAX_MONITOR_BYTES",
     "held_out_summary",
     "evaluate_runs",
     "plot_learning_curves",
@@ -53,17 +61,50 @@ def read_monitor(run_dir: str, slots: int = 1) -> tuple[np.ndarray, np.ndarray]:
     ``VecMonitor`` writes them). This is exact when all episodes have one length (the native
     VecEnv requires it of its training scenarios); with episodes of several lengths the rows
     do not say which slot ended, and each is placed at the cumulative length of the episodes
-    before it (exact for one slot) with a ``UserWarning`` for ``slots > 1``. ``ValueError``
-    names the file and the line of a malformed row."""
+    before it (exact for one slot) with a ``UserWarning`` for ``slots > 1``.
+
+    The file is SB3's: a ``#`` JSON line, the column names ``r,l,t`` (and any extra columns),
+    then one row per episode: ``r`` its return (a finite number within the float32 range,
+    where ``VecMonitor`` sums it), ``l`` its length in decisions (a decimal integer in
+    ``[1, MAX_TIMESTEPS]``), ``t`` the wall time in s from the start of training to its end
+    (a finite number > 0). ``ValueError`` names the file, and the line, of a file over
+    :data:`MAX_MONITOR_BYTES`, one that is not UTF-8 CSV (a field beyond the ``csv``
+    module's size limit included), a header that is not SB3's, or a row that breaks these
+    rules."""
+    slots = check_count("slots", slots)
     file = os.path.join(run_dir, "monitor.csv")
-    with open(file, newline="") as fh:
-        rows = list(csv.reader(fh))[2:]  # a JSON header line, then the column names
+    lines = read_csv_rows(file, MAX_MONITOR_BYTES, "a monitor.csv of SB3's VecMonitor")
+    if len(lines) < 2 or not lines[0] or not lines[0][0].startswith("#") or lines[1][:3] != ["r", "l", "t"]:
+        got = short_repr([row[:3] for row in lines[:2]], 120)
+        raise ValueError(f"{file}, lines 1-2: expected SB3's '#<json>' line and 'r,l,t' columns, got {got}")
+    width, rows = len(lines[1]), lines[2:]
     r, n = np.empty(len(rows)), np.empty(len(rows))
     for i, row in enumerate(rows):
+        line, shown = i + 3, [x if len(x) <= 40 else x[:37] + "..." for x in row[:3]]
         try:
-            r[i], n[i] = float(row[0]), float(row[1])
-        except (IndexError, ValueError):
-            raise ValueError(f"{file}, line {i + 3}: expected 'r,l,...' numbers, got {row[:3]!r}") from None
+            if len(row) != width or not (row[1].isascii() and row[1].isdigit()):
+                raise ValueError
+            ret, length, t = float(row[0]), int(row[1]), float(row[2])
+        except ValueError:  # int() of more than 4,300 digits too
+            raise ValueError(
+                f"{file}, line {line}: expected a return, an integer length and a time "
+                f"({width} fields), got {shown!r}"
+            ) from None
+        if not abs(ret) <= FLOAT32_MAX:
+            raise ValueError(
+                f"{file}, line {line}: the return r must be finite and at most "
+                f"{FLOAT32_MAX:.4g} in magnitude, got {shown[0]!r}"
+            )
+        if not 1 <= length <= MAX_TIMESTEPS:
+            raise ValueError(
+                f"{file}, line {line}: the episode length l must be an integer in "
+                f"[1, {MAX_TIMESTEPS}] (decisions), got {shown[1]!r}"
+            )
+        if not (math.isfinite(t) and t > 0):
+            raise ValueError(
+                f"{file}, line {line}: the time t must be a finite number of seconds > 0, got {shown[2]!r}"
+            )
+        r[i], n[i] = ret, length
     if slots == 1 or np.unique(n).size > 1:
         if slots > 1:
             warnings.warn(
@@ -261,7 +302,9 @@ def evaluate_runs(
     ``scenarios``; write ``evaluation.json``, ``evaluation.md`` (one row per scenario and
     policy, then the means per policy: :func:`summary_table`) and ``learning_curve.png`` to
     ``out``; return the Markdown tables. A run given twice (``runs/gains`` and
-    ``runs/gains/``) is evaluated once."""
+    ``runs/gains/``) is evaluated once. The runs are read before anything is written; an
+    ``OSError`` while writing (each file atomically) is raised as
+    :class:`~baselines.files.ResultsNotWritten`."""
     from tqdm.auto import tqdm
 
     from bcast_env.plotting import save_figure
@@ -287,8 +330,6 @@ def evaluate_runs(
     for scen in tqdm(scenarios, desc="evaluate", disable=not progress):
         for label, make in makers:
             records.append(_run(scen, label, make, seed))
-    os.makedirs(out, exist_ok=True)
-    write_atomic(os.path.join(out, EVALUATION_FILES[0]), json.dumps(records, indent=1))
     lines = [
         "| scenario | policy | IAE | ripple | on / mod / off | cost | gap static | gap duty |",
         "|---|---|---|---|---|---|---|---|",
@@ -303,7 +344,13 @@ def evaluate_runs(
             f" {_pct(last['time_sharing_gap'])} |"
         )
     table = "\n".join(lines) + "\n\n" + summary_table(records) + "\n"
-    write_atomic(os.path.join(out, EVALUATION_FILES[1]), table)
-    if run_dirs:
-        save_figure(plot_learning_curves(run_dirs), os.path.join(out, EVALUATION_FILES[2]))
+    figure = plot_learning_curves(run_dirs) if run_dirs else None  # reads the runs: before any write
+    try:
+        os.makedirs(out, exist_ok=True)
+        write_atomic(os.path.join(out, EVALUATION_FILES[0]), json.dumps(records, indent=1))
+        write_atomic(os.path.join(out, EVALUATION_FILES[1]), table)
+        if figure is not None:
+            save_figure(figure, os.path.join(out, EVALUATION_FILES[2]))
+    except OSError as exc:
+        raise ResultsNotWritten(out, exc) from exc
     return table

@@ -45,13 +45,14 @@ import numpy as np
 import bcast_env
 from baselines.files import write_atomic
 from baselines.gains.controller import (
+    E_SCALE_MIN,
     OBS_DIM,
     HeldInputs,
     NetworkPolicy,
     ScheduledGains,
     make_agents,
 )
-from baselines.gains.env import GainActionEnv
+from baselines.gains.env import MAX_WEIGHT, GainActionEnv, episode_steps
 from baselines.gains.structure import GainStructure
 from bcast_env.atomic import replaced_atomically
 from bcast_env.costs import CostModel
@@ -88,10 +89,9 @@ MAX_LAYERS = 8
 MAX_WIDTH = 1024
 MAX_WEIGHTS_BYTES = 128 * 2**20
 MAX_CONFIG_BYTES = 2**20
-#: The largest training run (agent-decision samples: days on a 2-core machine) and reward weight
-#: (beyond it the reward leaves float32 range and PPO's losses turn NaN).
+#: The largest training run (agent-decision samples: days on a 2-core machine). The largest
+#: reward weight, ``MAX_WEIGHT``, is the gain envs' (:data:`baselines.gains.env.MAX_WEIGHT`).
 MAX_TIMESTEPS = 10**9
-MAX_WEIGHT = 1e6
 #: The largest PPO rollout (``n_envs x agents x n_steps`` samples; SB3's buffers hold several
 #: floats per sample) and torch thread count a config may ask for (``bcast-train`` caps its
 #: flags at the same rollout).
@@ -129,7 +129,7 @@ class TrainConfig:
     w_track: float = 1.0
     w_cost: float = 0.5
     w_switch: float = 0.05
-    e_scale: float = 10.0
+    e_scale: float = 10.0  # output units, >= E_SCALE_MIN = 1: e / e_scale stays a finite float32
     env_overrides: dict = field(default_factory=dict)
     total_timesteps: int = 600_000
     seed: int = 0
@@ -301,7 +301,7 @@ _CHECKS: dict[str, Any] = {
     "w_track": _number(0.0, MAX_WEIGHT),
     "w_cost": _number(0.0, MAX_WEIGHT),
     "w_switch": _number(0.0, MAX_WEIGHT),
-    "e_scale": _number(0.0, lo_open=True),
+    "e_scale": _number(E_SCALE_MIN),  # e / e_scale a finite float32 for every observed e
     "env_overrides": _overrides,
     "total_timesteps": _integer(1, MAX_TIMESTEPS),
     "seed": _integer(0, 2**32 - 1),  # what numpy's global seeding (SB3 set_random_seed) takes
@@ -358,19 +358,6 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
     if not 1 <= m <= bcast_env.core.MAX_AGENTS:
         raise ValueError(f"{where}: n_agents must be in [1, {bcast_env.core.MAX_AGENTS:,}], got {m}")
     return m
-
-
-def episode_steps(scenarios: Sequence[str], env_overrides: dict | None = None) -> dict[str, int]:
-    """Physics steps per episode of each of ``scenarios`` (with ``env_overrides``): the first
-    ``k`` with ``k dt >= t_final``."""
-    from bcast_env.dynamics import grid_step
-    from bcast_env.validation import check_seconds
-
-    steps = {}
-    for name in scenarios:
-        cfg = bcast_env.scenarios.SCENARIOS[name](**(env_overrides or {}))
-        steps[name] = grid_step(check_seconds("t_final", cfg["t_final"]), check_seconds("dt", cfg["dt"]))
-    return steps
 
 
 def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None) -> tuple[str, int]:

@@ -16,7 +16,8 @@ to ``--out`` (default ``runs/eval``; a folder that holds a run is refused).
 Every argument is checked before anything runs or is written: a bad one ends in a usage
 error (exit code 2) naming the flag, the value and what is allowed. A new run in a directory
 that holds an earlier one first removes the earlier run's files; Ctrl-C ends with one line
-on stderr and exit code 130, leaving no ``model.zip``. Runs given to
+on stderr and exit code 130, leaving no ``model.zip``; a write that fails (a full disk)
+ends likewise in one line, ``could not write the results``, and exit code 1. Runs given to
 ``--evaluate`` are loaded (config checked, weights checked against it, nothing unpickled)
 before the evaluation starts.
 """
@@ -32,7 +33,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import bcast_env
-from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable
+from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable, write_failed
 from baselines.gains.models import (
     CHECKPOINT_DIR,
     CONFIG_NAME,
@@ -199,6 +200,13 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
 
 
+def _run_state(out: str) -> str:
+    """What a run directory holds after training stopped early (Ctrl-C, a failed write)."""
+    if os.path.isfile(os.path.join(out, MODEL_NAME)):
+        return f"{out}/{MODEL_NAME} is the run's, or an earlier run's if it was stopped early"
+    return f"{out} holds an incomplete run (no {MODEL_NAME})"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     d = TrainConfig()
     p = argparse.ArgumentParser(prog="bcast-train", description=__doc__.split("\n")[0].replace("``", ""))
@@ -329,15 +337,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         _check_runs(p, args.evaluate)
         _check_not_a_run(p, args.out)
         _probe_out(p, args.out)
+        from baselines.files import ResultsNotWritten
         from baselines.gains.evaluate import EVAL_SCENARIOS, evaluate_runs
 
-        tables = evaluate_runs(
-            args.evaluate,
-            args.out,
-            seed=args.seed,
-            scenarios=tuple(args.eval_scenario or EVAL_SCENARIOS),
-            progress=not args.no_progress,
-        )
+        try:
+            tables = evaluate_runs(
+                args.evaluate,
+                args.out,
+                seed=args.seed,
+                scenarios=tuple(args.eval_scenario or EVAL_SCENARIOS),
+                progress=not args.no_progress,
+            )
+        except ResultsNotWritten as exc:  # a full disk, a permission lost during the evaluation
+            return write_failed("bcast-train", args.out, exc)
         print(tables)
         return 0
     if args.eval_scenario:
@@ -414,14 +426,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         save_figure(plot_learning_curves([args.out]), os.path.join(args.out, "learning_curve.png"))
     except KeyboardInterrupt:
-        has_model = os.path.isfile(os.path.join(args.out, MODEL_NAME))
-        state = (
-            f"{args.out}/{MODEL_NAME} is the run's, or an earlier run's if it was stopped early"
-            if has_model
-            else f"{args.out} holds an incomplete run (no {MODEL_NAME})"
-        )
-        print(f"bcast-train: interrupted; {state}", file=sys.stderr)
+        print(f"bcast-train: interrupted; {_run_state(args.out)}", file=sys.stderr)
         return 130
+    except OSError as exc:  # a full disk, a permission lost during training: every write is the run's
+        return write_failed("bcast-train", args.out, exc, _run_state(args.out))
     print(json.dumps(summary, indent=1))
     print(f"wrote {args.out}/model.zip, config.json, learning_curve.png")
     return 0

@@ -47,6 +47,7 @@ import numpy as np
 import bcast_env
 from baselines.gains.controller import OBS_DIM, HeldInputs, ScheduledGains, gain_observation, make_agents
 from baselines.gains.env import (
+    check_decision_period,
     check_gain_args,
     check_own_args,
     decision_info,
@@ -148,7 +149,7 @@ class GainActionVecEnv(InProcessVecEnv):
         if sampling not in ("episode", "fixed"):
             raise ValueError(f"sampling must be 'episode' or 'fixed', got {sampling!r}")
         self.sampling = sampling
-        self.decision_period = check_count("decision_period", decision_period)
+        check_count("decision_period", decision_period)  # its type before the scenarios are built
         self.scenarios = tuple(scenarios)
         self.action, self.switching = action, switching
         self.w_track, self.w_cost, self.w_switch = float(w_track), float(w_cost), float(w_switch)
@@ -160,8 +161,9 @@ class GainActionVecEnv(InProcessVecEnv):
         if bad:
             raise ValueError(f"scenarios {bad} do not have {m} agents like {self.scenarios[0]}")
         self.n_agents = m
+        lengths = {s: p.n_steps for s, p in zip(self.scenarios, params, strict=True)}
+        self.decision_period = check_decision_period(decision_period, lengths)
         if sampling == "episode":
-            lengths = {s: p.n_steps for s, p in zip(self.scenarios, params, strict=True)}
             if len(set(lengths.values())) > 1:
                 raise ValueError(
                     f"sampling='episode' needs scenarios with episodes of one "
