@@ -289,14 +289,8 @@ def test_a_pickle_made_before_the_closed_flag_steps():
         ({"w_switch": -0.1}, ValueError, r"w_switch must be a finite number in \[0, 1e\+06\], got -0\.1"),
         ({"w_track": float("nan")}, ValueError, r"w_track must be a finite number in \[0, 1e\+06\], got nan"),
         ({"w_cost": "1"}, ParameterTypeError, r"w_cost must be a finite number in \[0, 1e\+06\]"),
-        # below 1, e / e_scale overflows float32 for the largest errors the env observes
-        (
-            {"e_scale": 1e-300},
-            ValueError,
-            r"e_scale must be a finite number >= 1 \(output units; .*got 1e-300",
-        ),
-        ({"e_scale": 0.5}, ValueError, r"e_scale must be a finite number >= 1 .*, got 0\.5"),
-        ({"e_scale": float("inf")}, ValueError, r"e_scale must be a finite number >= 1"),
+        ({"e_scale": 0.0}, ValueError, r"e_scale must be a finite number > 0 \(output units\), got 0\.0"),
+        ({"e_scale": float("inf")}, ValueError, r"e_scale must be a finite number > 0"),
         # at most an episode of the shortest scenario, as TrainConfig (4000 steps: 0.4 s at 1e-4 s)
         (
             {"decision_period": 10**30},
@@ -356,5 +350,9 @@ def test_the_gain_envs_take_the_bounds_themselves():
     assert np.isfinite(r).all() and (r < 0).all()
     np.testing.assert_allclose(vec_rewards, r.astype(np.float32), rtol=1e-6)  # the vec env's float32
     inner = make_agents(GainStructure.paper(10), "gains", "asc", 0.0, 3.0)
-    with pytest.raises(ValueError, match=r"e_scale must be a finite number >= 1"):
-        NetworkPolicy(lambda obs: obs[:, :3], inner, CostModel.paper_tendencies(10), e_scale=1e-300)
+    with pytest.raises(ValueError, match=r"e_scale must be a finite number > 0"):
+        NetworkPolicy(lambda obs: obs[:, :3], inner, CostModel.paper_tendencies(10), e_scale=-1.0)
+    # an e_scale far below the errors: refused where e / e_scale is observed, naming both
+    tiny = GainActionEnv(**{**kw, "e_scale": 1e-300})
+    with pytest.raises(FloatingPointError, match=r"e / e_scale = .* / 1e-300 is beyond float32"):
+        tiny.reset(seed=0)

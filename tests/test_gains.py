@@ -477,21 +477,29 @@ def test_read_monitor_checks_the_header_and_caps_the_file(tmp_path, monkeypatch)
         evaluate.read_monitor(str(tmp_path), slots=0)
 
 
-def test_the_gain_observation_stays_finite_at_the_smallest_e_scale():
-    """e_scale >= E_SCALE_MIN = 1: e / e_scale is a finite float32 for the largest error the
-    env can observe (|e| = 3.4e38); below it the observation overflowed to inf."""
-    from baselines.gains.controller import E_SCALE_MIN, check_e_scale, gain_observation
+def test_an_observation_beyond_float32_for_its_e_scale_raises_naming_both():
+    """Any finite e_scale > 0 is taken (a plant in small units wants a small one), and an error
+    whose e / e_scale is beyond float32 raises FloatingPointError naming e and e_scale where it
+    is observed (1e-300 in a run's config.json had turned every observation into inf)."""
+    from baselines.gains.controller import check_e_scale, gain_observation
     from bcast_env.costs import CostModel
     from bcast_env.validation import FLOAT32_MAX
 
+    cm = CostModel.paper_tendencies(10)
     e = np.array([[FLOAT32_MAX] * 10, [-FLOAT32_MAX] * 10, [0.0] * 10])
     with np.errstate(all="raise"):
-        obs = gain_observation(e, np.zeros((3, 10)), CostModel.paper_tendencies(10), E_SCALE_MIN)
-    assert obs.dtype == np.float32 and np.isfinite(obs).all()
+        obs = gain_observation(e, np.zeros((3, 10)), cm, 1.0)
     np.testing.assert_array_equal(obs[:, 0, 0], np.float32([FLOAT32_MAX, -FLOAT32_MAX, 0.0]))
-    assert check_e_scale(1) == 1.0 and check_e_scale(np.float32(10)) == 10.0
-    with pytest.raises(ValueError, match=r"e_scale must be a finite number >= 1 \(output units"):
-        check_e_scale(0.5)
+    small = gain_observation(np.full((1, 1), 3e-5), np.zeros((1, 10)), cm, 1e-5)
+    np.testing.assert_allclose(small[0, :, 0], 3.0, rtol=1e-6)  # e of a plant in small units
+    with pytest.raises(FloatingPointError, match=r"e / e_scale = 30 / 1e-300 is beyond float32"):
+        gain_observation(np.full((1, 1), 30.0), np.zeros((1, 10)), cm, 1e-300)
+    with pytest.raises(FloatingPointError, match=r"e / e_scale = 3.40282e\+38 / 0.5 is beyond"):
+        gain_observation(e, np.zeros((3, 10)), cm, 0.5)
+    assert check_e_scale(1e-5) == 1e-5 and check_e_scale(np.float32(10)) == 10.0
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"e_scale must be a finite number > 0 \(output units\)"):
+            check_e_scale(bad)
 
 
 def test_learning_curve_is_the_windowed_mean_at_each_step_episodes_ended():

@@ -433,10 +433,7 @@ GOOD = TrainConfig().to_json()
         ({"decision_period": 0}, r"decision_period must be an integer >= 1, got 0"),
         ({"decision_period": 2.5}, r"decision_period must be an integer >= 1, got 2\.5"),
         ({"decision_period": True}, r"decision_period must be an integer >= 1, got True"),
-        ({"e_scale": 0}, r"e_scale must be a finite number >= 1\.0, got 0"),
-        # e / e_scale overflowed float32 at every decision (|e| up to 3.4e38: e_scale >= 1)
-        ({"e_scale": 1e-300}, r"e_scale must be a finite number >= 1\.0, got 1e-300"),
-        ({"e_scale": 0.999}, r"e_scale must be a finite number >= 1\.0, got 0\.999"),
+        ({"e_scale": 0}, r"e_scale must be a finite number > 0\.0, got 0"),
         ({"w_cost": -1}, r"w_cost must be a number in \[0\.0, 1000000\.0\], got -1"),
         ({"w_track": 1e308}, r"w_track must be a number in \[0\.0, 1000000\.0\], got 1e\+308"),
         ({"total_timesteps": 10**30}, r"total_timesteps must be an integer in \[1, 1000000000\]"),

@@ -17,7 +17,7 @@ import numpy as np
 from baselines.gains.structure import ACTION_DIM, GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy
-from bcast_env.validation import check_count, check_real
+from bcast_env.validation import FLOAT32_MAX, check_count, check_real
 
 __all__ = [
     "ScheduledGains",
@@ -27,35 +27,40 @@ __all__ = [
     "phase_limit",
     "make_agents",
     "OBS_DIM",
-    "E_SCALE_MIN",
     "check_e_scale",
 ]
 
 #: Per-agent observation: (e / e_scale, phi_i, fixed cost_i, per-unit cost_i).
 OBS_DIM = 4
-#: The smallest error scale (output units): the env's observed errors are finite float32
-#: (``|e| <= 3.4e38``), so ``e / e_scale`` with ``e_scale >= 1`` is one too, for every error.
-E_SCALE_MIN = 1.0
 
 
 def check_e_scale(e_scale: Any) -> float:
     """The error scale ``e_scale`` (output units) of the observations ``e / e_scale`` and the
-    tracking reward: a finite real ``>= E_SCALE_MIN`` (1), so that no error the env can
-    observe overflows the float32 observation; ``ParameterTypeError``/``ValueError`` name it."""
+    tracking reward: a finite real ``> 0`` (the size of the errors the plant's units give: 10
+    for the paper's, 1e-5 for a plant in units a million times larger);
+    ``ParameterTypeError``/``ValueError`` name it. An error too large for its scale is
+    refused where it is observed (:func:`gain_observation`)."""
     return check_real(
-        "e_scale",
-        e_scale,
-        minimum=E_SCALE_MIN,
-        what=f"a finite number >= {E_SCALE_MIN:g} (output units; e / e_scale must stay a finite float32)",
+        "e_scale", e_scale, minimum=0.0, strict_min=True, what="a finite number > 0 (output units)"
     )
 
 
 def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel, e_scale: float) -> np.ndarray:
     """Observations (N, m, 4) float32 from the error each agent sees (N, m) and its phase
-    (N, m): only the agent's own quantities and the broadcast error."""
+    (N, m): only the agent's own quantities and the broadcast error. ``FloatingPointError``
+    when ``e / e_scale`` is beyond float32 (an ``e_scale`` far below the errors: 1e-300 turned
+    every observation into inf); the tracking reward ``|e| / e_scale`` is then bounded too."""
     N, m = phi.shape
+    seen = np.broadcast_to(e, (N, m))
+    scaled = seen / e_scale
+    if not np.abs(scaled).max() <= FLOAT32_MAX:
+        bad = float(seen[~(np.abs(scaled) <= FLOAT32_MAX)][0])
+        raise FloatingPointError(
+            f"e / e_scale = {bad:g} / {e_scale:g} is beyond float32 (|e / e_scale| <= {FLOAT32_MAX:.3g}): "
+            "e_scale must be of the size of the errors (output units), not far below them"
+        )
     obs = np.empty((N, m, OBS_DIM), dtype=np.float32)
-    obs[..., 0] = np.broadcast_to(e, (N, m)) / e_scale
+    obs[..., 0] = scaled
     obs[..., 1] = phi
     obs[..., 2] = cost_model.fixed
     obs[..., 3] = cost_model.per_unit
@@ -228,7 +233,7 @@ class NetworkPolicy(BroadcastPolicy):
     :class:`ScheduledGains`, inputs for :class:`HeldInputs`).
 
     With :class:`ScheduledGains` the gains satisfy (A.6) whatever ``actor`` returns.
-    ``e_scale`` (output units) is checked by :func:`check_e_scale` (at least 1).
+    ``e_scale`` (output units) is checked by :func:`check_e_scale` (finite, > 0).
     """
 
     def __init__(

@@ -95,7 +95,7 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weigh
     scenarios, ``action``, ``switching`` and ``weights``: the reward weights ``w_track``,
     ``w_cost``, ``w_switch`` finite reals in ``[0, MAX_WEIGHT]`` (as
     :class:`~baselines.gains.models.TrainConfig`'s), ``e_scale`` as
-    :func:`~baselines.gains.controller.check_e_scale` (at least 1, output units).
+    :func:`~baselines.gains.controller.check_e_scale` (finite, > 0, output units).
     ``ParameterTypeError``/``ValueError`` name the parameter."""
     if isinstance(scenarios, str) or not isinstance(scenarios, (list, tuple)):
         raise ParameterTypeError(
@@ -364,9 +364,9 @@ class GainActionEnv(ParallelEnv):
     w_track, w_cost, w_switch : float
         Reward weights (defaults 1.0, 0.5, 0.05), each in ``[0, MAX_WEIGHT]`` (1e6).
     e_scale : float
-        Error scale for the observation and the reward (output units, default 10), at least
-        ``E_SCALE_MIN`` = 1 so that ``e / e_scale`` is a finite float32 for every error the env
-        observes (:func:`~baselines.gains.controller.check_e_scale`).
+        Error scale for the observation and the reward (output units, default 10), finite and
+        > 0 (:func:`~baselines.gains.controller.check_e_scale`); an error beyond ``e_scale``
+        times the float32 range raises ``FloatingPointError`` where it is observed.
     env_overrides : dict
         Keywords passed to every scenario (e.g. ``{"t_final": 0.2}``).
     error_limit : float, optional

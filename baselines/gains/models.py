@@ -45,7 +45,6 @@ import numpy as np
 import bcast_env
 from baselines.files import write_atomic
 from baselines.gains.controller import (
-    E_SCALE_MIN,
     OBS_DIM,
     HeldInputs,
     NetworkPolicy,
@@ -129,7 +128,7 @@ class TrainConfig:
     w_track: float = 1.0
     w_cost: float = 0.5
     w_switch: float = 0.05
-    e_scale: float = 10.0  # output units, >= E_SCALE_MIN = 1: e / e_scale stays a finite float32
+    e_scale: float = 10.0  # output units, > 0
     env_overrides: dict = field(default_factory=dict)
     total_timesteps: int = 600_000
     seed: int = 0
@@ -301,7 +300,7 @@ _CHECKS: dict[str, Any] = {
     "w_track": _number(0.0, MAX_WEIGHT),
     "w_cost": _number(0.0, MAX_WEIGHT),
     "w_switch": _number(0.0, MAX_WEIGHT),
-    "e_scale": _number(E_SCALE_MIN),  # e / e_scale a finite float32 for every observed e
+    "e_scale": _number(0.0, lo_open=True),
     "env_overrides": _overrides,
     "total_timesteps": _integer(1, MAX_TIMESTEPS),
     "seed": _integer(0, 2**32 - 1),  # what numpy's global seeding (SB3 set_random_seed) takes
