@@ -44,15 +44,18 @@ def integer_arg(lo: int, hi: int | None = None) -> Callable[[str], int]:
     return parse
 
 
+#: A number flag's text: ASCII decimal, optionally with an exponent (``0.5``, ``1e-3``, ``+2.``);
+#: float() would also read "1_0", " 3" and other scripts' digits, as int() would for integers
+FLOAT_TEXT = re.compile(r"[+-]?([0-9]{1,400}(\.[0-9]{0,400})?|\.[0-9]{1,400})([eE][+-]?[0-9]{1,4})?")
+
+
 def finite_arg(strict: bool, hi: float | None = None) -> Callable[[str], float]:
-    """An argparse ``type``: a finite number ``> 0`` (``strict``) or ``>= 0``, at most ``hi``."""
+    """An argparse ``type``: a finite number ``> 0`` (``strict``) or ``>= 0``, at most ``hi``,
+    written in ASCII decimal (:data:`FLOAT_TEXT`), else a usage error repeating the text."""
     allowed = ("> 0" if strict else ">= 0") + ("" if hi is None else f" and <= {hi:g}")
 
     def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
+        v = float(text) if FLOAT_TEXT.fullmatch(text) else math.nan
         if not math.isfinite(v) or v < 0 or (strict and v == 0) or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(f"must be a finite number {allowed}, got {text!r}")
         return v

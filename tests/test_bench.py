@@ -658,6 +658,24 @@ def test_integer_flags_take_ascii_digits_only():
         parse("101")
 
 
+def test_number_flags_take_ascii_decimal_only():
+    """``float()`` also reads "1_0", surrounding spaces, other scripts' digits and "infinity";
+    a number flag takes ASCII decimal with an optional exponent, as an integer flag takes digits."""
+    import argparse
+
+    from baselines.cli import finite_arg
+
+    parse = finite_arg(strict=False, hi=100.0)
+    assert [parse(t) for t in ("10", "+5", "0.5", ".25", "2.", "1e-3", "1E+2", "-0")] == [
+        10.0, 5.0, 0.5, 0.25, 2.0, 1e-3, 100.0, 0.0,
+    ]  # fmt: skip
+    for text in ("1_0", " 3", "3 ", "\u0663", "", "0x1f", "inf", "nan", "1e", "e3", "1" * 500, "101"):
+        with pytest.raises(
+            argparse.ArgumentTypeError, match=r"must be a finite number >= 0 and <= 100, got "
+        ):
+            parse(text)
+
+
 def test_the_run_count_announced_is_the_records_the_default_suite_writes():
     """The first line counts runs, not tasks (a policy's step-size study is one task of
     several runs): the default suite's count is the one its results page reports."""
