@@ -13,6 +13,7 @@ from collections.abc import Callable, Collection, Sequence
 from baselines.files import ResultsNotWritten
 
 __all__ = [
+    "FLOAT_TEXT",
     "INTEGER_TEXT",
     "deepest_existing",
     "finite_arg",

@@ -53,7 +53,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 import bcast_env
-from baselines.cli import INTEGER_TEXT, write_failed
+from baselines.cli import FLOAT_TEXT, INTEGER_TEXT, write_failed
 from baselines.files import write_atomic
 from bcast_env import core
 from bcast_env.policies import ASC
@@ -925,7 +925,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
         def parse(text: str) -> float:
             try:
-                if integer and not INTEGER_TEXT.fullmatch(text):  # as baselines.cli.integer_arg
+                # ASCII text only, as baselines.cli.integer_arg and finite_arg take it
+                if not (INTEGER_TEXT if integer else FLOAT_TEXT).fullmatch(text):
                     raise ValueError(text)
                 v: float = int(text) if integer else float(text)
             except ValueError:

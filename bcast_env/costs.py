@@ -187,9 +187,7 @@ def oracle_split(
     m = model.n_agents
     u_r = check_real("u_r", u_r, what="a finite real number (input units)")
     u_min, u_max = per_agent_bounds(u_min, u_max, m)
-    t = check_real("t", t, finite=False, what="a real time in s (inf: every fault in effect)")
-    if math.isnan(t):
-        raise ValueError("t must be a real time in s (inf: every fault in effect), got nan")
+    t = check_real("t", t, finite=False, what="a real time in s (inf: every fault in effect)")  # not nan
     faults = make_faults(faults, m)  # as the env takes them; agents checked against m
     off, lo, hi, pinned = applied_ranges(u_min, u_max, faults, t)
     # variables x = [v_0..v_{m-1}, z_0..z_{m-1}], u_i = off_i + v_i

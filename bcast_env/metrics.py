@@ -263,12 +263,14 @@ def ripple(traj: Trajectory, seg: Segment, tail: float = 0.25) -> float:
     return float(np.ptp(traj.y[seg.steady(tail)]))
 
 
-def _check_window(window: Any) -> slice:
+def _check_window(window: Any, none: bool = False) -> slice:
     """``window`` checked: a slice of the samples (an int or a list would index other rows
-    than a window: ``-1`` the last sample alone); ``ParameterTypeError`` otherwise."""
+    than a window: ``-1`` the last sample alone), or None where ``none`` (the caller reads it
+    as every sample); ``ParameterTypeError`` otherwise."""
     if not isinstance(window, slice):
+        allowed = " or None" if none else ""
         raise ParameterTypeError(
-            f"window must be a slice of the samples (slice(k0, k1), Segment.steady()) or None, "
+            f"window must be a slice of the samples (slice(k0, k1), Segment.steady()){allowed}, "
             f"got {type(window).__name__} {window!r:.40}"
         )
     return window
@@ -278,7 +280,7 @@ def window_inputs(traj: Trajectory, window: slice | None) -> np.ndarray:
     """The applied inputs ``traj.u`` over ``window`` (a slice of the samples; None: all),
     (T_w, m); ``ValueError`` when the window holds no sample (an average or a role over no
     samples has no value)."""
-    u = traj.u if window is None else traj.u[_check_window(window)]
+    u = traj.u if window is None else traj.u[_check_window(window, none=True)]
     if u.shape[0] == 0:
         raise ValueError(f"window = {window!r} selects none of the trajectory's {len(traj.t)} samples")
     return u
@@ -389,7 +391,7 @@ def window_roles(traj: Trajectory, window: slice) -> dict[str, list[int]]:
     These sets, and the sum of the inputs, are what the continuous-time law fixes; how
     several modulating agents split their share depends on the discretisation.
     """
-    u = window_inputs(traj, window)
+    u = window_inputs(traj, _check_window(window))  # a window: None is not one here
     u_min, u_max = trajectory_bounds(traj)
     tol = role_tol(u_min, u_max)
     faulted = faulted_agents(traj, window)

@@ -20,8 +20,9 @@ from bcast_env.validation import ParameterTypeError, check_seed
 __all__ = ["Trajectory", "rollout", "rollout_batch", "PolicyBoundsWarning", "MAX_TRAJECTORY_FLOATS"]
 
 #: Most float64 values the trajectories of one :func:`rollout` or :func:`rollout_batch` may
-#: hold, ``N T (3 m + 4)`` for ``N`` copies of ``T`` steps and ``m`` agents (the applied and
-#: commanded inputs and the phases, ``(T, m)`` each, and four ``(T,)`` series): 1e9 floats are
+#: hold, ``N T (3 m + 5)`` for ``N`` copies of ``T`` steps and ``m`` agents (the applied and
+#: commanded inputs and the phases, ``(T, m)`` each, and five ``(T,)`` series: ``t``, ``y``,
+#: ``y_ref``, ``e``, ``u_r``; the phases counted for every policy): 1e9 floats are
 #: 8 GB. Checked before anything is allocated; a longer record is a loop of your own over
 #: :func:`bcast_env.core.step`, or ``rollout_batch`` over chunks of the seeds.
 MAX_TRAJECTORY_FLOATS = 1_000_000_000
@@ -197,8 +198,8 @@ def _check_steps(env: ParallelEnv, par: BroadcastTrackingEnv, k: int, call: str)
 
 
 def _floats_per_copy(params: core.EnvParams) -> int:
-    """The floats one copy's trajectory holds: ``T (3 m + 4)`` (see :data:`MAX_TRAJECTORY_FLOATS`)."""
-    return params.n_steps * (3 * params.n_agents + 4)
+    """The floats one copy's trajectory holds: ``T (3 m + 5)`` (see :data:`MAX_TRAJECTORY_FLOATS`)."""
+    return params.n_steps * (3 * params.n_agents + 5)
 
 
 def _refuse_size(params: core.EnvParams, n_copies: int | str) -> None:
@@ -208,7 +209,7 @@ def _refuse_size(params: core.EnvParams, n_copies: int | str) -> None:
     floats = _floats_per_copy(params) * n_copies if isinstance(n_copies, int) else None
     size = f" = {floats:.3g} floats ({floats * 8 / 1e9:.3g} GB)" if floats is not None else ""
     raise ValueError(
-        f"rollout would record N T (3 m + 4){size} for N = {n_copies} copies of T = {T} steps "
+        f"rollout would record N T (3 m + 5){size} for N = {n_copies} copies of T = {T} steps "
         f"and m = {m} agents, more than MAX_TRAJECTORY_FLOATS = {MAX_TRAJECTORY_FLOATS:.0e} "
         "(8 GB): shorten t_final, raise dt, use fewer seeds (rollout_batch over chunks of "
         "them), or step bcast_env.core in a loop of your own that keeps what you need"

@@ -502,8 +502,16 @@ def test_a_window_that_is_not_a_slice_is_refused_by_name(window):
     from bcast_env.costs import CostModel, running_cost
 
     tr = synthetic(Y, R, U)
-    calls = [M.mean_input, M.active_fraction, M.starts_stops, M.window_roles, M.faulted_agents]
+    calls = [M.mean_input, M.active_fraction, M.starts_stops]
     calls.append(lambda t, w: running_cost(t, CostModel(1.0, 1.0, n_agents=2), w))
-    for f in calls:
-        with pytest.raises(TypeError, match=r"window must be a slice of the samples .* or None, got"):
+    for f in calls:  # None: every sample
+        with pytest.raises(TypeError, match=r"window must be a slice of the samples \(.*\) or None, got"):
             f(tr, window)
+    for f in (M.window_roles, M.faulted_agents):  # a window is required
+        with pytest.raises(
+            TypeError,
+            match=r"window must be a slice of the samples \(slice\(k0, k1\), Segment.steady\(\)\), got",
+        ):
+            f(tr, window)
+    with pytest.raises(TypeError, match=r"Segment.steady\(\)\), got NoneType None"):
+        M.window_roles(tr, None)

@@ -69,7 +69,7 @@ def test_a_0d_array_of_seeds_is_refused_by_name():
 
 
 def test_records_beyond_max_trajectory_floats_are_refused_before_allocating(monkeypatch):
-    """A record of N T (3 m + 4) floats above the cap raises ValueError naming the sizes (numpy
+    """A record of N T (3 m + 5) floats above the cap raises ValueError naming the sizes (numpy
     had raised MemoryError, or the kernel killed the process on arrays allocated lazily); an
     endless iterator of seeds is read only one seed past the cap."""
     import importlib
@@ -80,19 +80,19 @@ def test_records_beyond_max_trajectory_floats_are_refused_before_allocating(monk
     assert bcast_env.MAX_TRAJECTORY_FLOATS == 10**9
     long = bcast_env.parallel_env(t_final=1e6)  # 1e10 steps of the default dt
     with pytest.raises(
-        ValueError, match=r"= 3.4e\+11 floats \(2.72e\+03 GB\) for N = 1 copies of T = 10000000000 steps"
+        ValueError, match=r"= 3.5e\+11 floats \(2.8e\+03 GB\) for N = 1 copies of T = 10000000000 steps"
     ):
         bcast_env.rollout(long, ASC.paper())
-    env = bcast_env.parallel_env(t_final=1e-3)  # T = 10, 34 floats a step: 340 a copy
+    env = bcast_env.parallel_env(t_final=1e-3)  # T = 10, 35 floats a step: 350 a copy
     monkeypatch.setattr(rollout_module, "MAX_TRAJECTORY_FLOATS", 1000)
-    assert len(bcast_env.rollout_batch(env, ASC.paper(), range(2))) == 2  # 680 floats
+    assert len(bcast_env.rollout_batch(env, ASC.paper(), range(2))) == 2  # 700 floats
     with pytest.raises(
-        ValueError, match=r"= 1.02e\+03 floats .* for N = 3 copies of T = 10 steps and m = 10"
+        ValueError, match=r"= 1.05e\+03 floats .* for N = 3 copies of T = 10 steps and m = 10"
     ):
         bcast_env.rollout_batch(env, ASC.paper(), range(3))
     with pytest.raises(ValueError, match=r"for N = more than 2 copies"):
         bcast_env.rollout_batch(env, ASC.paper(), itertools.count())
-    monkeypatch.setattr(rollout_module, "MAX_TRAJECTORY_FLOATS", 339)
+    monkeypatch.setattr(rollout_module, "MAX_TRAJECTORY_FLOATS", 349)
     with pytest.raises(ValueError, match=r"for N = 1 copies"):
         bcast_env.rollout(env, ASC.paper())
 

@@ -291,6 +291,9 @@ def test_cli_says_in_one_line_that_the_results_could_not_be_written(tmp_path, mo
         (["--train-timesteps", "5000"], "--train-timesteps only applies with --train-row"),
         (["--repeats", "1_0"], "argument --repeats: must be an integer in [1, "),  # ASCII digits only
         (["--n-envs", " 4"], "argument --n-envs: must be an integer in ["),
+        (["--seconds", "1_0"], "argument --seconds: must be a number in ["),  # ASCII decimal only
+        (["--seconds", " 3"], "argument --seconds: must be a number in ["),
+        (["--seconds", "\u0663"], "argument --seconds: must be a number in ["),
         (
             ["--train-row", "--train-timesteps", "\u0661\u0660\u0660\u0660\u0660"],
             "--train-timesteps: must be an integer",

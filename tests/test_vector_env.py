@@ -626,9 +626,12 @@ def test_per_copy_references_and_faults_read_per_copy_and_infos_do_not_alias():
     assert v.get_attr("faults") == tuple(s.faults for s in singles)
     v.reset(seed=0)
     info = v.step(np.ones((3, 10)))[4]
-    assert not np.shares_memory(info["u_applied"], info["u_commanded"])  # no fault acts yet
-    info["u_applied"][0, 0] = -1.0
-    assert info["u_commanded"][0, 0] == 1.0
+    # no fault acts yet: one array for both, read-only, so an edit in place fails loudly
+    for key in ("u_applied", "u_commanded"):
+        with pytest.raises(ValueError, match="read-only"):
+            info[key][0, 0] = -1.0
+    assert info["u_commanded"][0, 0] == 1.0 and info["u_applied"][0, 0] == 1.0
+    assert len(v.get_attr("close")) == 3 and v.get_attr("close")[0] == v.close  # not called
     v.close()
     with pytest.raises(RuntimeError, match=r"state\(\) called after close\(\)"):
         v.state()

@@ -51,16 +51,14 @@ def gain_observation(e: np.ndarray, phi: np.ndarray, cost_model: CostModel, e_sc
     when ``e / e_scale`` is beyond float32 (an ``e_scale`` far below the errors: 1e-300 turned
     every observation into inf); the tracking reward ``|e| / e_scale`` is then bounded too."""
     N, m = phi.shape
-    seen = np.broadcast_to(e, (N, m))
-    scaled = seen / e_scale
-    if not np.abs(scaled).max() <= FLOAT32_MAX:
-        bad = float(seen[~(np.abs(scaled) <= FLOAT32_MAX)][0])
+    if not np.abs(e).max() / e_scale <= FLOAT32_MAX:  # division is monotone: the largest |e| decides
+        bad = float(np.asarray(e)[~(np.abs(e) / e_scale <= FLOAT32_MAX)][0])
         raise FloatingPointError(
             f"e / e_scale = {bad:g} / {e_scale:g} is beyond float32 (|e / e_scale| <= {FLOAT32_MAX:.3g}): "
             "e_scale must be of the size of the errors (output units), not far below them"
         )
     obs = np.empty((N, m, OBS_DIM), dtype=np.float32)
-    obs[..., 0] = scaled
+    obs[..., 0] = np.broadcast_to(e, (N, m)) / e_scale
     obs[..., 1] = phi
     obs[..., 2] = cost_model.fixed
     obs[..., 3] = cost_model.per_unit

@@ -51,7 +51,7 @@ from baselines.gains.controller import (
     ScheduledGains,
     make_agents,
 )
-from baselines.gains.env import MAX_WEIGHT, GainActionEnv, episode_steps
+from baselines.gains.env import MAX_WEIGHT, GainActionEnv, check_decision_period, episode_steps
 from baselines.gains.structure import GainStructure
 from bcast_env.atomic import replaced_atomically
 from bcast_env.costs import CostModel
@@ -65,7 +65,6 @@ __all__ = [
     "checkpoint_steps",
     "torch_threads",
     "clear_run",
-    "shortest_episode",
     "check_config",
     "config_from_json",
     "load_config",
@@ -359,25 +358,16 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
     return m
 
 
-def shortest_episode(scenarios: Sequence[str], env_overrides: dict | None = None) -> tuple[str, int]:
-    """The scenario of ``scenarios`` (with ``env_overrides``) with the fewest physics steps per
-    episode, and that number (:func:`episode_steps`)."""
-    steps = episode_steps(scenarios, env_overrides)
-    name = min(steps, key=steps.__getitem__)
-    return name, steps[name]
-
-
 def _check_decision_period(cfg: TrainConfig, where: str) -> None:
     """A decision is held at most one episode of the shortest training scenario."""
     try:
-        name, steps = shortest_episode(cfg.scenarios, cfg.env_overrides)
+        steps = episode_steps(cfg.scenarios, cfg.env_overrides)
     except ValueError as exc:
         raise ValueError(f"{where}: env_overrides {cfg.env_overrides!r}: {exc}") from None
-    if cfg.decision_period > steps:
-        raise ValueError(
-            f"{where}: decision_period must be at most the {steps} physics steps of an episode of "
-            f"{name!r}, got {cfg.decision_period}"
-        )
+    try:
+        check_decision_period(cfg.decision_period, steps)  # the gain envs' own check
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
 
 
 def _checked_fields(data: dict[str, Any], where: str) -> dict[str, Any]:

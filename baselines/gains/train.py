@@ -34,6 +34,7 @@ from typing import NamedTuple
 
 import bcast_env
 from baselines.cli import finite_arg, flags_given, integer_arg, probe_writable, write_failed
+from baselines.gains.env import check_decision_period
 from baselines.gains.models import (
     CHECKPOINT_DIR,
     CONFIG_NAME,
@@ -46,7 +47,6 @@ from baselines.gains.models import (
     check_config,
     checkpoint_paths,
     episode_steps,
-    shortest_episode,
     train,
 )
 
@@ -377,12 +377,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"lockstep and needs episodes of one length, got physics steps {lengths}; give "
             "scenarios of one length, or --vec-env supersuit"
         )
-    shortest, steps = shortest_episode(scenarios)
-    if args.decision_period > steps:
-        p.error(
-            f"--decision-period must be at most the {steps} physics steps "
-            f"of an episode of {shortest!r}, got {args.decision_period}"
-        )
+    try:
+        check_decision_period(args.decision_period, lengths)  # the gain envs' own check
+    except ValueError as exc:
+        p.error(str(exc).replace("decision_period", "--decision-period", 1))
     if args.tensorboard:
         import importlib.util
 

@@ -43,7 +43,8 @@ Attributes          ``get_attr``, ``set_attr`` and ``call`` as ``SyncVectorEnv``
 State               ``state()``: (N, 2 n) float64, row ``i`` the plant then reference state of
                     copy ``i`` (the single env's ``state()``; ``call("state")`` gives the rows)
 Infos               dict of arrays, the same keys at reset and at every step: ``t``, ``y``,
-                    ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64,
+                    ``y_ref``, ``u_r`` (N,) and ``u_commanded``, ``u_applied`` (N, m) float64
+                    (read-only: without a fault they are one array),
                     ``faulted`` (N, m) bool (zeros / False at reset),
                     ``TimeLimit.truncated`` (N,) bool (True at the last step; at a reset, and
                     so at the autoreset step, True when it follows the last step), each with
@@ -151,6 +152,12 @@ def _autoreset_mode(mode: Any) -> AutoresetMode:
         return AutoresetMode(mode)
     except ValueError:
         raise ValueError(f"autoreset_mode must be one of {allowed}, got {mode!r}") from None
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only (an info array that may be shared by two keys)."""
+    a.flags.writeable = False
+    return a
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -387,7 +394,10 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
         return (value,) * self.num_envs
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
-        """One value per copy (``call(name)``, as ``SyncVectorEnv.get_attr``)."""
+        """One value per copy (``call(name)``, as ``SyncVectorEnv.get_attr``; ``reset``,
+        ``step``, ``close`` and ``render`` are this env's bound methods, not called)."""
+        if name in WHOLE_ENV_METHODS:
+            return (getattr(self, name),) * self.num_envs
         return self.call(name)
 
     def set_attr(self, name: str, values: Any) -> None:
@@ -494,10 +504,11 @@ class BroadcastTrackingVectorEnv(SharedConfig, VectorEnv):
             "y": s.y.copy(),
             "y_ref": s.y_ref.copy(),
             "u_r": s.u_r.copy(),
-            "u_commanded": u_cmd,
-            # without a fault the core gives the input itself back: an array of its own, so that
-            # a wrapper editing one info in place does not change the other (as SyncVectorEnv's)
-            "u_applied": u_applied.copy() if u_applied is u_cmd else u_applied,
+            # read-only: without a fault the core gives the input itself back, one array for
+            # both (a copy of 320 kB a step at N = 4096 doubled the step's time), so a wrapper
+            # that edits one in place fails instead of changing the other
+            "u_commanded": _read_only(u_cmd),
+            "u_applied": _read_only(u_applied),
             "faulted": np.zeros(u_cmd.shape, dtype=bool) if u_applied is u_cmd else u_applied != u_cmd,
             "TimeLimit.truncated": truncated,
         }
