@@ -76,6 +76,11 @@ class CostModel:
                     f"got shapes {shapes[0]} and {shapes[1]}"
                 )
             n_agents = math.prod(given.pop()) if given else 1
+            if n_agents == 0:
+                empty = "fixed" if shapes[0] != () else "per_unit"
+                raise ValueError(
+                    f"{empty} must be a scalar or one value per agent (at least one), got shape (0,)"
+                )
         m = check_count("n_agents", n_agents, maximum=MAX_POLICY_FLOATS)
         object.__setattr__(self, "fixed", per_agent("fixed", fixed, m, nonnegative=True))
         object.__setattr__(self, "per_unit", per_agent("per_unit", per_unit, m, nonnegative=True))

@@ -51,7 +51,8 @@ class Trajectory:
         """Shapes checked (at least one sample, one agent; ``dt`` a finite time > 0 s), so
         that a hand-built trajectory fails here, naming the field, not inside a metric."""
         check_seconds("Trajectory.dt", self.dt)
-        for name in ("t", "y", "y_ref", "e", "u_r", "u", "u_commanded", "u_min", "u_max"):
+        names = ("t", "y", "y_ref", "e", "u_r", "u", "u_commanded", "u_min", "u_max")
+        for name in (*names, "phi") if self.phi is not None else names:
             value = getattr(self, name)
             if not isinstance(value, np.ndarray) or value.dtype.kind not in "iuf":
                 got = f"dtype {value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__

@@ -123,6 +123,10 @@ def test_cost_model_validation():
     # m from whichever is given per agent (a scalar fixed cost is every agent's)
     model = CostModel(1.0, [1.0, 2.0, 3.0])
     assert model.n_agents == 3 and model.fixed.tolist() == [1.0] * 3
+    with pytest.raises(
+        ValueError, match=r"per_unit must be a scalar or one value per agent \(at least one\)"
+    ):
+        CostModel(1.0, [])
 
 
 @pytest.mark.parametrize(

@@ -469,6 +469,8 @@ def test_a_trajectory_without_samples_or_of_mismatched_shapes_is_refused_by_fiel
         Trajectory(**{**fields, "e": list(tr.e)})
     with pytest.raises(TypeError, match=r"Trajectory.y_ref must be a real numpy array, got dtype complex128"):
         Trajectory(**{**fields, "y_ref": tr.y_ref + 0j})
+    with pytest.raises(TypeError, match=r"Trajectory.phi must be a real numpy array, got list"):
+        Trajectory(**{**fields, "phi": np.zeros((12, 2)).tolist()})
 
 
 def test_a_window_of_no_samples_and_missing_bounds_raise_naming_what_is_missing():
