@@ -247,6 +247,19 @@ def test_set_attr_refuses_what_the_scenarios_fix_and_sets_the_reward_weights():
             AttributeError, match=rf"set_attr\('{name}'\): {name} is fixed when the VecEnv is built"
         ):
             v.set_attr(name, 1)
+    # the settings read at every decision are checked as at construction (1e308 gave -inf rewards)
+    for name, bad, match in [
+        ("w_track", 1e308, r"w_track must be a finite number in \[0, 1e\+06\], got 1e\+308"),
+        ("w_switch", -1.0, r"w_switch must be a finite number in \[0, 1e\+06\]"),
+        ("e_scale", 0.0, r"e_scale must be a finite number > 0"),
+        ("decision_period", 10**30, r"decision_period must be at most the \d+ physics steps of an episode"),
+        ("decision_period", 0, r"decision_period must be"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            v.set_attr(name, bad)
+    v.set_attr("decision_period", 7)
+    v.set_attr("e_scale", np.float32(2.0))
+    assert v.decision_period == 7 and v.e_scale == 2.0 and type(v.e_scale) is float
     v.set_attr("w_cost", 0.25)  # read at every decision
     assert v.get_attr("w_cost", indices=[0]) == [0.25]
 

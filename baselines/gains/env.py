@@ -74,6 +74,7 @@ __all__ = [
     "MAX_WEIGHT",
     "check_decision_period",
     "check_gain_args",
+    "check_weight",
     "episode_steps",
     "agent_rewards",
     "decision_info",
@@ -110,12 +111,18 @@ def check_gain_args(scenarios: Sequence[str], action: str, switching: str, weigh
     check_choice("action", action, ("gains", "inputs"))
     check_choice("switching", switching, ("asc", "assc"))
     for name, w in weights.items():
-        if name == "e_scale":
-            check_e_scale(w)
-        else:
-            check_real(
-                name, w, minimum=0.0, maximum=MAX_WEIGHT, what=f"a finite number in [0, {MAX_WEIGHT:g}]"
-            )
+        check_weight(name, w)
+
+
+def check_weight(name: str, value: Any) -> float:
+    """A reward weight ``w_track``, ``w_cost`` or ``w_switch`` (a finite real in ``[0,
+    MAX_WEIGHT]``) or the error scale ``e_scale`` (:func:`~baselines.gains.controller.check_e_scale`),
+    as a float; ``ParameterTypeError``/``ValueError`` name it."""
+    if name == "e_scale":
+        return check_e_scale(value)
+    return check_real(
+        name, value, minimum=0.0, maximum=MAX_WEIGHT, what=f"a finite number in [0, {MAX_WEIGHT:g}]"
+    )
 
 
 def episode_steps(scenarios: Sequence[str], env_overrides: dict | None = None) -> dict[str, int]:

@@ -50,6 +50,7 @@ from baselines.gains.env import (
     check_decision_period,
     check_gain_args,
     check_own_args,
+    check_weight,
     decision_info,
     decision_rewards,
     own_weight,
@@ -116,6 +117,21 @@ class GainActionVecEnv(InProcessVecEnv):
     }
     #: Whether close() ran; a class default so that pickles made before the flag load and step.
     _closed = False
+    #: Physics steps per episode of each scenario (None in a pickle made before it was kept).
+    _episode_lengths: dict[str, int] | None = None
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """As :meth:`InProcessVecEnv.set_attr`, with the settings read at every step checked as
+        at construction: ``w_track``, ``w_cost``, ``w_switch`` (in ``[0, MAX_WEIGHT]``),
+        ``e_scale`` (finite, > 0) and ``decision_period`` (at most the shortest episode)."""
+        if attr_name in ("w_track", "w_cost", "w_switch", "e_scale"):
+            value = check_weight(attr_name, value)
+        elif attr_name == "decision_period":
+            lengths = self._episode_lengths
+            value = (
+                check_count(attr_name, value) if lengths is None else check_decision_period(value, lengths)
+            )
+        super().set_attr(attr_name, value, indices)
 
     def __init__(
         self,
@@ -163,6 +179,7 @@ class GainActionVecEnv(InProcessVecEnv):
         self.n_agents = m
         lengths = {s: p.n_steps for s, p in zip(self.scenarios, params, strict=True)}
         self.decision_period = check_decision_period(decision_period, lengths)
+        self._episode_lengths = lengths  # what set_attr("decision_period", ...) is checked against
         if sampling == "episode":
             if len(set(lengths.values())) > 1:
                 raise ValueError(
