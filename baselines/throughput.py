@@ -54,7 +54,7 @@ from pettingzoo import ParallelEnv
 
 import bcast_env
 from baselines.cli import FLOAT_TEXT, INTEGER_TEXT, write_failed
-from baselines.files import write_atomic
+from baselines.files import replaced_together, write_synced
 from bcast_env import core
 from bcast_env.policies import ASC
 
@@ -901,12 +901,14 @@ RESULT_FILES = ("throughput.md", "throughput.json")
 
 def write_results(result: dict[str, Any], out: str, command: str = "bcast-bench --throughput") -> list[str]:
     """Write ``throughput.md`` and ``throughput.json`` to the directory ``out`` (created),
-    each atomically (a temporary file and ``os.replace``); returns the paths."""
+    together (:func:`~baselines.files.replaced_together`: both written to temporary files,
+    then both replaced; a failed write leaves both as they were); returns the paths."""
     os.makedirs(out, exist_ok=True)
     md = os.path.join(out, RESULT_FILES[0])
     js = os.path.join(out, RESULT_FILES[1])
-    write_atomic(md, format_markdown(result, command))
-    write_atomic(js, json.dumps({**result, "command": command}, indent=1) + "\n")
+    with replaced_together([md, js]) as (tmp_md, tmp_js):
+        write_synced(tmp_md, format_markdown(result, command))
+        write_synced(tmp_js, json.dumps({**result, "command": command}, indent=1) + "\n")
     return [md, js]
 
 

@@ -4,6 +4,7 @@ for bit, and bcast-train refuses bad arguments with a usage error before doing a
 
 import base64
 import dataclasses
+import errno
 import io
 import json
 import os
@@ -728,12 +729,23 @@ def test_a_failed_final_write_of_a_training_run_is_one_line_and_exit_code_1(tmp_
 
 
 def test_a_failed_write_of_an_evaluation_is_one_line_and_exit_code_1(runs, tmp_path, capsys, monkeypatch):
-    """The runs are read, then evaluation.json cannot replace its temporary file (ENOSPC):
-    one line, exit code 1; the earlier results stay, no temporary file is left."""
+    """The runs are read, then the disk is full while the files are written (ENOSPC): one
+    line, exit code 1; the earlier results stay as a set (evaluation.json was new beside an
+    old evaluation.md when its write came first), no temporary file is left."""
+    from baselines.gains import evaluate
+
     out = tmp_path / "eval"
     out.mkdir()
     (out / "evaluation.json").write_text("old")
-    _full_disk(monkeypatch, {"evaluation.json"})
+    (out / "evaluation.md").write_text("old table")
+    real = evaluate.write_synced
+
+    def write_synced(path, text):  # the table's write fails, after the JSON's
+        if path.endswith(".md"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(path, text)
+
+    monkeypatch.setattr(evaluate, "write_synced", write_synced)
     argv = ["--evaluate", str(runs["gains"]), "--eval-scenario", "paper_condition_1", "--out", str(out)]
     assert train_cli.main([*argv, "--no-progress"]) == 1
     captured = capsys.readouterr()
@@ -741,8 +753,10 @@ def test_a_failed_write_of_an_evaluation_is_one_line_and_exit_code_1(runs, tmp_p
         f"bcast-train: error: could not write the results to '{out}': [Errno 28] {os.strerror(28)}"
     )
     assert "Traceback" not in captured.err and "| scenario |" not in captured.out
-    assert sorted(p.name for p in out.iterdir()) == ["evaluation.json"]
-    assert (out / "evaluation.json").read_text() == "old"
+    assert sorted(p.name for p in out.iterdir()) == ["evaluation.json", "evaluation.md"]
+    assert (out / "evaluation.json").read_text() == "old" and (
+        out / "evaluation.md"
+    ).read_text() == "old table"
 
 
 @pytest.mark.parametrize(

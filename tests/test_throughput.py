@@ -271,6 +271,32 @@ def test_cli_says_in_one_line_that_the_results_could_not_be_written(tmp_path, mo
     assert (old / "throughput.json").read_text() == "old"
 
 
+def test_files_replaced_together_are_all_new_or_all_as_they_were(tmp_path):
+    """``replaced_together``: a failure while any file is written leaves every one as it was
+    (throughput.md was new beside an old throughput.json), and no temporary file; without one
+    every file is replaced, with its suffix kept on the temporary path (``.png`` for
+    ``save_figure``)."""
+    import errno
+
+    from baselines.files import replaced_together, write_synced
+
+    a, b = tmp_path / "a.md", tmp_path / "b.json"
+    a.write_text("old a")
+    b.write_text("old b")
+    with pytest.raises(OSError, match="No space"):
+        with replaced_together([str(a), str(b)]) as (ta, tb):
+            write_synced(ta, "new a")
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.md", "b.json"]
+    assert a.read_text() == "old a" and b.read_text() == "old b"
+    with replaced_together([str(a), str(b)]) as (ta, tb):
+        assert ta.endswith(".md") and tb.endswith(".json")
+        write_synced(ta, "new a")
+        write_synced(tb, "new b")
+    assert (a.read_text(), b.read_text()) == ("new a", "new b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.md", "b.json"]
+
+
 @pytest.mark.parametrize(
     "flags, message",
     [

@@ -14,9 +14,9 @@ import numpy as np
 
 import bcast_env
 from baselines import suite
-from baselines.files import ResultsNotWritten, read_csv_rows
+from baselines.files import ResultsNotWritten, read_csv_rows, replaced_together, write_synced
 from baselines.gains.curve import MAX_CURVE_BYTES
-from baselines.gains.models import MAX_TIMESTEPS, load_config, load_policy, random_policy, write_atomic
+from baselines.gains.models import MAX_TIMESTEPS, load_config, load_policy, random_policy
 from bcast_env.costs import CostModel
 from bcast_env.validation import FLOAT32_MAX, check_count, short_repr
 
@@ -347,10 +347,13 @@ def evaluate_runs(
     figure = plot_learning_curves(run_dirs) if run_dirs else None  # reads the runs: before any write
     try:
         os.makedirs(out, exist_ok=True)
-        write_atomic(os.path.join(out, EVALUATION_FILES[0]), json.dumps(records, indent=1))
-        write_atomic(os.path.join(out, EVALUATION_FILES[1]), table)
-        if figure is not None:
-            save_figure(figure, os.path.join(out, EVALUATION_FILES[2]))
+        written = list(EVALUATION_FILES if figure is not None else EVALUATION_FILES[:2])
+        # together: a failed write (a full disk) leaves the earlier evaluation's files as a set
+        with replaced_together([os.path.join(out, name) for name in written]) as tmps:
+            write_synced(tmps[0], json.dumps(records, indent=1))
+            write_synced(tmps[1], table)
+            if figure is not None:
+                save_figure(figure, tmps[2])
     except OSError as exc:
         raise ResultsNotWritten(out, exc) from exc
     return table
