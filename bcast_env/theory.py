@@ -232,20 +232,27 @@ def _lower_gain(policy: BroadcastPolicy) -> np.ndarray:
     raise TypeError(f"theory: no gains for {type(policy).__name__}")
 
 
-def _phases_arr(phi: Any, m: int) -> np.ndarray:
-    """``phi`` as float64 phases ``(..., m)`` (one per agent on the last axis), finite; else
-    ``ValueError`` (a wrong width broadcast inside numpy, a NaN phase gave a NaN storage)."""
+def _phases_arr(
+    phi: Any, m: int, name: str = "theory: phi", shape: tuple[int, ...] | None = None
+) -> np.ndarray:
+    """``phi`` as float64 phases ``(..., m)`` (one per agent on the last axis; exactly
+    ``shape`` when given), finite; else ``ValueError`` naming ``name`` (a wrong width broadcast
+    inside numpy, a NaN phase gave a NaN storage)."""
     if type(phi) is np.ndarray and phi.dtype == np.float64:
         arr = phi  # as it is, not copied (trajectories' phases)
     else:
-        arr = real_array("theory: phi", phi, finite=False)
+        arr = real_array(name, phi, finite=False)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(
+            f"{name} must be (T + 1, m) = {shape} (the samples t_0 .. t_T of the trajectory), "
+            f"got shape {arr.shape}"
+        )
     if arr.ndim == 0 or arr.shape[-1] != m:
         raise ValueError(
-            f"theory: phi must hold one phase per agent on its last axis, shape (..., {m}), got shape "
-            f"{arr.shape}"
+            f"{name} must hold one phase per agent on its last axis, shape (..., {m}), got shape {arr.shape}"
         )
     if not np.isfinite(arr).all():
-        raise ValueError(f"theory: phi must be finite, got {arr[~np.isfinite(arr)][:5].tolist()}")
+        raise ValueError(f"{name} must be finite, got {arr[~np.isfinite(arr)][:5].tolist()}")
     return arr
 
 
@@ -253,19 +260,8 @@ def _given_phases(where: str, phases: Any, traj: Trajectory) -> np.ndarray:
     """``phases`` of ``traj`` as float64 ``(T + 1, m)`` (the samples ``t_0 .. t_T``), finite;
     else ``ValueError`` naming ``where`` (a wrong length broadcast inside numpy, a NaN phase
     gave NaN terms)."""
-    if type(phases) is np.ndarray and phases.dtype == np.float64:
-        arr = phases  # as it is, not copied
-    else:
-        arr = real_array(f"{where}: phases", phases, finite=False)
     want = (len(traj.t) + 1, traj.n_agents)
-    if arr.shape != want:
-        raise ValueError(
-            f"{where}: phases must be (T + 1, m) = {want} (the samples t_0 .. t_T of the "
-            f"trajectory), got shape {arr.shape}"
-        )
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{where}: phases must be finite, got {arr[~np.isfinite(arr)][:5].tolist()}")
-    return arr
+    return _phases_arr(phases, traj.n_agents, f"{where}: phases", shape=want)
 
 
 def sigma(policy: BroadcastPolicy, phi: np.ndarray) -> np.ndarray:

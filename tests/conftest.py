@@ -77,3 +77,24 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
         for module in modules:
             if _missing(module) is not None:
                 pytest.skip(f"needs {source} ({module} is not installed)")
+
+
+@pytest.fixture
+def full_disk(monkeypatch: pytest.MonkeyPatch):
+    """``full_disk(names)``: from then on ``os.replace`` inside ``bcast_env.atomic`` fails with
+    ENOSPC for the files named ``names`` (base names), as on a full disk."""
+    import errno
+
+    from bcast_env import atomic
+
+    real = os.replace
+
+    def fill(names) -> None:
+        def replace(src, dst):
+            if os.path.basename(dst) in names:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            real(src, dst)
+
+        monkeypatch.setattr(atomic.os, "replace", replace)
+
+    return fill

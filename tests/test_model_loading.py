@@ -680,22 +680,6 @@ def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_mode
     assert "is not a bcast-train run (no model.zip)" in err
 
 
-def _full_disk(monkeypatch, names):
-    """``os.replace`` inside ``bcast_env.atomic`` fails with ENOSPC for files named ``names``."""
-    import errno
-
-    from bcast_env import atomic
-
-    real = os.replace
-
-    def replace(src, dst):
-        if os.path.basename(dst) in names:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        real(src, dst)
-
-    monkeypatch.setattr(atomic.os, "replace", replace)
-
-
 class _Untrained:
     """What train() needs of an SB3 model, without training: it saves a placeholder."""
 
@@ -711,11 +695,13 @@ class _Untrained:
         pathlib.Path(path).write_bytes(b"model")
 
 
-def test_a_failed_final_write_of_a_training_run_is_one_line_and_exit_code_1(tmp_path, capsys, monkeypatch):
+def test_a_failed_final_write_of_a_training_run_is_one_line_and_exit_code_1(
+    tmp_path, capsys, monkeypatch, full_disk
+):
     """ENOSPC when model.zip replaces its temporary file: "could not write the results"
     and what the run directory holds, as bcast-bench says it, not a traceback."""
     monkeypatch.setattr(models, "_ppo", lambda *args, **kwargs: _Untrained())
-    _full_disk(monkeypatch, {"model.zip"})
+    full_disk({"model.zip"})
     out = tmp_path / "run"
     flags = ["--n-envs", "1", "--n-steps", "20", "--batch-size", "20", "--no-progress"]
     assert train_cli.main([*flags, "--out", str(out)]) == 1

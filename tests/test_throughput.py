@@ -228,31 +228,14 @@ def test_cli_runs_and_writes(tmp_path, monkeypatch, capsys):
     assert data["settings"]["n_envs"] == 4 and data["command"].startswith("bcast-bench --throughput")
 
 
-def _full_disk(monkeypatch, names):
-    """``os.replace`` inside ``bcast_env.atomic`` fails with ENOSPC for files named ``names``."""
-    import errno
-    import os
-
-    from bcast_env import atomic
-
-    real = os.replace
-
-    def replace(src, dst):
-        if os.path.basename(dst) in names:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        real(src, dst)
-
-    monkeypatch.setattr(atomic.os, "replace", replace)
-
-
-def test_cli_says_in_one_line_that_the_results_could_not_be_written(tmp_path, monkeypatch, capsys):
+def test_cli_says_in_one_line_that_the_results_could_not_be_written(tmp_path, monkeypatch, capsys, full_disk):
     """As the suite: exit 1, "could not write the results to ...: <reason>", no traceback; an
     --out the run created is removed, an existing one keeps its files."""
     import os
 
     monkeypatch.setattr(throughput, "COMPILED_SIZES", ((2, 3),))
     monkeypatch.setattr(throughput, "SCALING_AGENTS", (10, 20))
-    _full_disk(monkeypatch, throughput.RESULT_FILES)
+    full_disk(throughput.RESULT_FILES)
     flags = ["--throughput", "--seconds", "0.01", "--repeats", "1", "--n-envs", "4"]
     new = tmp_path / "new"
     assert bench.main([*flags, "--out", str(new)]) == 1
