@@ -41,6 +41,10 @@ __all__ = ["BroadcastSB3VecEnv", "InProcessVecEnv", "vec_env", "MAX_SLOTS"]
 MAX_SLOTS = 1_000_000
 
 
+#: What ``env_method`` refuses: the methods that act on every slot at once.
+_WHOLE_VEC_ENV_METHODS = WHOLE_ENV_METHODS | {"step_async", "step_wait"}
+
+
 class InProcessVecEnv(VecEnv):
     """An SB3 ``VecEnv`` whose slots all live in this process, in one object: attribute and
     method calls go to that object, once (``env_method`` calls the method once and repeats
@@ -91,7 +95,7 @@ class InProcessVecEnv(VecEnv):
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
     ) -> list[Any]:
         slots = list(self._get_indices(indices))  # checked first, as DummyVecEnv's
-        if method_name in WHOLE_ENV_METHODS | {"step_async", "step_wait"}:
+        if method_name in _WHOLE_VEC_ENV_METHODS:
             raise ValueError(
                 f"env_method({method_name!r}): {method_name} acts on every slot at once (one env "
                 f"stands behind all slots, not one env each as in DummyVecEnv); call the VecEnv's "

@@ -57,11 +57,11 @@ class Trajectory:
             if not isinstance(value, np.ndarray) or value.dtype.kind not in "iuf":
                 got = f"dtype {value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__
                 raise ParameterTypeError(f"Trajectory.{name} must be a real numpy array, got {got}")
-        T = self.t.shape[0] if self.t.ndim == 1 else 0
-        if self.t.ndim != 1 or T == 0:
+        if self.t.ndim != 1 or self.t.shape[0] == 0:
             raise ValueError(
                 f"Trajectory.t must have shape (T,) with T >= 1 samples, got shape {self.t.shape}"
             )
+        T = self.t.shape[0]
         if self.u.ndim != 2 or self.u.shape[0] != T or self.u.shape[1] == 0:
             raise ValueError(
                 f"Trajectory.u must have shape ({T}, m) with m >= 1 agents, got shape {self.u.shape}"

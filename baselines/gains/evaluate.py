@@ -302,9 +302,9 @@ def evaluate_runs(
     ``scenarios``; write ``evaluation.json``, ``evaluation.md`` (one row per scenario and
     policy, then the means per policy: :func:`summary_table`) and ``learning_curve.png`` to
     ``out``; return the Markdown tables. A run given twice (``runs/gains`` and
-    ``runs/gains/``) is evaluated once. The runs are read before anything is written; an
-    ``OSError`` while writing (each file atomically) is raised as
-    :class:`~baselines.files.ResultsNotWritten`."""
+    ``runs/gains/``) is evaluated once. The runs are read before anything is written, and the
+    files are written together (:func:`~baselines.files.replaced_together`); an ``OSError``
+    while writing is raised as :class:`~baselines.files.ResultsNotWritten`."""
     from tqdm.auto import tqdm
 
     from bcast_env.plotting import save_figure
@@ -347,7 +347,7 @@ def evaluate_runs(
     figure = plot_learning_curves(run_dirs) if run_dirs else None  # reads the runs: before any write
     try:
         os.makedirs(out, exist_ok=True)
-        written = list(EVALUATION_FILES if figure is not None else EVALUATION_FILES[:2])
+        written = EVALUATION_FILES if figure is not None else EVALUATION_FILES[:2]
         # together: a failed write (a full disk) leaves the earlier evaluation's files as a set
         with replaced_together([os.path.join(out, name) for name in written]) as tmps:
             write_synced(tmps[0], json.dumps(records, indent=1))
