@@ -81,15 +81,15 @@ def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:
     os.unlink(tmp)
 
 
-def write_failed(prog: str, out: str, exc: OSError, detail: str = "") -> int:
-    """Report on one line of stderr that ``prog`` could not write its results to the folder
-    ``out`` and why (``exc``, or the cause of a :class:`~baselines.files.ResultsNotWritten`),
-    then ``detail`` (what the folder holds now) if given; return 1, the command's exit code.
-    What every command says when a write fails after its work (a full disk, a permission
-    lost meanwhile), instead of a traceback."""
+def write_failed(prog: str, out: str, exc: OSError, detail: str = "", what: str = "the results") -> int:
+    """Report on one line of stderr that ``prog`` could not write ``what`` (its results) to
+    the folder ``out`` and why (``exc``, or the cause of a
+    :class:`~baselines.files.ResultsNotWritten`), then ``detail`` (what the folder holds now)
+    if given; return 1, the command's exit code. What every command says when a write fails
+    after its work (a full disk, a permission lost meanwhile), instead of a traceback."""
     reason = exc.reason if isinstance(exc, ResultsNotWritten) else exc
     tail = f"; {detail}" if detail else ""
-    print(f"{prog}: error: could not write the results to {out!r}: {reason}{tail}", file=sys.stderr)
+    print(f"{prog}: error: could not write {what} to {out!r}: {reason}{tail}", file=sys.stderr)
     return 1
 
 

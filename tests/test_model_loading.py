@@ -714,6 +714,44 @@ def test_a_failed_final_write_of_a_training_run_is_one_line_and_exit_code_1(
     assert sorted(p.name for p in out.iterdir()) == ["config.json", "monitor.csv"]  # no temporary file
 
 
+class _TensorBoardFull(_Untrained):
+    """A model whose TensorBoard writer meets a full disk in ``tb`` during training."""
+
+    def __init__(self, tb):
+        self.tb = tb
+
+    def learn(self, total_timesteps, callback):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.tb / "events.out.tfevents"))
+
+
+def test_a_failed_tensorboard_write_names_the_tensorboard_directory(tmp_path, capsys, monkeypatch):
+    """A write into --tensorboard's directory that fails is reported against that directory,
+    not --out; an unwritable --tensorboard is a usage error before any work."""
+    import importlib.util
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(  # as if tensorboard were installed
+        importlib.util,
+        "find_spec",
+        lambda name, *a: object() if name == "tensorboard" else real_find_spec(name, *a),
+    )
+    tb, out = tmp_path / "tb", tmp_path / "run"
+    monkeypatch.setattr(models, "_ppo", lambda *args, **kwargs: _TensorBoardFull(tb))
+    flags = ["--n-envs", "1", "--n-steps", "20", "--batch-size", "20", "--no-progress", "--out", str(out)]
+    assert train_cli.main([*flags, "--tensorboard", str(tb)]) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == (
+        f"bcast-train: error: could not write the TensorBoard log to '{tb}': [Errno 28] "
+        f"{os.strerror(28)}: '{tb / 'events.out.tfevents'}'; {out} holds an incomplete run (no model.zip)"
+    )
+    assert "Traceback" not in err
+    a_file = tmp_path / "file"
+    a_file.write_text("")
+    with pytest.raises(SystemExit):
+        train_cli.main([*flags, "--tensorboard", str(a_file / "tb")])
+    assert f"--tensorboard '{a_file / 'tb'}' cannot be written: Not a directory" in capsys.readouterr().err
+
+
 def test_a_failed_write_of_an_evaluation_is_one_line_and_exit_code_1(runs, tmp_path, capsys, monkeypatch):
     """The runs are read, then the disk is full while the files are written (ENOSPC): one
     line, exit code 1; the earlier results stay as a set (evaluation.json was new beside an

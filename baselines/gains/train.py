@@ -149,10 +149,10 @@ def _check_out(p: argparse.ArgumentParser, out: str, training: bool) -> None:
             p.error(f"--out {out!r}: {ckpt!r} exists and is not a directory (a run's checkpoints go there)")
 
 
-def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
-    """Create ``--out`` and write and remove a file in it, after every other check: what
-    ``os.access`` cannot tell (read-only mounts, ``/proc``, running as root) is a usage error
-    too, before any work."""
+def _probe_out(p: argparse.ArgumentParser, out: str, flag: str = "--out") -> None:
+    """Create the directory ``out`` (given by ``flag``) and write and remove a file in it,
+    after every other check: what ``os.access`` cannot tell (read-only mounts, ``/proc``,
+    running as root) is a usage error too, before any work."""
     first_new = None  # the outermost directory this probe creates, removed again on failure
     probe = os.path.abspath(out)
     while not os.path.lexists(probe):
@@ -163,7 +163,7 @@ def _probe_out(p: argparse.ArgumentParser, out: str) -> None:
     except OSError as exc:
         if first_new is not None:
             shutil.rmtree(first_new, ignore_errors=True)
-        p.error(f"--out {out!r} cannot be written: {exc.strerror or exc}")
+        p.error(f"{flag} {out!r} cannot be written: {exc.strerror or exc}")
 
 
 def _check_not_a_run(p: argparse.ArgumentParser, out: str) -> None:
@@ -198,6 +198,15 @@ def _check_runs(p: argparse.ArgumentParser, runs: Sequence[str]) -> None:
             read_curve(run, scenarios=cfg.scenarios)
         except (OSError, ValueError) as exc:
             p.error(f"--evaluate {run!r} cannot be loaded: {exc}")
+
+
+def _inside(path: object, directory: str) -> bool:
+    """Whether the file ``path`` (an ``OSError``'s ``filename``, maybe ``None``) lies in
+    ``directory``."""
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        return False
+    path, directory = os.path.abspath(os.fsdecode(path)), os.path.abspath(directory)
+    return os.path.commonpath([path, directory]) == directory
 
 
 def _run_state(out: str) -> str:
@@ -417,6 +426,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             msg.replace("error_limit = ", "--error-limit ", 1).replace("batch_size = ", "--batch-size ", 1)
         )
     _probe_out(p, args.out)
+    if args.tensorboard:
+        _probe_out(p, args.tensorboard, "--tensorboard")
     try:
         summary = train(cfg, args.out, progress=not args.no_progress, tensorboard=args.tensorboard)
         from baselines.gains.evaluate import plot_learning_curves
@@ -426,7 +437,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"bcast-train: interrupted; {_run_state(args.out)}", file=sys.stderr)
         return 130
-    except OSError as exc:  # a full disk, a permission lost during training: every write is the run's
+    except OSError as exc:  # a full disk, a permission lost during training
+        if args.tensorboard and _inside(exc.filename, args.tensorboard):
+            return write_failed(
+                "bcast-train", args.tensorboard, exc, _run_state(args.out), "the TensorBoard log"
+            )
         return write_failed("bcast-train", args.out, exc, _run_state(args.out))
     print(json.dumps(summary, indent=1))
     print(f"wrote {args.out}/model.zip, config.json, learning_curve.png")
