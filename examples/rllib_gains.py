@@ -167,7 +167,15 @@ def summarize(result: dict[str, Any]) -> dict[str, Any]:
         "num_episodes": int(_get(runners, "num_episodes", default=0)),
         "env_steps": int(_total(_get(runners, "num_env_steps_sampled", default=0))),
         "agent_steps": int(_total(_get(runners, "num_agent_steps_sampled", default=0))),
-        "env_steps_lifetime": int(_total(result.get("num_env_steps_sampled_lifetime", 0))),
+        "env_steps_lifetime": int(  # the root key duplicates the env runners' (RLlib PR 48136)
+            _total(
+                _get(
+                    runners,
+                    "num_env_steps_sampled_lifetime",
+                    default=result.get("num_env_steps_sampled_lifetime", 0),
+                )
+            )
+        ),
         "agent_steps_lifetime": int(_total(_get(runners, "num_agent_steps_sampled_lifetime", default=0))),
         "modules": sorted(modules),
     }

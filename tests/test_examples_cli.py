@@ -92,3 +92,23 @@ def test_example_flags_are_usage_errors_before_any_work(capsys, monkeypatch, scr
     monkeypatch.chdir(EXAMPLES.parent)
     err = _usage_error(monkeypatch, capsys, script, "ray", argv)
     assert expected in err and len(err) < 1000
+
+
+@pytest.mark.parametrize("where", ["env_runners", "root"])
+def test_rllib_summary_reads_the_lifetime_steps_from_the_env_runners_first(monkeypatch, where):
+    """RLlib's root ``num_env_steps_sampled_lifetime`` duplicates the env runners' and is to
+    go: the example's summary reads the env runners' count and falls back to the root one."""
+    spec = importlib.util.spec_from_file_location("_rllib_gains_summary", EXAMPLES / "rllib_gains.py")
+    mod = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, mod)
+    spec.loader.exec_module(mod)
+    runners = {"num_env_steps_sampled": 200, "num_agent_steps_sampled": {"shared": 2000.0}}
+    result = {"training_iteration": 3, "env_runners": runners}
+    if where == "env_runners":
+        runners["num_env_steps_sampled_lifetime"] = 600
+        result["num_env_steps_sampled_lifetime"] = 1  # not read when the env runners' is there
+    else:
+        result["num_env_steps_sampled_lifetime"] = 600
+    row = mod.summarize(result)
+    assert row["env_steps_lifetime"] == 600
+    assert (row["iteration"], row["env_steps"], row["agent_steps"]) == (3, 200, 2000)
