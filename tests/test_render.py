@@ -28,6 +28,7 @@ from bcast_env.env.render import (
     Y_REF_COLOUR,
     RenderHistory,
     frame_panels,
+    stack_edges,
 )
 from bcast_env.policies import ASC
 
@@ -356,3 +357,64 @@ def test_rgb_array_list_collects_the_single_views_frames_without_moviepy():
         np.testing.assert_array_equal(got, w)
     assert not np.array_equal(frames[0], frames[3])  # the curves grew
     assert env.render() == []
+
+
+def _block_middles_drawn(img, c, lower, upper, lo, hi):
+    """The blocks (of the stacked band) whose middle row, in column ``c``, has their colour."""
+    return [
+        j
+        for j in range(10)
+        if _near(img, _row(0.5 * (lower[j] + upper[j]), lo, hi, BOTTOM, BOTTOM_H), c, AGENT_COLOURS[j])
+    ]
+
+
+def test_stacked_band_of_inputs_of_both_signs_stacks_negative_blocks_below_zero():
+    """For m > 10 with u_min < 0, blocks at inputs of both signs: 20 agents in [-3, 3], blocks
+    (2 agents each) alternately at +6 and -6. The blocks had been stacked on the running sum
+    6, 0, 6, 0, ...: all ten drawn over one another in [0, 6], only the last visible. The
+    blocks at +6 stack upwards from 0 (to 30), those at -6 downwards (to -30), each in its
+    colour, and the panel spans [-60, 60] (the bounds' sums) widened by 5 %."""
+    env = bcast_env.parallel_env(
+        render_mode="rgb_array", n_agents=20, u_min=-3.0, reference=5.0, t_final=0.01
+    )
+    u = np.repeat([3.0, -3.0] * 5, 2)
+    _run(env, u)
+    assert env._history.u_range() == (-60.0, 60.0)
+    img = env.render()
+    c = _col(env.n_steps // 2, env.n_steps)
+    b = np.arange(10)
+    lower = np.where(b % 2 == 0, 6.0 * (b // 2), -6.0 * (b // 2 + 1))
+    upper = lower + 6.0
+    assert _block_middles_drawn(img, c, lower, upper, -60.0, 60.0) == list(range(10))
+    top, bot = _row(30.0, -60.0, 60.0, BOTTOM, BOTTOM_H), _row(-30.0, -60.0, 60.0, BOTTOM, BOTTOM_H)
+    assert _is(img, top - 2, c, np.array([255, 255, 255])) and _is(img, bot + 2, c, np.array([255, 255, 255]))
+
+
+def test_stacked_band_spans_blocks_whose_bounds_have_both_signs():
+    """Blocks of agents in [-5, -4] (2 blocks) and [1, 2] (8 blocks): the band reaches from
+    the negative blocks' lower bounds, -20, to the others' upper bounds, 32. The panel had
+    spanned [-4, 16] (the bounds' sums): at their lower bounds blocks 0-1 (0 to -20) were
+    drawn nowhere. Every block shows in its colour."""
+    lo = np.array([-5.0] * 4 + [1.0] * 16)
+    hi = np.array([-4.0] * 4 + [2.0] * 16)
+    assert RenderHistory(10, 1e-3, lo, hi).u_range() == (-20.0, 32.0)
+    env = bcast_env.parallel_env(
+        render_mode="rgb_array", n_agents=20, u_min=lo, u_max=hi, reference=5.0, t_final=0.01
+    )
+    _run(env, lo)
+    img = env.render()
+    c = _col(env.n_steps // 2, env.n_steps)
+    lower = np.array([-10.0, -20.0] + [2.0 * j for j in range(8)])
+    upper = np.array([0.0, -10.0] + [2.0 * (j + 1) for j in range(8)])
+    assert _block_middles_drawn(img, c, lower, upper, -20.0, 32.0) == list(range(10))
+
+
+def test_stack_edges_of_one_sign_are_the_running_sums():
+    u = np.array([[1.0, 2.0, 0.0, 3.0], [np.nan] * 4])
+    lower, upper = stack_edges(u)
+    np.testing.assert_array_equal(upper[0], [1.0, 3.0, 3.0, 6.0])
+    np.testing.assert_array_equal(lower[0], [0.0, 1.0, 3.0, 3.0])
+    assert np.isnan(lower[1]).all() and np.isnan(upper[1]).all()
+    lower, upper = stack_edges(-u[:1])  # a block at 0 sits on the upward stack, at 0
+    np.testing.assert_array_equal(lower[0], [-1.0, -3.0, 0.0, -6.0])
+    np.testing.assert_array_equal(upper[0], [0.0, -1.0, 0.0, -3.0])

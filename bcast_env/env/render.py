@@ -6,7 +6,8 @@
     same bytes). Top panel: the reference ``y_r`` (black, 3 px) and the plant output ``y_p``
     (blue, 1 px, drawn over it). Bottom panel: the applied inputs ``u_pi`` (after faults), one
     coloured line per agent when ``m <= 10``; for ``m > 10`` a stacked band of the total input
-    ``u_p = sum_i u_pi`` (eq. 3) split into 10 coloured blocks of consecutive agents. Grey axes
+    ``u_p = sum_i u_pi`` (eq. 3) split into 10 coloured blocks of consecutive agents (blocks
+    at inputs ``< 0`` stacked downwards from 0, the others upwards: :func:`stack_edges`). Grey axes
     frames, ticks at every quarter of ``t_final``, a light grey line at 0 when it is in range;
     no text. The time axis spans the whole episode, ``[0, t_final]``.
 ``human``
@@ -35,6 +36,7 @@ __all__ = [
     "Panel",
     "render_frame",
     "frame_panels",
+    "stack_edges",
     "available_render_modes",
     "FRAME_WIDTH",
     "FRAME_HEIGHT",
@@ -211,9 +213,12 @@ class RenderHistory:
         return {"t": t, "y": y, "y_ref": yr, "u": u}
 
     def u_range(self) -> tuple[float, float]:
-        """Value range of the input panel: the agents' bounds (their sums for the stacked band)."""
+        """Value range of the input panel, 0 included: the agents' bounds; for the stacked band
+        (:func:`stack_edges`) the sum of the blocks' negative lower bounds to the sum of their
+        positive upper bounds (the bounds' sums when every bound has one sign)."""
         if self.stacked:
-            lo, hi = float(np.sum(self.u_min)), float(np.sum(self.u_max))
+            lo = float(np.minimum(np.add.reduceat(self.u_min, self.group_starts), 0.0).sum())
+            hi = float(np.maximum(np.add.reduceat(self.u_max, self.group_starts), 0.0).sum())
         else:
             lo, hi = float(self.u_min.min()), float(self.u_max.max())
         return min(lo, 0.0), max(hi, 0.0)
@@ -303,6 +308,23 @@ def _draw_axes(img: np.ndarray, panel: Panel) -> None:
         img[b : b + 5, x] = _FRAME_COLOUR
 
 
+def stack_edges(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper edge of each block of the stacked input band, ``u`` (n, blocks) -> two
+    (n, blocks) arrays: the blocks at ``u >= 0`` stacked upwards from 0, those at ``u < 0``
+    downwards from 0, in block order (as a diverging stacked bar), so no block covers another
+    and each spans ``|u|`` (a block at 0 is the top of the upward stack); the band runs from
+    the sum of the negative inputs to the sum of the others. With inputs ``>= 0``, the
+    running sums of ``u`` (eq. 3's sum ``u_p`` at the top edge). NaN (no step yet) stays NaN."""
+    u = np.asarray(u, dtype=np.float64)
+    neg = u < 0.0
+    up = np.cumsum(np.where(neg, 0.0, np.nan_to_num(u)), axis=1)  # top edge of the blocks >= 0
+    down = np.cumsum(np.where(neg, u, 0.0), axis=1)  # bottom edge of the blocks < 0
+    lower = np.where(neg, down, up - u)
+    upper = np.where(neg, down - u, up)
+    nan = np.isnan(u)
+    return np.where(nan, np.nan, lower), np.where(nan, np.nan, upper)
+
+
 def render_frame(history: RenderHistory) -> np.ndarray:
     """Rasterise ``history`` into a ``(FRAME_HEIGHT, FRAME_WIDTH, 3)`` uint8 RGB frame.
 
@@ -318,8 +340,7 @@ def render_frame(history: RenderHistory) -> np.ndarray:
     _draw_line(img, top, s["y"], Y_COLOUR, halo=0)
     u = s["u"]
     if history.stacked:
-        upper = np.cumsum(u, axis=1)
-        lower = upper - u
+        lower, upper = stack_edges(u)
         ok = np.isfinite(upper)
         for j in range(history.n_groups):
             a, b = bottom.row(lower[:, j]), bottom.row(upper[:, j])
@@ -376,7 +397,9 @@ class TrackingRenderer:
         if history.stacked:
             starts = [*history.group_starts.tolist(), history.n_agents]
             labels = [f"agents {a + 1}-{b}" for a, b in zip(starts[:-1], starts[1:], strict=True)]
-            ax_u.stackplot(t, np.nan_to_num(u).T, labels=labels, colors=colours[: history.n_groups])
+            lower, upper = stack_edges(np.nan_to_num(u))
+            for j, label in enumerate(labels):  # as the frame's band (stackplot overlaps signs)
+                ax_u.fill_between(t, lower[:, j], upper[:, j], color=colours[j], lw=0, label=label)
             ax_u.set_ylabel("$u_p$ applied (stacked)")
         else:
             for j in range(history.n_groups):
