@@ -234,7 +234,9 @@ def plot_paper_figure(
     matplotlib.figure.Figure
         With an Agg canvas attached. Axes, top to bottom: (a) ``y_p`` (the first line, label
         ``"$y_p$"``, holds exactly ``traj.y``) and ``y_r`` over ``t``; (b) phases if drawn;
-        then one or two input panels of the applied inputs ``traj.u`` (after faults). Agent
+        then one or two input panels of the applied inputs ``traj.u`` (after faults), each
+        held over its step (a line's data is ``traj.u`` and a closing point, ``u[-1]`` at
+        ``t[-1] + dt``). Agent
         ``i`` (0-based) is labelled "agent i+1" and keeps its colour in every panel; a
         panel of more than :data:`MAX_LEGEND_AGENTS` agents has a colour bar of the agent
         index (an inset axes of the panel, in its ``child_axes``) instead of a legend. Each
@@ -291,7 +293,10 @@ def plot_paper_figure(
         ax.set_title(f"({next(letters)}) phase $\\varphi_i$ of each agent", loc="left", fontsize=9.5)
         _agent_key(fig, ax, colors, range(m))
 
-    # input panels; step drawing: u[k] is applied over [t_k, t_k + dt)
+    # input panels; step drawing: u[k] is applied over [t_k, t_k + dt), the last one too (a
+    # closing point at t_T = t_{T-1} + dt; without it a 1-step episode drew no input at all)
+    t_held = np.append(t, t[-1] + traj.dt) if t.size else t
+    u_held = np.concatenate([u, u[-1:]]) if t.size else u
     lo, hi = float(np.min(u)), float(np.max(u))
     pad = 0.06 * (hi - lo) if hi > lo else 0.5
     for g, rng in enumerate(groups):
@@ -303,7 +308,15 @@ def plot_paper_figure(
         widths = _nested_widths(len(rng)) if solid else np.full(len(rng), 1.3)
         for j, i in enumerate(rng):
             ls = "-" if solid else ":"
-            ax.step(t, u[:, i], where="post", color=colors[i], ls=ls, lw=widths[j], label=f"agent {i + 1}")
+            ax.step(
+                t_held,
+                u_held[:, i],
+                where="post",
+                color=colors[i],
+                ls=ls,
+                lw=widths[j],
+                label=f"agent {i + 1}",
+            )
         ax.set_ylim(lo - pad, hi + pad)
         ax.set_ylabel("$u_{pi}$")
         who = _agent_range_label(rng[0], rng[-1])

@@ -134,13 +134,32 @@ def test_layout_with_phases(asc_traj):
     np.testing.assert_allclose(_line(axes[1], "agent 1").get_ydata(), asc_traj.phi[:, 0], atol=1e-12)
     assert {ln.get_label() for ln in axes[2].get_lines()} == {f"agent {i}" for i in range(1, 6)}
     assert {ln.get_label() for ln in axes[3].get_lines()} == {f"agent {i}" for i in range(6, 11)}
-    np.testing.assert_allclose(_line(axes[3], "agent 10").get_ydata(), asc_traj.u[:, 9], atol=1e-12)
+    u10 = _line(axes[3], "agent 10")  # each input held over its step, the last one to t_T
+    np.testing.assert_allclose(u10.get_ydata(), np.append(asc_traj.u[:, 9], asc_traj.u[-1, 9]), atol=1e-12)
+    np.testing.assert_allclose(
+        u10.get_xdata(), np.append(asc_traj.t, asc_traj.t[-1] + asc_traj.dt), atol=1e-12
+    )
     # agents 1-5 solid, 6-10 dotted, and each agent one colour in every panel
     assert _line(axes[2], "agent 3").get_linestyle() == "-"
     assert _line(axes[3], "agent 8").get_linestyle() == ":"
     for i, ax in [(3, axes[2]), (8, axes[3])]:
         assert _line(axes[1], f"agent {i}").get_color() == _line(ax, f"agent {i}").get_color()
     assert "[s]" in axes[-1].get_xlabel()
+
+
+def test_a_one_step_episode_draws_its_input_over_the_step():
+    """``u[0]`` is applied over ``[0, dt)``: its step line runs from 0 to dt at ``u[0]``
+    (tolerance 1e-12). The input panels of a 1-step episode had been empty (a step line
+    through one point draws nothing) and longer ones had ended one step early."""
+    traj = bcast_env.rollout(bcast_env.parallel_env(t_final=1e-4), policies.ASC.paper(), seed=0)
+    assert traj.u.shape == (1, 10)
+    axes = plot_paper_figure(traj).get_axes()
+    for ax, agents in ((axes[2], range(5)), (axes[3], range(5, 10))):
+        for i in agents:
+            line = _line(ax, f"agent {i + 1}")
+            np.testing.assert_allclose(line.get_xdata(), [0.0, 1e-4], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(line.get_ydata(), [traj.u[0, i]] * 2, rtol=0, atol=1e-12)
+    assert axes[-1].get_xlim() == pytest.approx((0.0, 1e-4), abs=1e-12)
 
 
 def test_layout_without_phases():
