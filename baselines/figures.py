@@ -114,9 +114,16 @@ def plot_roles(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
     return fig
 
 
+#: Width (inches) kept right of the many-agents panels for their shared legend.
+_MANY_AGENTS_LEGEND_IN = 1.3
+
+
 def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]):
-    """Mean steady input of each agent (last segment) against the agent's rank, per policy."""
-    fig = new_figure(5.5 * len(scenarios), 3.6)
+    """Mean steady input of each agent (last segment) against the agent's rank, per policy;
+    one legend of every policy shown, right of the panels (inside one it covered points and
+    lines: it sat on the integral line of ``many_agents_1000``)."""
+    width = 5.5 * len(scenarios)
+    fig = new_figure(width + _MANY_AGENTS_LEGEND_IN, 3.6)
     axes = np.atleast_1d(fig.subplots(1, len(scenarios)))
     for ax, scen in zip(axes, scenarios, strict=True):
         recs = sorted(
@@ -134,9 +141,15 @@ def plot_many_agents(records: Sequence[dict[str, Any]], scenarios: Sequence[str]
         ax.set_title(f"{scen} ($y_r = 10$, steady)", fontsize=9)
         ax.set_xlabel("agent (1 = most prone to be active)")
         ax.set_ylabel("mean $u_{pi}$")
-        ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
+    shown: dict[str, Any] = {}  # label -> handle, each policy once, in drawing order
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            shown.setdefault(label, handle)
+    fig.tight_layout(rect=(0.0, 0.0, width / (width + _MANY_AGENTS_LEGEND_IN), 1.0))
+    fig.legend(
+        list(shown.values()), list(shown), loc="upper right", fontsize=8, frameon=False, markerscale=2.5
+    )
     return fig
 
 

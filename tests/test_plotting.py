@@ -414,3 +414,25 @@ def test_step_size_legend_says_what_the_floor_stands_for():
     ax = plot_step_size_study(records).get_axes()[0]
     labels = sorted(t.get_text() for t in ax.get_legend().get_texts())
     assert labels == ["assc (< 1e-12 drawn at 1e-12)", "integral", "integral_free (0 drawn at 1e-12)"]
+
+
+def test_many_agents_legend_sits_right_of_the_panels():
+    """One legend naming each policy once, wholly right of every panel (a legend inside a
+    panel covered its points and lines)."""
+    from baselines.figures import plot_many_agents
+
+    def rec(scenario, policy, m):
+        seg = {"mean_input_steady": list(np.linspace(3.0, 0.0, m))}
+        return {"scenario": scenario, "policy": policy, "metrics": {"segments": [seg]}}
+
+    records = [rec(s, p, m) for s, m in (("a", 100), ("b", 1000)) for p in ("asc", "stochastic", "integral")]
+    records.append(rec("b", "assc", 1000))  # a policy in one scenario only
+    fig = plot_many_agents(records, ["a", "b"])
+    axes = fig.get_axes()
+    assert [ax.get_legend() for ax in axes] == [None, None]
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["stochastic", "asc", "integral", "assc"]
+    fig.canvas.draw()
+    box = legend.get_window_extent()
+    assert all(box.x0 >= ax.get_window_extent().x1 for ax in axes)
+    assert box.x1 <= fig.bbox.x1 + 0.5  # inside the figure (0.5 px: rounding)
