@@ -418,3 +418,26 @@ def test_stack_edges_of_one_sign_are_the_running_sums():
     lower, upper = stack_edges(-u[:1])  # a block at 0 sits on the upward stack, at 0
     np.testing.assert_array_equal(lower[0], [-1.0, -3.0, 0.0, -6.0])
     np.testing.assert_array_equal(upper[0], [0.0, -1.0, 0.0, -3.0])
+
+
+@pytest.mark.requires_matplotlib
+@pytest.mark.parametrize("n_agents", [10, 20])
+def test_human_mode_legends_sit_right_of_the_panels_which_stay_aligned(n_agents):
+    """The legends of the ``human`` figure are right of their panels, not on the curves (in
+    the upper right corner they covered the inputs at ``U_p``), and both panels span the same
+    pixel columns (tolerance 0.5 px), so their time axes line up."""
+    env = bcast_env.parallel_env(
+        render_mode="human", n_agents=n_agents, u_max=3.0, reference=5.0, t_final=0.01
+    )
+    _run(env, np.full(n_agents, 3.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a non-interactive (Agg) backend
+        env.render()
+    r = env._renderer
+    boxes = [ax.get_window_extent() for ax in (r.ax_y, r.ax_u)]
+    for ax, box in zip((r.ax_y, r.ax_u), boxes, strict=True):
+        legend = ax.get_legend().get_window_extent()
+        assert legend.x0 >= box.x1 and legend.x1 <= r.fig.bbox.x1 + 0.5
+    assert boxes[0].x0 == pytest.approx(boxes[1].x0, abs=0.5)
+    assert boxes[0].x1 == pytest.approx(boxes[1].x1, abs=0.5)
+    env.close()

@@ -354,6 +354,11 @@ def render_frame(history: RenderHistory) -> np.ndarray:
     return img
 
 
+#: The ``human`` figure's legends: right of their panel, off the curves (in the upper right
+#: corner they covered the inputs at ``U_p`` and the latest samples)
+_OUTSIDE_RIGHT: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+
+
 def _require_pyplot() -> Any:
     try:
         import matplotlib.pyplot as plt
@@ -371,7 +376,9 @@ class TrackingRenderer:
         if human:
             plt = _require_pyplot()
             self._plt = plt
-            self.fig = plt.figure(figsize=(FRAME_WIDTH / 80, FRAME_HEIGHT / 80), dpi=80)
+            # constrained: the panels keep one width (their time axes aligned) whatever
+            # their legends' widths
+            self.fig = plt.figure(figsize=(FRAME_WIDTH / 80, FRAME_HEIGHT / 80), dpi=80, layout="constrained")
             self.ax_y, self.ax_u = self.fig.subplots(2, 1, sharex=True)
 
     def draw(self, history: RenderHistory) -> np.ndarray | None:
@@ -391,7 +398,7 @@ class TrackingRenderer:
         ax_y.fill_between(t, y[:, 0], y[:, 1], color="C0", alpha=0.3, lw=0)
         ax_y.plot(t, y[:, 2], "C0", lw=1.0, label="$y_p$")
         ax_y.set_ylabel("output")
-        ax_y.legend(loc="upper right", fontsize=8)
+        ax_y.legend(**_OUTSIDE_RIGHT, fontsize=8)
         ax_y.set_title(f"t = {history.k * history.dt:.4f} s   e = {yr[-1, 2] - y[-1, 2]:+.4g}", fontsize=9)
         colours = AGENT_COLOURS / 255.0
         if history.stacked:
@@ -405,10 +412,9 @@ class TrackingRenderer:
             for j in range(history.n_groups):
                 ax_u.step(t, u[:, j], where="post", lw=0.8, color=colours[j], label=f"agent {j + 1}")
             ax_u.set_ylabel("$u_{pi}$ applied")
-        ax_u.legend(loc="upper right", fontsize=6, ncol=2)
+        ax_u.legend(**_OUTSIDE_RIGHT, fontsize=7)
         ax_u.set_xlim(0.0, history.n_steps * history.dt)
         ax_u.set_xlabel("t [s]")
-        self.fig.tight_layout()
         self.fig.canvas.draw()
         self._plt.pause(1e-3)
 
