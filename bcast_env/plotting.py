@@ -27,7 +27,7 @@ import numpy as np
 
 from bcast_env.atomic import replaced_atomically
 from bcast_env.dynamics import grid_step
-from bcast_env.validation import check_bool, check_count, check_real
+from bcast_env.validation import ParameterTypeError, check_bool, check_count, check_real
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -227,7 +227,8 @@ def plot_paper_figure(
         ``traj.phi`` is not None. The paper's Fig. 6 (integral controller) has no phase panel;
         pass ``show_phase=False`` to reproduce it. ``True`` with ``traj.phi is None`` raises
         ``ValueError``; anything but None, True and False (``"False"``, 0, 1) raises
-        :class:`~bcast_env.validation.ParameterTypeError`.
+        :class:`~bcast_env.validation.ParameterTypeError`, as does a ``traj`` that is not a
+        :class:`~bcast_env.Trajectory`.
 
     Returns
     -------
@@ -248,6 +249,12 @@ def plot_paper_figure(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from bcast_env.trajectory import Trajectory
+
+    if not isinstance(traj, Trajectory):
+        raise ParameterTypeError(
+            f"traj must be a bcast_env.Trajectory (from bcast_env.rollout), got {type(traj).__name__}"
+        )
     t = np.asarray(traj.t, dtype=float)
     u = np.asarray(traj.u, dtype=float)
     if u.ndim != 2 or u.shape[0] != t.shape[0]:
@@ -350,8 +357,13 @@ def save_figure(
     not ending in ``.png`` (PNG bytes in ``x.pdf`` would mislead), ``IsADirectoryError`` for a
     directory, both before anything is written; ``dpi`` (pixels per inch) must be a finite
     real ``> 0`` or ``"figure"`` (the figure's own dpi, as matplotlib's ``savefig``), else
-    ``ValueError`` before anything is written."""
+    ``ValueError`` before anything is written; ``fig`` not a ``Figure``:
+    :class:`~bcast_env.validation.ParameterTypeError`."""
     _require_matplotlib()
+    from matplotlib.figure import Figure
+
+    if not isinstance(fig, Figure):
+        raise ParameterTypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     if not (isinstance(dpi, str) and dpi == "figure"):  # "figure": savefig's own reading of it
         dpi = check_real(
             "dpi", dpi, minimum=0.0, strict_min=True, what='a finite real > 0 (pixels per inch) or "figure"'

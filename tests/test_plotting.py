@@ -278,6 +278,21 @@ def test_paper_figures_main_writes_fig7(tmp_path, capsys):
     assert "fig7_asc_condition1.png" in out and "IAE" in out
 
 
+def test_the_trajectory_and_the_figure_are_type_checked(asc_traj, tmp_path):
+    """A trajectory that is not a Trajectory, or a figure that is not a Figure, had raised
+    ``AttributeError: 'str' object has no attribute 't'`` (or ``'canvas'``), naming neither
+    argument; nothing is written."""
+    from bcast_env.validation import ParameterTypeError
+
+    for bad in ("traj.npz", None, {"t": [0.0]}):
+        with pytest.raises(ParameterTypeError, match=r"traj must be a bcast_env.Trajectory .*, got "):
+            plot_paper_figure(bad)
+    for bad in ("fig", None, plot_paper_figure(asc_traj).axes[0]):
+        with pytest.raises(ParameterTypeError, match=r"fig must be a matplotlib Figure, got "):
+            save_figure(bad, tmp_path / "a.png")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_show_phase_and_dpi_are_checked(asc_traj, tmp_path):
     """``show_phase="False"`` drew the phase panel (a truthy string), and a NaN dpi crashed in
     matplotlib ("cannot convert float NaN to integer"), a dpi of 0 named no value."""
