@@ -651,6 +651,32 @@ def test_the_command_line_exits_2_without_a_traceback(tmp_path):
     assert "Traceback" not in res.stderr and not out.exists()
 
 
+@pytest.mark.parametrize(
+    "missing, argv, expected",
+    [
+        ("stable_baselines3", ["--timesteps", "10"], "not installed: stable_baselines3"),
+        ("torch", ["--timesteps", "10"], "not installed: torch"),
+        (
+            "supersuit",
+            ["--timesteps", "10", "--vec-env", "supersuit"],
+            "this command needs torch, stable-baselines3 and supersuit",
+        ),
+        ("torch", ["--evaluate", "docs/train/gains"], "not installed: torch"),
+    ],
+)
+def test_a_missing_rl_extra_is_a_usage_error_before_out_is_made(
+    tmp_path, capsys, monkeypatch, missing, argv, expected
+):
+    """On an install without the rl extra (``pip install -e ".[bench]"``) a run had created
+    ``--out`` and ended in a ``ModuleNotFoundError`` traceback from inside ``train``."""
+    monkeypatch.chdir(pathlib.Path(__file__).resolve().parent.parent)
+    monkeypatch.setitem(sys.modules, missing, None)  # importing it raises ImportError
+    out = tmp_path / "new" / "run"
+    err = _usage_error(capsys, [*argv, "--out", str(out)])
+    assert expected in err and "pip install -e '.[rl]'" in err and len(err.splitlines()[-1]) < 200
+    assert not (tmp_path / "new").exists()
+
+
 def test_a_new_run_replaces_a_previous_one_and_an_interrupted_run_leaves_no_model(
     runs, tmp_path, capsys, monkeypatch
 ):

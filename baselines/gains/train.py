@@ -209,6 +209,22 @@ def _inside(path: object, directory: str) -> bool:
     return os.path.commonpath([path, directory]) == directory
 
 
+def _check_extra(p: argparse.ArgumentParser, supersuit: bool) -> None:
+    """torch and stable-baselines3 (and SuperSuit for ``--vec-env supersuit``), the ``rl``
+    extra, are installed: without them a run had created ``--out`` and ended in a
+    ``ModuleNotFoundError`` traceback."""
+    import importlib.util
+
+    needed = ["torch", "stable_baselines3"] + (["supersuit"] if supersuit else [])
+    missing = [name for name in needed if importlib.util.find_spec(name) is None]
+    if missing:
+        names = "torch, stable-baselines3 and supersuit" if supersuit else "torch and stable-baselines3"
+        p.error(
+            f"this command needs {names} (the rl extra: pip install -e '.[rl]'); "
+            f"not installed: {', '.join(missing)}"
+        )
+
+
 def _run_state(out: str) -> str:
     """What a run directory holds after training stopped early (Ctrl-C, a failed write)."""
     if os.path.isfile(os.path.join(out, MODEL_NAME)):
@@ -331,6 +347,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    _check_extra(p, supersuit=args.vec_env == "supersuit" and not args.evaluate)
     if args.out is None:
         args.out = "runs/eval" if args.evaluate else "runs/gains"
 
