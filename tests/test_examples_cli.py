@@ -112,3 +112,28 @@ def test_rllib_summary_reads_the_lifetime_steps_from_the_env_runners_first(monke
     row = mod.summarize(result)
     assert row["env_steps_lifetime"] == 600
     assert (row["iteration"], row["env_steps"], row["agent_steps"]) == (3, 200, 2000)
+
+
+@pytest.mark.parametrize(
+    "script, argv",
+    [
+        ("condition1.py", ["--out", "ro/fig.png"]),
+        ("paper_figures.py", ["--which", "fig7", "--out", "ro/figs"]),
+        ("fidelity.py", ["--dt", "1e-3", "--out", "ro/table.md"]),
+    ],
+)
+def test_an_unwritable_out_is_a_usage_error_before_any_run(tmp_path, capsys, monkeypatch, script, argv):
+    """A directory no file can be created in (a read-only mount, /proc; os.access says yes to
+    root) is refused before the runs: the examples had run first (fidelity.py for minutes)
+    and then ended in a PermissionError traceback."""
+    import tempfile
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    err = _usage_error(monkeypatch, capsys, script, "ray", argv)
+    out = argv[-1]
+    assert f"--out '{out}' is not writable (cannot create a file in '{tmp_path}': Permission denied)" in err
+    assert len(err) < 1000 and not (tmp_path / "ro").exists()
