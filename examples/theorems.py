@@ -426,8 +426,19 @@ def section_feedthrough(dts: list[float]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dt", type=float, nargs="+", default=[1e-4, 1e-5])
-    ap.add_argument("--only", choices=["1", "2", "3", "random", "eq14", "feedthrough"], default=None)
+    ap.add_argument(
+        "--dt",
+        type=float,
+        nargs="+",
+        default=[1e-4, 1e-5],
+        help="step sizes in s, in [1e-7, 1e-3] (default 1e-4 1e-5)",
+    )
+    ap.add_argument(
+        "--only",
+        choices=["1", "2", "3", "random", "eq14", "feedthrough"],
+        default=None,
+        help="print one section",
+    )
     args = ap.parse_args(argv)
     for dt in args.dt:
         if not (1e-7 <= dt <= 1e-3):  # as examples/fidelity.py

@@ -219,7 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"episode length (s), in (0, {MAX_T_FINAL:g}], at least one step; default 0.4",
     )
     parser.add_argument("--ippo", action="store_true", help="per-agent critic (IPPO) instead of MAPPO")
-    parser.add_argument("--seed", type=integer_arg(0, 2**32 - 1), default=0)
+    parser.add_argument(
+        "--seed", type=integer_arg(0, 2**32 - 1), default=0, help="integer in [0, 4294967295] (default 0)"
+    )
     args = parser.parse_args(argv)
     import bcast_env
 
