@@ -46,7 +46,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from baselines import suite, throughput
-from baselines.cli import deepest_existing, flags_given, integer_arg, probe_writable, write_failed
+from baselines.cli import deepest_existing, flags_given, integer_arg, refuse_unwritable, write_failed
 from bcast_env import metrics
 
 __all__ = ["format_tables", "main", "run_suite"]
@@ -370,13 +370,7 @@ def _check_out(p: argparse.ArgumentParser, out: str) -> None:
     probe = deepest_existing(out)
     if not os.path.isdir(probe):
         p.error(f"--out {out!r} cannot be created: {probe!r} is a file, not a directory")
-    try:
-        probe_writable(probe, ".bcast-bench-probe-")
-    except OSError as exc:
-        p.error(
-            f"--out {out!r} is not writable (cannot create a file in {probe!r}: "
-            f"{exc.strerror or exc}); give a writable directory"
-        )
+    refuse_unwritable(p, "--out", out, probe, ".bcast-bench-probe-", "give a writable directory")
     for name in (*RESULT_FILES, *figure_names()):
         path = os.path.join(out, name)
         if os.path.isdir(path):

@@ -20,6 +20,7 @@ __all__ = [
     "flags_given",
     "integer_arg",
     "probe_writable",
+    "refuse_unwritable",
     "write_failed",
 ]
 
@@ -79,6 +80,27 @@ def probe_writable(directory: str, prefix: str = ".bcast-probe-") -> None:
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=prefix, suffix=".tmp")
     os.close(fd)
     os.unlink(tmp)
+
+
+def refuse_unwritable(
+    parser: argparse.ArgumentParser,
+    flag: str,
+    value: str,
+    directory: str,
+    prefix: str = ".bcast-probe-",
+    hint: str = "",
+) -> None:
+    """A usage error (``parser.error``) unless a file can be created in ``directory``, where
+    the path ``value`` of ``flag`` is to be written (:func:`probe_writable`): "FLAG 'VALUE' is
+    not writable (cannot create a file in 'DIRECTORY': <reason>)", then ``; hint`` if given."""
+    try:
+        probe_writable(directory, prefix)
+    except OSError as exc:
+        tail = f"; {hint}" if hint else ""
+        parser.error(
+            f"{flag} {value!r} is not writable (cannot create a file in {directory!r}: "
+            f"{exc.strerror or exc}){tail}"
+        )
 
 
 def write_failed(prog: str, out: str, exc: OSError, detail: str = "", what: str = "the results") -> int:

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import bcast_env
-from baselines.cli import deepest_existing, probe_writable
+from baselines.cli import deepest_existing, refuse_unwritable
 from bcast_env.plotting import plot_paper_figure, save_figure
 
 
@@ -29,12 +29,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parent = deepest_existing(os.path.dirname(os.path.abspath(args.out)))
     if not os.path.isdir(parent):
         parser.error(f"--out {args.out!r}: {parent!r} is not a directory")
-    try:
-        probe_writable(parent)
-    except OSError as exc:
-        parser.error(
-            f"--out {args.out!r} is not writable (cannot create a file in {parent!r}: {exc.strerror or exc})"
-        )
+    refuse_unwritable(parser, "--out", args.out, parent)
 
     env = bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1())
     traj = bcast_env.rollout(env, bcast_env.policies.ASC.paper(), seed=0)

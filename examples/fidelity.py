@@ -26,7 +26,7 @@ from functools import cache
 import numpy as np
 
 import bcast_env
-from baselines.cli import deepest_existing, probe_writable
+from baselines.cli import deepest_existing, refuse_unwritable
 from bcast_env.atomic import replaced_atomically
 from bcast_env.metrics import window_roles
 from bcast_env.policies import ASC, ASSC, Integral
@@ -141,13 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parent = deepest_existing(os.path.dirname(os.path.abspath(args.out)))
         if not os.path.isdir(parent):
             ap.error(f"--out {args.out!r}: {parent!r} is not a directory")
-        try:
-            probe_writable(parent)
-        except OSError as exc:
-            ap.error(
-                f"--out {args.out!r} is not writable (cannot create a file in {parent!r}: "
-                f"{exc.strerror or exc})"
-            )
+        refuse_unwritable(ap, "--out", args.out, parent)
     md = table(step_sizes)
     sys.stdout.write(md)
     if args.out:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import bcast_env
-from baselines.cli import deepest_existing, probe_writable
+from baselines.cli import deepest_existing, refuse_unwritable
 from bcast_env import policies, scenarios
 from bcast_env.plotting import plot_paper_figure, save_figure
 
@@ -130,13 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.out or not os.path.isdir(deepest_existing(args.out)):
         parser.error(f"--out must be a directory (existing or new), got {args.out!r}")
-    try:
-        probe_writable(deepest_existing(args.out))
-    except OSError as exc:
-        parser.error(
-            f"--out {args.out!r} is not writable (cannot create a file in "
-            f"{deepest_existing(args.out)!r}: {exc.strerror or exc})"
-        )
+    refuse_unwritable(parser, "--out", args.out, deepest_existing(args.out))
     keys = list(FIGURES) if args.which == "all" else [args.which]
     rows = [make_figure(k, args.out) for k in _progress(keys)]
 
