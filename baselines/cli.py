@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import math
 import os
 import re
 import sys
 import tempfile
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
+from typing import Any, TextIO, TypeVar
 
 from baselines.files import ResultsNotWritten
 
 __all__ = [
     "FLOAT_TEXT",
     "INTEGER_TEXT",
+    "RunCounter",
     "deepest_existing",
     "finite_arg",
     "flags_given",
@@ -146,3 +150,77 @@ def flags_given(
         return value > 0 if isinstance(a, counts) else value is not _NOT_GIVEN
 
     return [a.option_strings[0] for a in actions if given(a)]
+
+
+T = TypeVar("T")
+
+
+class _LinesAboveBar:
+    """A text stream that hands whole lines to ``tqdm.write`` (which clears the bar, writes
+    them to ``stream`` and redraws the bar) and keeps a line without its newline yet."""
+
+    def __init__(self, stream: TextIO, write: Callable[..., None]) -> None:
+        self.stream, self._write, self._rest = stream, write, ""
+
+    def write(self, text: str) -> int:
+        lines, sep, self._rest = (self._rest + text).rpartition("\n")
+        if sep:
+            self._write(lines, file=self.stream)
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def close_line(self) -> None:
+        """Write what is left of the last line, as it is."""
+        if self._rest:
+            self.stream.write(self._rest)
+            self._rest = ""
+
+
+class RunCounter:
+    """A progress bar for a script whose runs are not counted in advance: a tqdm bar on
+    stderr with the runs done, the elapsed time and the rate. While it is shown, what the
+    script prints to stdout goes above the bar line by line (``tqdm.write``), so a table
+    printed between runs stays whole and stdout keeps exactly the printed text. Without tqdm
+    (the ``bench`` extra) or with ``disable``, :meth:`tick` does nothing and printing is
+    unchanged."""
+
+    def __init__(self) -> None:
+        self._bar: Any = None
+
+    def tick(self) -> None:
+        """One run done."""
+        if self._bar is not None:
+            self._bar.update()
+
+    def counted(self, fn: Callable[..., T]) -> Callable[..., T]:
+        """``fn`` with a tick after each call that returns."""
+
+        @functools.wraps(fn)
+        def call(*args: Any, **kwargs: Any) -> T:
+            result = fn(*args, **kwargs)
+            self.tick()
+            return result
+
+        return call
+
+    @contextlib.contextmanager
+    def shown(self, desc: str, disable: bool = False) -> Iterator[RunCounter]:
+        """Show the bar, labelled ``desc``, for the ``with`` block."""
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            tqdm = None
+        if tqdm is None or disable:
+            yield self
+            return
+        lines = _LinesAboveBar(sys.stdout, tqdm.write)
+        with tqdm(desc=desc, unit="run", file=sys.stderr, dynamic_ncols=True) as bar:
+            self._bar = bar
+            try:
+                with contextlib.redirect_stdout(lines):
+                    yield self
+            finally:
+                self._bar = None
+                lines.close_line()

@@ -8,7 +8,8 @@
 The long hold is the bench's ``long_hold`` protocol (``baselines.suite``): y_r = 28 held for
 ``t_hold`` s at a coarse step (the warm-up), then y_r = 10 from the held plant state and
 phases, measured for 1 s at a fine step. ``limited`` is ``paper_limited()`` (``phi_limit =
-0.2 k_lower``). Output is Markdown.
+0.2 k_lower``). Output is Markdown, on stdout; a progress bar (one tick per run) on stderr
+unless ``--no-progress``.
 """
 
 from __future__ import annotations
@@ -22,12 +23,16 @@ import numpy as np
 
 import bcast_env
 from baselines import suite
+from baselines.cli import RunCounter
 from bcast_env import metrics
 from bcast_env import theory as th
 from bcast_env.plant import Plant
 from bcast_env.policies import ASC, ASSC
 
 PLANT = Plant.paper()
+RUNS = RunCounter()  # the progress bar: one tick per run
+rollout = RUNS.counted(bcast_env.rollout)
+run_scenario = RUNS.counted(suite.run_scenario)
 
 
 def table(header: list[str], rows: list[list[str]]) -> str:
@@ -47,7 +52,7 @@ def hold(
     sc = suite.BenchScenario(
         f"hold_{t_hold:g}", step, "", warmup=warmup or (lambda: suite.long_hold_warmup(t_hold, dt_hold))
     )
-    return suite.run_scenario(sc, policy)
+    return run_scenario(sc, policy)
 
 
 def row(label: str, rec: dict) -> list[str]:
@@ -74,7 +79,7 @@ def section_finding() -> None:
         cfg = bcast_env.scenarios.paper_condition_1(
             reference=[(0.0, 28.0), (t_hold, 10.0)], t_final=t_hold + 1.0
         )
-        traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper())
+        traj = rollout(bcast_env.parallel_env(**cfg), ASC.paper())
         seg = metrics.segments(traj)[-1]
         assert traj.phi is not None
         rows.append(
@@ -96,7 +101,7 @@ def section_drift() -> None:
         for t in holds:
             env = bcast_env.parallel_env(**suite.long_hold_warmup(t, dt))
             pol = ASC.paper()
-            traj = bcast_env.rollout(env, pol)
+            traj = rollout(env, pol)
             assert pol.phi is not None
             phis.append(float(pol.phi[0, 0]))
         rate = (phis[1] - phis[0]) / (holds[1] - holds[0])
@@ -145,7 +150,7 @@ def section_choice() -> None:
     )
     warm_env = bcast_env.parallel_env(**suite.long_hold_warmup(100.0, 1e-3))
     warm = ASC.paper()
-    bcast_env.rollout(warm_env, warm)
+    rollout(warm_env, warm)
     assert warm.phi is not None
     x_end, phi_end = warm_env.state()[: warm_env.plant.n_states], warm.phi[0]
     k_lower = warm.k_lower
@@ -157,7 +162,7 @@ def section_choice() -> None:
         for label, lim in variants:
             phi0 = phi_end if lim is None else np.clip(phi_end, -lim, lim)
             cfg = bcast_env.scenarios.paper_condition_1(reference=10.0, t_final=3.0, dt=dt, x0=x_end)
-            traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), ASC.paper(phi_limit=lim, phi0=phi0))
+            traj = rollout(bcast_env.parallel_env(**cfg), ASC.paper(phi_limit=lim, phi0=phi0))
             seg = metrics.segments(traj)[-1]
             ro = metrics.roles(traj, seg)
             first = slice(0, int(round(1.0 / dt)))
@@ -182,7 +187,7 @@ def section_paper() -> None:
         for cls in (ASC, ASSC):
             res = []
             for pol in (cls.paper(), cls.paper_limited()):
-                traj = bcast_env.rollout(bcast_env.parallel_env(**bcast_env.scenarios.SCENARIOS[scen]()), pol)
+                traj = rollout(bcast_env.parallel_env(**bcast_env.scenarios.SCENARIOS[scen]()), pol)
                 segs = metrics.segments(traj)
                 roles = [metrics.roles(traj, s) for s in segs]
                 res.append((traj, roles, float(np.max(np.abs(traj.phi) / pol.k_lower))))
@@ -221,9 +226,7 @@ def section_theorem() -> None:
     for dt in (1e-4, 1e-5):
         for e_lim in (None, 0.2, 0.05):
             pol = ASC.paper() if e_lim is None else ASC.paper_limited(error_limit=e_lim)
-            traj = bcast_env.rollout(
-                bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(dt=dt)), pol
-            )
+            traj = rollout(bcast_env.parallel_env(**bcast_env.scenarios.paper_condition_1(dt=dt)), pol)
             ph = th.trajectory_phases(traj, pol)
             st = th.error_states(traj, PLANT)
             rep = th.theorem1_defect(traj, PLANT, pol, states=st, phases=ph)
@@ -271,18 +274,20 @@ SECTIONS = {
 }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=list(SECTIONS), help="print one section")
     parser.add_argument("--fine", action="store_true", help="the holds at dt / 10 (hold 1e-4 s, step 1e-5 s)")
-    args = parser.parse_args()
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (on stderr)")
+    args = parser.parse_args(argv)
     start = time.perf_counter()
-    for name, fn in SECTIONS.items():
-        if args.only == name or (args.only is None and name != "finding"):
-            if name == "hold":
-                section_hold(args.fine)
-            else:
-                fn()
+    with RUNS.shown("phase limit", disable=args.no_progress):
+        for name, fn in SECTIONS.items():
+            if args.only == name or (args.only is None and name != "finding"):
+                if name == "hold":
+                    section_hold(args.fine)
+                else:
+                    fn()
     print(f"({time.perf_counter() - start:.0f} s)")
 
 

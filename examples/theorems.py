@@ -6,7 +6,8 @@
 
 Every number comes from :mod:`bcast_env.theory` on :func:`bcast_env.rollout` trajectories:
 storages in closed form, ``int v e dt`` exact per step (Van Loan), per constant-reference
-segment. Output is Markdown.
+segment. Output is Markdown, on stdout; a progress bar (one tick per run) on stderr
+unless ``--no-progress``.
 """
 
 from __future__ import annotations
@@ -17,17 +18,20 @@ import time
 import numpy as np
 
 import bcast_env
+from baselines.cli import RunCounter
 from bcast_env import metrics
 from bcast_env import theory as th
 from bcast_env.plant import Plant
 from bcast_env.policies import ASC, ASSC, Integral
 
 PLANT = Plant.paper()
+RUNS = RunCounter()  # the progress bar: one tick per rollout
+rollout = RUNS.counted(bcast_env.rollout)
 
 
 def run(policy, dt: float, **cfg_overrides):
     cfg = bcast_env.scenarios.paper_condition_1(dt=dt, **cfg_overrides)
-    traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), policy)
+    traj = rollout(bcast_env.parallel_env(**cfg), policy)
     return traj, th.trajectory_phases(traj, policy), th.error_states(traj, cfg["plant"])
 
 
@@ -258,19 +262,19 @@ def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
     for j, c in enumerate(cases):
         cfg = c.env_kwargs(1e-4, 0.2)
         pol = c.asc()
-        traj = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol)
+        traj = rollout(bcast_env.parallel_env(**cfg), pol)
         ph, st = th.trajectory_phases(traj, pol), th.error_states(traj, c.plant)
         tol = 1e-4 * float(np.max(np.abs(st.v))) * float(np.abs(np.diff(st.x_start @ c.plant.c)).sum())
         rep = th.theorem1_defect(traj, c.plant, pol, states=st, phases=ph)
         F = th.sampled_feedthrough(traj, c.plant)
         w = th.theorem1_total_storage(traj, c.plant, pol, states=st, phases=ph)
         pol2 = c.assc()
-        traj2 = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol2)
+        traj2 = rollout(bcast_env.parallel_env(**cfg), pol2)
         ph2 = th.trajectory_phases(traj2, pol2)
         ex = th.theorem2_excess(traj2, c.plant, pol2, phases=ph2)
         vu = th.theorem2_vu(traj2, pol2, phases=ph2)
         pol3 = c.integral()
-        traj3 = bcast_env.rollout(bcast_env.parallel_env(**cfg), pol3)
+        traj3 = rollout(bcast_env.parallel_env(**cfg), pol3)
         ph3, st3 = th.trajectory_phases(traj3, pol3), th.error_states(traj3, c.plant)
         r3 = th.theorem3_defect(traj3, c.plant, pol3, states=st3, phases=ph3)
         a3 = th.theorem3_defect(traj3, c.plant, pol3, "a40", states=st3, phases=ph3)
@@ -328,7 +332,7 @@ def section_random(dts: list[float], seed: int = 2024, n: int = 14) -> None:
         vals = []
         for dt in dts:
             pol = c.asc() if kind == "ASC" else c.integral()
-            traj = bcast_env.rollout(bcast_env.parallel_env(**c.env_kwargs(dt, 0.1)), pol)
+            traj = rollout(bcast_env.parallel_env(**c.env_kwargs(dt, 0.1)), pol)
             ph, st = th.trajectory_phases(traj, pol), th.error_states(traj, c.plant)
             rep = (th.theorem1_defect if kind == "ASC" else th.theorem3_defect)(
                 traj, c.plant, pol, states=st, phases=ph
@@ -380,7 +384,7 @@ def section_feedthrough(dts: list[float]) -> None:
                 plant=plant, n_agents=1, u_max=30.0, reference=12.0, t_final=0.6, dt=dt
             )
             pol = ASC(k_lower=10.0, k_upper_on=kon, k_upper_off=10.0, u_min=0.0, u_max=30.0)
-            traj = bcast_env.rollout(env, pol)
+            traj = rollout(env, pol)
             i0 = int(round(0.4 / dt))
             row.append(f"{traj.u[i0:].mean() / 30.0:.5f} / {traj.e[i0:].mean():.5f}")
             D = th.theorem1_defect(traj, plant, pol).segments[0].D
@@ -400,7 +404,7 @@ def section_feedthrough(dts: list[float]) -> None:
         row = [name]
         for dt in dts:
             env = bcast_env.parallel_env(plant=plant, reference=10.0 * plant.dc_gain, t_final=0.5, dt=dt)
-            traj = bcast_env.rollout(env, make())
+            traj = rollout(env, make())
             row.append(g(float(np.abs(traj.e[int(round(0.4 / dt)) :]).mean())))
         rows.append(row)
     print(table(["policy"] + [f"dt = {d:g}" for d in dts], rows))
@@ -414,7 +418,7 @@ def section_feedthrough(dts: list[float]) -> None:
             row = [g(d), name]
             for dt in dts:
                 env = bcast_env.parallel_env(plant=plant, reference=10.0 * plant.dc_gain, t_final=0.5, dt=dt)
-                traj = bcast_env.rollout(env, ASC.paper(**over))
+                traj = rollout(env, ASC.paper(**over))
                 tail = slice(int(round(0.4 / dt)), None)
                 mod = len(metrics.window_roles(traj, tail)["modulating"])
                 row.append(f"{traj.e[tail].mean():.4f} / {np.abs(traj.e[tail]).mean():.4f} / {mod}")
@@ -439,6 +443,7 @@ def main(argv: list[str] | None = None) -> None:
         default=None,
         help="print one section",
     )
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar (on stderr)")
     args = ap.parse_args(argv)
     for dt in args.dt:
         if not (1e-7 <= dt <= 1e-3):  # as examples/fidelity.py
@@ -452,9 +457,10 @@ def main(argv: list[str] | None = None) -> None:
         "eq14": section_eq14,
         "feedthrough": lambda: section_feedthrough(args.dt),
     }
-    for name, fn in sections.items():
-        if args.only is None or args.only == name:
-            fn()
+    with RUNS.shown("theorems", disable=args.no_progress):
+        for name, fn in sections.items():
+            if args.only is None or args.only == name:
+                fn()
     print(f"_({time.perf_counter() - t0:.0f} s)_")
 
 

@@ -137,3 +137,25 @@ def test_an_unwritable_out_is_a_usage_error_before_any_run(tmp_path, capsys, mon
     out = argv[-1]
     assert f"--out '{out}' is not writable (cannot create a file in '{tmp_path}': Permission denied)" in err
     assert len(err) < 1000 and not (tmp_path / "ro").exists()
+
+
+@pytest.mark.requires_tqdm
+@pytest.mark.parametrize("disable", [False, True])
+def test_run_counter_counts_the_runs_and_keeps_stdout_as_printed(capsys, disable):
+    """examples/theorems.py's and phase_limit.py's bar (baselines.cli.RunCounter): one tick
+    per counted call, on stderr; stdout holds exactly what was printed, a line left without
+    its newline included, whether the bar is shown or not."""
+    from baselines.cli import RunCounter
+
+    runs = RunCounter()
+    square = runs.counted(lambda x: x * x)
+    with runs.shown("runs", disable=disable):
+        print("| a | b |")
+        assert [square(x) for x in (1, 2, 3)] == [1, 4, 9]
+        print("| 1 | 2 |\n", end="")
+        print("no newline", end="")
+    runs.tick()  # not shown: nothing happens
+    captured = capsys.readouterr()
+    assert captured.out == "| a | b |\n| 1 | 2 |\nno newline"
+    bar = captured.err.replace("\r", "\n").splitlines()
+    assert (bar == []) if disable else any(line.startswith("runs: 3run ") for line in bar)
