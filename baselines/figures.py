@@ -60,7 +60,7 @@ def plot_step_size_study(records: Sequence[dict[str, Any]]):
             label += " (0 drawn at 1e-12)" if np.all(rip[rip < 1e-12] == 0) else " (< 1e-12 drawn at 1e-12)"
         ax.loglog(dts, np.maximum(rip, 1e-12), "o-", color=POLICY_COLORS.get(policy), label=label)
     ax.axvline(1e-4, color="0.6", ls=":", lw=1)
-    ax.text(1e-4, ax.get_ylim()[1], " paper's dt", va="top", fontsize=8, color="0.4")
+    ax.text(1e-4, ax.get_ylim()[1], " default dt", va="top", fontsize=8, color="0.4")
     ax.set_xlabel("step dt [s]")
     ax.set_ylabel("steady-state ripple of $y_p$ (peak to peak)")
     ax.set_title("Switching chatter against the step size ($y_r = 10$, steady state)")

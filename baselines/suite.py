@@ -93,9 +93,9 @@ def _registered(sc: Scenario) -> BenchScenario:
 
 
 #: The long hold: y_r = 28 held for LONG_HOLD_S s at LONG_HOLD_DT s (the warm-up), then the step
-#: down to 10, measured for 1 s at the paper's dt = 1e-4 s. ASC's phase drift while it holds
+#: down to 10, measured for 1 s at the default dt = 1e-4 s. ASC's phase drift while it holds
 #: is proportional to dt (0.09 /s for agent 1 at 1e-4 s, 0.87 /s at 1e-3 s), so 50 s at 1e-3 s
-#: winds the phases up as far as about 500 s at the paper's step (tests/test_phase_limit.py
+#: winds the phases up as far as about 500 s at the default step (tests/test_phase_limit.py
 #: holds 100 s; 50 s keeps the suite's time in bounds).
 LONG_HOLD_S = 50.0
 LONG_HOLD_DT = 1e-3

@@ -1,4 +1,4 @@
-"""Each Section IV claim of the paper against this env, at the paper's dt and in the limit.
+"""Each Section IV claim of the paper against this env, at the default dt and in the limit.
 
     python examples/fidelity.py                           # dt = 1e-4, 1e-5, 1e-6 s (about 10 min)
     python examples/fidelity.py --dt 1e-4 --dt 1e-5       # quicker

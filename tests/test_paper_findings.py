@@ -39,8 +39,8 @@ def test_asc_condition_1_divides_roles_as_in_fig_7():
     """Paper: with y_r = 28, 'agents 1-8 selected U_p and the other agents 9 and 10 switched';
     with y_r = 10, 'agents 1-3 selected U_p ... agent 4 switched ... agent 5 selected U_n',
     agents 6-10 'stopped'. Asserted on the last 0.05 s and 0.1 s of each half of Condition 1
-    at the paper's dt = 1e-4 s. (At dt = 1e-5 s agent 9 stays on as well, the limit's
-    9 on / 1 switching for u_r = 28: tests/test_convergence.py.)"""
+    at the default dt = 1e-4 s (the paper prints no step size). (At dt = 1e-5 s agent 9 stays
+    on as well, the limit's 9 on / 1 switching for u_r = 28: tests/test_convergence.py.)"""
     traj = run("ASC", 1)
     u, _, e = window(traj, 0.15, 0.2)
     assert np.all(u[:, :8] == 3.0)  # agents 1-8 on throughout

@@ -451,3 +451,15 @@ def test_many_agents_legend_sits_right_of_the_panels():
     box = legend.get_window_extent()
     assert all(box.x0 >= ax.get_window_extent().x1 for ax in axes)
     assert box.x1 <= fig.bbox.x1 + 0.5  # inside the figure (0.5 px: rounding)
+
+
+def test_step_size_marker_names_the_default_step_not_the_papers():
+    """The vertical line at dt = 1e-4 s marks the package's default step: the paper prints no
+    step size, so the label must not call it the paper's."""
+    from baselines.figures import plot_step_size_study
+
+    ripples = ((1e-3, 0.7), (1e-4, 0.075))
+    records = [{"policy": "asc", "dt": dt, "metrics": {"ripple": r}} for dt, r in ripples]
+    ax = plot_step_size_study(records).get_axes()[0]
+    texts = [t.get_text().strip() for t in ax.texts]
+    assert texts == ["default dt"]

@@ -15,7 +15,7 @@ from bcast_env.policies import ASC, ASSC
 def test_asc_roles_at_a_ten_times_finer_step():
     """The division of roles in Condition 1 at dt = 1e-5 s (measured, dt = 1e-6 s agrees): with
     y_r = 28 agents 1-9 are on and agent 10 alone switches (mean 0.99: u_r = 28 = 9 x 3 + 1);
-    at the paper's dt = 1e-4 s agent 9 is drawn into the switching too (mean 2.76), which is
+    at the default dt = 1e-4 s agent 9 is drawn into the switching too (mean 2.76), which is
     what the paper's Fig. 7 shows. With y_r = 10 the sets are those of the paper at every dt:
     1-3 on, 4 switching, 5-10 off."""
     cfg = bcast_env.scenarios.paper_condition_1(dt=1e-5)
