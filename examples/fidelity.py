@@ -31,7 +31,10 @@ from bcast_env.atomic import replaced_atomically
 from bcast_env.metrics import window_roles
 from bcast_env.policies import ASC, ASSC, Integral
 
-POLICIES = {"Integral": Integral, "ASC": ASC, "ASSC": ASSC}
+#: The preset each claim runs. Section IV.B's integral controller is the literal (11) with the
+#: output clipped (``Integral.paper_free``), the variant that matches Fig. 6 (``Integral``'s
+#: docstring) and that ``examples/paper_figures.py`` draws as Fig. 6.
+POLICIES = {"Integral": Integral.paper_free, "ASC": ASC.paper, "ASSC": ASSC.paper}
 
 
 @dataclass(frozen=True)
@@ -65,14 +68,14 @@ CLAIMS = (
 
 @cache
 def run(policy: str, condition: int, t_final: float, dt: float) -> bcast_env.Trajectory:
-    """One episode of the paper's preset on Condition 1 or 2 at step ``dt`` (s)."""
+    """One episode of the claim's preset (:data:`POLICIES`) on Condition 1 or 2 at step ``dt`` (s)."""
     if condition == 1:
         cfg = bcast_env.scenarios.paper_condition_1(
             reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final, dt=dt
         )
     else:
         cfg = bcast_env.scenarios.paper_condition_2(t_final=t_final, dt=dt)
-    return bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy].paper())
+    return bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy]())
 
 
 def _ranges(idx: Sequence[int]) -> str:
