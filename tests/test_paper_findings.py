@@ -16,14 +16,14 @@ POLICIES = {"ASC": ASC, "ASSC": ASSC, "Integral": Integral}
 
 
 @cache
-def run(policy: str, condition: int, t_final: float = 0.4):
+def run(policy: str, condition: int, t_final: float = 0.4, preset: str = "paper"):
     if condition == 1:
         cfg = bcast_env.scenarios.paper_condition_1(
             reference=[(0.0, 28.0), (t_final / 2, 10.0)], t_final=t_final
         )
     else:
         cfg = bcast_env.scenarios.paper_condition_2()
-    return bcast_env.rollout(bcast_env.parallel_env(**cfg), POLICIES[policy].paper())
+    return bcast_env.rollout(bcast_env.parallel_env(**cfg), getattr(POLICIES[policy], preset)())
 
 
 def window(traj, t0, t1):
@@ -93,12 +93,14 @@ def test_assc_has_far_less_steady_state_ripple_than_asc():
     assert np.all(u[:, 4:] == 0.0)
 
 
-def test_integral_controller_spreads_the_load_without_roles():
+@pytest.mark.parametrize("preset", ["paper", "paper_free"])
+def test_integral_controller_spreads_the_load_without_roles(preset):
     """Paper (Fig. 6): the integral controller did not track in the first half ('sufficient
-    input did not be generated') and 'did not generate a clear division of roles'."""
-    traj = run("Integral", 1)
+    input did not be generated') and 'did not generate a clear division of roles'; both the
+    clamped integrator (the default) and the literal (11) with the output clipped (Fig. 6)."""
+    traj = run("Integral", 1, preset=preset)
     assert traj.y[1999] < 27.0  # y_r = 28 not reached by t = 0.2 s (measured 26.55)
-    long = run("Integral", 1, 1.0)
+    long = run("Integral", 1, 1.0, preset=preset)
     u, _, e = window(long, 0.95, 1.0)
     inside = (u[-1] > 1e-3) & (u[-1] < 3.0 - 1e-3)
     assert inside.sum() >= 8  # measured 10 of 10 agents at intermediate values

@@ -28,8 +28,9 @@ class StochasticOnOff(BroadcastPolicy):
     error (a Poisson process per unit), so the expected number of ON units integrates ``e``,
     like a stochastic integral controller, and nothing switches when ``e = 0``.
 
-    This is a reconstruction: the paper gives no formula for [23], and Ueda et al.'s units
-    also have a refractory period and a load-dependent probability that are left out here.
+    This is a reconstruction: the paper cites Ueda et al. [23] (stochastic ON-OFF control of
+    muscle units from the length error alone) but gives no formula for it, so this is the
+    simplest law of that description, not [23]'s model.
 
     ==================  ===============================================================
     Observation         ``e`` (broadcast error), per agent
