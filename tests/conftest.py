@@ -98,3 +98,26 @@ def full_disk(monkeypatch: pytest.MonkeyPatch):
         monkeypatch.setattr(atomic.os, "replace", replace)
 
     return fill
+
+
+@pytest.fixture
+def load_example():
+    """``load_example(name)``: the module of ``examples/<name>.py``, executed anew (under the
+    name ``_example_<name>``, in ``sys.modules`` only while it executes: the scripts'
+    dataclasses look their module up there)."""
+    import importlib.util
+    import pathlib
+    import sys
+
+    def load(name: str):
+        path = pathlib.Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(f"_example_{name}", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        try:
+            spec.loader.exec_module(mod)
+        finally:
+            sys.modules.pop(spec.name, None)
+        return mod
+
+    return load

@@ -112,29 +112,13 @@ def test_integral_controller_spreads_the_load_without_roles(preset):
         assert modulating.sum() == 1
 
 
-def _load_example(name: str):
-    import importlib.util
-    import pathlib
-    import sys
-
-    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"_findings_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses in the script look their module up here
-    try:
-        spec.loader.exec_module(mod)
-    finally:
-        sys.modules.pop(spec.name, None)
-    return mod
-
-
-def test_fidelity_judges_fig_6_claims_on_the_fig_6_controller():
+def test_fidelity_judges_fig_6_claims_on_the_fig_6_controller(load_example):
     """examples/fidelity.py's Section IV.B rows ("IV.B, Fig. 6") run the integral controller
     that examples/paper_figures.py draws as Fig. 6, the literal (11) with the output clipped;
     the clamped default differs after the saturation of the first half (at 0.4 s on a
     dt = 1e-3 s grid its inputs differ by more than 0.1), so the rows would describe another
     controller than the figure."""
-    fidelity, figures = _load_example("fidelity"), _load_example("paper_figures")
+    fidelity, figures = load_example("fidelity"), load_example("paper_figures")
     claims = [c for c in fidelity.CLAIMS if c.where.startswith("IV.B")]
     assert len(claims) == 2 and {c.policy for c in claims} == {"Integral"}
     traj = fidelity.run("Integral", 1, 0.4, 1e-3)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 import warnings
@@ -257,19 +256,8 @@ def test_save_figure_is_atomic(asc_traj, tmp_path, monkeypatch):
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
-def _load_example(name: str):
-    spec = importlib.util.spec_from_file_location(f"_example_{name}", EXAMPLES / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses in the script look their module up here
-    try:
-        spec.loader.exec_module(mod)
-    finally:
-        sys.modules.pop(spec.name, None)
-    return mod
-
-
-def test_paper_figures_main_writes_fig7(tmp_path, capsys):
-    mod = _load_example("paper_figures")
+def test_paper_figures_main_writes_fig7(tmp_path, capsys, load_example):
+    mod = load_example("paper_figures")
     assert mod.main(["--which", "fig7", "--out", str(tmp_path)]) == 0
     png = tmp_path / "fig7_asc_condition1.png"
     assert png.is_file() and png.stat().st_size > 0
@@ -321,8 +309,8 @@ def test_show_phase_and_dpi_are_checked(asc_traj, tmp_path):
     assert width("own.png") == width("direct.png") == round(fig.get_figwidth() * DEFAULT_DPI)
 
 
-def test_segment_tail_errors():
-    mod = _load_example("paper_figures")
+def test_segment_tail_errors(load_example):
+    mod = load_example("paper_figures")
     traj = _short_traj(reference=[(0.0, 28.0), (0.01, 10.0)])
     tails = mod.segment_tail_errors(traj, tail_s=0.002)
     assert len(tails) == 2
