@@ -116,9 +116,9 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
                 " under a fault, + k faulted, take none) and"
                 " running cost (cost/s) of the last segment; recovery = the slowest over the"
                 " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="
-                " cost above the cheapest static split (MILP; * = time limit hit, best split"
-                " found), gap duty = above the cheapest time-sharing schedule (LP"
-                " relaxation)."
+                " cost above the cheapest static split (MILP; * = the oracle's node limit hit,"
+                " above the best split found), gap duty = above the cheapest time-sharing"
+                " schedule (LP relaxation)."
             ),
             "",
         ]

@@ -683,3 +683,29 @@ def test_the_run_count_announced_is_the_records_the_default_suite_writes():
     header = (ROOT / "docs" / "bench" / "results.md").read_text().splitlines()[2]
     assert header.startswith("103 runs, seed 0")  # the summary line of the default suite's run
     assert sum(map(bench.task_runs, tasks)) == 103 and len(tasks) == 87
+
+
+def test_the_tables_star_is_the_oracles_node_limit_the_suite_sets_no_time_limit(monkeypatch):
+    """A gap marked ``*`` is against the best split found when the MILP stopped early; the suite
+    runs the oracle with its node limit (``oracle_split``'s default, 100 nodes) and no time
+    limit, so the legend names the node limit (it said "time limit hit")."""
+    from bcast_env.costs import oracle_split as _real
+
+    calls = []
+    monkeypatch.setattr(suite, "_ORACLE_CACHE", {})
+
+    def recording(*args, **kwargs):
+        calls.append(kwargs)
+        return _real(*args, **kwargs)
+
+    monkeypatch.setattr(suite, "oracle_split", recording)
+    rec = suite.run_scenario(
+        suite.BenchScenario("short", lambda: bcast_env.scenarios.paper_condition_1(t_final=0.01), "0.01 s"),
+        "asc",
+    )
+    assert len(calls) == 2 and {c["time_sharing"] for c in calls} == {False, True}
+    assert all("time_limit" not in c and "node_limit" not in c for c in calls)  # the defaults
+    rec["metrics"]["segments"][-1]["oracle_optimal"] = False  # as the 1000-agent scenario's
+    table = bench.format_tables([rec])
+    assert "| short | asc | 10 |" in table and " % * |" in table
+    assert "* = the oracle's node limit hit" in table and "time limit" not in table
