@@ -48,8 +48,9 @@ class Trajectory:
     reference_jumps: bool | None = None
 
     def __post_init__(self) -> None:
-        """Shapes checked (at least one sample, one agent; ``dt`` a finite time > 0 s), so
-        that a hand-built trajectory fails here, naming the field, not inside a metric."""
+        """Shapes checked (at least one sample, one agent; ``dt`` a finite time > 0 s) and
+        every array but ``phi`` finite, so that a hand-built trajectory fails here, naming the
+        field, not inside a metric (or with a metric's answer that a NaN made up)."""
         check_seconds("Trajectory.dt", self.dt)
         names = ("t", "y", "y_ref", "e", "u_r", "u", "u_commanded", "u_min", "u_max")
         for name in (*names, "phi") if self.phi is not None else names:
@@ -80,6 +81,17 @@ class Trajectory:
             got = getattr(self, name).shape
             if got not in ((m,), (0,)):
                 raise ValueError(f"Trajectory.{name} must have shape ({m},) (one per agent), got shape {got}")
+        # a NaN compares False: settling_time and recovery_time read it as inside the band
+        # (settled, recovered) and the roles as "modulating"; the envs' records are finite
+        for name in names:
+            value = getattr(self, name)
+            bad = ~np.isfinite(value)
+            if bad.any():
+                where = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise ValueError(
+                    f"Trajectory.{name} must be finite, got {value[where]} at index "
+                    f"{where[0] if len(where) == 1 else where} (the metrics would read it as a value)"
+                )
 
     @property
     def n_agents(self) -> int:

@@ -517,3 +517,24 @@ def test_a_window_that_is_not_a_slice_is_refused_by_name(window):
             f(tr, window)
     with pytest.raises(TypeError, match=r"Segment.steady\(\)\), got NoneType None"):
         M.window_roles(tr, None)
+
+
+def test_a_trajectory_with_a_non_finite_sample_is_refused_naming_the_field_and_the_sample():
+    """A NaN compares False against every band: a hand-built trajectory whose output turned NaN
+    after k = 3 was "settled" at 0.3 s with overshoot 0.0, "recovered" at once after a fault,
+    and its NaN inputs were an agent "modulating". Refused where it is built."""
+    tr = synthetic(Y, R, U, faults=[Fault(0, 0.9)])
+    fields = {k: getattr(tr, k) for k in tr.__dataclass_fields__}
+    y = tr.y.copy()
+    y[4:] = np.nan
+    with pytest.raises(ValueError, match=r"Trajectory.y must be finite, got nan at index 4"):
+        Trajectory(**{**fields, "y": y, "e": tr.y_ref - y})
+    u = tr.u.copy()
+    u[7, 1] = np.inf
+    with pytest.raises(ValueError, match=r"Trajectory.u must be finite, got inf at index \(7, 1\)"):
+        Trajectory(**{**fields, "u": u})
+    for name in ("t", "y_ref", "e", "u_r", "u_commanded", "u_max"):
+        bad = getattr(tr, name).astype(float)
+        bad.flat[-1] = -np.inf
+        with pytest.raises(ValueError, match=rf"Trajectory.{name} must be finite, got -inf at index"):
+            Trajectory(**{**fields, name: bad})
