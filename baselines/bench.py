@@ -111,8 +111,10 @@ def format_tables(records: Sequence[dict[str, Any]]) -> str:
         lines += [
             "",
             (
-                "Columns: IAE = integral of |e| (output x s); overshoot of the first segment;"
-                " settling (2 %), ripple (peak to peak over the last quarter), roles (agents"
+                "Columns: IAE = integral of |e| (output x s); max abs e = the largest |e| of the"
+                " run (y_r itself from rest at t = 0); overshoot of the first segment;"
+                " settling (s from the segment's start; 2 % of the step, of |y_r| after a"
+                " fault), ripple (peak to peak over the last quarter), roles (agents"
                 " under a fault, + k faulted, take none) and"
                 " running cost (cost/s) of the last segment; recovery = the slowest over the"
                 " faults (5 ms mean of e back within 2 %; - if it never is); gap static ="

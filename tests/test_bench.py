@@ -709,3 +709,8 @@ def test_the_tables_star_is_the_oracles_node_limit_the_suite_sets_no_time_limit(
     table = bench.format_tables([rec])
     assert "| short | asc | 10 |" in table and " % * |" in table
     assert "* = the oracle's node limit hit" in table and "time limit" not in table
+    # every column is in the legend: max abs e (the largest |e|, e(0) = y_r from rest) and the
+    # settling band's scale (the step; |y_r| in a fault segment, metrics.settling_time)
+    assert rec["metrics"]["max_abs_error"] == pytest.approx(28.0, rel=1e-12)
+    assert "max abs e = the largest |e| of the run" in table
+    assert "2 % of the step, of |y_r| after a fault" in table
