@@ -345,6 +345,16 @@ def _renamed(state, old, new):
         # first decision of a run, a torch traceback in bcast-bench's worker)
         (lambda s: {**s, "log_std": torch.full((3,), -200.0)}, "the network of policy.pth cannot act"),
         (lambda s: {k: v * 1e30 for k, v in s.items()}, "cannot act"),  # every weight
+        # tensors without values or of another layout (a meta tensor raised torch's
+        # RuntimeError "Tensor.item() cannot be called on meta tensors" out of the loader)
+        (
+            lambda s: {**s, "log_std": torch.empty(3, device="meta")},
+            r"log_std: \(3,\) torch\.float32 on meta",
+        ),
+        (
+            lambda s: {**s, "log_std": s["log_std"].to_sparse()},
+            r"log_std: \(3,\) torch\.float32 torch\.sparse_coo",
+        ),
     ],
 )
 def test_weights_that_do_not_fit_the_config_are_refused(runs, tmp_path, mutate, match):
@@ -352,6 +362,52 @@ def test_weights_that_do_not_fit_the_config_are_refused(runs, tmp_path, mutate, 
     with pytest.raises(ValueError, match=match) as exc:
         load_policy(str(bad))
     assert str(bad / "model.zip") in str(exc.value)
+
+
+def _patched_member(
+    run, dest, flags: int = 0, method: int | None = None, corrupt: bool = False
+) -> pathlib.Path:
+    """A copy of ``run`` whose model.zip holds only policy.pth (deflated), with its general
+    purpose ``flags`` or its compression ``method`` set in both headers, or its deflate
+    stream overwritten."""
+    import struct
+
+    shutil.copytree(run, dest)
+    raw = zipfile.ZipFile(run / "model.zip").read("policy.pth")
+    with zipfile.ZipFile(dest / "model.zip", "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("policy.pth", raw)
+    b = bytearray((dest / "model.zip").read_bytes())
+    central = b.rfind(b"PK\x01\x02")  # policy.pth is itself a zip: the outer directory is last
+    b[6] |= flags
+    b[central + 8] |= flags
+    if method is not None:
+        b[8:10] = b[central + 10 : central + 12] = struct.pack("<H", method)
+    if corrupt:
+        start = 30 + len("policy.pth")
+        b[start + 30 : start + 170] = b"\xff" * 140
+    (dest / "model.zip").write_bytes(bytes(b))
+    return dest
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"flags": 1}, r"is encrypted, password required"),  # zipfile's RuntimeError
+        ({"method": 99}, r"compression method is not supported"),  # its NotImplementedError
+        ({"corrupt": True}, r"Error -3 while decompressing data"),  # zlib.error
+    ],
+)
+def test_a_model_zip_whose_policy_pth_cannot_be_read_is_refused_naming_it(runs, tmp_path, capsys, kw, match):
+    """An encrypted member, a compression method zipfile lacks and a corrupt deflate stream
+    are refused as every other foreign file is: a ValueError naming the file (they had
+    escaped the loader as RuntimeError, NotImplementedError and zlib.error tracebacks)."""
+    bad = _patched_member(runs["gains"], tmp_path / "bad", **kw)
+    with pytest.raises(ValueError, match=r"model\.zip: policy\.pth cannot be read \(.*" + match) as exc:
+        load_policy(str(bad))
+    assert str(bad / "model.zip") in str(exc.value)
+    with pytest.raises(SystemExit) as stop:
+        train_cli.main(["--evaluate", str(bad), "--out", str(tmp_path / "eval")])
+    assert stop.value.code == 2 and "policy.pth cannot be read" in capsys.readouterr().err
 
 
 @pytest.mark.filterwarnings("ignore:Detected pickle protocol")

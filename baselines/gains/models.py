@@ -28,6 +28,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import lzma
 import math
 import numbers
 import os
@@ -36,6 +37,7 @@ import threading
 import time
 import warnings
 import zipfile
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -752,13 +754,28 @@ def _refusal(exc: BaseException) -> str:
     return "it holds more than tensors" if "weights_only" in text else first[:300]
 
 
+#: What reading a zip member raises for a file that is not a plain SB3 zip: an encrypted
+#: member (``RuntimeError``), a compression method zipfile lacks (``NotImplementedError``), a
+#: corrupt deflate or LZMA stream (``zlib.error``, ``lzma.LZMAError``), a bad CRC or header.
+_UNREADABLE = (
+    zipfile.BadZipFile,
+    OSError,
+    EOFError,
+    ValueError,
+    RuntimeError,
+    NotImplementedError,
+    zlib.error,
+    lzma.LZMAError,
+)
+
+
 def _read_weights(file: str) -> dict[str, Any]:
     """The state dict in ``file``'s ``policy.pth``, read with ``weights_only=True``."""
     import torch
 
     try:
         zf = zipfile.ZipFile(file)
-    except (zipfile.BadZipFile, OSError) as exc:
+    except _UNREADABLE as exc:
         raise ValueError(f"{file}: not a readable zip archive ({exc})") from None
     with zf:
         try:
@@ -775,7 +792,7 @@ def _read_weights(file: str) -> dict[str, Any]:
         try:
             with zf.open(info) as fh:
                 raw = fh.read(MAX_WEIGHTS_BYTES + 1)
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        except _UNREADABLE as exc:  # encrypted, an unknown compression, a corrupt stream
             raise ValueError(f"{file}: {WEIGHTS_NAME} cannot be read ({exc})") from None
     if len(raw) > MAX_WEIGHTS_BYTES:
         raise ValueError(f"{file}: {WEIGHTS_NAME} is more than {MAX_WEIGHTS_BYTES} bytes")
@@ -812,13 +829,21 @@ def _check_weights(file: str, state: dict[str, Any], expected: dict[str, Any]) -
             f"(net_arch, action): missing keys {missing[:10]}, unexpected keys "
             f"{unexpected[:10]}"
         )
+
+    def kind(t: Any) -> str:  # a dense CPU tensor is the only kind the network takes
+        extra = [str(t.layout)] if t.layout != torch.strided else []
+        extra += ["quantized"] if t.is_quantized else []
+        extra += [f"on {t.device.type}"] if t.device.type != "cpu" else []
+        return f"{tuple(t.shape)} {t.dtype}" + "".join(f" {x}" for x in extra)
+
     wrong = [
-        f"{k}: {tuple(state[k].shape)} {state[k].dtype} (expected {tuple(v.shape)} {v.dtype})"
+        f"{k}: {kind(state[k])} (expected {tuple(v.shape)} {v.dtype})"
         for k, v in expected.items()
         if state[k].shape != v.shape
         or state[k].dtype != v.dtype
         or state[k].layout != torch.strided
         or state[k].is_quantized
+        or state[k].device.type != "cpu"  # a meta tensor has no values (torch raised at isfinite)
     ]
     if wrong:
         raise ValueError(
