@@ -369,3 +369,68 @@ def test_the_gain_envs_take_the_bounds_themselves():
     tiny = GainActionEnv(**{**kw, "e_scale": 1e-300})
     with pytest.raises(FloatingPointError, match=r"e / e_scale = .* / 1e-300 is beyond float32"):
         tiny.reset(seed=0)
+
+
+@pytest.mark.requires_supersuit
+@pytest.mark.parametrize("action", ["gains", "inputs"])
+def test_both_routes_of_make_vec_env_give_the_same_numbers_and_the_same_training_run(action, tmp_path):
+    """``make_vec_env`` natively and through SuperSuit, 2 copies seeded alike, the own-cost
+    schedule running: the same observations, rewards (float32), dones, truncation flags,
+    terminal observations and step infos over 7 episodes of both scenarios, for actions
+    beyond [-1, 1] too (tolerance 0); and a short PPO run ends with the same weights on
+    both routes (docs/training.md: "both give the same training run, bit for bit")."""
+    import torch
+
+    from baselines.gains.models import TrainConfig, load_network, make_vec_env, train
+
+    kw = dict(
+        scenarios=("paper_condition_1", "paper_condition_2"),
+        decision_period=25,
+        env_overrides={"t_final": 0.01},
+        action=action,
+        n_envs=2,
+        n_steps=8,
+        batch_size=40,
+        n_epochs=2,
+        w_own=1.0,
+        w_own_until=300,
+        seed=3,
+        checkpoint_every=10**6,
+    )
+    native, m = make_vec_env(TrainConfig(vec_env="native", **kw))
+    ss, m_ss = make_vec_env(TrainConfig(vec_env="supersuit", **kw))
+    assert m == m_ss == 10 and native.num_envs == ss.num_envs == 20
+    np.testing.assert_array_equal(native.reset(), ss.reset())
+    rng = np.random.default_rng(0)
+    ends, scenarios, shared = 0, set(), []
+    for _ in range(28):  # 4 decisions per episode
+        a = rng.uniform(-1.2, 1.2, (20, native.action_space.shape[0])).astype(np.float32)
+        o1, r1, d1, i1 = native.step(a)
+        o2, r2, d2, i2 = ss.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        assert r1.dtype == r2.dtype == np.float32
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for x, y in zip(i1, i2, strict=True):
+            assert x["TimeLimit.truncated"] is y["TimeLimit.truncated"] is bool(d1[0])
+            if d1[0]:  # SuperSuit merges the reset's info over the last step's
+                np.testing.assert_array_equal(x["terminal_observation"], y["terminal_observation"])
+            else:
+                assert {k: x[k] for k in x} == {k: y[k] for k in y}
+            scenarios.add(x["scenario_index"])
+        ends += int(d1.all())
+        shared.append(bool(np.all(r1.reshape(2, 10) == r1.reshape(2, 10)[:, :1])))
+    assert ends == 7 and scenarios == {0, 1}
+    # w_own falls to 0 over ceil(300 / 20) = 15 decisions: each agent's own reward, then the shared one
+    assert not any(shared[:14]) and all(shared[15:])
+    native.close()
+    ss.close()
+
+    weights = {}
+    for route in ("native", "supersuit"):
+        out = tmp_path / route
+        train(TrainConfig(vec_env=route, total_timesteps=640, **kw), str(out), progress=False, curve=False)
+        weights[route] = load_network(str(out)).state_dict()
+    assert weights["native"].keys() == weights["supersuit"].keys()
+    for k, w in weights["native"].items():
+        assert torch.equal(w, weights["supersuit"][k]), k
