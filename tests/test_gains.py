@@ -155,6 +155,49 @@ def test_gain_env_passes_the_parallel_api_and_truncates_for_bootstrapping():
     assert rew["agent_0"] < 0
 
 
+@pytest.mark.parametrize("action", ["gains", "inputs"])
+def test_a_decisions_reward_is_the_mean_over_its_physics_steps_with_the_documented_scales(action):
+    """docs/training.md's reward, term by term: a decision of 20 physics steps gives the mean
+    of the |e| and the cost rate of 20 one-step decisions with the same action (rel 1e-12)
+    and their starts/stops summed, the switches at the first step of a decision (against
+    the last step of the one before) included; ``cost_scale`` is 58.5 (the ten agents' cost
+    rate at U_p); the reward is -(|e| / 10 + 0.5 cost / 58.5 + 0.05 switches / 10) from the
+    infos (1e-12). The episode of 105 steps ends with a decision of 5."""
+    kw = dict(scenarios=("paper_condition_1",), env_overrides={"t_final": 0.0105}, action=action)
+    held, stepped = GainActionEnv(decision_period=20, **kw), GainActionEnv(decision_period=1, **kw)
+    assert held.cost_scale == pytest.approx(58.5, rel=1e-12)
+    held.reset(seed=0)
+    stepped.reset(seed=0)
+    rng = np.random.default_rng(0)
+    lengths, switches = [], 0
+    while held.agents:
+        if action == "inputs":  # off or half way: agents start and stop at decision boundaries
+            a = {ag: rng.choice([-1.0, 0.0], 1).astype(np.float32) for ag in held.possible_agents}
+        else:
+            a = {ag: rng.uniform(-1, 1, 3).astype(np.float32) for ag in held.possible_agents}
+        obs, r, _, tr, infos = held.step(a)
+        steps = []
+        while len(steps) < 20 and stepped.agents:
+            obs1, _, _, tr1, i1 = stepped.step(a)
+            steps.append(i1["agent_0"])
+        info = infos["agent_0"]
+        assert info["mean_abs_error"] == pytest.approx(
+            np.mean([i["mean_abs_error"] for i in steps]), rel=1e-12
+        )
+        assert info["mean_cost"] == pytest.approx(np.mean([i["mean_cost"] for i in steps]), rel=1e-12)
+        assert info["starts_stops"] == sum(i["starts_stops"] for i in steps)
+        want = -(
+            info["mean_abs_error"] / 10 + 0.5 * info["mean_cost"] / 58.5 + 0.05 * info["starts_stops"] / 10
+        )
+        assert all(v == pytest.approx(want, rel=1e-12, abs=1e-12) for v in r.values())
+        np.testing.assert_array_equal(np.stack(list(obs.values())), np.stack(list(obs1.values())))
+        assert all(tr.values()) is all(tr1.values())
+        lengths.append(len(steps))
+        switches += info["starts_stops"]
+    assert lengths == [20] * 5 + [5]
+    assert action == "gains" or switches > 10  # the boundaries' switches were counted
+
+
 def test_gain_env_render_warns_and_returns_none_and_close_closes_the_base(monkeypatch):
     """No render modes: render() warns through gymnasium's logger and returns None (it raised
     PettingZoo's bare NotImplementedError); close() closes the tracking env underneath."""

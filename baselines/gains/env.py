@@ -14,7 +14,9 @@ Action (each)       ``Box(-1, 1, (3,), float32)``: ``(s0, s1, s2)`` -> ``(k_lowe
 Observation (each)  ``Box(-inf, inf, (4,), float32)``: ``e / e_scale``, the agent's own phase
                     ``phi_i``, its fixed cost and its per-unit cost (nothing from other agents)
 Reward (each)       shared: ``-(w_track * mean|e| / e_scale + w_cost * mean cost rate /
-                    cost_scale + w_switch * starts/stops per agent)`` over the decision period;
+                    cost_scale + w_switch * starts/stops per agent)`` over the decision period
+                    (means over its physics steps, starts/stops summed; ``cost_scale = sum_i
+                    (fixed_i + per_unit_i U_p_i)``, cost/s, 58.5 for the paper's agents);
                     with ``w_own = w > 0`` agent ``i``'s is the shared one minus ``w (w_cost
                     (m c_i - sum_j c_j) / cost_scale + w_switch (s_i - sum_j s_j / m))``, its
                     own mean cost rate ``c_i`` and starts/stops ``s_i`` against the team's
