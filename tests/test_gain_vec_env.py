@@ -254,6 +254,12 @@ def test_set_attr_refuses_what_the_scenarios_fix_and_sets_the_reward_weights():
         ("e_scale", 0.0, r"e_scale must be a finite number > 0"),
         ("decision_period", 10**30, r"decision_period must be at most the \d+ physics steps of an episode"),
         ("decision_period", 0, r"decision_period must be"),
+        # the own-cost weight and its schedule: 5 and nan were taken (nan read as the shared
+        # reward, silently), and w_own_decisions = -3 made the weight grow at every decision
+        ("w_own", 5.0, r"w_own must be a finite number in \[0, 1\], got 5\.0"),
+        ("w_own", float("nan"), r"w_own must be a finite number in \[0, 1\]"),
+        ("w_own_decisions", -3, r"w_own_decisions must be an integer >= 1, got -3"),
+        ("decisions_done", -1, r"decisions_done must be an integer >= 0, got -1"),
     ]:
         with pytest.raises(ValueError, match=match):
             v.set_attr(name, bad)
@@ -262,6 +268,17 @@ def test_set_attr_refuses_what_the_scenarios_fix_and_sets_the_reward_weights():
     assert v.decision_period == 7 and v.e_scale == 2.0 and type(v.e_scale) is float
     v.set_attr("w_cost", 0.25)  # read at every decision
     assert v.get_attr("w_cost", indices=[0]) == [0.25]
+    with pytest.raises(ParameterTypeError, match=r"decisions_done must be an integer >= 0 .*got 'x'"):
+        v.set_attr("decisions_done", "x")
+    with pytest.raises(ParameterTypeError, match=r"w_own must be a finite number in \[0, 1\]"):
+        v.set_attr("w_own", "abc")
+    v.set_attr("w_own", np.float64(0.5))
+    v.set_attr("w_own_decisions", np.int64(4))
+    v.set_attr("decisions_done", 2)
+    assert (v.w_own, v.w_own_decisions, v.decisions_done) == (0.5, 4, 2)
+    assert type(v.w_own) is float and type(v.w_own_decisions) is int
+    v.set_attr("w_own_decisions", None)
+    assert v.w_own_decisions is None
 
 
 def test_step_after_close_says_so_and_reset_starts_again():

@@ -61,7 +61,7 @@ from bcast_env import core
 from bcast_env.costs import CostModel
 from bcast_env.env.vector import AFTER_CLOSE
 from bcast_env.sb3 import InProcessVecEnv
-from bcast_env.validation import check_count, check_seed, real_array
+from bcast_env.validation import check_count, check_real, check_seed, real_array
 
 __all__ = ["GainActionVecEnv", "MAX_SLOTS"]
 
@@ -123,9 +123,17 @@ class GainActionVecEnv(InProcessVecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         """As :meth:`InProcessVecEnv.set_attr`, with the settings read at every step checked as
         at construction: ``w_track``, ``w_cost``, ``w_switch`` (in ``[0, MAX_WEIGHT]``),
-        ``e_scale`` (finite, > 0) and ``decision_period`` (at most the shortest episode)."""
+        ``e_scale`` (finite, > 0), ``decision_period`` (at most the shortest episode), the
+        own-cost weight ``w_own`` (in [0, 1]), its schedule ``w_own_decisions`` (None or an
+        integer >= 1) and its clock ``decisions_done`` (an integer >= 0)."""
         if attr_name in ("w_track", "w_cost", "w_switch", "e_scale"):
             value = check_weight(attr_name, value)
+        elif attr_name == "w_own":
+            value = check_real("w_own", value, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
+        elif attr_name == "w_own_decisions":
+            value = None if value is None else check_count(attr_name, value)
+        elif attr_name == "decisions_done":
+            value = check_count(attr_name, value, minimum=0)
         elif attr_name == "decision_period":
             lengths = self._episode_lengths
             value = (
