@@ -410,6 +410,31 @@ def test_a_model_zip_whose_policy_pth_cannot_be_read_is_refused_naming_it(runs, 
     assert stop.value.code == 2 and "policy.pth cannot be read" in capsys.readouterr().err
 
 
+def test_a_model_zip_that_lists_thousands_of_members_is_refused_before_they_are_parsed(
+    runs, tmp_path, monkeypatch
+):
+    """zipfile parses an archive's whole member list at open (some 600 bytes of memory per
+    member): a model.zip with policy.pth and 3,000 empty members (a 190 kB list; an SB3 zip's
+    is some 500 bytes) is refused from its end record, before zipfile opens it, naming the
+    file; the run's own zip, and its checkpoints, load."""
+    big = tmp_path / "big"
+    shutil.copytree(runs["gains"], big)
+    with zipfile.ZipFile(big / "model.zip", "a") as z:
+        for i in range(3000):
+            z.writestr(f"pad/{i:05d}", b"")
+    opened, real = [], zipfile.ZipFile
+    monkeypatch.setattr(models.zipfile, "ZipFile", lambda *a, **k: opened.append(a) or real(*a, **k))
+    with pytest.raises(
+        ValueError,
+        match=r"model\.zip: its list of members \(central directory\) is \d{6} bytes, more than 65536",
+    ) as exc:
+        load_policy(str(big))
+    assert str(big / "model.zip") in str(exc.value) and opened == []
+    assert models._directory_bytes(str(runs["gains"] / "model.zip")) < 1000
+    load_policy(str(runs["gains"]))
+    assert len(opened) == 1
+
+
 @pytest.mark.filterwarnings("ignore:Detected pickle protocol")
 def test_other_broken_model_files_are_refused(runs, tmp_path):
     # the gains config with the inputs run's weights: the action head does not fit

@@ -88,6 +88,11 @@ WEIGHTS_NAME = "policy.pth"
 MAX_LAYERS = 8
 MAX_WIDTH = 1024
 MAX_WEIGHTS_BYTES = 128 * 2**20
+#: The largest central directory (the archive's list of members) a model zip may declare:
+#: an SB3 zip lists 6 members in some 500 bytes. ``zipfile`` parses the whole list into
+#: memory at open, some 600 bytes per member (a 17 MB file of 200,000 empty members took
+#: 120 MB and 2 s), so the loader reads the size first and refuses a longer list.
+MAX_DIRECTORY_BYTES = 64 * 2**10
 MAX_CONFIG_BYTES = 2**20
 #: The largest training run (agent-decision samples: days on a 2-core machine). The largest
 #: reward weight, ``MAX_WEIGHT``, is the gain envs' (:data:`baselines.gains.env.MAX_WEIGHT`).
@@ -769,10 +774,35 @@ _UNREADABLE = (
 )
 
 
+def _directory_bytes(file: str) -> int | None:
+    """The central directory size (bytes) that the end record of the zip ``file`` declares
+    (its last ``PK\\x05\\x06`` within the 64 kB a zip comment may take, as ``zipfile`` finds
+    it), or None without one (not a zip: ``zipfile`` says so). A zip64 archive declares
+    0xFFFFFFFF there."""
+    with open(file, "rb") as fh:
+        fh.seek(0, os.SEEK_END)
+        size = fh.tell()
+        fh.seek(max(0, size - (22 + 2**16)))
+        tail = fh.read()
+    at = tail.rfind(b"PK\x05\x06")
+    if at < 0 or len(tail) - at < 22:
+        return None
+    return int.from_bytes(tail[at + 12 : at + 16], "little")
+
+
 def _read_weights(file: str) -> dict[str, Any]:
     """The state dict in ``file``'s ``policy.pth``, read with ``weights_only=True``."""
     import torch
 
+    try:
+        listed = _directory_bytes(file)
+    except OSError as exc:
+        raise ValueError(f"{file}: not a readable zip archive ({exc})") from None
+    if listed is not None and listed > MAX_DIRECTORY_BYTES:
+        raise ValueError(
+            f"{file}: its list of members (central directory) is {listed} bytes, more than "
+            f"{MAX_DIRECTORY_BYTES} (an SB3 model zip lists 6 members in about 500): not a model zip"
+        )
     try:
         zf = zipfile.ZipFile(file)
     except _UNREADABLE as exc:
