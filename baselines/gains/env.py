@@ -86,7 +86,9 @@ __all__ = [
     "run_decision",
 ]
 
-#: Scenarios a training episode is drawn from by default (evaluation holds out the others).
+#: The scenarios :class:`GainActionEnv` draws its episodes from by default (the paper's two
+#: conditions). ``bcast-train`` trains on ``TrainConfig.scenarios`` (``long_condition_1`` and
+#: ``_2``) and evaluates on ``evaluate.EVAL_SCENARIOS``, which include ``paper_condition_1``.
 DEFAULT_TRAIN_SCENARIOS = ("paper_condition_1", "paper_condition_2")
 #: The largest reward weight (``w_track``, ``w_cost``, ``w_switch``; ``TrainConfig``'s
 #: too): beyond it the reward leaves float32 range and PPO's losses turn NaN.
