@@ -520,6 +520,10 @@ GOOD = TrainConfig().to_json()
         ({"w_track": 1e308}, r"w_track must be a number in \[0\.0, 1000000\.0\], got 1e\+308"),
         ({"total_timesteps": 10**30}, r"total_timesteps must be an integer in \[1, 1000000000\]"),
         ({"env_overrides": {"n_agents": 10**9}}, r"n_agents must be in \[1, 1,000,000\], got 1000000000"),
+        # read as int(): 2.5 as 2 agents, true as 1, "3" as 3 (the env refuses each)
+        ({"env_overrides": {"n_agents": 2.5}, "batch_size": 10}, r"n_agents of scenario .* got 2\.5"),
+        ({"env_overrides": {"n_agents": True}, "batch_size": 10}, r"n_agents of scenario .* got True"),
+        ({"env_overrides": {"n_agents": "3"}, "batch_size": 10}, r"n_agents of scenario .* got '3'"),
         (
             {"decision_period": 10**12},
             r"decision_period must be at most the 20000 physics steps of an episode of 'long_condition_1'",

@@ -352,11 +352,17 @@ def _scenario_agents(cfg: TrainConfig, where: str) -> int:
                 f"{name!r}; allowed: {sorted(env_keys | own)}"
             )
         try:
-            counts[name] = int(bcast_env.scenarios.SCENARIOS[name](**cfg.env_overrides)["n_agents"])
+            n = bcast_env.scenarios.SCENARIOS[name](**cfg.env_overrides)["n_agents"]
         except (TypeError, ValueError, KeyError) as exc:
             raise ValueError(
                 f"{where}: env_overrides {cfg.env_overrides!r} are not accepted by scenario {name!r}: {exc}"
             ) from None
+        if not _is_int(n):  # int() had read 2.5 as 2 agents, True as 1 and "3" as 3; the env refuses them
+            raise ValueError(
+                f"{where}: n_agents of scenario {name!r} (env_overrides {cfg.env_overrides!r:.80}) must be "
+                f"an integer (int or numpy integer; not bool, float or str), got {n!r:.40}"
+            )
+        counts[name] = int(n)
     if len(set(counts.values())) > 1:
         raise ValueError(f"{where}: scenarios must all have the same number of agents, got {counts}")
     m = next(iter(counts.values()))
