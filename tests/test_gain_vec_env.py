@@ -451,3 +451,39 @@ def test_both_routes_of_make_vec_env_give_the_same_numbers_and_the_same_training
     assert weights["native"].keys() == weights["supersuit"].keys()
     for k, w in weights["native"].items():
         assert torch.equal(w, weights["supersuit"][k]), k
+
+
+def test_a_network_policy_keeps_its_decisions_length_in_seconds_on_another_step():
+    """Trained at decision_dt, a decision lasts decision_period * decision_dt s at any env
+    step that divides it (the actor is called every 200 steps of 1e-5 s for 20 of 1e-4 s);
+    another step is refused naming both; without decision_dt it is decision_period steps."""
+    from baselines.gains.controller import NetworkPolicy, make_agents
+    from baselines.gains.structure import GainStructure
+    from bcast_env.costs import CostModel
+
+    def decided(decision_dt, dt, steps=600):
+        calls = []
+
+        def actor(obs):
+            calls.append(policy._step)
+            return np.zeros((obs.shape[0], 3))
+
+        inner = make_agents(GainStructure.paper(10), "gains", "asc", 0.0, 3.0)
+        policy = NetworkPolicy(actor, inner, CostModel.paper_tendencies(10), 20, decision_dt=decision_dt)
+        policy.reset(1, dt)
+        for _ in range(steps):
+            policy.act_array(np.array([1.0]))
+        return calls
+
+    assert decided(1e-4, 1e-4) == list(range(0, 600, 20))
+    assert decided(1e-4, 1e-5) == [0, 200, 400]
+    assert decided(1e-4, 5e-4, 10) == [0, 4, 8]
+    assert decided(None, 1e-5) == list(range(0, 600, 20))
+    with pytest.raises(
+        ValueError,
+        match=r"every 20 steps of 0.0001 s .* 0.002 s, which is not a whole number of steps of the "
+        r"env's dt = 0.0003 s",
+    ):
+        decided(1e-4, 3e-4)
+    with pytest.raises(ValueError, match="decision_dt"):
+        decided(-1.0, 1e-4)

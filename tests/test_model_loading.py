@@ -122,6 +122,7 @@ def test_loading_builds_no_env_and_leaves_the_torch_rng_alone(runs, monkeypatch)
     torch.manual_seed(123)
     pol = load_policy(str(runs["gains"]))  # n_agents from the config's scenarios
     assert pol.n_agents == 10
+    assert pol.decision_dt == 1e-4  # the training scenarios' step: decisions keep their seconds
     assert torch.equal(torch.rand(3), expected)
 
 

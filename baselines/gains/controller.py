@@ -17,7 +17,7 @@ import numpy as np
 from baselines.gains.structure import ACTION_DIM, GainStructure
 from bcast_env.costs import CostModel
 from bcast_env.policies import ASC, ASSC, BroadcastPolicy
-from bcast_env.validation import FLOAT32_MAX, check_count, check_real
+from bcast_env.validation import FLOAT32_MAX, check_count, check_real, check_seconds
 
 __all__ = [
     "ScheduledGains",
@@ -232,6 +232,12 @@ class NetworkPolicy(BroadcastPolicy):
 
     With :class:`ScheduledGains` the gains satisfy (A.6) whatever ``actor`` returns.
     ``e_scale`` (output units) is checked by :func:`check_e_scale` (finite, > 0).
+
+    ``decision_dt`` (s) is the physics step the actor was trained at, if known: at a
+    :meth:`reset` with another ``dt`` a decision is held for the same time,
+    ``decision_period * decision_dt`` s, which must be a whole number of the new steps (else
+    ``ValueError`` naming both steps). With ``decision_dt=None`` a decision lasts
+    ``decision_period`` steps whatever the ``dt``.
     """
 
     def __init__(
@@ -242,6 +248,7 @@ class NetworkPolicy(BroadcastPolicy):
         decision_period: int = 20,
         e_scale: float = 10.0,
         dt: float | None = None,
+        decision_dt: float | None = None,
     ) -> None:
         super().__init__(inner.n_agents, dt)
         if cost_model.n_agents != self.n_agents:
@@ -251,6 +258,8 @@ class NetworkPolicy(BroadcastPolicy):
         self.cost_model = cost_model
         self.decision_period = check_count("decision_period", decision_period)
         self.e_scale = check_e_scale(e_scale)
+        self.decision_dt = None if decision_dt is None else check_seconds("decision_dt", decision_dt)
+        self._period = self.decision_period  # physics steps a decision is held, set at reset
         self._step = 0
 
     @property
@@ -270,12 +279,28 @@ class NetworkPolicy(BroadcastPolicy):
     def reset(self, n_envs: int = 1, dt: float | None = None, seed: int | None = None) -> None:
         super().reset(n_envs, dt, seed)
         self.inner.reset(n_envs, self.dt, seed)
+        self._period = self._steps_per_decision()
         self._step = 0
+
+    def _steps_per_decision(self) -> int:
+        """The steps of ``self.dt`` that last one decision of the training step."""
+        dt = self.dt
+        if self.decision_dt is None or dt is None or dt == self.decision_dt:
+            return self.decision_period
+        held = self.decision_period * self.decision_dt  # s
+        steps = round(held / dt)
+        if steps < 1 or abs(steps * dt - held) > 1e-9 * held:
+            raise ValueError(
+                f"the policy decides every {self.decision_period} steps of {self.decision_dt:g} s "
+                f"(its training step), {held:g} s, which is not a whole number of steps of the "
+                f"env's dt = {dt:g} s"
+            )
+        return int(steps)
 
     def act_array(self, e: Any) -> np.ndarray:
         e_b = self._broadcast_e(e)  # raises before reset()
         assert self._phi is not None
-        if self._step % self.decision_period == 0:
+        if self._step % self._period == 0:
             N, m = self._phi.shape
             e_full = np.broadcast_to(e_b, (N, m))
             obs = gain_observation(e_full, self.inner.own_state(), self.cost_model, self.e_scale)

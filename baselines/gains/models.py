@@ -725,7 +725,9 @@ def policy_from_model(
     """A :class:`NetworkPolicy` acting with ``model`` (deterministic actions). The network
     runs on one torch thread: its outputs' last bits depend on the thread count, and the
     switching agents amplify them (a run's IAE differed in the third digit between one and two
-    threads), so the same policy acts the same on every machine and in every process."""
+    threads), so the same policy acts the same on every machine and in every process. Trained
+    on scenarios of one step ``dt``, its decisions keep their length in seconds on an env of
+    another step (``NetworkPolicy``'s ``decision_dt``)."""
     m = n_agents or GainActionEnv(**cfg.env_kwargs()).base.n_agents
     inner = make_agents(GainStructure.paper(m), cfg.action, cfg.switching, u_min, u_max, cfg.error_limit)
 
@@ -733,7 +735,13 @@ def policy_from_model(
         with torch_threads(1):
             return model.predict(obs, deterministic=True)[0]
 
-    return NetworkPolicy(actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale)
+    steps = {bcast_env.scenarios.SCENARIOS[s](**cfg.env_overrides)["dt"] for s in cfg.scenarios}
+    decision_dt = (
+        steps.pop() if len(steps) == 1 else None
+    )  # trained at one dt: decisions keep their length in s
+    return NetworkPolicy(
+        actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale, decision_dt=decision_dt
+    )
 
 
 def _build_network(cfg: TrainConfig):
