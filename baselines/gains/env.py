@@ -77,6 +77,8 @@ __all__ = [
     "check_decision_period",
     "check_gain_args",
     "check_weight",
+    "check_w_own",
+    "check_own_decisions",
     "episode_steps",
     "agent_rewards",
     "decision_info",
@@ -321,12 +323,21 @@ def decision_rewards(
     return np.repeat(np.asarray(shared, dtype=np.float64)[:, None], m, axis=1)
 
 
+def check_w_own(w_own: Any) -> float:
+    """The own-cost weight ``w_own``: a finite real in [0, 1]."""
+    return check_real("w_own", w_own, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
+
+
+def check_own_decisions(w_own_decisions: Any) -> int | None:
+    """``w_own``'s schedule ``w_own_decisions``: None or an integer >= 1 (decisions)."""
+    return None if w_own_decisions is None else check_count("w_own_decisions", w_own_decisions)
+
+
 def check_own_args(w_own: Any, w_own_decisions: Any) -> tuple[float, int | None]:
     """``w_own`` (a real in [0, 1]) and ``w_own_decisions`` (None or an integer >= 1, only with
     ``w_own > 0``: it schedules ``w_own``), checked for both gain-action envs;
     ``ValueError``/``ParameterTypeError`` name the parameter."""
-    w = check_real("w_own", w_own, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
-    n = None if w_own_decisions is None else check_count("w_own_decisions", w_own_decisions)
+    w, n = check_w_own(w_own), check_own_decisions(w_own_decisions)
     if n is not None and w == 0:
         raise ValueError(
             f"w_own_decisions = {n} schedules w_own: give w_own > 0 with it, got w_own = {w_own!r}"

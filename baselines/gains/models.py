@@ -735,10 +735,9 @@ def policy_from_model(
         with torch_threads(1):
             return model.predict(obs, deterministic=True)[0]
 
-    steps = {bcast_env.scenarios.SCENARIOS[s](**cfg.env_overrides)["dt"] for s in cfg.scenarios}
-    decision_dt = (
-        steps.pop() if len(steps) == 1 else None
-    )  # trained at one dt: decisions keep their length in s
+    # trained at one dt: its decisions keep their length in s at another
+    dts = {bcast_env.scenarios.SCENARIOS[s](**cfg.env_overrides)["dt"] for s in cfg.scenarios}
+    decision_dt = dts.pop() if len(dts) == 1 else None
     return NetworkPolicy(
         actor, inner, CostModel.paper_tendencies(m), cfg.decision_period, cfg.e_scale, decision_dt=decision_dt
     )

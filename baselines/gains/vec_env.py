@@ -50,6 +50,8 @@ from baselines.gains.env import (
     check_decision_period,
     check_gain_args,
     check_own_args,
+    check_own_decisions,
+    check_w_own,
     check_weight,
     decision_info,
     decision_rewards,
@@ -61,7 +63,7 @@ from bcast_env import core
 from bcast_env.costs import CostModel
 from bcast_env.env.vector import AFTER_CLOSE
 from bcast_env.sb3 import InProcessVecEnv
-from bcast_env.validation import check_count, check_real, check_seed, real_array
+from bcast_env.validation import check_count, check_seed, real_array
 
 __all__ = ["GainActionVecEnv", "MAX_SLOTS"]
 
@@ -129,9 +131,9 @@ class GainActionVecEnv(InProcessVecEnv):
         if attr_name in ("w_track", "w_cost", "w_switch", "e_scale"):
             value = check_weight(attr_name, value)
         elif attr_name == "w_own":
-            value = check_real("w_own", value, minimum=0.0, maximum=1.0, what="a finite number in [0, 1]")
+            value = check_w_own(value)
         elif attr_name == "w_own_decisions":
-            value = None if value is None else check_count(attr_name, value)
+            value = check_own_decisions(value)
         elif attr_name == "decisions_done":
             value = check_count(attr_name, value, minimum=0)
         elif attr_name == "decision_period":
